@@ -1,0 +1,1 @@
+"""FastAPI studio server, job runner and the command-line interface."""

@@ -1,0 +1,28 @@
+"""Experiments of ``wbc-studio experiment NAME --out DIR``.
+
+Each entry names a function ``run(out_dir: pathlib.Path, quick: bool = False) -> dict``
+that writes its plots into ``out_dir`` and returns ``{"metrics": {METRIC: {"value",
+"unit", "thesis"}}, "checks": {CHECK: bool}}``. The CLI adds the experiment name,
+writes ``out_dir/report.json`` and exits non-zero when a check fails.
+"""
+
+from __future__ import annotations
+
+import importlib
+from collections.abc import Callable
+
+#: experiment name -> "module:function"; imported only when asked for.
+EXPERIMENTS: dict[str, str] = {}
+
+
+def get(name: str) -> Callable[..., dict]:
+    """Return the experiment function registered as ``name``.
+
+    Raises:
+        KeyError: unknown experiment; the message lists the known ones.
+    """
+    if name not in EXPERIMENTS:
+        known = ", ".join(sorted(EXPERIMENTS)) or "none yet"
+        raise KeyError(f"unknown experiment {name!r}; known: {known}")
+    module, func = EXPERIMENTS[name].split(":")
+    return getattr(importlib.import_module(module), func)

@@ -1,0 +1,1 @@
+"""Teaching sessions and their on-disk store."""

@@ -1,0 +1,1 @@
+"""Whole-body control library: controllers, tasks, scenes, solvers, robot model, control loop."""

@@ -1,0 +1,1 @@
+"""What the browser sees: the viser teaching scene and the static pages."""
