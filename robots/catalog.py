@@ -96,7 +96,8 @@ def _g1_posture(model: pin.Model) -> np.ndarray:
 
 
 def _g1_gain(joint: str, leg: float, arm: float) -> float:
-    return leg if ("hip" in joint or "knee" in joint or "ankle" in joint or "waist" in joint) else arm
+    lower_body = any(part in joint for part in ("hip", "knee", "ankle", "waist"))
+    return leg if lower_body else arm
 
 
 _DEFS: dict[str, RobotDef] = {

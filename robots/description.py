@@ -23,7 +23,9 @@ def share_dir() -> Path:
     try:
         dist = importlib.metadata.distribution("example-robot-data")
     except importlib.metadata.PackageNotFoundError as exc:
-        raise RuntimeError("example-robot-data is not installed (pip install example-robot-data)") from exc
+        raise RuntimeError(
+            "example-robot-data is not installed (pip install example-robot-data)"
+        ) from exc
     for f in dist.files or ():
         text = str(f).replace("\\", "/")
         if _MARKER in text:
@@ -31,7 +33,9 @@ def share_dir() -> Path:
             path = Path(dist.locate_file(prefix)).resolve()
             if path.is_dir():
                 return path
-    raise RuntimeError("example-robot-data is installed but ships no share/example-robot-data/robots")
+    raise RuntimeError(
+        "example-robot-data is installed but ships no share/example-robot-data/robots"
+    )
 
 
 def robot_file(relative: str) -> Path:

@@ -141,10 +141,13 @@ def build_spec(
         body.quat = quat_wxyz(placement.rotation)
         inertia = model.inertias[j]
         body.explicitinertial = True
+        # MuJoCo skips gravity compensation unless a body asks for it at compile time;
+        # the simulation switches it per mode (fixed bases only).
+        body.gravcomp = 0.0 if model.joints[1].shortname() == "JointModelFreeFlyer" else 1.0
         body.mass = max(inertia.mass, 1e-6)
         body.ipos = inertia.lever.tolist()
-        I = inertia.inertia
-        body.fullinertia = [I[0, 0], I[1, 1], I[2, 2], I[0, 1], I[0, 2], I[1, 2]]
+        inr = inertia.inertia
+        body.fullinertia = [inr[0, 0], inr[1, 1], inr[2, 2], inr[0, 1], inr[0, 2], inr[1, 2]]
         jmodel = model.joints[j]
         if jmodel.shortname() == "JointModelFreeFlyer":
             fj = body.add_freejoint()
@@ -153,7 +156,8 @@ def build_spec(
             kind, axis = _joint_axis(jmodel)
             mj = body.add_joint()
             mj.name = model.names[j]
-            mj.type = mujoco.mjtJoint.mjJNT_HINGE if kind == "hinge" else mujoco.mjtJoint.mjJNT_SLIDE
+            hinge = kind == "hinge"
+            mj.type = mujoco.mjtJoint.mjJNT_HINGE if hinge else mujoco.mjtJoint.mjJNT_SLIDE
             mj.axis = list(axis)
             iq, iv = jmodel.idx_q, jmodel.idx_v
             lo, hi = model.lowerPositionLimit[iq], model.upperPositionLimit[iq]
@@ -162,6 +166,7 @@ def build_spec(
                 mj.limited = mujoco.mjtLimited.mjLIMITED_TRUE
             mj.damping = [float(model.damping[iv]), 0.0, 0.0]  # MuJoCo 4: linear term first
             mj.armature = float(model.armature[iv])
+            mj.actgravcomp = True  # servo-mode gravity compensation counts against effort limits
             effort = float(model.effortLimit[iv])
             if np.isfinite(effort) and effort > 0:
                 mj.actfrcrange = [-effort, effort]

@@ -1,0 +1,147 @@
+"""The ``wbc-studio`` command line."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from collections.abc import Callable
+from pathlib import Path
+
+#: subcommand name -> (help, add_arguments, run); other modules register here.
+COMMANDS: dict[str, tuple[str, Callable[[argparse.ArgumentParser], None], Callable]] = {}
+
+
+def command(name: str, help: str, add_arguments: Callable[[argparse.ArgumentParser], None]):
+    """Register ``func(args) -> int`` as the subcommand ``name``."""
+
+    def register(func):
+        COMMANDS[name] = (help, add_arguments, func)
+        return func
+
+    return register
+
+
+def _robots_args(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--cache-dir", type=Path, default=None, help="mesh cache folder")
+
+
+@command("robots", "list the robot catalog", _robots_args)
+def _robots(args) -> int:
+    import robots
+
+    for name in robots.names():
+        print(robots.load(name, cache_dir=args.cache_dir).summary())
+    return 0
+
+
+def _sim_args(p: argparse.ArgumentParser) -> None:
+    p.add_argument("robot", help="robot name (see `wbc-studio robots`)")
+    p.add_argument("--seconds", type=float, default=3.0, help="simulated time (s)")
+    p.add_argument("--cache-dir", type=Path, default=None, help="mesh cache folder")
+
+
+@command("sim", "hold the default posture under joint servos and summarize", _sim_args)
+def _sim(args) -> int:
+    from server.bench.sim import hold_posture
+
+    result = hold_posture(args.robot, args.seconds, cache_dir=args.cache_dir, progress=True)
+    print(result.format())
+    return 0
+
+
+def _bench_args(p: argparse.ArgumentParser) -> None:
+    p.add_argument("name", help="benchmark name")
+    p.add_argument("--json", action="store_true", help="print the machine-readable object")
+    p.add_argument("--quick", action="store_true", help="fewer repetitions (smoke run)")
+
+
+def format_cases(result: dict) -> str:
+    """Return a bench result as an aligned text table, with ratios to wbc-studio."""
+    rows = result["cases"]
+    ours = {r["case"]: r["median_us"] for r in rows if r["impl"] == "wbc-studio"}
+    lines = [f"{'case':<24} {'impl':<12} {'median µs':>12} {'p99 µs':>12} {'n':>7} {'ratio':>7}"]
+    for r in rows:
+        base = ours.get(r["case"])
+        ratio = f"{r['median_us'] / base:7.2f}" if base else "      -"
+        lines.append(
+            f"{r['case']:<24} {r['impl']:<12} {r['median_us']:>12.1f} {r['p99_us']:>12.1f} "
+            f"{r['n']:>7d} {ratio}"
+        )
+    lines.append("ratio = median / median of wbc-studio on the same case (> 1: wbc-studio faster)")
+    return "\n".join(lines)
+
+
+@command("bench", "run a benchmark against its peers", _bench_args)
+def _bench(args) -> int:
+    from server import bench
+
+    try:
+        run = bench.get(args.name)
+    except KeyError as exc:
+        print(exc.args[0], file=sys.stderr)
+        return 2
+    result = run(quick=args.quick)
+    print(json.dumps(result, indent=2) if args.json else format_cases(result))
+    return 0
+
+
+def _experiment_args(p: argparse.ArgumentParser) -> None:
+    p.add_argument("name", help="experiment name, or `all`")
+    p.add_argument("--out", type=Path, required=True, help="output folder")
+    p.add_argument("--quick", action="store_true", help="reduced budget")
+
+
+def run_experiment(name: str, out: Path, quick: bool = False) -> dict:
+    """Run one experiment, write ``out/report.json`` and return the report."""
+    from server import experiments
+
+    out.mkdir(parents=True, exist_ok=True)
+    body = experiments.get(name)(out, quick=quick)
+    report = {"experiment": name, "metrics": body["metrics"], "checks": body["checks"]}
+    report.update({k: v for k, v in body.items() if k not in report})
+    (out / "report.json").write_text(json.dumps(report, indent=2))
+    return report
+
+
+@command("experiment", "run a thesis experiment and write DIR/report.json", _experiment_args)
+def _experiment(args) -> int:
+    from server import experiments
+
+    names = sorted(experiments.EXPERIMENTS) if args.name == "all" else [args.name]
+    failed = []
+    for name in names:
+        try:
+            report = run_experiment(name, args.out / name if args.name == "all" else args.out,
+                                    args.quick)  # fmt: skip
+        except KeyError as exc:
+            print(exc.args[0], file=sys.stderr)
+            return 2
+        bad = [c for c, ok in report["checks"].items() if not ok]
+        failed += [f"{name}:{c}" for c in bad]
+        print(f"{name}: {len(report['checks']) - len(bad)}/{len(report['checks'])} checks passed")
+    if failed:
+        print("failed checks: " + ", ".join(failed), file=sys.stderr)
+        return 1
+    return 0
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """Return the argument parser with every registered subcommand."""
+    import server.commands  # noqa: F401  (registers the server's own subcommands)
+
+    parser = argparse.ArgumentParser(prog="wbc-studio", description=__doc__)
+    sub = parser.add_subparsers(dest="command", required=True)
+    for name, (help_, add_arguments, _) in COMMANDS.items():
+        add_arguments(sub.add_parser(name, help=help_))
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Entry point of the ``wbc-studio`` console script."""
+    args = build_parser().parse_args(argv)
+    return COMMANDS[args.command][2](args) or 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,1 @@
+"""Subcommands that live with the server (``serve``); imported by :mod:`server.cli`."""
