@@ -13,7 +13,8 @@ $(STAMP): pyproject.toml
 	touch $(STAMP)
 
 serve: $(STAMP)
-	$(BIN)/wbc-studio serve
+	$(BIN)/wbc-studio robots
+	$(BIN)/wbc-studio sim dual_panda --seconds 5
 
 test: $(STAMP)
 	$(BIN)/python -m pytest -q tests
