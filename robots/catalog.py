@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import copy
+import functools
 import xml.etree.ElementTree as ET
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -147,6 +148,15 @@ _DEFS: dict[str, RobotDef] = {
 }
 
 
+@functools.cache
+def _mesh_loader():
+    # coal parses each mesh file once per process; visual and collision meshes of g1
+    # are the same files, and tests and the studio load robots repeatedly.
+    import coal
+
+    return coal.CachedMeshLoader()
+
+
 def names() -> list[str]:
     """Return the names of the robots in the catalog."""
     return sorted(_DEFS)
@@ -183,8 +193,13 @@ def load(name: str, cache_dir: str | Path | None = None) -> Robot:
             pin.Frame(frame, parent.parentJoint, model.getFrameId(link), placement,
                       pin.FrameType.OP_FRAME)
         )  # fmt: skip
-    collision = pin.buildGeomFromUrdfString(model, sim_xml, pin.GeometryType.COLLISION)
-    visual = pin.buildGeomFromUrdfString(model, sim_xml, pin.GeometryType.VISUAL)
+    loader = _mesh_loader()
+    collision = pin.buildGeomFromUrdfString(
+        model, sim_xml, pin.GeometryType.COLLISION, mesh_loader=loader
+    )
+    visual = pin.buildGeomFromUrdfString(
+        model, sim_xml, pin.GeometryType.VISUAL, mesh_loader=loader
+    )
 
     actuated = [model.names[j] for j in range(1, model.njoints) if model.joints[j].nv == 1]
     for j in actuated:

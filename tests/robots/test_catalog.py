@@ -159,3 +159,19 @@ def test_broken_mesh_source_gives_clear_error(tmp_path):
         meshes.converted_stl(bad, tmp_path / "cache")
     with pytest.raises(FileNotFoundError):
         meshes.converted_stl(tmp_path / "missing.dae", tmp_path / "cache")
+
+
+def test_viewer_urdf_matches_pinocchio(panda):
+    """The viser/yourdfpy description puts the hand where pinocchio does (1e-9)."""
+    urdf = panda.urdf
+    assert set(urdf.actuated_joint_names) == set(panda.actuated_joints) - {"panda_finger_joint2"}
+    rng = np.random.default_rng(5)
+    q = random_state(panda, rng)
+    cfg = {j: q[panda.model.joints[panda.model.getJointId(j)].idx_q]
+           for j in urdf.actuated_joint_names}  # fmt: skip
+    urdf.update_cfg(cfg)
+    data = panda.model.createData()
+    pin.framesForwardKinematics(panda.model, data, q)
+    T = urdf.get_transform("panda_hand_tcp", "panda_link0")
+    np.testing.assert_allclose(T[:3, 3], data.oMf[panda.frame_id("hand")].translation, atol=1e-9)
+    assert any(str(g.geometry.mesh.filename).endswith(".dae") for g in urdf.robot.links[0].visuals)
