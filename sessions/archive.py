@@ -1,0 +1,374 @@
+"""Export a whole session to one archive and import it back, with checks.
+
+An archive (``.wbcs``) is a zip file::
+
+    manifest.json                 format, schema version, the session's rows
+    demos/<id>.parquet            one file per demonstration
+    models/<id>.<npz|json>        one file per model
+    reproductions/<id>.json       one file per reproduction
+
+Import checks everything before it writes anything: member names (no absolute
+paths, no ``..``, no links, nothing the manifest does not list), sizes (archive,
+each member, total, compression ratio), the manifest's format and schema version,
+every id, every context against the schema, each file's SHA-256, each Parquet
+file's layout and frame pairs, and each model file with a validator. Then it
+writes the files and inserts all rows in one transaction; if that fails, nothing
+of the session remains.
+"""
+
+from __future__ import annotations
+
+import io
+import json
+import re
+import shutil
+import stat
+import time
+import zipfile
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from .context import ContextSchema
+from .demofile import read_parquet, write_atomic
+from .errors import ArchiveError, Conflict, InvalidInput, TooLarge
+from .migrations import SCHEMA_VERSION
+from .store import (
+    DEMO_SOURCES,
+    MODEL_EXTENSIONS,
+    SessionInfo,
+    SessionStore,
+    _json,
+    check_id,
+    frame_pairs,
+    sha256,
+)
+
+FORMAT = "wbc-studio-session"
+FORMAT_VERSION = 1
+_MEMBER = re.compile(r"^(demos/[0-9a-f]{12}\.parquet|models/[0-9a-f]{12}\.(npz|json)|"
+                     r"reproductions/[0-9a-f]{12}\.json)$")  # fmt: skip
+
+
+@dataclass(frozen=True)
+class Limits:
+    """Size limits of an import (bytes)."""
+
+    archive: int = 512 * 2**20
+    member: int = 256 * 2**20
+    total: int = 1024 * 2**20
+    manifest: int = 16 * 2**20
+    members: int = 20_000
+    ratio: float = 200.0
+
+
+def validate_model_file(data: bytes, ext: str) -> None:
+    """Check that a model file holds only arrays (``npz``, no pickles) or JSON.
+
+    Raises:
+        ValueError: the file does not parse.
+    """
+    if ext == "json":
+        json.loads(data)
+        return
+    with np.load(io.BytesIO(data), allow_pickle=False) as npz:
+        for key in npz.files:
+            npz[key]
+
+
+def export_session(store: SessionStore, session_id: str) -> bytes:
+    """Return the archive of one session (see the module docstring)."""
+    session = store.get_session(session_id)
+    base = store.session_dir(session_id)
+    demos = store.list_demonstrations(session_id)
+    models = store.list_models(session_id)
+    reps = store.list_reproductions(session_id)
+    runs = store.list_optimization_runs(session_id)
+    manifest = {
+        "format": FORMAT,
+        "format_version": FORMAT_VERSION,
+        "schema_version": SCHEMA_VERSION,
+        "exported": time.time(),
+        "session": session.to_dict(),
+        "demonstrations": [d.to_dict() for d in demos],
+        "models": [m.to_dict() for m in models],
+        "reproductions": [r.to_dict() for r in reps],
+        "optimization_runs": [r.to_dict() for r in runs],
+    }
+    buf = io.BytesIO()
+    with zipfile.ZipFile(buf, "w", compression=zipfile.ZIP_DEFLATED) as zf:
+        zf.writestr("manifest.json", json.dumps(manifest, indent=1, sort_keys=True))
+        for row in [*demos, *models, *reps]:
+            # Parquet is already compressed; storing it avoids a second pass.
+            kind = zipfile.ZIP_STORED if row.file.endswith(".parquet") else zipfile.ZIP_DEFLATED
+            zf.writestr(row.file, (base / row.file).read_bytes(), compress_type=kind)
+    return buf.getvalue()
+
+
+def _require(d: dict, key: str, types, where: str):
+    if not isinstance(d, dict) or key not in d:
+        raise ArchiveError(f"manifest: {where}.{key} missing", field=f"{where}.{key}")
+    value = d[key]
+    # bool is an int in Python; a flag where a number belongs is still the wrong type.
+    if not isinstance(value, types) or isinstance(value, bool):
+        raise ArchiveError(f"manifest: {where}.{key} has the wrong type", field=f"{where}.{key}")
+    return value
+
+
+def _check_members(zf: zipfile.ZipFile, limits: Limits) -> dict[str, zipfile.ZipInfo]:
+    infos = zf.infolist()
+    if len(infos) > limits.members:
+        raise TooLarge("archive", f"more than {limits.members} members")
+    members: dict[str, zipfile.ZipInfo] = {}
+    total = 0
+    for info in infos:
+        name = info.filename
+        parts = name.split("/")
+        if (
+            name.startswith(("/", "\\"))
+            or "\\" in name
+            or ".." in parts
+            or ":" in name
+            or "\x00" in name
+        ):
+            raise ArchiveError(f"unsafe member path {name!r}", field="archive.members")
+        mode = info.external_attr >> 16
+        if stat.S_ISLNK(mode):
+            raise ArchiveError(f"member {name!r} is a link", field="archive.members")
+        if info.is_dir():
+            continue
+        if name in members:
+            raise ArchiveError(f"duplicate member {name!r}", field="archive.members")
+        if name != "manifest.json" and not _MEMBER.match(name):
+            raise ArchiveError(f"unexpected member {name!r}", field="archive.members")
+        if info.file_size > limits.member:
+            raise TooLarge("archive.members", f"{name!r} is over {limits.member} bytes")
+        if info.compress_size and info.file_size / info.compress_size > limits.ratio:
+            raise TooLarge("archive.members", f"{name!r} compresses suspiciously well")
+        total += info.file_size
+        members[name] = info
+    if total > limits.total:
+        raise TooLarge("archive", f"unpacks to more than {limits.total} bytes")
+    if "manifest.json" not in members:
+        raise ArchiveError("no manifest.json", field="archive.manifest")
+    return members
+
+
+def _read(zf: zipfile.ZipFile, info: zipfile.ZipInfo, limit: int) -> bytes:
+    # The declared size can lie; read at most one byte over the limit to find out.
+    with zf.open(info) as f:
+        data = f.read(limit + 1)
+    if len(data) > limit:
+        raise TooLarge("archive.members", f"{info.filename!r} is over {limit} bytes")
+    return data
+
+
+def _file_row(row: dict, where: str, folder: str, exts: tuple[str, ...]) -> tuple[str, str]:
+    rid = check_id(_require(row, "id", str, where), f"{where}.id")
+    rel = _require(row, "file", str, where)
+    ok = [f"{folder}/{rid}.{e}" for e in exts]
+    if rel not in ok:
+        raise ArchiveError(f"{where}.file {rel!r} does not match its id", field=f"{where}.file")
+    _require(row, "sha256", str, where)
+    return rid, rel
+
+
+def import_session(
+    store: SessionStore,
+    data: bytes,
+    *,
+    session_id: str | None = None,
+    known_robots: Callable[[str], bool] | None = None,
+    validate_model: Callable[[bytes, str], None] = validate_model_file,
+    limits: Limits | None = None,
+) -> SessionInfo:
+    """Import an archive made by :func:`export_session`.
+
+    Args:
+        store: the target store.
+        data: the archive's bytes.
+        session_id: id of the new session; the archive's own id by default.
+        known_robots: predicate on the robot name (the catalog); no check when None.
+        validate_model: raises on a model file that does not load.
+        limits: size limits.
+
+    Returns:
+        The imported session.
+
+    Raises:
+        ArchiveError: a failed check (the message names what). TooLarge: a size
+            limit. Conflict: the session id exists already.
+    """
+    limits = limits or Limits()
+    if len(data) > limits.archive:
+        raise TooLarge("archive", f"over {limits.archive} bytes")
+    try:
+        zf = zipfile.ZipFile(io.BytesIO(data))
+    except (zipfile.BadZipFile, ValueError) as exc:
+        raise ArchiveError(f"not a zip archive ({exc})") from None
+    with zf:
+        try:
+            return _import(store, zf, session_id, known_robots, validate_model, limits)
+        except (ArchiveError, Conflict, TooLarge):
+            raise
+        except InvalidInput as exc:
+            raise ArchiveError(exc.reason, field=exc.field) from None
+        except (zipfile.BadZipFile, zipfile.LargeZipFile, EOFError, OSError) as exc:
+            raise ArchiveError(f"broken archive ({exc})") from None
+
+
+def _import(store, zf, session_id, known_robots, validate_model, limits) -> SessionInfo:
+    members = _check_members(zf, limits)
+    try:
+        manifest = json.loads(_read(zf, members["manifest.json"], limits.manifest))
+    except (UnicodeDecodeError, json.JSONDecodeError) as exc:
+        raise ArchiveError(f"manifest.json is not JSON ({exc})", field="manifest") from None
+    if not isinstance(manifest, dict) or manifest.get("format") != FORMAT:
+        raise ArchiveError("not a wbc-studio session archive", field="manifest.format")
+    if manifest.get("format_version") != FORMAT_VERSION:
+        raise ArchiveError(
+            f"archive format version {manifest.get('format_version')!r} is not supported",
+            field="manifest.format_version",
+        )
+    sv = manifest.get("schema_version")
+    if not isinstance(sv, int) or not 1 <= sv <= SCHEMA_VERSION:
+        raise ArchiveError(
+            f"schema version {sv!r} is not supported (this release: 1..{SCHEMA_VERSION})",
+            field="manifest.schema_version",
+        )
+    s = _require(manifest, "session", dict, "manifest")
+    name = _require(s, "name", str, "session")
+    robot = _require(s, "robot", str, "session")
+    if known_robots is not None and not known_robots(robot):
+        raise ArchiveError(f"unknown robot {robot!r}", field="session.robot")
+    frames = _require(s, "task_frames", list, "session")
+    if len(frames) < 2 or not all(isinstance(f, str) for f in frames):
+        raise ArchiveError("task_frames needs at least two names", field="session.task_frames")
+    try:
+        schema = ContextSchema.from_list(_require(s, "context_schema", list, "session"))
+    except InvalidInput as exc:
+        raise ArchiveError(str(exc), field="session.context_schema") from None
+    description = s.get("description", "")
+    sid = check_id(_require(s, "id", str, "session") if session_id is None else session_id)
+    try:
+        store.get_session(sid)
+        raise Conflict(f"session {sid} already exists")
+    except KeyError:
+        pass
+    pairs = frame_pairs(frames)
+
+    referenced: set[str] = set()
+    files: dict[str, bytes] = {}
+    demo_rows, model_rows, rep_rows, run_rows = [], [], [], []
+
+    def take(rel: str, where: str, digest: str) -> bytes:
+        if rel not in members:
+            raise ArchiveError(f"{where}: file {rel!r} missing from the archive", field=where)
+        if rel in referenced:
+            raise ArchiveError(f"{where}: file {rel!r} referenced twice", field=where)
+        referenced.add(rel)
+        blob = _read(zf, members[rel], limits.member)
+        if sha256(blob) != digest:
+            raise ArchiveError(f"{where}: {rel!r} fails its SHA-256 check", field=where)
+        files[rel] = blob
+        return blob
+
+    demo_ids = set()
+    for i, d in enumerate(_require(manifest, "demonstrations", list, "manifest")):
+        where = f"demonstrations[{i}]"
+        did, rel = _file_row(d, where, "demos", ("parquet",))
+        blob = take(rel, where, d["sha256"])
+        try:
+            arrays = read_parquet(blob)
+            context = schema.validate(_require(d, "context", dict, where))
+        except InvalidInput as exc:
+            raise ArchiveError(f"{where}: {exc}", field=where) from None
+        if arrays.pairs != pairs:
+            raise ArchiveError(f"{where}: frame pairs differ from the session's", field=where)
+        source = d.get("source", "imported")
+        if source not in DEMO_SOURCES:
+            raise ArchiveError(f"{where}.source {source!r} is unknown", field=f"{where}.source")
+        label = _require(d, "label", str, where)
+        created = float(_require(d, "created", (int, float), where))
+        demo_ids.add(did)
+        demo_rows.append(
+            (did, sid, label, _json(context), arrays.n_samples, arrays.duration, rel,
+             d["sha256"], created, source)
+        )  # fmt: skip
+    model_ids = set()
+    for i, m in enumerate(_require(manifest, "models", list, "manifest")):
+        where = f"models[{i}]"
+        mid, rel = _file_row(m, where, "models", MODEL_EXTENSIONS)
+        blob = take(rel, where, m["sha256"])
+        try:
+            validate_model(blob, rel.rsplit(".", 1)[1])
+        except Exception as exc:  # a validator may raise anything on foreign bytes
+            raise ArchiveError(f"{where}: model file does not load ({exc})", field=where) from None
+        kind = _require(m, "kind", str, where)
+        model_ids.add(mid)
+        model_rows.append(
+            (mid, sid, kind, _json(_require(m, "hyperparameters", dict, where)),
+             _json(_require(m, "metrics", dict, where)),
+             _json(_require(m, "demonstrations", list, where)), rel, m["sha256"],
+             float(_require(m, "created", (int, float), where)))
+        )  # fmt: skip
+    for i, r in enumerate(_require(manifest, "reproductions", list, "manifest")):
+        where = f"reproductions[{i}]"
+        rid, rel = _file_row(r, where, "reproductions", ("json",))
+        blob = take(rel, where, r["sha256"])
+        try:
+            json.loads(blob)
+            context = schema.validate(_require(r, "context", dict, where))
+        except (ValueError, InvalidInput) as exc:
+            raise ArchiveError(f"{where}: {exc}", field=where) from None
+        model_id = _require(r, "model_id", str, where)
+        if model_id not in model_ids:
+            raise ArchiveError(f"{where}: unknown model {model_id!r}", field=f"{where}.model_id")
+        rep_rows.append(
+            (rid, sid, model_id, _json(context), rel, r["sha256"],
+             float(_require(r, "created", (int, float), where)))
+        )  # fmt: skip
+    for i, r in enumerate(manifest.get("optimization_runs", [])):
+        where = f"optimization_runs[{i}]"
+        rid = check_id(_require(r, "id", str, where), f"{where}.id")
+        run_rows.append(
+            (rid, sid, r.get("model_id"), _json(_require(r, "config", dict, where)),
+             _json(_require(r, "result", dict, where)),
+             float(_require(r, "created", (int, float), where)))
+        )  # fmt: skip
+    unlisted = set(members) - referenced - {"manifest.json"}
+    if unlisted:
+        raise ArchiveError(f"members not in the manifest: {sorted(unlisted)[:5]}")
+
+    base = store.session_dir(sid)
+    try:
+        for rel, blob in files.items():
+            write_atomic(base / rel, blob)
+        now = time.time()
+        with store._tx() as c:
+            c.execute(
+                "INSERT INTO sessions VALUES (?,?,?,?,?,?,?,?)",
+                (sid, name, robot, _json(frames), _json(schema.to_list()),
+                 description if isinstance(description, str) else "",
+                 float(s.get("created", now)), float(s.get("updated", now))),
+            )  # fmt: skip
+            c.executemany(
+                "INSERT INTO demonstrations (id, session_id, label, context, n_samples, "
+                "duration, file, sha256, created, source) VALUES (?,?,?,?,?,?,?,?,?,?)",
+                demo_rows,
+            )
+            c.executemany("INSERT INTO models VALUES (?,?,?,?,?,?,?,?,?)", model_rows)
+            c.executemany("INSERT INTO reproductions VALUES (?,?,?,?,?,?,?)", rep_rows)
+            c.executemany("INSERT INTO optimization_runs VALUES (?,?,?,?,?,?)", run_rows)
+    except BaseException:
+        shutil.rmtree(base, ignore_errors=True)
+        raise
+    return store.get_session(sid)
+
+
+def export_to_file(store: SessionStore, session_id: str, path: Path) -> Path:
+    """Write the archive of a session to ``path`` (atomically)."""
+    write_atomic(Path(path), export_session(store, session_id))
+    return Path(path)

@@ -1,0 +1,38 @@
+"""Errors of the session store; the server maps them to HTTP status codes."""
+
+from __future__ import annotations
+
+
+class StoreError(Exception):
+    """Base of every error raised by :mod:`sessions`."""
+
+
+class NotFound(StoreError, KeyError):
+    """An id that names no stored object (HTTP 404)."""
+
+    def __str__(self) -> str:  # KeyError would quote the message
+        return str(self.args[0]) if self.args else "not found"
+
+
+class InvalidInput(StoreError, ValueError):
+    """Input that fails validation; the message names the bad field (HTTP 422)."""
+
+    def __init__(self, field: str, reason: str):
+        super().__init__(f"{field}: {reason}")
+        self.field = field
+        self.reason = reason
+
+
+class Conflict(StoreError):
+    """A change that clashes with what is stored, e.g. an id already taken (HTTP 409)."""
+
+
+class ArchiveError(InvalidInput):
+    """A session archive that fails the import checks (HTTP 422)."""
+
+    def __init__(self, reason: str, field: str = "archive"):
+        super().__init__(field, reason)
+
+
+class TooLarge(InvalidInput):
+    """An upload or archive over the size limits (HTTP 413)."""

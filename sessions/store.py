@@ -1,0 +1,818 @@
+"""The session store: SQLite (WAL) metadata plus one file per time series or model.
+
+Layout of a data directory::
+
+    <data_dir>/studio.sqlite                     metadata (sessions, demonstrations, …)
+    <data_dir>/sessions/<sid>/demos/<id>.parquet one demonstration (see demofile)
+    <data_dir>/sessions/<sid>/models/<id>.<ext>  one fitted model (bytes of its format)
+    <data_dir>/sessions/<sid>/reproductions/<id>.json
+    <data_dir>/sessions/<sid>/jobs/<id>.rrd      the rerun recording of a job
+
+Every change is one transaction. A file is written first (temporary file, fsync,
+rename) and its row inserted after, so a crash leaves at worst an unreferenced file,
+which :meth:`SessionStore.open` removes; a deleted row's file goes after the commit.
+Jobs found queued or running when a store opens belong to a process that died:
+they are marked failed.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import itertools
+import json
+import shutil
+import sqlite3
+import threading
+import time
+import uuid
+from collections.abc import Iterator
+from contextlib import contextmanager
+from dataclasses import asdict, dataclass
+from pathlib import Path
+
+from .context import ContextSchema
+from .demofile import DemoArrays, read_parquet, write_atomic
+from .errors import Conflict, InvalidInput, NotFound
+from .migrations import SCHEMA_VERSION, migrate
+
+JOB_STATES = ("queued", "running", "succeeded", "failed", "cancelled")
+JOB_FINAL = ("succeeded", "failed", "cancelled")
+DEMO_SOURCES = ("recorded", "uploaded", "scripted", "imported")
+MODEL_EXTENSIONS = ("npz", "json")
+_ID_CHARS = set("0123456789abcdef")
+
+
+def new_id() -> str:
+    """Return a fresh 12-hex-digit id."""
+    return uuid.uuid4().hex[:12]
+
+
+def check_id(value: str, field: str = "id") -> str:
+    """Return ``value`` if it is a valid id (12 lowercase hex digits)."""
+    if not isinstance(value, str) or len(value) != 12 or not set(value) <= _ID_CHARS:
+        raise InvalidInput(field, f"invalid id {value!r}")
+    return value
+
+
+def frame_pairs(task_frames: list[str]) -> tuple[tuple[str, str], ...]:
+    """Return the unordered pairs of task frames in the order demonstrations store them."""
+    return tuple(itertools.combinations(task_frames, 2))
+
+
+def sha256(data: bytes) -> str:
+    """Return the hex SHA-256 of ``data``."""
+    return hashlib.sha256(data).hexdigest()
+
+
+@dataclass(frozen=True)
+class SessionInfo:
+    """A session's metadata."""
+
+    id: str
+    name: str
+    robot: str
+    task_frames: list[str]
+    context_schema: list[dict]
+    description: str
+    created: float
+    updated: float
+
+    @property
+    def schema(self) -> ContextSchema:
+        """The context schema as an object."""
+        return ContextSchema.from_list(self.context_schema)
+
+    @property
+    def pairs(self) -> tuple[tuple[str, str], ...]:
+        """Frame pairs of the demonstrations."""
+        return frame_pairs(self.task_frames)
+
+    def to_dict(self) -> dict:
+        """Return the JSON form."""
+        return asdict(self)
+
+
+@dataclass(frozen=True)
+class DemoInfo:
+    """A demonstration's metadata (its arrays are in the Parquet file)."""
+
+    id: str
+    session_id: str
+    label: str
+    context: dict
+    n_samples: int
+    duration: float
+    source: str
+    file: str
+    sha256: str
+    created: float
+
+    def to_dict(self) -> dict:
+        """Return the JSON form."""
+        return asdict(self)
+
+
+@dataclass(frozen=True)
+class ModelInfo:
+    """A fitted model's metadata (its parameters are in the model file)."""
+
+    id: str
+    session_id: str
+    kind: str
+    hyperparameters: dict
+    metrics: dict
+    demonstrations: list[str]
+    file: str
+    sha256: str
+    created: float
+
+    def to_dict(self) -> dict:
+        """Return the JSON form."""
+        return asdict(self)
+
+
+@dataclass(frozen=True)
+class ReproductionInfo:
+    """A stored reproduction (predicted trajectory and priorities in its JSON file)."""
+
+    id: str
+    session_id: str
+    model_id: str
+    context: dict
+    file: str
+    sha256: str
+    created: float
+
+    def to_dict(self) -> dict:
+        """Return the JSON form."""
+        return asdict(self)
+
+
+@dataclass(frozen=True)
+class OptimizationRunInfo:
+    """A finished optimization run."""
+
+    id: str
+    session_id: str
+    model_id: str | None
+    config: dict
+    result: dict
+    created: float
+
+    def to_dict(self) -> dict:
+        """Return the JSON form."""
+        return asdict(self)
+
+
+@dataclass(frozen=True)
+class JobInfo:
+    """A background job."""
+
+    id: str
+    session_id: str | None
+    kind: str
+    state: str
+    progress: float
+    message: str
+    params: dict
+    result: dict | None
+    error: str | None
+    created: float
+    started: float | None
+    finished: float | None
+
+    def to_dict(self) -> dict:
+        """Return the JSON form."""
+        return asdict(self)
+
+
+def _json(value) -> str:
+    return json.dumps(value, sort_keys=True, allow_nan=False)
+
+
+class SessionStore:
+    """All sessions under one data directory; thread-safe (one lock, one connection).
+
+    Args:
+        data_dir: folder of the database and files; created when missing.
+
+    """
+
+    def __init__(self, data_dir: Path | str):
+        self.data_dir = Path(data_dir)
+        self.data_dir.mkdir(parents=True, exist_ok=True)
+        self._lock = threading.RLock()
+        self._conn = sqlite3.connect(
+            self.data_dir / "studio.sqlite", isolation_level=None, check_same_thread=False
+        )
+        self._conn.row_factory = sqlite3.Row
+        self._conn.execute("PRAGMA journal_mode=WAL")
+        self._conn.execute("PRAGMA synchronous=FULL")
+        self._conn.execute("PRAGMA foreign_keys=ON")
+        self.migrated_from = migrate(self._conn)
+        self.recovered_jobs = self._fail_interrupted_jobs()
+        self._sweep_unreferenced_files()
+
+    schema_version = SCHEMA_VERSION
+
+    def close(self) -> None:
+        """Close the database connection."""
+        with self._lock:
+            self._conn.close()
+
+    def __enter__(self) -> SessionStore:
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+    @contextmanager
+    def _tx(self) -> Iterator[sqlite3.Connection]:
+        with self._lock:
+            self._conn.execute("BEGIN IMMEDIATE")
+            try:
+                yield self._conn
+            except BaseException:
+                self._conn.execute("ROLLBACK")
+                raise
+            self._conn.execute("COMMIT")
+
+    def _rows(self, sql: str, args: tuple = ()) -> list[sqlite3.Row]:
+        with self._lock:
+            return self._conn.execute(sql, args).fetchall()
+
+    def session_dir(self, session_id: str) -> Path:
+        """Folder of a session's files."""
+        return self.data_dir / "sessions" / check_id(session_id, "session_id")
+
+    # -- recovery ----------------------------------------------------------------------
+    def _fail_interrupted_jobs(self) -> list[str]:
+        rows = self._rows("SELECT id FROM jobs WHERE state IN ('queued', 'running')")
+        ids = [r["id"] for r in rows]
+        if ids:
+            with self._tx() as c:
+                c.execute(
+                    "UPDATE jobs SET state='failed', error=?, finished=? "
+                    "WHERE state IN ('queued', 'running')",
+                    ("interrupted: the server stopped while the job ran", time.time()),
+                )
+        return ids
+
+    def _sweep_unreferenced_files(self) -> None:
+        root = self.data_dir / "sessions"
+        if not root.exists():
+            return
+        known = {r["id"] for r in self._rows("SELECT id FROM sessions")}
+        files = set()
+        for table in ("demonstrations", "models", "reproductions"):
+            files |= {(r[0], r[1]) for r in self._rows(f"SELECT session_id, file FROM {table}")}
+        for sdir in root.iterdir():
+            if sdir.name not in known:
+                shutil.rmtree(sdir, ignore_errors=True)
+                continue
+            for sub in ("demos", "models", "reproductions"):
+                for f in (sdir / sub).glob("*") if (sdir / sub).exists() else ():
+                    if (sdir.name, f"{sub}/{f.name}") not in files:
+                        f.unlink(missing_ok=True)
+
+    # -- sessions ----------------------------------------------------------------------
+    def create_session(
+        self,
+        name: str,
+        robot: str,
+        task_frames: list[str],
+        context_schema: list[dict] | ContextSchema,
+        description: str = "",
+        session_id: str | None = None,
+    ) -> SessionInfo:
+        """Create a session.
+
+        Args:
+            name: display name (1–200 characters).
+            robot: catalog robot name (checked by the caller against the catalog).
+            task_frames: at least two distinct task frames; demonstrations hold one
+                relative pose and twist per unordered pair of them.
+            context_schema: the context variables.
+            description: free text.
+            session_id: keep this id (import); a fresh one by default.
+
+        Raises:
+            InvalidInput: a bad field. Conflict: ``session_id`` already exists.
+
+        """
+        if not isinstance(name, str) or not 0 < len(name) <= 200:
+            raise InvalidInput("name", "needs 1 to 200 characters")
+        if not isinstance(robot, str) or not robot:
+            raise InvalidInput("robot", "missing")
+        if (
+            not isinstance(task_frames, list | tuple)
+            or len(task_frames) < 2
+            or len(set(task_frames)) != len(task_frames)
+            or not all(isinstance(f, str) and f for f in task_frames)
+        ):
+            raise InvalidInput("task_frames", "needs at least two distinct frame names")
+        if not isinstance(context_schema, ContextSchema):
+            context_schema = ContextSchema.from_list(context_schema)
+        if not isinstance(description, str) or len(description) > 10_000:
+            raise InvalidInput("description", "must be a string of at most 10000 characters")
+        sid = new_id() if session_id is None else check_id(session_id, "session_id")
+        now = time.time()
+        with self._tx() as c:
+            if c.execute("SELECT 1 FROM sessions WHERE id=?", (sid,)).fetchone():
+                raise Conflict(f"session {sid} already exists")
+            c.execute(
+                "INSERT INTO sessions VALUES (?,?,?,?,?,?,?,?)",
+                (sid, name, robot, _json(list(task_frames)), _json(context_schema.to_list()),
+                 description, now, now),
+            )  # fmt: skip
+        return self.get_session(sid)
+
+    def _session(self, row: sqlite3.Row) -> SessionInfo:
+        return SessionInfo(
+            id=row["id"],
+            name=row["name"],
+            robot=row["robot"],
+            task_frames=json.loads(row["task_frames"]),
+            context_schema=json.loads(row["context_schema"]),
+            description=row["description"],
+            created=row["created"],
+            updated=row["updated"],
+        )
+
+    def get_session(self, session_id: str) -> SessionInfo:
+        """Return one session. Raises :class:`NotFound`."""
+        check_id(session_id, "session_id")
+        rows = self._rows("SELECT * FROM sessions WHERE id=?", (session_id,))
+        if not rows:
+            raise NotFound(f"no session {session_id}")
+        return self._session(rows[0])
+
+    def list_sessions(self) -> list[SessionInfo]:
+        """Return every session, oldest first."""
+        return [self._session(r) for r in self._rows("SELECT * FROM sessions ORDER BY created")]
+
+    def update_session(
+        self,
+        session_id: str,
+        name: str | None = None,
+        description: str | None = None,
+        context_schema: list[dict] | None = None,
+    ) -> SessionInfo:
+        """Change name, description or context schema.
+
+        A new schema must accept the context of every stored demonstration.
+
+        Raises:
+            InvalidInput: bad field, or a demonstration whose context the new schema
+                rejects (named in the message).
+
+        """
+        current = self.get_session(session_id)
+        if name is not None and (not isinstance(name, str) or not 0 < len(name) <= 200):
+            raise InvalidInput("name", "needs 1 to 200 characters")
+        if description is not None and (
+            not isinstance(description, str) or len(description) > 10_000
+        ):
+            raise InvalidInput("description", "must be a string of at most 10000 characters")
+        schema_json = None
+        if context_schema is not None:
+            schema = ContextSchema.from_list(context_schema)
+            for d in self.list_demonstrations(session_id):
+                try:
+                    schema.validate(d.context)
+                except InvalidInput as exc:
+                    raise InvalidInput(
+                        "context_schema", f"rejects demonstration {d.id}: {exc}"
+                    ) from None
+            schema_json = _json(schema.to_list())
+        with self._tx() as c:
+            c.execute(
+                "UPDATE sessions SET name=?, description=?, context_schema=?, updated=? WHERE id=?",
+                (
+                    current.name if name is None else name,
+                    current.description if description is None else description,
+                    _json(current.context_schema) if schema_json is None else schema_json,
+                    time.time(),
+                    session_id,
+                ),
+            )
+        return self.get_session(session_id)
+
+    def _touch(self, c: sqlite3.Connection, session_id: str) -> None:
+        c.execute("UPDATE sessions SET updated=? WHERE id=?", (time.time(), session_id))
+
+    def delete_session(self, session_id: str) -> None:
+        """Delete a session with all its rows and files."""
+        self.get_session(session_id)
+        with self._tx() as c:
+            c.execute("DELETE FROM sessions WHERE id=?", (session_id,))
+        shutil.rmtree(self.session_dir(session_id), ignore_errors=True)
+
+    # -- demonstrations ----------------------------------------------------------------
+    def add_demonstration(
+        self,
+        session_id: str,
+        arrays: DemoArrays,
+        context: dict,
+        label: str = "",
+        source: str = "recorded",
+        demo_id: str | None = None,
+        created: float | None = None,
+    ) -> DemoInfo:
+        """Store one demonstration (Parquet file, then its row).
+
+        Raises:
+            InvalidInput: pairs that are not the session's frame pairs, a context the
+                schema rejects, a bad label or source.
+
+        """
+        session = self.get_session(session_id)
+        if not isinstance(arrays, DemoArrays):
+            raise InvalidInput("demonstration", "expected DemoArrays")
+        if arrays.pairs != session.pairs:
+            raise InvalidInput(
+                "pairs",
+                f"expected {['~'.join(p) for p in session.pairs]}, "
+                f"got {['~'.join(p) for p in arrays.pairs]}",
+            )
+        context = session.schema.validate(context)
+        label = _check_label(label)
+        if source not in DEMO_SOURCES:
+            raise InvalidInput("source", f"must be one of {DEMO_SOURCES}")
+        did = new_id() if demo_id is None else check_id(demo_id, "demo_id")
+        data = arrays.to_parquet_bytes()
+        rel = f"demos/{did}.parquet"
+        path = self.session_dir(session_id) / rel
+        if path.exists():
+            raise Conflict(f"demonstration {did} already exists")
+        write_atomic(path, data)
+        try:
+            with self._tx() as c:
+                c.execute(
+                    "INSERT INTO demonstrations (id, session_id, label, context, n_samples, "
+                    "duration, file, sha256, created, source) VALUES (?,?,?,?,?,?,?,?,?,?)",
+                    (did, session_id, label, _json(context), arrays.n_samples, arrays.duration,
+                     rel, sha256(data), time.time() if created is None else created, source),
+                )  # fmt: skip
+                self._touch(c, session_id)
+        except BaseException:
+            path.unlink(missing_ok=True)
+            raise
+        return self.get_demonstration(session_id, did)
+
+    def _demo(self, row: sqlite3.Row) -> DemoInfo:
+        return DemoInfo(
+            id=row["id"],
+            session_id=row["session_id"],
+            label=row["label"],
+            context=json.loads(row["context"]),
+            n_samples=row["n_samples"],
+            duration=row["duration"],
+            source=row["source"],
+            file=row["file"],
+            sha256=row["sha256"],
+            created=row["created"],
+        )
+
+    def list_demonstrations(self, session_id: str) -> list[DemoInfo]:
+        """Return a session's demonstrations, oldest first."""
+        self.get_session(session_id)
+        rows = self._rows(
+            "SELECT * FROM demonstrations WHERE session_id=? ORDER BY created, id", (session_id,)
+        )
+        return [self._demo(r) for r in rows]
+
+    def get_demonstration(self, session_id: str, demo_id: str) -> DemoInfo:
+        """Return one demonstration's metadata. Raises :class:`NotFound`."""
+        check_id(demo_id, "demo_id")
+        rows = self._rows(
+            "SELECT * FROM demonstrations WHERE session_id=? AND id=?", (session_id, demo_id)
+        )
+        if not rows:
+            raise NotFound(f"no demonstration {demo_id} in session {session_id}")
+        return self._demo(rows[0])
+
+    def load_demonstration(self, session_id: str, demo_id: str) -> DemoArrays:
+        """Return one demonstration's arrays."""
+        info = self.get_demonstration(session_id, demo_id)
+        return read_parquet(self.session_dir(session_id) / info.file)
+
+    def demonstration_bytes(self, session_id: str, demo_id: str) -> bytes:
+        """Return the Parquet file of one demonstration."""
+        info = self.get_demonstration(session_id, demo_id)
+        return (self.session_dir(session_id) / info.file).read_bytes()
+
+    def relabel_demonstration(
+        self, session_id: str, demo_id: str, label: str | None = None, context: dict | None = None
+    ) -> DemoInfo:
+        """Change a demonstration's label and/or context."""
+        info = self.get_demonstration(session_id, demo_id)
+        new_label = info.label if label is None else _check_label(label)
+        new_context = info.context
+        if context is not None:
+            new_context = self.get_session(session_id).schema.validate(context)
+        with self._tx() as c:
+            c.execute(
+                "UPDATE demonstrations SET label=?, context=? WHERE session_id=? AND id=?",
+                (new_label, _json(new_context), session_id, demo_id),
+            )
+            self._touch(c, session_id)
+        return self.get_demonstration(session_id, demo_id)
+
+    def delete_demonstration(self, session_id: str, demo_id: str) -> None:
+        """Delete a demonstration (row, then file)."""
+        info = self.get_demonstration(session_id, demo_id)
+        with self._tx() as c:
+            c.execute(
+                "DELETE FROM demonstrations WHERE session_id=? AND id=?", (session_id, demo_id)
+            )
+            self._touch(c, session_id)
+        (self.session_dir(session_id) / info.file).unlink(missing_ok=True)
+
+    # -- models ------------------------------------------------------------------------
+    def add_model(
+        self,
+        session_id: str,
+        kind: str,
+        data: bytes,
+        ext: str = "npz",
+        hyperparameters: dict | None = None,
+        metrics: dict | None = None,
+        demonstrations: list[str] | None = None,
+        model_id: str | None = None,
+        created: float | None = None,
+    ) -> ModelInfo:
+        """Store a fitted model's file and metadata.
+
+        Args:
+            session_id: the session.
+            kind: model class name (e.g. ``"GMRPolicy"``).
+            data: the model file's bytes in the learning package's format.
+            ext: file extension, one of ``MODEL_EXTENSIONS``.
+            hyperparameters: the constructor arguments it was fitted with.
+            metrics: scores (e.g. cross-validation MAE).
+            demonstrations: ids of the demonstrations it was fitted on.
+            model_id: keep this id (import); a fresh one by default.
+            created: creation time (s since the epoch); now by default.
+
+        """
+        self.get_session(session_id)
+        if not isinstance(kind, str) or not 0 < len(kind) <= 64:
+            raise InvalidInput("kind", "needs 1 to 64 characters")
+        if ext not in MODEL_EXTENSIONS:
+            raise InvalidInput("ext", f"must be one of {MODEL_EXTENSIONS}")
+        if not isinstance(data, bytes | bytearray) or not data:
+            raise InvalidInput("data", "empty model file")
+        mid = new_id() if model_id is None else check_id(model_id, "model_id")
+        rel = f"models/{mid}.{ext}"
+        path = self.session_dir(session_id) / rel
+        if path.exists():
+            raise Conflict(f"model {mid} already exists")
+        demos = list(demonstrations or [])
+        write_atomic(path, bytes(data))
+        try:
+            with self._tx() as c:
+                c.execute(
+                    "INSERT INTO models VALUES (?,?,?,?,?,?,?,?,?)",
+                    (mid, session_id, kind, _json(hyperparameters or {}), _json(metrics or {}),
+                     _json(demos), rel, sha256(bytes(data)),
+                     time.time() if created is None else created),
+                )  # fmt: skip
+                self._touch(c, session_id)
+        except BaseException:
+            path.unlink(missing_ok=True)
+            raise
+        return self.get_model(session_id, mid)
+
+    def _model(self, row: sqlite3.Row) -> ModelInfo:
+        return ModelInfo(
+            id=row["id"],
+            session_id=row["session_id"],
+            kind=row["kind"],
+            hyperparameters=json.loads(row["hyperparameters"]),
+            metrics=json.loads(row["metrics"]),
+            demonstrations=json.loads(row["demonstrations"]),
+            file=row["file"],
+            sha256=row["sha256"],
+            created=row["created"],
+        )
+
+    def list_models(self, session_id: str) -> list[ModelInfo]:
+        """Return a session's models, oldest first."""
+        self.get_session(session_id)
+        rows = self._rows(
+            "SELECT * FROM models WHERE session_id=? ORDER BY created, id", (session_id,)
+        )
+        return [self._model(r) for r in rows]
+
+    def get_model(self, session_id: str, model_id: str) -> ModelInfo:
+        """Return one model's metadata. Raises :class:`NotFound`."""
+        check_id(model_id, "model_id")
+        rows = self._rows(
+            "SELECT * FROM models WHERE session_id=? AND id=?", (session_id, model_id)
+        )
+        if not rows:
+            raise NotFound(f"no model {model_id} in session {session_id}")
+        return self._model(rows[0])
+
+    def model_bytes(self, session_id: str, model_id: str) -> bytes:
+        """Return a model's file."""
+        info = self.get_model(session_id, model_id)
+        return (self.session_dir(session_id) / info.file).read_bytes()
+
+    def delete_model(self, session_id: str, model_id: str) -> None:
+        """Delete a model (row, then file)."""
+        info = self.get_model(session_id, model_id)
+        with self._tx() as c:
+            c.execute("DELETE FROM models WHERE session_id=? AND id=?", (session_id, model_id))
+            self._touch(c, session_id)
+        (self.session_dir(session_id) / info.file).unlink(missing_ok=True)
+
+    # -- reproductions -----------------------------------------------------------------
+    def add_reproduction(
+        self,
+        session_id: str,
+        model_id: str,
+        context: dict,
+        result: dict,
+        reproduction_id: str | None = None,
+        created: float | None = None,
+    ) -> ReproductionInfo:
+        """Store a reproduction: the context and the predicted trajectory (JSON)."""
+        session = self.get_session(session_id)
+        self.get_model(session_id, model_id)
+        context = session.schema.validate(context)
+        try:
+            data = _json(result).encode()
+        except (TypeError, ValueError) as exc:
+            raise InvalidInput("result", f"not JSON-able without NaN ({exc})") from None
+        rid = new_id() if reproduction_id is None else check_id(reproduction_id)
+        rel = f"reproductions/{rid}.json"
+        path = self.session_dir(session_id) / rel
+        write_atomic(path, data)
+        try:
+            with self._tx() as c:
+                c.execute(
+                    "INSERT INTO reproductions VALUES (?,?,?,?,?,?,?)",
+                    (rid, session_id, model_id, _json(context), rel, sha256(data),
+                     time.time() if created is None else created),
+                )  # fmt: skip
+        except BaseException:
+            path.unlink(missing_ok=True)
+            raise
+        return self.get_reproduction(session_id, rid)
+
+    def get_reproduction(self, session_id: str, reproduction_id: str) -> ReproductionInfo:
+        """Return one reproduction's metadata."""
+        check_id(reproduction_id, "reproduction_id")
+        rows = self._rows(
+            "SELECT * FROM reproductions WHERE session_id=? AND id=?",
+            (session_id, reproduction_id),
+        )
+        if not rows:
+            raise NotFound(f"no reproduction {reproduction_id} in session {session_id}")
+        return self._reproduction(rows[0])
+
+    def _reproduction(self, r: sqlite3.Row) -> ReproductionInfo:
+        return ReproductionInfo(
+            id=r["id"], session_id=r["session_id"], model_id=r["model_id"],
+            context=json.loads(r["context"]), file=r["file"], sha256=r["sha256"],
+            created=r["created"],
+        )  # fmt: skip
+
+    def list_reproductions(self, session_id: str) -> list[ReproductionInfo]:
+        """Return a session's reproductions, oldest first."""
+        self.get_session(session_id)
+        rows = self._rows(
+            "SELECT * FROM reproductions WHERE session_id=? ORDER BY created, id", (session_id,)
+        )
+        return [self._reproduction(r) for r in rows]
+
+    def reproduction_result(self, session_id: str, reproduction_id: str) -> dict:
+        """Return the stored predicted trajectory of a reproduction."""
+        info = self.get_reproduction(session_id, reproduction_id)
+        return json.loads((self.session_dir(session_id) / info.file).read_text())
+
+    # -- optimization runs -------------------------------------------------------------
+    def add_optimization_run(
+        self,
+        session_id: str,
+        config: dict,
+        result: dict,
+        model_id: str | None = None,
+        run_id: str | None = None,
+        created: float | None = None,
+    ) -> OptimizationRunInfo:
+        """Store a finished optimization run (configuration and result as JSON)."""
+        self.get_session(session_id)
+        rid = new_id() if run_id is None else check_id(run_id)
+        with self._tx() as c:
+            c.execute(
+                "INSERT INTO optimization_runs VALUES (?,?,?,?,?,?)",
+                (rid, session_id, model_id, _json(config), _json(result),
+                 time.time() if created is None else created),
+            )  # fmt: skip
+        return self.list_optimization_runs(session_id, rid)[0]
+
+    def list_optimization_runs(
+        self, session_id: str, run_id: str | None = None
+    ) -> list[OptimizationRunInfo]:
+        """Return a session's optimization runs (or only ``run_id``)."""
+        self.get_session(session_id)
+        sql = "SELECT * FROM optimization_runs WHERE session_id=?"
+        args: tuple = (session_id,)
+        if run_id is not None:
+            sql, args = sql + " AND id=?", (session_id, run_id)
+        rows = self._rows(sql + " ORDER BY created, id", args)
+        return [
+            OptimizationRunInfo(
+                id=r["id"],
+                session_id=r["session_id"],
+                model_id=r["model_id"],
+                config=json.loads(r["config"]),
+                result=json.loads(r["result"]),
+                created=r["created"],
+            )  # fmt: skip
+            for r in rows
+        ]
+
+    # -- jobs --------------------------------------------------------------------------
+    def create_job(self, kind: str, params: dict, session_id: str | None = None) -> JobInfo:
+        """Create a queued job."""
+        if session_id is not None:
+            self.get_session(session_id)
+        jid = new_id()
+        with self._tx() as c:
+            c.execute(
+                "INSERT INTO jobs (id, session_id, kind, state, params, created) "
+                "VALUES (?,?,?,?,?,?)",
+                (jid, session_id, kind, "queued", _json(params), time.time()),
+            )
+        return self.get_job(jid)
+
+    def update_job(
+        self,
+        job_id: str,
+        state: str | None = None,
+        progress: float | None = None,
+        message: str | None = None,
+        result: dict | None = None,
+        error: str | None = None,
+    ) -> JobInfo:
+        """Change a job's state, progress (clipped to [0, 1]), message, result or error."""
+        job = self.get_job(job_id)
+        if state is not None and state not in JOB_STATES:
+            raise InvalidInput("state", f"must be one of {JOB_STATES}")
+        now = time.time()
+        new_state = job.state if state is None else state
+        started = job.started if not (state == "running" and job.started is None) else now
+        finished = now if state in JOB_FINAL else job.finished
+        prog = job.progress if progress is None else min(1.0, max(0.0, float(progress)))
+        with self._tx() as c:
+            c.execute(
+                "UPDATE jobs SET state=?, progress=?, message=?, result=?, error=?, started=?, "
+                "finished=? WHERE id=?",
+                (new_state, prog, job.message if message is None else message,
+                 _json(result) if result is not None else (
+                     None if job.result is None else _json(job.result)),
+                 job.error if error is None else error, started, finished, job_id),
+            )  # fmt: skip
+        return self.get_job(job_id)
+
+    def _job(self, r: sqlite3.Row) -> JobInfo:
+        return JobInfo(
+            id=r["id"], session_id=r["session_id"], kind=r["kind"], state=r["state"],
+            progress=r["progress"], message=r["message"], params=json.loads(r["params"]),
+            result=None if r["result"] is None else json.loads(r["result"]),
+            error=r["error"], created=r["created"], started=r["started"],
+            finished=r["finished"],
+        )  # fmt: skip
+
+    def get_job(self, job_id: str) -> JobInfo:
+        """Return one job. Raises :class:`NotFound`."""
+        check_id(job_id, "job_id")
+        rows = self._rows("SELECT * FROM jobs WHERE id=?", (job_id,))
+        if not rows:
+            raise NotFound(f"no job {job_id}")
+        return self._job(rows[0])
+
+    def list_jobs(self, session_id: str | None = None) -> list[JobInfo]:
+        """Return jobs (of one session, or all), newest first."""
+        if session_id is None:
+            rows = self._rows("SELECT * FROM jobs ORDER BY created DESC, id")
+        else:
+            rows = self._rows(
+                "SELECT * FROM jobs WHERE session_id=? ORDER BY created DESC, id", (session_id,)
+            )
+        return [self._job(r) for r in rows]
+
+    def job_recording_path(self, job: JobInfo) -> Path:
+        """Where a job's rerun recording (``.rrd``) is kept."""
+        base = self.session_dir(job.session_id) if job.session_id else self.data_dir / "jobs"
+        return base / "jobs" / f"{job.id}.rrd"
+
+
+def _check_label(label: str) -> str:
+    if not isinstance(label, str) or len(label) > 200:
+        raise InvalidInput("label", "must be a string of at most 200 characters")
+    return label

@@ -1,0 +1,140 @@
+import io
+import json
+import zipfile
+
+import numpy as np
+import pytest
+from conftest import make_arrays
+
+from sessions import (
+    ArchiveError,
+    Conflict,
+    Limits,
+    SessionStore,
+    TooLarge,
+    export_session,
+    import_session,
+)
+
+
+def _fill(store, session):
+    demos = []
+    for i, (w, d) in enumerate([(0.3, "clockwise"), (0.5, "anticlockwise")]):
+        demos.append(store.add_demonstration(session.id, make_arrays(seed=i),
+                                             {"width": w, "direction": d}, f"d{i}"))  # fmt: skip
+    buf = io.BytesIO()
+    np.savez(buf, means=np.arange(6.0).reshape(2, 3))
+    model = store.add_model(session.id, "GMRPolicy", buf.getvalue(), hyperparameters={"k": 5},
+                            demonstrations=[d.id for d in demos])  # fmt: skip
+    store.add_reproduction(session.id, model.id, {"width": 0.4, "direction": "clockwise"},
+                           {"x": [[1.0, 2.0]]})  # fmt: skip
+    store.add_optimization_run(session.id, {"algo": "cma"}, {"best": 0.1}, model.id)
+    return demos, model
+
+
+def _snapshot(store, sid):
+    """Everything that defines a session, read back through the store."""
+    return {
+        "session": store.get_session(sid).to_dict(),
+        "demos": [d.to_dict() for d in store.list_demonstrations(sid)],
+        "arrays": [
+            store.load_demonstration(sid, d.id).to_json() for d in store.list_demonstrations(sid)
+        ],  # fmt: skip
+        "models": [(m.to_dict(), store.model_bytes(sid, m.id)) for m in store.list_models(sid)],
+        "reps": [
+            (r.to_dict(), store.reproduction_result(sid, r.id))
+            for r in store.list_reproductions(sid)
+        ],  # fmt: skip
+        "runs": [r.to_dict() for r in store.list_optimization_runs(sid)],
+    }
+
+
+def test_export_delete_import_is_identical(store, session):
+    _fill(store, session)
+    before = _snapshot(store, session.id)
+    archive = export_session(store, session.id)
+    store.delete_session(session.id)
+    assert store.list_sessions() == []
+    imported = import_session(store, archive, known_robots=lambda r: r == "dual_panda")
+    assert imported.id == session.id
+    assert _snapshot(store, session.id) == before
+    with pytest.raises(Conflict):
+        import_session(store, archive)
+    copy = import_session(store, archive, session_id="abcdefabcdef")
+    assert len(store.list_demonstrations(copy.id)) == 2
+
+
+def _tampered(archive: bytes, edit) -> bytes:
+    src = zipfile.ZipFile(io.BytesIO(archive))
+    files = {i.filename: src.read(i) for i in src.infolist()}
+    manifest = json.loads(files["manifest.json"])
+    extra = edit(manifest, files) or {}
+    files["manifest.json"] = json.dumps(manifest).encode()
+    files.update(extra)
+    out = io.BytesIO()
+    with zipfile.ZipFile(out, "w") as zf:
+        for name, blob in files.items():
+            zf.writestr(name, blob)
+    return out.getvalue()
+
+
+def _names(store):
+    return sorted(str(p.relative_to(store.data_dir)) for p in store.data_dir.rglob("*")
+                  if p.is_file() and not p.name.startswith("studio.sqlite"))  # fmt: skip
+
+
+def test_import_rejects_bad_archives_and_writes_nothing(store, session):
+    demos, model = _fill(store, session)
+    archive = export_session(store, session.id)
+    store.delete_session(session.id)
+    files_before = _names(store)
+
+    def flip_demo(m, f):
+        name = m["demonstrations"][0]["file"]
+        blob = bytearray(f[name])
+        blob[len(blob) // 2] ^= 0xFF
+        return {name: bytes(blob)}
+
+    def break_model(m, f):
+        import hashlib
+
+        bad = b"\x93NUMPY pickled?"
+        m["models"][0]["sha256"] = hashlib.sha256(bad).hexdigest()
+        return {m["models"][0]["file"]: bad}
+
+    cases = {
+        "traversal": lambda m, f: {"../evil.txt": b"x"},
+        "absolute": lambda m, f: {"/etc/evil": b"x"},
+        "unlisted": lambda m, f: {"demos/ffffffffffff.parquet": b"x"},
+        "sha": flip_demo,
+        "schema": lambda m, f: m.update(schema_version=99),
+        "format": lambda m, f: m.update(format="zip"),
+        "context": lambda m, f: m["demonstrations"][1]["context"].update(width=7.0),
+        "id": lambda m, f: m["demonstrations"][0].update(id="../../x"),
+        "model": break_model,
+        "robot": lambda m, f: m["session"].update(robot="r2d2"),
+    }
+    for case, edit in cases.items():
+        with pytest.raises(ArchiveError) as info:
+            import_session(store, _tampered(archive, edit), known_robots=lambda r: r != "r2d2")
+        assert info.value.reason, case
+        assert store.list_sessions() == [], case
+        assert _names(store) == files_before, case
+    with pytest.raises(ArchiveError, match="not a zip"):
+        import_session(store, b"hello")
+    with pytest.raises(ArchiveError, match="not a zip"):
+        import_session(store, archive[: len(archive) // 2])
+    with pytest.raises(TooLarge):
+        import_session(store, archive, limits=Limits(archive=1000))
+    with pytest.raises(TooLarge):
+        import_session(store, archive, limits=Limits(member=100))
+    assert store.list_sessions() == []
+
+
+def test_zip_bomb_ratio_rejected(tmp_path):
+    with SessionStore(tmp_path / "s") as store:
+        out = io.BytesIO()
+        with zipfile.ZipFile(out, "w", compression=zipfile.ZIP_DEFLATED) as zf:
+            zf.writestr("manifest.json", b" " * 10_000_000)
+        with pytest.raises(TooLarge, match="compresses"):
+            import_session(store, out.getvalue())
