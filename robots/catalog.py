@@ -159,7 +159,9 @@ def _mesh_loader():
 
 def names() -> list[str]:
     """Return the names of the robots in the catalog."""
-    return sorted(_DEFS)
+    from . import hybrid  # closed-loop robots modelled by the project (robots/hybrid)
+
+    return sorted([*_DEFS, *hybrid.names()])
 
 
 def load(name: str, cache_dir: str | Path | None = None) -> Robot:
@@ -174,6 +176,10 @@ def load(name: str, cache_dir: str | Path | None = None) -> Robot:
         KeyError: unknown robot name; the message lists the known ones.
     """
     if name not in _DEFS:
+        from . import hybrid
+
+        if name in hybrid.names():
+            return hybrid.load(name)
         raise KeyError(f"unknown robot {name!r}; known robots: {', '.join(names())}")
     d = _DEFS[name]
     cache = Path(cache_dir) if cache_dir is not None else None
