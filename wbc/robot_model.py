@@ -1,0 +1,319 @@
+"""Robot model over pinocchio: kinematics (and, on demand, dynamics) once per cycle.
+
+The model is updated once per control cycle with :meth:`RobotModel.update`; every
+task then reads poses, relative Jacobians and the like from the same computation
+(thesis 6.2.1, "Robot Model"). Frames are task-frame names of the catalog robot
+(``"hand"``, ``"left_hand"``, ``"world"``) or raw pinocchio frame names.
+
+Conventions (also those of the tasks and scenes):
+
+* A *relative* quantity of the pair ``(root, tip)`` describes the motion of ``tip``
+  as seen from ``root`` (the virtual kinematic chain of fig. 4.2): the pose
+  ``root_M_tip`` and the twist ``v = (d/dt p, ω)`` of the tip relative to the root
+  body, where the linear part is the velocity of the tip origin relative to the
+  point of the root body that coincides with it.
+* A twist or Jacobian "expressed in ``ref_frame``" has both 3-vectors in the
+  coordinates of ``ref_frame`` (rotation only; the reference point stays the tip
+  origin). With ``ref_frame == root`` the linear part is ``d/dt root_p_tip`` and
+  ``d/dt root_R_tip = [ω]× root_R_tip``.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pinocchio as pin
+
+from robots import Robot
+
+__all__ = ["RobotModel"]
+
+_LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
+
+
+def _skew_into(r: np.ndarray, out: np.ndarray) -> np.ndarray:
+    out[0, 1], out[0, 2] = -r[2], r[1]
+    out[1, 0], out[1, 2] = r[2], -r[0]
+    out[2, 0], out[2, 1] = -r[1], r[0]
+    return out
+
+
+class RobotModel:
+    """Kinematics and dynamics of a catalog robot, computed once per control cycle.
+
+    Args:
+        robot: a robot of the catalog (``robots.load(name)``).
+
+    Attributes:
+        robot: the catalog robot.
+        model: its pinocchio model.
+        data: pinocchio data of the kinematics computed by :meth:`update`.
+        nq: configuration size.
+        nv: number of dofs (size of q̇ and of every Jacobian's rows).
+        q: configuration of the last update (pinocchio convention).
+        qd: velocity of the last update.
+    """
+
+    def __init__(self, robot: Robot):
+        self.robot = robot
+        self.model = robot.model
+        self.data = self.model.createData()
+        # Dynamics live in their own data: crba/rnea overwrite kinematic buffers.
+        self._dyn_data = self.model.createData()
+        self.nq = self.model.nq
+        self.nv = self.model.nv
+        self.q = robot.q0.copy()
+        self.qd = np.zeros(self.nv)
+        self._ids: dict[str, int] = {}
+        self._cycle = 0
+        self._jac: dict[int, tuple[int, np.ndarray]] = {}
+        self._acc_cycle = -1
+        self._dyn: dict[str, tuple[int, object]] = {}
+        self._zero_a = np.zeros(self.nv)
+        self._skew = np.zeros((3, 3))
+        self._tmp = np.zeros((3, self.nv))
+        self.update(self.q, self.qd)
+
+    # -- names ---------------------------------------------------------------------
+    def frame_index(self, frame: str) -> int:
+        """Pinocchio frame id of a task frame or pinocchio frame name.
+
+        Raises:
+            KeyError: unknown frame; the message names it and lists the task frames.
+        """
+        fid = self._ids.get(frame)
+        if fid is None:
+            if not isinstance(frame, str):
+                raise KeyError(f"frame must be a frame name, got {frame!r}")
+            fid = self.robot.frame_id(frame)
+            self._ids[frame] = fid
+        return fid
+
+    def joint_v_indices(self, joints: list[str] | tuple[str, ...]) -> np.ndarray:
+        """Dof indices (columns of q̇) of one-dof joints given by name.
+
+        Raises:
+            KeyError: a name is not a joint of the model, or the joint has more than one dof.
+        """
+        out = []
+        for name in joints:
+            if not isinstance(name, str) or not self.model.existJointName(name):
+                raise KeyError(
+                    f"joint {name!r} is not a joint of robot {self.robot.name!r}; "
+                    f"actuated joints: {', '.join(self.robot.actuated_joints)}"
+                )
+            joint = self.model.joints[self.model.getJointId(name)]
+            if joint.nv != 1:
+                raise KeyError(f"joint {name!r} has {joint.nv} dofs; joint tasks take 1-dof joints")
+            out.append(joint.idx_v)
+        return np.array(out, dtype=int)
+
+    def joint_q_indices(self, joints: list[str] | tuple[str, ...]) -> np.ndarray:
+        """Configuration indices of one-dof joints given by name (see :meth:`joint_v_indices`)."""
+        self.joint_v_indices(joints)
+        return np.array([self.model.joints[self.model.getJointId(j)].idx_q for j in joints])
+
+    # -- per-cycle update ------------------------------------------------------------
+    def update(self, q: np.ndarray, qd: np.ndarray | None = None) -> None:
+        """Compute joint placements, frame placements and joint Jacobians for ``q``.
+
+        Call once per control cycle; everything else reads from this computation.
+
+        Args:
+            q: configuration (pinocchio convention, size ``nq``).
+            qd: velocity (size ``nv``); zero when omitted.
+
+        Raises:
+            ValueError: wrong size or non-finite values, naming ``q`` or ``qd``.
+        """
+        q = np.asarray(q, dtype=float)
+        if q.shape != (self.nq,) or not np.isfinite(q).all():
+            raise ValueError(f"q must be a finite vector of size {self.nq}, got shape {q.shape}")
+        self.q[:] = q
+        if qd is None:
+            self.qd[:] = 0.0
+        else:
+            qd = np.asarray(qd, dtype=float)
+            if qd.shape != (self.nv,) or not np.isfinite(qd).all():
+                raise ValueError(
+                    f"qd must be a finite vector of size {self.nv}, got shape {qd.shape}"
+                )
+            self.qd[:] = qd
+        pin.computeJointJacobians(self.model, self.data, self.q)
+        pin.updateFramePlacements(self.model, self.data)
+        self._cycle += 1
+
+    # -- poses -----------------------------------------------------------------------
+    def frame_pose(self, frame: str) -> pin.SE3:
+        """World pose of ``frame`` (a copy)."""
+        return pin.SE3(self.data.oMf[self.frame_index(frame)])
+
+    def relative_pose(self, root: str, tip: str) -> pin.SE3:
+        """Pose ``root_M_tip`` of ``tip`` in the coordinates of ``root``."""
+        oMf = self.data.oMf
+        rid, tid = self.frame_index(root), self.frame_index(tip)
+        if rid == 0:
+            return pin.SE3(oMf[tid])
+        return oMf[rid].actInv(oMf[tid])
+
+    def rotation(self, frame: str) -> np.ndarray:
+        """World rotation of ``frame`` (3×3, a view valid until the next update)."""
+        return self.data.oMf[self.frame_index(frame)].rotation
+
+    # -- Jacobians -------------------------------------------------------------------
+    def frame_jacobian(self, frame: str) -> np.ndarray:
+        """Jacobian of ``frame`` at its origin, world-aligned axes (6×nv, cached per cycle).
+
+        The returned array is shared: do not modify it.
+        """
+        return self._frame_jacobian(self.frame_index(frame))
+
+    def _frame_jacobian(self, fid: int) -> np.ndarray:
+        entry = self._jac.get(fid)
+        if entry is not None and entry[0] == self._cycle:
+            return entry[1]
+        J = pin.getFrameJacobian(self.model, self.data, fid, _LWA)
+        self._jac[fid] = (self._cycle, J)
+        return J
+
+    def relative_jacobian(
+        self, root: str, tip: str, ref_frame: str | None = None, out: np.ndarray | None = None
+    ) -> np.ndarray:
+        """Jacobian of the twist of ``tip`` relative to ``root``, expressed in ``ref_frame``.
+
+        ``J = R_ref^T [J_tip − X(r) J_root]`` with both frame Jacobians world-aligned,
+        ``X(r)`` shifting the root Jacobian to the tip origin (``r = p_tip − p_root``)
+        so that ``J q̇`` is the relative twist of the module docstring (fig. 4.2).
+
+        Args:
+            root: root frame of the virtual chain.
+            tip: tip frame of the virtual chain.
+            ref_frame: frame whose axes express the result; default ``root``.
+            out: optional 6×nv array to write into.
+
+        Returns:
+            The 6×nv relative Jacobian (``out`` when given).
+        """
+        rid, tid = self.frame_index(root), self.frame_index(tip)
+        fid = rid if ref_frame is None else self.frame_index(ref_frame)
+        return self._relative_jacobian(rid, tid, fid, out)
+
+    def _relative_jacobian(
+        self, rid: int, tid: int, fid: int, out: np.ndarray | None = None
+    ) -> np.ndarray:
+        if out is None:
+            out = np.empty((6, self.nv))
+        Jt = self._frame_jacobian(tid)
+        if rid == 0:
+            if fid == 0:
+                out[:] = Jt
+                return out
+            np.copyto(out, Jt)
+        else:
+            Jr = self._frame_jacobian(rid)
+            oMf = self.data.oMf
+            r = oMf[tid].translation - oMf[rid].translation
+            np.subtract(Jt, Jr, out=out)
+            # linear: v_t − v_r − ω_r × r = (J_t − J_r)_lin + [r]× J_r,ang
+            np.matmul(_skew_into(r, self._skew), Jr[3:], out=self._tmp)
+            out[:3] += self._tmp
+        if fid != 0:
+            Rt = self.data.oMf[fid].rotation.T
+            np.matmul(Rt, out[:3], out=self._tmp)
+            out[:3] = self._tmp
+            np.matmul(Rt, out[3:], out=self._tmp)
+            out[3:] = self._tmp
+        return out
+
+    def relative_twist(self, root: str, tip: str, ref_frame: str | None = None) -> np.ndarray:
+        """Twist ``(v, ω)`` of ``tip`` relative to ``root`` in ``ref_frame`` (m/s, rad/s)."""
+        return self.relative_jacobian(root, tip, ref_frame) @ self.qd
+
+    def manipulability(self, root: str, tip: str, ref_frame: str | None = None) -> float:
+        """Yoshikawa manipulability ``sqrt(det(J Jᵀ))`` of the relative chain (A.7)."""
+        J = self.relative_jacobian(root, tip, ref_frame)
+        return float(np.sqrt(max(np.linalg.det(J @ J.T), 0.0)))
+
+    def jdot_qdot(self, root: str, tip: str, ref_frame: str | None = None) -> np.ndarray:
+        """Drift ``J̇ q̇`` of the relative twist expressed in ``ref_frame`` (A.5).
+
+        It is ``d/dt (J q̇)`` at ``q̈ = 0``, including the rotation of a moving
+        ``ref_frame``. Computes second-order kinematics once per cycle on first use.
+        """
+        rid, tid = self.frame_index(root), self.frame_index(tip)
+        fid = rid if ref_frame is None else self.frame_index(ref_frame)
+        return self._jdot_qdot(rid, tid, fid)
+
+    def _jdot_qdot(self, rid: int, tid: int, fid: int) -> np.ndarray:
+        model, data = self.model, self.data
+        if self._acc_cycle != self._cycle:
+            pin.forwardKinematics(model, data, self.q, self.qd, self._zero_a)
+            self._acc_cycle = self._cycle
+
+        def point(fid_: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+            v = pin.getFrameVelocity(model, data, fid_, _LWA)
+            a = pin.getFrameClassicalAcceleration(model, data, fid_, _LWA)
+            return v.linear, v.angular, a.linear, a.angular
+
+        vt, wt, at, alt = point(tid)
+        if rid == 0:
+            lin_v, ang_v, lin_a, ang_a = vt, wt, at, alt
+        else:
+            vr, wr, ar, alr = point(rid)
+            oMf = data.oMf
+            r = oMf[tid].translation - oMf[rid].translation
+            rd = vt - vr
+            lin_v = rd - np.cross(wr, r)
+            ang_v = wt - wr
+            lin_a = at - ar - np.cross(alr, r) - np.cross(wr, rd)
+            ang_a = alt - alr
+        if fid == 0:
+            return np.concatenate([lin_a, ang_a])
+        R = data.oMf[fid].rotation
+        w_ref = pin.getFrameVelocity(model, data, fid, _LWA).angular
+        # d/dt (Rᵀ x) = Rᵀ (ẋ − ω_ref × x)
+        return np.concatenate(
+            [R.T @ (lin_a - np.cross(w_ref, lin_v)), R.T @ (ang_a - np.cross(w_ref, ang_v))]
+        )
+
+    # -- dynamics (computed on first use per cycle) -------------------------------------
+    def _cached(self, key: str, compute):
+        entry = self._dyn.get(key)
+        if entry is not None and entry[0] == self._cycle:
+            return entry[1]
+        value = compute()
+        self._dyn[key] = (self._cycle, value)
+        return value
+
+    def mass_matrix(self) -> np.ndarray:
+        """Joint-space inertia matrix H(q) (nv×nv, symmetric, includes armature) (B.1)."""
+
+        def compute():
+            M = pin.crba(self.model, self._dyn_data, self.q)
+            M = np.triu(M) + np.triu(M, 1).T
+            return M
+
+        return self._cached("H", compute)
+
+    def bias_forces(self) -> np.ndarray:
+        """Coriolis, centrifugal and gravity forces h(q, q̇) (nv) (B.1)."""
+        return self._cached(
+            "h", lambda: pin.nonLinearEffects(self.model, self._dyn_data, self.q, self.qd).copy()
+        )
+
+    def gravity(self) -> np.ndarray:
+        """Generalized gravity forces g(q) (nv)."""
+        return self._cached(
+            "g", lambda: pin.computeGeneralizedGravity(self.model, self._dyn_data, self.q).copy()
+        )
+
+    def com(self) -> np.ndarray:
+        """Centre of mass in world coordinates (m)."""
+        return self._cached(
+            "com", lambda: pin.centerOfMass(self.model, self._dyn_data, self.q).copy()
+        )
+
+    def com_jacobian(self) -> np.ndarray:
+        """Jacobian of the centre of mass, world coordinates (3×nv)."""
+        return self._cached(
+            "Jcom", lambda: pin.jacobianCenterOfMass(self.model, self._dyn_data, self.q).copy()
+        )

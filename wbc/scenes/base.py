@@ -1,0 +1,154 @@
+"""Scene interface: turns tasks and the robot model into a :class:`~wbc.problem.Problem`.
+
+A scene (thesis 6.2.1, "Scene") owns the task configurations of one controller,
+groups them into strict priority levels (equal ``priority`` values share a
+level, 0 first) and, every cycle, fills the problem from the current robot model,
+task references, weights and activations. Buffers are allocated once in the
+constructor; :meth:`Scene.build_problem` only writes into them.
+
+Subclasses choose the decision variables (:meth:`Scene._variables`), the right
+hand side of the task rows (:meth:`Scene._task_rhs`, e.g. ``v̇_d − J̇ q̇`` on
+acceleration level) and the hard constraints (:meth:`Scene._build_constraints`).
+"""
+
+from __future__ import annotations
+
+from abc import ABC, abstractmethod
+from collections.abc import Sequence
+from typing import ClassVar
+
+import numpy as np
+
+from ..problem import Level, Problem
+from ..robot_model import RobotModel
+from ..tasks import Task
+
+__all__ = ["Scene"]
+
+
+class Scene(ABC):
+    """Base of all scenes.
+
+    Args:
+        model: the robot model the tasks read from (updated by the caller each cycle).
+        tasks: task configurations; names must be unique.
+        joint_weights: least-squares joint weights per dof (nv), default ones; 0 locks
+            a dof in the ``hls`` solver.
+
+    Raises:
+        ValueError: duplicate task names, no tasks, bad joint weights.
+        KeyError: a task names an unknown frame or joint.
+    """
+
+    #: what the task references mean: ``"velocity"`` or ``"acceleration"``
+    level: ClassVar[str] = "velocity"
+
+    def __init__(
+        self,
+        model: RobotModel,
+        tasks: Sequence[Task],
+        joint_weights: Sequence[float] | np.ndarray | None = None,
+    ):
+        if not isinstance(model, RobotModel):
+            raise ValueError(f"model must be a RobotModel, got {type(model).__name__}")
+        tasks = tuple(tasks)
+        if not tasks:
+            raise ValueError("tasks must contain at least one task")
+        names = set()
+        for t in tasks:
+            if not isinstance(t, Task):
+                raise ValueError(f"tasks must be Task instances, got {type(t).__name__}")
+            if t.name in names:
+                raise ValueError(f"duplicate task name {t.name!r}")
+            names.add(t.name)
+        for t in tasks:
+            t.bind(model)
+        self.model = model
+        self.tasks = tasks
+        self._by_name = {t.name: t for t in tasks}
+        self.nv = model.nv
+        self.variables = self._variables()
+        self.n = max(s.stop for _, s in self.variables)
+        jw = np.ones(self.nv) if joint_weights is None else np.asarray(joint_weights, float)
+        if jw.shape != (self.nv,) or not np.isfinite(jw).all() or (jw < 0).any():
+            raise ValueError(f"joint_weights must be {self.nv} finite non-negative values")
+
+        levels: list[Level] = []
+        self._rows: list[tuple[Task, Level, slice]] = []
+        for prio in sorted({t.priority for t in tasks}):
+            members = [t for t in tasks if t.priority == prio]
+            m = sum(t.dim for t in members)
+            level = Level(prio, np.zeros((m, self.n)), np.zeros(m), np.zeros(m))
+            row, spans = 0, []
+            for t in members:
+                rows = slice(row, row + t.dim)
+                spans.append((t.name, rows))
+                self._rows.append((t, level, rows))
+                if t.constant_jacobian:
+                    t.compute_jacobian(model, level.A[rows, : self.nv])
+                row += t.dim
+            level.tasks = tuple(spans)
+            levels.append(level)
+        self.problem = self._make_problem(levels)
+        self.problem.variables = self.variables
+        self.problem.joint_weights[: self.nv] = jw
+
+    # -- hooks --------------------------------------------------------------------------
+    def _variables(self) -> tuple[tuple[str, slice], ...]:
+        """Blocks of the decision vector; task Jacobians act on the first ``nv``."""
+        return (("qd", slice(0, self.nv)),)
+
+    def _make_problem(self, levels: list[Level]) -> Problem:
+        """Allocate the problem (constraint buffers included); called once."""
+        return Problem.empty(self.n, levels)
+
+    def _task_rhs(self, task: Task, out: np.ndarray) -> None:
+        """Write the right-hand side of a task's rows (default: its reference)."""
+        out[:] = task.reference
+
+    @abstractmethod
+    def _build_constraints(self, problem: Problem) -> None:
+        """Fill the hard constraints and bounds of this cycle."""
+
+    # -- per cycle ---------------------------------------------------------------------
+    def task(self, name: str) -> Task:
+        """The task called ``name``.
+
+        Raises:
+            KeyError: no such task; the message lists the task names.
+        """
+        try:
+            return self._by_name[name]
+        except KeyError:
+            raise KeyError(f"no task {name!r}; tasks: {', '.join(self._by_name)}") from None
+
+    def build_problem(self) -> Problem:
+        """Fill the problem from the model's current state and the tasks (once per cycle).
+
+        Call ``model.update(q, qd)`` first. Returns the scene's problem object,
+        reused from cycle to cycle.
+        """
+        model, nv = self.model, self.nv
+        for task, level, rows in self._rows:
+            if not task.constant_jacobian:
+                task.compute_jacobian(model, level.A[rows, :nv])
+            self._task_rhs(task, level.b[rows])
+            task.effective_weights(out=level.w[rows])
+        self._build_constraints(self.problem)
+        return self.problem
+
+    def task_residuals(self, x: np.ndarray) -> dict[str, np.ndarray]:
+        """Per task ``J x − b`` of the last built problem (unweighted)."""
+        out = {}
+        for task, level, rows in self._rows:
+            out[task.name] = level.A[rows] @ x - level.b[rows]
+        return out
+
+    def describe(self) -> dict:
+        """Scene configuration as plain data."""
+        return {
+            "scene": type(self).__name__,
+            "level": self.level,
+            "n": self.n,
+            "tasks": [t.describe() for t in self.tasks],
+        }

@@ -1,0 +1,10 @@
+"""Solvers: ``hls`` (hierarchical damped least squares) and ``qp`` (proxsuite)."""
+
+from .base import SolveInfo, Solver
+from .hls import HLSSolver, adaptive_damping
+from .qp import QPSolver
+
+#: solver name -> class, for configuration by name
+SOLVERS: dict[str, type[Solver]] = {"hls": HLSSolver, "qp": QPSolver}
+
+__all__ = ["SOLVERS", "HLSSolver", "QPSolver", "SolveInfo", "Solver", "adaptive_damping"]

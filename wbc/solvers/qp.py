@@ -1,0 +1,156 @@
+"""``qp``: proxsuite dense QPs, one reused and warm-started solver object per level.
+
+A single level is one QP ``min ½ xᵀ H x + gᵀ x`` (``H``, ``g`` from
+:meth:`~wbc.problem.Problem.cost`) subject to the problem's equalities,
+inequalities and bounds. Strict levels are a sequence of QPs with slacks
+(2.13, 2.14): after level ``k`` the achieved values of its weighted rows are
+frozen as equalities of all lower levels, ``W_k A_k x = W_k A_k x*_k``. This is
+the slack formulation with ``ε_k*`` eliminated (``W_k (A_k x − b_k) = ε_k*``);
+rows of weight zero become ``0 = 0`` so the QP sizes, and thus the solver objects,
+stay the same from cycle to cycle (``update``, never a new ``init``).
+
+A QP that is not solved (infeasible, iteration limit, non-finite data) falls back
+to the damped least-squares solution of the same problem clipped to the bounds;
+:attr:`QPSolver.fallback_count` counts these cycles. Nothing is raised.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import proxsuite
+
+from ..problem import Problem
+from .base import SolveInfo, Solver
+from .hls import HLSSolver
+
+__all__ = ["QPSolver"]
+
+_dense = proxsuite.proxqp.dense
+_SOLVED = proxsuite.proxqp.QPSolverOutput.PROXQP_SOLVED
+_WARM = proxsuite.proxqp.InitialGuess.WARM_START_WITH_PREVIOUS_RESULT
+# proxsuite treats bounds beyond this as absent; inf itself upsets its scaling.
+_BIG = 1e20
+
+
+class _LevelQP:
+    """The proxsuite object of one level plus its constraint buffers."""
+
+    def __init__(self, n: int, n_eq: int, n_in: int, box: bool, settings: dict):
+        self.key = (n, n_eq, n_in, box)
+        self.qp = _dense.QP(n, n_eq, n_in, box, _dense.HessianType.Dense)
+        for name, value in settings.items():
+            setattr(self.qp.settings, name, value)
+        self.qp.settings.initial_guess = _WARM
+        self.A = np.zeros((n_eq, n))
+        self.b = np.zeros(n_eq)
+        self.lb = np.zeros(n) if box else None
+        self.ub = np.zeros(n) if box else None
+        self.initialized = False
+
+    def run(self, H, g, C, l, u):  # noqa: E741 - proxsuite's name
+        A = self.A if self.A.shape[0] else None
+        b = self.b if self.A.shape[0] else None
+        if C is not None and C.shape[0] == 0:
+            C = l = u = None  # noqa: E741
+        if not self.initialized:
+            self.qp.init(H, g, A, b, C, l, u, self.lb, self.ub)
+            self.initialized = True
+        else:
+            self.qp.update(H, g, A, b, C, l, u, self.lb, self.ub)
+        self.qp.solve()
+        return self.qp.results
+
+
+class QPSolver(Solver):
+    """Sequential proxsuite QPs for strict levels, with a least-squares fallback.
+
+    Args:
+        eps_abs: proxsuite absolute accuracy (primal and dual residuals).
+        eps_rel: proxsuite relative accuracy.
+        max_iter: proxsuite iteration limit per QP.
+        fallback: least-squares solver used when a QP fails (default ``HLSSolver()``).
+
+    Raises:
+        ValueError: non-positive ``eps_abs`` or ``max_iter``, negative ``eps_rel``.
+    """
+
+    def __init__(
+        self,
+        eps_abs: float = 1e-9,
+        eps_rel: float = 0.0,
+        max_iter: int = 1000,
+        fallback: HLSSolver | None = None,
+    ):
+        super().__init__()
+        if not np.isfinite(eps_abs) or eps_abs <= 0:
+            raise ValueError(f"eps_abs must be positive, got {eps_abs!r}")
+        if not np.isfinite(eps_rel) or eps_rel < 0:
+            raise ValueError(f"eps_rel must be non-negative, got {eps_rel!r}")
+        if int(max_iter) <= 0:
+            raise ValueError(f"max_iter must be positive, got {max_iter!r}")
+        self._settings = {"eps_abs": float(eps_abs), "eps_rel": float(eps_rel),
+                          "max_iter": int(max_iter)}  # fmt: skip
+        self.fallback = fallback if fallback is not None else HLSSolver()
+        self._levels: list[_LevelQP] = []
+        self._x = np.zeros(0)
+
+    def _level_qp(self, k: int, n: int, n_eq: int, n_in: int, box: bool) -> _LevelQP:
+        key = (n, n_eq, n_in, box)
+        while len(self._levels) <= k:
+            self._levels.append(_LevelQP(n, n_eq, n_in, box, self._settings))
+        if self._levels[k].key != key:
+            self._levels[k] = _LevelQP(n, n_eq, n_in, box, self._settings)
+        return self._levels[k]
+
+    def solve(self, problem: Problem) -> np.ndarray:
+        """Solve level by level; on failure use the clipped least-squares fallback."""
+        try:
+            x, iters, status = self._solve(problem)
+        except (ValueError, RuntimeError, TypeError, np.linalg.LinAlgError) as err:
+            x, iters, status = None, 0, f"error: {err}"
+        if x is not None and np.isfinite(x).all():
+            self.info = SolveInfo("solved", iters, False, len(problem.levels))
+            return x
+        self.fallback_count += 1
+        x = self.fallback.solve(problem)
+        if problem.lb is not None:
+            np.clip(x, problem.lb, problem.ub, out=x)
+        self.info = SolveInfo(status, iters, True, len(problem.levels))
+        return x
+
+    def _solve(self, problem: Problem):
+        n = problem.n
+        box = problem.lb is not None
+        p = problem.A.shape[0]
+        C = problem.C if problem.C.shape[0] else None
+        l_in = problem.l if C is not None else None
+        u_in = problem.u if C is not None else None
+        x = None
+        iters = 0
+        frozen = 0
+        for k, level in enumerate(problem.levels):
+            lqp = self._level_qp(k, n, p + frozen, 0 if C is None else C.shape[0], box)
+            if p:
+                lqp.A[:p] = problem.A
+                lqp.b[:p] = problem.b
+            row = p
+            for j in range(k):
+                # Freeze the weighted rows of the higher levels at the achieved values.
+                prev = problem.levels[j]
+                Aw = prev.weighted()
+                lqp.A[row : row + prev.m] = Aw
+                np.matmul(Aw, x, out=lqp.b[row : row + prev.m])
+                row += prev.m
+            if box:
+                np.clip(problem.lb, -_BIG, _BIG, out=lqp.lb)
+                np.clip(problem.ub, -_BIG, _BIG, out=lqp.ub)
+            H, g = problem.cost(k)
+            res = lqp.run(H, g, C, l_in, u_in)
+            iters += res.info.iter
+            if res.info.status != _SOLVED:
+                return None, iters, f"level {k}: {res.info.status.name}"
+            x = res.x
+            frozen += level.m
+        if x is None:  # no task levels: only constraints
+            return np.zeros(n), 0, "solved"
+        return x.copy(), iters, "solved"
