@@ -239,7 +239,14 @@ class ClosedLoopKinematics:
         mu = 1e-9
         it = 0
         dv = np.zeros(nv)
-        while err > tol and it < max_iter:
+        polish = True
+        while (err > tol or polish) and it < max_iter:
+            if err <= tol:
+                # One more step at quadratic convergence costs little and takes the
+                # residual to rounding level, so that G, G_u at the result are exact.
+                polish = False
+                if err < 1e-14:
+                    break
             it += 1
             pin.computeJointJacobians(self.model, self.data, q)
             Kf = self._jacobian_now()[:, free]
