@@ -1,0 +1,375 @@
+"""Bindings connect a controller to a task.
+
+A binding reads the feedback a controller needs from the robot model (the
+relative pose of the task's chain, joint positions), keeps the setpoint, runs
+the controller and writes the result into the task: its reference (in the
+task's ``ref_frame``) and, for repulsive controllers, its weights (activation
+5.3). Controllers stay robot-agnostic; tasks stay configuration.
+
+Setpoints given at configuration time are validated (``ValueError`` naming the
+field). A non-finite controller output at run time leaves the task at its last
+valid reference and is reported by :meth:`Binding.update` returning ``False``.
+"""
+
+from __future__ import annotations
+
+from abc import ABC, abstractmethod
+
+import numpy as np
+import pinocchio as pin
+
+from .controllers import (
+    CartesianPositionController,
+    JointLimitAvoidance,
+    JointPositionController,
+    PlanarPotentialField,
+    RadialPotentialField,
+)
+from .robot_model import RobotModel
+from .tasks import CartesianTask, JointTask, Task
+
+__all__ = [
+    "Binding",
+    "CartesianBinding",
+    "JointBinding",
+    "JointLimitBinding",
+    "PotentialFieldBinding",
+    "as_pose",
+]
+
+
+def as_pose(value, field: str = "pose") -> pin.SE3:
+    """A finite rigid transform from ``pin.SE3``, a 4×4 matrix or ``(xyz, quat xyzw)``.
+
+    Raises:
+        ValueError: not a pose, non-finite, or a rotation that is not orthonormal.
+    """
+    if isinstance(value, pin.SE3):
+        R, p = value.rotation, value.translation
+    else:
+        try:
+            if isinstance(value, tuple | list) and len(value) == 2:
+                p = np.asarray(value[0], dtype=float)
+                quat = np.asarray(value[1], dtype=float)
+                if quat.shape != (4,) or p.shape != (3,):
+                    raise ValueError
+                nq = np.linalg.norm(quat)
+                if not np.isfinite(nq) or nq < 1e-9:
+                    raise ValueError(f"{field}: quaternion must be finite and non-zero")
+                quat = quat / nq
+                R = pin.Quaternion(quat[3], quat[0], quat[1], quat[2]).toRotationMatrix()
+            else:
+                T = np.asarray(value, dtype=float)
+                if T.shape != (4, 4):
+                    raise ValueError
+                R, p = T[:3, :3], T[:3, 3]
+        except (TypeError, ValueError) as err:
+            msg = str(err) or f"{field} must be a pin.SE3, a 4x4 matrix or (xyz, quat_xyzw)"
+            raise ValueError(msg) from None
+    if not (np.isfinite(R).all() and np.isfinite(p).all()):
+        raise ValueError(f"{field} must be finite")
+    if np.abs(R @ R.T - np.eye(3)).max() > 1e-6 or np.linalg.det(R) < 0:
+        raise ValueError(f"{field} rotation must be orthonormal with determinant +1")
+    return pin.SE3(np.array(R), np.array(p))
+
+
+def _finite_vector(value, size: int, field: str) -> np.ndarray:
+    arr = np.asarray(value, dtype=float)
+    if arr.shape != (size,):
+        raise ValueError(f"{field} must have length {size}, got shape {arr.shape}")
+    if not np.isfinite(arr).all():
+        raise ValueError(f"{field} must be finite")
+    return arr.copy()
+
+
+class Binding(ABC):
+    """Base: one controller driving one task.
+
+    Attributes:
+        task: the driven task.
+        controller: the controller.
+        error: task-space error of the last update (for reporting).
+    """
+
+    def __init__(self, task: Task, controller) -> None:
+        self.task = task
+        self.controller = controller
+        self.error = np.zeros(task.dim)
+
+    @abstractmethod
+    def set_target(self, **kwargs) -> None:
+        """Set the setpoint; raises ``ValueError`` naming a bad field."""
+
+    @abstractmethod
+    def _compute(self, model: RobotModel, level: str) -> np.ndarray:
+        """Controller output in the task's coordinates (dim)."""
+
+    def update(self, model: RobotModel, level: str = "velocity") -> bool:
+        """Run the controller and write the task's reference.
+
+        Returns:
+            ``False`` when the output was not finite: the task keeps its previous
+            reference.
+        """
+        u = self._compute(model, level)
+        if not np.isfinite(u).all():
+            return False
+        self.task.reference[:] = u
+        return True
+
+
+class _Rotator:
+    """Rotates 6-vectors from a task's root axes into its ``ref_frame`` axes."""
+
+    def __init__(self, task: CartesianTask, model: RobotModel):
+        self.rid = model.frame_index(task.root)
+        self.fid = model.frame_index(task.ref_frame)
+        self.same = self.rid == self.fid
+        self.out = np.zeros(6)
+
+    def matrix(self, model: RobotModel) -> np.ndarray:
+        oMf = model.data.oMf
+        return oMf[self.fid].rotation.T @ oMf[self.rid].rotation
+
+    def apply(self, model: RobotModel, u: np.ndarray) -> np.ndarray:
+        if self.same:
+            return u
+        R = self.matrix(model)
+        self.out[:3] = R @ u[:3]
+        self.out[3:] = R @ u[3:]
+        return self.out
+
+
+class CartesianBinding(Binding):
+    """A :class:`CartesianPositionController` on a :class:`CartesianTask`.
+
+    The setpoint is the pose ``root_M_tip`` (and twist/acceleration feed-forward in
+    root axes); the output is rotated into ``ref_frame``.
+
+    Args:
+        task: the Cartesian task (bound to ``model``).
+        controller: the controller.
+        model: the robot model (for the initial pose and frame ids).
+        target: initial setpoint pose; default the current relative pose.
+        feedforward: reference twist (6, root axes), default 0.
+    """
+
+    def __init__(
+        self,
+        task: CartesianTask,
+        controller: CartesianPositionController,
+        model: RobotModel,
+        target=None,
+        feedforward=None,
+    ):
+        if not isinstance(task, CartesianTask):
+            raise ValueError(f"task {task.name!r} must be a CartesianTask")
+        if not isinstance(controller, CartesianPositionController):
+            raise ValueError("controller must be a CartesianPositionController")
+        super().__init__(task, controller)
+        if not task.bound:
+            task.bind(model)
+        self._rot = _Rotator(task, model)
+        self.target = model.relative_pose(task.root, task.tip)
+        self.feedforward = np.zeros(6)
+        self.acceleration = np.zeros(6)
+        self.set_target(pose=target, twist=feedforward)
+        self.error = controller.error
+
+    def set_target(self, pose=None, twist=None, acceleration=None) -> None:
+        """Set the reference pose (``root_M_tip``), twist and acceleration feed-forward.
+
+        Raises:
+            ValueError: bad pose or non-finite/wrong-length twist or acceleration.
+        """
+        new_pose = None if pose is None else as_pose(pose, "target pose")
+        new_twist = None if twist is None else _finite_vector(twist, 6, "target twist")
+        new_acc = None if acceleration is None else _finite_vector(acceleration, 6, "acceleration")
+        if new_pose is not None:
+            self.target = new_pose
+        if new_twist is not None:
+            self.feedforward[:] = new_twist
+        if new_acc is not None:
+            self.acceleration[:] = new_acc
+
+    def _compute(self, model: RobotModel, level: str) -> np.ndarray:
+        rid, tid, _ = self.task._ids
+        oMf = model.data.oMf
+        pose = oMf[tid] if rid == 0 else oMf[rid].actInv(oMf[tid])
+        c = self.controller
+        if level == "velocity":
+            u = c.compute(self.target, pose, self.feedforward)
+        else:
+            twist = model._relative_jacobian(rid, tid, rid) @ model.qd
+            u = c.compute_acceleration(
+                self.target, pose, twist, self.feedforward, self.acceleration
+            )
+        return self._rot.apply(model, u)
+
+
+class JointBinding(Binding):
+    """A :class:`JointPositionController` on a :class:`JointTask`.
+
+    Args:
+        task: the joint task (bound to ``model``).
+        controller: a controller of the same dimension.
+        model: the robot model.
+        target: reference joint positions; default the current ones.
+        feedforward: reference joint velocities, default 0.
+    """
+
+    def __init__(
+        self,
+        task: JointTask,
+        controller: JointPositionController,
+        model: RobotModel,
+        target=None,
+        feedforward=None,
+    ):
+        if not isinstance(task, JointTask):
+            raise ValueError(f"task {task.name!r} must be a JointTask")
+        if not isinstance(controller, JointPositionController) or controller.dim != task.dim:
+            raise ValueError(f"controller must be a JointPositionController of dim {task.dim}")
+        super().__init__(task, controller)
+        if not task.bound:
+            task.bind(model)
+        self._qi = task.q_indices
+        self._vi = task.v_indices
+        self.target = model.q[self._qi].copy()
+        self.feedforward = np.zeros(task.dim)
+        self.acceleration = np.zeros(task.dim)
+        self.set_target(q=target, qd=feedforward)
+        self.error = controller.error
+
+    def set_target(self, q=None, qd=None, qdd=None) -> None:
+        """Set reference positions, velocities and accelerations of the task's joints.
+
+        Raises:
+            ValueError: wrong length or non-finite values.
+        """
+        n = self.task.dim
+        new_q = None if q is None else _finite_vector(q, n, "target q")
+        new_qd = None if qd is None else _finite_vector(qd, n, "target qd")
+        new_qdd = None if qdd is None else _finite_vector(qdd, n, "target qdd")
+        if new_q is not None:
+            self.target[:] = new_q
+        if new_qd is not None:
+            self.feedforward[:] = new_qd
+        if new_qdd is not None:
+            self.acceleration[:] = new_qdd
+
+    def _compute(self, model: RobotModel, level: str) -> np.ndarray:
+        q = model.q[self._qi]
+        if level == "velocity":
+            return self.controller.compute(self.target, q, self.feedforward)
+        return self.controller.compute_acceleration(
+            self.target, q, model.qd[self._vi], self.feedforward, self.acceleration
+        )
+
+
+class JointLimitBinding(Binding):
+    """A :class:`JointLimitAvoidance` on a :class:`JointTask`; weights follow activation.
+
+    Each cycle the task's weights become ``base_weights · activation`` (5.3), so a
+    joint is constrained only near its limits.
+
+    Args:
+        task: the joint task (its weights at construction are the base weights).
+        controller: a controller of the same dimension.
+        model: the robot model.
+    """
+
+    def __init__(self, task: JointTask, controller: JointLimitAvoidance, model: RobotModel):
+        if not isinstance(task, JointTask):
+            raise ValueError(f"task {task.name!r} must be a JointTask")
+        if not isinstance(controller, JointLimitAvoidance) or controller.dim != task.dim:
+            raise ValueError(f"controller must be a JointLimitAvoidance of dim {task.dim}")
+        super().__init__(task, controller)
+        if not task.bound:
+            task.bind(model)
+        self._qi = task.q_indices
+        self.base_weights = task.weights
+
+    def set_target(self, base_weights=None) -> None:
+        """Change the base weights (the setpoint of a limit task is the limits)."""
+        if base_weights is not None:
+            w = _finite_vector(base_weights, self.task.dim, "base_weights")
+            if (w < 0).any():
+                raise ValueError("base_weights must be non-negative")
+            self.base_weights = w
+
+    def _compute(self, model: RobotModel, level: str) -> np.ndarray:
+        u = self.controller.compute(model.q[self._qi])
+        self.error = self.controller.distance
+        return u
+
+    def update(self, model: RobotModel, level: str = "velocity") -> bool:
+        """Write the repulsive reference and the activation-scaled weights."""
+        ok = super().update(model, level)
+        if ok:
+            np.multiply(self.base_weights, self.controller.activation, out=self.task._weights)
+        return ok
+
+
+class PotentialFieldBinding(Binding):
+    """A radial or planar potential field on the position of a :class:`CartesianTask`.
+
+    The control point is the tip origin in root coordinates; the field's centre
+    (and normal) are given in root coordinates too. Each cycle the weights become
+    ``(base · a, base · a, base · a, 0, 0, 0)`` with the activation ``a`` of 5.3.
+
+    Args:
+        task: the Cartesian task.
+        controller: a :class:`RadialPotentialField` or :class:`PlanarPotentialField`.
+        model: the robot model.
+        center: field centre ``p_0`` (a point of the plane for planar fields).
+        normal: plane normal (planar fields only).
+    """
+
+    def __init__(self, task: CartesianTask, controller, model: RobotModel, center, normal=None):
+        if not isinstance(task, CartesianTask):
+            raise ValueError(f"task {task.name!r} must be a CartesianTask")
+        if not isinstance(controller, RadialPotentialField | PlanarPotentialField):
+            raise ValueError("controller must be a RadialPotentialField or PlanarPotentialField")
+        super().__init__(task, controller)
+        if not task.bound:
+            task.bind(model)
+        self._rot = _Rotator(task, model)
+        self.base_weights = task.weights
+        self.center = np.zeros(3)
+        self.normal = np.array([0.0, 0.0, 1.0])
+        if isinstance(controller, PlanarPotentialField) and normal is None:
+            raise ValueError("normal is required for a planar field")
+        self.set_target(center=center, normal=normal)
+
+    def set_target(self, center=None, normal=None) -> None:
+        """Move the field (centre and, for planes, normal; root coordinates)."""
+        c = None if center is None else _finite_vector(center, 3, "center")
+        n = None if normal is None else _finite_vector(normal, 3, "normal")
+        if n is not None and not np.linalg.norm(n) > 0:
+            raise ValueError("normal must be non-zero")
+        if c is not None:
+            self.center[:] = c
+        if n is not None:
+            self.normal[:] = n
+
+    def _compute(self, model: RobotModel, level: str) -> np.ndarray:
+        rid, tid, _ = self.task._ids
+        oMf = model.data.oMf
+        p = oMf[tid].translation if rid == 0 else oMf[rid].actInv(oMf[tid]).translation
+        c = self.controller
+        if isinstance(c, PlanarPotentialField):
+            u = c.compute(p, self.center, self.normal)
+        else:
+            u = c.compute(p, self.center)
+        self.error[:3] = p - self.center
+        return self._rot.apply(model, u)
+
+    def update(self, model: RobotModel, level: str = "velocity") -> bool:
+        """Write the repulsive reference and the activation weights (5.3)."""
+        ok = super().update(model, level)
+        if ok:
+            w = self.task._weights
+            w[:3] = self.base_weights[:3] * self.controller.activation
+            w[3:] = 0.0
+        return ok

@@ -1,0 +1,25 @@
+"""Controllers: task-space and joint-space feedback laws, robot-agnostic (table 6.2)."""
+
+from .base import Controller, check_gain
+from .cartesian import CartesianPositionController, pose_error
+from .joint import JointPositionController
+from .joint_limits import JointLimitAvoidance
+from .potential_field import (
+    PlanarPotentialField,
+    RadialPotentialField,
+    distance_activation,
+    sigmoid,
+)
+
+__all__ = [
+    "CartesianPositionController",
+    "Controller",
+    "JointLimitAvoidance",
+    "JointPositionController",
+    "PlanarPotentialField",
+    "RadialPotentialField",
+    "check_gain",
+    "distance_activation",
+    "pose_error",
+    "sigmoid",
+]

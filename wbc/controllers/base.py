@@ -1,0 +1,78 @@
+"""Controller interface and shared validation.
+
+A controller (thesis 6.2.1, "Controller") turns a setpoint and the current
+feedback into a desired task velocity or acceleration. It knows nothing of the
+robot, the tasks or the solver: inputs and outputs are plain vectors and poses,
+so the same controller serves any task and any scene.
+
+Saturation (4.2, ``v_d ≤ v̄``) scales the whole output vector down until every
+element is within its bound, which keeps the direction of the command.
+"""
+
+from __future__ import annotations
+
+from abc import ABC, abstractmethod
+
+import numpy as np
+
+__all__ = ["Controller", "check_gain"]
+
+
+def check_gain(field: str, value, size: int, allow_none: bool = False, positive: bool = False):
+    """Validate a gain/saturation vector (scalar broadcast to ``size``).
+
+    Raises:
+        ValueError: wrong length, non-finite, negative (or non-positive when
+            ``positive``) values, naming ``field``.
+    """
+    if value is None:
+        if allow_none:
+            return None
+        raise ValueError(f"{field} is required")
+    arr = np.asarray(value, dtype=float)
+    if arr.ndim == 0:
+        arr = np.full(size, float(arr))
+    if arr.shape != (size,):
+        raise ValueError(f"{field} must have length {size}, got shape {arr.shape}")
+    if np.isnan(arr).any():
+        raise ValueError(f"{field} must not be NaN, got {arr.tolist()}")
+    if positive and (arr <= 0).any():
+        raise ValueError(f"{field} must be positive, got {arr.tolist()}")
+    if (arr < 0).any():
+        raise ValueError(f"{field} must be non-negative, got {arr.tolist()}")
+    if not positive and not np.isfinite(arr).all():
+        raise ValueError(f"{field} must be finite, got {arr.tolist()}")
+    return arr
+
+
+class Controller(ABC):
+    """Base of all controllers.
+
+    Args:
+        dim: size of the control output.
+        max_output: saturation per output element (scalar or ``dim`` values, > 0);
+            ``None`` for none.
+
+    Attributes:
+        output: the last control output (a buffer reused every call).
+    """
+
+    def __init__(self, dim: int, max_output=None):
+        self.dim = int(dim)
+        self.max_output = check_gain("max_output", max_output, self.dim, allow_none=True,
+                                     positive=True)  # fmt: skip
+        if self.max_output is not None and np.isinf(self.max_output).all():
+            self.max_output = None
+        self.output = np.zeros(self.dim)
+
+    @abstractmethod
+    def compute(self, *args, **kwargs) -> np.ndarray:
+        """Control output from setpoint and feedback (signature per controller)."""
+
+    def saturate(self, u: np.ndarray) -> np.ndarray:
+        """Scale ``u`` in place so that ``|u_i| ≤ max_output_i`` for all i; returns ``u``."""
+        if self.max_output is not None:
+            scale = float(np.max(np.abs(u) / self.max_output))
+            if scale > 1.0:
+                u /= scale
+        return u

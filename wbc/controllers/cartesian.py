@@ -1,0 +1,87 @@
+"""Cartesian PD controller with feed-forward and saturation (2.17, 2.21, 4.2)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pinocchio as pin
+
+from .base import Controller, check_gain
+
+__all__ = ["CartesianPositionController", "pose_error"]
+
+
+def pose_error(reference: pin.SE3, pose: pin.SE3, out: np.ndarray | None = None) -> np.ndarray:
+    """Pose error ``(p_r − p, θ ω̂)`` of ``pose`` towards ``reference`` (both in one frame).
+
+    The rotation part is the rotation vector of ``R_r Rᵀ`` (``log3``), expressed in
+    the common frame: the angular velocity ``θ ω̂`` applied for one second turns
+    ``R`` into ``R_r``. Singularity-free except for the axis ambiguity at θ = π.
+    """
+    if out is None:
+        out = np.empty(6)
+    out[:3] = reference.translation - pose.translation
+    out[3:] = pin.log3(reference.rotation @ pose.rotation.T)
+    return out
+
+
+class CartesianPositionController(Controller):
+    """PD position/orientation control in Cartesian space.
+
+    Velocity level (2.17, 4.2): ``v_d = v_r + K_p e``, saturated at ``v̄``.
+    Acceleration level (2.21): ``v̇_d = v̇_r + K_d (v_r − v) + K_p e``, saturated.
+    ``e`` is :func:`pose_error`; poses and twists are all expressed in the same frame
+    (the task's root frame), outputs too.
+
+    Args:
+        kp: proportional gains (scalar or 6, ≥ 0; 1/s or 1/s²).
+        kd: derivative gains for the acceleration form (scalar or 6, ≥ 0; 1/s).
+        max_output: saturation v̄ (scalar or 6, > 0) or ``None``.
+
+    Raises:
+        ValueError: negative or non-finite gains, bad lengths (naming the field).
+    """
+
+    def __init__(self, kp=1.0, kd=0.0, max_output=None):
+        super().__init__(6, max_output)
+        self.kp = check_gain("kp", kp, 6)
+        self.kd = check_gain("kd", kd, 6)
+        self.error = np.zeros(6)
+
+    def compute_error(self, reference: pin.SE3, pose: pin.SE3) -> np.ndarray:
+        """Pose error (6), stored in :attr:`error`."""
+        return pose_error(reference, pose, self.error)
+
+    def compute(
+        self, reference: pin.SE3, pose: pin.SE3, feedforward: np.ndarray | None = None
+    ) -> np.ndarray:
+        """Desired twist ``v_r + K_p e`` (2.17), saturated (4.2); returns :attr:`output`."""
+        u = np.multiply(self.kp, pose_error(reference, pose, self.error), out=self.output)
+        if feedforward is not None:
+            u += feedforward
+        return self.saturate(u)
+
+    def compute_acceleration(
+        self,
+        reference: pin.SE3,
+        pose: pin.SE3,
+        twist: np.ndarray,
+        reference_twist: np.ndarray | None = None,
+        reference_acceleration: np.ndarray | None = None,
+    ) -> np.ndarray:
+        """Desired spatial acceleration of 2.21, saturated; returns :attr:`output`.
+
+        Args:
+            reference: reference pose.
+            pose: actual pose.
+            twist: actual twist (6).
+            reference_twist: reference twist ``v_r`` (default 0).
+            reference_acceleration: feed-forward acceleration ``v̇_r`` (default 0).
+        """
+        u = np.multiply(self.kp, pose_error(reference, pose, self.error), out=self.output)
+        if reference_twist is None:
+            u -= self.kd * twist
+        else:
+            u += self.kd * (reference_twist - twist)
+        if reference_acceleration is not None:
+            u += reference_acceleration
+        return self.saturate(u)
