@@ -1,0 +1,1 @@
+"""Models of task constraints and priorities: DP-GMM/GMR, ProMP and baselines (chapter 4)."""

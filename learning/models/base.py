@@ -1,0 +1,163 @@
+"""Abstract base of the constraint/priority models and their results."""
+
+from __future__ import annotations
+
+import abc
+from collections.abc import Mapping, Sequence
+from typing import Any, NamedTuple
+
+import numpy as np
+
+from ..context import ContextSchema
+from ..demonstration import Demonstration
+from ..preprocessing import TrajectorySet, prepare
+
+
+class Reproduction(NamedTuple):
+    """Task constraints and soft priorities reproduced for one context.
+
+    Attributes:
+        t: time of each sample in the units of the model (normalized time for
+            models fitted on demonstrations), shape (n+1,).
+        x: constraint poses, shape (n+1, M) (m, rad).
+        v: constraint velocities dx/dt, shape (n+1, M).
+        priorities: soft task priorities in [0, 1] (4.10), shape (n+1, M).
+        variance: pose variances σ_j² the priorities come from, shape (n+1, M).
+        goal: the goal pose the reproduction converges to, shape (M,).
+        reached: first sample index at the goal (Algorithm 1's stop), -1 if never.
+    """
+
+    t: np.ndarray
+    x: np.ndarray
+    v: np.ndarray
+    priorities: np.ndarray
+    variance: np.ndarray
+    goal: np.ndarray
+    reached: int = -1
+
+
+def priorities_from_variance(variance: np.ndarray, per_sample: bool = False) -> np.ndarray:
+    """Return soft priorities ``w_j = 1 − σ_j² / σ̄²`` (4.10).
+
+    Args:
+        variance: variances σ_j², shape (M,) or (n, M).
+        per_sample: normalize each row by its own maximum; by default ``σ̄²`` is the
+            maximum over the whole array (all variables and all samples), which keeps
+            priorities of different time steps comparable (fig. 4.9a).
+
+    Returns:
+        Priorities in [0, 1], same shape; all ones where every variance is zero.
+    """
+    variance = np.maximum(np.asarray(variance, dtype=float), 0.0)
+    top = variance.max(axis=-1, keepdims=True) if per_sample else variance.max(keepdims=True)
+    safe = np.where(top > 0, top, 1.0)
+    return np.where(top > 0, 1.0 - variance / safe, 1.0)
+
+
+class ParamsMixin:
+    """``get_params`` / ``set_params`` / ``clone`` from the constructor signature."""
+
+    @classmethod
+    def _param_names(cls) -> list[str]:
+        import inspect
+
+        sig = inspect.signature(cls.__init__)
+        return [p for p in sig.parameters if p != "self"]
+
+    def get_params(self) -> dict[str, Any]:
+        """Return the hyper-parameters."""
+        return {p: getattr(self, p) for p in self._param_names()}
+
+    def set_params(self, **params: Any):
+        """Set hyper-parameters; return self.
+
+        Raises:
+            ValueError: unknown hyper-parameter name.
+        """
+        names = self._param_names()
+        for key, value in params.items():
+            if key not in names:
+                raise ValueError(f"{type(self).__name__} has no hyper-parameter {key!r}")
+            setattr(self, key, value)
+        return self
+
+    def clone(self):
+        """Return an unfitted copy with the same hyper-parameters."""
+        return type(self)(**self.get_params())
+
+
+class ConstraintModel(ParamsMixin, abc.ABC):
+    """A model of task constraints and priorities learned from demonstrations.
+
+    Subclasses keep hyper-parameters as constructor arguments and put fitted state
+    in attributes ending in ``_`` (scikit-learn style).
+    """
+
+    #: name used in model files and the studio.
+    kind: str = ""
+
+    def fit(
+        self,
+        demos: Sequence[Demonstration] | TrajectorySet,
+        schema: ContextSchema | None = None,
+        n_samples: int = 200,
+    ) -> ConstraintModel:
+        """Preprocess demonstrations (or take a :class:`TrajectorySet`) and fit; return self."""
+        data = demos if isinstance(demos, TrajectorySet) else prepare(demos, schema, n_samples)
+        self.schema_ = schema or ContextSchema()
+        self.names_ = list(data.names)
+        return self.fit_set(data)
+
+    @abc.abstractmethod
+    def fit_set(self, data: TrajectorySet) -> ConstraintModel:
+        """Fit on preprocessed demonstrations; return self."""
+
+    @abc.abstractmethod
+    def reproduce(
+        self, context: Mapping[str, Any] | np.ndarray | None = None, x0: np.ndarray | None = None
+    ) -> Reproduction:
+        """Reproduce the constraints and priorities for a context from start ``x0``."""
+
+    def encode_context(self, context: Mapping[str, Any] | np.ndarray | None) -> np.ndarray:
+        """Return κ for a context given as values (dict) or already encoded."""
+        schema = getattr(self, "schema_", None) or ContextSchema()
+        dim = self.context_dim_
+        if context is None:
+            if dim:
+                raise ValueError(f"context: the model needs a context of dimension {dim}")
+            return np.zeros(0)
+        if isinstance(context, Mapping):
+            if schema.dim != dim:
+                raise ValueError("context: the model was fitted on arrays; pass an encoded vector")
+            return schema.encode(context)
+        kappa = np.asarray(context, dtype=float).reshape(-1)
+        if kappa.shape != (dim,):
+            raise ValueError(f"context: expected {dim} encoded values, got {kappa.shape[0]}")
+        if not np.all(np.isfinite(kappa)):
+            raise ValueError("context: values must be finite")
+        return kappa
+
+    def _check_fitted(self) -> None:
+        if not hasattr(self, "context_dim_"):
+            raise RuntimeError(f"{type(self).__name__} is not fitted; call fit first")
+
+
+def ridge_fit(inputs: np.ndarray, targets: np.ndarray, alpha: float = 1e-6) -> np.ndarray:
+    """Return ``B`` of the ridge regression ``targets ≈ [1, inputs] B`` (intercept unpenalized).
+
+    Args:
+        inputs: (N, C) regressors.
+        targets: (N, n) targets.
+        alpha: ridge penalty on the slopes.
+    """
+    n, c = inputs.shape
+    design = np.hstack([np.ones((n, 1)), inputs])
+    penalty = alpha * np.eye(c + 1)
+    penalty[0, 0] = 0.0
+    return np.linalg.solve(design.T @ design + penalty, design.T @ targets)
+
+
+def ridge_predict(coef: np.ndarray, inputs: np.ndarray) -> np.ndarray:
+    """Evaluate :func:`ridge_fit` coefficients at ``inputs`` (C,) or (N, C)."""
+    inputs = np.asarray(inputs, dtype=float)
+    return coef[0] + inputs @ coef[1:]

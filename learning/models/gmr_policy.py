@@ -1,0 +1,474 @@
+"""DP-GMM over (v, x, κ) with GMR reproduction and soft priorities (4.7-4.10, Algorithm 1).
+
+Reproduction as an autonomous system (Algorithm 1): from the current pose
+``x_t`` and the context κ, GMR on ``p(v | x_t, κ)`` gives the velocity ``v̂_t``,
+Euler integration gives ``x_{t+1} = x_t + v̂_t Δt`` (4.8), and the collapsed
+conditional ``p(x | v̂_t, κ)`` (4.9) gives the variances ``σ_j²`` and priorities
+``w_j = 1 − σ_j²/σ̄²`` (4.10), computed in the physical units of the variables so
+that a constant relative pose (a held object) keeps a small variance. ``σ̄²`` is
+the largest variance over all variables and the whole reproduction, so that
+priorities are comparable over time and rise towards 1 where all variances
+shrink (fig. 4.9a).
+
+The time-indexed form ``p(x | t, κ)`` (2.25) is available with ``mode="time"``.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from typing import Any
+
+import numpy as np
+from sklearn.mixture import BayesianGaussianMixture
+
+from ..preprocessing import TrajectorySet
+from .base import ConstraintModel, Reproduction, priorities_from_variance, ridge_fit, ridge_predict
+from .gmm import Conditioner, Mixture
+
+MODES = ("autonomous", "time")
+PRIORITY_WEIGHTS = ("state", "velocity")
+
+
+def _smoothstep(s: float) -> float:
+    s = min(max(s, 0.0), 1.0)
+    return s * s * (3.0 - 2.0 * s)
+
+
+def _check_array(name: str, a, ndim: int = 2) -> np.ndarray:
+    a = np.asarray(a, dtype=float)
+    if a.ndim != ndim:
+        raise ValueError(f"{name}: expected a {ndim}-D array, got shape {a.shape}")
+    if not np.all(np.isfinite(a)):
+        raise ValueError(f"{name}: contains NaN or inf")
+    return a
+
+
+class GMRPolicy(ConstraintModel):
+    """Task constraints and priorities from a DP-GMM, reproduced by GMR (section 4.5).
+
+    The mixture is a ``sklearn.mixture.BayesianGaussianMixture`` with a Dirichlet
+    process prior (4.7) on z-scored data; components with weight below
+    ``prune_threshold`` are dropped and the regression matrices of the remaining
+    ones are cached (:class:`~learning.models.gmm.Conditioner`).
+
+    **Goal attractor.** Plain GMR dynamics have no attractor: past the demonstrated
+    horizon they drift or diverge. The reproduction therefore
+
+    1. predicts the goal ``x_e(κ)`` by ridge regression of the demonstrations' end
+       poses on the context (their mean without context);
+    2. blends the GMR velocity with a linear attractor,
+       ``v = (1 − β(τ)) v_GMR + β(τ) v_att``, ``v_att = (x_e − x)(1 − e^{−g Δt/T})/Δt``
+       (the exact discretization of ``ẋ = g (x_e − x)/T``, stable for any ``Δt``),
+       where ``τ`` is elapsed time over the demonstrated horizon ``T`` and ``β``
+       rises smoothly from 0 at ``τ = attractor_onset`` to 1 at ``τ = 1``; from
+       then on ``x`` converges geometrically to ``x_e``;
+    3. saturates every velocity component at ``speed_margin`` times the largest
+       demonstrated speed of that variable (the saturation of 4.2);
+    4. never moves a variable further out once it has left the demonstrated
+       bounding box widened by ``box_margin`` of its size on each side, which keeps
+       the state where the model has data;
+    5. stops (Algorithm 1, ``while ‖x_e − x_t‖ > δ``) once ``τ ≥ stop_phase`` and
+       every variable is within ``goal_tolerance`` of its demonstrated range from
+       ``x_e``: later samples hold the pose with zero velocity.
+
+    Args:
+        n_components: upper bound K of the DP-GMM.
+        weight_concentration_prior: Dirichlet-process concentration γ (``None``:
+            scikit-learn's default ``1/K``).
+        reg_covar: regularization added to every covariance diagonal during
+            fitting (z-score units²). It makes one-hot context columns, whose
+            variance inside a component is zero, positive definite on purpose.
+        covariance_prior: scale ``s`` of the Wishart prior ``s·I`` on the component
+            covariances (z-score units²). scikit-learn's default, the data
+            covariance, is singular as soon as a categorical variable is one-hot
+            encoded (its columns sum to one), so the prior is set explicitly.
+        context_reg: variance (z-score units²) added to the context diagonal of
+            every component after fitting. Demonstrations of one context have a
+            single κ, so a component fitted to one context has a κ-variance of
+            only ``reg_covar``; in a context between the demonstrated ones such
+            components would lose against any component spanning several
+            contexts by factors of ``exp(1/reg_covar)``. A variance comparable
+            to the squared spacing of the contexts lets neighbouring contexts
+            share the prediction, i.e. interpolate.
+        max_iter: variational EM iterations.
+        tol: convergence tolerance of the lower bound.
+        n_init: EM restarts.
+        prune_threshold: components with a smaller weight are removed.
+        mode: ``"autonomous"`` (Algorithm 1) or ``"time"`` (``p(x | t, κ)``, 2.25).
+        attractor_gain: ``g``, rate of the goal attractor per horizon (1/T).
+        attractor_onset: phase at which the attractor starts to blend in.
+        goal_tolerance: stop distance δ per variable, as a fraction of its range.
+        stop_phase: phase before which the goal test is not applied (a loop that
+            starts at its goal must not stop at once).
+        box_margin: widening of the bounding box of the demonstrations (fraction).
+        speed_margin: velocity saturation over the largest demonstrated speed.
+        priority_weights: component weights of the collapsed conditional (4.9):
+            ``"velocity"`` uses the responsibilities of ``p(x | v̂_t, κ)`` as in
+            Algorithm 1; ``"state"`` (default) uses those of the current state
+            ``(x_t, κ)`` from step 1 with the same per-component conditionals
+            ``p(x | v̂_t, κ, k)``. At rest ``v̂ ≈ 0`` holds at the start and at the
+            goal alike, so the velocity weights mix the varied starts into the
+            variance at the goal; the state weights do not.
+        random_state: seed of the mixture fit.
+    """
+
+    kind = "gmr"
+
+    def __init__(
+        self,
+        n_components: int = 50,
+        weight_concentration_prior: float | None = None,
+        reg_covar: float = 1e-3,
+        covariance_prior: float = 1e-2,
+        context_reg: float = 0.0,
+        max_iter: int = 300,
+        tol: float = 1e-3,
+        n_init: int = 1,
+        prune_threshold: float = 1e-3,
+        mode: str = "autonomous",
+        attractor_gain: float = 10.0,
+        attractor_onset: float = 0.8,
+        goal_tolerance: float = 2e-3,
+        stop_phase: float = 0.5,
+        box_margin: float = 0.2,
+        speed_margin: float = 1.5,
+        priority_weights: str = "state",
+        random_state: int | None = 0,
+    ):
+        self.n_components = n_components
+        self.weight_concentration_prior = weight_concentration_prior
+        self.reg_covar = reg_covar
+        self.covariance_prior = covariance_prior
+        self.context_reg = context_reg
+        self.max_iter = max_iter
+        self.tol = tol
+        self.n_init = n_init
+        self.prune_threshold = prune_threshold
+        self.mode = mode
+        self.attractor_gain = attractor_gain
+        self.attractor_onset = attractor_onset
+        self.goal_tolerance = goal_tolerance
+        self.stop_phase = stop_phase
+        self.box_margin = box_margin
+        self.speed_margin = speed_margin
+        self.priority_weights = priority_weights
+        self.random_state = random_state
+
+    # -- fitting ----------------------------------------------------------------------
+    def fit_set(self, data: TrajectorySet) -> GMRPolicy:
+        """Fit on preprocessed demonstrations (normalized time, Δt = 1/(S−1)); return self."""
+        d, s, m = data.x.shape
+        kappa = np.repeat(data.kappa, s, axis=0)
+        t = np.tile(data.t, d)
+        self._fit_core(
+            data.x.reshape(-1, m),
+            data.v.reshape(-1, m),
+            kappa,
+            t,
+            starts=data.x[:, 0],
+            goals=data.x[:, -1],
+            seq_kappa=data.kappa,
+            horizon=float(data.t[-1] - data.t[0]),
+            dt=float(data.t[1] - data.t[0]),
+        )
+        return self
+
+    def fit_arrays(
+        self,
+        x: np.ndarray,
+        v: np.ndarray,
+        context: np.ndarray | None = None,
+        *,
+        lengths: list[int] | None = None,
+        dt: float | None = None,
+    ) -> GMRPolicy:
+        """Fit on plain arrays; return self.
+
+        Args:
+            x: positions, shape (N, M): one or more trajectories stacked in time order.
+            v: velocities dx/dt, shape (N, M).
+            context: context vectors, shape (N, C) (constant within a trajectory).
+            lengths: samples per trajectory, summing to N (default: one trajectory).
+                Start and end of each trajectory define the start and goal poses.
+            dt: sampling period of the trajectories (default: the least-squares
+                fit of ``Δx ≈ v Δt`` over consecutive samples).
+
+        Raises:
+            ValueError: wrong shapes, non-finite values or inconsistent lengths.
+        """
+        x = _check_array("x", x)
+        v = _check_array("v", v)
+        if v.shape != x.shape:
+            raise ValueError(f"v: shape {v.shape} differs from x {x.shape}")
+        n = len(x)
+        if context is None:
+            context = np.zeros((n, 0))
+        context = _check_array("context", context)
+        if context.shape[0] != n:
+            raise ValueError(f"context: expected {n} rows, got {context.shape[0]}")
+        lengths = [n] if lengths is None else [int(k) for k in lengths]
+        if sum(lengths) != n or min(lengths) < 2:
+            raise ValueError(f"lengths: must be >= 2 each and sum to {n}, got {lengths}")
+        bounds = np.cumsum([0] + lengths)
+        if dt is None:
+            num = den = 0.0
+            for a, b in zip(bounds[:-1], bounds[1:], strict=True):
+                vm = 0.5 * (v[a : b - 1] + v[a + 1 : b])
+                num += float(np.sum(np.diff(x[a:b], axis=0) * vm))
+                den += float(np.sum(vm * vm))
+            if den <= 0 or num <= 0:
+                raise ValueError("dt: cannot be estimated from zero velocities; pass dt")
+            dt = num / den
+        if not np.isfinite(dt) or dt <= 0:
+            raise ValueError(f"dt: must be positive, got {dt}")
+        t = np.concatenate([np.arange(k) * dt for k in lengths])
+        starts = x[bounds[:-1]]
+        goals = x[bounds[1:] - 1]
+        self._fit_core(
+            x,
+            v,
+            context,
+            t,
+            starts=starts,
+            goals=goals,
+            seq_kappa=context[bounds[:-1]],
+            horizon=float(np.mean(lengths) - 1) * dt,
+            dt=float(dt),
+        )
+        self.schema_ = None
+        self.names_ = [f"x{j}" for j in range(x.shape[1])]
+        return self
+
+    def _fit_core(self, x, v, kappa, t, *, starts, goals, seq_kappa, horizon, dt) -> None:
+        if self.mode not in MODES:
+            raise ValueError(f"mode must be one of {MODES}, got {self.mode!r}")
+        n, m = x.shape
+        c = kappa.shape[1]
+        if self.mode == "autonomous":
+            joint = np.hstack([v, x, kappa])
+            layout = {
+                "v": np.arange(m),
+                "x": np.arange(m, 2 * m),
+                "kappa": np.arange(2 * m, 2 * m + c),
+            }
+        else:
+            joint = np.hstack([t[:, None], x, kappa])
+            layout = {
+                "t": np.arange(1),
+                "x": np.arange(1, m + 1),
+                "kappa": np.arange(m + 1, m + 1 + c),
+            }
+        mean = joint.mean(axis=0)
+        scale = joint.std(axis=0)
+        # Constant columns (a rigidly held object, an unused category) keep unit scale:
+        # dividing by ~0 would blow noise up; reg_covar then sets their variance.
+        scale = np.where(scale > 1e-9 * max(1.0, float(np.abs(mean).max())), scale, 1.0)
+        z = (joint - mean) / scale
+        k = int(min(self.n_components, n))
+        bgm = BayesianGaussianMixture(
+            n_components=k,
+            covariance_type="full",
+            weight_concentration_prior_type="dirichlet_process",
+            weight_concentration_prior=self.weight_concentration_prior,
+            covariance_prior=self.covariance_prior * np.eye(z.shape[1]),
+            reg_covar=self.reg_covar,
+            max_iter=self.max_iter,
+            tol=self.tol,
+            n_init=self.n_init,
+            init_params="kmeans",
+            random_state=self.random_state,
+        )
+        import warnings
+
+        from sklearn.exceptions import ConvergenceWarning
+
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", ConvergenceWarning)
+            bgm.fit(z)
+        self.converged_ = bool(bgm.converged_)
+        mixture = Mixture.from_sklearn(bgm).pruned(self.prune_threshold)
+        if self.context_reg > 0 and c:
+            kidx = layout["kappa"]
+            mixture.covariances[:, kidx, kidx] += self.context_reg
+        self.mixture_ = mixture
+        self.mean_, self.scale_, self.layout_ = mean, scale, layout
+        self.context_dim_, self.n_dims_ = c, m
+        self.horizon_, self.dt_ = float(horizon), float(dt)
+        zk = (seq_kappa - mean[layout["kappa"]]) / scale[layout["kappa"]]
+        self.goal_coef_ = ridge_fit(zk, goals)
+        self.start_coef_ = ridge_fit(zk, starts)
+        self.lower_, self.upper_ = x.min(axis=0), x.max(axis=0)
+        self.speed_limit_ = np.abs(v).max(axis=0) * self.speed_margin
+        self._build_cache()
+
+    def _build_cache(self) -> None:
+        lay = self.layout_
+        if self.mode == "autonomous":
+            self._cond_v = Conditioner(self.mixture_, np.r_[lay["x"], lay["kappa"]], lay["v"])
+            self._cond_x = Conditioner(self.mixture_, np.r_[lay["v"], lay["kappa"]], lay["x"])
+        else:
+            self._cond_t = Conditioner(self.mixture_, np.r_[lay["t"], lay["kappa"]], lay["x"])
+
+    @property
+    def n_active_(self) -> int:
+        """Components left after pruning."""
+        return self.mixture_.n_components
+
+    # -- reproduction -----------------------------------------------------------------
+    def _z_kappa(self, kappa: np.ndarray) -> np.ndarray:
+        idx = self.layout_["kappa"]
+        return (kappa - self.mean_[idx]) / self.scale_[idx]
+
+    def predict_goal(self, context: Mapping[str, Any] | np.ndarray | None = None) -> np.ndarray:
+        """Return the goal pose ``x_e`` predicted for a context, shape (M,)."""
+        self._check_fitted()
+        return ridge_predict(self.goal_coef_, self._z_kappa(self.encode_context(context)))
+
+    def predict_start(self, context: Mapping[str, Any] | np.ndarray | None = None) -> np.ndarray:
+        """Return the mean start pose predicted for a context, shape (M,)."""
+        self._check_fitted()
+        return ridge_predict(self.start_coef_, self._z_kappa(self.encode_context(context)))
+
+    def velocity(self, x: np.ndarray, context: Mapping | np.ndarray | None = None) -> np.ndarray:
+        """Return the GMR velocity ``E[v | x, κ]`` (no attractor), shape (M,)."""
+        self._check_fitted()
+        if self.mode != "autonomous":
+            raise ValueError("mode: velocity() needs mode='autonomous'")
+        lay = self.layout_
+        kappa = self.encode_context(context)
+        zin = np.r_[
+            (np.asarray(x, float) - self.mean_[lay["x"]]) / self.scale_[lay["x"]],
+            self._z_kappa(kappa),
+        ]
+        return self._cond_v.predict(zin) * self.scale_[lay["v"]] + self.mean_[lay["v"]]
+
+    def reproduce(
+        self, context: Mapping[str, Any] | np.ndarray | None = None, x0: np.ndarray | None = None
+    ) -> Reproduction:
+        """Reproduce over the demonstrated horizon from ``x0`` (default: predicted start)."""
+        self._check_fitted()
+        if x0 is None:
+            x0 = self.predict_start(context)
+        return self.rollout(x0, context)
+
+    def rollout(
+        self,
+        x0: np.ndarray,
+        context: Mapping[str, Any] | np.ndarray | None = None,
+        dt: float | None = None,
+        n_steps: int | None = None,
+    ) -> Reproduction:
+        """Run Algorithm 1 from ``x0`` for ``n_steps`` steps of ``dt``.
+
+        Args:
+            x0: start pose, shape (M,) (ignored in ``mode="time"``).
+            context: context values (dict) or encoded κ (C,).
+            dt: step (default: the sampling period of the training data).
+            n_steps: number of steps (default: the demonstrated horizon).
+
+        Returns:
+            A :class:`Reproduction` with ``n_steps + 1`` samples.
+        """
+        self._check_fitted()
+        dt = self.dt_ if dt is None else float(dt)
+        if not np.isfinite(dt) or dt <= 0:
+            raise ValueError(f"dt: must be positive, got {dt}")
+        n_steps = int(round(self.horizon_ / dt)) if n_steps is None else int(n_steps)
+        if n_steps < 0:
+            raise ValueError(f"n_steps: must be >= 0, got {n_steps}")
+        kappa = self.encode_context(context)
+        if self.mode == "time":
+            return self._rollout_time(kappa, dt, n_steps)
+        x0 = np.asarray(x0, dtype=float).reshape(-1)
+        if x0.shape != (self.n_dims_,) or not np.all(np.isfinite(x0)):
+            raise ValueError(f"x0: expected {self.n_dims_} finite values, got shape {x0.shape}")
+        return self._rollout_autonomous(x0, kappa, dt, n_steps)
+
+    def _rollout_autonomous(self, x0, kappa, dt, n_steps) -> Reproduction:
+        lay, m = self.layout_, self.n_dims_
+        zk = self._z_kappa(kappa)
+        kpos = np.arange(m, m + len(zk))
+        cond_v = self._cond_v.fix(kpos, zk)
+        cond_x = self._cond_x.fix(kpos, zk)
+        mx, sx = self.mean_[lay["x"]], self.scale_[lay["x"]]
+        mv, sv = self.mean_[lay["v"]], self.scale_[lay["v"]]
+        inv_sx, inv_sv = 1.0 / sx, 1.0 / sv
+        var_scale = sx * sx
+        goal = ridge_predict(self.goal_coef_, zk)
+        extent = np.maximum(self.upper_ - self.lower_, 1e-12)
+        box_lo = self.lower_ - self.box_margin * extent
+        box_hi = self.upper_ + self.box_margin * extent
+        tol = self.goal_tolerance * extent
+        vlim = self.speed_limit_
+        decay = (1.0 - np.exp(-self.attractor_gain * dt / self.horizon_)) / dt
+        onset = self.attractor_onset
+        if self.priority_weights not in PRIORITY_WEIGHTS:
+            raise ValueError(f"priority_weights must be one of {PRIORITY_WEIGHTS}")
+        state_weights = self.priority_weights == "state"
+        span = max(1.0 - onset, 1e-9)
+        xs = np.empty((n_steps + 1, m))
+        vs = np.empty((n_steps + 1, m))
+        var = np.empty((n_steps + 1, m))
+        x = x0.copy()
+        reached = -1
+        zero = np.zeros(m)
+        for k in range(n_steps + 1):
+            xs[k] = x
+            if reached >= 0:
+                vs[k] = 0.0
+                var[k] = var[k - 1]
+                continue
+            tau = k * dt / self.horizon_
+            h, means = cond_v.responsibilities_and_means((x - mx) * inv_sx)
+            v = (h @ means) * sv + mv
+            beta = _smoothstep((tau - onset) / span)
+            if beta > 0.0:
+                v = (1.0 - beta) * v + beta * decay * (goal - x)
+            np.clip(v, -vlim, vlim, out=v)
+            v[((x >= box_hi) & (v > 0)) | ((x <= box_lo) & (v < 0))] = 0.0
+            if tau >= self.stop_phase and np.all(np.abs(goal - x) <= tol):
+                reached = k
+                v = zero
+            vs[k] = v
+            if state_weights:
+                h2, means2 = h, cond_x.component_means((v - mv) * inv_sv)
+            else:
+                h2, means2 = cond_x.responsibilities_and_means((v - mv) * inv_sv)
+            mu = h2 @ means2
+            var[k] = (h2 @ (cond_x.cond_var + means2 * means2) - mu * mu) * var_scale
+            if k < n_steps and reached < 0:
+                x = x + v * dt
+        return Reproduction(
+            t=np.arange(n_steps + 1) * dt,
+            x=xs,
+            v=vs,
+            priorities=priorities_from_variance(var),
+            variance=var,
+            goal=goal,
+            reached=reached,
+        )
+
+    def _rollout_time(self, kappa, dt, n_steps) -> Reproduction:
+        lay = self.layout_
+        t = np.arange(n_steps + 1) * dt
+        # Past the horizon the time-indexed model holds its final pose.
+        zt = (np.minimum(t, self.horizon_) - self.mean_[lay["t"]][0]) / self.scale_[lay["t"]][0]
+        cond = self._cond_t.fix(np.arange(1, 1 + len(kappa)), self._z_kappa(kappa))
+        mx, sx = self.mean_[lay["x"]], self.scale_[lay["x"]]
+        xs = np.empty((n_steps + 1, self.n_dims_))
+        var = np.empty_like(xs)
+        for k in range(n_steps + 1):
+            mu, vz = cond.predict_with_variance(zt[k : k + 1])
+            xs[k] = mu * sx + mx
+            var[k] = vz * sx * sx
+        vs = np.gradient(xs, dt, axis=0) if n_steps > 0 else np.zeros_like(xs)
+        reached = int(np.searchsorted(t, self.horizon_ - 1e-12)) if t[-1] >= self.horizon_ else -1
+        return Reproduction(
+            t=t,
+            x=xs,
+            v=vs,
+            priorities=priorities_from_variance(var),
+            variance=var,
+            goal=xs[-1].copy(),
+            reached=reached,
+        )
