@@ -1,0 +1,411 @@
+"""Rollouts: run a WBC configuration on a task and return its :class:`RolloutTrace`.
+
+A rollout drives the real WBC of :mod:`wbc` — :class:`~wbc.robot_model.RobotModel`,
+:class:`~wbc.tasks.CartesianTask`, Cartesian P controllers with feed-forward and
+saturation (2.17, 4.2), the ``velocity`` scene and the ``hls`` solver (4.1, 5.9) —
+plus one repulsive potential field per robot link (5.1, 5.2) whose weight follows
+the distance (5.3), on distances from :mod:`wbc.collision`.
+
+Two integrators:
+
+- ``kinematic``: no physics, ``q ← q ⊕ q̇ Δt`` (exact for the constant q̇ of a
+  cycle, ``pin.integrate``); what the optimizers use by default.
+- ``mujoco``: the joint servos of :class:`wbc.sim.Simulation` track the integrated
+  q̇ as a position reference at the physics rate (section 6.2.2).
+
+Soft priorities per task and time step (5.10) are set as the task activation,
+the GA's constant weight ``w`` as the task weights.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+import pinocchio as pin
+
+from wbc.collision import Box, Capsule, ConvexHull, RobotObstacleDistance, Sphere, point_jacobian
+from wbc.controllers.cartesian import CartesianPositionController
+from wbc.robot_model import RobotModel
+from wbc.scenes.velocity import VelocityScene
+from wbc.sim import Simulation, SimulationDiverged
+from wbc.solvers.hls import HLSSolver
+from wbc.tasks import CartesianTask, Task
+
+from .trace import RolloutTrace
+
+__all__ = [
+    "AvoidanceTask",
+    "ObstacleTrack",
+    "Rollout",
+    "RolloutConfig",
+    "TaskReference",
+    "WBCParameters",
+    "radial_field",
+]
+
+#: sigmoid steepness of (5.2), "chosen empirically" in the thesis.
+SIGMOID_ALPHA = 6.0
+
+
+def radial_field(
+    p: np.ndarray, p0: np.ndarray, d: float, kp: float, d0: float, v_max: float
+) -> tuple[np.ndarray, float]:
+    """Repulsive velocity (5.1) with the sigmoid (5.2) and the weight (5.3).
+
+    Args:
+        p: control point on the robot (m).
+        p0: potential-field centre, the closest obstacle point (m).
+        d: distance ‖p − p0‖ (m), negative when penetrating.
+        kp: gain (1/s).
+        d0: influence distance (m).
+        v_max: saturation of each component (m/s).
+
+    Returns:
+        ``(v_t, w)``: the desired linear velocity (3) and the task weight in [0, 1].
+    """
+    if d >= d0:
+        return np.zeros(3), 0.0
+    diff = p - p0
+    n = np.linalg.norm(diff)
+    direction = diff / n if n > 1e-9 else np.array([0.0, 0.0, 1.0])
+    s = 1.0 / (1.0 + np.exp(SIGMOID_ALPHA * (1.0 - 2.0 * (d0 - d) / d0)))
+    v = np.clip(kp * direction * s, -v_max, v_max)
+    return v, float(min(1.0, (d0 - d) / d0))
+
+
+class AvoidanceTask(Task):
+    """Linear velocity of the closest point of one link, ``J_p q̇ = v_t`` (5.1).
+
+    The point and its joint are set every cycle from the distance query.
+    """
+
+    kind = "cartesian"
+
+    def __init__(self, name: str, link: str) -> None:
+        super().__init__(name, 3, 1.0, 0, 0.0)
+        self.link = link
+        self.joint_id = 0
+        self.point = np.zeros(3)
+
+    def compute_jacobian(self, model: RobotModel, out: np.ndarray) -> np.ndarray:
+        """Jacobian of the world velocity of :attr:`point` (3×nv)."""
+        out[:] = point_jacobian(model.model, model.data, self.joint_id, self.point)
+        return out
+
+    def compute_jdot_qdot(self, model: RobotModel) -> np.ndarray:
+        """Not used on velocity level; the point moves with the query, so it is zero."""
+        return np.zeros(3)
+
+    def compute_value(self, model: RobotModel) -> np.ndarray:
+        """Current velocity of the control point."""
+        return point_jacobian(model.model, model.data, self.joint_id, self.point) @ model.qd
+
+
+@dataclass(frozen=True)
+class TaskReference:
+    """A Cartesian task and its reference, sampled at the control steps.
+
+    Attributes:
+        name: task name (also its key in the trace).
+        root: root task frame (``"world"`` for absolute motion).
+        tip: tip task frame.
+        positions: reference position of ``tip`` in ``root``, (S, 3) (m).
+        rotations: reference orientation, (S, 3, 3).
+    """
+
+    name: str
+    root: str
+    tip: str
+    positions: np.ndarray
+    rotations: np.ndarray
+
+    def __post_init__(self) -> None:
+        p = np.asarray(self.positions, dtype=float)
+        R = np.asarray(self.rotations, dtype=float)
+        if p.ndim != 2 or p.shape[1] != 3 or R.shape != (p.shape[0], 3, 3):
+            raise ValueError(
+                f"task {self.name!r}: positions (S, 3) and rotations (S, 3, 3) "
+                f"required, got {p.shape}, {R.shape}"
+            )
+        if not (np.isfinite(p).all() and np.isfinite(R).all()):
+            raise ValueError(f"task {self.name!r}: reference contains NaN or infinite values")
+        object.__setattr__(self, "positions", p)
+        object.__setattr__(self, "rotations", R)
+
+
+@dataclass(frozen=True)
+class ObstacleTrack:
+    """An obstacle and its world positions over the control steps.
+
+    Attributes:
+        name: obstacle name.
+        shape: its shape.
+        positions: (3,) for a static obstacle or (S, 3) for a moving one (m).
+        rotation: fixed world orientation (3×3).
+    """
+
+    name: str
+    shape: Sphere | Box | Capsule | ConvexHull
+    positions: np.ndarray
+    rotation: np.ndarray = field(default_factory=lambda: np.eye(3))
+
+    def position(self, k: int) -> np.ndarray:
+        """World position at control step ``k``."""
+        p = np.asarray(self.positions, dtype=float)
+        return p if p.ndim == 1 else p[min(k, len(p) - 1)]
+
+
+@dataclass(frozen=True)
+class WBCParameters:
+    """The tunable parameters of (5.7): per task gain, weight, saturation; avoidance.
+
+    Attributes:
+        kp: task name -> proportional gain k_p (1/s).
+        weight: task name -> task weight w (all six variables).
+        saturation: task name -> v̄ (m/s and rad/s, all components).
+        avoid_kp: k_p^A of the potential fields (1/s).
+        avoid_d0: influence distance d_0^A (m).
+        avoid_saturation: v̄^A (m/s).
+    """
+
+    kp: dict[str, float]
+    weight: dict[str, float]
+    saturation: dict[str, float]
+    avoid_kp: float = 0.1
+    avoid_d0: float = 0.5
+    avoid_saturation: float = 0.5
+
+    #: order of the 9 parameters of (5.7) for tasks (L, K): rows L, K, A.
+    @classmethod
+    def from_vector(cls, x: np.ndarray, tasks: tuple[str, str] = ("left", "keep")) -> WBCParameters:
+        """Decode ``(k_p^L, w^L, v̄^L, k_p^K, w^K, v̄^K, k_p^A, d_0^A, v̄^A)`` (5.7)."""
+        x = np.asarray(x, dtype=float)
+        if x.shape != (9,):
+            raise ValueError(f"x must have the 9 parameters of (5.7), got shape {x.shape}")
+        a, b = tasks
+        return cls(
+            kp={a: x[0], b: x[3]},
+            weight={a: x[1], b: x[4]},
+            saturation={a: x[2], b: x[5]},
+            avoid_kp=float(x[6]),
+            avoid_d0=float(x[7]),
+            avoid_saturation=float(x[8]),
+        )
+
+    def to_vector(self, tasks: tuple[str, str] = ("left", "keep")) -> np.ndarray:
+        """Inverse of :meth:`from_vector`."""
+        a, b = tasks
+        return np.array([
+            self.kp[a], self.weight[a], self.saturation[a],
+            self.kp[b], self.weight[b], self.saturation[b],
+            self.avoid_kp, self.avoid_d0, self.avoid_saturation,
+        ])  # fmt: skip
+
+
+@dataclass(frozen=True)
+class RolloutConfig:
+    """What to roll out.
+
+    Attributes:
+        robot: catalog robot name.
+        tasks: Cartesian tasks with references of S samples each.
+        dt: control period (s); a rollout has S steps.
+        q0: initial configuration (default the robot's ``q0``).
+        obstacles: obstacles (static or moving).
+        avoid_links: pinocchio link frames with a potential field each.
+        integrator: ``"kinematic"`` or ``"mujoco"``.
+        physics_hz: MuJoCo physics rate (Hz), a multiple of 1/dt.
+        locked_joints: joints the WBC must not move (the grippers' fingers).
+        max_solution_norm: q_max of the adaptive damping (A.14) (rad/s).
+    """
+
+    robot: str
+    tasks: tuple[TaskReference, ...]
+    dt: float = 0.02
+    q0: np.ndarray | None = None
+    obstacles: tuple[ObstacleTrack, ...] = ()
+    avoid_links: tuple[str, ...] = ()
+    integrator: str = "kinematic"
+    physics_hz: float = 1000.0
+    locked_joints: tuple[str, ...] | None = None
+    max_solution_norm: float = 10.0
+
+    def __post_init__(self) -> None:
+        if self.integrator not in ("kinematic", "mujoco"):
+            raise ValueError(f"integrator must be 'kinematic' or 'mujoco', got {self.integrator!r}")
+        if not self.tasks:
+            raise ValueError("tasks must contain at least one task")
+        steps = {len(t.positions) for t in self.tasks}
+        if len(steps) != 1:
+            raise ValueError(f"all task references must have the same length, got {steps}")
+        if not (np.isfinite(self.dt) and self.dt > 0):
+            raise ValueError(f"dt must be positive, got {self.dt!r}")
+        if self.avoid_links and not self.obstacles:
+            raise ValueError("avoid_links needs at least one obstacle")
+
+    @property
+    def steps(self) -> int:
+        """Number of control steps S."""
+        return len(self.tasks[0].positions)
+
+
+class Rollout:
+    """A reusable rollout of one :class:`RolloutConfig` (one simulator, built once).
+
+    Args:
+        config: the configuration.
+    """
+
+    def __init__(self, config: RolloutConfig) -> None:
+        import robots
+
+        self.config = config
+        self.robot = robots.load(config.robot)
+        self.model = RobotModel(self.robot)
+        self.q0 = self.robot.q0.copy() if config.q0 is None else np.asarray(config.q0, float)
+        self.tasks = [CartesianTask(t.name, t.root, t.tip) for t in config.tasks]
+        self.avoid = [AvoidanceTask(f"avoid_{link}", link) for link in config.avoid_links]
+        pm = self.robot.model
+        locked = config.locked_joints
+        if locked is None:
+            locked = tuple(n for n in pm.names if "finger" in n)
+        jw = np.ones(pm.nv)
+        for name in locked:
+            if not pm.existJointName(name):
+                raise ValueError(f"locked_joints: {name!r} is not a joint of {config.robot!r}")
+            j = pm.joints[pm.getJointId(name)]
+            jw[j.idx_v : j.idx_v + j.nv] = 0.0
+        self.scene = VelocityScene(self.model, [*self.tasks, *self.avoid], joint_weights=jw)
+        self.solver = HLSSolver(max_solution_norm=config.max_solution_norm)
+        self.controllers = [CartesianPositionController() for _ in self.tasks]
+        self.references = [
+            [pin.SE3(R, p) for p, R in zip(t.positions, t.rotations, strict=True)]
+            for t in config.tasks
+        ]
+        # Feed-forward twists of the references (2.17), in the root frame, by differences.
+        self.feedforward = []
+        for refs in self.references:
+            ff = np.zeros((len(refs), 6))
+            for k in range(len(refs) - 1):
+                ff[k] = pin.log6(refs[k].actInv(refs[k + 1])).vector / config.dt
+                ff[k, :3] = refs[k].rotation @ ff[k, :3]
+                ff[k, 3:] = refs[k].rotation @ ff[k, 3:]
+            self.feedforward.append(ff)
+        self.distance = None
+        if config.obstacles:
+            self.distance = RobotObstacleDistance(
+                pm, self.robot.collision_model, links=list(config.avoid_links) or None
+            )
+            for ob in config.obstacles:
+                self.distance.set_obstacle(ob.name, ob.shape, pin.SE3(ob.rotation, ob.position(0)))
+        self.sim = None
+        if config.integrator == "mujoco":
+            # Obstacles are not added to the simulator: the WBC avoids them, and
+            # contacts must not push the robot away in its place.
+            self.sim = Simulation(self.robot, config.physics_hz)
+            self.substeps = int(round(config.dt * config.physics_hz))
+            if self.substeps < 1 or abs(self.substeps - config.dt * config.physics_hz) > 1e-9:
+                raise ValueError("physics_hz * dt must be a positive integer")
+
+    def run(
+        self,
+        params: WBCParameters,
+        priorities: np.ndarray | None = None,
+    ) -> RolloutTrace:
+        """Roll out with ``params`` and optional soft priorities (tasks, S) in [0, 1]."""
+        cfg = self.config
+        S = cfg.steps
+        if priorities is not None:
+            priorities = np.asarray(priorities, dtype=float)
+            if priorities.shape != (len(self.tasks), S):
+                raise ValueError(
+                    f"priorities must have shape ({len(self.tasks)}, {S}), got {priorities.shape}"
+                )
+        for t, c in zip(self.tasks, self.controllers, strict=True):
+            for label, table in (
+                ("kp", params.kp),
+                ("weight", params.weight),
+                ("saturation", params.saturation),
+            ):
+                if t.name not in table:
+                    raise KeyError(f"params.{label} has no entry for task {t.name!r}")
+            c.kp[:] = params.kp[t.name]
+            c.max_output = np.full(6, params.saturation[t.name])
+            t.weights = params.weight[t.name]
+            t.activation = 1.0
+        model, rm = self.robot.model, self.model
+        q = self.q0.copy()
+        qd = np.zeros(rm.nv)
+        if self.sim is not None:
+            self.sim.reset(q)
+            q_ref = q[self.robot.actuated_q].copy()
+        Q = np.zeros((S, rm.nv))
+        QD = np.zeros((S, rm.nv))
+        errors = {t.name: np.zeros((S, 6)) for t in self.tasks}
+        positions = {t.name: np.zeros((S, 3)) for t in self.tasks}
+        velocities = {t.name: np.zeros((S, 6)) for t in self.tasks}
+        weights = {t.name: np.zeros(S) for t in self.tasks}
+        dist = np.full(S, np.inf)
+        diverged = False
+        for k in range(S):
+            if self.sim is not None:
+                q, qd = self.sim.q, self.sim.v
+            rm.update(q, qd)
+            for i, (t, c) in enumerate(zip(self.tasks, self.controllers, strict=True)):
+                pose = rm.relative_pose(t.root, t.tip)
+                t.set_reference(c.compute(self.references[i][k], pose, self.feedforward[i][k]))
+                if priorities is not None:
+                    t.activation = priorities[i, k]
+                errors[t.name][k] = c.error
+                positions[t.name][k] = pose.translation
+                weights[t.name][k] = t.activation
+            if self.distance is not None:
+                for ob in cfg.obstacles:
+                    if np.ndim(ob.positions) == 2:
+                        self.distance.move_obstacle(ob.name, pin.SE3(ob.rotation, ob.position(k)))
+                links = self.distance.compute_from_data(rm.data, q)
+                dist[k] = min(r.distance for r in links)
+                by_link = {r.link: r for r in links}
+                for a in self.avoid:
+                    r = by_link[a.link]
+                    v, w = radial_field(
+                        r.point_robot,
+                        r.point_obstacle,
+                        r.distance,
+                        params.avoid_kp,
+                        params.avoid_d0,
+                        params.avoid_saturation,
+                    )
+                    a.joint_id, a.point[:] = r.joint_id, r.point_robot
+                    a.set_reference(v)
+                    a.activation = w
+            x = self.solver.solve(self.scene.build_problem())
+            Q[k] = q if model.nq == model.nv else pin.difference(model, self.q0, q)
+            if self.sim is None:
+                # Kinematic: the commanded q̇ is the motion, J q̇ = residual + reference.
+                res = self.scene.task_residuals(x)
+                for t in self.tasks:
+                    velocities[t.name][k] = res[t.name] + t.reference
+                QD[k] = x
+                q = pin.integrate(model, q, x * cfg.dt)
+                qd = x
+            else:
+                for t in self.tasks:
+                    velocities[t.name][k] = t.compute_value(rm)
+                QD[k] = qd
+                q_ref = q_ref + x[self.robot.actuated_v] * cfg.dt
+                self.sim.set_position_reference(q_ref, x[self.robot.actuated_v])
+                try:
+                    self.sim.step(self.substeps)
+                except SimulationDiverged:
+                    diverged = True
+                    break
+        if diverged:
+            k_end = k
+            Q, QD, dist = Q[: k_end + 1], QD[: k_end + 1], dist[: k_end + 1]
+            errors = {n: e[: k_end + 1] for n, e in errors.items()}
+            positions = {n: e[: k_end + 1] for n, e in positions.items()}
+            velocities = {n: e[: k_end + 1] for n, e in velocities.items()}
+            weights = {n: e[: k_end + 1] for n, e in weights.items()}
+        return RolloutTrace(cfg.dt, Q, QD, errors, positions, velocities, dist, weights, diverged)
