@@ -1,1 +1,39 @@
 """Subcommands that live with the server (``serve``); imported by :mod:`server.cli`."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+from server.cli import command
+
+
+def _serve_args(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--host", default="127.0.0.1", help="bind address (non-loopback needs a token)")
+    p.add_argument("--port", type=int, default=8000, help="HTTP port")
+    p.add_argument("--data-dir", type=Path, default=None, help="session store folder")
+    p.add_argument("--robot", default=None, help="robot of the live scene (default: the session's)")
+    p.add_argument("--ray-address", default=None, help="Ray cluster for optimization rollouts")
+    p.add_argument("--viser-port", type=int, default=8080, help="port of the 3D scene")
+    p.add_argument("--token", default=None, help="access token (generated for non-loopback)")
+
+
+@command("serve", "start the studio (FastAPI, viser scene, live loop, rerun hub)", _serve_args)
+def _serve(args) -> int:
+    import uvicorn
+
+    from server.app import create_app
+    from server.config import StudioConfig, default_data_dir
+
+    config = StudioConfig(
+        host=args.host, port=args.port, data_dir=args.data_dir or default_data_dir(),
+        robot=args.robot, ray_address=args.ray_address, token=args.token,
+        viser_port=args.viser_port,
+    )  # fmt: skip
+    if config.needs_token:
+        print(f"access token (required on every request): {config.token}", flush=True)
+        print(f"open http://{args.host}:{args.port}/?token={config.token}", flush=True)
+    else:
+        print(f"wbc-studio: open http://{args.host}:{args.port}/", flush=True)
+    uvicorn.run(create_app(config), host=args.host, port=args.port, log_level="info")
+    return 0

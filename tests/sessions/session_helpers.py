@@ -1,7 +1,6 @@
 import numpy as np
-import pytest
 
-from sessions import DemoArrays, SessionStore, frame_pairs
+from sessions import DemoArrays, frame_pairs
 
 FRAMES = ["world", "left_hand", "right_hand"]
 SCHEMA = [
@@ -21,14 +20,3 @@ def make_arrays(n: int = 50, nq: int = 4, seed: int = 0, frames=FRAMES) -> DemoA
         poses=rng.normal(size=(n, len(pairs), 6)),
         twists=rng.normal(size=(n, len(pairs), 6)),
     )
-
-
-@pytest.fixture
-def store(tmp_path):
-    with SessionStore(tmp_path / "data") as s:
-        yield s
-
-
-@pytest.fixture
-def session(store):
-    return store.create_session("rotate", "dual_panda", FRAMES, SCHEMA)

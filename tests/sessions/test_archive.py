@@ -4,7 +4,7 @@ import zipfile
 
 import numpy as np
 import pytest
-from conftest import make_arrays
+from session_helpers import make_arrays
 
 from sessions import (
     ArchiveError,

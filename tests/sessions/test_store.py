@@ -3,7 +3,7 @@ import sqlite3
 
 import numpy as np
 import pytest
-from conftest import FRAMES, SCHEMA, make_arrays
+from session_helpers import FRAMES, SCHEMA, make_arrays
 
 from sessions import (
     SCHEMA_VERSION,

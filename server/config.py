@@ -1,0 +1,70 @@
+"""Configuration of a studio server."""
+
+from __future__ import annotations
+
+import ipaddress
+import secrets
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import platformdirs
+
+
+def default_data_dir() -> Path:
+    """The user data folder of wbc-studio."""
+    return Path(platformdirs.user_data_dir("wbc-studio"))
+
+
+def is_loopback(host: str) -> bool:
+    """Whether ``host`` only listens on the local machine."""
+    if host == "localhost":
+        return True
+    try:
+        return ipaddress.ip_address(host).is_loopback
+    except ValueError:
+        return False
+
+
+@dataclass
+class StudioConfig:
+    """What ``wbc-studio serve`` was started with.
+
+    Attributes:
+        host: bind address of the HTTP server; anything but loopback needs a token.
+        port: HTTP port.
+        data_dir: folder of the session store.
+        robot: robot of the live scene; the active session's robot when None.
+        ray_address: Ray cluster for optimization rollouts (local processes when None).
+        token: access token; generated for non-loopback binds when None.
+        viser: start the viser scene server.
+        viser_port: viser's port (0: a free port).
+        rerun: start the rerun hub.
+        loop_hz: rate of the live control loop (Hz).
+        max_jobs: job processes at a time.
+        max_upload_bytes: limit of any request body (bytes).
+        seed_examples: import the shipped example sessions into an empty store.
+    """
+
+    host: str = "127.0.0.1"
+    port: int = 8000
+    data_dir: Path = field(default_factory=default_data_dir)
+    robot: str | None = None
+    ray_address: str | None = None
+    token: str | None = None
+    viser: bool = True
+    viser_port: int = 8080
+    rerun: bool = True
+    loop_hz: float = 250.0
+    max_jobs: int = 1
+    max_upload_bytes: int = 256 * 2**20
+    seed_examples: bool = True
+
+    def __post_init__(self) -> None:
+        self.data_dir = Path(self.data_dir)
+        if not is_loopback(self.host) and not self.token:
+            self.token = secrets.token_urlsafe(24)
+
+    @property
+    def needs_token(self) -> bool:
+        """Whether requests must carry the token."""
+        return bool(self.token)

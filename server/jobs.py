@@ -1,0 +1,336 @@
+"""Background jobs: one spawn-context process per job, progress over a queue.
+
+A job kind names a function ``"module:function"`` with the signature
+``run(params: dict, ctx: JobContext) -> dict``; it runs in a fresh process
+(``spawn``, so the server's threads and locks never leak into it), reports with
+``ctx.progress(p, message)``, polls ``ctx.check_cancel()`` between units of work and
+returns a JSON-able result. Bytes it wants stored (a model file) go in
+``result["files"]`` as ``{name: bytes}``; the kind's ``finish`` hook runs in the
+server process and writes them into the session, so the store has one writer.
+
+Cancel is cooperative first (an event the job polls), then, after a grace period,
+``terminate()``. A process that dies without reporting marks its job failed.
+Progress is throttled into the store (at most ``10`` writes per second per job).
+"""
+
+from __future__ import annotations
+
+import importlib
+import multiprocessing as mp
+import queue
+import threading
+import time
+import traceback
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from sessions import InvalidInput, JobInfo, NotFound, SessionStore
+
+_CTX = mp.get_context("spawn")
+
+
+class JobCancelled(Exception):
+    """Raised inside a job by :meth:`JobContext.check_cancel` once cancel was asked."""
+
+
+class JobContext:
+    """What a running job sees: progress reporting, cancel polling, its rerun recording.
+
+    Args:
+        job_id: the job's id.
+        messages: queue to the server.
+        cancel: event set when cancel is requested.
+        recording_path: where the job's ``.rrd`` goes.
+        rerun_url: gRPC url of the rerun hub to stream to live, or None.
+        work_dir: a folder the job may write into (kept after the job).
+    """
+
+    def __init__(self, job_id, messages, cancel, recording_path, rerun_url, work_dir):
+        self.job_id = job_id
+        self._messages = messages
+        self._cancel = cancel
+        self.recording_path = Path(recording_path)
+        self.rerun_url = rerun_url
+        self.work_dir = Path(work_dir)
+        self._rec = None
+
+    def progress(self, fraction: float, message: str = "") -> None:
+        """Report progress in [0, 1] with a short message."""
+        self._messages.put(("progress", float(fraction), str(message)))
+
+    @property
+    def cancelled(self) -> bool:
+        """Whether cancel was requested."""
+        return self._cancel.is_set()
+
+    def check_cancel(self) -> None:
+        """Raise :class:`JobCancelled` if cancel was requested."""
+        if self._cancel.is_set():
+            raise JobCancelled()
+
+    def rerun(self):
+        """Return the job's rerun ``RecordingStream`` (``.rrd`` file, plus the hub if any)."""
+        if self._rec is None:
+            import rerun as rr
+
+            self.recording_path.parent.mkdir(parents=True, exist_ok=True)
+            rec = rr.RecordingStream("wbc-studio", recording_id=self.job_id)
+            sinks = [rr.FileSink(str(self.recording_path))]
+            if self.rerun_url:
+                sinks.append(rr.GrpcSink(self.rerun_url))
+            rec.set_sinks(*sinks)
+            self._rec = rec
+        return self._rec
+
+    def close(self) -> None:
+        """Flush the recording."""
+        if self._rec is not None:
+            self._rec.flush()
+
+
+def _child_main(target, job_id, params, messages, cancel, recording_path, rerun_url, work_dir):
+    ctx = JobContext(job_id, messages, cancel, recording_path, rerun_url, work_dir)
+    try:
+        module, func = target.split(":")
+        result = getattr(importlib.import_module(module), func)(params, ctx)
+        ctx.close()
+        messages.put(("succeeded", result))
+    except JobCancelled:
+        ctx.close()
+        messages.put(("cancelled", None))
+    except BaseException as exc:  # report everything; the parent owns the job's state
+        messages.put(("failed", f"{type(exc).__name__}: {exc}\n{traceback.format_exc()}"))
+
+
+@dataclass(frozen=True)
+class JobKind:
+    """A job kind: the function the process runs and the hook that stores its result.
+
+    Attributes:
+        target: ``"module:function"`` run in the job process.
+        finish: ``finish(store, job, result) -> dict`` run in the server on success;
+            returns the result to keep in the job row (files removed).
+        check: ``check(store, session_id, params) -> params`` run before queueing;
+            raises :class:`sessions.InvalidInput` on bad parameters.
+    """
+
+    target: str
+    finish: Callable | None = None
+    check: Callable | None = None
+
+
+@dataclass
+class _Running:
+    job_id: str
+    process: object
+    messages: object
+    cancel: object
+    cancel_deadline: float | None = None
+    last_write: float = 0.0
+    pending: tuple | None = None
+    done: bool = False
+    history: list = field(default_factory=list)
+
+
+class JobRunner:
+    """Queue and run jobs, at most ``max_parallel`` at a time.
+
+    Args:
+        store: the session store (the runner writes job rows).
+        kinds: job kind name -> :class:`JobKind`.
+        max_parallel: processes at a time (1 or 2 on a 2-core machine).
+        rerun_url: gRPC url of the rerun hub, or None.
+        cancel_grace_s: seconds between the cooperative cancel and ``terminate()``.
+    """
+
+    def __init__(
+        self,
+        store: SessionStore,
+        kinds: dict[str, JobKind],
+        max_parallel: int = 1,
+        rerun_url: str | None = None,
+        cancel_grace_s: float = 3.0,
+    ):
+        self.store = store
+        self.kinds = dict(kinds)
+        self.max_parallel = max_parallel
+        self.rerun_url = rerun_url
+        self.cancel_grace_s = cancel_grace_s
+        self._lock = threading.Lock()
+        self._queue: list[str] = []
+        self._running: dict[str, _Running] = {}
+        self._stop = threading.Event()
+        self._wake = threading.Event()
+        self._thread = threading.Thread(target=self._loop, name="jobs", daemon=True)
+        self._thread.start()
+
+    def submit(self, kind: str, params: dict, session_id: str | None = None) -> JobInfo:
+        """Queue a job; return its row.
+
+        Raises:
+            InvalidInput: unknown kind or parameters its check rejects.
+        """
+        if kind not in self.kinds:
+            raise InvalidInput("kind", f"unknown job kind {kind!r}; known: {sorted(self.kinds)}")
+        spec = self.kinds[kind]
+        if session_id is not None:
+            self.store.get_session(session_id)
+        if spec.check is not None:
+            params = spec.check(self.store, session_id, params)
+        job = self.store.create_job(kind, params, session_id)
+        with self._lock:
+            self._queue.append(job.id)
+        self._wake.set()
+        return job
+
+    def cancel(self, job_id: str) -> JobInfo:
+        """Ask a job to stop: a queued job is cancelled at once, a running one is signalled."""
+        job = self.store.get_job(job_id)
+        with self._lock:
+            if job_id in self._queue:
+                self._queue.remove(job_id)
+                return self.store.update_job(job_id, state="cancelled", message="cancelled")
+            run = self._running.get(job_id)
+            if run is not None and run.cancel_deadline is None:
+                run.cancel.set()
+                run.cancel_deadline = time.monotonic() + self.cancel_grace_s
+                return self.store.update_job(job_id, message="cancelling")
+        if job.state in ("succeeded", "failed", "cancelled"):
+            raise InvalidInput("job_id", f"job {job_id} already {job.state}")
+        return job
+
+    def running(self) -> list[str]:
+        """Ids of the jobs whose processes run."""
+        with self._lock:
+            return list(self._running)
+
+    def shutdown(self, timeout: float = 5.0) -> None:
+        """Cancel every job, stop the scheduler and reap the processes."""
+        with self._lock:
+            queued, self._queue = self._queue, []
+        for jid in queued:
+            self.store.update_job(jid, state="cancelled", message="server stopped")
+        for jid in self.running():
+            try:
+                self.cancel(jid)
+            except (InvalidInput, NotFound):
+                pass
+        self._stop.set()
+        self._wake.set()
+        self._thread.join(timeout)
+        with self._lock:
+            leftover = list(self._running.values())
+        for run in leftover:
+            if run.process.is_alive():
+                run.process.terminate()
+            run.process.join(1.0)
+            self._finish(run, ("cancelled", None))
+
+    # -- scheduler ---------------------------------------------------------------------
+    def _loop(self) -> None:
+        while not self._stop.is_set():
+            self._start_queued()
+            for run in list(self._running.values()):
+                self._poll(run)
+            self._wake.wait(0.05)
+            self._wake.clear()
+
+    def _start_queued(self) -> None:
+        with self._lock:
+            while self._queue and len(self._running) < self.max_parallel:
+                jid = self._queue.pop(0)
+                job = self.store.get_job(jid)
+                spec = self.kinds[job.kind]
+                messages = _CTX.Queue()
+                cancel = _CTX.Event()
+                work_dir = self.store.data_dir / "work" / jid
+                work_dir.mkdir(parents=True, exist_ok=True)
+                process = _CTX.Process(
+                    target=_child_main,
+                    args=(spec.target, jid, job.params, messages, cancel,
+                          str(self.store.job_recording_path(job)), self.rerun_url,
+                          str(work_dir)),
+                    name=f"job-{job.kind}-{jid}",
+                    daemon=True,
+                )  # fmt: skip
+                process.start()
+                self._running[jid] = _Running(jid, process, messages, cancel)
+                self.store.update_job(jid, state="running", message="started")
+
+    def _poll(self, run: _Running) -> None:
+        while True:
+            try:
+                msg = run.messages.get_nowait()
+            except queue.Empty:
+                break
+            except (EOFError, OSError):
+                msg = ("failed", "the job's queue broke")
+            if msg[0] == "progress":
+                run.pending = msg[1:]
+            else:
+                self._flush_progress(run, force=True)
+                self._finish(run, msg)
+                return
+        self._flush_progress(run)
+        if not run.process.is_alive():
+            # Drain what the process wrote just before exiting, then give up on it.
+            try:
+                msg = run.messages.get(timeout=0.5)
+                if msg[0] != "progress":
+                    self._finish(run, msg)
+                    return
+            except (queue.Empty, EOFError, OSError):
+                pass
+            if run.cancel_deadline is not None:
+                self._finish(run, ("cancelled", None))
+            else:
+                code = run.process.exitcode
+                self._finish(run, ("failed", f"the job process exited with code {code}"))
+            return
+        if run.cancel_deadline is not None and time.monotonic() > run.cancel_deadline:
+            run.process.terminate()
+            run.process.join(2.0)
+            self._finish(run, ("cancelled", None))
+
+    def _flush_progress(self, run: _Running, force: bool = False) -> None:
+        now = time.monotonic()
+        if run.pending is None or (not force and now - run.last_write < 0.1):
+            return
+        p, message = run.pending
+        run.pending = None
+        run.last_write = now
+        self.store.update_job(run.job_id, progress=p, message=message)
+
+    def _finish(self, run: _Running, msg: tuple) -> None:
+        if run.done:
+            return
+        run.done = True
+        state, payload = msg[0], msg[1]
+        try:
+            if state == "succeeded":
+                job = self.store.get_job(run.job_id)
+                spec = self.kinds[job.kind]
+                result = payload if isinstance(payload, dict) else {"value": payload}
+                if spec.finish is not None:
+                    result = spec.finish(self.store, job, result)
+                self.store.update_job(
+                    run.job_id, state="succeeded", progress=1.0, message="done", result=result
+                )
+            elif state == "cancelled":
+                self.store.update_job(run.job_id, state="cancelled", message="cancelled")
+            else:
+                text = str(payload)
+                self.store.update_job(
+                    run.job_id, state="failed", message=text.splitlines()[0][:200], error=text
+                )
+        except Exception as exc:  # a failing finish hook fails the job, not the scheduler
+            self.store.update_job(
+                run.job_id, state="failed", message="storing the result failed",
+                error=f"{type(exc).__name__}: {exc}\n{traceback.format_exc()}",
+            )  # fmt: skip
+        finally:
+            with self._lock:
+                self._running.pop(run.job_id, None)
+            if run.process.is_alive():
+                run.process.join(1.0)

@@ -1,0 +1,233 @@
+"""Pydantic models of the REST API (request and response bodies)."""
+
+from __future__ import annotations
+
+from typing import Any, Literal
+
+from pydantic import BaseModel, ConfigDict, Field
+
+
+class Strict(BaseModel):
+    """A request body: unknown fields are an error."""
+
+    model_config = ConfigDict(extra="forbid")
+
+
+class ErrorBody(BaseModel):
+    """Every error response."""
+
+    detail: str = Field(description="why the request failed")
+    field: str | None = Field(None, description="the offending field, when one is to blame")
+
+
+class Health(BaseModel):
+    """``GET /api/health``."""
+
+    status: Literal["ok"]
+    loop_hz: float = Field(description="measured control-loop rate over the last second (Hz)")
+    loop_rate_hz: float = Field(description="nominal control-loop rate (Hz)")
+    missed_deadlines: int = Field(description="cycles that started more than a period late")
+    cycles: int
+    last_cycle_us: float
+    robot: str
+    jobs_running: int
+    rerun: bool = Field(description="whether the rerun hub runs")
+    viser: bool = Field(description="whether the viser scene runs")
+
+
+class RobotOut(BaseModel):
+    """A catalog robot."""
+
+    name: str
+    frames: list[str]
+    actuated_joints: list[str]
+    floating_base: bool
+    nq: int
+    nv: int
+
+
+class ContextVariableIn(Strict):
+    """A context variable (real with unit and range, or categorical)."""
+
+    name: str
+    kind: Literal["real", "categorical"]
+    unit: str = ""
+    low: float | None = None
+    high: float | None = None
+    categories: list[str] = []
+    default: float | str | None = None
+
+
+class SessionIn(Strict):
+    """``POST /api/sessions``."""
+
+    name: str
+    robot: str
+    task_frames: list[str]
+    context_schema: list[ContextVariableIn] = []
+    description: str = ""
+
+
+class SessionPatch(Strict):
+    """``PATCH /api/sessions/{id}``."""
+
+    name: str | None = None
+    description: str | None = None
+
+
+class SessionOut(BaseModel):
+    """A session."""
+
+    id: str
+    name: str
+    robot: str
+    task_frames: list[str]
+    context_schema: list[dict[str, Any]]
+    description: str
+    created: float
+    updated: float
+    n_demonstrations: int = 0
+    n_models: int = 0
+
+
+class DemoOut(BaseModel):
+    """A demonstration's metadata."""
+
+    id: str
+    session_id: str
+    label: str
+    context: dict[str, Any]
+    n_samples: int
+    duration: float
+    source: str
+    file: str
+    sha256: str
+    created: float
+
+
+class DemoArraysIn(Strict):
+    """Arrays of a demonstration (see the Parquet column documentation)."""
+
+    t: list[float]
+    q: list[list[float]]
+    qd: list[list[float]]
+    pairs: list[str] = Field(description="frame pairs as 'a~b', in the session's order")
+    poses: list[list[list[float]]] = Field(description="(N, P, 6): position (m), log R (rad)")
+    twists: list[list[list[float]]] = Field(description="(N, P, 6): linear, angular velocity")
+
+
+class DemoIn(Strict):
+    """``POST /api/sessions/{id}/demonstrations``."""
+
+    context: dict[str, Any]
+    label: str = ""
+    arrays: DemoArraysIn
+
+
+class DemoPatch(Strict):
+    """``PATCH …/demonstrations/{id}``: relabel."""
+
+    label: str | None = None
+    context: dict[str, Any] | None = None
+
+
+class RecordingStart(Strict):
+    """``POST /api/recording/start``."""
+
+    session_id: str
+    context: dict[str, Any]
+    label: str = ""
+
+
+class RecordingContext(Strict):
+    """``PUT /api/recording/context``."""
+
+    context: dict[str, Any]
+
+
+class RecordingStop(Strict):
+    """``POST /api/recording/stop``."""
+
+    label: str | None = None
+
+
+class RecordingOut(BaseModel):
+    """State of the recorder."""
+
+    recording: bool
+    session_id: str | None = None
+    context: dict[str, Any] | None = None
+    label: str | None = None
+    n_samples: int = 0
+    duration: float = 0.0
+
+
+class JobOut(BaseModel):
+    """A job."""
+
+    id: str
+    session_id: str | None
+    kind: str
+    state: Literal["queued", "running", "succeeded", "failed", "cancelled"]
+    progress: float
+    message: str
+    params: dict[str, Any]
+    result: dict[str, Any] | None
+    error: str | None
+    created: float
+    started: float | None
+    finished: float | None
+
+
+class JobIn(Strict):
+    """``POST /api/jobs``: start a job of any registered kind."""
+
+    kind: str
+    session_id: str | None = None
+    params: dict[str, Any] = {}
+
+
+class TargetIn(Strict):
+    """``PUT /api/controller/targets/{frame}``."""
+
+    position: list[float] = Field(description="world position (m)", min_length=3, max_length=3)
+    wxyz: list[float] | None = Field(None, description="orientation quaternion (w, x, y, z)")
+
+
+class TargetOut(BaseModel):
+    """An end-effector target or pose."""
+
+    position: list[float]
+    wxyz: list[float]
+
+
+class ControllerOut(BaseModel):
+    """``GET /api/controller``."""
+
+    robot: str
+    time: float
+    q: list[float]
+    qd: list[float]
+    driven_frames: list[str]
+    targets: dict[str, TargetOut]
+    poses: dict[str, TargetOut]
+    playing: bool
+    controller: str
+    stats: dict[str, Any]
+
+
+class ActiveIn(Strict):
+    """``PUT /api/studio/session``."""
+
+    session_id: str
+
+
+class StudioOut(BaseModel):
+    """``GET /api/studio``: what the landing page shows."""
+
+    active_session: SessionOut | None
+    robot: str
+    viser_url: str | None
+    rerun_url: str | None
+    token_required: bool
+    controlled_by: str | None

@@ -1,0 +1,246 @@
+"""The studio: store, live robot, recording, jobs and viewers behind one object.
+
+The REST API and the viser scene both call this object, so everything the page
+does the API does too. It is created and started in the FastAPI lifespan.
+"""
+
+from __future__ import annotations
+
+import logging
+import threading
+from importlib import resources
+from pathlib import Path
+
+import numpy as np
+import pinocchio as pin
+
+import robots
+import sessions
+from sessions import InvalidInput, NotFound, SessionStore
+
+from .config import StudioConfig
+from .jobs import JobKind, JobRunner
+from .live import LiveLoop
+from .recording import Recording
+from .rerun_hub import RerunHub
+
+log = logging.getLogger("wbc_studio")
+
+DEFAULT_ROBOT = "dual_panda"
+#: end effectors the scene's gizmos drive, per robot
+DRIVEN_FRAMES = {
+    "panda": ["hand"],
+    "dual_panda": ["left_hand", "right_hand"],
+    "g1": ["left_hand", "right_hand"],
+}
+
+
+def example_archives() -> list[Path]:
+    """The example session archives shipped with the package."""
+    folder = resources.files("sessions") / "examples"
+    if not folder.is_dir():
+        return []
+    return sorted(Path(str(p)) for p in folder.iterdir() if p.name.endswith(".wbcs"))
+
+
+class Studio:
+    """Everything a running studio holds.
+
+    Args:
+        config: server configuration.
+        job_kinds: job kinds (name -> :class:`JobKind`); the studio's own by default.
+    """
+
+    def __init__(self, config: StudioConfig, job_kinds: dict[str, JobKind] | None = None):
+        self.config = config
+        self.store = SessionStore(config.data_dir)
+        self._robots: dict[str, robots.Robot] = {}
+        self._lock = threading.RLock()
+        if config.seed_examples and not self.store.list_sessions():
+            for path in example_archives():
+                sessions.import_session(self.store, path.read_bytes(),
+                                        known_robots=self.known_robot)  # fmt: skip
+        listed = self.store.list_sessions()
+        self.active_session_id: str | None = listed[0].id if listed else None
+        robot_name = config.robot or (listed[0].robot if listed else DEFAULT_ROBOT)
+        if not self.known_robot(robot_name):
+            raise InvalidInput("robot", f"unknown robot {robot_name!r}; known: {robots.names()}")
+        if config.robot is not None:
+            match = [s for s in listed if s.robot == config.robot]
+            self.active_session_id = match[0].id if match else None
+        self.loop = self._make_loop(robot_name)
+        self.recording: Recording | None = None
+        self.hub = RerunHub() if config.rerun else None
+        if job_kinds is None:
+            from .tasks import JOB_KINDS
+
+            job_kinds = JOB_KINDS
+        self.jobs = JobRunner(self.store, job_kinds, max_parallel=config.max_jobs,
+                              rerun_url=None)  # fmt: skip
+        self.scene = None
+        self.viser_server = None
+        self.controller_client: str | None = None
+
+    # -- robots ------------------------------------------------------------------------
+    @staticmethod
+    def known_robot(name: str) -> bool:
+        """Whether ``name`` is in the catalog."""
+        return name in robots.names()
+
+    def robot(self, name: str) -> robots.Robot:
+        """Load (once) and return a catalog robot."""
+        with self._lock:
+            if name not in self._robots:
+                if not self.known_robot(name):
+                    raise NotFound(f"no robot {name!r}; known: {', '.join(robots.names())}")
+                self._robots[name] = robots.load(name)
+            return self._robots[name]
+
+    def _make_loop(self, robot_name: str) -> LiveLoop:
+        robot = self.robot(robot_name)
+        frames = DRIVEN_FRAMES.get(robot_name, [f for f in robot.frames if f != "world"][:2])
+        return LiveLoop(robot, frames, rate_hz=self.config.loop_hz)
+
+    @property
+    def robot_name(self) -> str:
+        """Robot of the live loop."""
+        return self.loop.robot.name
+
+    # -- lifecycle ---------------------------------------------------------------------
+    def start(self) -> None:
+        """Start the loop, the rerun hub and the viser scene."""
+        self.loop.start()
+        if self.hub is not None:
+            if self.hub.start():
+                self.jobs.rerun_url = self.hub.grpc_url
+            else:
+                log.warning("rerun hub not started: %s", self.hub.error)
+        if self.config.viser:
+            import viser
+
+            from web.scene import TeachingScene
+
+            # viser has no access control of its own, so it listens on loopback only.
+            self.viser_server = viser.ViserServer(
+                host="127.0.0.1", port=self.config.viser_port, verbose=False
+            )
+            self.scene = TeachingScene(self.viser_server, self)
+            self.scene.start()
+
+    def stop(self) -> None:
+        """Stop everything started by :meth:`start` and close the store."""
+        if self.recording is not None:
+            self.cancel_recording()
+        if self.scene is not None:
+            self.scene.stop()
+        if self.viser_server is not None:
+            self.viser_server.stop()
+        self.jobs.shutdown()
+        self.loop.stop()
+        if self.hub is not None:
+            self.hub.stop()
+        self.store.close()
+
+    # -- sessions ----------------------------------------------------------------------
+    def activate(self, session_id: str) -> sessions.SessionInfo:
+        """Show ``session_id`` in the scene (switching the live robot if needed)."""
+        session = self.store.get_session(session_id)
+        with self._lock:
+            if self.recording is not None:
+                raise InvalidInput("session_id", "stop the recording before switching sessions")
+            if session.robot != self.robot_name:
+                running = self.loop._thread is not None
+                self.loop.stop()
+                self.loop = self._make_loop(session.robot)
+                if running:
+                    self.loop.start()
+            self.active_session_id = session_id
+        if self.scene is not None:
+            self.scene.session_changed()
+        return session
+
+    def active_session(self) -> sessions.SessionInfo | None:
+        """The session the scene shows."""
+        if self.active_session_id is None:
+            return None
+        try:
+            return self.store.get_session(self.active_session_id)
+        except NotFound:
+            self.active_session_id = None
+            return None
+
+    def notify(self) -> None:
+        """Tell the scene that stored data changed (demonstrations, models, jobs)."""
+        if self.scene is not None:
+            self.scene.data_changed()
+
+    # -- recording ---------------------------------------------------------------------
+    def start_recording(self, session_id: str, context: dict, label: str = "") -> Recording:
+        """Start recording a demonstration of the live robot for ``session_id``."""
+        session = self.store.get_session(session_id)
+        context = session.schema.validate(context)
+        if session.robot != self.robot_name:
+            raise InvalidInput(
+                "session_id",
+                f"session robot {session.robot!r} is not the live robot {self.robot_name!r}; "
+                "activate the session first",
+            )
+        with self._lock:
+            if self.recording is not None:
+                raise InvalidInput("recording", "a recording is already running")
+            rec = Recording(self.loop, session, context, label)
+            rec.start()
+            self.recording = rec
+        self.notify()
+        return rec
+
+    def set_recording_context(self, context: dict) -> Recording:
+        """Change the context of the running recording."""
+        with self._lock:
+            if self.recording is None:
+                raise InvalidInput("recording", "no recording is running")
+            self.recording.context = self.recording.session.schema.validate(context)
+            return self.recording
+
+    def stop_recording(self, label: str | None = None) -> sessions.DemoInfo:
+        """Stop the recording and store the demonstration."""
+        with self._lock:
+            if self.recording is None:
+                raise InvalidInput("recording", "no recording is running")
+            rec, self.recording = self.recording, None
+        arrays = rec.stop()
+        info = self.store.add_demonstration(
+            rec.session.id, arrays, rec.context, rec.label if label is None else label,
+            source="recorded",
+        )  # fmt: skip
+        self.notify()
+        return info
+
+    def cancel_recording(self) -> None:
+        """Stop the recording without storing anything."""
+        with self._lock:
+            rec, self.recording = self.recording, None
+        if rec is not None:
+            rec.cancel()
+        self.notify()
+
+    # -- controller --------------------------------------------------------------------
+    def set_target(self, frame: str, position, wxyz=None) -> None:
+        """Move an end-effector target (world, m; quaternion w, x, y, z)."""
+        p = np.asarray(position, dtype=float)
+        if p.shape != (3,) or not np.all(np.isfinite(p)):
+            raise InvalidInput("position", "needs three finite numbers")
+        targets = self.loop.targets()
+        if frame not in targets:
+            raise InvalidInput("frame", f"{frame!r} is not driven; driven: {list(targets)}")
+        if wxyz is None:
+            rot = targets[frame].rotation
+        else:
+            w = np.asarray(wxyz, dtype=float)
+            if w.shape != (4,) or not np.all(np.isfinite(w)) or np.linalg.norm(w) < 1e-9:
+                raise InvalidInput("wxyz", "needs a finite non-zero quaternion (w, x, y, z)")
+            w = w / np.linalg.norm(w)
+            rot = pin.Quaternion(w[0], w[1], w[2], w[3]).toRotationMatrix()
+        self.loop.set_target(frame, pin.SE3(rot, p))
+        if self.scene is not None:
+            self.scene.target_moved(frame)

@@ -1,0 +1,37 @@
+"""The studio's job kinds: what runs in the job processes, and how results are stored."""
+
+from __future__ import annotations
+
+from sessions import InvalidInput, SessionStore
+
+from .jobs import JobContext, JobKind
+
+
+def run_experiment(params: dict, ctx: JobContext) -> dict:
+    """Job body: run a registered thesis experiment into the job's work folder."""
+    from server import experiments
+
+    ctx.progress(0.0, f"experiment {params['name']}")
+    report = experiments.get(params["name"])(ctx.work_dir, quick=params.get("quick", True))
+    ctx.progress(1.0, "done")
+    return {"experiment": params["name"], "metrics": report["metrics"],
+            "checks": report["checks"], "out_dir": str(ctx.work_dir)}  # fmt: skip
+
+
+def check_experiment(store: SessionStore, session_id: str | None, params: dict) -> dict:
+    """Validate the parameters of an experiment job."""
+    from server import experiments
+
+    name = params.get("name")
+    if name not in experiments.EXPERIMENTS:
+        known = sorted(experiments.EXPERIMENTS)
+        raise InvalidInput("params.name", f"unknown experiment {name!r}; known: {known}")
+    quick = params.get("quick", True)
+    if not isinstance(quick, bool):
+        raise InvalidInput("params.quick", "must be true or false")
+    return {"name": name, "quick": quick}
+
+
+JOB_KINDS: dict[str, JobKind] = {
+    "experiment": JobKind("server.tasks:run_experiment", check=check_experiment),
+}

@@ -1,0 +1,289 @@
+"""The viser teaching scene: the live robot, end-effector gizmos, the record panel.
+
+The scene reads the live loop's state at ``fps`` on its own thread and pushes the
+joint configuration to the robot's meshes (``ViserUrdf``). Dragging a gizmo moves
+that end effector's target; the controller follows. Setting a gizmo from Python
+does not fire its callbacks, so moving targets from the API cannot loop back.
+
+Viser callbacks run on a thread pool: every shared state change goes through
+the studio (which locks) or through ``self._lock``.
+
+One browser controls at a time: the first to drag takes control, the others see
+who does in the panel and their drags are put back, until the controller leaves
+or someone presses *Take control*.
+"""
+
+from __future__ import annotations
+
+import threading
+import time
+from typing import Any, Protocol
+
+import numpy as np
+import pinocchio as pin
+import viser
+from viser.extras import ViserUrdf
+
+GIZMO_SCALE = 0.18
+
+
+class StudioPort(Protocol):
+    """What the scene needs of the studio (implemented by ``server.studio.Studio``)."""
+
+    store: Any
+    loop: Any
+    recording: Any
+    controller_client: str | None
+
+    def active_session(self): ...  # noqa: D102
+
+    def start_recording(self, session_id: str, context: dict, label: str = ""): ...  # noqa: D102
+
+    def stop_recording(self, label: str | None = None): ...  # noqa: D102
+
+    def set_target(self, frame: str, position, wxyz=None) -> None: ...  # noqa: D102
+
+
+def _wxyz(rotation: np.ndarray) -> np.ndarray:
+    q = pin.Quaternion(rotation)
+    return np.array([q.w, q.x, q.y, q.z])
+
+
+class TeachingScene:
+    """The scene and GUI on a viser server, driven by a studio.
+
+    Args:
+        server: the viser server (created in the FastAPI lifespan).
+        studio: the studio.
+        fps: robot redraw rate (Hz).
+    """
+
+    def __init__(self, server: viser.ViserServer, studio: StudioPort, fps: float = 30.0):
+        self.server = server
+        self.studio = studio
+        self.fps = fps
+        self._lock = threading.RLock()
+        self._stop = threading.Event()
+        self._thread: threading.Thread | None = None
+        self._robot_name: str | None = None
+        self._urdf: ViserUrdf | None = None
+        self._cfg_index: np.ndarray | None = None
+        self._gizmos: dict[str, viser.TransformControlsHandle] = {}
+        self._gui: list = []
+        self._context_inputs: dict[str, Any] = {}
+        self.frames_drawn = 0
+        self.last_drawn_version = -1
+        self.last_draw_time = 0.0
+        server.on_client_disconnect(self._client_left)
+
+    # -- lifecycle ---------------------------------------------------------------------
+    def start(self) -> None:
+        """Build the scene and start redrawing."""
+        self.server.scene.set_up_direction("+z")
+        self.server.scene.add_grid("/ground", width=3.0, height=3.0, cell_size=0.1)
+        self._build_robot()
+        self._build_gui()
+        self._thread = threading.Thread(target=self._run, name="viser-scene", daemon=True)
+        self._thread.start()
+
+    def stop(self) -> None:
+        """Stop redrawing."""
+        self._stop.set()
+        if self._thread is not None:
+            self._thread.join(2.0)
+
+    def _run(self) -> None:
+        period = 1.0 / self.fps
+        while not self._stop.wait(period):
+            try:
+                self.redraw()
+            except Exception:  # a transient viser error must not end the redraw thread
+                time.sleep(period)
+
+    # -- robot -------------------------------------------------------------------------
+    def _build_robot(self) -> None:
+        with self._lock:
+            loop = self.studio.loop
+            robot = loop.robot
+            if self._urdf is not None:
+                self._urdf.remove()
+            for g in self._gizmos.values():
+                g.remove()
+            self._gizmos = {}
+            self._urdf = ViserUrdf(self.server, robot.urdf, root_node_name="/robot")
+            names = self._urdf.get_actuated_joint_names()
+            model = robot.model
+            self._cfg_index = np.array([model.joints[model.getJointId(n)].idx_q for n in names])
+            self._robot_name = robot.name
+            for frame, pose in loop.targets().items():
+                handle = self.server.scene.add_transform_controls(
+                    f"/targets/{frame}", scale=GIZMO_SCALE, position=pose.translation,
+                    wxyz=_wxyz(pose.rotation), depth_test=False,
+                )  # fmt: skip
+                handle.on_update(self._gizmo_callback(frame))
+                self._gizmos[frame] = handle
+            self.last_drawn_version = -1
+        self.redraw()
+
+    def _gizmo_callback(self, frame: str):
+        def on_update(event) -> None:
+            who = f"client {event.client_id}" if event.client_id is not None else "server"
+            with self._lock:
+                if self.studio.controller_client is None:
+                    self.studio.controller_client = who
+                    self._refresh_status()
+                elif self.studio.controller_client != who:
+                    self._put_back(frame)
+                    return
+            handle = event.target
+            self.studio.set_target(frame, np.asarray(handle.position), np.asarray(handle.wxyz))
+
+        return on_update
+
+    def _put_back(self, frame: str) -> None:
+        pose = self.studio.loop.targets()[frame]
+        handle = self._gizmos[frame]
+        handle.position = pose.translation
+        handle.wxyz = _wxyz(pose.rotation)
+
+    def _client_left(self, client) -> None:
+        with self._lock:
+            if self.studio.controller_client == f"client {client.client_id}":
+                self.studio.controller_client = None
+                self._refresh_status()
+
+    def redraw(self) -> None:
+        """Push the latest joint configuration to the meshes (when it changed)."""
+        loop = self.studio.loop
+        if loop.robot.name != self._robot_name:
+            self._build_robot()
+            return
+        version = loop.version
+        if version == self.last_drawn_version:
+            return
+        _, q, _ = loop.state()
+        with self._lock:
+            self._urdf.update_cfg(q[self._cfg_index])
+            self.last_drawn_version = version
+            self.frames_drawn += 1
+            self.last_draw_time = time.monotonic()
+        if self.studio.recording is not None and self.frames_drawn % 10 == 0:
+            self._refresh_status()
+
+    def target_moved(self, frame: str) -> None:
+        """A target changed outside the scene (API): move its gizmo."""
+        if frame in self._gizmos:
+            self._put_back(frame)
+
+    def targets_reset(self) -> None:
+        """All targets changed (robot reset)."""
+        for frame in list(self._gizmos):
+            self._put_back(frame)
+
+    # -- GUI ---------------------------------------------------------------------------
+    def _build_gui(self) -> None:
+        gui = self.server.gui
+        with self._lock:
+            for h in self._gui:
+                h.remove()
+            self._gui = []
+            self._context_inputs = {}
+            session = self.studio.active_session()
+            title = f"**{session.name}** · {session.robot}" if session else "no session"
+            self._title = gui.add_markdown(title)
+            self._status = gui.add_markdown("")
+            self._take = gui.add_button("Take control")
+            self._take.on_click(self._take_control)
+            self._gui += [self._title, self._status, self._take]
+            if session is not None:
+                folder = gui.add_folder("Record")
+                self._gui.append(folder)
+                with folder:
+                    for var in session.schema.variables:
+                        if var.kind == "real":
+                            step = (var.high - var.low) / 100.0
+                            h = gui.add_slider(f"{var.name} ({var.unit})" if var.unit else var.name,
+                                               min=var.low, max=var.high, step=step,
+                                               initial_value=var.default)  # fmt: skip
+                        else:
+                            h = gui.add_dropdown(var.name, list(var.categories),
+                                                 initial_value=var.default)  # fmt: skip
+                        self._context_inputs[var.name] = h
+                    self._label = gui.add_text("label", initial_value="")
+                    self._record = gui.add_button("Record", color="red")
+                    self._record.on_click(self._toggle_record)
+                demos = gui.add_folder("Demonstrations")
+                self._gui.append(demos)
+                with demos:
+                    self._demo_list = gui.add_markdown("")
+            reset = gui.add_button("Reset robot")
+            reset.on_click(lambda _: self._reset())
+            self._gui.append(reset)
+        self._refresh_status()
+        self._refresh_demos()
+
+    def context(self) -> dict:
+        """The context currently entered in the form."""
+        with self._lock:
+            return {name: h.value for name, h in self._context_inputs.items()}
+
+    def _take_control(self, event) -> None:
+        with self._lock:
+            self.studio.controller_client = f"client {event.client_id}"
+        self._refresh_status()
+
+    def _toggle_record(self, event) -> None:
+        session = self.studio.active_session()
+        if session is None:
+            return
+        try:
+            if self.studio.recording is None:
+                self.studio.start_recording(session.id, self.context(), self._label.value)
+                self._record.label = "Stop"
+            else:
+                self.studio.stop_recording(self._label.value)
+                self._record.label = "Record"
+        except ValueError as exc:
+            self._status.content = f"⚠ {exc}"
+            return
+        self._refresh_status()
+
+    def _reset(self) -> None:
+        self.studio.loop.reset()
+        self.targets_reset()
+
+    def _refresh_status(self) -> None:
+        who = self.studio.controller_client
+        rec = self.studio.recording
+        lines = [f"control: {who or 'free'}"]
+        if rec is not None:
+            lines.append(f"● recording: {rec.n_samples} samples, {rec.duration:.1f} s")
+        self._status.content = "  \n".join(lines)
+
+    def _refresh_demos(self) -> None:
+        session = self.studio.active_session()
+        if session is None or not hasattr(self, "_demo_list"):
+            return
+        demos = self.studio.store.list_demonstrations(session.id)
+        names = session.schema.names
+        head = "| label | " + " | ".join(names) + " | s |\n|---|" + "---|" * (len(names) + 1)
+        rows = []
+        for d in demos:
+            vals = [f"{d.context[n]:.3g}" if isinstance(d.context[n], float) else d.context[n]
+                    for n in names]  # fmt: skip
+            rows.append(f"| {d.label or d.id} | " + " | ".join(vals) + f" | {d.duration:.1f} |")
+        self._demo_list.content = (
+            f"{len(demos)} demonstrations\n\n" + head + ("\n" + "\n".join(rows) if rows else "")
+        )
+
+    # -- notifications from the studio -------------------------------------------------
+    def session_changed(self) -> None:
+        """The active session changed: rebuild robot (if needed) and panels."""
+        if self.studio.loop.robot.name != self._robot_name:
+            self._build_robot()
+        self._build_gui()
+
+    def data_changed(self) -> None:
+        """Stored data changed: refresh the lists."""
+        self._refresh_demos()
+        self._refresh_status()
