@@ -309,6 +309,50 @@ class GMRPolicy(ConstraintModel):
         else:
             self._cond_t = Conditioner(self.mixture_, np.r_[lay["t"], lay["kappa"]], lay["x"])
 
+    def get_state(self) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
+        """Return the fitted state as arrays and JSON-compatible values (for persistence)."""
+        self._check_fitted()
+        arrays = _mixture_state("mixture.", self.mixture_)
+        for name in (
+            "mean_",
+            "scale_",
+            "goal_coef_",
+            "start_coef_",
+            "lower_",
+            "upper_",
+            "speed_limit_",
+        ):
+            arrays[name] = getattr(self, name)
+        meta = {
+            "layout": {k: v.tolist() for k, v in self.layout_.items()},
+            "context_dim": self.context_dim_,
+            "n_dims": self.n_dims_,
+            "horizon": self.horizon_,
+            "dt": self.dt_,
+            "converged": self.converged_,
+        }
+        return arrays, meta
+
+    def set_state(self, arrays: Mapping[str, np.ndarray], meta: Mapping[str, Any]) -> GMRPolicy:
+        """Restore the state of :meth:`get_state`; return self."""
+        self.mixture_ = _mixture_from("mixture.", arrays)
+        for name in (
+            "mean_",
+            "scale_",
+            "goal_coef_",
+            "start_coef_",
+            "lower_",
+            "upper_",
+            "speed_limit_",
+        ):
+            setattr(self, name, np.asarray(arrays[name], dtype=float))
+        self.layout_ = {k: np.asarray(v, dtype=int) for k, v in meta["layout"].items()}
+        self.context_dim_, self.n_dims_ = int(meta["context_dim"]), int(meta["n_dims"])
+        self.horizon_, self.dt_ = float(meta["horizon"]), float(meta["dt"])
+        self.converged_ = bool(meta["converged"])
+        self._build_cache()
+        return self
+
     @property
     def n_active_(self) -> int:
         """Components left after pruning."""
@@ -472,3 +516,17 @@ class GMRPolicy(ConstraintModel):
             goal=xs[-1].copy(),
             reached=reached,
         )
+
+
+def _mixture_state(prefix: str, mixture: Mixture) -> dict[str, np.ndarray]:
+    return {
+        f"{prefix}weights": mixture.weights,
+        f"{prefix}means": mixture.means,
+        f"{prefix}covariances": mixture.covariances,
+    }
+
+
+def _mixture_from(prefix: str, arrays: Mapping[str, np.ndarray]) -> Mixture:
+    return Mixture(
+        arrays[f"{prefix}weights"], arrays[f"{prefix}means"], arrays[f"{prefix}covariances"]
+    )

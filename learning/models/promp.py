@@ -149,6 +149,37 @@ class ProMPPolicy(ConstraintModel):
         dim = self.mixture_.dim
         self._cond = Conditioner(self.mixture_, np.arange(c), np.arange(c, dim)) if c else None
 
+    def get_state(self) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
+        """Return the fitted state as arrays and JSON-compatible values (for persistence)."""
+        self._check_fitted()
+        m = self.mixture_
+        arrays = {
+            "mixture.weights": m.weights,
+            "mixture.means": m.means,
+            "mixture.covariances": m.covariances,
+            "mean_": self.mean_,
+            "scale_": self.scale_,
+            "noise_var_": self.noise_var_,
+        }
+        meta = {
+            "context_dim": self.context_dim_,
+            "n_dims": self.n_dims_,
+            "n_samples": self.n_samples_,
+        }
+        return arrays, meta
+
+    def set_state(self, arrays: Mapping[str, np.ndarray], meta: Mapping[str, Any]) -> ProMPPolicy:
+        """Restore the state of :meth:`get_state`; return self."""
+        self.mixture_ = Mixture(
+            arrays["mixture.weights"], arrays["mixture.means"], arrays["mixture.covariances"]
+        )
+        for name in ("mean_", "scale_", "noise_var_"):
+            setattr(self, name, np.asarray(arrays[name], dtype=float))
+        self.context_dim_, self.n_dims_ = int(meta["context_dim"]), int(meta["n_dims"])
+        self.n_samples_, self.horizon_ = int(meta["n_samples"]), 1.0
+        self._build_cache()
+        return self
+
     def weight_distribution(self, context: Mapping[str, Any] | np.ndarray | None = None):
         """Return mean (B·M,) and covariance of the ProMP weights for a context (GMR on 4.11)."""
         self._check_fitted()

@@ -8,7 +8,7 @@ import numpy as np
 
 from .base import Problem
 
-__all__ = ["FunctionProblem"]
+__all__ = ["FunctionProblem", "ParameterProblem", "PriorityProblem"]
 
 
 class FunctionProblem(Problem):
@@ -31,3 +31,84 @@ class FunctionProblem(Problem):
         if X.shape[1] != self.dimension:
             raise ValueError(f"X must have {self.dimension} columns, got {X.shape[1]}")
         return np.array([float(self.func(x)) for x in X])
+
+
+class PriorityProblem(Problem):
+    """CMA-ES problem of 5.2: priority functions (5.10) of every task, one cost (5.13–5.16).
+
+    Args:
+        config: the rollout configuration (its tasks are the ones with priorities).
+        encoding: normalized RBF parameters -> priority functions; its task
+            names must be the config's task names, in order.
+        cost: cost of a trace (e.g. :func:`~learning.optim.costs.f1`).
+        params: gains, weights and saturations of the tasks.
+    """
+
+    def __init__(self, config, encoding, cost, params) -> None:
+        names = [t.name for t in config.tasks]
+        if list(encoding.seeds) != names:
+            raise ValueError(f"encoding tasks {list(encoding.seeds)} must be the config's {names}")
+        self.config = config
+        self.encoding = encoding
+        self.cost = cost
+        self.params = params
+        self.dimension = encoding.dimension
+
+    def setup(self) -> None:
+        """Build the rollout (robot, WBC, simulator) in this process."""
+        from .rollouts import Rollout
+
+        self.rollout_runtime = Rollout(self.config)
+
+    def priorities(self, X: np.ndarray) -> np.ndarray:
+        """Priority profiles of candidates ``X``, (N, tasks, S), vectorized."""
+        S = self.config.steps
+        return self.encoding.profiles(X, np.arange(S) / (S - 1))
+
+    def evaluate(self, X: np.ndarray) -> np.ndarray:
+        """Roll out every candidate and return its cost."""
+        if not hasattr(self, "rollout_runtime"):
+            self.setup()
+        W = self.priorities(X)
+        return np.array([self.cost(self.rollout_runtime.run(self.params, w)) for w in W])
+
+    def trace(self, x: np.ndarray):
+        """The rollout trace of one candidate."""
+        if not hasattr(self, "rollout_runtime"):
+            self.setup()
+        return self.rollout_runtime.run(self.params, self.priorities(x[None])[0])
+
+
+class ParameterProblem(Problem):
+    """GA problem of 5.1.5: the 9 parameters of (5.7); cost = −fitness (5.8).
+
+    Args:
+        config: the rollout configuration (tasks ``left`` and ``keep``).
+        fitness: a :class:`~learning.optim.fitness.GAFitness`.
+        tasks: names of the position task and the keep task, in (5.7)'s order.
+    """
+
+    dimension = 9
+
+    def __init__(self, config, fitness, tasks: tuple[str, str] = ("left", "keep")) -> None:
+        self.config = config
+        self.fitness = fitness
+        self.tasks = tasks
+
+    def setup(self) -> None:
+        """Build the rollout in this process."""
+        from .rollouts import Rollout
+
+        self.rollout_runtime = Rollout(self.config)
+
+    def trace(self, x: np.ndarray):
+        """The rollout trace of one parameter vector."""
+        from .rollouts import WBCParameters
+
+        if not hasattr(self, "rollout_runtime"):
+            self.setup()
+        return self.rollout_runtime.run(WBCParameters.from_vector(x, self.tasks))
+
+    def evaluate(self, X: np.ndarray) -> np.ndarray:
+        """Return −fitness of every row of ``X``."""
+        return np.array([-self.fitness(self.trace(x)) for x in np.atleast_2d(X)])
