@@ -1,0 +1,243 @@
+"""``acceleration_tsid`` scene: task-space inverse dynamics with contacts (2.16, table 6.3).
+
+Decision variables ``x = (q̈, τ, f)``: joint accelerations (nv, floating base
+first), torques of the actuated joints (na) and the wrenches of the k surface
+contacts (6k, :mod:`wbc.contacts`). Per level the cost is the weighted task sum
+``Σ_i ‖W_i (J_i q̈ + J̇_i q̇ − v̇_d,i)‖²`` plus a small ``ε_f ‖f‖²`` (it picks the
+internal forces between the feet) and ``ε ‖(q̈, τ)‖²``; the hard constraints are
+
+* equations of motion with the actuation matrix ``S`` (2.23, B.2):
+  ``H q̈ − Sᵀ τ − J_cᵀ f = −h``;
+* rigid, non-moving contacts: ``J_c q̈ = −J̇_c q̇``;
+* contact wrench limits: friction pyramid, centre of pressure and torsion rows
+  ``C f ≤ 0``, normal forces ``f_z ≥ f_min``;
+* torque limits ``τ_m ≤ τ ≤ τ_M`` (bounds on ``τ``).
+
+The *reduced* form drops ``τ``: only the nb = nv − na unactuated (floating-base)
+rows of the equations of motion remain equalities, ``H_u q̈ − J_c,uᵀ f = −h_u``;
+the torques ``τ = H_a q̈ + h_a − J_c,aᵀ f`` are recovered afterwards and their
+limits become inequality rows on ``(q̈, f)``. Both forms have the same solution.
+
+Everything the constraints need (H, h, joint Jacobians, the zero-acceleration
+forward pass for ``J̇_c q̇``) comes from one ``pinocchio.computeAllTerms`` per cycle
+into buffers allocated once.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import numpy as np
+import pinocchio as pin
+
+from ..contacts import CONSTRAINT_ROWS, ContactSet
+from ..problem import Level, Problem
+from ..robot_model import RobotModel
+from ..tasks import Task
+from .base import Scene
+
+__all__ = ["AccelerationTSIDScene"]
+
+# Infinite bounds as proxsuite expects them (it treats |bound| >= 1e20 as absent).
+_INF = 1e20
+
+
+class AccelerationTSIDScene(Scene):
+    """Task-space inverse dynamics on a floating- or fixed-base robot (2.16).
+
+    Args:
+        model: robot model (update it each cycle before :meth:`build_problem`).
+        tasks: tasks; their references are desired task accelerations.
+        contacts: surface contact frames (``robot.contact_frames`` or task frames
+            mapping to them, e.g. ``("left_foot", "right_foot")``), rigid and
+            non-moving; they must rest on the floor in the model's current state.
+        friction: friction coefficient μ of the floor.
+        min_normal_force: lower bound on each contact's normal force (N).
+        torque_limits: symmetric limits ``|τ| ≤ τ_M`` per actuated joint (na, > 0);
+            default the robot's effort limits.
+        reduced: solve the reduced form (q̈ and f only).
+        regularization: ε on q̈ and τ.
+        force_regularization: ε_f on the contact wrenches.
+        floor_height: height of the floor (m) for the contact check.
+        contact_tolerance: accepted contact distance/tilt from the floor (m, rad).
+        joint_weights: least-squares joint weights (nv), used by the fallback.
+
+    Raises:
+        KeyError: unknown contact frame or task frame/joint.
+        ValueError: a contact off the floor, torque limits of the wrong size or not
+            positive, negative regularization, bad friction.
+    """
+
+    level = "acceleration"
+
+    def __init__(
+        self,
+        model: RobotModel,
+        tasks: Sequence[Task],
+        contacts: Sequence[str] = (),
+        friction: float = 0.7,
+        min_normal_force: float = 0.0,
+        torque_limits=None,
+        reduced: bool = False,
+        regularization: float = 1e-8,
+        force_regularization: float = 1e-5,
+        floor_height: float = 0.0,
+        contact_tolerance: float = 0.01,
+        joint_weights=None,
+    ):
+        for field, value in (("regularization", regularization),
+                             ("force_regularization", force_regularization)):  # fmt: skip
+            if not np.isfinite(value) or value < 0:
+                raise ValueError(f"{field} must be non-negative, got {value!r}")
+        robot = model.robot
+        self.contacts = ContactSet(model, contacts, friction, min_normal_force, floor_height,
+                                   contact_tolerance)  # fmt: skip
+        self.contacts.check_on_floor()
+        self.reduced = bool(reduced)
+        self._reg = float(regularization)
+        self._freg = float(force_regularization)
+        self._act = np.asarray(robot.actuated_v, dtype=int)
+        self.na = len(self._act)
+        nv = model.nv
+        self._unact = np.setdiff1d(np.arange(nv), self._act)
+        self.nb = len(self._unact)
+        self._torque_limits = np.zeros(self.na)
+        self.torque_limits = robot.effort_limit if torque_limits is None else torque_limits
+        self._data = model.model.createData()
+        self.nc = self.contacts.dim
+        self._H = np.zeros((nv, nv))
+        self._Jc = np.zeros((self.nc, nv))
+        self._drift = np.zeros(self.nc)
+        self._tril = np.tril_indices(nv, -1)
+        super().__init__(model, tasks, joint_weights)
+
+    # -- configuration -------------------------------------------------------------------
+    @property
+    def torque_limits(self) -> np.ndarray:
+        """Symmetric torque limits ``τ_M`` of the actuated joints (a copy)."""
+        return self._torque_limits.copy()
+
+    @torque_limits.setter
+    def torque_limits(self, value) -> None:
+        arr = np.asarray(value, dtype=float)
+        if arr.ndim == 0:
+            arr = np.full(self.na, float(arr))
+        if arr.shape != (self.na,):
+            raise ValueError(
+                f"torque_limits must have length {self.na} (actuated joints), got shape {arr.shape}"
+            )
+        if not np.isfinite(arr).all() or (arr <= 0).any():
+            raise ValueError(f"torque_limits must be finite and positive, got {arr.tolist()}")
+        self._torque_limits[:] = arr
+
+    # -- scene hooks ---------------------------------------------------------------------
+    def _variables(self) -> tuple[tuple[str, slice], ...]:
+        nv, na, nc = self.nv, self.na, self.contacts.dim
+        if self.reduced:
+            return (("qdd", slice(0, nv)), ("f", slice(nv, nv + nc)))
+        return (("qdd", slice(0, nv)), ("tau", slice(nv, nv + na)),
+                ("f", slice(nv + na, nv + na + nc)))  # fmt: skip
+
+    def _make_problem(self, levels: list[Level]) -> Problem:
+        nv, na, nc, n = self.nv, self.na, self.nc, self.n
+        p = Problem.empty(n, levels, bounds=True)
+        self._fs = dict(self.variables)["f"]
+        fs = self._fs
+        p.regularization[:] = self._reg
+        p.regularization[fs] = self._freg
+        n_eq = (self.nb if self.reduced else nv) + nc
+        p.A = np.zeros((n_eq, n))
+        p.b = np.zeros(n_eq)
+        n_w = CONSTRAINT_ROWS * len(self.contacts)
+        n_in = n_w + (na if self.reduced else 0)
+        p.C = np.zeros((n_in, n))
+        p.l = np.full(n_in, -_INF)
+        p.u = np.zeros(n_in)
+        p.C[:n_w, fs] = self.contacts.wrench_constraints
+        p.lb[:] = -_INF
+        p.ub[:] = _INF
+        p.lb[fs.start + self.contacts.normal_force_indices()] = self.contacts.min_normal_force
+        if not self.reduced:
+            # Sᵀ: the torque of actuated joint i acts on dof act[i].
+            p.A[self._act, nv + np.arange(na)] = -1.0
+        self._n_w = n_w
+        return p
+
+    def _task_rhs(self, task: Task, out: np.ndarray) -> None:
+        np.subtract(task.reference, task.compute_jdot_qdot(self.model), out=out)
+
+    def _build_constraints(self, problem: Problem) -> None:
+        model, data = self.model, self._data
+        nv, nc = self.nv, self.nc
+        pin.computeAllTerms(model.model, data, model.q, model.qd)
+        H = self._H
+        np.copyto(H, data.M)
+        H[self._tril] = H.T[self._tril]  # computeAllTerms fills the upper triangle only
+        h = data.nle
+        Jc = self.contacts.jacobian(data, self._Jc)
+        drift = self.contacts.drift(data, self._drift)
+        fs = self._fs
+        A, b = problem.A, problem.b
+        if self.reduced:
+            u = self._unact
+            nb = self.nb
+            A[:nb, :nv] = H[u]
+            A[:nb, fs] = -Jc[:, u].T
+            b[:nb] = -h[u]
+            row = nb
+            act = self._act
+            n_w = self._n_w
+            C = problem.C
+            C[n_w:, :nv] = H[act]
+            C[n_w:, fs] = -Jc[:, act].T
+            problem.l[n_w:] = -self._torque_limits - h[act]
+            problem.u[n_w:] = self._torque_limits - h[act]
+        else:
+            A[:nv, :nv] = H
+            A[:nv, fs] = -Jc.T
+            b[:nv] = -h
+            row = nv
+            ts = slice(nv, nv + self.na)
+            problem.lb[ts] = -self._torque_limits
+            problem.ub[ts] = self._torque_limits
+        A[row : row + nc, :nv] = Jc
+        np.negative(drift, out=b[row : row + nc])
+
+    # -- solution ------------------------------------------------------------------------
+    def accelerations(self, x: np.ndarray) -> np.ndarray:
+        """Joint accelerations q̈ (nv) of a solution (a view)."""
+        return x[: self.nv]
+
+    def contact_wrenches(self, x: np.ndarray) -> np.ndarray:
+        """Contact wrenches (k×6, contact axes: force N, moment N·m) of a solution."""
+        return x[self._fs].reshape(len(self.contacts), 6)
+
+    def joint_torques(self, x: np.ndarray) -> np.ndarray:
+        """Torques of the actuated joints (na) of a solution of the last built problem.
+
+        The full form returns its ``τ``; the reduced form recovers
+        ``τ = H_a q̈ + h_a − J_c,aᵀ f`` (2.23).
+        """
+        if not self.reduced:
+            return x[self.nv : self.nv + self.na].copy()
+        act = self._act
+        qdd, f = x[: self.nv], x[self._fs]
+        return self._H[act] @ qdd + self._data.nle[act] - self._Jc[:, act].T @ f
+
+    def dynamics_residual(self, x: np.ndarray) -> np.ndarray:
+        """``H q̈ + h − Sᵀ τ − J_cᵀ f`` (nv) for the last built problem (N·m, N)."""
+        qdd, f = x[: self.nv], x[self._fs]
+        r = self._H @ qdd + self._data.nle - self._Jc.T @ f
+        r[self._act] -= self.joint_torques(x)
+        return r
+
+    def contact_acceleration(self, x: np.ndarray) -> np.ndarray:
+        """Spatial accelerations ``J_c q̈ + J̇_c q̇`` of the contacts (6k) for a solution."""
+        return self._Jc @ x[: self.nv] + self._drift
+
+    def describe(self) -> dict:
+        """Scene configuration as plain data."""
+        d = super().describe()
+        d.update(self.contacts.describe(), reduced=self.reduced,
+                 torque_limits=self._torque_limits.tolist())  # fmt: skip
+        return d
