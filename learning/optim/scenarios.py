@@ -102,7 +102,7 @@ def dual_arm_step(
     steps: int = 200,
     dt: float = 0.02,
     step: tuple[float, float, float] = (0.0, -0.15, 0.0),
-    bar_offset: tuple[float, float] = (0.0, -0.2),
+    bar_offset: tuple[float, float] = (0.0, -0.3),
     moving: bool = False,
     integrator: str = "kinematic",
 ) -> RolloutConfig:
@@ -134,10 +134,10 @@ def dual_arm_step(
     else:
         s = _smoothstep(np.arange(steps) / (0.6 * steps))
         left_pos = left0.translation + np.outer(s, np.asarray(step))
-        # A capsule (a forearm) sweeping in y, 0.25 m in front of the right hand.
+        # A capsule (a forearm) sweeping in y, 0.12 m in front of the right hand.
         walk = np.linspace(-0.6, 0.3, steps)
         centre = np.stack(
-            [np.full(steps, right0.translation[0] + 0.25), right0.translation[1] + walk,
+            [np.full(steps, right0.translation[0] + 0.12), right0.translation[1] + walk,
              np.full(steps, right0.translation[2])], axis=1,
         )  # fmt: skip
         obstacles = (ObstacleTrack("human", Capsule(0.06, 0.3), centre),)

@@ -1,0 +1,101 @@
+"""``wbc-studio bench rollouts``: rollouts per second and the wall time of a CMA-ES study.
+
+Cases (µs):
+
+- ``rollout/kinematic``: one 200-step *Rotate Object* rollout on ``dual_panda``
+  (3 Cartesian tasks, velocity scene + hls, q integrated exactly).
+- ``rollout/mujoco``: the same rollout on the MuJoCo servos (1 kHz physics).
+- ``distance/coal`` and ``distance/mujoco``: one per-link distance query of
+  ``panda`` (10 links) against four obstacles (sphere, box, capsule, hull).
+- ``cmaes/30k-study``: CMA-ES popsize 100 on the local worker pool (2 workers)
+  for the 300 generations of 5.2.3 (30,000 rollouts of 200 steps; the thesis
+  says 90,000). Unless ``full`` is set it runs a few generations and
+  extrapolates linearly; the row then says ``"extrapolated": true`` with the
+  generations measured.
+"""
+
+from __future__ import annotations
+
+import os
+import time
+
+import numpy as np
+
+
+def _row(case: str, impl: str, samples: list[float], **extra) -> dict:
+    a = np.asarray(samples) * 1e6
+    return {"case": case, "impl": impl, "median_us": float(np.median(a)),
+            "p99_us": float(np.percentile(a, 99)), "n": len(a), **extra}  # fmt: skip
+
+
+def _time(fn, n: int) -> list[float]:
+    out = []
+    for _ in range(n):
+        t = time.perf_counter()
+        fn()
+        out.append(time.perf_counter() - t)
+    return out
+
+
+def run(quick: bool = False, full: bool = False) -> dict:
+    """Run the benchmark; ``quick`` takes fewer samples, ``full`` runs all 300 generations."""
+    import pinocchio as pin
+
+    import robots
+    from learning.optim import CMAES, LocalBackend, PriorityEncoding, f1
+    from learning.optim.problems import PriorityProblem
+    from learning.optim.rollouts import Rollout, WBCParameters
+    from learning.optim.scenarios import rotate_object, rotate_object_priorities
+    from wbc.collision import Box, Capsule, ConvexHull, RobotObstacleDistance, Sphere
+
+    cases = []
+    params = WBCParameters(
+        kp=dict.fromkeys(("left", "right", "keep"), 2.0),
+        weight=dict.fromkeys(("left", "right", "keep"), 1.0),
+        saturation=dict.fromkeys(("left", "right", "keep"), 0.5),
+    )
+    seeds = rotate_object_priorities()
+    enc = PriorityEncoding(seeds)
+    pri = enc.profiles(np.zeros((1, enc.dimension)), np.linspace(0, 1, 200))[0]
+    kin = Rollout(rotate_object())
+    kin.run(params, pri)
+    cases.append(_row("rollout/kinematic", "wbc-studio", _time(lambda: kin.run(params, pri),
+                                                              5 if quick else 20)))  # fmt: skip
+    mj = Rollout(rotate_object(integrator="mujoco"))
+    cases.append(_row("rollout/mujoco", "wbc-studio", _time(lambda: mj.run(params, pri),
+                                                           2 if quick else 8)))  # fmt: skip
+
+    panda = robots.load("panda")
+    rng = np.random.default_rng(0)
+    for backend in ("coal", "mujoco"):
+        rod = RobotObstacleDistance(panda.model, panda.collision_model, backend=backend,
+                                    mj_spec=panda.mj_spec)  # fmt: skip
+        rod.set_obstacle("ball", Sphere(0.08), pin.SE3(np.eye(3), np.array([0.5, 0.2, 0.5])))
+        rod.set_obstacle(
+            "box", Box((0.05, 0.1, 0.3)), pin.SE3(np.eye(3), np.array([0.3, -0.4, 0.3]))
+        )
+        rod.set_obstacle("bar", Capsule(0.03, 0.3), pin.SE3(np.eye(3), np.array([-0.3, -0.3, 0.4])))
+        rod.set_obstacle("hull", ConvexHull(rng.normal(size=(200, 3)) * 0.05 + [0, 0.5, 0.4]))
+        rod.compute(panda.q0)
+        samples = _time(lambda rod=rod: rod.compute(panda.q0), 200 if quick else 2000)
+        cases.append(_row("distance/panda-10-links-4-obstacles", backend, samples))
+
+    generations = 300 if full else (1 if quick else 3)
+    problem = PriorityProblem(rotate_object(), enc, f1(), params)
+    workers = min(2, os.cpu_count() or 1)
+    with LocalBackend(workers) as backend:
+        backend.evaluate(problem, np.zeros((workers, enc.dimension)))  # start the pool
+        t = time.perf_counter()
+        res = CMAES(popsize=100, max_generations=generations, seed=0).minimize(
+            problem, np.zeros(enc.dimension), backend
+        )
+        wall = time.perf_counter() - t
+    total = wall * 300 / generations
+    cases.append(_row("cmaes/30k-study", "wbc-studio", [total], extrapolated=not full,
+                      generations_measured=generations, rollouts_measured=res.rollouts,
+                      workers=workers))  # fmt: skip
+    return {
+        "benchmark": "rollouts",
+        "cases": cases,
+        "note": "cmaes/30k-study: 100 x 300 = 30,000 rollouts (the thesis says 90,000)",
+    }
