@@ -15,9 +15,6 @@ from collections.abc import Callable
 EXPERIMENTS: dict[str, str] = {
     "avoidance": "learning.optim.experiments:avoidance",
     "priority-functions": "learning.optim.experiments:priority_functions",
-    "hybrid-squat": "wbc.actuation.experiments:run_squat",
-    "hybrid-elbow": "wbc.actuation.experiments:run_elbow",
-    "hybrid-cost": "wbc.actuation.experiments:run_cost",
 }
 
 
