@@ -428,59 +428,39 @@ class GMRPolicy(ConstraintModel):
             raise ValueError(f"x0: expected {self.n_dims_} finite values, got shape {x0.shape}")
         return self._rollout_autonomous(x0, kappa, dt, n_steps)
 
-    def _rollout_autonomous(self, x0, kappa, dt, n_steps) -> Reproduction:
-        lay, m = self.layout_, self.n_dims_
-        zk = self._z_kappa(kappa)
-        kpos = np.arange(m, m + len(zk))
-        cond_v = self._cond_v.fix(kpos, zk)
-        cond_x = self._cond_x.fix(kpos, zk)
-        mx, sx = self.mean_[lay["x"]], self.scale_[lay["x"]]
-        mv, sv = self.mean_[lay["v"]], self.scale_[lay["v"]]
-        inv_sx, inv_sv = 1.0 / sx, 1.0 / sv
-        var_scale = sx * sx
-        goal = ridge_predict(self.goal_coef_, zk)
-        extent = np.maximum(self.upper_ - self.lower_, 1e-12)
-        box_lo = self.lower_ - self.box_margin * extent
-        box_hi = self.upper_ + self.box_margin * extent
-        tol = self.goal_tolerance * extent
-        vlim = self.speed_limit_
-        decay = (1.0 - np.exp(-self.attractor_gain * dt / self.horizon_)) / dt
-        onset = self.attractor_onset
+    def stepper(
+        self, context: Mapping[str, Any] | np.ndarray | None = None, dt: float | None = None
+    ) -> Stepper:
+        """Return the per-cycle form of Algorithm 1 for one context (for online control)."""
+        self._check_fitted()
+        if self.mode != "autonomous":
+            raise ValueError("mode: stepper() needs mode='autonomous'")
         if self.priority_weights not in PRIORITY_WEIGHTS:
             raise ValueError(f"priority_weights must be one of {PRIORITY_WEIGHTS}")
-        state_weights = self.priority_weights == "state"
-        span = max(1.0 - onset, 1e-9)
+        dt = self.dt_ if dt is None else float(dt)
+        if not np.isfinite(dt) or dt <= 0:
+            raise ValueError(f"dt: must be positive, got {dt}")
+        return Stepper(self, self.encode_context(context), dt)
+
+    def _rollout_autonomous(self, x0, kappa, dt, n_steps) -> Reproduction:
+        st = self.stepper(kappa, dt)
+        m = self.n_dims_
         xs = np.empty((n_steps + 1, m))
         vs = np.empty((n_steps + 1, m))
         var = np.empty((n_steps + 1, m))
         x = x0.copy()
         reached = -1
-        zero = np.zeros(m)
         for k in range(n_steps + 1):
             xs[k] = x
             if reached >= 0:
                 vs[k] = 0.0
                 var[k] = var[k - 1]
                 continue
-            tau = k * dt / self.horizon_
-            h, means = cond_v.responsibilities_and_means((x - mx) * inv_sx)
-            v = (h @ means) * sv + mv
-            beta = _smoothstep((tau - onset) / span)
-            if beta > 0.0:
-                v = (1.0 - beta) * v + beta * decay * (goal - x)
-            np.clip(v, -vlim, vlim, out=v)
-            v[((x >= box_hi) & (v > 0)) | ((x <= box_lo) & (v < 0))] = 0.0
-            if tau >= self.stop_phase and np.all(np.abs(goal - x) <= tol):
-                reached = k
-                v = zero
+            v, var[k], at_goal = st.step(x, k * dt)
             vs[k] = v
-            if state_weights:
-                h2, means2 = h, cond_x.component_means((v - mv) * inv_sv)
-            else:
-                h2, means2 = cond_x.responsibilities_and_means((v - mv) * inv_sv)
-            mu = h2 @ means2
-            var[k] = (h2 @ (cond_x.cond_var + means2 * means2) - mu * mu) * var_scale
-            if k < n_steps and reached < 0:
+            if at_goal:
+                reached = k
+            elif k < n_steps:
                 x = x + v * dt
         return Reproduction(
             t=np.arange(n_steps + 1) * dt,
@@ -488,7 +468,7 @@ class GMRPolicy(ConstraintModel):
             v=vs,
             priorities=priorities_from_variance(var),
             variance=var,
-            goal=goal,
+            goal=st.goal,
             reached=reached,
         )
 
@@ -530,3 +510,69 @@ def _mixture_from(prefix: str, arrays: Mapping[str, np.ndarray]) -> Mixture:
     return Mixture(
         arrays[f"{prefix}weights"], arrays[f"{prefix}means"], arrays[f"{prefix}covariances"]
     )
+
+
+class Stepper:
+    """One cycle of Algorithm 1 for a fixed context: ``step(x, t) -> (v, σ², at_goal)``.
+
+    The context is folded into the cached regression offsets once, so a step costs
+    two stacked matrix-vector products and a soft-max (see :class:`GMRPolicy` for
+    the attractor, saturation, box guard and goal test).
+
+    Attributes:
+        goal: the goal pose x_e predicted for the context (M,).
+        dt: the integration step the attractor is discretized for.
+    """
+
+    def __init__(self, policy: GMRPolicy, kappa: np.ndarray, dt: float):
+        lay, m = policy.layout_, policy.n_dims_
+        zk = policy._z_kappa(kappa)
+        kpos = np.arange(m, m + len(zk))
+        self._cond_v = policy._cond_v.fix(kpos, zk)
+        self._cond_x = policy._cond_x.fix(kpos, zk)
+        self._mx, sx = policy.mean_[lay["x"]], policy.scale_[lay["x"]]
+        self._mv, self._sv = policy.mean_[lay["v"]], policy.scale_[lay["v"]]
+        self._inv_sx, self._inv_sv = 1.0 / sx, 1.0 / self._sv
+        self._var_scale = sx * sx
+        self._cond_var = self._cond_x.cond_var
+        self.goal = ridge_predict(policy.goal_coef_, zk)
+        extent = np.maximum(policy.upper_ - policy.lower_, 1e-12)
+        self._box_lo = policy.lower_ - policy.box_margin * extent
+        self._box_hi = policy.upper_ + policy.box_margin * extent
+        self._tol = policy.goal_tolerance * extent
+        self._vlim = policy.speed_limit_
+        self.dt = dt
+        self._horizon = policy.horizon_
+        self._decay = (1.0 - np.exp(-policy.attractor_gain * dt / policy.horizon_)) / dt
+        self._onset = policy.attractor_onset
+        self._span = max(1.0 - policy.attractor_onset, 1e-9)
+        self._stop_phase = policy.stop_phase
+        self._state_weights = policy.priority_weights == "state"
+        self._zero = np.zeros(m)
+
+    def step(self, x: np.ndarray, t: float) -> tuple[np.ndarray, np.ndarray, bool]:
+        """Return velocity, pose variances (4.9, physical units) and the goal test at ``x``.
+
+        Args:
+            x: current pose (M,).
+            t: time since the start of the reproduction (units of the model's dt).
+        """
+        tau = t / self._horizon
+        h, means = self._cond_v.responsibilities_and_means((x - self._mx) * self._inv_sx)
+        v = (h @ means) * self._sv + self._mv
+        beta = _smoothstep((tau - self._onset) / self._span)
+        if beta > 0.0:
+            v = (1.0 - beta) * v + beta * self._decay * (self.goal - x)
+        np.clip(v, -self._vlim, self._vlim, out=v)
+        v[((x >= self._box_hi) & (v > 0)) | ((x <= self._box_lo) & (v < 0))] = 0.0
+        at_goal = tau >= self._stop_phase and bool(np.all(np.abs(self.goal - x) <= self._tol))
+        if at_goal:
+            v = self._zero
+        zv = (v - self._mv) * self._inv_sv
+        if self._state_weights:
+            means2 = self._cond_x.component_means(zv)
+        else:
+            h, means2 = self._cond_x.responsibilities_and_means(zv)
+        mu = h @ means2
+        var = (h @ (self._cond_var + means2 * means2) - mu * mu) * self._var_scale
+        return v, var, at_goal

@@ -13,6 +13,7 @@ from collections.abc import Callable
 #: benchmark name -> module path; modules are imported only when asked for.
 BENCHMARKS: dict[str, str] = {
     "sim": "server.bench.sim",
+    "gmr": "server.bench.gmr",
     "rollouts": "server.bench.rollouts",
 }
 
