@@ -69,116 +69,109 @@ def _row(case, impl, med, p99, n, **extra):
     return {"case": case, "impl": impl, "median_us": med, "p99_us": p99, "n": n, **extra}
 
 
-def run(quick: bool = False) -> dict:
-    """Run the benchmark; return the DESIGN.md machine-readable object."""
+def _bench_k(k: int, data, quick: bool) -> list[dict]:
     from gmr import GMM
 
     from learning.models.gmr_policy import GMRPolicy
 
-    x, v, kappa, lengths = _data()
+    x, v, kappa, lengths = data
     rows = []
     n_step = 50 if quick else 2000
     n_gmr = 5 if quick else 40
-    extra_info = {}
-    for k in (10, 50):
-        # Velocity weights reproduce Algorithm 1 literally, so both sides do the same work.
-        pol = GMRPolicy(
-            n_components=k,
-            prune_threshold=0.0,
-            weight_concentration_prior=1.0,
-            priority_weights="velocity",
-            max_iter=100,
-            random_state=0,
+    # Velocity weights reproduce Algorithm 1 literally, so both sides do the same work.
+    pol = GMRPolicy(
+        n_components=k,
+        prune_threshold=0.0,
+        weight_concentration_prior=1.0,
+        priority_weights="velocity",
+        max_iter=100,
+        random_state=0,
+    )
+    t0 = time.perf_counter()
+    pol.fit_arrays(x, v, kappa, lengths=lengths, dt=1.0 / 99)
+    fit_us = (time.perf_counter() - t0) * 1e6
+    lay = pol.layout_
+    mix = pol.mixture_
+    gmm = GMM(
+        n_components=mix.n_components,
+        priors=mix.weights,
+        means=mix.means,
+        covariances=mix.covariances,
+    )
+    ctx = kappa[0]
+    st = pol.stepper(ctx)
+    x0 = x[0]
+    zx = (x0 - pol.mean_[lay["x"]]) / pol.scale_[lay["x"]]
+    zk = (ctx - pol.mean_[lay["kappa"]]) / pol.scale_[lay["kappa"]]
+    sv, mv, sx = pol.scale_[lay["v"]], pol.mean_[lay["v"]], pol.scale_[lay["x"]]
+    ours = st.step(x0, 0.0)
+    theirs = _gmr_step(gmm, lay, zx, zk, sv, mv, sx)
+    diff = max(float(np.abs(ours[0] - theirs[0]).max()), float(np.abs(ours[1] - theirs[1]).max()))
+    med, p99 = _time(lambda: st.step(x0, 0.0), n_step)
+    rows.append(
+        _row(
+            f"step-K{k}",
+            "wbc-studio",
+            med,
+            p99,
+            n_step,
+            k_active=mix.n_components,
+            max_abs_diff=diff,
         )
+    )
+    med, p99 = _time(lambda: _gmr_step(gmm, lay, zx, zk, sv, mv, sx), n_gmr, warmup=1)
+    rows.append(_row(f"step-K{k}", "gmr", med, p99, n_gmr, k_active=mix.n_components))
+    if k != 50:
+        return rows
+    n_roll = 5 if quick else 100
+    med, p99 = _time(lambda: pol.rollout(x0, ctx, n_steps=200), n_roll)
+    rows.append(_row("200-steps-K50", "wbc-studio", med, p99, n_roll))
+
+    def gmr_rollout():
+        xx = x0.copy()
+        for _ in range(200):
+            zxx = (xx - pol.mean_[lay["x"]]) / pol.scale_[lay["x"]]
+            vv, _ = _gmr_step(gmm, lay, zxx, zk, sv, mv, sx)
+            xx = xx + vv * pol.dt_
+
+    n_gr = 1 if quick else 3
+    med, p99 = _time(gmr_rollout, n_gr, warmup=0)
+    rows.append(_row("200-steps-K50", "gmr", med, p99, n_gr))
+    n_fit = 1 if quick else 3
+    fits = [fit_us]
+    for seed in range(1, n_fit):
+        p = pol.clone().set_params(random_state=seed)
         t0 = time.perf_counter()
-        pol.fit_arrays(x, v, kappa, lengths=lengths, dt=1.0 / 99)
-        fit_us = (time.perf_counter() - t0) * 1e6
-        lay = pol.layout_
-        mix = pol.mixture_
-        gmm = GMM(
-            n_components=mix.n_components,
-            priors=mix.weights,
-            means=mix.means,
-            covariances=mix.covariances,
+        p.fit_arrays(x, v, kappa, lengths=lengths, dt=1.0 / 99)
+        fits.append((time.perf_counter() - t0) * 1e6)
+    rows.append(
+        _row(
+            "fit-K50",
+            "wbc-studio",
+            float(np.median(fits)),
+            float(max(fits)),
+            n_fit,
+            model="DP-GMM (variational, scikit-learn)",
         )
-        ctx = kappa[0]
-        st = pol.stepper(ctx)
-        x0 = x[0]
-        zx = (x0 - pol.mean_[lay["x"]]) / pol.scale_[lay["x"]]
-        zk = (ctx - pol.mean_[lay["kappa"]]) / pol.scale_[lay["kappa"]]
-        sv, mv = pol.scale_[lay["v"]], pol.mean_[lay["v"]]
-        sx = pol.scale_[lay["x"]]
-        ours = st.step(x0, 0.0)
-        theirs = _gmr_step(gmm, lay, zx, zk, sv, mv, sx)
-        diff = max(
-            float(np.abs(ours[0] - theirs[0]).max()), float(np.abs(ours[1] - theirs[1]).max())
-        )
-        med, p99 = _time(lambda st=st, x0=x0: st.step(x0, 0.0), n_step)
-        rows.append(
-            _row(
-                f"step-K{k}",
-                "wbc-studio",
-                med,
-                p99,
-                n_step,
-                k_active=mix.n_components,
-                max_abs_diff=diff,
-            )
-        )
-        med, p99 = _time(lambda g=gmm: _gmr_step(g, lay, zx, zk, sv, mv, sx), n_gmr, warmup=1)
-        rows.append(_row(f"step-K{k}", "gmr", med, p99, n_gmr, k_active=mix.n_components))
-        if k == 50:
-            n_roll = 5 if quick else 100
-            med, p99 = _time(lambda: pol.rollout(x0, ctx, n_steps=200), n_roll)
-            rows.append(_row("200-steps-K50", "wbc-studio", med, p99, n_roll))
+    )
+    joint = (np.hstack([v, x, kappa]) - pol.mean_) / pol.scale_
+    # One gmr EM fit takes over a minute here: a single sample, also in the full run.
+    t0 = time.perf_counter()
+    GMM(n_components=50, random_state=0).from_samples(joint, n_iter=100)
+    g = (time.perf_counter() - t0) * 1e6
+    rows.append(_row("fit-K50", "gmr", g, g, 1, model="GMM (EM, 100 iterations)"))
+    return rows
 
-            def gmr_rollout(gmm=gmm, pol=pol):
-                xx = x0.copy()
-                for _ in range(200):
-                    zxx = (xx - pol.mean_[lay["x"]]) / pol.scale_[lay["x"]]
-                    vv, _ = _gmr_step(gmm, lay, zxx, zk, sv, mv, sx)
-                    xx = xx + vv * pol.dt_
 
-            n_gr = 1 if quick else 3
-            med, p99 = _time(gmr_rollout, n_gr, warmup=0)
-            rows.append(_row("200-steps-K50", "gmr", med, p99, n_gr))
-            n_fit = 1 if quick else 3
-            fits = [fit_us]
-            for seed in range(1, n_fit):
-                p = pol.clone().set_params(random_state=seed)
-                t0 = time.perf_counter()
-                p.fit_arrays(x, v, kappa, lengths=lengths, dt=1.0 / 99)
-                fits.append((time.perf_counter() - t0) * 1e6)
-            rows.append(
-                _row(
-                    "fit-K50",
-                    "wbc-studio",
-                    float(np.median(fits)),
-                    float(max(fits)),
-                    n_fit,
-                    model="DP-GMM (variational)",
-                )
-            )
-            joint = (np.hstack([v, x, kappa]) - pol.mean_) / pol.scale_
-            gfits = []
-            for seed in range(n_fit):
-                t0 = time.perf_counter()
-                GMM(n_components=50, random_state=seed).from_samples(joint, n_iter=100)
-                gfits.append((time.perf_counter() - t0) * 1e6)
-            rows.append(
-                _row(
-                    "fit-K50",
-                    "gmr",
-                    float(np.median(gfits)),
-                    float(max(gfits)),
-                    n_fit,
-                    model="GMM (EM)",
-                )
-            )
-        extra_info[f"K{k}"] = {"n_samples": len(x), "dims": 2 * M + C}
+def run(quick: bool = False) -> dict:
+    """Run the benchmark; return the DESIGN.md machine-readable object."""
+    data = _data()
+    rows = []
+    for k in (10, 50):
+        rows.extend(_bench_k(k, data, quick))
     return {
         "benchmark": "gmr",
         "cases": rows,
-        "data": extra_info,
+        "data": {"n_samples": len(data[0]), "dims": 2 * M + C, "constraints": M, "context": C},
         "budget": {"step_us": 50, "200_steps_us": 10000},
     }
