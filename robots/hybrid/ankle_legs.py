@@ -20,8 +20,8 @@ import numpy as np
 
 from .description import Joint, Link, Loop, Mechanism, Shape
 
-THIGH = 0.44  # m
-SHANK = 0.44  # m
+THIGH = 0.50  # m
+SHANK = 0.50  # m
 HIP_Y = 0.10  # m, lateral hip offset
 ROD_TOP = 0.30  # m, actuator cardan above the ankle centre
 LEVER_X = -0.05  # m, foot attachment behind the ankle axis
@@ -104,7 +104,7 @@ def _leg(side: str, s: float) -> tuple[list[Link], list[Joint], list[Loop]]:
 def mechanism() -> Mechanism:
     """Return the description of ``hybrid_ankle_legs``."""
     links = [
-        Link("pelvis", 30.0, (0, 0, 0.22), (0.25, 0.35, 0.5),
+        Link("pelvis", 30.0, (0, 0, 0.35), (0.25, 0.35, 0.5),
              (Shape("box", (0.16, 0.30, 0.10), (0, 0, 0), rgba=(0.5, 0.5, 0.55, 1.0)),
               Shape("box", (0.20, 0.32, 0.45), (0, 0, 0.28), rgba=(0.6, 0.6, 0.65, 1.0)))),
     ]  # fmt: skip

@@ -58,13 +58,19 @@ class ActuationMaps(NamedTuple):
         G: loop-closure Jacobian, ``q̇ = G ẏ`` (``N_n × N_m``).
         G_u: actuator Jacobian, ``ũ̇ = G_u ẏ`` (``N_m × N_m`` incl. the floating base).
         G_hat: ``G G_u⁻¹``, ``q̇ = Ĝ ũ̇`` (``N_n × N_m``).
-        condition: condition number of ``G_u`` (inf where singular).
+        condition: 1-norm condition number of ``G_u`` (inf where exactly singular).
     """
 
     G: np.ndarray
     G_u: np.ndarray
     G_hat: np.ndarray
     condition: float
+
+
+def _damped_solve(A: np.ndarray, B: np.ndarray, damping: float) -> np.ndarray:
+    """``(AᵀA + λ²I)⁻¹ Aᵀ B``: finite for any ``A`` when ``λ > 0``."""
+    lam2 = max(float(damping), 1e-12) ** 2
+    return np.linalg.solve(A.T @ A + lam2 * np.eye(A.shape[1]), A.T @ B)
 
 
 def _check_vector(name: str, value, size: int) -> np.ndarray:
@@ -131,15 +137,21 @@ class ClosedLoopKinematics:
             r += len(rows)
         return K
 
-    def constraint_jacobian(self, q: np.ndarray) -> np.ndarray:
+    def constraint_jacobian(self, q: np.ndarray, *, computed: bool = False) -> np.ndarray:
         """Return ``K`` with ``K q̇ = 0`` along closed-loop motions (``n_c × N_n``).
 
         At a closed configuration it is the exact derivative of :meth:`residual`
         (the rotation of the residual frame multiplies a zero difference there).
+
+        Args:
+            q: spanning-tree configuration.
+            computed: ``self.data`` already holds ``computeJointJacobians`` and the
+                frame placements of ``q`` (a robot model sharing the data object).
         """
-        q = _check_vector("q", q, self.model.nq)
-        pin.computeJointJacobians(self.model, self.data, q)
-        pin.updateFramePlacements(self.model, self.data)
+        if not computed:
+            q = _check_vector("q", q, self.model.nq)
+            pin.computeJointJacobians(self.model, self.data, q)
+            pin.updateFramePlacements(self.model, self.data)
         return self._jacobian_now()
 
     def constraint_drift(self, q: np.ndarray, v: np.ndarray) -> np.ndarray:
@@ -161,17 +173,22 @@ class ClosedLoopKinematics:
         return np.concatenate(out) if out else np.zeros(0)
 
     # -- velocity maps -----------------------------------------------------------------
-    def maps(self, q: np.ndarray, *, K: np.ndarray | None = None) -> ActuationMaps:
+    def maps(
+        self, q: np.ndarray, *, K: np.ndarray | None = None, damping: float | None = None
+    ) -> ActuationMaps:
         """Return ``G``, ``G_u`` and ``Ĝ = G G_u⁻¹`` at ``q`` (6.2).
 
         Args:
             q: closed-loop spanning-tree configuration.
             K: the constraint Jacobian at ``q`` when already computed.
+            damping: None to raise at singular configurations; otherwise the damping
+                ``λ`` of the damped least-squares inverses ``(AᵀA + λ²I)⁻¹Aᵀ`` used
+                there instead (the control loop's safe answer; ``condition`` tells).
 
         Raises:
-            SingularConfigurationError: the passive joints cannot follow ``ẏ``
-                (singular passive block of ``K``) or the actuators lose control of
-                ``y`` (singular ``G_u``); the message names the condition number.
+            SingularConfigurationError: (``damping`` None) the passive joints cannot
+                follow ``ẏ`` (singular passive block of ``K``) or the actuators lose
+                control of ``y`` (singular ``G_u``); the message names the condition.
         """
         if K is None:
             K = self.constraint_jacobian(q)
@@ -180,23 +197,43 @@ class ClosedLoopKinematics:
         G[self._y, np.arange(len(self._y))] = 1.0
         if self.nc:
             K_d = K[:, self._not_y]
-            cond_d = np.linalg.cond(K_d)
-            if not np.isfinite(cond_d) or cond_d > self.singular_condition:
+            K_d_inv, cond_d = self._inverse(K_d)
+            if K_d_inv is not None:
+                G[self._not_y] = -K_d_inv @ K[:, self._y]
+            elif damping is None:
                 raise SingularConfigurationError(
                     f"q: passive joints singular for the independent joints "
                     f"(condition {cond_d:.3g})"
                 )
-            G[self._not_y] = -np.linalg.solve(K_d, K[:, self._y])
+            else:
+                G[self._not_y] = -_damped_solve(K_d, K[:, self._y], damping)
         G_u = G[self._u]
-        cond_u = np.linalg.cond(G_u)
-        if not np.isfinite(cond_u) or cond_u > self.singular_condition:
+        G_u_inv, cond_u = self._inverse(G_u)
+        if G_u_inv is not None:
+            # Ĝ from K directly would avoid the inverse, but (6.2) defines it through G_u.
+            G_hat = G @ G_u_inv
+        elif damping is None:
             raise SingularConfigurationError(
                 f"q: actuator Jacobian G_u singular (condition {cond_u:.3g}); the actuators "
                 "cannot move the independent joints here"
             )
-        # Ĝ from K directly would avoid the inverse, but (6.2) defines it through G_u.
-        G_hat = np.linalg.solve(G_u.T, G.T).T
+        else:
+            G_hat = _damped_solve(G_u.T, G.T, damping).T
         return ActuationMaps(G=G, G_u=G_u, G_hat=G_hat, condition=float(cond_u))
+
+    def _inverse(self, A: np.ndarray) -> tuple[np.ndarray | None, float]:
+        """``(A⁻¹, κ₁(A))``, or ``(None, κ)`` when ``A`` is singular beyond the threshold.
+
+        The 1-norm condition number from the explicit inverse costs a fraction of an SVD.
+        """
+        try:
+            inv = np.linalg.inv(A)
+        except np.linalg.LinAlgError:
+            return None, float("inf")
+        cond = float(np.abs(A).sum(axis=0).max() * np.abs(inv).sum(axis=0).max())
+        if not np.isfinite(cond) or cond > self.singular_condition:
+            return None, cond
+        return inv, cond
 
     def actuation_bias(self, q: np.ndarray, v: np.ndarray, *, K: np.ndarray | None = None):
         """Return ``c`` with ``q̈ = Ĝ ũ̈ + c`` on closed-loop motions (the ``ũ̈ = 0`` part).

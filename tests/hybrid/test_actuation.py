@@ -1,0 +1,257 @@
+"""Actuation-space model and scenes (6.1–6.6) on the hybrid robots, and the experiments."""
+
+import numpy as np
+import pinocchio as pin
+import pytest
+
+from robots import hybrid
+from robots.hybrid import elbow_arm
+from wbc.actuation import (
+    ActuationModel,
+    ActuationTSIDScene,
+    ActuationVelocityScene,
+    CoMTask,
+    experiments,
+)
+from wbc.robot_model import RobotModel
+from wbc.scenes.velocity_qp import VelocityQPScene
+from wbc.solvers.qp import QPSolver
+from wbc.tasks import CartesianTask, JointTask
+
+FEET = ["left_foot", "right_foot"]
+
+
+@pytest.fixture(scope="module")
+def legs():
+    r = hybrid.load("hybrid_ankle_legs")
+    return r, hybrid.ClosedLoopKinematics(r)
+
+
+@pytest.fixture(scope="module")
+def arm():
+    r = hybrid.load("hybrid_elbow_arm")
+    return r, hybrid.ClosedLoopKinematics(r)
+
+
+def _state(robot, kin, seed, scale=0.1):
+    rng = np.random.default_rng(seed)
+    y = kin.independent_of(robot.q0) + scale * rng.uniform(-1, 1, len(robot.independent_joints))
+    q = kin.inverse(y, robot.q0).q
+    ud = rng.normal(0, 0.2, len(robot.u_index))
+    return q, ud
+
+
+def _advance(robot, kin, q, ud, h):
+    """Closed-loop configuration after moving ``ũ`` by ``ud·h`` (base twist integrated)."""
+    dv = np.zeros(robot.nv)
+    nb = len(robot.base_v)
+    dv[:nb] = ud[:nb] * h
+    u = kin.actuators_of(q) + ud[nb:] * h
+    return kin.forward(u, pin.integrate(robot.model, q, dv)).q
+
+
+@pytest.mark.parametrize("which", ["legs", "arm"])
+def test_drifts_match_finite_differences_along_constant_actuator_velocity(which, request):
+    robot, kin = request.getfixturevalue(which)
+    q, ud = _state(robot, kin, 1)
+    frame = "hand" if which == "arm" else "left_foot"
+    if which == "legs":
+        ud[:6] = 0.0  # base at rest: its twist would rotate with the base otherwise
+    m = ActuationModel(robot)
+    m.update(q, ud)
+    fid = m.frame_index(frame)
+    drift = m._jdot_qdot(0, fid, 0)
+    com_drift = m.com_drift()
+    h = 1e-5
+    twists, coms = [], []
+    for s in (1.0, -1.0):
+        m.update(_advance(robot, kin, q, ud, s * h), ud)
+        twists.append(m._relative_jacobian(0, fid, 0) @ ud)
+        coms.append(m.com_jacobian() @ ud)
+    assert np.max(np.abs((twists[0] - twists[1]) / (2 * h) - drift)) < 1e-4
+    assert np.max(np.abs((coms[0] - coms[1]) / (2 * h) - com_drift)) < 1e-4
+
+
+def test_model_quantities_are_the_mapped_tree_quantities(legs):
+    robot, kin = legs
+    q, ud = _state(robot, kin, 2)
+    m = ActuationModel(robot)
+    m.update(q, ud)
+    G_hat = kin.maps(q).G_hat
+    assert m.nv == 18 and np.allclose(m.G_hat, G_hat, atol=1e-12)
+    J = m.tree_jacobian("left_foot")
+    assert np.allclose(m.relative_jacobian("world", "left_foot", "world"), J @ G_hat, atol=1e-12)
+    H_u, h_u, _, _ = kin.actuation_dynamics(q, G_hat @ ud)
+    assert np.max(np.abs(m.mass_matrix() - H_u)) < 1e-9
+    assert np.max(np.abs(m.bias_forces() - h_u)) < 1e-8
+    assert np.allclose(m.tree_velocity, G_hat @ ud)
+    # A serial robot: the actuation space is its joint space.
+    s = ActuationModel(robot.serial)
+    t = RobotModel(robot.serial)
+    s.update(robot.serial.q0)
+    t.update(robot.serial.q0)
+    assert np.allclose(s.mass_matrix(), t.mass_matrix(), atol=1e-12)
+    assert np.allclose(s.com_jacobian(), t.com_jacobian(), atol=1e-12)
+
+
+def test_velocity_scene_tracks_a_feasible_task_with_contacts_and_boxes(legs):
+    robot, kin = legs
+    m = ActuationModel(robot)
+    com = CoMTask("com")
+    pelvis = CartesianTask("pelvis", "world", "pelvis", weights=[0, 0, 0, 1, 1, 1])
+    scene = ActuationVelocityScene(m, [com, pelvis], dt=0.005, contacts=FEET)
+    m.update(robot.q0)
+    com.set_reference([0.01, 0.0, -0.05])
+    x = QPSolver().solve(scene.build_problem())
+    assert np.max(np.abs(m.com_jacobian() @ x - [0.01, 0.0, -0.05])) < 1e-6
+    for f in FEET:
+        assert np.max(np.abs(m.relative_jacobian("world", f, "world") @ x)) < 1e-7
+    p = scene.problem
+    assert np.all(x >= p.lb - 1e-9) and np.all(x <= p.ub + 1e-9)
+    # The tree velocity this implies keeps the loops closed: K q̇ = 0.
+    assert np.max(np.abs(kin.constraint_jacobian(robot.q0) @ m.G_hat @ x)) < 1e-10
+
+
+def test_velocity_scene_never_exceeds_the_actuator_boxes(arm):
+    robot, kin = arm
+    m = ActuationModel(robot)
+    hand = CartesianTask("hand", "world", "hand", weights=[1, 1, 1, 0, 0, 0])
+    scene = ActuationVelocityScene(m, [hand], dt=0.002)
+    solver = QPSolver()
+    lo, hi = robot.position_limits
+    q = robot.q0.copy()
+    saturation = 0.0
+    for _ in range(150):
+        m.update(q)
+        hand.set_reference([3.0, 0.0, 3.0, 0, 0, 0])  # far beyond what the arm can do
+        x = solver.solve(scene.build_problem())
+        assert np.all(np.abs(x) <= robot.velocity_limit + 1e-7)
+        saturation = max(saturation, float(np.max(np.abs(x) / robot.velocity_limit)))
+        u = m.actuator_positions + x * 0.002
+        assert np.all(u >= lo - 1e-9) and np.all(u <= hi + 1e-9)
+        q = kin.forward(u, q).q
+    assert solver.fallback_count == 0
+    assert saturation > 0.999  # the boxes were active, not merely slack
+
+
+def test_actuation_scene_on_a_serial_model_equals_the_library_velocity_qp(legs):
+    robot, _ = legs
+    serial = robot.serial
+    w = [0, 0, 0, 1, 1, 1]
+    tasks_a = [CoMTask("com"), CartesianTask("pelvis", "world", "pelvis", weights=w)]
+    tasks_b = [CoMTask("com"), CartesianTask("pelvis", "world", "pelvis", weights=w)]
+    ma, mb = ActuationModel(serial), RobotModel(serial)
+    sa = ActuationVelocityScene(ma, tasks_a, dt=0.005, contacts=FEET)
+    sb = VelocityQPScene(mb, tasks_b, dt=0.005, contacts=FEET, regularization=1e-9)
+    ma.update(serial.q0)
+    mb.update(serial.q0)
+    for t in (tasks_a[0], tasks_b[0]):
+        t.set_reference([0.0, 0.02, -0.3])
+    xa = QPSolver().solve(sa.build_problem())
+    xb = QPSolver().solve(sb.build_problem())
+    assert np.max(np.abs(xa - xb)) < 1e-6
+
+
+def test_tsid_solution_matches_pinocchio_constrained_dynamics(legs):
+    """Apply the QP's actuator forces to the tree with loops and foot contacts (6.3, 6.6)."""
+    robot, kin = legs
+    m = ActuationModel(robot)
+    com = CoMTask("com")
+    pelvis = CartesianTask("pelvis", "world", "pelvis", weights=[0, 0, 0, 1, 1, 1])
+    scene = ActuationTSIDScene(m, [com, pelvis], contacts=FEET)
+    solver = QPSolver()
+    m.update(robot.q0)
+    com.set_reference([0.2, 0.0, -1.0])
+    x = solver.solve(scene.build_problem())
+    assert solver.fallback_count == 0
+    udd, tau, f = scene.split(x)
+    assert scene.eom_residual(x) < 1e-6
+    # Weighted against the pelvis task on the same level: close, not exact.
+    com_acc = m.com_jacobian() @ udd + m.com_drift()
+    assert np.max(np.abs(com_acc - [0.2, 0.0, -1.0])) < 0.05
+    assert np.all(f[:, 2] > 0) and np.all(np.abs(tau) < robot.effort_limit)
+
+    model = robot.model
+    cms, cds = pin.StdVec_RigidConstraintModel(), pin.StdVec_RigidConstraintData()
+    for c in robot.constraint_models:
+        cms.append(c)
+    for foot in FEET:
+        fr = model.frames[robot.frame_id(foot)]
+        data = model.createData()
+        pin.framesForwardKinematics(model, data, robot.q0)
+        world = pin.SE3(data.oMf[robot.frame_id(foot)])
+        cms.append(pin.RigidConstraintModel(pin.ContactType.CONTACT_6D, model, fr.parentJoint,
+                                            fr.placement, 0, world,
+                                            pin.ReferenceFrame.LOCAL))  # fmt: skip
+    for c in cms:
+        cds.append(c.createData())
+    data = model.createData()
+    pin.initConstraintDynamics(model, data, cms, cds)
+    tau_tree = np.zeros(model.nv)
+    tau_tree[robot.actuated_v] = tau
+    a = pin.constraintDynamics(model, data, robot.q0, np.zeros(model.nv), tau_tree, cms, cds,
+                               pin.ProximalSettings(1e-14, 1e-12, 100))  # fmt: skip
+    assert np.max(np.abs(a - m.G_hat @ udd)) < 1e-6
+
+
+def test_singular_mechanism_in_the_loop_gives_a_finite_damped_answer(arm):
+    robot, kin = arm
+    y = kin.independent_of(robot.q0)
+    y[robot.independent_joints.index("elbow")] = np.pi - elbow_arm.CRANK_ANGLE
+    q = kin.inverse(y).q
+    m = ActuationModel(robot)
+    hand = CartesianTask("hand", "world", "hand", weights=[1, 1, 1, 0, 0, 0])
+    scene = ActuationVelocityScene(m, [hand])
+    m.update(q)
+    hand.set_reference([0.1, 0.0, 0.1, 0, 0, 0])
+    x = QPSolver().solve(scene.build_problem())
+    assert m.singular_cycles == 1
+    assert np.all(np.isfinite(m.G_hat)) and np.all(np.isfinite(x))
+    assert np.all(np.abs(x) <= robot.velocity_limit + 1e-7)
+
+
+def test_bad_input_names_the_field(arm):
+    robot, _ = arm
+    m = ActuationModel(robot)
+    with pytest.raises(ValueError, match="ActuationModel"):
+        ActuationVelocityScene(RobotModel(robot), [CartesianTask("h", "world", "hand")])
+    with pytest.raises(KeyError, match="contacts"):
+        ActuationVelocityScene(m, [CartesianTask("h", "world", "hand")], contacts=["nowhere"])
+    with pytest.raises(KeyError, match="'elbow' is not an actuator"):
+        ActuationVelocityScene(m, [JointTask("j", ["elbow"])])
+    with pytest.raises(ValueError, match="qd"):
+        m.update(robot.q0, np.zeros(3))
+    with pytest.raises(ValueError, match="q must"):
+        m.update(np.full(robot.nq, np.nan))
+    with pytest.raises(ValueError, match="dt"):
+        ActuationTSIDScene(m, [CartesianTask("h", "world", "hand")], dt=0.0)
+
+
+# -- experiments (quick) -----------------------------------------------------------------
+def test_squat_experiment_hybrid_reaches_lower_inside_the_actuator_box(tmp_path):
+    out = experiments.run_squat(tmp_path, quick=True)
+    assert all(out["checks"].values()), out["checks"]
+    m = out["metrics"]
+    assert m["hybrid_com_min"]["value"] < m["serial_com_min"]["value"] - 0.03
+    assert m["hybrid_actuator_max"]["value"] <= hybrid.ankle_legs.STROKE[1] + 1e-9
+    assert m["serial_ankle_pitch_min"]["value"] >= hybrid.ankle_legs.PITCH_SERIAL[0] - 1e-9
+    assert (tmp_path / "squat.png").is_file()
+
+
+def test_elbow_experiment_hybrid_elbow_is_faster_inside_the_actuator_box(tmp_path):
+    out = experiments.run_elbow(tmp_path, quick=True)
+    assert all(out["checks"].values()), out["checks"]
+    m = out["metrics"]
+    assert m["serial_peak_elbow_velocity"]["value"] <= elbow_arm.ELBOW_VELOCITY_SERIAL + 1e-7
+    assert m["hybrid_peak_actuator_velocity"]["value"] <= elbow_arm.ACT_VELOCITY + 1e-7
+    assert m["elbow_velocity_ratio"]["value"] > 1.5
+
+
+def test_cost_experiment_reports_equal_qp_sizes_as_table_6_4(tmp_path):
+    out = experiments.run_cost(tmp_path, quick=True)
+    assert all(out["checks"].values()), out["checks"]
+    m = out["metrics"]
+    # Table 6.4, rows 9–12 (both legs): N_q, N_c of (6.1) and (6.3).
+    assert m["hybrid_ankle_legs/velocity/N_q_N_c"]["value"] == [18, 12]
+    assert m["hybrid_ankle_legs/tsid/N_q_N_c"]["value"] == [42, 30]
+    assert m["hybrid_ankle_legs/tsid/N_n_serial_hybrid"]["value"] == [18, 30]

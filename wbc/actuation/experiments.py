@@ -1,0 +1,490 @@
+"""Experiments of thesis 6.3.4: ``hybrid-squat``, ``hybrid-elbow``, ``hybrid-cost``.
+
+Each compares the WBC in actuation space of the hybrid model with the analogue
+tree-type WBC on the serial abstraction (conservative independent-joint limits).
+The WBC runs at a fixed rate on its own closed-loop model: the commanded actuator
+velocities are integrated and the forward mapping ``u ↦ q`` closes the loops every
+cycle (the serial side integrates ``ẏ``). ``run(out_dir, quick)`` functions follow
+``server/experiments`` (metrics with the thesis's numbers next to them, checks).
+"""
+
+from __future__ import annotations
+
+import json
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import pinocchio as pin
+
+from robots import hybrid
+from robots.hybrid import elbow_arm
+
+from ..controllers.cartesian import CartesianPositionController
+from ..robot_model import RobotModel
+from ..scenes.velocity_qp import VelocityQPScene
+from ..solvers.qp import QPSolver
+from ..tasks import CartesianTask, JointTask
+from .model import ActuationModel
+from .tasks import CoMTask
+from .tsid import ActuationTSIDScene
+from .velocity import ActuationVelocityScene
+
+__all__ = ["run_cost", "run_elbow", "run_squat", "repulsive_field"]
+
+FEET = ("left_foot", "right_foot")
+
+
+def repulsive_field(q, lower, upper, d0: float, kp: float):
+    """Joint-limit avoidance by 1-D repulsive fields (2.20) with a sigmoid activation.
+
+    ``q̇_d,i = k_p (q_i − q_i,0)/d S(d)`` pushes joint ``i`` away from its nearest limit
+    ``q_i,0`` at distance ``d``; ``S(d) = 1/(1 + exp(12 (d/d0 − 0.5)))`` is ≈1 at the
+    limit and ≈0 beyond ``d0``, bounding the output.
+
+    Returns:
+        ``(q̇_d, S)``: desired velocities and the activations (use them as weights).
+    """
+    q = np.asarray(q, float)
+    d_lo, d_hi = q - lower, upper - q
+    near_lo = d_lo < d_hi
+    d = np.maximum(np.where(near_lo, d_lo, d_hi), 1e-9)
+    s = 1.0 / (1.0 + np.exp(12.0 * (d / d0 - 0.5)))
+    direction = np.where(near_lo, 1.0, -1.0)
+    return kp * direction * s, s
+
+
+def _pose(p: np.ndarray) -> pin.SE3:
+    return pin.SE3(np.eye(3), np.asarray(p, float))
+
+
+def _save_json(out_dir: Path, name: str, data: dict) -> None:
+    (out_dir / name).write_text(json.dumps(data, indent=1))
+
+
+def _plot(out_dir: Path, name: str, panels: list[tuple[str, list[tuple[np.ndarray, np.ndarray,
+                                                                       str]]]]) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(len(panels), 1, figsize=(7, 2.4 * len(panels)), sharex=True)
+    for ax, (ylabel, lines) in zip(np.atleast_1d(axes), panels, strict=True):
+        for t, y, label in lines:
+            ax.plot(t, y, label=label)
+        ax.set_ylabel(ylabel)
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=7, loc="best")
+    np.atleast_1d(axes)[-1].set_xlabel("time (s)")
+    fig.tight_layout()
+    fig.savefig(out_dir / name, dpi=110)
+    plt.close(fig)
+
+
+# -- hybrid-squat (fig. 6.9, 6.10) ----------------------------------------------------
+@dataclass
+class SquatRun:
+    """Trajectory of one squat."""
+
+    t: np.ndarray
+    com: np.ndarray  # CoM of the full (hybrid) model (m)
+    com_own: np.ndarray  # CoM the controller's own model reports (m)
+    actuators: np.ndarray  # ankle actuator strokes of the full model (m)
+    pitch: np.ndarray  # left ankle pitch (rad)
+    feet_drift: float  # largest sole displacement (m)
+    inside_box: bool
+    fallbacks: int
+
+
+def _squat_tasks(actuated_names):
+    com_xy = CoMTask("com_xy", weights=[1.0, 1.0, 0.0], priority=0)
+    pelvis = CartesianTask("pelvis", "world", "pelvis", weights=[0, 0, 0, 1, 1, 1], priority=0)
+    com_z = CoMTask("com_z", weights=[0.0, 0.0, 1.0], priority=1)
+    limits = JointTask("joint_limits", actuated_names, weights=0.0, priority=1)
+    return com_xy, pelvis, com_z, limits
+
+
+def _squat(kind: str, duration: float, dt: float, depth: float) -> SquatRun:
+    robot = hybrid.load("hybrid_ankle_legs")
+    kin = hybrid.ClosedLoopKinematics(robot)
+    serial = robot.serial
+    if kind == "hybrid":
+        model = ActuationModel(robot)
+        names = robot.actuated_joints
+        lo, hi = robot.position_limits
+    else:
+        model = RobotModel(serial)
+        names = serial.actuated_joints
+        lo, hi = serial.position_limits
+    com_xy, pelvis, com_z, limits = _squat_tasks(names)
+    tasks = [com_xy, pelvis, com_z, limits]
+    if kind == "hybrid":
+        scene = ActuationVelocityScene(model, tasks, dt=dt, contacts=FEET, limit_gain=0.5)
+    else:
+        scene = VelocityQPScene(model, tasks, dt=dt, contacts=FEET, limit_gain=0.5)
+    solver = QPSolver()
+    ctrl = CartesianPositionController(kp=2.0, max_output=0.3)
+    ori = CartesianPositionController(kp=2.0)
+    q = (robot.q0 if kind == "hybrid" else serial.q0).copy()
+    model.update(q)
+    c0 = model.com().copy()
+    pelvis_ref = model.frame_pose("pelvis")
+    act_idx = [robot.actuated_joints.index(f"{side}_act{i}")
+               for side in ("left", "right") for i in (1, 2)]  # fmt: skip
+    ipitch = robot.independent_joints.index("left_ankle_pitch")
+    feet0 = [model.frame_pose(f).translation.copy() for f in FEET]
+    n = int(round(duration / dt))
+    t = np.arange(n) * dt
+    com, com_own, acts, pitch = np.zeros(n), np.zeros(n), np.zeros((n, 4)), np.zeros(n)
+    inside, drift = True, 0.0
+    q_full = robot.q0.copy()
+    nb = 6
+    for k in range(n):
+        phase = 0.5 * (1.0 - np.cos(2.0 * np.pi * t[k] / duration))
+        c_ref = c0 + np.array([0.0, 0.0, -depth * phase])
+        c_ref_dot = np.array([0.0, 0.0, -depth * np.pi / duration
+                              * np.sin(2.0 * np.pi * t[k] / duration)])  # fmt: skip
+        model.update(q)
+        c = model.com()
+        v = ctrl.compute(_pose(c_ref), _pose(c), np.concatenate([c_ref_dot, np.zeros(3)]))
+        com_xy.set_reference(v[:3])
+        com_z.set_reference(v[:3])
+        pelvis.set_reference(ori.compute(pelvis_ref, model.frame_pose("pelvis")))
+        joints = model.actuator_positions if kind == "hybrid" else q[serial.actuated_q]
+        qd_d, s = repulsive_field(joints, lo, hi, d0=0.1 * (hi - lo), kp=0.05)
+        limits.set_reference(qd_d)
+        limits.weights = 0.5 * s
+        x = solver.solve(scene.build_problem())
+        dv = np.zeros(robot.nv if kind == "hybrid" else serial.nv)
+        if kind == "hybrid":
+            dv[:nb] = x[:nb] * dt
+            u = model.actuator_positions + x[nb:] * dt
+            q = kin.forward(u, pin.integrate(robot.model, q, dv)).q
+            q_full = q
+            inside &= bool(np.all(u >= lo - 1e-9) and np.all(u <= hi + 1e-9))
+        else:
+            q = pin.integrate(serial.model, q, x * dt)
+            y = q[serial.actuated_q]
+            inside &= bool(np.all(y >= lo - 1e-9) and np.all(y <= hi + 1e-9))
+            q_full = kin.inverse(y, q_full, base=q[:7]).q
+        data = robot.model.createData()
+        com[k] = pin.centerOfMass(robot.model, data, q_full)[2]
+        model.update(q)
+        com_own[k] = model.com()[2]
+        acts[k] = q_full[robot.actuated_q][act_idx]
+        pitch[k] = kin.independent_of(q_full)[ipitch]
+        drift = max(drift, *(float(np.linalg.norm(model.frame_pose(f).translation - p0))
+                             for f, p0 in zip(FEET, feet0, strict=True)))  # fmt: skip
+    return SquatRun(t, com, com_own, acts, pitch, drift, inside, solver.fallback_count)
+
+
+def run_squat(out_dir: Path, quick: bool = False) -> dict:
+    """CoM squat with actuation-space vs conservative independent-joint limits (fig. 6.9)."""
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    duration, dt, depth = (3.0, 0.01, 0.2) if quick else (6.0, 0.005, 0.2)
+    runs = {kind: _squat(kind, duration, dt, depth) for kind in ("serial", "hybrid")}
+    s, h = runs["serial"], runs["hybrid"]
+    lo, hi = hybrid.ankle_legs.STROKE
+    s_range = float(s.com.max() - s.com.min())
+    h_range = float(h.com.max() - h.com.min())
+    _plot(out_dir, "squat.png", [
+        ("CoM z (m)", [(s.t, s.com, "serial"), (h.t, h.com, "hybrid")]),
+        ("ankle actuators (m)", [(s.t, s.actuators[:, 0], "serial L1"),
+                                 (h.t, h.actuators[:, 0], "hybrid L1"),
+                                 (h.t, np.full_like(h.t, hi), "stroke limit")]),
+        ("ankle pitch (rad)", [(s.t, s.pitch, "serial"), (h.t, h.pitch, "hybrid"),
+                               (s.t, np.full_like(s.t, hybrid.ankle_legs.PITCH_SERIAL[0]),
+                                "serial box")]),
+    ])  # fmt: skip
+    _save_json(out_dir, "squat.json", {k: {"t": r.t.tolist(), "com": r.com.tolist(),
+                                           "actuators": r.actuators.tolist(),
+                                           "pitch": r.pitch.tolist()}
+                                       for k, r in runs.items()})  # fmt: skip
+    metrics = {
+        "serial_com_min": {"value": float(s.com.min()), "unit": "m", "thesis": 0.957},
+        "serial_com_max": {"value": float(s.com.max()), "unit": "m", "thesis": 1.100},
+        "hybrid_com_min": {"value": float(h.com.min()), "unit": "m", "thesis": 0.911},
+        "hybrid_com_max": {"value": float(h.com.max()), "unit": "m", "thesis": 1.100},
+        "serial_com_range": {"value": s_range, "unit": "m", "thesis": 0.143},
+        "hybrid_com_range": {"value": h_range, "unit": "m", "thesis": 0.189},
+        # The thesis's "4.5 cm or approx. 25 %" is the gain over the hybrid range.
+        "range_gain_m": {"value": h_range - s_range, "unit": "m", "thesis": 0.045},
+        "range_gain": {"value": 1.0 - s_range / h_range, "unit": "1", "thesis": 0.25},
+        "hybrid_ankle_pitch_min": {"value": float(h.pitch.min()), "unit": "rad", "thesis": None},
+        "serial_ankle_pitch_min": {"value": float(s.pitch.min()), "unit": "rad",
+                                   "thesis": -0.5236},
+        "serial_actuator_max": {"value": float(s.actuators.max()), "unit": "m", "thesis": None},
+        "hybrid_actuator_max": {"value": float(h.actuators.max()), "unit": "m",
+                                "thesis": 0.0647},
+        "stroke_upper": {"value": hi, "unit": "m", "thesis": 0.0647},
+        "serial_own_model_com_min": {"value": float(s.com_own.min()), "unit": "m",
+                                     "thesis": None},
+        "feet_drift_max": {"value": max(s.feet_drift, h.feet_drift), "unit": "m",
+                           "thesis": None},
+    }  # fmt: skip
+    checks = {
+        "hybrid_actuators_inside_box_every_cycle": h.inside_box
+        and bool(np.all(h.actuators >= lo - 1e-9) and np.all(h.actuators <= hi + 1e-9)),
+        "serial_inside_conservative_box_every_cycle": s.inside_box,
+        "serial_actuators_inside_stroke": bool(np.all(s.actuators >= lo - 1e-9)
+                                               and np.all(s.actuators <= hi + 1e-9)),
+        "hybrid_squats_lower": bool(h.com.min() < s.com.min() - 0.01),
+        "no_solver_fallbacks": s.fallbacks == 0 and h.fallbacks == 0,
+    }  # fmt: skip
+    return {"metrics": metrics, "checks": checks}
+
+
+# -- hybrid-elbow (fig. 6.11) ---------------------------------------------------------
+@dataclass
+class ElbowRun:
+    """Trajectory of one punching motion."""
+
+    t: np.ndarray
+    elbow_velocity: np.ndarray  # rad/s
+    actuator_velocity: np.ndarray  # m/s (hybrid: commanded; serial: implied by G_u)
+    ee_speed: np.ndarray  # m/s
+    ee_error: np.ndarray  # m
+    inside_box: bool
+    fallbacks: int
+
+
+def _punch_points(robot) -> tuple[np.ndarray, np.ndarray]:
+    serial = robot.serial
+    data = serial.model.createData()
+    fid = serial.frame_id("hand")
+    points = []
+    for y in ([-1.3, 0.0, 0.0, -1.9, 0.3], [-1.45, 0.0, 0.0, -0.12, 0.0]):
+        pin.framesForwardKinematics(serial.model, data, np.array(y))
+        points.append(data.oMf[fid].translation.copy())
+    return points[0], points[1]
+
+
+def _min_jerk(s: float) -> tuple[float, float]:
+    s = min(max(s, 0.0), 1.0)
+    return 10 * s**3 - 15 * s**4 + 6 * s**5, 30 * s**2 - 60 * s**3 + 30 * s**4
+
+
+def _punch_reference(t: float, p_a, p_b, stroke: float, hold: float):
+    period = 2 * (stroke + hold)
+    tau = t % period
+    if tau < stroke:
+        s, ds = _min_jerk(tau / stroke)
+        return p_a + s * (p_b - p_a), ds / stroke * (p_b - p_a)
+    if tau < stroke + hold:
+        return p_b.copy(), np.zeros(3)
+    if tau < 2 * stroke + hold:
+        s, ds = _min_jerk((tau - stroke - hold) / stroke)
+        return p_b + s * (p_a - p_b), ds / stroke * (p_a - p_b)
+    return p_a.copy(), np.zeros(3)
+
+
+def _elbow(kind: str, punches: int, dt: float, stroke: float, hold: float) -> ElbowRun:
+    robot = hybrid.load("hybrid_elbow_arm")
+    kin = hybrid.ClosedLoopKinematics(robot)
+    serial = robot.serial
+    p_a, p_b = _punch_points(robot)
+    y_a = np.array([-1.3, 0.0, 0.0, -1.9, 0.3])
+    q_full = kin.inverse(y_a).q
+    posture_joints = ["shoulder_roll", "shoulder_yaw", "wrist_pitch"]
+    hand = CartesianTask("hand", "world", "hand", weights=[1, 1, 1, 0, 0, 0])
+    posture = JointTask("posture", posture_joints, weights=0.05)
+    if kind == "hybrid":
+        model = ActuationModel(robot)
+        scene = ActuationVelocityScene(model, [hand, posture], dt=dt)
+        q = q_full.copy()
+        vmax, lo, hi = robot.velocity_limit, *robot.position_limits
+    else:
+        model = RobotModel(serial)
+        scene = VelocityQPScene(model, [hand, posture], dt=dt)
+        q = y_a.copy()
+        vmax, lo, hi = serial.velocity_limit, *serial.position_limits
+    solver = QPSolver()
+    ctrl = CartesianPositionController(kp=20.0)
+    ie = robot.independent_joints.index("elbow")
+    ia = robot.actuated_joints.index("elbow_act")
+    elbow_v = robot.model.joints[robot.model.getJointId("elbow")].idx_v
+    n = int(round(punches * 2 * (stroke + hold) / dt))
+    t = np.arange(n) * dt
+    ev, av, speed, err = np.zeros(n), np.zeros(n), np.zeros(n), np.zeros(n)
+    inside = True
+    pq = posture.q_indices
+    posture_ref = q[pq].copy()
+    for k in range(n):
+        p_ref, v_ref = _punch_reference(t[k], p_a, p_b, stroke, hold)
+        model.update(q)
+        p = model.frame_pose("hand").translation
+        err[k] = np.linalg.norm(p_ref - p)
+        v = ctrl.compute(_pose(p_ref), _pose(p), np.concatenate([v_ref, np.zeros(3)]))
+        hand.set_reference(v)
+        posture.set_reference(2.0 * (posture_ref - q[pq]))
+        x = solver.solve(scene.build_problem())
+        if kind == "hybrid":
+            u = model.actuator_positions + x * dt
+            inside &= bool(np.all(np.abs(x) <= vmax + 1e-7))
+            inside &= bool(np.all(u >= lo - 1e-9) and np.all(u <= hi + 1e-9))
+            model.update(q, x)
+            ev[k] = model.tree_velocity[elbow_v]
+            av[k] = x[ia]
+            speed[k] = np.linalg.norm(model.relative_twist("world", "hand")[:3])
+            q = kin.forward(u, q).q
+        else:
+            inside &= bool(np.all(np.abs(x) <= vmax + 1e-7))
+            ev[k] = x[ie]
+            model.update(q, x)
+            speed[k] = np.linalg.norm(model.relative_twist("world", "hand")[:3])
+            q_full = kin.inverse(q, q_full).q
+            av[k] = kin.maps(q_full).G_u[ia, ie] * x[ie]
+            q = pin.integrate(serial.model, q, x * dt)
+            inside &= bool(np.all(q >= lo - 1e-9) and np.all(q <= hi + 1e-9))
+    return ElbowRun(t, ev, av, speed, err, inside, solver.fallback_count)
+
+
+def run_elbow(out_dir: Path, quick: bool = False) -> dict:
+    """Fast punches: elbow speed with actuator vs conservative joint velocity limits (6.11)."""
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    punches, dt = (1, 0.004) if quick else (3, 0.002)
+    runs = {kind: _elbow(kind, punches, dt, stroke=0.3, hold=0.2) for kind in ("serial", "hybrid")}
+    s, h = runs["serial"], runs["hybrid"]
+    s_peak = float(np.max(np.abs(s.elbow_velocity)))
+    h_peak = float(np.max(np.abs(h.elbow_velocity)))
+    limit_u = elbow_arm.ACT_VELOCITY
+    limit_y = elbow_arm.ELBOW_VELOCITY_SERIAL
+    _plot(out_dir, "elbow.png", [
+        ("hand speed (m/s)", [(s.t, s.ee_speed, "serial"), (h.t, h.ee_speed, "hybrid")]),
+        ("actuator vel. (m/s)", [(s.t, s.actuator_velocity, "serial"),
+                                 (h.t, h.actuator_velocity, "hybrid"),
+                                 (h.t, np.full_like(h.t, limit_u), "limit")]),
+        ("elbow vel. (rad/s)", [(s.t, s.elbow_velocity, "serial"),
+                                (h.t, h.elbow_velocity, "hybrid"),
+                                (s.t, np.full_like(s.t, limit_y), "conservative")]),
+    ])  # fmt: skip
+    _save_json(out_dir, "elbow.json", {k: {"t": r.t.tolist(),
+                                           "elbow_velocity": r.elbow_velocity.tolist(),
+                                           "actuator_velocity": r.actuator_velocity.tolist(),
+                                           "ee_speed": r.ee_speed.tolist()}
+                                       for k, r in runs.items()})  # fmt: skip
+    metrics = {
+        "serial_peak_elbow_velocity": {"value": s_peak, "unit": "rad/s", "thesis": 3.09},
+        "hybrid_peak_elbow_velocity": {"value": h_peak, "unit": "rad/s", "thesis": None},
+        "elbow_velocity_ratio": {"value": h_peak / s_peak, "unit": "1", "thesis": 2.0},
+        "conservative_elbow_limit": {"value": limit_y, "unit": "rad/s", "thesis": 3.09},
+        "actuator_velocity_limit": {"value": limit_u, "unit": "m/s", "thesis": 0.266},
+        "hybrid_peak_actuator_velocity": {"value": float(np.max(np.abs(h.actuator_velocity))),
+                                          "unit": "m/s", "thesis": 0.266},
+        "serial_peak_actuator_velocity": {"value": float(np.max(np.abs(s.actuator_velocity))),
+                                          "unit": "m/s", "thesis": None},
+        "serial_peak_hand_speed": {"value": float(s.ee_speed.max()), "unit": "m/s",
+                                   "thesis": None},
+        "hybrid_peak_hand_speed": {"value": float(h.ee_speed.max()), "unit": "m/s",
+                                   "thesis": None},
+        "serial_hand_error_rms": {"value": float(np.sqrt(np.mean(s.ee_error**2))), "unit": "m",
+                                  "thesis": None},
+        "hybrid_hand_error_rms": {"value": float(np.sqrt(np.mean(h.ee_error**2))), "unit": "m",
+                                  "thesis": None},
+    }  # fmt: skip
+    checks = {
+        "hybrid_actuators_inside_box_every_cycle": h.inside_box
+        and bool(np.max(np.abs(h.actuator_velocity)) <= limit_u + 1e-7),
+        "serial_inside_conservative_box_every_cycle": s.inside_box and s_peak <= limit_y + 1e-7,
+        "serial_actuator_never_exceeds_its_limit": bool(
+            np.max(np.abs(s.actuator_velocity)) <= limit_u + 1e-6),
+        "hybrid_exceeds_conservative_elbow_limit": h_peak > limit_y,
+        "hybrid_elbow_at_least_1_5x_faster": h_peak > 1.5 * s_peak,
+        "no_solver_fallbacks": s.fallbacks == 0 and h.fallbacks == 0,
+    }  # fmt: skip
+    return {"metrics": metrics, "checks": checks}
+
+
+# -- hybrid-cost (table 6.4, fig. 6.13) -----------------------------------------------
+def _cost_case(robot_name: str, kind: str, scene_type: str, cycles: int) -> dict:
+    robot = hybrid.load(robot_name)
+    target = robot if kind == "hybrid" else robot.serial
+    kin = hybrid.ClosedLoopKinematics(robot) if kind == "hybrid" else None
+    model = ActuationModel(target)
+    legs = robot.floating_base
+    if legs:
+        tasks = [CoMTask("com"),
+                 CartesianTask("pelvis", "world", "pelvis", weights=[0, 0, 0, 1, 1, 1])]
+    else:
+        tasks = [CartesianTask("hand", "world", "hand")]
+    contacts = FEET if legs else ()
+    if scene_type == "velocity":
+        scene = ActuationVelocityScene(model, tasks, contacts=contacts)
+    else:
+        scene = ActuationTSIDScene(model, tasks, contacts=contacts)
+    solver = QPSolver()
+    rng = np.random.default_rng(0)
+    q = target.q0.copy()
+    u = q[target.actuated_q].copy()
+    ud = np.zeros(model.nv)
+    times = []
+    for k in range(cycles):
+        for task in tasks:
+            task.set_reference(0.05 * np.sin(0.01 * k + np.arange(task.dim)))
+        ud[model.n_base:] = 0.01 * rng.standard_normal(len(u))
+        t0 = time.perf_counter()
+        if kin is not None:
+            # The robot reports actuator positions: closing the loops is part of the update.
+            q = kin.forward(u, q).q
+        model.update(q, ud)
+        x = solver.solve(scene.build_problem())
+        times.append(time.perf_counter() - t0)
+    p = scene.problem
+    r = robot
+    n_tree = target.nv
+    n_ind = r.n_independent
+    return {
+        "robot": robot_name, "model": kind, "wbc": "(6.1)" if scene_type == "velocity"
+        else "(6.3)", "N_n": int(n_tree), "N_m": int(n_ind), "N_p": int(r.n_actuators),
+        "N_q": int(p.n), "N_c": int(p.A.shape[0]),
+        "median_us": float(np.median(times) * 1e6), "p99_us": float(np.percentile(times, 99)
+                                                                    * 1e6),
+        "n": cycles, "fallbacks": solver.fallback_count, "x_finite": bool(np.isfinite(x).all()),
+    }  # fmt: skip
+
+
+def cost_table(cycles: int = 300) -> list[dict]:
+    """Cycle times of serial and hybrid models for both scenes and both robots (table 6.4)."""
+    rows = []
+    for name in ("hybrid_elbow_arm", "hybrid_ankle_legs"):
+        for scene_type in ("velocity", "tsid"):
+            for kind in ("serial", "hybrid"):
+                rows.append(_cost_case(name, kind, scene_type, cycles))
+    return rows
+
+
+def run_cost(out_dir: Path, quick: bool = False) -> dict:
+    """Cycle time hybrid vs serial model for the same tasks (table 6.4, fig. 6.13)."""
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    rows = cost_table(60 if quick else 400)
+    _save_json(out_dir, "cost.json", {"rows": rows})
+    metrics, checks = {}, {}
+    ratios = []
+    for i in range(0, len(rows), 2):
+        s, h = rows[i], rows[i + 1]
+        key = f"{s['robot']}/{'velocity' if s['wbc'] == '(6.1)' else 'tsid'}"
+        ratio = h["median_us"] / s["median_us"]
+        ratios.append(ratio)
+        metrics[f"{key}/serial_us"] = {"value": s["median_us"], "unit": "us", "thesis": None}
+        metrics[f"{key}/hybrid_us"] = {"value": h["median_us"], "unit": "us", "thesis": None}
+        metrics[f"{key}/ratio"] = {"value": ratio, "unit": "1", "thesis": "1.2-2.5"}
+        metrics[f"{key}/N_n_serial_hybrid"] = {"value": [s["N_n"], h["N_n"]], "unit": "dof",
+                                               "thesis": None}  # fmt: skip
+        metrics[f"{key}/N_q_N_c"] = {"value": [h["N_q"], h["N_c"]], "unit": "1", "thesis": None}
+        checks[f"{key}/same_qp_size"] = (s["N_q"], s["N_c"]) == (h["N_q"], h["N_c"])
+        checks[f"{key}/solved_without_fallback"] = (s["fallbacks"] == 0 and h["fallbacks"] == 0
+                                                    and s["x_finite"] and h["x_finite"])
+    metrics["ratio_min"] = {"value": float(min(ratios)), "unit": "1", "thesis": 1.2}
+    metrics["ratio_max"] = {"value": float(max(ratios)), "unit": "1", "thesis": 2.5}
+    case = np.arange(len(ratios))
+    serial_us = np.array([r["median_us"] for r in rows[::2]])
+    hybrid_us = np.array([r["median_us"] for r in rows[1::2]])
+    _plot(out_dir, "cost.png", [
+        ("cycle time (us)", [(case, serial_us, "serial"), (case, hybrid_us, "hybrid")]),
+    ])
+    return {"metrics": metrics, "checks": checks}

@@ -1,0 +1,131 @@
+"""``actuation_velocity`` scene: velocity-level WBC in actuation space (thesis 6.1, 6.2).
+
+Per level, ``min Σ_i ‖W_i (J_u,i ũ̇ − v_d,i)‖² + ε‖ũ̇‖²`` over the actuation
+velocities ``ũ̇ = (v_b, u̇)`` subject to
+
+* rigid contacts ``J_cu ũ̇ = 0`` (6 rows per contact frame, world-fixed),
+* actuator velocity limits ``u̇_m ≤ u̇ ≤ u̇_M`` (6.1),
+* actuator position limits as velocity bounds for one control period ``dt``,
+  ``γ (u_m − u)/dt ≤ u̇ ≤ γ (u_M − u)/dt``.
+
+All Jacobians come from an :class:`~wbc.actuation.ActuationModel`
+(``J_u = J G G_u⁻¹``), so box constraints act on the real actuators of the parallel
+mechanisms rather than on a serial abstraction. Solve with the library's ``qp``
+solver (``hls`` ignores the boxes).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import numpy as np
+
+from ..problem import Level, Problem
+from ..scenes.base import Scene
+from ..tasks import Task
+from .model import ActuationModel
+
+__all__ = ["ActuationVelocityScene"]
+
+
+class ActuationVelocityScene(Scene):
+    """Weighted tasks over ``ũ̇``; contacts and actuator boxes as constraints (6.1).
+
+    Args:
+        model: actuation-space robot model (update it each cycle first).
+        tasks: tasks; their references are desired task velocities.
+        dt: control period (s) turning position limits into velocity bounds.
+        position_limits: bound ``u̇`` so that ``u + u̇ dt`` stays inside the stroke.
+        velocity_limits: bound ``|u̇|`` by the actuators' velocity limits.
+        limit_gain: fraction γ of the distance to a position limit allowed per period.
+        contacts: frames held fixed in the world (``J_cu ũ̇ = 0``).
+        regularization: ε of the ``ε‖ũ̇‖²`` term on every level.
+        joint_weights: least-squares weights per actuation dof (fallback solver).
+
+    Raises:
+        ValueError: ``model`` is not an ActuationModel, non-positive ``dt``,
+            ``limit_gain`` outside (0, 1], negative ``regularization``.
+        KeyError: unknown contact frame or task frame/joint.
+    """
+
+    level = "velocity"
+
+    def __init__(
+        self,
+        model: ActuationModel,
+        tasks: Sequence[Task],
+        dt: float = 0.002,
+        position_limits: bool = True,
+        velocity_limits: bool = True,
+        limit_gain: float = 0.5,
+        contacts: Sequence[str] = (),
+        regularization: float = 1e-9,
+        joint_weights=None,
+    ):
+        if not isinstance(model, ActuationModel):
+            raise ValueError(f"model must be an ActuationModel, got {type(model).__name__}")
+        if not np.isfinite(dt) or dt <= 0:
+            raise ValueError(f"dt must be positive, got {dt!r}")
+        if not 0.0 < limit_gain <= 1.0:
+            raise ValueError(f"limit_gain must be in (0, 1], got {limit_gain!r}")
+        if not np.isfinite(regularization) or regularization < 0:
+            raise ValueError(f"regularization must be non-negative, got {regularization!r}")
+        self.dt = float(dt)
+        self.position_limits = bool(position_limits)
+        self.velocity_limits = bool(velocity_limits)
+        self.limit_gain = float(limit_gain)
+        self._reg = float(regularization)
+        self.contacts = tuple(contacts)
+        self._contact_ids = []
+        for c in self.contacts:
+            try:
+                self._contact_ids.append(model.frame_index(c))
+            except KeyError as err:
+                raise KeyError(f"contacts: {err.args[0]}") from None
+        robot = model.robot
+        self._act = model.n_base + np.arange(len(robot.actuated_joints))
+        self._umin, self._umax = robot.position_limits
+        self._vmax = robot.velocity_limit
+        self._scratch = np.empty(len(self._act))
+        super().__init__(model, tasks, joint_weights)
+
+    def _variables(self) -> tuple[tuple[str, slice], ...]:
+        return (("ud", slice(0, self.nv)),)
+
+    def _make_problem(self, levels: list[Level]) -> Problem:
+        p = Problem.empty(self.n, levels, bounds=True)
+        p.A = np.zeros((6 * len(self._contact_ids), self.n))
+        p.b = np.zeros(6 * len(self._contact_ids))
+        p.regularization[:] = self._reg
+        return p
+
+    def _build_constraints(self, problem: Problem) -> None:
+        model = self.model
+        for i, fid in enumerate(self._contact_ids):
+            model._relative_jacobian(0, fid, 0, problem.A[6 * i : 6 * i + 6, : self.nv])
+        lb, ub, act = problem.lb, problem.ub, self._act
+        if self.velocity_limits:
+            lb[act] = -self._vmax
+            ub[act] = self._vmax
+        else:
+            lb[act] = -np.inf
+            ub[act] = np.inf
+        if self.position_limits:
+            u = model.actuator_positions
+            k = self.limit_gain / self.dt
+            s = self._scratch
+            np.subtract(self._umin, u, out=s)
+            s *= k
+            lb[act] = np.maximum(lb[act], s)
+            np.subtract(self._umax, u, out=s)
+            s *= k
+            ub[act] = np.minimum(ub[act], s)
+            # Outside a limit the interval may be empty: return at the velocity bound.
+            np.maximum(ub, lb, out=ub)
+
+    def describe(self) -> dict:
+        """Scene configuration as plain data."""
+        d = super().describe()
+        d.update(dt=self.dt, contacts=list(self.contacts), robot=self.model.robot.name,
+                 hybrid=self.model.hybrid)  # fmt: skip
+        return d
