@@ -13,6 +13,7 @@ valid reference and is reported by :meth:`Binding.update` returning ``False``.
 
 from __future__ import annotations
 
+import math
 from abc import ABC, abstractmethod
 
 import numpy as np
@@ -41,11 +42,20 @@ __all__ = [
 def as_pose(value, field: str = "pose") -> pin.SE3:
     """A finite rigid transform from ``pin.SE3``, a 4×4 matrix or ``(xyz, quat xyzw)``.
 
+    Matrices must have an orthonormal rotation with determinant +1. A ``pin.SE3``
+    is checked more cheaply (it is set every cycle): finite values and a rotation
+    of Frobenius norm √3; it is copied.
+
     Raises:
-        ValueError: not a pose, non-finite, or a rotation that is not orthonormal.
+        ValueError: not a pose, non-finite, or not a rotation.
     """
     if isinstance(value, pin.SE3):
         R, p = value.rotation, value.translation
+        r = R.ravel()
+        fro = r @ r
+        if not (math.isfinite(fro + p @ p) and abs(fro - 3.0) < 1e-6):
+            raise ValueError(f"{field} must be finite with a rotation matrix")
+        return value.copy()
     else:
         try:
             if isinstance(value, tuple | list) and len(value) == 2:
@@ -112,9 +122,9 @@ class Binding(ABC):
             reference.
         """
         u = self._compute(model, level)
-        if not np.isfinite(u).all():
+        if not math.isfinite(u @ u):
             return False
-        self.task.reference[:] = u
+        np.copyto(self.task.reference, u)
         return True
 
 
@@ -128,7 +138,7 @@ class _Rotator:
         self.out = np.zeros(6)
 
     def matrix(self, model: RobotModel) -> np.ndarray:
-        oMf = model.data.oMf
+        oMf = model._oMf
         return oMf[self.fid].rotation.T @ oMf[self.rid].rotation
 
     def apply(self, model: RobotModel, u: np.ndarray) -> np.ndarray:
@@ -170,9 +180,17 @@ class CartesianBinding(Binding):
         if not task.bound:
             task.bind(model)
         self._rot = _Rotator(task, model)
+        rid, tid, _ = task._ids
+        self._world_root = rid == 0
+        if self._world_root:
+            # the world pose of the tip: views into pinocchio's data, valid every cycle
+            M = model._oMf[tid]
+            self._R, self._p = M.rotation, M.translation
         self.target = model.relative_pose(task.root, task.tip)
+        self._R_ref, self._p_ref = self.target.rotation, self.target.translation
         self.feedforward = np.zeros(6)
         self.acceleration = np.zeros(6)
+        self._ff = None
         self.set_target(pose=target, twist=feedforward)
         self.error = controller.error
 
@@ -187,18 +205,30 @@ class CartesianBinding(Binding):
         new_acc = None if acceleration is None else _finite_vector(acceleration, 6, "acceleration")
         if new_pose is not None:
             self.target = new_pose
+            # views into the target's memory, read every cycle without attribute lookups
+            self._R_ref, self._p_ref = new_pose.rotation, new_pose.translation
         if new_twist is not None:
             self.feedforward[:] = new_twist
+            self._ff = self.feedforward if self.feedforward.any() else None
         if new_acc is not None:
             self.acceleration[:] = new_acc
 
+    def update(self, model: RobotModel, level: str = "velocity") -> bool:
+        """Run the controller and write the task's reference (see :meth:`Binding.update`)."""
+        if level != "velocity" or not self._world_root or not self._rot.same:
+            return super().update(model, level)
+        u = self.controller.compute_arrays(self._R_ref, self._p_ref, self._R, self._p, self._ff)
+        if not math.isfinite(u @ u):
+            return False
+        np.copyto(self.task.reference, u)
+        return True
+
     def _compute(self, model: RobotModel, level: str) -> np.ndarray:
         rid, tid, _ = self.task._ids
-        oMf = model.data.oMf
-        pose = oMf[tid] if rid == 0 else oMf[rid].actInv(oMf[tid])
+        pose = model._relative_pose(rid, tid)
         c = self.controller
         if level == "velocity":
-            u = c.compute(self.target, pose, self.feedforward)
+            u = c.compute(self.target, pose, self._ff)
         else:
             twist = model._relative_jacobian(rid, tid, rid) @ model.qd
             u = c.compute_acceleration(
@@ -355,8 +385,7 @@ class PotentialFieldBinding(Binding):
 
     def _compute(self, model: RobotModel, level: str) -> np.ndarray:
         rid, tid, _ = self.task._ids
-        oMf = model.data.oMf
-        p = oMf[tid].translation if rid == 0 else oMf[rid].actInv(oMf[tid]).translation
+        p = model._relative_pose(rid, tid).translation
         c = self.controller
         if isinstance(c, PlanarPotentialField):
             u = c.compute(p, self.center, self.normal)

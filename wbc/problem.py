@@ -44,6 +44,21 @@ class Level:
     w: np.ndarray
     tasks: tuple[tuple[str, slice], ...] = ()
     _Aw: np.ndarray | None = field(default=None, repr=False)
+    _wcol: np.ndarray | None = field(default=None, repr=False)
+
+    _Ab: np.ndarray | None = field(default=None, repr=False)
+    _Abw: np.ndarray | None = field(default=None, repr=False)
+
+    @classmethod
+    def allocate(cls, priority: int, m: int, n: int) -> Level:
+        """A zero level whose ``A`` and ``b`` share one ``m×(n+1)`` buffer ``[A | b]``.
+
+        The QP cost then comes from a single product (see :meth:`Problem.cost`).
+        """
+        Ab = np.zeros((m, n + 1))
+        level = cls(priority, Ab[:, :n], Ab[:, n], np.zeros(m))
+        level._Ab = Ab
+        return level
 
     @property
     def m(self) -> int:
@@ -52,9 +67,10 @@ class Level:
 
     def weighted(self) -> np.ndarray:
         """``W A`` (m×n), written into a buffer owned by the level."""
-        if self._Aw is None or self._Aw.shape != self.A.shape:
+        if self._Aw is None or self._Aw.shape != self.A.shape or self._wcol.base is not self.w:
             self._Aw = np.empty_like(self.A)
-        return np.multiply(self.A, self.w[:, None], out=self._Aw)
+            self._wcol = self.w[:, None]
+        return np.multiply(self.A, self._wcol, out=self._Aw)
 
 
 @dataclass(eq=False)
@@ -86,6 +102,8 @@ class Problem:
     variables: tuple[tuple[str, slice], ...] = ()
     _H: list[np.ndarray] = field(default_factory=list, repr=False)
     _g: list[np.ndarray] = field(default_factory=list, repr=False)
+    _wb: list[np.ndarray] = field(default_factory=list, repr=False)
+    _diag: list[np.ndarray] = field(default_factory=list, repr=False)
 
     @classmethod
     def empty(cls, n: int, levels: list[Level], bounds: bool = False) -> Problem:
@@ -107,17 +125,54 @@ class Problem:
 
     def cost(self, k: int) -> tuple[np.ndarray, np.ndarray]:
         """``(H, g)`` of level ``k`` as a QP (buffers owned by the problem)."""
-        while len(self._H) < len(self.levels):
-            self._H.append(np.empty((self.n, self.n)))
-            self._g.append(np.empty(self.n))
         level = self.levels[k]
-        H, g = self._H[k], self._g[k]
+        if level._Ab is not None and level.A.base is level._Ab and level.b.base is level._Ab:
+            return self._stacked_cost(k, level)
+        while len(self._H) <= k:
+            self._H.append(None)
+            self._g.append(None)
+            self._diag.append(None)
+            self._wb.append(None)
+        if self._H[k] is None or self._H[k].shape[0] != self.n:
+            H = np.empty((self.n, self.n))
+            self._H[k] = H
+            self._diag[k] = H.reshape(-1)[:: self.n + 1]  # a view of H's diagonal
+            self._g[k] = np.empty(self.n)
+            self._wb[k] = np.empty(level.m)
+        H, g, wb, diag = self._H[k], self._g[k], self._wb[k], self._diag[k]
         Aw = level.weighted()
         np.matmul(Aw.T, Aw, out=H)
-        H.flat[:: self.n + 1] += self.regularization
-        np.matmul(Aw.T, level.w * level.b, out=g)
-        np.negative(g, out=g)
+        np.add(diag, self.regularization, out=diag)
+        np.multiply(level.w, level.b, out=wb)
+        np.negative(wb, out=wb)
+        np.matmul(Aw.T, wb, out=g)
         return H, g
+
+    def _stacked_cost(self, k: int, level: Level) -> tuple[np.ndarray, np.ndarray]:
+        # [A | b]ᵀ W² [A | b] = [[AᵀW²A, AᵀW²b], [., .]]: H and −g from one product.
+        while len(self._H) <= k:
+            self._H.append(None)
+            self._g.append(None)
+            self._diag.append(None)
+            self._wb.append(None)
+        if (
+            self._H[k] is None
+            or self._H[k].shape[0] != self.n + 1
+            or level._wcol is None
+            or level._wcol.base is not level.w
+        ):
+            G = np.empty((self.n + 1, self.n + 1))
+            self._H[k] = G
+            self._diag[k] = G.reshape(-1)[:: self.n + 2][: self.n]
+            self._g[k] = np.empty(self.n)
+            level._Abw = np.empty_like(level._Ab)
+            level._wcol = level.w[:, None]
+        G, g, diag = self._H[k], self._g[k], self._diag[k]
+        Abw = np.multiply(level._Ab, level._wcol, out=level._Abw)
+        np.matmul(Abw.T, Abw, out=G)
+        np.add(diag, self.regularization, out=diag)
+        np.negative(G[: self.n, self.n], out=g)
+        return G[: self.n, : self.n], g
 
     @property
     def H(self) -> np.ndarray:

@@ -20,6 +20,8 @@ Conventions (also those of the tasks and scenes):
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 import pinocchio as pin
 
@@ -28,13 +30,7 @@ from robots import Robot
 __all__ = ["RobotModel"]
 
 _LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
-
-
-def _skew_into(r: np.ndarray, out: np.ndarray) -> np.ndarray:
-    out[0, 1], out[0, 2] = -r[2], r[1]
-    out[1, 0], out[1, 2] = r[2], -r[0]
-    out[2, 0], out[2, 1] = -r[1], r[0]
-    return out
+_LOCAL = pin.ReferenceFrame.LOCAL
 
 
 class RobotModel:
@@ -69,8 +65,12 @@ class RobotModel:
         self._acc_cycle = -1
         self._dyn: dict[str, tuple[int, object]] = {}
         self._zero_a = np.zeros(self.nv)
-        self._skew = np.zeros((3, 3))
-        self._tmp = np.zeros((3, self.nv))
+        # References into data.oMf / data.oMi stay valid (the vectors never resize) and
+        # see every update; fetching them once saves a wrapper per access.
+        self._oMf = [self.data.oMf[i] for i in range(self.model.nframes)]
+        self._oMi = [self.data.oMi[i] for i in range(self.model.njoints)]
+        self._parent = [f.parentJoint for f in self.model.frames]
+        self._rel: dict[tuple[int, int], tuple[int, pin.SE3]] = {}
         self.update(self.q, self.qd)
 
     # -- names ---------------------------------------------------------------------
@@ -125,18 +125,19 @@ class RobotModel:
         Raises:
             ValueError: wrong size or non-finite values, naming ``q`` or ``qd``.
         """
-        q = np.asarray(q, dtype=float)
-        if q.shape != (self.nq,) or not np.isfinite(q).all():
-            raise ValueError(f"q must be a finite vector of size {self.nq}, got shape {q.shape}")
+        if np.shape(q) != (self.nq,):
+            raise ValueError(f"q must be a vector of size {self.nq}, got shape {np.shape(q)}")
+        if qd is not None and np.shape(qd) != (self.nv,):
+            raise ValueError(f"qd must be a vector of size {self.nv}, got shape {np.shape(qd)}")
+        # One dot product detects NaN and inf (and absurd magnitudes) in one call.
+        if not math.isfinite(q @ q):
+            raise ValueError("q must be finite")
+        if qd is not None and not math.isfinite(qd @ qd):
+            raise ValueError("qd must be finite")
         self.q[:] = q
         if qd is None:
             self.qd[:] = 0.0
         else:
-            qd = np.asarray(qd, dtype=float)
-            if qd.shape != (self.nv,) or not np.isfinite(qd).all():
-                raise ValueError(
-                    f"qd must be a finite vector of size {self.nv}, got shape {qd.shape}"
-                )
             self.qd[:] = qd
         pin.computeJointJacobians(self.model, self.data, self.q)
         pin.updateFramePlacements(self.model, self.data)
@@ -145,19 +146,27 @@ class RobotModel:
     # -- poses -----------------------------------------------------------------------
     def frame_pose(self, frame: str) -> pin.SE3:
         """World pose of ``frame`` (a copy)."""
-        return pin.SE3(self.data.oMf[self.frame_index(frame)])
+        return self._oMf[self.frame_index(frame)].copy()
 
     def relative_pose(self, root: str, tip: str) -> pin.SE3:
-        """Pose ``root_M_tip`` of ``tip`` in the coordinates of ``root``."""
-        oMf = self.data.oMf
-        rid, tid = self.frame_index(root), self.frame_index(tip)
+        """Pose ``root_M_tip`` of ``tip`` in the coordinates of ``root`` (a copy)."""
+        return self._relative_pose(self.frame_index(root), self.frame_index(tip)).copy()
+
+    def _relative_pose(self, rid: int, tid: int) -> pin.SE3:
+        """``root_M_tip`` by frame ids, computed once per cycle (shared: do not modify)."""
         if rid == 0:
-            return pin.SE3(oMf[tid])
-        return oMf[rid].actInv(oMf[tid])
+            return self._oMf[tid]
+        key = (rid, tid)
+        entry = self._rel.get(key)
+        if entry is not None and entry[0] == self._cycle:
+            return entry[1]
+        M = self._oMf[rid].actInv(self._oMf[tid])
+        self._rel[key] = (self._cycle, M)
+        return M
 
     def rotation(self, frame: str) -> np.ndarray:
         """World rotation of ``frame`` (3×3, a view valid until the next update)."""
-        return self.data.oMf[self.frame_index(frame)].rotation
+        return self._oMf[self.frame_index(frame)].rotation
 
     # -- Jacobians -------------------------------------------------------------------
     def frame_jacobian(self, frame: str) -> np.ndarray:
@@ -202,26 +211,23 @@ class RobotModel:
     ) -> np.ndarray:
         if out is None:
             out = np.empty((6, self.nv))
-        Jt = self._frame_jacobian(tid)
+        if fid == 0 and rid == 0:
+            out[:] = self._frame_jacobian(tid)
+            return out
+        # A virtual frame at the tip origin with the axes of ref_frame, rigidly attached
+        # once to the tip's joint and once to the root's joint: the difference of the
+        # two LOCAL Jacobians is the relative Jacobian, already in ref_frame axes.
+        oMf, oMi, parent = self._oMf, self._oMi, self._parent
+        oMv = oMf[fid].copy()
+        oMv.translation = oMf[tid].translation
+        jt = parent[tid]
+        Jt = pin.getFrameJacobian(self.model, self.data, jt, oMi[jt].actInv(oMv), _LOCAL)
         if rid == 0:
-            if fid == 0:
-                out[:] = Jt
-                return out
-            np.copyto(out, Jt)
-        else:
-            Jr = self._frame_jacobian(rid)
-            oMf = self.data.oMf
-            r = oMf[tid].translation - oMf[rid].translation
-            np.subtract(Jt, Jr, out=out)
-            # linear: v_t − v_r − ω_r × r = (J_t − J_r)_lin + [r]× J_r,ang
-            np.matmul(_skew_into(r, self._skew), Jr[3:], out=self._tmp)
-            out[:3] += self._tmp
-        if fid != 0:
-            Rt = self.data.oMf[fid].rotation.T
-            np.matmul(Rt, out[:3], out=self._tmp)
-            out[:3] = self._tmp
-            np.matmul(Rt, out[3:], out=self._tmp)
-            out[3:] = self._tmp
+            out[:] = Jt
+            return out
+        jr = parent[rid]
+        Jr = pin.getFrameJacobian(self.model, self.data, jr, oMi[jr].actInv(oMv), _LOCAL)
+        np.subtract(Jt, Jr, out=out)
         return out
 
     def relative_twist(self, root: str, tip: str, ref_frame: str | None = None) -> np.ndarray:
@@ -255,11 +261,11 @@ class RobotModel:
             return v.linear, v.angular, a.linear, a.angular
 
         vt, wt, at, alt = point(tid)
+        oMf = self._oMf
         if rid == 0:
             lin_v, ang_v, lin_a, ang_a = vt, wt, at, alt
         else:
             vr, wr, ar, alr = point(rid)
-            oMf = data.oMf
             r = oMf[tid].translation - oMf[rid].translation
             rd = vt - vr
             lin_v = rd - np.cross(wr, r)
@@ -268,7 +274,7 @@ class RobotModel:
             ang_a = alt - alr
         if fid == 0:
             return np.concatenate([lin_a, ang_a])
-        R = data.oMf[fid].rotation
+        R = oMf[fid].rotation
         w_ref = pin.getFrameVelocity(model, data, fid, _LWA).angular
         # d/dt (Rᵀ x) = Rᵀ (ẋ − ω_ref × x)
         return np.concatenate(

@@ -15,6 +15,7 @@ BENCHMARKS: dict[str, str] = {
     "sim": "server.bench.sim",
     "gmr": "server.bench.gmr",
     "rollouts": "server.bench.rollouts",
+    "wbc": "server.bench.wbc",
 }
 
 

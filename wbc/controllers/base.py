@@ -63,6 +63,12 @@ class Controller(ABC):
                                      positive=True)  # fmt: skip
         if self.max_output is not None and np.isinf(self.max_output).all():
             self.max_output = None
+        self._inv_max = None if self.max_output is None else 1.0 / self.max_output
+        # A uniform bound needs no per-element division.
+        self._uniform = None
+        if self.max_output is not None and np.all(self.max_output == self.max_output[0]):
+            self._uniform = 1.0 / float(self.max_output[0])
+        self._sat = np.zeros(self.dim)
         self.output = np.zeros(self.dim)
 
     @abstractmethod
@@ -71,8 +77,14 @@ class Controller(ABC):
 
     def saturate(self, u: np.ndarray) -> np.ndarray:
         """Scale ``u`` in place so that ``|u_i| ≤ max_output_i`` for all i; returns ``u``."""
-        if self.max_output is not None:
-            scale = float(np.max(np.abs(u) / self.max_output))
+        if self._uniform is not None:
+            scale = np.abs(u, out=self._sat).max() * self._uniform
+            if scale > 1.0:
+                u /= scale
+        elif self._inv_max is not None:
+            a = np.abs(u, out=self._sat)
+            a *= self._inv_max
+            scale = a.max()
             if scale > 1.0:
                 u /= scale
         return u

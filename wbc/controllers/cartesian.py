@@ -46,6 +46,8 @@ class CartesianPositionController(Controller):
         self.kp = check_gain("kp", kp, 6)
         self.kd = check_gain("kd", kd, 6)
         self.error = np.zeros(6)
+        self._lin, self._ang = self.error[:3], self.error[3:]
+        self._E = np.zeros((3, 3))
 
     def compute_error(self, reference: pin.SE3, pose: pin.SE3) -> np.ndarray:
         """Pose error (6), stored in :attr:`error`."""
@@ -55,7 +57,22 @@ class CartesianPositionController(Controller):
         self, reference: pin.SE3, pose: pin.SE3, feedforward: np.ndarray | None = None
     ) -> np.ndarray:
         """Desired twist ``v_r + K_p e`` (2.17), saturated (4.2); returns :attr:`output`."""
-        u = np.multiply(self.kp, pose_error(reference, pose, self.error), out=self.output)
+        return self.compute_arrays(
+            reference.rotation, reference.translation, pose.rotation, pose.translation, feedforward
+        )
+
+    def compute_arrays(
+        self,
+        R_ref: np.ndarray,
+        p_ref: np.ndarray,
+        R: np.ndarray,
+        p: np.ndarray,
+        feedforward: np.ndarray | None = None,
+    ) -> np.ndarray:
+        """:meth:`compute` on rotation matrices and positions (no SE3 objects)."""
+        np.subtract(p_ref, p, out=self._lin)
+        self._ang[:] = pin.log3(np.matmul(R_ref, R.T, out=self._E))
+        u = np.multiply(self.kp, self.error, out=self.output)
         if feedforward is not None:
             u += feedforward
         return self.saturate(u)

@@ -77,8 +77,7 @@ class Scene(ABC):
         self._rows: list[tuple[Task, Level, slice]] = []
         for prio in sorted({t.priority for t in tasks}):
             members = [t for t in tasks if t.priority == prio]
-            m = sum(t.dim for t in members)
-            level = Level(prio, np.zeros((m, self.n)), np.zeros(m), np.zeros(m))
+            level = Level.allocate(prio, sum(t.dim for t in members), self.n)
             row, spans = 0, []
             for t in members:
                 rows = slice(row, row + t.dim)
@@ -92,6 +91,11 @@ class Scene(ABC):
         self.problem = self._make_problem(levels)
         self.problem.variables = self.variables
         self.problem.joint_weights[: self.nv] = jw
+        # Row views made once: slicing every cycle costs more than the copies.
+        self._views = [
+            (t, level.A[rows, : self.nv], level.b[rows], level.w[rows])
+            for t, level, rows in self._rows
+        ]
 
     # -- hooks --------------------------------------------------------------------------
     def _variables(self) -> tuple[tuple[str, slice], ...]:
@@ -104,7 +108,7 @@ class Scene(ABC):
 
     def _task_rhs(self, task: Task, out: np.ndarray) -> None:
         """Write the right-hand side of a task's rows (default: its reference)."""
-        out[:] = task.reference
+        np.copyto(out, task.reference)
 
     @abstractmethod
     def _build_constraints(self, problem: Problem) -> None:
@@ -128,12 +132,13 @@ class Scene(ABC):
         Call ``model.update(q, qd)`` first. Returns the scene's problem object,
         reused from cycle to cycle.
         """
-        model, nv = self.model, self.nv
-        for task, level, rows in self._rows:
+        model = self.model
+        rhs = self._task_rhs
+        for task, A, b, w in self._views:
             if not task.constant_jacobian:
-                task.compute_jacobian(model, level.A[rows, :nv])
-            self._task_rhs(task, level.b[rows])
-            task.effective_weights(out=level.w[rows])
+                task.compute_jacobian(model, A)
+            rhs(task, b)
+            np.multiply(task._weights, task._activation, out=w)
         self._build_constraints(self.problem)
         return self.problem
 

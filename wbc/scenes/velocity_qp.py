@@ -26,6 +26,13 @@ from .base import Scene
 __all__ = ["VelocityQPScene"]
 
 
+def _as_slice(index: np.ndarray) -> np.ndarray | slice:
+    start = int(index[0])
+    if np.array_equal(index, np.arange(start, start + len(index))):
+        return slice(start, start + len(index))
+    return index
+
+
 class VelocityQPScene(Scene):
     """Weighted tasks in the cost; contacts, velocity and position limits as constraints.
 
@@ -85,6 +92,17 @@ class VelocityQPScene(Scene):
         self._vmax = robot.velocity_limit
         self._scratch = np.empty(len(self._act_v))
         super().__init__(model, tasks, joint_weights)
+        # Contiguous index ranges become slices: views instead of fancy-index copies.
+        if np.array_equal(
+            self._act_v, np.arange(self._act_v[0], self._act_v[0] + len(self._act_v))
+        ):
+            self._act_v = slice(int(self._act_v[0]), int(self._act_v[0]) + len(self._act_v))
+        if np.array_equal(
+            self._act_q, np.arange(self._act_q[0], self._act_q[0] + len(self._act_q))
+        ):
+            self._act_q = slice(int(self._act_q[0]), int(self._act_q[0]) + len(self._act_q))
+        self._lb_pos = np.empty(len(self._qmin))
+        self._ub_pos = np.empty(len(self._qmin))
 
     def _make_problem(self, levels: list[Level]) -> Problem:
         p = Problem.empty(self.n, levels, bounds=True)
@@ -98,21 +116,21 @@ class VelocityQPScene(Scene):
         for i, fid in enumerate(self._contact_ids):
             model._relative_jacobian(0, fid, 0, problem.A[6 * i : 6 * i + 6, : self.nv])
         lb, ub, act = problem.lb, problem.ub, self._act_v
-        if self.velocity_limits:
-            lb[act] = -self._vmax
-            ub[act] = self._vmax
-        else:
-            lb[act] = -np.inf
-            ub[act] = np.inf
+        vmax = self._vmax if self.velocity_limits else np.inf
         if self.position_limits:
             q = model.q[self._act_q]
             k = self.limit_gain / self.dt
-            s = self._scratch
-            np.subtract(self._qmin, q, out=s)
-            s *= k
-            lb[act] = np.maximum(lb[act], s)
-            np.subtract(self._qmax, q, out=s)
-            s *= k
-            ub[act] = np.minimum(ub[act], s)
+            lo, hi = self._lb_pos, self._ub_pos
+            np.subtract(self._qmin, q, out=lo)
+            lo *= k
+            np.subtract(self._qmax, q, out=hi)
+            hi *= k
+            np.minimum(hi, vmax, out=hi)
+            np.maximum(lo, -vmax, out=lo)
             # Outside a limit the interval may be empty: return at the velocity bound.
-            np.maximum(ub, lb, out=ub)
+            np.maximum(hi, lo, out=hi)
+            lb[act] = lo
+            ub[act] = hi
+        else:
+            lb[act] = -vmax
+            ub[act] = vmax

@@ -16,6 +16,8 @@ to the damped least-squares solution of the same problem clipped to the bounds;
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 import proxsuite
 
@@ -43,22 +45,28 @@ class _LevelQP:
         self.qp.settings.initial_guess = _WARM
         self.A = np.zeros((n_eq, n))
         self.b = np.zeros(n_eq)
-        self.lb = np.zeros(n) if box else None
-        self.ub = np.zeros(n) if box else None
+        self.lb_buf = np.zeros(n) if box else None
+        self.ub_buf = np.zeros(n) if box else None
+        self.lb, self.ub = self.lb_buf, self.ub_buf
         self.initialized = False
 
     def run(self, H, g, C, l, u):  # noqa: E741 - proxsuite's name
-        A = self.A if self.A.shape[0] else None
-        b = self.b if self.A.shape[0] else None
-        if C is not None and C.shape[0] == 0:
-            C = l = u = None  # noqa: E741
+        qp = self.qp
         if not self.initialized:
-            self.qp.init(H, g, A, b, C, l, u, self.lb, self.ub)
+            A = self.A if self.A.shape[0] else None
+            b = self.b if self.A.shape[0] else None
+            qp.init(H, g, A, b, C, l, u, self.lb, self.ub)
             self.initialized = True
+        elif self.A.shape[0] or C is not None:
+            A = self.A if self.A.shape[0] else None
+            b = self.b if self.A.shape[0] else None
+            qp.update(H=H, g=g, A=A, b=b, C=C, l=l, u=u, l_box=self.lb, u_box=self.ub)
+        elif self.lb is not None:
+            qp.update(H=H, g=g, l_box=self.lb, u_box=self.ub)
         else:
-            self.qp.update(H, g, A, b, C, l, u, self.lb, self.ub)
-        self.qp.solve()
-        return self.qp.results
+            qp.update(H=H, g=g)
+        qp.solve()
+        return qp.results
 
 
 class QPSolver(Solver):
@@ -108,8 +116,10 @@ class QPSolver(Solver):
             x, iters, status = self._solve(problem)
         except (ValueError, RuntimeError, TypeError, np.linalg.LinAlgError) as err:
             x, iters, status = None, 0, f"error: {err}"
-        if x is not None and np.isfinite(x).all():
-            self.info = SolveInfo("solved", iters, False, len(problem.levels))
+        if x is not None and math.isfinite(x @ x):
+            info = self.info
+            info.status, info.iterations, info.fallback = "solved", iters, False
+            info.levels = len(problem.levels)
             return x
         self.fallback_count += 1
         x = self.fallback.solve(problem)
@@ -142,8 +152,14 @@ class QPSolver(Solver):
                 np.matmul(Aw, x, out=lqp.b[row : row + prev.m])
                 row += prev.m
             if box:
-                np.clip(problem.lb, -_BIG, _BIG, out=lqp.lb)
-                np.clip(problem.ub, -_BIG, _BIG, out=lqp.ub)
+                lb, ub = problem.lb, problem.ub
+                # inf only where a bound is absent; checking costs less than clipping
+                if math.isfinite(lb @ lb + ub @ ub):
+                    lqp.lb, lqp.ub = lb, ub
+                else:
+                    lqp.lb, lqp.ub = lqp.lb_buf, lqp.ub_buf
+                    np.clip(lb, -_BIG, _BIG, out=lqp.lb)
+                    np.clip(ub, -_BIG, _BIG, out=lqp.ub)
             H, g = problem.cost(k)
             res = lqp.run(H, g, C, l_in, u_in)
             iters += res.info.iter

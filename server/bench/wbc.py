@@ -1,0 +1,229 @@
+"""``wbc-studio bench wbc``: one WBC cycle of wbc-studio against pink and mink.
+
+The same problems run in one process through the three libraries:
+
+* ``panda/1-task``: the hand pose (6-D) plus a posture task, joint position and
+  velocity limits;
+* ``dual_panda/3-tasks``: left hand, right hand, right hand relative to the left
+  (all 6-D) plus posture, position and velocity limits.
+
+Hand targets move on a 5 cm circle (the relative target stays fixed). A cycle is
+what a controller does every period: set the targets, update the model from the
+configuration, build the problem, solve it and integrate ``q ← q ⊕ q̇ dt``
+(kinematically, no physics). wbc-studio runs the ``velocity_qp`` scene with the
+proxsuite solver; pink and mink run with each QP backend that ``qpsolvers``
+offers, and the fastest one is reported (field ``backend``). mink uses its own
+MuJoCo model, ``robot.mj_model``.
+"""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+import pinocchio as pin
+
+DT = 0.002
+RADIUS = 0.05
+PERIOD = 2.0  # s per circle
+POSTURE_WEIGHT = 1e-2
+
+CASES = {
+    "panda/1-task": ("panda", [("hand", "world", "hand")]),
+    "dual_panda/3-tasks": (
+        "dual_panda",
+        [
+            ("left", "world", "left_hand"),
+            ("right", "world", "right_hand"),
+            ("rel", "left_hand", "right_hand"),
+        ],
+    ),
+}
+
+
+def _targets(start: dict[str, pin.SE3], moving: set[str], n: int) -> list[dict[str, pin.SE3]]:
+    """Per cycle, the target of every task: moving ones on a 5 cm circle in y-z."""
+    out = []
+    for k in range(n):
+        phase = 2 * np.pi * k * DT / PERIOD
+        offset = RADIUS * np.array([0.0, np.cos(phase) - 1.0, np.sin(phase)])
+        step = {}
+        for name, M in start.items():
+            T = pin.SE3(M)
+            if name in moving:
+                T.translation = M.translation + offset
+            step[name] = T
+        out.append(step)
+    return out
+
+
+class _Ours:
+    impl = "wbc-studio"
+
+    def __init__(self, robot, tasks):
+        from wbc.bindings import CartesianBinding, JointBinding
+        from wbc.controllers import CartesianPositionController, JointPositionController
+        from wbc.robot_model import RobotModel
+        from wbc.scenes import VelocityQPScene
+        from wbc.solvers import QPSolver
+        from wbc.tasks import CartesianTask, JointTask
+
+        self.robot = robot
+        self.model = RobotModel(robot)
+        self.q = robot.q0.copy()
+        self.model.update(self.q)
+        cart = [CartesianTask(name, root, tip) for name, root, tip in tasks]
+        posture = JointTask("posture", robot.actuated_joints, weights=POSTURE_WEIGHT)
+        self.scene = VelocityQPScene(self.model, [*cart, posture], dt=DT)
+        self.solver = QPSolver()
+        self.bindings = [
+            CartesianBinding(t, CartesianPositionController(kp=10.0, max_output=1.0), self.model)
+            for t in cart
+        ]
+        n = len(robot.actuated_joints)
+        self.bindings.append(
+            JointBinding(posture, JointPositionController(n, kp=1.0), self.model, robot.q0[:n])
+        )
+        self.by_name = {b.task.name: b for b in self.bindings}
+        self.start = {t.name: self.model.relative_pose(t.root, t.tip) for t in cart}
+        self.backend = "proxsuite"
+
+    def cycle(self, targets: dict[str, pin.SE3]) -> None:
+        for name, T in targets.items():
+            self.by_name[name].set_target(pose=T)
+        model = self.model
+        model.update(self.q)
+        for b in self.bindings:
+            b.update(model)
+        x = self.solver.solve(self.scene.build_problem())
+        self.q = pin.integrate(model.model, self.q, x * DT)
+
+    def fallbacks(self) -> int:
+        return self.solver.fallback_count
+
+
+class _Pink:
+    impl = "pink"
+
+    def __init__(self, robot, tasks, backend):
+        import pink
+        from pink.limits import ConfigurationLimit, VelocityLimit
+        from pink.tasks import FrameTask, PostureTask, RelativeFrameTask
+
+        self.pink = pink
+        self.backend = backend
+        model = robot.model
+        self.cfg = pink.Configuration(model, model.createData(), robot.q0.copy())
+        self.tasks = {}
+        for name, root, tip in tasks:
+            tip_f = robot.frames[tip]
+            if root == "world":
+                t = FrameTask(tip_f, position_cost=1.0, orientation_cost=1.0)
+            else:
+                t = RelativeFrameTask(tip_f, robot.frames[root], position_cost=1.0,
+                                      orientation_cost=1.0)  # fmt: skip
+            t.set_target_from_configuration(self.cfg)
+            self.tasks[name] = t
+        posture = PostureTask(cost=POSTURE_WEIGHT)
+        posture.set_target(robot.q0)
+        self.all_tasks = [*self.tasks.values(), posture]
+        self.limits = [ConfigurationLimit(model), VelocityLimit(model)]
+
+    def cycle(self, targets):
+        for name, T in targets.items():
+            self.tasks[name].set_target(T)
+        v = self.pink.solve_ik(self.cfg, self.all_tasks, DT, solver=self.backend,
+                               limits=self.limits)  # fmt: skip
+        self.cfg.integrate_inplace(v, DT)
+
+
+class _Mink:
+    impl = "mink"
+
+    def __init__(self, robot, tasks, backend):
+        import mink
+
+        self.mink = mink
+        self.backend = backend
+        mj = robot.mj_model
+        self.cfg = mink.Configuration(mj)
+        self.cfg.update(robot.q_to_mj(robot.q0))
+        self.tasks = {}
+        for name, root, tip in tasks:
+            tip_f = robot.frames[tip]
+            if root == "world":
+                t = mink.FrameTask(tip_f, "site", position_cost=1.0, orientation_cost=1.0)
+            else:
+                t = mink.RelativeFrameTask(tip_f, "site", robot.frames[root], "site",
+                                           position_cost=1.0, orientation_cost=1.0)  # fmt: skip
+            t.set_target_from_configuration(self.cfg)
+            self.tasks[name] = t
+        posture = mink.PostureTask(mj, cost=POSTURE_WEIGHT)
+        posture.set_target_from_configuration(self.cfg)
+        self.all_tasks = [*self.tasks.values(), posture]
+        vmax = {j: float(v) for j, v in zip(robot.actuated_joints, robot.velocity_limit,
+                                            strict=True)}  # fmt: skip
+        self.limits = [mink.ConfigurationLimit(mj), mink.VelocityLimit(mj, vmax)]
+
+    def cycle(self, targets):
+        for name, T in targets.items():
+            self.tasks[name].set_target(self.mink.SE3.from_matrix(T.homogeneous))
+        v = self.mink.solve_ik(self.cfg, self.all_tasks, DT, self.backend, limits=self.limits)
+        self.cfg.integrate_inplace(v, DT)
+
+
+def _time(impl, targets, warmup: int) -> np.ndarray:
+    for k in range(warmup):
+        impl.cycle(targets[k])
+    out = np.empty(len(targets) - warmup)
+    perf = time.perf_counter_ns
+    for k in range(warmup, len(targets)):
+        tk = targets[k]
+        t0 = perf()
+        impl.cycle(tk)
+        out[k - warmup] = (perf() - t0) * 1e-3
+    return out
+
+
+def _row(case: str, impl: str, samples: np.ndarray, **extra) -> dict:
+    return {
+        "case": case,
+        "impl": impl,
+        "median_us": float(np.median(samples)),
+        "p99_us": float(np.percentile(samples, 99)),
+        "n": int(samples.size),
+        **extra,
+    }
+
+
+def run(quick: bool = False) -> dict:
+    """Run both cases through wbc-studio, pink and mink; return the DESIGN.md object."""
+    import qpsolvers
+
+    import robots
+
+    n, warmup = (300, 50) if quick else (3000, 300)
+    backends = [
+        b for b in ("daqp", "proxqp", "quadprog", "osqp") if b in qpsolvers.available_solvers
+    ]
+    cases = []
+    for case, (robot_name, tasks) in CASES.items():
+        robot = robots.load(robot_name)
+        ours = _Ours(robot, tasks)
+        moving = {name for name, root, _ in tasks if root == "world"}
+        targets = _targets(ours.start, moving, n + warmup)
+        samples = _time(ours, targets, warmup)
+        cases.append(_row(case, ours.impl, samples, backend=ours.backend,
+                          fallbacks=ours.fallbacks()))  # fmt: skip
+        for cls in (_Pink, _Mink):
+            best = None
+            for backend in backends:
+                s = _time(cls(robot, tasks, backend), targets, warmup)
+                if best is None or np.median(s) < np.median(best[1]):
+                    best = (backend, s)
+            cases.append(_row(case, cls.impl, best[1], backend=best[0]))
+    ours_median = {r["case"]: r["median_us"] for r in cases if r["impl"] == "wbc-studio"}
+    for r in cases:
+        r["ratio_to_wbc_studio"] = r["median_us"] / ours_median[r["case"]]
+    return {"benchmark": "wbc", "cases": cases, "backends": backends,
+            "budget_us": {"panda/1-task": 50.0, "dual_panda/3-tasks": 120.0}}  # fmt: skip
