@@ -126,8 +126,8 @@ def mechanism() -> Mechanism:
     kp, kv = {}, {}
     for j in joints:
         if j.actuated:
-            kp[j.name] = 2.0e5 if j.kind == "prismatic" else 800.0
-            kv[j.name] = 4.0e3 if j.kind == "prismatic" else 40.0
+            kp[j.name] = 2.0e5 if j.kind == "prismatic" else 4000.0
+            kv[j.name] = 4.0e3 if j.kind == "prismatic" else 150.0
     return Mechanism(
         name="hybrid_ankle_legs",
         description="two legs on a floating pelvis, RH5-like parallel ankles with two "

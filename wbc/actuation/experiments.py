@@ -22,6 +22,7 @@ from robots import hybrid
 from robots.hybrid import elbow_arm
 
 from ..controllers.cartesian import CartesianPositionController
+from ..controllers.joint_limits import JointLimitAvoidance
 from ..robot_model import RobotModel
 from ..scenes.velocity_qp import VelocityQPScene
 from ..solvers.qp import QPSolver
@@ -31,28 +32,9 @@ from .tasks import CoMTask
 from .tsid import ActuationTSIDScene
 from .velocity import ActuationVelocityScene
 
-__all__ = ["run_cost", "run_elbow", "run_squat", "repulsive_field"]
+__all__ = ["cost_table", "run_cost", "run_elbow", "run_squat"]
 
 FEET = ("left_foot", "right_foot")
-
-
-def repulsive_field(q, lower, upper, d0: float, kp: float):
-    """Joint-limit avoidance by 1-D repulsive fields (2.20) with a sigmoid activation.
-
-    ``q̇_d,i = k_p (q_i − q_i,0)/d S(d)`` pushes joint ``i`` away from its nearest limit
-    ``q_i,0`` at distance ``d``; ``S(d) = 1/(1 + exp(12 (d/d0 − 0.5)))`` is ≈1 at the
-    limit and ≈0 beyond ``d0``, bounding the output.
-
-    Returns:
-        ``(q̇_d, S)``: desired velocities and the activations (use them as weights).
-    """
-    q = np.asarray(q, float)
-    d_lo, d_hi = q - lower, upper - q
-    near_lo = d_lo < d_hi
-    d = np.maximum(np.where(near_lo, d_lo, d_hi), 1e-9)
-    s = 1.0 / (1.0 + np.exp(12.0 * (d / d0 - 0.5)))
-    direction = np.where(near_lo, 1.0, -1.0)
-    return kp * direction * s, s
 
 
 def _pose(p: np.ndarray) -> pin.SE3:
@@ -63,8 +45,9 @@ def _save_json(out_dir: Path, name: str, data: dict) -> None:
     (out_dir / name).write_text(json.dumps(data, indent=1))
 
 
-def _plot(out_dir: Path, name: str, panels: list[tuple[str, list[tuple[np.ndarray, np.ndarray,
-                                                                       str]]]]) -> None:
+def _plot(
+    out_dir: Path, name: str, panels: list[tuple[str, list[tuple[np.ndarray, np.ndarray, str]]]]
+) -> None:
     import matplotlib
 
     matplotlib.use("Agg")
@@ -126,6 +109,7 @@ def _squat(kind: str, duration: float, dt: float, depth: float) -> SquatRun:
         scene = VelocityQPScene(model, tasks, dt=dt, contacts=FEET, limit_gain=0.5)
     solver = QPSolver()
     ctrl = CartesianPositionController(kp=2.0, max_output=0.3)
+    avoid = JointLimitAvoidance(lo, hi, kp=0.05, influence_distance=0.1 * (hi - lo))
     ori = CartesianPositionController(kp=2.0)
     q = (robot.q0 if kind == "hybrid" else serial.q0).copy()
     model.update(q)
@@ -153,9 +137,8 @@ def _squat(kind: str, duration: float, dt: float, depth: float) -> SquatRun:
         com_z.set_reference(v[:3])
         pelvis.set_reference(ori.compute(pelvis_ref, model.frame_pose("pelvis")))
         joints = model.actuator_positions if kind == "hybrid" else q[serial.actuated_q]
-        qd_d, s = repulsive_field(joints, lo, hi, d0=0.1 * (hi - lo), kp=0.05)
-        limits.set_reference(qd_d)
-        limits.weights = 0.5 * s
+        limits.set_reference(avoid.compute(joints))
+        limits.weights = 0.5 * avoid.activation
         x = solver.solve(scene.build_problem())
         dv = np.zeros(robot.nv if kind == "hybrid" else serial.nv)
         if kind == "hybrid":
@@ -342,6 +325,67 @@ def _elbow(kind: str, punches: int, dt: float, stroke: float, hold: float) -> El
     return ElbowRun(t, ev, av, speed, err, inside, solver.fallback_count)
 
 
+@dataclass
+class MujocoElbowRun:
+    """The hybrid punches with MuJoCo closing the loops and stiff actuator servos."""
+
+    peak_elbow_velocity: float  # rad/s, measured
+    peak_actuator_velocity: float  # m/s, measured
+    peak_command_velocity: float  # m/s, commanded
+    loop_residual: float  # MuJoCo's equality violation (m)
+    mapping_residual: float  # forward mapping of the measured strokes (m)
+    ee_error_rms: float  # m
+
+
+def _elbow_mujoco(punches: int, dt: float, stroke: float, hold: float) -> MujocoElbowRun:
+    """Run the actuation-space WBC on MuJoCo: measure ``u``, close the loops, servo ``u``."""
+    import mujoco
+
+    from ..sim import Simulation
+
+    robot = hybrid.load("hybrid_elbow_arm")
+    kin = hybrid.ClosedLoopKinematics(robot)
+    p_a, p_b = _punch_points(robot)
+    q = kin.inverse(np.array([-1.3, 0.0, 0.0, -1.9, 0.3])).q
+    model = ActuationModel(robot)
+    hand = CartesianTask("hand", "world", "hand", weights=[1, 1, 1, 0, 0, 0])
+    posture = JointTask("posture", ["shoulder_roll", "shoulder_yaw", "wrist_pitch"], weights=0.05)
+    scene = ActuationVelocityScene(model, [hand, posture], dt=dt)
+    solver = QPSolver()
+    ctrl = CartesianPositionController(kp=20.0)
+    sim = Simulation(robot)
+    sim.reset(q)
+    steps = max(1, int(round(dt / sim.dt)))
+    posture_ref = q[posture.q_indices].copy()
+    elbow_v = robot.model.joints[robot.model.getJointId("elbow")].idx_v
+    ia = robot.actuated_joints.index("elbow_act")
+    act_v = robot.actuated_v[ia]
+    n = int(round(punches * 2 * (stroke + hold) / dt))
+    ev = av = cmd = res = mres = 0.0
+    err = []
+    for k in range(n):
+        p_ref, v_ref = _punch_reference(k * dt, p_a, p_b, stroke, hold)
+        measured = sim.q
+        sol = kin.forward(kin.actuators_of(measured), measured)
+        mres = max(mres, sol.residual)
+        q = sol.q
+        model.update(q)
+        p = model.frame_pose("hand").translation
+        err.append(float(np.linalg.norm(p_ref - p)))
+        feedforward = np.concatenate([v_ref, np.zeros(3)])
+        hand.set_reference(ctrl.compute(_pose(p_ref), _pose(p), feedforward))
+        posture.set_reference(2.0 * (posture_ref - q[posture.q_indices]))
+        x = solver.solve(scene.build_problem())
+        cmd = max(cmd, abs(float(x[ia])))
+        sim.set_position_reference(model.actuator_positions + x * dt, x)
+        sim.step(steps)
+        eq_rows = sim.data.efc_type == mujoco.mjtConstraint.mjCNSTR_EQUALITY
+        res = max(res, float(np.max(np.abs(sim.data.efc_pos[eq_rows]))))
+        v = sim.v
+        ev, av = max(ev, abs(float(v[elbow_v]))), max(av, abs(float(v[act_v])))
+    return MujocoElbowRun(ev, av, cmd, res, mres, float(np.sqrt(np.mean(np.square(err)))))
+
+
 def run_elbow(out_dir: Path, quick: bool = False) -> dict:
     """Fast punches: elbow speed with actuator vs conservative joint velocity limits (6.11)."""
     out_dir = Path(out_dir)
@@ -349,6 +393,7 @@ def run_elbow(out_dir: Path, quick: bool = False) -> dict:
     punches, dt = (1, 0.004) if quick else (3, 0.002)
     runs = {kind: _elbow(kind, punches, dt, stroke=0.3, hold=0.2) for kind in ("serial", "hybrid")}
     s, h = runs["serial"], runs["hybrid"]
+    mj = _elbow_mujoco(punches, 0.002, stroke=0.3, hold=0.2)
     s_peak = float(np.max(np.abs(s.elbow_velocity)))
     h_peak = float(np.max(np.abs(h.elbow_velocity)))
     limit_u = elbow_arm.ACT_VELOCITY
@@ -385,6 +430,17 @@ def run_elbow(out_dir: Path, quick: bool = False) -> dict:
                                   "thesis": None},
         "hybrid_hand_error_rms": {"value": float(np.sqrt(np.mean(h.ee_error**2))), "unit": "m",
                                   "thesis": None},
+        # The same WBC with MuJoCo in the loop: measured strokes, loops closed by MuJoCo.
+        "mujoco_peak_elbow_velocity": {"value": mj.peak_elbow_velocity, "unit": "rad/s",
+                                       "thesis": None},
+        "mujoco_peak_actuator_velocity": {"value": mj.peak_actuator_velocity, "unit": "m/s",
+                                          "thesis": None},
+        "mujoco_peak_commanded_actuator_velocity": {"value": mj.peak_command_velocity,
+                                                    "unit": "m/s", "thesis": 0.266},
+        "mujoco_loop_residual_max": {"value": mj.loop_residual, "unit": "m", "thesis": None},
+        "mujoco_mapping_residual_max": {"value": mj.mapping_residual, "unit": "m",
+                                        "thesis": None},
+        "mujoco_hand_error_rms": {"value": mj.ee_error_rms, "unit": "m", "thesis": None},
     }  # fmt: skip
     checks = {
         "hybrid_actuators_inside_box_every_cycle": h.inside_box
@@ -395,6 +451,9 @@ def run_elbow(out_dir: Path, quick: bool = False) -> dict:
         "hybrid_exceeds_conservative_elbow_limit": h_peak > limit_y,
         "hybrid_elbow_at_least_1_5x_faster": h_peak > 1.5 * s_peak,
         "no_solver_fallbacks": s.fallbacks == 0 and h.fallbacks == 0,
+        "mujoco_commands_inside_actuator_box": mj.peak_command_velocity <= limit_u + 1e-7,
+        "mujoco_mapping_closes_measured_loops": mj.mapping_residual < 1e-9,
+        "mujoco_elbow_beats_conservative_limit": mj.peak_elbow_velocity > limit_y,
     }  # fmt: skip
     return {"metrics": metrics, "checks": checks}
 
@@ -407,8 +466,10 @@ def _cost_case(robot_name: str, kind: str, scene_type: str, cycles: int) -> dict
     model = ActuationModel(target)
     legs = robot.floating_base
     if legs:
-        tasks = [CoMTask("com"),
-                 CartesianTask("pelvis", "world", "pelvis", weights=[0, 0, 0, 1, 1, 1])]
+        tasks = [
+            CoMTask("com"),
+            CartesianTask("pelvis", "world", "pelvis", weights=[0, 0, 0, 1, 1, 1]),
+        ]
     else:
         tasks = [CartesianTask("hand", "world", "hand")]
     contacts = FEET if legs else ()
@@ -425,7 +486,7 @@ def _cost_case(robot_name: str, kind: str, scene_type: str, cycles: int) -> dict
     for k in range(cycles):
         for task in tasks:
             task.set_reference(0.05 * np.sin(0.01 * k + np.arange(task.dim)))
-        ud[model.n_base:] = 0.01 * rng.standard_normal(len(u))
+        ud[model.n_base :] = 0.01 * rng.standard_normal(len(u))
         t0 = time.perf_counter()
         if kin is not None:
             # The robot reports actuator positions: closing the loops is part of the update.
@@ -477,14 +538,19 @@ def run_cost(out_dir: Path, quick: bool = False) -> dict:
                                                "thesis": None}  # fmt: skip
         metrics[f"{key}/N_q_N_c"] = {"value": [h["N_q"], h["N_c"]], "unit": "1", "thesis": None}
         checks[f"{key}/same_qp_size"] = (s["N_q"], s["N_c"]) == (h["N_q"], h["N_c"])
-        checks[f"{key}/solved_without_fallback"] = (s["fallbacks"] == 0 and h["fallbacks"] == 0
-                                                    and s["x_finite"] and h["x_finite"])
+        checks[f"{key}/solved_without_fallback"] = (
+            s["fallbacks"] == 0 and h["fallbacks"] == 0 and s["x_finite"] and h["x_finite"]
+        )
     metrics["ratio_min"] = {"value": float(min(ratios)), "unit": "1", "thesis": 1.2}
     metrics["ratio_max"] = {"value": float(max(ratios)), "unit": "1", "thesis": 2.5}
     case = np.arange(len(ratios))
     serial_us = np.array([r["median_us"] for r in rows[::2]])
     hybrid_us = np.array([r["median_us"] for r in rows[1::2]])
-    _plot(out_dir, "cost.png", [
-        ("cycle time (us)", [(case, serial_us, "serial"), (case, hybrid_us, "hybrid")]),
-    ])
+    _plot(
+        out_dir,
+        "cost.png",
+        [
+            ("cycle time (us)", [(case, serial_us, "serial"), (case, hybrid_us, "hybrid")]),
+        ],
+    )
     return {"metrics": metrics, "checks": checks}
