@@ -194,6 +194,43 @@ def test_tsid_solution_matches_pinocchio_constrained_dynamics(legs):
     assert np.max(np.abs(a - m.G_hat @ udd)) < 1e-6
 
 
+def test_tsid_torques_drive_the_mujoco_loops_to_the_target(arm):
+    """Closed loop on MuJoCo in pure torque mode: the loops there are MuJoCo's equalities."""
+    from wbc.controllers import CartesianPositionController, JointPositionController
+    from wbc.sim import Simulation
+
+    robot, kin = arm
+    m = ActuationModel(robot)
+    hand = CartesianTask("hand", "world", "hand", weights=[1, 1, 1, 0, 0, 0])
+    posture = JointTask("posture", robot.actuated_joints, weights=0.05)
+    scene = ActuationTSIDScene(m, [hand, posture])
+    solver = QPSolver()
+    cartesian = CartesianPositionController(kp=60.0, kd=15.0)
+    joints = JointPositionController(robot.n_actuators, kp=20.0, kd=9.0)
+    sim = Simulation(robot)
+    sim.reset(robot.q0)
+    m.update(robot.q0)
+    target = m.frame_pose("hand").translation + np.array([0.1, 0.05, 0.1])
+    u0 = kin.actuators_of(robot.q0)
+    errors, eom = [], 0.0
+    for _ in range(800):
+        measured = sim.q
+        q = kin.forward(kin.actuators_of(measured), measured).q
+        ud = sim.v[robot.actuated_v]
+        m.update(q, ud)
+        pose = m.frame_pose("hand")
+        errors.append(float(np.linalg.norm(target - pose.translation)))
+        hand.set_reference(cartesian.compute_acceleration(
+            pin.SE3(pose.rotation, target), pose, m.relative_twist("world", "hand")))
+        posture.set_reference(joints.compute_acceleration(u0, m.actuator_positions, ud))
+        x = solver.solve(scene.build_problem())
+        eom = max(eom, scene.eom_residual(x))
+        sim.set_torque(scene.split(x)[1])
+        sim.step(2)
+    assert errors[0] > 0.14 and errors[-1] < 5e-3
+    assert eom < 1e-6 and solver.fallback_count == 0
+
+
 def test_singular_mechanism_in_the_loop_gives_a_finite_damped_answer(arm):
     robot, kin = arm
     y = kin.independent_of(robot.q0)

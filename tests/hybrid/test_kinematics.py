@@ -280,6 +280,21 @@ def test_unreachable_actuator_target_raises_or_returns_finite(arm):
     assert np.all(np.isfinite(sol.q)) and np.isfinite(sol.residual) and sol.residual > 1e-3
 
 
+def test_unreachable_ankle_strokes_raise_and_the_damped_answer_stays_finite():
+    r = hybrid.load("hybrid_ankle_legs")
+    kin = hybrid.ClosedLoopKinematics(r)
+    u = kin.actuators_of(r.q0)
+    u[r.actuated_joints.index("left_act1")] = 0.4  # longer than cardan-to-foot reach
+    with pytest.raises(UnreachableError, match="^u: "):
+        kin.forward(u)
+    sol = kin.forward(u, strict=False)
+    assert np.all(np.isfinite(sol.q)) and sol.residual > 1e-3
+    # The damped solve still closes every loop it can: the right leg's two loops.
+    names = [lp.name for lp in r.loops]
+    assert names[2:] == ["right_act1_loop", "right_act2_loop"]
+    assert np.max(np.abs(kin.residual(sol.q)[6:])) < 1e-9
+
+
 @pytest.mark.parametrize("field", ["u", "q_guess"])
 def test_nan_and_wrong_shapes_name_the_field(arm, field):
     r, kin = arm
