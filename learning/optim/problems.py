@@ -42,9 +42,13 @@ class PriorityProblem(Problem):
             names must be the config's task names, in order.
         cost: cost of a trace (e.g. :func:`~learning.optim.costs.f1`).
         params: gains, weights and saturations of the tasks.
+        batched: advance all candidates of a batch together
+            (:class:`~learning.optim.batched.BatchedKinematicRollout`) when the
+            configuration allows it (kinematic, no obstacles, fixed base);
+            otherwise each candidate runs :class:`~learning.optim.rollouts.Rollout`.
     """
 
-    def __init__(self, config, encoding, cost, params) -> None:
+    def __init__(self, config, encoding, cost, params, batched: bool = True) -> None:
         names = [t.name for t in config.tasks]
         if list(encoding.seeds) != names:
             raise ValueError(f"encoding tasks {list(encoding.seeds)} must be the config's {names}")
@@ -52,13 +56,22 @@ class PriorityProblem(Problem):
         self.encoding = encoding
         self.cost = cost
         self.params = params
+        self.batched = batched
         self.dimension = encoding.dimension
+
+    @property
+    def uses_batch(self) -> bool:
+        """Whether candidates are rolled out together."""
+        return self.batched and self.config.integrator == "kinematic" and not self.config.obstacles
 
     def setup(self) -> None:
         """Build the rollout (robot, WBC, simulator) in this process."""
+        from .batched import BatchedKinematicRollout
         from .rollouts import Rollout
 
         self.rollout_runtime = Rollout(self.config)
+        if self.uses_batch:
+            self.batch_runtime = BatchedKinematicRollout(self.config)
 
     def priorities(self, X: np.ndarray) -> np.ndarray:
         """Priority profiles of candidates ``X``, (N, tasks, S), vectorized."""
@@ -70,6 +83,8 @@ class PriorityProblem(Problem):
         if not hasattr(self, "rollout_runtime"):
             self.setup()
         W = self.priorities(X)
+        if self.uses_batch:
+            return np.array([self.cost(tr) for tr in self.batch_runtime.run(self.params, W)])
         return np.array([self.cost(self.rollout_runtime.run(self.params, w)) for w in W])
 
     def trace(self, x: np.ndarray):

@@ -41,6 +41,7 @@ __all__ = [
     "RolloutConfig",
     "TaskReference",
     "WBCParameters",
+    "feedforward_twists",
     "radial_field",
 ]
 
@@ -70,8 +71,30 @@ def radial_field(
     n = np.linalg.norm(diff)
     direction = diff / n if n > 1e-9 else np.array([0.0, 0.0, 1.0])
     s = 1.0 / (1.0 + np.exp(SIGMOID_ALPHA * (1.0 - 2.0 * (d0 - d) / d0)))
-    v = np.clip(kp * direction * s, -v_max, v_max)
+    v = kp * s * direction
+    # Saturate as the wbc controllers do: scale, so the direction is kept.
+    peak = np.max(np.abs(v)) / v_max
+    if peak > 1.0:
+        v /= peak
     return v, float(min(1.0, (d0 - d) / d0))
+
+
+def feedforward_twists(positions: np.ndarray, rotations: np.ndarray, dt: float) -> np.ndarray:
+    """Feed-forward twists ``v_r`` (2.17) of a sampled reference, in its root frame, (S, 6).
+
+    Step k carries the constant twist that moves reference k onto k + 1 in ``dt``
+    (``log6`` of the relative pose, rotated from the reference frame into the
+    root frame); the last step has none.
+    """
+    S = len(positions)
+    ff = np.zeros((S, 6))
+    for k in range(S - 1):
+        a = pin.SE3(rotations[k], positions[k])
+        b = pin.SE3(rotations[k + 1], positions[k + 1])
+        xi = pin.log6(a.actInv(b)).vector / dt
+        ff[k, :3] = rotations[k] @ xi[:3]
+        ff[k, 3:] = rotations[k] @ xi[3:]
+    return ff
 
 
 class AvoidanceTask(Task):
@@ -283,15 +306,9 @@ class Rollout:
             [pin.SE3(R, p) for p, R in zip(t.positions, t.rotations, strict=True)]
             for t in config.tasks
         ]
-        # Feed-forward twists of the references (2.17), in the root frame, by differences.
-        self.feedforward = []
-        for refs in self.references:
-            ff = np.zeros((len(refs), 6))
-            for k in range(len(refs) - 1):
-                ff[k] = pin.log6(refs[k].actInv(refs[k + 1])).vector / config.dt
-                ff[k, :3] = refs[k].rotation @ ff[k, :3]
-                ff[k, 3:] = refs[k].rotation @ ff[k, 3:]
-            self.feedforward.append(ff)
+        self.feedforward = [
+            feedforward_twists(t.positions, t.rotations, config.dt) for t in config.tasks
+        ]
         self.distance = None
         if config.obstacles:
             self.distance = RobotObstacleDistance(
@@ -322,7 +339,7 @@ class Rollout:
                 raise ValueError(
                     f"priorities must have shape ({len(self.tasks)}, {S}), got {priorities.shape}"
                 )
-        for t, c in zip(self.tasks, self.controllers, strict=True):
+        for t in self.tasks:
             for label, table in (
                 ("kp", params.kp),
                 ("weight", params.weight),
@@ -330,10 +347,13 @@ class Rollout:
             ):
                 if t.name not in table:
                     raise KeyError(f"params.{label} has no entry for task {t.name!r}")
-            c.kp[:] = params.kp[t.name]
-            c.max_output = np.full(6, params.saturation[t.name])
             t.weights = params.weight[t.name]
             t.activation = 1.0
+        # Controllers are rebuilt per run: they validate gains and saturations.
+        self.controllers = [
+            CartesianPositionController(params.kp[t.name], max_output=params.saturation[t.name])
+            for t in self.tasks
+        ]
         model, rm = self.robot.model, self.model
         q = self.q0.copy()
         qd = np.zeros(rm.nv)

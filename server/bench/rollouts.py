@@ -3,7 +3,10 @@
 Cases (µs):
 
 - ``rollout/kinematic``: one 200-step *Rotate Object* rollout on ``dual_panda``
-  (3 Cartesian tasks, velocity scene + hls, q integrated exactly).
+  (3 Cartesian tasks, one weighted level with the hls damping, q integrated
+  exactly), amortized over a batch of 50 candidates advanced together.
+- ``rollout/kinematic-single``: the same rollout on the ``wbc`` objects
+  (RobotModel, CartesianTask, velocity scene, hls solver), one candidate.
 - ``rollout/mujoco``: the same rollout on the MuJoCo servos (1 kHz physics).
 - ``distance/coal`` and ``distance/mujoco``: one per-link distance query of
   ``panda`` (10 links) against four obstacles (sphere, box, capsule, hull).
@@ -57,10 +60,18 @@ def run(quick: bool = False, full: bool = False) -> dict:
     seeds = rotate_object_priorities()
     enc = PriorityEncoding(seeds)
     pri = enc.profiles(np.zeros((1, enc.dimension)), np.linspace(0, 1, 200))[0]
+    from learning.optim.batched import BatchedKinematicRollout
+
+    batch = 50  # what each of 2 workers gets from a population of 100
+    bk = BatchedKinematicRollout(rotate_object())
+    W = np.repeat(pri[None], batch, axis=0)
+    bk.run(params, W[:2])
+    per = [x / batch for x in _time(lambda: bk.run(params, W), 2 if quick else 5)]
+    cases.append(_row("rollout/kinematic", "wbc-studio", per, batch=batch))
     kin = Rollout(rotate_object())
     kin.run(params, pri)
-    cases.append(_row("rollout/kinematic", "wbc-studio", _time(lambda: kin.run(params, pri),
-                                                              5 if quick else 20)))  # fmt: skip
+    single = _time(lambda: kin.run(params, pri), 5 if quick else 20)
+    cases.append(_row("rollout/kinematic-single", "wbc-studio", single))
     mj = Rollout(rotate_object(integrator="mujoco"))
     cases.append(_row("rollout/mujoco", "wbc-studio", _time(lambda: mj.run(params, pri),
                                                            2 if quick else 8)))  # fmt: skip

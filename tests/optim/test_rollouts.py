@@ -29,8 +29,10 @@ def test_radial_field_matches_5_1_to_5_3():
     s = 1.0 / (1.0 + np.exp(6.0 * (1.0 - 2.0 * (0.4 - 0.1) / 0.4)))
     assert np.allclose(v, [3.0 * s, 0.0, 0.0], atol=1e-15)
     assert abs(w - 0.75) < 1e-15
-    v, w = radial_field(p, p0, 0.1, kp=3.0, d0=0.4, v_max=0.5)
-    assert abs(v[0] - min(0.5, 3.0 * s)) < 1e-15
+    q = np.array([0.3, 0.2, 0.6])
+    v, w = radial_field(q, p0, 0.1, kp=3.0, d0=0.4, v_max=0.5)
+    assert abs(np.max(np.abs(v)) - min(0.5, 3.0 * s / np.sqrt(3))) < 1e-15
+    assert np.allclose(v / np.linalg.norm(v), (q - p0) / np.linalg.norm(q - p0))
     v, w = radial_field(p, p0, 0.5, kp=3.0, d0=0.4, v_max=0.5)
     assert np.all(v == 0.0) and w == 0.0
 
@@ -99,3 +101,39 @@ def test_bad_rollout_input():
         ro.run(WBCParameters({"left": 1.0}, THREE.weight, THREE.saturation))
     with pytest.raises(ValueError, match="9 parameters"):
         WBCParameters.from_vector(np.zeros(3))
+
+
+def test_batched_rollout_equals_the_wbc_rollout():
+    import pinocchio as pin
+
+    from learning.optim.batched import BatchedKinematicRollout, batch_log3
+
+    rng = np.random.default_rng(4)
+    Rs = np.array([pin.exp3(rng.normal(size=3) * a) for a in (1e-9, 1e-5, 1e-2, 1.0, 3.1)])
+    assert np.max(np.abs(batch_log3(Rs) - np.array([pin.log3(R) for R in Rs]))) < 1e-12
+    steps = 50
+    cfg = rotate_object(steps=steps)
+    enc = PriorityEncoding(rotate_object_priorities(steps=steps, n_basis=5))
+    W = enc.profiles(rng.normal(size=(4, enc.dimension)), np.linspace(0, 1, steps))
+    W[1, 2, 20:] = 0.0  # keep switched off: 12 active rows < 14 dofs (singular Gram matrix)
+    W[2, :, :10] = 0.0  # everything off: q̇ = 0
+    batched = BatchedKinematicRollout(cfg).run(THREE, W)
+    single = Rollout(cfg)
+    for n in range(4):
+        ref = single.run(THREE, W[n])
+        assert np.max(np.abs(ref.q - batched[n].q)) < 1e-9
+        assert np.max(np.abs(ref.qd - batched[n].qd)) < 1e-9
+        for name in ("left", "right", "keep"):
+            assert np.max(np.abs(ref.errors[name] - batched[n].errors[name])) < 1e-9
+            assert np.max(np.abs(ref.velocities[name] - batched[n].velocities[name])) < 1e-9
+    assert np.all(batched[2].qd[:10] == 0.0)
+    # one task only: fewer rows (6) than dofs (7) on panda
+    circle = panda_circle(steps=30)
+    cfg1 = RolloutConfig(circle.robot, circle.tasks, dt=circle.dt)
+    p1 = WBCParameters({"hand": 1.5}, {"hand": 1.0}, {"hand": 0.5})
+    w1 = np.full((1, 1, 30), 0.7)
+    b1 = BatchedKinematicRollout(cfg1).run(p1, w1)[0]
+    r1 = Rollout(cfg1).run(p1, w1[0])
+    assert np.max(np.abs(b1.q - r1.q)) < 1e-9
+    with pytest.raises(ValueError, match="obstacles"):
+        BatchedKinematicRollout(circle)
