@@ -70,7 +70,8 @@ class Contact:
         name: the name it was requested by (task frame or pinocchio frame name).
         frame: pinocchio frame name.
         frame_id: pinocchio frame id.
-        half_size: half sizes ``(X, Y)`` of the contact rectangle (m).
+        half_size: half sizes ``(X, Y)`` of the CoP rectangle (m), the robot's
+            contact rectangle less the support margin.
     """
 
     name: str
@@ -91,6 +92,8 @@ class ContactSet:
         floor_height: height of the floor plane (m).
         tolerance: largest distance of a contact frame from the floor and largest
             tilt of its normal (m and rad) accepted by :meth:`check_on_floor`.
+        support_margin: distance (m) by which the CoP rectangle is shrunk on every
+            side: a CoP on the very edge lets a real foot start to roll.
 
     Raises:
         KeyError: a frame is unknown or not a contact frame of the robot, naming it.
@@ -106,6 +109,7 @@ class ContactSet:
         min_normal_force: float = 0.0,
         floor_height: float = 0.0,
         tolerance: float = 0.01,
+        support_margin: float = 0.01,
     ):
         if isinstance(frames, str):
             raise ValueError("contacts must be a list of frame names, got a string")
@@ -128,6 +132,12 @@ class ContactSet:
                 raise ValueError(f"contacts: {name!r} is given twice")
             seen.add(fid)
             hx, hy = (float(s) for s in robot.contact_frames[frame])
+            if not np.isfinite(support_margin) or not 0 <= support_margin < min(hx, hy):
+                raise ValueError(
+                    f"support_margin must be in [0, {min(hx, hy)}) for contact {name!r}, "
+                    f"got {support_margin!r}"
+                )
+            hx, hy = hx - support_margin, hy - support_margin
             contacts.append(Contact(name, frame, fid, (hx, hy)))
         for field, value in (("friction", friction), ("tolerance", tolerance)):
             if not np.isfinite(value) or value <= 0:

@@ -16,6 +16,7 @@ BENCHMARKS: dict[str, str] = {
     "gmr": "server.bench.gmr",
     "rollouts": "server.bench.rollouts",
     "wbc": "server.bench.wbc",
+    "tsid": "server.bench.tsid",
 }
 
 

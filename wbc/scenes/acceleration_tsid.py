@@ -60,6 +60,7 @@ class AccelerationTSIDScene(Scene):
         force_regularization: ε_f on the contact wrenches.
         floor_height: height of the floor (m) for the contact check.
         contact_tolerance: accepted contact distance/tilt from the floor (m, rad).
+        support_margin: shrinks each contact's CoP rectangle on every side (m).
         joint_weights: least-squares joint weights (nv), used by the fallback.
 
     Raises:
@@ -83,6 +84,7 @@ class AccelerationTSIDScene(Scene):
         force_regularization: float = 1e-5,
         floor_height: float = 0.0,
         contact_tolerance: float = 0.01,
+        support_margin: float = 0.01,
         joint_weights=None,
     ):
         for field, value in (("regularization", regularization),
@@ -91,7 +93,7 @@ class AccelerationTSIDScene(Scene):
                 raise ValueError(f"{field} must be non-negative, got {value!r}")
         robot = model.robot
         self.contacts = ContactSet(model, contacts, friction, min_normal_force, floor_height,
-                                   contact_tolerance)  # fmt: skip
+                                   contact_tolerance, support_margin)  # fmt: skip
         self.contacts.check_on_floor()
         self.reduced = bool(reduced)
         self._reg = float(regularization)

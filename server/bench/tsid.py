@@ -1,0 +1,110 @@
+"""``wbc-studio bench tsid``: one cycle of the humanoid TSID controller on ``g1``.
+
+The problem of DESIGN.md's humanoid budget: ``g1`` on the ``acceleration_tsid``
+scene with two 6-D foot contacts (friction pyramid, CoP, torsion), a CoM task,
+torso orientation, both hands (positions), a posture task over all actuated
+joints and joint torque limits, solved by the proxsuite ``qp`` solver. Cases
+``g1/tsid-full`` (decision variables q̈, τ, f) and ``g1/tsid-reduced`` (q̈, f).
+
+A cycle is what the torque loop does every period: set the CoM target (a ±4 cm
+sideways sway), update the robot model from ``(q, q̇)``, run the controllers,
+build the problem and solve it. The state evolves kinematically by integrating
+the solution (``q̇ ← q̇ + q̈ Δt``, ``q ← q ⊕ q̇ Δt``), without physics.
+"""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+import pinocchio as pin
+
+DT = 0.001
+SWAY = 0.04  # m
+PERIOD = 2.0  # s
+
+
+def build(robot, reduced: bool):
+    """Model, scene, bindings and solver of the benchmarked humanoid controller."""
+    from wbc.bindings import CartesianBinding, JointBinding
+    from wbc.com import CoMBinding, CoMTask
+    from wbc.controllers.acceleration import (
+        CartesianAccelerationController,
+        CoMPositionController,
+        JointAccelerationController,
+    )
+    from wbc.robot_model import RobotModel
+    from wbc.scenes.acceleration_tsid import AccelerationTSIDScene
+    from wbc.solvers import QPSolver
+    from wbc.tasks import CartesianTask, JointTask
+
+    model = RobotModel(robot)
+    model.update(robot.q0)
+    leg = [any(k in j for k in ("hip", "knee", "ankle")) for j in robot.actuated_joints]
+    com = CoMTask("com", 10.0)
+    torso = CartesianTask("torso", "world", "torso", weights=[0, 0, 0, 5, 5, 5])
+    hands = [
+        CartesianTask(f"{side}_hand", "world", f"{side}_hand", weights=[1, 1, 1, 0, 0, 0])
+        for side in ("left", "right")
+    ]
+    posture = JointTask("posture", robot.actuated_joints, weights=np.where(leg, 0.01, 0.5))
+    scene = AccelerationTSIDScene(
+        model, [com, torso, *hands, posture], contacts=("left_foot", "right_foot"),
+        reduced=reduced,
+    )  # fmt: skip
+    bindings = [
+        CoMBinding(com, CoMPositionController(kp=100.0), model),
+        CartesianBinding(torso, CartesianAccelerationController(kp=100.0), model),
+        *[CartesianBinding(h, CartesianAccelerationController(kp=50.0), model) for h in hands],
+        JointBinding(posture, JointAccelerationController(posture.dim, kp=50.0), model),
+    ]
+    return model, scene, bindings, QPSolver(eps_abs=1e-6)
+
+
+def _time(robot, reduced: bool, n: int, warmup: int) -> tuple[np.ndarray, int]:
+    model, scene, bindings, solver = build(robot, reduced)
+    com_binding = bindings[0]
+    c0 = com_binding.target.copy()
+    q, v = robot.q0.copy(), np.zeros(robot.nv)
+    w = 2 * np.pi / PERIOD
+    perf = time.perf_counter_ns
+    samples = np.empty(n)
+    for k in range(warmup + n):
+        t = k * DT
+        target = c0 + np.array([0.0, SWAY * np.sin(w * t), 0.0])
+        vel = np.array([0.0, SWAY * w * np.cos(w * t), 0.0])
+        t0 = perf()
+        com_binding.set_target(position=target, velocity=vel)
+        model.update(q, v)
+        for b in bindings:
+            b.update(model, "acceleration")
+        x = solver.solve(scene.build_problem())
+        t1 = perf()
+        if k >= warmup:
+            samples[k - warmup] = (t1 - t0) / 1e3
+        v = v + x[: robot.nv] * DT
+        q = pin.integrate(robot.model, q, v * DT)
+    return samples, solver.fallback_count
+
+
+def cases(quick: bool = False) -> list[dict]:
+    """Rows ``g1/tsid-full`` and ``g1/tsid-reduced`` (µs per cycle)."""
+    import robots
+
+    robot = robots.load("g1")
+    n = 300 if quick else 2000
+    rows = []
+    for case, reduced in (("g1/tsid-full", False), ("g1/tsid-reduced", True)):
+        samples, fallbacks = _time(robot, reduced, n, warmup=50)
+        rows.append({
+            "case": case, "impl": "wbc-studio",
+            "median_us": float(np.median(samples)),
+            "p99_us": float(np.percentile(samples, 99)),
+            "n": int(n), "fallbacks": int(fallbacks),
+        })  # fmt: skip
+    return rows
+
+
+def run(quick: bool = False) -> dict:
+    """The ``tsid`` benchmark object (DESIGN.md "Machine-readable output")."""
+    return {"benchmark": "tsid", "cases": cases(quick)}
