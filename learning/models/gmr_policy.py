@@ -29,6 +29,17 @@ MODES = ("autonomous", "time")
 PRIORITY_WEIGHTS = ("state", "velocity")
 
 
+def goal_features(zk: np.ndarray) -> np.ndarray:
+    """Return ``[κ, κ_i κ_j (i ≤ j)]`` of z-scored contexts, shape (..., C + C(C+1)/2).
+
+    The products let a real variable act with a different slope per category (one-hot
+    entry), e.g. a rotation whose sign is the direction and whose angle is the width.
+    """
+    zk = np.asarray(zk, dtype=float)
+    i, j = np.triu_indices(zk.shape[-1])
+    return np.concatenate([zk, zk[..., i] * zk[..., j]], axis=-1)
+
+
 def _smoothstep(s: float) -> float:
     s = min(max(s, 0.0), 1.0)
     return s * s * (3.0 - 2.0 * s)
@@ -55,7 +66,7 @@ class GMRPolicy(ConstraintModel):
     horizon they drift or diverge. The reproduction therefore
 
     1. predicts the goal ``x_e(κ)`` by ridge regression of the demonstrations' end
-       poses on the context (their mean without context);
+       poses on the context and its pairwise products (their mean without context);
     2. blends the GMR velocity with a linear attractor,
        ``v = (1 − β(τ)) v_GMR + β(τ) v_att``, ``v_att = (x_e − x)(1 − e^{−g Δt/T})/Δt``
        (the exact discretization of ``ẋ = g (x_e − x)/T``, stable for any ``Δt``),
@@ -295,8 +306,8 @@ class GMRPolicy(ConstraintModel):
         self.context_dim_, self.n_dims_ = c, m
         self.horizon_, self.dt_ = float(horizon), float(dt)
         zk = (seq_kappa - mean[layout["kappa"]]) / scale[layout["kappa"]]
-        self.goal_coef_ = ridge_fit(zk, goals)
-        self.start_coef_ = ridge_fit(zk, starts)
+        self.goal_coef_ = ridge_fit(goal_features(zk), goals)
+        self.start_coef_ = ridge_fit(goal_features(zk), starts)
         self.lower_, self.upper_ = x.min(axis=0), x.max(axis=0)
         self.speed_limit_ = np.abs(v).max(axis=0) * self.speed_margin
         self._build_cache()
@@ -366,12 +377,16 @@ class GMRPolicy(ConstraintModel):
     def predict_goal(self, context: Mapping[str, Any] | np.ndarray | None = None) -> np.ndarray:
         """Return the goal pose ``x_e`` predicted for a context, shape (M,)."""
         self._check_fitted()
-        return ridge_predict(self.goal_coef_, self._z_kappa(self.encode_context(context)))
+        return ridge_predict(
+            self.goal_coef_, goal_features(self._z_kappa(self.encode_context(context)))
+        )
 
     def predict_start(self, context: Mapping[str, Any] | np.ndarray | None = None) -> np.ndarray:
         """Return the mean start pose predicted for a context, shape (M,)."""
         self._check_fitted()
-        return ridge_predict(self.start_coef_, self._z_kappa(self.encode_context(context)))
+        return ridge_predict(
+            self.start_coef_, goal_features(self._z_kappa(self.encode_context(context)))
+        )
 
     def velocity(self, x: np.ndarray, context: Mapping | np.ndarray | None = None) -> np.ndarray:
         """Return the GMR velocity ``E[v | x, κ]`` (no attractor), shape (M,)."""
@@ -535,7 +550,7 @@ class Stepper:
         self._inv_sx, self._inv_sv = 1.0 / sx, 1.0 / self._sv
         self._var_scale = sx * sx
         self._cond_var = self._cond_x.cond_var
-        self.goal = ridge_predict(policy.goal_coef_, zk)
+        self.goal = ridge_predict(policy.goal_coef_, goal_features(zk))
         extent = np.maximum(policy.upper_ - policy.lower_, 1e-12)
         self._box_lo = policy.lower_ - policy.box_margin * extent
         self._box_hi = policy.upper_ + policy.box_margin * extent
