@@ -177,6 +177,39 @@ def test_pinocchio_and_mujoco_agree_on_closed_loop_kinematics(robot, kin):
             assert np.max(np.abs(d.site_xmat[sid].reshape(3, 3) - oMf.rotation)) < 1e-6
 
 
+def test_pinocchio_and_mujoco_agree_on_closed_loop_forward_dynamics(robot, kin):
+    """Same state and joint forces: pinocchio's constraintDynamics vs MuJoCo's mj_forward."""
+    rng = np.random.default_rng(5)
+    q = _perturbed(robot, kin, 50)
+    v = kin.maps(q).G_hat @ rng.normal(0, 0.3, len(robot.u_index))
+    tau = np.zeros(robot.nv)
+    tau[robot.actuated_v] = rng.normal(0, 20, robot.n_actuators)
+    m = robot.mj_spec.compile()
+    m.body_gravcomp[:] = 0.0
+    m.opt.disableflags |= (mujoco.mjtDisableBit.mjDSBL_CONTACT
+                           | mujoco.mjtDisableBit.mjDSBL_ACTUATION)  # fmt: skip
+    d = mujoco.MjData(m)
+    d.qpos[:] = robot.q_to_mj(q)
+    d.qvel[:] = robot.v_to_mj(q, v)
+    d.qfrc_applied[:] = tau
+    mujoco.mj_forward(m, d)
+    a_mj = d.qacc.copy()
+    if robot.floating_base:
+        # MuJoCo's free joint: world-frame linear acceleration of the base origin.
+        R = pin.XYZQUATToSE3(q[:7]).rotation
+        a_mj[:3] = R.T @ a_mj[:3] - np.cross(v[3:6], v[:3])
+    model, data = robot.model, robot.model.createData()
+    cms, cds = pin.StdVec_RigidConstraintModel(), pin.StdVec_RigidConstraintData()
+    for c in robot.constraint_models:
+        cms.append(c)
+        cds.append(c.createData())
+    pin.initConstraintDynamics(model, data, cms, cds)
+    settings = pin.ProximalSettings(1e-14, 1e-12, 50)
+    a = pin.constraintDynamics(model, data, q, v, tau, cms, cds, settings)
+    # MuJoCo's loop equalities are soft (impedance 0.9999): agreement to 1e-3 relative.
+    assert np.max(np.abs(a_mj - a)) < 1e-3 * np.max(np.abs(a))
+
+
 def test_loop_residual_along_a_simulated_mujoco_motion():
     r = hybrid.load("hybrid_elbow_arm")
     kin = hybrid.ClosedLoopKinematics(r)
