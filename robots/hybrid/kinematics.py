@@ -17,6 +17,7 @@ divides by a vanishing pivot and never returns NaN; unreachable targets raise
 
 from __future__ import annotations
 
+import math
 from typing import NamedTuple
 
 import numpy as np
@@ -77,7 +78,8 @@ def _check_vector(name: str, value, size: int) -> np.ndarray:
     arr = np.asarray(value, dtype=float)
     if arr.shape != (size,):
         raise ValueError(f"{name}: expected shape ({size},), got {arr.shape}")
-    if not np.all(np.isfinite(arr)):
+    # One dot product catches NaN, inf and absurd magnitudes at once.
+    if not math.isfinite(float(arr @ arr)):
         raise ValueError(f"{name}: contains NaN or inf")
     return arr
 
@@ -106,17 +108,30 @@ class ClosedLoopKinematics:
         self._rows = [(lp.frame_a, lp.frame_b, np.array(lp.rows)) for lp in robot.loops]
         self.nc = robot.n_constraints
 
+    @property
+    def data(self) -> pin.Data:
+        """The pinocchio data the kinematics compute in (may be shared with a robot model)."""
+        return self._data
+
+    @data.setter
+    def data(self, data: pin.Data) -> None:
+        self._data = data
+        # Views into data.oMf stay valid (the vector never resizes): fetch them once.
+        self._oMf = [data.oMf[i] for i in range(self.model.nframes)]
+
     # -- loop closure ------------------------------------------------------------------
     def _placements(self, q: np.ndarray) -> None:
         pin.forwardKinematics(self.model, self.data, q)
         pin.updateFramePlacements(self.model, self.data)
 
     def _residual_now(self) -> np.ndarray:
-        out = []
+        out = np.empty(self.nc)
+        oMf, r = self._oMf, 0
         for fa, fb, rows in self._rows:
-            oa, ob = self.data.oMf[fa], self.data.oMf[fb]
-            out.append((oa.rotation.T @ (oa.translation - ob.translation))[rows])
-        return np.concatenate(out) if out else np.zeros(0)
+            oa = oMf[fa]
+            out[r : r + len(rows)] = (oa.rotation.T @ (oa.translation - oMf[fb].translation))[rows]
+            r += len(rows)
+        return out
 
     def residual(self, q: np.ndarray) -> np.ndarray:
         """Return the loop-closure residual ``φ(q)``: each loop's ``R_aᵀ (p_a − p_b)`` (m).
@@ -133,7 +148,7 @@ class ClosedLoopKinematics:
         for fa, fb, rows in self._rows:
             Ja = pin.getFrameJacobian(self.model, self.data, fa, LWA)[:3]
             Jb = pin.getFrameJacobian(self.model, self.data, fb, LWA)[:3]
-            K[r : r + len(rows)] = (self.data.oMf[fa].rotation.T @ (Ja - Jb))[rows]
+            K[r : r + len(rows)] = (self._oMf[fa].rotation.T @ (Ja - Jb))[rows]
             r += len(rows)
         return K
 
@@ -169,7 +184,7 @@ class ClosedLoopKinematics:
         for fa, fb, rows in self._rows:
             aa = pin.getFrameClassicalAcceleration(self.model, self.data, fa, LWA).linear
             ab = pin.getFrameClassicalAcceleration(self.model, self.data, fb, LWA).linear
-            out.append((self.data.oMf[fa].rotation.T @ (aa - ab))[rows])
+            out.append((self._oMf[fa].rotation.T @ (aa - ab))[rows])
         return np.concatenate(out) if out else np.zeros(0)
 
     # -- velocity maps -----------------------------------------------------------------
