@@ -13,8 +13,7 @@ $(STAMP): pyproject.toml
 	touch $(STAMP)
 
 serve: $(STAMP)
-	$(BIN)/wbc-studio robots
-	$(BIN)/wbc-studio sim dual_panda --seconds 5
+	$(BIN)/wbc-studio serve
 
 test: $(STAMP)
 	$(BIN)/python -m pytest -q tests

@@ -15,6 +15,7 @@ import sessions
 from sessions import DemoArrays, InvalidInput, TooLarge
 
 from . import schemas as S
+from .learn import validate_model_file
 from .studio import Studio
 
 router = APIRouter(prefix="/api")
@@ -181,7 +182,8 @@ async def import_session(
     st = studio(request)
     data = await _read_limited(file, sessions.Limits().archive)
     info = await asyncio.to_thread(sessions.import_session, st.store, data,
-                                   session_id=session_id, known_robots=st.known_robot)  # fmt: skip
+                                   session_id=session_id, known_robots=st.known_robot,
+                                   validate_model=validate_model_file)  # fmt: skip
     st.notify()
     return _session_out(st, info)
 
@@ -334,6 +336,52 @@ def stop_recording(request: Request, body: S.RecordingStop | None = None) -> S.D
     return S.DemoOut(**info.to_dict())
 
 
+# -- models and reproduction ----------------------------------------------------------
+@router.post("/sessions/{sid}/models/fit", response_model=S.JobOut, status_code=202,
+             responses=ERRORS, tags=["models"])  # fmt: skip
+def fit_model(sid: str, body: S.FitIn, request: Request) -> S.JobOut:
+    """Start a fit job (grid search by leave-one-context-out CV when ``grid`` is given)."""
+    st = studio(request)
+    params = body.model_dump(exclude_none=True)
+    job = st.jobs.submit("fit", params, sid)
+    st.notify()
+    return S.JobOut(**job.to_dict())
+
+
+@router.get("/sessions/{sid}/models", response_model=list[S.ModelOut], responses=ERRORS,
+            tags=["models"])  # fmt: skip
+def list_models(sid: str, request: Request) -> list[S.ModelOut]:
+    """A session's fitted models."""
+    return [S.ModelOut(**m.to_dict()) for m in studio(request).store.list_models(sid)]
+
+
+@router.get("/sessions/{sid}/models/{mid}", response_model=S.ModelOut, responses=ERRORS,
+            tags=["models"])  # fmt: skip
+def get_model(sid: str, mid: str, request: Request) -> S.ModelOut:
+    """One model's metadata (hyper-parameters, scores)."""
+    return S.ModelOut(**studio(request).store.get_model(sid, mid).to_dict())
+
+
+@router.get("/sessions/{sid}/models/{mid}/file", responses={
+    200: {"content": {"application/octet-stream": {}}}, **ERRORS}, tags=["models"])  # fmt: skip
+def get_model_file(sid: str, mid: str, request: Request) -> Response:
+    """The model file (npz: arrays and JSON, loadable with ``learning.persistence``)."""
+    data = studio(request).store.model_bytes(sid, mid)
+    disposition = f'attachment; filename="{mid}.npz"'
+    return Response(data, media_type="application/octet-stream",
+                    headers={"Content-Disposition": disposition})  # fmt: skip
+
+
+@router.post("/sessions/{sid}/reproduce", response_model=S.ReproductionOut, responses=ERRORS,
+             tags=["models"])  # fmt: skip
+def reproduce(sid: str, body: S.ReproduceIn, request: Request) -> S.ReproductionOut:
+    """Predict the constraints and priorities for a context; optionally run them."""
+    st = studio(request)
+    result = st.reproduce(sid, body.model_id, body.context, execute=body.execute,
+                          from_robot=body.from_robot)  # fmt: skip
+    return S.ReproductionOut(**result)
+
+
 # -- jobs ------------------------------------------------------------------------------
 @router.get("/jobs", response_model=list[S.JobOut], tags=["jobs"])
 def list_jobs(request: Request, session_id: str | None = None) -> list[S.JobOut]:
@@ -395,16 +443,16 @@ def get_controller(request: Request) -> S.ControllerOut:
     st = studio(request)
     loop = st.loop
     t, q, v = loop.state()
-    poses = loop.controller.poses(q)
+    poses = loop.poses()
     s = loop.stats()
     return S.ControllerOut(
         robot=st.robot_name, time=t, q=q.tolist(), qd=v.tolist(), driven_frames=loop.frames,
         targets={f: _pose_out(m) for f, m in loop.targets().items()},
         poses={f: _pose_out(m) for f, m in poses.items()}, playing=loop.playing,
-        controller=type(loop.controller).__name__,
+        controller=loop.controller_name, task_weights=loop.task_weights(),
         stats={"rate_hz": s.rate_hz, "measured_hz": s.measured_hz, "cycles": s.cycles,
                "missed_deadlines": s.missed_deadlines, "last_cycle_us": s.last_cycle_us,
-               "diverged": s.diverged},
+               "diverged": s.diverged, "fallbacks": s.fallbacks},
     )  # fmt: skip
 
 

@@ -37,3 +37,18 @@ def _serve(args) -> int:
         print(f"wbc-studio: open http://{args.host}:{args.port}/", flush=True)
     uvicorn.run(create_app(config), host=args.host, port=args.port, log_level="info")
     return 0
+
+
+def _examples_args(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--out", type=Path, default=Path("sessions/examples"), help="output folder")
+
+
+@command("make-examples", "regenerate the example sessions shipped with the package",
+         _examples_args)  # fmt: skip
+def _make_examples(args) -> int:
+    from server.examples import write_example
+
+    args.out.mkdir(parents=True, exist_ok=True)
+    path = write_example(args.out / "rotate_object.wbcs")
+    print(f"wrote {path} ({path.stat().st_size} bytes)")
+    return 0

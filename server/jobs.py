@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import importlib
 import multiprocessing as mp
+import os
 import queue
 import threading
 import time
@@ -90,6 +91,9 @@ class JobContext:
 
 
 def _child_main(target, job_id, params, messages, cancel, recording_path, rerun_url, work_dir):
+    # Jobs yield the CPU to the server process, whose live loop has deadlines.
+    if hasattr(os, "nice"):
+        os.nice(10)
     ctx = JobContext(job_id, messages, cancel, recording_path, rerun_url, work_dir)
     try:
         module, func = target.split(":")

@@ -1,19 +1,17 @@
-"""The live control loop: the robot in simulation, driven at a fixed rate in its own thread.
+"""The live control loop: the robot in simulation under the WBC, at a fixed rate on a thread.
 
-Each cycle reads the simulated state, computes joint velocities that move the
-end effectors toward their targets, integrates them into the servos' position
-reference (velocity-level control on stiff joint servos, section 6.2.2) and
-advances the physics. The end-effector targets come from the scene's gizmos or
-from a trajectory being executed (a reproduction).
-
-The controller here is a weighted damped-least-squares step over the stacked
-world-aligned frame Jacobians with a posture term in the null space (2.6, 2.7
-with one level); :class:`HandFollower` keeps it self-contained so the studio runs
-before any scene of :mod:`wbc` is configured.
+The loop is :class:`wbc.loop.ControlLoop` on the ``velocity_qp`` scene with the
+proxsuite solver: one Cartesian task per driven end effector (``world~<frame>``),
+one relative task per pair of driven frames (``<a>~<b>``, weight 0 while
+teaching) and a low-weight posture task. While teaching, the gizmos set the
+targets of the ``world~`` tasks and the hands follow. A reproduction plays a
+trajectory: targets of every task it covers, and per-variable weights from the
+learned priorities (the soft priorities of 4.10 used as task weights, ch. 4).
 """
 
 from __future__ import annotations
 
+import itertools
 import threading
 import time
 from collections.abc import Callable
@@ -23,9 +21,18 @@ import numpy as np
 import pinocchio as pin
 
 from robots import Robot
+from wbc.bindings import CartesianBinding, JointBinding
+from wbc.controllers import CartesianPositionController, JointPositionController
+from wbc.loop import ControlLoop
+from wbc.robot_model import RobotModel
+from wbc.scenes import VelocityQPScene
 from wbc.sim import Simulation, SimulationDiverged
+from wbc.solvers import QPSolver
+from wbc.tasks import CartesianTask, JointTask
 
-_LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
+TASK_GAIN = 4.0  # 1/s
+MAX_TWIST = [0.5, 0.5, 0.5, 1.5, 1.5, 1.5]  # m/s, rad/s
+POSTURE_WEIGHT = 1e-3
 
 
 @dataclass(frozen=True)
@@ -34,12 +41,13 @@ class LoopStats:
 
     Attributes:
         rate_hz: nominal control rate (Hz).
-        measured_hz: cycles per second over the last second of wall time.
+        measured_hz: cycles in the last second of wall time.
         cycles: cycles run since start.
         missed_deadlines: cycles that started more than one period late.
-        last_cycle_us: compute time of the last cycle (µs).
+        last_cycle_us: compute time of the last cycle, physics included (µs).
         sim_time: simulated time (s).
         diverged: simulation divergences caught (state restored each time).
+        fallbacks: QP solves that fell back to damped least squares.
     """
 
     rate_hz: float
@@ -49,104 +57,56 @@ class LoopStats:
     last_cycle_us: float
     sim_time: float
     diverged: int
+    fallbacks: int
 
 
-class HandFollower:
-    """Joint velocities that move task frames toward world targets, posture in the null space.
-
-    ``q̇ = J⁺_λ K e + (I − J⁺_λ J) k_p (q₀ − q)`` with ``J⁺_λ = Jᵀ (J Jᵀ + λ² I)⁻¹``,
-    ``e`` the world-aligned position error and rotation vector ``log(R_d Rᵀ)`` of each
-    frame, and ``q̇`` clipped to the velocity limits.
-
-    Args:
-        robot: the catalog robot (fixed base).
-        frames: task frames to follow.
-        gain: task gain K (1/s).
-        posture_gain: null-space posture gain k_p (1/s).
-        damping: λ (m or rad).
-    """
-
-    def __init__(self, robot: Robot, frames: list[str], gain: float = 4.0,
-                 posture_gain: float = 1.0, damping: float = 0.02):  # fmt: skip
-        for name, value in (("gain", gain), ("posture_gain", posture_gain), ("damping", damping)):
-            if not np.isfinite(value) or value < 0:
-                raise ValueError(f"{name} must be non-negative and finite, got {value}")
-        self.robot = robot
-        self.model = robot.model
-        self.data = self.model.createData()
-        self.frames = list(frames)
-        self.frame_ids = [robot.frame_id(f) for f in self.frames]
-        self.gain = gain
-        self.posture_gain = posture_gain
-        self.damping = damping
-        self.q_posture = robot.q0.copy()
-        self._vlim = robot.velocity_limit
-        self._J = np.zeros((6 * len(self.frames), self.model.nv))
-        self._e = np.zeros(6 * len(self.frames))
-
-    def poses(self, q: np.ndarray) -> dict[str, pin.SE3]:
-        """World poses of the frames at ``q``."""
-        pin.framesForwardKinematics(self.model, self.data, q)
-        pairs = zip(self.frames, self.frame_ids, strict=True)
-        return {f: self.data.oMf[i].copy() for f, i in pairs}
-
-    def compute(self, q: np.ndarray, targets: dict[str, pin.SE3]) -> np.ndarray:
-        """Return the actuated joint velocities (rad/s) for configuration ``q``."""
-        model, data = self.model, self.data
-        pin.computeJointJacobians(model, data, q)
-        pin.updateFramePlacements(model, data)
-        J, e = self._J, self._e
-        rows = []
-        for k, (f, fid) in enumerate(zip(self.frames, self.frame_ids, strict=True)):
-            target = targets.get(f)
-            if target is None:
-                continue
-            m = data.oMf[fid]
-            J[6 * k : 6 * k + 6] = pin.getFrameJacobian(model, data, fid, _LWA)
-            e[6 * k : 6 * k + 3] = target.translation - m.translation
-            e[6 * k + 3 : 6 * k + 6] = pin.log3(target.rotation @ m.rotation.T)
-            rows.extend(range(6 * k, 6 * k + 6))
-        posture = self.posture_gain * pin.difference(model, q, self.q_posture)
-        if rows:
-            Js, es = J[rows], self.gain * e[rows]
-            A = Js @ Js.T + self.damping**2 * np.eye(len(rows))
-            Jpinv = np.linalg.solve(A, Js).T
-            qd = Jpinv @ es + posture - Jpinv @ (Js @ posture)
-        else:
-            qd = posture
-        qd = qd[self.robot.actuated_v]
-        # Scale the whole vector, not per joint, so the end-effector direction is kept.
-        over = np.max(np.abs(qd) / self._vlim)
-        return qd / over if over > 1.0 else qd
+def pair_name(root: str, tip: str) -> str:
+    """Task name of the virtual chain ``root → tip``."""
+    return f"{root}~{tip}"
 
 
 class LiveLoop:
-    """The robot simulation, controlled at ``rate_hz`` on a thread.
+    """The robot simulation under the WBC, stepped at ``rate_hz`` on a thread.
 
     Args:
         robot: the catalog robot.
         frames: end-effector task frames the gizmos drive.
-        rate_hz: control rate (Hz); physics runs at the model's 1 kHz, so
-            ``1000 / rate_hz`` steps per cycle.
+        rate_hz: control rate (Hz); it must divide the 1 kHz physics rate.
     """
 
     def __init__(self, robot: Robot, frames: list[str], rate_hz: float = 250.0):
         if not np.isfinite(rate_hz) or not 1.0 <= rate_hz <= 1000.0:
             raise ValueError(f"rate_hz must be in [1, 1000], got {rate_hz}")
         self.robot = robot
-        self.sim = Simulation(robot)
-        self.rate_hz = float(rate_hz)
-        self.substeps = max(1, round(1.0 / (self.sim.dt * self.rate_hz)))
-        self.period = self.substeps * self.sim.dt
-        self.controller = HandFollower(robot, frames)
         self.frames = list(frames)
+        self.rate_hz = float(rate_hz)
+        self.sim = Simulation(robot)
+        self.model = RobotModel(robot)
+        self.model.update(self.sim.q, self.sim.v)
+        self.world_tasks = {f: pair_name("world", f) for f in self.frames}
+        self.tasks: dict[str, CartesianTask] = {}
+        for f in self.frames:
+            self.tasks[self.world_tasks[f]] = CartesianTask(self.world_tasks[f], "world", f)
+        for a, b in itertools.combinations(self.frames, 2):
+            self.tasks[pair_name(a, b)] = CartesianTask(pair_name(a, b), a, b, weights=0.0)
+        posture = JointTask("posture", robot.actuated_joints, weights=POSTURE_WEIGHT)
+        self._teach_weights = {n: t.weights.copy() for n, t in self.tasks.items()}
+        scene = VelocityQPScene(self.model, [*self.tasks.values(), posture], dt=1.0 / rate_hz)
+        bindings = [
+            CartesianBinding(t, CartesianPositionController(kp=TASK_GAIN, max_output=MAX_TWIST),
+                             self.model)  # fmt: skip
+            for t in self.tasks.values()
+        ]
+        bindings.append(JointBinding(
+            posture, JointPositionController(len(robot.actuated_joints), kp=1.0), self.model,
+            target=robot.q0[robot.actuated_q]))  # fmt: skip
+        self.control = ControlLoop(self.sim, scene, QPSolver(), bindings, rate=rate_hz)
+        self.period = self.control.dt
         self._lock = threading.Lock()
-        self._q_ref = self.sim.joint_positions
-        self._targets = self.controller.poses(self.sim.q)
-        self._trajectory: tuple[float, np.ndarray, dict[str, list[pin.SE3]]] | None = None
+        self._trajectory = None
         self._state = (self.sim.time, self.sim.q, self.sim.v)
+        self._poses = self._frame_poses()
         self._hooks: list[Callable[[float, np.ndarray, np.ndarray], None]] = []
-        self._cycles = 0
         self._missed = 0
         self._diverged = 0
         self._last_us = 0.0
@@ -155,32 +115,53 @@ class LiveLoop:
         self._thread: threading.Thread | None = None
         self.version = 0  # increases every cycle; viewers redraw when it changes
 
+    @property
+    def controller_name(self) -> str:
+        """Scene and solver of the loop."""
+        return f"{type(self.control.scene).__name__} + {type(self.control.solver).__name__}"
+
+    def _frame_poses(self) -> dict[str, pin.SE3]:
+        return {f: self.model.relative_pose("world", f).copy() for f in self.frames}
+
     # -- control inputs ----------------------------------------------------------------
     def set_target(self, frame: str, pose: pin.SE3) -> None:
-        """Move one end-effector target (world frame); cancels a running trajectory."""
+        """Move one end effector's target (world frame); stops a running trajectory."""
         if frame not in self.frames:
             raise KeyError(f"frame {frame!r} is not driven; driven frames: {self.frames}")
         if not (np.all(np.isfinite(pose.translation)) and np.all(np.isfinite(pose.rotation))):
             raise ValueError(f"target of {frame!r} must be finite")
         with self._lock:
-            self._trajectory = None
-            self._targets[frame] = pose.copy()
+            if self._trajectory is not None:
+                self._end_trajectory()
+            self.control.set_target(self.world_tasks[frame], pose=pose)
 
     def targets(self) -> dict[str, pin.SE3]:
         """Current end-effector targets (world)."""
         with self._lock:
-            return {f: p.copy() for f, p in self._targets.items()}
+            return {f: self.control.bindings[t].target.copy() for f, t in self.world_tasks.items()}
 
-    def play(self, times: np.ndarray, poses: dict[str, list[pin.SE3]]) -> None:
-        """Execute a trajectory: targets follow ``poses[frame][k]`` at ``times[k]`` (s from now)."""
+    def play(self, times: np.ndarray, targets: dict[str, list[pin.SE3]],
+             weights: dict[str, np.ndarray] | None = None) -> None:  # fmt: skip
+        """Execute a trajectory: task targets (and weights) over time.
+
+        Args:
+            times: sample times (s from now), increasing, shape (n,).
+            targets: task name -> n target poses (``root_M_tip``).
+            weights: task name -> per-variable weights, shape (n, 6); tasks without
+                an entry keep weight 1, tasks not in ``targets`` get weight 0.
+        """
         times = np.asarray(times, dtype=float)
         if times.ndim != 1 or times.size < 2 or np.any(np.diff(times) <= 0):
             raise ValueError("times must be increasing with at least two samples")
-        for f, seq in poses.items():
-            if f not in self.frames or len(seq) != times.size:
-                raise ValueError(f"poses[{f!r}] must be a driven frame with {times.size} poses")
+        weights = weights or {}
+        for name, seq in targets.items():
+            if name not in self.tasks or len(seq) != times.size:
+                raise ValueError(f"targets[{name!r}] must be a live task with {times.size} poses")
+        for name, w in weights.items():
+            if name not in targets or np.shape(w) != (times.size, 6) or not np.isfinite(w).all():
+                raise ValueError(f"weights[{name!r}] must be finite with shape ({times.size}, 6)")
         with self._lock:
-            self._trajectory = (self.sim.time, times - times[0], poses)
+            self._trajectory = (self.sim.time, times - times[0], dict(targets), dict(weights))
 
     @property
     def playing(self) -> bool:
@@ -188,14 +169,27 @@ class LiveLoop:
         with self._lock:
             return self._trajectory is not None
 
+    def _end_trajectory(self) -> None:
+        # Teaching again: the hands hold where the trajectory left them.
+        self._trajectory = None
+        for name, task in self.tasks.items():
+            task.weights = self._teach_weights[name]
+        for f, name in self.world_tasks.items():
+            self.control.set_target(name, pose=self.model.relative_pose("world", f))
+
     def reset(self, q: np.ndarray | None = None) -> None:
         """Put the robot back to ``q`` (default posture) at rest, targets at its hands."""
         with self._lock:
-            self.sim.reset(q)
-            self._q_ref = self.sim.joint_positions
-            self._targets = self.controller.poses(self.sim.q)
             self._trajectory = None
+            self.sim.reset(q)
+            self.model.update(self.sim.q, self.sim.v)
+            self.control.reset_reference()
+            for name, task in self.tasks.items():
+                task.weights = self._teach_weights[name]
+                root, tip = task.root, task.tip
+                self.control.set_target(name, pose=self.model.relative_pose(root, tip))
             self._state = (self.sim.time, self.sim.q, self.sim.v)
+            self._poses = self._frame_poses()
 
     def add_hook(self, hook: Callable[[float, np.ndarray, np.ndarray], None]) -> None:
         """Call ``hook(t, q, v)`` after every cycle on the loop thread (keep it short)."""
@@ -214,47 +208,60 @@ class LiveLoop:
             t, q, v = self._state
         return t, q.copy(), v.copy()
 
+    def poses(self) -> dict[str, pin.SE3]:
+        """World poses of the driven frames after the last cycle."""
+        with self._lock:
+            return {f: p.copy() for f, p in self._poses.items()}
+
+    def task_weights(self) -> dict[str, list[float]]:
+        """Current weights of the Cartesian tasks."""
+        with self._lock:
+            return {n: t.weights.tolist() for n, t in self.tasks.items()}
+
     def stats(self) -> LoopStats:
         """Counters of the loop."""
         with self._lock:
             now = time.monotonic()
             measured = sum(1 for w in self._window if now - w <= 1.0)
-            return LoopStats(self.rate_hz, float(measured), self._cycles, self._missed,
-                             self._last_us, self._state[0], self._diverged)  # fmt: skip
+            return LoopStats(self.rate_hz, float(measured), self.control.cycles, self._missed,
+                             self._last_us, self._state[0], self._diverged,
+                             self.control.fallback_count)  # fmt: skip
 
     # -- the loop ----------------------------------------------------------------------
     def cycle(self) -> None:
         """Run one control cycle (the thread calls this every period)."""
         start = time.perf_counter()
         with self._lock:
-            q = self.sim.q
-            targets = self._targets
             if self._trajectory is not None:
-                t0, times, poses = self._trajectory
-                k = int(np.searchsorted(times, self.sim.time - t0))
-                if k >= times.size:
-                    k = times.size - 1
-                    self._trajectory = None
-                for f, seq in poses.items():
-                    targets[f] = seq[k]
-            qd = self.controller.compute(q, targets)
-            self._q_ref = self._q_ref + qd * self.period
-            lo, hi = self.robot.position_limits
-            self._q_ref = np.clip(self._q_ref, lo, hi)
-            self.sim.set_position_reference(self._q_ref, qd)
+                self._apply_trajectory()
             try:
-                self.sim.step(self.substeps)
+                self.control.step()
             except SimulationDiverged:
                 self._diverged += 1
-                self._q_ref = self.sim.joint_positions
+                self.control.reset_reference()
             self._state = (self.sim.time, self.sim.q, self.sim.v)
+            self.model.update(self._state[1], self._state[2])
+            self._poses = self._frame_poses()
             hooks = list(self._hooks)
-            self._cycles += 1
             self.version += 1
         t, q, v = self._state
         for hook in hooks:
             hook(t, q, v)
         self._last_us = (time.perf_counter() - start) * 1e6
+
+    def _apply_trajectory(self) -> None:
+        t0, times, targets, weights = self._trajectory
+        elapsed = self.sim.time - t0
+        if elapsed > times[-1] + 1.0:  # one second to settle on the last sample
+            self._end_trajectory()
+            return
+        k = min(int(np.searchsorted(times, elapsed)), times.size - 1)
+        for name, task in self.tasks.items():
+            if name in targets:
+                self.control.set_target(name, pose=targets[name][k])
+                task.weights = weights[name][k] if name in weights else 1.0
+            else:
+                task.weights = 0.0
 
     def _run(self) -> None:
         deadline = time.monotonic()

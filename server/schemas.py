@@ -213,6 +213,7 @@ class ControllerOut(BaseModel):
     poses: dict[str, TargetOut]
     playing: bool
     controller: str
+    task_weights: dict[str, list[float]]
     stats: dict[str, Any]
 
 
@@ -231,3 +232,50 @@ class StudioOut(BaseModel):
     rerun_url: str | None
     token_required: bool
     controlled_by: str | None
+
+
+class FitIn(Strict):
+    """``POST /api/sessions/{id}/models/fit``."""
+
+    model: Literal["gmr", "promp"] = "gmr"
+    hyperparameters: dict[str, Any] = {}
+    grid: dict[str, list[Any]] = Field({}, description="searched by leave-one-context-out CV")
+    n_samples: int = Field(100, description="samples per demonstration after resampling")
+    demonstrations: list[str] | None = Field(None, description="ids; all by default")
+
+
+class ModelOut(BaseModel):
+    """A fitted model's metadata."""
+
+    id: str
+    session_id: str
+    kind: str
+    hyperparameters: dict[str, Any]
+    metrics: dict[str, Any]
+    demonstrations: list[str]
+    file: str
+    sha256: str
+    created: float
+
+
+class ReproduceIn(Strict):
+    """``POST /api/sessions/{id}/reproduce``."""
+
+    model_id: str
+    context: dict[str, Any]
+    execute: bool = Field(False, description="play it on the live robot")
+    from_robot: bool = Field(True, description="start from the live robot's poses")
+
+
+class ReproductionOut(BaseModel):
+    """Predicted constraints and priorities for a context."""
+
+    id: str | None = None
+    t: list[float] = Field(description="phase of each sample (normalized time)")
+    names: list[str] = Field(description="constraint variables, 'root-tip/axis'")
+    x: list[list[float]] = Field(description="predicted relative poses (m, rad)")
+    priorities: list[list[float]] = Field(description="soft priorities in [0, 1] (4.10)")
+    goal: list[float]
+    reached: int
+    duration_s: float
+    executed: bool

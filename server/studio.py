@@ -20,6 +20,7 @@ from sessions import InvalidInput, NotFound, SessionStore
 
 from .config import StudioConfig
 from .jobs import JobKind, JobRunner
+from .learn import ModelCache, reproduce, validate_model_file
 from .live import LiveLoop
 from .recording import Recording
 from .rerun_hub import RerunHub
@@ -57,9 +58,14 @@ class Studio:
         self._robots: dict[str, robots.Robot] = {}
         self._lock = threading.RLock()
         if config.seed_examples and not self.store.list_sessions():
+            from .examples import fit_example_model
+
             for path in example_archives():
-                sessions.import_session(self.store, path.read_bytes(),
-                                        known_robots=self.known_robot)  # fmt: skip
+                info = sessions.import_session(self.store, path.read_bytes(),
+                                               known_robots=self.known_robot,
+                                               validate_model=validate_model_file)  # fmt: skip
+                if not self.store.list_models(info.id):
+                    fit_example_model(self.store, info.id)
         listed = self.store.list_sessions()
         self.active_session_id: str | None = listed[0].id if listed else None
         robot_name = config.robot or (listed[0].robot if listed else DEFAULT_ROBOT)
@@ -77,6 +83,8 @@ class Studio:
             job_kinds = JOB_KINDS
         self.jobs = JobRunner(self.store, job_kinds, max_parallel=config.max_jobs,
                               rerun_url=None)  # fmt: skip
+        self.models = ModelCache(self.store)
+        self.last_reproduction: dict | None = None
         self.scene = None
         self.viser_server = None
         self.controller_client: str | None = None
@@ -244,3 +252,64 @@ class Studio:
         self.loop.set_target(frame, pin.SE3(rot, p))
         if self.scene is not None:
             self.scene.target_moved(frame)
+
+    # -- reproduction ------------------------------------------------------------------
+    def reproduce(self, session_id: str, model_id: str, context: dict, execute: bool = False,
+                  from_robot: bool = True, store: bool = True) -> dict:  # fmt: skip
+        """Reproduce a model for a context; optionally execute it on the live robot.
+
+        Args:
+            session_id: the session.
+            model_id: a fitted model of the session.
+            context: context values (need not have been demonstrated).
+            execute: play the predicted task targets, weighted by the predicted
+                priorities, on the live robot.
+            from_robot: start from the live robot's relative poses (Algorithm 1 from
+                the current state) instead of the predicted start; needs the session's
+                robot to be live.
+            store: keep the reproduction in the session.
+
+        Returns:
+            The prediction (see :func:`server.learn.reproduce`), plus ``id`` when stored.
+        """
+        session = self.store.get_session(session_id)
+        live = session.robot == self.robot_name
+        if execute and not live:
+            raise InvalidInput(
+                "execute", f"the live robot is {self.robot_name!r}, the session's is "
+                f"{session.robot!r}; activate the session first",
+            )  # fmt: skip
+        x0 = None
+        if from_robot and live:
+            from learning.recorder import RelativeKinematics
+
+            _, q, v = self.loop.state()
+            x0 = RelativeKinematics(self.loop.robot, session.task_frames).compute(q, v).poses
+        result = reproduce(self.store, self.models, session_id, model_id, context, x0=x0)
+        if store:
+            result["id"] = self.store.add_reproduction(session_id, model_id, context, result).id
+        result["executed"] = False
+        if execute:
+            self.execute(session, result)
+            result["executed"] = True
+        self.last_reproduction = {"session_id": session_id, **result}
+        if self.scene is not None:
+            self.scene.reproduction_changed()
+        return result
+
+    def execute(self, session: sessions.SessionInfo, result: dict) -> None:
+        """Play a reproduction's constraints and priorities on the live loop."""
+        x = np.asarray(result["x"])
+        prio = np.asarray(result["priorities"])
+        times = np.asarray(result["t"]) / max(result["t"][-1], 1e-9) * result["duration_s"]
+        targets, weights = {}, {}
+        for k, (a, b) in enumerate(session.pairs):
+            name = f"{a}~{b}"
+            if name not in self.loop.tasks:
+                continue
+            block = x[:, 6 * k : 6 * k + 6]
+            targets[name] = [pin.SE3(pin.exp3(row[3:]), row[:3]) for row in block]
+            weights[name] = prio[:, 6 * k : 6 * k + 6]
+        if not targets:
+            raise InvalidInput("execute", "none of the session's frame pairs is a live task")
+        self.loop.play(times, targets, weights)

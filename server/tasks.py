@@ -5,6 +5,7 @@ from __future__ import annotations
 from sessions import InvalidInput, SessionStore
 
 from .jobs import JobContext, JobKind
+from .learn import FIT
 
 
 def run_experiment(params: dict, ctx: JobContext) -> dict:
@@ -33,5 +34,6 @@ def check_experiment(store: SessionStore, session_id: str | None, params: dict) 
 
 
 JOB_KINDS: dict[str, JobKind] = {
+    "fit": FIT,
     "experiment": JobKind("server.tasks:run_experiment", check=check_experiment),
 }

@@ -32,8 +32,10 @@ class StudioPort(Protocol):
 
     store: Any
     loop: Any
+    jobs: Any
     recording: Any
     controller_client: str | None
+    last_reproduction: dict | None
 
     def active_session(self): ...  # noqa: D102
 
@@ -42,6 +44,11 @@ class StudioPort(Protocol):
     def stop_recording(self, label: str | None = None): ...  # noqa: D102
 
     def set_target(self, frame: str, position, wxyz=None) -> None: ...  # noqa: D102
+
+    def reproduce(self, session_id: str, model_id: str, context: dict,  # noqa: D102
+                  execute: bool = False) -> dict: ...  # fmt: skip
+
+    def notify(self) -> None: ...  # noqa: D102
 
 
 def _wxyz(rotation: np.ndarray) -> np.ndarray:
@@ -72,6 +79,7 @@ class TeachingScene:
         self._gui: list = []
         self._context_inputs: dict[str, Any] = {}
         self.frames_drawn = 0
+        self.priority_samples = 0
         self.last_drawn_version = -1
         self.last_draw_time = 0.0
         server.on_client_disconnect(self._client_left)
@@ -167,8 +175,12 @@ class TeachingScene:
             self.last_drawn_version = version
             self.frames_drawn += 1
             self.last_draw_time = time.monotonic()
-        if self.studio.recording is not None and self.frames_drawn % 10 == 0:
-            self._refresh_status()
+        if self.frames_drawn % 10 == 0:
+            if self.studio.recording is not None:
+                self._refresh_status()
+            self._refresh_fit()
+        if self.studio.loop.playing or self.frames_drawn % 10 == 0:
+            self._refresh_priorities()
 
     def target_moved(self, frame: str) -> None:
         """A target changed outside the scene (API): move its gizmo."""
@@ -216,6 +228,27 @@ class TeachingScene:
                 self._gui.append(demos)
                 with demos:
                     self._demo_list = gui.add_markdown("")
+                    self._demo_pick = gui.add_dropdown("demonstration", ["-"])
+                    replay = gui.add_button("Replay")
+                    replay.on_click(lambda _: self._replay())
+                    delete = gui.add_button("Delete", color="gray")
+                    delete.on_click(lambda _: self._delete_demo())
+                learn = gui.add_folder("Learn")
+                self._gui.append(learn)
+                with learn:
+                    self._fit = gui.add_button("Fit")
+                    self._fit.on_click(lambda _: self._start_fit())
+                    self._fit_progress = gui.add_progress_bar(0.0)
+                    self._fit_status = gui.add_markdown("")
+                    self._reproduce = gui.add_button("Reproduce", color="green")
+                    self._reproduce.on_click(lambda _: self._start_reproduce())
+                    self._prio_plot = gui.add_uplot(
+                        data=(np.zeros(1), np.zeros(1)),
+                        series=(viser.uplot.Series(label="t (s)"),
+                                viser.uplot.Series(label="priority")),
+                        title="priorities", aspect=1.6,
+                    )  # fmt: skip
+                    self._prio_names: list[str] = []
             reset = gui.add_button("Reset robot")
             reset.on_click(lambda _: self._reset())
             self._gui.append(reset)
@@ -260,6 +293,110 @@ class TeachingScene:
             lines.append(f"● recording: {rec.n_samples} samples, {rec.duration:.1f} s")
         self._status.content = "  \n".join(lines)
 
+    def _start_fit(self) -> None:
+        session = self.studio.active_session()
+        if session is None:
+            return
+        try:
+            job = self.studio.jobs.submit("fit", {"model": "gmr", "n_samples": 100}, session.id)
+        except ValueError as exc:
+            self._fit_status.content = f"⚠ {exc}"
+            return
+        self._fit_job = job.id
+        self._fit_status.content = "fit queued"
+        self.studio.notify()
+
+    def _refresh_fit(self) -> None:
+        jid = getattr(self, "_fit_job", None)
+        if jid is None or not hasattr(self, "_fit_progress"):
+            return
+        job = self.studio.store.get_job(jid)
+        self._fit_progress.value = 100.0 * job.progress
+        self._fit_status.content = f"fit {job.state}: {job.message}"
+        if job.state in ("succeeded", "failed", "cancelled"):
+            self._fit_job = None
+
+    def _start_reproduce(self) -> None:
+        session = self.studio.active_session()
+        if session is None:
+            return
+        models = self.studio.store.list_models(session.id)
+        if not models:
+            self._fit_status.content = "⚠ no model yet: press Fit"
+            return
+        try:
+            self.studio.reproduce(session.id, models[-1].id, self.context(), execute=True)
+        except ValueError as exc:
+            self._fit_status.content = f"⚠ {exc}"
+
+    def reproduction_changed(self) -> None:
+        """Draw the predicted end-effector paths and reset the priority plot."""
+        rep = self.studio.last_reproduction
+        if rep is None:
+            return
+        session = self.studio.active_session()
+        x = np.asarray(rep["x"])
+        prio = np.asarray(rep["priorities"])
+        names, series = [], []
+        for k, (a, b) in enumerate(session.pairs):
+            if a == "world" and b in self._gizmos:
+                self.server.scene.add_spline_catmull_rom(
+                    f"/reproduction/{b}", x[:, 6 * k : 6 * k + 3], color=(20, 160, 60),
+                    thickness=0.006,
+                )  # fmt: skip
+            names.append(f"{a}~{b}")
+            series.append(prio[:, 6 * k : 6 * k + 6].mean(axis=1))
+        t = np.asarray(rep["t"]) / max(rep["t"][-1], 1e-9) * rep["duration_s"]
+        with self._lock:
+            self._prio_full = (t, series)
+            self._prio_names = names
+            self._prio_start = time.monotonic()
+            self.priority_samples = 0
+        colors = ["#c33", "#36c", "#393", "#c93", "#939", "#399"]
+        self._prio_plot.series = (
+            viser.uplot.Series(label="t (s)"),
+            *[viser.uplot.Series(label=n, stroke=colors[i % len(colors)], width=2)
+              for i, n in enumerate(names)],
+        )  # fmt: skip
+        self._prio_plot.scales = {"y": viser.uplot.Scale(range=(0.0, 1.05))}
+        self._refresh_priorities()
+
+    def _refresh_priorities(self) -> None:
+        """Reveal the priority curves up to the time the robot has reached."""
+        full = getattr(self, "_prio_full", None)
+        if full is None:
+            return
+        t, series = full
+        elapsed = time.monotonic() - self._prio_start
+        n = int(np.searchsorted(t, elapsed, side="right"))
+        n = max(1, min(n, t.size))
+        if n == self.priority_samples:
+            return
+        self._prio_plot.data = (t[:n], *[s[:n] for s in series])
+        self.priority_samples = n
+
+    def _replay(self) -> None:
+        session = self.studio.active_session()
+        did = self._demo_pick.value
+        if session is None or did == "-":
+            return
+        arrays = self.studio.store.load_demonstration(session.id, did)
+        targets = {}
+        for k, (a, b) in enumerate(session.pairs):
+            name = f"{a}~{b}"
+            if a == "world" and name in self.studio.loop.tasks:
+                targets[name] = [pin.SE3(pin.exp3(r[3:]), r[:3]) for r in arrays.poses[:, k]]
+        if targets:
+            self.studio.loop.play(arrays.t, targets)
+
+    def _delete_demo(self) -> None:
+        session = self.studio.active_session()
+        did = self._demo_pick.value
+        if session is None or did == "-":
+            return
+        self.studio.store.delete_demonstration(session.id, did)
+        self.studio.notify()
+
     def _refresh_demos(self) -> None:
         session = self.studio.active_session()
         if session is None or not hasattr(self, "_demo_list"):
@@ -275,6 +412,7 @@ class TeachingScene:
         self._demo_list.content = (
             f"{len(demos)} demonstrations\n\n" + head + ("\n" + "\n".join(rows) if rows else "")
         )
+        self._demo_pick.options = ["-", *[d.id for d in demos]]
 
     # -- notifications from the studio -------------------------------------------------
     def session_changed(self) -> None:
@@ -287,3 +425,4 @@ class TeachingScene:
         """Stored data changed: refresh the lists."""
         self._refresh_demos()
         self._refresh_status()
+        self._refresh_fit()

@@ -1,0 +1,303 @@
+"""The bridge between the session store and :mod:`learning`: fit jobs and reproductions.
+
+Stored demonstrations are :class:`sessions.DemoArrays`; the learning code takes
+:class:`learning.demonstration.Demonstration` with the poses of all pairs side by
+side, and a :class:`learning.context.ContextSchema`. Fitted models are saved with
+:mod:`learning.persistence` (arrays and JSON only) and stored as the session's
+model files.
+"""
+
+from __future__ import annotations
+
+import functools
+import math
+import os
+import tempfile
+import threading
+from pathlib import Path
+
+import numpy as np
+
+from learning.context import ContextSchema as LearningSchema
+from learning.context import ContextVariable as LearningVariable
+from learning.demonstration import Demonstration
+from sessions import DemoArrays, InvalidInput, SessionStore, read_parquet
+
+from .jobs import JobContext, JobKind
+
+MODEL_KINDS = ("gmr", "promp")
+MAX_GRID = 64
+
+
+def learning_schema(context_schema: list[dict]) -> LearningSchema:
+    """Return the learning package's schema for a session's (JSON) context schema."""
+    out = []
+    for v in context_schema:
+        if v["kind"] == "real":
+            out.append(LearningVariable(v["name"], "real", v.get("unit", ""),
+                                        range=(v["low"], v["high"])))  # fmt: skip
+        else:
+            out.append(LearningVariable(v["name"], "categorical",
+                                        categories=tuple(v["categories"])))  # fmt: skip
+    return LearningSchema(tuple(out))
+
+
+def to_demonstration(arrays: DemoArrays, frames: list[str], context: dict, label: str = ""):
+    """Return the learning package's demonstration for stored arrays."""
+    n = arrays.n_samples
+    return Demonstration(
+        t=arrays.t, q=arrays.q, v=arrays.qd, frames=list(frames),
+        poses=arrays.poses.reshape(n, -1), twists=arrays.twists.reshape(n, -1),
+        context=dict(context), label=label,
+    )  # fmt: skip
+
+
+def model_to_bytes(model) -> bytes:
+    """Serialize a fitted model with :func:`learning.persistence.save`."""
+    from learning import persistence
+
+    fd, tmp = tempfile.mkstemp(suffix=".npz")
+    os.close(fd)
+    try:
+        persistence.save(model, tmp)
+        return Path(tmp).read_bytes()
+    finally:
+        Path(tmp).unlink(missing_ok=True)
+
+
+def model_from_bytes(data: bytes):
+    """Load a model file's bytes with :func:`learning.persistence.load`."""
+    from learning import persistence
+
+    fd, tmp = tempfile.mkstemp(suffix=".npz")
+    try:
+        with os.fdopen(fd, "wb") as f:
+            f.write(data)
+        return persistence.load(tmp)
+    finally:
+        Path(tmp).unlink(missing_ok=True)
+
+
+def validate_model_file(data: bytes, ext: str) -> None:
+    """Import check of a model file: it must load as a learning model."""
+    if ext != "npz":
+        raise ValueError(f"model files are .npz, got .{ext}")
+    model_from_bytes(data)
+
+
+def _model_class(kind: str):
+    from learning import persistence
+
+    return persistence.KINDS[kind]
+
+
+# -- the fit job -----------------------------------------------------------------------
+def check_fit(store: SessionStore, session_id: str | None, params: dict) -> dict:
+    """Validate a fit request and attach what the job process needs (files, schema).
+
+    Params: ``model`` (``"gmr"`` or ``"promp"``), ``hyperparameters`` (fixed values),
+    ``grid`` (``{name: [values]}``, searched by leave-one-context-out
+    cross-validation), ``n_samples`` (resampling, 20–1000), ``demonstrations``
+    (ids; all by default).
+    """
+    if session_id is None:
+        raise InvalidInput("session_id", "a fit job needs a session")
+    session = store.get_session(session_id)
+    allowed = {"model", "hyperparameters", "grid", "n_samples", "demonstrations"}
+    extra = set(params) - allowed
+    if extra:
+        raise InvalidInput(f"params.{sorted(extra)[0]}", "unknown parameter")
+    kind = params.get("model", "gmr")
+    if kind not in MODEL_KINDS:
+        raise InvalidInput("params.model", f"must be one of {MODEL_KINDS}")
+    names = set(_model_class(kind)().get_params())
+    hyper = params.get("hyperparameters", {})
+    grid = params.get("grid", {})
+    for field, d in (("hyperparameters", hyper), ("grid", grid)):
+        if not isinstance(d, dict):
+            raise InvalidInput(f"params.{field}", "must be an object")
+        for key in d:
+            if key not in names:
+                raise InvalidInput(f"params.{field}.{key}", f"not a hyper-parameter of {kind}")
+    size = 1
+    for key, values in grid.items():
+        if not isinstance(values, list) or not values:
+            raise InvalidInput(f"params.grid.{key}", "needs a non-empty list of values")
+        size *= len(values)
+    if size > MAX_GRID:
+        raise InvalidInput("params.grid", f"{size} combinations; at most {MAX_GRID}")
+    n_samples = params.get("n_samples", 100)
+    if isinstance(n_samples, bool) or not isinstance(n_samples, int) or not 20 <= n_samples <= 1000:
+        raise InvalidInput("params.n_samples", "must be an integer in [20, 1000]")
+    demos = store.list_demonstrations(session_id)
+    wanted = params.get("demonstrations")
+    if wanted is not None:
+        known = {d.id: d for d in demos}
+        for did in wanted:
+            if did not in known:
+                raise InvalidInput("params.demonstrations", f"unknown demonstration {did!r}")
+        demos = [known[d] for d in wanted]
+    if len(demos) < 2:
+        raise InvalidInput("params.demonstrations", "a fit needs at least two demonstrations")
+    contexts = {tuple(sorted(d.context.items())) for d in demos}
+    if grid and len(contexts) < 2:
+        raise InvalidInput("params.grid", "cross-validation needs demonstrations of 2+ contexts")
+    base = store.session_dir(session_id)
+    return {
+        "model": kind, "hyperparameters": hyper, "grid": grid, "n_samples": n_samples,
+        "demonstrations": [d.id for d in demos],
+        "files": [str(base / d.file) for d in demos],
+        "contexts": [d.context for d in demos], "labels": [d.label for d in demos],
+        "frames": session.task_frames, "schema": session.context_schema,
+    }  # fmt: skip
+
+
+def run_fit(params: dict, ctx: JobContext) -> dict:
+    """Job body: preprocess, grid-search (optional), fit, log to rerun, return the model."""
+    import rerun as rr
+
+    from learning.preprocessing import prepare
+    from learning.selection import grid_search
+
+    schema = learning_schema(params["schema"])
+    demos = [
+        to_demonstration(read_parquet(Path(f)), params["frames"], c, lab)
+        for f, c, lab in zip(params["files"], params["contexts"], params["labels"], strict=True)
+    ]
+    ctx.progress(0.02, f"preprocessing {len(demos)} demonstrations")
+    data = prepare(demos, schema, params["n_samples"])
+    cls = _model_class(params["model"])
+    model = cls(**params["hyperparameters"])
+    rec = ctx.rerun()
+    search = None
+    if params["grid"]:
+        def progress(done: int, total: int, message: str) -> None:
+            ctx.check_cancel()
+            ctx.progress(0.05 + 0.85 * done / total, message)
+            rec.set_time("fold", sequence=done)
+
+        model.schema_ = schema
+        search = grid_search(model, params["grid"], data, n_jobs=1, progress=progress)
+        for i, cand in enumerate(search.candidates):
+            rec.set_time("candidate", sequence=i)
+            rec.log("cv/mae_mean", rr.Scalars(cand["mean"]))
+        model = search.best_model
+    else:
+        ctx.check_cancel()
+        ctx.progress(0.3, "fitting")
+        model.schema_, model.names_ = schema, list(data.names)
+        model.fit_set(data)
+    ctx.check_cancel()
+    ctx.progress(0.92, "reproducing the demonstrated contexts")
+    errors = []
+    for group in data.context_groups():
+        held = data.subset(group)
+        ref = held.x.mean(axis=0)
+        rep = model.reproduce(held.kappa[0], x0=ref[0])
+        label = held.labels[0] or f"context {len(errors)}"
+        n = min(len(rep.x), len(ref))
+        errors.append(float(np.mean(np.abs(rep.x[:n] - ref[:n]))))
+        for k in range(0, n, max(1, n // 50)):
+            rec.set_time("phase", duration=float(rep.t[k]))
+            for j, name in enumerate(data.names[:6]):
+                rec.log(f"reproduction/{label}/{name}/model", rr.Scalars(rep.x[k, j]))
+                rec.log(f"reproduction/{label}/{name}/demos", rr.Scalars(ref[k, j]))
+                rec.log(f"priorities/{label}/{name}", rr.Scalars(rep.priorities[k, j]))
+    ctx.progress(0.98, "saving")
+    metrics = {
+        "train_mae": float(np.mean(errors)),
+        "mean_duration_s": float(np.mean(data.durations)),
+        "n_demonstrations": len(demos),
+        "n_contexts": len(data.context_groups()),
+    }
+    if search is not None:
+        metrics["cv_mae"] = search.best_score
+    return {
+        "kind": params["model"],
+        "hyperparameters": {k: v for k, v in model.get_params().items() if _jsonable(v)},
+        "metrics": metrics,
+        "candidates": search.candidates if search else [],
+        "demonstrations": params["demonstrations"],
+        "files": {"model.npz": model_to_bytes(model)},
+    }
+
+
+def _jsonable(v) -> bool:
+    return v is None or isinstance(v, str | bool | int) or (
+        isinstance(v, float) and math.isfinite(v)
+    )
+
+
+def finish_fit(store: SessionStore, job, result: dict) -> dict:
+    """Store the fitted model in the session; return the job's result without the bytes."""
+    files = result.pop("files")
+    info = store.add_model(
+        job.session_id, result["kind"], files["model.npz"], ext="npz",
+        hyperparameters=result["hyperparameters"], metrics=result["metrics"],
+        demonstrations=result["demonstrations"],
+    )  # fmt: skip
+    return {**result, "model_id": info.id}
+
+
+FIT = JobKind("server.learn:run_fit", finish=finish_fit, check=check_fit)
+
+
+# -- reproduction ----------------------------------------------------------------------
+class ModelCache:
+    """Loaded models by (session, model id), so reproductions do not reload the file."""
+
+    def __init__(self, store: SessionStore):
+        self.store = store
+        self._lock = threading.Lock()
+        self._load = functools.lru_cache(maxsize=16)(self._load_uncached)
+
+    def _load_uncached(self, session_id: str, model_id: str):
+        return model_from_bytes(self.store.model_bytes(session_id, model_id))
+
+    def get(self, session_id: str, model_id: str):
+        """Return the fitted model."""
+        self.store.get_model(session_id, model_id)
+        with self._lock:
+            return self._load(session_id, model_id)
+
+
+def reproduce(store: SessionStore, cache: ModelCache, session_id: str, model_id: str,
+              context: dict, x0: np.ndarray | None = None,
+              horizon: float = 1.25) -> dict:  # fmt: skip
+    """Reproduce a model for a context: predicted constraints and priorities.
+
+    Args:
+        store: the store.
+        cache: loaded models.
+        session_id: the session.
+        model_id: the model.
+        context: context values.
+        x0: start pose of the constraints (default: the start predicted for the context).
+        horizon: length of the rollout in demonstrated horizons; past 1 the goal
+            attractor of the model holds the goal.
+
+    Returns:
+        ``{"t": phase (n+1,), "names": M names, "x": (n+1, M), "priorities": (n+1, M),
+        "goal": (M,), "reached": index, "duration_s": demonstrated mean duration}``.
+    """
+    session = store.get_session(session_id)
+    context = session.schema.validate(context)
+    info = store.get_model(session_id, model_id)
+    model = cache.get(session_id, model_id)
+    try:
+        if hasattr(model, "rollout"):  # an autonomous system: run it past the horizon
+            if x0 is None:
+                x0 = model.predict_start(context)
+            n_steps = int(round(horizon * model.horizon_ / model.dt_))
+            rep = model.rollout(np.asarray(x0, dtype=float), context, n_steps=n_steps)
+        else:
+            horizon = 1.0
+            rep = model.reproduce(context, x0=x0)
+    except ValueError as exc:
+        raise InvalidInput("context", str(exc)) from None
+    return {
+        "t": rep.t.tolist(), "names": list(model.names_), "x": rep.x.tolist(),
+        "priorities": rep.priorities.tolist(), "goal": rep.goal.tolist(),
+        "reached": int(rep.reached),
+        "duration_s": horizon * float(info.metrics.get("mean_duration_s", 5.0)),
+    }  # fmt: skip

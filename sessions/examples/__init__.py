@@ -1,0 +1,1 @@
+"""Example session archives (``.wbcs``) shipped with the package."""

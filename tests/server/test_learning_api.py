@@ -1,0 +1,117 @@
+import time
+
+import numpy as np
+import pytest
+from fastapi.testclient import TestClient
+from studio_helpers import sse_events
+
+from server.app import create_app
+from server.config import StudioConfig
+
+
+@pytest.fixture(scope="module")
+def client(tmp_path_factory):
+    config = StudioConfig(data_dir=tmp_path_factory.mktemp("data"), viser_port=0, rerun=False)
+    with TestClient(create_app(config)) as c:
+        yield c
+
+
+@pytest.fixture(scope="module")
+def example(client):
+    return client.get("/api/studio").json()["active_session"]
+
+
+def test_fresh_store_opens_on_the_example_session(client, example):
+    assert example["name"] == "Rotate Object" and example["robot"] == "dual_panda"
+    assert example["task_frames"] == ["world", "left_hand", "right_hand"]
+    demos = client.get(f"/api/sessions/{example['id']}/demonstrations").json()
+    assert len(demos) == 12 and all(d["source"] == "scripted" for d in demos)
+    contexts = {(d["context"]["width"], d["context"]["direction"]) for d in demos}
+    assert contexts == {(w, d) for w in (0.3, 0.4, 0.5) for d in ("clockwise", "anticlockwise")}
+    # held object: the hands' distance equals the box width at the end of every demonstration
+    for d in demos[:4]:
+        arrays = client.get(f"/api/sessions/{example['id']}/demonstrations/{d['id']}").json()
+        rel = np.array(arrays["arrays"]["poses"])[:, 2, :3]
+        assert abs(np.linalg.norm(rel[-1]) - d["context"]["width"]) < 2e-3
+    models = client.get(f"/api/sessions/{example['id']}/models").json()
+    assert len(models) == 1 and models[0]["kind"] == "gmr"
+
+
+def test_reproduce_an_unseen_context_on_the_live_robot(client, example):
+    sid = example["id"]
+    model = client.get(f"/api/sessions/{sid}/models").json()[0]
+    start = np.array(client.get("/api/controller").json()["poses"]["left_hand"]["position"])
+    r = client.post(f"/api/sessions/{sid}/reproduce", json={
+        "model_id": model["id"], "context": {"width": 0.35, "direction": "anticlockwise"},
+        "execute": True})  # fmt: skip
+    assert r.status_code == 200, r.text
+    rep = r.json()
+    x, prio = np.array(rep["x"]), np.array(rep["priorities"])
+    assert x.shape == prio.shape == (len(rep["t"]), 18) and rep["executed"]
+    assert np.all(prio >= 0) and np.all(prio <= 1) and prio.max() > prio.min()
+    assert rep["names"][12] == "left_hand-right_hand/x"
+    assert client.get("/api/controller").json()["playing"] is True
+    time.sleep(2.0)
+    ctrl = client.get("/api/controller").json()
+    moved = np.linalg.norm(np.array(ctrl["poses"]["left_hand"]["position"]) - start)
+    assert moved > 0.05
+    # the live task weights are the predicted priorities of the current sample
+    w = np.array(ctrl["task_weights"]["left_hand~right_hand"])
+    assert np.all(w >= 0) and np.all(w <= 1) and np.any(w > 0)
+    stored = client.get(f"/api/sessions/{sid}").json()
+    assert stored["n_models"] == 1
+    bad = [
+        ({"model_id": model["id"], "context": {"width": 0.9, "direction": "clockwise"}},
+         "context.width"),
+        ({"model_id": model["id"], "context": {"width": 0.4}}, "context.direction"),
+        ({"model_id": "0123456789ab", "context": {"width": 0.4, "direction": "clockwise"}},
+         None),
+    ]  # fmt: skip
+    for body, field in bad:
+        r = client.post(f"/api/sessions/{sid}/reproduce", json=body)
+        assert r.status_code in (404, 422) and r.json()["field"] == field, r.json()
+
+
+def test_fit_job_over_sse_stores_a_model(client, example):
+    sid = example["id"]
+    demos = client.get(f"/api/sessions/{sid}/demonstrations").json()
+    two_contexts = [d["id"] for d in demos if d["context"]["direction"] == "clockwise"
+                    and d["context"]["width"] in (0.3, 0.5)]  # fmt: skip
+    assert len(two_contexts) == 4
+    before_models = client.get(f"/api/sessions/{sid}/models").json()
+    before_jobs = client.get("/api/jobs").json()
+    bad = [
+        ({"grid": {"wings": [1, 2]}}, "params.grid.wings"),
+        ({"hyperparameters": {"wings": 1}}, "params.hyperparameters.wings"),
+        ({"n_samples": 5}, "params.n_samples"),
+        ({"grid": {"n_components": list(range(1, 100))}}, "params.grid"),
+        ({"demonstrations": ["0123456789ab", two_contexts[0]]}, "params.demonstrations"),
+        ({"demonstrations": two_contexts[:1]}, "params.demonstrations"),
+        ({"model": "svm"}, "model"),
+    ]
+    for body, field in bad:
+        r = client.post(f"/api/sessions/{sid}/models/fit", json=body)
+        assert r.status_code == 422 and r.json()["field"] == field, r.json()
+    assert client.get("/api/jobs").json() == before_jobs
+    body = {"grid": {"n_components": [3, 5]}, "n_samples": 30, "demonstrations": two_contexts}
+    r = client.post(f"/api/sessions/{sid}/models/fit", json=body)
+    assert r.status_code == 202, r.text
+    events = sse_events(client, f"/api/jobs/{r.json()['id']}/events", timeout=120)
+    assert events[-1]["state"] == "succeeded", events[-1]["error"]
+    progress = [e["progress"] for e in events]
+    assert progress == sorted(progress)
+    result = events[-1]["result"]
+    assert len(result["candidates"]) == 2 and result["metrics"]["n_contexts"] == 2
+    assert result["hyperparameters"]["n_components"] in (3, 5)
+    models = client.get(f"/api/sessions/{sid}/models").json()
+    assert len(models) == len(before_models) + 1
+    new = models[-1]
+    assert new["id"] == result["model_id"] and new["demonstrations"] == two_contexts
+    assert new["metrics"]["cv_mae"] == min(c["mean"] for c in result["candidates"])
+    blob = client.get(f"/api/sessions/{sid}/models/{new['id']}/file").content
+    from server.learn import model_from_bytes
+
+    assert (
+        model_from_bytes(blob).get_params()["n_components"]
+        == new["hyperparameters"]["n_components"]
+    )
