@@ -251,3 +251,17 @@ def test_local_processes_and_ray_agree_with_serial():
     assert np.array_equal(serial.best_x, loc.best_x)
     assert np.array_equal(serial.best_x, on_ray.best_x)
     assert [r.best for r in serial.history] == [r.best for r in on_ray.history]
+
+
+def test_ga_resumes_from_checkpoint(tmp_path):
+    lower, upper = np.full(3, -2.0), np.full(3, 2.0)
+    problem = FunctionProblem(rosen, 3)
+    kw = dict(population=10, seed=4)
+    ckpt = tmp_path / "ga.ckpt"
+    first = GeneticAlgorithm(lower, upper, generations=4, checkpoint=ckpt, **kw).maximize(problem)
+    assert first.resumed_from is None and len(first.history) == 5
+    resumed = GeneticAlgorithm(lower, upper, generations=9, checkpoint=ckpt, **kw).maximize(problem)
+    fresh = GeneticAlgorithm(lower, upper, generations=9, **kw).maximize(problem)
+    assert resumed.resumed_from == 5
+    assert [r.best for r in resumed.history] == [r.best for r in fresh.history]
+    assert np.array_equal(resumed.best_x, fresh.best_x)
