@@ -34,7 +34,8 @@ class GeneticAlgorithm:
         lower: lower bounds of the parameters.
         upper: upper bounds of the parameters.
         population: individuals per generation (5.1.6 uses 100).
-        generations: number of generations.
+        generations: number of generations after the initial population (which is
+            record 0 of the history).
         crossover_prob: probability that a pair is recombined.
         mutation_prob: per-gene mutation probability.
         mutation_scale: mutation standard deviation as a fraction of the range.
