@@ -54,6 +54,17 @@ def _bench_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("name", help="benchmark name")
     p.add_argument("--json", action="store_true", help="print the machine-readable object")
     p.add_argument("--quick", action="store_true", help="fewer repetitions (smoke run)")
+    p.add_argument("--full", action="store_true", help="full budget where a benchmark has one")
+    p.add_argument("--ray-address", default=None, help="run rollouts on this Ray cluster")
+
+
+def _call_with_supported(func: Callable, *args, **options):
+    """Call ``func`` passing only the keyword options its signature accepts (and not None)."""
+    import inspect
+
+    params = inspect.signature(func).parameters
+    accepted = {k: v for k, v in options.items() if k in params and v is not None}
+    return func(*args, **accepted)
 
 
 def format_cases(result: dict) -> str:
@@ -81,7 +92,9 @@ def _bench(args) -> int:
     except KeyError as exc:
         print(exc.args[0], file=sys.stderr)
         return 2
-    result = run(quick=args.quick)
+    result = _call_with_supported(
+        run, quick=args.quick, full=args.full or None, ray_address=args.ray_address
+    )
     print(json.dumps(result, indent=2) if args.json else format_cases(result))
     return 0
 
@@ -90,14 +103,17 @@ def _experiment_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("name", help="experiment name, or `all`")
     p.add_argument("--out", type=Path, required=True, help="output folder")
     p.add_argument("--quick", action="store_true", help="reduced budget")
+    p.add_argument("--ray-address", default=None, help="run rollouts on this Ray cluster")
 
 
-def run_experiment(name: str, out: Path, quick: bool = False) -> dict:
+def run_experiment(
+    name: str, out: Path, quick: bool = False, ray_address: str | None = None
+) -> dict:
     """Run one experiment, write ``out/report.json`` and return the report."""
     from server import experiments
 
     out.mkdir(parents=True, exist_ok=True)
-    body = experiments.get(name)(out, quick=quick)
+    body = _call_with_supported(experiments.get(name), out, quick=quick, ray_address=ray_address)
     report = {"experiment": name, "metrics": body["metrics"], "checks": body["checks"]}
     report.update({k: v for k, v in body.items() if k not in report})
     (out / "report.json").write_text(json.dumps(report, indent=2))
@@ -112,8 +128,8 @@ def _experiment(args) -> int:
     failed = []
     for name in names:
         try:
-            report = run_experiment(name, args.out / name if args.name == "all" else args.out,
-                                    args.quick)  # fmt: skip
+            out = args.out / name if args.name == "all" else args.out
+            report = run_experiment(name, out, args.quick, args.ray_address)
         except KeyError as exc:
             print(exc.args[0], file=sys.stderr)
             return 2
