@@ -205,10 +205,12 @@ class ProMPPolicy(ConstraintModel):
         Args:
             context: context values or encoded κ.
             x0: start pose (M,); with ``condition_start`` the weights are conditioned
-                on ``x(0) = x0`` with the fitted observation noise.
+                on ``x(0) = x0`` with the fitted observation noise. This moves the
+                mean; the variance and priorities stay those given the context.
             n_samples: samples on normalized time [0, 1] (default: training S).
         """
         mu, cov = self.weight_distribution(context)
+        prior_cov = cov
         b, m = self.n_basis, self.n_dims_
         promp = self._promp()
         if x0 is not None and self.condition_start:
@@ -226,7 +228,9 @@ class ProMPPolicy(ConstraintModel):
         wm = mu.reshape(b, m)
         x = phi @ wm
         v = dphi @ wm
-        c4 = cov.reshape(b, m, b, m)
+        # Priorities come from the variance given the context only: conditioning on the
+        # measured start removes the very spread between demonstrations they express.
+        c4 = prior_cov.reshape(b, m, b, m)
         diag = np.einsum("bjcj->bcj", c4)
         var = np.maximum(np.einsum("tb,tc,bcj->tj", phi, phi, diag), 0.0) + self.noise_var_
         return Reproduction(
