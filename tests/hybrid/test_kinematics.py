@@ -48,6 +48,9 @@ def test_coordinate_set_sizes(name, sizes):
     assert r.n_tree - r.n_constraints == r.n_independent
     assert len(r.constraint_models) == len(r.loops)
     assert r.mj_model.neq == len(r.loops)
+    # The serial abstraction's joints are the independent joints, in the same order.
+    assert r.serial.actuated_joints == r.independent_joints
+    assert r.serial.nv == r.n_independent
 
 
 def test_default_posture_is_closed(robot, kin):
