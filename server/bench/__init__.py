@@ -17,6 +17,7 @@ BENCHMARKS: dict[str, str] = {
     "rollouts": "server.bench.rollouts",
     "wbc": "server.bench.wbc",
     "tsid": "server.bench.tsid",
+    "hybrid": "wbc.actuation.bench",
 }
 
 
