@@ -508,6 +508,42 @@ def _cost_case(robot_name: str, kind: str, scene_type: str, cycles: int) -> dict
     }  # fmt: skip
 
 
+def _library_case(robot_name: str, scene_type: str, cycles: int) -> dict:
+    """The library's own tree-type scene on the serial abstraction, for reference."""
+    from ..scenes.acceleration_tsid import AccelerationTSIDScene
+
+    robot = hybrid.load(robot_name)
+    serial = robot.serial
+    model = RobotModel(serial)
+    legs = robot.floating_base
+    if legs:
+        tasks = [CoMTask("com"),
+                 CartesianTask("pelvis", "world", "pelvis", weights=[0, 0, 0, 1, 1, 1])]
+    else:
+        tasks = [CartesianTask("hand", "world", "hand")]
+    contacts = FEET if legs else ()
+    if scene_type == "velocity":
+        scene = VelocityQPScene(model, tasks, contacts=contacts)
+    else:
+        scene = AccelerationTSIDScene(model, tasks, contacts=contacts)
+    solver = QPSolver()
+    rng = np.random.default_rng(0)
+    q = serial.q0.copy()
+    qd = np.zeros(serial.nv)
+    times = []
+    for k in range(cycles):
+        for task in tasks:
+            task.set_reference(0.05 * np.sin(0.01 * k + np.arange(task.dim)))
+        qd[len(qd) - len(serial.actuated_joints):] = 0.01 * rng.standard_normal(
+            len(serial.actuated_joints))
+        t0 = time.perf_counter()
+        model.update(q, qd)
+        solver.solve(scene.build_problem())
+        times.append(time.perf_counter() - t0)
+    return {"median_us": float(np.median(times) * 1e6), "N_q": int(scene.problem.n),
+            "fallbacks": solver.fallback_count}  # fmt: skip
+
+
 def cost_table(cycles: int = 300) -> list[dict]:
     """Cycle times of serial and hybrid models for both scenes and both robots (table 6.4)."""
     rows = []
@@ -537,7 +573,14 @@ def run_cost(out_dir: Path, quick: bool = False) -> dict:
         metrics[f"{key}/N_n_serial_hybrid"] = {"value": [s["N_n"], h["N_n"]], "unit": "dof",
                                                "thesis": None}  # fmt: skip
         metrics[f"{key}/N_q_N_c"] = {"value": [h["N_q"], h["N_c"]], "unit": "1", "thesis": None}
+        lib = _library_case(s["robot"], "velocity" if s["wbc"] == "(6.1)" else "tsid",
+                            max(rows[i]["n"], 30))  # fmt: skip
+        metrics[f"{key}/library_serial_us"] = {"value": lib["median_us"], "unit": "us",
+                                               "thesis": None}  # fmt: skip
+        metrics[f"{key}/hybrid_over_library"] = {"value": h["median_us"] / lib["median_us"],
+                                                 "unit": "1", "thesis": "1.2-2.5"}  # fmt: skip
         checks[f"{key}/same_qp_size"] = (s["N_q"], s["N_c"]) == (h["N_q"], h["N_c"])
+        checks[f"{key}/library_same_qp_size"] = lib["N_q"] == h["N_q"]
         checks[f"{key}/solved_without_fallback"] = (
             s["fallbacks"] == 0 and h["fallbacks"] == 0 and s["x_finite"] and h["x_finite"]
         )
