@@ -50,12 +50,12 @@ def as_pose(value, field: str = "pose") -> pin.SE3:
         ValueError: not a pose, non-finite, or not a rotation.
     """
     if isinstance(value, pin.SE3):
-        R, p = value.rotation, value.translation
-        r = R.ravel()
-        fro = r @ r
+        M = value.copy()
+        p = M.translation
+        fro = np.vdot(M.rotation, M.rotation)
         if not (math.isfinite(fro + p @ p) and abs(fro - 3.0) < 1e-6):
             raise ValueError(f"{field} must be finite with a rotation matrix")
-        return value.copy()
+        return M
     else:
         try:
             if isinstance(value, tuple | list) and len(value) == 2:
@@ -217,10 +217,15 @@ class CartesianBinding(Binding):
         """Run the controller and write the task's reference (see :meth:`Binding.update`)."""
         if level != "velocity" or not self._world_root or not self._rot.same:
             return super().update(model, level)
-        u = self.controller.compute_arrays(self._R_ref, self._p_ref, self._R, self._p, self._ff)
-        if not math.isfinite(u @ u):
+        c = self.controller
+        e = c.compute_error_arrays(self._R_ref, self._p_ref, self._R, self._p)
+        if not math.isfinite(e @ e):
             return False
-        np.copyto(self.task.reference, u)
+        # kp, feed-forward and saturation are finite: so is the output, written in place
+        u = np.multiply(c.kp, e, out=self.task.reference)
+        if self._ff is not None:
+            u += self._ff
+        c.saturate(u)
         return True
 
     def _compute(self, model: RobotModel, level: str) -> np.ndarray:
@@ -337,7 +342,7 @@ class JointLimitBinding(Binding):
         """Write the repulsive reference and the activation-scaled weights."""
         ok = super().update(model, level)
         if ok:
-            np.multiply(self.base_weights, self.controller.activation, out=self.task._weights)
+            self.task._write_weights(self.base_weights * self.controller.activation)
         return ok
 
 
@@ -398,7 +403,7 @@ class PotentialFieldBinding(Binding):
         """Write the repulsive reference and the activation weights (5.3)."""
         ok = super().update(model, level)
         if ok:
-            w = self.task._weights
+            w = np.zeros(6)
             w[:3] = self.base_weights[:3] * self.controller.activation
-            w[3:] = 0.0
+            self.task._write_weights(w)
         return ok

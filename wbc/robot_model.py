@@ -59,6 +59,7 @@ class RobotModel:
         self.nv = self.model.nv
         self.q = robot.q0.copy()
         self.qd = np.zeros(self.nv)
+        self._qd_zero = True
         self._ids: dict[str, int] = {}
         self._cycle = 0
         self._jac: dict[int, tuple[int, np.ndarray]] = {}
@@ -125,20 +126,25 @@ class RobotModel:
         Raises:
             ValueError: wrong size or non-finite values, naming ``q`` or ``qd``.
         """
-        if np.shape(q) != (self.nq,):
+        # One dot product detects NaN and inf (and absurd magnitudes) in one call.
+        try:
+            finite = math.isfinite(q @ q) and (qd is None or math.isfinite(qd @ qd))
+        except (TypeError, ValueError):
+            finite = None
+        if finite is None or np.shape(q) != (self.nq,):
             raise ValueError(f"q must be a vector of size {self.nq}, got shape {np.shape(q)}")
         if qd is not None and np.shape(qd) != (self.nv,):
             raise ValueError(f"qd must be a vector of size {self.nv}, got shape {np.shape(qd)}")
-        # One dot product detects NaN and inf (and absurd magnitudes) in one call.
-        if not math.isfinite(q @ q):
-            raise ValueError("q must be finite")
-        if qd is not None and not math.isfinite(qd @ qd):
-            raise ValueError("qd must be finite")
+        if not finite:
+            field = "q" if not np.isfinite(q).all() else "qd"
+            raise ValueError(f"{field} must be finite")
         self.q[:] = q
-        if qd is None:
-            self.qd[:] = 0.0
-        else:
+        if qd is not None:
             self.qd[:] = qd
+            self._qd_zero = False
+        elif not self._qd_zero:
+            self.qd[:] = 0.0
+            self._qd_zero = True
         pin.computeJointJacobians(self.model, self.data, self.q)
         pin.updateFramePlacements(self.model, self.data)
         self._cycle += 1

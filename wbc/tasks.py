@@ -62,13 +62,18 @@ class Task(ABC):
         self.name = name
         self.dim = int(dim)
         self._weights = _check_vector("weights", weights, self.dim, nonnegative=True)
+        #: bumped whenever weights or activation change (scenes copy them only then)
+        self._wversion = 0
         if isinstance(priority, bool) or not isinstance(priority, int | np.integer) or priority < 0:
             raise ValueError(f"priority must be a non-negative integer, got {priority!r}")
         self.priority = int(priority)
         self._activation = 1.0
         self.activation = activation
-        #: desired task velocity (velocity scenes) or acceleration, in ``ref_frame``
+        #: desired task velocity (velocity scenes) or acceleration, in ``ref_frame``.
+        #: A scene may make this a view of its problem's right-hand side, so write into
+        #: it (``set_reference`` or ``task.reference[:] = ...``), never rebind it.
         self.reference = np.zeros(self.dim)
+        self._reference_owner = None  # weakref to the scene whose buffer `reference` is
         self._model: RobotModel | None = None
 
     # -- per-cycle configuration ------------------------------------------------------
@@ -80,6 +85,12 @@ class Task(ABC):
     @weights.setter
     def weights(self, value) -> None:
         self._weights[:] = _check_vector("weights", value, self.dim, nonnegative=True)
+        self._wversion += 1
+
+    def _write_weights(self, values: np.ndarray) -> None:
+        """Set weights known to be valid (controllers' activations), without checks."""
+        np.copyto(self._weights, values)
+        self._wversion += 1
 
     @property
     def activation(self) -> float:
@@ -92,6 +103,7 @@ class Task(ABC):
         if not 0.0 <= a <= 1.0:
             raise ValueError(f"activation must be in [0, 1], got {value!r}")
         self._activation = a
+        self._wversion = getattr(self, "_wversion", 0) + 1
 
     def effective_weights(self, out: np.ndarray | None = None) -> np.ndarray:
         """``activation · weights``, the row weights the scene uses."""

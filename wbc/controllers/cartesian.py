@@ -70,12 +70,18 @@ class CartesianPositionController(Controller):
         feedforward: np.ndarray | None = None,
     ) -> np.ndarray:
         """:meth:`compute` on rotation matrices and positions (no SE3 objects)."""
-        np.subtract(p_ref, p, out=self._lin)
-        self._ang[:] = pin.log3(np.matmul(R_ref, R.T, out=self._E))
-        u = np.multiply(self.kp, self.error, out=self.output)
+        u = np.multiply(self.kp, self.compute_error_arrays(R_ref, p_ref, R, p), out=self.output)
         if feedforward is not None:
             u += feedforward
         return self.saturate(u)
+
+    def compute_error_arrays(
+        self, R_ref: np.ndarray, p_ref: np.ndarray, R: np.ndarray, p: np.ndarray
+    ) -> np.ndarray:
+        """:func:`pose_error` on rotation matrices and positions, into :attr:`error`."""
+        np.subtract(p_ref, p, out=self._lin)
+        self._ang[:] = pin.log3(np.matmul(R_ref, R.T, out=self._E))
+        return self.error
 
     def compute_acceleration(
         self,

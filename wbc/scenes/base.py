@@ -13,6 +13,7 @@ acceleration level) and the hard constraints (:meth:`Scene._build_constraints`).
 
 from __future__ import annotations
 
+import weakref
 from abc import ABC, abstractmethod
 from collections.abc import Sequence
 from typing import ClassVar
@@ -96,6 +97,21 @@ class Scene(ABC):
             (t, level.A[rows, : self.nv], level.b[rows], level.w[rows])
             for t, level, rows in self._rows
         ]
+        # When the right-hand side is the reference itself, the first scene that takes a
+        # task makes task.reference a view of its rows: controllers then write straight
+        # into the problem. Tasks shared with a live scene are copied every cycle.
+        plain_rhs = type(self)._task_rhs is Scene._task_rhs
+        self._copy_rhs = []
+        for t, _, b, _ in self._views:
+            owner = t._reference_owner() if t._reference_owner is not None else None
+            if plain_rhs and owner is None:
+                b[:] = t.reference
+                t.reference = b
+                t._reference_owner = weakref.ref(self)
+                self._copy_rhs.append(False)
+            else:
+                self._copy_rhs.append(True)
+        self._wversions = [-1] * len(self._views)
 
     # -- hooks --------------------------------------------------------------------------
     def _variables(self) -> tuple[tuple[str, slice], ...]:
@@ -134,11 +150,15 @@ class Scene(ABC):
         """
         model = self.model
         rhs = self._task_rhs
-        for task, A, b, w in self._views:
+        versions, copy_rhs = self._wversions, self._copy_rhs
+        for i, (task, A, b, w) in enumerate(self._views):
             if not task.constant_jacobian:
                 task.compute_jacobian(model, A)
-            rhs(task, b)
-            np.multiply(task._weights, task._activation, out=w)
+            if copy_rhs[i]:
+                rhs(task, b)
+            if versions[i] != task._wversion:
+                np.multiply(task._weights, task._activation, out=w)
+                versions[i] = task._wversion
         self._build_constraints(self.problem)
         return self.problem
 

@@ -90,7 +90,10 @@ class VelocityQPScene(Scene):
         self._act_q = np.asarray(robot.actuated_q, dtype=int)
         self._qmin, self._qmax = robot.position_limits
         self._vmax = robot.velocity_limit
-        self._scratch = np.empty(len(self._act_v))
+        self._vmin = -self._vmax
+        self._bound_views: tuple[np.ndarray, np.ndarray] | None = None
+        k = self.limit_gain / self.dt
+        self._kqmin, self._kqmax, self._k = k * self._qmin, k * self._qmax, -k
         super().__init__(model, tasks, joint_weights)
         # Contiguous index ranges become slices: views instead of fancy-index copies.
         if np.array_equal(
@@ -101,8 +104,9 @@ class VelocityQPScene(Scene):
             self._act_q, np.arange(self._act_q[0], self._act_q[0] + len(self._act_q))
         ):
             self._act_q = slice(int(self._act_q[0]), int(self._act_q[0]) + len(self._act_q))
-        self._lb_pos = np.empty(len(self._qmin))
-        self._ub_pos = np.empty(len(self._qmin))
+        self._kq = np.empty(len(self._qmin))
+        self._lo_buf = np.empty(len(self._qmin))
+        self._hi_buf = np.empty(len(self._qmin))
 
     def _make_problem(self, levels: list[Level]) -> Problem:
         p = Problem.empty(self.n, levels, bounds=True)
@@ -116,21 +120,25 @@ class VelocityQPScene(Scene):
         for i, fid in enumerate(self._contact_ids):
             model._relative_jacobian(0, fid, 0, problem.A[6 * i : 6 * i + 6, : self.nv])
         lb, ub, act = problem.lb, problem.ub, self._act_v
-        vmax = self._vmax if self.velocity_limits else np.inf
+        vmax, vmin = (self._vmax, self._vmin) if self.velocity_limits else (np.inf, -np.inf)
         if self.position_limits:
-            q = model.q[self._act_q]
-            k = self.limit_gain / self.dt
-            lo, hi = self._lb_pos, self._ub_pos
-            np.subtract(self._qmin, q, out=lo)
-            lo *= k
-            np.subtract(self._qmax, q, out=hi)
-            hi *= k
+            direct = isinstance(act, slice)
+            if direct:
+                if self._bound_views is None or self._bound_views[0].base is not lb:
+                    self._bound_views = (lb[act], ub[act])
+                lo, hi = self._bound_views
+            else:
+                lo, hi = self._lo_buf, self._hi_buf
+            # γ (q_min − q)/dt ≤ q̇ ≤ γ (q_max − q)/dt, within ±q̇_max
+            kq = np.multiply(model.q[self._act_q], self._k, out=self._kq)
+            np.add(self._kqmax, kq, out=hi)
+            np.add(self._kqmin, kq, out=lo)
             np.minimum(hi, vmax, out=hi)
-            np.maximum(lo, -vmax, out=lo)
+            np.maximum(lo, vmin, out=lo)
             # Outside a limit the interval may be empty: return at the velocity bound.
             np.maximum(hi, lo, out=hi)
-            lb[act] = lo
-            ub[act] = hi
+            if not direct:
+                lb[act], ub[act] = lo, hi
         else:
-            lb[act] = -vmax
+            lb[act] = vmin
             ub[act] = vmax

@@ -73,7 +73,8 @@ class QPSolver(Solver):
     """Sequential proxsuite QPs for strict levels, with a least-squares fallback.
 
     Args:
-        eps_abs: proxsuite absolute accuracy (primal and dual residuals).
+        eps_abs: proxsuite absolute accuracy (primal and dual residuals); 1e-6 is
+            plenty for control, tests of exactness pass 1e-12.
         eps_rel: proxsuite relative accuracy.
         max_iter: proxsuite iteration limit per QP.
         fallback: least-squares solver used when a QP fails (default ``HLSSolver()``).
@@ -84,7 +85,7 @@ class QPSolver(Solver):
 
     def __init__(
         self,
-        eps_abs: float = 1e-9,
+        eps_abs: float = 1e-6,
         eps_rel: float = 0.0,
         max_iter: int = 1000,
         fallback: HLSSolver | None = None,
@@ -154,7 +155,7 @@ class QPSolver(Solver):
             if box:
                 lb, ub = problem.lb, problem.ub
                 # inf only where a bound is absent; checking costs less than clipping
-                if math.isfinite(lb @ lb + ub @ ub):
+                if math.isfinite(lb @ ub):  # any inf makes the product inf or NaN
                     lqp.lb, lqp.ub = lb, ub
                 else:
                     lqp.lb, lqp.ub = lqp.lb_buf, lqp.ub_buf
@@ -163,7 +164,7 @@ class QPSolver(Solver):
             H, g = problem.cost(k)
             res = lqp.run(H, g, C, l_in, u_in)
             iters += res.info.iter
-            if res.info.status != _SOLVED:
+            if res.info.status is not _SOLVED:
                 return None, iters, f"level {k}: {res.info.status.name}"
             x = res.x
             frozen += level.m
