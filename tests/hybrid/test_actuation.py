@@ -102,7 +102,7 @@ def test_velocity_scene_tracks_a_feasible_task_with_contacts_and_boxes(legs):
     scene = ActuationVelocityScene(m, [com, pelvis], dt=0.005, contacts=FEET)
     m.update(robot.q0)
     com.set_reference([0.01, 0.0, -0.05])
-    x = QPSolver().solve(scene.build_problem())
+    x = QPSolver(eps_abs=1e-9).solve(scene.build_problem())
     assert np.max(np.abs(m.com_jacobian() @ x - [0.01, 0.0, -0.05])) < 1e-6
     for f in FEET:
         assert np.max(np.abs(m.relative_jacobian("world", f, "world") @ x)) < 1e-7
@@ -117,7 +117,7 @@ def test_velocity_scene_never_exceeds_the_actuator_boxes(arm):
     m = ActuationModel(robot)
     hand = CartesianTask("hand", "world", "hand", weights=[1, 1, 1, 0, 0, 0])
     scene = ActuationVelocityScene(m, [hand], dt=0.002)
-    solver = QPSolver()
+    solver = QPSolver(eps_abs=1e-9)
     lo, hi = robot.position_limits
     q = robot.q0.copy()
     saturation = 0.0
@@ -147,8 +147,8 @@ def test_actuation_scene_on_a_serial_model_equals_the_library_velocity_qp(legs):
     mb.update(serial.q0)
     for t in (tasks_a[0], tasks_b[0]):
         t.set_reference([0.0, 0.02, -0.3])
-    xa = QPSolver().solve(sa.build_problem())
-    xb = QPSolver().solve(sb.build_problem())
+    xa = QPSolver(eps_abs=1e-9).solve(sa.build_problem())
+    xb = QPSolver(eps_abs=1e-9).solve(sb.build_problem())
     assert np.max(np.abs(xa - xb)) < 1e-6
 
 
@@ -159,7 +159,7 @@ def test_tsid_solution_matches_pinocchio_constrained_dynamics(legs):
     com = CoMTask("com")
     pelvis = CartesianTask("pelvis", "world", "pelvis", weights=[0, 0, 0, 1, 1, 1])
     scene = ActuationTSIDScene(m, [com, pelvis], contacts=FEET)
-    solver = QPSolver()
+    solver = QPSolver(eps_abs=1e-9)
     m.update(robot.q0)
     com.set_reference([0.2, 0.0, -1.0])
     x = solver.solve(scene.build_problem())
@@ -204,7 +204,7 @@ def test_tsid_torques_drive_the_mujoco_loops_to_the_target(arm):
     hand = CartesianTask("hand", "world", "hand", weights=[1, 1, 1, 0, 0, 0])
     posture = JointTask("posture", robot.actuated_joints, weights=0.05)
     scene = ActuationTSIDScene(m, [hand, posture])
-    solver = QPSolver()
+    solver = QPSolver(eps_abs=1e-9)
     cartesian = CartesianPositionController(kp=60.0, kd=15.0)
     joints = JointPositionController(robot.n_actuators, kp=20.0, kd=9.0)
     sim = Simulation(robot)
@@ -241,7 +241,7 @@ def test_singular_mechanism_in_the_loop_gives_a_finite_damped_answer(arm):
     scene = ActuationVelocityScene(m, [hand])
     m.update(q)
     hand.set_reference([0.1, 0.0, 0.1, 0, 0, 0])
-    x = QPSolver().solve(scene.build_problem())
+    x = QPSolver(eps_abs=1e-9).solve(scene.build_problem())
     assert m.singular_cycles == 1
     assert np.all(np.isfinite(m.G_hat)) and np.all(np.isfinite(x))
     assert np.all(np.abs(x) <= robot.velocity_limit + 1e-7)

@@ -35,6 +35,8 @@ from .velocity import ActuationVelocityScene
 __all__ = ["cost_table", "run_cost", "run_elbow", "run_squat"]
 
 FEET = ("left_foot", "right_foot")
+#: QP accuracy: the box checks compare commands with the limits to 1e-7.
+EPS_ABS = 1e-9
 
 
 def _pose(p: np.ndarray) -> pin.SE3:
@@ -107,7 +109,7 @@ def _squat(kind: str, duration: float, dt: float, depth: float) -> SquatRun:
         scene = ActuationVelocityScene(model, tasks, dt=dt, contacts=FEET, limit_gain=0.5)
     else:
         scene = VelocityQPScene(model, tasks, dt=dt, contacts=FEET, limit_gain=0.5)
-    solver = QPSolver()
+    solver = QPSolver(eps_abs=EPS_ABS)
     ctrl = CartesianPositionController(kp=2.0, max_output=0.3)
     avoid = JointLimitAvoidance(lo, hi, kp=0.05, influence_distance=0.1 * (hi - lo))
     ori = CartesianPositionController(kp=2.0)
@@ -284,7 +286,7 @@ def _elbow(kind: str, punches: int, dt: float, stroke: float, hold: float) -> El
         scene = VelocityQPScene(model, [hand, posture], dt=dt)
         q = y_a.copy()
         vmax, lo, hi = serial.velocity_limit, *serial.position_limits
-    solver = QPSolver()
+    solver = QPSolver(eps_abs=EPS_ABS)
     ctrl = CartesianPositionController(kp=20.0)
     ie = robot.independent_joints.index("elbow")
     ia = robot.actuated_joints.index("elbow_act")
@@ -351,7 +353,7 @@ def _elbow_mujoco(punches: int, dt: float, stroke: float, hold: float) -> Mujoco
     hand = CartesianTask("hand", "world", "hand", weights=[1, 1, 1, 0, 0, 0])
     posture = JointTask("posture", ["shoulder_roll", "shoulder_yaw", "wrist_pitch"], weights=0.05)
     scene = ActuationVelocityScene(model, [hand, posture], dt=dt)
-    solver = QPSolver()
+    solver = QPSolver(eps_abs=EPS_ABS)
     ctrl = CartesianPositionController(kp=20.0)
     sim = Simulation(robot)
     sim.reset(q)
@@ -477,7 +479,7 @@ def _cost_case(robot_name: str, kind: str, scene_type: str, cycles: int) -> dict
         scene = ActuationVelocityScene(model, tasks, contacts=contacts)
     else:
         scene = ActuationTSIDScene(model, tasks, contacts=contacts)
-    solver = QPSolver()
+    solver = QPSolver(eps_abs=EPS_ABS)
     rng = np.random.default_rng(0)
     q = target.q0.copy()
     u = q[target.actuated_q].copy()
@@ -526,7 +528,7 @@ def _library_case(robot_name: str, scene_type: str, cycles: int) -> dict:
         scene = VelocityQPScene(model, tasks, contacts=contacts)
     else:
         scene = AccelerationTSIDScene(model, tasks, contacts=contacts)
-    solver = QPSolver()
+    solver = QPSolver(eps_abs=EPS_ABS)
     rng = np.random.default_rng(0)
     q = serial.q0.copy()
     qd = np.zeros(serial.nv)
