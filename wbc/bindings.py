@@ -83,6 +83,14 @@ def as_pose(value, field: str = "pose") -> pin.SE3:
     return pin.SE3(np.array(R), np.array(p))
 
 
+def _as_slice(index: np.ndarray) -> np.ndarray | slice:
+    """A slice for a contiguous index range (a view instead of a fancy-index copy)."""
+    start = int(index[0])
+    if np.array_equal(index, np.arange(start, start + len(index))):
+        return slice(start, start + len(index))
+    return index
+
+
 def _finite_vector(value, size: int, field: str) -> np.ndarray:
     arr = np.asarray(value, dtype=float)
     if arr.shape != (size,):
@@ -181,6 +189,7 @@ class CartesianBinding(Binding):
             task.bind(model)
         self._rot = _Rotator(task, model)
         rid, tid, _ = task._ids
+        self._pair = (rid, tid)
         self._world_root = rid == 0
         if self._world_root:
             # the world pose of the tip: views into pinocchio's data, valid every cycle
@@ -200,12 +209,21 @@ class CartesianBinding(Binding):
         Raises:
             ValueError: bad pose or non-finite/wrong-length twist or acceleration.
         """
+        if twist is None and acceleration is None and type(pose) is pin.SE3:
+            # the per-cycle case: a pin.SE3 only (checks of as_pose, inlined)
+            M = pose.copy()
+            R, p = M.rotation, M.translation
+            fro = np.vdot(R, R)
+            if not (math.isfinite(fro + p @ p) and abs(fro - 3.0) < 1e-6):
+                raise ValueError("target pose must be finite with a rotation matrix")
+            # views into the target's memory, read every cycle without attribute lookups
+            self.target, self._R_ref, self._p_ref = M, R, p
+            return
         new_pose = None if pose is None else as_pose(pose, "target pose")
         new_twist = None if twist is None else _finite_vector(twist, 6, "target twist")
         new_acc = None if acceleration is None else _finite_vector(acceleration, 6, "acceleration")
         if new_pose is not None:
             self.target = new_pose
-            # views into the target's memory, read every cycle without attribute lookups
             self._R_ref, self._p_ref = new_pose.rotation, new_pose.translation
         if new_twist is not None:
             self.feedforward[:] = new_twist
@@ -215,10 +233,15 @@ class CartesianBinding(Binding):
 
     def update(self, model: RobotModel, level: str = "velocity") -> bool:
         """Run the controller and write the task's reference (see :meth:`Binding.update`)."""
-        if level != "velocity" or not self._world_root or not self._rot.same:
+        if level != "velocity" or not self._rot.same:
             return super().update(model, level)
         c = self.controller
-        e = c.compute_error_arrays(self._R_ref, self._p_ref, self._R, self._p)
+        if self._world_root:
+            R, p = self._R, self._p
+        else:
+            M = model._relative_pose(*self._pair)
+            R, p = M.rotation, M.translation
+        e = c.compute_error_arrays(self._R_ref, self._p_ref, R, p)
         if not math.isfinite(e @ e):
             return False
         # kp, feed-forward and saturation are finite: so is the output, written in place
@@ -273,6 +296,8 @@ class JointBinding(Binding):
         self.target = model.q[self._qi].copy()
         self.feedforward = np.zeros(task.dim)
         self.acceleration = np.zeros(task.dim)
+        self._ff = None
+        self._qi_slice = _as_slice(self._qi)
         self.set_target(q=target, qd=feedforward)
         self.error = controller.error
 
@@ -290,8 +315,23 @@ class JointBinding(Binding):
             self.target[:] = new_q
         if new_qd is not None:
             self.feedforward[:] = new_qd
+            self._ff = self.feedforward if self.feedforward.any() else None
         if new_qdd is not None:
             self.acceleration[:] = new_qdd
+
+    def update(self, model: RobotModel, level: str = "velocity") -> bool:
+        """Run the controller and write the task's reference (see :meth:`Binding.update`)."""
+        if level != "velocity":
+            return super().update(model, level)
+        c = self.controller
+        e = c.compute_error(self.target, model.q[self._qi_slice])
+        if not math.isfinite(e @ e):
+            return False
+        u = np.multiply(c.kp, e, out=self.task.reference)
+        if self._ff is not None:
+            u += self._ff
+        c.saturate(u)
+        return True
 
     def _compute(self, model: RobotModel, level: str) -> np.ndarray:
         q = model.q[self._qi]

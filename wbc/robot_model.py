@@ -218,7 +218,7 @@ class RobotModel:
         if out is None:
             out = np.empty((6, self.nv))
         if fid == 0 and rid == 0:
-            out[:] = self._frame_jacobian(tid)
+            out[:] = pin.getFrameJacobian(self.model, self.data, tid, _LWA)
             return out
         # A virtual frame at the tip origin with the axes of ref_frame, rigidly attached
         # once to the tip's joint and once to the root's joint: the difference of the

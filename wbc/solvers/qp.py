@@ -113,6 +113,18 @@ class QPSolver(Solver):
 
     def solve(self, problem: Problem) -> np.ndarray:
         """Solve level by level; on failure use the clipped least-squares fallback."""
+        if (
+            len(problem.levels) == 1
+            and problem.lb is not None
+            and not problem.A.shape[0]
+            and not problem.C.shape[0]
+            and self._levels
+            and self._levels[0].initialized
+            and self._levels[0].key == (problem.n, 0, 0, True)
+        ):
+            x = self._solve_single(problem)
+            if x is not None:
+                return x
         try:
             x, iters, status = self._solve(problem)
         except (ValueError, RuntimeError, TypeError, np.linalg.LinAlgError) as err:
@@ -128,6 +140,31 @@ class QPSolver(Solver):
             np.clip(x, problem.lb, problem.ub, out=x)
         self.info = SolveInfo(status, iters, True, len(problem.levels))
         return x
+
+    def _solve_single(self, problem: Problem) -> np.ndarray | None:
+        # The common case (one level, bounds only, solver already initialized) without
+        # the bookkeeping of the general path; None sends the caller to that path.
+        lqp = self._levels[0]
+        lb, ub = problem.lb, problem.ub
+        if not math.isfinite(lb @ ub):
+            return None
+        try:
+            H, g = problem.cost(0)
+            qp = lqp.qp
+            qp.update(H=H, g=g, l_box=lb, u_box=ub)
+            qp.solve()
+        except (ValueError, RuntimeError, TypeError):
+            return None
+        res = qp.results
+        info = res.info
+        if info.status is not _SOLVED:
+            return None
+        x = res.x
+        if not math.isfinite(x @ x):
+            return None
+        out = self.info
+        out.status, out.iterations, out.fallback, out.levels = "solved", info.iter, False, 1
+        return x.copy()
 
     def _solve(self, problem: Problem):
         n = problem.n
