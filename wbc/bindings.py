@@ -241,14 +241,20 @@ class CartesianBinding(Binding):
         else:
             M = model._relative_pose(*self._pair)
             R, p = M.rotation, M.translation
-        e = c.compute_error_arrays(self._R_ref, self._p_ref, R, p)
-        if not math.isfinite(e @ e):
-            return False
-        # kp, feed-forward and saturation are finite: so is the output, written in place
-        u = np.multiply(c.kp, e, out=self.task.reference)
+        # Targets are checked when set and the model only accepts finite q, so the error
+        # and the output are finite: no check here, the output goes straight in place.
+        # (CartesianPositionController.compute_arrays, inlined: this runs every cycle.)
+        np.subtract(self._p_ref, p, out=c._lin)
+        c._ang[:] = pin.log3(np.matmul(self._R_ref, R.T, out=c._E))
+        u = np.multiply(c.kp, c.error, out=self.task.reference)
         if self._ff is not None:
             u += self._ff
-        c.saturate(u)
+        if c._uniform is not None:
+            scale = np.abs(u, out=c._sat).max() * c._uniform
+            if scale > 1.0:
+                u /= scale
+        else:
+            c.saturate(u)
         return True
 
     def _compute(self, model: RobotModel, level: str) -> np.ndarray:
@@ -324,9 +330,8 @@ class JointBinding(Binding):
         if level != "velocity":
             return super().update(model, level)
         c = self.controller
+        # finite by construction (checked targets, finite q): written straight in place
         e = c.compute_error(self.target, model.q[self._qi_slice])
-        if not math.isfinite(e @ e):
-            return False
         u = np.multiply(c.kp, e, out=self.task.reference)
         if self._ff is not None:
             u += self._ff

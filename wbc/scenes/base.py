@@ -94,7 +94,7 @@ class Scene(ABC):
         self.problem.joint_weights[: self.nv] = jw
         # Row views made once: slicing every cycle costs more than the copies.
         self._views = [
-            (t, level.A[rows, : self.nv], level.b[rows], level.w[rows])
+            (t, level.A[rows, : self.nv], level.b[rows], level.w[rows], t.compute_jacobian)
             for t, level, rows in self._rows
         ]
         # When the right-hand side is the reference itself, the first scene that takes a
@@ -102,7 +102,7 @@ class Scene(ABC):
         # into the problem. Tasks shared with a live scene are copied every cycle.
         plain_rhs = type(self)._task_rhs is Scene._task_rhs
         self._copy_rhs = []
-        for t, _, b, _ in self._views:
+        for t, _, b, _, _ in self._views:
             owner = t._reference_owner() if t._reference_owner is not None else None
             if plain_rhs and owner is None:
                 b[:] = t.reference
@@ -151,9 +151,9 @@ class Scene(ABC):
         model = self.model
         rhs = self._task_rhs
         versions, copy_rhs = self._wversions, self._copy_rhs
-        for i, (task, A, b, w) in enumerate(self._views):
+        for i, (task, A, b, w, jacobian) in enumerate(self._views):
             if not task.constant_jacobian:
-                task.compute_jacobian(model, A)
+                jacobian(model, A)
             if copy_rhs[i]:
                 rhs(task, b)
             if versions[i] != task._wversion:
