@@ -19,6 +19,7 @@ from abc import ABC, abstractmethod
 import numpy as np
 import pinocchio as pin
 
+from . import kernels
 from .controllers import (
     CartesianPositionController,
     JointLimitAvoidance,
@@ -81,14 +82,6 @@ def as_pose(value, field: str = "pose") -> pin.SE3:
     if np.abs(R @ R.T - np.eye(3)).max() > 1e-6 or np.linalg.det(R) < 0:
         raise ValueError(f"{field} rotation must be orthonormal with determinant +1")
     return pin.SE3(np.array(R), np.array(p))
-
-
-def _as_slice(index: np.ndarray) -> np.ndarray | slice:
-    """A slice for a contiguous index range (a view instead of a fancy-index copy)."""
-    start = int(index[0])
-    if np.array_equal(index, np.arange(start, start + len(index))):
-        return slice(start, start + len(index))
-    return index
 
 
 def _finite_vector(value, size: int, field: str) -> np.ndarray:
@@ -213,8 +206,7 @@ class CartesianBinding(Binding):
             # the per-cycle case: a pin.SE3 only (checks of as_pose, inlined)
             M = pose.copy()
             R, p = M.rotation, M.translation
-            fro = np.vdot(R, R)
-            if not (math.isfinite(fro + p @ p) and abs(fro - 3.0) < 1e-6):
+            if not kernels.finite_pose(R, p):
                 raise ValueError("target pose must be finite with a rotation matrix")
             # views into the target's memory, read every cycle without attribute lookups
             self.target, self._R_ref, self._p_ref = M, R, p
@@ -242,19 +234,10 @@ class CartesianBinding(Binding):
             M = model._relative_pose(*self._pair)
             R, p = M.rotation, M.translation
         # Targets are checked when set and the model only accepts finite q, so the error
-        # and the output are finite: no check here, the output goes straight in place.
-        # (CartesianPositionController.compute_arrays, inlined: this runs every cycle.)
-        np.subtract(self._p_ref, p, out=c._lin)
-        c._ang[:] = pin.log3(np.matmul(self._R_ref, R.T, out=c._E))
-        u = np.multiply(c.kp, c.error, out=self.task.reference)
-        if self._ff is not None:
-            u += self._ff
-        if c._uniform is not None:
-            scale = np.abs(u, out=c._sat).max() * c._uniform
-            if scale > 1.0:
-                u /= scale
-        else:
-            c.saturate(u)
+        # and the output are finite: the compiled controller writes straight in place.
+        ff = c._zeros if self._ff is None else self._ff
+        kernels.cartesian_velocity(self._R_ref, self._p_ref, R, p, c.kp, ff, c._inv_max_vec,
+                                   c.error, c._E, self.task.reference)  # fmt: skip
         return True
 
     def _compute(self, model: RobotModel, level: str) -> np.ndarray:
@@ -303,7 +286,6 @@ class JointBinding(Binding):
         self.feedforward = np.zeros(task.dim)
         self.acceleration = np.zeros(task.dim)
         self._ff = None
-        self._qi_slice = _as_slice(self._qi)
         self.set_target(q=target, qd=feedforward)
         self.error = controller.error
 
@@ -331,11 +313,9 @@ class JointBinding(Binding):
             return super().update(model, level)
         c = self.controller
         # finite by construction (checked targets, finite q): written straight in place
-        e = c.compute_error(self.target, model.q[self._qi_slice])
-        u = np.multiply(c.kp, e, out=self.task.reference)
-        if self._ff is not None:
-            u += self._ff
-        c.saturate(u)
+        ff = c._zeros if self._ff is None else self._ff
+        kernels.joint_velocity(self.target, model.q, self._qi, c.kp, ff, c._inv_max_vec,
+                               c.error, self.task.reference)  # fmt: skip
         return True
 
     def _compute(self, model: RobotModel, level: str) -> np.ndarray:

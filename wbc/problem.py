@@ -23,6 +23,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from . import kernels
+
 __all__ = ["Level", "Problem"]
 
 
@@ -157,22 +159,16 @@ class Problem:
             self._wb.append(None)
         if (
             self._H[k] is None
-            or self._H[k].shape[0] != self.n + 1
-            or level._wcol is None
-            or level._wcol.base is not level.w
+            or self._H[k].shape[0] != self.n
+            or level._Abw is None
+            or level._Abw.shape != level._Ab.shape
         ):
-            G = np.empty((self.n + 1, self.n + 1))
-            self._H[k] = G
-            self._diag[k] = G.reshape(-1)[:: self.n + 2][: self.n]
+            self._H[k] = np.empty((self.n, self.n))
             self._g[k] = np.empty(self.n)
             level._Abw = np.empty_like(level._Ab)
-            level._wcol = level.w[:, None]
-        G, g, diag = self._H[k], self._g[k], self._diag[k]
-        Abw = np.multiply(level._Ab, level._wcol, out=level._Abw)
-        np.matmul(Abw.T, Abw, out=G)
-        np.add(diag, self.regularization, out=diag)
-        np.negative(G[: self.n, self.n], out=g)
-        return G[: self.n, : self.n], g
+        H, g = self._H[k], self._g[k]
+        kernels.stacked_cost(level._Ab, level.w, level._Abw, self.regularization, H, g)
+        return H, g
 
     @property
     def H(self) -> np.ndarray:

@@ -64,6 +64,9 @@ class Controller(ABC):
         if self.max_output is not None and np.isinf(self.max_output).all():
             self.max_output = None
         self._inv_max = None if self.max_output is None else 1.0 / self.max_output
+        #: 1/v̄ per element for the compiled kernels (0: unbounded)
+        self._inv_max_vec = np.zeros(self.dim) if self._inv_max is None else self._inv_max.copy()
+        self._zeros = np.zeros(self.dim)
         # A uniform bound needs no per-element division.
         self._uniform = None
         if self.max_output is not None and np.all(self.max_output == self.max_output[0]):

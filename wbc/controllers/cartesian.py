@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pinocchio as pin
 
+from .. import kernels
 from .base import Controller, check_gain
 
 __all__ = ["CartesianPositionController", "pose_error"]
@@ -70,10 +71,10 @@ class CartesianPositionController(Controller):
         feedforward: np.ndarray | None = None,
     ) -> np.ndarray:
         """:meth:`compute` on rotation matrices and positions (no SE3 objects)."""
-        u = np.multiply(self.kp, self.compute_error_arrays(R_ref, p_ref, R, p), out=self.output)
-        if feedforward is not None:
-            u += feedforward
-        return self.saturate(u)
+        ff = self._zeros if feedforward is None else np.asarray(feedforward, dtype=float)
+        kernels.cartesian_velocity(R_ref, p_ref, R, p, self.kp, ff, self._inv_max_vec,
+                                   self.error, self._E, self.output)  # fmt: skip
+        return self.output
 
     def compute_error_arrays(
         self, R_ref: np.ndarray, p_ref: np.ndarray, R: np.ndarray, p: np.ndarray

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from .. import kernels
 from .base import Controller, check_gain
 
 __all__ = ["JointPositionController"]
@@ -32,6 +33,7 @@ class JointPositionController(Controller):
         self.kp = check_gain("kp", kp, self.dim)
         self.kd = check_gain("kd", kd, self.dim)
         self.error = np.zeros(self.dim)
+        self._index = np.arange(self.dim)
 
     def compute_error(self, reference: np.ndarray, q: np.ndarray) -> np.ndarray:
         """``q_r − q``, stored in :attr:`error`."""
@@ -41,10 +43,11 @@ class JointPositionController(Controller):
         self, reference: np.ndarray, q: np.ndarray, feedforward: np.ndarray | None = None
     ) -> np.ndarray:
         """Desired joint velocity (2.18), saturated; returns :attr:`output`."""
-        u = np.multiply(self.kp, self.compute_error(reference, q), out=self.output)
-        if feedforward is not None:
-            u += feedforward
-        return self.saturate(u)
+        ff = self._zeros if feedforward is None else np.asarray(feedforward, dtype=float)
+        q = np.asarray(q, dtype=float)
+        kernels.joint_velocity(np.asarray(reference, dtype=float), q, self._index, self.kp, ff,
+                               self._inv_max_vec, self.error, self.output)  # fmt: skip
+        return self.output
 
     def compute_acceleration(
         self,

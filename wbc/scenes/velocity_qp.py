@@ -18,19 +18,13 @@ from collections.abc import Sequence
 
 import numpy as np
 
+from .. import kernels
 from ..problem import Level, Problem
 from ..robot_model import RobotModel
 from ..tasks import Task
 from .base import Scene
 
 __all__ = ["VelocityQPScene"]
-
-
-def _as_slice(index: np.ndarray) -> np.ndarray | slice:
-    start = int(index[0])
-    if np.array_equal(index, np.arange(start, start + len(index))):
-        return slice(start, start + len(index))
-    return index
 
 
 class VelocityQPScene(Scene):
@@ -91,22 +85,11 @@ class VelocityQPScene(Scene):
         self._qmin, self._qmax = robot.position_limits
         self._vmax = robot.velocity_limit
         self._vmin = -self._vmax
-        self._bound_views: tuple[np.ndarray, np.ndarray] | None = None
         k = self.limit_gain / self.dt
-        self._kqmin, self._kqmax, self._k = k * self._qmin, k * self._qmax, -k
+        self._kqmin, self._kqmax = k * self._qmin, k * self._qmax
         super().__init__(model, tasks, joint_weights)
-        # Contiguous index ranges become slices: views instead of fancy-index copies.
-        if np.array_equal(
-            self._act_v, np.arange(self._act_v[0], self._act_v[0] + len(self._act_v))
-        ):
-            self._act_v = slice(int(self._act_v[0]), int(self._act_v[0]) + len(self._act_v))
-        if np.array_equal(
-            self._act_q, np.arange(self._act_q[0], self._act_q[0] + len(self._act_q))
-        ):
-            self._act_q = slice(int(self._act_q[0]), int(self._act_q[0]) + len(self._act_q))
-        self._kq = np.empty(len(self._qmin))
-        self._lo_buf = np.empty(len(self._qmin))
-        self._hi_buf = np.empty(len(self._qmin))
+        self._kgain = self.limit_gain / self.dt
+        self._vlim = self._vmax if self.velocity_limits else np.full(len(self._vmax), np.inf)
 
     def _make_problem(self, levels: list[Level]) -> Problem:
         p = Problem.empty(self.n, levels, bounds=True)
@@ -119,26 +102,6 @@ class VelocityQPScene(Scene):
         model = self.model
         for i, fid in enumerate(self._contact_ids):
             model._relative_jacobian(0, fid, 0, problem.A[6 * i : 6 * i + 6, : self.nv])
-        lb, ub, act = problem.lb, problem.ub, self._act_v
-        vmax, vmin = (self._vmax, self._vmin) if self.velocity_limits else (np.inf, -np.inf)
-        if self.position_limits:
-            direct = isinstance(act, slice)
-            if direct:
-                if self._bound_views is None or self._bound_views[0].base is not lb:
-                    self._bound_views = (lb[act], ub[act])
-                lo, hi = self._bound_views
-            else:
-                lo, hi = self._lo_buf, self._hi_buf
-            # γ (q_min − q)/dt ≤ q̇ ≤ γ (q_max − q)/dt, within ±q̇_max
-            kq = np.multiply(model.q[self._act_q], self._k, out=self._kq)
-            np.add(self._kqmax, kq, out=hi)
-            np.add(self._kqmin, kq, out=lo)
-            np.minimum(hi, vmax, out=hi)
-            np.maximum(lo, vmin, out=lo)
-            # Outside a limit the interval may be empty: return at the velocity bound.
-            np.maximum(hi, lo, out=hi)
-            if not direct:
-                lb[act], ub[act] = lo, hi
-        else:
-            lb[act] = vmin
-            ub[act] = vmax
+        kernels.velocity_bounds(model.q, self._act_q, self._act_v, self._kqmin, self._kqmax,
+                                self._kgain, self._vlim, self.position_limits,
+                                problem.lb, problem.ub)  # fmt: skip

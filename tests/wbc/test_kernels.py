@@ -1,0 +1,51 @@
+"""Compiled kernels against pinocchio and plain numpy."""
+
+from __future__ import annotations
+
+import numpy as np
+import pinocchio as pin
+
+from wbc import kernels
+
+
+def test_log3_matches_exact_rotation_vectors_everywhere():
+    rng = np.random.default_rng(1)
+    out = np.zeros(3)
+    worst = 0.0
+    for k in range(1500):
+        axis = rng.normal(size=3)
+        axis /= np.linalg.norm(axis)
+        theta = [np.pi - 10 ** rng.uniform(-9, -1), rng.uniform(0, np.pi),
+                 10 ** rng.uniform(-9, -3)][k % 3]  # fmt: skip
+        w = axis * theta
+        kernels.log3(pin.exp3(w), out)
+        worst = max(worst, np.abs(out - w).max())
+    assert worst < 1e-10
+    kernels.log3(np.eye(3), out)
+    assert np.abs(out).max() == 0.0
+    kernels.log3(pin.exp3(np.array([0.0, 0.0, np.pi])), out)  # θ = π exactly: either sign
+    assert np.abs(np.abs(out) - [0, 0, np.pi]).max() < 1e-12
+
+
+def test_stacked_cost_and_bounds_kernels():
+    rng = np.random.default_rng(2)
+    Ab, w = rng.normal(size=(7, 5)), rng.random(7)
+    H, g, Abw, reg = np.zeros((4, 4)), np.zeros(4), np.zeros((7, 5)), np.full(4, 1e-3)
+    kernels.stacked_cost(Ab, w, Abw, reg, H, g)
+    A, b = Ab[:, :4], Ab[:, 4]
+    assert np.abs(H - (A.T @ np.diag(w**2) @ A + 1e-3 * np.eye(4))).max() < 1e-14
+    assert np.abs(g + A.T @ (w**2 * b)).max() < 1e-14
+    q = np.array([0.0, 0.95, -1.2])
+    lb, ub = np.zeros(3), np.zeros(3)
+    k = 0.5 / 0.002
+    idx = np.arange(3)
+    kernels.velocity_bounds(q, idx, idx, k * np.full(3, -1.0), k * np.full(3, 1.0), k,
+                            np.full(3, 2.0), True, lb, ub)  # fmt: skip
+    assert np.allclose(lb, [-2.0, -2.0, 2.0]) and np.allclose(ub, [2.0, 2.0, 2.0])
+    q[1] = 0.999  # 1 mm below the upper limit: gamma * distance / dt binds
+    kernels.velocity_bounds(q, idx, idx, k * np.full(3, -1.0), k * np.full(3, 1.0), k,
+                            np.full(3, 2.0), True, lb, ub)  # fmt: skip
+    assert ub[1] == np.float64(k * 1.0) - k * 0.999
+    assert kernels.finite_pose(np.eye(3), np.zeros(3))
+    assert not kernels.finite_pose(np.eye(3), np.array([np.nan, 0, 0]))
+    assert not kernels.finite_pose(2 * np.eye(3), np.zeros(3))

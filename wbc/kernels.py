@@ -1,0 +1,194 @@
+"""Compiled kernels of the per-cycle arithmetic (numba).
+
+Each control cycle does a few dozen operations on 3- to 6-vectors: pose errors,
+gains, saturation, bounds. As numpy calls each costs about a microsecond of call
+overhead; fused into one compiled call each, the whole controller step costs
+less than one. The kernels write into caller-owned buffers and allocate nothing.
+They are the implementation behind the controllers and the ``velocity_qp``
+bounds; the public classes stay the interface.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+__all__ = [
+    "cartesian_velocity",
+    "finite_pose",
+    "joint_velocity",
+    "log3",
+    "stacked_cost",
+    "velocity_bounds",
+]
+
+_PI = math.pi
+
+
+@njit(cache=True)
+def log3(R: np.ndarray, out: np.ndarray) -> None:  # pragma: no cover - compiled
+    """Rotation vector ``θ ω̂`` of the rotation matrix ``R`` into ``out`` (3).
+
+    Exact near θ = 0 (series) and near θ = π (axis from the symmetric part, its sign
+    from the antisymmetric part), like ``pinocchio.log3``.
+    """
+    c = 0.5 * (R[0, 0] + R[1, 1] + R[2, 2] - 1.0)
+    wx = R[2, 1] - R[1, 2]
+    wy = R[0, 2] - R[2, 0]
+    wz = R[1, 0] - R[0, 1]
+    # atan2 of (sin θ, cos θ) stays accurate at both ends, where acos(c) does not
+    theta = math.atan2(0.5 * math.sqrt(wx * wx + wy * wy + wz * wz), c)
+    if theta < 1e-4:
+        f = 0.5 + theta * theta / 12.0  # θ / (2 sin θ), series
+        out[0], out[1], out[2] = f * wx, f * wy, f * wz
+    elif theta < _PI - 1e-3:
+        f = theta / (2.0 * math.sin(theta))
+        out[0], out[1], out[2] = f * wx, f * wy, f * wz
+    else:
+        # R + Rᵀ = 2 c I + 2 (1 − c) a aᵀ: take the axis from the largest diagonal entry.
+        d = 1.0 - c
+        a0 = (R[0, 0] - c) / d
+        a1 = (R[1, 1] - c) / d
+        a2 = (R[2, 2] - c) / d
+        if a0 >= a1 and a0 >= a2:
+            x = math.sqrt(max(a0, 0.0))
+            y = (R[0, 1] + R[1, 0]) / (2.0 * d * x)
+            z = (R[0, 2] + R[2, 0]) / (2.0 * d * x)
+        elif a1 >= a2:
+            y = math.sqrt(max(a1, 0.0))
+            x = (R[0, 1] + R[1, 0]) / (2.0 * d * y)
+            z = (R[1, 2] + R[2, 1]) / (2.0 * d * y)
+        else:
+            z = math.sqrt(max(a2, 0.0))
+            x = (R[0, 2] + R[2, 0]) / (2.0 * d * z)
+            y = (R[1, 2] + R[2, 1]) / (2.0 * d * z)
+        n = math.sqrt(x * x + y * y + z * z)
+        if x * wx + y * wy + z * wz < 0.0:  # w = 2 sin θ a, sin θ > 0 below π
+            n = -n
+        out[0], out[1], out[2] = theta * x / n, theta * y / n, theta * z / n
+
+
+@njit(cache=True)
+def cartesian_velocity(
+    R_ref: np.ndarray,
+    p_ref: np.ndarray,
+    R: np.ndarray,
+    p: np.ndarray,
+    kp: np.ndarray,
+    feedforward: np.ndarray,
+    inv_max: np.ndarray,
+    error: np.ndarray,
+    E: np.ndarray,
+    out: np.ndarray,
+) -> None:  # pragma: no cover - compiled
+    """2.17/4.2: ``error = (p_r − p, log3(R_r Rᵀ))``, ``out = sat(v_r + K_p error)``.
+
+    ``inv_max`` holds 1/v̄ per element (0: unbounded); saturation scales the whole
+    vector so that every ``|out_i| ≤ v̄_i``.
+    """
+    for i in range(3):
+        error[i] = p_ref[i] - p[i]
+    for i in range(3):
+        for j in range(3):
+            E[i, j] = R_ref[i, 0] * R[j, 0] + R_ref[i, 1] * R[j, 1] + R_ref[i, 2] * R[j, 2]
+    log3(E, error[3:])
+    scale = 0.0
+    for i in range(6):
+        u = kp[i] * error[i] + feedforward[i]
+        out[i] = u
+        s = abs(u) * inv_max[i]
+        if s > scale:
+            scale = s
+    if scale > 1.0:
+        for i in range(6):
+            out[i] /= scale
+
+
+@njit(cache=True)
+def joint_velocity(
+    q_ref: np.ndarray,
+    q: np.ndarray,
+    index: np.ndarray,
+    kp: np.ndarray,
+    feedforward: np.ndarray,
+    inv_max: np.ndarray,
+    error: np.ndarray,
+    out: np.ndarray,
+) -> None:  # pragma: no cover - compiled
+    """2.18: ``error = q_r − q[index]``, ``out = sat(q̇_r + K_p error)``."""
+    scale = 0.0
+    for i in range(q_ref.shape[0]):
+        e = q_ref[i] - q[index[i]]
+        error[i] = e
+        u = kp[i] * e + feedforward[i]
+        out[i] = u
+        s = abs(u) * inv_max[i]
+        if s > scale:
+            scale = s
+    if scale > 1.0:
+        for i in range(q_ref.shape[0]):
+            out[i] /= scale
+
+
+@njit(cache=True)
+def velocity_bounds(
+    q: np.ndarray,
+    q_index: np.ndarray,
+    v_index: np.ndarray,
+    kq_min: np.ndarray,
+    kq_max: np.ndarray,
+    k: float,
+    v_max: np.ndarray,
+    position: bool,
+    lb: np.ndarray,
+    ub: np.ndarray,
+) -> None:  # pragma: no cover - compiled
+    """Bounds ``max(−q̇_max, k q_min − k q) ≤ q̇ ≤ min(q̇_max, k q_max − k q)``.
+
+    ``k = γ/dt``; with ``position`` false only the velocity limits. Outside a position
+    limit both bounds are kept within ``±q̇_max``, which leaves ``[q̇_max, q̇_max]``
+    below a lower limit (and the mirror above an upper one): back at full speed.
+    """
+    for i in range(q_index.shape[0]):
+        lo = -v_max[i]
+        hi = v_max[i]
+        if position:
+            kq = k * q[q_index[i]]
+            lo = min(max(lo, kq_min[i] - kq), v_max[i])
+            hi = max(min(hi, kq_max[i] - kq), -v_max[i])
+            if hi < lo:
+                hi = lo
+        lb[v_index[i]] = lo
+        ub[v_index[i]] = hi
+
+
+@njit(cache=True)
+def stacked_cost(
+    Ab: np.ndarray, w: np.ndarray, Abw: np.ndarray, reg: np.ndarray, H: np.ndarray, g: np.ndarray
+) -> None:  # pragma: no cover - compiled
+    """``H = AᵀW²A + diag(reg)``, ``g = −AᵀW²b`` from the stacked ``[A | b]`` (m×(n+1))."""
+    m, n1 = Ab.shape
+    n = n1 - 1
+    for i in range(m):
+        wi = w[i]
+        for j in range(n1):
+            Abw[i, j] = Ab[i, j] * wi
+    G = np.dot(Abw.T, Abw)
+    for i in range(n):
+        for j in range(n):
+            H[i, j] = G[i, j]
+        H[i, i] += reg[i]
+        g[i] = -G[i, n]
+
+
+@njit(cache=True)
+def finite_pose(R: np.ndarray, p: np.ndarray) -> bool:  # pragma: no cover - compiled
+    """Whether ``R``, ``p`` are finite and ``R`` has the Frobenius norm √3 of a rotation."""
+    fro = 0.0
+    for i in range(3):
+        for j in range(3):
+            fro += R[i, j] * R[i, j]
+    s = fro + p[0] * p[0] + p[1] * p[1] + p[2] * p[2]
+    return math.isfinite(s) and abs(fro - 3.0) < 1e-6
