@@ -13,7 +13,10 @@ configuration, build the problem, solve it and integrate ``q ← q ⊕ q̇ dt``
 (kinematically, no physics). wbc-studio runs the ``velocity_qp`` scene with the
 proxsuite solver; pink and mink run with each QP backend that ``qpsolvers``
 offers, and the fastest one is reported (field ``backend``). mink uses its own
-MuJoCo model, ``robot.mj_model``.
+MuJoCo model, ``robot.mj_model``, and gets its targets as mink ``SE3`` (converted
+outside the timed part). ``tracking_error_m`` is the mean position error of the
+first task over the timed cycles (computed outside the timer): the three
+libraries really solve the problem, with their own gains.
 """
 
 from __future__ import annotations
@@ -27,6 +30,8 @@ DT = 0.002
 RADIUS = 0.05
 PERIOD = 2.0  # s per circle
 POSTURE_WEIGHT = 1e-2
+# pink's and mink's task gain 1 removes the whole error in one period: K_p = 1/dt
+GAIN = 1.0 / DT
 
 CASES = {
     "panda/1-task": ("panda", [("hand", "world", "hand")]),
@@ -77,12 +82,11 @@ class _Ours:
         self.scene = VelocityQPScene(self.model, [*cart, posture], dt=DT)
         self.solver = QPSolver()
         self.bindings = [
-            CartesianBinding(t, CartesianPositionController(kp=10.0, max_output=1.0), self.model)
-            for t in cart
+            CartesianBinding(t, CartesianPositionController(kp=GAIN), self.model) for t in cart
         ]
         n = len(robot.actuated_joints)
         self.bindings.append(
-            JointBinding(posture, JointPositionController(n, kp=1.0), self.model, robot.q0[:n])
+            JointBinding(posture, JointPositionController(n, kp=GAIN), self.model, robot.q0[:n])
         )
         self.by_name = {b.task.name: b for b in self.bindings}
         self.start = {t.name: self.model.relative_pose(t.root, t.tip) for t in cart}
@@ -100,6 +104,13 @@ class _Ours:
 
     def fallbacks(self) -> int:
         return self.solver.fallback_count
+
+    def position_error(self, targets) -> float:
+        name, T = next(iter(targets.items()))
+        task = self.by_name[name].task
+        self.model.update(self.q)  # the integrated q (pink and mink update on integration)
+        return float(np.linalg.norm(self.model.relative_pose(task.root, task.tip).translation
+                                    - T.translation))  # fmt: skip
 
 
 class _Pink:
@@ -124,10 +135,21 @@ class _Pink:
                                       orientation_cost=1.0)  # fmt: skip
             t.set_target_from_configuration(self.cfg)
             self.tasks[name] = t
+        self.frames = {name: (robot.frames[root], robot.frames[tip]) for name, root, tip in tasks}
         posture = PostureTask(cost=POSTURE_WEIGHT)
         posture.set_target(robot.q0)
         self.all_tasks = [*self.tasks.values(), posture]
         self.limits = [ConfigurationLimit(model), VelocityLimit(model)]
+
+    def position_error(self, targets) -> float:
+        name, T = next(iter(targets.items()))
+        root, tip = self.frames[name]
+        M = (
+            self.cfg.get_transform(tip, root)
+            if root != "universe"
+            else (self.cfg.get_transform_frame_to_world(tip))
+        )
+        return float(np.linalg.norm(M.translation - T.translation))
 
     def cycle(self, targets):
         for name, T in targets.items():
@@ -158,6 +180,7 @@ class _Mink:
                                            position_cost=1.0, orientation_cost=1.0)  # fmt: skip
             t.set_target_from_configuration(self.cfg)
             self.tasks[name] = t
+        self.frames = {name: (robot.frames[root], robot.frames[tip]) for name, root, tip in tasks}
         posture = mink.PostureTask(mj, cost=POSTURE_WEIGHT)
         posture.set_target_from_configuration(self.cfg)
         self.all_tasks = [*self.tasks.values(), posture]
@@ -170,6 +193,14 @@ class _Mink:
         SE3 = self.mink.SE3
         return [{k: SE3.from_matrix(T.homogeneous) for k, T in step.items()} for step in targets]
 
+    def position_error(self, targets) -> float:
+        name, T = next(iter(targets.items()))
+        root, tip = self.frames[name]
+        M = self.cfg.get_transform_frame_to_world(tip, "site")
+        if root != "universe":
+            M = self.cfg.get_transform_frame_to_world(root, "site").inverse() @ M
+        return float(np.linalg.norm(M.translation() - T.translation()))
+
     def cycle(self, targets):
         for name, T in targets.items():
             self.tasks[name].set_target(T)
@@ -177,19 +208,22 @@ class _Mink:
         self.cfg.integrate_inplace(v, DT)
 
 
-def _time(impl, targets, warmup: int) -> np.ndarray:
+def _time(impl, targets, warmup: int) -> tuple[np.ndarray, float]:
+    """Per-cycle wall times (µs) and the mean position error of the first task (m)."""
     if hasattr(impl, "prepare"):
         targets = impl.prepare(targets)
     for k in range(warmup):
         impl.cycle(targets[k])
     out = np.empty(len(targets) - warmup)
+    err = np.empty(len(targets) - warmup)
     perf = time.perf_counter_ns
     for k in range(warmup, len(targets)):
         tk = targets[k]
         t0 = perf()
         impl.cycle(tk)
         out[k - warmup] = (perf() - t0) * 1e-3
-    return out
+        err[k - warmup] = impl.position_error(tk)  # outside the timed part
+    return out, float(err.mean())
 
 
 def _row(case: str, impl: str, samples: np.ndarray, **extra) -> dict:
@@ -219,16 +253,17 @@ def run(quick: bool = False) -> dict:
         ours = _Ours(robot, tasks)
         moving = {name for name, root, _ in tasks if root == "world"}
         targets = _targets(ours.start, moving, n + warmup)
-        samples = _time(ours, targets, warmup)
+        samples, err = _time(ours, targets, warmup)
         cases.append(_row(case, ours.impl, samples, backend=ours.backend,
-                          fallbacks=ours.fallbacks()))  # fmt: skip
+                          fallbacks=ours.fallbacks(), tracking_error_m=err))  # fmt: skip
         for cls in (_Pink, _Mink):
             best = None
             for backend in backends:
-                s = _time(cls(robot, tasks, backend), targets, warmup)
+                s, e = _time(cls(robot, tasks, backend), targets, warmup)
                 if best is None or np.median(s) < np.median(best[1]):
-                    best = (backend, s)
-            cases.append(_row(case, cls.impl, best[1], backend=best[0]))
+                    best = (backend, s, e)
+            cases.append(_row(case, cls.impl, best[1], backend=best[0],
+                              tracking_error_m=best[2]))  # fmt: skip
     ours_median = {r["case"]: r["median_us"] for r in cases if r["impl"] == "wbc-studio"}
     for r in cases:
         r["ratio_to_wbc_studio"] = r["median_us"] / ours_median[r["case"]]
