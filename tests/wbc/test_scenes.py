@@ -169,3 +169,27 @@ def test_bad_configuration_names_the_field(panda):
         VelocityQPScene(model, [ee], contacts=["foot"])
     with pytest.raises(ValueError, match="dt"):
         VelocityQPScene(model, [ee], dt=0.0)
+
+
+def test_potential_field_binding_writes_reference_and_activation(panda):
+    from wbc.bindings import PotentialFieldBinding
+    from wbc.controllers import RadialPotentialField, sigmoid
+
+    model = RobotModel(panda)
+    model.update(panda.q0)
+    avoid = CartesianTask("avoid", "base", "hand", ref_frame="hand", weights=2.0)
+    field = RadialPotentialField(kp=0.5, influence_distance=0.3)
+    p = model.relative_pose("base", "hand").translation
+    center = p + np.array([0.0, 0.1, 0.0])  # obstacle 10 cm to the side, in base coordinates
+    binding = PotentialFieldBinding(avoid, field, model, center=center)
+    scene = VelocityScene(model, [avoid])
+    assert binding.update(model)
+    R = model.relative_pose("base", "hand").rotation  # base axes -> hand axes: R^T
+    expected = R.T @ (0.5 * np.array([0.0, -1.0, 0.0]) * sigmoid(0.1, 0.3))
+    assert np.abs(avoid.reference[:3] - expected).max() < 1e-12
+    assert np.abs(avoid.weights - np.array([2 * 2 / 3] * 3 + [0.0] * 3)).max() < 1e-12  # 5.3
+    p_ = scene.build_problem()
+    assert np.abs(p_.levels[0].w - avoid.weights).max() == 0
+    binding.set_target(center=p + np.array([0.0, 0.5, 0.0]))  # out of range: switched off
+    binding.update(model)
+    assert (avoid.weights == 0).all() and (avoid.reference == 0).all()
