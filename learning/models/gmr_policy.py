@@ -101,6 +101,12 @@ class GMRPolicy(ConstraintModel):
             contexts by factors of ``exp(1/reg_covar)``. A variance comparable
             to the squared spacing of the contexts lets neighbouring contexts
             share the prediction, i.e. interpolate.
+        phase_weight: autonomous mode only: the mixture is fitted over
+            ``(a·t, v, x, κ)`` with the z-scored phase ``t`` scaled by ``a``, and
+            ``t`` is then marginalized out (its row and column dropped), so the
+            reproduction stays autonomous while components are localized in phase
+            rather than split by context; components that span several contexts
+            carry the x-κ covariance GMR needs to interpolate. 0 disables it.
         max_iter: variational EM iterations.
         tol: convergence tolerance of the lower bound.
         n_init: EM restarts.
@@ -132,6 +138,7 @@ class GMRPolicy(ConstraintModel):
         reg_covar: float = 1e-3,
         covariance_prior: float = 1e-2,
         context_reg: float = 0.0,
+        phase_weight: float = 0.0,
         max_iter: int = 300,
         tol: float = 1e-3,
         n_init: int = 1,
@@ -151,6 +158,7 @@ class GMRPolicy(ConstraintModel):
         self.reg_covar = reg_covar
         self.covariance_prior = covariance_prior
         self.context_reg = context_reg
+        self.phase_weight = phase_weight
         self.max_iter = max_iter
         self.tol = tol
         self.n_init = n_init
@@ -275,13 +283,17 @@ class GMRPolicy(ConstraintModel):
         # dividing by ~0 would blow noise up; reg_covar then sets their variance.
         scale = np.where(scale > 1e-9 * max(1.0, float(np.abs(mean).max())), scale, 1.0)
         z = (joint - mean) / scale
+        fit_z = z
+        if self.mode == "autonomous" and self.phase_weight > 0:
+            tz = (t - t.mean()) / max(float(t.std()), 1e-12)
+            fit_z = np.hstack([self.phase_weight * tz[:, None], z])
         k = int(min(self.n_components, n))
         bgm = BayesianGaussianMixture(
             n_components=k,
             covariance_type="full",
             weight_concentration_prior_type="dirichlet_process",
             weight_concentration_prior=self.weight_concentration_prior,
-            covariance_prior=self.covariance_prior * np.eye(z.shape[1]),
+            covariance_prior=self.covariance_prior * np.eye(fit_z.shape[1]),
             reg_covar=self.reg_covar,
             max_iter=self.max_iter,
             tol=self.tol,
@@ -295,9 +307,13 @@ class GMRPolicy(ConstraintModel):
 
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", ConvergenceWarning)
-            bgm.fit(z)
+            bgm.fit(fit_z)
         self.converged_ = bool(bgm.converged_)
-        mixture = Mixture.from_sklearn(bgm).pruned(self.prune_threshold)
+        mixture = Mixture.from_sklearn(bgm)
+        if fit_z is not z:
+            # Marginalizing the phase out of a Gaussian drops its row and column (exact).
+            mixture = Mixture(mixture.weights, mixture.means[:, 1:], mixture.covariances[:, 1:, 1:])
+        mixture = mixture.pruned(self.prune_threshold)
         if self.context_reg > 0 and c:
             kidx = layout["kappa"]
             mixture.covariances[:, kidx, kidx] += self.context_reg

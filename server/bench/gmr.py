@@ -151,15 +151,27 @@ def _bench_k(k: int, data, quick: bool) -> list[dict]:
             float(np.median(fits)),
             float(max(fits)),
             n_fit,
-            model="DP-GMM (variational, scikit-learn)",
+            model="DP-GMM (variational, scikit-learn, <= 100 iterations)",
         )
     )
     joint = (np.hstack([v, x, kappa]) - pol.mean_) / pol.scale_
-    # One gmr EM fit takes over a minute here: a single sample, also in the full run.
+    # gmr's EM on these 1600 x 40 samples with K = 50 runs ~1 s per iteration, so it is
+    # timed over 10 iterations; the row also gives the time per iteration.
+    n_iter = 3 if quick else 10
     t0 = time.perf_counter()
-    GMM(n_components=50, random_state=0).from_samples(joint, n_iter=100)
+    GMM(n_components=50, random_state=0).from_samples(joint, n_iter=n_iter)
     g = (time.perf_counter() - t0) * 1e6
-    rows.append(_row("fit-K50", "gmr", g, g, 1, model="GMM (EM, 100 iterations)"))
+    rows.append(
+        _row(
+            "fit-K50",
+            "gmr",
+            g,
+            g,
+            1,
+            model=f"GMM (EM, {n_iter} iterations)",
+            per_iteration_us=g / n_iter,
+        )
+    )
     return rows
 
 
