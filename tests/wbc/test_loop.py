@@ -170,3 +170,25 @@ def test_loop_configuration_errors(panda):
         ControlLoop(sim, scene, HLSSolver(), [binding])
     with pytest.raises(ValueError, match="target pose"):
         CartesianBinding(ee, CartesianPositionController(), model, target=np.eye(3))
+
+
+def test_infeasible_qp_in_the_loop_falls_back_and_keeps_running(panda):
+    model = RobotModel(panda)
+    sim = Simulation(panda)
+    lo, hi = panda.position_limits
+    q = panda.q0.copy()
+    q[[0, 2, 4, 6]] = hi[[0, 2, 4, 6]] + 0.2  # four joints past their upper limits
+    sim.reset(q)
+    model.update(sim.q)
+    ee = CartesianTask("ee", "base", "hand")
+    # hand held fixed (6 equalities) while the bounds force those four joints back at
+    # full speed: 10 conditions on 9 dofs, the QP is infeasible
+    scene = VelocityQPScene(model, [ee], contacts=["hand"])
+    binding = CartesianBinding(ee, CartesianPositionController(kp=1.0), model)
+    loop = ControlLoop(sim, scene, QPSolver(max_iter=200), [binding])
+    for _ in range(20):
+        loop.step()
+    assert loop.fallback_count >= 1 and loop.solver.info.fallback
+    assert np.isfinite(loop.solution).all()
+    p = scene.problem
+    assert (loop.solution >= p.lb - 1e-12).all() and (loop.solution <= p.ub + 1e-12).all()
