@@ -34,6 +34,12 @@ _WARM = proxsuite.proxqp.InitialGuess.WARM_START_WITH_PREVIOUS_RESULT
 _BIG = 1e20
 
 
+def _all_finite(lb: np.ndarray, ub: np.ndarray) -> bool:
+    # Absent bounds are -inf below and +inf above; min/max also propagate NaN. (A dot
+    # product would be cheaper but warns on inf * 0.)
+    return math.isfinite(lb.min()) and math.isfinite(ub.max())
+
+
 class _LevelQP:
     """The proxsuite object of one level plus its constraint buffers."""
 
@@ -77,6 +83,10 @@ class QPSolver(Solver):
             plenty for control, tests of exactness pass 1e-12.
         eps_rel: proxsuite relative accuracy.
         max_iter: proxsuite iteration limit per QP.
+        eps_primal_inf: proxsuite's primal infeasibility threshold. Its default (1e-4)
+            declares feasible but badly scaled QPs infeasible (actuator columns of a
+            parallel mechanism are ~20x the base columns), so it is tightened here.
+        eps_dual_inf: proxsuite's dual infeasibility threshold.
         fallback: least-squares solver used when a QP fails (default ``HLSSolver()``).
 
     Raises:
@@ -88,6 +98,8 @@ class QPSolver(Solver):
         eps_abs: float = 1e-6,
         eps_rel: float = 0.0,
         max_iter: int = 1000,
+        eps_primal_inf: float = 1e-9,
+        eps_dual_inf: float = 1e-9,
         fallback: HLSSolver | None = None,
     ):
         super().__init__()
@@ -97,8 +109,12 @@ class QPSolver(Solver):
             raise ValueError(f"eps_rel must be non-negative, got {eps_rel!r}")
         if int(max_iter) <= 0:
             raise ValueError(f"max_iter must be positive, got {max_iter!r}")
+        for name, value in (("eps_primal_inf", eps_primal_inf), ("eps_dual_inf", eps_dual_inf)):
+            if not np.isfinite(value) or value <= 0:
+                raise ValueError(f"{name} must be positive, got {value!r}")
         self._settings = {"eps_abs": float(eps_abs), "eps_rel": float(eps_rel),
-                          "max_iter": int(max_iter)}  # fmt: skip
+                          "max_iter": int(max_iter), "eps_primal_inf": float(eps_primal_inf),
+                          "eps_dual_inf": float(eps_dual_inf)}  # fmt: skip
         self.fallback = fallback if fallback is not None else HLSSolver()
         self._levels: list[_LevelQP] = []
         self._x = np.zeros(0)
@@ -146,7 +162,7 @@ class QPSolver(Solver):
         # the bookkeeping of the general path; None sends the caller to that path.
         lqp = self._levels[0]
         lb, ub = problem.lb, problem.ub
-        if not math.isfinite(lb @ ub):
+        if not _all_finite(lb, ub):
             return None
         try:
             H, g = problem.cost(0)
@@ -192,7 +208,7 @@ class QPSolver(Solver):
             if box:
                 lb, ub = problem.lb, problem.ub
                 # inf only where a bound is absent; checking costs less than clipping
-                if math.isfinite(lb @ ub):  # any inf makes the product inf or NaN
+                if _all_finite(lb, ub):
                     lqp.lb, lqp.ub = lb, ub
                 else:
                     lqp.lb, lqp.ub = lqp.lb_buf, lqp.ub_buf
