@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import threading
 import time
+from collections import deque
 from typing import Any, Protocol
 
 import numpy as np
@@ -25,6 +26,8 @@ import viser
 from viser.extras import ViserUrdf
 
 GIZMO_SCALE = 0.18
+CAMERA_POSITION = (1.9, -1.1, 1.9)  # m, world: in front of the table, to the right
+CAMERA_LOOK_AT = (0.35, 0.0, 1.0)
 
 
 class StudioPort(Protocol):
@@ -80,6 +83,10 @@ class TeachingScene:
         self._context_inputs: dict[str, Any] = {}
         self.frames_drawn = 0
         self.priority_samples = 0
+        #: seconds from a gizmo update received to the redraw of a cycle that used it
+        self.latencies: deque[float] = deque(maxlen=1000)
+        self._pending: tuple[float, int] | None = None
+        self._urgent = threading.Event()
         self.last_drawn_version = -1
         self.last_draw_time = 0.0
         server.on_client_disconnect(self._client_left)
@@ -88,6 +95,9 @@ class TeachingScene:
     def start(self) -> None:
         """Build the scene and start redrawing."""
         self.server.scene.set_up_direction("+z")
+        cam = self.server.initial_camera
+        cam.look_at = CAMERA_LOOK_AT
+        cam.position = CAMERA_POSITION
         self.server.scene.add_grid("/ground", width=3.0, height=3.0, cell_size=0.1)
         self._build_robot()
         self._build_gui()
@@ -97,16 +107,32 @@ class TeachingScene:
     def stop(self) -> None:
         """Stop redrawing."""
         self._stop.set()
+        self._urgent.set()
         if self._thread is not None:
             self._thread.join(2.0)
 
     def _run(self) -> None:
         period = 1.0 / self.fps
-        while not self._stop.wait(period):
+        while not self._stop.is_set():
+            # A drag wakes the thread early: it redraws as soon as a control cycle has run
+            # with the new target, instead of at the next frame tick.
+            self._urgent.wait(period)
+            pending = self._pending
+            if pending is not None:
+                t_rx, version_rx = pending
+                deadline = time.monotonic() + period
+                while self.studio.loop.version <= version_rx + 1 and time.monotonic() < deadline:
+                    time.sleep(0.001)
             try:
                 self.redraw()
             except Exception:  # a transient viser error must not end the redraw thread
                 time.sleep(period)
+            if pending is not None and self.last_drawn_version > pending[1] + 1:
+                self.latencies.append(self.last_draw_time - pending[0])
+                with self._lock:
+                    if self._pending is pending:
+                        self._pending = None
+                        self._urgent.clear()
 
     # -- robot -------------------------------------------------------------------------
     def _build_robot(self) -> None:
@@ -145,6 +171,10 @@ class TeachingScene:
                     return
             handle = event.target
             self.studio.set_target(frame, np.asarray(handle.position), np.asarray(handle.wxyz))
+            with self._lock:
+                if self._pending is None:
+                    self._pending = (time.monotonic(), self.studio.loop.version)
+            self._urgent.set()
 
         return on_update
 
@@ -358,7 +388,8 @@ class TeachingScene:
             *[viser.uplot.Series(label=n, stroke=colors[i % len(colors)], width=2)
               for i, n in enumerate(names)],
         )  # fmt: skip
-        self._prio_plot.scales = {"y": viser.uplot.Scale(range=(0.0, 1.05))}
+        self._prio_plot.scales = {"x": viser.uplot.Scale(time=False),
+                                  "y": viser.uplot.Scale(range=(0.0, 1.05))}  # fmt: skip
         self._refresh_priorities()
 
     def _refresh_priorities(self) -> None:

@@ -1,0 +1,83 @@
+"""A studio served on real ports in a thread, and Debian's chromium driven by Playwright."""
+
+import json
+import threading
+import time
+from pathlib import Path
+
+import numpy as np
+import uvicorn
+
+from server.app import create_app
+from server.config import StudioConfig
+from server.rerun_hub import free_port
+
+CHROMIUM = "/usr/bin/chromium"
+OUT = Path(__file__).resolve().parents[2] / "test-output" / "browser"
+ARGS = ["--no-sandbox", "--use-angle=swiftshader", "--enable-unsafe-swiftshader"]
+
+
+class ServedStudio:
+    """uvicorn running the studio app on a free port, in this process."""
+
+    def __init__(self, data_dir, **config):
+        self.port = free_port()
+        self.config = StudioConfig(data_dir=data_dir, port=self.port, viser_port=free_port(),
+                                   rerun=False, **config)  # fmt: skip
+        self.app = create_app(self.config)
+        self.server = uvicorn.Server(
+            uvicorn.Config(self.app, host="127.0.0.1", port=self.port, log_level="warning")
+        )
+        self.thread = threading.Thread(target=self.server.run, daemon=True)
+
+    @property
+    def url(self) -> str:
+        return f"http://127.0.0.1:{self.port}/"
+
+    @property
+    def studio(self):
+        return self.app.state.studio
+
+    def __enter__(self):
+        self.thread.start()
+        deadline = time.monotonic() + 120
+        while not self.server.started:
+            assert time.monotonic() < deadline, "server did not start"
+            time.sleep(0.05)
+        return self
+
+    def __exit__(self, *exc):
+        self.server.should_exit = True
+        self.thread.join(30)
+
+
+def wait_for(predicate, timeout=30.0, step=0.05):
+    deadline = time.monotonic() + timeout
+    while True:
+        value = predicate()
+        if value:
+            return value
+        assert time.monotonic() < deadline, "condition not met in time"
+        time.sleep(step)
+
+
+def project(camera, point, box):
+    """Pixel of a world point in the viser canvas (three.js perspective camera, +z up)."""
+    c, look = np.asarray(camera.position), np.asarray(camera.look_at)
+    f = (look - c) / np.linalg.norm(look - c)
+    r = np.cross(f, [0.0, 0.0, 1.0])
+    r /= np.linalg.norm(r)
+    up = np.cross(r, f)
+    d = np.asarray(point) - c
+    z, t = d @ f, np.tan(camera.fov / 2)
+    nx, ny = (d @ r) / (z * t * camera.aspect), (d @ up) / (z * t)
+    return np.array([box["x"] + (nx + 1) / 2 * box["width"],
+                     box["y"] + (1 - ny) / 2 * box["height"]])  # fmt: skip
+
+
+def write_metrics(name: str, values: dict) -> None:
+    OUT.mkdir(parents=True, exist_ok=True)
+    path = OUT / "metrics.json"
+    data = json.loads(path.read_text()) if path.exists() else {}
+    data[name] = values
+    path.write_text(json.dumps(data, indent=2))
