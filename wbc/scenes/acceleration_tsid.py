@@ -8,7 +8,12 @@ internal forces between the feet) and ``ε ‖(q̈, τ)‖²``; the hard constra
 
 * equations of motion with the actuation matrix ``S`` (2.23, B.2):
   ``H q̈ − Sᵀ τ − J_cᵀ f = −h``;
-* rigid, non-moving contacts: ``J_c q̈ = −J̇_c q̇``;
+* rigid, non-moving contacts: ``J_c q̈ = −J̇_c q̇`` (2.16), optionally with a
+  feedback ``+ K_p e_c − K_d v_c`` on the pose error ``e_c = log(M_c⁻¹ M_c,0)`` of
+  each contact frame from the pose it had when the scene was made (or at
+  :meth:`AccelerationTSIDScene.anchor_contacts`) and its velocity ``v_c``
+  (``LOCAL`` axes): with the pure form an unloaded foot (``f_z = 0``) drifts off,
+  since nothing but the model holds it;
 * contact wrench limits: friction pyramid, centre of pressure and torsion rows
   ``C f ≤ 0``, normal forces ``f_z ≥ f_min``;
 * torque limits ``τ_m ≤ τ ≤ τ_M`` (bounds on ``τ``).
@@ -61,6 +66,8 @@ class AccelerationTSIDScene(Scene):
         floor_height: height of the floor (m) for the contact check.
         contact_tolerance: accepted contact distance/tilt from the floor (m, rad).
         support_margin: shrinks each contact's CoP rectangle on every side (m).
+        contact_gains: ``(K_p, K_d)`` of the contact feedback (1/s², 1/s, ≥ 0);
+            ``(0, 0)`` is the pure rigid-contact constraint of 2.16.
         joint_weights: least-squares joint weights (nv), used by the fallback.
 
     Raises:
@@ -85,12 +92,17 @@ class AccelerationTSIDScene(Scene):
         floor_height: float = 0.0,
         contact_tolerance: float = 0.01,
         support_margin: float = 0.01,
+        contact_gains: tuple[float, float] = (0.0, 0.0),
         joint_weights=None,
     ):
         for field, value in (("regularization", regularization),
                              ("force_regularization", force_regularization)):  # fmt: skip
             if not np.isfinite(value) or value < 0:
                 raise ValueError(f"{field} must be non-negative, got {value!r}")
+        gains = np.asarray(contact_gains, dtype=float)
+        if gains.shape != (2,) or not np.isfinite(gains).all() or (gains < 0).any():
+            raise ValueError(f"contact_gains must be two gains >= 0, got {contact_gains!r}")
+        self.contact_gains = (float(gains[0]), float(gains[1]))
         robot = model.robot
         self.contacts = ContactSet(model, contacts, friction, min_normal_force, floor_height,
                                    contact_tolerance, support_margin)  # fmt: skip
@@ -111,7 +123,15 @@ class AccelerationTSIDScene(Scene):
         self._Jc = np.zeros((self.nc, nv))
         self._drift = np.zeros(self.nc)
         self._tril = np.tril_indices(nv, -1)
+        self._anchors: list[pin.SE3] = []
+        self._contact_ref = np.zeros(self.nc)
         super().__init__(model, tasks, joint_weights)
+        self.anchor_contacts()
+
+    def anchor_contacts(self) -> None:
+        """Hold the contacts at their current poses (in the model's last update)."""
+        oMf = self.model.data.oMf
+        self._anchors = [pin.SE3(oMf[int(fid)]) for fid in self.contacts.ids]
 
     # -- configuration -------------------------------------------------------------------
     @property
@@ -203,7 +223,21 @@ class AccelerationTSIDScene(Scene):
             problem.lb[ts] = -self._torque_limits
             problem.ub[ts] = self._torque_limits
         A[row : row + nc, :nv] = Jc
-        np.negative(drift, out=b[row : row + nc])
+        ref = self._contact_reference(Jc)
+        np.subtract(ref, drift, out=b[row : row + nc])
+
+    def _contact_reference(self, Jc: np.ndarray) -> np.ndarray:
+        """Desired contact accelerations ``K_p e_c − K_d v_c`` (zero without gains)."""
+        ref = self._contact_ref
+        kp, kd = self.contact_gains
+        if kp == 0.0 and kd == 0.0:
+            return ref
+        oMf = self.model.data.oMf
+        for j, fid in enumerate(self.contacts.ids):
+            ref[6 * j : 6 * j + 6] = kp * pin.log6(oMf[int(fid)].actInv(self._anchors[j])).vector
+        if kd:
+            ref -= kd * (Jc @ self.model.qd)
+        return ref
 
     # -- solution ------------------------------------------------------------------------
     def accelerations(self, x: np.ndarray) -> np.ndarray:
@@ -236,6 +270,11 @@ class AccelerationTSIDScene(Scene):
     def contact_acceleration(self, x: np.ndarray) -> np.ndarray:
         """Spatial accelerations ``J_c q̈ + J̇_c q̇`` of the contacts (6k) for a solution."""
         return self._Jc @ x[: self.nv] + self._drift
+
+    @property
+    def contact_reference(self) -> np.ndarray:
+        """Desired contact accelerations of the last built problem (6k, zero without gains)."""
+        return self._contact_ref.copy()
 
     def describe(self) -> dict:
         """Scene configuration as plain data."""
