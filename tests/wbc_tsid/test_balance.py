@@ -185,8 +185,10 @@ def test_infeasible_instant_falls_back_and_keeps_standing(g1):
     assert loop.solver.fallback_count == 5
     loop.solver = solver
     # every failed solve is counted and recorded; the loop kept running
-    assert loop.fallbacks == solver.fallback_count + 5 == sum(
-        e.kind == "solver_fallback" for e in loop.events
+    assert (
+        loop.fallbacks
+        == solver.fallback_count + 5
+        == sum(e.kind == "solver_fallback" for e in loop.events)
     )
     assert np.all(np.abs(loop.torque) <= g1.effort_limit)
     loop.run(1.5)
