@@ -1,5 +1,10 @@
 """Controllers: task-space and joint-space feedback laws, robot-agnostic (table 6.2)."""
 
+from .acceleration import (
+    CartesianAccelerationController,
+    CoMPositionController,
+    JointAccelerationController,
+)
 from .base import Controller, check_gain
 from .cartesian import CartesianPositionController, pose_error
 from .joint import JointPositionController
@@ -12,7 +17,10 @@ from .potential_field import (
 )
 
 __all__ = [
+    "CartesianAccelerationController",
     "CartesianPositionController",
+    "CoMPositionController",
+    "JointAccelerationController",
     "Controller",
     "JointLimitAvoidance",
     "JointPositionController",

@@ -3,16 +3,41 @@
 * ``velocity`` (:class:`VelocityScene`): min ‖q̇‖ s.t. weighted task equalities (4.1).
 * ``velocity_qp`` (:class:`VelocityQPScene`): weighted tasks in the cost, limits and
   contacts as constraints (2.15).
+* ``acceleration`` (:class:`AccelerationScene`): weighted tasks on J q̈ + J̇ q̇ (table 6.3).
+* ``acceleration_tsid`` (:class:`AccelerationTSIDScene`): q̈, τ, f with equations of
+  motion, contacts, friction and torque limits (2.16, table 6.3).
+* ``actuation_velocity`` / ``actuation_tsid``: the velocity and TSID scenes in the
+  actuation space of a series-parallel hybrid robot (6.1–6.6, :mod:`wbc.actuation`).
 """
 
+from .acceleration import AccelerationScene
+from .acceleration_tsid import AccelerationTSIDScene
 from .base import Scene
 from .velocity import VelocityScene
 from .velocity_qp import VelocityQPScene
+
+
+def _actuation_scenes() -> dict[str, type[Scene]]:
+    # wbc.actuation builds on this package (scenes.base), so it is imported after it.
+    from ..actuation import ActuationTSIDScene, ActuationVelocityScene
+
+    return {"actuation_velocity": ActuationVelocityScene, "actuation_tsid": ActuationTSIDScene}
+
 
 #: scene name -> class, for configuration by name
 SCENES: dict[str, type[Scene]] = {
     "velocity": VelocityScene,
     "velocity_qp": VelocityQPScene,
+    "acceleration": AccelerationScene,
+    "acceleration_tsid": AccelerationTSIDScene,
+    **_actuation_scenes(),
 }
 
-__all__ = ["SCENES", "Scene", "VelocityQPScene", "VelocityScene"]
+__all__ = [
+    "SCENES",
+    "AccelerationScene",
+    "AccelerationTSIDScene",
+    "Scene",
+    "VelocityQPScene",
+    "VelocityScene",
+]
