@@ -106,7 +106,11 @@ class GMRPolicy(ConstraintModel):
             ``t`` is then marginalized out (its row and column dropped), so the
             reproduction stays autonomous while components are localized in phase
             rather than split by context; components that span several contexts
-            carry the x-κ covariance GMR needs to interpolate. 0 disables it.
+            carry the x-κ covariance GMR needs to interpolate. 0 disables it
+            (the thesis's plain fit). With the default 2, the variance at the goal
+            comes from goal components only, which is what makes the priorities rise
+            to 1 at the end of a converging motion (fig. 4.9a); the plain fit mixes
+            approach components in and leaves some priorities near 0.1 there.
         max_iter: variational EM iterations.
         tol: convergence tolerance of the lower bound.
         n_init: EM restarts.
@@ -138,7 +142,7 @@ class GMRPolicy(ConstraintModel):
         reg_covar: float = 1e-3,
         covariance_prior: float = 1e-2,
         context_reg: float = 0.0,
-        phase_weight: float = 0.0,
+        phase_weight: float = 2.0,
         max_iter: int = 300,
         tol: float = 1e-3,
         n_init: int = 1,

@@ -63,8 +63,12 @@ def held():
 
 @pytest.mark.parametrize(
     "model",
-    [GMRPolicy(n_components=6, mode="time"), ProMPPolicy(n_components=1)],
-    ids=["gmr-time", "promp"],
+    [
+        GMRPolicy(n_components=6),
+        GMRPolicy(n_components=6, mode="time"),
+        ProMPPolicy(n_components=1),
+    ],
+    ids=["gmr-autonomous", "gmr-time", "promp"],
 )
 def test_held_object_priority_high_throughout_moving_pair_rises(model, held):
     """Fig. 4.9a. Position priorities of left-right (constant pair): ≥ 0.95 all along (its
