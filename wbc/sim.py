@@ -12,6 +12,7 @@ actuation modes, as on the thesis robots (section 6.2.2):
 from __future__ import annotations
 
 import copy
+import math
 from typing import NamedTuple
 
 import mujoco
@@ -71,6 +72,7 @@ class Simulation:
              for j in robot.actuated_joints]
         )  # fmt: skip
         self._robot_nq, self._robot_nv = robot.nq, robot.nv
+        self._n_act = len(robot.actuated_joints)
         # Fixed-base servos compensate gravity as the arms' joint controllers do; a
         # floating base cannot (gravcomp would make the whole robot weightless).
         self._gravcomp_bodies = (
@@ -167,10 +169,10 @@ class Simulation:
         m.actuator_biasprm[self._servo, 2] = -kv
 
     def _check(self, name: str, value, size: int) -> np.ndarray:
-        arr = np.asarray(value, dtype=float)
+        arr = value if type(value) is np.ndarray else np.asarray(value, dtype=float)
         if arr.shape != (size,):
             raise ValueError(f"{name} must have shape ({size},), got {arr.shape}")
-        if not np.all(np.isfinite(arr)):
+        if not math.isfinite(arr.sum()):  # NaN and inf propagate into the sum
             raise ValueError(f"{name} must be finite")
         return arr
 
@@ -181,15 +183,18 @@ class Simulation:
             q_ref: reference positions of the actuated joints (rad or m).
             qd_ref: reference velocities (rad/s); its damping term is fed forward.
         """
-        n = len(self._servo)
+        n = self._n_act
         q_ref = self._check("q_ref", q_ref, n)
-        qd_ref = np.zeros(n) if qd_ref is None else self._check("qd_ref", qd_ref, n)
         if self.mode != "servo":
             self._set_servo_gains(self.kp, self.kv)
             self.model.body_gravcomp[self._gravcomp_bodies] = 1.0
             self.mode = "servo"
-        self.data.ctrl[self._servo] = q_ref
-        self.data.ctrl[self._motor] = self.kv * qd_ref
+        ctrl = self.data.ctrl
+        ctrl[self._servo] = q_ref
+        if qd_ref is None:
+            ctrl[self._motor] = 0.0
+        else:
+            ctrl[self._motor] = self.kv * self._check("qd_ref", qd_ref, n)
 
     def set_torque(self, tau, kp=None, kd=None, q_ref=None, qd_ref=None) -> None:
         """Torque mode: feed-forward ``tau`` plus an optional low-gain joint PD.
@@ -235,24 +240,21 @@ class Simulation:
         """Advance ``n`` physics steps.
 
         Raises:
-            SimulationDiverged: a step left a non-finite state; the state from before
-                the failing step is restored.
+            SimulationDiverged: the steps left a non-finite state (or MuJoCo flagged a
+                bad acceleration and reset itself); the state from before this call is
+                restored.
         """
         m, d = self.model, self.data
-        qpos, qvel, act, t = d.qpos.copy(), d.qvel.copy(), d.act.copy(), d.time
-        for _ in range(n):
-            mujoco.mj_step(m, d)
-            if not (np.isfinite(d.qpos).all() and np.isfinite(d.qvel).all()) or d.warning[
-                mujoco.mjtWarning.mjWARN_BADQACC
-            ].number:
-                d.warning[mujoco.mjtWarning.mjWARN_BADQACC].number = 0
-                d.qpos[:], d.qvel[:], d.act[:] = qpos, qvel, act
-                d.time = t
-                mujoco.mj_forward(m, d)
-                raise SimulationDiverged(
-                    f"simulation of {self.robot.name!r} diverged at t = {d.time:.4f} s; "
-                    "state restored to before the step"
-                )
-            qpos[:], qvel[:], t = d.qpos, d.qvel, d.time
-            if d.act.size:
-                act[:] = d.act
+        snapshot = (d.qpos.copy(), d.qvel.copy(), d.act.copy(), d.time)
+        warning = d.warning[mujoco.mjtWarning.mjWARN_BADQACC]
+        warnings_before = warning.number
+        mujoco.mj_step(m, d, nstep=n)
+        if warning.number == warnings_before and math.isfinite(d.qpos.sum() + d.qvel.sum()):
+            return
+        warning.number = warnings_before
+        d.qpos[:], d.qvel[:], d.act[:], d.time = snapshot
+        mujoco.mj_forward(m, d)
+        raise SimulationDiverged(
+            f"simulation of {self.robot.name!r} diverged within {n} step(s) after "
+            f"t = {d.time:.4f} s; state restored to before the call"
+        )

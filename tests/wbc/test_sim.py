@@ -60,7 +60,7 @@ def test_divergence_raises_and_restores_state(panda):
     sim.step(10)
     q_before, t_before = sim.q, sim.time
     sim.apply_external_force("panda_link7", [1e300, 0, 0])
-    with pytest.raises(SimulationDiverged, match="state restored"):
+    with pytest.raises(SimulationDiverged, match="state restored to before the call"):
         sim.step(5)
     np.testing.assert_allclose(sim.q, q_before)
     assert sim.time == pytest.approx(t_before)
