@@ -1,0 +1,96 @@
+"""Load check: four viewers on the scene socket, the API driven, a fit job running."""
+
+import threading
+import time
+
+import httpx
+import msgspec
+import numpy as np
+import pytest
+import viser
+from browser_helpers import ServedStudio, wait_for, write_metrics
+from websockets.sync.client import connect
+
+
+class Viewer(threading.Thread):
+    """A scene socket client that only counts what the server pushes."""
+
+    def __init__(self, port: int):
+        super().__init__(daemon=True)
+        self.ws = connect(f"ws://127.0.0.1:{port}", subprotocols=[f"viser-v{viser.__version__}"],
+                          max_size=None)  # fmt: skip
+        # viser registers a client with its first camera message, as a browser sends it
+        self.ws.send(msgspec.msgpack.encode({
+            "type": "ViewerCameraMessage", "wxyz": [1.0, 0.0, 0.0, 0.0],
+            "position": [1.9, -1.1, 1.9], "fov": 1.3, "near": 0.01, "far": 100.0,
+            "image_height": 600, "image_width": 800, "look_at": [0.35, 0.0, 1.0],
+            "up_direction": [0.0, 0.0, 1.0]}))  # fmt: skip
+        self.messages = 0
+        self.bytes = 0
+        self.stop = threading.Event()
+
+    def run(self):
+        while not self.stop.is_set():
+            try:
+                msg = self.ws.recv(timeout=0.5)
+            except TimeoutError:
+                continue
+            except Exception:
+                return
+            self.messages += 1
+            self.bytes += len(msg)
+
+
+@pytest.mark.timeout(600)
+def test_four_viewers_api_and_a_fit_job(tmp_path):
+    with ServedStudio(tmp_path) as served:
+        studio = served.studio
+        sid = studio.active_session_id
+        viewers = [Viewer(studio.viser_server.get_port()) for _ in range(4)]
+        for v in viewers:
+            v.start()
+        wait_for(lambda: len(studio.viser_server.get_clients()) == 4, timeout=30)
+        api = httpx.Client(base_url=served.url, timeout=30)
+        demos = api.get(f"/api/sessions/{sid}/demonstrations").json()
+        chosen = [d["id"] for d in demos if d["context"]["direction"] == "clockwise"]
+        s0, t0 = studio.loop.stats(), time.monotonic()
+        counts0 = [v.messages for v in viewers]
+        job = api.post(
+            f"/api/sessions/{sid}/models/fit",
+            json={"grid": {"n_components": [3, 5]}, "n_samples": 40, "demonstrations": chosen},
+        ).json()
+        home = np.array(api.get("/api/controller").json()["targets"]["left_hand"]["position"])
+        statuses = []
+        k = 0
+        while api.get(f"/api/jobs/{job['id']}").json()["state"] in ("queued", "running"):
+            offset = 0.05 * np.array([np.cos(k / 10), np.sin(k / 10), 0.0])
+            statuses.append(
+                api.put(
+                    "/api/controller/targets/left_hand", json={"position": (home + offset).tolist()}
+                ).status_code
+            )
+            statuses.append(api.get("/api/health").status_code)
+            statuses.append(api.get(f"/api/sessions/{sid}/demonstrations").status_code)
+            k += 1
+            time.sleep(0.05)
+            assert time.monotonic() - t0 < 400
+        s1, t1 = studio.loop.stats(), time.monotonic()
+        final = api.get(f"/api/jobs/{job['id']}").json()
+        for v in viewers:
+            v.stop.set()
+        assert final["state"] == "succeeded", final["error"]
+        assert set(statuses) == {200} and k > 10
+        # every viewer kept receiving scene updates while the job ran
+        assert all(v.messages > c + 10 for v, c in zip(viewers, counts0, strict=True))
+        cycles = s1.cycles - s0.cycles
+        missed = s1.missed_deadlines - s0.missed_deadlines
+        assert cycles > 0
+        write_metrics("load_check", {
+            "viewers": 4, "duration_s": t1 - t0, "api_requests": len(statuses),
+            "loop_rate_hz": s1.rate_hz, "loop_measured_hz": cycles / (t1 - t0),
+            "cycles": cycles, "missed_deadlines": missed,
+            "missed_fraction": missed / cycles,
+            "viewer_messages_per_s": [(v.messages - c) / (t1 - t0)
+                                      for v, c in zip(viewers, counts0, strict=True)],
+            "note": "missed = cycle started more than one period (4 ms) late; machine shared",
+        })  # fmt: skip
