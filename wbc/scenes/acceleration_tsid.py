@@ -3,8 +3,13 @@
 Decision variables ``x = (q̈, τ, f)``: joint accelerations (nv, floating base
 first), torques of the actuated joints (na) and the wrenches of the k surface
 contacts (6k, :mod:`wbc.contacts`). Per level the cost is the weighted task sum
-``Σ_i ‖W_i (J_i q̈ + J̇_i q̇ − v̇_d,i)‖²`` plus a small ``ε_f ‖f‖²`` (it picks the
-internal forces between the feet) and ``ε ‖(q̈, τ)‖²``; the hard constraints are
+``Σ_i ‖W_i (J_i q̈ + J̇_i q̇ − v̇_d,i)‖²`` plus a small ``ε_f ‖P f‖²`` and
+``ε ‖q̈‖²``. ``P = I − Gᵀ (G Gᵀ)⁻¹ G`` projects onto the internal forces, the
+wrenches that do not act on the floating base (``G = J_c,uᵀ``, the unactuated
+rows of the equations of motion): the regularization picks how the feet share
+the load without biasing any task, since the net contact wrench is left free (``τ`` is fixed by the
+equations of motion and not regularized, so both forms below have the same
+optimum); the hard constraints are
 
 * equations of motion with the actuation matrix ``S`` (2.23, B.2):
   ``H q̈ − Sᵀ τ − J_cᵀ f = −h``;
@@ -43,6 +48,21 @@ from .base import Scene
 
 __all__ = ["AccelerationTSIDScene"]
 
+
+class _TSIDProblem(Problem):
+    """A problem whose cost adds ``ε_f P`` to the Hessian block of the wrenches."""
+
+    force_block: slice = slice(0, 0)
+    force_hessian: np.ndarray | None = None
+
+    def cost(self, k: int) -> tuple[np.ndarray, np.ndarray]:
+        H, g = super().cost(k)
+        if self.force_hessian is not None:
+            fs = self.force_block
+            H[fs, fs] += self.force_hessian
+        return H, g
+
+
 # Infinite bounds as proxsuite expects them (it treats |bound| >= 1e20 as absent).
 _INF = 1e20
 
@@ -61,8 +81,8 @@ class AccelerationTSIDScene(Scene):
         torque_limits: symmetric limits ``|τ| ≤ τ_M`` per actuated joint (na, > 0);
             default the robot's effort limits.
         reduced: solve the reduced form (q̈ and f only).
-        regularization: ε on q̈ and τ.
-        force_regularization: ε_f on the contact wrenches.
+        regularization: ε on q̈.
+        force_regularization: ε_f on the internal contact wrenches.
         floor_height: height of the floor (m) for the contact check.
         contact_tolerance: accepted contact distance/tilt from the floor (m, rad).
         support_margin: shrinks each contact's CoP rectangle on every side (m).
@@ -162,11 +182,14 @@ class AccelerationTSIDScene(Scene):
 
     def _make_problem(self, levels: list[Level]) -> Problem:
         nv, na, nc, n = self.nv, self.na, self.nc, self.n
-        p = Problem.empty(n, levels, bounds=True)
+        p = _TSIDProblem.empty(n, levels, bounds=True)
         self._fs = dict(self.variables)["f"]
         fs = self._fs
-        p.regularization[:] = self._reg
-        p.regularization[fs] = self._freg
+        p.regularization[:] = 0.0
+        p.regularization[: self.nv] = self._reg
+        p.force_block = fs
+        p.force_hessian = np.zeros((nc, nc))
+        self._eye_f = np.eye(nc)
         n_eq = (self.nb if self.reduced else nv) + nc
         p.A = np.zeros((n_eq, n))
         p.b = np.zeros(n_eq)
@@ -222,9 +245,20 @@ class AccelerationTSIDScene(Scene):
             ts = slice(nv, nv + self.na)
             problem.lb[ts] = -self._torque_limits
             problem.ub[ts] = self._torque_limits
+        self._internal_force_hessian(Jc, problem.force_hessian)
         A[row : row + nc, :nv] = Jc
         ref = self._contact_reference(Jc)
         np.subtract(ref, drift, out=b[row : row + nc])
+
+    def _internal_force_hessian(self, Jc: np.ndarray, out: np.ndarray) -> None:
+        """``ε_f (I − Gᵀ (G Gᵀ)⁻¹ G)`` with ``G = J_c,uᵀ`` (the base wrench of ``f``)."""
+        if self.nb == 0:
+            np.multiply(self._eye_f, self._freg, out=out)
+            return
+        G = Jc[:, self._unact].T
+        np.matmul(G.T, np.linalg.solve(G @ G.T, G), out=out)
+        np.subtract(self._eye_f, out, out=out)
+        out *= self._freg
 
     def _contact_reference(self, Jc: np.ndarray) -> np.ndarray:
         """Desired contact accelerations ``K_p e_c − K_d v_c`` (zero without gains)."""
