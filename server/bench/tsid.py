@@ -1,7 +1,8 @@
 """``wbc-studio bench tsid``: one cycle of the humanoid TSID controller on ``g1``.
 
 The problem of DESIGN.md's humanoid budget: ``g1`` on the ``acceleration_tsid``
-scene with two 6-D foot contacts (friction pyramid, CoP, torsion), a CoM task,
+scene with two 6-D foot contacts (friction pyramid, CoP, torsion; contact
+feedback gains as in the balance tests), a CoM task,
 torso orientation, both hands (positions), a posture task over all actuated
 joints and joint torque limits, solved by the proxsuite ``qp`` solver. Cases
 ``g1/tsid-full`` (decision variables q̈, τ, f) and ``g1/tsid-reduced`` (q̈, f).
@@ -35,8 +36,8 @@ def build(robot, reduced: bool):
     )
     from wbc.robot_model import RobotModel
     from wbc.scenes.acceleration_tsid import AccelerationTSIDScene
-    from wbc.solvers import QPSolver
     from wbc.tasks import CartesianTask, JointTask
+    from wbc.torque_loop import RestartingQPSolver
 
     model = RobotModel(robot)
     model.update(robot.q0)
@@ -50,7 +51,7 @@ def build(robot, reduced: bool):
     posture = JointTask("posture", robot.actuated_joints, weights=np.where(leg, 0.01, 0.5))
     scene = AccelerationTSIDScene(
         model, [com, torso, *hands, posture], contacts=("left_foot", "right_foot"),
-        reduced=reduced,
+        reduced=reduced, contact_gains=(400.0, 40.0),
     )  # fmt: skip
     bindings = [
         CoMBinding(com, CoMPositionController(kp=100.0), model),
@@ -58,7 +59,7 @@ def build(robot, reduced: bool):
         *[CartesianBinding(h, CartesianAccelerationController(kp=50.0), model) for h in hands],
         JointBinding(posture, JointAccelerationController(posture.dim, kp=50.0), model),
     ]
-    return model, scene, bindings, QPSolver(eps_abs=1e-6)
+    return model, scene, bindings, RestartingQPSolver(eps_abs=1e-6)
 
 
 def _time(robot, reduced: bool, n: int, warmup: int) -> tuple[np.ndarray, int]:
@@ -89,13 +90,17 @@ def _time(robot, reduced: bool, n: int, warmup: int) -> tuple[np.ndarray, int]:
 
 def cases(quick: bool = False) -> list[dict]:
     """Rows ``g1/tsid-full`` and ``g1/tsid-reduced`` (µs per cycle)."""
+    from threadpoolctl import threadpool_limits
+
     import robots
 
     robot = robots.load("g1")
     n = 300 if quick else 2000
     rows = []
     for case, reduced in (("g1/tsid-full", False), ("g1/tsid-reduced", True)):
-        samples, fallbacks = _time(robot, reduced, n, warmup=50)
+        # a control loop is single-threaded; threaded BLAS on these sizes only adds jitter
+        with threadpool_limits(limits=1, user_api="blas"):
+            samples, fallbacks = _time(robot, reduced, n, warmup=50)
         rows.append({
             "case": case, "impl": "wbc-studio",
             "median_us": float(np.median(samples)),
