@@ -87,7 +87,9 @@ def get_studio(request: Request) -> S.StudioOut:
     active = st.active_session()
     viser_url = None
     if st.viser_server is not None:
-        viser_url = f"http://127.0.0.1:{st.viser_server.get_port()}/"
+        # Loopback binds embed viser directly; other binds go through the token-checked proxy.
+        viser_url = ("/viser/" if st.config.needs_token
+                     else f"http://127.0.0.1:{st.viser_server.get_port()}/")  # fmt: skip
     return S.StudioOut(
         active_session=_session_out(st, active) if active else None,
         robot=st.robot_name,

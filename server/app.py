@@ -14,6 +14,7 @@ from starlette.exceptions import HTTPException as StarletteHTTPException
 
 from sessions import Conflict, InvalidInput, NotFound, StoreError, TooLarge
 
+from . import viser_proxy
 from .api import router
 from .config import StudioConfig
 from .jobs import JobKind
@@ -76,6 +77,7 @@ def create_app(config: StudioConfig, job_kinds: dict[str, JobKind] | None = None
         lifespan=lifespan,
     )
     app.include_router(router)
+    app.include_router(viser_proxy.router)
 
     @app.exception_handler(NotFound)
     async def _not_found(_: Request, exc: NotFound):

@@ -128,7 +128,8 @@ class Studio:
 
             from web.scene import TeachingScene
 
-            # viser has no access control of its own, so it listens on loopback only.
+            # viser has no access control of its own, so it listens on loopback only;
+            # non-loopback binds reach it through server.viser_proxy.
             self.viser_server = viser.ViserServer(
                 host="127.0.0.1", port=self.config.viser_port, verbose=False
             )

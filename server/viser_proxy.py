@@ -1,0 +1,76 @@
+"""The viser scene behind the studio's own port, for non-loopback binds.
+
+viser has no access control and listens on 127.0.0.1 only. When the studio is
+bound to another interface, the page loads the scene from ``/viser/`` on the
+studio's port: plain HTTP requests are forwarded to viser, and the scene's
+websocket (which the viser client opens at the page's own URL) is bridged to
+viser's. Both check the access token like every other request.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import hmac
+
+import httpx
+import websockets
+from fastapi import APIRouter, Request, WebSocket, WebSocketDisconnect
+from fastapi.responses import Response
+
+router = APIRouter(include_in_schema=False)
+_HOP = {"content-encoding", "content-length", "transfer-encoding", "connection"}
+
+
+def _viser_port(app) -> int:
+    st = app.state.studio
+    if st.viser_server is None:
+        raise RuntimeError("the viser scene is not running")
+    return st.viser_server.get_port()
+
+
+@router.get("/viser/{path:path}")
+async def viser_http(path: str, request: Request) -> Response:
+    """Forward a GET to viser (the token was checked by the HTTP middleware)."""
+    url = f"http://127.0.0.1:{_viser_port(request.app)}/{path}"
+    async with httpx.AsyncClient() as client:
+        r = await client.get(url, params=dict(request.query_params))
+    headers = {k: v for k, v in r.headers.items() if k.lower() not in _HOP}
+    return Response(r.content, status_code=r.status_code, headers=headers)
+
+
+@router.websocket("/viser")
+async def viser_socket(ws: WebSocket) -> None:
+    """Bridge the scene's websocket to viser, after checking the token."""
+    config = ws.app.state.studio.config
+    if config.needs_token:
+        given = ws.cookies.get("wbc_token", "") or ws.query_params.get("token", "")
+        if not hmac.compare_digest(given.encode(), config.token.encode()):
+            await ws.close(code=1008, reason="a valid access token is required")
+            return
+    protocols = ws.scope.get("subprotocols") or []
+    upstream_url = f"ws://127.0.0.1:{_viser_port(ws.app)}"
+    async with websockets.connect(upstream_url, subprotocols=protocols or None,
+                                  max_size=None) as upstream:  # fmt: skip
+        await ws.accept(subprotocol=upstream.subprotocol)
+
+        async def down() -> None:
+            async for msg in upstream:
+                if isinstance(msg, bytes):
+                    await ws.send_bytes(msg)
+                else:
+                    await ws.send_text(msg)
+
+        async def up() -> None:
+            try:
+                while True:
+                    msg = await ws.receive()
+                    if msg["type"] == "websocket.disconnect":
+                        return
+                    await upstream.send(msg.get("bytes") or msg.get("text") or b"")
+            except WebSocketDisconnect:
+                return
+
+        tasks = [asyncio.create_task(down()), asyncio.create_task(up())]
+        _, pending = await asyncio.wait(tasks, return_when=asyncio.FIRST_COMPLETED)
+        for t in pending:
+            t.cancel()
