@@ -142,7 +142,7 @@ class AccelerationTSIDScene(Scene):
         self._H = np.zeros((nv, nv))
         self._Jc = np.zeros((self.nc, nv))
         self._drift = np.zeros(self.nc)
-        self._tril = np.tril_indices(nv, -1)
+        self._lower = np.tril(np.ones((nv, nv), dtype=bool), -1)
         self._anchors: list[pin.SE3] = []
         self._contact_ref = np.zeros(self.nc)
         super().__init__(model, tasks, joint_weights)
@@ -217,7 +217,7 @@ class AccelerationTSIDScene(Scene):
         pin.computeAllTerms(model.model, data, model.q, model.qd)
         H = self._H
         np.copyto(H, data.M)
-        H[self._tril] = H.T[self._tril]  # computeAllTerms fills the upper triangle only
+        np.copyto(H, H.T, where=self._lower)  # computeAllTerms fills the upper triangle only
         h = data.nle
         Jc = self.contacts.jacobian(data, self._Jc)
         drift = self.contacts.drift(data, self._drift)
