@@ -12,7 +12,7 @@ from fastapi.responses import Response, StreamingResponse
 
 import robots
 import sessions
-from sessions import DemoArrays, InvalidInput, TooLarge
+from sessions import DemoArrays, InvalidInput, NotFound, TooLarge
 
 from . import schemas as S
 from .learn import validate_model_file
@@ -465,6 +465,25 @@ def put_target(frame: str, body: S.TargetIn, request: Request) -> S.TargetOut:
     st = studio(request)
     st.set_target(frame, body.position, body.wxyz)
     return _pose_out(st.loop.targets()[frame])
+
+
+@router.get("/controller/tasks", response_model=list[dict], tags=["controller"])
+def list_tasks(request: Request) -> list[dict]:
+    """The live scene's tasks: type, frames or joints, weights, priority, activation."""
+    return studio(request).loop.describe_tasks()
+
+
+@router.patch("/controller/tasks/{name}", response_model=dict, responses=ERRORS,
+              tags=["controller"])  # fmt: skip
+def patch_task(name: str, body: S.TaskPatch, request: Request) -> dict:
+    """Change a task's weights or activation while the robot runs."""
+    try:
+        return studio(request).loop.set_task(name, body.weights, body.activation)
+    except KeyError as exc:
+        raise NotFound(str(exc.args[0])) from None
+    except ValueError as exc:
+        field, _, reason = str(exc).partition(": ")
+        raise InvalidInput(field, reason) from None
 
 
 @router.post("/controller/reset", response_model=S.ControllerOut, tags=["controller"])

@@ -90,6 +90,7 @@ class LiveLoop:
         for a, b in itertools.combinations(self.frames, 2):
             self.tasks[pair_name(a, b)] = CartesianTask(pair_name(a, b), a, b, weights=0.0)
         posture = JointTask("posture", robot.actuated_joints, weights=POSTURE_WEIGHT)
+        self.posture = posture
         self._teach_weights = {n: t.weights.copy() for n, t in self.tasks.items()}
         scene = VelocityQPScene(self.model, [*self.tasks.values(), posture], dt=1.0 / rate_hz)
         bindings = [
@@ -212,6 +213,37 @@ class LiveLoop:
         """World poses of the driven frames after the last cycle."""
         with self._lock:
             return {f: p.copy() for f, p in self._poses.items()}
+
+    def describe_tasks(self) -> list[dict]:
+        """Configuration of every task of the scene (name, type, weights, activation, …)."""
+        with self._lock:
+            return [t.describe() for t in [*self.tasks.values(), self.posture]]
+
+    def set_task(self, name: str, weights=None, activation: float | None = None) -> dict:
+        """Change a task's weights and/or activation (kept as the teaching configuration).
+
+        Raises:
+            KeyError: unknown task. ValueError: weights of the wrong length, negative or
+                non-finite; activation outside [0, 1].
+        """
+        with self._lock:
+            task = self.posture if name == "posture" else self.tasks.get(name)
+            if task is None:
+                known = [*self.tasks, "posture"]
+                raise KeyError(f"no task {name!r}; tasks: {known}")
+            if weights is not None:
+                w = np.asarray(weights, dtype=float)
+                if w.shape != (task.dim,) or not np.isfinite(w).all() or (w < 0).any():
+                    raise ValueError(f"weights: need {task.dim} finite non-negative values")
+            if activation is not None and not 0.0 <= float(activation) <= 1.0:
+                raise ValueError(f"activation: must be in [0, 1], got {activation}")
+            if weights is not None:
+                task.weights = w
+                if name in self._teach_weights:
+                    self._teach_weights[name] = w.copy()
+            if activation is not None:
+                task.activation = float(activation)
+            return task.describe()
 
     def task_weights(self) -> dict[str, list[float]]:
         """Current weights of the Cartesian tasks."""

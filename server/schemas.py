@@ -279,3 +279,10 @@ class ReproductionOut(BaseModel):
     reached: int
     duration_s: float
     executed: bool
+
+
+class TaskPatch(Strict):
+    """``PATCH /api/controller/tasks/{name}``."""
+
+    weights: list[float] | None = Field(None, description="per-variable weights (>= 0)")
+    activation: float | None = Field(None, description="factor in [0, 1] on all weights")

@@ -351,3 +351,30 @@ def test_jobs_cancel_fail_and_reject(client, sid):
     assert client.get("/api/jobs").json() == before
     assert client.get("/api/jobs/0123456789ab").status_code == 404
     assert client.get("/api/health").json()["jobs_running"] == 0
+
+
+def test_controller_tasks_can_be_reweighted(client, sid):
+    tasks = {t["name"]: t for t in client.get("/api/controller/tasks").json()}
+    assert set(tasks) == {"world~left_hand", "world~right_hand", "left_hand~right_hand", "posture"}
+    assert tasks["left_hand~right_hand"]["weights"] == [0.0] * 6
+    assert tasks["world~left_hand"]["root"] == "world" and tasks["posture"]["type"] == "joint"
+    r = client.patch(
+        "/api/controller/tasks/left_hand~right_hand",
+        json={"weights": [1, 1, 1, 0.5, 0.5, 0.5], "activation": 0.8},
+    )
+    assert r.status_code == 200 and r.json()["activation"] == 0.8
+    weights = client.get("/api/controller").json()["task_weights"]["left_hand~right_hand"]
+    assert weights == [1, 1, 1, 0.5, 0.5, 0.5]
+    before = client.get("/api/controller/tasks").json()
+    for name, body, status, field in [
+        ("nose", {"activation": 0.5}, 404, None),
+        ("posture", {"weights": [1.0, 2.0]}, 422, "weights"),
+        ("world~left_hand", {"weights": [1, 1, 1, 1, 1, -1]}, 422, "weights"),
+        ("world~left_hand", {"activation": 1.5}, 422, "activation"),
+    ]:
+        r = client.patch(f"/api/controller/tasks/{name}", json=body)
+        assert r.status_code == status and r.json()["field"] == field, r.json()
+    assert client.get("/api/controller/tasks").json() == before
+    client.patch(
+        "/api/controller/tasks/left_hand~right_hand", json={"weights": [0.0] * 6, "activation": 1.0}
+    )

@@ -108,6 +108,12 @@ def test_fit_job_over_sse_stores_a_model(client, example):
     new = models[-1]
     assert new["id"] == result["model_id"] and new["demonstrations"] == two_contexts
     assert new["metrics"]["cv_mae"] == min(c["mean"] for c in result["candidates"])
+    # the job's rerun recording is kept with the session
+    from pathlib import Path
+
+    studio = client.app.state.studio
+    rrd = Path(studio.store.job_recording_path(studio.store.get_job(events[-1]["id"])))
+    assert rrd.exists() and rrd.stat().st_size > 1000
     blob = client.get(f"/api/sessions/{sid}/models/{new['id']}/file").content
     from server.learn import model_from_bytes
 
