@@ -1,0 +1,80 @@
+"""On-disk cache of generated demonstrations (npz per task family, context and seed).
+
+Files live under ``$WBC_STUDIO_DEMO_CACHE`` or the user cache directory
+(``platformdirs.user_cache_dir("wbc-studio")``), in
+``demonstrations/v<VERSION>/<family>/<context>-seed<seed>.npz``. A file holds the
+first ``n`` demonstrations of that context; asking for more extends it, asking
+for fewer returns a prefix, so reduced and full runs share their data.
+Demonstration ``i`` depends only on ``(seed, family, context, i)``.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import tempfile
+from pathlib import Path
+
+import numpy as np
+
+from ..demonstration import Demonstration
+
+__all__ = ["cache_dir", "load_cached", "store"]
+
+#: bump when the demonstrator's output changes for the same seed
+VERSION = 1
+
+
+def cache_dir() -> Path:
+    """Return the root directory of the demonstration cache (created on demand)."""
+    # Not WBC_STUDIO_CACHE: the test suite points that at a fresh folder per run,
+    # and regenerating hundreds of simulated demonstrations per run is what this
+    # cache exists to avoid; VERSION in the path keeps stale files out instead.
+    root = os.environ.get("WBC_STUDIO_DEMO_CACHE")
+    if root:
+        base = Path(root)
+    else:
+        import platformdirs
+
+        base = Path(platformdirs.user_cache_dir("wbc-studio"))
+    return base / "demonstrations" / f"v{VERSION}"
+
+
+def _path(family: str, context: str, seed: int) -> Path:
+    return cache_dir() / family / f"{context}-seed{int(seed)}.npz"
+
+
+def load_cached(family: str, context: str, seed: int) -> list[Demonstration]:
+    """Return the cached demonstrations of one context (empty list if none or unreadable)."""
+    path = _path(family, context, seed)
+    if not path.exists():
+        return []
+    try:
+        with np.load(path, allow_pickle=False) as data:
+            meta = json.loads(str(data["meta"]))
+            return [
+                Demonstration.from_parts(
+                    {k: data[f"{i}/{k}"] for k in ("t", "q", "v", "poses", "twists")}, m
+                )
+                for i, m in enumerate(meta)
+            ]
+    except (OSError, ValueError, KeyError):
+        return []  # a truncated or foreign file is regenerated
+
+
+def store(family: str, context: str, seed: int, demos: list[Demonstration]) -> Path:
+    """Write the demonstrations of one context atomically; return the file path."""
+    path = _path(family, context, seed)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    arrays = {f"{i}/{k}": v for i, d in enumerate(demos) for k, v in d.to_arrays().items()}
+    arrays["meta"] = np.array(json.dumps([d.meta() for d in demos]))
+    fd, tmp = tempfile.mkstemp(dir=path.parent, suffix=".tmp")
+    try:
+        # Through the open file: given a name, numpy would append ".npz" to it.
+        with os.fdopen(fd, "wb") as fh:
+            np.savez_compressed(fh, **arrays)
+        os.replace(tmp, path)
+    finally:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+    return path

@@ -1,0 +1,123 @@
+"""The Rotate Object example data set, regenerated from a seed.
+
+:func:`rotate_object_example` returns what a session of the studio needs — name,
+robot, task frames, context schema (the session store's list format) and the
+demonstrations as plain arrays — without importing the session store (learning
+does not depend on sessions). The shipped archive
+``sessions/examples/rotate_object/rotate_object.wbcs`` is built from it with
+the store's export API::
+
+    from learning.demonstrator.examples import rotate_object_example, write_archive
+    write_archive("sessions/examples/rotate_object/rotate_object.wbcs", rotate_object_example())
+
+where :func:`write_archive` imports ``sessions`` only when called.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from . import generate
+from .dual_arm import RotateObject
+
+__all__ = ["ExampleSession", "rotate_object_example", "write_archive"]
+
+#: the contexts of the example: both arms, all widths, both directions (R11…R25)
+EXAMPLE_CONTEXTS = ("R11", "R12", "R13", "R14", "R15", "R21", "R22", "R23", "R24", "R25")
+
+
+@dataclass
+class ExampleSession:
+    """A session's content in plain data.
+
+    Attributes:
+        name: display name.
+        robot: catalog robot.
+        task_frames: recorded task frames.
+        context_schema: variables in the session store's list format.
+        description: free text.
+        demos: per demonstration a dict with ``t, q, qd`` (arrays), ``pairs``,
+            ``poses``, ``twists`` (N, P, 6), ``context`` and ``label``.
+    """
+
+    name: str
+    robot: str
+    task_frames: list[str]
+    context_schema: list[dict[str, Any]]
+    description: str
+    demos: list[dict[str, Any]] = field(default_factory=list)
+
+
+def _schema_list(fam: RotateObject) -> list[dict[str, Any]]:
+    out = []
+    for v in fam.schema.variables:
+        if v.kind == "real":
+            lo, hi = v.range
+            out.append({"name": v.name, "kind": "real", "unit": v.unit, "low": lo, "high": hi,
+                        "default": round(0.5 * (lo + hi), 4)})
+        else:
+            out.append({"name": v.name, "kind": "categorical", "categories": list(v.categories)})
+    return out
+
+
+def rotate_object_example(n: int = 10, seed: int = 0,
+                          contexts: Sequence[str] = EXAMPLE_CONTEXTS,
+                          stride: int = 2) -> ExampleSession:
+    """Return the Rotate Object example: ``n`` demonstrations per context from ``seed``.
+
+    Args:
+        n: demonstrations per context (thesis D = 10).
+        seed: master seed of the demonstrator.
+        contexts: context ids of table 4.2.
+        stride: keep every ``stride``-th recorded sample (the recordings run at the
+            250 Hz control rate; 125 Hz is plenty for S = 200 after resampling).
+    """
+    fam = RotateObject()
+    by_ctx = generate(fam.name, contexts, n=n, seed=seed)
+    demos = []
+    for c in contexts:
+        for d in by_ctx[c]:
+            sl = slice(0, None, int(stride))
+            p = len(d.pairs)
+            demos.append({
+                "t": d.t[sl], "q": d.q[sl], "qd": d.v[sl], "pairs": d.pairs,
+                "poses": d.poses[sl].reshape(-1, p, 6), "twists": d.twists[sl].reshape(-1, p, 6),
+                "context": dict(d.context), "label": c,
+            })  # fmt: skip
+    return ExampleSession(
+        name="Rotate Object (example)",
+        robot=fam.robot_name,
+        task_frames=list(fam.frames),
+        context_schema=_schema_list(fam),
+        description=(
+            "Rotate Object (thesis table 4.2, R11–R25): both hands carry a box of width "
+            "0.30–0.50 m from a random start to a goal and turn it by 90° about the forward "
+            f"axis, clockwise or anticlockwise. {n} demonstrations per context, performed by "
+            f"the scripted demonstrator through the WBC in simulation (seed {seed})."
+        ),
+        demos=demos,
+    )
+
+
+def write_archive(path: str | Path, example: ExampleSession) -> Path:
+    """Build a session from ``example`` in a temporary store and export it to ``path``."""
+    import tempfile
+
+    from sessions import DemoArrays, SessionStore
+    from sessions.archive import export_to_file
+
+    with tempfile.TemporaryDirectory() as tmp, SessionStore(tmp) as store:
+        info = store.create_session(example.name, example.robot, example.task_frames,
+                                    example.context_schema, example.description)
+        for i, d in enumerate(example.demos):
+            arrays = DemoArrays(t=d["t"], q=d["q"], qd=d["qd"], pairs=tuple(d["pairs"]),
+                                poses=d["poses"], twists=d["twists"])
+            store.add_demonstration(info.id, arrays, d["context"], label=d["label"],
+                                    source="scripted", created=float(i))
+        path = Path(path)
+        path.parent.mkdir(parents=True, exist_ok=True)
+        return export_to_file(store, info.id, path)
+
