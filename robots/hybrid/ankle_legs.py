@@ -32,6 +32,8 @@ SOLE_Z = -0.075  # m, sole below the ankle centre
 STROKE = (-0.035, 0.0245)  # m, actuator box in actuation space (cf. table in 6.3.4)
 ACT_VELOCITY = 0.15  # m/s
 ACT_FORCE = 4000.0  # N
+SERVO_KP_PRISMATIC, SERVO_KV_PRISMATIC = 1.0e6, 2.0e4  # N/m, N·s/m
+SERVO_KP_REVOLUTE, SERVO_KV_REVOLUTE = 2.0e4, 750.0  # N·m/rad, N·m·s/rad
 
 #: Conservative independent-joint box of the serial abstraction: the largest pitch
 #: interval that keeps every actuator in ``STROKE`` for every roll in ±ROLL_SERIAL
@@ -123,11 +125,16 @@ def mechanism() -> Mechanism:
     for side in ("left", "right"):
         serial_limits[f"{side}_ankle_pitch"] = PITCH_SERIAL
         serial_limits[f"{side}_ankle_roll"] = (-ROLL_SERIAL, ROLL_SERIAL)
+    # Position servos as on RH5's joint level (6.2.2). Balancing on the servos needs
+    # them about 5x stiffer than the 2e5 N/m / 4000 N·m/rad they had: with those the
+    # squat in MuJoCo tips over once the ankles sit at their stroke (the sole's CoP
+    # swings from toe to heel), with 3x it still does, 5x-10x hold (wbc/actuation
+    # hybrid-squat). The damping keeps kv/kp = 20 ms (prismatic) and 37.5 ms.
     kp, kv = {}, {}
     for j in joints:
         if j.actuated:
-            kp[j.name] = 2.0e5 if j.kind == "prismatic" else 4000.0
-            kv[j.name] = 4.0e3 if j.kind == "prismatic" else 150.0
+            kp[j.name] = SERVO_KP_PRISMATIC if j.kind == "prismatic" else SERVO_KP_REVOLUTE
+            kv[j.name] = SERVO_KV_PRISMATIC if j.kind == "prismatic" else SERVO_KV_REVOLUTE
     return Mechanism(
         name="hybrid_ankle_legs",
         description="two legs on a floating pelvis, RH5-like parallel ankles with two "

@@ -272,6 +272,13 @@ def test_squat_experiment_hybrid_reaches_lower_inside_the_actuator_box(tmp_path)
     assert m["hybrid_com_min"]["value"] < m["serial_com_min"]["value"] - 0.03
     assert m["hybrid_actuator_max"]["value"] <= hybrid.ankle_legs.STROKE[1] + 1e-9
     assert m["serial_ankle_pitch_min"]["value"] >= hybrid.ankle_legs.PITCH_SERIAL[0] - 1e-9
+    # MuJoCo in the loop: both stand the whole squat, the CoM at least 3 cm inside the
+    # soles' hull, measured strokes inside the box, the hybrid at least 3 cm lower.
+    assert m["mujoco_support_margin_min"]["value"] > 0.03
+    assert m["mujoco_measured_box_excess_max"]["value"] < 0.0
+    assert m["mujoco_hybrid_actuator_max"]["value"] <= hybrid.ankle_legs.STROKE[1]
+    assert m["mujoco_hybrid_com_min"]["value"] < m["mujoco_serial_com_min"]["value"] - 0.03
+    assert m["mujoco_feet_drift_max"]["value"] < 0.01
     assert (tmp_path / "squat.png").is_file()
 
 

@@ -7,10 +7,27 @@
 * :class:`CoMTask`: centre-of-mass task for tree and actuation-space models.
 """
 
-from .model import ActuationModel
-from .tasks import CoMTask
-from .tsid import ActuationTSIDScene
-from .velocity import ActuationVelocityScene
+
+def __getattr__(name: str):
+    # wbc.scenes registers the scenes of this package while it is being imported, and
+    # the scenes need wbc.scenes.base: when this package is imported first, the
+    # registration finds the scene classes here before the imports below have run.
+    if name == "ActuationTSIDScene":
+        from .tsid import ActuationTSIDScene
+
+        return ActuationTSIDScene
+    if name == "ActuationVelocityScene":
+        from .velocity import ActuationVelocityScene
+
+        return ActuationVelocityScene
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+
+
+from .. import scenes as _scenes  # noqa: E402, F401  (scenes first: see __getattr__)
+from .model import ActuationModel  # noqa: E402
+from .tasks import CoMTask  # noqa: E402
+from .tsid import ActuationTSIDScene  # noqa: E402
+from .velocity import ActuationVelocityScene  # noqa: E402
 
 #: scene name -> class, as in :data:`wbc.scenes.SCENES`
 SCENES = {"actuation_velocity": ActuationVelocityScene, "actuation_tsid": ActuationTSIDScene}

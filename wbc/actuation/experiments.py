@@ -165,6 +165,163 @@ def _squat(kind: str, duration: float, dt: float, depth: float) -> SquatRun:
     return SquatRun(t, com, com_own, acts, pitch, drift, inside, solver.fallback_count)
 
 
+@dataclass
+class MujocoSquatRun:
+    """A squat with MuJoCo in the loop: measured state in, servo references out."""
+
+    t: np.ndarray
+    com: np.ndarray  # MuJoCo's CoM of the robot (m, world), per cycle
+    support_margin: np.ndarray  # CoM ground projection inside the soles' hull (m)
+    actuators: np.ndarray  # measured ankle strokes (m), per cycle
+    command_inside: bool  # every actuator command inside its box, every cycle
+    measured_excess: float  # largest measured actuator excursion beyond its box (m or rad)
+    tracking_error: float  # largest |command − measured| of the ankle actuators (m)
+    feet_drift: float  # largest sole displacement (m)
+    fallbacks: int
+
+
+#: Room kept from the stroke ends for the servos' tracking error (m, rad): the measured
+#: |command − stroke| lag of the hybrid's ankle servos in this squat stays below 0.25 mm
+#: (``MujocoSquatRun.tracking_error``), so 0.3 mm keeps the measured strokes inside.
+SQUAT_MARGIN_PRISMATIC = 3e-4
+SQUAT_MARGIN_REVOLUTE = 5e-3
+
+
+def _support_margin(sim, robot) -> float:
+    """Signed distance of the CoM's ground projection to the edge of the soles' hull (m)."""
+    from scipy.spatial import ConvexHull
+
+    corners = []
+    for frame, (hx, hy) in robot.contact_frames.items():
+        pose = sim.frame_pose(frame)
+        for sx, sy in ((1, 1), (1, -1), (-1, 1), (-1, -1)):
+            corners.append((pose.rotation @ np.array([sx * hx, sy * hy, 0.0])
+                            + pose.translation)[:2])  # fmt: skip
+    hull = ConvexHull(np.array(corners))
+    c = sim.data.subtree_com[1][:2]
+    return float(-np.max(hull.equations[:, :2] @ c + hull.equations[:, 2]))
+
+
+def _squat_mujoco(kind: str, duration: float, dt: float, depth: float) -> MujocoSquatRun:
+    """The squat of :func:`_squat` with MuJoCo closing the loops and servoing the actuators.
+
+    As on RH5 (6.2.2), the velocity WBC (6.1) runs every ``dt`` on the measured state
+    (base pose and actuator strokes; the loops closed by ``u ↦ q``) and hands
+    position and velocity references to 1 kHz joint-level servos. The references are
+    the integrated commands: integrating onto the measurement would let the servos'
+    static sag accumulate. The hybrid scene bounds the commands in actuation space
+    (:meth:`ActuationVelocityScene.set_command_positions`, with
+    :data:`SQUAT_MARGIN_PRISMATIC`); the serial WBC bounds ``ẏ`` in its conservative
+    box and its command ``y`` is mapped to the actuators by ``y ↦ q``.
+    """
+    from ..sim import Simulation
+
+    robot = hybrid.load("hybrid_ankle_legs")
+    kin = hybrid.ClosedLoopKinematics(robot)
+    serial = robot.serial
+    lo, hi = robot.position_limits
+    prismatic = [robot.mechanism.joint(j).kind == "prismatic" for j in robot.actuated_joints]
+    margin = np.where(prismatic, SQUAT_MARGIN_PRISMATIC, SQUAT_MARGIN_REVOLUTE)
+    if kind == "hybrid":
+        model = ActuationModel(robot)
+        names = robot.actuated_joints
+        box_lo, box_hi = lo + margin, hi - margin
+    else:
+        model = RobotModel(serial)
+        names = serial.actuated_joints
+        box_lo, box_hi = serial.position_limits
+    com_xy, pelvis, com_z, limits = _squat_tasks(names)
+    tasks = [com_xy, pelvis, com_z, limits]
+    if kind == "hybrid":
+        scene = ActuationVelocityScene(model, tasks, dt=dt, contacts=FEET, limit_gain=0.5,
+                                       limit_margin=margin)  # fmt: skip
+    else:
+        scene = VelocityQPScene(model, tasks, dt=dt, contacts=FEET, limit_gain=0.5)
+    solver = QPSolver(eps_abs=EPS_ABS)
+    ctrl = CartesianPositionController(kp=2.0, max_output=0.3)
+    avoid = JointLimitAvoidance(box_lo, box_hi, kp=0.05,
+                                influence_distance=0.1 * (box_hi - box_lo))  # fmt: skip
+    ori = CartesianPositionController(kp=2.0)
+    sim = Simulation(robot)
+    q_full = robot.q0.copy()
+    sim.reset(q_full)
+    steps = max(1, int(round(dt / sim.dt)))
+    y_names = robot.independent_joints
+    sq = np.array([serial.model.joints[serial.model.getJointId(j)].idx_q for j in y_names])
+    sv = np.array([serial.model.joints[serial.model.getJointId(j)].idx_v for j in y_names])
+    ys = np.array([serial.actuated_joints.index(j) for j in y_names])
+
+    def serial_q(q_tree: np.ndarray) -> np.ndarray:
+        qs = serial.q0.copy()
+        qs[:7] = q_tree[:7]
+        qs[sq] = kin.independent_of(q_tree)
+        return qs
+
+    model.update(q_full if kind == "hybrid" else serial_q(q_full))
+    c0 = model.com().copy()
+    pelvis_ref = model.frame_pose("pelvis")
+    command = (kin.actuators_of(q_full) if kind == "hybrid"
+               else serial_q(q_full)[serial.actuated_q])  # fmt: skip
+    act_idx = [robot.actuated_joints.index(f"{side}_act{i}")
+               for side in ("left", "right") for i in (1, 2)]  # fmt: skip
+    feet0 = [sim.frame_pose(f).translation.copy() for f in FEET]
+    n = int(round(duration / dt))
+    t = np.arange(n) * dt
+    com, support, acts = np.zeros(n), np.zeros(n), np.zeros((n, 4))
+    inside, excess, lag, drift = True, -np.inf, 0.0, 0.0
+    for k in range(n):
+        phase = 0.5 * (1.0 - np.cos(2.0 * np.pi * t[k] / duration))
+        c_ref = c0 + np.array([0.0, 0.0, -depth * phase])
+        c_ref_dot = np.array([0.0, 0.0, -depth * np.pi / duration
+                              * np.sin(2.0 * np.pi * t[k] / duration)])  # fmt: skip
+        measured = sim.q
+        q_full = kin.forward(kin.actuators_of(measured), measured).q
+        if kind == "hybrid":
+            model.update(q_full)
+            scene.set_command_positions(command)
+        else:
+            # The library scene bounds ẏ relative to the model's joints: the serial model
+            # takes the commanded joints (measured base), so the bounds refer to the
+            # command as in the hybrid scene and the command stays in the box.
+            qs = serial_q(q_full)
+            qs[serial.actuated_q] = command
+            model.update(qs)
+        c = model.com()
+        v = ctrl.compute(_pose(c_ref), _pose(c), np.concatenate([c_ref_dot, np.zeros(3)]))
+        com_xy.set_reference(v[:3])
+        com_z.set_reference(v[:3])
+        pelvis.set_reference(ori.compute(pelvis_ref, model.frame_pose("pelvis")))
+        limits.set_reference(avoid.compute(command))
+        limits.weights = 0.5 * avoid.activation
+        x = solver.solve(scene.build_problem())
+        if kind == "hybrid":
+            ud = x[6:]
+            command = command + ud * dt
+            u_cmd = command
+        else:
+            # The tree-type WBC's joints are the independent ones: its command goes to
+            # the actuators through the loop closure (y ↦ q ↦ u, ẏ ↦ u̇ = G_u ẏ).
+            command = command + x[6:] * dt
+            y = command[ys]
+            q_cmd = kin.inverse(y, q_full, base=measured[:7]).q
+            u_cmd = kin.actuators_of(q_cmd)
+            yd = np.concatenate([x[:6], x[sv]])
+            ud = (kin.maps(q_cmd).G_u @ yd)[6:]
+        inside &= bool(np.all(u_cmd >= lo - 1e-9) and np.all(u_cmd <= hi + 1e-9))
+        sim.set_position_reference(u_cmd, ud)
+        sim.step(steps)
+        u_meas = sim.joint_positions
+        excess = max(excess, float(np.max(u_meas - hi)), float(np.max(lo - u_meas)))
+        lag = max(lag, float(np.max(np.abs(u_meas[act_idx] - u_cmd[act_idx]))))
+        com[k] = sim.data.subtree_com[1][2]
+        support[k] = _support_margin(sim, robot)
+        acts[k] = u_meas[act_idx]
+        drift = max(drift, *(float(np.linalg.norm(sim.frame_pose(f).translation - p0))
+                             for f, p0 in zip(FEET, feet0, strict=True)))  # fmt: skip
+    return MujocoSquatRun(t, com, support, acts, inside, excess, lag, drift,
+                          solver.fallback_count)  # fmt: skip
+
+
 def run_squat(out_dir: Path, quick: bool = False) -> dict:
     """CoM squat with actuation-space vs conservative independent-joint limits (fig. 6.9)."""
     out_dir = Path(out_dir)
@@ -172,11 +329,18 @@ def run_squat(out_dir: Path, quick: bool = False) -> dict:
     duration, dt, depth = (3.0, 0.01, 0.2) if quick else (6.0, 0.005, 0.2)
     runs = {kind: _squat(kind, duration, dt, depth) for kind in ("serial", "hybrid")}
     s, h = runs["serial"], runs["hybrid"]
+    # MuJoCo in the loop at RH5's 5 ms WBC period; the full 6 s squat also in quick
+    # mode (a faster squat is a different, more dynamic experiment).
+    mj = {kind: _squat_mujoco(kind, 6.0, 0.005, depth) for kind in ("serial", "hybrid")}
+    ms, mh = mj["serial"], mj["hybrid"]
+    ms_range = float(ms.com.max() - ms.com.min())
+    mh_range = float(mh.com.max() - mh.com.min())
     lo, hi = hybrid.ankle_legs.STROKE
     s_range = float(s.com.max() - s.com.min())
     h_range = float(h.com.max() - h.com.min())
     _plot(out_dir, "squat.png", [
-        ("CoM z (m)", [(s.t, s.com, "serial"), (h.t, h.com, "hybrid")]),
+        ("CoM z (m)", [(s.t, s.com, "serial (kinematic)"), (h.t, h.com, "hybrid (kinematic)"),
+                       (ms.t, ms.com, "serial (MuJoCo)"), (mh.t, mh.com, "hybrid (MuJoCo)")]),
         ("ankle actuators (m)", [(s.t, s.actuators[:, 0], "serial L1"),
                                  (h.t, h.actuators[:, 0], "hybrid L1"),
                                  (h.t, np.full_like(h.t, hi), "stroke limit")]),
@@ -209,6 +373,24 @@ def run_squat(out_dir: Path, quick: bool = False) -> dict:
                                      "thesis": None},
         "feet_drift_max": {"value": max(s.feet_drift, h.feet_drift), "unit": "m",
                            "thesis": None},
+        # MuJoCo in the loop (servo mode, 5 ms WBC, 1 kHz servos, measured state).
+        "mujoco_serial_com_min": {"value": float(ms.com.min()), "unit": "m", "thesis": 0.957},
+        "mujoco_serial_com_max": {"value": float(ms.com.max()), "unit": "m", "thesis": 1.100},
+        "mujoco_hybrid_com_min": {"value": float(mh.com.min()), "unit": "m", "thesis": 0.911},
+        "mujoco_hybrid_com_max": {"value": float(mh.com.max()), "unit": "m", "thesis": 1.100},
+        "mujoco_range_gain_m": {"value": mh_range - ms_range, "unit": "m", "thesis": 0.045},
+        "mujoco_range_gain": {"value": 1.0 - ms_range / mh_range, "unit": "1", "thesis": 0.25},
+        "mujoco_support_margin_min": {"value": float(min(ms.support_margin.min(),
+                                                         mh.support_margin.min())),
+                                      "unit": "m", "thesis": None},
+        "mujoco_hybrid_actuator_max": {"value": float(mh.actuators.max()), "unit": "m",
+                                       "thesis": 0.0647},
+        "mujoco_measured_box_excess_max": {"value": max(ms.measured_excess, mh.measured_excess),
+                                           "unit": "m", "thesis": None},
+        "mujoco_ankle_tracking_error_max": {"value": max(ms.tracking_error, mh.tracking_error),
+                                            "unit": "m", "thesis": None},
+        "mujoco_feet_drift_max": {"value": max(ms.feet_drift, mh.feet_drift), "unit": "m",
+                                  "thesis": None},
     }  # fmt: skip
     checks = {
         "hybrid_actuators_inside_box_every_cycle": h.inside_box
@@ -218,6 +400,14 @@ def run_squat(out_dir: Path, quick: bool = False) -> dict:
                                                and np.all(s.actuators <= hi + 1e-9)),
         "hybrid_squats_lower": bool(h.com.min() < s.com.min() - 0.01),
         "no_solver_fallbacks": s.fallbacks == 0 and h.fallbacks == 0,
+        "mujoco_commands_inside_box_every_cycle": ms.command_inside and mh.command_inside,
+        "mujoco_measured_actuators_inside_box_every_cycle": max(ms.measured_excess,
+                                                                mh.measured_excess) <= 0.0,
+        "mujoco_com_inside_support_polygon_every_cycle": bool(
+            ms.support_margin.min() > 0.0 and mh.support_margin.min() > 0.0),
+        "mujoco_hybrid_squats_lower": bool(mh.com.min() < ms.com.min() - 0.01),
+        "mujoco_feet_stay": max(ms.feet_drift, mh.feet_drift) < 0.01,
+        "mujoco_no_solver_fallbacks": ms.fallbacks == 0 and mh.fallbacks == 0,
     }  # fmt: skip
     return {"metrics": metrics, "checks": checks}
 

@@ -8,6 +8,14 @@ velocities ``ũ̇ = (v_b, u̇)`` subject to
 * actuator position limits as velocity bounds for one control period ``dt``,
   ``γ (u_m − u)/dt ≤ u̇ ≤ γ (u_M − u)/dt``.
 
+``u`` is the model's (measured) actuator position unless the integrated position
+command is given with :meth:`ActuationVelocityScene.set_command_positions`: with a
+servo in the loop the measurement lags and sags behind the command, and a bound
+relative to it can push the command outside the box, or, once the measurement
+sits beyond a limit, leave no feasible ``ũ̇`` at all with the contact equalities.
+Relative to the command, ``ũ̇ = 0`` is always feasible and every command
+``u + u̇ dt`` stays inside the box.
+
 All Jacobians come from an :class:`~wbc.actuation.ActuationModel`
 (``J_u = J G G_u⁻¹``), so box constraints act on the real actuators of the parallel
 mechanisms rather than on a serial abstraction. Solve with the library's ``qp``
@@ -41,10 +49,14 @@ class ActuationVelocityScene(Scene):
         contacts: frames held fixed in the world (``J_cu ũ̇ = 0``).
         regularization: ε of the ``ε‖ũ̇‖²`` term on every level.
         joint_weights: least-squares weights per actuation dof (fallback solver).
+        limit_margin: distance (m or rad, scalar or per actuator) the position bounds keep
+            from the stroke ends: room for the servo's tracking error when the bounds
+            refer to the command (:meth:`set_command_positions`).
 
     Raises:
         ValueError: ``model`` is not an ActuationModel, non-positive ``dt``,
-            ``limit_gain`` outside (0, 1], negative ``regularization``.
+            ``limit_gain`` outside (0, 1], negative ``regularization``, ``limit_margin``
+            negative or not below half a stroke.
         KeyError: unknown contact frame or task frame/joint.
     """
 
@@ -61,6 +73,7 @@ class ActuationVelocityScene(Scene):
         contacts: Sequence[str] = (),
         regularization: float = 1e-9,
         joint_weights=None,
+        limit_margin=0.0,
     ):
         if not isinstance(model, ActuationModel):
             raise ValueError(f"model must be an ActuationModel, got {type(model).__name__}")
@@ -84,10 +97,35 @@ class ActuationVelocityScene(Scene):
                 raise KeyError(f"contacts: {err.args[0]}") from None
         robot = model.robot
         self._act = model.n_base + np.arange(len(robot.actuated_joints))
-        self._umin, self._umax = robot.position_limits
+        lo, hi = robot.position_limits
+        margin = np.broadcast_to(np.asarray(limit_margin, dtype=float), lo.shape)
+        if not np.isfinite(margin).all() or np.any(margin < 0) or np.any(2 * margin >= hi - lo):
+            raise ValueError(f"limit_margin must be non-negative and below half the stroke, "
+                             f"got {limit_margin!r}")  # fmt: skip
+        self._umin, self._umax = lo + margin, hi - margin
         self._vmax = robot.velocity_limit
         self._scratch = np.empty(len(self._act))
+        self._command: np.ndarray | None = None
         super().__init__(model, tasks, joint_weights)
+
+    def set_command_positions(self, u: np.ndarray | None) -> None:
+        """Refer the position bounds to the commanded actuator positions ``u`` (m or rad).
+
+        Args:
+            u: the position command of the actuator servos (size ``N_p``), or ``None`` to
+                use the model's actuator positions again.
+
+        Raises:
+            ValueError: wrong size or non-finite values, naming ``u``.
+        """
+        if u is None:
+            self._command = None
+            return
+        u = np.asarray(u, dtype=float)
+        if u.shape != (len(self._act),) or not np.isfinite(u).all():
+            raise ValueError(f"u must be a finite vector of size {len(self._act)}, "
+                             f"got shape {u.shape}")  # fmt: skip
+        self._command = u.copy()
 
     def _variables(self) -> tuple[tuple[str, slice], ...]:
         return (("ud", slice(0, self.nv)),)
@@ -111,7 +149,7 @@ class ActuationVelocityScene(Scene):
             lb[act] = -np.inf
             ub[act] = np.inf
         if self.position_limits:
-            u = model.actuator_positions
+            u = model.actuator_positions if self._command is None else self._command
             k = self.limit_gain / self.dt
             s = self._scratch
             np.subtract(self._umin, u, out=s)
