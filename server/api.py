@@ -395,7 +395,10 @@ def list_jobs(request: Request, session_id: str | None = None) -> list[S.JobOut]
 def submit_job(body: S.JobIn, request: Request) -> S.JobOut:
     """Queue a job of any registered kind (``fit``, ``optimize``, ``experiment``)."""
     st = studio(request)
-    job = st.jobs.submit(body.kind, body.params, body.session_id)
+    params = dict(body.params)
+    if body.kind == "experiment" and st.config.ray_address and "ray_address" not in params:
+        params["ray_address"] = st.config.ray_address  # `serve --ray-address` is the default
+    job = st.jobs.submit(body.kind, params, body.session_id)
     st.notify()
     return S.JobOut(**job.to_dict())
 

@@ -10,10 +10,16 @@ from .learn import FIT
 
 def run_experiment(params: dict, ctx: JobContext) -> dict:
     """Job body: run a registered thesis experiment into the job's work folder."""
+    import inspect
+
     from server import experiments
 
     ctx.progress(0.0, f"experiment {params['name']}")
-    report = experiments.get(params["name"])(ctx.work_dir, quick=params.get("quick", True))
+    func = experiments.get(params["name"])
+    kwargs = {"quick": params.get("quick", True)}
+    if params.get("ray_address") and "ray_address" in inspect.signature(func).parameters:
+        kwargs["ray_address"] = params["ray_address"]
+    report = func(ctx.work_dir, **kwargs)
     ctx.progress(1.0, "done")
     return {"experiment": params["name"], "metrics": report["metrics"],
             "checks": report["checks"], "out_dir": str(ctx.work_dir)}  # fmt: skip
@@ -30,7 +36,13 @@ def check_experiment(store: SessionStore, session_id: str | None, params: dict) 
     quick = params.get("quick", True)
     if not isinstance(quick, bool):
         raise InvalidInput("params.quick", "must be true or false")
-    return {"name": name, "quick": quick}
+    extra = set(params) - {"name", "quick", "ray_address"}
+    if extra:
+        raise InvalidInput(f"params.{sorted(extra)[0]}", "unknown parameter")
+    ray_address = params.get("ray_address")
+    if ray_address is not None and not isinstance(ray_address, str):
+        raise InvalidInput("params.ray_address", "must be a string")
+    return {"name": name, "quick": quick, "ray_address": ray_address}
 
 
 JOB_KINDS: dict[str, JobKind] = {

@@ -378,3 +378,15 @@ def test_controller_tasks_can_be_reweighted(client, sid):
     client.patch(
         "/api/controller/tasks/left_hand~right_hand", json={"weights": [0.0] * 6, "activation": 1.0}
     )
+
+
+def test_experiment_jobs_are_checked_before_queueing(client):
+    before = client.get("/api/jobs").json()
+    for params, field in [
+        ({"name": "nope"}, "params.name"),
+        ({"name": "priority-functions", "quick": "yes"}, "params.quick"),
+        ({"name": "priority-functions", "colour": 1}, "params.colour"),
+    ]:
+        r = client.post("/api/jobs", json={"kind": "experiment", "params": params})
+        assert r.status_code == 422 and r.json()["field"] == field, r.json()
+    assert client.get("/api/jobs").json() == before
