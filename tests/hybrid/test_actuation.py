@@ -289,6 +289,10 @@ def test_elbow_experiment_hybrid_elbow_is_faster_inside_the_actuator_box(tmp_pat
     assert m["serial_peak_elbow_velocity"]["value"] <= elbow_arm.ELBOW_VELOCITY_SERIAL + 1e-7
     assert m["hybrid_peak_actuator_velocity"]["value"] <= elbow_arm.ACT_VELOCITY + 1e-7
     assert m["elbow_velocity_ratio"]["value"] > 1.5
+    # MuJoCo in the loop: the measured actuator speed stays in the box, the elbow
+    # still beats the conservative joint limit.
+    assert m["mujoco_peak_actuator_velocity"]["value"] <= elbow_arm.ACT_VELOCITY
+    assert m["mujoco_peak_elbow_velocity"]["value"] > elbow_arm.ELBOW_VELOCITY_SERIAL
 
 
 def test_cost_experiment_reports_equal_qp_sizes_as_table_6_4(tmp_path):

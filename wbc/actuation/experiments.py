@@ -529,7 +529,17 @@ class MujocoElbowRun:
     ee_error_rms: float  # m
 
 
-def _elbow_mujoco(punches: int, dt: float, stroke: float, hold: float) -> MujocoElbowRun:
+#: Room (m/s) between the commanded and the actual actuator velocity box in the MuJoCo
+#: punches. The servo overshoots the commanded velocity by an amount that does not scale
+#: with it: measured 0.068 m/s over a 0.266 m/s command (0.334 m/s) and 0.062 m/s over a
+#: 0.212 m/s one, so the commands stay 0.07 m/s below the limit (measured peak in
+#: ``mujoco_peak_actuator_velocity``). Stiffer or damper servos did not help: 5x kv
+#: brought the peak to 0.23 m/s but the elbow below the conservative 3.32 rad/s.
+ELBOW_VELOCITY_MARGIN = 0.07
+
+
+def _elbow_mujoco(punches: int, dt: float, stroke: float, hold: float,
+                  velocity_margin: float = ELBOW_VELOCITY_MARGIN) -> MujocoElbowRun:
     """Run the actuation-space WBC on MuJoCo: measure ``u``, close the loops, servo ``u``."""
     import mujoco
 
@@ -542,7 +552,8 @@ def _elbow_mujoco(punches: int, dt: float, stroke: float, hold: float) -> Mujoco
     model = ActuationModel(robot)
     hand = CartesianTask("hand", "world", "hand", weights=[1, 1, 1, 0, 0, 0])
     posture = JointTask("posture", ["shoulder_roll", "shoulder_yaw", "wrist_pitch"], weights=0.05)
-    scene = ActuationVelocityScene(model, [hand, posture], dt=dt)
+    scene = ActuationVelocityScene(model, [hand, posture], dt=dt,
+                                   velocity_margin=velocity_margin)
     solver = QPSolver(eps_abs=EPS_ABS)
     ctrl = CartesianPositionController(kp=20.0)
     sim = Simulation(robot)
@@ -626,9 +637,11 @@ def run_elbow(out_dir: Path, quick: bool = False) -> dict:
         "mujoco_peak_elbow_velocity": {"value": mj.peak_elbow_velocity, "unit": "rad/s",
                                        "thesis": None},
         "mujoco_peak_actuator_velocity": {"value": mj.peak_actuator_velocity, "unit": "m/s",
-                                          "thesis": None},
+                                          "thesis": 0.266},
+        "mujoco_command_velocity_margin": {"value": ELBOW_VELOCITY_MARGIN, "unit": "m/s",
+                                           "thesis": None},
         "mujoco_peak_commanded_actuator_velocity": {"value": mj.peak_command_velocity,
-                                                    "unit": "m/s", "thesis": 0.266},
+                                                    "unit": "m/s", "thesis": None},
         "mujoco_loop_residual_max": {"value": mj.loop_residual, "unit": "m", "thesis": None},
         "mujoco_mapping_residual_max": {"value": mj.mapping_residual, "unit": "m",
                                         "thesis": None},
@@ -644,6 +657,7 @@ def run_elbow(out_dir: Path, quick: bool = False) -> dict:
         "hybrid_elbow_at_least_1_5x_faster": h_peak > 1.5 * s_peak,
         "no_solver_fallbacks": s.fallbacks == 0 and h.fallbacks == 0,
         "mujoco_commands_inside_actuator_box": mj.peak_command_velocity <= limit_u + 1e-7,
+        "mujoco_measured_actuator_inside_box": mj.peak_actuator_velocity <= limit_u,
         "mujoco_mapping_closes_measured_loops": mj.mapping_residual < 1e-9,
         "mujoco_elbow_beats_conservative_limit": mj.peak_elbow_velocity > limit_y,
     }  # fmt: skip

@@ -52,11 +52,15 @@ class ActuationVelocityScene(Scene):
         limit_margin: distance (m or rad, scalar or per actuator) the position bounds keep
             from the stroke ends: room for the servo's tracking error when the bounds
             refer to the command (:meth:`set_command_positions`).
+        velocity_margin: amount (m/s or rad/s, scalar or per actuator) the commanded
+            velocity box stays below the actuators' limits: room for the servo's
+            overshoot of the commanded velocity.
 
     Raises:
         ValueError: ``model`` is not an ActuationModel, non-positive ``dt``,
             ``limit_gain`` outside (0, 1], negative ``regularization``, ``limit_margin``
-            negative or not below half a stroke.
+            negative or not below half a stroke, ``velocity_margin`` negative or not below
+            the velocity limits.
         KeyError: unknown contact frame or task frame/joint.
     """
 
@@ -74,6 +78,7 @@ class ActuationVelocityScene(Scene):
         regularization: float = 1e-9,
         joint_weights=None,
         limit_margin=0.0,
+        velocity_margin=0.0,
     ):
         if not isinstance(model, ActuationModel):
             raise ValueError(f"model must be an ActuationModel, got {type(model).__name__}")
@@ -103,7 +108,12 @@ class ActuationVelocityScene(Scene):
             raise ValueError(f"limit_margin must be non-negative and below half the stroke, "
                              f"got {limit_margin!r}")  # fmt: skip
         self._umin, self._umax = lo + margin, hi - margin
-        self._vmax = robot.velocity_limit
+        vmargin = np.broadcast_to(np.asarray(velocity_margin, dtype=float), lo.shape)
+        if not np.isfinite(vmargin).all() or np.any(vmargin < 0) or np.any(
+                vmargin >= robot.velocity_limit):
+            raise ValueError(f"velocity_margin must be non-negative and below the velocity "
+                             f"limits, got {velocity_margin!r}")  # fmt: skip
+        self._vmax = robot.velocity_limit - vmargin
         self._scratch = np.empty(len(self._act))
         self._command: np.ndarray | None = None
         super().__init__(model, tasks, joint_weights)
