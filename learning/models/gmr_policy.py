@@ -111,6 +111,8 @@ class GMRPolicy(ConstraintModel):
             comes from goal components only, which is what makes the priorities rise
             to 1 at the end of a converging motion (fig. 4.9a); the plain fit mixes
             approach components in and leaves some priorities near 0.1 there.
+            Larger weights (6) with few components make every component span the
+            demonstrated contexts, which interpolation between contexts needs.
         max_iter: variational EM iterations.
         tol: convergence tolerance of the lower bound.
         n_init: EM restarts.

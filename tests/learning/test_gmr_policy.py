@@ -50,6 +50,26 @@ def test_time_indexed_gmr_interpolates_the_middle_context(time_policy, toy_train
     assert np.all(rot < 0.5 * neighbour_copy_mae(toy_train, toy_middle, ROT))
 
 
+def test_autonomous_gmr_interpolates_the_middle_context(toy_train, toy_middle):
+    """Algorithm 1 (autonomous, p(v | x, κ)) at the unseen width 0.4 m, started at the mean
+    start of its demonstrations; same bounds as the time-indexed test (position < 1 cm and
+    < 0.5 x the nearest training context; rotation < 0.06 rad and < 0.5 x; measured
+    1.5-3 mm / 0.007-0.01 rad).
+
+    K = 6 for 2 directions: each phase-localized component must cover both demonstrated
+    widths to hold the x-κ covariance that interpolates (with K = 10 most components
+    specialize on one width and the reproduction follows the nearer training context,
+    ~2 cm off). Leave-one-context-out selection cannot choose K here, since holding out
+    one of two widths leaves nothing to interpolate between."""
+    policy = GMRPolicy(n_components=6, phase_weight=6.0).fit(toy_train, SCHEMA)
+    pos = mae_per_context(policy, toy_middle, POS)
+    rot = mae_per_context(policy, toy_middle, ROT)
+    assert np.all(pos < 0.01)
+    assert np.all(pos < 0.5 * neighbour_copy_mae(toy_train, toy_middle, POS))
+    assert np.all(rot < 0.06)
+    assert np.all(rot < 0.5 * neighbour_copy_mae(toy_train, toy_middle, ROT))
+
+
 def test_autonomous_gmr_adapts_to_new_starts(auto_policy, toy_train):
     """Algorithm 1 on the training contexts from start poses it has not seen (12 new
     demonstrations, start spread 3 cm / 0.05 rad). Bounds, averaged over them: position
