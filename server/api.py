@@ -384,6 +384,26 @@ def reproduce(sid: str, body: S.ReproduceIn, request: Request) -> S.Reproduction
     return S.ReproductionOut(**result)
 
 
+@router.post("/sessions/{sid}/optimize", response_model=S.JobOut, status_code=202,
+             responses=ERRORS, tags=["models"])  # fmt: skip
+def optimize(sid: str, body: S.OptimizeIn, request: Request) -> S.JobOut:
+    """Start an *Optimize priorities* job (CMA-ES, costs f1–f4 of 5.13–5.16)."""
+    st = studio(request)
+    params = body.model_dump(exclude_none=True)
+    if st.config.ray_address:
+        params["ray_address"] = st.config.ray_address
+    job = st.jobs.submit("optimize", params, sid)
+    st.notify()
+    return S.JobOut(**job.to_dict())
+
+
+@router.get("/sessions/{sid}/optimizations", response_model=list[dict], responses=ERRORS,
+            tags=["models"])  # fmt: skip
+def list_optimizations(sid: str, request: Request) -> list[dict]:
+    """A session's finished optimization runs (configuration, history, profiles)."""
+    return [r.to_dict() for r in studio(request).store.list_optimization_runs(sid)]
+
+
 # -- jobs ------------------------------------------------------------------------------
 @router.get("/jobs", response_model=list[S.JobOut], tags=["jobs"])
 def list_jobs(request: Request, session_id: str | None = None) -> list[S.JobOut]:

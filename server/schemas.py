@@ -286,3 +286,15 @@ class TaskPatch(Strict):
 
     weights: list[float] | None = Field(None, description="per-variable weights (>= 0)")
     activation: float | None = Field(None, description="factor in [0, 1] on all weights")
+
+
+class OptimizeIn(Strict):
+    """``POST /api/sessions/{id}/optimize``: CMA-ES over RBF priority functions (5.2)."""
+
+    model_id: str
+    context: dict[str, Any] | None = Field(None, description="default: the schema defaults")
+    cost: Literal["f1", "f2", "f3", "f4"] = "f1"
+    popsize: int = 12
+    generations: int = 10
+    n_basis: int = 6
+    steps: int = 100

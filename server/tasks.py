@@ -6,6 +6,7 @@ from sessions import InvalidInput, SessionStore
 
 from .jobs import JobContext, JobKind
 from .learn import FIT
+from .optimize import OPTIMIZE
 
 
 def run_experiment(params: dict, ctx: JobContext) -> dict:
@@ -47,5 +48,6 @@ def check_experiment(store: SessionStore, session_id: str | None, params: dict) 
 
 JOB_KINDS: dict[str, JobKind] = {
     "fit": FIT,
+    "optimize": OPTIMIZE,
     "experiment": JobKind("server.tasks:run_experiment", check=check_experiment),
 }

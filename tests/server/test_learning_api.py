@@ -121,3 +121,46 @@ def test_fit_job_over_sse_stores_a_model(client, example):
         model_from_bytes(blob).get_params()["n_components"]
         == new["hyperparameters"]["n_components"]
     )
+
+
+def test_optimize_priorities_job(client, example):
+    sid = example["id"]
+    model = client.get(f"/api/sessions/{sid}/models").json()[0]
+    before = client.get(f"/api/sessions/{sid}/optimizations").json()
+    for body, field in [
+        ({"model_id": model["id"], "cost": "f9"}, "cost"),
+        ({"model_id": model["id"], "popsize": 1}, "params.popsize"),
+        ({"model_id": "0123456789ab"}, None),
+        (
+            {"model_id": model["id"], "context": {"width": 2.0, "direction": "clockwise"}},
+            "context.width",
+        ),
+    ]:
+        r = client.post(f"/api/sessions/{sid}/optimize", json=body)
+        assert r.status_code in (404, 422) and r.json()["field"] == field, r.json()
+    r = client.post(
+        f"/api/sessions/{sid}/optimize",
+        json={
+            "model_id": model["id"],
+            "context": {"width": 0.35, "direction": "clockwise"},
+            "cost": "f2",
+            "popsize": 6,
+            "generations": 3,
+            "steps": 40,
+            "n_basis": 4,
+        },
+    )
+    assert r.status_code == 202, r.text
+    events = sse_events(client, f"/api/jobs/{r.json()['id']}/events", timeout=300)
+    last = events[-1]
+    assert last["state"] == "succeeded", last["error"]
+    assert last["result"]["rollouts"] == 18
+    runs = client.get(f"/api/sessions/{sid}/optimizations").json()
+    assert len(runs) == len(before) + 1
+    run = runs[-1]["result"]
+    assert [g["generation"] for g in run["history"]] == [0, 1, 2]
+    best = [g["best"] for g in run["history"]]
+    assert best == sorted(best, reverse=True) and run["best_cost"] == best[-1]
+    prio = np.array(run["priorities"])
+    assert prio.shape == (3, 40) and prio.min() >= 0 and prio.max() <= 1
+    assert run["tasks"] == ["world~left_hand", "world~right_hand", "left_hand~right_hand"]
