@@ -171,9 +171,17 @@ class TorqueLoop:
 
     # -- state ---------------------------------------------------------------------
     def reset_reference(self) -> None:
-        """Restart the integrated reference from the simulation's current state."""
+        """Restart the integrated reference from the simulation's current state.
+
+        A scene with contact anchors (``acceleration_tsid``) holds its contacts where
+        they are now.
+        """
         self.q_ref[:] = self.sim.joint_positions
         self.qd_ref[:] = self.sim.joint_velocities
+        anchor = getattr(self.scene, "anchor_contacts", None)
+        if anchor is not None:
+            self.model.update(self.sim.q, self.sim.v)
+            anchor()
 
     @property
     def time(self) -> float:

@@ -8,6 +8,7 @@ settles for 0.3 s under the joint servos; then the torque loop takes over at
 from __future__ import annotations
 
 import numpy as np
+import pinocchio as pin
 import pytest
 
 import robots
@@ -55,6 +56,7 @@ def scenario(g1):
     sim = _settled(g1)
     model, scene, loop = _tsid_loop(g1, sim)
     c0 = model.com().copy()
+    hands0 = {h: model.frame_pose(h) for h in ("left_hand", "right_hand")}
     feet0 = np.array([sim.frame_pose(f).translation for f in FEET])
     limit = g1.effort_limit
     n = int(round((STAND + SQUAT + SWAY) * loop.rate))
@@ -65,6 +67,10 @@ def scenario(g1):
         t = sim.time - SETTLE_STEPS * sim.dt
         p, v, a = cosine_path(t, WAYPOINTS)
         loop.set_target("com", position=c0 + p, velocity=v, acceleration=a)
+        for name, M in hands0.items():  # the hands travel with the CoM
+            target = pin.SE3(M.rotation, M.translation + p)
+            loop.set_target(name, pose=target, twist=np.r_[v, 0, 0, 0],
+                            acceleration=np.r_[a, 0, 0, 0])  # fmt: skip
         loop.step()
         t = sim.time - SETTLE_STEPS * sim.dt
         p, _, _ = cosine_path(t, WAYPOINTS)
