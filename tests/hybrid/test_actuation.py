@@ -303,3 +303,58 @@ def test_cost_experiment_reports_equal_qp_sizes_as_table_6_4(tmp_path):
     assert m["hybrid_ankle_legs/velocity/N_q_N_c"]["value"] == [18, 12]
     assert m["hybrid_ankle_legs/tsid/N_q_N_c"]["value"] == [42, 30]
     assert m["hybrid_ankle_legs/tsid/N_n_serial_hybrid"]["value"] == [18, 30]
+
+
+# -- bounds of the velocity scene relative to the servo command ------------------------
+def test_velocity_scene_bounds_refer_to_the_command_with_margins_and_rate_limit(arm):
+    robot, kin = arm
+    m = ActuationModel(robot)
+    q = kin.inverse(np.array([-1.3, 0.0, 0.0, -1.9, 0.3])).q
+    m.update(q)
+    lo, hi = robot.position_limits
+    vmax = robot.velocity_limit
+    dt, gain = 0.002, 0.5
+    margin, vmargin, amax = 0.1 * (hi - lo) / 2, 0.2 * vmax, 5.0
+    scene = ActuationVelocityScene(m, [CartesianTask("hand", "world", "hand")], dt=dt,
+                                   limit_gain=gain, limit_margin=margin,
+                                   velocity_margin=vmargin, acceleration_limit=amax)
+    # A command 1 mm/1 mrad below the margin's edge of the upper stroke end.
+    u_cmd = hi - margin - 1e-3
+    previous = np.linspace(-0.5, 0.5, len(lo)) * vmax
+    scene.set_command_positions(u_cmd)
+    scene.set_command_velocities(previous)
+    p = scene.build_problem()
+    box_lo = np.maximum(-(vmax - vmargin), gain * (lo + margin - u_cmd) / dt)
+    box_hi = np.minimum(vmax - vmargin, gain * (hi - margin - u_cmd) / dt)
+    box_hi = np.maximum(box_hi, box_lo)
+    exp_lo = np.clip(previous - amax * dt, box_lo, box_hi)
+    exp_hi = np.clip(previous + amax * dt, exp_lo, box_hi)
+    np.testing.assert_allclose(p.lb, exp_lo, atol=1e-12)
+    np.testing.assert_allclose(p.ub, exp_hi, atol=1e-12)
+    assert np.all(p.lb <= p.ub)
+    # Every command the QP may give keeps u + u̇ dt inside the box minus the margin.
+    assert np.all(u_cmd + p.ub * dt <= hi - margin + 1e-12)
+    x = QPSolver(eps_abs=1e-9).solve(p)
+    assert np.all(x >= p.lb - 1e-7) and np.all(x <= p.ub + 1e-7)
+    scene.set_command_positions(None)  # back to the model's strokes
+    p2 = scene.build_problem()
+    u = m.actuator_positions
+    assert np.all(p2.ub <= np.maximum(gain * (hi - margin - u) / dt, p2.lb) + 1e-12)
+
+
+def test_velocity_scene_rejects_bad_margins_and_commands(arm):
+    robot, _ = arm
+    m = ActuationModel(robot)
+    tasks = [CartesianTask("hand", "world", "hand")]
+    lo, hi = robot.position_limits
+    with pytest.raises(ValueError, match="limit_margin"):
+        ActuationVelocityScene(m, tasks, limit_margin=hi - lo)
+    with pytest.raises(ValueError, match="velocity_margin"):
+        ActuationVelocityScene(m, tasks, velocity_margin=-0.1)
+    with pytest.raises(ValueError, match="acceleration_limit"):
+        ActuationVelocityScene(m, tasks, acceleration_limit=0.0)
+    scene = ActuationVelocityScene(m, tasks)
+    with pytest.raises(ValueError, match="u must"):
+        scene.set_command_positions(np.zeros(len(lo) + 1))
+    with pytest.raises(ValueError, match="ud must"):
+        scene.set_command_velocities(np.full(len(lo), np.nan))

@@ -529,17 +529,19 @@ class MujocoElbowRun:
     ee_error_rms: float  # m
 
 
-#: Room (m/s) between the commanded and the actual actuator velocity box in the MuJoCo
-#: punches. The servo overshoots the commanded velocity by an amount that does not scale
-#: with it: measured 0.068 m/s over a 0.266 m/s command (0.334 m/s) and 0.062 m/s over a
-#: 0.212 m/s one, so the commands stay 0.07 m/s below the limit (measured peak in
-#: ``mujoco_peak_actuator_velocity``). Stiffer or damper servos did not help: 5x kv
-#: brought the peak to 0.23 m/s but the elbow below the conservative 3.32 rad/s.
-ELBOW_VELOCITY_MARGIN = 0.07
+#: Rate limit (m/s²) of the commanded actuator velocity in the MuJoCo punches. At the
+#: end of a stroke the unshaped command reverses from +0.266 to −0.266 m/s within one
+#: 2 ms cycle and the servo overshoots it: measured 0.334 m/s. With the velocity servo
+#: below and the commanded ``u̇`` changing by at most 8 m/s² (0.266 m/s in 33 ms) the
+#: measured peak stays below 0.266 m/s while the commands use the whole box (0.260 m/s
+#: over 3 punches; 20 m/s² gives 0.273, 5 m/s² 0.260 with a larger hand error). A
+#: margin on the box instead (0.07 m/s, the overshoot's size) also kept it inside but
+#: cost elbow speed: 3.70 rad/s against 4.23 rad/s here.
+ELBOW_ACCELERATION_LIMIT = 8.0
 
 
 def _elbow_mujoco(punches: int, dt: float, stroke: float, hold: float,
-                  velocity_margin: float = ELBOW_VELOCITY_MARGIN) -> MujocoElbowRun:
+                  acceleration_limit: float = ELBOW_ACCELERATION_LIMIT) -> MujocoElbowRun:
     """Run the actuation-space WBC on MuJoCo: measure ``u``, close the loops, servo ``u``."""
     import mujoco
 
@@ -553,7 +555,7 @@ def _elbow_mujoco(punches: int, dt: float, stroke: float, hold: float,
     hand = CartesianTask("hand", "world", "hand", weights=[1, 1, 1, 0, 0, 0])
     posture = JointTask("posture", ["shoulder_roll", "shoulder_yaw", "wrist_pitch"], weights=0.05)
     scene = ActuationVelocityScene(model, [hand, posture], dt=dt,
-                                   velocity_margin=velocity_margin)
+                                   acceleration_limit=acceleration_limit)
     solver = QPSolver(eps_abs=EPS_ABS)
     ctrl = CartesianPositionController(kp=20.0)
     sim = Simulation(robot)
@@ -579,8 +581,13 @@ def _elbow_mujoco(punches: int, dt: float, stroke: float, hold: float,
         hand.set_reference(ctrl.compute(_pose(p_ref), _pose(p), feedforward))
         posture.set_reference(2.0 * (posture_ref - q[posture.q_indices]))
         x = solver.solve(scene.build_problem())
+        scene.set_command_velocities(x)
         cmd = max(cmd, abs(float(x[ia])))
-        sim.set_position_reference(model.actuator_positions + x * dt, x)
+        # The WBC closes the position loop on the measured strokes every cycle; the
+        # servo holds the measured stroke and gets u̇ fed forward (a velocity servo).
+        # A look-ahead ``u + u̇ dt`` as position reference would run the actuator at
+        # (1 + kp dt / kv) u̇, 10 % above the command here.
+        sim.set_position_reference(model.actuator_positions, x)
         sim.step(steps)
         eq_rows = sim.data.efc_type == mujoco.mjtConstraint.mjCNSTR_EQUALITY
         res = max(res, float(np.max(np.abs(sim.data.efc_pos[eq_rows]))))
@@ -638,8 +645,8 @@ def run_elbow(out_dir: Path, quick: bool = False) -> dict:
                                        "thesis": None},
         "mujoco_peak_actuator_velocity": {"value": mj.peak_actuator_velocity, "unit": "m/s",
                                           "thesis": 0.266},
-        "mujoco_command_velocity_margin": {"value": ELBOW_VELOCITY_MARGIN, "unit": "m/s",
-                                           "thesis": None},
+        "mujoco_command_acceleration_limit": {"value": ELBOW_ACCELERATION_LIMIT,
+                                              "unit": "m/s^2", "thesis": None},
         "mujoco_peak_commanded_actuator_velocity": {"value": mj.peak_command_velocity,
                                                     "unit": "m/s", "thesis": None},
         "mujoco_loop_residual_max": {"value": mj.loop_residual, "unit": "m", "thesis": None},

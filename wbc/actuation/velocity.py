@@ -55,12 +55,16 @@ class ActuationVelocityScene(Scene):
         velocity_margin: amount (m/s or rad/s, scalar or per actuator) the commanded
             velocity box stays below the actuators' limits: room for the servo's
             overshoot of the commanded velocity.
+        acceleration_limit: largest change of the commanded ``u̇`` per second (m/s² or
+            rad/s², scalar or per actuator), relative to the previous command given with
+            :meth:`set_command_velocities`; ``None`` for no limit. A servo tracks a
+            velocity step only with overshoot; a bounded rate keeps it on the command.
 
     Raises:
         ValueError: ``model`` is not an ActuationModel, non-positive ``dt``,
             ``limit_gain`` outside (0, 1], negative ``regularization``, ``limit_margin``
             negative or not below half a stroke, ``velocity_margin`` negative or not below
-            the velocity limits.
+            the velocity limits, non-positive ``acceleration_limit``.
         KeyError: unknown contact frame or task frame/joint.
     """
 
@@ -79,6 +83,7 @@ class ActuationVelocityScene(Scene):
         joint_weights=None,
         limit_margin=0.0,
         velocity_margin=0.0,
+        acceleration_limit=None,
     ):
         if not isinstance(model, ActuationModel):
             raise ValueError(f"model must be an ActuationModel, got {type(model).__name__}")
@@ -114,6 +119,15 @@ class ActuationVelocityScene(Scene):
             raise ValueError(f"velocity_margin must be non-negative and below the velocity "
                              f"limits, got {velocity_margin!r}")  # fmt: skip
         self._vmax = robot.velocity_limit - vmargin
+        if acceleration_limit is None:
+            self._amax = None
+        else:
+            amax = np.broadcast_to(np.asarray(acceleration_limit, dtype=float), lo.shape)
+            if not np.isfinite(amax).all() or np.any(amax <= 0):
+                raise ValueError(f"acceleration_limit must be positive, got "
+                                 f"{acceleration_limit!r}")  # fmt: skip
+            self._amax = amax.copy()
+        self._previous = np.zeros(len(lo))
         self._scratch = np.empty(len(self._act))
         self._command: np.ndarray | None = None
         super().__init__(model, tasks, joint_weights)
@@ -136,6 +150,18 @@ class ActuationVelocityScene(Scene):
             raise ValueError(f"u must be a finite vector of size {len(self._act)}, "
                              f"got shape {u.shape}")  # fmt: skip
         self._command = u.copy()
+
+    def set_command_velocities(self, ud: np.ndarray) -> None:
+        """Previous commanded actuator velocities ``u̇`` (the reference of ``acceleration_limit``).
+
+        Raises:
+            ValueError: wrong size or non-finite values, naming ``ud``.
+        """
+        ud = np.asarray(ud, dtype=float)
+        if ud.shape != self._previous.shape or not np.isfinite(ud).all():
+            raise ValueError(f"ud must be a finite vector of size {len(self._previous)}, "
+                             f"got shape {ud.shape}")  # fmt: skip
+        self._previous[:] = ud
 
     def _variables(self) -> tuple[tuple[str, slice], ...]:
         return (("ud", slice(0, self.nv)),)
@@ -170,6 +196,10 @@ class ActuationVelocityScene(Scene):
             ub[act] = np.minimum(ub[act], s)
             # Outside a limit the interval may be empty: return at the velocity bound.
             np.maximum(ub, lb, out=ub)
+        if self._amax is not None:
+            step = self._amax * self.dt
+            lb[act] = np.clip(self._previous - step, lb[act], ub[act])
+            ub[act] = np.clip(self._previous + step, lb[act], ub[act])
 
     def describe(self) -> dict:
         """Scene configuration as plain data."""
