@@ -3,6 +3,10 @@ PYTHON ?= python3
 VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
+# Small dense matrices everywhere: multi-threaded BLAS only adds contention (an SVD of
+# 50x47 took 150 ms instead of 1 ms on 2 shared cores).
+export OPENBLAS_NUM_THREADS ?= 1
+export OMP_NUM_THREADS ?= 1
 
 .PHONY: serve test lint bench clean
 

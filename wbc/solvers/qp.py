@@ -151,6 +151,9 @@ class QPSolver(Solver):
             info.levels = len(problem.levels)
             return x
         self.fallback_count += 1
+        # A failed proxsuite solve leaves a warm start that makes the next solves fail
+        # too (spurious infeasibility for tens of cycles): start cold after a failure.
+        self._levels.clear()
         x = self.fallback.solve(problem)
         if problem.lb is not None:
             np.clip(x, problem.lb, problem.ub, out=x)
