@@ -238,7 +238,12 @@ def _row(case: str, impl: str, samples: np.ndarray, **extra) -> dict:
 
 
 def run(quick: bool = False) -> dict:
-    """Run both cases through wbc-studio, pink and mink; return the DESIGN.md object."""
+    """Run the arm cases through wbc-studio, pink and mink, and the g1 TSID cases.
+
+    Returns:
+        The DESIGN.md object; pink and mink have no TSID, so the ``g1/tsid-*`` rows
+        are wbc-studio only (full and reduced form).
+    """
     import qpsolvers
 
     import robots
@@ -264,8 +269,12 @@ def run(quick: bool = False) -> dict:
                     best = (backend, s, e)
             cases.append(_row(case, cls.impl, best[1], backend=best[0],
                               tracking_error_m=best[2]))  # fmt: skip
+    from server.bench import tsid
+
+    cases += tsid.cases(quick)  # humanoid acceleration_tsid rows (issue 4), no peer runs it
     ours_median = {r["case"]: r["median_us"] for r in cases if r["impl"] == "wbc-studio"}
     for r in cases:
         r["ratio_to_wbc_studio"] = r["median_us"] / ours_median[r["case"]]
     return {"benchmark": "wbc", "cases": cases, "backends": backends,
-            "budget_us": {"panda/1-task": 50.0, "dual_panda/3-tasks": 120.0}}  # fmt: skip
+            "budget_us": {"panda/1-task": 50.0, "dual_panda/3-tasks": 120.0,
+                          "g1/tsid-full": 500.0}}  # fmt: skip

@@ -12,8 +12,12 @@ def test_bench_wbc_quick_reports_every_case_and_impl():
     assert result["benchmark"] == "wbc"
     rows = {(r["case"], r["impl"]): r for r in result["cases"]}
     cases = ("panda/1-task", "dual_panda/3-tasks")
-    assert set(rows) == {(c, i) for c in cases for i in ("wbc-studio", "pink", "mink")}
-    for r in rows.values():
+    humanoid = {("g1/tsid-full", "wbc-studio"), ("g1/tsid-reduced", "wbc-studio")}
+    assert set(rows) == {(c, i) for c in cases for i in ("wbc-studio", "pink", "mink")} | humanoid
+    for key in humanoid:
+        assert rows[key]["n"] == 300 and 0 < rows[key]["median_us"] <= rows[key]["p99_us"]
+        assert rows[key]["fallbacks"] == 0
+    for r in (rows[(c, i)] for c in cases for i in ("wbc-studio", "pink", "mink")):
         assert r["n"] == 300 and 0 < r["median_us"] <= r["p99_us"]
         assert np.isfinite(r["ratio_to_wbc_studio"])
         assert r["backend"] in result["backends"] or r["impl"] == "wbc-studio"
