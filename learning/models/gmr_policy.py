@@ -565,17 +565,30 @@ class Stepper:
         lay, m = policy.layout_, policy.n_dims_
         zk = policy._z_kappa(kappa)
         kpos = np.arange(m, m + len(zk))
-        self._cond_v = policy._cond_v.fix(kpos, zk)
-        self._cond_x = policy._cond_x.fix(kpos, zk)
-        self._mx, sx = policy.mean_[lay["x"]], policy.scale_[lay["x"]]
-        self._mv, self._sv = policy.mean_[lay["v"]], policy.scale_[lay["v"]]
-        self._inv_sx, self._inv_sv = 1.0 / sx, 1.0 / self._sv
-        self._var_scale = sx * sx
-        self._cond_var = self._cond_x.cond_var
+        mx, sx = policy.mean_[lay["x"]], policy.scale_[lay["x"]]
+        mv, sv = policy.mean_[lay["v"]], policy.scale_[lay["v"]]
+        # Fold the z-scoring of inputs and outputs, and the 1/2 of the exponent, into the
+        # stacked matrices: a step then works on physical x and v without extra passes.
+        cv = policy._cond_v.fix(kpos, zk)
+        self._k, self._nz = cv.n_components, cv._nz
+        self._g1, self._o1 = _physical(cv, mx, sx, mv, sv)
+        cx = policy._cond_x.fix(kpos, zk)
+        self._g2, self._o2 = _physical(cx, mv, sv, mx, sx)
+        nz = cx._nz
+        # Only the regression rows are needed when the state's responsibilities are reused.
+        out_rows = np.arange(cx.gain.shape[1]) >= nz
+        g2 = self._g2.reshape(self._k, -1, m)
+        o2 = self._o2.reshape(self._k, -1)
+        self._g2_out = np.ascontiguousarray(g2[:, out_rows]).reshape(-1, m)
+        self._o2_out = np.ascontiguousarray(o2[:, out_rows]).reshape(-1)
+        self._log_norm_v, self._log_norm_x = cv.log_norm, cx.log_norm
+        self._cond_var = cx.cond_var * (sx * sx)
         self.goal = ridge_predict(policy.goal_coef_, goal_features(zk))
         extent = np.maximum(policy.upper_ - policy.lower_, 1e-12)
-        self._box_lo = policy.lower_ - policy.box_margin * extent
-        self._box_hi = policy.upper_ + policy.box_margin * extent
+        box_lo = policy.lower_ - policy.box_margin * extent
+        box_hi = policy.upper_ + policy.box_margin * extent
+        self._box_mid, self._box_half = (box_hi + box_lo) / 2, (box_hi - box_lo) / 2
+        self._box_lo, self._box_hi = box_lo, box_hi
         self._tol = policy.goal_tolerance * extent
         self._vlim = policy.speed_limit_
         self.dt = dt
@@ -587,6 +600,14 @@ class Stepper:
         self._state_weights = policy.priority_weights == "state"
         self._zero = np.zeros(m)
 
+    def _softmax(self, y: np.ndarray, log_norm: np.ndarray) -> np.ndarray:
+        z = y[:, : self._nz]
+        e = log_norm - np.einsum("ij,ij->i", z, z)
+        e -= e.max()
+        np.exp(e, out=e)
+        e /= e.sum()
+        return e
+
     def step(self, x: np.ndarray, t: float) -> tuple[np.ndarray, np.ndarray, bool]:
         """Return velocity, pose variances (4.9, physical units) and the goal test at ``x``.
 
@@ -595,21 +616,41 @@ class Stepper:
             t: time since the start of the reproduction (units of the model's dt).
         """
         tau = t / self._horizon
-        h, means = self._cond_v.responsibilities_and_means((x - self._mx) * self._inv_sx)
-        v = (h @ means) * self._sv + self._mv
+        y = (self._g1 @ x + self._o1).reshape(self._k, -1)
+        h = self._softmax(y, self._log_norm_v)
+        v = h @ y[:, self._nz :]
         beta = _smoothstep((tau - self._onset) / self._span)
         if beta > 0.0:
             v = (1.0 - beta) * v + beta * self._decay * (self.goal - x)
         np.clip(v, -self._vlim, self._vlim, out=v)
-        v[((x >= self._box_hi) & (v > 0)) | ((x <= self._box_lo) & (v < 0))] = 0.0
+        if np.any(np.abs(x - self._box_mid) >= self._box_half):
+            v[((x >= self._box_hi) & (v > 0)) | ((x <= self._box_lo) & (v < 0))] = 0.0
         at_goal = tau >= self._stop_phase and bool(np.all(np.abs(self.goal - x) <= self._tol))
         if at_goal:
             v = self._zero
-        zv = (v - self._mv) * self._inv_sv
         if self._state_weights:
-            means2 = self._cond_x.component_means(zv)
+            means2 = (self._g2_out @ v + self._o2_out).reshape(self._k, -1)
         else:
-            h, means2 = self._cond_x.responsibilities_and_means(zv)
+            y2 = (self._g2 @ v + self._o2).reshape(self._k, -1)
+            h = self._softmax(y2, self._log_norm_x)
+            means2 = y2[:, self._nz :]
         mu = h @ means2
-        var = (h @ (self._cond_var + means2 * means2) - mu * mu) * self._var_scale
+        var = h @ (self._cond_var + means2 * means2) - mu * mu
         return v, var, at_goal
+
+
+def _physical(cond: Conditioner, in_mean, in_scale, out_mean, out_scale):
+    """Return stacked gain/offset of ``cond`` for physical inputs and outputs.
+
+    Whitening rows are scaled by 1/√2 so their squared norm is the exponent's
+    ``½‖L⁻¹(u − μ)‖²`` directly; regression rows give physical outputs.
+    """
+    k, rows, n_in = cond.gain.shape
+    nz = cond._nz
+    gain = cond.gain / in_scale
+    offset = cond.offset - gain @ in_mean
+    row_scale = np.r_[np.full(nz, np.sqrt(0.5)), out_scale]
+    row_shift = np.r_[np.zeros(nz), out_mean]
+    gain = gain * row_scale[None, :, None]
+    offset = offset * row_scale + row_shift
+    return np.ascontiguousarray(gain.reshape(k * rows, n_in)), offset.reshape(-1)
