@@ -13,7 +13,10 @@ GMRPolicy fitted on generated demonstrations with K = 10 and K = 50 components
 - ``fit-K50``: fitting (ours: variational DP-GMM via scikit-learn; ``gmr``:
   ``GMM.from_samples``, plain EM) on the same data.
 
-Extra fields: ``max_abs_diff`` between the two implementations' step outputs.
+Both sides use the priority weights of Algorithm 1 (responsibilities of
+p(x | v̂, κ)). Extra fields: ``max_abs_diff`` between the two implementations'
+step outputs (velocity and variances), ``median_us_state_weights`` for the
+default ``priority_weights="state"`` (one soft-max less), ``k_active``.
 """
 
 from __future__ import annotations
@@ -108,6 +111,11 @@ def _bench_k(k: int, data, quick: bool) -> list[dict]:
     theirs = _gmr_step(gmm, lay, zx, zk, sv, mv, sx)
     diff = max(float(np.abs(ours[0] - theirs[0]).max()), float(np.abs(ours[1] - theirs[1]).max()))
     med, p99 = _time(lambda: st.step(x0, 0.0), n_step)
+    # The default priority weights reuse the state's responsibilities (one soft-max less).
+    pol.priority_weights = "state"
+    stepper_state = pol.stepper(ctx)
+    pol.priority_weights = "velocity"
+    med_state, _ = _time(lambda: stepper_state.step(x0, 0.0), n_step)
     rows.append(
         _row(
             f"step-K{k}",
@@ -117,6 +125,7 @@ def _bench_k(k: int, data, quick: bool) -> list[dict]:
             n_step,
             k_active=mix.n_components,
             max_abs_diff=diff,
+            median_us_state_weights=med_state,
         )
     )
     med, p99 = _time(lambda: _gmr_step(gmm, lay, zx, zk, sv, mv, sx), n_gmr, warmup=1)
@@ -125,7 +134,12 @@ def _bench_k(k: int, data, quick: bool) -> list[dict]:
         return rows
     n_roll = 5 if quick else 100
     med, p99 = _time(lambda: pol.rollout(x0, ctx, n_steps=200), n_roll)
-    rows.append(_row("200-steps-K50", "wbc-studio", med, p99, n_roll))
+    pol.priority_weights = "state"
+    med_state, _ = _time(lambda: pol.rollout(x0, ctx, n_steps=200), n_roll)
+    pol.priority_weights = "velocity"
+    rows.append(
+        _row("200-steps-K50", "wbc-studio", med, p99, n_roll, median_us_state_weights=med_state)
+    )
 
     def gmr_rollout():
         xx = x0.copy()
