@@ -152,7 +152,7 @@ def _push(sim, step, force, cycles=1500):
     return lowest
 
 
-PUSH = 190.0  # N for 0.1 s: the stiff joint servos fall from 170 N, the TSID holds 200 N
+PUSH = 190.0  # N for 0.1 s: the stiff servos fall from 170 N, the TSID holds up to 205 N
 
 
 def test_push_rejected_by_tsid_but_not_by_joint_pd(g1):
