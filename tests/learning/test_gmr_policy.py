@@ -177,3 +177,28 @@ def test_rollout_rejects_bad_input(auto_policy):
         auto_policy.rollout(np.zeros(6), {"width": 3.0, "direction": "cw"})
     with pytest.raises(ValueError, match="context"):
         auto_policy.rollout(np.zeros(6), None)
+
+
+def test_scikit_learn_style_surface(auto_policy):
+    params = auto_policy.get_params()
+    assert params["n_components"] == 10 and "reg_covar" in params
+    clone = auto_policy.clone()
+    assert clone.get_params() == params and not hasattr(clone, "mixture_")
+    with pytest.raises(ValueError, match="n_widgets"):
+        clone.set_params(n_widgets=3)
+    with pytest.raises(RuntimeError, match="not fitted"):
+        clone.rollout(np.zeros(6), {"width": 0.3, "direction": "cw"})
+
+
+def test_online_stepper_equals_the_rollout(auto_policy, toy_train):
+    """Driving the stepper by hand with the same Euler update reproduces rollout() exactly
+    (same operations in the same order)."""
+    ctx = toy_train.contexts[0]
+    rep = auto_policy.rollout(toy_train.x[0, 0], ctx, n_steps=150)
+    st = auto_policy.stepper(ctx)
+    x = toy_train.x[0, 0].copy()
+    for k in range(min(rep.reached if rep.reached >= 0 else 150, 150)):
+        v, var, at_goal = st.step(x, k * st.dt)
+        assert np.array_equal(v, rep.v[k]) and np.array_equal(var, rep.variance[k])
+        x = x + v * st.dt
+    assert np.array_equal(st.goal, rep.goal)
