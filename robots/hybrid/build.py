@@ -24,9 +24,15 @@ from .robot import HybridRobot, LoopFrames
 ARMATURE_REVOLUTE = 0.05
 ARMATURE_PRISMATIC = 2.0
 ARMATURE_PASSIVE = 1e-4
-#: MuJoCo impedance of the loop equalities: stiff, critically damped, near-hard.
-LOOP_SOLREF = (0.002, 1.0)
+#: MuJoCo impedance of the loop equalities: stiff, critically damped, near-hard. MuJoCo
+#: raises a time constant below two timesteps to two timesteps (and diverges without
+#: that safety), so 1 ms acts as 2 ms at the catalog's 1 kHz and takes effect from
+#: 2 kHz on. The impedance 0.9999 is MuJoCo's largest; iterations, tolerance and noslip
+#: do not change the residual (tests/hybrid, notes in wbc/actuation/experiments.py).
+LOOP_SOLREF = (0.001, 1.0)
 LOOP_SOLIMP = (0.9999, 0.9999, 0.001, 0.5, 2.0)
+_INTEGRATORS = {"implicitfast": mujoco.mjtIntegrator.mjINT_IMPLICITFAST,
+                "RK4": mujoco.mjtIntegrator.mjINT_RK4}  # fmt: skip
 
 
 def _pin_model(mech: Mechanism, urdf: str, frames: dict) -> tuple[pin.Model, pin.GeometryModel,
@@ -147,6 +153,10 @@ def build(mech: Mechanism) -> HybridRobot:
     sites += list(loop_frames)
     spec = build_spec(model, collision, visual, site_frames=sites, actuated=actuated,
                       servo_kp=kp, servo_kv=kv)  # fmt: skip
+    if mech.mj_integrator not in _INTEGRATORS:
+        raise ValueError(f"mj_integrator must be one of {sorted(_INTEGRATORS)}, "
+                         f"got {mech.mj_integrator!r}")  # fmt: skip
+    spec.option.integrator = _INTEGRATORS[mech.mj_integrator]
     for lp in mech.loops:
         eq = spec.add_equality()
         eq.name = lp.name

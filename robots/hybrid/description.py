@@ -137,6 +137,7 @@ class Mechanism:
         serial_limits: independent-joint box ``name -> (lower, upper)`` that a serial
             abstraction must use so that no actuator leaves its box (conservative).
         serial_velocity: independent-joint velocity limit a serial abstraction must use.
+        mj_integrator: MuJoCo integrator of the model (``"implicitfast"`` or ``"RK4"``).
     """
 
     name: str
@@ -155,6 +156,7 @@ class Mechanism:
     kv: dict[str, float] = field(default_factory=dict)
     serial_limits: dict[str, tuple[float, float]] = field(default_factory=dict)
     serial_velocity: dict[str, float] = field(default_factory=dict)
+    mj_integrator: str = "implicitfast"
 
     def joint(self, name: str) -> Joint:
         """Return the joint ``name``.

@@ -108,4 +108,7 @@ def mechanism() -> Mechanism:
         kp=kp,
         kv=kv,
         serial_velocity={"elbow": ELBOW_VELOCITY_SERIAL},
+        # RK4 keeps MuJoCo's soft loop within about 2e-7 m in fast punches at 1 kHz,
+        # against 4e-5 m with implicitfast (its servos are soft enough for RK4).
+        mj_integrator="RK4",
     )

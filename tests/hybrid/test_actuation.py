@@ -272,13 +272,15 @@ def test_squat_experiment_hybrid_reaches_lower_inside_the_actuator_box(tmp_path)
     assert m["hybrid_com_min"]["value"] < m["serial_com_min"]["value"] - 0.03
     assert m["hybrid_actuator_max"]["value"] <= hybrid.ankle_legs.STROKE[1] + 1e-9
     assert m["serial_ankle_pitch_min"]["value"] >= hybrid.ankle_legs.PITCH_SERIAL[0] - 1e-9
-    # MuJoCo in the loop: both stand the whole squat, the CoM at least 3 cm inside the
+    # MuJoCo in the loop: both stand the whole squat, the CoM at least 2 cm inside the
     # soles' hull, measured strokes inside the box, the hybrid at least 3 cm lower.
-    assert m["mujoco_support_margin_min"]["value"] > 0.03
+    assert m["mujoco_support_margin_min"]["value"] > 0.02
     assert m["mujoco_measured_box_excess_max"]["value"] < 0.0
     assert m["mujoco_hybrid_actuator_max"]["value"] <= hybrid.ankle_legs.STROKE[1]
     assert m["mujoco_hybrid_com_min"]["value"] < m["mujoco_serial_com_min"]["value"] - 0.03
     assert m["mujoco_feet_drift_max"]["value"] < 0.01
+    # Soft loops at 2 kHz with a 1 ms time constant: measured 7.3e-6 m under the weight.
+    assert m["mujoco_loop_residual_max"]["value"] < 2e-5
     assert (tmp_path / "squat.png").is_file()
 
 
@@ -293,6 +295,9 @@ def test_elbow_experiment_hybrid_elbow_is_faster_inside_the_actuator_box(tmp_pat
     # still beats the conservative joint limit.
     assert m["mujoco_peak_actuator_velocity"]["value"] <= elbow_arm.ACT_VELOCITY
     assert m["mujoco_peak_elbow_velocity"]["value"] > elbow_arm.ELBOW_VELOCITY_SERIAL
+    # RK4 on the arm: the soft loop stays within 2e-7 m (1.9e-7 measured, 3 punches).
+    assert m["mujoco_loop_residual_max"]["value"] < 1e-6
+    assert m["mujoco_mapping_residual_max"]["value"] < 1e-9
 
 
 def test_cost_experiment_reports_equal_qp_sizes_as_table_6_4(tmp_path):

@@ -235,8 +235,9 @@ def test_loop_residual_along_a_simulated_mujoco_motion():
             # The mapping reconstructs MuJoCo's configuration up to its soft-loop violation.
             assert np.max(np.abs(sol.q - q)) < 1e-3
     assert map_worst < 1e-9
-    # MuJoCo's loop equalities are soft: about 4e-5 m at the peak of this fast motion.
-    assert mj_worst < 1e-4
+    # MuJoCo's loop equalities are soft; with RK4 at 1 kHz this fast motion violates
+    # them by 1.7e-7 m at the peak (4.2e-5 m with implicitfast).
+    assert mj_worst < 1e-6
     assert np.ptp(kin.actuators_of(sim.q)) > 0
 
 

@@ -177,14 +177,21 @@ class MujocoSquatRun:
     measured_excess: float  # largest measured actuator excursion beyond its box (m or rad)
     tracking_error: float  # largest |command − measured| of the ankle actuators (m)
     feet_drift: float  # largest sole displacement (m)
+    loop_residual: float  # MuJoCo's largest loop-equality violation (m)
     fallbacks: int
 
 
-#: Room kept from the stroke ends for the servos' tracking error (m, rad): the measured
-#: |command − stroke| lag of the hybrid's ankle servos in this squat stays below 0.25 mm
-#: (``MujocoSquatRun.tracking_error``), so 0.3 mm keeps the measured strokes inside.
-SQUAT_MARGIN_PRISMATIC = 3e-4
+#: Room kept from the stroke ends for the servos' tracking error (m, rad). The ankle
+#: servos lag the command by up to 0.5 mm in this squat (``tracking_error``); with
+#: 0.3 mm the measured strokes stayed only 0.05 mm inside the box at 2 kHz, with 0.5 mm
+#: 0.2 mm (metric ``mujoco_measured_box_excess_max``).
+SQUAT_MARGIN_PRISMATIC = 5e-4
 SQUAT_MARGIN_REVOLUTE = 5e-3
+#: Physics rate of the squat (Hz): at 2 kHz the loop equalities' 1 ms time constant
+#: applies and MuJoCo's loop violation under the body weight drops from 8.5e-5 m
+#: (1 kHz) to about 7e-6 m; 4 kHz (0.5 ms) reaches 8e-7 m but the robot then rocks
+#: onto a sole edge, and RK4 with these stiff servos falls.
+SQUAT_PHYSICS_HZ = 2000.0
 
 
 def _support_margin(sim, robot) -> float:
@@ -214,6 +221,8 @@ def _squat_mujoco(kind: str, duration: float, dt: float, depth: float) -> Mujoco
     :data:`SQUAT_MARGIN_PRISMATIC`); the serial WBC bounds ``ẏ`` in its conservative
     box and its command ``y`` is mapped to the actuators by ``y ↦ q``.
     """
+    import mujoco
+
     from ..sim import Simulation
 
     robot = hybrid.load("hybrid_ankle_legs")
@@ -242,7 +251,7 @@ def _squat_mujoco(kind: str, duration: float, dt: float, depth: float) -> Mujoco
     avoid = JointLimitAvoidance(box_lo, box_hi, kp=0.05,
                                 influence_distance=0.1 * (box_hi - box_lo))  # fmt: skip
     ori = CartesianPositionController(kp=2.0)
-    sim = Simulation(robot)
+    sim = Simulation(robot, physics_hz=SQUAT_PHYSICS_HZ)
     q_full = robot.q0.copy()
     sim.reset(q_full)
     steps = max(1, int(round(dt / sim.dt)))
@@ -268,7 +277,8 @@ def _squat_mujoco(kind: str, duration: float, dt: float, depth: float) -> Mujoco
     n = int(round(duration / dt))
     t = np.arange(n) * dt
     com, support, acts = np.zeros(n), np.zeros(n), np.zeros((n, 4))
-    inside, excess, lag, drift = True, -np.inf, 0.0, 0.0
+    inside, excess, lag, drift, residual = True, -np.inf, 0.0, 0.0, 0.0
+    eq_type = mujoco.mjtConstraint.mjCNSTR_EQUALITY
     for k in range(n):
         phase = 0.5 * (1.0 - np.cos(2.0 * np.pi * t[k] / duration))
         c_ref = c0 + np.array([0.0, 0.0, -depth * phase])
@@ -316,9 +326,11 @@ def _squat_mujoco(kind: str, duration: float, dt: float, depth: float) -> Mujoco
         com[k] = sim.data.subtree_com[1][2]
         support[k] = _support_margin(sim, robot)
         acts[k] = u_meas[act_idx]
+        residual = max(residual, float(np.max(np.abs(
+            sim.data.efc_pos[sim.data.efc_type == eq_type]))))
         drift = max(drift, *(float(np.linalg.norm(sim.frame_pose(f).translation - p0))
                              for f, p0 in zip(FEET, feet0, strict=True)))  # fmt: skip
-    return MujocoSquatRun(t, com, support, acts, inside, excess, lag, drift,
+    return MujocoSquatRun(t, com, support, acts, inside, excess, lag, drift, residual,
                           solver.fallback_count)  # fmt: skip
 
 
@@ -391,6 +403,8 @@ def run_squat(out_dir: Path, quick: bool = False) -> dict:
                                             "unit": "m", "thesis": None},
         "mujoco_feet_drift_max": {"value": max(ms.feet_drift, mh.feet_drift), "unit": "m",
                                   "thesis": None},
+        "mujoco_loop_residual_max": {"value": max(ms.loop_residual, mh.loop_residual),
+                                     "unit": "m", "thesis": 1e-9},
     }  # fmt: skip
     checks = {
         "hybrid_actuators_inside_box_every_cycle": h.inside_box
