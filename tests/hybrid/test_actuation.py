@@ -363,3 +363,50 @@ def test_velocity_scene_rejects_bad_margins_and_commands(arm):
         scene.set_command_positions(np.zeros(len(lo) + 1))
     with pytest.raises(ValueError, match="ud must"):
         scene.set_command_velocities(np.full(len(lo), np.nan))
+
+
+# -- CoM task: the library's on tree models, the loop drift on actuation models ---------
+def test_com_task_is_the_library_task_with_the_actuation_space_drift(legs):
+    from wbc import com
+    from wbc.controllers.acceleration import CoMPositionController
+
+    robot, kin = legs
+    m = ActuationModel(robot)
+    q, ud = _state(robot, kin, 7)
+    ud[:6] = 0.0
+    m.update(q, ud)
+    task = CoMTask("com")
+    task.bind(m)
+    assert isinstance(task, com.CoMTask)
+    np.testing.assert_allclose(task.compute_jdot_qdot(m), m.com_drift(), atol=1e-15)
+    # The library's drift reads model.qd as tree velocities: on the actuation model
+    # (18 actuation velocities for 30 tree dofs) pinocchio rejects it.
+    lib = com.CoMTask("com_lib")
+    lib.bind(m)
+    with pytest.raises(ValueError):
+        lib.compute_jdot_qdot(m)
+    # With the tree velocities the library's drift still misses the loop acceleration:
+    # ours differs from it by exactly J_com c.
+    tree = RobotModel(robot)
+    tree.update(q, m.tree_velocity)
+    lib_tree = com.CoMTask("com_tree")
+    lib_tree.bind(tree)
+    loop_part = m.tree.com_jacobian() @ m._loop_bias()
+    np.testing.assert_allclose(task.compute_jdot_qdot(m) - lib_tree.compute_jdot_qdot(tree),
+                               loop_part, atol=1e-10)  # fmt: skip
+    assert np.linalg.norm(loop_part) > 1e-4
+    # On a tree model it is the library's task.
+    mine_tree = CoMTask("com_mine")
+    mine_tree.bind(tree)
+    np.testing.assert_allclose(mine_tree.compute_jdot_qdot(tree),
+                               lib_tree.compute_jdot_qdot(tree), atol=1e-15)  # fmt: skip
+    # The library's CoM binding drives it on the actuation model.
+    binding = com.CoMBinding(task, CoMPositionController(kp=2.0), m,
+                             target=m.com() + np.array([0.0, 0.0, -0.1]))  # fmt: skip
+    assert binding.update(m, "velocity")
+    np.testing.assert_allclose(task.reference, [0.0, 0.0, -0.2], atol=1e-12)
+    assert binding.update(m, "acceleration")
+    vcom = m.com_jacobian() @ m.qd
+    kd = binding.controller.kd
+    np.testing.assert_allclose(task.reference, 2.0 * np.array([0, 0, -0.1]) - kd * vcom,
+                               atol=1e-9)  # fmt: skip

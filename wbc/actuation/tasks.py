@@ -1,17 +1,26 @@
-"""Centre-of-mass task for any :class:`~wbc.robot_model.RobotModel` (tree or actuation space)."""
+"""Centre-of-mass task for actuation-space models: the library's with the loop drift.
+
+:class:`wbc.com.CoMTask` (issue 4) takes its drift from pinocchio's ``centerOfMass``
+at ``(model.q, model.qd, 0)``. On an :class:`~wbc.actuation.ActuationModel`,
+``model.qd`` holds the actuation velocities ``ũ̇`` (size ``N_p`` + 6), not the tree
+velocities ``q̇ = Ĝ ũ̇`` (size ``N_n``): pinocchio rejects the size, and with the
+right ``q̇`` the drift would still miss the loops' acceleration at ``ũ̈ = 0``
+(``q̈ = c`` with ``K c = −K̇ q̇``). This subclass takes the model's ``com_drift()``
+(``J̇_com q̇ + J_com c``) where the model has one and is the library's task otherwise,
+so it works with :class:`wbc.com.CoMBinding` and on tree models unchanged.
+"""
 
 from __future__ import annotations
 
 import numpy as np
-import pinocchio as pin
 
+from .. import com
 from ..robot_model import RobotModel
-from ..tasks import Task
 
 __all__ = ["CoMTask"]
 
 
-class CoMTask(Task):
+class CoMTask(com.CoMTask):
     """Velocity (or acceleration) of the centre of mass in world coordinates (dim 3).
 
     Its Jacobian is ``model.com_jacobian()``: the tree's on a
@@ -25,30 +34,13 @@ class CoMTask(Task):
         activation: factor in [0, 1] on all weights.
     """
 
-    kind = "com"
-
-    def __init__(self, name: str, weights=1.0, priority: int = 0, activation=1.0):
-        super().__init__(name, 3, weights, priority, activation)
-        self._data: pin.Data | None = None
-
-    def bind(self, model: RobotModel) -> None:
-        """Bind to ``model`` (nothing to resolve)."""
-        self._data = model.model.createData()
-        super().bind(model)
-
-    def compute_jacobian(self, model: RobotModel, out: np.ndarray) -> np.ndarray:
-        """CoM Jacobian (3×nv of the model)."""
-        out[:] = model.com_jacobian()
-        return out
-
     def compute_jdot_qdot(self, model: RobotModel) -> np.ndarray:
-        """CoM acceleration at zero (actuation or joint) acceleration (m/s²)."""
+        """CoM acceleration at zero actuation (or joint) acceleration (m/s², world).
+
+        On an actuation-space model this is ``J̇_com q̇ + J_com c`` with ``q̇ = Ĝ ũ̇``
+        and the loop-closure acceleration ``c`` (``ActuationModel.com_drift``).
+        """
         drift = getattr(model, "com_drift", None)
         if drift is not None:
             return drift()
-        pin.centerOfMass(model.model, self._data, model.q, model.qd, np.zeros(model.nv))
-        return self._data.acom[0].copy()
-
-    def compute_value(self, model: RobotModel) -> np.ndarray:
-        """Current CoM velocity (m/s)."""
-        return model.com_jacobian() @ model.qd
+        return super().compute_jdot_qdot(model)
