@@ -2,10 +2,13 @@
 
 Each compares the WBC in actuation space of the hybrid model with the analogue
 tree-type WBC on the serial abstraction (conservative independent-joint limits).
-The WBC runs at a fixed rate on its own closed-loop model: the commanded actuator
-velocities are integrated and the forward mapping ``u ↦ q`` closes the loops every
-cycle (the serial side integrates ``ẏ``). ``run(out_dir, quick)`` functions follow
-``server/experiments`` (metrics with the thesis's numbers next to them, checks).
+Kinematic runs (metrics without prefix): the WBC runs at a fixed rate on its own
+closed-loop model, the commanded actuator velocities are integrated and the forward
+mapping ``u ↦ q`` closes the loops every cycle (the serial side integrates ``ẏ``).
+MuJoCo runs (``mujoco_*``): the WBC reads the simulated state, closes the loops of
+the measured strokes and servoes the actuators; MuJoCo closes the loops with soft
+equalities. ``run(out_dir, quick)`` functions follow ``server/experiments``
+(metrics with the thesis's numbers next to them, checks).
 """
 
 from __future__ import annotations
@@ -547,10 +550,11 @@ class MujocoElbowRun:
 #: end of a stroke the unshaped command reverses from +0.266 to −0.266 m/s within one
 #: 2 ms cycle and the servo overshoots it: measured 0.334 m/s. With the velocity servo
 #: below and the commanded ``u̇`` changing by at most 8 m/s² (0.266 m/s in 33 ms) the
-#: measured peak stays below 0.266 m/s while the commands use the whole box (0.260 m/s
-#: over 3 punches; 20 m/s² gives 0.273, 5 m/s² 0.260 with a larger hand error). A
-#: margin on the box instead (0.07 m/s, the overshoot's size) also kept it inside but
-#: cost elbow speed: 3.70 rad/s against 4.23 rad/s here.
+#: measured peak stays below 0.266 m/s while the commands use the whole box (3 punches,
+#: implicitfast: 0.260 m/s, elbow 4.23 rad/s; RK4: 0.254 m/s, 4.11 rad/s; 20 m/s² gave
+#: 0.273 m/s). A margin on the box instead (0.07 m/s, the overshoot's size) also kept
+#: it inside but cost elbow speed (3.70 rad/s); 5x stiffer or damper servos brought the
+#: elbow below the conservative 3.32 rad/s.
 ELBOW_ACCELERATION_LIMIT = 8.0
 
 
