@@ -33,6 +33,14 @@ _LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
 _LOCAL = pin.ReferenceFrame.LOCAL
 
 
+def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    # np.cross costs ~10 µs per call in numpy 2 (broadcasting machinery); 3-vectors
+    # need none of it.
+    a0, a1, a2 = a
+    b0, b1, b2 = b
+    return np.array((a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0))
+
+
 class RobotModel:
     """Kinematics and dynamics of a catalog robot, computed once per control cycle.
 
@@ -274,9 +282,9 @@ class RobotModel:
             vr, wr, ar, alr = point(rid)
             r = oMf[tid].translation - oMf[rid].translation
             rd = vt - vr
-            lin_v = rd - np.cross(wr, r)
+            lin_v = rd - _cross(wr, r)
             ang_v = wt - wr
-            lin_a = at - ar - np.cross(alr, r) - np.cross(wr, rd)
+            lin_a = at - ar - _cross(alr, r) - _cross(wr, rd)
             ang_a = alt - alr
         if fid == 0:
             return np.concatenate([lin_a, ang_a])
@@ -284,7 +292,7 @@ class RobotModel:
         w_ref = pin.getFrameVelocity(model, data, fid, _LWA).angular
         # d/dt (Rᵀ x) = Rᵀ (ẋ − ω_ref × x)
         return np.concatenate(
-            [R.T @ (lin_a - np.cross(w_ref, lin_v)), R.T @ (ang_a - np.cross(w_ref, ang_v))]
+            [R.T @ (lin_a - _cross(w_ref, lin_v)), R.T @ (ang_a - _cross(w_ref, ang_v))]
         )
 
     # -- dynamics (computed on first use per cycle) -------------------------------------

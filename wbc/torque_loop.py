@@ -32,32 +32,8 @@ from .loop import LoopEvent
 from .scenes.base import Scene
 from .sim import Simulation
 from .solvers.base import Solver
-from .solvers.qp import QPSolver
 
-__all__ = ["RestartingQPSolver", "TorqueLoop"]
-
-
-class RestartingQPSolver(QPSolver):
-    """:class:`~wbc.solvers.QPSolver` that starts cold after a failed solve.
-
-    proxsuite warm-starts from the previous result; after an infeasible or
-    diverged solve that iterate is far from anything useful and, on the TSID
-    problem, makes the following well-posed solves fail too (seen as a string of
-    spurious ``PRIMAL_INFEASIBLE`` cycles). Dropping the solver objects after a
-    failure costs one allocation and restores a cold start.
-
-    Args:
-        eps_abs: proxsuite absolute accuracy.
-        eps_rel: proxsuite relative accuracy.
-        max_iter: proxsuite iteration limit per QP.
-    """
-
-    def solve(self, problem):
-        """Solve as :class:`QPSolver`; after a fallback, the next solve starts cold."""
-        x = super().solve(problem)
-        if self.info.fallback:
-            self._levels = []
-        return x
+__all__ = ["TorqueLoop"]
 
 
 class TorqueLoop:

@@ -36,8 +36,8 @@ def build(robot, reduced: bool):
     )
     from wbc.robot_model import RobotModel
     from wbc.scenes.acceleration_tsid import AccelerationTSIDScene
+    from wbc.solvers import QPSolver
     from wbc.tasks import CartesianTask, JointTask
-    from wbc.torque_loop import RestartingQPSolver
 
     model = RobotModel(robot)
     model.update(robot.q0)
@@ -59,7 +59,7 @@ def build(robot, reduced: bool):
         *[CartesianBinding(h, CartesianAccelerationController(kp=50.0), model) for h in hands],
         JointBinding(posture, JointAccelerationController(posture.dim, kp=50.0), model),
     ]
-    return model, scene, bindings, RestartingQPSolver(eps_abs=1e-6)
+    return model, scene, bindings, QPSolver(eps_abs=1e-6)
 
 
 def _time(robot, reduced: bool, n: int, warmup: int) -> tuple[np.ndarray, int]:

@@ -14,7 +14,7 @@ import pytest
 import robots
 from wbc.sim import Simulation
 from wbc.solvers import QPSolver
-from wbc.torque_loop import RestartingQPSolver, TorqueLoop
+from wbc.torque_loop import TorqueLoop
 
 from .common import FEET, balance_controller, cosine_path
 
@@ -44,7 +44,7 @@ def _settled(robot) -> Simulation:
 
 def _tsid_loop(robot, sim, reduced=False):
     model, scene, bindings = balance_controller(robot, reduced=reduced)
-    loop = TorqueLoop(sim, scene, RestartingQPSolver(eps_abs=1e-6), bindings, rate=1000.0)
+    loop = TorqueLoop(sim, scene, QPSolver(eps_abs=1e-6), bindings, rate=1000.0)
     model.update(sim.q, sim.v)
     bindings[0].set_target(position=model.com())
     return model, scene, loop
