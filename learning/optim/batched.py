@@ -233,7 +233,8 @@ class BatchedKinematicRollout:
             # Fewer rows than dofs: G is singular, keep its range only.
             l2, V = np.linalg.eigh(G[part])
             keep = l2 > 1e-12 * np.maximum(l2[:, -1:], 1.0)
-            inv = np.where(keep, 1.0 / (l2 + (lam[part] ** 2)[:, None]), 0.0)
+            den = l2 + (lam[part] ** 2)[:, None]
+            inv = np.divide(1.0, den, out=np.zeros_like(den), where=keep)
             y = inv * np.einsum("nfk,nf->nk", V, g[part])
             x[part] = np.einsum("nfk,nk->nf", V, y)
         x[k == 0] = 0.0

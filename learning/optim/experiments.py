@@ -201,11 +201,13 @@ def priority_functions(out_dir: Path, quick: bool = False, ray_address: str | No
         for i, task in enumerate(tasks):
             metrics[f"{name}_mean_priority_{task}"] = _metric(float(P[i].mean()), "")
             metrics[f"{name}_end_priority_{task}"] = _metric(float(P[i, tail].mean()), "")
-    jerk_start = {}
+    jerk_start, jerk_max = {}, {}
     for name, tr in traces.items():
         j = np.linalg.norm(joint_jerk(tr), axis=1)
         jerk_start[name] = float(j[head].mean())
+        jerk_max[name] = float(j.max())
         metrics[f"{name}_mean_jerk_first_quarter"] = _metric(jerk_start[name], "rad/s^3")
+        metrics[f"{name}_max_jerk"] = _metric(jerk_max[name], "rad/s^3")
     mean = {n: P.mean(axis=1) for n, P in profiles.items()}
     checks = {
         "f1_keep_priority_highest": bool(mean["f1"][2] > max(mean["f1"][0], mean["f1"][1])),
@@ -218,6 +220,7 @@ def priority_functions(out_dir: Path, quick: bool = False, ray_address: str | No
         "f4_lowest_jerk_at_start": bool(
             jerk_start["f4"] < min(jerk_start[n] for n in ("f1", "f2", "f3"))
         ),
+        "f4_lowest_max_jerk": bool(jerk_max["f4"] < min(jerk_max[n] for n in ("f1", "f2", "f3"))),
         "costs_improved": all(
             metrics[f"{n}_best_cost"]["value"] < metrics[f"{n}_initial_cost"]["value"]
             for n in costs
