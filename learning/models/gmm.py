@@ -188,7 +188,9 @@ class Conditioner:
         y = (self._flat_gain @ x + self._flat_offset).reshape(self.n_components, -1)
         z = y[:, : self._nz]
         e = self.log_norm - 0.5 * np.einsum("ij,ij->i", z, z)
-        e = np.exp(e - e.max())
+        # Clamped at e^-700: smaller weights are irrelevant, and subnormal results
+        # would slow every later operation down by an order of magnitude.
+        e = np.exp(np.maximum(e - e.max(), -700.0))
         return e / e.sum(), y[:, self._nz :]
 
     def component_means(self, x: np.ndarray) -> np.ndarray:

@@ -604,6 +604,9 @@ class Stepper:
         z = y[:, : self._nz]
         e = log_norm - np.einsum("ij,ij->i", z, z)
         e -= e.max()
+        # Below e^-700 a weight is irrelevant, and exp would return subnormal numbers,
+        # on which every later operation runs tens of times slower.
+        np.maximum(e, -700.0, out=e)
         np.exp(e, out=e)
         e /= e.sum()
         return e
