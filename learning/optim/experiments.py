@@ -7,7 +7,6 @@ Run with ``wbc-studio experiment avoidance --out DIR`` and
 from __future__ import annotations
 
 import json
-import time
 from pathlib import Path
 
 import numpy as np
@@ -186,9 +185,9 @@ def priority_functions(out_dir: Path, quick: bool = False, ray_address: str | No
             problem = PriorityProblem(cfg, encoding, cost, params)
             es = CMAES(sigma0=1.0, popsize=100, max_generations=generations, seed=1,
                        checkpoint=out_dir / f"cmaes_{name}.ckpt")  # fmt: skip
-            start = time.perf_counter()
             res = es.minimize(problem, z0, backend)
-            metrics[f"{name}_wall_time"] = _metric(time.perf_counter() - start, "s")
+            # Seconds summed over every (resumed) part of the run, from the checkpoint.
+            metrics[f"{name}_wall_time"] = _metric(res.history[-1].seconds, "s")
             profiles[name] = problem.priorities(res.best_x[None])[0]
             traces[name] = problem.trace(res.best_x)
             metrics[f"{name}_initial_cost"] = _metric(float(cost(traces["seed"])), "")
