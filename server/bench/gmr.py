@@ -15,7 +15,9 @@ GMRPolicy fitted on generated demonstrations with K = 10 and K = 50 components
 
 Both sides use the priority weights of Algorithm 1 (responsibilities of
 p(x | v̂, κ)). Extra fields: ``max_abs_diff`` between the two implementations'
-step outputs (velocity and variances), ``median_us_state_weights`` for the
+step outputs (velocity and variances), ``cpu_median_us`` (process CPU time of
+the 200-step rollout, which a loaded machine inflates less than wall time),
+``median_us_state_weights`` for the
 default ``priority_weights="state"`` (one soft-max less), ``k_active``.
 """
 
@@ -54,6 +56,20 @@ def _time(fn, n: int, warmup: int = 3) -> tuple[float, float]:
         fn()
         samples[i] = (time.perf_counter_ns() - t0) / 1e3
     return float(np.median(samples)), float(np.percentile(samples, 99))
+
+
+def _cpu_time(fn, n: int) -> float:
+    """Return the median process CPU time (µs) of ``fn``.
+
+    On a shared machine the wall time of a long call also counts the time other
+    processes held the cores.
+    """
+    samples = np.empty(n)
+    for i in range(n):
+        t0 = time.process_time_ns()
+        fn()
+        samples[i] = (time.process_time_ns() - t0) / 1e3
+    return float(np.median(samples))
 
 
 def _gmr_step(gmm, lay, zx, zk, sv, mv, sx):
@@ -134,11 +150,20 @@ def _bench_k(k: int, data, quick: bool) -> list[dict]:
         return rows
     n_roll = 5 if quick else 100
     med, p99 = _time(lambda: pol.rollout(x0, ctx, n_steps=200), n_roll)
+    cpu = _cpu_time(lambda: pol.rollout(x0, ctx, n_steps=200), n_roll)
     pol.priority_weights = "state"
     med_state, _ = _time(lambda: pol.rollout(x0, ctx, n_steps=200), n_roll)
     pol.priority_weights = "velocity"
     rows.append(
-        _row("200-steps-K50", "wbc-studio", med, p99, n_roll, median_us_state_weights=med_state)
+        _row(
+            "200-steps-K50",
+            "wbc-studio",
+            med,
+            p99,
+            n_roll,
+            median_us_state_weights=med_state,
+            cpu_median_us=cpu,
+        )
     )
 
     def gmr_rollout():

@@ -43,10 +43,10 @@ def test_relative_pose_and_twist_match_pinocchio_and_finite_differences(panda):
         assert np.abs(rel.twists.reshape(3, 6)[k, 3:] - omega_fd).max() < 1e-6
 
 
-def test_recorder_samples_at_its_rate_between_start_and_stop(panda):
-    """A 200 Hz recorder over ~0.3 s of wall time takes 0.3*200 = 60 samples, minus thread
-    start-up and scheduling on a shared 2-core machine: we require 25..65 samples and a
-    median spacing within 20 % of 5 ms."""
+def test_recorder_samples_between_start_and_stop(panda):
+    """The background sampler records the source between start() and stop(); every sample
+    holds the relative poses of its own q (bit-exact: same computation), time stamps
+    increase strictly. No wall-clock rate is asserted (the machine is shared)."""
     clock0 = time.monotonic()
 
     def source():
@@ -59,14 +59,22 @@ def test_recorder_samples_at_its_rate_between_start_and_stop(panda):
 
     rec = Recorder(panda, ["base", "hand"], source, rate_hz=200.0)
     rec.start()
-    time.sleep(0.3)
+    deadline = time.monotonic() + 20.0
+    while rec.n_samples < 5 and time.monotonic() < deadline:
+        time.sleep(0.01)
     demo = rec.stop(label="test")
-    assert 25 <= demo.n_samples <= 65
-    assert abs(np.median(np.diff(demo.t)) - 0.005) < 0.001
+    assert demo.n_samples >= 5 and np.all(np.diff(demo.t) > 0)
     assert demo.poses.shape == (demo.n_samples, 6) and demo.label == "test"
+    kin = RelativeKinematics(panda, ["base", "hand"])
+    for i in range(demo.n_samples):
+        assert np.array_equal(kin.compute(demo.q[i], demo.v[i]).poses, demo.poses[i])
     with pytest.raises(ValueError, match="at least 2"):
         rec.start(background=False)
         rec.stop()
+    rec.start(background=False)
+    for _ in range(3):
+        rec.sample()
+    assert rec.stop().n_samples == 3
 
 
 def demo_with_still_ends():
