@@ -125,11 +125,11 @@ def mechanism() -> Mechanism:
     for side in ("left", "right"):
         serial_limits[f"{side}_ankle_pitch"] = PITCH_SERIAL
         serial_limits[f"{side}_ankle_roll"] = (-ROLL_SERIAL, ROLL_SERIAL)
-    # Position servos as on RH5's joint level (6.2.2). Balancing on the servos needs
-    # them about 5x stiffer than the 2e5 N/m / 4000 N·m/rad they had: with those the
-    # squat in MuJoCo tips over once the ankles sit at their stroke (the sole's CoP
-    # swings from toe to heel), with 3x it still does, 5x-10x hold (wbc/actuation
-    # hybrid-squat). The damping keeps kv/kp = 20 ms (prismatic) and 37.5 ms.
+    # Position servos as on RH5's joint level (6.2.2). With the previous 2e5 N/m and
+    # 4000 N·m/rad the ankle servos lag up to 9 mm under the body's weight and the
+    # MuJoCo squat (wbc/actuation hybrid-squat) tips over once the ankles sit at their
+    # stroke; from 3x on it stands, 5x leaves room (lag 0.5 mm). The damping keeps
+    # kv/kp = 20 ms (prismatic) and 37.5 ms (revolute).
     kp, kv = {}, {}
     for j in joints:
         if j.actuated:

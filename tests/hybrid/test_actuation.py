@@ -272,9 +272,9 @@ def test_squat_experiment_hybrid_reaches_lower_inside_the_actuator_box(tmp_path)
     assert m["hybrid_com_min"]["value"] < m["serial_com_min"]["value"] - 0.03
     assert m["hybrid_actuator_max"]["value"] <= hybrid.ankle_legs.STROKE[1] + 1e-9
     assert m["serial_ankle_pitch_min"]["value"] >= hybrid.ankle_legs.PITCH_SERIAL[0] - 1e-9
-    # MuJoCo in the loop: both stand the whole squat, the CoM at least 2 cm inside the
+    # MuJoCo in the loop: both stand the whole squat, the CoM at least 5 cm inside the
     # soles' hull, measured strokes inside the box, the hybrid at least 3 cm lower.
-    assert m["mujoco_support_margin_min"]["value"] > 0.02
+    assert m["mujoco_support_margin_min"]["value"] > 0.05
     assert m["mujoco_measured_box_excess_max"]["value"] < 0.0
     assert m["mujoco_hybrid_actuator_max"]["value"] <= hybrid.ankle_legs.STROKE[1]
     assert m["mujoco_hybrid_com_min"]["value"] < m["mujoco_serial_com_min"]["value"] - 0.03

@@ -195,6 +195,12 @@ SQUAT_MARGIN_REVOLUTE = 5e-3
 #: (1 kHz) to about 7e-6 m; 4 kHz (0.5 ms) reaches 8e-7 m but the robot then rocks
 #: onto a sole edge, and RK4 with these stiff servos falls.
 SQUAT_PHYSICS_HZ = 2000.0
+#: Gain (1/s) of the CoM's horizontal loop in the MuJoCo squat. That loop runs through
+#: the servos' lag and the body's pendulum dynamics: with the kinematic runs' 2 1/s the
+#: nominal squat stood but a 0.25 m squat, a 10 ms WBC period and a 4 s serial squat
+#: tipped over; 5 and 10 tipped everything; 0.5 and 1 kept all of these up with the CoM
+#: at least 8 cm inside the soles' hull.
+SQUAT_BALANCE_KP = 1.0
 
 
 def _support_margin(sim, robot) -> float:
@@ -251,6 +257,7 @@ def _squat_mujoco(kind: str, duration: float, dt: float, depth: float) -> Mujoco
         scene = VelocityQPScene(model, tasks, dt=dt, contacts=FEET, limit_gain=0.5)
     solver = QPSolver(eps_abs=EPS_ABS)
     ctrl = CartesianPositionController(kp=2.0, max_output=0.3)
+    balance = CartesianPositionController(kp=SQUAT_BALANCE_KP, max_output=0.3)
     avoid = JointLimitAvoidance(box_lo, box_hi, kp=0.05,
                                 influence_distance=0.1 * (box_hi - box_lo))  # fmt: skip
     ori = CartesianPositionController(kp=2.0)
@@ -301,7 +308,7 @@ def _squat_mujoco(kind: str, duration: float, dt: float, depth: float) -> Mujoco
             model.update(qs)
         c = model.com()
         v = ctrl.compute(_pose(c_ref), _pose(c), np.concatenate([c_ref_dot, np.zeros(3)]))
-        com_xy.set_reference(v[:3])
+        com_xy.set_reference(balance.compute(_pose(c_ref), _pose(c), np.zeros(6))[:3])
         com_z.set_reference(v[:3])
         pelvis.set_reference(ori.compute(pelvis_ref, model.frame_pose("pelvis")))
         limits.set_reference(avoid.compute(command))
