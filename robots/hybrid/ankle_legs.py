@@ -128,7 +128,7 @@ def mechanism() -> Mechanism:
     # Position servos as on RH5's joint level (6.2.2). With the previous 2e5 N/m and
     # 4000 N·m/rad the ankle servos lag up to 9 mm under the body's weight and the
     # MuJoCo squat (wbc/actuation hybrid-squat) tips over once the ankles sit at their
-    # stroke; from 3x on it stands, 5x leaves room (lag 0.5 mm). The damping keeps
+    # stroke; from 3x on it stands, 5x leaves room (lag below 0.5 mm). The damping keeps
     # kv/kp = 20 ms (prismatic) and 37.5 ms (revolute).
     kp, kv = {}, {}
     for j in joints:

@@ -185,9 +185,9 @@ class MujocoSquatRun:
 
 
 #: Room kept from the stroke ends for the servos' tracking error (m, rad). The ankle
-#: servos lag the command by up to 0.5 mm in this squat (``tracking_error``); with
-#: 0.3 mm the measured strokes stayed only 0.05 mm inside the box at 2 kHz, with 0.5 mm
-#: 0.2 mm (metric ``mujoco_measured_box_excess_max``).
+#: servos lag the command by up to 0.16 mm in this squat (``tracking_error``; 0.5 mm
+#: with a CoM gain of 2 1/s, where 0.3 mm left the measured strokes only 0.05 mm
+#: inside the box); 0.5 mm keeps them 0.3 mm inside (``mujoco_measured_box_excess_max``).
 SQUAT_MARGIN_PRISMATIC = 5e-4
 SQUAT_MARGIN_REVOLUTE = 5e-3
 #: Physics rate of the squat (Hz): at 2 kHz the loop equalities' 1 ms time constant
