@@ -364,3 +364,18 @@ def test_singular_slider_crank_raises_clearly_and_never_nans(arm):
     # the singular pivot but returns a finite, (nearly) closed configuration.
     sol = kin.forward(kin.actuators_of(q), r.q0, strict=False)
     assert np.all(np.isfinite(sol.q)) and sol.residual < 1e-6
+
+
+def test_mujoco_integrator_per_mechanism_and_bad_name():
+    import dataclasses
+    import importlib
+
+    arm = hybrid.load("hybrid_elbow_arm")
+    legs = hybrid.load("hybrid_ankle_legs")
+    assert arm.mj_model.opt.integrator == mujoco.mjtIntegrator.mjINT_RK4
+    assert legs.mj_model.opt.integrator == mujoco.mjtIntegrator.mjINT_IMPLICITFAST
+    loop_solref = importlib.import_module("robots.hybrid.build").LOOP_SOLREF
+    np.testing.assert_allclose(arm.mj_model.eq_solref[:, 0], loop_solref[0])
+    bad = dataclasses.replace(hybrid.elbow_arm.mechanism(), mj_integrator="euler")
+    with pytest.raises(ValueError, match="mj_integrator"):
+        hybrid.build(bad)
