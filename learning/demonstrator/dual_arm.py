@@ -162,8 +162,9 @@ class HumanRobotCollaboration(TaskFamily):
     ) -> Plan:
         """Carry the board sideways and up; roll it by a random angle when allowed."""
         arms = context["arms"]
-        start_c = np.array([0.40, -0.10, 0.96]) + _uniform(rng, (0.05, 0.05, 0.03))
-        goal_c = np.array([0.42, 0.12, 1.04])
+        # Board centre ahead of the hands: the robot holds the near edge at arm's length.
+        start_c = np.array([0.62, -0.10, 0.96]) + _uniform(rng, (0.05, 0.05, 0.03))
+        goal_c = np.array([0.64, 0.12, 1.04])
         yaw0 = float(rng.uniform(-0.1, 0.1))
         roll = float(rng.uniform(-0.35, 0.35)) if context["tilt"] == "yes" else 0.0
         start = pin.SE3(rotz(yaw0), start_c)

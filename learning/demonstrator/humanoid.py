@@ -11,7 +11,8 @@ orientation of the default posture unless the task turns them.
 * **Wipe Whiteboard** (W11…W33): one hand wipes a board inclined by 40°–80° to
   the floor, in a circle (clockwise or anticlockwise) or side to side.
 * **Place Object** (P11…P25): one hand puts a box on a table 0.77–0.87 m high
-  while the other hand holds a vertical bar (welded to it, as a firm grip).
+  while the other hand holds on to a vertical bar. The bar is not welded to the
+  hand: a weld lets the robot lean on it with the CoM outside the feet.
 """
 
 from __future__ import annotations
@@ -219,6 +220,5 @@ class PlaceObject(TaskFamily):
             [Carrier(path, {hand: pin.SE3.Identity()}, "box", 0.7)],
             {other: bar},
             duration=3.0,
-            fixed_bodies={other: "bar"},
             static_poses={"bar": pin.SE3(np.eye(3), bar.translation)},
         )

@@ -186,6 +186,7 @@ class Demonstrator:
                 self.com_task, CoMPositionController(kp=5.0, max_output=0.2), self.model
             )
             bindings.insert(0, self.com_binding)
+        self._bindings = bindings
         self.loop = ControlLoop(self.sim, self.scene, self.solver, bindings, rate=CONTROL_HZ)
         self.home = self._hand_poses(robot.q0)
         self.home_com = self._com(robot.q0)
@@ -220,7 +221,7 @@ class Demonstrator:
         """Move the model kinematically from the default posture to ``targets``; return q."""
         robot, model = self.robot, self.model
         q = robot.q0.copy()
-        self._set_targets(targets)
+        self._set_targets(targets, {h: np.zeros(6) for h in targets})
         self.posture.set_target(q=robot.q0[robot.actuated_q])
         posture_w = self.posture.task.weights.copy()
         # A faint posture only resolves the redundancy: the hands must reach the start.
@@ -317,6 +318,11 @@ class Demonstrator:
         """Perform and record one demonstration of ``context_id``."""
         fam = self.family
         values = fam.schema.validate(fam.context(context_id))
+        # A fresh solver (no warm start from the previous demonstration): a
+        # demonstration then depends on its seed only, to the last bit.
+        self.solver = QPSolver()
+        self.loop = ControlLoop(self.sim, self.scene, self.solver, self._bindings,
+                                rate=CONTROL_HZ)
         plan = fam.plan(values, self.home, rng)
         for body, pose in plan.static_poses.items():
             self.place_fixed(body, pose)

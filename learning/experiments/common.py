@@ -1,0 +1,182 @@
+"""Shared pieces of the chapter-4 experiments: data, models, metrics, plots.
+
+Every experiment draws its demonstrations from the scripted demonstrator
+(:func:`learning.demonstrator.generate`, cached on disk), preprocesses them to
+S = 200 samples (4.4.2), fits models and scores the mean absolute error (MAE)
+of the position variables (m) between a reproduction and the mean of the
+held-out demonstrations, as in section 4.5.3.
+"""
+
+from __future__ import annotations
+
+import functools
+from collections.abc import Callable, Mapping, Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from ..demonstration import Demonstration
+from ..demonstrator import family, generate
+from ..models.gmr_policy import GMRPolicy
+from ..models.promp import ProMPPolicy
+from ..preprocessing import TrajectorySet, prepare
+
+__all__ = [
+    "SEED",
+    "gmr_model",
+    "load_set",
+    "metric",
+    "position_columns",
+    "promp_model",
+]
+
+#: master seed of all generated demonstrations
+SEED = 0
+#: samples per demonstration after resampling (thesis S = 200)
+S = 200
+#: samples per demonstration the models are fitted on (every 4th of S)
+FIT_S = 50
+
+
+def single_threaded(run: Callable[..., dict]) -> Callable[..., dict]:
+    """Run an experiment with one BLAS/OpenMP thread per process.
+
+    The mixture fits are many small dense problems: with a thread pool per
+    process on a shared 2-core machine they run up to 100x slower than on one
+    thread.
+    """
+
+    @functools.wraps(run)
+    def wrapper(*args: Any, **kwargs: Any) -> dict:
+        import os
+
+        from threadpoolctl import threadpool_limits
+
+        # Worker processes (grid search) read these when they import numpy.
+        keys = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS")
+        saved = {k: os.environ.get(k) for k in keys}
+        os.environ.update({k: "1" for k in keys})
+        try:
+            with threadpool_limits(limits=1):
+                return run(*args, **kwargs)
+        finally:
+            for k, v in saved.items():
+                if v is None:
+                    os.environ.pop(k, None)
+                else:
+                    os.environ[k] = v
+
+    return wrapper
+
+
+def thin(data: TrajectorySet, n_samples: int = FIT_S) -> TrajectorySet:
+    """Return ``data`` on ``n_samples`` of its time grid (models fit faster, same span)."""
+    idx = np.unique(np.round(np.linspace(0, len(data.t) - 1, n_samples)).astype(int))
+    return TrajectorySet(
+        t=data.t[idx], x=data.x[:, idx], v=data.v[:, idx], twists=data.twists[:, idx],
+        kappa=data.kappa, contexts=data.contexts, labels=data.labels,
+        durations=data.durations, names=data.names,
+    )
+
+
+def metric(value: float, unit: str, thesis: float | str | None = None) -> dict[str, Any]:
+    """Return one metric entry of ``report.json``."""
+    return {"value": float(value), "unit": unit, "thesis": thesis}
+
+
+def load_set(
+    family_name: str,
+    contexts: Sequence[str],
+    n: int,
+    n_samples: int = S,
+) -> tuple[TrajectorySet, dict[str, np.ndarray]]:
+    """Return the preprocessed demonstrations of ``contexts`` and each context's indices."""
+    fam = family(family_name)
+    by_ctx = generate(family_name, contexts, n=n, seed=SEED)
+    demos: list[Demonstration] = []
+    index: dict[str, np.ndarray] = {}
+    for c in contexts:
+        index[c] = np.arange(len(demos), len(demos) + len(by_ctx[c]))
+        demos.extend(by_ctx[c])
+    data = prepare(demos, fam.schema, n_samples)
+    return data, index
+
+
+def position_columns(names: Sequence[str], pairs: Sequence[str] | None = None) -> np.ndarray:
+    """Indices of the x, y, z variables (optionally only of the given ``root-tip`` pairs)."""
+    out = []
+    for i, n in enumerate(names):
+        pair, var = n.split("/")
+        if var in ("x", "y", "z") and (pairs is None or pair in pairs):
+            out.append(i)
+    return np.array(out, dtype=int)
+
+
+def gmr_model(**params: Any) -> GMRPolicy:
+    """GMR policy with the hyper-parameters used by the experiments (section 4.5)."""
+    base = dict(n_components=10, context_reg=0.3, max_iter=200, random_state=0)
+    base.update(params)
+    return GMRPolicy(**base)
+
+
+def promp_model(**params: Any) -> ProMPPolicy:
+    """ProMP policy with the hyper-parameters used by the experiments (section 4.6)."""
+    base = dict(n_basis=15, n_components=3, context_reg=0.3, random_state=0)
+    base.update(params)
+    return ProMPPolicy(**base)
+
+
+def mae(x: np.ndarray, ref: np.ndarray, columns: np.ndarray) -> float:
+    """Mean absolute error over samples and ``columns`` (resampling ``x`` to ``ref``'s length)."""
+    if len(x) != len(ref):
+        grid = np.linspace(0.0, 1.0, len(x))
+        t = np.linspace(0.0, 1.0, len(ref))
+        x = np.stack([np.interp(t, grid, x[:, j]) for j in range(x.shape[1])], axis=1)
+    return float(np.mean(np.abs(x[:, columns] - ref[:, columns])))
+
+
+def reproduce_context(model, data: TrajectorySet, idx: np.ndarray):
+    """Reproduce the context of demonstrations ``idx`` from their mean start pose."""
+    ref = data.x[idx].mean(axis=0)
+    return model.reproduce(data.kappa[idx[0]], x0=ref[0]), ref
+
+
+def figure(rows: int = 1, cols: int = 1, size: tuple[float, float] | None = None):
+    """Return a matplotlib figure and axes on the Agg backend."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(rows, cols, figsize=size or (4.2 * cols, 3.0 * rows), squeeze=False)
+    return fig, axes
+
+
+def save(fig, out_dir: Path, name: str) -> str:
+    """Write ``fig`` as ``out_dir/name`` (PNG) and close it; return the file name."""
+    import matplotlib.pyplot as plt
+
+    out_dir.mkdir(parents=True, exist_ok=True)
+    fig.tight_layout()
+    fig.savefig(out_dir / name, dpi=110)
+    plt.close(fig)
+    return name
+
+
+def plot_positions(axes, data: TrajectorySet, groups: Mapping[str, np.ndarray],
+                   reproductions: Mapping[str, np.ndarray], pairs: Sequence[str],
+                   colors: Sequence[str] = ("tab:blue", "tab:green")) -> None:
+    """Plot x/y/z (one axis each) of ``pairs``: demonstration means grey, reproductions dashed."""
+    t = data.t
+    for k, var in enumerate("xyz"):
+        ax = axes[k]
+        for pi, pair in enumerate(pairs):
+            j = data.names.index(f"{pair}/{var}")
+            for idx in groups.values():
+                ax.plot(t, data.x[idx, :, j].mean(axis=0), color="0.6", lw=2.5)
+            for x in reproductions.values():
+                ax.plot(np.linspace(0, 1, len(x)), x[:, j], "--", color=colors[pi % len(colors)],
+                        lw=1.2)
+        ax.set_xlabel("t (normalized)")
+        ax.set_ylabel(f"{var} (m)")

@@ -1,0 +1,190 @@
+"""Closed-loop execution of reproduced task constraints in the WBC on MuJoCo (4.1, 4.2, fig. 4.3).
+
+One Cartesian task per frame pair ``root → tip`` (expressed in ``root``) tracks
+the reproduced relative pose with a P controller and a finite-difference
+feed-forward twist (4.2). The ``velocity`` scene (4.1) solved by the ``hls``
+solver turns the tasks into joint velocities, integrated into the servo
+references of the simulation. Three prioritization schemes (section 4.5.4):
+
+* ``soft``: one level, the task weights are the reproduced soft priorities w(t);
+* ``fixed``: one level, every weight 1;
+* ``fusion``: every strict hierarchy of the constraints is solved on its own
+  (one level per constraint) and the joint velocities are fused with the
+  hierarchy weights α_h(t) of :class:`~learning.models.baselines.StrictHierarchyFusion`.
+
+Held objects stay welded to the hands they were demonstrated with.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import numpy as np
+import pinocchio as pin
+
+from wbc.controllers.cartesian import pose_error
+from wbc.robot_model import RobotModel
+from wbc.scenes.velocity import VelocityScene
+from wbc.solvers.hls import HLSSolver
+from wbc.tasks import CartesianTask
+
+from ..demonstration import frame_pairs
+from ..demonstrator.base import Carrier, Plan, TaskFamily
+from ..demonstrator.runner import CONTROL_HZ, Demonstrator
+from ..recorder import RelativeKinematics
+
+__all__ = ["ConstraintExecutor", "poses_from_vector"]
+
+SCHEMES = ("soft", "fixed", "fusion")
+
+
+def poses_from_vector(x: np.ndarray) -> list[pin.SE3]:
+    """Return the relative poses of one row ``[p, r]*P`` (so(3) rotation vectors)."""
+    return [pin.SE3(pin.exp3(x[6 * k + 3 : 6 * k + 6]), x[6 * k : 6 * k + 3].copy())
+            for k in range(len(x) // 6)]
+
+
+class ConstraintExecutor:
+    """Executes reproduced constraints of a dual-arm family on ``dual_panda``.
+
+    Args:
+        family: the task family (its frames define the constraints).
+        kp: P gain of the constraint controllers (1/s).
+        hierarchies: candidate strict hierarchies for ``fusion`` (orderings of the
+            constraint indices); default all permutations.
+    """
+
+    def __init__(self, family: TaskFamily, kp: float = 10.0,
+                 hierarchies: Sequence[Sequence[int]] | None = None):
+        import itertools
+
+        self.dem = Demonstrator(family)
+        self.family = family
+        self.robot = self.dem.robot
+        self.model = RobotModel(self.robot)
+        self.pairs = frame_pairs(family.frames)
+        self.kp = float(kp)
+        p = len(self.pairs)
+        self.hierarchies = np.array(
+            list(itertools.permutations(range(p))) if hierarchies is None else hierarchies,
+            dtype=int)
+        self.tasks = [CartesianTask(f"{a}-{b}", a, b) for a, b in self.pairs]
+        self.scene = VelocityScene(self.model, self.tasks)
+        self.solver = HLSSolver()
+        self.h_tasks, self.h_scenes, self.h_solvers = [], [], []
+        for h in self.hierarchies:
+            tasks = [None] * p
+            for level, c in enumerate(h):
+                a, b = self.pairs[c]
+                tasks[c] = CartesianTask(f"{a}-{b}", a, b, priority=level)
+            self.h_tasks.append(tasks)
+            self.h_scenes.append(VelocityScene(self.model, tasks))
+            self.h_solvers.append(HLSSolver())
+        self.kin = RelativeKinematics(self.robot, family.frames)
+        self._act_q = np.asarray(self.robot.actuated_q, dtype=int)
+        self._act_v = np.asarray(self.robot.actuated_v, dtype=int)
+        self._qmin, self._qmax = self.robot.position_limits
+
+    def _start(self, x0: np.ndarray, body: str | None, grasp: pin.SE3) -> None:
+        """Reach the start relative poses, reset the simulation, weld the held object."""
+        base = self.dem._hand_poses(self.robot.q0)  # world poses of the hands at q0
+        data = self.robot.model.createData()
+        pin.framesForwardKinematics(self.robot.model, data, self.robot.q0)
+        root = self.family.frames[0]
+        world_root = pin.SE3(data.oMf[self.robot.frame_id(root)])
+        rel = poses_from_vector(x0)
+        targets = {}
+        for k, (a, b) in enumerate(self.pairs):
+            if a == root and b in base:
+                targets[b] = world_root * rel[k]
+        q = self.dem.reach(targets)
+        self.dem.sim.reset(q)
+        if body is not None:
+            left = targets["left_hand"]
+            obj = left * grasp.inverse()
+            plan = Plan([Carrier(lambda s, obj=obj: obj, {h: grasp for h in targets}, body)])
+            self.dem._attach(plan)
+        else:
+            self.dem._attach(Plan([]))
+
+    def run(self, x: np.ndarray, duration: float, scheme: str,
+            priorities: np.ndarray | None = None, alpha: np.ndarray | None = None,
+            body: str | None = None, grasp: pin.SE3 | None = None) -> np.ndarray:
+        """Execute the reproduction ``x`` (n, 6P) over ``duration`` seconds; return executed poses.
+
+        Args:
+            x: reproduced relative poses, shape (n, 6P), on normalized time [0, 1].
+            duration: execution time (s).
+            scheme: ``soft``, ``fixed`` or ``fusion``.
+            priorities: soft priorities (n, 6P) for ``soft``.
+            alpha: hierarchy weights (n, H) for ``fusion``.
+            body: object welded to both hands during execution (``None``: none).
+            grasp: pose of the left hand in the object frame (with ``body``).
+
+        Returns:
+            Executed relative poses (n, 6P) resampled to the reproduction's grid.
+        """
+        if scheme not in SCHEMES:
+            raise ValueError(f"scheme must be one of {SCHEMES}, got {scheme!r}")
+        n = len(x)
+        if scheme == "soft" and (priorities is None or priorities.shape != x.shape):
+            raise ValueError("priorities: the soft scheme needs one priority per variable")
+        if scheme == "fusion" and (alpha is None or alpha.shape != (n, len(self.hierarchies))):
+            raise ValueError("alpha: the fusion scheme needs (n, H) hierarchy weights")
+        self._start(x[0], body, grasp if grasp is not None else pin.SE3.Identity())
+        sim, model, robot = self.dem.sim, self.model, self.robot
+        dt = 1.0 / CONTROL_HZ
+        substeps = int(round(dt / sim.dt))
+        steps = int(round(duration / dt))
+        grid = np.linspace(0.0, 1.0, n)
+        phase = np.linspace(0.0, 1.0, steps + 1)
+
+        def at(arr, s):
+            return np.array([np.interp(s, grid, arr[:, j]) for j in range(arr.shape[1])])
+
+        q_ref = sim.q.copy()
+        out = np.empty((steps + 1, x.shape[1]))
+        targets = poses_from_vector(at(x, 0.0))
+        err = np.empty(6)
+        for k in range(steps + 1):
+            q, v = sim.q, sim.v
+            out[k] = self.kin.compute(q, v).poses
+            if k == steps:
+                break
+            nxt = poses_from_vector(at(x, phase[k + 1]))
+            model.update(q, v)
+            refs = []
+            for c, (a, b) in enumerate(self.pairs):
+                cur = model.relative_pose(a, b)
+                ff = np.empty(6)
+                ff[:3] = (nxt[c].translation - targets[c].translation) / dt
+                ff[3:] = pin.log3(nxt[c].rotation @ targets[c].rotation.T) / dt
+                refs.append(ff + self.kp * pose_error(targets[c], cur, err))
+            s = phase[k]
+            if scheme == "fusion":
+                w = at(alpha, s)
+                qd = np.zeros(robot.nv)
+                for tasks, scene, solver, wh in zip(self.h_tasks, self.h_scenes,
+                                                    self.h_solvers, w, strict=True):
+                    if wh < 1e-6:
+                        continue
+                    for task, r in zip(tasks, refs, strict=True):
+                        task.set_reference(r)
+                    qd += wh * solver.solve(scene.build_problem())[: robot.nv]
+            else:
+                wts = at(priorities, s) if scheme == "soft" else np.ones(x.shape[1])
+                for c, task in enumerate(self.tasks):
+                    task.set_reference(refs[c])
+                    task.weights = wts[6 * c : 6 * c + 6]
+                qd = self.solver.solve(self.scene.build_problem())[: robot.nv]
+            if not np.all(np.isfinite(qd)):
+                qd = np.zeros(robot.nv)
+            q_ref = pin.integrate(robot.model, q_ref, qd * dt)
+            q_ref[self._act_q] = np.clip(q_ref[self._act_q], self._qmin, self._qmax)
+            sim.set_position_reference(q_ref[self._act_q], qd[self._act_v])
+            sim.step(substeps)
+            targets = nxt
+        from ..preprocessing import continuous_poses
+
+        out = continuous_poses(out)
+        return np.stack([np.interp(grid, phase, out[:, j]) for j in range(out.shape[1])], axis=1)

@@ -1,0 +1,117 @@
+"""Experiment ``priorities``: temporal, inter-constraint and context adaptation (fig. 4.9).
+
+(a) Rotate Object in the fixed context R15: the demonstrations start from
+    different poses and end at the same one, and the hands hold a rigid object.
+    The priorities (4.10) of the base–hand constraints must be low at the start
+    and rise towards the end; the relative pose of the hands must keep a high
+    priority all along.
+(b, c) Human-Robot Collaboration, one model over H11 (no tilt) and H12 (tilt
+    allowed): the priority of the board's roll (φ, the rotation about the
+    forward axis) must stay high without tilt and drop during the motion with
+    tilt allowed. The start yaw of the demonstrations also enters the roll
+    component at the start, so "stays high" is asserted on the second half.
+    (b, c) use the time-indexed GMR (2.25); (a) uses Algorithm 1.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from .common import (
+    figure,
+    gmr_model,
+    load_set,
+    metric,
+    reproduce_context,
+    save,
+    single_threaded,
+    thin,
+)
+
+LEFT_X = "base-left_hand/x"
+RIGHT_X = "base-right_hand/x"
+REL_X = "left_hand-right_hand/x"
+#: the roll of the carried board seen from the base (rotation-vector x of base→left hand)
+ROLL = "base-left_hand/rx"
+
+
+def _window_means(p: np.ndarray, frac: float = 0.15) -> tuple[float, float]:
+    k = max(1, int(frac * len(p)))
+    return float(p[:k].mean()), float(p[-k:].mean())
+
+
+@single_threaded
+def run(out_dir: Path, quick: bool = False) -> dict:
+    """Write ``priorities.png``; assert the shapes of fig. 4.9 numerically."""
+    out_dir = Path(out_dir)
+    n = 4 if quick else 10
+    fig, axes = figure(3, 2, (10, 8.4))
+    metrics, checks = {}, {}
+
+    # (a) temporal and inter-constraint adaptation
+    data, index = load_set("rotate_object", ("R15",), n)
+    model = gmr_model().fit_set(thin(data))
+    rep, ref = reproduce_context(model, data, index["R15"])
+    t = np.linspace(0, 1, len(rep.x))
+    ax, axp = axes[0]
+    for name, color in ((LEFT_X, "tab:blue"), (RIGHT_X, "tab:green"), (REL_X, "tab:red")):
+        j = data.names.index(name)
+        for i in index["R15"]:
+            ax.plot(data.t, data.x[i, :, j], color="0.8", lw=0.8)
+        sd = np.sqrt(rep.variance[:, j])
+        ax.plot(t, rep.x[:, j], color=color, label=name)
+        ax.fill_between(t, rep.x[:, j] - 2 * sd, rep.x[:, j] + 2 * sd, color=color, alpha=0.2)
+        axp.plot(t, rep.priorities[:, j], color=color, label=name)
+    ax.set_title("(a) R15, x: reproduction ± 2σ")
+    axp.set_title("(a) priorities (4.10)")
+    axp.legend(fontsize=7)
+    pl = rep.priorities[:, data.names.index(LEFT_X)]
+    pr = rep.priorities[:, data.names.index(RIGHT_X)]
+    prel = rep.priorities[:, data.names.index(REL_X)]
+    l0, l1 = _window_means(pl)
+    r0, r1 = _window_means(pr)
+    metrics["left_x_priority_start"] = metric(l0, "")
+    metrics["left_x_priority_end"] = metric(l1, "")
+    metrics["right_x_priority_start"] = metric(r0, "")
+    metrics["right_x_priority_end"] = metric(r1, "")
+    metrics["relative_x_priority_min"] = metric(float(prel.min()), "")
+    checks["base_hand_priorities_rise"] = l1 > l0 + 0.1 and r1 > r0 + 0.1
+    checks["relative_priority_high_all_along"] = float(prel.min()) > 0.9
+    start_rel = float(prel[: max(1, len(prel) // 10)].mean())
+    checks["relative_above_base_hand_at_start"] = start_rel > max(l0, r0)
+
+    # (b, c) context adaptation
+    data, index = load_set("hrc_carry", ("H11", "H12"), n)
+    # Time-indexed GMR p(x | t, κ) (2.25): at the common goal the collapsed
+    # conditional of Algorithm 1 mixes components of both contexts into the
+    # variance, which hides the difference this figure is about.
+    model = gmr_model(mode="time").fit_set(thin(data))
+    j = data.names.index(ROLL)
+    half = {}
+    for col, cid in enumerate(("H11", "H12")):
+        rep, ref = reproduce_context(model, data, index[cid])
+        t = np.linspace(0, 1, len(rep.x))
+        ax, axp = axes[1 + col]
+        for i in index[cid]:
+            ax.plot(data.t, data.x[i, :, j], color="0.8", lw=0.8)
+        sd = np.sqrt(rep.variance[:, j])
+        ax.plot(t, rep.x[:, j], color="tab:purple")
+        ax.fill_between(t, rep.x[:, j] - 2 * sd, rep.x[:, j] + 2 * sd, color="tab:purple",
+                        alpha=0.2)
+        ax.set_title(f"({'bc'[col]}) {cid} {ROLL}: reproduction ± 2σ")
+        axp.plot(t, rep.priorities[:, j], color="tab:purple")
+        axp.set_ylim(-0.05, 1.05)
+        axp.set_title(f"({'bc'[col]}) {cid} roll priority")
+        p = rep.priorities[:, j]
+        half[cid] = float(p[len(p) // 2 :].mean())
+        metrics[f"roll_priority_min_{cid}"] = metric(float(p.min()), "")
+        metrics[f"roll_priority_second_half_{cid}"] = metric(half[cid], "")
+        metrics[f"roll_priority_end_{cid}"] = metric(float(p[-1]), "")
+    save(fig, out_dir, "priorities.png")
+    # Without tilt the roll varies only with the start yaw, which the motion removes.
+    checks["roll_priority_high_without_tilt"] = half["H11"] > 0.7
+    checks["roll_priority_drops_with_tilt"] = (
+        metrics["roll_priority_end_H12"]["value"] < 0.5 and half["H12"] < half["H11"] - 0.25)
+    return {"metrics": metrics, "checks": checks}

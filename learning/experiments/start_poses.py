@@ -1,0 +1,83 @@
+"""Experiment ``start-poses``: generalize over start poses in a fixed context (fig. 4.6c/d).
+
+Human-Robot Collaboration (H11) and Assembly (A11): the model is trained on six
+demonstrations and reproduces each of the four others from its own, unseen,
+start pose; the error is scored against that demonstration. The DP-GMM/GMR of
+the thesis is reported beside the ProMP conditioned on the start pose (4.12).
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from .common import (
+    figure,
+    gmr_model,
+    load_set,
+    mae,
+    metric,
+    position_columns,
+    promp_model,
+    save,
+    single_threaded,
+    thin,
+)
+
+CASES = (("hrc_carry", "H11"), ("assembly", "A11"))
+PAIRS = ("base-left_hand", "base-right_hand")
+
+
+def _case(family: str, context: str, n_train: int, n_test: int):
+    data, index = load_set(family, (context,), n_train + n_test)
+    idx = index[context]
+    train, test = idx[:n_train], idx[n_train:]
+    fit = thin(data.subset(train))
+    # Few demonstrations of one context: few components, attractor blended in earlier.
+    model = gmr_model(n_components=5, attractor_onset=0.6).fit_set(fit)
+    promp = promp_model(n_components=1).fit_set(fit)
+    cols = position_columns(data.names)
+    reps, errors, start_err, goal_err, promp_err = [], [], [], [], []
+    for i in test:
+        rep = model.reproduce(data.kappa[i], x0=data.x[i, 0])
+        reps.append(rep.x)
+        errors.append(mae(rep.x, data.x[i], cols))
+        start_err.append(float(np.abs(rep.x[0, cols] - data.x[i, 0, cols]).max()))
+        goal_err.append(float(np.abs(rep.x[-1, cols] - data.x[i, -1, cols]).mean()))
+        promp_err.append(mae(promp.reproduce(data.kappa[i], x0=data.x[i, 0]).x, data.x[i], cols))
+    return data, train, test, reps, errors, start_err, goal_err, promp_err
+
+
+@single_threaded
+def run(out_dir: Path, quick: bool = False) -> dict:
+    """Train on 6, test on 4 unseen starts for H11 and A11; write ``start_poses.png``."""
+    out_dir = Path(out_dir)
+    n_train, n_test = (4, 2) if quick else (6, 4)
+    metrics, checks = {}, {}
+    fig, axes = figure(2, 3, (12, 6.0))
+    for row, (fam, ctx) in enumerate(CASES):
+        data, train, test, reps, errors, start_err, goal_err, promp_err = _case(
+            fam, ctx, n_train, n_test)
+        for k, var in enumerate("xyz"):
+            ax = axes[row][k]
+            for pi, pair in enumerate(PAIRS):
+                j = data.names.index(f"{pair}/{var}")
+                color = ("tab:blue", "tab:green")[pi]
+                for i in train:
+                    ax.plot(data.t, data.x[i, :, j], color="0.75", lw=1)
+                for i, x in zip(test, reps, strict=True):
+                    ax.plot(data.t, data.x[i, :, j], color=color, lw=1)
+                    ax.plot(np.linspace(0, 1, len(x)), x[:, j], "--", color="tab:red", lw=1)
+            ax.set_title(f"{ctx} {var}")
+        mean = float(np.mean(errors))
+        metrics[f"mae_{ctx}_m"] = metric(mean, "m", "figure only (fig. 4.6c/d)")
+        metrics[f"goal_error_{ctx}_m"] = metric(float(np.mean(goal_err)), "m")
+        metrics[f"mae_promp_{ctx}_m"] = metric(float(np.mean(promp_err)), "m")
+        checks[f"{ctx}_gmr_mae_below_2cm"] = mean <= 0.02
+        checks[f"{ctx}_promp_mae_below_2cm"] = float(np.mean(promp_err)) <= 0.02
+        checks[f"{ctx}_starts_at_unseen_start"] = max(start_err) < 1e-9
+    save(fig, out_dir, "start_poses.png")
+    metrics["mae_m"] = metric(
+        float(np.mean([metrics[f"mae_{c}_m"]["value"] for _, c in CASES])), "m")
+    return {"metrics": metrics, "checks": checks}
