@@ -16,6 +16,14 @@ EXPERIMENTS: dict[str, str] = {
     "hybrid-squat": "wbc.actuation.experiments:run_squat",
     "hybrid-elbow": "wbc.actuation.experiments:run_elbow",
     "hybrid-cost": "wbc.actuation.experiments:run_cost",
+    "size": "learning.experiments.size:run",
+    "direction": "learning.experiments.direction:run",
+    "start-poses": "learning.experiments.start_poses:run",
+    "learning-curves": "learning.experiments.learning_curves:run",
+    "priorities": "learning.experiments.priorities:run",
+    "prioritization": "learning.experiments.prioritization:run",
+    "gmr-vs-promp": "learning.experiments.gmr_vs_promp:run",
+    "humanoid": "learning.experiments.humanoid:run",
 }
 
 
