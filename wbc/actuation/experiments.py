@@ -329,15 +329,17 @@ def _squat_mujoco(kind: str, duration: float, dt: float, depth: float) -> Mujoco
             ud = (kin.maps(q_cmd).G_u @ yd)[6:]
         inside &= bool(np.all(u_cmd >= lo - 1e-9) and np.all(u_cmd <= hi + 1e-9))
         sim.set_position_reference(u_cmd, ud)
-        sim.step(steps)
-        u_meas = sim.joint_positions
-        excess = max(excess, float(np.max(u_meas - hi)), float(np.max(lo - u_meas)))
-        lag = max(lag, float(np.max(np.abs(u_meas[act_idx] - u_cmd[act_idx]))))
+        # The box and the loops are checked at every physics step, not only per cycle.
+        for _ in range(steps):
+            sim.step()
+            u_meas = sim.joint_positions
+            excess = max(excess, float(np.max(u_meas - hi)), float(np.max(lo - u_meas)))
+            lag = max(lag, float(np.max(np.abs(u_meas[act_idx] - u_cmd[act_idx]))))
+            residual = max(residual, float(np.max(np.abs(
+                sim.data.efc_pos[sim.data.efc_type == eq_type]))))
         com[k] = sim.data.subtree_com[1][2]
         support[k] = _support_margin(sim, robot)
         acts[k] = u_meas[act_idx]
-        residual = max(residual, float(np.max(np.abs(
-            sim.data.efc_pos[sim.data.efc_type == eq_type]))))
         drift = max(drift, *(float(np.linalg.norm(sim.frame_pose(f).translation - p0))
                              for f, p0 in zip(FEET, feet0, strict=True)))  # fmt: skip
     return MujocoSquatRun(t, com, support, acts, inside, excess, lag, drift, residual,
@@ -613,11 +615,12 @@ def _elbow_mujoco(punches: int, dt: float, stroke: float, hold: float,
         # A look-ahead ``u + u̇ dt`` as position reference would run the actuator at
         # (1 + kp dt / kv) u̇, 10 % above the command here.
         sim.set_position_reference(model.actuator_positions, x)
-        sim.step(steps)
-        eq_rows = sim.data.efc_type == mujoco.mjtConstraint.mjCNSTR_EQUALITY
-        res = max(res, float(np.max(np.abs(sim.data.efc_pos[eq_rows]))))
-        v = sim.v
-        ev, av = max(ev, abs(float(v[elbow_v]))), max(av, abs(float(v[act_v])))
+        for _ in range(steps):  # measured at every physics step
+            sim.step()
+            eq_rows = sim.data.efc_type == mujoco.mjtConstraint.mjCNSTR_EQUALITY
+            res = max(res, float(np.max(np.abs(sim.data.efc_pos[eq_rows]))))
+            v = sim.v
+            ev, av = max(ev, abs(float(v[elbow_v]))), max(av, abs(float(v[act_v])))
     return MujocoElbowRun(ev, av, cmd, res, mres, float(np.sqrt(np.mean(np.square(err)))))
 
 
