@@ -8,7 +8,10 @@ does not depend on sessions). The shipped archive
 the store's export API::
 
     from learning.demonstrator.examples import rotate_object_example, write_archive
-    write_archive("sessions/examples/rotate_object/rotate_object.wbcs", rotate_object_example())
+    write_archive("sessions/examples/rotate_object/rotate_object.wbcs",
+                  rotate_object_example(n=3, seed=0, stride=5))
+
+(3 demonstrations per context at 50 Hz keep the shipped archive at about 4 MB.)
 
 where :func:`write_archive` imports ``sessions`` only when called.
 """
