@@ -1,134 +1,31 @@
-"""Example sessions shipped with the package, made by a scripted demonstrator.
+"""Example sessions shipped with the package.
 
-*Rotate Object* (thesis 4.6.1, table 4.2) on ``dual_panda``: both hands grasp a
-box of width w in [0.3, 0.5] m and turn it by 90° about the vertical, clockwise
-or anticlockwise. Each demonstration is performed by the live WBC in simulation:
-the scripted hand targets move from a varied start to the grasp, then around the
-box centre, and the recording samples the robot as it follows (as a user
-dragging the gizmos would). The relative pose of the hands is constant while
-the box turns, so its learned priority is high there (fig. 4.9a).
+*Rotate Object* (thesis 4.6.1, table 4.2) on ``dual_panda``: demonstrations by
+the scripted demonstrator of :mod:`learning.demonstrator` (both hands carry a box
+of width 0.25–0.55 m and turn it by 90°, clockwise or anticlockwise, performed
+through the WBC in simulation). The archive in ``sessions/examples/`` holds the
+demonstrations and a GMR model fitted on them (fitting takes minutes on two
+cores, so it is done when the archive is built). When the studio seeds an empty
+store it checks that the shipped model reproduces with the installed learning
+code and refits it otherwise (:func:`ensure_example_model`).
 """
 
 from __future__ import annotations
 
-import itertools
 from pathlib import Path
 
 import numpy as np
-import pinocchio as pin
 
-import robots
-from sessions import SessionStore, export_session
+from sessions import SessionStore
 
-from .live import LiveLoop
-from .recording import Recording
-
-ROTATE_FRAMES = ["world", "left_hand", "right_hand"]
-ROTATE_SCHEMA = [
-    {"name": "width", "kind": "real", "unit": "m", "low": 0.3, "high": 0.5, "default": 0.4},
-    {"name": "direction", "kind": "categorical", "categories": ["clockwise", "anticlockwise"]},
-]
-BOX_CENTRE = np.array([0.38, 0.0, 1.08])  # m, world
-REACH_S, TURN_S, HOLD_S = 1.5, 2.5, 0.5
 EXAMPLE_SAMPLES = 100
 EXAMPLE_HYPERPARAMETERS = {"n_components": 10, "context_reg": 0.5, "random_state": 0}
-
-
-def _min_jerk(s: float) -> float:
-    s = min(max(s, 0.0), 1.0)
-    return s**3 * (10.0 - 15.0 * s + 6.0 * s**2)
-
-
-def _rz(angle: float) -> np.ndarray:
-    c, s = np.cos(angle), np.sin(angle)
-    return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
-
-
-def rotate_object_targets(t: float, width: float, direction: str,
-                          start: dict[str, pin.SE3]) -> dict[str, pin.SE3]:  # fmt: skip
-    """Scripted hand targets at time ``t`` (s) of one *Rotate Object* demonstration."""
-    angle_total = -np.pi / 2 if direction == "clockwise" else np.pi / 2
-    offsets = {"left_hand": np.array([0.0, width / 2, 0.0]),
-               "right_hand": np.array([0.0, -width / 2, 0.0])}  # fmt: skip
-    out = {}
-    for f, p0 in start.items():
-        grasp = BOX_CENTRE + offsets[f]
-        if t < REACH_S:
-            a = _min_jerk(t / REACH_S)
-            rot = pin.exp3(a * pin.log3(p0.rotation.T @ start[f].rotation))
-            out[f] = pin.SE3(p0.rotation @ rot, (1 - a) * p0.translation + a * grasp)
-        else:
-            angle = angle_total * _min_jerk((t - REACH_S) / TURN_S)
-            R = _rz(angle)
-            out[f] = pin.SE3(R @ p0.rotation, BOX_CENTRE + R @ offsets[f])
-    return out
-
-
-def record_rotate_object(loop: LiveLoop, session, width: float, direction: str,
-                         rng: np.random.Generator, label: str = ""):  # fmt: skip
-    """Perform one demonstration on ``loop`` (stepped here, not on its thread); return arrays."""
-    loop.reset()
-    home = loop.poses()
-    start = {}
-    for f, pose in home.items():
-        offset = rng.uniform(-0.04, 0.04, size=3)
-        start[f] = pin.SE3(pose.rotation, pose.translation + offset)
-        loop.set_target(f, start[f])
-    for _ in range(int(1.0 * loop.rate_hz)):  # settle at the varied start
-        loop.cycle()
-    rec = Recording(loop, session, {"width": width, "direction": direction}, label)
-    rec.start()
-    n = int((REACH_S + TURN_S + HOLD_S) * loop.rate_hz)
-    t0 = loop.sim.time
-    for _ in range(n):
-        for f, target in rotate_object_targets(loop.sim.time - t0, width, direction,
-                                               start).items():  # fmt: skip
-            loop.set_target(f, target)
-        loop.cycle()
-    return rec.stop()
-
-
-def make_rotate_object(store: SessionStore, widths=(0.3, 0.4, 0.5), repeats: int = 2,
-                       seed: int = 0, fit: bool = True):  # fmt: skip
-    """Create the *Rotate Object* session in ``store``; return it.
-
-    Args:
-        store: target store.
-        widths: box widths (m) demonstrated in each direction.
-        repeats: demonstrations per context (varied starts).
-        seed: seed of the start variations.
-        fit: fit a GMR model on the demonstrations and store it with the session.
-    """
-    robot = robots.load("dual_panda")
-    loop = LiveLoop(robot, ["left_hand", "right_hand"])
-    session = store.create_session(
-        "Rotate Object", "dual_panda", ROTATE_FRAMES, ROTATE_SCHEMA,
-        description="Turn a box held in both hands by 90° about the vertical (thesis 4.6.1, "
-        "table 4.2); context: box width and direction. Generated by the scripted "
-        "demonstrator in server.examples.",
-    )  # fmt: skip
-    rng = np.random.default_rng(seed)
-    ids = []
-    for direction, width in itertools.product(("clockwise", "anticlockwise"), widths):
-        for r in range(repeats):
-            k = round((width - 0.3) / 0.05) + 1  # the context numbering of table 4.2
-            label = f"R{1 if direction == 'clockwise' else 2}{k}-{r + 1}"
-            arrays = record_rotate_object(loop, session, width, direction, rng, label)
-            info = store.add_demonstration(session.id, arrays,
-                                           {"width": width, "direction": direction}, label,
-                                           source="scripted")  # fmt: skip
-            ids.append(info.id)
-    if fit:
-        fit_example_model(store, session.id)
-    return store.get_session(session.id)
+#: demonstrations per context and sample stride (the recordings run at 250 Hz)
+EXAMPLE_PER_CONTEXT, EXAMPLE_STRIDE = 2, 4
 
 
 def fit_example_model(store: SessionStore, session_id: str):
-    """Fit a GMR model on all demonstrations of a session, in this process; store it.
-
-    The studio calls this when it seeds an example session, so the shipped archive
-    holds demonstrations only and the model always matches the installed code.
-    """
+    """Fit a GMR model on all demonstrations of a session, in this process; store it."""
     from learning.models.gmr_policy import GMRPolicy
     from learning.preprocessing import prepare
 
@@ -152,11 +49,34 @@ def fit_example_model(store: SessionStore, session_id: str):
     )  # fmt: skip
 
 
-def write_example(path: Path, **kwargs) -> Path:
-    """Generate the *Rotate Object* demonstrations into a fresh store; export to ``path``."""
+def ensure_example_model(store: SessionStore, session_id: str) -> None:
+    """Keep the session's models that reproduce its default context; refit if none does."""
+    from .learn import ModelCache, reproduce
+
+    session = store.get_session(session_id)
+    cache = ModelCache(store)
+    usable = 0
+    for m in store.list_models(session_id):
+        try:
+            reproduce(store, cache, session_id, m.id, session.schema.defaults())
+            usable += 1
+        except Exception:  # a model file of another learning release: replace it
+            store.delete_model(session_id, m.id)
+    if not usable:
+        fit_example_model(store, session_id)
+
+
+def write_example(path: Path) -> Path:
+    """Generate *Rotate Object* with the scripted demonstrator, fit its model, export."""
     import tempfile
 
-    with tempfile.TemporaryDirectory() as tmp, SessionStore(tmp) as store:
-        session = make_rotate_object(store, fit=False, **kwargs)
+    from learning.demonstrator.examples import rotate_object_example, write_archive
+    from sessions import export_session, import_session
+
+    example = rotate_object_example(n=EXAMPLE_PER_CONTEXT, stride=EXAMPLE_STRIDE)
+    with tempfile.TemporaryDirectory() as tmp, SessionStore(Path(tmp) / "store") as store:
+        demos = write_archive(Path(tmp) / "demos.wbcs", example)
+        session = import_session(store, demos.read_bytes())
+        fit_example_model(store, session.id)
         Path(path).write_bytes(export_session(store, session.id))
     return Path(path)

@@ -1,10 +1,12 @@
 """The live control loop: the robot in simulation under the WBC, at a fixed rate on a thread.
 
 The loop is :class:`wbc.loop.ControlLoop` on the ``velocity_qp`` scene with the
-proxsuite solver: one Cartesian task per driven end effector (``world~<frame>``),
+proxsuite solver: one Cartesian task per driven end effector (``<root>~<frame>``, the
+root a fixed frame: ``world`` or the session's first task frame such as ``base``),
 one relative task per pair of driven frames (``<a>~<b>``, weight 0 while
 teaching) and a low-weight posture task. While teaching, the gizmos set the
-targets of the ``world~`` tasks and the hands follow. A reproduction plays a
+targets of the root tasks (given in world, converted into the root frame) and the
+hands follow. A reproduction plays a
 trajectory: targets of every task it covers, and per-variable weights from the
 learned priorities (the soft priorities of 4.10 used as task weights, ch. 4).
 """
@@ -72,9 +74,11 @@ class LiveLoop:
         robot: the catalog robot.
         frames: end-effector task frames the gizmos drive.
         rate_hz: control rate (Hz); it must divide the 1 kHz physics rate.
+        root: root frame of the end-effector tasks; it must not move with the joints.
     """
 
-    def __init__(self, robot: Robot, frames: list[str], rate_hz: float = 250.0):
+    def __init__(self, robot: Robot, frames: list[str], rate_hz: float = 250.0,
+                 root: str = "world"):  # fmt: skip
         if not np.isfinite(rate_hz) or not 1.0 <= rate_hz <= 1000.0:
             raise ValueError(f"rate_hz must be in [1, 1000], got {rate_hz}")
         self.robot = robot
@@ -83,10 +87,14 @@ class LiveLoop:
         self.sim = Simulation(robot)
         self.model = RobotModel(robot)
         self.model.update(self.sim.q, self.sim.v)
-        self.world_tasks = {f: pair_name("world", f) for f in self.frames}
+        self.root = root
+        if root != "world" and np.abs(self.model.frame_jacobian(root)).max() > 0.0:
+            raise ValueError(f"root frame {root!r} moves with the joints")
+        self._world_M_root = self.model.relative_pose("world", root).copy()
+        self.world_tasks = {f: pair_name(root, f) for f in self.frames}
         self.tasks: dict[str, CartesianTask] = {}
         for f in self.frames:
-            self.tasks[self.world_tasks[f]] = CartesianTask(self.world_tasks[f], "world", f)
+            self.tasks[self.world_tasks[f]] = CartesianTask(self.world_tasks[f], root, f)
         for a, b in itertools.combinations(self.frames, 2):
             self.tasks[pair_name(a, b)] = CartesianTask(pair_name(a, b), a, b, weights=0.0)
         posture = JointTask("posture", robot.actuated_joints, weights=POSTURE_WEIGHT)
@@ -94,8 +102,9 @@ class LiveLoop:
         self._teach_weights = {n: t.weights.copy() for n, t in self.tasks.items()}
         scene = VelocityQPScene(self.model, [*self.tasks.values(), posture], dt=1.0 / rate_hz)
         bindings = [
-            CartesianBinding(t, CartesianPositionController(kp=TASK_GAIN, max_output=MAX_TWIST),
-                             self.model)  # fmt: skip
+            CartesianBinding(
+                t, CartesianPositionController(kp=TASK_GAIN, max_output=MAX_TWIST), self.model
+            )  # fmt: skip
             for t in self.tasks.values()
         ]
         bindings.append(JointBinding(
@@ -117,6 +126,11 @@ class LiveLoop:
         self.version = 0  # increases every cycle; viewers redraw when it changes
 
     @property
+    def root_pose(self) -> pin.SE3:
+        """World pose of the root frame of the end-effector tasks."""
+        return self._world_M_root.copy()
+
+    @property
     def controller_name(self) -> str:
         """Scene and solver of the loop."""
         return f"{type(self.control.scene).__name__} + {type(self.control.solver).__name__}"
@@ -134,12 +148,13 @@ class LiveLoop:
         with self._lock:
             if self._trajectory is not None:
                 self._end_trajectory()
-            self.control.set_target(self.world_tasks[frame], pose=pose)
+            self.control.set_target(self.world_tasks[frame], pose=self._world_M_root.actInv(pose))
 
     def targets(self) -> dict[str, pin.SE3]:
         """Current end-effector targets (world)."""
         with self._lock:
-            return {f: self.control.bindings[t].target.copy() for f, t in self.world_tasks.items()}
+            return {f: self._world_M_root * self.control.bindings[t].target
+                    for f, t in self.world_tasks.items()}  # fmt: skip
 
     def play(self, times: np.ndarray, targets: dict[str, list[pin.SE3]],
              weights: dict[str, np.ndarray] | None = None) -> None:  # fmt: skip
@@ -176,7 +191,7 @@ class LiveLoop:
         for name, task in self.tasks.items():
             task.weights = self._teach_weights[name]
         for f, name in self.world_tasks.items():
-            self.control.set_target(name, pose=self.model.relative_pose("world", f))
+            self.control.set_target(name, pose=self.model.relative_pose(self.root, f))
 
     def reset(self, q: np.ndarray | None = None) -> None:
         """Put the robot back to ``q`` (default posture) at rest, targets at its hands."""

@@ -6,7 +6,8 @@ priorities (4.10, averaged over each pair's six variables and fitted with
 normalized Gaussian RBFs, 5.10–5.11). CMA-ES then tunes the RBF parameters
 against one of the costs f1–f4 (5.13–5.16) in kinematic rollouts of the real
 WBC (:mod:`learning.optim`). The tracked task of the costs (*keep*) is the
-relative pair of the two hands, the goal task (*left*) the first world pair.
+first pair between two end effectors, the goal task (*left*) the first pair
+rooted at the session's first task frame (world or base).
 The run, its history and the optimized profiles are stored with the session.
 """
 
@@ -53,10 +54,11 @@ def check_optimize(store: SessionStore, session_id: str | None, params: dict) ->
             raise InvalidInput(f"params.{name}", f"must be an integer in [{lo}, {hi}]")
         out[name] = value
     pairs = [f"{a}~{b}" for a, b in session.pairs]
-    keep = [p for p in pairs if not p.startswith("world~")]
-    goal = [p for p in pairs if p.startswith("world~")]
+    first = session.task_frames[0]
+    keep = [f"{a}~{b}" for a, b in session.pairs if a != first]
+    goal = [f"{a}~{b}" for a, b in session.pairs if a == first]
     if not keep or not goal:
-        raise InvalidInput("session_id", "the costs need a relative pair and a world pair")
+        raise InvalidInput("session_id", "the costs need a relative pair and a root pair")
     out.update(
         robot=session.robot, pairs=pairs, keep=keep[0], goal=goal[0],
         model_file=str(store.session_dir(session_id) / model.file),
@@ -127,14 +129,18 @@ def run_optimize(params: dict, ctx: JobContext) -> dict:
             rec.log(f"priorities/{name}/seed", rr.Scalars(seed_profiles[j, k]))
             rec.log(f"priorities/{name}/optimized", rr.Scalars(profiles[j, k]))
     return {
-        "config": {k: params[k] for k in ("model_id", "context", "cost", "popsize",
-                                          "generations", "n_basis", "steps")},  # fmt: skip
+        "config": {
+            k: params[k]
+            for k in ("model_id", "context", "cost", "popsize", "generations", "n_basis", "steps")
+        },  # fmt: skip
         "seed_cost": seed_cost,
         "best_cost": float(result.best_cost),
         "rollouts": int(result.rollouts),
         "stopped": result.stopped,
-        "history": [{"generation": g.generation, "best": g.best, "median": g.generation_median}
-                    for g in result.history],  # fmt: skip
+        "history": [
+            {"generation": g.generation, "best": g.best, "median": g.generation_median}
+            for g in result.history
+        ],  # fmt: skip
         "tasks": names,
         "phase": phase.tolist(),
         "seed_priorities": seed_profiles.tolist(),

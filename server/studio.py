@@ -58,14 +58,13 @@ class Studio:
         self._robots: dict[str, robots.Robot] = {}
         self._lock = threading.RLock()
         if config.seed_examples and not self.store.list_sessions():
-            from .examples import fit_example_model
+            from .examples import ensure_example_model
 
             for path in example_archives():
                 info = sessions.import_session(self.store, path.read_bytes(),
                                                known_robots=self.known_robot,
                                                validate_model=validate_model_file)  # fmt: skip
-                if not self.store.list_models(info.id):
-                    fit_example_model(self.store, info.id)
+                ensure_example_model(self.store, info.id)
         listed = self.store.list_sessions()
         self.active_session_id: str | None = listed[0].id if listed else None
         robot_name = config.robot or (listed[0].robot if listed else DEFAULT_ROBOT)
@@ -74,7 +73,8 @@ class Studio:
         if config.robot is not None:
             match = [s for s in listed if s.robot == config.robot]
             self.active_session_id = match[0].id if match else None
-        self.loop = self._make_loop(robot_name)
+        active = self.active_session()
+        self.loop = self._make_loop(robot_name, self._root_for(active))
         self.recording: Recording | None = None
         self.hub = RerunHub() if config.rerun else None
         if job_kinds is None:
@@ -104,10 +104,19 @@ class Studio:
                 self._robots[name] = robots.load(name)
             return self._robots[name]
 
-    def _make_loop(self, robot_name: str) -> LiveLoop:
+    def _make_loop(self, robot_name: str, root: str = "world") -> LiveLoop:
         robot = self.robot(robot_name)
         frames = DRIVEN_FRAMES.get(robot_name, [f for f in robot.frames if f != "world"][:2])
-        return LiveLoop(robot, frames, rate_hz=self.config.loop_hz)
+        return LiveLoop(robot, frames, rate_hz=self.config.loop_hz, root=root)
+
+    def _root_for(self, session: sessions.SessionInfo | None) -> str:
+        # The session's first task frame roots the end-effector tasks when it is fixed
+        # (world, base), so reproductions map onto live tasks pair by pair.
+        if session is None:
+            return "world"
+        first = session.task_frames[0]
+        driven = DRIVEN_FRAMES.get(session.robot, [])
+        return first if first in ("world", "base") and first not in driven else "world"
 
     @property
     def robot_name(self) -> str:
@@ -157,10 +166,11 @@ class Studio:
         with self._lock:
             if self.recording is not None:
                 raise InvalidInput("session_id", "stop the recording before switching sessions")
-            if session.robot != self.robot_name:
+            root = self._root_for(session)
+            if session.robot != self.robot_name or root != self.loop.root:
                 running = self.loop._thread is not None
                 self.loop.stop()
-                self.loop = self._make_loop(session.robot)
+                self.loop = self._make_loop(session.robot, root)
                 if running:
                     self.loop.start()
             self.active_session_id = session_id

@@ -15,6 +15,7 @@ or someone presses *Take control*.
 
 from __future__ import annotations
 
+import math
 import threading
 import time
 from collections import deque
@@ -76,6 +77,7 @@ class TeachingScene:
         self._stop = threading.Event()
         self._thread: threading.Thread | None = None
         self._robot_name: str | None = None
+        self._loop = None
         self._urdf: ViserUrdf | None = None
         self._cfg_index: np.ndarray | None = None
         self._gizmos: dict[str, viser.TransformControlsHandle] = {}
@@ -149,6 +151,7 @@ class TeachingScene:
             model = robot.model
             self._cfg_index = np.array([model.joints[model.getJointId(n)].idx_q for n in names])
             self._robot_name = robot.name
+            self._loop = loop
             for frame, pose in loop.targets().items():
                 handle = self.server.scene.add_transform_controls(
                     f"/targets/{frame}", scale=GIZMO_SCALE, position=pose.translation,
@@ -193,7 +196,7 @@ class TeachingScene:
     def redraw(self) -> None:
         """Push the latest joint configuration to the meshes (when it changed)."""
         loop = self.studio.loop
-        if loop.robot.name != self._robot_name:
+        if loop is not self._loop:
             self._build_robot()
             return
         version = loop.version
@@ -230,6 +233,7 @@ class TeachingScene:
                 h.remove()
             self._gui = []
             self._context_inputs = {}
+            self._decimals: dict[str, int] = {}
             session = self.studio.active_session()
             title = f"**{session.name}** · {session.robot}" if session else "no session"
             self._title = gui.add_markdown(title)
@@ -243,7 +247,9 @@ class TeachingScene:
                 with folder:
                     for var in session.schema.variables:
                         if var.kind == "real":
-                            step = (var.high - var.low) / 100.0
+                            # a round step (10^k, about 1/100 of the range) keeps typed values
+                            step = 10.0 ** math.floor(math.log10((var.high - var.low) / 100.0))
+                            self._decimals[var.name] = max(0, -int(math.log10(step)))
                             h = gui.add_slider(f"{var.name} ({var.unit})" if var.unit else var.name,
                                                min=var.low, max=var.high, step=step,
                                                initial_value=var.default)  # fmt: skip
@@ -288,7 +294,12 @@ class TeachingScene:
     def context(self) -> dict:
         """The context currently entered in the form."""
         with self._lock:
-            return {name: h.value for name, h in self._context_inputs.items()}
+            return {
+                name: round(float(h.value), self._decimals[name])
+                if name in self._decimals
+                else h.value
+                for name, h in self._context_inputs.items()
+            }
 
     def _take_control(self, event) -> None:
         with self._lock:
@@ -368,11 +379,13 @@ class TeachingScene:
         x = np.asarray(rep["x"])
         prio = np.asarray(rep["priorities"])
         names, series = [], []
+        loop = self.studio.loop
+        root = loop.root_pose
         for k, (a, b) in enumerate(session.pairs):
-            if a == "world" and b in self._gizmos:
+            if a == loop.root and b in self._gizmos:
+                points = x[:, 6 * k : 6 * k + 3] @ root.rotation.T + root.translation
                 self.server.scene.add_spline_catmull_rom(
-                    f"/reproduction/{b}", x[:, 6 * k : 6 * k + 3], color=(20, 160, 60),
-                    thickness=0.006,
+                    f"/reproduction/{b}", points, color=(20, 160, 60), thickness=0.006,
                 )  # fmt: skip
             names.append(f"{a}~{b}")
             series.append(prio[:, 6 * k : 6 * k + 6].mean(axis=1))
@@ -415,7 +428,7 @@ class TeachingScene:
         targets = {}
         for k, (a, b) in enumerate(session.pairs):
             name = f"{a}~{b}"
-            if a == "world" and name in self.studio.loop.tasks:
+            if a == self.studio.loop.root and name in self.studio.loop.tasks:
                 targets[name] = [pin.SE3(pin.exp3(r[3:]), r[:3]) for r in arrays.poses[:, k]]
         if targets:
             self.studio.loop.play(arrays.t, targets)
@@ -448,7 +461,7 @@ class TeachingScene:
     # -- notifications from the studio -------------------------------------------------
     def session_changed(self) -> None:
         """The active session changed: rebuild robot (if needed) and panels."""
-        if self.studio.loop.robot.name != self._robot_name:
+        if self.studio.loop is not self._loop:
             self._build_robot()
         self._build_gui()
 

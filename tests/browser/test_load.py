@@ -52,7 +52,11 @@ def test_four_viewers_api_and_a_fit_job(tmp_path):
         wait_for(lambda: len(studio.viser_server.get_clients()) == 4, timeout=30)
         api = httpx.Client(base_url=served.url, timeout=30)
         demos = api.get(f"/api/sessions/{sid}/demonstrations").json()
-        chosen = [d["id"] for d in demos if d["context"]["direction"] == "clockwise"]
+        chosen = [
+            d["id"]
+            for d in demos
+            if d["context"]["direction"] == "cw" and d["context"]["width"] in (0.3, 0.4, 0.5)
+        ]
         s0, t0 = studio.loop.stats(), time.monotonic()
         counts0 = [v.messages for v in viewers]
         job = api.post(

@@ -61,7 +61,7 @@ def _drag(page, served, frame, pixels=40.0, moves=10):
 
 def test_landing_page_shows_scene_and_demonstrations(page, served):
     rows = page.locator("#demos tr.demo")
-    wait_for(lambda: rows.count() == 12, timeout=20)
+    wait_for(lambda: rows.count() == 20, timeout=20)
     assert "Rotate Object" in page.locator("#session").inner_text()
     assert (
         page.locator("#scene")
@@ -69,7 +69,7 @@ def test_landing_page_shows_scene_and_demonstrations(page, served):
         .endswith(f":{served.studio.viser_server.get_port()}/")
     )
     frame = page.frame_locator("#scene")
-    assert frame.get_by_text("12 demonstrations").count() == 1
+    assert frame.get_by_text("20 demonstrations").count() == 1
     # the meshes follow the live loop: the scene has drawn the robot many times
     drawn = served.studio.scene.frames_drawn
     wait_for(lambda: served.studio.scene.frames_drawn > drawn + 10)
@@ -132,13 +132,14 @@ def test_record_a_demonstration_with_a_chosen_context(page, served):
     before = len(studio.store.list_demonstrations(sid))
     frame = page.frame_locator("#scene")
     frame.get_by_label("direction").click()
-    frame.get_by_role("option", name="anticlockwise").click()
+    frame.get_by_role("option", name="acw", exact=True).click()
     width = gui_input(frame, "width (m)")
     width.fill("0.45")
     width.press("Enter")
     gui_input(frame, "label").fill("from-browser")
     gui_input(frame, "label").press("Enter")
-    wait_for(lambda: studio.scene.context() == {"width": 0.45, "direction": "anticlockwise"})
+    chosen = {"width": 0.45, "direction": "acw", "arms": "both"}
+    wait_for(lambda: studio.scene.context() == chosen)
     frame.get_by_role("button", name="Record").click()
     wait_for(lambda: studio.recording is not None)
     _drag(page, served, "right_hand", pixels=-30.0)
@@ -148,7 +149,7 @@ def test_record_a_demonstration_with_a_chosen_context(page, served):
     assert studio.recording is None
     demos = studio.store.list_demonstrations(sid)
     new = demos[-1]
-    assert new.context == {"width": 0.45, "direction": "anticlockwise"}
+    assert new.context == chosen
     assert new.label == "from-browser" and new.source == "recorded" and new.n_samples > 40
     arrays = studio.store.load_demonstration(sid, new.id)
     travel = np.linalg.norm(arrays.poses[-1, 1, :3] - arrays.poses[0, 1, :3])
@@ -162,9 +163,9 @@ def test_reproduce_an_unseen_context(page, served):
     studio = served.studio
     frame = page.frame_locator("#scene")
     width = gui_input(frame, "width (m)")
-    width.fill("0.35")
+    width.fill("0.375")
     width.press("Enter")
-    wait_for(lambda: studio.scene.context()["width"] == 0.35)
+    wait_for(lambda: studio.scene.context()["width"] == 0.375)
     start = studio.loop.poses()["left_hand"].translation
     frame.get_by_role("button", name="Reproduce").click()
     wait_for(lambda: studio.loop.playing, timeout=10)

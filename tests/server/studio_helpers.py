@@ -19,9 +19,9 @@ TEST_KINDS = {
 }
 
 
-def demo_json(n=30, nq=18, seed=0, pairs=3):
+def demo_json(n=30, nq=18, seed=0, pairs=3, root="world"):
     rng = np.random.default_rng(seed)
-    names = ["world~left_hand", "world~right_hand", "left_hand~right_hand"][:pairs]
+    names = [f"{root}~left_hand", f"{root}~right_hand", "left_hand~right_hand"][:pairs]
     return {
         "t": np.linspace(0, 1, n).tolist(),
         "q": rng.normal(size=(n, nq)).tolist(),

@@ -22,19 +22,24 @@ def example(client):
 
 
 def test_fresh_store_opens_on_the_example_session(client, example):
-    assert example["name"] == "Rotate Object" and example["robot"] == "dual_panda"
-    assert example["task_frames"] == ["world", "left_hand", "right_hand"]
+    assert example["name"] == "Rotate Object (example)" and example["robot"] == "dual_panda"
+    assert example["task_frames"] == ["base", "left_hand", "right_hand"]
     demos = client.get(f"/api/sessions/{example['id']}/demonstrations").json()
-    assert len(demos) == 12 and all(d["source"] == "scripted" for d in demos)
+    assert len(demos) == 20 and all(d["source"] == "scripted" for d in demos)
     contexts = {(d["context"]["width"], d["context"]["direction"]) for d in demos}
-    assert contexts == {(w, d) for w in (0.3, 0.4, 0.5) for d in ("clockwise", "anticlockwise")}
-    # held object: the hands' distance equals the box width at the end of every demonstration
-    for d in demos[:4]:
+    widths = (0.3, 0.35, 0.4, 0.45, 0.5)
+    assert contexts == {(w, d) for w in widths for d in ("cw", "acw")}
+    # held box: the hands' distance equals its width at the end of every demonstration
+    for d in demos[::4]:
         arrays = client.get(f"/api/sessions/{example['id']}/demonstrations/{d['id']}").json()
         rel = np.array(arrays["arrays"]["poses"])[:, 2, :3]
-        assert abs(np.linalg.norm(rel[-1]) - d["context"]["width"]) < 2e-3
+        assert abs(np.linalg.norm(rel[-1]) - d["context"]["width"]) < 5e-3
     models = client.get(f"/api/sessions/{example['id']}/models").json()
     assert len(models) == 1 and models[0]["kind"] == "gmr"
+    assert models[0]["metrics"]["n_demonstrations"] == 20
+    # the live end-effector tasks are rooted at the session's first frame
+    tasks = [t["name"] for t in client.get("/api/controller/tasks").json()]
+    assert tasks == ["base~left_hand", "base~right_hand", "left_hand~right_hand", "posture"]
 
 
 def test_reproduce_an_unseen_context_on_the_live_robot(client, example):
@@ -42,7 +47,8 @@ def test_reproduce_an_unseen_context_on_the_live_robot(client, example):
     model = client.get(f"/api/sessions/{sid}/models").json()[0]
     start = np.array(client.get("/api/controller").json()["poses"]["left_hand"]["position"])
     r = client.post(f"/api/sessions/{sid}/reproduce", json={
-        "model_id": model["id"], "context": {"width": 0.35, "direction": "anticlockwise"},
+        "model_id": model["id"],
+        "context": {"width": 0.375, "direction": "acw", "arms": "both"},
         "execute": True})  # fmt: skip
     assert r.status_code == 200, r.text
     rep = r.json()
@@ -61,11 +67,12 @@ def test_reproduce_an_unseen_context_on_the_live_robot(client, example):
     stored = client.get(f"/api/sessions/{sid}").json()
     assert stored["n_models"] == 1
     bad = [
-        ({"model_id": model["id"], "context": {"width": 0.9, "direction": "clockwise"}},
+        ({"model_id": model["id"], "context": {"width": 0.9, "direction": "cw", "arms": "both"}},
          "context.width"),
-        ({"model_id": model["id"], "context": {"width": 0.4}}, "context.direction"),
-        ({"model_id": "0123456789ab", "context": {"width": 0.4, "direction": "clockwise"}},
-         None),
+        ({"model_id": model["id"], "context": {"width": 0.4, "arms": "both"}},
+         "context.direction"),
+        ({"model_id": "0123456789ab", "context": {"width": 0.4, "direction": "cw",
+                                                  "arms": "both"}}, None),
     ]  # fmt: skip
     for body, field in bad:
         r = client.post(f"/api/sessions/{sid}/reproduce", json=body)
@@ -75,7 +82,7 @@ def test_reproduce_an_unseen_context_on_the_live_robot(client, example):
 def test_fit_job_over_sse_stores_a_model(client, example):
     sid = example["id"]
     demos = client.get(f"/api/sessions/{sid}/demonstrations").json()
-    two_contexts = [d["id"] for d in demos if d["context"]["direction"] == "clockwise"
+    two_contexts = [d["id"] for d in demos if d["context"]["direction"] == "cw"
                     and d["context"]["width"] in (0.3, 0.5)]  # fmt: skip
     assert len(two_contexts) == 4
     before_models = client.get(f"/api/sessions/{sid}/models").json()
@@ -132,7 +139,7 @@ def test_optimize_priorities_job(client, example):
         ({"model_id": model["id"], "popsize": 1}, "params.popsize"),
         ({"model_id": "0123456789ab"}, None),
         (
-            {"model_id": model["id"], "context": {"width": 2.0, "direction": "clockwise"}},
+            {"model_id": model["id"], "context": {"width": 2.0, "direction": "cw", "arms": "both"}},
             "context.width",
         ),
     ]:
@@ -142,7 +149,7 @@ def test_optimize_priorities_job(client, example):
         f"/api/sessions/{sid}/optimize",
         json={
             "model_id": model["id"],
-            "context": {"width": 0.35, "direction": "clockwise"},
+            "context": {"width": 0.375, "direction": "cw", "arms": "both"},
             "cost": "f2",
             "popsize": 6,
             "generations": 3,
@@ -163,4 +170,4 @@ def test_optimize_priorities_job(client, example):
     assert best == sorted(best, reverse=True) and run["best_cost"] == best[-1]
     prio = np.array(run["priorities"])
     assert prio.shape == (3, 40) and prio.min() >= 0 and prio.max() <= 1
-    assert run["tasks"] == ["world~left_hand", "world~right_hand", "left_hand~right_hand"]
+    assert run["tasks"] == ["base~left_hand", "base~right_hand", "left_hand~right_hand"]

@@ -62,20 +62,23 @@ def test_kill_9_loses_nothing_stored_and_fails_the_running_job(tmp_path):
         stored = api.post(
             f"/api/sessions/{sid}/demonstrations",
             json={
-                "context": {"width": 0.42, "direction": "clockwise"},
+                "context": {"width": 0.42, "direction": "cw", "arms": "both"},
                 "label": "uploaded",
-                "arrays": demo_json(),
+                "arrays": demo_json(root="base"),
             },
         )
         assert stored.status_code == 201
         api.post(
             "/api/recording/start",
-            json={"session_id": sid, "context": {"width": 0.33, "direction": "anticlockwise"}},
+            json={
+                "session_id": sid,
+                "context": {"width": 0.33, "direction": "acw", "arms": "left"},
+            },
         )
         time.sleep(1.0)
         recorded = api.post("/api/recording/stop", json={"label": "recorded"}).json()
         before = _snapshot(api, sid)
-        assert len(before["demos"]) == 14
+        assert len(before["demos"]) == 22
         job = api.post(
             f"/api/sessions/{sid}/models/fit", json={"grid": {"n_components": [5, 10, 20, 30]}}
         ).json()
@@ -99,7 +102,10 @@ def test_kill_9_loses_nothing_stored_and_fails_the_running_job(tmp_path):
         # the store still takes changes
         again = api.post(
             f"/api/sessions/{sid}/demonstrations",
-            json={"context": {"width": 0.5, "direction": "clockwise"}, "arrays": demo_json(seed=3)},
+            json={
+                "context": {"width": 0.5, "direction": "cw", "arms": "right"},
+                "arrays": demo_json(seed=3, root="base"),
+            },
         )
         assert again.status_code == 201
     finally:
