@@ -111,3 +111,25 @@ def test_bad_gains_name_the_field():
         RadialPotentialField(influence_distance=0.0)
     with pytest.raises(ValueError, match="normal"):
         PlanarPotentialField().compute(np.zeros(3), np.zeros(3), np.zeros(3))
+
+
+def test_max_output_assigned_after_construction_saturates():
+    from wbc.controllers import CartesianPositionController
+
+    c = CartesianPositionController(kp=1.0)
+    u = c.saturate(np.array([3.0, 0.0, 0.0, 0.0, 4.0, 0.0]))
+    assert np.linalg.norm(u) == 5.0  # unbounded
+    c.max_output = 0.5
+    u = c.saturate(np.array([3.0, 0.0, 0.0, 0.0, 4.0, 0.0]))
+    np.testing.assert_allclose(u, [0.375, 0, 0, 0, 0.5, 0])  # scaled, direction kept
+    with pytest.raises(ValueError, match="max_output"):
+        c.max_output = -1.0
+
+
+def test_scene_registry_names_lazy_actuation_scenes():
+    from wbc.scenes import SCENES
+
+    assert {"velocity", "velocity_qp", "acceleration", "acceleration_tsid"} <= set(SCENES)
+    assert "actuation_tsid" in SCENES and SCENES["actuation_tsid"].__name__ == "ActuationTSIDScene"
+    with pytest.raises(KeyError, match="known: velocity"):
+        SCENES["nope"]

@@ -59,20 +59,30 @@ class Controller(ABC):
 
     def __init__(self, dim: int, max_output=None):
         self.dim = int(dim)
-        self.max_output = check_gain("max_output", max_output, self.dim, allow_none=True,
-                                     positive=True)  # fmt: skip
-        if self.max_output is not None and np.isinf(self.max_output).all():
-            self.max_output = None
-        self._inv_max = None if self.max_output is None else 1.0 / self.max_output
-        #: 1/v̄ per element for the compiled kernels (0: unbounded)
-        self._inv_max_vec = np.zeros(self.dim) if self._inv_max is None else self._inv_max.copy()
         self._zeros = np.zeros(self.dim)
-        # A uniform bound needs no per-element division.
-        self._uniform = None
-        if self.max_output is not None and np.all(self.max_output == self.max_output[0]):
-            self._uniform = 1.0 / float(self.max_output[0])
+        self.max_output = max_output
         self._sat = np.zeros(self.dim)
         self.output = np.zeros(self.dim)
+
+    @property
+    def max_output(self) -> np.ndarray | None:
+        """Saturation per output element, or ``None`` (assignable at any time)."""
+        return self._max_output
+
+    @max_output.setter
+    def max_output(self, value) -> None:
+        # The derived reciprocals feed the compiled kernels; keep them in step.
+        arr = check_gain("max_output", value, self.dim, allow_none=True, positive=True)
+        if arr is not None and np.isinf(arr).all():
+            arr = None
+        self._max_output = arr
+        self._inv_max = None if arr is None else 1.0 / arr
+        #: 1/v̄ per element for the compiled kernels (0: unbounded)
+        self._inv_max_vec = np.zeros(self.dim) if arr is None else self._inv_max.copy()
+        # A uniform bound needs no per-element division.
+        self._uniform = None
+        if arr is not None and np.all(arr == arr[0]):
+            self._uniform = 1.0 / float(arr[0])
 
     @abstractmethod
     def compute(self, *args, **kwargs) -> np.ndarray:

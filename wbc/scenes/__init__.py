@@ -17,21 +17,43 @@ from .velocity import VelocityScene
 from .velocity_qp import VelocityQPScene
 
 
-def _actuation_scenes() -> dict[str, type[Scene]]:
-    # wbc.actuation builds on this package (scenes.base), so it is imported after it.
-    from ..actuation import ActuationTSIDScene, ActuationVelocityScene
+class _SceneRegistry(dict):
+    """``SCENES``: name -> scene class; actuation scenes are imported on first access.
 
-    return {"actuation_velocity": ActuationVelocityScene, "actuation_tsid": ActuationTSIDScene}
+    :mod:`wbc.actuation` builds on this package (``scenes.base``), so importing it
+    here eagerly would be circular whichever of the two is imported first.
+    """
+
+    _LAZY = {
+        "actuation_velocity": ("wbc.actuation", "ActuationVelocityScene"),
+        "actuation_tsid": ("wbc.actuation", "ActuationTSIDScene"),
+    }
+
+    def __missing__(self, name: str) -> type[Scene]:
+        if name not in self._LAZY:
+            raise KeyError(f"unknown scene {name!r}; known: {', '.join(self.names())}")
+        import importlib
+
+        module, attr = self._LAZY[name]
+        cls = getattr(importlib.import_module(module), attr)
+        self[name] = cls
+        return cls
+
+    def __contains__(self, name: object) -> bool:
+        return dict.__contains__(self, name) or name in self._LAZY
+
+    def names(self) -> list[str]:
+        """All scene names, imported or not."""
+        return list(dict.fromkeys([*self.keys(), *self._LAZY]))
 
 
 #: scene name -> class, for configuration by name
-SCENES: dict[str, type[Scene]] = {
-    "velocity": VelocityScene,
-    "velocity_qp": VelocityQPScene,
-    "acceleration": AccelerationScene,
-    "acceleration_tsid": AccelerationTSIDScene,
-    **_actuation_scenes(),
-}
+SCENES: dict[str, type[Scene]] = _SceneRegistry(
+    velocity=VelocityScene,
+    velocity_qp=VelocityQPScene,
+    acceleration=AccelerationScene,
+    acceleration_tsid=AccelerationTSIDScene,
+)
 
 __all__ = [
     "SCENES",
