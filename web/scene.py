@@ -283,6 +283,8 @@ class TeachingScene:
                         series=(viser.uplot.Series(label="t (s)"),
                                 viser.uplot.Series(label="priority")),
                         title="priorities", aspect=1.6,
+                        scales={"x": viser.uplot.Scale(time=False),
+                                "y": viser.uplot.Scale(auto=False, range=(0.0, 1.05))},
                     )  # fmt: skip
                     self._prio_names: list[str] = []
             reset = gui.add_button("Reset robot")
@@ -401,8 +403,10 @@ class TeachingScene:
             *[viser.uplot.Series(label=n, stroke=colors[i % len(colors)], width=2)
               for i, n in enumerate(names)],
         )  # fmt: skip
-        self._prio_plot.scales = {"x": viser.uplot.Scale(time=False),
-                                  "y": viser.uplot.Scale(range=(0.0, 1.05))}  # fmt: skip
+        self._prio_plot.scales = {
+            "x": viser.uplot.Scale(time=False, auto=False, range=(0.0, float(t[-1]))),
+            "y": viser.uplot.Scale(auto=False, range=(0.0, 1.05)),
+        }
         self._refresh_priorities()
 
     def _refresh_priorities(self) -> None:

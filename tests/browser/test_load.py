@@ -66,7 +66,9 @@ def test_four_viewers_api_and_a_fit_job(tmp_path):
         home = np.array(api.get("/api/controller").json()["targets"]["left_hand"]["position"])
         statuses = []
         k = 0
-        while api.get(f"/api/jobs/{job['id']}").json()["state"] in ("queued", "running"):
+        # drive the API while the job runs, and for at least 10 s
+        while (api.get(f"/api/jobs/{job['id']}").json()["state"] in ("queued", "running")
+               or time.monotonic() - t0 < 10.0):  # fmt: skip
             offset = 0.05 * np.array([np.cos(k / 10), np.sin(k / 10), 0.0])
             statuses.append(
                 api.put(

@@ -117,7 +117,7 @@ def test_kill_9_loses_nothing_stored_and_fails_the_running_job(tmp_path):
             "first_start_s": first_start,
             "restart_s": second_start,
             "note": "process start to /api/health answering; the "
-            "first start imports the example session and "
-            "fits its model",
+            "first start imports the example session "
+            "(demonstrations and fitted model)",
         },
     )
