@@ -287,6 +287,17 @@ class TeachingScene:
                                 "y": viser.uplot.Scale(auto=False, range=(0.0, 1.05))},
                     )  # fmt: skip
                     self._prio_names: list[str] = []
+                    self._optimize = gui.add_button("Optimize priorities")
+                    self._optimize.on_click(lambda _: self._start_optimize())
+                tasks = gui.add_folder("Tasks", expand_by_default=False)
+                self._gui.append(tasks)
+                with tasks:
+                    for t in self.studio.loop.describe_tasks():
+                        h = gui.add_slider(f"{t['name']}", min=0.0, max=1.0, step=0.01,
+                                           initial_value=t["activation"],
+                                           hint=f"activation of the {t['type']} task")  # fmt: skip
+                        h.on_update(self._activation_callback(t["name"]))
+                    self._task_info = gui.add_markdown(self._tasks_markdown())
             reset = gui.add_button("Reset robot")
             reset.on_click(lambda _: self._reset())
             self._gui.append(reset)
@@ -355,9 +366,43 @@ class TeachingScene:
             return
         job = self.studio.store.get_job(jid)
         self._fit_progress.value = 100.0 * job.progress
-        self._fit_status.content = f"fit {job.state}: {job.message}"
+        self._fit_status.content = f"{job.kind} {job.state}: {job.message}"
         if job.state in ("succeeded", "failed", "cancelled"):
             self._fit_job = None
+
+    def _activation_callback(self, name: str):
+        def on_update(event) -> None:
+            self.studio.loop.set_task(name, activation=float(event.target.value))
+            self._task_info.content = self._tasks_markdown()
+
+        return on_update
+
+    def _tasks_markdown(self) -> str:
+        rows = ["| task | weights | priority |", "|---|---|---|"]
+        for t in self.studio.loop.describe_tasks():
+            w = t["weights"]
+            shown = " ".join(f"{v:.2g}" for v in w[:6]) + (" …" if len(w) > 6 else "")
+            rows.append(f"| {t['name']} | {shown} | {t['priority']} |")
+        return "\n".join(rows)
+
+    def _start_optimize(self) -> None:
+        session = self.studio.active_session()
+        if session is None:
+            return
+        models = self.studio.store.list_models(session.id)
+        if not models:
+            self._fit_status.content = "⚠ no model yet: press Fit"
+            return
+        try:
+            job = self.studio.jobs.submit(
+                "optimize", {"model_id": models[-1].id, "context": self.context()}, session.id
+            )
+        except ValueError as exc:
+            self._fit_status.content = f"⚠ {exc}"
+            return
+        self._fit_job = job.id
+        self._fit_status.content = "optimization queued"
+        self.studio.notify()
 
     def _start_reproduce(self) -> None:
         session = self.studio.active_session()
