@@ -381,11 +381,14 @@ def test_controller_tasks_can_be_reweighted(client, sid):
 
 
 def test_experiment_jobs_are_checked_before_queueing(client):
+    from server.experiments import EXPERIMENTS
+
+    name = sorted(EXPERIMENTS)[0]
     before = client.get("/api/jobs").json()
     for params, field in [
         ({"name": "nope"}, "params.name"),
-        ({"name": "priority-functions", "quick": "yes"}, "params.quick"),
-        ({"name": "priority-functions", "colour": 1}, "params.colour"),
+        ({"name": name, "quick": "yes"}, "params.quick"),
+        ({"name": name, "colour": 1}, "params.colour"),
     ]:
         r = client.post("/api/jobs", json={"kind": "experiment", "params": params})
         assert r.status_code == 422 and r.json()["field"] == field, r.json()
