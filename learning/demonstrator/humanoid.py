@@ -2,8 +2,9 @@
 
 Task frames ``world``, ``pelvis``, ``left_hand``, ``right_hand`` (thesis: world,
 base, left, right; six pairs, M = 36). The robot stands on both feet: the
-demonstrator's ``velocity_qp`` scene keeps the soles as rigid contacts and the
-CoM over the feet on a strict level above the hand tasks (4.13). Hands keep the
+demonstrator's ``velocity_qp`` scene keeps the soles (and the pelvis) as rigid
+contacts and a heavily weighted CoM task keeps the CoM over the feet (4.13 with
+the CoM in the cost, see :class:`~.runner.Demonstrator`). Hands keep the
 orientation of the default posture unless the task turns them.
 
 * **Rotate Panel** (R11…R22): both hands hold a panel in front of the chest and

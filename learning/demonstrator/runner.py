@@ -10,8 +10,9 @@ Per demonstration:
 3. the teacher's profile (timing, hesitations, noise; :mod:`.teacher`) drives
    the Cartesian hand tasks of a ``velocity_qp`` scene solved by the ``qp``
    solver in the :class:`wbc.loop.ControlLoop`, whose joint servos track the
-   integrated velocities; a floating-base robot keeps its feet as rigid contacts
-   and its CoM over the feet on a higher strict level (4.13);
+   integrated velocities; a floating-base robot keeps its feet (and its pelvis,
+   see :class:`Demonstrator`) as rigid contacts and a CoM task with a high weight
+   keeps the CoM over the feet (4.13, with the CoM in the cost);
 4. the :class:`~learning.recorder.Recorder` samples the simulated robot every
    control cycle from a short rest before the motion to a short rest after it.
 """

@@ -7,9 +7,9 @@
 
 The hierarchical ProMP model (4.11, 4.12) predicts the constraints; the
 reproduced world → hand poses are then executed in closed loop by the same
-WBC the demonstrator uses (feet as rigid contacts, CoM over the feet on a
-strict level, 4.13) and the CoM's ground projection is checked to stay inside
-the support polygon all along.
+WBC the demonstrator uses (feet and pelvis as rigid contacts, a weighted CoM
+task, 4.13) and the CoM's ground projection is checked to stay inside the
+support polygon all along.
 """
 
 from __future__ import annotations

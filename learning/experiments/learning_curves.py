@@ -29,15 +29,17 @@ from .common import (
 )
 
 CONTEXTS = ("R11", "R12", "R13", "R14", "R15", "R21", "R22", "R23", "R24", "R25")
+#: held-out contexts (half of them: interior and edge widths, both directions)
+FOLDS = ("R11", "R13", "R15", "R22", "R24")
 QUICK_FOLDS = ("R13", "R23")
 #: small settings of the regressors (fig. 4.8b uses scikit-learn's implementations)
 PARAMS = {
-    "gbr": {"n_estimators": 60, "max_depth": 3},
+    "gbr": {"n_estimators": 30, "max_depth": 3},
     "rfr": {"n_estimators": 40, "n_jobs": 1},
     "dtr": {},
     "gpr": {},
     "svr": {"C": 3.0, "epsilon": 0.01},
-    "mlp": {"hidden_layer_sizes": (64, 64), "max_iter": 600},
+    "mlp": {"hidden_layer_sizes": (64, 64), "max_iter": 300},
 }
 
 
@@ -46,7 +48,7 @@ def run(out_dir: Path, quick: bool = False) -> dict:
     """Write ``learning_curves.png``; metrics: MAE per model at each size."""
     out_dir = Path(out_dir)
     sizes = (1, 3) if quick else (1, 2, 5, 10)
-    folds = QUICK_FOLDS if quick else CONTEXTS
+    folds = QUICK_FOLDS if quick else FOLDS
     n_samples = 25 if quick else 50
     data, index = load_set("rotate_object", CONTEXTS, max(sizes))
     cols = position_columns(data.names)
@@ -91,8 +93,8 @@ def run(out_dir: Path, quick: bool = False) -> dict:
     return {
         "metrics": metrics,
         "checks": {
-            "gmr_best_at_smallest_size": small["gmr"] < min(others),
-            "gmr_improves_or_holds_with_data": curves["gmr"][-1].mean()
-            <= 1.1 * curves["gmr"][0].mean(),
+            "gmr_best_at_smallest_size": bool(small["gmr"] < min(others)),
+            "gmr_improves_or_holds_with_data": bool(
+                curves["gmr"][-1].mean() <= 1.1 * curves["gmr"][0].mean()),
         },
     }

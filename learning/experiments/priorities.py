@@ -46,7 +46,7 @@ def _window_means(p: np.ndarray, frac: float = 0.15) -> tuple[float, float]:
 def run(out_dir: Path, quick: bool = False) -> dict:
     """Write ``priorities.png``; assert the shapes of fig. 4.9 numerically."""
     out_dir = Path(out_dir)
-    n = 4 if quick else 10
+    n = 10  # the variance patterns need the full D = 10 (the fits are small)
     fig, axes = figure(3, 2, (10, 8.4))
     metrics, checks = {}, {}
 

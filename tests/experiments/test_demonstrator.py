@@ -1,0 +1,116 @@
+"""The scripted demonstrator: physically consistent, seeded, cached demonstrations."""
+
+from __future__ import annotations
+
+import numpy as np
+import pinocchio as pin
+import pytest
+
+from learning.demonstrator import cache, family
+from learning.demonstrator.runner import CONTROL_HZ, Demonstrator, context_seed
+from learning.demonstrator.teacher import Teacher, minimum_jerk
+from learning.preprocessing import prepare
+
+
+@pytest.fixture(scope="module")
+def rotate():
+    return Demonstrator(family("rotate_object"))
+
+
+def test_minimum_jerk_profile():
+    tau = np.linspace(0, 1, 101)
+    s = minimum_jerk(tau)
+    assert s[0] == 0.0 and s[-1] == 1.0
+    assert np.all(np.diff(s) >= 0)
+    # Symmetric bell-shaped velocity peaking at 15/8 in the middle.
+    ds = np.gradient(s, tau)
+    assert abs(ds[50] - 1.875) < 1e-3
+    assert np.allclose(s + s[::-1], 1.0)
+
+
+def test_teacher_timing_noise_and_hesitation():
+    teacher = Teacher(hesitation_prob=1.0)
+    durations = []
+    for k in range(20):
+        p = teacher.draw(3.0, 0.004, np.random.default_rng(k))
+        assert p.phase[0] == 0.0 and p.phase[-1] == 1.0
+        assert np.all(np.diff(p.phase) >= -1e-15)
+        # Noise vanishes at both ends (envelope sin(pi s)) and stays in its bounds.
+        assert np.abs(p.noise[0]).max() < 1e-12 and np.abs(p.noise[-1]).max() < 1e-12
+        # Three sinusoids of amplitude <= a/sqrt(3) each: |noise| <= sqrt(3) a.
+        assert np.abs(p.noise[:, :3]).max() <= np.sqrt(3) * 0.004 + 1e-12
+        t0, length = p.hesitation
+        assert 0.15 <= length <= 0.4
+        durations.append(p.duration - length)
+    # Timing spread ±20 % (plus the hesitation's extra time, removed above).
+    assert 0.8 * 3.0 - 0.1 <= min(durations) and max(durations) <= 1.2 * 3.0 + 0.1
+    with pytest.raises(ValueError, match="timing"):
+        Teacher(timing=1.5)
+
+
+def test_rotate_object_demo_is_physically_consistent(rotate):
+    res = rotate.perform("R13", context_seed(7, "rotate_object", "R13", 0))
+    demo = res.demo
+    assert demo.label == "R13" and demo.context["width"] == pytest.approx(0.40)
+    assert res.fallbacks == 0
+    assert res.tracking_error < 0.03
+    # Recorded at the control rate from the simulation.
+    assert np.allclose(np.diff(demo.t), 1.0 / CONTROL_HZ, atol=1e-9)
+    poses = demo.poses.reshape(len(demo.t), 3, 6)
+    rel = poses[:, 2, :3]  # left_hand -> right_hand, in the left hand
+    # The welded object keeps the hands at its width all along (rigid grasp).
+    assert np.abs(np.linalg.norm(rel, axis=1) - 0.40).max() < 0.01
+    # The object ends turned by 90 deg about the forward axis: left hand below (cw).
+    left_end = poses[-1, 0, :3]
+    right_end = poses[-1, 1, :3]
+    assert left_end[2] < right_end[2] - 0.35
+    r_end = pin.exp3(poses[-1, 0, 3:])
+    r_start = pin.exp3(poses[0, 0, 3:])
+    turned = np.linalg.norm(pin.log3(r_end @ r_start.T))
+    assert abs(turned - np.pi / 2) < 0.2
+    # The same seed performs the same demonstration.
+    again = rotate.perform("R13", context_seed(7, "rotate_object", "R13", 0)).demo
+    assert np.array_equal(again.poses, demo.poses)
+
+
+def test_start_poses_vary_goal_is_shared(rotate):
+    demos = [rotate.perform("R11", context_seed(3, "rotate_object", "R11", i)).demo
+             for i in range(3)]
+    data = prepare(demos, family("rotate_object").schema, 50)
+    j = data.names.index("base-left_hand/x")
+    starts = data.x[:, 0, j]
+    ends = data.x[:, -1, j]
+    assert starts.std() > 3 * ends.std()
+    assert ends.std() < 0.005
+
+
+def test_cache_roundtrip(tmp_path, monkeypatch, rotate):
+    monkeypatch.setenv("WBC_STUDIO_DEMO_CACHE", str(tmp_path))
+    demo = rotate.perform("R21", context_seed(0, "rotate_object", "R21", 0)).demo
+    path = cache.store("rotate_object", "R21", 5, [demo])
+    assert path.is_file() and str(path).startswith(str(tmp_path))
+    back = cache.load_cached("rotate_object", "R21", 5)
+    assert len(back) == 1
+    for k, v in demo.to_arrays().items():
+        assert np.array_equal(back[0].to_arrays()[k], v)
+    assert back[0].meta() == demo.meta()
+    path.write_bytes(b"truncated")
+    assert cache.load_cached("rotate_object", "R21", 5) == []
+
+
+def test_unknown_family_and_context():
+    with pytest.raises(KeyError, match="family"):
+        family("juggling")
+    with pytest.raises(KeyError, match="R99"):
+        family("rotate_object").context("R99")
+
+
+def test_g1_place_object_keeps_balance():
+    dem = Demonstrator(family("place_object"))
+    res = dem.perform("P14", context_seed(0, "place_object", "P14", 0))
+    assert res.com_margin is not None and res.com_margin > 0.01
+    poses = res.demo.poses.reshape(len(res.demo.t), 6, 6)
+    # world -> left hand ends on the table top (0.85 m) plus the box's half height.
+    assert abs(poses[-1, 1, 2] - 0.90) < 0.03
+    # The pelvis stays at standing height.
+    assert np.abs(poses[:, 0, 2] - poses[0, 0, 2]).max() < 0.02
