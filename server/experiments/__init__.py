@@ -13,6 +13,8 @@ from collections.abc import Callable
 
 #: experiment name -> "module:function"; imported only when asked for.
 EXPERIMENTS: dict[str, str] = {
+    "avoidance": "learning.optim.experiments:avoidance",
+    "priority-functions": "learning.optim.experiments:priority_functions",
     "hybrid-squat": "wbc.actuation.experiments:run_squat",
     "hybrid-elbow": "wbc.actuation.experiments:run_elbow",
     "hybrid-cost": "wbc.actuation.experiments:run_cost",
