@@ -101,7 +101,7 @@ def _bench(args) -> int:
 
 
 def _experiment_args(p: argparse.ArgumentParser) -> None:
-    p.add_argument("name", help="experiment name, or `all`")
+    p.add_argument("name", help="experiment name, a group (chapter4, chapter5, chapter6) or all")
     p.add_argument("--out", type=Path, required=True, help="output folder")
     p.add_argument("--quick", action="store_true", help="reduced budget")
     p.add_argument("--ray-address", default=None, help="run rollouts on this Ray cluster")
@@ -111,12 +111,16 @@ def run_experiment(
     name: str, out: Path, quick: bool = False, ray_address: str | None = None
 ) -> dict:
     """Run one experiment, write ``out/report.json`` and return the report."""
+    import time
+
     from server import experiments
 
     out.mkdir(parents=True, exist_ok=True)
+    start = time.perf_counter()
     body = _call_with_supported(experiments.get(name), out, quick=quick, ray_address=ray_address)
     report = {"experiment": name, "metrics": body["metrics"], "checks": body["checks"]}
     report.update({k: v for k, v in body.items() if k not in report})
+    report.setdefault("seconds", time.perf_counter() - start)
     (out / "report.json").write_text(json.dumps(report, indent=2))
     return report
 
@@ -125,18 +129,26 @@ def run_experiment(
 def _experiment(args) -> int:
     from server import experiments
 
-    names = sorted(experiments.EXPERIMENTS) if args.name == "all" else [args.name]
-    failed = []
+    try:
+        names = experiments.expand(args.name)
+    except KeyError as exc:
+        print(exc.args[0], file=sys.stderr)
+        return 2
+    group = len(names) > 1 or args.name != names[0]
+    failed, reports = [], {}
     for name in names:
-        try:
-            out = args.out / name if args.name == "all" else args.out
-            report = run_experiment(name, out, args.quick, args.ray_address)
-        except KeyError as exc:
-            print(exc.args[0], file=sys.stderr)
-            return 2
+        report = run_experiment(name, args.out / name if group else args.out, args.quick,
+                                args.ray_address)  # fmt: skip
+        seconds = report["seconds"]
+        reports[name] = report
         bad = [c for c, ok in report["checks"].items() if not ok]
         failed += [f"{name}:{c}" for c in bad]
-        print(f"{name}: {len(report['checks']) - len(bad)}/{len(report['checks'])} checks passed")
+        print(f"{name}: {len(report['checks']) - len(bad)}/{len(report['checks'])} checks "
+              f"passed ({seconds:.0f} s)", flush=True)  # fmt: skip
+    if group:
+        from learning.experiments.summary import write_summary
+
+        print(f"summary: {write_summary(args.out, reports)}")
     if failed:
         print("failed checks: " + ", ".join(failed), file=sys.stderr)
         return 1

@@ -29,6 +29,33 @@ EXPERIMENTS: dict[str, str] = {
 }
 
 
+#: groups of experiments runnable at once (``wbc-studio experiment GROUP --out DIR``)
+GROUPS: dict[str, tuple[str, ...]] = {
+    "chapter4": ("size", "direction", "start-poses", "learning-curves", "priorities",
+                 "prioritization", "gmr-vs-promp", "humanoid"),
+    "chapter5": ("avoidance", "priority-functions"),
+    "chapter6": ("hybrid-squat", "hybrid-elbow", "hybrid-cost"),
+}  # fmt: skip
+
+
+def expand(name: str) -> list[str]:
+    """Experiment names of ``name``: a group, ``all`` (every experiment) or one experiment.
+
+    Raises:
+        KeyError: neither an experiment nor a group; the message lists both.
+    """
+    if name == "all":
+        return list(EXPERIMENTS)
+    if name in GROUPS:
+        return list(GROUPS[name])
+    if name in EXPERIMENTS:
+        return [name]
+    raise KeyError(
+        f"unknown experiment {name!r}; experiments: {', '.join(sorted(EXPERIMENTS))}; "
+        f"groups: all, {', '.join(GROUPS)}"
+    )
+
+
 def get(name: str) -> Callable[..., dict]:
     """Return the experiment function registered as ``name``.
 
