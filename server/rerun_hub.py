@@ -7,6 +7,7 @@ page embeds the web viewer pointed at that proxy.
 
 from __future__ import annotations
 
+import importlib.util
 import os
 import shutil
 import socket
@@ -36,8 +37,14 @@ def _die_with_parent() -> None:
 
 
 def _binary() -> str | None:
-    beside = Path(sys.executable).with_name("rerun")
-    return str(beside) if beside.exists() else shutil.which("rerun")
+    # The `rerun` console script is a Python wrapper that runs the real binary as its
+    # child; start the binary itself so that terminate() and the death signal reach it.
+    spec = importlib.util.find_spec("rerun_cli")
+    if spec is not None and spec.origin is not None:
+        bundled = Path(spec.origin).with_name("rerun")
+        if bundled.exists():
+            return str(bundled)
+    return shutil.which("rerun")
 
 
 class RerunHub:

@@ -146,18 +146,27 @@ class Studio:
             self.scene.start()
 
     def stop(self) -> None:
-        """Stop everything started by :meth:`start` and close the store."""
+        """Stop everything started by :meth:`start` and close the store.
+
+        Every step runs even if an earlier one fails, so no process (job, rerun hub)
+        outlives the server.
+        """
+        steps = []
         if self.recording is not None:
-            self.cancel_recording()
+            steps.append(self.cancel_recording)
         if self.scene is not None:
-            self.scene.stop()
+            steps.append(self.scene.stop)
         if self.viser_server is not None:
-            self.viser_server.stop()
-        self.jobs.shutdown()
-        self.loop.stop()
+            steps.append(self.viser_server.stop)
+        steps += [self.jobs.shutdown, self.loop.stop]
         if self.hub is not None:
-            self.hub.stop()
-        self.store.close()
+            steps.append(self.hub.stop)
+        steps.append(self.store.close)
+        for step in steps:
+            try:
+                step()
+            except Exception:  # keep shutting down; the log says what failed
+                log.exception("shutdown step %s failed", getattr(step, "__qualname__", step))
 
     # -- sessions ----------------------------------------------------------------------
     def activate(self, session_id: str) -> sessions.SessionInfo:
