@@ -26,6 +26,7 @@ from wbc.controllers.cartesian import pose_error
 from wbc.robot_model import RobotModel
 from wbc.scenes.velocity import VelocityScene
 from wbc.solvers.hls import HLSSolver
+from wbc.solvers.qp import QPSolver
 from wbc.tasks import CartesianTask
 
 from ..demonstration import frame_pairs
@@ -97,6 +98,9 @@ class ConstraintExecutor:
         for k, (a, b) in enumerate(self.pairs):
             if a == root and b in base:
                 targets[b] = world_root * rel[k]
+        # A fresh solver: no warm start carried over from the previous run, so each
+        # run depends on its inputs only.
+        self.dem.solver = QPSolver()
         q = self.dem.reach(targets)
         self.dem.sim.reset(q)
         if body is not None:

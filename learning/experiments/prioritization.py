@@ -18,6 +18,7 @@ import numpy as np
 
 from ..demonstrator import family
 from ..demonstrator.dual_arm import GRASP
+from ..models.base import priorities_from_variance
 from ..models.baselines import StrictHierarchyFusion
 from .common import (
     figure,
@@ -35,6 +36,8 @@ from .execution import ConstraintExecutor
 CONTEXTS = ("R11", "R12", "R13", "R14", "R15", "R21", "R22", "R23", "R24", "R25")
 QUICK_FOLDS = ("R13", "R23")
 SCHEMES = ("soft", "fixed", "fusion")
+#: extra run: priorities (4.10) normalized over the whole reproduction instead of per step
+GLOBAL = "soft_global"
 
 
 @single_threaded
@@ -49,7 +52,7 @@ def run(out_dir: Path, quick: bool = False) -> dict:
     fam = family("rotate_object")
     executor = ConstraintExecutor(fam)
     cols = position_columns(data.names)
-    errors = {s: [] for s in SCHEMES}
+    errors = {s: [] for s in (*SCHEMES, GLOBAL)}
     per_constraint = {s: np.zeros(3) for s in SCHEMES}
     for held in folds:
         train = np.concatenate([index[c] for c in CONTEXTS if c != held])
@@ -62,10 +65,16 @@ def run(out_dir: Path, quick: bool = False) -> dict:
         width = fam.context(held)["width"]
         body = fam.object_for_width(width)
         grasp = pin.SE3(GRASP, np.array([0.0, width / 2, 0.0]))
-        for scheme in SCHEMES:
-            executed = executor.run(base_rep.x, duration, scheme, priorities=base_rep.priorities,
-                                    alpha=alpha, body=body, grasp=grasp)
+        # (4.10) with σ̄² the largest variance over the constraint variables at each
+        # step: the contrast between constraints is kept along the whole motion.
+        per_step = priorities_from_variance(base_rep.variance, per_sample=True)
+        for scheme in (*SCHEMES, GLOBAL):
+            prio = base_rep.priorities if scheme == GLOBAL else per_step
+            executed = executor.run(base_rep.x, duration, "soft" if scheme == GLOBAL else scheme,
+                                    priorities=prio, alpha=alpha, body=body, grasp=grasp)
             errors[scheme].append(mae(executed, ref, cols))
+            if scheme == GLOBAL:
+                continue
             for c in range(3):
                 per_constraint[scheme][c] += mae(executed, ref, cols[cols // 6 == c]) / len(folds)
     fig, axes = figure(1, 2, (10, 3.4))
@@ -85,8 +94,9 @@ def run(out_dir: Path, quick: bool = False) -> dict:
     ax.set_ylabel("MAE (m)")
     ax.set_title("per constraint")
     save(fig, out_dir, "prioritization.png")
-    mean = {s: float(np.mean(errors[s])) for s in SCHEMES}
+    mean = {s: float(np.mean(errors[s])) for s in (*SCHEMES, GLOBAL)}
     metrics = {f"mae_{s}_m": metric(mean[s], "m", "soft lowest (fig. 4.10)") for s in SCHEMES}
+    metrics[f"mae_{GLOBAL}_m"] = metric(mean[GLOBAL], "m")
     metrics["mae_m"] = metric(mean["soft"], "m", "0.005-0.02")
     for s in SCHEMES:
         for c, lab in enumerate(labels):
