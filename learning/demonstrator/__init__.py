@@ -99,21 +99,21 @@ def generate(
     for c in contexts:
         fam.context(c)
     have = {c: (load_cached(name, c, seed) if use_cache else []) for c in contexts}
-    todo = [(c, len(have[c])) for c in contexts if len(have[c]) < n]
-    if todo:
+    missing = [(c, len(have[c])) for c in contexts if len(have[c]) < n]
+    if missing:
 
         def keep(c: str, demos: list[Demonstration]) -> None:
             have[c] = have[c] + demos
             if use_cache:
                 store(name, c, seed, have[c])
 
-        if n_jobs > 1 and len(todo) > 1:
+        if n_jobs > 1 and len(missing) > 1:
             ctx = multiprocessing.get_context("spawn")
-            with ProcessPoolExecutor(max_workers=min(n_jobs, len(todo)), mp_context=ctx) as pool:
-                futs = {pool.submit(_perform, name, c, seed, k, n): c for c, k in todo}
+            with ProcessPoolExecutor(max_workers=min(n_jobs, len(missing)), mp_context=ctx) as pool:
+                futs = {pool.submit(_perform, name, c, seed, k, n): c for c, k in missing}
                 for f in as_completed(futs):
                     keep(futs[f], f.result())
         else:
-            for c, k in todo:
+            for c, k in missing:
                 keep(c, _perform(name, c, seed, k, n))
     return {c: have[c][:n] for c in contexts}
