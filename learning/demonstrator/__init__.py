@@ -36,7 +36,7 @@ def _families() -> dict[str, type[TaskFamily]]:
     }
 
 
-#: family name -> class (imported lazily: the humanoid families load g1 on use only)
+#: names of the task families (their classes are imported on first use)
 FAMILIES = (
     "rotate_object",
     "hrc_carry",
