@@ -6,6 +6,7 @@ import asyncio
 import json
 from typing import Annotated
 
+import numpy as np
 import pinocchio as pin
 from fastapi import APIRouter, File, Form, Query, Request, UploadFile
 from fastapi.responses import Response, StreamingResponse
@@ -474,6 +475,7 @@ def get_controller(request: Request) -> S.ControllerOut:
         robot=st.robot_name, time=t, q=q.tolist(), qd=v.tolist(), driven_frames=loop.frames,
         targets={f: _pose_out(m) for f, m in loop.targets().items()},
         poses={f: _pose_out(m) for f, m in poses.items()}, playing=loop.playing,
+        obstacle=None if loop.obstacle is None else loop.obstacle.tolist(),
         controller=loop.controller_name, task_weights=loop.task_weights(),
         stats={"rate_hz": s.rate_hz, "measured_hz": s.measured_hz, "cycles": s.cycles,
                "missed_deadlines": s.missed_deadlines, "last_cycle_us": s.last_cycle_us,
@@ -488,6 +490,30 @@ def put_target(frame: str, body: S.TargetIn, request: Request) -> S.TargetOut:
     st = studio(request)
     st.set_target(frame, body.position, body.wxyz)
     return _pose_out(st.loop.targets()[frame])
+
+
+@router.put("/controller/obstacle", response_model=S.ControllerOut, responses=ERRORS,
+            tags=["controller"])  # fmt: skip
+def put_obstacle(body: S.ObstacleIn, request: Request) -> S.ControllerOut:
+    """Place the spherical obstacle; the hands keep away from it (potential fields, 5.1–5.3)."""
+    st = studio(request)
+    try:
+        st.loop.set_obstacle(np.asarray(body.position, dtype=float))
+    except ValueError as exc:
+        raise InvalidInput("position", str(exc).partition(": ")[2]) from None
+    if st.scene is not None:
+        st.scene.obstacle_moved()
+    return get_controller(request)
+
+
+@router.delete("/controller/obstacle", response_model=S.ControllerOut, tags=["controller"])
+def delete_obstacle(request: Request) -> S.ControllerOut:
+    """Remove the obstacle."""
+    st = studio(request)
+    st.loop.set_obstacle(None)
+    if st.scene is not None:
+        st.scene.obstacle_moved()
+    return get_controller(request)
 
 
 @router.get("/controller/tasks", response_model=list[dict], tags=["controller"])

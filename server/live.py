@@ -23,8 +23,12 @@ import numpy as np
 import pinocchio as pin
 
 from robots import Robot
-from wbc.bindings import CartesianBinding, JointBinding
-from wbc.controllers import CartesianPositionController, JointPositionController
+from wbc.bindings import CartesianBinding, JointBinding, PotentialFieldBinding
+from wbc.controllers import (
+    CartesianPositionController,
+    JointPositionController,
+    RadialPotentialField,
+)
 from wbc.loop import ControlLoop
 from wbc.robot_model import RobotModel
 from wbc.scenes import VelocityQPScene
@@ -35,6 +39,10 @@ from wbc.tasks import CartesianTask, JointTask
 TASK_GAIN = 4.0  # 1/s
 MAX_TWIST = [0.5, 0.5, 0.5, 1.5, 1.5, 1.5]  # m/s, rad/s
 POSTURE_WEIGHT = 1e-3
+AVOID_WEIGHT = 10.0  # base weight of an end effector's obstacle task, scaled by 5.3
+AVOID_DISTANCE = 0.15  # influence distance d0 of the obstacle field (m)
+AVOID_GAIN = 1.0  # m/s
+PARKED = np.array([0.0, 0.0, -100.0])  # where the obstacle waits when removed (m, world)
 
 
 @dataclass(frozen=True)
@@ -97,16 +105,30 @@ class LiveLoop:
             self.tasks[self.world_tasks[f]] = CartesianTask(self.world_tasks[f], root, f)
         for a, b in itertools.combinations(self.frames, 2):
             self.tasks[pair_name(a, b)] = CartesianTask(pair_name(a, b), a, b, weights=0.0)
+        # One radial potential field per end effector (2.19, 5.1–5.3) around the obstacle.
+        self.avoid_tasks = {
+            f: CartesianTask(pair_name("avoid", f), root, f, weights=[AVOID_WEIGHT] * 3 + [0] * 3)
+            for f in self.frames
+        }
         posture = JointTask("posture", robot.actuated_joints, weights=POSTURE_WEIGHT)
         self.posture = posture
         self._teach_weights = {n: t.weights.copy() for n, t in self.tasks.items()}
-        scene = VelocityQPScene(self.model, [*self.tasks.values(), posture], dt=1.0 / rate_hz)
+        scene = VelocityQPScene(self.model, [*self.tasks.values(), *self.avoid_tasks.values(),
+                                             posture], dt=1.0 / rate_hz)  # fmt: skip
         bindings = [
             CartesianBinding(
                 t, CartesianPositionController(kp=TASK_GAIN, max_output=MAX_TWIST), self.model
             )  # fmt: skip
             for t in self.tasks.values()
         ]
+        self._obstacle = PARKED.copy()
+        self._avoid = {}
+        for f, t in self.avoid_tasks.items():
+            field = RadialPotentialField(kp=AVOID_GAIN, influence_distance=AVOID_DISTANCE,
+                                         max_output=0.5)  # fmt: skip
+            parked = self._world_M_root.actInv(PARKED)
+            self._avoid[f] = PotentialFieldBinding(t, field, self.model, center=parked)
+            bindings.append(self._avoid[f])
         bindings.append(JointBinding(
             posture, JointPositionController(len(robot.actuated_joints), kp=1.0), self.model,
             target=robot.q0[robot.actuated_q]))  # fmt: skip
@@ -229,10 +251,28 @@ class LiveLoop:
         with self._lock:
             return {f: p.copy() for f, p in self._poses.items()}
 
+    def set_obstacle(self, position: np.ndarray | None) -> None:
+        """Put the spherical obstacle at ``position`` (world, m), or remove it (None)."""
+        p = PARKED if position is None else np.asarray(position, dtype=float)
+        if p.shape != (3,) or not np.isfinite(p).all():
+            raise ValueError("position: needs three finite numbers")
+        with self._lock:
+            self._obstacle = p.copy()
+            centre = self._world_M_root.actInv(p)  # SE3 acting on a point: root coordinates
+            for b in self._avoid.values():
+                b.set_target(center=centre)
+
+    @property
+    def obstacle(self) -> np.ndarray | None:
+        """World position of the obstacle (m), None when there is none."""
+        with self._lock:
+            return None if np.array_equal(self._obstacle, PARKED) else self._obstacle.copy()
+
     def describe_tasks(self) -> list[dict]:
         """Configuration of every task of the scene (name, type, weights, activation, …)."""
         with self._lock:
-            return [t.describe() for t in [*self.tasks.values(), self.posture]]
+            tasks = [*self.tasks.values(), *self.avoid_tasks.values(), self.posture]
+            return [t.describe() for t in tasks]
 
     def set_task(self, name: str, weights=None, activation: float | None = None) -> dict:
         """Change a task's weights and/or activation (kept as the teaching configuration).
@@ -261,9 +301,10 @@ class LiveLoop:
             return task.describe()
 
     def task_weights(self) -> dict[str, list[float]]:
-        """Current weights of the Cartesian tasks."""
+        """Current weights of the Cartesian tasks (obstacle tasks: as set by 5.3)."""
         with self._lock:
-            return {n: t.weights.tolist() for n, t in self.tasks.items()}
+            tasks = [*self.tasks.values(), *self.avoid_tasks.values()]
+            return {t.name: t.weights.tolist() for t in tasks}
 
     def stats(self) -> LoopStats:
         """Counters of the loop."""

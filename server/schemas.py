@@ -212,6 +212,7 @@ class ControllerOut(BaseModel):
     targets: dict[str, TargetOut]
     poses: dict[str, TargetOut]
     playing: bool
+    obstacle: list[float] | None = Field(None, description="obstacle position (m, world)")
     controller: str
     task_weights: dict[str, list[float]]
     stats: dict[str, Any]
@@ -298,3 +299,9 @@ class OptimizeIn(Strict):
     generations: int = 10
     n_basis: int = 6
     steps: int = 100
+
+
+class ObstacleIn(Strict):
+    """``PUT /api/controller/obstacle``."""
+
+    position: list[float] = Field(description="world position (m)", min_length=3, max_length=3)

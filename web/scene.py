@@ -298,6 +298,13 @@ class TeachingScene:
                                            hint=f"activation of the {t['type']} task")  # fmt: skip
                         h.on_update(self._activation_callback(t["name"]))
                     self._task_info = gui.add_markdown(self._tasks_markdown())
+            obstacle = gui.add_folder("Obstacle", expand_by_default=False)
+            self._gui.append(obstacle)
+            with obstacle:
+                add = gui.add_button("Add obstacle")
+                add.on_click(lambda _: self._add_obstacle())
+                remove = gui.add_button("Remove obstacle", color="gray")
+                remove.on_click(lambda _: self._remove_obstacle())
             reset = gui.add_button("Reset robot")
             reset.on_click(lambda _: self._reset())
             self._gui.append(reset)
@@ -369,6 +376,41 @@ class TeachingScene:
         self._fit_status.content = f"{job.kind} {job.state}: {job.message}"
         if job.state in ("succeeded", "failed", "cancelled"):
             self._fit_job = None
+
+    def _add_obstacle(self) -> None:
+        # in front of the first hand, inside its field's reach
+        frame = next(iter(self._gizmos))
+        p = self.studio.loop.targets()[frame].translation + np.array([0.12, 0.0, 0.0])
+        self.studio.loop.set_obstacle(p)
+        self.obstacle_moved()
+
+    def _remove_obstacle(self) -> None:
+        self.studio.loop.set_obstacle(None)
+        self.obstacle_moved()
+
+    def obstacle_moved(self) -> None:
+        """Show (or hide) the obstacle and its gizmo where the loop has it."""
+        p = self.studio.loop.obstacle
+        with self._lock:
+            if p is None:
+                for h in getattr(self, "_obstacle_nodes", ()):
+                    h.remove()
+                self._obstacle_nodes = ()
+                return
+            if not getattr(self, "_obstacle_nodes", ()):
+                gizmo = self.server.scene.add_transform_controls(
+                    "/obstacle", scale=0.12, disable_rotations=True, position=p,
+                    depth_test=False)  # fmt: skip
+                sphere = self.server.scene.add_icosphere(
+                    "/obstacle/sphere", radius=0.04, color=(220, 60, 40))  # fmt: skip
+
+                def on_update(event) -> None:
+                    self.studio.loop.set_obstacle(np.asarray(event.target.position))
+
+                gizmo.on_update(on_update)
+                self._obstacle_nodes = (sphere, gizmo)
+            else:
+                self._obstacle_nodes[1].position = p
 
     def _activation_callback(self, name: str):
         def on_update(event) -> None:

@@ -355,7 +355,14 @@ def test_jobs_cancel_fail_and_reject(client, sid):
 
 def test_controller_tasks_can_be_reweighted(client, sid):
     tasks = {t["name"]: t for t in client.get("/api/controller/tasks").json()}
-    assert set(tasks) == {"world~left_hand", "world~right_hand", "left_hand~right_hand", "posture"}
+    assert set(tasks) == {
+        "world~left_hand",
+        "world~right_hand",
+        "left_hand~right_hand",
+        "avoid~left_hand",
+        "avoid~right_hand",
+        "posture",
+    }
     assert tasks["left_hand~right_hand"]["weights"] == [0.0] * 6
     assert tasks["world~left_hand"]["root"] == "world" and tasks["posture"]["type"] == "joint"
     r = client.patch(
@@ -393,3 +400,27 @@ def test_experiment_jobs_are_checked_before_queueing(client):
         r = client.post("/api/jobs", json={"kind": "experiment", "params": params})
         assert r.status_code == 422 and r.json()["field"] == field, r.json()
     assert client.get("/api/jobs").json() == before
+
+
+def test_the_hand_keeps_away_from_an_obstacle(client, sid):
+    assert client.get("/api/controller").json()["obstacle"] is None
+    hand = np.array(client.get("/api/controller").json()["poses"]["right_hand"]["position"])
+    goal = hand + [0.12, 0.0, 0.0]
+    obstacle = hand + [0.06, 0.0, 0.0]
+    bad = client.put("/api/controller/obstacle", json={"position": [0.1, 0.2]})
+    assert bad.status_code == 422 and bad.json()["field"] == "position"
+    r = client.put("/api/controller/obstacle", json={"position": obstacle.tolist()})
+    assert r.status_code == 200 and r.json()["obstacle"] == obstacle.tolist()
+    client.put("/api/controller/targets/right_hand", json={"position": goal.tolist()})
+    time.sleep(3.0)
+    ctrl = client.get("/api/controller").json()
+    reached = np.array(ctrl["poses"]["right_hand"]["position"])
+    # the field (d0 = 0.15 m) holds the hand off the obstacle and so off the goal behind it
+    assert np.linalg.norm(reached - obstacle) > 0.06 and np.linalg.norm(reached - goal) > 0.05
+    assert max(ctrl["task_weights"]["avoid~right_hand"][:3]) > 0
+    r = client.delete("/api/controller/obstacle")
+    assert r.json()["obstacle"] is None
+    time.sleep(3.0)
+    reached = np.array(client.get("/api/controller").json()["poses"]["right_hand"]["position"])
+    assert np.linalg.norm(reached - goal) < 3e-3
+    client.put("/api/controller/targets/right_hand", json={"position": hand.tolist()})

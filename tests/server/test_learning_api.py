@@ -39,7 +39,14 @@ def test_fresh_store_opens_on_the_example_session(client, example):
     assert models[0]["metrics"]["n_demonstrations"] == 20
     # the live end-effector tasks are rooted at the session's first frame
     tasks = [t["name"] for t in client.get("/api/controller/tasks").json()]
-    assert tasks == ["base~left_hand", "base~right_hand", "left_hand~right_hand", "posture"]
+    assert tasks == [
+        "base~left_hand",
+        "base~right_hand",
+        "left_hand~right_hand",
+        "avoid~left_hand",
+        "avoid~right_hand",
+        "posture",
+    ]
 
 
 def test_reproduce_an_unseen_context_on_the_live_robot(client, example):
