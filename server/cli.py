@@ -176,4 +176,8 @@ def main(argv: list[str] | None = None) -> int:
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    # Subcommands register into ``server.cli``; under ``python -m`` this module is
+    # ``__main__``, a different module object, so run the registered one.
+    from server.cli import main as _registered_main
+
+    sys.exit(_registered_main())
