@@ -3,15 +3,13 @@
 :func:`rotate_object_example` returns what a session of the studio needs — name,
 robot, task frames, context schema (the session store's list format) and the
 demonstrations as plain arrays — without importing the session store (learning
-does not depend on sessions). The shipped archive
-``sessions/examples/rotate_object/rotate_object.wbcs`` is built from it with
-the store's export API::
+does not depend on sessions). The studio's shipped example
+``sessions/examples/rotate_object.wbcs`` (demonstrations plus a fitted model) is
+rebuilt from it by ``wbc-studio make-examples`` (:mod:`server.examples`); a bare
+archive of demonstrations comes from the store's export API::
 
     from learning.demonstrator.examples import rotate_object_example, write_archive
-    write_archive("sessions/examples/rotate_object/rotate_object.wbcs",
-                  rotate_object_example(n=3, seed=0, stride=5))
-
-(3 demonstrations per context at 50 Hz keep the shipped archive at about 4 MB.)
+    write_archive("rotate_object.wbcs", rotate_object_example(n=3, seed=0, stride=5))
 
 where :func:`write_archive` imports ``sessions`` only when called.
 """
