@@ -22,7 +22,7 @@ from ..demonstration import Demonstration
 __all__ = ["cache_dir", "load_cached", "store"]
 
 #: bump when the demonstrator's output changes for the same seed
-VERSION = 1
+VERSION = 2  # 2: fresh solver per demonstration, reachable HRC board (v1 files predate them)
 
 
 def cache_dir() -> Path:
