@@ -241,6 +241,23 @@ class SessionStore:
         with self._lock:
             return self._conn.execute(sql, args).fetchall()
 
+    # Tables are module constants, never user input: formatting them into SQL is safe.
+    def _session_rows(self, table: str, session_id: str) -> list[sqlite3.Row]:
+        """Rows of ``table`` in a session, oldest first (raises NotFound for the session)."""
+        self.get_session(session_id)
+        return self._rows(
+            f"SELECT * FROM {table} WHERE session_id=? ORDER BY created, id", (session_id,)
+        )
+
+    def _session_row(self, table: str, id_field: str, session_id: str, item_id: str):
+        """One row of ``table`` in a session; ``id_field`` names a malformed id."""
+        check_id(item_id, id_field)
+        sql = f"SELECT * FROM {table} WHERE session_id=? AND id=?"
+        rows = self._rows(sql, (session_id, item_id))
+        if not rows:
+            raise NotFound(f"no {table[:-1]} {item_id} in session {session_id}")
+        return rows[0]
+
     def session_dir(self, session_id: str) -> Path:
         """Folder of a session's files."""
         return self.data_dir / "sessions" / check_id(session_id, "session_id")
@@ -476,21 +493,11 @@ class SessionStore:
 
     def list_demonstrations(self, session_id: str) -> list[DemoInfo]:
         """Return a session's demonstrations, oldest first."""
-        self.get_session(session_id)
-        rows = self._rows(
-            "SELECT * FROM demonstrations WHERE session_id=? ORDER BY created, id", (session_id,)
-        )
-        return [self._demo(r) for r in rows]
+        return [self._demo(r) for r in self._session_rows("demonstrations", session_id)]
 
     def get_demonstration(self, session_id: str, demo_id: str) -> DemoInfo:
         """Return one demonstration's metadata. Raises :class:`NotFound`."""
-        check_id(demo_id, "demo_id")
-        rows = self._rows(
-            "SELECT * FROM demonstrations WHERE session_id=? AND id=?", (session_id, demo_id)
-        )
-        if not rows:
-            raise NotFound(f"no demonstration {demo_id} in session {session_id}")
-        return self._demo(rows[0])
+        return self._demo(self._session_row("demonstrations", "demo_id", session_id, demo_id))
 
     def load_demonstration(self, session_id: str, demo_id: str) -> DemoArrays:
         """Return one demonstration's arrays."""
@@ -599,21 +606,11 @@ class SessionStore:
 
     def list_models(self, session_id: str) -> list[ModelInfo]:
         """Return a session's models, oldest first."""
-        self.get_session(session_id)
-        rows = self._rows(
-            "SELECT * FROM models WHERE session_id=? ORDER BY created, id", (session_id,)
-        )
-        return [self._model(r) for r in rows]
+        return [self._model(r) for r in self._session_rows("models", session_id)]
 
     def get_model(self, session_id: str, model_id: str) -> ModelInfo:
         """Return one model's metadata. Raises :class:`NotFound`."""
-        check_id(model_id, "model_id")
-        rows = self._rows(
-            "SELECT * FROM models WHERE session_id=? AND id=?", (session_id, model_id)
-        )
-        if not rows:
-            raise NotFound(f"no model {model_id} in session {session_id}")
-        return self._model(rows[0])
+        return self._model(self._session_row("models", "model_id", session_id, model_id))
 
     def model_bytes(self, session_id: str, model_id: str) -> bytes:
         """Return a model's file."""
@@ -664,14 +661,8 @@ class SessionStore:
 
     def get_reproduction(self, session_id: str, reproduction_id: str) -> ReproductionInfo:
         """Return one reproduction's metadata."""
-        check_id(reproduction_id, "reproduction_id")
-        rows = self._rows(
-            "SELECT * FROM reproductions WHERE session_id=? AND id=?",
-            (session_id, reproduction_id),
-        )
-        if not rows:
-            raise NotFound(f"no reproduction {reproduction_id} in session {session_id}")
-        return self._reproduction(rows[0])
+        row = self._session_row("reproductions", "reproduction_id", session_id, reproduction_id)
+        return self._reproduction(row)
 
     def _reproduction(self, r: sqlite3.Row) -> ReproductionInfo:
         return ReproductionInfo(
@@ -682,11 +673,7 @@ class SessionStore:
 
     def list_reproductions(self, session_id: str) -> list[ReproductionInfo]:
         """Return a session's reproductions, oldest first."""
-        self.get_session(session_id)
-        rows = self._rows(
-            "SELECT * FROM reproductions WHERE session_id=? ORDER BY created, id", (session_id,)
-        )
-        return [self._reproduction(r) for r in rows]
+        return [self._reproduction(r) for r in self._session_rows("reproductions", session_id)]
 
     def reproduction_result(self, session_id: str, reproduction_id: str) -> dict:
         """Return the stored predicted trajectory of a reproduction."""
