@@ -2,7 +2,9 @@
 
 Files live under ``$WBC_STUDIO_DEMO_CACHE`` or the user cache directory
 (``platformdirs.user_cache_dir("wbc-studio")``), in
-``demonstrations/v<VERSION>/<family>/<context>-seed<seed>.npz``. A file holds the
+``demonstrations/v<version>/<family>/<context>-seed<seed>.npz``, where the
+version is the family's entry in ``FAMILY_VERSIONS`` or ``VERSION``: a change to
+one family's demonstrator regenerates that family only. A file holds the
 first ``n`` demonstrations of that context; asking for more extends it, asking
 for fewer returns a prefix, so reduced and full runs share their data.
 Demonstration ``i`` depends only on ``(seed, family, context, i)``.
@@ -19,14 +21,21 @@ import numpy as np
 
 from ..demonstration import Demonstration
 
-__all__ = ["cache_dir", "load_cached", "store"]
+__all__ = ["FAMILY_VERSIONS", "cache_dir", "load_cached", "store", "version"]
 
 #: bump when the demonstrator's output changes for the same seed
 VERSION = 2  # 2: fresh solver per demonstration, reachable HRC board (v1 files predate them)
+#: per-family overrides of VERSION; bump a family here when only its output changes
+FAMILY_VERSIONS: dict[str, int] = {}
 
 
-def cache_dir() -> Path:
-    """Return the root directory of the demonstration cache (created on demand)."""
+def version(family: str) -> int:
+    """Return the cache version of one task family."""
+    return FAMILY_VERSIONS.get(family, VERSION)
+
+
+def cache_dir(family: str | None = None) -> Path:
+    """Return the cache directory of a family's version (the root if ``family`` is None)."""
     # Not WBC_STUDIO_CACHE: the test suite points that at a fresh folder per run,
     # and regenerating hundreds of simulated demonstrations per run is what this
     # cache exists to avoid; VERSION in the path keeps stale files out instead.
@@ -37,11 +46,12 @@ def cache_dir() -> Path:
         import platformdirs
 
         base = Path(platformdirs.user_cache_dir("wbc-studio"))
-    return base / "demonstrations" / f"v{VERSION}"
+    root = base / "demonstrations"
+    return root if family is None else root / f"v{version(family)}"
 
 
 def _path(family: str, context: str, seed: int) -> Path:
-    return cache_dir() / family / f"{context}-seed{int(seed)}.npz"
+    return cache_dir(family) / family / f"{context}-seed{int(seed)}.npz"
 
 
 def load_cached(family: str, context: str, seed: int) -> list[Demonstration]:
