@@ -7,6 +7,14 @@ SHA-256 checksum over the JSON (without the checksum) and every array (name,
 dtype, shape, bytes). Loading uses ``allow_pickle=False``, accepts only numeric
 arrays and only the model kinds listed in :data:`KINDS`, so opening a file from
 someone else runs no code from it; any change or truncation is reported.
+
+Versions: 2 (current). Version 1 files are read through :func:`migrate_v1`: GMR
+models written before the goal/start regression gained context interactions
+(``goal_coef_`` with ``1 + C`` rows instead of ``1 + C + C(C+1)/2``) get zero
+interaction coefficients, which predict exactly what the file did, and GMR
+models written before ``phase_weight`` existed were fitted without phase
+localization, so they get ``phase_weight = 0`` rather than today's default. A
+newer version than :data:`VERSION` is refused with the version it names.
 """
 
 from __future__ import annotations
@@ -29,7 +37,9 @@ from .models.gmr_policy import GMRPolicy
 from .models.promp import ProMPPolicy
 
 FORMAT = "wbc-studio-model"
-VERSION = 1
+VERSION = 2
+#: versions :func:`load` reads (older ones through their migration)
+READABLE = (1, 2)
 KINDS: dict[str, type] = {
     "gmr": GMRPolicy,
     "promp": ProMPPolicy,
@@ -160,9 +170,11 @@ def load(path: str | os.PathLike) -> ConstraintModel:
         raise ModelFileError(f"{path}: model header is not valid JSON") from err
     if not isinstance(header, dict) or header.get("format") != FORMAT:
         raise ModelFileError(f"{path}: not a {FORMAT} file")
-    if header.get("version") != VERSION:
+    version = header.get("version")
+    if version not in READABLE:
         raise ModelFileError(
-            f"{path}: unsupported version {header.get('version')!r} (this build reads {VERSION})"
+            f"{path}: unsupported version {version!r} (this build reads versions "
+            f"{', '.join(map(str, READABLE))}; a newer file needs a newer wbc-studio)"
         )
     for name, a in arrays.items():
         if a.dtype.kind not in "biuf":
@@ -170,4 +182,49 @@ def load(path: str | os.PathLike) -> ConstraintModel:
     stored = header.pop("checksum", None)
     if stored != _checksum(header, arrays):
         raise ModelFileError(f"{path}: checksum mismatch, the file was modified or damaged")
+    if version == 1:
+        arrays, header = migrate_v1(arrays, header)
     return _build(arrays, header)
+
+
+def migrate_v1(arrays: Mapping[str, np.ndarray], header: Mapping[str, Any]
+               ) -> tuple[dict[str, np.ndarray], dict[str, Any]]:  # fmt: skip
+    """Bring a version-1 model's arrays and header to version 2 (see the module doc).
+
+    Wrapped models (``fixed``, ``strict_fusion``) migrate their GMR base, whose
+    arrays carry the ``base.`` prefix.
+
+    Raises:
+        ModelFileError: a regression coefficient array fits neither layout.
+    """
+    arrays = dict(arrays)
+    header = json.loads(json.dumps(header))  # deep copy, JSON values only
+    _migrate_gmr_v1(arrays, header, "")
+    header["version"] = 2
+    return arrays, header
+
+
+def _migrate_gmr_v1(arrays: dict[str, np.ndarray], meta: dict[str, Any], prefix: str) -> None:
+    kind = meta.get("kind")
+    if kind in _WRAPPERS:
+        _migrate_gmr_v1(arrays, meta.get("state", {}).get("base", {}), prefix + "base.")
+        return
+    if kind != "gmr":
+        return
+    params = meta.setdefault("params", {})
+    params.setdefault("phase_weight", 0.0)
+    c = int(meta.get("state", {}).get("context_dim", 0))
+    n_quadratic = c * (c + 1) // 2
+    for name in ("goal_coef_", "start_coef_"):
+        key = prefix + name
+        if key not in arrays:
+            raise ModelFileError(f"{key}: missing from the version-1 GMR model")
+        coef = np.asarray(arrays[key], dtype=float)
+        if coef.ndim == 2 and coef.shape[0] == 1 + c and n_quadratic:
+            pad = np.zeros((n_quadratic, coef.shape[1]))
+            arrays[key] = np.vstack([coef, pad])
+        elif coef.ndim != 2 or coef.shape[0] != 1 + c + n_quadratic:
+            raise ModelFileError(
+                f"{key}: shape {coef.shape} fits neither the linear ({1 + c} rows) nor the "
+                f"interaction layout ({1 + c + n_quadratic} rows) of {c} context dimensions"
+            )
