@@ -430,6 +430,19 @@ def get_job(jid: str, request: Request) -> S.JobOut:
     return S.JobOut(**studio(request).store.get_job(jid).to_dict())
 
 
+@router.get("/jobs/{jid}/recording", responses={
+    200: {"content": {"application/octet-stream": {}}}, **ERRORS}, tags=["jobs"])  # fmt: skip
+def get_job_recording(jid: str, request: Request) -> Response:
+    """The job's rerun recording (``.rrd``; open it with ``rerun <file>``)."""
+    st = studio(request)
+    path = st.store.job_recording_path(st.store.get_job(jid))
+    if not path.is_file():
+        raise NotFound(f"job {jid} has no recording")
+    disposition = f'attachment; filename="{jid}.rrd"'
+    return Response(path.read_bytes(), media_type="application/octet-stream",
+                    headers={"Content-Disposition": disposition})  # fmt: skip
+
+
 @router.post("/jobs/{jid}/cancel", response_model=S.JobOut, responses=ERRORS, tags=["jobs"])
 def cancel_job(jid: str, request: Request) -> S.JobOut:
     """Cancel a job (cooperative, then terminate after a grace period)."""
@@ -476,11 +489,31 @@ def get_controller(request: Request) -> S.ControllerOut:
         targets={f: _pose_out(m) for f, m in loop.targets().items()},
         poses={f: _pose_out(m) for f, m in poses.items()}, playing=loop.playing,
         obstacle=None if loop.obstacle is None else loop.obstacle.tolist(),
-        controller=loop.controller_name, task_weights=loop.task_weights(),
+        controller=loop.controller_name, scene=loop.scene_name, solver=loop.solver_name,
+        torque_mode=loop.torque_mode, task_weights=loop.task_weights(),
         stats={"rate_hz": s.rate_hz, "measured_hz": s.measured_hz, "cycles": s.cycles,
                "missed_deadlines": s.missed_deadlines, "last_cycle_us": s.last_cycle_us,
                "diverged": s.diverged, "fallbacks": s.fallbacks},
     )  # fmt: skip
+
+
+@router.get("/controller/scenes", response_model=list[S.ControllerChoiceOut],
+            tags=["controller"])  # fmt: skip
+def list_controller_choices(request: Request) -> list[S.ControllerChoiceOut]:
+    """Every live scene with every solver, and whether it fits the live robot (why not)."""
+    return [S.ControllerChoiceOut(**c) for c in studio(request).controller_choices()]
+
+
+@router.put("/controller/scene", response_model=S.ControllerOut, responses=ERRORS,
+            tags=["controller"])  # fmt: skip
+def put_controller_scene(body: S.ControllerChoiceIn, request: Request) -> S.ControllerOut:
+    """Switch the live scene and/or solver between two control cycles.
+
+    Targets and task settings carry over; torque-level scenes drive the simulation in
+    torque mode. A combination that does not fit the robot is a 422 with the reason.
+    """
+    studio(request).set_controller(body.scene, body.solver)
+    return get_controller(request)
 
 
 @router.put("/controller/targets/{frame}", response_model=S.TargetOut, responses=ERRORS,

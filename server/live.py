@@ -1,7 +1,10 @@
 """The live control loop: the robot in simulation under the WBC, at a fixed rate on a thread.
 
 The loop is :class:`wbc.loop.ControlLoop` on the ``velocity_qp`` scene with the
-proxsuite solver: one Cartesian task per driven end effector (``<root>~<frame>``, the
+proxsuite solver by default; :meth:`LiveLoop.set_controller` switches, between two
+cycles, to any scene of :data:`LIVE_SCENES` that fits the robot and either solver
+(torque-level scenes run :class:`wbc.torque_loop.TorqueLoop`, the simulation in
+torque mode). The tasks are: one Cartesian task per driven end effector (``<root>~<frame>``, the
 root a fixed frame: ``world`` or the session's first task frame such as ``base``),
 one relative task per pair of driven frames (``<a>~<b>``, weight 0 while
 teaching) and a low-weight posture task. While teaching, the gizmos set the
@@ -25,16 +28,19 @@ import pinocchio as pin
 from robots import Robot
 from wbc.bindings import CartesianBinding, JointBinding, PotentialFieldBinding
 from wbc.controllers import (
+    CartesianAccelerationController,
     CartesianPositionController,
+    JointAccelerationController,
     JointPositionController,
     RadialPotentialField,
 )
 from wbc.loop import ControlLoop
 from wbc.robot_model import RobotModel
-from wbc.scenes import VelocityQPScene
+from wbc.scenes import SCENES
 from wbc.sim import Simulation, SimulationDiverged
-from wbc.solvers import QPSolver
+from wbc.solvers import SOLVERS
 from wbc.tasks import CartesianTask, JointTask
+from wbc.torque_loop import TorqueLoop
 
 TASK_GAIN = 4.0  # 1/s
 MAX_TWIST = [0.5, 0.5, 0.5, 1.5, 1.5, 1.5]  # m/s, rad/s
@@ -43,6 +49,56 @@ AVOID_WEIGHT = 10.0  # base weight of an end effector's obstacle task, scaled by
 AVOID_DISTANCE = 0.15  # influence distance d0 of the obstacle field (m)
 AVOID_GAIN = 1.0  # m/s
 PARKED = np.array([0.0, 0.0, -100.0])  # where the obstacle waits when removed (m, world)
+
+
+DEFAULT_CONTROLLER = ("velocity_qp", "qp")
+MAX_ACCEL = [5.0, 5.0, 5.0, 15.0, 15.0, 15.0]  # m/s², rad/s² (torque-level scenes)
+FIELD_DAMPING = 8.0  # 1/s: a torque-level field tracks its repulsive velocity with this gain
+#: scenes of the live loop; the actuation scenes need a series-parallel hybrid robot
+LIVE_SCENES = ("velocity", "velocity_qp", "acceleration", "acceleration_tsid")
+#: scenes whose inequalities (limits, friction, torques) only the QP enforces
+_NEEDS_QP = {"velocity_qp": "joint position and velocity limits",
+             "acceleration_tsid": "friction cones and torque limits"}  # fmt: skip
+
+
+def check_controller(robot: Robot, scene: str, solver: str) -> None:
+    """Check that a scene and a solver can drive ``robot`` in the live loop.
+
+    Raises:
+        ValueError: ``"scene: <reason>"`` or ``"solver: <reason>"``.
+    """
+    if scene not in LIVE_SCENES:
+        extra = (" (actuation scenes need a series-parallel hybrid robot)"
+                 if scene in SCENES else "")  # fmt: skip
+        raise ValueError(f"scene: {scene!r} is not a live scene{extra}; "
+                         f"live scenes: {', '.join(LIVE_SCENES)}")  # fmt: skip
+    if solver not in SOLVERS:
+        raise ValueError(f"solver: unknown solver {solver!r}; solvers: {', '.join(SOLVERS)}")
+    if solver != "qp" and scene in _NEEDS_QP:
+        raise ValueError(f"solver: {solver!r} ignores the inequalities of {scene!r} "
+                         f"({_NEEDS_QP[scene]}); use 'qp'")  # fmt: skip
+    if scene == "acceleration" and robot.floating_base:
+        raise ValueError(f"scene: 'acceleration' gives no torques for the floating base of "
+                         f"{robot.name!r}; use 'acceleration_tsid' (contacts)")  # fmt: skip
+
+
+class AccelerationFieldBinding(PotentialFieldBinding):
+    """A potential field on acceleration level: the repulsive velocity of 5.1–5.2 tracked.
+
+    The field gives a task velocity ``v_f``; the task acceleration is
+    ``K_d (v_f − v)`` with ``v`` the tip's velocity (root axes), so the hand moves
+    away as on velocity level, at the rate ``K_d`` (:data:`FIELD_DAMPING`, 1/s).
+    """
+
+    def _compute(self, model: RobotModel, level: str) -> np.ndarray:
+        u = super()._compute(model, "velocity").copy()
+        if level == "velocity":
+            return u
+        rid, tid, _ = self.task._ids
+        twist = self._rot.apply(model, model._relative_jacobian(rid, tid, rid) @ model.qd)
+        u[:3] = FIELD_DAMPING * (u[:3] - twist[:3])
+        u[3:] = 0.0
+        return u
 
 
 @dataclass(frozen=True)
@@ -113,26 +169,11 @@ class LiveLoop:
         posture = JointTask("posture", robot.actuated_joints, weights=POSTURE_WEIGHT)
         self.posture = posture
         self._teach_weights = {n: t.weights.copy() for n, t in self.tasks.items()}
-        scene = VelocityQPScene(self.model, [*self.tasks.values(), *self.avoid_tasks.values(),
-                                             posture], dt=1.0 / rate_hz)  # fmt: skip
-        bindings = [
-            CartesianBinding(
-                t, CartesianPositionController(kp=TASK_GAIN, max_output=MAX_TWIST), self.model
-            )  # fmt: skip
-            for t in self.tasks.values()
-        ]
         self._obstacle = PARKED.copy()
-        self._avoid = {}
-        for f, t in self.avoid_tasks.items():
-            field = RadialPotentialField(kp=AVOID_GAIN, influence_distance=AVOID_DISTANCE,
-                                         max_output=0.5)  # fmt: skip
-            parked = self._world_M_root.actInv(PARKED)
-            self._avoid[f] = PotentialFieldBinding(t, field, self.model, center=parked)
-            bindings.append(self._avoid[f])
-        bindings.append(JointBinding(
-            posture, JointPositionController(len(robot.actuated_joints), kp=1.0), self.model,
-            target=robot.q0[robot.actuated_q]))  # fmt: skip
-        self.control = ControlLoop(self.sim, scene, QPSolver(), bindings, rate=rate_hz)
+        self._avoid: dict[str, PotentialFieldBinding] = {}
+        self.scene_name, self.solver_name = DEFAULT_CONTROLLER
+        self._fallbacks_before = 0
+        self.control = self._build_control(*DEFAULT_CONTROLLER, targets=None)
         self.period = self.control.dt
         self._lock = threading.Lock()
         self._trajectory = None
@@ -156,6 +197,80 @@ class LiveLoop:
     def controller_name(self) -> str:
         """Scene and solver of the loop."""
         return f"{type(self.control.scene).__name__} + {type(self.control.solver).__name__}"
+
+    @property
+    def torque_mode(self) -> bool:
+        """Whether the scene is on acceleration level (the simulation takes torques)."""
+        return isinstance(self.control, TorqueLoop)
+
+    # -- scene and solver --------------------------------------------------------------
+    def _build_control(self, scene_name: str, solver_name: str,
+                       targets: dict[str, pin.SE3] | None) -> ControlLoop | TorqueLoop:  # fmt: skip
+        # One scene over the loop's tasks, bindings with the level's controllers, the
+        # targets (root_M_tip per bound task) carried over, and the loop that applies
+        # the level: joint references (velocity) or torques (acceleration).
+        check_controller(self.robot, scene_name, solver_name)
+        tasks = [*self.tasks.values(), *self.avoid_tasks.values(), self.posture]
+        cls = SCENES[scene_name]
+        dt = 1.0 / self.rate_hz
+        if scene_name == "velocity_qp":
+            scene = cls(self.model, tasks, dt=dt)
+        elif scene_name == "acceleration_tsid":
+            scene = cls(self.model, tasks, contacts=list(self.robot.contact_frames))
+        else:
+            scene = cls(self.model, tasks)
+        level = scene.level
+        bindings: list = []
+        for name, t in self.tasks.items():
+            if level == "velocity":
+                ctrl = CartesianPositionController(kp=TASK_GAIN, max_output=MAX_TWIST)
+            else:  # the same bandwidth, critically damped: kp = TASK_GAIN², kd = 2 TASK_GAIN
+                ctrl = CartesianAccelerationController(kp=TASK_GAIN**2, max_output=MAX_ACCEL)
+            target = None if targets is None else targets.get(name)
+            bindings.append(CartesianBinding(t, ctrl, self.model, target=target))
+        centre = self._world_M_root.actInv(self._obstacle)
+        field_cls = PotentialFieldBinding if level == "velocity" else AccelerationFieldBinding
+        self._avoid = {}
+        for f, t in self.avoid_tasks.items():
+            # The field binding takes its base weights from the task, which the last
+            # scene's field left scaled by 5.3: start again from the configured ones.
+            t.weights = [AVOID_WEIGHT] * 3 + [0] * 3
+            field = RadialPotentialField(kp=AVOID_GAIN, influence_distance=AVOID_DISTANCE,
+                                         max_output=0.5)  # fmt: skip
+            self._avoid[f] = field_cls(t, field, self.model, center=centre)
+            bindings.append(self._avoid[f])
+        n = len(self.robot.actuated_joints)
+        posture_ctrl = (JointPositionController(n, kp=1.0) if level == "velocity"
+                        else JointAccelerationController(n, kp=1.0))  # fmt: skip
+        bindings.append(JointBinding(self.posture, posture_ctrl, self.model,
+                                     target=self.robot.q0[self.robot.actuated_q]))  # fmt: skip
+        solver = SOLVERS[solver_name]()
+        if level == "velocity":
+            return ControlLoop(self.sim, scene, solver, bindings, rate=self.rate_hz)
+        return TorqueLoop(self.sim, scene, solver, bindings, rate=self.rate_hz)
+
+    def set_controller(self, scene: str | None = None, solver: str | None = None) -> None:
+        """Switch the scene and/or solver between two cycles; targets and tasks carry over.
+
+        Torque-level scenes (``acceleration``, ``acceleration_tsid``) drive the simulation
+        in torque mode (:class:`wbc.torque_loop.TorqueLoop`); velocity scenes through
+        the joint servos. A running trajectory goes on in the new controller.
+
+        Raises:
+            ValueError: ``"scene: …"`` / ``"solver: …"`` naming why the combination does
+                not fit this robot (nothing changes then).
+        """
+        scene = self.scene_name if scene is None else scene
+        solver = self.solver_name if solver is None else solver
+        check_controller(self.robot, scene, solver)
+        with self._lock:  # the cycle holds this lock: the switch falls between two cycles
+            targets = {name: b.target.copy() for name, b in self.control.bindings.items()
+                       if name in self.tasks}  # fmt: skip
+            old = self.control
+            self.control = self._build_control(scene, solver, targets)
+            self.control.cycles = old.cycles
+            self._fallbacks_before += old.fallback_count
+            self.scene_name, self.solver_name = scene, solver
 
     def _frame_poses(self) -> dict[str, pin.SE3]:
         return {f: self.model.relative_pose("world", f).copy() for f in self.frames}
@@ -313,7 +428,7 @@ class LiveLoop:
             measured = sum(1 for w in self._window if now - w <= 1.0)
             return LoopStats(self.rate_hz, float(measured), self.control.cycles, self._missed,
                              self._last_us, self._state[0], self._diverged,
-                             self.control.fallback_count)  # fmt: skip
+                             self._fallbacks_before + self.control.fallback_count)  # fmt: skip
 
     # -- the loop ----------------------------------------------------------------------
     def cycle(self) -> None:

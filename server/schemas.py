@@ -214,8 +214,28 @@ class ControllerOut(BaseModel):
     playing: bool
     obstacle: list[float] | None = Field(None, description="obstacle position (m, world)")
     controller: str
+    scene: str = Field(description="live scene (wbc.scenes.SCENES name)")
+    solver: str = Field(description="live solver (wbc.solvers.SOLVERS name)")
+    torque_mode: bool = Field(description="the simulation takes torques (acceleration scenes)")
     task_weights: dict[str, list[float]]
     stats: dict[str, Any]
+
+
+class ControllerChoiceIn(Strict):
+    """``PUT /api/controller/scene``: the scene and/or solver of the live loop."""
+
+    scene: str | None = Field(None, description="velocity, velocity_qp, acceleration or "
+                              "acceleration_tsid; unchanged when omitted")  # fmt: skip
+    solver: str | None = Field(None, description="hls or qp; unchanged when omitted")
+
+
+class ControllerChoiceOut(BaseModel):
+    """One scene/solver pair for the live robot, and why it cannot be chosen if so."""
+
+    scene: str
+    solver: str
+    available: bool
+    reason: str | None = None
 
 
 class ActiveIn(Strict):

@@ -17,11 +17,12 @@ import pinocchio as pin
 import robots
 import sessions
 from sessions import InvalidInput, NotFound, SessionStore
+from wbc.solvers import SOLVERS
 
 from .config import StudioConfig
 from .jobs import JobKind, JobRunner
 from .learn import ModelCache, reproduce, validate_model_file
-from .live import LiveLoop
+from .live import LIVE_SCENES, LiveLoop, check_controller
 from .recording import Recording
 from .rerun_hub import RerunHub
 
@@ -179,7 +180,13 @@ class Studio:
             if session.robot != self.robot_name or root != self.loop.root:
                 running = self.loop._thread is not None
                 self.loop.stop()
+                choice = (self.loop.scene_name, self.loop.solver_name)
                 self.loop = self._make_loop(session.robot, root)
+                try:  # keep the chosen scene and solver when they fit the new robot
+                    self.loop.set_controller(*choice)
+                except ValueError:
+                    log.info("controller %s + %s does not fit %s; using the default",
+                             *choice, session.robot)  # fmt: skip
                 if running:
                     self.loop.start()
             self.active_session_id = session_id
@@ -272,6 +279,34 @@ class Studio:
         self.loop.set_target(frame, pin.SE3(rot, p))
         if self.scene is not None:
             self.scene.target_moved(frame)
+
+    def set_controller(self, scene: str | None = None, solver: str | None = None) -> None:
+        """Switch the live loop's scene and/or solver (see :meth:`LiveLoop.set_controller`).
+
+        Raises:
+            InvalidInput: the combination does not fit the live robot (field ``scene`` or
+                ``solver``, with the reason).
+        """
+        try:
+            self.loop.set_controller(scene, solver)
+        except ValueError as exc:
+            field, _, reason = str(exc).partition(": ")
+            raise InvalidInput(field, reason) from None
+        if self.scene is not None:
+            self.scene.controller_changed()
+
+    def controller_choices(self) -> list[dict]:
+        """Every live scene with every solver: ``available`` and the ``reason`` if not."""
+        out = []
+        for scene in LIVE_SCENES:
+            for solver in SOLVERS:
+                try:
+                    check_controller(self.loop.robot, scene, solver)
+                    out.append({"scene": scene, "solver": solver, "available": True})
+                except ValueError as exc:
+                    out.append({"scene": scene, "solver": solver, "available": False,
+                                "reason": str(exc).partition(": ")[2]})  # fmt: skip
+        return out
 
     # -- reproduction ------------------------------------------------------------------
     def reproduce(self, session_id: str, model_id: str, context: dict, execute: bool = False,

@@ -6,12 +6,19 @@ An archive (``.wbcs``) is a zip file::
     demos/<id>.parquet            one file per demonstration
     models/<id>.<npz|json>        one file per model
     reproductions/<id>.json       one file per reproduction
+    jobs/<id>.rrd                 the rerun recording of a finished job, if it made one
+
+Jobs in a final state (succeeded, failed, cancelled) travel with their rows and
+recordings; a job still queued or running belongs to a process of the exporting
+server and is left out. An imported job whose id is taken in the target store
+(a session imported twice under two ids) gets a new id, its recording renamed.
 
 Import checks everything before it writes anything: member names (no absolute
 paths, no ``..``, no links, nothing the manifest does not list), sizes (archive,
 each member, total, compression ratio), the manifest's format and schema version,
 every id, every context against the schema, each file's SHA-256, each Parquet
-file's layout and frame pairs, and each model file with a validator. Then it
+file's layout and frame pairs, each model file with a validator, each job's
+state, progress and times, and each recording's rerun header. Then it
 writes the files and inserts all rows in one transaction; if that fails, nothing
 of the session remains.
 """
@@ -37,19 +44,23 @@ from .errors import ArchiveError, Conflict, InvalidInput, TooLarge
 from .migrations import SCHEMA_VERSION
 from .store import (
     DEMO_SOURCES,
+    JOB_FINAL,
     MODEL_EXTENSIONS,
     SessionInfo,
     SessionStore,
     _json,
     check_id,
     frame_pairs,
+    new_id,
     sha256,
 )
 
 FORMAT = "wbc-studio-session"
 FORMAT_VERSION = 1
 _MEMBER = re.compile(r"^(demos/[0-9a-f]{12}\.parquet|models/[0-9a-f]{12}\.(npz|json)|"
-                     r"reproductions/[0-9a-f]{12}\.json)$")  # fmt: skip
+                     r"reproductions/[0-9a-f]{12}\.json|jobs/[0-9a-f]{12}\.rrd)$")  # fmt: skip
+#: first bytes of a rerun recording (``RRF`` and a format digit)
+RRD_MAGIC = b"RRF"
 
 
 @dataclass(frozen=True)
@@ -86,6 +97,18 @@ def export_session(store: SessionStore, session_id: str) -> bytes:
     models = store.list_models(session_id)
     reps = store.list_reproductions(session_id)
     runs = store.list_optimization_runs(session_id)
+    jobs, recordings = [], {}
+    for job in store.list_jobs(session_id):
+        if job.state not in JOB_FINAL:
+            continue
+        row = job.to_dict()
+        path = store.job_recording_path(job)
+        row["recording"] = None
+        if path.is_file():
+            rel = f"jobs/{job.id}.rrd"
+            recordings[rel] = path.read_bytes()
+            row["recording"] = {"file": rel, "sha256": sha256(recordings[rel])}
+        jobs.append(row)
     manifest = {
         "format": FORMAT,
         "format_version": FORMAT_VERSION,
@@ -96,6 +119,7 @@ def export_session(store: SessionStore, session_id: str) -> bytes:
         "models": [m.to_dict() for m in models],
         "reproductions": [r.to_dict() for r in reps],
         "optimization_runs": [r.to_dict() for r in runs],
+        "jobs": jobs,
     }
     buf = io.BytesIO()
     with zipfile.ZipFile(buf, "w", compression=zipfile.ZIP_DEFLATED) as zf:
@@ -104,6 +128,8 @@ def export_session(store: SessionStore, session_id: str) -> bytes:
             # Parquet is already compressed; storing it avoids a second pass.
             kind = zipfile.ZIP_STORED if row.file.endswith(".parquet") else zipfile.ZIP_DEFLATED
             zf.writestr(row.file, (base / row.file).read_bytes(), compress_type=kind)
+        for rel, blob in recordings.items():
+            zf.writestr(rel, blob)
     return buf.getvalue()
 
 
@@ -338,6 +364,7 @@ def _import(store, zf, session_id, known_robots, validate_model, limits) -> Sess
              _json(_require(r, "result", dict, where)),
              float(_require(r, "created", (int, float), where)))
         )  # fmt: skip
+    job_rows, recordings = _job_rows(store, manifest, sid, take)
     unlisted = set(members) - referenced - {"manifest.json"}
     if unlisted:
         raise ArchiveError(f"members not in the manifest: {sorted(unlisted)[:5]}")
@@ -345,6 +372,9 @@ def _import(store, zf, session_id, known_robots, validate_model, limits) -> Sess
     base = store.session_dir(sid)
     try:
         for rel, blob in files.items():
+            if not rel.startswith("jobs/"):
+                write_atomic(base / rel, blob)
+        for rel, blob in recordings.items():
             write_atomic(base / rel, blob)
         now = time.time()
         with store._tx() as c:
@@ -362,10 +392,79 @@ def _import(store, zf, session_id, known_robots, validate_model, limits) -> Sess
             c.executemany("INSERT INTO models VALUES (?,?,?,?,?,?,?,?,?)", model_rows)
             c.executemany("INSERT INTO reproductions VALUES (?,?,?,?,?,?,?)", rep_rows)
             c.executemany("INSERT INTO optimization_runs VALUES (?,?,?,?,?,?)", run_rows)
+            c.executemany(
+                "INSERT INTO jobs (id, session_id, kind, state, progress, message, params, "
+                "result, error, created, started, finished) VALUES (?,?,?,?,?,?,?,?,?,?,?,?)",
+                job_rows,
+            )
     except BaseException:
         shutil.rmtree(base, ignore_errors=True)
         raise
     return store.get_session(sid)
+
+
+def _optional(d: dict, key: str, types, where: str):
+    if d.get(key) is None:
+        return None
+    return _require(d, key, types, where)
+
+
+def _job_rows(store: SessionStore, manifest: dict, sid: str, take
+              ) -> tuple[list[tuple], dict[str, bytes]]:  # fmt: skip
+    # Rows for the jobs table and the recordings to write (``jobs/<id>.rrd`` under the
+    # id the job gets here), every field checked.
+    rows, recordings, seen = [], {}, set()
+    for i, j in enumerate(manifest.get("jobs", [])):
+        where = f"jobs[{i}]"
+        jid = check_id(_require(j, "id", str, where), f"{where}.id")
+        if jid in seen:
+            raise ArchiveError(f"{where}: job {jid} listed twice", field=f"{where}.id")
+        seen.add(jid)
+        state = _require(j, "state", str, where)
+        if state not in JOB_FINAL:
+            raise ArchiveError(f"{where}.state {state!r} is not a final state {JOB_FINAL}",
+                               field=f"{where}.state")  # fmt: skip
+        progress = float(_require(j, "progress", (int, float), where))
+        if not 0.0 <= progress <= 1.0:
+            raise ArchiveError(f"{where}.progress {progress} is outside [0, 1]",
+                               field=f"{where}.progress")  # fmt: skip
+        times = [_optional(j, k, (int, float), where) for k in ("started", "finished")]
+        result = _optional(j, "result", dict, where)
+        rec = _optional(j, "recording", dict, where)
+        target = jid if _job_id_free(store, jid) else _fresh_job_id(store, seen)
+        if rec is not None:
+            rel = _require(rec, "file", str, f"{where}.recording")
+            if rel != f"jobs/{jid}.rrd":
+                raise ArchiveError(f"{where}.recording.file {rel!r} does not match its id",
+                                   field=f"{where}.recording.file")  # fmt: skip
+            blob = take(rel, f"{where}.recording", _require(rec, "sha256", str, where))
+            if not blob.startswith(RRD_MAGIC):
+                raise ArchiveError(f"{where}: {rel!r} is not a rerun recording",
+                                   field=f"{where}.recording")  # fmt: skip
+            recordings[f"jobs/{target}.rrd"] = blob
+        rows.append(
+            (target, sid, _require(j, "kind", str, where), state, progress,
+             _require(j, "message", str, where), _json(_require(j, "params", dict, where)),
+             None if result is None else _json(result), _optional(j, "error", str, where),
+             float(_require(j, "created", (int, float), where)), *times)
+        )  # fmt: skip
+    return rows, recordings
+
+
+def _job_id_free(store: SessionStore, jid: str) -> bool:
+    try:
+        store.get_job(jid)
+    except KeyError:
+        return True
+    return False
+
+
+def _fresh_job_id(store: SessionStore, taken: set[str]) -> str:
+    while True:
+        jid = new_id()
+        if jid not in taken and _job_id_free(store, jid):
+            taken.add(jid)
+            return jid
 
 
 def export_to_file(store: SessionStore, session_id: str, path: Path) -> Path:

@@ -54,6 +54,10 @@ class StudioPort(Protocol):
 
     def notify(self) -> None: ...  # noqa: D102
 
+    def set_controller(self, scene: str | None = None, solver: str | None = None) -> None: ...  # noqa: D102
+
+    def controller_choices(self) -> list[dict]: ...  # noqa: D102
+
 
 def _wxyz(rotation: np.ndarray) -> np.ndarray:
     q = pin.Quaternion(rotation)
@@ -298,6 +302,20 @@ class TeachingScene:
                                            hint=f"activation of the {t['type']} task")  # fmt: skip
                         h.on_update(self._activation_callback(t["name"]))
                     self._task_info = gui.add_markdown(self._tasks_markdown())
+            control = gui.add_folder("Controller", expand_by_default=False)
+            self._gui.append(control)
+            with control:
+                choices = self.studio.controller_choices()
+                loop = self.studio.loop
+                self._scene_pick = gui.add_dropdown(
+                    "scene", list(dict.fromkeys(c["scene"] for c in choices)),
+                    initial_value=loop.scene_name)  # fmt: skip
+                self._solver_pick = gui.add_dropdown(
+                    "solver", list(dict.fromkeys(c["solver"] for c in choices)),
+                    initial_value=loop.solver_name)  # fmt: skip
+                apply = gui.add_button("Switch controller")
+                apply.on_click(lambda _: self._switch_controller())
+                self._controller_info = gui.add_markdown(self._controller_markdown())
             obstacle = gui.add_folder("Obstacle", expand_by_default=False)
             self._gui.append(obstacle)
             with obstacle:
@@ -411,6 +429,27 @@ class TeachingScene:
                 self._obstacle_nodes = (sphere, gizmo)
             else:
                 self._obstacle_nodes[1].position = p
+
+    def _switch_controller(self) -> None:
+        try:
+            self.studio.set_controller(self._scene_pick.value, self._solver_pick.value)
+        except Exception as exc:  # the reason of a refused combination, shown in the panel
+            self._controller_info.content = f"{self._controller_markdown()}\n\n**refused:** {exc}"
+
+    def _controller_markdown(self) -> str:
+        loop = self.studio.loop
+        mode = "torque mode" if loop.torque_mode else "joint servos"
+        return f"live: `{loop.scene_name}` + `{loop.solver_name}` ({mode})"
+
+    def controller_changed(self) -> None:
+        """The live scene or solver changed (API or panel): show it."""
+        if not hasattr(self, "_controller_info"):
+            return
+        loop = self.studio.loop
+        with self._lock:
+            self._scene_pick.value = loop.scene_name
+            self._solver_pick.value = loop.solver_name
+            self._controller_info.content = self._controller_markdown()
 
     def _activation_callback(self, name: str):
         def on_update(event) -> None:

@@ -26,3 +26,15 @@ def deaf(params, ctx):
 
 def boom(params, ctx):
     raise ValueError("bad things")
+
+
+def logs(params, ctx):
+    """Log a few scalars to the job's rerun recording, as the fit and optimize jobs do."""
+    import rerun as rr
+
+    rec = ctx.rerun()
+    for k in range(params["n"]):
+        rec.set_time("step", sequence=k)
+        rec.log("score", rr.Scalars(float(k) ** 0.5))
+        ctx.progress((k + 1) / params["n"], f"logged {k + 1}")
+    return {"logged": params["n"]}

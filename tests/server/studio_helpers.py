@@ -16,6 +16,7 @@ TEST_KINDS = {
     "forever": JobKind("job_bodies:forever"),
     "deaf": JobKind("job_bodies:deaf"),
     "boom": JobKind("job_bodies:boom"),
+    "logs": JobKind("job_bodies:logs"),
 }
 
 

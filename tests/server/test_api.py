@@ -285,6 +285,13 @@ def test_export_delete_import_identical(client, sid):
                 "arrays": demo_json(seed=i),
             },
         )
+    job = client.post("/api/jobs", json={"kind": "logs", "session_id": other,
+                                         "params": {"n": 30}}).json()  # fmt: skip
+    assert sse_events(client, f"/api/jobs/{job['id']}/events")[-1]["state"] == "succeeded"
+    rrd = client.get(f"/api/jobs/{job['id']}/recording")
+    assert rrd.status_code == 200 and rrd.content.startswith(b"RRF") and len(rrd.content) > 100
+    jobs_before = client.get("/api/jobs", params={"session_id": other}).json()
+    assert [j["id"] for j in jobs_before] == [job["id"]]
     before = _stored(client, other)
     arrays_before = [
         client.get(f"/api/sessions/{other}/demonstrations/{d['id']}").json() for d in before[1]
@@ -292,12 +299,15 @@ def test_export_delete_import_identical(client, sid):
     archive = client.get(f"/api/sessions/{other}/export")
     assert archive.headers["content-type"] == "application/zip"
     assert client.delete(f"/api/sessions/{other}").status_code == 204
+    assert client.get(f"/api/jobs/{job['id']}").status_code == 404
     r = client.post("/api/sessions/import", files={"file": ("s.wbcs", archive.content)})
     assert r.status_code == 201, r.text
     assert _stored(client, other) == before
     assert [
         client.get(f"/api/sessions/{other}/demonstrations/{d['id']}").json() for d in before[1]
     ] == arrays_before
+    assert client.get("/api/jobs", params={"session_id": other}).json() == jobs_before
+    assert client.get(f"/api/jobs/{job['id']}/recording").content == rrd.content
     again = client.post("/api/sessions/import", files={"file": ("s.wbcs", archive.content)})
     assert again.status_code == 409
     broken = client.post("/api/sessions/import", files={"file": ("s.wbcs", b"PK\x03\x04junk")})

@@ -17,6 +17,38 @@ from sessions import (
 )
 
 
+@pytest.fixture(scope="module")
+def rrd_bytes(tmp_path_factory):
+    """A real rerun recording (what a job writes), a few scalars long."""
+    import rerun as rr
+
+    path = tmp_path_factory.mktemp("rrd") / "job.rrd"
+    rec = rr.RecordingStream("wbc-studio", recording_id="archive-test")
+    rec.set_sinks(rr.FileSink(str(path)))
+    for k in range(20):
+        rec.set_time("step", sequence=k)
+        rec.log("cv/score", rr.Scalars(np.sin(0.3 * k)))
+    rec.flush()
+    del rec
+    return path.read_bytes()
+
+
+def _fill_jobs(store, session, rrd):
+    """A succeeded job with its recording, a failed one without, one still running."""
+    done = store.create_job("fit", {"grid": {"n_components": [3, 5]}}, session.id)
+    store.update_job(done.id, state="running")
+    store.update_job(done.id, state="succeeded", progress=1.0, message="fitted",
+                     result={"model_id": "abcabcabcabc", "score": 0.25})  # fmt: skip
+    path = store.job_recording_path(store.get_job(done.id))
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_bytes(rrd)
+    failed = store.create_job("optimize", {"generations": 3}, session.id)
+    store.update_job(failed.id, state="failed", error="ValueError: bad things")
+    running = store.create_job("fit", {}, session.id)
+    store.update_job(running.id, state="running", progress=0.5)
+    return done, failed, running
+
+
 def _fill(store, session):
     demos = []
     for i, (w, d) in enumerate([(0.3, "clockwise"), (0.5, "anticlockwise")]):
@@ -46,22 +78,44 @@ def _snapshot(store, sid):
             for r in store.list_reproductions(sid)
         ],  # fmt: skip
         "runs": [r.to_dict() for r in store.list_optimization_runs(sid)],
+        "jobs": [
+            (j.to_dict(), _recording(store, j))
+            for j in store.list_jobs(sid) if j.state in ("succeeded", "failed", "cancelled")
+        ],  # fmt: skip
     }
 
 
-def test_export_delete_import_is_identical(store, session):
+def _recording(store, job):
+    path = store.job_recording_path(job)
+    return path.read_bytes() if path.exists() else None
+
+
+def test_export_delete_import_is_identical(store, session, rrd_bytes):
     _fill(store, session)
+    done, failed, running = _fill_jobs(store, session, rrd_bytes)
     before = _snapshot(store, session.id)
+    assert [j[0]["id"] for j in before["jobs"]] == [failed.id, done.id]  # newest first
+    assert before["jobs"][1][1] == rrd_bytes and before["jobs"][0][1] is None
     archive = export_session(store, session.id)
     store.delete_session(session.id)
-    assert store.list_sessions() == []
+    assert store.list_sessions() == [] and store.list_jobs(session.id) == []
     imported = import_session(store, archive, known_robots=lambda r: r == "dual_panda")
     assert imported.id == session.id
     assert _snapshot(store, session.id) == before
+    # the running job belonged to the exporting server's process: not in the archive
+    assert running.id not in {j.id for j in store.list_jobs(session.id)}
     with pytest.raises(Conflict):
         import_session(store, archive)
     copy = import_session(store, archive, session_id="abcdefabcdef")
     assert len(store.list_demonstrations(copy.id)) == 2
+    # the copy's jobs get fresh ids (job ids are global), with the same rows and bytes
+    jobs = store.list_jobs(copy.id)
+    assert {j.id for j in jobs}.isdisjoint({done.id, failed.id}) and len(jobs) == 2
+    strip = [{k: v for k, v in j[0].items() if k not in ("id", "session_id")}
+             for j in before["jobs"]]  # fmt: skip
+    assert [{k: v for k, v in j.to_dict().items() if k not in ("id", "session_id")}
+            for j in jobs] == strip  # fmt: skip
+    assert [_recording(store, j) for j in jobs] == [None, rrd_bytes]
 
 
 def _tampered(archive: bytes, edit) -> bytes:
@@ -83,8 +137,9 @@ def _names(store):
                   if p.is_file() and not p.name.startswith("studio.sqlite"))  # fmt: skip
 
 
-def test_import_rejects_bad_archives_and_writes_nothing(store, session):
+def test_import_rejects_bad_archives_and_writes_nothing(store, session, rrd_bytes):
     demos, model = _fill(store, session)
+    _fill_jobs(store, session, rrd_bytes)
     archive = export_session(store, session.id)
     store.delete_session(session.id)
     files_before = _names(store)
@@ -102,6 +157,20 @@ def test_import_rejects_bad_archives_and_writes_nothing(store, session):
         m["models"][0]["sha256"] = hashlib.sha256(bad).hexdigest()
         return {m["models"][0]["file"]: bad}
 
+    def flip_recording(m, f):
+        name = _rrd_member(m)
+        blob = bytearray(f[name])
+        blob[-1] ^= 0xFF
+        return {name: bytes(blob)}
+
+    def not_a_recording(m, f):
+        import hashlib
+
+        bad = b"PAR1 not rerun"
+        job = next(j for j in m["jobs"] if j["recording"])
+        job["recording"]["sha256"] = hashlib.sha256(bad).hexdigest()
+        return {job["recording"]["file"]: bad}
+
     cases = {
         "traversal": lambda m, f: {"../evil.txt": b"x"},
         "absolute": lambda m, f: {"/etc/evil": b"x"},
@@ -113,6 +182,12 @@ def test_import_rejects_bad_archives_and_writes_nothing(store, session):
         "id": lambda m, f: m["demonstrations"][0].update(id="../../x"),
         "model": break_model,
         "robot": lambda m, f: m["session"].update(robot="r2d2"),
+        "job_state": lambda m, f: m["jobs"][0].update(state="running"),
+        "job_progress": lambda m, f: m["jobs"][0].update(progress=1.5),
+        "job_id": lambda m, f: m["jobs"][1].update(id=m["jobs"][0]["id"]),
+        "rrd_sha": flip_recording,
+        "rrd_magic": not_a_recording,
+        "rrd_missing": lambda m, f: f.pop(_rrd_member(m)) and None,
     }
     for case, edit in cases.items():
         with pytest.raises(ArchiveError) as info:
@@ -129,6 +204,10 @@ def test_import_rejects_bad_archives_and_writes_nothing(store, session):
     with pytest.raises(TooLarge):
         import_session(store, archive, limits=Limits(member=100))
     assert store.list_sessions() == []
+
+
+def _rrd_member(manifest):
+    return next(j["recording"]["file"] for j in manifest["jobs"] if j["recording"])
 
 
 def test_zip_bomb_ratio_rejected(tmp_path):

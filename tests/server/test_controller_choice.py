@@ -1,0 +1,105 @@
+"""Scene and solver of the live loop, chosen from the API: every fitting pair tracks."""
+
+import time
+
+import numpy as np
+import pytest
+from fastapi.testclient import TestClient
+
+import robots
+from server.app import create_app
+from server.config import StudioConfig
+from server.live import LIVE_SCENES, check_controller
+
+FITTING = {
+    ("velocity", "hls"),
+    ("velocity", "qp"),
+    ("velocity_qp", "qp"),
+    ("acceleration", "hls"),
+    ("acceleration", "qp"),
+    ("acceleration_tsid", "qp"),
+}
+
+
+@pytest.fixture(scope="module")
+def client(tmp_path_factory):
+    config = StudioConfig(data_dir=tmp_path_factory.mktemp("data"), viser_port=0,
+                          rerun=False, seed_examples=False, robot="dual_panda")  # fmt: skip
+    with TestClient(create_app(config)) as c:
+        yield c
+
+
+def wait_sim(client, seconds, limit=120.0):
+    """Wait until the live loop has simulated ``seconds`` more (wall time only bounds it)."""
+    t0 = client.get("/api/controller").json()["time"]
+    deadline = time.monotonic() + limit
+    while time.monotonic() < deadline:
+        ctrl = client.get("/api/controller").json()
+        if ctrl["time"] >= t0 + seconds:
+            return ctrl
+        time.sleep(0.05)
+    raise AssertionError(f"the loop did not simulate {seconds} s within {limit} s")
+
+
+def test_choices_list_every_pair_with_the_reason_when_it_does_not_fit(client):
+    choices = client.get("/api/controller/scenes").json()
+    assert {(c["scene"], c["solver"]) for c in choices} == {
+        (s, v) for s in LIVE_SCENES for v in ("hls", "qp")
+    }
+    assert {(c["scene"], c["solver"]) for c in choices if c["available"]} == FITTING
+    reasons = {(c["scene"], c["solver"]): c["reason"] for c in choices if not c["available"]}
+    assert "joint position and velocity limits" in reasons[("velocity_qp", "hls")]
+    assert "friction cones and torque limits" in reasons[("acceleration_tsid", "hls")]
+
+
+def test_combinations_that_do_not_fit_are_refused_and_change_nothing(client):
+    before = client.get("/api/controller").json()
+    cases = [
+        ({"scene": "velocity_qp", "solver": "hls"}, "solver", "ignores the inequalities"),
+        ({"scene": "actuation_tsid"}, "scene", "series-parallel hybrid"),
+        ({"scene": "levitation"}, "scene", "not a live scene"),
+        ({"solver": "simplex"}, "solver", "unknown solver"),
+        ({"scene": "velocity", "speed": 3}, "speed", "Extra inputs"),
+    ]
+    for body, field, reason in cases:
+        r = client.put("/api/controller/scene", json=body)
+        assert r.status_code == 422, r.text
+        assert r.json()["field"] == field and reason in r.json()["detail"], r.json()
+    after = client.get("/api/controller").json()
+    assert (after["scene"], after["solver"], after["controller"]) == (
+        before["scene"], before["solver"], before["controller"])  # fmt: skip
+    assert (after["scene"], after["solver"]) == ("velocity_qp", "qp")
+
+
+def test_acceleration_without_tsid_is_refused_on_a_floating_base():
+    g1 = robots.load("g1")
+    with pytest.raises(ValueError, match="scene: 'acceleration' gives no torques"):
+        check_controller(g1, "acceleration", "qp")
+    check_controller(g1, "acceleration_tsid", "qp")
+
+
+@pytest.mark.parametrize("scene,solver", sorted(FITTING) + [("velocity_qp", "qp")])
+def test_the_hand_tracks_after_a_switch(client, scene, solver):
+    before = client.get("/api/controller").json()
+    r = client.put("/api/controller/scene", json={"scene": scene, "solver": solver})
+    assert r.status_code == 200, r.text
+    ctrl = r.json()
+    assert (ctrl["scene"], ctrl["solver"]) == (scene, solver)
+    assert ctrl["torque_mode"] == scene.startswith("acceleration")
+    # the targets carried over: the switch itself moves nothing
+    for frame in ("left_hand", "right_hand"):
+        np.testing.assert_allclose(ctrl["targets"][frame]["position"],
+                                   before["targets"][frame]["position"], atol=1e-12)  # fmt: skip
+    hand = np.array(before["targets"]["left_hand"]["position"])
+    right = np.array(before["targets"]["right_hand"]["position"])
+    # alternate the direction so that repeated moves stay in the workspace
+    sign = 1.0 if hand[2] < 1.1 else -1.0
+    goal = hand + sign * np.array([0.0, 0.04, 0.05])
+    assert client.put("/api/controller/targets/left_hand",
+                      json={"position": goal.tolist()}).status_code == 200  # fmt: skip
+    ctrl = wait_sim(client, 2.5)
+    reached = np.array(ctrl["poses"]["left_hand"]["position"])
+    held = np.array(ctrl["poses"]["right_hand"]["position"])
+    assert np.linalg.norm(reached - goal) < 3e-3, (scene, solver, reached - goal)
+    assert np.linalg.norm(held - right) < 3e-3, (scene, solver, held - right)
+    assert ctrl["stats"]["diverged"] == 0
