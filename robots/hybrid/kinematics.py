@@ -169,17 +169,25 @@ class ClosedLoopKinematics:
             pin.updateFramePlacements(self.model, self.data)
         return self._jacobian_now()
 
-    def constraint_drift(self, q: np.ndarray, v: np.ndarray) -> np.ndarray:
+    def constraint_drift(self, q: np.ndarray, v: np.ndarray, *, computed: bool = False
+                         ) -> np.ndarray:  # fmt: skip
         """Return ``K̇ q̇``: the loop residual's acceleration at ``q̈ = 0`` (m/s²).
 
         The residual frame rotates, but every term it adds multiplies ``p_a − p_b`` or
         its rate, both zero along closed-loop motions; only the classical point
         accelerations remain.
+
+        Args:
+            q: spanning-tree configuration.
+            v: spanning-tree velocity.
+            computed: ``self.data`` already holds ``forwardKinematics(q, v, 0)`` and the
+                frame placements of ``q``.
         """
-        q = _check_vector("q", q, self.model.nq)
-        v = _check_vector("v", v, self.model.nv)
-        pin.forwardKinematics(self.model, self.data, q, v, np.zeros(self.model.nv))
-        pin.updateFramePlacements(self.model, self.data)
+        if not computed:
+            q = _check_vector("q", q, self.model.nq)
+            v = _check_vector("v", v, self.model.nv)
+            pin.forwardKinematics(self.model, self.data, q, v, np.zeros(self.model.nv))
+            pin.updateFramePlacements(self.model, self.data)
         out = []
         for fa, fb, rows in self._rows:
             aa = pin.getFrameClassicalAcceleration(self.model, self.data, fa, LWA).linear
@@ -292,6 +300,7 @@ class ClosedLoopKinematics:
         it = 0
         dv = np.zeros(nv)
         polish = True
+        placed = True  # self.data holds the placements of q
         while (err > tol or polish) and it < max_iter:
             if err <= tol:
                 # One more step at quadratic convergence costs little and takes the
@@ -316,12 +325,14 @@ class ClosedLoopKinematics:
                 if np.isfinite(err_new) and np.linalg.norm(r_new) < np.linalg.norm(r):
                     q, r, err = q_new, r_new, err_new
                     mu = max(mu * 0.1, 1e-12)
-                    accepted = True
+                    accepted = placed = True
                     break
+                placed = False
                 mu = mu * 10.0 + 1e-9
             if not accepted:
                 break
-        self._placements(q)
+        if not placed:
+            self._placements(q)
         return LoopSolution(q=q, residual=err, iterations=it, converged=err <= tol)
 
     def _guess(self, q_guess) -> np.ndarray:
@@ -402,6 +413,44 @@ class ClosedLoopKinematics:
                 f"(loop residual {sol.residual:.3g} m after {sol.iterations} iterations)"
             )
         return sol
+
+    def project(self, q: np.ndarray, v: np.ndarray, *, tol: float = 1e-12) -> tuple[
+            np.ndarray, np.ndarray, float]:  # fmt: skip
+        """Project a state onto the loop-closure manifold, keeping base and actuators.
+
+        Post-stabilization of a simulated closed-loop state: ``q`` becomes the closed
+        configuration with the same floating base and actuator positions (``u ↦ q``),
+        ``v`` the closed-loop velocity with the same actuation velocities,
+        ``q̇ = Ĝ ũ̇`` (6.2), so ``K q̇ = 0``. A soft or drifting loop (MuJoCo's
+        equality constraints) is thereby moved by its own violation only.
+
+        Args:
+            q: spanning-tree configuration, loops closed up to a small violation.
+            v: spanning-tree velocity.
+            tol: loop residual tolerance of the position projection (m).
+
+        Returns:
+            ``(q, v, residual)``: the projected state and ``‖φ‖∞`` of ``q`` *before*
+            the projection (m).
+
+        Raises:
+            ValueError: wrong shapes or NaN, naming ``q`` or ``v``.
+            UnreachableError: the actuator positions of ``q`` close no loop.
+        """
+        q = _check_vector("q", q, self.model.nq)
+        v = _check_vector("v", v, self.model.nv)
+        self._placements(q)
+        before = float(np.max(np.abs(self._residual_now()))) if self.nc else 0.0
+        sol = self.solve_loops(q, self._not_u, tol=tol)
+        if not sol.converged:
+            raise UnreachableError(
+                f"q: the actuator positions close no loop (residual {sol.residual:.3g} m)")
+        K = self.constraint_jacobian(sol.q)
+        v_new = v.copy()
+        if self.nc:
+            # K q̇ = 0 with ũ̇ kept: the passive rows solve K_p q̇_p = −K_u ũ̇.
+            v_new[self._not_u] = -np.linalg.solve(K[:, self._not_u], K[:, self._u] @ v[self._u])
+        return sol.q, v_new, before
 
     def actuators_of(self, q: np.ndarray) -> np.ndarray:
         """Return the actuator positions ``u`` of a spanning-tree configuration."""

@@ -410,3 +410,54 @@ def test_com_task_is_the_library_task_with_the_actuation_space_drift(legs):
     kd = binding.controller.kd
     np.testing.assert_allclose(task.reference, 2.0 * np.array([0, 0, -0.1]) - kd * vcom,
                                atol=1e-9)  # fmt: skip
+
+
+@pytest.mark.parametrize("which", ["legs", "arm"])
+def test_compiled_maps_equal_the_reference_G_G_u_inverse(which, request):
+    robot, kin = request.getfixturevalue(which)
+    m = ActuationModel(robot)
+    for seed in range(5):
+        q, ud = _state(robot, kin, 10 + seed, scale=0.3)
+        m.update(q, ud)
+        K = kin.constraint_jacobian(q)
+        maps = kin.maps(q, K=K)
+        assert np.max(np.abs(m._K - K)) < 1e-12
+        assert np.max(np.abs(m.G_hat - maps.G_hat)) < 1e-10
+        assert np.max(np.abs(K @ m.G_hat)) < 1e-12
+        assert m.condition < kin.singular_condition and m.singular_cycles == 0
+        c = kin.actuation_bias(q, m.tree_velocity, K=K)
+        assert np.max(np.abs(m._loop_bias() - c)) < 1e-10
+
+
+def test_closed_loop_simulation_keeps_mujoco_loops_closed_to_1e_9(arm, legs):
+    from wbc.actuation.sim import ClosedLoopSimulation
+
+    robot, kin = arm
+    sim = ClosedLoopSimulation(robot)
+    sim.reset(robot.q0)
+    u0 = kin.actuators_of(robot.q0)
+    lo, hi = robot.actuator_limits
+    amp = np.array([0.4, 0.3, 0.4, 0.3, 0.04])
+    mj_worst = pin_worst = 0.0
+    for i in range(400):
+        sim.set_position_reference(np.clip(u0 + amp * np.sin(2 * np.pi * 1.5 * i * sim.dt), lo, hi))
+        sim.step()
+        mj_worst = max(mj_worst, sim.loop_residual())
+        pin_worst = max(pin_worst, float(np.max(np.abs(kin.residual(sim.q)))))
+        # The projected velocity is a closed-loop motion: K q̇ = 0.
+        assert np.max(np.abs(kin.constraint_jacobian(sim.q) @ sim.v)) < 1e-9
+    # After every step, in MuJoCo's own equality rows and in the mapping.
+    assert mj_worst < 1e-9 and pin_worst < 1e-9
+    # What MuJoCo's soft loops leave within one step (RK4, 1 kHz), projected away.
+    assert 0.0 < sim.step_violation < 1e-6 and sim.projections == 400
+    assert np.ptp(kin.actuators_of(sim.q)) > 0.3
+    # Standing legs: the body weight loads the ankle loops.
+    robot, kin = legs
+    sim = ClosedLoopSimulation(robot, physics_hz=2000.0)
+    sim.reset(robot.q0)
+    sim.set_position_reference(kin.actuators_of(robot.q0))
+    sim.step(400)
+    assert sim.loop_residual() < 1e-9 and np.max(np.abs(kin.residual(sim.q))) < 1e-9
+    assert sim.step_violation < 2e-5
+    with pytest.raises(ValueError, match="hybrid robot"):
+        ClosedLoopSimulation(robot.serial)

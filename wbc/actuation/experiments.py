@@ -7,8 +7,9 @@ closed-loop model, the commanded actuator velocities are integrated and the forw
 mapping ``u ↦ q`` closes the loops every cycle (the serial side integrates ``ẏ``).
 MuJoCo runs (``mujoco_*``): the WBC reads the simulated state, closes the loops of
 the measured strokes and servoes the actuators; MuJoCo closes the loops with soft
-equalities. ``run(out_dir, quick)`` functions follow ``server/experiments``
-(metrics with the thesis's numbers next to them, checks).
+equalities and :class:`~wbc.actuation.sim.ClosedLoopSimulation` projects its state
+onto the closed loops after every physics step. ``run(out_dir, quick)`` functions
+follow ``server/experiments`` (metrics with the thesis's numbers next to them, checks).
 """
 
 from __future__ import annotations
@@ -31,6 +32,7 @@ from ..scenes.velocity_qp import VelocityQPScene
 from ..solvers.qp import QPSolver
 from ..tasks import CartesianTask, JointTask
 from .model import ActuationModel
+from .sim import ClosedLoopSimulation
 from .tasks import CoMTask
 from .tsid import ActuationTSIDScene
 from .velocity import ActuationVelocityScene
@@ -180,7 +182,8 @@ class MujocoSquatRun:
     measured_excess: float  # largest measured actuator excursion beyond its box (m or rad)
     tracking_error: float  # largest |command − measured| of the ankle actuators (m)
     feet_drift: float  # largest sole displacement (m)
-    loop_residual: float  # MuJoCo's largest loop-equality violation (m)
+    loop_residual: float  # MuJoCo's largest loop-equality violation after projection (m)
+    step_violation: float  # largest violation MuJoCo left within one step (m)
     fallbacks: int
 
 
@@ -201,6 +204,11 @@ SQUAT_PHYSICS_HZ = 2000.0
 #: tipped over; 5 and 10 tipped everything; 0.5 and 1 kept all of these up with the CoM
 #: at least 8 cm inside the soles' hull.
 SQUAT_BALANCE_KP = 1.0
+#: QP accuracy of the MuJoCo squat. Its second level freezes the first level's rows
+#: (2.13, 2.14) next to the contact equalities, a consistent but redundant set; at
+#: 1e-9 proxsuite declared it primal infeasible in 3 of 1200 cycles once the state is
+#: projected onto the closed loops (:class:`ClosedLoopSimulation`), at 1e-8 in none.
+SQUAT_MUJOCO_EPS_ABS = 1e-8
 
 
 def _support_margin(sim, robot) -> float:
@@ -230,10 +238,6 @@ def _squat_mujoco(kind: str, duration: float, dt: float, depth: float) -> Mujoco
     :data:`SQUAT_MARGIN_PRISMATIC`); the serial WBC bounds ``ẏ`` in its conservative
     box and its command ``y`` is mapped to the actuators by ``y ↦ q``.
     """
-    import mujoco
-
-    from ..sim import Simulation
-
     robot = hybrid.load("hybrid_ankle_legs")
     kin = hybrid.ClosedLoopKinematics(robot)
     serial = robot.serial
@@ -255,13 +259,13 @@ def _squat_mujoco(kind: str, duration: float, dt: float, depth: float) -> Mujoco
                                        limit_margin=margin)  # fmt: skip
     else:
         scene = VelocityQPScene(model, tasks, dt=dt, contacts=FEET, limit_gain=0.5)
-    solver = QPSolver(eps_abs=EPS_ABS)
+    solver = QPSolver(eps_abs=SQUAT_MUJOCO_EPS_ABS)
     ctrl = CartesianPositionController(kp=2.0, max_output=0.3)
     balance = CartesianPositionController(kp=SQUAT_BALANCE_KP, max_output=0.3)
     avoid = JointLimitAvoidance(box_lo, box_hi, kp=0.05,
                                 influence_distance=0.1 * (box_hi - box_lo))  # fmt: skip
     ori = CartesianPositionController(kp=2.0)
-    sim = Simulation(robot, physics_hz=SQUAT_PHYSICS_HZ)
+    sim = ClosedLoopSimulation(robot, physics_hz=SQUAT_PHYSICS_HZ)
     q_full = robot.q0.copy()
     sim.reset(q_full)
     steps = max(1, int(round(dt / sim.dt)))
@@ -288,7 +292,6 @@ def _squat_mujoco(kind: str, duration: float, dt: float, depth: float) -> Mujoco
     t = np.arange(n) * dt
     com, support, acts = np.zeros(n), np.zeros(n), np.zeros((n, 4))
     inside, excess, lag, drift, residual = True, -np.inf, 0.0, 0.0, 0.0
-    eq_type = mujoco.mjtConstraint.mjCNSTR_EQUALITY
     for k in range(n):
         phase = 0.5 * (1.0 - np.cos(2.0 * np.pi * t[k] / duration))
         c_ref = c0 + np.array([0.0, 0.0, -depth * phase])
@@ -335,15 +338,14 @@ def _squat_mujoco(kind: str, duration: float, dt: float, depth: float) -> Mujoco
             u_meas = sim.joint_positions
             excess = max(excess, float(np.max(u_meas - hi)), float(np.max(lo - u_meas)))
             lag = max(lag, float(np.max(np.abs(u_meas[act_idx] - u_cmd[act_idx]))))
-            residual = max(residual, float(np.max(np.abs(
-                sim.data.efc_pos[sim.data.efc_type == eq_type]))))
+            residual = max(residual, sim.loop_residual())
         com[k] = sim.data.subtree_com[1][2]
         support[k] = _support_margin(sim, robot)
         acts[k] = u_meas[act_idx]
         drift = max(drift, *(float(np.linalg.norm(sim.frame_pose(f).translation - p0))
                              for f, p0 in zip(FEET, feet0, strict=True)))  # fmt: skip
     return MujocoSquatRun(t, com, support, acts, inside, excess, lag, drift, residual,
-                          solver.fallback_count)  # fmt: skip
+                          sim.step_violation, solver.fallback_count)  # fmt: skip
 
 
 def run_squat(out_dir: Path, quick: bool = False) -> dict:
@@ -415,8 +417,12 @@ def run_squat(out_dir: Path, quick: bool = False) -> dict:
                                             "unit": "m", "thesis": None},
         "mujoco_feet_drift_max": {"value": max(ms.feet_drift, mh.feet_drift), "unit": "m",
                                   "thesis": None},
+        # After the post-step projection (ClosedLoopSimulation), and MuJoCo's own soft
+        # loops within one step (before it).
         "mujoco_loop_residual_max": {"value": max(ms.loop_residual, mh.loop_residual),
-                                     "unit": "m", "thesis": 1e-9},
+                                     "unit": "m", "thesis": None},
+        "mujoco_step_violation_max": {"value": max(ms.step_violation, mh.step_violation),
+                                      "unit": "m", "thesis": None},
     }  # fmt: skip
     checks = {
         "hybrid_actuators_inside_box_every_cycle": h.inside_box
@@ -434,6 +440,8 @@ def run_squat(out_dir: Path, quick: bool = False) -> dict:
         "mujoco_hybrid_squats_lower": bool(mh.com.min() < ms.com.min() - 0.01),
         "mujoco_feet_stay": max(ms.feet_drift, mh.feet_drift) < 0.01,
         "mujoco_no_solver_fallbacks": ms.fallbacks == 0 and mh.fallbacks == 0,
+        "mujoco_loops_closed_to_1e-9_every_step": max(ms.loop_residual, mh.loop_residual)
+        < 1e-9,
     }  # fmt: skip
     return {"metrics": metrics, "checks": checks}
 
@@ -550,7 +558,8 @@ class MujocoElbowRun:
     peak_elbow_velocity: float  # rad/s, measured
     peak_actuator_velocity: float  # m/s, measured
     peak_command_velocity: float  # m/s, commanded
-    loop_residual: float  # MuJoCo's equality violation (m)
+    loop_residual: float  # MuJoCo's equality violation after projection (m)
+    step_violation: float  # largest violation MuJoCo left within one step (m)
     mapping_residual: float  # forward mapping of the measured strokes (m)
     ee_error_rms: float  # m
 
@@ -570,10 +579,6 @@ ELBOW_ACCELERATION_LIMIT = 8.0
 def _elbow_mujoco(punches: int, dt: float, stroke: float, hold: float,
                   acceleration_limit: float = ELBOW_ACCELERATION_LIMIT) -> MujocoElbowRun:
     """Run the actuation-space WBC on MuJoCo: measure ``u``, close the loops, servo ``u``."""
-    import mujoco
-
-    from ..sim import Simulation
-
     robot = hybrid.load("hybrid_elbow_arm")
     kin = hybrid.ClosedLoopKinematics(robot)
     p_a, p_b = _punch_points(robot)
@@ -585,7 +590,7 @@ def _elbow_mujoco(punches: int, dt: float, stroke: float, hold: float,
                                    acceleration_limit=acceleration_limit)
     solver = QPSolver(eps_abs=EPS_ABS)
     ctrl = CartesianPositionController(kp=20.0)
-    sim = Simulation(robot)
+    sim = ClosedLoopSimulation(robot)
     sim.reset(q)
     steps = max(1, int(round(dt / sim.dt)))
     posture_ref = q[posture.q_indices].copy()
@@ -617,11 +622,11 @@ def _elbow_mujoco(punches: int, dt: float, stroke: float, hold: float,
         sim.set_position_reference(model.actuator_positions, x)
         for _ in range(steps):  # measured at every physics step
             sim.step()
-            eq_rows = sim.data.efc_type == mujoco.mjtConstraint.mjCNSTR_EQUALITY
-            res = max(res, float(np.max(np.abs(sim.data.efc_pos[eq_rows]))))
+            res = max(res, sim.loop_residual())
             v = sim.v
             ev, av = max(ev, abs(float(v[elbow_v]))), max(av, abs(float(v[act_v])))
-    return MujocoElbowRun(ev, av, cmd, res, mres, float(np.sqrt(np.mean(np.square(err)))))
+    return MujocoElbowRun(ev, av, cmd, res, sim.step_violation, mres,
+                          float(np.sqrt(np.mean(np.square(err)))))
 
 
 def run_elbow(out_dir: Path, quick: bool = False) -> dict:
@@ -678,6 +683,7 @@ def run_elbow(out_dir: Path, quick: bool = False) -> dict:
         "mujoco_peak_commanded_actuator_velocity": {"value": mj.peak_command_velocity,
                                                     "unit": "m/s", "thesis": None},
         "mujoco_loop_residual_max": {"value": mj.loop_residual, "unit": "m", "thesis": None},
+        "mujoco_step_violation_max": {"value": mj.step_violation, "unit": "m", "thesis": None},
         "mujoco_mapping_residual_max": {"value": mj.mapping_residual, "unit": "m",
                                         "thesis": None},
         "mujoco_hand_error_rms": {"value": mj.ee_error_rms, "unit": "m", "thesis": None},
@@ -694,6 +700,7 @@ def run_elbow(out_dir: Path, quick: bool = False) -> dict:
         "mujoco_commands_inside_actuator_box": mj.peak_command_velocity <= limit_u + 1e-7,
         "mujoco_measured_actuator_inside_box": mj.peak_actuator_velocity <= limit_u,
         "mujoco_mapping_closes_measured_loops": mj.mapping_residual < 1e-9,
+        "mujoco_loops_closed_to_1e-9_every_step": mj.loop_residual < 1e-9,
         "mujoco_elbow_beats_conservative_limit": mj.peak_elbow_velocity > limit_y,
     }  # fmt: skip
     return {"metrics": metrics, "checks": checks}

@@ -21,6 +21,7 @@ from robots import Robot
 from robots.hybrid import ClosedLoopKinematics, HybridRobot
 
 from ..robot_model import RobotModel
+from . import kernels
 
 __all__ = ["ActuationModel"]
 
@@ -45,7 +46,10 @@ class ActuationModel(RobotModel):
         q: spanning-tree configuration of the last update (closed loops).
         qd: actuation velocities ``ũ̇`` of the last update.
         tree_velocity: spanning-tree velocity ``q̇ = Ĝ ũ̇``.
-        G_hat: ``G G_u⁻¹`` of the last update (``N_n × nv``).
+        G_hat: ``G G_u⁻¹`` of the last update (``N_n × nv``), computed as
+            ``Ĝ[p] = −K_p⁻¹ K_u`` from the loop Jacobian's passive block ``K_p``.
+        condition: 1-norm condition number of ``K_p`` (singular exactly where ``G_u``
+            is); above ``kin.singular_condition`` the damped maps are used.
         n_base: 6 for a floating base, else 0; actuator ``k`` is dof ``n_base + k``.
         singular_cycles: updates that needed the damped maps.
     """
@@ -68,8 +72,10 @@ class ActuationModel(RobotModel):
             # The kinematics share the tree model's data: update() computes the tree once.
             self.kin = ClosedLoopKinematics(robot)
             self.kin.data = self.tree.data
+            self._init_kernels(robot)
         else:
             self.kin = None
+            self._K = np.zeros((0, self.tree_nv))
             self._selection = np.eye(self.tree_nv)[:, self.u_index]
         self._actuator_v = {j: self.n_base + k for k, j in enumerate(robot.actuated_joints)}
         self.q = robot.q0.copy()
@@ -78,11 +84,70 @@ class ActuationModel(RobotModel):
         self.G_hat = np.zeros((self.tree_nv, self.nv))
         self.singular_cycles = 0
         self.condition = 1.0
-        self._K = np.zeros((0, self.tree_nv))
         self._cycle = 0
         self._dyn: dict[str, tuple[int, object]] = {}
         self._bias: tuple[int, np.ndarray] = (-1, np.zeros(self.tree_nv))
         self.update(self.q, self.qd)
+
+    def _init_kernels(self, robot: HybridRobot) -> None:
+        """Index sets and buffers of the compiled ``K`` and ``Ĝ`` (:mod:`.kernels`)."""
+        model, nv = self.model, self.tree_nv
+        loops = robot.loops
+        self._passive = np.setdiff1d(np.arange(nv), self.u_index)
+        nc = robot.n_constraints
+        # Ĝ from the passive block of K needs as many loop equations as passive dofs.
+        self._compiled = len(self._passive) == nc
+        n_loops = len(loops)
+        self._pa, self._pb = np.zeros((n_loops, 3)), np.zeros((n_loops, 3))
+        self._Ra = np.zeros((n_loops, 3, 3))
+        self._mask_a = np.zeros((n_loops, nv), dtype=np.bool_)
+        self._mask_b = np.zeros((n_loops, nv), dtype=np.bool_)
+        self._loop_rows = np.full((n_loops, 3), -1, dtype=np.int64)
+
+        def support(fid: int) -> np.ndarray:
+            mask = np.zeros(nv, dtype=np.bool_)
+            for j in model.supports[model.frames[fid].parentJoint]:
+                if j > 0:
+                    jm = model.joints[j]
+                    mask[jm.idx_v : jm.idx_v + jm.nv] = True
+            return mask
+
+        for i, lp in enumerate(loops):
+            self._mask_a[i], self._mask_b[i] = support(lp.frame_a), support(lp.frame_b)
+            self._loop_rows[i, : len(lp.rows)] = lp.rows
+        oMf = self.kin._oMf
+        self._loop_frames = [(oMf[lp.frame_a], oMf[lp.frame_b]) for lp in loops]
+        self._K = np.zeros((nc, nv))
+        self._G_hat_buf = np.zeros((nv, self.nv))
+        self._G_hat_buf[self.u_index, np.arange(self.nv)] = 1.0
+        self._Kp_inv = np.zeros((nc, nc))
+        self._work = np.zeros((nc, nc))
+        self._u_idx = np.ascontiguousarray(self.u_index, dtype=np.int64)
+        self._p_idx = np.ascontiguousarray(self._passive, dtype=np.int64)
+        self._zero_v = np.zeros(nv)
+
+    def _update_maps(self) -> None:
+        """``K`` and ``Ĝ`` at the tree state just computed (compiled; damped if singular)."""
+        pa, pb, Ra = self._pa, self._pb, self._Ra
+        for i, (oa, ob) in enumerate(self._loop_frames):
+            pa[i] = oa.translation
+            pb[i] = ob.translation
+            Ra[i] = oa.rotation
+        kernels.loop_jacobian(self.data.J, pa, pb, Ra, self._mask_a, self._mask_b,
+                              self._loop_rows, self._K)  # fmt: skip
+        cond = np.inf
+        if self._compiled:
+            cond = kernels.actuation_map(self._K, self._u_idx, self._p_idx, self._G_hat_buf,
+                                         self._Kp_inv, self._work)  # fmt: skip
+        if cond <= self.kin.singular_condition:
+            self.condition = cond
+            self.G_hat = self._G_hat_buf
+            return
+        maps = self.kin.maps(self.q, K=self._K, damping=self.damping)
+        self.condition = max(cond, maps.condition) if self._compiled else maps.condition
+        if self.condition > self.kin.singular_condition:
+            self.singular_cycles += 1
+        self.G_hat = maps.G_hat
 
     # -- names ---------------------------------------------------------------------
     def frame_index(self, frame: str) -> int:
@@ -135,12 +200,7 @@ class ActuationModel(RobotModel):
         self.qd[:] = qd
         self.tree.update(self.q)
         if self.hybrid:
-            self._K = self.kin.constraint_jacobian(self.q, computed=True)
-            maps = self.kin.maps(self.q, K=self._K, damping=self.damping)
-            self.condition = maps.condition
-            if maps.condition > self.kin.singular_condition:
-                self.singular_cycles += 1
-            self.G_hat = maps.G_hat
+            self._update_maps()
         else:
             self.G_hat = self._selection
         np.matmul(self.G_hat, self.qd, out=self.tree_velocity)
@@ -152,7 +212,13 @@ class ActuationModel(RobotModel):
         """``c``: tree acceleration at ``ũ̈ = 0`` (``K c = −K̇ q̇``, zero on actuated dofs)."""
         if self._bias[0] != self._cycle:
             c = np.zeros(self.tree_nv)
-            if self.hybrid:
+            if self.hybrid and self.G_hat is self._G_hat_buf:
+                # K_p⁻¹ of this cycle's Ĝ: c_p = −K_p⁻¹ K̇ q̇.
+                pin.forwardKinematics(self.model, self.data, self.q, self.tree_velocity,
+                                      self._zero_v)  # fmt: skip
+                drift = self.kin.constraint_drift(self.q, self.tree_velocity, computed=True)
+                c[self._passive] = -(self._Kp_inv @ drift)
+            elif self.hybrid:
                 c = self.kin.actuation_bias(self.q, self.tree_velocity, K=self._K)
             self._bias = (self._cycle, c)
         return self._bias[1]

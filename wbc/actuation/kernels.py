@@ -1,0 +1,131 @@
+"""Compiled kernels of the actuation-space maps (numba), one call per control cycle.
+
+The loop-closure Jacobian ``K`` and the map ``Ĝ = G G_u⁻¹`` (6.2) are a few small
+dense operations on index sets; as numpy calls each costs a microsecond or more of
+call overhead, fused they cost about one. :class:`~wbc.actuation.ActuationModel`
+calls them; :meth:`robots.hybrid.ClosedLoopKinematics.maps` is the reference they
+are tested against.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+__all__ = ["actuation_map", "loop_jacobian"]
+
+
+@njit(cache=True)
+def loop_jacobian(J, pa, pb, Ra, mask_a, mask_b, rows, out):  # pragma: no cover - compiled
+    """Write the loop-closure Jacobian ``K`` (``∂φ/∂q`` at closed loops) into ``out``.
+
+    Loop ``l`` contributes the kept rows of ``R_aᵀ (J_pa − J_pb)``, where ``J_p`` is the
+    world-aligned linear Jacobian of the point ``p``: ``J[:3] − [p]× J[3:]`` over the
+    columns that move it (``mask``).
+
+    Args:
+        J: world-frame joint Jacobians of pinocchio (``data.J``, 6×nv).
+        pa: first loop points in the world (L×3, m).
+        pb: second loop points in the world (L×3, m).
+        Ra: rotations of the residual frames (L×3×3).
+        mask_a: columns moving the first points (L×nv, bool).
+        mask_b: columns moving the second points (L×nv, bool).
+        rows: kept residual rows per loop, ``-1`` where unused (L×3).
+        out: ``K`` (nc×nv), overwritten.
+    """
+    nv = J.shape[1]
+    r = 0
+    for loop in range(pa.shape[0]):
+        for k in range(3):
+            row = rows[loop, k]
+            if row < 0:
+                continue
+            for j in range(nv):
+                acc = 0.0
+                for i in range(3):
+                    # row ``row`` of R_aᵀ is column ``row`` of R_a
+                    c = Ra[loop, i, row]
+                    if c == 0.0:
+                        continue
+                    i1, i2 = (i + 1) % 3, (i + 2) % 3
+                    d = 0.0
+                    if mask_a[loop, j]:
+                        # ([p]× w)_i = p_i1 w_i2 − p_i2 w_i1
+                        d += J[i, j] - (pa[loop, i1] * J[3 + i2, j] - pa[loop, i2] * J[3 + i1, j])
+                    if mask_b[loop, j]:
+                        d -= J[i, j] - (pb[loop, i1] * J[3 + i2, j] - pb[loop, i2] * J[3 + i1, j])
+                    acc += c * d
+                out[r, j] = acc
+            r += 1
+
+
+@njit(cache=True)
+def actuation_map(K, u_idx, p_idx, G_hat, Kp_inv, work):  # pragma: no cover - compiled
+    """``Ĝ = G G_u⁻¹`` from ``K`` (6.2): ``Ĝ[u] = I``, ``Ĝ[p] = −K_p⁻¹ K_u``.
+
+    ``q̇ = Ĝ ũ̇`` is the closed-loop motion (``K q̇ = 0``) with actuation velocities
+    ``ũ̇``; with ``K_p`` the (square) block of the passive dofs ``p`` it is the same
+    matrix as ``G G_u⁻¹`` whenever both exist, without forming ``G`` and inverting
+    ``G_u``. Gauss–Jordan elimination with partial pivoting.
+
+    Args:
+        K: loop-closure Jacobian (nc×nv).
+        u_idx: actuation dofs ``ũ`` (floating base, then actuators), nv_u.
+        p_idx: passive dofs, nc of them.
+        G_hat: output (nv×nv_u); its ``u`` rows must hold the identity already.
+        Kp_inv: output ``K_p⁻¹`` (nc×nc).
+        work: scratch (nc×nc).
+
+    Returns:
+        The 1-norm condition number ``‖K_p‖₁ ‖K_p⁻¹‖₁`` (inf when singular; the
+        outputs are then not valid).
+    """
+    n = p_idx.shape[0]
+    norm_a = 0.0
+    for j in range(n):
+        s = 0.0
+        for i in range(n):
+            work[i, j] = K[i, p_idx[j]]
+            s += abs(work[i, j])
+        norm_a = max(norm_a, s)
+    for i in range(n):
+        for j in range(n):
+            Kp_inv[i, j] = 1.0 if i == j else 0.0
+    for col in range(n):
+        piv, best = col, abs(work[col, col])
+        for i in range(col + 1, n):
+            if abs(work[i, col]) > best:
+                piv, best = i, abs(work[i, col])
+        if best <= 1e-300:
+            return np.inf
+        if piv != col:
+            for j in range(n):
+                work[col, j], work[piv, j] = work[piv, j], work[col, j]
+                Kp_inv[col, j], Kp_inv[piv, j] = Kp_inv[piv, j], Kp_inv[col, j]
+        inv_p = 1.0 / work[col, col]
+        for j in range(n):
+            work[col, j] *= inv_p
+            Kp_inv[col, j] *= inv_p
+        for i in range(n):
+            if i != col:
+                f = work[i, col]
+                if f != 0.0:
+                    for j in range(n):
+                        work[i, j] -= f * work[col, j]
+                        Kp_inv[i, j] -= f * Kp_inv[col, j]
+    norm_inv = 0.0
+    for j in range(n):
+        s = 0.0
+        for i in range(n):
+            s += abs(Kp_inv[i, j])
+        norm_inv = max(norm_inv, s)
+    m = u_idx.shape[0]
+    for i in range(n):
+        pi = p_idx[i]
+        for j in range(m):
+            uj = u_idx[j]
+            acc = 0.0
+            for k in range(n):
+                acc += Kp_inv[i, k] * K[k, uj]
+            G_hat[pi, j] = -acc
+    return norm_a * norm_inv
