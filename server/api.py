@@ -15,6 +15,7 @@ import robots
 import sessions
 from sessions import DemoArrays, InvalidInput, NotFound, TooLarge
 
+from . import rerun_proxy
 from . import schemas as S
 from .learn import validate_model_file
 from .studio import Studio
@@ -91,11 +92,15 @@ def get_studio(request: Request) -> S.StudioOut:
         # Loopback binds embed viser directly; other binds go through the token-checked proxy.
         viser_url = ("/viser/" if st.config.needs_token
                      else f"http://127.0.0.1:{st.viser_server.get_port()}/")  # fmt: skip
+    rerun_url = None
+    if st.hub is not None and st.hub.running:
+        # the same for the rerun viewer and its gRPC-web stream (server.rerun_proxy)
+        rerun_url = rerun_proxy.viewer_url(request) if st.config.needs_token else st.hub.viewer_url
     return S.StudioOut(
         active_session=_session_out(st, active) if active else None,
         robot=st.robot_name,
         viser_url=viser_url,
-        rerun_url=st.hub.viewer_url if st.hub and st.hub.running else None,
+        rerun_url=rerun_url,
         token_required=st.config.needs_token,
         controlled_by=st.controller_client,
     )

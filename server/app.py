@@ -14,7 +14,7 @@ from starlette.exceptions import HTTPException as StarletteHTTPException
 
 from sessions import Conflict, InvalidInput, NotFound, StoreError, TooLarge
 
-from . import viser_proxy
+from . import rerun_proxy, viser_proxy
 from .api import router
 from .config import StudioConfig
 from .jobs import JobKind
@@ -78,6 +78,8 @@ def create_app(config: StudioConfig, job_kinds: dict[str, JobKind] | None = None
     )
     app.include_router(router)
     app.include_router(viser_proxy.router)
+    app.include_router(rerun_proxy.router)
+    app.state.rerun_proxy = rerun_proxy.RerunProxyStats()
 
     @app.exception_handler(NotFound)
     async def _not_found(_: Request, exc: NotFound):

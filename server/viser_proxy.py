@@ -10,15 +10,14 @@ viser's. Both check the access token like every other request.
 from __future__ import annotations
 
 import asyncio
-import hmac
 
-import httpx
 import websockets
 from fastapi import APIRouter, Request, WebSocket, WebSocketDisconnect
-from fastapi.responses import Response
+from fastapi.responses import StreamingResponse
+
+from .proxy import forward, socket_allowed
 
 router = APIRouter(include_in_schema=False)
-_HOP = {"content-encoding", "content-length", "transfer-encoding", "connection"}
 
 
 def _viser_port(app) -> int:
@@ -29,24 +28,16 @@ def _viser_port(app) -> int:
 
 
 @router.get("/viser/{path:path}")
-async def viser_http(path: str, request: Request) -> Response:
+async def viser_http(path: str, request: Request) -> StreamingResponse:
     """Forward a GET to viser (the token was checked by the HTTP middleware)."""
-    url = f"http://127.0.0.1:{_viser_port(request.app)}/{path}"
-    async with httpx.AsyncClient() as client:
-        r = await client.get(url, params=dict(request.query_params))
-    headers = {k: v for k, v in r.headers.items() if k.lower() not in _HOP}
-    return Response(r.content, status_code=r.status_code, headers=headers)
+    return await forward(request, f"http://127.0.0.1:{_viser_port(request.app)}/{path}")
 
 
 @router.websocket("/viser")
 async def viser_socket(ws: WebSocket) -> None:
     """Bridge the scene's websocket to viser, after checking the token."""
-    config = ws.app.state.studio.config
-    if config.needs_token:
-        given = ws.cookies.get("wbc_token", "") or ws.query_params.get("token", "")
-        if not hmac.compare_digest(given.encode(), config.token.encode()):
-            await ws.close(code=1008, reason="a valid access token is required")
-            return
+    if not await socket_allowed(ws):
+        return
     protocols = ws.scope.get("subprotocols") or []
     upstream_url = f"ws://127.0.0.1:{_viser_port(ws.app)}"
     async with websockets.connect(upstream_url, subprotocols=protocols or None,

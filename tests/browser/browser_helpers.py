@@ -22,8 +22,9 @@ class ServedStudio:
 
     def __init__(self, data_dir, **config):
         self.port = free_port()
+        config.setdefault("rerun", False)
         self.config = StudioConfig(data_dir=data_dir, port=self.port, viser_port=free_port(),
-                                   rerun=False, **config)  # fmt: skip
+                                   **config)  # fmt: skip
         self.app = create_app(self.config)
         self.server = uvicorn.Server(
             uvicorn.Config(self.app, host="127.0.0.1", port=self.port, log_level="warning")

@@ -1,0 +1,81 @@
+"""The rerun web viewer and its gRPC-web stream behind the studio's own port.
+
+The rerun hub (:mod:`server.rerun_hub`) listens on 127.0.0.1 only. For a
+non-loopback bind the page embeds the viewer from ``/rerun/`` on the studio's
+port (its page, JavaScript and wasm forwarded to the hub's web port), pointed
+at ``rerun+http://<studio>/proxy``; the viewer then calls the hub's message
+proxy as gRPC-web (``POST /rerun.sdk_comms.v1alpha1.MessageProxyService/<method>``
+on that origin), which is forwarded to the hub's gRPC port and streamed back.
+Every request passes the token check of the HTTP middleware.
+"""
+
+from __future__ import annotations
+
+import urllib.parse
+from dataclasses import dataclass
+
+from fastapi import APIRouter, Request
+from fastapi.responses import StreamingResponse
+
+from sessions import NotFound
+
+from .proxy import forward
+
+router = APIRouter(include_in_schema=False)
+#: the gRPC service the viewer reads a proxy URL's recordings from
+MESSAGE_SERVICE = "rerun.sdk_comms.v1alpha1.MessageProxyService"
+
+
+@dataclass
+class RerunProxyStats:
+    """What went through the proxy (for the page's status and the tests).
+
+    Attributes:
+        viewer_requests: requests for the viewer's page and assets.
+        streams_opened: gRPC-web calls forwarded to the message proxy.
+        bytes_streamed: bytes of those calls' answers passed to viewers.
+    """
+
+    viewer_requests: int = 0
+    streams_opened: int = 0
+    bytes_streamed: int = 0
+
+    def count(self, n: int) -> None:
+        """Add ``n`` streamed bytes."""
+        self.bytes_streamed += n
+
+
+def viewer_url(request: Request) -> str:
+    """The proxied viewer, pointed at the proxied gRPC endpoint of this request's origin."""
+    scheme = "rerun+https" if request.url.scheme == "https" else "rerun+http"
+    grpc = f"{scheme}://{request.url.netloc}/proxy"
+    return f"/rerun/?url={urllib.parse.quote(grpc)}"
+
+
+def _hub(request: Request):
+    hub = request.app.state.studio.hub
+    if hub is None or not hub.running:
+        raise NotFound("the rerun hub is not running")
+    return hub
+
+
+def _stats(request: Request) -> RerunProxyStats:
+    return request.app.state.rerun_proxy
+
+
+@router.get("/rerun/{path:path}")
+async def rerun_viewer(path: str, request: Request) -> StreamingResponse:
+    """Forward the viewer's page and assets to the hub's web port."""
+    hub = _hub(request)
+    _stats(request).viewer_requests += 1
+    return await forward(request, f"http://{hub.host}:{hub.web_port}/{path}")
+
+
+@router.post(f"/{MESSAGE_SERVICE}/{{method}}")
+async def rerun_messages(method: str, request: Request) -> StreamingResponse:
+    """Forward a gRPC-web call of the message proxy to the hub and stream its answer."""
+    hub = _hub(request)
+    stats = _stats(request)
+    stats.streams_opened += 1
+    url = f"http://{hub.host}:{hub.grpc_port}/{MESSAGE_SERVICE}/{method}"
+    return await forward(request, url, on_chunk=stats.count)
