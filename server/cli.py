@@ -84,14 +84,21 @@ def format_cases(result: dict) -> str:
     return "\n".join(lines)
 
 
+def _resolve(lookup, name: str):
+    """``lookup(name)``, or None after printing why the name is unknown (its KeyError)."""
+    try:
+        return lookup(name)
+    except KeyError as exc:
+        print(exc.args[0], file=sys.stderr)
+        return None
+
+
 @command("bench", "run a benchmark against its peers", _bench_args)
 def _bench(args) -> int:
     from server import bench
 
-    try:
-        run = bench.get(args.name)
-    except KeyError as exc:
-        print(exc.args[0], file=sys.stderr)
+    run = _resolve(bench.get, args.name)
+    if run is None:
         return 2
     result = _call_with_supported(
         run, quick=args.quick, full=args.full or None, ray_address=args.ray_address
@@ -129,10 +136,8 @@ def run_experiment(
 def _experiment(args) -> int:
     from server import experiments
 
-    try:
-        names = experiments.expand(args.name)
-    except KeyError as exc:
-        print(exc.args[0], file=sys.stderr)
+    names = _resolve(experiments.expand, args.name)
+    if names is None:
         return 2
     group = len(names) > 1 or args.name != names[0]
     failed, reports = [], {}

@@ -27,8 +27,9 @@ import time
 import uuid
 from collections.abc import Iterator
 from contextlib import contextmanager
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, fields
 from pathlib import Path
+from typing import ClassVar, TypeVar
 
 from .context import ContextSchema
 from .demofile import DemoArrays, read_parquet, write_atomic
@@ -64,10 +65,35 @@ def sha256(data: bytes) -> str:
     return hashlib.sha256(data).hexdigest()
 
 
+class _Row:
+    """Base of the stored records: one field per column, JSON columns decoded.
+
+    ``_JSON`` names the columns stored as JSON text (NULL stays ``None``).
+    """
+
+    _JSON: ClassVar[tuple[str, ...]] = ()
+    _TABLE: ClassVar[str] = ""
+    _ID_FIELD: ClassVar[str] = "id"
+
+    @classmethod
+    def from_row(cls, row: sqlite3.Row):
+        """Build the record from its database row."""
+        values = {}
+        for f in fields(cls):
+            v = row[f.name]
+            values[f.name] = json.loads(v) if f.name in cls._JSON and v is not None else v
+        return cls(**values)
+
+    def to_dict(self) -> dict:
+        """Return the JSON form."""
+        return asdict(self)
+
+
 @dataclass(frozen=True)
-class SessionInfo:
+class SessionInfo(_Row):
     """A session's metadata."""
 
+    _JSON = ("task_frames", "context_schema")
     id: str
     name: str
     robot: str
@@ -87,15 +113,13 @@ class SessionInfo:
         """Frame pairs of the demonstrations."""
         return frame_pairs(self.task_frames)
 
-    def to_dict(self) -> dict:
-        """Return the JSON form."""
-        return asdict(self)
-
 
 @dataclass(frozen=True)
-class DemoInfo:
+class DemoInfo(_Row):
     """A demonstration's metadata (its arrays are in the Parquet file)."""
 
+    _JSON = ("context",)
+    _TABLE, _ID_FIELD = "demonstrations", "demo_id"
     id: str
     session_id: str
     label: str
@@ -107,15 +131,13 @@ class DemoInfo:
     sha256: str
     created: float
 
-    def to_dict(self) -> dict:
-        """Return the JSON form."""
-        return asdict(self)
-
 
 @dataclass(frozen=True)
-class ModelInfo:
+class ModelInfo(_Row):
     """A fitted model's metadata (its parameters are in the model file)."""
 
+    _JSON = ("hyperparameters", "metrics", "demonstrations")
+    _TABLE, _ID_FIELD = "models", "model_id"
     id: str
     session_id: str
     kind: str
@@ -126,15 +148,13 @@ class ModelInfo:
     sha256: str
     created: float
 
-    def to_dict(self) -> dict:
-        """Return the JSON form."""
-        return asdict(self)
-
 
 @dataclass(frozen=True)
-class ReproductionInfo:
+class ReproductionInfo(_Row):
     """A stored reproduction (predicted trajectory and priorities in its JSON file)."""
 
+    _JSON = ("context",)
+    _TABLE, _ID_FIELD = "reproductions", "reproduction_id"
     id: str
     session_id: str
     model_id: str
@@ -143,15 +163,12 @@ class ReproductionInfo:
     sha256: str
     created: float
 
-    def to_dict(self) -> dict:
-        """Return the JSON form."""
-        return asdict(self)
-
 
 @dataclass(frozen=True)
-class OptimizationRunInfo:
+class OptimizationRunInfo(_Row):
     """A finished optimization run."""
 
+    _JSON = ("config", "result")
     id: str
     session_id: str
     model_id: str | None
@@ -159,15 +176,12 @@ class OptimizationRunInfo:
     result: dict
     created: float
 
-    def to_dict(self) -> dict:
-        """Return the JSON form."""
-        return asdict(self)
-
 
 @dataclass(frozen=True)
-class JobInfo:
+class JobInfo(_Row):
     """A background job."""
 
+    _JSON = ("params", "result")
     id: str
     session_id: str | None
     kind: str
@@ -181,9 +195,8 @@ class JobInfo:
     started: float | None
     finished: float | None
 
-    def to_dict(self) -> dict:
-        """Return the JSON form."""
-        return asdict(self)
+
+_R = TypeVar("_R", bound=_Row)
 
 
 def _json(value) -> str:
@@ -242,25 +255,48 @@ class SessionStore:
             return self._conn.execute(sql, args).fetchall()
 
     # Tables are module constants, never user input: formatting them into SQL is safe.
-    def _session_rows(self, table: str, session_id: str) -> list[sqlite3.Row]:
-        """Rows of ``table`` in a session, oldest first (raises NotFound for the session)."""
+    def _list(self, cls: type[_R], session_id: str) -> list[_R]:
+        """Records of ``cls`` in a session, oldest first (raises NotFound for the session)."""
         self.get_session(session_id)
-        return self._rows(
-            f"SELECT * FROM {table} WHERE session_id=? ORDER BY created, id", (session_id,)
-        )
+        sql = f"SELECT * FROM {cls._TABLE} WHERE session_id=? ORDER BY created, id"
+        return [cls.from_row(r) for r in self._rows(sql, (session_id,))]
 
-    def _session_row(self, table: str, id_field: str, session_id: str, item_id: str):
-        """One row of ``table`` in a session; ``id_field`` names a malformed id."""
-        check_id(item_id, id_field)
-        sql = f"SELECT * FROM {table} WHERE session_id=? AND id=?"
+    def _get(self, cls: type[_R], session_id: str, item_id: str) -> _R:
+        """One record of ``cls`` in a session; a malformed id names ``cls._ID_FIELD``."""
+        check_id(item_id, cls._ID_FIELD)
+        sql = f"SELECT * FROM {cls._TABLE} WHERE session_id=? AND id=?"
         rows = self._rows(sql, (session_id, item_id))
         if not rows:
-            raise NotFound(f"no {table[:-1]} {item_id} in session {session_id}")
-        return rows[0]
+            raise NotFound(f"no {cls._TABLE[:-1]} {item_id} in session {session_id}")
+        return cls.from_row(rows[0])
 
     def session_dir(self, session_id: str) -> Path:
         """Folder of a session's files."""
         return self.data_dir / "sessions" / check_id(session_id, "session_id")
+
+    def _insert_with_file(self, session_id: str, path: Path, data: bytes, sql: str,
+                          args: tuple, touch: bool = True) -> None:  # fmt: skip
+        # The file first, then its row: a crash in between leaves only an unreferenced
+        # file (swept at open); a failed insert removes it at once.
+        write_atomic(path, data)
+        try:
+            with self._tx() as c:
+                c.execute(sql, args)
+                if touch:
+                    self._touch(c, session_id)
+        except BaseException:
+            path.unlink(missing_ok=True)
+            raise
+
+    def _delete_with_file(self, table: str, session_id: str, info) -> None:
+        # The row first, then its file (a crash in between leaves an unreferenced file).
+        with self._tx() as c:
+            c.execute(f"DELETE FROM {table} WHERE session_id=? AND id=?", (session_id, info.id))
+            self._touch(c, session_id)
+        (self.session_dir(session_id) / info.file).unlink(missing_ok=True)
+
+    def _file_bytes(self, session_id: str, info) -> bytes:
+        return (self.session_dir(session_id) / info.file).read_bytes()
 
     # -- recovery ----------------------------------------------------------------------
     def _fail_interrupted_jobs(self) -> list[str]:
@@ -344,29 +380,19 @@ class SessionStore:
             )  # fmt: skip
         return self.get_session(sid)
 
-    def _session(self, row: sqlite3.Row) -> SessionInfo:
-        return SessionInfo(
-            id=row["id"],
-            name=row["name"],
-            robot=row["robot"],
-            task_frames=json.loads(row["task_frames"]),
-            context_schema=json.loads(row["context_schema"]),
-            description=row["description"],
-            created=row["created"],
-            updated=row["updated"],
-        )
-
     def get_session(self, session_id: str) -> SessionInfo:
         """Return one session. Raises :class:`NotFound`."""
         check_id(session_id, "session_id")
         rows = self._rows("SELECT * FROM sessions WHERE id=?", (session_id,))
         if not rows:
             raise NotFound(f"no session {session_id}")
-        return self._session(rows[0])
+        return SessionInfo.from_row(rows[0])
 
     def list_sessions(self) -> list[SessionInfo]:
         """Return every session, oldest first."""
-        return [self._session(r) for r in self._rows("SELECT * FROM sessions ORDER BY created")]
+        return [
+            SessionInfo.from_row(r) for r in self._rows("SELECT * FROM sessions ORDER BY created")
+        ]
 
     def update_session(
         self,
@@ -462,42 +488,22 @@ class SessionStore:
         path = self.session_dir(session_id) / rel
         if path.exists():
             raise Conflict(f"demonstration {did} already exists")
-        write_atomic(path, data)
-        try:
-            with self._tx() as c:
-                c.execute(
-                    "INSERT INTO demonstrations (id, session_id, label, context, n_samples, "
-                    "duration, file, sha256, created, source) VALUES (?,?,?,?,?,?,?,?,?,?)",
-                    (did, session_id, label, _json(context), arrays.n_samples, arrays.duration,
-                     rel, sha256(data), time.time() if created is None else created, source),
-                )  # fmt: skip
-                self._touch(c, session_id)
-        except BaseException:
-            path.unlink(missing_ok=True)
-            raise
+        self._insert_with_file(
+            session_id, path, data,
+            "INSERT INTO demonstrations (id, session_id, label, context, n_samples, "
+            "duration, file, sha256, created, source) VALUES (?,?,?,?,?,?,?,?,?,?)",
+            (did, session_id, label, _json(context), arrays.n_samples, arrays.duration,
+             rel, sha256(data), time.time() if created is None else created, source),
+        )  # fmt: skip
         return self.get_demonstration(session_id, did)
-
-    def _demo(self, row: sqlite3.Row) -> DemoInfo:
-        return DemoInfo(
-            id=row["id"],
-            session_id=row["session_id"],
-            label=row["label"],
-            context=json.loads(row["context"]),
-            n_samples=row["n_samples"],
-            duration=row["duration"],
-            source=row["source"],
-            file=row["file"],
-            sha256=row["sha256"],
-            created=row["created"],
-        )
 
     def list_demonstrations(self, session_id: str) -> list[DemoInfo]:
         """Return a session's demonstrations, oldest first."""
-        return [self._demo(r) for r in self._session_rows("demonstrations", session_id)]
+        return self._list(DemoInfo, session_id)
 
     def get_demonstration(self, session_id: str, demo_id: str) -> DemoInfo:
         """Return one demonstration's metadata. Raises :class:`NotFound`."""
-        return self._demo(self._session_row("demonstrations", "demo_id", session_id, demo_id))
+        return self._get(DemoInfo, session_id, demo_id)
 
     def load_demonstration(self, session_id: str, demo_id: str) -> DemoArrays:
         """Return one demonstration's arrays."""
@@ -506,8 +512,7 @@ class SessionStore:
 
     def demonstration_bytes(self, session_id: str, demo_id: str) -> bytes:
         """Return the Parquet file of one demonstration."""
-        info = self.get_demonstration(session_id, demo_id)
-        return (self.session_dir(session_id) / info.file).read_bytes()
+        return self._file_bytes(session_id, self.get_demonstration(session_id, demo_id))
 
     def relabel_demonstration(
         self, session_id: str, demo_id: str, label: str | None = None, context: dict | None = None
@@ -529,12 +534,7 @@ class SessionStore:
     def delete_demonstration(self, session_id: str, demo_id: str) -> None:
         """Delete a demonstration (row, then file)."""
         info = self.get_demonstration(session_id, demo_id)
-        with self._tx() as c:
-            c.execute(
-                "DELETE FROM demonstrations WHERE session_id=? AND id=?", (session_id, demo_id)
-            )
-            self._touch(c, session_id)
-        (self.session_dir(session_id) / info.file).unlink(missing_ok=True)
+        self._delete_with_file("demonstrations", session_id, info)
 
     # -- models ------------------------------------------------------------------------
     def add_model(
@@ -575,55 +575,30 @@ class SessionStore:
         path = self.session_dir(session_id) / rel
         if path.exists():
             raise Conflict(f"model {mid} already exists")
-        demos = list(demonstrations or [])
-        write_atomic(path, bytes(data))
-        try:
-            with self._tx() as c:
-                c.execute(
-                    "INSERT INTO models VALUES (?,?,?,?,?,?,?,?,?)",
-                    (mid, session_id, kind, _json(hyperparameters or {}), _json(metrics or {}),
-                     _json(demos), rel, sha256(bytes(data)),
-                     time.time() if created is None else created),
-                )  # fmt: skip
-                self._touch(c, session_id)
-        except BaseException:
-            path.unlink(missing_ok=True)
-            raise
+        data = bytes(data)
+        self._insert_with_file(
+            session_id, path, data, "INSERT INTO models VALUES (?,?,?,?,?,?,?,?,?)",
+            (mid, session_id, kind, _json(hyperparameters or {}), _json(metrics or {}),
+             _json(list(demonstrations or [])), rel, sha256(data),
+             time.time() if created is None else created),
+        )  # fmt: skip
         return self.get_model(session_id, mid)
-
-    def _model(self, row: sqlite3.Row) -> ModelInfo:
-        return ModelInfo(
-            id=row["id"],
-            session_id=row["session_id"],
-            kind=row["kind"],
-            hyperparameters=json.loads(row["hyperparameters"]),
-            metrics=json.loads(row["metrics"]),
-            demonstrations=json.loads(row["demonstrations"]),
-            file=row["file"],
-            sha256=row["sha256"],
-            created=row["created"],
-        )
 
     def list_models(self, session_id: str) -> list[ModelInfo]:
         """Return a session's models, oldest first."""
-        return [self._model(r) for r in self._session_rows("models", session_id)]
+        return self._list(ModelInfo, session_id)
 
     def get_model(self, session_id: str, model_id: str) -> ModelInfo:
         """Return one model's metadata. Raises :class:`NotFound`."""
-        return self._model(self._session_row("models", "model_id", session_id, model_id))
+        return self._get(ModelInfo, session_id, model_id)
 
     def model_bytes(self, session_id: str, model_id: str) -> bytes:
         """Return a model's file."""
-        info = self.get_model(session_id, model_id)
-        return (self.session_dir(session_id) / info.file).read_bytes()
+        return self._file_bytes(session_id, self.get_model(session_id, model_id))
 
     def delete_model(self, session_id: str, model_id: str) -> None:
         """Delete a model (row, then file)."""
-        info = self.get_model(session_id, model_id)
-        with self._tx() as c:
-            c.execute("DELETE FROM models WHERE session_id=? AND id=?", (session_id, model_id))
-            self._touch(c, session_id)
-        (self.session_dir(session_id) / info.file).unlink(missing_ok=True)
+        self._delete_with_file("models", session_id, self.get_model(session_id, model_id))
 
     # -- reproductions -----------------------------------------------------------------
     def add_reproduction(
@@ -646,39 +621,25 @@ class SessionStore:
         rid = new_id() if reproduction_id is None else check_id(reproduction_id)
         rel = f"reproductions/{rid}.json"
         path = self.session_dir(session_id) / rel
-        write_atomic(path, data)
-        try:
-            with self._tx() as c:
-                c.execute(
-                    "INSERT INTO reproductions VALUES (?,?,?,?,?,?,?)",
-                    (rid, session_id, model_id, _json(context), rel, sha256(data),
-                     time.time() if created is None else created),
-                )  # fmt: skip
-        except BaseException:
-            path.unlink(missing_ok=True)
-            raise
+        self._insert_with_file(
+            session_id, path, data, "INSERT INTO reproductions VALUES (?,?,?,?,?,?,?)",
+            (rid, session_id, model_id, _json(context), rel, sha256(data),
+             time.time() if created is None else created), touch=False,
+        )  # fmt: skip
         return self.get_reproduction(session_id, rid)
 
     def get_reproduction(self, session_id: str, reproduction_id: str) -> ReproductionInfo:
         """Return one reproduction's metadata."""
-        row = self._session_row("reproductions", "reproduction_id", session_id, reproduction_id)
-        return self._reproduction(row)
-
-    def _reproduction(self, r: sqlite3.Row) -> ReproductionInfo:
-        return ReproductionInfo(
-            id=r["id"], session_id=r["session_id"], model_id=r["model_id"],
-            context=json.loads(r["context"]), file=r["file"], sha256=r["sha256"],
-            created=r["created"],
-        )  # fmt: skip
+        return self._get(ReproductionInfo, session_id, reproduction_id)
 
     def list_reproductions(self, session_id: str) -> list[ReproductionInfo]:
         """Return a session's reproductions, oldest first."""
-        return [self._reproduction(r) for r in self._session_rows("reproductions", session_id)]
+        return self._list(ReproductionInfo, session_id)
 
     def reproduction_result(self, session_id: str, reproduction_id: str) -> dict:
         """Return the stored predicted trajectory of a reproduction."""
         info = self.get_reproduction(session_id, reproduction_id)
-        return json.loads((self.session_dir(session_id) / info.file).read_text())
+        return json.loads(self._file_bytes(session_id, info))
 
     # -- optimization runs -------------------------------------------------------------
     def add_optimization_run(
@@ -711,17 +672,7 @@ class SessionStore:
         if run_id is not None:
             sql, args = sql + " AND id=?", (session_id, run_id)
         rows = self._rows(sql + " ORDER BY created, id", args)
-        return [
-            OptimizationRunInfo(
-                id=r["id"],
-                session_id=r["session_id"],
-                model_id=r["model_id"],
-                config=json.loads(r["config"]),
-                result=json.loads(r["result"]),
-                created=r["created"],
-            )  # fmt: skip
-            for r in rows
-        ]
+        return [OptimizationRunInfo.from_row(r) for r in rows]
 
     # -- jobs --------------------------------------------------------------------------
     def create_job(self, kind: str, params: dict, session_id: str | None = None) -> JobInfo:
@@ -766,22 +717,13 @@ class SessionStore:
             )  # fmt: skip
         return self.get_job(job_id)
 
-    def _job(self, r: sqlite3.Row) -> JobInfo:
-        return JobInfo(
-            id=r["id"], session_id=r["session_id"], kind=r["kind"], state=r["state"],
-            progress=r["progress"], message=r["message"], params=json.loads(r["params"]),
-            result=None if r["result"] is None else json.loads(r["result"]),
-            error=r["error"], created=r["created"], started=r["started"],
-            finished=r["finished"],
-        )  # fmt: skip
-
     def get_job(self, job_id: str) -> JobInfo:
         """Return one job. Raises :class:`NotFound`."""
         check_id(job_id, "job_id")
         rows = self._rows("SELECT * FROM jobs WHERE id=?", (job_id,))
         if not rows:
             raise NotFound(f"no job {job_id}")
-        return self._job(rows[0])
+        return JobInfo.from_row(rows[0])
 
     def list_jobs(self, session_id: str | None = None) -> list[JobInfo]:
         """Return jobs (of one session, or all), newest first."""
@@ -791,7 +733,7 @@ class SessionStore:
             rows = self._rows(
                 "SELECT * FROM jobs WHERE session_id=? ORDER BY created DESC, id", (session_id,)
             )
-        return [self._job(r) for r in rows]
+        return [JobInfo.from_row(r) for r in rows]
 
     def job_recording_path(self, job: JobInfo) -> Path:
         """Where a job's rerun recording (``.rrd``) is kept."""
