@@ -2,27 +2,18 @@
 
 from __future__ import annotations
 
-import time
 from pathlib import Path
 
 import cma
 import numpy as np
 
 from .backends import SerialBackend
-from .base import (
-    Backend,
-    GenerationRecord,
-    OptimizationResult,
-    Problem,
-    ProgressCallback,
-    load_checkpoint,
-    save_checkpoint,
-)
+from .base import AskTellOptimizer, Backend, OptimizationResult, Problem, ProgressCallback
 
 __all__ = ["CMAES"]
 
 
-class CMAES:
+class CMAES(AskTellOptimizer):
     """Covariance Matrix Adaptation Evolution Strategy (``cma``) with budgets and resume.
 
     Args:
@@ -55,102 +46,48 @@ class CMAES:
             raise ValueError(f"sigma0 must be positive, got {sigma0!r}")
         if popsize < 2:
             raise ValueError(f"popsize must be >= 2, got {popsize!r}")
-        if max_generations < 1:
-            raise ValueError(f"max_generations must be >= 1, got {max_generations!r}")
-        if max_rollouts is not None and max_rollouts < 1:
-            raise ValueError(f"max_rollouts must be >= 1, got {max_rollouts!r}")
-        if max_seconds is not None and not max_seconds > 0:
-            raise ValueError(f"max_seconds must be positive, got {max_seconds!r}")
+        super().__init__(max_generations, max_rollouts, max_seconds, seed, checkpoint, callback)
         self.sigma0 = sigma0
         self.popsize = popsize
-        self.max_generations = max_generations
-        self.max_rollouts = max_rollouts
-        self.max_seconds = max_seconds
-        self.seed = seed
-        self.checkpoint = checkpoint
-        self.callback = callback
 
     def minimize(
         self, problem: Problem, x0: np.ndarray | None = None, backend: Backend | None = None
     ) -> OptimizationResult:
         """Minimize ``problem`` from ``x0`` (default the origin of the normalized space)."""
-        backend = backend or SerialBackend()
         x0 = np.zeros(problem.dimension) if x0 is None else np.asarray(x0, dtype=float)
         if x0.shape != (problem.dimension,):
             raise ValueError(f"x0 must have shape ({problem.dimension},), got {x0.shape}")
-        state = load_checkpoint(self.checkpoint) if self.checkpoint else None
-        if state is None:
-            opts = {
-                "popsize": self.popsize,
-                "seed": self.seed + 1,  # cma treats seed 0 as "random"
-                "verbose": -9,
-                "maxiter": self.max_generations,
-                "tolfun": 0.0,
-                "tolx": 0.0,
-                "tolflatfitness": 10**9,
-            }
+        self.result_ = self._run(problem, x0, backend or SerialBackend())
+        return self.result_
+
+    def _initial_state(self, problem: Problem, x0: np.ndarray) -> dict:
+        opts = {
+            "popsize": self.popsize,
+            "seed": self.seed + 1,  # cma treats seed 0 as "random"
+            "verbose": -9,
+            "maxiter": self.max_generations,
+            "tolfun": 0.0,
+            "tolx": 0.0,
+            "tolflatfitness": 10**9,
             # Sampling draws from our own generator, pickled with the strategy, so
             # a resumed run draws exactly what the uninterrupted one would have.
-            opts["randn"] = _Randn(self.seed)
-            es = cma.CMAEvolutionStrategy(x0, self.sigma0, opts)
-            history: list[GenerationRecord] = []
-            best_x, best_cost, rollouts, spent = x0.copy(), np.inf, 0, 0.0
-            resumed_from = None
-        else:
-            es, history = state["es"], state["history"]
-            best_x, best_cost = state["best_x"], state["best_cost"]
-            rollouts, spent = state["rollouts"], state["seconds"]
-            resumed_from = len(history)
-        start = time.perf_counter() - spent
-        stopped = "generations"
-        while True:
-            if len(history) >= self.max_generations:
-                stopped = "generations"
-                break
-            if self.max_rollouts is not None and rollouts + self.popsize > self.max_rollouts:
-                stopped = "rollouts"
-                break
-            if self.max_seconds is not None and time.perf_counter() - start >= self.max_seconds:
-                stopped = "seconds"
-                break
-            X = np.asarray(es.ask())
-            costs = np.asarray(backend.evaluate(problem, X), dtype=float)
-            # cma needs finite values; a diverged rollout is simply the worst.
-            finite = np.where(np.isfinite(costs), costs, np.nan)
-            worst = np.nanmax(finite) if np.any(np.isfinite(finite)) else 0.0
-            tell = np.where(np.isfinite(costs), costs, worst + 1e6)
-            es.tell(list(X), tell.tolist())
-            rollouts += len(X)
-            k = int(np.argmin(tell))
-            if tell[k] < best_cost:
-                best_cost, best_x = float(tell[k]), X[k].copy()
-            rec = GenerationRecord(
-                len(history),
-                rollouts,
-                best_cost,
-                float(tell[k]),
-                float(np.median(tell)),
-                time.perf_counter() - start,
-            )
-            history.append(rec)
-            if self.checkpoint:
-                save_checkpoint(
-                    self.checkpoint,
-                    {
-                        "es": es,
-                        "history": history,
-                        "best_x": best_x,
-                        "best_cost": best_cost,
-                        "rollouts": rollouts,
-                        "seconds": rec.seconds,
-                    },
-                )
-            if self.callback is not None:
-                self.callback(rec)
-        self.result_ = OptimizationResult(
-            best_x, best_cost, history, rollouts, stopped, resumed_from
-        )
-        return self.result_
+            "randn": _Randn(self.seed),
+        }
+        return {"es": cma.CMAEvolutionStrategy(x0, self.sigma0, opts), "best_x": x0.copy()}
+
+    def _next_size(self, state: dict) -> int:
+        return self.popsize
+
+    def _ask(self, state: dict) -> np.ndarray:
+        return np.asarray(state["es"].ask())
+
+    def _tell(self, state: dict, X: np.ndarray, costs: np.ndarray):
+        # cma needs finite values; a diverged rollout is simply the worst.
+        finite = np.isfinite(costs)
+        worst = np.max(costs[finite]) if finite.any() else 0.0
+        tell = np.where(finite, costs, worst + 1e6)
+        state["es"].tell(list(X), tell.tolist())
+        return X, tell
 
 
 class _Randn:

@@ -8,26 +8,17 @@ parameter ranges, elitism, all inside box bounds. It maximizes a fitness; the
 
 from __future__ import annotations
 
-import time
 from pathlib import Path
 
 import numpy as np
 
 from .backends import SerialBackend
-from .base import (
-    Backend,
-    GenerationRecord,
-    OptimizationResult,
-    Problem,
-    ProgressCallback,
-    load_checkpoint,
-    save_checkpoint,
-)
+from .base import AskTellOptimizer, Backend, OptimizationResult, Problem, ProgressCallback
 
 __all__ = ["GeneticAlgorithm"]
 
 
-class GeneticAlgorithm:
+class GeneticAlgorithm(AskTellOptimizer):
     """Real-coded GA in a box.
 
     Args:
@@ -78,8 +69,6 @@ class GeneticAlgorithm:
             raise ValueError("lower and upper must be 1-D of equal length with lower < upper")
         if population < 4:
             raise ValueError(f"population must be >= 4, got {population!r}")
-        if generations < 1:
-            raise ValueError(f"generations must be >= 1, got {generations!r}")
         for name, p in (("crossover_prob", crossover_prob), ("mutation_prob", mutation_prob)):
             if not 0.0 <= p <= 1.0:
                 raise ValueError(f"{name} must be in [0, 1], got {p!r}")
@@ -87,6 +76,10 @@ class GeneticAlgorithm:
             raise ValueError(f"elite must be in [0, population), got {elite!r}")
         if tournament < 1:
             raise ValueError(f"tournament must be >= 1, got {tournament!r}")
+        if generations < 1:
+            raise ValueError(f"generations must be >= 1, got {generations!r}")
+        # The initial population is record 0 of the history.
+        super().__init__(generations + 1, max_rollouts, max_seconds, seed, checkpoint, callback)
         self.lower, self.upper = lower, upper
         self.population = population
         self.generations = generations
@@ -96,11 +89,6 @@ class GeneticAlgorithm:
         self.tournament = tournament
         self.elite = elite
         self.blend = blend
-        self.max_rollouts = max_rollouts
-        self.max_seconds = max_seconds
-        self.seed = seed
-        self.checkpoint = checkpoint
-        self.callback = callback
 
     def maximize(
         self,
@@ -116,81 +104,46 @@ class GeneticAlgorithm:
                 manually tuned set); the rest is drawn uniformly in the bounds.
             backend: where rollouts run (default: this process).
         """
-        backend = backend or SerialBackend()
         d = self.lower.size
         if problem.dimension != d:
             raise ValueError(f"problem has {problem.dimension} parameters, bounds have {d}")
-        state = load_checkpoint(self.checkpoint) if self.checkpoint else None
-        if state is None:
-            rng = np.random.default_rng(self.seed)
-            pop = self.lower + rng.random((self.population, d)) * (self.upper - self.lower)
-            if initial is not None:
-                initial = np.atleast_2d(np.asarray(initial, dtype=float))
-                pop[: len(initial)] = np.clip(initial, self.lower, self.upper)
-            cost = np.asarray(backend.evaluate(problem, pop), dtype=float)
-            history: list[GenerationRecord] = []
-            rollouts, spent, resumed_from = len(pop), 0.0, None
-        else:
-            rng = state["rng"]
-            pop, cost, history = state["pop"], state["cost"], state["history"]
-            rollouts, spent = state["rollouts"], state["seconds"]
-            resumed_from = len(history)
-        start = time.perf_counter() - spent
-        stopped = "generations"
-        if not history:
-            self._record(history, pop, cost, rollouts, start, rng)
-        while True:
-            if len(history) > self.generations:
-                stopped = "generations"
-                break
-            if self.max_rollouts is not None and rollouts + self.population > self.max_rollouts:
-                stopped = "rollouts"
-                break
-            if self.max_seconds is not None and time.perf_counter() - start >= self.max_seconds:
-                stopped = "seconds"
-                break
-            children = self._offspring(pop, cost, rng)
-            child_cost = np.asarray(backend.evaluate(problem, children), dtype=float)
-            rollouts += len(children)
-            order = np.argsort(np.where(np.isfinite(cost), cost, np.inf), kind="stable")
-            elite = order[: self.elite]
-            pop = np.vstack([pop[elite], children[: self.population - self.elite]])
-            cost = np.concatenate([cost[elite], child_cost[: self.population - self.elite]])
-            self._record(history, pop, cost, rollouts, start, rng)
-        self.population_ = pop
-        k = int(np.argmin(np.where(np.isfinite(cost), cost, np.inf)))
-        best = min(history, key=lambda r: r.best).best
-        self.result_ = OptimizationResult(
-            pop[k].copy(), float(min(best, cost[k])), history, rollouts, stopped, resumed_from
-        )
+        if initial is not None:
+            initial = np.atleast_2d(np.asarray(initial, dtype=float))
+            if initial.shape[1] != d or len(initial) > self.population:
+                raise ValueError(
+                    f"initial must have at most {self.population} rows of {d}, got {initial.shape}"
+                )
+        self.result_ = self._run(problem, initial, backend or SerialBackend())
+        self.population_ = self._last_state["pop"]
         return self.result_
 
-    def _record(self, history, pop, cost, rollouts, start, rng) -> None:
-        finite = np.where(np.isfinite(cost), cost, np.inf)
-        prev = history[-1].best if history else np.inf
-        rec = GenerationRecord(
-            len(history),
-            rollouts,
-            float(min(prev, finite.min())),
-            float(finite.min()),
-            float(np.median(finite)),
-            time.perf_counter() - start,
-        )
-        history.append(rec)
-        if self.checkpoint:
-            save_checkpoint(
-                self.checkpoint,
-                {
-                    "rng": rng,
-                    "pop": pop,
-                    "cost": cost,
-                    "history": history,
-                    "rollouts": rollouts,
-                    "seconds": rec.seconds,
-                },
-            )
-        if self.callback is not None:
-            self.callback(rec)
+    def _initial_state(self, problem: Problem, initial: np.ndarray | None) -> dict:
+        return {"rng": np.random.default_rng(self.seed), "initial": initial, "pop": None,
+                "cost": None}  # fmt: skip
+
+    def _next_size(self, state: dict) -> int:
+        return self.population
+
+    def _ask(self, state: dict) -> np.ndarray:
+        rng, d = state["rng"], self.lower.size
+        if state["pop"] is None:
+            pop = self.lower + rng.random((self.population, d)) * (self.upper - self.lower)
+            if state["initial"] is not None:
+                pop[: len(state["initial"])] = np.clip(state["initial"], self.lower, self.upper)
+            return pop
+        return self._offspring(state["pop"], state["cost"], rng)
+
+    def _tell(self, state: dict, X: np.ndarray, costs: np.ndarray):
+        if state["pop"] is None:
+            state["pop"], state["cost"] = X, costs
+        else:
+            pop, cost = state["pop"], state["cost"]
+            order = np.argsort(np.where(np.isfinite(cost), cost, np.inf), kind="stable")
+            elite = order[: self.elite]
+            keep = self.population - self.elite
+            state["pop"] = np.vstack([pop[elite], X[:keep]])
+            state["cost"] = np.concatenate([cost[elite], costs[:keep]])
+        return state["pop"], state["cost"]
 
     def _offspring(self, pop: np.ndarray, cost: np.ndarray, rng: np.random.Generator):
         n, d = pop.shape
