@@ -35,6 +35,8 @@ __all__ = [
     "Obstacle",
     "RobotObstacleDistance",
     "Sphere",
+    "add_obstacle_bodies",
+    "obstacle_geom_name",
     "point_jacobian",
 ]
 
@@ -324,27 +326,7 @@ class RobotObstacleDistance:
     # -- MuJoCo backend ---------------------------------------------------------------
     def _build_mujoco(self) -> None:
         spec = self._mj_spec.copy()
-        for name, ob in self._obstacles.items():
-            body = spec.worldbody.add_body()
-            body.name = f"obstacle_{name}"
-            body.mocap = True
-            g = body.add_geom()
-            g.name = f"obstacle_{name}"
-            g.contype = 0
-            g.conaffinity = 0
-            shape = ob.shape
-            if isinstance(shape, Sphere):
-                g.type, g.size = mujoco.mjtGeom.mjGEOM_SPHERE, [shape.radius, 0, 0]
-            elif isinstance(shape, Box):
-                g.type, g.size = mujoco.mjtGeom.mjGEOM_BOX, list(shape.half_extents)
-            elif isinstance(shape, Capsule):
-                g.type = mujoco.mjtGeom.mjGEOM_CAPSULE
-                g.size = [shape.radius, shape.half_length, 0]
-            else:
-                mesh = spec.add_mesh()
-                mesh.name = f"obstacle_mesh_{name}"
-                mesh.uservert = shape.points.ravel().tolist()
-                g.type, g.meshname = mujoco.mjtGeom.mjGEOM_MESH, mesh.name
+        add_obstacle_bodies(spec, self._obstacles.values(), collide=False)
         m = spec.compile()
         d = mujoco.MjData(m)
         self._mj = (m, d)
@@ -354,10 +336,11 @@ class RobotObstacleDistance:
             for geoms in self._geoms
         ]
         self._mj_obstacle_geoms = [
-            mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, f"obstacle_{n}") for n in self._mj_names
+            mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, obstacle_geom_name(n))
+            for n in self._mj_names
         ]
         self._mj_mocap = [
-            m.body_mocapid[mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, f"obstacle_{n}")]
+            m.body_mocapid[mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, obstacle_geom_name(n))]
             for n in self._mj_names
         ]
 
@@ -385,6 +368,57 @@ class RobotObstacleDistance:
                 LinkDistance(link, int(self._joint[i]), float(best[0]), best[1], best[2], best[3])
             )
         return out
+
+
+def obstacle_geom_name(name: str) -> str:
+    """Name of the MuJoCo body and geom :func:`add_obstacle_bodies` gives obstacle ``name``."""
+    return f"obstacle_{name}"
+
+
+def add_obstacle_bodies(spec: mujoco.MjSpec, obstacles, collide: bool = True) -> list[str]:
+    """Append every obstacle to ``spec`` as a mocap body with one geom; return the body names.
+
+    Mocap bodies are moved by ``data.mocap_pos``/``mocap_quat`` every cycle and are
+    not pushed by contacts. With ``collide`` the geoms collide with the robot
+    like the world does (the floor's ``contype``/``conaffinity``), so the robot
+    meets a physical obstacle; without it they are for distance queries only.
+
+    Args:
+        spec: a copy of ``robot.mj_spec`` (it is modified).
+        obstacles: :class:`Obstacle` objects (name, shape, initial pose).
+        collide: whether the geoms take part in contacts.
+    """
+    from robots.mjcf import WORLD_CONAFFINITY, WORLD_CONTYPE
+
+    names = []
+    for ob in obstacles:
+        body = spec.worldbody.add_body()
+        body.name = obstacle_geom_name(ob.name)
+        body.mocap = True
+        body.pos = np.asarray(ob.pose.translation, dtype=float).tolist()
+        quat = pin.Quaternion(ob.pose.rotation)
+        body.quat = [quat.w, quat.x, quat.y, quat.z]
+        g = body.add_geom()
+        g.name = obstacle_geom_name(ob.name)
+        g.contype, g.conaffinity = (WORLD_CONTYPE, WORLD_CONAFFINITY) if collide else (0, 0)
+        g.rgba = [0.9, 0.3, 0.2, 0.6]
+        shape = ob.shape
+        if isinstance(shape, Sphere):
+            g.type, g.size = mujoco.mjtGeom.mjGEOM_SPHERE, [shape.radius, 0, 0]
+        elif isinstance(shape, Box):
+            g.type, g.size = mujoco.mjtGeom.mjGEOM_BOX, list(shape.half_extents)
+        elif isinstance(shape, Capsule):
+            g.type = mujoco.mjtGeom.mjGEOM_CAPSULE
+            g.size = [shape.radius, shape.half_length, 0]
+        elif isinstance(shape, ConvexHull):
+            mesh = spec.add_mesh()
+            mesh.name = f"obstacle_mesh_{ob.name}"
+            mesh.uservert = shape.points.ravel().tolist()
+            g.type, g.meshname = mujoco.mjtGeom.mjGEOM_MESH, mesh.name
+        else:
+            raise TypeError(f"obstacle {ob.name!r}: unsupported shape {shape!r}")
+        names.append(body.name)
+    return names
 
 
 def point_jacobian(

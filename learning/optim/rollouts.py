@@ -3,8 +3,9 @@
 A rollout drives the real WBC of :mod:`wbc` — :class:`~wbc.robot_model.RobotModel`,
 :class:`~wbc.tasks.CartesianTask`, Cartesian P controllers with feed-forward and
 saturation (2.17, 4.2), the ``velocity`` scene and the ``hls`` solver (4.1, 5.9) —
-plus one repulsive potential field per robot link (5.1, 5.2) whose weight follows
-the distance (5.3), on distances from :mod:`wbc.collision`.
+plus one :class:`~wbc.controllers.potential_field.RadialPotentialField` per robot
+link (5.1, 5.2) whose weight follows the distance (5.3), centred on the closest
+obstacle point that :class:`wbc.collision.RobotObstacleDistance` finds.
 
 Two integrators:
 
@@ -21,11 +22,23 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
+import mujoco
 import numpy as np
 import pinocchio as pin
 
-from wbc.collision import Box, Capsule, ConvexHull, RobotObstacleDistance, Sphere, point_jacobian
+from wbc.collision import (
+    Box,
+    Capsule,
+    ConvexHull,
+    Obstacle,
+    RobotObstacleDistance,
+    Sphere,
+    add_obstacle_bodies,
+    obstacle_geom_name,
+    point_jacobian,
+)
 from wbc.controllers.cartesian import CartesianPositionController
+from wbc.controllers.potential_field import RadialPotentialField
 from wbc.robot_model import RobotModel
 from wbc.scenes.velocity import VelocityScene
 from wbc.sim import Simulation, SimulationDiverged
@@ -42,42 +55,7 @@ __all__ = [
     "TaskReference",
     "WBCParameters",
     "feedforward_twists",
-    "radial_field",
 ]
-
-#: sigmoid steepness of (5.2), "chosen empirically" in the thesis.
-SIGMOID_ALPHA = 6.0
-
-
-def radial_field(
-    p: np.ndarray, p0: np.ndarray, d: float, kp: float, d0: float, v_max: float
-) -> tuple[np.ndarray, float]:
-    """Repulsive velocity (5.1) with the sigmoid (5.2) and the weight (5.3).
-
-    Args:
-        p: control point on the robot (m).
-        p0: potential-field centre, the closest obstacle point (m).
-        d: distance ‖p − p0‖ (m), negative when penetrating.
-        kp: gain (1/s).
-        d0: influence distance (m).
-        v_max: saturation of each component (m/s).
-
-    Returns:
-        ``(v_t, w)``: the desired linear velocity (3) and the task weight in [0, 1].
-    """
-    if d >= d0:
-        return np.zeros(3), 0.0
-    diff = p - p0
-    n = np.linalg.norm(diff)
-    direction = diff / n if n > 1e-9 else np.array([0.0, 0.0, 1.0])
-    s = 1.0 / (1.0 + np.exp(SIGMOID_ALPHA * (1.0 - 2.0 * (d0 - d) / d0)))
-    v = kp * s * direction
-    # Saturate as the wbc controllers do: scale, so the direction is kept.
-    peak = np.max(np.abs(v)) / v_max
-    if peak > 1.0:
-        v /= peak
-    return v, float(min(1.0, (d0 - d) / d0))
-
 
 def feedforward_twists(positions: np.ndarray, rotations: np.ndarray, dt: float) -> np.ndarray:
     """Feed-forward twists ``v_r`` (2.17) of a sampled reference, in its root frame, (S, 6).
@@ -318,9 +296,22 @@ class Rollout:
                 self.distance.set_obstacle(ob.name, ob.shape, pin.SE3(ob.rotation, ob.position(0)))
         self.sim = None
         if config.integrator == "mujoco":
-            # Obstacles are not added to the simulator: the WBC avoids them, and
-            # contacts must not push the robot away in its place.
-            self.sim = Simulation(self.robot, config.physics_hz)
+            # Obstacles are physical: mocap bodies in a copy of the robot's spec,
+            # colliding with the robot as the world does, moved every cycle.
+            model = None
+            if config.obstacles:
+                spec = self.robot.mj_spec.copy()
+                add_obstacle_bodies(spec, [
+                    Obstacle(ob.name, ob.shape, pin.SE3(ob.rotation, ob.position(0)))
+                    for ob in config.obstacles
+                ])  # fmt: skip
+                model = spec.compile()
+            self.sim = Simulation(self.robot, config.physics_hz, model=model)
+            self.mocap = [
+                int(self.sim.model.body_mocapid[mujoco.mj_name2id(
+                    self.sim.model, mujoco.mjtObj.mjOBJ_BODY, obstacle_geom_name(ob.name))])
+                for ob in config.obstacles
+            ]  # fmt: skip
             self.substeps = int(round(config.dt * config.physics_hz))
             if self.substeps < 1 or abs(self.substeps - config.dt * config.physics_hz) > 1e-9:
                 raise ValueError("physics_hz * dt must be a positive integer")
@@ -354,11 +345,17 @@ class Rollout:
             CartesianPositionController(params.kp[t.name], max_output=params.saturation[t.name])
             for t in self.tasks
         ]
+        fields = [
+            RadialPotentialField(params.avoid_kp, params.avoid_d0,
+                                 max_output=params.avoid_saturation)
+            for _ in self.avoid
+        ]  # fmt: skip
         model, rm = self.robot.model, self.model
         q = self.q0.copy()
         qd = np.zeros(rm.nv)
         if self.sim is not None:
             self.sim.reset(q)
+            self._move_mocap(0)
             q_ref = q[self.robot.actuated_q].copy()
         Q = np.zeros((S, rm.nv))
         QD = np.zeros((S, rm.nv))
@@ -384,22 +381,17 @@ class Rollout:
                 for ob in cfg.obstacles:
                     if np.ndim(ob.positions) == 2:
                         self.distance.move_obstacle(ob.name, pin.SE3(ob.rotation, ob.position(k)))
+                if self.sim is not None:
+                    self._move_mocap(k)
                 links = self.distance.compute_from_data(rm.data, q)
                 dist[k] = min(r.distance for r in links)
                 by_link = {r.link: r for r in links}
-                for a in self.avoid:
+                for a, f in zip(self.avoid, fields, strict=True):
                     r = by_link[a.link]
-                    v, w = radial_field(
-                        r.point_robot,
-                        r.point_obstacle,
-                        r.distance,
-                        params.avoid_kp,
-                        params.avoid_d0,
-                        params.avoid_saturation,
-                    )
+                    v = f.compute_closest(r.point_robot, r.point_obstacle, r.distance)
                     a.joint_id, a.point[:] = r.joint_id, r.point_robot
-                    a.set_reference(v)
-                    a.activation = w
+                    a.set_reference(v[:3])
+                    a.activation = f.activation
             x = self.solver.solve(self.scene.build_problem())
             Q[k] = q if model.nq == model.nv else pin.difference(model, self.q0, q)
             if self.sim is None:
@@ -429,3 +421,11 @@ class Rollout:
             velocities = {n: e[: k_end + 1] for n, e in velocities.items()}
             weights = {n: e[: k_end + 1] for n, e in weights.items()}
         return RolloutTrace(cfg.dt, Q, QD, errors, positions, velocities, dist, weights, diverged)
+
+    def _move_mocap(self, k: int) -> None:
+        """Put the simulator's obstacle bodies where the obstacles are at control step ``k``."""
+        d = self.sim.data
+        for ob, mid in zip(self.config.obstacles, self.mocap, strict=True):
+            d.mocap_pos[mid] = ob.position(k)
+            quat = pin.Quaternion(ob.rotation)
+            d.mocap_quat[mid] = [quat.w, quat.x, quat.y, quat.z]

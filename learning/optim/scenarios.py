@@ -1,7 +1,7 @@
 """The task set-ups of chapter 5 as :class:`RolloutConfig` builders.
 
-- :func:`panda_circle`: one arm follows a circle, an obstacle sits on the path
-  (fig. 5.3).
+- :func:`panda_circle`: one arm follows a vertical circle, a ball sits on the
+  hand's path (fig. 5.3).
 - :func:`dual_arm_step`: the left hand makes a step, the right hand keeps its
   pose relative to the left, a vertical bar is in the right gripper's path
   (fig. 5.4, table 5.1); optionally a moving obstacle crossing the workspace
@@ -76,7 +76,9 @@ def panda_circle(
         steps: control steps.
         dt: control period (s).
         radius: circle radius (m).
-        obstacle: sphere centre (m); default on the circle, a quarter turn in.
+        obstacle: sphere centre (m); default on the hand's path at the bottom of
+            the circle, three quarters of a turn in (the top of the circle is
+            where the wrist already is at the start).
         obstacle_radius: sphere radius (m).
         integrator: ``"kinematic"`` or ``"mujoco"``.
     """
@@ -86,7 +88,7 @@ def panda_circle(
     pos = c + radius * np.stack([np.zeros(steps), np.cos(phase), np.sin(phase)], axis=1)
     rot = np.repeat(start.rotation[None], steps, axis=0)
     if obstacle is None:
-        obstacle = c + np.array([0.0, 0.0, radius]) + np.array([0.0, 0.0, obstacle_radius + 0.02])
+        obstacle = c - np.array([0.0, 0.0, radius])
     links = ("panda_hand", "panda_leftfinger", "panda_rightfinger", "panda_link7", "panda_link6")
     return RolloutConfig(
         "panda",

@@ -6,7 +6,7 @@ import pytest
 
 from learning.optim import CMAES, GAFitness, GeneticAlgorithm, LocalBackend, PriorityEncoding, f2
 from learning.optim.problems import ParameterProblem, PriorityProblem
-from learning.optim.rollouts import Rollout, RolloutConfig, WBCParameters, radial_field
+from learning.optim.rollouts import Rollout, RolloutConfig, WBCParameters
 from learning.optim.scenarios import (
     MANUAL_PARAMETERS,
     dual_arm_step,
@@ -23,32 +23,128 @@ THREE = WBCParameters(
 )
 
 
-def test_radial_field_matches_5_1_to_5_3():
+@pytest.fixture(scope="module")
+def panda():
+    import robots
+
+    return robots.load("panda")
+
+
+def _sigmoid(d, d0):
+    return 1.0 / (1.0 + np.exp(6.0 * (1.0 - 2.0 * (d0 - d) / d0)))
+
+
+def test_wbc_field_on_closest_points_is_5_1_to_5_3_and_pushes_out_when_penetrating(panda):
+    import pinocchio as pin
+
+    from wbc.collision import RobotObstacleDistance, Sphere
+    from wbc.controllers import RadialPotentialField
+
+    # (5.1)-(5.3) on given closest points: v = k_p S(d) (p - p0)/d, w = (d0 - d)/d0
+    f = RadialPotentialField(3.0, 0.4, max_output=10.0)
     p, p0 = np.array([0.3, 0.1, 0.5]), np.array([0.2, 0.1, 0.5])
-    v, w = radial_field(p, p0, 0.1, kp=3.0, d0=0.4, v_max=10.0)
-    s = 1.0 / (1.0 + np.exp(6.0 * (1.0 - 2.0 * (0.4 - 0.1) / 0.4)))
-    assert np.allclose(v, [3.0 * s, 0.0, 0.0], atol=1e-15)
-    assert abs(w - 0.75) < 1e-15
+    v = f.compute_closest(p, p0, 0.1)
+    assert np.max(np.abs(v - [3.0 * _sigmoid(0.1, 0.4), 0, 0, 0, 0, 0])) < 1e-15
+    assert abs(f.activation - 0.75) < 1e-15
+    sat = RadialPotentialField(3.0, 0.4, max_output=0.5)
     q = np.array([0.3, 0.2, 0.6])
-    v, w = radial_field(q, p0, 0.1, kp=3.0, d0=0.4, v_max=0.5)
-    assert abs(np.max(np.abs(v)) - min(0.5, 3.0 * s / np.sqrt(3))) < 1e-15
-    assert np.allclose(v / np.linalg.norm(v), (q - p0) / np.linalg.norm(q - p0))
-    v, w = radial_field(p, p0, 0.5, kp=3.0, d0=0.4, v_max=0.5)
-    assert np.all(v == 0.0) and w == 0.0
+    v = sat.compute_closest(q, p0, np.linalg.norm(q - p0))
+    assert abs(np.max(np.abs(v[:3])) - 0.5) < 1e-15  # saturated, direction kept
+    assert np.max(np.abs(v[:3] / np.linalg.norm(v[:3]) - (q - p0) / np.linalg.norm(q - p0))) < 1e-15
+    assert np.all(f.compute_closest(p, p0, 0.4) == 0.0) and f.activation == 0.0
+    # On a real query: a ball under the hand, first apart, then penetrating. The
+    # push must point from the ball's centre towards the hand in both cases.
+    rod = RobotObstacleDistance(panda.model, panda.collision_model, links=["panda_hand"])
+    data = panda.model.createData()
+    pin.framesForwardKinematics(panda.model, data, panda.q0)
+    hand = data.oMf[panda.model.getFrameId("panda_hand")].translation
+    for offset, penetrating in ((0.12, False), (0.06, True)):
+        centre = hand - np.array([0.0, 0.0, offset])
+        rod.set_obstacle("ball", Sphere(0.05), pin.SE3(np.eye(3), centre))
+        r = rod.compute(panda.q0)[0]
+        assert (r.distance < 0.0) == penetrating
+        v = f.compute_closest(r.point_robot, r.point_obstacle, r.distance)[:3]
+        out = (hand - centre) / np.linalg.norm(hand - centre)
+        assert v @ out > 0.99 * np.linalg.norm(v), offset
+        assert abs(np.linalg.norm(v) - 3.0 * _sigmoid(r.distance, 0.4)) < 1e-12
+        assert f.activation == min(1.0, (0.4 - r.distance) / 0.4)
 
 
 def test_avoidance_keeps_margin_and_free_space_is_undisturbed():
-    with_obstacle = Rollout(panda_circle(steps=120)).run(FIRM)
-    no_avoid = Rollout(panda_circle(steps=120)).run(
-        WBCParameters({"hand": 1.5}, {"hand": 1.0}, {"hand": 0.5}, 0.0, 0.2, 0.5)
-    )
-    assert with_obstacle.distance.min() > 0.01
-    assert no_avoid.distance.min() < 0.0  # the obstacle is on the path
-    far = Rollout(panda_circle(steps=120, obstacle=np.array([4.0, 4.0, 4.0]))).run(FIRM)
     cfg = panda_circle(steps=120)
+    with_obstacle = Rollout(cfg).run(FIRM)
+    blind = Rollout(RolloutConfig(cfg.robot, cfg.tasks, dt=cfg.dt, obstacles=cfg.obstacles))
+    assert blind.run(FIRM).distance.min() < -0.02  # the ball is on the path
+    assert with_obstacle.distance[0] > 0.08  # and not next to the arm at the start
+    assert with_obstacle.distance.min() > 0.05
+    # the thesis's gains (k_p^A 0.05, d0 0.5) keep out of it too
+    thesis = WBCParameters({"hand": 1.5}, {"hand": 1.0}, {"hand": 0.5}, 0.05, 0.5, 0.5)
+    assert Rollout(cfg).run(thesis).distance.min() > 0.01
+    far = Rollout(panda_circle(steps=120, obstacle=np.array([4.0, 4.0, 4.0]))).run(FIRM)
     free = Rollout(RolloutConfig(cfg.robot, cfg.tasks, dt=cfg.dt)).run(FIRM)
     assert np.max(np.abs(far.errors["hand"] - free.errors["hand"])) < 1e-12
     assert np.max(np.linalg.norm(free.errors["hand"][:, :3], axis=1)) < 2e-3
+
+
+def test_mujoco_obstacles_are_physical_and_distances_match_mj_geomdistance():
+    import mujoco
+
+    from wbc.collision import obstacle_geom_name
+
+    cfg = panda_circle(steps=120)
+    blind = dict(dt=cfg.dt, obstacles=cfg.obstacles, avoid_links=())
+    kin = Rollout(RolloutConfig(cfg.robot, cfg.tasks, **blind)).run(FIRM)
+    ro = Rollout(RolloutConfig(cfg.robot, cfg.tasks, integrator="mujoco", **blind))
+    mj = ro.run(FIRM)
+    assert not mj.diverged
+    # Without avoidance the kinematic hand passes through the ball; the simulated one
+    # is stopped at its surface by contact (MuJoCo's soft contacts: millimetres).
+    assert kin.distance.min() < -0.02
+    assert -5e-3 < mj.distance.min() < 1e-3
+    # The WBC's distances (coal, pinocchio kinematics) against mj_geomDistance on the
+    # simulator's own model (the ball is its mocap body) at every traced state.
+    m = ro.sim.model
+    d = mujoco.MjData(m)
+    ball = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, obstacle_geom_name("ball"))
+    link_geoms = [mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, "col_" + go.name)
+                  for go in ro.robot.collision_model.geometryObjects
+                  if go.parentJoint != 0]  # fmt: skip
+    assert min(link_geoms) >= 0 and ball >= 0
+    fromto = np.zeros(6)
+    worst = 0.0
+    for k in range(mj.n_samples):
+        d.qpos[:] = mj.q[k]
+        d.mocap_pos[0] = cfg.obstacles[0].position(k)
+        mujoco.mj_kinematics(m, d)
+        dist = min(mujoco.mj_geomDistance(m, d, g, ball, 10.0, fromto) for g in link_geoms)
+        worst = max(worst, abs(dist - mj.distance[k]))
+    assert worst < 1e-5
+    # with avoidance on, the simulated hand keeps its margin as the kinematic one does
+    guarded = Rollout(RolloutConfig(cfg.robot, cfg.tasks, dt=cfg.dt, obstacles=cfg.obstacles,
+                                    avoid_links=cfg.avoid_links, integrator="mujoco")).run(FIRM)
+    assert guarded.distance.min() > 0.05
+
+
+def test_mujoco_obstacle_moves_every_cycle():
+    import mujoco
+
+    cfg = dual_arm_step(steps=40, moving=True, integrator="mujoco")
+    ro = Rollout(cfg)
+    seen = []
+    step = ro.sim.step
+
+    def record(n=1):
+        seen.append(ro.sim.data.mocap_pos[0].copy())
+        step(n)
+
+    ro.sim.step = record
+    tr = ro.run(MANUAL_PARAMETERS)
+    assert not tr.diverged and len(seen) == 40
+    path = np.array([cfg.obstacles[0].position(k) for k in range(40)])
+    assert np.max(np.abs(np.array(seen) - path)) == 0.0
+    body = mujoco.mj_name2id(ro.sim.model, mujoco.mjtObj.mjOBJ_BODY, "obstacle_human")
+    assert ro.sim.model.body_mocapid[body] == 0
+    assert np.allclose(ro.sim.data.xpos[body], path[-1], atol=1e-12)
 
 
 def test_kinematic_and_mujoco_rollouts_agree():

@@ -87,6 +87,33 @@ class RadialPotentialField(_Field):
             return self.output
         return self._emit(diff / d, d)
 
+    def compute_closest(self, p: np.ndarray, center: np.ndarray, distance: float) -> np.ndarray:
+        """Repulsive twist from a distance query: closest points and signed distance (5.1).
+
+        ``p`` is the closest point on the robot link, ``center`` the one on the
+        obstacle and ``distance`` their signed distance (negative when the two
+        penetrate, as :class:`wbc.collision.RobotObstacleDistance` reports it).
+        The direction is ``(p − p_0)/d`` of 5.1 with the signed ``d``: when
+        penetrating, the witness points are crossed over and the sign turns the
+        direction out of the obstacle again. The sigmoid and the weight (5.3) take
+        the signed distance too, so a penetration gets the strongest push.
+
+        Returns:
+            :attr:`output`; at coincident points the direction is undefined and
+            the output is zero (activation 1).
+        """
+        diff = np.asarray(p, dtype=float) - center
+        n = float(np.sqrt(diff @ diff))
+        d = float(distance)
+        if not np.isfinite(d):
+            raise ValueError(f"distance must be finite, got {distance!r}")
+        if n == 0.0:
+            self.output[:] = 0.0
+            self.distance = d
+            self.activation = distance_activation(d, self.influence_distance)
+            return self.output
+        return self._emit(diff / (n if d >= 0.0 else -n), d)
+
 
 class PlanarPotentialField(_Field):
     """Repulsive field of a plane through ``p_0`` with unit normal ``n``.
