@@ -17,6 +17,7 @@ the robot; each of these is appended to :attr:`ControlLoop.events`.
 from __future__ import annotations
 
 import time
+from abc import ABC, abstractmethod
 from collections import deque
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
@@ -29,7 +30,7 @@ from .scenes.base import Scene
 from .sim import Simulation
 from .solvers.base import Solver
 
-__all__ = ["ControlLoop", "LoopEvent"]
+__all__ = ["ControlLoop", "Loop", "LoopEvent"]
 
 
 @dataclass(frozen=True)
@@ -49,8 +50,8 @@ class LoopEvent:
     message: str
 
 
-class ControlLoop:
-    """Run a scene and a solver on a :class:`~wbc.sim.Simulation` at a fixed rate.
+class Loop(ABC):
+    """What every control loop shares: rate, bindings, events, setpoints and running.
 
     Args:
         sim: the simulation (its robot must be the scene model's robot).
@@ -61,7 +62,7 @@ class ControlLoop:
 
     Raises:
         ValueError: bad rate, a binding for a task that is not in the scene, two
-            bindings for one task, a scene level the loop cannot apply.
+            bindings for one task.
     """
 
     def __init__(
@@ -79,8 +80,7 @@ class ControlLoop:
             raise ValueError(
                 f"rate {rate} Hz does not divide the physics rate {1.0 / sim.dt:.1f} Hz"
             )
-        if scene.level != "velocity":
-            raise ValueError(f"scene level {scene.level!r} is not supported by ControlLoop")
+        self._check_scene(sim, scene)
         self.sim, self.scene, self.solver = sim, scene, solver
         self.model = scene.model
         self.rate = float(rate)
@@ -105,14 +105,19 @@ class ControlLoop:
         self.solve_time = 0.0
         self.cycle_time = 0.0
         self.cycles = 0
-        self.q_ref = sim.q
         self.reset_reference()
 
-    # -- state ---------------------------------------------------------------------
+    @abstractmethod
+    def _check_scene(self, sim: Simulation, scene: Scene) -> None:
+        """Raise ``ValueError`` for a scene (or robot) this loop cannot run."""
+
+    @abstractmethod
     def reset_reference(self) -> None:
-        """Restart integration from the simulation's current configuration."""
-        self.q_ref = self.sim.q.copy()
-        self.solution[:] = 0.0
+        """Restart the references from the simulation's current state."""
+
+    @abstractmethod
+    def step(self) -> np.ndarray:
+        """One control cycle plus the physics steps up to the next one."""
 
     @property
     def time(self) -> float:
@@ -121,20 +126,9 @@ class ControlLoop:
 
     @property
     def fallback_count(self) -> int:
-        """Cycles in which the solver used its least-squares fallback."""
+        """Cycles in which the solver used its fallback."""
         return self.solver.fallback_count
 
-    @property
-    def task_errors(self) -> dict[str, np.ndarray]:
-        """Controller error of each bound task in the last cycle (copies)."""
-        return {name: b.error.copy() for name, b in self.bindings.items()}
-
-    @property
-    def task_residuals(self) -> dict[str, np.ndarray]:
-        """``J q̇ − v_d`` of every task for the last solution."""
-        return self.scene.task_residuals(self.solution)
-
-    # -- setpoints -------------------------------------------------------------------
     def set_target(self, task: str, **target) -> bool:
         """Send a setpoint to the binding of ``task`` (keywords as its ``set_target``).
 
@@ -158,6 +152,64 @@ class ControlLoop:
             return False
         return True
 
+    def _update_bindings(self, level: str) -> None:
+        """Run every binding on the updated model (task references and weights)."""
+        model, sim = self.model, self.sim
+        for b in self._binding_list:
+            if not b.update(model, level):
+                self.events.append(
+                    LoopEvent(sim.time, b.task.name, "nonfinite_output",
+                              "controller output not finite; last reference kept")
+                )  # fmt: skip
+
+    def run(self, duration: float, callback: Callable[[Loop], None] | None = None) -> None:
+        """Run for ``duration`` seconds of simulated time.
+
+        Args:
+            duration: simulated seconds (rounded to whole control periods).
+            callback: called before every cycle with the loop (set targets here).
+        """
+        n = int(round(duration * self.rate))
+        for _ in range(n):
+            if callback is not None:
+                callback(self)
+            self.step()
+
+
+class ControlLoop(Loop):
+    """Run a velocity scene and a solver on a :class:`~wbc.sim.Simulation` at a fixed rate.
+
+    Arguments as :class:`Loop`.
+
+    Raises:
+        ValueError: as :class:`Loop`, and a scene level the loop cannot apply.
+    """
+
+    def _check_scene(self, sim: Simulation, scene: Scene) -> None:
+        if scene.level != "velocity":
+            raise ValueError(f"scene level {scene.level!r} is not supported by ControlLoop")
+
+    # -- state ---------------------------------------------------------------------
+    def reset_reference(self) -> None:
+        """Restart integration from the simulation's current configuration."""
+        self.q_ref = self.sim.q.copy()
+        self.solution[:] = 0.0
+
+    @property
+    def fallback_count(self) -> int:
+        """Cycles in which the solver used its least-squares fallback."""
+        return self.solver.fallback_count
+
+    @property
+    def task_errors(self) -> dict[str, np.ndarray]:
+        """Controller error of each bound task in the last cycle (copies)."""
+        return {name: b.error.copy() for name, b in self.bindings.items()}
+
+    @property
+    def task_residuals(self) -> dict[str, np.ndarray]:
+        """``J q̇ − v_d`` of every task for the last solution."""
+        return self.scene.task_residuals(self.solution)
+
     # -- running ---------------------------------------------------------------------
     def step(self) -> np.ndarray:
         """One control cycle plus the physics steps up to the next one; returns q̇."""
@@ -165,13 +217,7 @@ class ControlLoop:
         sim, model = self.sim, self.model
         q = sim.q
         model.update(q, sim.v)
-        level = self.scene.level
-        for b in self._binding_list:
-            if not b.update(model, level):
-                self.events.append(
-                    LoopEvent(sim.time, b.task.name, "nonfinite_output",
-                              "controller output not finite; last reference kept")
-                )  # fmt: skip
+        self._update_bindings(self.scene.level)
         t1 = time.perf_counter()
         problem = self.scene.build_problem()
         x = self.solver.solve(problem)
@@ -191,16 +237,3 @@ class ControlLoop:
         sim.step(self.substeps)
         self.cycles += 1
         return qd
-
-    def run(self, duration: float, callback: Callable[[ControlLoop], None] | None = None) -> None:
-        """Run for ``duration`` seconds of simulated time.
-
-        Args:
-            duration: simulated seconds (rounded to whole control periods).
-            callback: called before every cycle with the loop (set targets here).
-        """
-        n = int(round(duration * self.rate))
-        for _ in range(n):
-            if callback is not None:
-                callback(self)
-            self.step()

@@ -22,13 +22,12 @@ the reference (``q̈ = 0``), and is recorded in :attr:`TorqueLoop.events`.
 from __future__ import annotations
 
 import time
-from collections import deque
-from collections.abc import Callable, Sequence
+from collections.abc import Sequence
 
 import numpy as np
 
 from .bindings import Binding
-from .loop import LoopEvent
+from .loop import Loop, LoopEvent
 from .scenes.base import Scene
 from .sim import Simulation
 from .solvers.base import Solver
@@ -36,7 +35,7 @@ from .solvers.base import Solver
 __all__ = ["TorqueLoop"]
 
 
-class TorqueLoop:
+class TorqueLoop(Loop):
     """Run an acceleration-level scene in torque mode on a :class:`~wbc.sim.Simulation`.
 
     Args:
@@ -71,13 +70,33 @@ class TorqueLoop:
         reference_time_constant: float = 0.1,
         max_deviation: float = 0.05,
     ):
-        if not np.isfinite(rate) or rate <= 0:
-            raise ValueError(f"rate must be positive, got {rate!r}")
-        substeps = 1.0 / (rate * sim.dt)
-        if abs(substeps - round(substeps)) > 1e-6 or round(substeps) < 1:
+        na = len(scene.model.robot.actuated_joints)
+        # The integrated reference, filled by reset_reference() at the end of Loop.__init__.
+        self.q_ref = np.zeros(na)
+        self.qd_ref = np.zeros(na)
+        super().__init__(sim, scene, solver, bindings, rate)
+        if not np.isfinite(max_deviation) or max_deviation <= 0:
+            raise ValueError(f"max_deviation must be positive, got {max_deviation!r}")
+        if not np.isfinite(reference_time_constant) or reference_time_constant <= 0:
             raise ValueError(
-                f"rate {rate} Hz does not divide the physics rate {1.0 / sim.dt:.1f} Hz"
+                f"reference_time_constant must be positive, got {reference_time_constant!r}"
             )
+        robot = scene.model.robot
+        self.kp = self._gain("kp", 0.1 * robot.servo_kp if kp is None else kp, na)
+        self.kd = self._gain("kd", 0.1 * robot.servo_kv if kd is None else kd, na)
+        self.max_deviation = float(max_deviation)
+        # Pure integration of q̈ is a random walk away from the measured state (the WBC
+        # corrects the robot, not the reference); a first-order leak bounds it.
+        self._leak = min(1.0, self.dt / float(reference_time_constant))
+        self.effort_limit = robot.effort_limit
+        #: feed-forward torques of the last cycle (N·m)
+        self.torque = np.zeros(na)
+        #: total commanded torques (feed-forward + PD) of the last cycle (N·m)
+        self.command = np.zeros(na)
+        self.fallbacks = 0
+        self._have_torque = False
+
+    def _check_scene(self, sim: Simulation, scene: Scene) -> None:
         if scene.level != "acceleration" or not hasattr(scene, "joint_torques"):
             raise ValueError(
                 f"scene {type(scene).__name__} is not an acceleration scene with torques"
@@ -89,52 +108,6 @@ class TorqueLoop:
             raise ValueError(
                 f"robot {robot.name!r} has a floating base: use the acceleration_tsid scene"
             )
-        if not np.isfinite(max_deviation) or max_deviation <= 0:
-            raise ValueError(f"max_deviation must be positive, got {max_deviation!r}")
-        if not np.isfinite(reference_time_constant) or reference_time_constant <= 0:
-            raise ValueError(
-                f"reference_time_constant must be positive, got {reference_time_constant!r}"
-            )
-        na = len(robot.actuated_joints)
-        self.kp = self._gain("kp", 0.1 * robot.servo_kp if kp is None else kp, na)
-        self.kd = self._gain("kd", 0.1 * robot.servo_kv if kd is None else kd, na)
-        self.sim, self.scene, self.solver = sim, scene, solver
-        self.model = scene.model
-        self.rate = float(rate)
-        self.dt = 1.0 / self.rate
-        self.substeps = int(round(substeps))
-        self.max_deviation = float(max_deviation)
-        # Pure integration of q̈ is a random walk away from the measured state (the WBC
-        # corrects the robot, not the reference); a first-order leak bounds it.
-        self._leak = min(1.0, self.dt / float(reference_time_constant))
-        self.bindings: dict[str, Binding] = {}
-        for b in bindings:
-            name = b.task.name
-            if scene.task(name) is not b.task:
-                raise ValueError(f"binding for task {name!r}: the task is not the scene's task")
-            if name in self.bindings:
-                raise ValueError(f"two bindings for task {name!r}")
-            self.bindings[name] = b
-        self._binding_list = list(self.bindings.values())
-        self._act_q = np.asarray(robot.actuated_q, dtype=int)
-        self._act_v = np.asarray(robot.actuated_v, dtype=int)
-        self._qmin, self._qmax = robot.position_limits
-        self.effort_limit = robot.effort_limit
-        #: events handled by the loop (most recent last, at most 1000)
-        self.events: deque[LoopEvent] = deque(maxlen=1000)
-        self.solution = np.zeros(scene.n)
-        #: feed-forward torques of the last cycle (N·m)
-        self.torque = np.zeros(na)
-        #: total commanded torques (feed-forward + PD) of the last cycle (N·m)
-        self.command = np.zeros(na)
-        self.solve_time = 0.0
-        self.cycle_time = 0.0
-        self.cycles = 0
-        self.fallbacks = 0
-        self.q_ref = np.zeros(na)
-        self.qd_ref = np.zeros(na)
-        self._have_torque = False
-        self.reset_reference()
 
     @staticmethod
     def _gain(field: str, value, n: int) -> np.ndarray:
@@ -159,36 +132,6 @@ class TorqueLoop:
             self.model.update(self.sim.q, self.sim.v)
             anchor()
 
-    @property
-    def time(self) -> float:
-        """Simulated time (s)."""
-        return self.sim.time
-
-    @property
-    def fallback_count(self) -> int:
-        """Cycles in which the solver used its fallback."""
-        return self.solver.fallback_count
-
-    def set_target(self, task: str, **target) -> bool:
-        """Send a setpoint to the binding of ``task``; rejected values are recorded.
-
-        Returns:
-            Whether the target was accepted.
-
-        Raises:
-            KeyError: ``task`` has no binding.
-        """
-        binding = self.bindings.get(task)
-        if binding is None:
-            bound = ", ".join(self.bindings)
-            raise KeyError(f"no controller bound to task {task!r}; bound: {bound}")
-        try:
-            binding.set_target(**target)
-        except (ValueError, TypeError) as err:
-            self.events.append(LoopEvent(self.sim.time, task, "rejected_target", str(err)))
-            return False
-        return True
-
     # -- running -------------------------------------------------------------------
     def step(self) -> np.ndarray:
         """One control cycle plus the physics steps up to the next; returns the torques."""
@@ -196,12 +139,7 @@ class TorqueLoop:
         sim, model = self.sim, self.model
         q, v = sim.q, sim.v
         model.update(q, v)
-        for b in self._binding_list:
-            if not b.update(model, "acceleration"):
-                self.events.append(
-                    LoopEvent(sim.time, b.task.name, "nonfinite_output",
-                              "controller output not finite; last reference kept")
-                )  # fmt: skip
+        self._update_bindings("acceleration")
         t1 = time.perf_counter()
         x = self.solver.solve(self.scene.build_problem())
         self.solve_time = time.perf_counter() - t1
@@ -242,16 +180,3 @@ class TorqueLoop:
         self.q_ref += self.qd_ref * dt + a * (q - self.q_ref)
         np.clip(self.q_ref, q - dev, q + dev, out=self.q_ref)
         np.clip(self.q_ref, self._qmin, self._qmax, out=self.q_ref)
-
-    def run(self, duration: float, callback: Callable[[TorqueLoop], None] | None = None) -> None:
-        """Run for ``duration`` seconds of simulated time.
-
-        Args:
-            duration: simulated seconds (rounded to whole control periods).
-            callback: called before every cycle with the loop (set targets here).
-        """
-        n = int(round(duration * self.rate))
-        for _ in range(n):
-            if callback is not None:
-                callback(self)
-            self.step()

@@ -23,7 +23,7 @@ from collections.abc import Sequence
 import numpy as np
 
 from ..problem import Level, Problem
-from ..scenes.base import Scene
+from ..scenes.base import Scene, check_nonnegative, contact_frame_ids
 from ..tasks import Task
 from .model import ActuationModel
 
@@ -68,25 +68,17 @@ class ActuationTSIDScene(Scene):
     ):
         if not isinstance(model, ActuationModel):
             raise ValueError(f"model must be an ActuationModel, got {type(model).__name__}")
-        if not np.isfinite(friction) or friction < 0:
-            raise ValueError(f"friction must be non-negative, got {friction!r}")
-        if not np.isfinite(regularization) or regularization < 0:
-            raise ValueError(f"regularization must be non-negative, got {regularization!r}")
+        self.friction = check_nonnegative("friction", friction)
+        reg = check_nonnegative("regularization", regularization)
         if not np.isfinite(dt) or dt <= 0:
             raise ValueError(f"dt must be positive, got {dt!r}")
         self.contacts = tuple(contacts)
-        self._contact_ids = []
-        for c in self.contacts:
-            try:
-                self._contact_ids.append(model.frame_index(c))
-            except KeyError as err:
-                raise KeyError(f"contacts: {err.args[0]}") from None
-        self.friction = float(friction)
+        self._contact_ids = contact_frame_ids(model, self.contacts)
         self.force_limits = bool(force_limits)
         self.dt = float(dt)
         self.velocity_limits = bool(velocity_limits)
         self.position_limits = bool(position_limits)
-        self._reg = float(regularization)
+        self._reg = reg
         robot = model.robot
         self.n_act = len(robot.actuated_joints)
         self._act = model.n_base + np.arange(self.n_act)

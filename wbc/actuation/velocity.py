@@ -28,18 +28,18 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from ..problem import Level, Problem
-from ..scenes.base import Scene
+from ..problem import Problem
+from ..scenes.base import ContactVelocityScene
 from ..tasks import Task
 from .model import ActuationModel
 
 __all__ = ["ActuationVelocityScene"]
 
 
-class ActuationVelocityScene(Scene):
+class ActuationVelocityScene(ContactVelocityScene):
     """Weighted tasks over ``ũ̇``; contacts and actuator boxes as constraints (6.1).
 
-    Args:
+    Args (all but ``model`` and ``tasks`` by keyword):
         model: actuation-space robot model (update it each cycle first).
         tasks: tasks; their references are desired task velocities.
         dt: control period (s) turning position limits into velocity bounds.
@@ -68,43 +68,24 @@ class ActuationVelocityScene(Scene):
         KeyError: unknown contact frame or task frame/joint.
     """
 
-    level = "velocity"
-
     def __init__(
         self,
         model: ActuationModel,
         tasks: Sequence[Task],
-        dt: float = 0.002,
-        position_limits: bool = True,
-        velocity_limits: bool = True,
-        limit_gain: float = 0.5,
-        contacts: Sequence[str] = (),
+        *,
         regularization: float = 1e-9,
-        joint_weights=None,
         limit_margin=0.0,
         velocity_margin=0.0,
         acceleration_limit=None,
+        **options,
     ):
         if not isinstance(model, ActuationModel):
             raise ValueError(f"model must be an ActuationModel, got {type(model).__name__}")
-        if not np.isfinite(dt) or dt <= 0:
-            raise ValueError(f"dt must be positive, got {dt!r}")
-        if not 0.0 < limit_gain <= 1.0:
-            raise ValueError(f"limit_gain must be in (0, 1], got {limit_gain!r}")
-        if not np.isfinite(regularization) or regularization < 0:
-            raise ValueError(f"regularization must be non-negative, got {regularization!r}")
-        self.dt = float(dt)
-        self.position_limits = bool(position_limits)
-        self.velocity_limits = bool(velocity_limits)
-        self.limit_gain = float(limit_gain)
-        self._reg = float(regularization)
-        self.contacts = tuple(contacts)
-        self._contact_ids = []
-        for c in self.contacts:
-            try:
-                self._contact_ids.append(model.frame_index(c))
-            except KeyError as err:
-                raise KeyError(f"contacts: {err.args[0]}") from None
+        self._margins = (limit_margin, velocity_margin, acceleration_limit)
+        super().__init__(model, tasks, regularization=regularization, **options)
+
+    def _init_bounds(self, model: ActuationModel) -> None:
+        limit_margin, velocity_margin, acceleration_limit = self._margins
         robot = model.robot
         self._act = model.n_base + np.arange(len(robot.actuated_joints))
         lo, hi = robot.position_limits
@@ -130,7 +111,6 @@ class ActuationVelocityScene(Scene):
         self._previous = np.zeros(len(lo))
         self._scratch = np.empty(len(self._act))
         self._command: np.ndarray | None = None
-        super().__init__(model, tasks, joint_weights)
 
     def set_command_positions(self, u: np.ndarray | None) -> None:
         """Refer the position bounds to the commanded actuator positions ``u`` (m or rad).
@@ -166,17 +146,8 @@ class ActuationVelocityScene(Scene):
     def _variables(self) -> tuple[tuple[str, slice], ...]:
         return (("ud", slice(0, self.nv)),)
 
-    def _make_problem(self, levels: list[Level]) -> Problem:
-        p = Problem.empty(self.n, levels, bounds=True)
-        p.A = np.zeros((6 * len(self._contact_ids), self.n))
-        p.b = np.zeros(6 * len(self._contact_ids))
-        p.regularization[:] = self._reg
-        return p
-
-    def _build_constraints(self, problem: Problem) -> None:
+    def _build_bounds(self, problem: Problem) -> None:
         model = self.model
-        for i, fid in enumerate(self._contact_ids):
-            model._relative_jacobian(0, fid, 0, problem.A[6 * i : 6 * i + 6, : self.nv])
         lb, ub, act = problem.lb, problem.ub, self._act
         if self.velocity_limits:
             lb[act] = -self._vmax

@@ -9,6 +9,8 @@ constructor; :meth:`Scene.build_problem` only writes into them.
 Subclasses choose the decision variables (:meth:`Scene._variables`), the right
 hand side of the task rows (:meth:`Scene._task_rhs`, e.g. ``v̇_d − J̇ q̇`` on
 acceleration level) and the hard constraints (:meth:`Scene._build_constraints`).
+:class:`ContactVelocityScene` is the common part of the velocity scenes with rigid
+contacts and bounds (``velocity_qp``, ``actuation_velocity``).
 """
 
 from __future__ import annotations
@@ -24,7 +26,7 @@ from ..problem import Level, Problem
 from ..robot_model import RobotModel
 from ..tasks import Task
 
-__all__ = ["Scene"]
+__all__ = ["ContactVelocityScene", "Scene", "check_nonnegative", "contact_frame_ids"]
 
 
 class Scene(ABC):
@@ -177,3 +179,100 @@ class Scene(ABC):
             "n": self.n,
             "tasks": [t.describe() for t in self.tasks],
         }
+
+
+def check_nonnegative(field: str, value: float) -> float:
+    """Return ``value`` as a float, or raise ``ValueError`` naming ``field``."""
+    if not np.isfinite(value) or value < 0:
+        raise ValueError(f"{field} must be non-negative, got {value!r}")
+    return float(value)
+
+
+def contact_frame_ids(model: RobotModel, contacts: Sequence[str]) -> list[int]:
+    """Pinocchio frame ids of contact frames.
+
+    Raises:
+        KeyError: unknown frame, the message prefixed with ``contacts:``.
+    """
+    ids = []
+    for c in contacts:
+        try:
+            ids.append(model.frame_index(c))
+        except KeyError as err:
+            raise KeyError(f"contacts: {err.args[0]}") from None
+    return ids
+
+
+class ContactVelocityScene(Scene):
+    """Weighted velocity tasks with rigid world contacts and bounds on the variables.
+
+    Per level ``min Σ_i ‖W_i (J_i q̇ − v_i)‖² + ε‖q̇‖²`` (2.15) subject to
+    ``J_c q̇ = 0`` (6 rows per contact frame, world-fixed) and bounds that the
+    subclass prepares in :meth:`_init_bounds` and fills in :meth:`_build_bounds`
+    (velocity limits, position limits over one control period ``dt`` with gain ``γ``).
+
+    Args:
+        model: robot model (update it each cycle before :meth:`build_problem`).
+        tasks: tasks; their references are desired task velocities.
+        dt: control period (s) used to turn position limits into velocity bounds.
+        position_limits: bound q̇ so that ``q + q̇ dt`` stays inside the position limits.
+        velocity_limits: bound ``|q̇|`` by the velocity limits.
+        limit_gain: fraction γ of the distance to a position limit allowed per period.
+        contacts: frames held fixed in the world (rigid contacts, ``J_c q̇ = 0``).
+        regularization: ε of the ``ε‖q̇‖²`` term on every level.
+        joint_weights: least-squares weights per dof (used by the fallback solver).
+
+    Raises:
+        ValueError: non-positive ``dt``, ``limit_gain`` outside (0, 1], negative
+            ``regularization``.
+        KeyError: unknown contact frame or task frame/joint.
+    """
+
+    level: ClassVar[str] = "velocity"
+
+    def __init__(
+        self,
+        model: RobotModel,
+        tasks: Sequence[Task],
+        dt: float = 0.002,
+        position_limits: bool = True,
+        velocity_limits: bool = True,
+        limit_gain: float = 0.5,
+        contacts: Sequence[str] = (),
+        regularization: float = 1e-12,
+        joint_weights=None,
+    ):
+        if not np.isfinite(dt) or dt <= 0:
+            raise ValueError(f"dt must be positive, got {dt!r}")
+        if not 0.0 < limit_gain <= 1.0:
+            raise ValueError(f"limit_gain must be in (0, 1], got {limit_gain!r}")
+        self._reg = check_nonnegative("regularization", regularization)
+        self.dt = float(dt)
+        self.position_limits = bool(position_limits)
+        self.velocity_limits = bool(velocity_limits)
+        self.limit_gain = float(limit_gain)
+        self.contacts = tuple(contacts)
+        self._contact_ids = contact_frame_ids(model, self.contacts)
+        self._init_bounds(model)
+        super().__init__(model, tasks, joint_weights)
+
+    @abstractmethod
+    def _init_bounds(self, model: RobotModel) -> None:
+        """Prepare what :meth:`_build_bounds` needs (limits, gains); called once."""
+
+    def _make_problem(self, levels: list[Level]) -> Problem:
+        p = Problem.empty(self.n, levels, bounds=True)
+        p.A = np.zeros((6 * len(self._contact_ids), self.n))
+        p.b = np.zeros(6 * len(self._contact_ids))
+        p.regularization[:] = self._reg
+        return p
+
+    def _build_constraints(self, problem: Problem) -> None:
+        model = self.model
+        for i, fid in enumerate(self._contact_ids):
+            model._relative_jacobian(0, fid, 0, problem.A[6 * i : 6 * i + 6, : self.nv])
+        self._build_bounds(problem)
+
+    @abstractmethod
+    def _build_bounds(self, problem: Problem) -> None:
+        """Fill ``problem.lb``, ``problem.ub`` of this cycle."""

@@ -14,20 +14,17 @@ Strict levels are solved by the ``qp`` solver as a sequence of QPs with slacks
 
 from __future__ import annotations
 
-from collections.abc import Sequence
-
 import numpy as np
 
 from .. import kernels
-from ..problem import Level, Problem
+from ..problem import Problem
 from ..robot_model import RobotModel
-from ..tasks import Task
-from .base import Scene
+from .base import ContactVelocityScene
 
 __all__ = ["VelocityQPScene"]
 
 
-class VelocityQPScene(Scene):
+class VelocityQPScene(ContactVelocityScene):
     """Weighted tasks in the cost; contacts, velocity and position limits as constraints.
 
     Args:
@@ -47,38 +44,7 @@ class VelocityQPScene(Scene):
         KeyError: unknown contact frame or task frame/joint.
     """
 
-    level = "velocity"
-
-    def __init__(
-        self,
-        model: RobotModel,
-        tasks: Sequence[Task],
-        dt: float = 0.002,
-        position_limits: bool = True,
-        velocity_limits: bool = True,
-        limit_gain: float = 0.5,
-        contacts: Sequence[str] = (),
-        regularization: float = 1e-12,
-        joint_weights=None,
-    ):
-        if not np.isfinite(dt) or dt <= 0:
-            raise ValueError(f"dt must be positive, got {dt!r}")
-        if not 0.0 < limit_gain <= 1.0:
-            raise ValueError(f"limit_gain must be in (0, 1], got {limit_gain!r}")
-        if not np.isfinite(regularization) or regularization < 0:
-            raise ValueError(f"regularization must be non-negative, got {regularization!r}")
-        self.dt = float(dt)
-        self.position_limits = bool(position_limits)
-        self.velocity_limits = bool(velocity_limits)
-        self.limit_gain = float(limit_gain)
-        self._reg = float(regularization)
-        self.contacts = tuple(contacts)
-        self._contact_ids = []
-        for c in self.contacts:
-            try:
-                self._contact_ids.append(model.frame_index(c))
-            except KeyError as err:
-                raise KeyError(f"contacts: {err.args[0]}") from None
+    def _init_bounds(self, model: RobotModel) -> None:
         robot = model.robot
         self._act_v = np.asarray(robot.actuated_v, dtype=int)
         self._act_q = np.asarray(robot.actuated_q, dtype=int)
@@ -87,21 +53,10 @@ class VelocityQPScene(Scene):
         self._vmin = -self._vmax
         k = self.limit_gain / self.dt
         self._kqmin, self._kqmax = k * self._qmin, k * self._qmax
-        super().__init__(model, tasks, joint_weights)
-        self._kgain = self.limit_gain / self.dt
+        self._kgain = k
         self._vlim = self._vmax if self.velocity_limits else np.full(len(self._vmax), np.inf)
 
-    def _make_problem(self, levels: list[Level]) -> Problem:
-        p = Problem.empty(self.n, levels, bounds=True)
-        p.A = np.zeros((6 * len(self._contact_ids), self.n))
-        p.b = np.zeros(6 * len(self._contact_ids))
-        p.regularization[:] = self._reg
-        return p
-
-    def _build_constraints(self, problem: Problem) -> None:
-        model = self.model
-        for i, fid in enumerate(self._contact_ids):
-            model._relative_jacobian(0, fid, 0, problem.A[6 * i : 6 * i + 6, : self.nv])
-        kernels.velocity_bounds(model.q, self._act_q, self._act_v, self._kqmin, self._kqmax,
-                                self._kgain, self._vlim, self.position_limits,
+    def _build_bounds(self, problem: Problem) -> None:
+        kernels.velocity_bounds(self.model.q, self._act_q, self._act_v, self._kqmin,
+                                self._kqmax, self._kgain, self._vlim, self.position_limits,
                                 problem.lb, problem.ub)  # fmt: skip
