@@ -26,7 +26,12 @@ __all__ = ["FAMILY_VERSIONS", "cache_dir", "load_cached", "store", "version"]
 #: bump when the demonstrator's output changes for the same seed
 VERSION = 2  # 2: fresh solver per demonstration, reachable HRC board (v1 files predate them)
 #: per-family overrides of VERSION; bump a family here when only its output changes
-FAMILY_VERSIONS: dict[str, int] = {}
+FAMILY_VERSIONS: dict[str, int] = {
+    # 3: g1 stands on its feet only (free base, torque-mode balance), pelvis no longer held
+    "rotate_panel": 3,
+    "wipe_whiteboard": 3,
+    "place_object": 3,
+}
 
 
 def version(family: str) -> int:

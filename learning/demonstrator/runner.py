@@ -10,9 +10,10 @@ Per demonstration:
 3. the teacher's profile (timing, hesitations, noise; :mod:`.teacher`) drives
    the Cartesian hand tasks of a ``velocity_qp`` scene solved by the ``qp``
    solver in the :class:`wbc.loop.ControlLoop`, whose joint servos track the
-   integrated velocities; a floating-base robot keeps its feet (and its pelvis,
-   see :class:`Demonstrator`) as rigid contacts and a CoM task with a high weight
-   keeps the CoM over the feet (4.13, with the CoM in the cost);
+   integrated velocities; a floating-base robot stands freely on its feet and
+   is driven instead in torque mode by the
+   :class:`~.humanoid.StandingController` (CoM task, feet as rigid contacts with
+   friction and centre-of-pressure limits, 2.16 and 4.13);
 4. the :class:`~learning.recorder.Recorder` samples the simulated robot every
    control cycle from a short rest before the motion to a short rest after it.
 """
@@ -106,6 +107,8 @@ class DemoResult:
             support polygon (m, floating base only; negative = outside).
         fallbacks: solver fallbacks during the demonstration.
         hesitation: the teacher's hesitation ``(t, length)`` or ``None``.
+        foot_slip: largest horizontal displacement of a sole from where it stood
+            at the start (m, floating base only).
     """
 
     demo: Demonstration
@@ -113,6 +116,7 @@ class DemoResult:
     com_margin: float | None
     fallbacks: int
     hesitation: tuple[float, float] | None
+    foot_slip: float | None = None
 
 
 class Demonstrator:
@@ -154,13 +158,13 @@ class Demonstrator:
         if self.floating:
             from wbc.com import CoMTask
 
-            # Feet are rigid contacts (4.13). The pelvis is held too: integrated
-            # open-loop into servo references, base motion drifts from the physical
-            # base and tips the robot over within seconds, so the legs keep their
-            # stance and the waist and arms keep the CoM (x, y) over the feet. The
-            # CoM task shares the hands' level with a high weight: on a strict level
-            # above them it drives the small-range waist joints into their limits,
-            # where the problem turns infeasible.
+            # This velocity scene only finds the start pose, kinematically (reach):
+            # the pelvis is held with the feet, so the legs keep their stance (free,
+            # the faint posture of reach lets the robot bow to the hands) and the
+            # waist and arms keep the CoM over the feet. The CoM task shares the
+            # hands' level with a high weight: on a strict level above them it drives
+            # the small-range waist joints into their limits, where the problem turns
+            # infeasible. The motion itself runs in torque mode on the free base.
             contacts = ("left_foot", "right_foot", "pelvis")
             self.com_task = CoMTask("com", weights=[3.0, 3.0, 0.0], priority=prio)
             tasks.insert(0, self.com_task)
@@ -188,7 +192,15 @@ class Demonstrator:
             )
             bindings.insert(0, self.com_binding)
         self._bindings = bindings
-        self.loop = ControlLoop(self.sim, self.scene, self.solver, bindings, rate=CONTROL_HZ)
+        self.standing = None
+        #: hand bindings that execute the demonstrations
+        self.track = self.bindings
+        if self.floating:
+            from .humanoid import StandingController
+
+            self.standing = StandingController(robot, self.sim, family.hands, CONTROL_HZ)
+            self.track = self.standing.hand_bindings
+        self.loop = self._make_loop()
         self.home = self._hand_poses(robot.q0)
         self.home_com = self._com(robot.q0)
         m = self.world
@@ -209,12 +221,22 @@ class Demonstrator:
     def _com(self, q: np.ndarray) -> np.ndarray:
         return pin.centerOfMass(self.robot.model, self.robot.model.createData(), q).copy()
 
+    def _make_loop(self):
+        """Return a control loop with a fresh solver (velocity servos, or torque mode)."""
+        if self.standing is not None:
+            return self.standing.make_loop()
+        return ControlLoop(self.sim, self.scene, self.solver, self._bindings, rate=CONTROL_HZ)
+
     def _set_targets(
-        self, targets: dict[str, pin.SE3], twists: dict[str, np.ndarray] | None = None
+        self,
+        targets: dict[str, pin.SE3],
+        twists: dict[str, np.ndarray] | None = None,
+        bindings: dict | None = None,
     ):
+        bindings = self.bindings if bindings is None else bindings
         for hand, pose in targets.items():
             tw = None if twists is None else twists.get(hand)
-            self.bindings[hand].set_target(pose=pose, twist=tw)
+            bindings[hand].set_target(pose=pose, twist=tw)
 
     def reach(
         self, targets: dict[str, pin.SE3], iterations: int = 600, tol: float = 1e-4
@@ -322,8 +344,7 @@ class Demonstrator:
         # A fresh solver (no warm start from the previous demonstration): a
         # demonstration then depends on its seed only, to the last bit.
         self.solver = QPSolver()
-        self.loop = ControlLoop(self.sim, self.scene, self.solver, self._bindings,
-                                rate=CONTROL_HZ)
+        self.loop = self._make_loop()
         plan = fam.plan(values, self.home, rng)
         for body, pose in plan.static_poses.items():
             self.place_fixed(body, pose)
@@ -336,6 +357,8 @@ class Demonstrator:
         if self.floating:
             com_target[:2] = self.home_com[:2] if plan.com is None else plan.com[:2]
             self.com_binding.set_target(position=com_target)
+            self.standing.hold(q_start, com_target[:2])
+            feet0 = self.feet()
         profile = self.teacher.draw(plan.duration, 1.0 / CONTROL_HZ, rng)
         sim = self.sim
         recorder = Recorder(
@@ -346,10 +369,10 @@ class Demonstrator:
             schema=fam.schema,
         )
         recorder.start(background=False)
-        fallbacks0 = self.solver.fallback_count
+        fallbacks0 = self.loop.fallback_count
         rest = int(REST * CONTROL_HZ)
         err = 0.0
-        margin = np.inf
+        margin, slip = np.inf, 0.0
         start_targets = plan.hand_targets(0.0)
         end_targets = plan.hand_targets(1.0)
 
@@ -370,7 +393,7 @@ class Demonstrator:
         for k, targets in enumerate(schedule):
             nxt = schedule[min(k + 1, len(schedule) - 1)]
             twists = {h: _twist(targets[h], nxt[h], dt) for h in targets}
-            self._set_targets(targets, twists)
+            self._set_targets(targets, twists, self.track)
             recorder.sample()
             self.loop.step()
             for h in self.bindings:
@@ -382,15 +405,23 @@ class Demonstrator:
             prev = targets
             if self.floating:
                 margin = min(margin, self.support_margin())
+                slip = max(slip, float(np.abs(self.feet() - feet0).max()))
         recorder.sample()
         demo = recorder.stop(values, label=context_id)
         return DemoResult(
             demo,
             err,
             float(margin) if self.floating else None,
-            self.solver.fallback_count - fallbacks0,
+            self.loop.fallback_count - fallbacks0,
             profile.hesitation,
+            slip if self.floating else None,
         )
+
+    def feet(self) -> np.ndarray:
+        """Horizontal positions of the soles in the simulation (m, world), shape (2, 2)."""
+        from .humanoid import FEET
+
+        return np.array([self.sim.frame_pose(f).translation[:2] for f in FEET])
 
     def support_margin(self) -> float:
         """Signed distance (m) of the CoM ground projection inside the feet's support box."""

@@ -7,9 +7,12 @@
 
 The hierarchical ProMP model (4.11, 4.12) predicts the constraints; the
 reproduced world → hand poses are then executed in closed loop by the same
-WBC the demonstrator uses (feet and pelvis as rigid contacts, a weighted CoM
-task, 4.13) and the CoM's ground projection is checked to stay inside the
-support polygon all along.
+controller the demonstrator uses: the robot stands freely on its two feet
+(floating base free in MuJoCo), balanced by the torque-mode
+:class:`~learning.demonstrator.humanoid.StandingController` (CoM task, soles as
+rigid contacts with friction and centre-of-pressure limits; 2.16, 4.13). The
+CoM's ground projection is checked to stay inside the support polygon, with a
+margin, all along, and the soles not to slip.
 """
 
 from __future__ import annotations
@@ -43,6 +46,10 @@ QUICK_CASES = (
     ("place_object", ("P12", "P15"), ("P14",)),
 )
 PAIR = "world-left_hand"
+#: smallest accepted distance of the CoM projection inside the support polygon (m)
+COM_MARGIN = 0.01
+#: largest accepted horizontal sole displacement (m)
+MAX_SLIP = 0.002
 
 
 def execute(dem: Demonstrator, names: list[str], x: np.ndarray, duration: float,
@@ -75,26 +82,27 @@ def execute(dem: Demonstrator, names: list[str], x: np.ndarray, duration: float,
         held = start[next(iter(c.grasps))]
         c.path = lambda s, p=held: p
     dem._attach(plan)
+    dem.loop = dem._make_loop()
     dem.loop.reset_reference()
-    dem.posture.set_target(q=q[dem.robot.actuated_q])
-    com = dem._com(q)
-    com[:2] = dem.home_com[:2]
-    dem.com_binding.set_target(position=com)
+    dem.standing.hold(q, dem.home_com[:2])
+    feet0 = dem.feet()
     dt = 1.0 / CONTROL_HZ
     steps = int(round(duration / dt))
-    margin, err = np.inf, 0.0
+    margin, err, slip = np.inf, 0.0, 0.0
     prev = start
     for k in range(steps + int(0.3 * CONTROL_HZ)):
         s = min(1.0, k / steps)
         cur = targets(s)
         nxt = targets(min(1.0, (k + 1) / steps))
-        dem._set_targets(cur, {h: _twist(cur[h], nxt[h], dt) for h in cur})
+        dem._set_targets(cur, {h: _twist(cur[h], nxt[h], dt) for h in cur}, dem.track)
         dem.loop.step()
         margin = min(margin, dem.support_margin())
+        slip = max(slip, float(np.abs(dem.feet() - feet0).max()))
         err = max(err, float(np.linalg.norm(dem.sim.frame_pose("left_hand").translation
                                             - prev["left_hand"].translation)))
         prev = cur
-    return {"com_margin": float(margin), "tracking_error": err}
+    return {"com_margin": float(margin), "tracking_error": err, "foot_slip": slip,
+            "fallbacks": float(dem.loop.fallback_count)}  # fmt: skip
 
 
 @single_threaded
@@ -104,7 +112,7 @@ def run(out_dir: Path, quick: bool = False) -> dict:
     n = 2 if quick else 10
     metrics, checks = {}, {}
     fig, axes = figure(2, 3, (12, 6.0))
-    margins = []
+    margins, slips, fallbacks = [], [], 0.0
     for row, (fam_name, train_c, test_c) in enumerate(QUICK_CASES if quick else CASES):
         contexts = train_c + test_c
         data, index = load_set(fam_name, contexts, n)
@@ -133,11 +141,17 @@ def run(out_dir: Path, quick: bool = False) -> dict:
             res = execute(dem, data.names, rep.x, duration, c, np.random.default_rng(0))
             metrics[f"com_margin_{c}_m"] = metric(res["com_margin"], "m")
             metrics[f"tracking_error_{c}_m"] = metric(res["tracking_error"], "m")
+            metrics[f"foot_slip_{c}_m"] = metric(res["foot_slip"], "m")
             margins.append(res["com_margin"])
+            slips.append(res["foot_slip"])
+            fallbacks += res["fallbacks"]
     save(fig, out_dir, "humanoid.png")
     maes = [v["value"] for k, v in metrics.items() if k.startswith("mae_") and "_all" not in k]
     metrics["mae_m"] = metric(float(np.mean(maes)), "m")
     metrics["com_margin_min_m"] = metric(float(min(margins)), "m")
+    metrics["foot_slip_max_m"] = metric(float(max(slips)), "m")
+    metrics["solver_fallbacks"] = metric(fallbacks, "count")
     checks["mae_below_2cm"] = float(np.mean(maes)) <= 0.02
-    checks["com_inside_support_polygon"] = min(margins) > 0.0
+    checks["com_inside_support_polygon"] = min(margins) > COM_MARGIN
+    checks["feet_do_not_slip"] = max(slips) < MAX_SLIP
     return {"metrics": metrics, "checks": checks}

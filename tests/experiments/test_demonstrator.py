@@ -2,11 +2,13 @@
 
 from __future__ import annotations
 
+import mujoco
 import numpy as np
 import pinocchio as pin
 import pytest
 
 from learning.demonstrator import cache, family
+from learning.demonstrator.humanoid import RotatePanel
 from learning.demonstrator.runner import CONTROL_HZ, Demonstrator, context_seed
 from learning.demonstrator.teacher import Teacher, minimum_jerk
 from learning.preprocessing import prepare
@@ -105,12 +107,51 @@ def test_unknown_family_and_context():
         family("rotate_object").context("R99")
 
 
-def test_g1_place_object_keeps_balance():
-    dem = Demonstrator(family("place_object"))
-    res = dem.perform("P14", context_seed(0, "place_object", "P14", 0))
+@pytest.fixture(scope="module")
+def g1_place():
+    return Demonstrator(family("place_object"))
+
+
+def test_g1_stands_on_its_feet_only(g1_place):
+    # Nothing but the soles touches the world: no weld holds the pelvis, the base
+    # is MuJoCo's free joint, balance is the torque loop's (CoM task + contacts).
+    m = g1_place.sim.model
+    pelvis = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, "pelvis")
+    welds = [i for i in range(m.neq) if m.eq_type[i] == mujoco.mjtEq.mjEQ_WELD]
+    assert all(pelvis not in (m.eq_obj1id[i], m.eq_obj2id[i]) for i in welds)
+    assert m.jnt_type[m.body_jntadr[pelvis]] == mujoco.mjtJoint.mjJNT_FREE
+    assert type(g1_place.loop).__name__ == "TorqueLoop"
+    assert g1_place.loop.scene.contacts.names == ("left_foot", "right_foot")
+
+
+def test_g1_place_object_keeps_balance(g1_place):
+    res = g1_place.perform("P14", context_seed(0, "place_object", "P14", 0))
+    # The CoM stays at least 1 cm inside the support polygon, the soles within 2 mm.
     assert res.com_margin is not None and res.com_margin > 0.01
+    assert res.foot_slip is not None and res.foot_slip < 0.002
+    assert res.fallbacks == 0
     poses = res.demo.poses.reshape(len(res.demo.t), 6, 6)
     # world -> left hand ends on the table top (0.85 m) plus the box's half height.
     assert abs(poses[-1, 1, 2] - 0.90) < 0.03
     # The pelvis stays at standing height.
     assert np.abs(poses[:, 0, 2] - poses[0, 0, 2]).max() < 0.02
+
+
+class _FastRotatePanel(RotatePanel):
+    """Rotate Panel at the fast end of the teacher's timing spread (−20 %)."""
+
+    def plan(self, context, home, rng):
+        plan = super().plan(context, home, rng)
+        plan.duration *= 0.8
+        return plan
+
+
+def test_g1_fast_two_arm_motion_keeps_balance():
+    # 60° in 2.4 s with both arms and the 0.4 kg panel, no timing spread: the fastest
+    # demonstration the teacher draws; balance is kept on the feet alone.
+    dem = Demonstrator(_FastRotatePanel(), teacher=Teacher(timing=0.0, hesitation_prob=0.0))
+    res = dem.perform("R12", context_seed(0, "rotate_panel", "R12", 0))
+    assert res.demo.t[-1] < 3.2  # rests included
+    assert res.com_margin > 0.01
+    assert res.foot_slip < 0.002
+    assert res.fallbacks == 0

@@ -153,8 +153,13 @@ def test_gmr_vs_promp(tmp_path):
 def test_humanoid(tmp_path):
     rep = humanoid.run(tmp_path, quick=True)
     m = _check_report(rep, tmp_path, "humanoid.png")
+    # Closed loop on the free-standing robot: the CoM at least 1 cm inside the
+    # support polygon all along, the soles within 2 mm of where they stood.
     assert rep["checks"]["com_inside_support_polygon"]
-    assert m["com_margin_min_m"]["value"] > 0.0
+    assert rep["checks"]["feet_do_not_slip"]
+    assert m["com_margin_min_m"]["value"] > 0.01
+    assert m["foot_slip_max_m"]["value"] < 0.002
+    assert m["solver_fallbacks"]["value"] == 0
 
 
 @pytest.mark.parametrize("n_ok", [0, 2])
