@@ -102,9 +102,19 @@ class KineticEnergy:
         return _penalty(trace, np.mean(sq))
 
 
-def joint_jerk(trace: RolloutTrace) -> np.ndarray:
-    """Return the joint jerk ``q⃛`` by second differences of q̇, (T − 2, n) (rad/s³)."""
+def joint_jerk(trace: RolloutTrace, from_rest: bool = False) -> np.ndarray:
+    """Return the joint jerk ``q⃛`` by second differences of q̇ (rad/s³).
+
+    Args:
+        trace: the rollout.
+        from_rest: prepend the rest before the first sample (q̇ = 0, as every
+            rollout starts), so the jump to the first commanded velocity counts,
+            shape (T, n). By default the differences stay inside the trace,
+            shape (T − 2, n).
+    """
     qd = trace.qd
+    if from_rest:
+        qd = np.vstack([np.zeros((2, qd.shape[1])), qd])
     return (qd[2:] - 2.0 * qd[1:-1] + qd[:-2]) / trace.dt**2
 
 
@@ -114,13 +124,24 @@ class MaxJerk:
 
     The thesis writes ``‖q̈_max‖₂`` and calls it the maximum jerk (change of
     acceleration); the jerk is what is computed here.
+
+    ``from_rest`` (see :func:`joint_jerk`) also counts the jump from rest to the
+    first command. It is off by default: that jump is ``q̇₀/Δt²`` (2500 q̇₀ at
+    Δt = 20 ms), so under f4 (5.16), which adds rad/s³ to metres unscaled, CMA-ES
+    then settles on all priorities 0, a robot that does not move (measured on
+    *Rotate Object*: cost 0.36 with zero jerk against 1.01 for the best moving
+    solution without it).
     """
+
+    from_rest: bool = False
 
     def __call__(self, trace: RolloutTrace) -> float:
         """Return the cost of ``trace``."""
         if trace.n_samples < 3:
             raise ValueError("jerk needs at least 3 samples")
-        return _penalty(trace, np.max(np.linalg.norm(joint_jerk(trace), axis=1)))
+        return _penalty(
+            trace, np.max(np.linalg.norm(joint_jerk(trace, self.from_rest), axis=1))
+        )
 
 
 @dataclass(frozen=True)

@@ -59,21 +59,30 @@ def avoidance(out_dir: Path, quick: bool = False, ray_address: str | None = None
     # -- fig. 5.3: circle with an obstacle on the path --------------------------------
     thesis_set = WBCParameters({"hand": 1.5}, {"hand": 1.0}, {"hand": 0.5}, 0.05, 0.5, 0.5)
     firm_set = WBCParameters({"hand": 1.5}, {"hand": 1.0}, {"hand": 0.5}, 1.0, 0.2, 0.5)
-    circle = Rollout(panda_circle())
-    far = Rollout(panda_circle(obstacle=np.array([5.0, 5.0, 5.0])))
     base_cfg = panda_circle()
+    circle = Rollout(base_cfg)
+    far = Rollout(panda_circle(obstacle=np.array([5.0, 5.0, 5.0])))
     free = Rollout(type(base_cfg)(base_cfg.robot, base_cfg.tasks, dt=base_cfg.dt))
+    # the same ball without avoidance tasks: the distances show it is on the path
+    blind = Rollout(type(base_cfg)(base_cfg.robot, base_cfg.tasks, dt=base_cfg.dt,
+                                   obstacles=base_cfg.obstacles))  # fmt: skip
     tr_thesis, tr_firm = circle.run(thesis_set), circle.run(firm_set)
-    tr_far, tr_free = far.run(firm_set), free.run(firm_set)
+    tr_far, tr_free, tr_blind = far.run(firm_set), free.run(firm_set), blind.run(firm_set)
     err = {k: np.linalg.norm(tr.errors["hand"][:, :3], axis=1)
            for k, tr in (("thesis", tr_thesis), ("firm", tr_firm), ("free", tr_free))}  # fmt: skip
+    metrics["circle_min_distance_without_avoidance"] = _metric(float(tr_blind.distance.min()), "m")
+    metrics["circle_start_distance"] = _metric(float(tr_firm.distance[0]), "m")
     metrics["circle_min_distance_thesis_gains"] = _metric(float(tr_thesis.distance.min()), "m")
     metrics["circle_min_distance_firm_gains"] = _metric(float(tr_firm.distance.min()), "m")
+    metrics["circle_max_error_thesis_gains"] = _metric(float(err["thesis"].max()), "m")
     metrics["circle_max_error_firm_gains"] = _metric(float(err["firm"].max()), "m")
     metrics["circle_max_error_free"] = _metric(float(err["free"].max()), "m")
     free_diff = float(np.max(np.abs(tr_far.errors["hand"] - tr_free.errors["hand"])))
     metrics["circle_far_obstacle_error_change"] = _metric(free_diff, "m")
-    checks["circle_min_distance_above_1cm"] = bool(tr_firm.distance.min() > 0.01)
+    checks["circle_obstacle_on_the_path"] = bool(tr_blind.distance.min() < 0.0)
+    checks["circle_min_distance_above_1cm"] = bool(
+        min(tr_firm.distance.min(), tr_thesis.distance.min()) > 0.01
+    )
     checks["circle_far_obstacle_does_not_disturb"] = free_diff < 1e-9
 
     # -- fig. 5.4, table 5.1: GA with and without λ vs the manual set ------------------
@@ -136,7 +145,7 @@ def avoidance(out_dir: Path, quick: bool = False, ray_address: str | None = None
     def draw(plt):
         fig, ax = plt.subplots(1, 3, figsize=(15, 4))
         for label, tr in (("thesis gains", tr_thesis), ("firm gains", tr_firm),
-                          ("no obstacle", tr_free)):  # fmt: skip
+                          ("no obstacle", tr_free), ("no avoidance", tr_blind)):  # fmt: skip
             p = tr.positions["hand"]
             ax[0].plot(p[:, 1], p[:, 2], label=label)
         ax[0].set_title("circle (y-z), fig. 5.3")
@@ -200,13 +209,24 @@ def priority_functions(out_dir: Path, quick: bool = False, ray_address: str | No
         for i, task in enumerate(tasks):
             metrics[f"{name}_mean_priority_{task}"] = _metric(float(P[i].mean()), "")
             metrics[f"{name}_end_priority_{task}"] = _metric(float(P[i, tail].mean()), "")
+    # Fig. 5.9a plots "the average jerk over all joints" over time; the locked
+    # finger joints never move and are left out of the average.
+    moving = np.flatnonzero(np.any([np.any(tr.qd != 0.0, axis=0) for tr in traces.values()], 0))
+    jerk_curve = {n: np.abs(joint_jerk(tr)[:, moving]).mean(axis=1) for n, tr in traces.items()}
     jerk_start, jerk_max = {}, {}
     for name, tr in traces.items():
-        j = np.linalg.norm(joint_jerk(tr), axis=1)
-        jerk_start[name] = float(j[head].mean())
-        jerk_max[name] = float(j.max())
-        metrics[f"{name}_mean_jerk_first_quarter"] = _metric(jerk_start[name], "rad/s^3")
+        jerk_start[name] = float(jerk_curve[name][head].mean())
+        jerk_max[name] = float(np.linalg.norm(joint_jerk(tr), axis=1).max())
+        metrics[f"{name}_joint_mean_jerk_first_quarter"] = _metric(jerk_start[name], "rad/s^3")
+        metrics[f"{name}_joint_mean_jerk_all"] = _metric(float(jerk_curve[name].mean()), "rad/s^3")
         metrics[f"{name}_max_jerk"] = _metric(jerk_max[name], "rad/s^3")
+    others_start = min(jerk_start[n] for n in ("f1", "f2", "f3"))
+    metrics["f4_first_quarter_jerk_ratio_to_next_lowest"] = _metric(
+        jerk_start["f4"] / others_start, "1"
+    )
+    for i, task in enumerate(tasks):
+        start = float(profiles["f4"][i, : S // 10].mean())
+        metrics[f"f4_start_priority_{task}"] = _metric(start, "")
     mean = {n: P.mean(axis=1) for n, P in profiles.items()}
     checks = {
         "f1_keep_priority_highest": bool(mean["f1"][2] > max(mean["f1"][0], mean["f1"][1])),
@@ -216,9 +236,9 @@ def priority_functions(out_dir: Path, quick: bool = False, ray_address: str | No
         "f2_left_priority_rises_toward_end": bool(
             profiles["f2"][0, tail].mean() > profiles["seed"][0, tail].mean()
         ),
-        "f4_lowest_jerk_at_start": bool(
-            jerk_start["f4"] < min(jerk_start[n] for n in ("f1", "f2", "f3"))
-        ),
+        # fig. 5.9a: "especially in the beginning of the movement, using f4 as cost
+        # function produces significantly lower jerk" (average over the joints).
+        "f4_lowest_joint_mean_jerk_first_quarter": bool(jerk_start["f4"] < others_start),
         "f4_lowest_max_jerk": bool(jerk_max["f4"] < min(jerk_max[n] for n in ("f1", "f2", "f3"))),
         "costs_improved": all(
             metrics[f"{n}_best_cost"]["value"] < metrics[f"{n}_initial_cost"]["value"]
@@ -238,9 +258,10 @@ def priority_functions(out_dir: Path, quick: bool = False, ray_address: str | No
             ax[k].set_title(f"priorities: {name}")
             ax[k].set_ylim(-0.05, 1.05)
         ax[0].legend()
-        for name, tr in traces.items():
-            ax[5].plot(t[1:-1], np.linalg.norm(joint_jerk(tr), axis=1), label=name)
-        ax[5].set_title("joint jerk (fig. 5.9a)")
+        for name, curve in jerk_curve.items():
+            ax[5].plot(t[1:-1], curve, label=name)
+        ax[5].set_yscale("log")
+        ax[5].set_title("average joint jerk, rad/s³ (fig. 5.9a)")
         ax[5].legend()
         return fig
 

@@ -33,6 +33,7 @@ from learning.optim import (
     regularizer,
 )
 from learning.optim.base import load_checkpoint
+from learning.optim.costs import joint_jerk
 
 
 def _trace(T=101, dt=0.01, seed=0):
@@ -56,6 +57,16 @@ def test_costs_match_their_definitions():
     t = tr.time
     jerk = np.stack([-8 * np.cos(2 * t), 6 * np.ones_like(t), np.sin(t)], axis=1)[1:-1]
     assert abs(MaxJerk()(tr) - np.max(np.linalg.norm(jerk, axis=1))) < 1e-3
+    # from rest: q̇ = 0 before the trace, so the first two samples carry the start-up jump
+    qd = tr.qd
+    start = np.stack([qd[0], qd[1] - 2 * qd[0]]) / tr.dt**2
+    rest = joint_jerk(tr, from_rest=True)
+    assert np.array_equal(rest[:2], start)
+    assert np.max(np.abs(rest[2:] - joint_jerk(tr))) < 1e-9
+    assert MaxJerk(from_rest=True)(tr) == pytest.approx(
+        np.max(np.linalg.norm(rest, axis=1)), rel=1e-15
+    )
+    assert MaxJerk(from_rest=True)(tr) >= np.linalg.norm(qd[0]) / tr.dt**2
     tk, gl, ke, mj = (
         c(tr) for c in (TrackingError("keep"), GoalError("left"), KineticEnergy(), MaxJerk())
     )
