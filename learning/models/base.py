@@ -36,22 +36,106 @@ class Reproduction(NamedTuple):
     reached: int = -1
 
 
-def priorities_from_variance(variance: np.ndarray, per_sample: bool = False) -> np.ndarray:
+#: physical quantities of the variables of a pose vector ``[p, r]*P``
+POSITION, ROTATION = 0, 1
+
+
+def pose_quantities(m: int) -> np.ndarray | None:
+    """Return the quantity of each variable of a pose vector ``[p (m), r (rad)]*P``.
+
+    Args:
+        m: number of variables.
+
+    Returns:
+        ``POSITION`` or ``ROTATION`` per variable, shape (m,); ``None`` when ``m`` is
+        not a multiple of 6 (not a pose layout: every variable is one quantity).
+    """
+    if m <= 0 or m % 6:
+        return None
+    return np.tile(np.repeat([POSITION, ROTATION], 3), m // 6)
+
+
+def reference_variance(
+    variances: Sequence[np.ndarray] | np.ndarray, quantities: np.ndarray | None = None
+) -> np.ndarray:
+    """Return ``σ̄²`` of (4.10) per variable: the largest variance of its quantity.
+
+    Args:
+        variances: one or several variance arrays of shape (n, M) (e.g. the
+            reproductions of every context one model is compared in), or (M,).
+        quantities: quantity label per variable (see :func:`pose_quantities`);
+            ``None``: one quantity for all.
+
+    Returns:
+        Shape (M,): for each variable the maximum over all samples, arrays and the
+        variables of the same quantity.
+    """
+    arrays = [variances] if isinstance(variances, np.ndarray) else list(variances)
+    if not arrays:
+        raise ValueError("variances: need at least one array")
+    m = np.asarray(arrays[0]).shape[-1]
+    top = np.zeros(m)
+    for a in arrays:
+        a = np.asarray(a, dtype=float).reshape(-1, m)
+        if a.shape[-1] != m:
+            raise ValueError(f"variances: every array needs {m} variables, got {a.shape[-1]}")
+        top = np.maximum(top, np.maximum(a, 0.0).max(axis=0, initial=0.0))
+    if quantities is None:
+        return np.full(m, top.max(initial=0.0))
+    quantities = np.asarray(quantities)
+    if quantities.shape != (m,):
+        raise ValueError(f"quantities: expected {m} labels, got shape {quantities.shape}")
+    out = np.empty(m)
+    for q in np.unique(quantities):
+        sel = quantities == q
+        out[sel] = top[sel].max()
+    return out
+
+
+def priorities_from_variance(
+    variance: np.ndarray,
+    quantities: np.ndarray | None = None,
+    per_sample: bool = False,
+    reference: np.ndarray | float | None = None,
+) -> np.ndarray:
     """Return soft priorities ``w_j = 1 − σ_j² / σ̄²`` (4.10).
+
+    ``σ̄²`` is the largest variance over the constraint variables. A variance in m²
+    and one in rad² are not comparable (in cm² the positions would win, in m² the
+    rotations), so with ``quantities`` the maximum is taken among the variables of
+    the same physical quantity: positions are weighed against positions and
+    rotations against rotations, and the priorities do not depend on the units.
 
     Args:
         variance: variances σ_j², shape (M,) or (n, M).
+        quantities: quantity label per variable (:func:`pose_quantities` for pose
+            vectors); ``None``: all variables are one quantity.
         per_sample: normalize each row by its own maximum; by default ``σ̄²`` is the
-            maximum over the whole array (all variables and all samples), which keeps
-            priorities of different time steps comparable (fig. 4.9a).
+            maximum over the whole array (all samples), which keeps priorities of
+            different time steps comparable (fig. 4.9a).
+        reference: ``σ̄²`` given instead (scalar or per variable, e.g. from
+            :func:`reference_variance` over several contexts, so that priorities of
+            different contexts are comparable, fig. 4.9b/c); larger variances give 0.
 
     Returns:
-        Priorities in [0, 1], same shape; all ones where every variance is zero.
+        Priorities in [0, 1], same shape; 1 where the reference variance is zero.
     """
     variance = np.maximum(np.asarray(variance, dtype=float), 0.0)
-    top = variance.max(axis=-1, keepdims=True) if per_sample else variance.max(keepdims=True)
+    m = variance.shape[-1]
+    if reference is not None:
+        top = np.broadcast_to(np.asarray(reference, dtype=float), (m,))
+        if not np.all(np.isfinite(top)) or np.any(top < 0):
+            raise ValueError("reference: variances must be finite and >= 0")
+    elif per_sample:
+        labels = np.zeros(m, dtype=int) if quantities is None else np.asarray(quantities)
+        top = np.empty_like(variance)
+        for q in np.unique(labels):
+            sel = labels == q
+            top[..., sel] = variance[..., sel].max(axis=-1, keepdims=True)
+    else:
+        top = reference_variance(variance, quantities)
     safe = np.where(top > 0, top, 1.0)
-    return np.where(top > 0, 1.0 - variance / safe, 1.0)
+    return np.where(top > 0, np.clip(1.0 - variance / safe, 0.0, 1.0), 1.0)
 
 
 class ParamsMixin:

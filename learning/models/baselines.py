@@ -21,7 +21,7 @@ from typing import Any, NamedTuple
 import numpy as np
 
 from ..preprocessing import TrajectorySet
-from .base import ConstraintModel, Reproduction, priorities_from_variance
+from .base import ConstraintModel, Reproduction, pose_quantities, priorities_from_variance
 from .promp import ProMPPolicy
 
 
@@ -252,7 +252,7 @@ class RegressorPolicy(ConstraintModel):
             t=t,
             x=x,
             v=v,
-            priorities=priorities_from_variance(var),
+            priorities=priorities_from_variance(var, pose_quantities(var.shape[-1])),
             variance=var,
             goal=x[-1].copy(),
             reached=len(t) - 1,

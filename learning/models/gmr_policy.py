@@ -22,7 +22,14 @@ import numpy as np
 from sklearn.mixture import BayesianGaussianMixture
 
 from ..preprocessing import TrajectorySet
-from .base import ConstraintModel, Reproduction, priorities_from_variance, ridge_fit, ridge_predict
+from .base import (
+    ConstraintModel,
+    Reproduction,
+    pose_quantities,
+    priorities_from_variance,
+    ridge_fit,
+    ridge_predict,
+)
 from .gmm import Conditioner, Mixture
 
 MODES = ("autonomous", "time")
@@ -503,7 +510,7 @@ class GMRPolicy(ConstraintModel):
             t=np.arange(n_steps + 1) * dt,
             x=xs,
             v=vs,
-            priorities=priorities_from_variance(var),
+            priorities=priorities_from_variance(var, pose_quantities(var.shape[-1])),
             variance=var,
             goal=st.goal,
             reached=reached,
@@ -528,7 +535,7 @@ class GMRPolicy(ConstraintModel):
             t=t,
             x=xs,
             v=vs,
-            priorities=priorities_from_variance(var),
+            priorities=priorities_from_variance(var, pose_quantities(var.shape[-1])),
             variance=var,
             goal=xs[-1].copy(),
             reached=reached,

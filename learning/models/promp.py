@@ -19,7 +19,7 @@ from sklearn.exceptions import ConvergenceWarning
 from sklearn.mixture import GaussianMixture
 
 from ..preprocessing import TrajectorySet
-from .base import ConstraintModel, Reproduction, priorities_from_variance
+from .base import ConstraintModel, Reproduction, pose_quantities, priorities_from_variance
 from .gmm import Conditioner, Mixture
 
 
@@ -237,7 +237,7 @@ class ProMPPolicy(ConstraintModel):
             t=t,
             x=x,
             v=v,
-            priorities=priorities_from_variance(var),
+            priorities=priorities_from_variance(var, pose_quantities(var.shape[-1])),
             variance=var,
             goal=x[-1].copy(),
             reached=n - 1,

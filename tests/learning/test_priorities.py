@@ -2,7 +2,11 @@ import numpy as np
 import pytest
 
 from learning.demonstration import Demonstration
-from learning.models.base import priorities_from_variance
+from learning.models.base import (
+    pose_quantities,
+    priorities_from_variance,
+    reference_variance,
+)
 from learning.models.gmr_policy import GMRPolicy
 from learning.models.promp import ProMPPolicy
 from learning.preprocessing import prepare
@@ -23,6 +27,51 @@ def test_priorities_eq_4_10_properties():
     rows = priorities_from_variance(var, per_sample=True)
     assert np.all(rows.min(axis=1) == 0.0)
     assert np.all(priorities_from_variance(np.zeros((3, 4))) == 1.0)
+
+
+def test_priorities_per_quantity_do_not_depend_on_units():
+    """(4.10) per quantity: positions in m or cm give the same priorities, and a large
+    rotation variance (rad²) no longer flattens the position priorities to ~1."""
+    rng = np.random.default_rng(1)
+    var = rng.uniform(1e-6, 1e-3, (40, 18))  # positions: up to (3 cm)²
+    q = pose_quantities(18)
+    assert q.tolist() == [0, 0, 0, 1, 1, 1] * 3 and pose_quantities(7) is None
+    var[:, q == 1] *= 50.0  # rotations: up to (0.22 rad)²
+    w = priorities_from_variance(var, q)
+    cm = var.copy()
+    cm[:, q == 0] *= 1e4  # the same positions in cm²
+    assert np.allclose(priorities_from_variance(cm, q), w, atol=1e-12)
+    # per quantity, the largest variance of each gets exactly 0, the rest 1 − σ²/σ̄²_q
+    for label in (0, 1):
+        sel = q == label
+        assert w[:, sel].min() == 0.0
+        assert np.allclose(w[:, sel], 1 - var[:, sel] / var[:, sel].max(), atol=1e-15)
+    # over all variables σ̄² ≈ 50·1e-3 (a rotation): every position priority ≈ 0.98
+    assert priorities_from_variance(var)[:, q == 0].min() > 0.97
+    # per sample: every row has a 0 in each quantity
+    rows = priorities_from_variance(var, q, per_sample=True)
+    assert np.all(rows[:, q == 0].min(axis=1) == 0) and np.all(rows[:, q == 1].min(axis=1) == 0)
+
+
+def test_reference_variance_shared_by_contexts():
+    """σ̄² shared by two reproductions: the quiet one keeps high priorities, the other
+    one's largest variance gets 0; each normalized alone, both would reach 0."""
+    q = pose_quantities(6)
+    quiet = np.full((10, 6), 1e-4)
+    quiet[:, 3] = 2e-4
+    loud = quiet.copy()
+    loud[5:, 3] = np.linspace(2e-4, 4e-2, 5)
+    ref = reference_variance([quiet, loud], q)
+    assert np.allclose(ref, [1e-4] * 3 + [4e-2] * 3)
+    w_quiet = priorities_from_variance(quiet, q, reference=ref)
+    w_loud = priorities_from_variance(loud, q, reference=ref)
+    assert w_quiet[:, 3].min() == pytest.approx(1 - 2e-4 / 4e-2)
+    assert w_loud[-1, 3] == 0.0
+    assert priorities_from_variance(quiet, q)[:, 3].min() == 0.0
+    with pytest.raises(ValueError, match="reference"):
+        priorities_from_variance(quiet, q, reference=-1.0)
+    with pytest.raises(ValueError, match="quantities"):
+        reference_variance(quiet, q[:4])
 
 
 def held_object_demos(n=10, s=80, seed=0):
