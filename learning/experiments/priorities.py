@@ -7,10 +7,17 @@
     priority all along.
 (b, c) Human-Robot Collaboration, one model over H11 (no tilt) and H12 (tilt
     allowed): the priority of the board's roll (φ, the rotation about the
-    forward axis) must stay high without tilt and drop during the motion with
-    tilt allowed. The start yaw of the demonstrations also enters the roll
-    component at the start, so "stays high" is asserted on the second half.
-    (b, c) use the time-indexed GMR (2.25); (a) uses Algorithm 1.
+    forward axis) must stay high all along without tilt and drop during the
+    motion with tilt allowed. Both contexts share one σ̄² in (4.10), the largest
+    variance of each quantity the model predicts in either, so that their
+    priorities are comparable. (b, c) use the time-indexed GMR (2.25); (a) uses
+    Algorithm 1.
+
+(4.10) weighs positions against positions and rotations against rotations
+(:func:`~learning.models.base.priorities_from_variance` with the pose
+quantities): over all variables, the start-yaw spread of the demonstrations
+(rad²) outweighs their start-position spread (m²) and every position priority
+stays near 1.
 """
 
 from __future__ import annotations
@@ -19,6 +26,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ..models.base import pose_quantities, priorities_from_variance, reference_variance
 from .common import (
     figure,
     gmr_model,
@@ -89,9 +97,15 @@ def run(out_dir: Path, quick: bool = False) -> dict:
     # variance, which hides the difference this figure is about.
     model = gmr_model(mode="time").fit_set(thin(data))
     j = data.names.index(ROLL)
+    reps = {cid: reproduce_context(model, data, index[cid])[0] for cid in ("H11", "H12")}
+    # One σ̄² for both contexts (the largest variance of each quantity the model predicts
+    # in either): normalized per context, the least constrained variable of H11 would
+    # get priority 0 as well, and the two contexts could not be told apart.
+    quantities = pose_quantities(len(data.names))
+    ref = reference_variance([r.variance for r in reps.values()], quantities)
     half = {}
-    for col, cid in enumerate(("H11", "H12")):
-        rep, ref = reproduce_context(model, data, index[cid])
+    for col, (cid, rep) in enumerate(reps.items()):
+        p = priorities_from_variance(rep.variance, quantities, reference=ref)[:, j]
         t = np.linspace(0, 1, len(rep.x))
         ax, axp = axes[1 + col]
         for i in index[cid]:
@@ -101,17 +115,16 @@ def run(out_dir: Path, quick: bool = False) -> dict:
         ax.fill_between(t, rep.x[:, j] - 2 * sd, rep.x[:, j] + 2 * sd, color="tab:purple",
                         alpha=0.2)
         ax.set_title(f"({'bc'[col]}) {cid} {ROLL}: reproduction ± 2σ")
-        axp.plot(t, rep.priorities[:, j], color="tab:purple")
+        axp.plot(t, p, color="tab:purple")
         axp.set_ylim(-0.05, 1.05)
         axp.set_title(f"({'bc'[col]}) {cid} roll priority")
-        p = rep.priorities[:, j]
         half[cid] = float(p[len(p) // 2 :].mean())
         metrics[f"roll_priority_min_{cid}"] = metric(float(p.min()), "")
         metrics[f"roll_priority_second_half_{cid}"] = metric(half[cid], "")
         metrics[f"roll_priority_end_{cid}"] = metric(float(p[-1]), "")
     save(fig, out_dir, "priorities.png")
-    # Without tilt the roll varies only with the start yaw, which the motion removes.
-    checks["roll_priority_high_without_tilt"] = half["H11"] > 0.7
+    # "high throughout the whole motion" without tilt (thesis, fig. 4.9b)
+    checks["roll_priority_high_without_tilt"] = metrics["roll_priority_min_H11"]["value"] > 0.7
     checks["roll_priority_drops_with_tilt"] = (
         metrics["roll_priority_end_H12"]["value"] < 0.5 and half["H12"] < half["H11"] - 0.25)
     return {"metrics": metrics, "checks": checks}
