@@ -254,7 +254,8 @@ class LiveLoop:
 
         Torque-level scenes (``acceleration``, ``acceleration_tsid``) drive the simulation
         in torque mode (:class:`wbc.torque_loop.TorqueLoop`); velocity scenes through
-        the joint servos. A running trajectory goes on in the new controller.
+        the joint servos. A running trajectory goes on in a new velocity scene and
+        ends (the hands hold where they are) in a torque-level one.
 
         Raises:
             ValueError: ``"scene: …"`` / ``"solver: …"`` naming why the combination does
@@ -263,7 +264,10 @@ class LiveLoop:
         scene = self.scene_name if scene is None else scene
         solver = self.solver_name if solver is None else solver
         check_controller(self.robot, scene, solver)
+        torque = SCENES[scene].level != "velocity"
         with self._lock:  # the cycle holds this lock: the switch falls between two cycles
+            if torque and self._trajectory is not None:
+                self._end_trajectory()  # see play(): trajectories run on velocity scenes only
             targets = {name: b.target.copy() for name, b in self.control.bindings.items()
                        if name in self.tasks}  # fmt: skip
             old = self.control
@@ -297,12 +301,20 @@ class LiveLoop:
              weights: dict[str, np.ndarray] | None = None) -> None:  # fmt: skip
         """Execute a trajectory: task targets (and weights) over time.
 
+        Trajectories run on velocity-level scenes only: with the learned priorities as
+        weights, task directions of weight near 0 are left undamped on acceleration
+        level (only the low posture task acts there), and the arms of the example
+        session reach several rad/s and saturate their torques.
+
         Args:
             times: sample times (s from now), increasing, shape (n,).
             targets: task name -> n target poses (``root_M_tip``).
             weights: task name -> per-variable weights, shape (n, 6); tasks without
                 an entry keep weight 1, tasks not in ``targets`` get weight 0.
         """
+        if self.torque_mode:
+            raise ValueError(f"execute: trajectories run on velocity-level scenes; the live "
+                             f"scene is {self.scene_name!r}")  # fmt: skip
         times = np.asarray(times, dtype=float)
         if times.ndim != 1 or times.size < 2 or np.any(np.diff(times) <= 0):
             raise ValueError("times must be increasing with at least two samples")

@@ -334,6 +334,11 @@ class Studio:
                 "execute", f"the live robot is {self.robot_name!r}, the session's is "
                 f"{session.robot!r}; activate the session first",
             )  # fmt: skip
+        if execute and self.loop.torque_mode:
+            raise InvalidInput(
+                "execute", f"reproductions run on velocity-level scenes (velocity, velocity_qp); "
+                f"the live scene is {self.loop.scene_name!r}",
+            )  # fmt: skip
         x0 = None
         if from_robot and live:
             from learning.recorder import RelativeKinematics

@@ -561,7 +561,10 @@ class TeachingScene:
             if a == self.studio.loop.root and name in self.studio.loop.tasks:
                 targets[name] = [pin.SE3(pin.exp3(r[3:]), r[:3]) for r in arrays.poses[:, k]]
         if targets:
-            self.studio.loop.play(arrays.t, targets)
+            try:
+                self.studio.loop.play(arrays.t, targets)
+            except ValueError as exc:  # e.g. a torque-level scene is live
+                self._fit_status.content = f"⚠ {exc}"
 
     def _delete_demo(self) -> None:
         session = self.studio.active_session()

@@ -179,3 +179,38 @@ def test_reproduce_an_unseen_context(page, served):
     moved = np.linalg.norm(studio.loop.poses()["left_hand"].translation - start)
     assert moved > 0.03
     page.screenshot(path=OUT / "reproduce.png")
+
+
+def test_switch_scene_and_solver_from_the_page(page, served):
+    studio = served.studio
+    assert (studio.loop.scene_name, studio.loop.solver_name) == ("velocity_qp", "qp")
+    status = page.locator("#controller")
+    wait_for(lambda: "velocity_qp + qp" in status.inner_text(), timeout=30)
+    # a pair that does not fit is refused with the reason, and nothing changes
+    page.select_option("#scene-pick", "velocity_qp")
+    page.select_option("#solver-pick", "hls")
+    page.click("#switch-controller")
+    wait_for(lambda: "refused" in status.inner_text(), timeout=30)
+    assert "ignores the inequalities" in status.inner_text()
+    assert (studio.loop.scene_name, studio.loop.solver_name) == ("velocity_qp", "qp")
+    # TSID in torque mode: the hand still tracks a moved target
+    page.select_option("#scene-pick", "acceleration_tsid")
+    page.select_option("#solver-pick", "qp")
+    page.click("#switch-controller")
+    wait_for(lambda: studio.loop.scene_name == "acceleration_tsid", timeout=30)
+    wait_for(lambda: "torque mode" in status.inner_text(), timeout=30)
+    assert studio.loop.torque_mode
+    frame = studio.loop.frames[0]
+    goal = studio.loop.targets()[frame].translation + np.array([0.0, -0.03, 0.04])
+    studio.set_target(frame, goal)
+    t0 = studio.loop.state()[0]
+    wait_for(lambda: studio.loop.state()[0] > t0 + 2.5, timeout=300, step=0.1)
+    error = np.linalg.norm(studio.loop.poses()[frame].translation - goal)
+    page.screenshot(path=OUT / "controller-switch.png")
+    write_metrics("controller_switch", {"scene": "acceleration_tsid", "solver": "qp",
+                                        "hand_error_m_after_2.5s": float(error)})  # fmt: skip
+    assert error < 3e-3, error
+    page.select_option("#scene-pick", "velocity_qp")
+    page.click("#switch-controller")
+    wait_for(lambda: studio.loop.scene_name == "velocity_qp", timeout=30)
+    assert not studio.loop.torque_mode

@@ -103,3 +103,33 @@ def test_the_hand_tracks_after_a_switch(client, scene, solver):
     assert np.linalg.norm(reached - goal) < 3e-3, (scene, solver, reached - goal)
     assert np.linalg.norm(held - right) < 3e-3, (scene, solver, held - right)
     assert ctrl["stats"]["diverged"] == 0
+
+
+def test_trajectories_stay_on_velocity_scenes(client):
+    studio = client.app.state.studio
+    loop = studio.loop
+    r = client.post("/api/sessions", json={
+        "name": "torque", "robot": "dual_panda", "task_frames": ["world", "left_hand"],
+        "context_schema": [{"name": "w", "kind": "real", "unit": "m", "low": 0.0, "high": 1.0}],
+    })  # fmt: skip
+    sid = r.json()["id"]
+    # a trajectory playing when a torque-level scene comes in ends; the hand holds there
+    name = loop.world_tasks["left_hand"]
+    start = loop.targets()["left_hand"]
+    path = [loop._world_M_root.actInv(start)] * 2
+    loop.play(np.array([0.0, 5.0]), {name: path})
+    assert loop.playing
+    assert client.put("/api/controller/scene", json={"scene": "acceleration"}).status_code == 200
+    assert not loop.playing
+    held = np.array(client.get("/api/controller").json()["targets"]["left_hand"]["position"])
+    assert np.linalg.norm(held - start.translation) < 2e-3
+    # executing a reproduction in torque mode is refused before anything is computed or stored
+    body = {"model_id": "abcdefabcdef", "context": {"w": 0.5}, "execute": True}
+    r = client.post(f"/api/sessions/{sid}/reproduce", json=body)
+    assert r.status_code == 422 and r.json()["field"] == "execute", r.json()
+    assert "velocity-level scenes" in r.json()["detail"]
+    assert studio.store.list_reproductions(sid) == []
+    with pytest.raises(ValueError, match="execute: trajectories run on velocity-level scenes"):
+        loop.play(np.array([0.0, 1.0]), {name: path})
+    assert client.put("/api/controller/scene", json={"scene": "velocity_qp"}).status_code == 200
+    assert not loop.torque_mode
