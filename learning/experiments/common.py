@@ -23,12 +23,15 @@ from ..models.promp import ProMPPolicy
 from ..preprocessing import TrajectorySet, prepare
 
 __all__ = [
+    "REPRODUCTION",
     "SEED",
+    "fit_contexts",
     "gmr_model",
     "load_set",
     "metric",
     "position_columns",
     "promp_model",
+    "reproduce_contexts",
 ]
 
 #: master seed of all generated demonstrations
@@ -37,6 +40,14 @@ SEED = 0
 S = 200
 #: samples per demonstration the models are fitted on (every 4th of S)
 FIT_S = 50
+#: GMR settings of the reproduction experiments (size, direction, start poses, learning
+#: curves, GMR vs ProMP): one DP-GMM per frame pair, the phase as an input of the
+#: velocity regression and a covariance regularization that keeps the regression
+#: matrices of 12 + C dimensions estimable from a few demonstrations (see GMRPolicy).
+#: With one mixture over all 36 + C dimensions and reg_covar = 1e-3 the velocity
+#: predicted at the states of an unseen demonstration was off by more than the speed
+#: itself (start poses: 7 cm MAE against 1.3 cm for the mean of the training demos).
+REPRODUCTION = {"factorize": "pair", "phase_input": True, "reg_covar": 0.3}
 
 
 def single_threaded(run: Callable[..., dict]) -> Callable[..., dict]:
@@ -140,6 +151,34 @@ def reproduce_context(model, data: TrajectorySet, idx: np.ndarray):
     """Reproduce the context of demonstrations ``idx`` from their mean start pose."""
     ref = data.x[idx].mean(axis=0)
     return model.reproduce(data.kappa[idx[0]], x0=ref[0]), ref
+
+
+def fit_contexts(model, data: TrajectorySet, index: Mapping[str, np.ndarray],
+                 contexts: Sequence[str]):
+    """Fit ``model`` on the demonstrations of ``contexts`` (thinned to FIT_S); return it."""
+    train = np.concatenate([index[c] for c in contexts])
+    return model.fit_set(thin(data.subset(train)))
+
+
+def reproduce_contexts(model, data: TrajectorySet, index: Mapping[str, np.ndarray],
+                       contexts: Sequence[str], columns: np.ndarray):
+    """Reproduce each context from its mean start; return ``(MAE per context, x per context)``."""
+    errors, reps = {}, {}
+    for c in contexts:
+        rep, ref = reproduce_context(model, data, index[c])
+        errors[c] = mae(rep.x, ref, columns)
+        reps[c] = rep.x
+    return errors, reps
+
+
+def plot_contexts(out_dir: Path, name: str, title: str, data: TrajectorySet,
+                  index: Mapping[str, np.ndarray], reproductions: Mapping[str, np.ndarray],
+                  pairs: Sequence[str]) -> str:
+    """Write fig. 4.6-style x/y/z plots of ``reproductions`` over their contexts' means."""
+    fig, axes = figure(1, 3, (12, 3.2))
+    plot_positions(axes[0], data, {c: index[c] for c in reproductions}, reproductions, pairs)
+    axes[0][0].set_title(title)
+    return save(fig, out_dir, name)
 
 
 def figure(rows: int = 1, cols: int = 1, size: tuple[float, float] | None = None):

@@ -3,6 +3,21 @@
 Training: clockwise with both arms (R11…R15) and both directions with a single
 arm (R31, R32, R41, R42). Test: anticlockwise with both arms (R21…R25), a
 combination of context values never demonstrated together.
+
+The single-arm demonstrations are what shows the anticlockwise turn of each
+hand, so the GMR model has one DP-GMM per frame pair (``factorize="pair"``):
+the Base-Left EE mixture learns the left hand's anticlockwise turn from R31 and
+its independence of the right arm from R1x against R32, whatever the right hand
+did meanwhile. One mixture over both hands cannot compose them: there every
+component ties the left hand's motion to the right hand's, and conditioned on
+(anticlockwise, both arms) it followed the clockwise two-arm demonstrations at
+every width (MAE 4.5–7.8 cm against 0.6–1.5 cm to R1x).
+
+The single-arm turns are shown at 0.50 m only (table 4.2). How the anticlockwise
+motion scales with the width (the hand ends ``w/2`` above the centre instead of
+below) is in no demonstration, so the check, the thesis's statement for all of
+R21…R25, is expected to hold near 0.50 m and not at 0.30 m, where the nearest
+demonstrations in context space are the clockwise ones of the same width.
 """
 
 from __future__ import annotations
@@ -12,17 +27,16 @@ from pathlib import Path
 import numpy as np
 
 from .common import (
-    figure,
+    REPRODUCTION,
+    fit_contexts,
     gmr_model,
     load_set,
     mae,
     metric,
-    plot_positions,
+    plot_contexts,
     position_columns,
-    reproduce_context,
-    save,
+    reproduce_contexts,
     single_threaded,
-    thin,
 )
 
 TRAIN = ("R11", "R12", "R13", "R14", "R15", "R31", "R32", "R41", "R42")
@@ -35,30 +49,22 @@ PAIRS = ("base-left_hand", "base-right_hand")
 def run(out_dir: Path, quick: bool = False) -> dict:
     """Fit on R1x and R3x/R4x, reproduce R2x; write ``direction.png``."""
     out_dir = Path(out_dir)
-    n = 3 if quick else 10
     test = QUICK_TEST if quick else TEST
-    data, index = load_set("rotate_object", TRAIN + test, n)
-    train = np.concatenate([index[c] for c in TRAIN])
-    model = gmr_model().fit_set(thin(data.subset(train)))
+    data, index = load_set("rotate_object", TRAIN + test, 3 if quick else 10)
+    model = fit_contexts(gmr_model(**REPRODUCTION), data, index, TRAIN)
     cols = position_columns(data.names)
-    errors, wrong, reps = {}, {}, {}
-    for c in test:
-        rep, ref = reproduce_context(model, data, index[c])
-        errors[c] = mae(rep.x, ref, cols)
-        # The same width turned clockwise: what the model would give if it ignored direction.
-        cw = f"R1{c[-1]}"
-        wrong[c] = mae(rep.x, data.x[index[cw]].mean(axis=0), cols)
-        reps[c] = rep.x
-    fig, axes = figure(1, 3, (12, 3.2))
-    plot_positions(axes[0], data, {c: index[c] for c in test}, reps, PAIRS)
-    axes[0][0].set_title("Rotate Object: anticlockwise, both arms (unseen)")
-    save(fig, out_dir, "direction.png")
-    mean = float(np.mean(list(errors.values())))
+    errors, reps = reproduce_contexts(model, data, index, test, cols)
+    # The same width turned clockwise: what the model would give if it ignored direction.
+    wrong = {c: mae(reps[c], data.x[index[f"R1{c[-1]}"]].mean(axis=0), cols) for c in test}
+    plot_contexts(out_dir, "direction.png", "Rotate Object: anticlockwise, both arms (unseen)",
+                  data, index, reps, PAIRS)
     return {
         "metrics": {
-            "mae_m": metric(mean, "m", "figure only (fig. 4.6b)"),
+            "mae_m": metric(float(np.mean(list(errors.values()))), "m",
+                            "figure only (fig. 4.6b)"),
             "mae_vs_clockwise_m": metric(float(np.mean(list(wrong.values()))), "m"),
             **{f"mae_{c}_m": metric(v, "m") for c, v in errors.items()},
+            **{f"mae_vs_clockwise_{c}_m": metric(v, "m") for c, v in wrong.items()},
         },
         "checks": {
             "reproduces_anticlockwise": all(errors[c] < wrong[c] for c in test),

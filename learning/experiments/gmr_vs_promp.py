@@ -24,6 +24,7 @@ import numpy as np
 from ..models.promp import rbf_basis
 from ..selection import grid_search
 from .common import (
+    REPRODUCTION,
     figure,
     gmr_model,
     load_set,
@@ -76,7 +77,8 @@ def run(out_dir: Path, quick: bool = False) -> dict:
     gmr_grid = {"n_components": [10]} if quick else GMR_GRID
     promp_grid = {"n_basis": [15]} if quick else PROMP_GRID
     scores, best, fitted = {}, {}, {}
-    for name, model, grid in (("gmr", gmr_model(), gmr_grid), ("promp", promp_model(), promp_grid)):
+    models = (("gmr", gmr_model(**REPRODUCTION), gmr_grid), ("promp", promp_model(), promp_grid))
+    for name, model, grid in models:
         # Leave-one-context-out over all contexts: every context is held out once;
         # the fold scores of the best parameter set are the unseen-context errors.
         res = grid_search(model, grid, fit_data, n_jobs=1, columns=cols)

@@ -7,6 +7,13 @@ mean start pose) is compared with the time-indexed scikit-learn regressors GBR,
 RFR, DTR, GPR, SVR and MLP (fig. 4.8b). The number of training samples is
 ``d · S_fit · (contexts − 1)`` with the demonstrations thinned to ``S_fit`` = 50
 samples for fitting.
+
+GMR has the settings of the other reproduction experiments
+(``common.REPRODUCTION``) and the same upper bound K = 10 at every size: the
+Dirichlet process leaves out what the data do not support. The former rule
+K = 2 + 2d gave four components to one demonstration per context, and one
+mixture over all 36 + C dimensions with reg_covar = 1e-3: 5.7 cm at the smallest
+size, against 1.0 cm for GBR.
 """
 
 from __future__ import annotations
@@ -17,6 +24,7 @@ import numpy as np
 
 from ..models.baselines import REGRESSORS, RegressorPolicy
 from .common import (
+    REPRODUCTION,
     figure,
     gmr_model,
     load_set,
@@ -61,7 +69,7 @@ def run(out_dir: Path, quick: bool = False) -> dict:
             ref = data.x[index[held]].mean(axis=0)
             kappa = data.kappa[index[held][0]]
             for m in models:
-                model = (gmr_model(n_components=min(20, 2 + 2 * d)) if m == "gmr"
+                model = (gmr_model(**REPRODUCTION, n_components=10) if m == "gmr"
                          else RegressorPolicy(m, PARAMS[m], max_train=3000))
                 model.fit_set(sub)
                 rep = model.reproduce(kappa, x0=ref[0])

@@ -12,17 +12,16 @@ from pathlib import Path
 import numpy as np
 
 from .common import (
-    figure,
+    REPRODUCTION,
+    fit_contexts,
     gmr_model,
     load_set,
     mae,
     metric,
-    plot_positions,
+    plot_contexts,
     position_columns,
-    reproduce_context,
-    save,
+    reproduce_contexts,
     single_threaded,
-    thin,
 )
 
 TRAIN = ("R11", "R13", "R15")
@@ -34,25 +33,17 @@ PAIRS = ("base-left_hand", "base-right_hand")
 def run(out_dir: Path, quick: bool = False) -> dict:
     """Fit on R11/R13/R15, reproduce R12/R14; write ``size.png``."""
     out_dir = Path(out_dir)
-    n = 3 if quick else 10
-    data, index = load_set("rotate_object", TRAIN + TEST, n)
-    train = np.concatenate([index[c] for c in TRAIN])
-    model = gmr_model().fit_set(thin(data.subset(train)))
+    data, index = load_set("rotate_object", TRAIN + TEST, 3 if quick else 10)
+    model = fit_contexts(gmr_model(**REPRODUCTION), data, index, TRAIN)
     cols = position_columns(data.names)
-    errors, reps, ends = {}, {}, {}
-    for c in TEST:
-        rep, ref = reproduce_context(model, data, index[c])
-        errors[c] = mae(rep.x, ref, cols)
-        reps[c] = rep.x
-        ends[c] = float(np.abs(rep.x[-1, cols] - ref[-1, cols]).mean())
+    errors, reps = reproduce_contexts(model, data, index, TEST, cols)
+    ends = {c: float(np.abs(reps[c][-1, cols] - data.x[index[c]].mean(0)[-1, cols]).mean())
+            for c in TEST}  # fmt: skip
     # The reproduction must follow the unseen width, not a demonstrated neighbour.
-    neighbour = {}
-    for c, other in (("R12", "R11"), ("R14", "R15")):
-        neighbour[c] = mae(reps[c], data.x[index[other]].mean(axis=0), cols)
-    fig, axes = figure(1, 3, (12, 3.2))
-    plot_positions(axes[0], data, {c: index[c] for c in TEST}, reps, PAIRS)
-    axes[0][0].set_title("Rotate Object: unseen widths R12, R14")
-    save(fig, out_dir, "size.png")
+    neighbour = {c: mae(reps[c], data.x[index[other]].mean(axis=0), cols)
+                 for c, other in (("R12", "R11"), ("R14", "R15"))}  # fmt: skip
+    plot_contexts(out_dir, "size.png", "Rotate Object: unseen widths R12, R14", data, index,
+                  reps, PAIRS)
     mean = float(np.mean(list(errors.values())))
     return {
         "metrics": {

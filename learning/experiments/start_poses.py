@@ -4,6 +4,15 @@ Human-Robot Collaboration (H11) and Assembly (A11): the model is trained on six
 demonstrations and reproduces each of the four others from its own, unseen,
 start pose; the error is scored against that demonstration. The DP-GMM/GMR of
 the thesis is reported beside the ProMP conditioned on the start pose (4.12).
+
+Algorithm 1 starts at the unseen pose and integrates the GMR velocity. With six
+demonstrations the velocity regression is the weak point: one mixture over all
+36 variables fitted its regression matrices to the noise of six starts, and at
+the states of an unseen demonstration its velocity was off by more than the
+speed itself (MAE 7 cm, twice the spread of the demonstrations). One mixture per
+frame pair, the phase as an input and a covariance regularization of 0.3
+(z-score units²) make it follow the demonstrated motion from the new start
+(``common.REPRODUCTION``).
 """
 
 from __future__ import annotations
@@ -13,6 +22,7 @@ from pathlib import Path
 import numpy as np
 
 from .common import (
+    REPRODUCTION,
     figure,
     gmr_model,
     load_set,
@@ -35,7 +45,7 @@ def _case(family: str, context: str, n_train: int, n_test: int):
     train, test = idx[:n_train], idx[n_train:]
     fit = thin(data.subset(train))
     # Few demonstrations of one context: few components, attractor blended in earlier.
-    model = gmr_model(n_components=5, attractor_onset=0.6).fit_set(fit)
+    model = gmr_model(**REPRODUCTION, n_components=5, attractor_onset=0.6).fit_set(fit)
     promp = promp_model(n_components=1).fit_set(fit)
     cols = position_columns(data.names)
     reps, errors, start_err, goal_err, promp_err = [], [], [], [], []

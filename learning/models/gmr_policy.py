@@ -15,11 +15,14 @@ The time-indexed form ``p(x | t, κ)`` (2.25) is available with ``mode="time"``.
 
 from __future__ import annotations
 
+import warnings
 from collections.abc import Mapping
 from typing import Any
 
 import numpy as np
+from sklearn.exceptions import ConvergenceWarning
 from sklearn.mixture import BayesianGaussianMixture
+from threadpoolctl import threadpool_limits
 
 from ..preprocessing import TrajectorySet
 from .base import (
@@ -33,6 +36,7 @@ from .base import (
 from .gmm import Conditioner, Mixture
 
 MODES = ("autonomous", "time")
+FACTORIZE = ("joint", "pair")
 PRIORITY_WEIGHTS = ("state", "velocity")
 
 
@@ -120,8 +124,28 @@ class GMRPolicy(ConstraintModel):
             approach components in and leaves some priorities near 0.1 there.
             Larger weights (6) with few components make every component span the
             demonstrated contexts, which interpolation between contexts needs.
+        phase_input: autonomous mode with ``phase_weight > 0`` only: keep the phase as
+            an input of the velocity regression, ``p(v | t, x, κ)``, instead of
+            marginalizing it out. At rest ``v ≈ 0`` holds at the start and at the
+            goal alike, and a new start pose is a state no demonstration passed
+            through; the phase tells the regression which part of the motion it is
+            in, so the state-dependence only corrects the velocity around it.
+            The variances of the priorities (4.9) stay those of ``p(x | v, κ)``.
+        factorize: ``"joint"`` fits one DP-GMM over all constraint variables (4.7);
+            ``"pair"`` fits one per frame pair (each block of six variables with
+            its twist and κ) and runs Algorithm 1 per block. Each block's
+            mixture then has 12 + C dimensions instead of 6·M/6·2 + C: with a few
+            demonstrations per context its regression matrices are estimated
+            from data instead of from the covariance prior, and what one arm's
+            demonstrations show (e.g. its anticlockwise turn done alone) informs
+            that arm's constraint in every context, independently of what the
+            other arm did in those demonstrations.
         max_iter: variational EM iterations.
-        tol: convergence tolerance of the lower bound.
+        tol: convergence tolerance of the lower bound *per sample*. scikit-learn's
+            variational lower bound is a sum over the N samples (unlike
+            ``GaussianMixture``'s mean), so it receives ``tol · N``; an absolute
+            1e-3 on a sum over thousands of samples ran 5-10x more iterations
+            without changing the fit.
         n_init: EM restarts.
         prune_threshold: components with a smaller weight are removed.
         mode: ``"autonomous"`` (Algorithm 1) or ``"time"`` (``p(x | t, κ)``, 2.25).
@@ -152,6 +176,8 @@ class GMRPolicy(ConstraintModel):
         covariance_prior: float = 1e-2,
         context_reg: float = 0.0,
         phase_weight: float = 2.0,
+        phase_input: bool = False,
+        factorize: str = "joint",
         max_iter: int = 300,
         tol: float = 1e-3,
         n_init: int = 1,
@@ -172,6 +198,8 @@ class GMRPolicy(ConstraintModel):
         self.covariance_prior = covariance_prior
         self.context_reg = context_reg
         self.phase_weight = phase_weight
+        self.phase_input = phase_input
+        self.factorize = factorize
         self.max_iter = max_iter
         self.tol = tol
         self.n_init = n_init
@@ -274,9 +302,26 @@ class GMRPolicy(ConstraintModel):
     def _fit_core(self, x, v, kappa, t, *, starts, goals, seq_kappa, horizon, dt) -> None:
         if self.mode not in MODES:
             raise ValueError(f"mode must be one of {MODES}, got {self.mode!r}")
+        if self.factorize not in FACTORIZE:
+            raise ValueError(f"factorize must be one of {FACTORIZE}, got {self.factorize!r}")
         n, m = x.shape
         c = kappa.shape[1]
-        if self.mode == "autonomous":
+        pair = self.factorize == "pair"
+        if pair and (self.mode != "autonomous" or m % 6 or m == 6):
+            raise ValueError(
+                f"factorize: 'pair' needs mode='autonomous' and several blocks of 6 variables "
+                f"(one per frame pair), got mode={self.mode!r} and {m} variables"
+            )
+        phase_in = self.mode == "autonomous" and self.phase_input and self.phase_weight > 0
+        if phase_in:
+            joint = np.hstack([t[:, None], v, x, kappa])
+            layout = {
+                "t": np.arange(1),
+                "v": np.arange(1, m + 1),
+                "x": np.arange(m + 1, 2 * m + 1),
+                "kappa": np.arange(2 * m + 1, 2 * m + 1 + c),
+            }
+        elif self.mode == "autonomous":
             joint = np.hstack([v, x, kappa])
             layout = {
                 "v": np.arange(m),
@@ -295,9 +340,32 @@ class GMRPolicy(ConstraintModel):
         # Constant columns (a rigidly held object, an unused category) keep unit scale:
         # dividing by ~0 would blow noise up; reg_covar then sets their variance.
         scale = np.where(scale > 1e-9 * max(1.0, float(np.abs(mean).max())), scale, 1.0)
+        if phase_in:
+            scale[0] /= self.phase_weight
+        self.mean_, self.scale_, self.layout_ = mean, scale, layout
+        self.context_dim_, self.n_dims_ = c, m
+        self.horizon_, self.dt_ = float(horizon), float(dt)
+        zk = (seq_kappa - mean[layout["kappa"]]) / scale[layout["kappa"]]
+        self.goal_coef_ = ridge_fit(goal_features(zk), goals)
+        self.start_coef_ = ridge_fit(goal_features(zk), starts)
+        self.lower_, self.upper_ = x.min(axis=0), x.max(axis=0)
+        self.speed_limit_ = np.abs(v).max(axis=0) * self.speed_margin
+        if pair:
+            params = {**self.get_params(), "factorize": "joint"}
+            self.parts_ = []
+            for b in range(m // 6):
+                blk = slice(6 * b, 6 * b + 6)
+                part = GMRPolicy(**params)
+                part._fit_core(x[:, blk], v[:, blk], kappa, t, starts=starts[:, blk],
+                               goals=goals[:, blk], seq_kappa=seq_kappa, horizon=horizon, dt=dt)
+                self.parts_.append(part)
+            self.mixture_ = None
+            self.converged_ = all(p.converged_ for p in self.parts_)
+            return
+        self.parts_ = None
         z = (joint - mean) / scale
         fit_z = z
-        if self.mode == "autonomous" and self.phase_weight > 0:
+        if self.mode == "autonomous" and self.phase_weight > 0 and not phase_in:
             tz = (t - t.mean()) / max(float(t.std()), 1e-12)
             fit_z = np.hstack([self.phase_weight * tz[:, None], z])
         k = int(min(self.n_components, n))
@@ -309,16 +377,15 @@ class GMRPolicy(ConstraintModel):
             covariance_prior=self.covariance_prior * np.eye(fit_z.shape[1]),
             reg_covar=self.reg_covar,
             max_iter=self.max_iter,
-            tol=self.tol,
+            tol=self.tol * n,
             n_init=self.n_init,
             init_params="kmeans",
             random_state=self.random_state,
         )
-        import warnings
-
-        from sklearn.exceptions import ConvergenceWarning
-
-        with warnings.catch_warnings():
+        # One BLAS thread: the E/M steps are (N x D)(D x D) products with D < 100, where
+        # a thread pool only adds synchronization; on a loaded 2-core machine the
+        # spinning OpenBLAS threads made a 2 s fit take over 2 minutes.
+        with warnings.catch_warnings(), threadpool_limits(limits=1):
             warnings.simplefilter("ignore", ConvergenceWarning)
             bgm.fit(fit_z)
         self.converged_ = bool(bgm.converged_)
@@ -331,20 +398,14 @@ class GMRPolicy(ConstraintModel):
             kidx = layout["kappa"]
             mixture.covariances[:, kidx, kidx] += self.context_reg
         self.mixture_ = mixture
-        self.mean_, self.scale_, self.layout_ = mean, scale, layout
-        self.context_dim_, self.n_dims_ = c, m
-        self.horizon_, self.dt_ = float(horizon), float(dt)
-        zk = (seq_kappa - mean[layout["kappa"]]) / scale[layout["kappa"]]
-        self.goal_coef_ = ridge_fit(goal_features(zk), goals)
-        self.start_coef_ = ridge_fit(goal_features(zk), starts)
-        self.lower_, self.upper_ = x.min(axis=0), x.max(axis=0)
-        self.speed_limit_ = np.abs(v).max(axis=0) * self.speed_margin
         self._build_cache()
 
     def _build_cache(self) -> None:
         lay = self.layout_
         if self.mode == "autonomous":
-            self._cond_v = Conditioner(self.mixture_, np.r_[lay["x"], lay["kappa"]], lay["v"])
+            # With phase_input the phase is an input of the velocity regression too.
+            v_in = np.r_[lay.get("t", np.zeros(0, dtype=int)), lay["x"], lay["kappa"]]
+            self._cond_v = Conditioner(self.mixture_, v_in, lay["v"])
             self._cond_x = Conditioner(self.mixture_, np.r_[lay["v"], lay["kappa"]], lay["x"])
         else:
             self._cond_t = Conditioner(self.mixture_, np.r_[lay["t"], lay["kappa"]], lay["x"])
@@ -352,7 +413,8 @@ class GMRPolicy(ConstraintModel):
     def get_state(self) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
         """Return the fitted state as arrays and JSON-compatible values (for persistence)."""
         self._check_fitted()
-        arrays = _mixture_state("mixture.", self.mixture_)
+        parts = getattr(self, "parts_", None)
+        arrays = _mixture_state("mixture.", self.mixture_) if parts is None else {}
         for name in (
             "mean_",
             "scale_",
@@ -371,11 +433,30 @@ class GMRPolicy(ConstraintModel):
             "dt": self.dt_,
             "converged": self.converged_,
         }
+        if parts is not None:
+            meta["parts"] = []
+            for i, part in enumerate(parts):
+                part_arrays, part_meta = part.get_state()
+                arrays.update({f"part{i}.{k}": a for k, a in part_arrays.items()})
+                meta["parts"].append(part_meta)
         return arrays, meta
 
     def set_state(self, arrays: Mapping[str, np.ndarray], meta: Mapping[str, Any]) -> GMRPolicy:
         """Restore the state of :meth:`get_state`; return self."""
-        self.mixture_ = _mixture_from("mixture.", arrays)
+        if "parts" in meta:
+            params = {**self.get_params(), "factorize": "joint"}
+            self.parts_ = [
+                GMRPolicy(**params).set_state(
+                    {k[len(f"part{i}.") :]: a for k, a in arrays.items()
+                     if k.startswith(f"part{i}.")},
+                    part_meta,
+                )
+                for i, part_meta in enumerate(meta["parts"])
+            ]  # fmt: skip
+            self.mixture_ = None
+        else:
+            self.parts_ = None
+            self.mixture_ = _mixture_from("mixture.", arrays)
         for name in (
             "mean_",
             "scale_",
@@ -390,12 +471,16 @@ class GMRPolicy(ConstraintModel):
         self.context_dim_, self.n_dims_ = int(meta["context_dim"]), int(meta["n_dims"])
         self.horizon_, self.dt_ = float(meta["horizon"]), float(meta["dt"])
         self.converged_ = bool(meta["converged"])
-        self._build_cache()
+        if self.parts_ is None:
+            self._build_cache()
         return self
 
     @property
     def n_active_(self) -> int:
-        """Components left after pruning."""
+        """Components left after pruning (summed over the frame-pair mixtures)."""
+        parts = getattr(self, "parts_", None)
+        if parts is not None:
+            return sum(p.n_active_ for p in parts)
         return self.mixture_.n_components
 
     # -- reproduction -----------------------------------------------------------------
@@ -417,17 +502,33 @@ class GMRPolicy(ConstraintModel):
             self.start_coef_, goal_features(self._z_kappa(self.encode_context(context)))
         )
 
-    def velocity(self, x: np.ndarray, context: Mapping | np.ndarray | None = None) -> np.ndarray:
-        """Return the GMR velocity ``E[v | x, κ]`` (no attractor), shape (M,)."""
+    def velocity(
+        self, x: np.ndarray, context: Mapping | np.ndarray | None = None, t: float = 0.0
+    ) -> np.ndarray:
+        """Return the GMR velocity ``E[v | x, κ]`` (``E[v | t, x, κ]`` with ``phase_input``).
+
+        Args:
+            x: pose (M,).
+            context: context values or encoded κ.
+            t: time since the start (model units); used only with ``phase_input``.
+        """
         self._check_fitted()
         if self.mode != "autonomous":
             raise ValueError("mode: velocity() needs mode='autonomous'")
-        lay = self.layout_
         kappa = self.encode_context(context)
+        if getattr(self, "parts_", None) is not None:
+            x = np.asarray(x, float)
+            return np.concatenate(
+                [p.velocity(x[6 * b : 6 * b + 6], kappa, t) for b, p in enumerate(self.parts_)]
+            )
+        lay = self.layout_
         zin = np.r_[
             (np.asarray(x, float) - self.mean_[lay["x"]]) / self.scale_[lay["x"]],
             self._z_kappa(kappa),
         ]
+        if "t" in lay:
+            tz = (min(max(float(t), 0.0), self.horizon_) - self.mean_[0]) / self.scale_[0]
+            zin = np.r_[tz, zin]
         return self._cond_v.predict(zin) * self.scale_[lay["v"]] + self.mean_[lay["v"]]
 
     def reproduce(
@@ -484,7 +585,10 @@ class GMRPolicy(ConstraintModel):
         dt = self.dt_ if dt is None else float(dt)
         if not np.isfinite(dt) or dt <= 0:
             raise ValueError(f"dt: must be positive, got {dt}")
-        return Stepper(self, self.encode_context(context), dt)
+        kappa = self.encode_context(context)
+        if getattr(self, "parts_", None) is not None:
+            return BlockStepper([Stepper(p, kappa, dt) for p in self.parts_], dt)
+        return Stepper(self, kappa, dt)
 
     def _rollout_autonomous(self, x0, kappa, dt, n_steps) -> Reproduction:
         st = self.stepper(kappa, dt)
@@ -571,15 +675,23 @@ class Stepper:
     def __init__(self, policy: GMRPolicy, kappa: np.ndarray, dt: float):
         lay, m = policy.layout_, policy.n_dims_
         zk = policy._z_kappa(kappa)
-        kpos = np.arange(m, m + len(zk))
         mx, sx = policy.mean_[lay["x"]], policy.scale_[lay["x"]]
         mv, sv = policy.mean_[lay["v"]], policy.scale_[lay["v"]]
         # Fold the z-scoring of inputs and outputs, and the 1/2 of the exponent, into the
         # stacked matrices: a step then works on physical x and v without extra passes.
+        phase_in = "t" in lay
+        kpos = np.arange(m + phase_in, m + phase_in + len(zk))
         cv = policy._cond_v.fix(kpos, zk)
         self._k, self._nz = cv.n_components, cv._nz
-        self._g1, self._o1 = _physical(cv, mx, sx, mv, sv)
-        cx = policy._cond_x.fix(kpos, zk)
+        if phase_in:
+            mt, st = policy.mean_[lay["t"]], policy.scale_[lay["t"]]
+            g1, self._o1 = _physical(cv, np.r_[mt, mx], np.r_[st, sx], mv, sv)
+            self._g1t = np.ascontiguousarray(g1[:, 0])
+            self._g1 = np.ascontiguousarray(g1[:, 1:])
+        else:
+            self._g1, self._o1 = _physical(cv, mx, sx, mv, sv)
+            self._g1t = None
+        cx = policy._cond_x.fix(np.arange(m, m + len(zk)), zk)
         self._g2, self._o2 = _physical(cx, mv, sv, mx, sx)
         nz = cx._nz
         # Only the regression rows are needed when the state's responsibilities are reused.
@@ -626,7 +738,11 @@ class Stepper:
             t: time since the start of the reproduction (units of the model's dt).
         """
         tau = t / self._horizon
-        y = (self._g1 @ x + self._o1).reshape(self._k, -1)
+        if self._g1t is None:
+            y = (self._g1 @ x + self._o1).reshape(self._k, -1)
+        else:
+            phase = min(max(t, 0.0), self._horizon)
+            y = (self._g1 @ x + self._o1 + phase * self._g1t).reshape(self._k, -1)
         h = self._softmax(y, self._log_norm_v)
         v = h @ y[:, self._nz :]
         beta = _smoothstep((tau - self._onset) / self._span)
@@ -647,6 +763,34 @@ class Stepper:
         mu = h @ means2
         var = h @ (self._cond_var + means2 * means2) - mu * mu
         return v, var, at_goal
+
+
+class BlockStepper:
+    """Algorithm 1 for a policy factorized by frame pair (``factorize="pair"``).
+
+    Every block of six variables (one relative pose and its twist) is advanced by
+    the :class:`Stepper` of its own mixture; the reproduction is at its goal when
+    every block is.
+
+    Attributes:
+        goal: the goal poses of all blocks, stacked (M,).
+        dt: the integration step.
+    """
+
+    def __init__(self, parts: list[Stepper], dt: float):
+        self._parts = parts
+        self.goal = np.concatenate([p.goal for p in parts])
+        self.dt = dt
+
+    def step(self, x: np.ndarray, t: float) -> tuple[np.ndarray, np.ndarray, bool]:
+        """Return velocity, pose variances (4.9) and the goal test at ``x`` (see Stepper)."""
+        vs, vars_, done = [], [], True
+        for b, part in enumerate(self._parts):
+            v, var, at_goal = part.step(x[6 * b : 6 * b + 6], t)
+            vs.append(v)
+            vars_.append(var)
+            done = done and at_goal
+        return np.concatenate(vs), np.concatenate(vars_), done
 
 
 def _physical(cond: Conditioner, in_mean, in_scale, out_mean, out_scale):

@@ -202,3 +202,89 @@ def test_online_stepper_equals_the_rollout(auto_policy, toy_train):
         assert np.array_equal(v, rep.v[k]) and np.array_equal(var, rep.variance[k])
         x = x + v * st.dt
     assert np.array_equal(st.goal, rep.goal)
+
+
+def _two_pairs(data):
+    """The toy set as two frame pairs: the tool pose and a mirrored copy (y, rx, rz negated)."""
+    import dataclasses
+
+    flip = np.array([1.0, -1.0, 1.0, -1.0, 1.0, -1.0])
+    return dataclasses.replace(
+        data,
+        x=np.concatenate([data.x, data.x * flip], axis=2),
+        v=np.concatenate([data.v, data.v * flip], axis=2),
+        twists=np.concatenate([data.twists, data.twists * flip], axis=2),
+        names=[*data.names, *(f"mirror-{n}" for n in data.names)],
+    )
+
+
+def _block(data, b):
+    import dataclasses
+
+    sl = slice(6 * b, 6 * b + 6)
+    return dataclasses.replace(data, x=data.x[:, :, sl], v=data.v[:, :, sl],
+                               twists=data.twists[:, :, sl], names=data.names[sl])  # fmt: skip
+
+
+@pytest.fixture(scope="module")
+def pair_setup(toy_train):
+    data = _two_pairs(toy_train)
+    params = dict(n_components=6, phase_input=True, reg_covar=0.3)
+    pair = GMRPolicy(factorize="pair", **params).fit_set(data)
+    blocks = [GMRPolicy(**params).fit_set(_block(data, b)) for b in range(2)]
+    return data, pair, blocks
+
+
+def test_pair_factorization_is_one_policy_per_frame_pair(pair_setup):
+    """factorize="pair" equals independently fitted policies on each block of six
+    variables: velocities (to 1e-12), the goal and the whole reproduction (to 1e-12)."""
+    data, pair, blocks = pair_setup
+    kappa = data.kappa[0]
+    for k in (0, 30, 60, 99):
+        x, t = data.x[3, k], data.t[k]
+        v = pair.velocity(x, kappa, t)
+        ref = np.r_[blocks[0].velocity(x[:6], kappa, t), blocks[1].velocity(x[6:], kappa, t)]
+        assert np.allclose(v, ref, rtol=0, atol=1e-12)
+    rep = pair.reproduce(kappa, x0=data.x[3, 0])
+    parts = [blocks[b].reproduce(kappa, x0=data.x[3, 0, 6 * b : 6 * b + 6]) for b in range(2)]
+    assert np.allclose(rep.x, np.hstack([p.x for p in parts]), rtol=0, atol=1e-12)
+    assert np.allclose(rep.goal, np.r_[parts[0].goal, parts[1].goal], rtol=0, atol=1e-12)
+    assert pair.n_active_ == sum(b.n_active_ for b in blocks)
+
+
+def test_pair_policy_state_round_trip(pair_setup):
+    """get_state / set_state of a factorized policy reproduces bit for bit."""
+    data, pair, _ = pair_setup
+    arrays, meta = pair.get_state()
+    assert len(meta["parts"]) == 2 and not any(k.startswith("mixture.") for k in arrays)
+    copy = GMRPolicy(**pair.get_params()).set_state(arrays, meta)
+    a = pair.reproduce(data.kappa[-1], x0=data.x[-1, 0])
+    b = copy.reproduce(data.kappa[-1], x0=data.x[-1, 0])
+    assert np.array_equal(a.x, b.x) and np.array_equal(a.variance, b.variance)
+
+
+def test_phase_input_stepper_equals_the_direct_regression(pair_setup):
+    """With phase_input the stepper's folded matrices give E[v | t, x, κ] of the conditioner
+    (before the attractor blends in, inside the box, unsaturated): equal to 1e-10."""
+    data, _, blocks = pair_setup
+    policy = blocks[0]
+    kappa = data.kappa[0]
+    st = policy.stepper(kappa)
+    checked = 0
+    for k in range(0, 70, 7):
+        x, t = data.x[0, k, :6], data.t[k]
+        v, _, _ = st.step(x, t)
+        ref = policy.velocity(x, kappa, t)
+        if np.all(np.abs(ref) < policy.speed_limit_):
+            assert np.allclose(v, ref, rtol=0, atol=1e-10)
+            checked += 1
+    assert checked >= 5
+
+
+def test_pair_factorization_rejects_bad_layouts(toy_train):
+    with pytest.raises(ValueError, match="factorize"):
+        GMRPolicy(factorize="pair").fit_set(toy_train)  # a single frame pair
+    with pytest.raises(ValueError, match="factorize"):
+        GMRPolicy(factorize="blocks").fit_set(toy_train)
+    with pytest.raises(ValueError, match="factorize"):
+        GMRPolicy(factorize="pair", mode="time").fit_set(_two_pairs(toy_train))
