@@ -18,6 +18,7 @@ BENCHMARKS: dict[str, str] = {
     "wbc": "server.bench.wbc",
     "tsid": "server.bench.tsid",
     "hybrid": "wbc.actuation.bench",
+    "live": "server.bench.live",
 }
 
 
