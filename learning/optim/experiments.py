@@ -119,14 +119,31 @@ def avoidance(out_dir: Path, quick: bool = False, ray_address: str | None = None
     thesis_opt = (2.651, 1.000, 0.361, 1.578, 0.919, 0.371, 0.001, 0.654, 0.768)
     for n, v, th in zip(names, opt_x, thesis_opt, strict=True):
         metrics[f"optimized_{n}"] = _metric(float(v), "", th)
-    metrics["no_lambda_w_K"] = _metric(float(nolam_x[4]), "", 0.0)
+    for n, v in zip(names, nolam_x, strict=True):
+        metrics[f"no_lambda_{n}"] = _metric(float(v), "", 0.0 if n == "w_K" else None)
+    # Which task does a GA without λ give up? Switch one task off in the manual set
+    # and score it without λ: (5.8) keeps α_j (1 - f^j) of a task that is given
+    # up, and a motionless task still earns f_po = S(0) (no overshoot), f^j ≈ 1/3.
+    # With α_K = 0.3 > α_L = 0.2 dropping the left task costs less than dropping
+    # keep whenever the others then succeed.
+    plain = GAFitness(use_regularizer=False)
+    for label, index in (("left", 1), ("keep", 4)):
+        x = MANUAL_PARAMETERS.to_vector()
+        x[index] = 0.0
+        parts = plain.parts(problem.trace(x))
+        metrics[f"no_lambda_f_{label}_off"] = _metric(parts.fitness, "1")
+        metrics[f"no_lambda_task_fitness_{label}_off"] = _metric(parts.task_fitness[label], "1")
     metrics["ga_rollouts"] = _metric(results[True].rollouts + results[False].rollouts, "rollouts")
     checks["ga_beats_manual"] = opt_parts.fitness > manual_parts.fitness
-    # Without λ the GA may give up one task entirely (in the thesis the keep-pose
-    # weight went to 0); with λ the weakest task stays better served.
+    # Without λ the GA may give up one task entirely (5.1.6: "one task is fully
+    # achieved, while the performance of another task becomes small"; there the
+    # keep-pose weight went to 0, here the left one does, see above); with λ the
+    # weakest task stays better served.
     nolam_reg = reg.parts(problem.trace(nolam_x))
     metrics["no_lambda_min_task_fitness"] = _metric(min(nolam_reg.task_fitness.values()), "1")
     metrics["lambda_min_task_fitness"] = _metric(min(opt_parts.task_fitness.values()), "1")
+    # a given-up task keeps at most the 1/3 of f_po = S(0) (plus rounding)
+    checks["no_lambda_gives_up_one_task"] = bool(min(nolam_reg.task_fitness.values()) < 0.34)
     checks["lambda_keeps_weakest_task_better"] = bool(
         min(opt_parts.task_fitness.values()) > min(nolam_reg.task_fitness.values())
     )
