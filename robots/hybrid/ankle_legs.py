@@ -32,8 +32,8 @@ SOLE_Z = -0.075  # m, sole below the ankle centre
 STROKE = (-0.035, 0.0245)  # m, actuator box in actuation space (cf. table in 6.3.4)
 ACT_VELOCITY = 0.15  # m/s
 ACT_FORCE = 4000.0  # N
-SERVO_KP_PRISMATIC, SERVO_KV_PRISMATIC = 1.0e6, 2.0e4  # N/m, N·s/m
-SERVO_KP_REVOLUTE, SERVO_KV_REVOLUTE = 2.0e4, 750.0  # N·m/rad, N·m·s/rad
+SERVO_KP_PRISMATIC, SERVO_KV_PRISMATIC = 2.0e5, 4.0e3  # N/m, N·s/m
+SERVO_KP_REVOLUTE, SERVO_KV_REVOLUTE = 4.0e3, 150.0  # N·m/rad, N·m·s/rad
 
 #: Conservative independent-joint box of the serial abstraction: the largest pitch
 #: interval that keeps every actuator in ``STROKE`` for every roll in ±ROLL_SERIAL
@@ -125,11 +125,11 @@ def mechanism() -> Mechanism:
     for side in ("left", "right"):
         serial_limits[f"{side}_ankle_pitch"] = PITCH_SERIAL
         serial_limits[f"{side}_ankle_roll"] = (-ROLL_SERIAL, ROLL_SERIAL)
-    # Position servos as on RH5's joint level (6.2.2). With the previous 2e5 N/m and
-    # 4000 N·m/rad the ankle servos lag up to 9 mm under the body's weight and the
-    # MuJoCo squat (wbc/actuation hybrid-squat) tips over once the ankles sit at their
-    # stroke; from 3x on it stands, 5x leaves room (lag below 0.5 mm). The damping keeps
-    # kv/kp = 20 ms (prismatic) and 37.5 ms (revolute).
+    # Joint-level servos as on RH5 (6.2.2), kv/kp = 20 ms (prismatic) and 37.5 ms
+    # (revolute). As position servos alone they lag up to 9 mm under the body's weight
+    # and the MuJoCo squat (wbc/actuation hybrid-squat) tips over at the bottom; with the
+    # static feed-forward of the actuation-space dynamics (PD + feed-forward, 6.2.2) they
+    # lag below 0.5 mm and it stands (5x stiffer servos without feed-forward did too).
     kp, kv = {}, {}
     for j in joints:
         if j.actuated:

@@ -278,6 +278,7 @@ class ClosedLoopKinematics:
         *,
         tol: float = 1e-10,
         max_iter: int = 60,
+        polish: bool = True,
     ) -> LoopSolution:
         """Close the loops by moving the dofs ``free`` of ``q_guess`` (damped Newton).
 
@@ -290,6 +291,7 @@ class ClosedLoopKinematics:
             free: dof (``v``) indices the solver may move.
             tol: residual tolerance ``‖φ‖∞`` (m).
             max_iter: iteration limit.
+            polish: take one more step once within ``tol`` (to rounding level).
         """
         q = np.array(q_guess, dtype=float)
         nv = self.model.nv
@@ -299,7 +301,6 @@ class ClosedLoopKinematics:
         mu = 1e-9
         it = 0
         dv = np.zeros(nv)
-        polish = True
         placed = True  # self.data holds the placements of q
         while (err > tol or polish) and it < max_iter:
             if err <= tol:
@@ -441,7 +442,7 @@ class ClosedLoopKinematics:
         v = _check_vector("v", v, self.model.nv)
         self._placements(q)
         before = float(np.max(np.abs(self._residual_now()))) if self.nc else 0.0
-        sol = self.solve_loops(q, self._not_u, tol=tol)
+        sol = self.solve_loops(q, self._not_u, tol=tol, polish=False)
         if not sol.converged:
             raise UnreachableError(
                 f"q: the actuator positions close no loop (residual {sol.residual:.3g} m)")

@@ -279,8 +279,14 @@ def test_squat_experiment_hybrid_reaches_lower_inside_the_actuator_box(tmp_path)
     assert m["mujoco_hybrid_actuator_max"]["value"] <= hybrid.ankle_legs.STROKE[1]
     assert m["mujoco_hybrid_com_min"]["value"] < m["mujoco_serial_com_min"]["value"] - 0.03
     assert m["mujoco_feet_drift_max"]["value"] < 0.01
-    # Soft loops at 2 kHz with a 1 ms time constant: measured 7.3e-6 m under the weight.
-    assert m["mujoco_loop_residual_max"]["value"] < 2e-5
+    # The catalog's servos (2e5 N/m on the ankle actuators) with the static feed-forward
+    # track the commands to below 1 mm.
+    assert hybrid.ankle_legs.SERVO_KP_PRISMATIC == 2.0e5
+    assert m["mujoco_ankle_tracking_error_max"]["value"] < 1e-3
+    # Loops projected closed after every physics step (ClosedLoopSimulation); MuJoCo's
+    # soft loops alone open by 8.3e-7 m within one step under the weight.
+    assert m["mujoco_loop_residual_max"]["value"] < 1e-9
+    assert 0.0 < m["mujoco_step_violation_max"]["value"] < 2e-5
     assert (tmp_path / "squat.png").is_file()
 
 
@@ -295,8 +301,10 @@ def test_elbow_experiment_hybrid_elbow_is_faster_inside_the_actuator_box(tmp_pat
     # still beats the conservative joint limit.
     assert m["mujoco_peak_actuator_velocity"]["value"] <= elbow_arm.ACT_VELOCITY
     assert m["mujoco_peak_elbow_velocity"]["value"] > elbow_arm.ELBOW_VELOCITY_SERIAL
-    # RK4 on the arm: the soft loop stays within 2e-7 m (1.9e-7 measured, 3 punches).
-    assert m["mujoco_loop_residual_max"]["value"] < 1e-6
+    # Projected after every RK4 step: closed to rounding level; MuJoCo's soft loop alone
+    # opens by 1.9e-8 m within one step of this motion.
+    assert m["mujoco_loop_residual_max"]["value"] < 1e-9
+    assert 0.0 < m["mujoco_step_violation_max"]["value"] < 1e-6
     assert m["mujoco_mapping_residual_max"]["value"] < 1e-9
 
 

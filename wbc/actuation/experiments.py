@@ -188,15 +188,15 @@ class MujocoSquatRun:
 
 
 #: Room kept from the stroke ends for the servos' tracking error (m, rad). The ankle
-#: servos lag the command by up to 0.16 mm in this squat (``tracking_error``; 0.5 mm
-#: with a CoM gain of 2 1/s, where 0.3 mm left the measured strokes only 0.05 mm
-#: inside the box); 0.5 mm keeps them 0.3 mm inside (``mujoco_measured_box_excess_max``).
+#: servos (catalog gains, with the static feed-forward) lag the command by up to
+#: 0.45 mm in this squat (``tracking_error``); 0.5 mm keeps the measured strokes 0.3 mm
+#: inside the box (``mujoco_measured_box_excess_max``).
 SQUAT_MARGIN_PRISMATIC = 5e-4
 SQUAT_MARGIN_REVOLUTE = 5e-3
 #: Physics rate of the squat (Hz): at 2 kHz the loop equalities' 1 ms time constant
 #: applies and MuJoCo's loop violation under the body weight drops from 8.5e-5 m
-#: (1 kHz) to about 7e-6 m; 4 kHz (0.5 ms) reaches 8e-7 m but the robot then rocks
-#: onto a sole edge, and RK4 with these stiff servos falls.
+#: (1 kHz) to about 7e-6 m (measured with 5x stiffer servos and no feed-forward);
+#: the state is projected onto the closed loops after every step anyway.
 SQUAT_PHYSICS_HZ = 2000.0
 #: Gain (1/s) of the CoM's horizontal loop in the MuJoCo squat. That loop runs through
 #: the servos' lag and the body's pendulum dynamics: with the kinematic runs' 2 1/s the
@@ -207,8 +207,10 @@ SQUAT_BALANCE_KP = 1.0
 #: QP accuracy of the MuJoCo squat. Its second level freezes the first level's rows
 #: (2.13, 2.14) next to the contact equalities, a consistent but redundant set; at
 #: 1e-9 proxsuite declared it primal infeasible in 3 of 1200 cycles once the state is
-#: projected onto the closed loops (:class:`ClosedLoopSimulation`), at 1e-8 in none.
-SQUAT_MUJOCO_EPS_ABS = 1e-8
+#: projected onto the closed loops (:class:`ClosedLoopSimulation`), at 1e-8 in 1 with
+#: the catalog servos and feed-forward, at 1e-7 in none. Velocity errors of 1e-7 move a
+#: 5 ms command by 5e-10 m, far inside the 0.5 mm stroke margin.
+SQUAT_MUJOCO_EPS_ABS = 1e-7
 
 
 def _support_margin(sim, robot) -> float:
@@ -226,14 +228,30 @@ def _support_margin(sim, robot) -> float:
     return float(-np.max(hull.equations[:, :2] @ c + hull.equations[:, 2]))
 
 
-def _squat_mujoco(kind: str, duration: float, dt: float, depth: float) -> MujocoSquatRun:
+def _gravity_feedforward(model: ActuationModel, feet: list[int]) -> np.ndarray:
+    """Actuator forces holding the robot statically on both feet (N, N·m).
+
+    The actuation-space equations of motion (6.4) at rest, ``g_u = Sᵀ τ + J_cuᵀ f``:
+    the floating-base rows fix the contact wrenches (the least-norm ``f`` with
+    ``J_cu,bᵀ f = g_b``), the actuator rows then give ``τ = g_a − J_cu,aᵀ f``.
+    """
+    g = model.gravity()
+    Jc = np.vstack([model._relative_jacobian(0, fid, 0) for fid in feet])
+    nb = model.n_base
+    f = np.linalg.lstsq(Jc[:, :nb].T, g[:nb], rcond=None)[0]
+    return g[nb:] - Jc[:, nb:].T @ f
+
+
+def _squat_mujoco(kind: str, duration: float, dt: float, depth: float,
+                  feedforward: bool = True) -> MujocoSquatRun:
     """The squat of :func:`_squat` with MuJoCo closing the loops and servoing the actuators.
 
     As on RH5 (6.2.2), the velocity WBC (6.1) runs every ``dt`` on the measured state
     (base pose and actuator strokes; the loops closed by ``u ↦ q``) and hands
-    position and velocity references to 1 kHz joint-level servos. The references are
-    the integrated commands: integrating onto the measurement would let the servos'
-    static sag accumulate. The hybrid scene bounds the commands in actuation space
+    position and velocity references to joint-level servos (PD with the static
+    feed-forward of :func:`_gravity_feedforward` unless ``feedforward`` is False). The
+    references are the integrated commands: integrating onto the measurement would let
+    the servos' static sag accumulate. The hybrid scene bounds the commands in actuation space
     (:meth:`ActuationVelocityScene.set_command_positions`, with
     :data:`SQUAT_MARGIN_PRISMATIC`); the serial WBC bounds ``ẏ`` in its conservative
     box and its command ``y`` is mapped to the actuators by ``y ↦ q``.
@@ -266,6 +284,8 @@ def _squat_mujoco(kind: str, duration: float, dt: float, depth: float) -> Mujoco
                                 influence_distance=0.1 * (box_hi - box_lo))  # fmt: skip
     ori = CartesianPositionController(kp=2.0)
     sim = ClosedLoopSimulation(robot, physics_hz=SQUAT_PHYSICS_HZ)
+    dyn = model if kind == "hybrid" else ActuationModel(robot)
+    feet_ids = [dyn.frame_index(f) for f in FEET]
     q_full = robot.q0.copy()
     sim.reset(q_full)
     steps = max(1, int(round(dt / sim.dt)))
@@ -331,7 +351,14 @@ def _squat_mujoco(kind: str, duration: float, dt: float, depth: float) -> Mujoco
             yd = np.concatenate([x[:6], x[sv]])
             ud = (kin.maps(q_cmd).G_u @ yd)[6:]
         inside &= bool(np.all(u_cmd >= lo - 1e-9) and np.all(u_cmd <= hi + 1e-9))
-        sim.set_position_reference(u_cmd, ud)
+        if feedforward:
+            # Joint-level PD with feed-forward (6.2.2): the servos hold the commands
+            # without the static sag under the body's weight. The feed-forward belongs to
+            # the actuators, so the serial run takes it from the same (hybrid) model.
+            dyn.update(q_full)
+            sim.set_torque(_gravity_feedforward(dyn, feet_ids), sim.kp, sim.kv, u_cmd, ud)
+        else:
+            sim.set_position_reference(u_cmd, ud)
         # The box and the loops are checked at every physics step, not only per cycle.
         for _ in range(steps):
             sim.step()
@@ -399,7 +426,7 @@ def run_squat(out_dir: Path, quick: bool = False) -> dict:
                                      "thesis": None},
         "feet_drift_max": {"value": max(s.feet_drift, h.feet_drift), "unit": "m",
                            "thesis": None},
-        # MuJoCo in the loop (servo mode, 5 ms WBC, 1 kHz servos, measured state).
+        # MuJoCo in the loop (5 ms WBC, servos with static feed-forward, measured state).
         "mujoco_serial_com_min": {"value": float(ms.com.min()), "unit": "m", "thesis": 0.957},
         "mujoco_serial_com_max": {"value": float(ms.com.max()), "unit": "m", "thesis": 1.100},
         "mujoco_hybrid_com_min": {"value": float(mh.com.min()), "unit": "m", "thesis": 0.911},

@@ -18,10 +18,12 @@ from __future__ import annotations
 
 import mujoco
 import numpy as np
+import pinocchio as pin
 
 from robots.hybrid import ClosedLoopKinematics, HybridRobot
 
 from ..sim import Simulation
+from .model import ActuationModel
 
 __all__ = ["ClosedLoopSimulation"]
 
@@ -52,6 +54,9 @@ class ClosedLoopSimulation(Simulation):
         if not np.isfinite(tol) or tol <= 0:
             raise ValueError(f"tol must be positive, got {tol!r}")
         self.kin = ClosedLoopKinematics(robot)
+        # Its compiled K and Ĝ (shared pinocchio data with its own kinematics) drive the
+        # Newton steps of the projection.
+        self._model = ActuationModel(robot)
         self.tol = float(tol)
         self.step_violation = 0.0
         self.last_violation = 0.0
@@ -89,9 +94,37 @@ class ClosedLoopSimulation(Simulation):
         nq, nv = self._robot_nq, self._robot_nv
         q = robot.q_from_mj(d.qpos[:nq])
         v = robot.v_from_mj(q, d.qvel[:nv])
-        q, v, before = self.kin.project(q, v, tol=self.tol)
+        projected = self._newton(q, v)
+        if projected is None:
+            # Singular or slow: the damped (Levenberg–Marquardt) mapping of the kinematics.
+            projected = self.kin.project(q, v, tol=self.tol)
+        q, v, before = projected
         d.qpos[:nq] = robot.q_to_mj(q)
         d.qvel[:nv] = robot.v_to_mj(q, v)
         # Positions, Jacobians, constraint rows and sensors of the projected state.
         mujoco.mj_forward(self.model, d)
         return before
+
+    def _newton(self, q: np.ndarray, v: np.ndarray, max_iter: int = 8):
+        """Newton on the passive dofs with the compiled ``K_p⁻¹`` and ``Ĝ`` of the model.
+
+        Returns ``(q, v, violation)`` like :meth:`ClosedLoopKinematics.project`, or None
+        when a step is singular or the residual does not fall below ``tol`` in time.
+        """
+        model, kin = self._model, self._model.kin
+        passive = model._passive
+        dv = np.zeros(self._robot_nv)
+        model.update(q)
+        r = kin._residual_now()
+        before = err = float(np.max(np.abs(r)))
+        for _ in range(max_iter):
+            if model.G_hat is not model._G_hat_buf:
+                return None  # damped maps: no K_p⁻¹ of this configuration
+            if err <= self.tol:
+                return q, model.G_hat @ v[model.u_index], before
+            dv[passive] = -(model._Kp_inv @ r)
+            q = pin.integrate(self.robot.model, q, dv)
+            model.update(q)
+            r = kin._residual_now()
+            err = float(np.max(np.abs(r)))
+        return None
