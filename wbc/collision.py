@@ -182,6 +182,9 @@ class RobotObstacleDistance:
         self.model = model
         self.data = model.createData()
         self.backend = backend
+        self._free_flyer = (
+            model.njoints > 1 and model.joints[1].shortname() == "JointModelFreeFlyer"
+        )
         self.max_distance = float(max_distance)
         by_frame: dict[str, list[pin.GeometryObject]] = {}
         for go in collision_model.geometryObjects:
@@ -349,6 +352,9 @@ class RobotObstacleDistance:
             self._build_mujoco()
         m, d = self._mj
         d.qpos[: q.shape[0]] = q
+        if self._free_flyer:
+            # pinocchio's free-flyer quaternion is (x, y, z, w), MuJoCo's (w, x, y, z)
+            d.qpos[3:7] = q[[6, 3, 4, 5]]
         for name, mocap in zip(self._mj_names, self._mj_mocap, strict=True):
             pose = self._obstacles[name].pose
             d.mocap_pos[mocap] = pose.translation

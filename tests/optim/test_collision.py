@@ -225,6 +225,24 @@ def test_mujoco_backend_agrees_with_coal(panda):
         mj_q.move_obstacle("ball", pose)
 
 
+def test_mujoco_backend_agrees_with_coal_on_a_floating_base():
+    g1 = robots.load("g1")
+    rng = np.random.default_rng(8)
+    links = ["left_wrist_yaw_link", "pelvis_contour_link", "torso_link"]
+    kw = dict(links=links)
+    coal_q = RobotObstacleDistance(g1.model, g1.collision_model, **kw)
+    mj_q = RobotObstacleDistance(g1.model, g1.collision_model, backend="mujoco",
+                                 mj_spec=g1.mj_spec, **kw)  # fmt: skip
+    for rod in (coal_q, mj_q):
+        rod.set_obstacle("ball", Sphere(0.1), pin.SE3(np.eye(3), np.array([0.6, 0.3, 0.9])))
+    for _ in range(3):
+        q = g1.q0.copy()
+        q[:3] += rng.uniform(-0.3, 0.3, 3)
+        q[3:7] = pin.Quaternion(pin.exp3(rng.normal(size=3) * 0.5)).coeffs()  # x, y, z, w
+        for a, b in zip(coal_q.compute(q), mj_q.compute(q), strict=True):
+            assert abs(a.distance - b.distance) < 1e-5, a.link
+
+
 def test_point_jacobian_matches_finite_differences(panda):
     model = panda.model
     data = model.createData()
