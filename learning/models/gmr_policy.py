@@ -17,7 +17,7 @@ from __future__ import annotations
 
 import warnings
 from collections.abc import Mapping
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
 from sklearn.exceptions import ConvergenceWarning
@@ -585,10 +585,7 @@ class GMRPolicy(ConstraintModel):
         dt = self.dt_ if dt is None else float(dt)
         if not np.isfinite(dt) or dt <= 0:
             raise ValueError(f"dt: must be positive, got {dt}")
-        kappa = self.encode_context(context)
-        if getattr(self, "parts_", None) is not None:
-            return BlockStepper([Stepper(p, kappa, dt) for p in self.parts_], dt)
-        return Stepper(self, kappa, dt)
+        return Stepper(self, self.encode_context(context), dt)
 
     def _rollout_autonomous(self, x0, kappa, dt, n_steps) -> Reproduction:
         st = self.stepper(kappa, dt)
@@ -660,12 +657,54 @@ def _mixture_from(prefix: str, arrays: Mapping[str, np.ndarray]) -> Mixture:
     )
 
 
+class _Block(NamedTuple):
+    """Folded regression matrices of one mixture for a fixed context (see Stepper)."""
+
+    g1: np.ndarray  # (K, r1, n): whitening + velocity rows, on physical x
+    o1: np.ndarray  # (K, r1)
+    g1t: np.ndarray | None  # (K, r1): phase column (phase_input) or None
+    g2: np.ndarray  # (K, r2, n): whitening + pose rows, on physical v
+    o2: np.ndarray  # (K, r2)
+    log_norm_v: np.ndarray  # (K,)
+    log_norm_x: np.ndarray  # (K,)
+    cond_var: np.ndarray  # (K, n): variances of p(x | v, κ, k), physical units
+    nz_v: int
+    nz_x: int
+
+
+def _fold(policy: GMRPolicy, kappa: np.ndarray) -> _Block:
+    lay, m = policy.layout_, policy.n_dims_
+    zk = policy._z_kappa(kappa)
+    mx, sx = policy.mean_[lay["x"]], policy.scale_[lay["x"]]
+    mv, sv = policy.mean_[lay["v"]], policy.scale_[lay["v"]]
+    phase_in = "t" in lay
+    cv = policy._cond_v.fix(np.arange(m + phase_in, m + phase_in + len(zk)), zk)
+    k = cv.n_components
+    g1t = None
+    if phase_in:
+        mt, st = policy.mean_[lay["t"]], policy.scale_[lay["t"]]
+        g1, o1 = _physical(cv, np.r_[mt, mx], np.r_[st, sx], mv, sv)
+        g1t, g1 = g1[:, 0].reshape(k, -1), g1[:, 1:]
+    else:
+        g1, o1 = _physical(cv, mx, sx, mv, sv)
+    cx = policy._cond_x.fix(np.arange(m, m + len(zk)), zk)
+    g2, o2 = _physical(cx, mv, sv, mx, sx)
+    return _Block(
+        g1.reshape(k, -1, m), o1.reshape(k, -1), g1t, g2.reshape(k, -1, m), o2.reshape(k, -1),
+        cv.log_norm, cx.log_norm, cx.cond_var * (sx * sx), cv._nz, cx._nz,
+    )  # fmt: skip
+
+
 class Stepper:
     """One cycle of Algorithm 1 for a fixed context: ``step(x, t) -> (v, σ², at_goal)``.
 
     The context is folded into the cached regression offsets once, so a step costs
     two stacked matrix-vector products and a soft-max (see :class:`GMRPolicy` for
-    the attractor, saturation, box guard and goal test).
+    the attractor, saturation, box guard and goal test). A policy factorized by
+    frame pair has one mixture per block of six variables; their matrices are
+    stacked block-diagonally (components padded to the largest count with zero
+    weight), so the step is the same few vectorized operations with a soft-max
+    per block.
 
     Attributes:
         goal: the goal pose x_e predicted for the context (M,).
@@ -673,36 +712,39 @@ class Stepper:
     """
 
     def __init__(self, policy: GMRPolicy, kappa: np.ndarray, dt: float):
-        lay, m = policy.layout_, policy.n_dims_
-        zk = policy._z_kappa(kappa)
-        mx, sx = policy.mean_[lay["x"]], policy.scale_[lay["x"]]
-        mv, sv = policy.mean_[lay["v"]], policy.scale_[lay["v"]]
-        # Fold the z-scoring of inputs and outputs, and the 1/2 of the exponent, into the
-        # stacked matrices: a step then works on physical x and v without extra passes.
-        phase_in = "t" in lay
-        kpos = np.arange(m + phase_in, m + phase_in + len(zk))
-        cv = policy._cond_v.fix(kpos, zk)
-        self._k, self._nz = cv.n_components, cv._nz
-        if phase_in:
-            mt, st = policy.mean_[lay["t"]], policy.scale_[lay["t"]]
-            g1, self._o1 = _physical(cv, np.r_[mt, mx], np.r_[st, sx], mv, sv)
-            self._g1t = np.ascontiguousarray(g1[:, 0])
-            self._g1 = np.ascontiguousarray(g1[:, 1:])
-        else:
-            self._g1, self._o1 = _physical(cv, mx, sx, mv, sv)
-            self._g1t = None
-        cx = policy._cond_x.fix(np.arange(m, m + len(zk)), zk)
-        self._g2, self._o2 = _physical(cx, mv, sv, mx, sx)
-        nz = cx._nz
+        m = policy.n_dims_
+        parts = getattr(policy, "parts_", None) or [policy]
+        blocks = [_fold(p, kappa) for p in parts]
+        nb, bs = len(blocks), m // len(blocks)
+        kmax = max(b.g1.shape[0] for b in blocks)
+        r1, r2 = blocks[0].g1.shape[1], blocks[0].g2.shape[1]
+        self._nb, self._kmax, self._bs = nb, kmax, bs
+        self._nz, nz_x = blocks[0].nz_v, blocks[0].nz_x
+        g1 = np.zeros((nb, kmax, r1, m))
+        o1 = np.zeros((nb, kmax, r1))
+        g1t = np.zeros((nb, kmax, r1))
+        g2 = np.zeros((nb, kmax, r2, m))
+        o2 = np.zeros((nb, kmax, r2))
+        # Padded components: zero gains and a weight of e^-inf, i.e. never responsible.
+        self._log_norm_v = np.full((nb, kmax), -np.inf)
+        self._log_norm_x = np.full((nb, kmax), -np.inf)
+        self._cond_var = np.zeros((nb, kmax, bs))
+        for i, b in enumerate(blocks):
+            k, cols = b.g1.shape[0], slice(i * bs, (i + 1) * bs)
+            g1[i, :k, :, cols], o1[i, :k] = b.g1, b.o1
+            if b.g1t is not None:
+                g1t[i, :k] = b.g1t
+            g2[i, :k, :, cols], o2[i, :k] = b.g2, b.o2
+            self._log_norm_v[i, :k], self._log_norm_x[i, :k] = b.log_norm_v, b.log_norm_x
+            self._cond_var[i, :k] = b.cond_var
+        self._g1 = g1.reshape(-1, m)
+        self._o1 = o1.reshape(-1)
+        self._g1t = g1t.reshape(-1) if blocks[0].g1t is not None else None
+        self._g2, self._o2, self._nz_x = g2.reshape(-1, m), o2.reshape(-1), nz_x
         # Only the regression rows are needed when the state's responsibilities are reused.
-        out_rows = np.arange(cx.gain.shape[1]) >= nz
-        g2 = self._g2.reshape(self._k, -1, m)
-        o2 = self._o2.reshape(self._k, -1)
-        self._g2_out = np.ascontiguousarray(g2[:, out_rows]).reshape(-1, m)
-        self._o2_out = np.ascontiguousarray(o2[:, out_rows]).reshape(-1)
-        self._log_norm_v, self._log_norm_x = cv.log_norm, cx.log_norm
-        self._cond_var = cx.cond_var * (sx * sx)
-        self.goal = ridge_predict(policy.goal_coef_, goal_features(zk))
+        self._g2_out = np.ascontiguousarray(g2[:, :, nz_x:]).reshape(-1, m)
+        self._o2_out = np.ascontiguousarray(o2[:, :, nz_x:]).reshape(-1)
+        self.goal = ridge_predict(policy.goal_coef_, goal_features(policy._z_kappa(kappa)))
         extent = np.maximum(policy.upper_ - policy.lower_, 1e-12)
         box_lo = policy.lower_ - policy.box_margin * extent
         box_hi = policy.upper_ + policy.box_margin * extent
@@ -719,16 +761,16 @@ class Stepper:
         self._state_weights = policy.priority_weights == "state"
         self._zero = np.zeros(m)
 
-    def _softmax(self, y: np.ndarray, log_norm: np.ndarray) -> np.ndarray:
-        z = y[:, : self._nz]
-        e = log_norm - np.einsum("ij,ij->i", z, z)
-        e -= e.max()
+    def _softmax(self, y: np.ndarray, log_norm: np.ndarray, nz: int) -> np.ndarray:
+        z = y[:, :, :nz]
+        e = log_norm - np.einsum("bki,bki->bk", z, z)
+        e -= e.max(axis=1, keepdims=True)
         # Below e^-700 a weight is irrelevant, and exp would return subnormal numbers,
         # on which every later operation runs tens of times slower.
         np.maximum(e, -700.0, out=e)
         np.exp(e, out=e)
-        e /= e.sum()
-        return e
+        e /= e.sum(axis=1, keepdims=True)
+        return e[:, None, :]  # (blocks, 1, K): ready for batched products
 
     def step(self, x: np.ndarray, t: float) -> tuple[np.ndarray, np.ndarray, bool]:
         """Return velocity, pose variances (4.9, physical units) and the goal test at ``x``.
@@ -738,13 +780,14 @@ class Stepper:
             t: time since the start of the reproduction (units of the model's dt).
         """
         tau = t / self._horizon
+        shape = (self._nb, self._kmax, -1)
         if self._g1t is None:
-            y = (self._g1 @ x + self._o1).reshape(self._k, -1)
+            y = (self._g1 @ x + self._o1).reshape(shape)
         else:
             phase = min(max(t, 0.0), self._horizon)
-            y = (self._g1 @ x + self._o1 + phase * self._g1t).reshape(self._k, -1)
-        h = self._softmax(y, self._log_norm_v)
-        v = h @ y[:, self._nz :]
+            y = (self._g1 @ x + self._o1 + phase * self._g1t).reshape(shape)
+        h = self._softmax(y, self._log_norm_v, self._nz)
+        v = (h @ y[:, :, self._nz :]).reshape(-1)
         beta = _smoothstep((tau - self._onset) / self._span)
         if beta > 0.0:
             v = (1.0 - beta) * v + beta * self._decay * (self.goal - x)
@@ -755,42 +798,14 @@ class Stepper:
         if at_goal:
             v = self._zero
         if self._state_weights:
-            means2 = (self._g2_out @ v + self._o2_out).reshape(self._k, -1)
+            means2 = (self._g2_out @ v + self._o2_out).reshape(shape)
         else:
-            y2 = (self._g2 @ v + self._o2).reshape(self._k, -1)
-            h = self._softmax(y2, self._log_norm_x)
-            means2 = y2[:, self._nz :]
-        mu = h @ means2
-        var = h @ (self._cond_var + means2 * means2) - mu * mu
+            y2 = (self._g2 @ v + self._o2).reshape(shape)
+            h = self._softmax(y2, self._log_norm_x, self._nz_x)
+            means2 = y2[:, :, self._nz_x :]
+        mu = (h @ means2).reshape(-1)
+        var = (h @ (self._cond_var + means2 * means2)).reshape(-1) - mu * mu
         return v, var, at_goal
-
-
-class BlockStepper:
-    """Algorithm 1 for a policy factorized by frame pair (``factorize="pair"``).
-
-    Every block of six variables (one relative pose and its twist) is advanced by
-    the :class:`Stepper` of its own mixture; the reproduction is at its goal when
-    every block is.
-
-    Attributes:
-        goal: the goal poses of all blocks, stacked (M,).
-        dt: the integration step.
-    """
-
-    def __init__(self, parts: list[Stepper], dt: float):
-        self._parts = parts
-        self.goal = np.concatenate([p.goal for p in parts])
-        self.dt = dt
-
-    def step(self, x: np.ndarray, t: float) -> tuple[np.ndarray, np.ndarray, bool]:
-        """Return velocity, pose variances (4.9) and the goal test at ``x`` (see Stepper)."""
-        vs, vars_, done = [], [], True
-        for b, part in enumerate(self._parts):
-            v, var, at_goal = part.step(x[6 * b : 6 * b + 6], t)
-            vs.append(v)
-            vars_.append(var)
-            done = done and at_goal
-        return np.concatenate(vs), np.concatenate(vars_), done
 
 
 def _physical(cond: Conditioner, in_mean, in_scale, out_mean, out_scale):

@@ -237,7 +237,8 @@ def pair_setup(toy_train):
 
 def test_pair_factorization_is_one_policy_per_frame_pair(pair_setup):
     """factorize="pair" equals independently fitted policies on each block of six
-    variables: velocities (to 1e-12), the goal and the whole reproduction (to 1e-12)."""
+    variables: velocities (to 1e-12), the goal, and the reproduction (to 1e-12) until the
+    first block stops at its goal (the factorized one stops when all blocks are there)."""
     data, pair, blocks = pair_setup
     kappa = data.kappa[0]
     for k in (0, 30, 60, 99):
@@ -247,7 +248,12 @@ def test_pair_factorization_is_one_policy_per_frame_pair(pair_setup):
         assert np.allclose(v, ref, rtol=0, atol=1e-12)
     rep = pair.reproduce(kappa, x0=data.x[3, 0])
     parts = [blocks[b].reproduce(kappa, x0=data.x[3, 0, 6 * b : 6 * b + 6]) for b in range(2)]
-    assert np.allclose(rep.x, np.hstack([p.x for p in parts]), rtol=0, atol=1e-12)
+    stop = min(p.reached if p.reached >= 0 else len(p.x) for p in parts)
+    assert stop > len(rep.x) // 2
+    both = np.hstack([p.x for p in parts])
+    assert np.allclose(rep.x[: stop + 1], both[: stop + 1], rtol=0, atol=1e-12)
+    assert np.allclose(rep.variance[:stop], np.hstack([p.variance for p in parts])[:stop],
+                       rtol=0, atol=1e-12)  # fmt: skip
     assert np.allclose(rep.goal, np.r_[parts[0].goal, parts[1].goal], rtol=0, atol=1e-12)
     assert pair.n_active_ == sum(b.n_active_ for b in blocks)
 
