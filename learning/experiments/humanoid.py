@@ -58,6 +58,13 @@ def execute(dem: Demonstrator, names: list[str], x: np.ndarray, duration: float,
 
     The objects of the context's plan (sponge, box, bar) are attached as in the
     demonstrations; the plan's own path is not used.
+
+    Returns:
+        ``com_margin``: smallest distance of the CoM projection inside the support
+        polygon (m); ``tracking_error``: largest left-hand position error (m);
+        ``foot_slip``: largest horizontal sole displacement (m); ``com_deviation``:
+        largest horizontal CoM distance from its target (m); ``fallbacks``: solver
+        fallbacks.
     """
     fam = dem.family
     values = fam.schema.validate(fam.context(context_id))
@@ -88,7 +95,7 @@ def execute(dem: Demonstrator, names: list[str], x: np.ndarray, duration: float,
     feet0 = dem.feet()
     dt = 1.0 / CONTROL_HZ
     steps = int(round(duration / dt))
-    margin, err, slip = np.inf, 0.0, 0.0
+    margin, err, slip, com_dev = np.inf, 0.0, 0.0, 0.0
     prev = start
     for k in range(steps + int(0.3 * CONTROL_HZ)):
         s = min(1.0, k / steps)
@@ -98,11 +105,12 @@ def execute(dem: Demonstrator, names: list[str], x: np.ndarray, duration: float,
         dem.loop.step()
         margin = min(margin, dem.support_margin())
         slip = max(slip, float(np.abs(dem.feet() - feet0).max()))
+        com_dev = max(com_dev, float(np.linalg.norm(dem.standing.com_binding.error[:2])))
         err = max(err, float(np.linalg.norm(dem.sim.frame_pose("left_hand").translation
                                             - prev["left_hand"].translation)))
         prev = cur
     return {"com_margin": float(margin), "tracking_error": err, "foot_slip": slip,
-            "fallbacks": float(dem.loop.fallback_count)}  # fmt: skip
+            "com_deviation": com_dev, "fallbacks": float(dem.loop.fallback_count)}  # fmt: skip
 
 
 @single_threaded
@@ -142,6 +150,7 @@ def run(out_dir: Path, quick: bool = False) -> dict:
             metrics[f"com_margin_{c}_m"] = metric(res["com_margin"], "m")
             metrics[f"tracking_error_{c}_m"] = metric(res["tracking_error"], "m")
             metrics[f"foot_slip_{c}_m"] = metric(res["foot_slip"], "m")
+            metrics[f"com_deviation_{c}_m"] = metric(res["com_deviation"], "m")
             margins.append(res["com_margin"])
             slips.append(res["foot_slip"])
             fallbacks += res["fallbacks"]
