@@ -2,15 +2,22 @@
 
 One Cartesian task per frame pair ``root → tip`` (expressed in ``root``) tracks
 the reproduced relative pose with a P controller and a finite-difference
-feed-forward twist (4.2). The ``velocity`` scene (4.1) solved by the ``hls``
-solver turns the tasks into joint velocities, integrated into the servo
-references of the simulation. Three prioritization schemes (section 4.5.4):
+feed-forward twist (4.2). The ``velocity_qp`` scene (weighted tasks in the cost,
+joint position and velocity limits as constraints, 2.15), solved by the ``qp``
+solver, turns the tasks into joint velocities, integrated into the servo
+references of the simulation, as in the demonstrator. With the limits in the
+problem, an arm that reaches a joint limit is part of the trade-off the weights
+decide; with the limits only clipped afterwards (the ``velocity`` scene), the
+other arm went on alone and pulled against the welded object (R25: 2.5 cm
+closed-loop error against 1.0 cm open loop). Three prioritization schemes
+(section 4.5.4):
 
 * ``soft``: one level, the task weights are the reproduced soft priorities w(t);
 * ``fixed``: one level, every weight 1;
 * ``fusion``: every strict hierarchy of the constraints is solved on its own
-  (one level per constraint) and the joint velocities are fused with the
-  hierarchy weights α_h(t) of :class:`~learning.models.baselines.StrictHierarchyFusion`.
+  (one level per constraint, a sequence of QPs) and the joint velocities are
+  fused with the hierarchy weights α_h(t) of
+  :class:`~learning.models.baselines.StrictHierarchyFusion`.
 
 Held objects stay welded to the hands they were demonstrated with.
 """
@@ -24,8 +31,7 @@ import pinocchio as pin
 
 from wbc.controllers.cartesian import pose_error
 from wbc.robot_model import RobotModel
-from wbc.scenes.velocity import VelocityScene
-from wbc.solvers.hls import HLSSolver
+from wbc.scenes.velocity_qp import VelocityQPScene
 from wbc.solvers.qp import QPSolver
 from wbc.tasks import CartesianTask
 
@@ -70,17 +76,16 @@ class ConstraintExecutor:
             list(itertools.permutations(range(p))) if hierarchies is None else hierarchies,
             dtype=int)
         self.tasks = [CartesianTask(f"{a}-{b}", a, b) for a, b in self.pairs]
-        self.scene = VelocityScene(self.model, self.tasks)
-        self.solver = HLSSolver()
-        self.h_tasks, self.h_scenes, self.h_solvers = [], [], []
+        dt = 1.0 / CONTROL_HZ
+        self.scene = VelocityQPScene(self.model, self.tasks, dt=dt)
+        self.h_tasks, self.h_scenes = [], []
         for h in self.hierarchies:
             tasks = [None] * p
             for level, c in enumerate(h):
                 a, b = self.pairs[c]
                 tasks[c] = CartesianTask(f"{a}-{b}", a, b, priority=level)
             self.h_tasks.append(tasks)
-            self.h_scenes.append(VelocityScene(self.model, tasks))
-            self.h_solvers.append(HLSSolver())
+            self.h_scenes.append(VelocityQPScene(self.model, tasks, dt=dt))
         self.kin = RelativeKinematics(self.robot, family.frames)
         self._act_q = np.asarray(self.robot.actuated_q, dtype=int)
         self._act_v = np.asarray(self.robot.actuated_v, dtype=int)
@@ -98,9 +103,11 @@ class ConstraintExecutor:
         for k, (a, b) in enumerate(self.pairs):
             if a == root and b in base:
                 targets[b] = world_root * rel[k]
-        # A fresh solver: no warm start carried over from the previous run, so each
+        # Fresh solvers: no warm start carried over from the previous run, so each
         # run depends on its inputs only.
         self.dem.solver = QPSolver()
+        self.solver = QPSolver()
+        self.h_solvers = [QPSolver() for _ in self.h_scenes]
         q = self.dem.reach(targets)
         self.dem.sim.reset(q)
         if body is not None:

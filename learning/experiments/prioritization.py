@@ -8,6 +8,8 @@ the WBC on the simulated ``dual_panda`` with the object welded to both hands
 each (18 task variables) on 14 arm joints: the problem is over-constrained, so
 the prioritization decides which errors the robot makes. The score is the MAE
 of the executed relative positions against the held-out demonstrations' mean.
+The soft priorities are the model's own (4.10, σ̄² per quantity over the
+reproduction, as in fig. 4.9); σ̄² per step is reported beside them.
 """
 
 from __future__ import annotations
@@ -18,7 +20,7 @@ import numpy as np
 
 from ..demonstrator import family
 from ..demonstrator.dual_arm import GRASP
-from ..models.base import priorities_from_variance
+from ..models.base import pose_quantities, priorities_from_variance
 from ..models.baselines import StrictHierarchyFusion
 from .common import (
     figure,
@@ -36,8 +38,8 @@ from .execution import ConstraintExecutor
 CONTEXTS = ("R11", "R12", "R13", "R14", "R15", "R21", "R22", "R23", "R24", "R25")
 QUICK_FOLDS = ("R13", "R23")
 SCHEMES = ("soft", "fixed", "fusion")
-#: extra run: priorities (4.10) normalized over the whole reproduction instead of per step
-GLOBAL = "soft_global"
+#: extra run: priorities (4.10) with σ̄² the largest variance at each step instead
+PER_STEP = "soft_per_step"
 
 
 @single_threaded
@@ -52,7 +54,7 @@ def run(out_dir: Path, quick: bool = False) -> dict:
     fam = family("rotate_object")
     executor = ConstraintExecutor(fam)
     cols = position_columns(data.names)
-    errors = {s: [] for s in (*SCHEMES, GLOBAL)}
+    errors = {s: [] for s in (*SCHEMES, PER_STEP)}
     per_constraint = {s: np.zeros(3) for s in SCHEMES}
     for held in folds:
         train = np.concatenate([index[c] for c in CONTEXTS if c != held])
@@ -65,15 +67,16 @@ def run(out_dir: Path, quick: bool = False) -> dict:
         width = fam.context(held)["width"]
         body = fam.object_for_width(width)
         grasp = pin.SE3(GRASP, np.array([0.0, width / 2, 0.0]))
-        # (4.10) with σ̄² the largest variance over the constraint variables at each
-        # step: the contrast between constraints is kept along the whole motion.
-        per_step = priorities_from_variance(base_rep.variance, per_sample=True)
-        for scheme in (*SCHEMES, GLOBAL):
-            prio = base_rep.priorities if scheme == GLOBAL else per_step
-            executed = executor.run(base_rep.x, duration, "soft" if scheme == GLOBAL else scheme,
+        # The soft priorities are the model's, as in fig. 4.9 and the studio: (4.10)
+        # per quantity, σ̄² over the whole reproduction.
+        quantities = pose_quantities(base_rep.variance.shape[-1])
+        per_step = priorities_from_variance(base_rep.variance, quantities, per_sample=True)
+        for scheme in (*SCHEMES, PER_STEP):
+            prio = per_step if scheme == PER_STEP else base_rep.priorities
+            executed = executor.run(base_rep.x, duration, "soft" if scheme == PER_STEP else scheme,
                                     priorities=prio, alpha=alpha, body=body, grasp=grasp)
             errors[scheme].append(mae(executed, ref, cols))
-            if scheme == GLOBAL:
+            if scheme == PER_STEP:
                 continue
             for c in range(3):
                 per_constraint[scheme][c] += mae(executed, ref, cols[cols // 6 == c]) / len(folds)
@@ -94,9 +97,9 @@ def run(out_dir: Path, quick: bool = False) -> dict:
     ax.set_ylabel("MAE (m)")
     ax.set_title("per constraint")
     save(fig, out_dir, "prioritization.png")
-    mean = {s: float(np.mean(errors[s])) for s in (*SCHEMES, GLOBAL)}
+    mean = {s: float(np.mean(errors[s])) for s in (*SCHEMES, PER_STEP)}
     metrics = {f"mae_{s}_m": metric(mean[s], "m", "soft lowest (fig. 4.10)") for s in SCHEMES}
-    metrics[f"mae_{GLOBAL}_m"] = metric(mean[GLOBAL], "m")
+    metrics[f"mae_{PER_STEP}_m"] = metric(mean[PER_STEP], "m")
     metrics["mae_m"] = metric(mean["soft"], "m", "0.005-0.02")
     for s in SCHEMES:
         for c, lab in enumerate(labels):

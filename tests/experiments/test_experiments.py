@@ -147,9 +147,8 @@ def test_prioritization(prioritization_report):
         assert 0.0 < m[name]["value"] < 0.05, name
 
 
-@pytest.mark.xfail(strict=True, reason="fig. 4.10: learned soft priorities do not beat "
-                   "fixed weights on the v2 demonstrations (issue 6 open)")  # fmt: skip
 def test_prioritization_soft_beats_fixed(prioritization_report):
+    """Fig. 4.10 (1): the learned soft priorities track better than fixed w = 1."""
     rep = prioritization_report[0]
     assert rep["checks"]["soft_beats_fixed"]
     assert rep["metrics"]["mae_soft_m"]["value"] < rep["metrics"]["mae_fixed_m"]["value"]
