@@ -764,9 +764,11 @@ def _cost_case(robot_name: str, kind: str, scene_type: str, cycles: int) -> dict
         ud[model.n_base :] = 0.01 * rng.standard_normal(len(u))
         t0 = time.perf_counter()
         if kin is not None:
-            # The robot reports actuator positions: closing the loops is part of the update.
-            q = kin.forward(u, q).q
-        model.update(q, ud)
+            # The robot reports actuator positions: closing the loops (u ↦ q) is part of
+            # the update.
+            q = model.update_actuators(u, ud, q).q
+        else:
+            model.update(q, ud)
         x = solver.solve(scene.build_problem())
         times.append(time.perf_counter() - t0)
     p = scene.problem

@@ -18,7 +18,7 @@ import numpy as np
 import pinocchio as pin
 
 from robots import Robot
-from robots.hybrid import ClosedLoopKinematics, HybridRobot
+from robots.hybrid import ClosedLoopKinematics, HybridRobot, LoopSolution
 
 from ..robot_model import RobotModel
 from . import kernels
@@ -207,6 +207,65 @@ class ActuationModel(RobotModel):
         # Velocity-dependent tree quantities are computed lazily from tree.qd.
         self.tree.qd[:] = self.tree_velocity
         self._cycle += 1
+
+    def update_actuators(
+        self,
+        u: np.ndarray,
+        qd: np.ndarray | None = None,
+        q_guess: np.ndarray | None = None,
+        *,
+        tol: float = 1e-10,
+        max_iter: int = 8,
+    ) -> LoopSolution:
+        """Close the loops for actuator positions ``u`` (``u ↦ q``, 6.3.2) and update there.
+
+        What a hybrid robot reports are its actuator positions: this fuses
+        :meth:`ClosedLoopKinematics.forward` and :meth:`update`. Newton steps on the
+        passive dofs use this cycle's compiled ``K_p⁻¹`` (each step is one update); from
+        a closed guess with unchanged ``u`` it is a single update. Where the maps are
+        damped or Newton is slow, the damped mapping of the kinematics takes over.
+
+        Args:
+            u: actuator positions (``N_p``, m or rad).
+            qd: actuation velocities ``ũ̇``; zero when omitted.
+            q_guess: start configuration (floating base and assembly branch); default
+                the last update's configuration.
+            tol: loop residual tolerance ``‖φ‖∞`` (m).
+            max_iter: Newton steps before the damped mapping takes over.
+
+        Raises:
+            ValueError: bad shapes or NaN, naming the field.
+            UnreachableError: no closed configuration has these actuator positions.
+        """
+        robot = self.robot
+        u = np.asarray(u, dtype=float)
+        if u.shape != (len(robot.actuated_joints),) or not np.isfinite(u).all():
+            raise ValueError(f"u must be a finite vector of size {len(robot.actuated_joints)}, "
+                             f"got shape {u.shape}")  # fmt: skip
+        q = np.array(self.q if q_guess is None else q_guess, dtype=float)
+        if q.shape != (self.nq,):
+            raise ValueError(f"q_guess must be a vector of size {self.nq}, got shape {q.shape}")
+        q[robot.actuated_q] = u
+        start = q.copy()
+        self.update(q, qd)
+        if not self.hybrid:
+            return LoopSolution(q=q, residual=0.0, iterations=0, converged=True)
+        kin, dv = self.kin, np.zeros(self.tree_nv)
+        r = kin._residual_now()
+        err = float(np.max(np.abs(r)))
+        it = 0
+        while err > tol and it < max_iter and self.G_hat is self._G_hat_buf:
+            it += 1
+            dv[self._passive] = -(self._Kp_inv @ r)
+            q = pin.integrate(self.model, q, dv)
+            self.update(q, qd)
+            r = kin._residual_now()
+            err = float(np.max(np.abs(r)))
+        if err <= tol:
+            return LoopSolution(q=q, residual=err, iterations=it, converged=True)
+        sol = kin.forward(u, start, tol=tol)
+        self.update(sol.q, qd)
+        return sol
 
     def _loop_bias(self) -> np.ndarray:
         """``c``: tree acceleration at ``ũ̈ = 0`` (``K c = −K̇ q̇``, zero on actuated dofs)."""

@@ -18,7 +18,6 @@ from __future__ import annotations
 
 import mujoco
 import numpy as np
-import pinocchio as pin
 
 from robots.hybrid import ClosedLoopKinematics, HybridRobot
 
@@ -105,26 +104,19 @@ class ClosedLoopSimulation(Simulation):
         mujoco.mj_forward(self.model, d)
         return before
 
-    def _newton(self, q: np.ndarray, v: np.ndarray, max_iter: int = 8):
+    def _newton(self, q: np.ndarray, v: np.ndarray):
         """Newton on the passive dofs with the compiled ``K_p⁻¹`` and ``Ĝ`` of the model.
 
         Returns ``(q, v, violation)`` like :meth:`ClosedLoopKinematics.project`, or None
-        when a step is singular or the residual does not fall below ``tol`` in time.
+        when the model's Newton steps do not close the loops (singular or slow).
         """
         model, kin = self._model, self._model.kin
-        passive = model._passive
-        dv = np.zeros(self._robot_nv)
-        model.update(q)
-        r = kin._residual_now()
-        before = err = float(np.max(np.abs(r)))
-        for _ in range(max_iter):
-            if model.G_hat is not model._G_hat_buf:
-                return None  # damped maps: no K_p⁻¹ of this configuration
-            if err <= self.tol:
-                return q, model.G_hat @ v[model.u_index], before
-            dv[passive] = -(model._Kp_inv @ r)
-            q = pin.integrate(self.robot.model, q, dv)
-            model.update(q)
-            r = kin._residual_now()
-            err = float(np.max(np.abs(r)))
-        return None
+        kin._placements(q)
+        before = float(np.max(np.abs(kin._residual_now())))
+        u = q[self.robot.actuated_q]
+        # max_iter and a residual check instead of the kinematics' fallback: the
+        # caller's fallback also projects the velocity.
+        sol = model.update_actuators(u, q_guess=q, tol=self.tol, max_iter=8)
+        if not sol.converged or model.G_hat is not model._G_hat_buf:
+            return None
+        return sol.q, model.G_hat @ v[model.u_index], before

@@ -11,7 +11,9 @@ Per level ``min Σ_i ‖W_i (J_u,i ũ̈ + J̇_u,i ũ̇ − v̇_d,i)‖² + ε‖
 * actuator force boxes ``τ_um ≤ τ_u ≤ τ_uM`` (6.3),
 * optionally actuator velocity and position boxes as acceleration bounds for one
   period ``dt``: ``u̇ + ü dt`` and ``u + u̇ dt + ½ ü dt²`` inside their boxes,
-* unilateral contacts ``f_z ≥ 0`` and a linearized friction pyramid.
+* unilateral contacts ``f_z ≥ 0`` and a linearized friction pyramid;
+
+plus ``ε_f ‖P f‖²`` on the internal contact wrenches.
 
 ``QPSolver`` solves it; the loop-closure forces never appear because ``Ĝᵀ Kᵀ = 0``.
 """
@@ -23,6 +25,7 @@ from collections.abc import Sequence
 import numpy as np
 
 from ..problem import Level, Problem
+from ..scenes.acceleration_tsid import ForceRegularizedProblem, internal_force_hessian
 from ..scenes.base import Scene, check_nonnegative, contact_frame_ids
 from ..tasks import Task
 from .model import ActuationModel
@@ -45,6 +48,10 @@ class ActuationTSIDScene(Scene):
         velocity_limits: keep ``u̇ + ü dt`` inside the actuator velocity box.
         position_limits: keep ``u + u̇ dt + ½ ü dt²`` inside the actuator stroke.
         regularization: ε on every decision variable.
+        force_regularization: ε_f on the internal contact wrenches (those without a
+            base wrench, ``ε_f (I − Gᵀ (G Gᵀ)⁻¹ G)``, as in ``acceleration_tsid``): it
+            picks how the feet share the load without biasing the tasks, and keeps the
+            QP well conditioned.
 
     Raises:
         ValueError: ``model`` is not an ActuationModel, negative ``friction`` or
@@ -65,11 +72,13 @@ class ActuationTSIDScene(Scene):
         velocity_limits: bool = False,
         position_limits: bool = False,
         regularization: float = 1e-8,
+        force_regularization: float = 1e-5,
     ):
         if not isinstance(model, ActuationModel):
             raise ValueError(f"model must be an ActuationModel, got {type(model).__name__}")
         self.friction = check_nonnegative("friction", friction)
         reg = check_nonnegative("regularization", regularization)
+        self._freg = check_nonnegative("force_regularization", force_regularization)
         if not np.isfinite(dt) or dt <= 0:
             raise ValueError(f"dt must be positive, got {dt!r}")
         self.contacts = tuple(contacts)
@@ -94,7 +103,11 @@ class ActuationTSIDScene(Scene):
 
     def _make_problem(self, levels: list[Level]) -> Problem:
         nv, na, nc = self.nv, self.n_act, len(self._contact_ids)
-        p = Problem.empty(self.n, levels, bounds=True)
+        p = ForceRegularizedProblem.empty(self.n, levels, bounds=True)
+        p.force_block = slice(nv + na, nv + na + 6 * nc)
+        p.force_hessian = np.zeros((6 * nc, 6 * nc))
+        self._eye_f = np.eye(6 * nc)
+        self._Jc = np.zeros((6 * nc, nv))
         p.A = np.zeros((nv + 6 * nc, self.n))
         p.b = np.zeros(nv + 6 * nc)
         # Sᵀ τ: actuator k acts on actuation dof n_base + k (Ĝ is the identity there).
@@ -124,11 +137,15 @@ class ActuationTSIDScene(Scene):
         A[:nv, :nv] = model.mass_matrix()
         b[:nv] = -model.bias_forces()
         for j, fid in enumerate(self._contact_ids):
-            Jc = model._relative_jacobian(0, fid, 0)
+            Jc = model._relative_jacobian(0, fid, 0, self._Jc[6 * j : 6 * j + 6])
             f0 = nv + na + 6 * j
             A[:nv, f0 : f0 + 6] = -Jc.T
             A[nv + 6 * j : nv + 6 * j + 6, :nv] = Jc
             b[nv + 6 * j : nv + 6 * j + 6] = -model._jdot_qdot(0, fid, 0)
+        if self._contact_ids:
+            nb = model.n_base
+            internal_force_hessian(self._Jc[:, :nb].T if nb else None, self._freg,
+                                   self._eye_f, problem.force_hessian)  # fmt: skip
         lb, ub, act = problem.lb, problem.ub, self._act
         lb[act] = -np.inf
         ub[act] = np.inf

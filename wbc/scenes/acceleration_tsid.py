@@ -46,10 +46,10 @@ from ..robot_model import RobotModel
 from ..tasks import Task
 from .base import Scene
 
-__all__ = ["AccelerationTSIDScene"]
+__all__ = ["AccelerationTSIDScene", "ForceRegularizedProblem", "internal_force_hessian"]
 
 
-class _TSIDProblem(Problem):
+class ForceRegularizedProblem(Problem):
     """A problem whose cost adds ``ε_f P`` to the Hessian block of the wrenches."""
 
     force_block: slice = slice(0, 0)
@@ -61,6 +61,26 @@ class _TSIDProblem(Problem):
             fs = self.force_block
             H[fs, fs] += self.force_hessian
         return H, g
+
+
+def internal_force_hessian(G: np.ndarray | None, eps: float, eye: np.ndarray,
+                           out: np.ndarray) -> None:  # fmt: skip
+    """Write ``ε_f (I − Gᵀ (G Gᵀ)⁻¹ G)`` into ``out``: the regularization of internal forces.
+
+    Args:
+        G: ``J_c,uᵀ``, the rows of the contact Jacobians' transpose on the unactuated
+            (floating-base) dofs: the base wrench of ``f``; None for a fixed base
+            (every wrench is then regularized).
+        eps: ``ε_f``.
+        eye: identity of the wrench dimension.
+        out: output (wrench dimension squared).
+    """
+    if G is None:
+        np.multiply(eye, eps, out=out)
+        return
+    np.matmul(G.T, np.linalg.solve(G @ G.T, G), out=out)
+    np.subtract(eye, out, out=out)
+    out *= eps
 
 
 # Infinite bounds as proxsuite expects them (it treats |bound| >= 1e20 as absent).
@@ -182,7 +202,7 @@ class AccelerationTSIDScene(Scene):
 
     def _make_problem(self, levels: list[Level]) -> Problem:
         nv, na, nc, n = self.nv, self.na, self.nc, self.n
-        p = _TSIDProblem.empty(n, levels, bounds=True)
+        p = ForceRegularizedProblem.empty(n, levels, bounds=True)
         self._fs = dict(self.variables)["f"]
         fs = self._fs
         p.regularization[:] = 0.0
@@ -251,14 +271,8 @@ class AccelerationTSIDScene(Scene):
         np.subtract(ref, drift, out=b[row : row + nc])
 
     def _internal_force_hessian(self, Jc: np.ndarray, out: np.ndarray) -> None:
-        """``ε_f (I − Gᵀ (G Gᵀ)⁻¹ G)`` with ``G = J_c,uᵀ`` (the base wrench of ``f``)."""
-        if self.nb == 0:
-            np.multiply(self._eye_f, self._freg, out=out)
-            return
-        G = Jc[:, self._unact].T
-        np.matmul(G.T, np.linalg.solve(G @ G.T, G), out=out)
-        np.subtract(self._eye_f, out, out=out)
-        out *= self._freg
+        internal_force_hessian(Jc[:, self._unact].T if self.nb else None, self._freg,
+                               self._eye_f, out)  # fmt: skip
 
     def _contact_reference(self, Jc: np.ndarray) -> np.ndarray:
         """Desired contact accelerations ``K_p e_c − K_d v_c`` (zero without gains)."""
