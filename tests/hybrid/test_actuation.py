@@ -469,3 +469,32 @@ def test_closed_loop_simulation_keeps_mujoco_loops_closed_to_1e_9(arm, legs):
     assert sim.step_violation < 2e-5
     with pytest.raises(ValueError, match="hybrid robot"):
         ClosedLoopSimulation(robot.serial)
+
+
+@pytest.mark.parametrize("which", ["legs", "arm"])
+def test_update_actuators_closes_the_loops_like_the_forward_mapping(which, request):
+    robot, kin = request.getfixturevalue(which)
+    m = ActuationModel(robot)
+    q0, _ = _state(robot, kin, 3, scale=0.2)
+    lo, hi = robot.actuator_limits
+    u = np.clip(kin.actuators_of(q0) + 0.1 * (hi - lo) * np.sin(np.arange(len(lo))), lo, hi)
+    ud = np.full(m.nv, 0.05)
+    sol = m.update_actuators(u, ud, q0)
+    ref = kin.forward(u, q0)
+    assert sol.converged and sol.residual < 1e-10 and 0 < sol.iterations <= 8
+    assert np.max(np.abs(sol.q - ref.q)) < 1e-9
+    assert np.max(np.abs(kin.residual(m.q))) < 1e-10 and np.allclose(m.qd, ud)
+    assert np.allclose(m.G_hat, kin.maps(m.q).G_hat, atol=1e-10)
+    # From the closed result with the same strokes: one update, no step.
+    assert m.update_actuators(u, ud).iterations == 0
+    with pytest.raises(ValueError, match="^u must"):
+        m.update_actuators(u[:-1])
+    bad = u.copy()
+    bad[-1] = np.nan
+    with pytest.raises(ValueError, match="^u must"):
+        m.update_actuators(bad)
+    far = u.copy()
+    # A rod longer than the mechanism reaches (as in tests/hybrid/test_kinematics.py).
+    far[robot.actuated_joints.index("elbow_act" if which == "arm" else "left_act1")] = 0.4
+    with pytest.raises(hybrid.UnreachableError, match="^u: "):
+        m.update_actuators(far, q_guess=q0)
