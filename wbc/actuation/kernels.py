@@ -12,7 +12,87 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-__all__ = ["actuation_map", "loop_jacobian"]
+__all__ = ["actuation_map", "loop_drift", "loop_jacobian", "loop_residual"]
+
+
+@njit(cache=True)
+def loop_residual(pa, pb, Ra, rows, out):  # pragma: no cover - compiled
+    """Write the loop residual ``φ``: the kept rows of ``R_aᵀ (p_a − p_b)`` (m) into ``out``.
+
+    Args:
+        pa: first loop points in the world (L×3, m).
+        pb: second loop points in the world (L×3, m).
+        Ra: rotations of the residual frames (L×3×3).
+        rows: kept residual rows per loop, ``-1`` where unused (L×3).
+        out: ``φ`` (nc), overwritten.
+    """
+    r = 0
+    for loop in range(pa.shape[0]):
+        for k in range(3):
+            row = rows[loop, k]
+            if row < 0:
+                continue
+            acc = 0.0
+            for i in range(3):
+                acc += Ra[loop, i, row] * (pa[loop, i] - pb[loop, i])
+            out[r] = acc
+            r += 1
+
+
+@njit(cache=True)
+def _point_acceleration(J, dJ, v, p, mask, out):  # pragma: no cover - compiled
+    # Spatial velocity (v_O, ω) = J v and acceleration at q̈ = 0, J̇ v, in world
+    # coordinates at the world origin; the point's velocity is ṗ = v_O + ω × p and its
+    # classical acceleration p̈ = v̇_O + ω̇ × p + ω × ṗ.
+    V = np.zeros(6)
+    A = np.zeros(6)
+    for j in range(v.shape[0]):
+        if mask[j]:
+            for i in range(6):
+                V[i] += J[i, j] * v[j]
+                A[i] += dJ[i, j] * v[j]
+    pd0 = V[0] + V[4] * p[2] - V[5] * p[1]
+    pd1 = V[1] + V[5] * p[0] - V[3] * p[2]
+    pd2 = V[2] + V[3] * p[1] - V[4] * p[0]
+    out[0] = A[0] + A[4] * p[2] - A[5] * p[1] + V[4] * pd2 - V[5] * pd1
+    out[1] = A[1] + A[5] * p[0] - A[3] * p[2] + V[5] * pd0 - V[3] * pd2
+    out[2] = A[2] + A[3] * p[1] - A[4] * p[0] + V[3] * pd1 - V[4] * pd0
+
+
+@njit(cache=True)
+def loop_drift(J, dJ, v, pa, pb, Ra, mask_a, mask_b, rows, out):  # pragma: no cover - compiled
+    """Write ``K̇ q̇``, the loop residual's acceleration at ``q̈ = 0`` (m/s²), into ``out``.
+
+    The kept rows of ``R_aᵀ (p̈_a − p̈_b)``: along closed-loop motions the terms of the
+    rotating residual frame multiply ``p_a − p_b`` or its rate, both zero.
+
+    Args:
+        J: world-frame joint Jacobians (``data.J``, 6×nv).
+        dJ: their time variation (``computeJointJacobiansTimeVariation``, 6×nv).
+        v: spanning-tree velocity (nv).
+        pa: first loop points in the world (L×3, m).
+        pb: second loop points in the world (L×3, m).
+        Ra: rotations of the residual frames (L×3×3).
+        mask_a: columns moving the first points (L×nv, bool).
+        mask_b: columns moving the second points (L×nv, bool).
+        rows: kept residual rows per loop, ``-1`` where unused (L×3).
+        out: ``K̇ q̇`` (nc), overwritten.
+    """
+    aa = np.zeros(3)
+    ab = np.zeros(3)
+    r = 0
+    for loop in range(pa.shape[0]):
+        _point_acceleration(J, dJ, v, pa[loop], mask_a[loop], aa)
+        _point_acceleration(J, dJ, v, pb[loop], mask_b[loop], ab)
+        for k in range(3):
+            row = rows[loop, k]
+            if row < 0:
+                continue
+            acc = 0.0
+            for i in range(3):
+                acc += Ra[loop, i, row] * (aa[i] - ab[i])
+            out[r] = acc
+            r += 1
 
 
 @njit(cache=True)

@@ -14,6 +14,8 @@ compares hybrid and serial models (table 6.4).
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 import pinocchio as pin
 
@@ -24,6 +26,17 @@ from ..robot_model import RobotModel
 from . import kernels
 
 __all__ = ["ActuationModel"]
+
+def _finite(field: str, value, size: int) -> np.ndarray:
+    """``value`` as a float vector of ``size``, or ``ValueError`` naming ``field``."""
+    arr = value if type(value) is np.ndarray and value.dtype == float else np.asarray(
+        value, dtype=float)  # fmt: skip
+    # One dot product catches NaN and inf.
+    if arr.shape != (size,) or not math.isfinite(arr @ arr):
+        raise ValueError(f"{field} must be a finite vector of size {size}, got shape "
+                         f"{arr.shape}")  # fmt: skip
+    return arr
+
 
 class ActuationModel(RobotModel):
     """Kinematics and dynamics in actuation space, computed once per control cycle.
@@ -124,7 +137,10 @@ class ActuationModel(RobotModel):
         self._work = np.zeros((nc, nc))
         self._u_idx = np.ascontiguousarray(self.u_index, dtype=np.int64)
         self._p_idx = np.ascontiguousarray(self._passive, dtype=np.int64)
-        self._zero_v = np.zeros(nv)
+        self._phi = np.zeros(nc)
+        self._drift = np.zeros(nc)
+        # J̇ of the loop points in its own data: the tree's velocity pass stays untouched.
+        self._dj_data = model.createData()
 
     def _update_maps(self) -> None:
         """``K`` and ``Ĝ`` at the tree state just computed (compiled; damped if singular)."""
@@ -135,6 +151,7 @@ class ActuationModel(RobotModel):
             Ra[i] = oa.rotation
         kernels.loop_jacobian(self.data.J, pa, pb, Ra, self._mask_a, self._mask_b,
                               self._loop_rows, self._K)  # fmt: skip
+        kernels.loop_residual(pa, pb, Ra, self._loop_rows, self._phi)
         cond = np.inf
         if self._compiled:
             cond = kernels.actuation_map(self._K, self._u_idx, self._p_idx, self._G_hat_buf,
@@ -188,16 +205,15 @@ class ActuationModel(RobotModel):
         Raises:
             ValueError: wrong size or non-finite values, naming ``q`` or ``qd``.
         """
-        q = np.asarray(q, dtype=float)
-        if q.shape != (self.nq,) or not np.isfinite(q).all():
-            raise ValueError(f"q must be a finite vector of size {self.nq}, got shape {q.shape}")
-        if qd is None:
-            qd = np.zeros(self.nv)
-        qd = np.asarray(qd, dtype=float)
-        if qd.shape != (self.nv,) or not np.isfinite(qd).all():
-            raise ValueError(f"qd must be a finite vector of size {self.nv}, got shape {qd.shape}")
+        self._set_state(_finite("q", q, self.nq),
+                        None if qd is None else _finite("qd", qd, self.nv))  # fmt: skip
+
+    def _set_state(self, q: np.ndarray, qd: np.ndarray | None) -> None:
         self.q[:] = q
-        self.qd[:] = qd
+        if qd is None:
+            self.qd[:] = 0.0
+        else:
+            self.qd[:] = qd
         self.tree.update(self.q)
         if self.hybrid:
             self._update_maps()
@@ -238,34 +254,30 @@ class ActuationModel(RobotModel):
             UnreachableError: no closed configuration has these actuator positions.
         """
         robot = self.robot
-        u = np.asarray(u, dtype=float)
-        if u.shape != (len(robot.actuated_joints),) or not np.isfinite(u).all():
-            raise ValueError(f"u must be a finite vector of size {len(robot.actuated_joints)}, "
-                             f"got shape {u.shape}")  # fmt: skip
-        q = np.array(self.q if q_guess is None else q_guess, dtype=float)
-        if q.shape != (self.nq,):
-            raise ValueError(f"q_guess must be a vector of size {self.nq}, got shape {q.shape}")
+        u = _finite("u", u, len(robot.actuated_joints))
+        q = _finite("q_guess", self.q if q_guess is None else q_guess, self.nq).copy()
+        if qd is not None:
+            qd = _finite("qd", qd, self.nv)
         q[robot.actuated_q] = u
-        start = q.copy()
-        self.update(q, qd)
+        self._set_state(q, qd)
         if not self.hybrid:
             return LoopSolution(q=q, residual=0.0, iterations=0, converged=True)
-        kin, dv = self.kin, np.zeros(self.tree_nv)
-        r = kin._residual_now()
-        err = float(np.max(np.abs(r)))
+        r = self._phi  # the residual at the state just set
+        err = max(float(r.max()), -float(r.min()))
         it = 0
-        while err > tol and it < max_iter and self.G_hat is self._G_hat_buf:
-            it += 1
-            dv[self._passive] = -(self._Kp_inv @ r)
-            q = pin.integrate(self.model, q, dv)
-            self.update(q, qd)
-            r = kin._residual_now()
-            err = float(np.max(np.abs(r)))
-        if err <= tol:
-            return LoopSolution(q=q, residual=err, iterations=it, converged=True)
-        sol = kin.forward(u, start, tol=tol)
-        self.update(sol.q, qd)
-        return sol
+        if err > tol:
+            start, dv = q.copy(), np.zeros(self.tree_nv)
+            while err > tol and it < max_iter and self.G_hat is self._G_hat_buf:
+                it += 1
+                dv[self._passive] = -(self._Kp_inv @ r)
+                q = pin.integrate(self.model, q, dv)
+                self._set_state(q, qd)
+                err = max(float(r.max()), -float(r.min()))
+            if err > tol:
+                sol = self.kin.forward(u, start, tol=tol)
+                self._set_state(sol.q, qd)
+                return sol
+        return LoopSolution(q=q, residual=err, iterations=it, converged=True)
 
     def _loop_bias(self) -> np.ndarray:
         """``c``: tree acceleration at ``ũ̈ = 0`` (``K c = −K̇ q̇``, zero on actuated dofs)."""
@@ -273,10 +285,13 @@ class ActuationModel(RobotModel):
             c = np.zeros(self.tree_nv)
             if self.hybrid and self.G_hat is self._G_hat_buf:
                 # K_p⁻¹ of this cycle's Ĝ: c_p = −K_p⁻¹ K̇ q̇.
-                pin.forwardKinematics(self.model, self.data, self.q, self.tree_velocity,
-                                      self._zero_v)  # fmt: skip
-                drift = self.kin.constraint_drift(self.q, self.tree_velocity, computed=True)
-                c[self._passive] = -(self._Kp_inv @ drift)
+                d = self._dj_data
+                pin.computeJointJacobiansTimeVariation(self.model, d, self.q,
+                                                       self.tree_velocity)  # fmt: skip
+                kernels.loop_drift(d.J, d.dJ, self.tree_velocity, self._pa, self._pb,
+                                   self._Ra, self._mask_a, self._mask_b, self._loop_rows,
+                                   self._drift)  # fmt: skip
+                c[self._passive] = -(self._Kp_inv @ self._drift)
             elif self.hybrid:
                 c = self.kin.actuation_bias(self.q, self.tree_velocity, K=self._K)
             self._bias = (self._cycle, c)
