@@ -148,7 +148,10 @@ def test_prioritization(prioritization_report):
 
 
 def test_prioritization_soft_beats_fixed(prioritization_report):
-    """Fig. 4.10 (1): the learned soft priorities track better than fixed w = 1."""
+    """Fig. 4.10 (1) on the reduced budget (D = 3, folds R13 and R23): the learned soft
+    priorities track better than fixed w = 1 (measured 2.6 vs 3.0 cm, fusion 2.9 cm).
+    At D = 10 over all ten folds the three tie (1.06, 1.06, 1.00 cm): the model is then
+    confident in the unseen context, its priorities stay near 1 except at the start."""
     rep = prioritization_report[0]
     assert rep["checks"]["soft_beats_fixed"]
     assert rep["metrics"]["mae_soft_m"]["value"] < rep["metrics"]["mae_fixed_m"]["value"]
