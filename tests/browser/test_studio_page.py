@@ -200,8 +200,13 @@ def test_switch_scene_and_solver_from_the_page(page, served):
     wait_for(lambda: studio.loop.scene_name == "acceleration_tsid", timeout=30)
     wait_for(lambda: "torque mode" in status.inner_text(), timeout=30)
     assert studio.loop.torque_mode
-    frame = studio.loop.frames[0]
-    goal = studio.loop.targets()[frame].translation + np.array([0.0, -0.03, 0.04])
+    # from the default posture (the reproduction before may have left the hands close),
+    # up and away from the other hand, so that no contact between the hands takes part
+    studio.loop.reset()
+    frame, other = studio.loop.frames[:2]
+    hand, far = (studio.loop.targets()[f].translation for f in (frame, other))
+    away = (hand - far) / np.linalg.norm(hand - far)
+    goal = hand + 0.03 * away + np.array([0.0, 0.0, 0.04])
     studio.set_target(frame, goal)
     t0 = studio.loop.state()[0]
     wait_for(lambda: studio.loop.state()[0] > t0 + 2.5, timeout=300, step=0.1)
