@@ -59,9 +59,14 @@ def avoidance(out_dir: Path, quick: bool = False, ray_address: str | None = None
     # -- fig. 5.3: circle with an obstacle on the path --------------------------------
     thesis_set = WBCParameters({"hand": 1.5}, {"hand": 1.0}, {"hand": 0.5}, 0.05, 0.5, 0.5)
     firm_set = WBCParameters({"hand": 1.5}, {"hand": 1.0}, {"hand": 0.5}, 1.0, 0.2, 0.5)
-    base_cfg = panda_circle()
+    # A 0.2 m circle: about half of it lies outside the firm set's influence
+    # distance (0.2 m), so fig. 5.3's "followed accurately until the end effector
+    # enters the influence zone" can be measured; the thesis set's d0 = 0.5 m
+    # covers all of it.
+    radius = 0.2
+    base_cfg = panda_circle(radius=radius)
     circle = Rollout(base_cfg)
-    far = Rollout(panda_circle(obstacle=np.array([5.0, 5.0, 5.0])))
+    far = Rollout(panda_circle(radius=radius, obstacle=np.array([5.0, 5.0, 5.0])))
     free = Rollout(type(base_cfg)(base_cfg.robot, base_cfg.tasks, dt=base_cfg.dt))
     # the same ball without avoidance tasks: the distances show it is on the path
     blind = Rollout(type(base_cfg)(base_cfg.robot, base_cfg.tasks, dt=base_cfg.dt,
@@ -77,6 +82,11 @@ def avoidance(out_dir: Path, quick: bool = False, ray_address: str | None = None
     metrics["circle_max_error_thesis_gains"] = _metric(float(err["thesis"].max()), "m")
     metrics["circle_max_error_firm_gains"] = _metric(float(err["firm"].max()), "m")
     metrics["circle_max_error_free"] = _metric(float(err["free"].max()), "m")
+    outside = tr_firm.distance >= firm_set.avoid_d0
+    err_outside = float(err["firm"][outside].max())
+    metrics["circle_fraction_outside_influence_firm_gains"] = _metric(float(outside.mean()), "1")
+    metrics["circle_max_error_outside_influence_firm_gains"] = _metric(err_outside, "m")
+    checks["circle_tracked_outside_influence_zone"] = err_outside < 0.005
     free_diff = float(np.max(np.abs(tr_far.errors["hand"] - tr_free.errors["hand"])))
     metrics["circle_far_obstacle_error_change"] = _metric(free_diff, "m")
     checks["circle_obstacle_on_the_path"] = bool(tr_blind.distance.min() < 0.0)
