@@ -5,6 +5,13 @@ dense operations on index sets; as numpy calls each costs a microsecond or more 
 call overhead, fused they cost about one. :class:`~wbc.actuation.ActuationModel`
 calls them; :meth:`robots.hybrid.ClosedLoopKinematics.maps` is the reference they
 are tested against.
+
+The loop geometry of ``L`` loops is a tuple ``(pa, pb, Ra, mask_a, mask_b, rows)``,
+refreshed once per cycle from the frame placements: ``pa``, ``pb`` the two loop
+points in the world (L×3, m); ``Ra`` the rotations of the residual frames, those of
+the first points (L×3×3); ``mask_a``, ``mask_b`` the spanning-tree columns moving
+each point (L×nv, bool); ``rows`` the kept residual rows per loop, ``-1`` where
+unused (L×3).
 """
 
 from __future__ import annotations
@@ -16,27 +23,31 @@ __all__ = ["actuation_map", "loop_drift", "loop_jacobian", "loop_residual"]
 
 
 @njit(cache=True)
-def loop_residual(pa, pb, Ra, rows, out):  # pragma: no cover - compiled
+def _kept_rows(Ra, rows, loop, d, out, r):  # pragma: no cover - compiled
+    # The kept rows of R_aᵀ d of one loop into out[r:]; returns the next free row.
+    for k in range(3):
+        row = rows[loop, k]
+        if row >= 0:
+            out[r] = Ra[loop, 0, row] * d[0] + Ra[loop, 1, row] * d[1] + Ra[loop, 2, row] * d[2]
+            r += 1
+    return r
+
+
+@njit(cache=True)
+def loop_residual(geometry, out):  # pragma: no cover - compiled
     """Write the loop residual ``φ``: the kept rows of ``R_aᵀ (p_a − p_b)`` (m) into ``out``.
 
     Args:
-        pa: first loop points in the world (L×3, m).
-        pb: second loop points in the world (L×3, m).
-        Ra: rotations of the residual frames (L×3×3).
-        rows: kept residual rows per loop, ``-1`` where unused (L×3).
+        geometry: the loop geometry (module docstring).
         out: ``φ`` (nc), overwritten.
     """
+    pa, pb, Ra, _, _, rows = geometry
+    d = np.zeros(3)
     r = 0
     for loop in range(pa.shape[0]):
-        for k in range(3):
-            row = rows[loop, k]
-            if row < 0:
-                continue
-            acc = 0.0
-            for i in range(3):
-                acc += Ra[loop, i, row] * (pa[loop, i] - pb[loop, i])
-            out[r] = acc
-            r += 1
+        for i in range(3):
+            d[i] = pa[loop, i] - pb[loop, i]
+        r = _kept_rows(Ra, rows, loop, d, out, r)
 
 
 @njit(cache=True)
@@ -60,7 +71,7 @@ def _point_acceleration(J, dJ, v, p, mask, out):  # pragma: no cover - compiled
 
 
 @njit(cache=True)
-def loop_drift(J, dJ, v, pa, pb, Ra, mask_a, mask_b, rows, out):  # pragma: no cover - compiled
+def loop_drift(J, dJ, v, geometry, out):  # pragma: no cover - compiled
     """Write ``K̇ q̇``, the loop residual's acceleration at ``q̈ = 0`` (m/s²), into ``out``.
 
     The kept rows of ``R_aᵀ (p̈_a − p̈_b)``: along closed-loop motions the terms of the
@@ -70,33 +81,21 @@ def loop_drift(J, dJ, v, pa, pb, Ra, mask_a, mask_b, rows, out):  # pragma: no c
         J: world-frame joint Jacobians (``data.J``, 6×nv).
         dJ: their time variation (``computeJointJacobiansTimeVariation``, 6×nv).
         v: spanning-tree velocity (nv).
-        pa: first loop points in the world (L×3, m).
-        pb: second loop points in the world (L×3, m).
-        Ra: rotations of the residual frames (L×3×3).
-        mask_a: columns moving the first points (L×nv, bool).
-        mask_b: columns moving the second points (L×nv, bool).
-        rows: kept residual rows per loop, ``-1`` where unused (L×3).
+        geometry: the loop geometry (module docstring).
         out: ``K̇ q̇`` (nc), overwritten.
     """
+    pa, pb, Ra, mask_a, mask_b, rows = geometry
     aa = np.zeros(3)
     ab = np.zeros(3)
     r = 0
     for loop in range(pa.shape[0]):
         _point_acceleration(J, dJ, v, pa[loop], mask_a[loop], aa)
         _point_acceleration(J, dJ, v, pb[loop], mask_b[loop], ab)
-        for k in range(3):
-            row = rows[loop, k]
-            if row < 0:
-                continue
-            acc = 0.0
-            for i in range(3):
-                acc += Ra[loop, i, row] * (aa[i] - ab[i])
-            out[r] = acc
-            r += 1
+        r = _kept_rows(Ra, rows, loop, aa - ab, out, r)
 
 
 @njit(cache=True)
-def loop_jacobian(J, pa, pb, Ra, mask_a, mask_b, rows, out):  # pragma: no cover - compiled
+def loop_jacobian(J, geometry, out):  # pragma: no cover - compiled
     """Write the loop-closure Jacobian ``K`` (``∂φ/∂q`` at closed loops) into ``out``.
 
     Loop ``l`` contributes the kept rows of ``R_aᵀ (J_pa − J_pb)``, where ``J_p`` is the
@@ -105,38 +104,28 @@ def loop_jacobian(J, pa, pb, Ra, mask_a, mask_b, rows, out):  # pragma: no cover
 
     Args:
         J: world-frame joint Jacobians of pinocchio (``data.J``, 6×nv).
-        pa: first loop points in the world (L×3, m).
-        pb: second loop points in the world (L×3, m).
-        Ra: rotations of the residual frames (L×3×3).
-        mask_a: columns moving the first points (L×nv, bool).
-        mask_b: columns moving the second points (L×nv, bool).
-        rows: kept residual rows per loop, ``-1`` where unused (L×3).
+        geometry: the loop geometry (module docstring).
         out: ``K`` (nc×nv), overwritten.
     """
+    pa, pb, Ra, mask_a, mask_b, rows = geometry
     nv = J.shape[1]
+    d = np.zeros(3)
     r = 0
     for loop in range(pa.shape[0]):
+        for j in range(nv):
+            for i in range(3):
+                i1, i2 = (i + 1) % 3, (i + 2) % 3
+                # ([p]× w)_i = p_i1 w_i2 − p_i2 w_i1
+                di = 0.0
+                if mask_a[loop, j]:
+                    di += J[i, j] - (pa[loop, i1] * J[3 + i2, j] - pa[loop, i2] * J[3 + i1, j])
+                if mask_b[loop, j]:
+                    di -= J[i, j] - (pb[loop, i1] * J[3 + i2, j] - pb[loop, i2] * J[3 + i1, j])
+                d[i] = di
+            _kept_rows(Ra, rows, loop, d, out[:, j], r)
         for k in range(3):
-            row = rows[loop, k]
-            if row < 0:
-                continue
-            for j in range(nv):
-                acc = 0.0
-                for i in range(3):
-                    # row ``row`` of R_aᵀ is column ``row`` of R_a
-                    c = Ra[loop, i, row]
-                    if c == 0.0:
-                        continue
-                    i1, i2 = (i + 1) % 3, (i + 2) % 3
-                    d = 0.0
-                    if mask_a[loop, j]:
-                        # ([p]× w)_i = p_i1 w_i2 − p_i2 w_i1
-                        d += J[i, j] - (pa[loop, i1] * J[3 + i2, j] - pa[loop, i2] * J[3 + i1, j])
-                    if mask_b[loop, j]:
-                        d -= J[i, j] - (pb[loop, i1] * J[3 + i2, j] - pb[loop, i2] * J[3 + i1, j])
-                    acc += c * d
-                out[r, j] = acc
-            r += 1
+            if rows[loop, k] >= 0:
+                r += 1
 
 
 @njit(cache=True)

@@ -128,6 +128,8 @@ class ActuationModel(RobotModel):
         for i, lp in enumerate(loops):
             self._mask_a[i], self._mask_b[i] = support(lp.frame_a), support(lp.frame_b)
             self._loop_rows[i, : len(lp.rows)] = lp.rows
+        self._geometry = (self._pa, self._pb, self._Ra, self._mask_a, self._mask_b,
+                          self._loop_rows)  # fmt: skip
         oMf = self.kin._oMf
         self._loop_frames = [(oMf[lp.frame_a], oMf[lp.frame_b]) for lp in loops]
         self._K = np.zeros((nc, nv))
@@ -149,9 +151,8 @@ class ActuationModel(RobotModel):
             pa[i] = oa.translation
             pb[i] = ob.translation
             Ra[i] = oa.rotation
-        kernels.loop_jacobian(self.data.J, pa, pb, Ra, self._mask_a, self._mask_b,
-                              self._loop_rows, self._K)  # fmt: skip
-        kernels.loop_residual(pa, pb, Ra, self._loop_rows, self._phi)
+        kernels.loop_jacobian(self.data.J, self._geometry, self._K)
+        kernels.loop_residual(self._geometry, self._phi)
         cond = np.inf
         if self._compiled:
             cond = kernels.actuation_map(self._K, self._u_idx, self._p_idx, self._G_hat_buf,
@@ -288,9 +289,7 @@ class ActuationModel(RobotModel):
                 d = self._dj_data
                 pin.computeJointJacobiansTimeVariation(self.model, d, self.q,
                                                        self.tree_velocity)  # fmt: skip
-                kernels.loop_drift(d.J, d.dJ, self.tree_velocity, self._pa, self._pb,
-                                   self._Ra, self._mask_a, self._mask_b, self._loop_rows,
-                                   self._drift)  # fmt: skip
+                kernels.loop_drift(d.J, d.dJ, self.tree_velocity, self._geometry, self._drift)
                 c[self._passive] = -(self._Kp_inv @ self._drift)
             elif self.hybrid:
                 c = self.kin.actuation_bias(self.q, self.tree_velocity, K=self._K)
