@@ -12,7 +12,10 @@ Two integrators:
 - ``kinematic``: no physics, ``q ← q ⊕ q̇ Δt`` (exact for the constant q̇ of a
   cycle, ``pin.integrate``); what the optimizers use by default.
 - ``mujoco``: the joint servos of :class:`wbc.sim.Simulation` track the integrated
-  q̇ as a position reference at the physics rate (section 6.2.2).
+  q̇ as a position reference at the physics rate (section 6.2.2). The obstacles
+  are bodies of the simulation (mocap bodies added to a copy of the robot's
+  ``MjSpec``, moved every control cycle) that collide with the robot, so a
+  failed avoidance ends in contact rather than in interpenetration.
 
 Soft priorities per task and time step (5.10) are set as the task activation,
 the GA's constant weight ``w`` as the task weights.
