@@ -498,3 +498,25 @@ def test_update_actuators_closes_the_loops_like_the_forward_mapping(which, reque
     far[robot.actuated_joints.index("elbow_act" if which == "arm" else "left_act1")] = 0.4
     with pytest.raises(hybrid.UnreachableError, match="^u: "):
         m.update_actuators(far, q_guess=q0)
+
+
+def test_tsid_internal_force_regularization_leaves_the_motion_unchanged(legs):
+    robot, _ = legs
+    out = {}
+    for eps_f in (0.0, 1e-3):
+        m = ActuationModel(robot)
+        com = CoMTask("com")
+        pelvis = CartesianTask("pelvis", "world", "pelvis", weights=[0, 0, 0, 1, 1, 1])
+        scene = ActuationTSIDScene(m, [com, pelvis], contacts=FEET, force_regularization=eps_f)
+        solver = QPSolver(eps_abs=1e-9)
+        m.update(robot.q0)
+        com.set_reference([0.2, 0.0, -1.0])
+        x = solver.solve(scene.build_problem())
+        assert solver.fallback_count == 0 and scene.eom_residual(x) < 1e-6
+        out[eps_f] = scene.split(x)
+    (udd0, _, f0), (udd1, _, f1) = out[0.0], out[1e-3]
+    # The internal wrenches carry no base wrench: regularizing them biases no motion.
+    assert np.max(np.abs(udd1 - udd0)) < 1e-9
+    assert np.all(f1[:, 2] > 0) and np.max(np.abs(f1 - f0)) > 0
+    with pytest.raises(ValueError, match="force_regularization"):
+        ActuationTSIDScene(ActuationModel(robot), [CoMTask("c")], force_regularization=-1.0)
