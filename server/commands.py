@@ -18,6 +18,9 @@ def _serve_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--token", default=None, help="access token (generated for non-loopback)")
 
 
+SHUTDOWN_GRACE_S = 3.0  # s
+
+
 @command("serve", "start the studio (FastAPI, viser scene, live loop, rerun hub)", _serve_args)
 def _serve(args) -> int:
     import uvicorn
@@ -35,7 +38,10 @@ def _serve(args) -> int:
         print(f"open http://{args.host}:{args.port}/?token={config.token}", flush=True)
     else:
         print(f"wbc-studio: open http://{args.host}:{args.port}/", flush=True)
-    uvicorn.run(create_app(config), host=args.host, port=args.port, log_level="info")
+    # Viewer streams (rerun's gRPC-web, the scene socket) never end by themselves: on
+    # shutdown they get a few seconds, then their tasks are cancelled.
+    uvicorn.run(create_app(config), host=args.host, port=args.port, log_level="info",
+                timeout_graceful_shutdown=SHUTDOWN_GRACE_S)  # fmt: skip
     return 0
 
 
