@@ -97,10 +97,11 @@ def test_mujoco_obstacles_are_physical_and_distances_match_mj_geomdistance():
     ro = Rollout(RolloutConfig(cfg.robot, cfg.tasks, integrator="mujoco", **blind))
     mj = ro.run(FIRM)
     assert not mj.diverged
-    # Without avoidance the kinematic hand passes through the ball; the simulated one
-    # is stopped at its surface by contact (MuJoCo's soft contacts: millimetres).
-    assert kin.distance.min() < -0.02
-    assert -5e-3 < mj.distance.min() < 1e-3
+    # Without avoidance the kinematic hand passes 5.5 cm into the ball; the simulated
+    # one is stopped at its surface by contact (measured 4.6 mm: MuJoCo's soft contact
+    # against the stiff position servos pushing on).
+    assert kin.distance.min() < -0.04
+    assert -0.01 < mj.distance.min() < 1e-3
     # The WBC's distances (coal, pinocchio kinematics) against mj_geomDistance on the
     # simulator's own model (the ball is its mocap body) at every traced state.
     m = ro.sim.model
