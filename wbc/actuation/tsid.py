@@ -105,7 +105,7 @@ class ActuationTSIDScene(Scene):
         nv, na, nc = self.nv, self.n_act, len(self._contact_ids)
         p = ForceRegularizedProblem.empty(self.n, levels, bounds=True)
         p.force_block = slice(nv + na, nv + na + 6 * nc)
-        p.force_hessian = np.zeros((6 * nc, 6 * nc))
+        p.force_hessian = np.zeros((6 * nc, 6 * nc)) if self._freg > 0 else None
         self._eye_f = np.eye(6 * nc)
         self._Jc = np.zeros((6 * nc, nv))
         p.A = np.zeros((nv + 6 * nc, self.n))
@@ -142,7 +142,7 @@ class ActuationTSIDScene(Scene):
             A[:nv, f0 : f0 + 6] = -Jc.T
             A[nv + 6 * j : nv + 6 * j + 6, :nv] = Jc
             b[nv + 6 * j : nv + 6 * j + 6] = -model._jdot_qdot(0, fid, 0)
-        if self._contact_ids:
+        if problem.force_hessian is not None:
             nb = model.n_base
             internal_force_hessian(self._Jc[:, :nb].T if nb else None, self._freg,
                                    self._eye_f, problem.force_hessian)  # fmt: skip
