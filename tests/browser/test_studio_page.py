@@ -219,3 +219,17 @@ def test_switch_scene_and_solver_from_the_page(page, served):
     page.click("#switch-controller")
     wait_for(lambda: studio.loop.scene_name == "velocity_qp", timeout=30)
     assert not studio.loop.torque_mode
+    # the scene's Controller panel: the same choice, the same refusal
+    panel = studio.scene
+    wait_for(lambda: "`velocity_qp` + `qp`" in panel._controller_info.content, timeout=30)
+    panel._scene_pick.value, panel._solver_pick.value = "acceleration_tsid", "hls"
+    panel._switch_controller()
+    assert "refused" in panel._controller_info.content
+    assert studio.loop.scene_name == "velocity_qp"
+    panel._scene_pick.value = "velocity"
+    panel._switch_controller()
+    assert (studio.loop.scene_name, studio.loop.solver_name) == ("velocity", "hls")
+    assert panel._controller_info.content == "live: `velocity` + `hls` (joint servos)"
+    wait_for(lambda: "velocity + hls" in status.inner_text(), timeout=30)
+    studio.set_controller("velocity_qp", "qp")
+    assert (panel._scene_pick.value, panel._solver_pick.value) == ("velocity_qp", "qp")
