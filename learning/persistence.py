@@ -13,8 +13,12 @@ models written before the goal/start regression gained context interactions
 (``goal_coef_`` with ``1 + C`` rows instead of ``1 + C + C(C+1)/2``) get zero
 interaction coefficients, which predict exactly what the file did, and GMR
 models written before ``phase_weight`` existed were fitted without phase
-localization, so they get ``phase_weight = 0`` rather than today's default. A
-newer version than :data:`VERSION` is refused with the version it names.
+localization, so they get ``phase_weight = 0`` rather than today's default;
+version 1 predates ``phase_input`` and ``factorize`` too, so those are pinned to
+what every version-1 model was (``False``, ``"joint"``: one mixture), whatever the
+defaults become. Version 2 files may hold a pair-factorized GMR (``parts`` in
+the state, ``part<i>.`` arrays). A newer version than :data:`VERSION` is refused
+with the version it names.
 """
 
 from __future__ import annotations
@@ -212,7 +216,8 @@ def _migrate_gmr_v1(arrays: dict[str, np.ndarray], meta: dict[str, Any], prefix:
     if kind != "gmr":
         return
     params = meta.setdefault("params", {})
-    params.setdefault("phase_weight", 0.0)
+    for name, value in (("phase_weight", 0.0), ("phase_input", False), ("factorize", "joint")):
+        params.setdefault(name, value)
     c = int(meta.get("state", {}).get("context_dim", 0))
     n_quadratic = c * (c + 1) // 2
     for name in ("goal_coef_", "start_coef_"):
