@@ -130,7 +130,8 @@ class ActuationModel(RobotModel):
             self._loop_rows[i, : len(lp.rows)] = lp.rows
         self._geometry = (self._pa, self._pb, self._Ra, self._mask_a, self._mask_b,
                           self._loop_rows)  # fmt: skip
-        oMf = self.kin._oMf
+        # References into data.oMf stay valid across updates (the vector never resizes).
+        oMf = self.data.oMf
         self._loop_frames = [(oMf[lp.frame_a], oMf[lp.frame_b]) for lp in loops]
         self._K = np.zeros((nc, nv))
         self._G_hat_buf = np.zeros((nv, self.nv))

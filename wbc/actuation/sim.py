@@ -110,9 +110,8 @@ class ClosedLoopSimulation(Simulation):
         Returns ``(q, v, violation)`` like :meth:`ClosedLoopKinematics.project`, or None
         when the model's Newton steps do not close the loops (singular or slow).
         """
-        model, kin = self._model, self._model.kin
-        kin._placements(q)
-        before = float(np.max(np.abs(kin._residual_now())))
+        model = self._model
+        before = float(np.max(np.abs(self.kin.residual(q))))
         u = q[self.robot.actuated_q]
         # max_iter and a residual check instead of the kinematics' fallback: the
         # caller's fallback also projects the velocity.
