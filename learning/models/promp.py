@@ -17,6 +17,7 @@ from typing import Any
 import numpy as np
 from sklearn.exceptions import ConvergenceWarning
 from sklearn.mixture import GaussianMixture
+from threadpoolctl import threadpool_limits
 
 from ..preprocessing import TrajectorySet
 from .base import ConstraintModel, Reproduction, pose_quantities, priorities_from_variance
@@ -132,7 +133,9 @@ class ProMPPolicy(ConstraintModel):
             random_state=self.random_state,
             n_init=1,
         )
-        with warnings.catch_warnings():
+        # One BLAS thread, as in GMRPolicy: small dense problems, and idle-spinning pool
+        # threads on a loaded machine cost more than they compute (0.74 s -> 0.17 s here).
+        with warnings.catch_warnings(), threadpool_limits(limits=1):
             warnings.simplefilter("ignore", ConvergenceWarning)
             gm.fit(z)
         mixture = Mixture.from_sklearn(gm)
