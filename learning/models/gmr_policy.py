@@ -134,7 +134,7 @@ class GMRPolicy(ConstraintModel):
         factorize: ``"joint"`` fits one DP-GMM over all constraint variables (4.7);
             ``"pair"`` fits one per frame pair (each block of six variables with
             its twist and κ) and runs Algorithm 1 per block. Each block's
-            mixture then has 12 + C dimensions instead of 6·M/6·2 + C: with a few
+            mixture then has 12 + C dimensions instead of 2M + C: with a few
             demonstrations per context its regression matrices are estimated
             from data instead of from the covariance prior, and what one arm's
             demonstrations show (e.g. its anticlockwise turn done alone) informs
