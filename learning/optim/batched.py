@@ -148,10 +148,10 @@ class BatchedKinematicRollout:
         for k in range(S):
             for n in range(N):
                 pin.computeJointJacobians(model, data, q[n])
-                pin.updateFramePlacements(model, data)
+                # Only the task frames: updating all frames costs twice as much here.
                 for i, fid in enumerate(self.frames):
+                    M = pin.updateFramePlacement(model, data, fid)
                     Jf[n, i] = pin.getFrameJacobian(model, data, fid, _LWA)
-                    M = data.oMf[fid]
                     pf[n, i] = M.translation
                     Rf[n, i] = M.rotation
             Rr, Rt = Rf[:, root_slots], Rf[:, tip_slots]  # (N, T, 3, 3)
