@@ -520,3 +520,29 @@ def test_tsid_internal_force_regularization_leaves_the_motion_unchanged(legs):
     assert np.all(f1[:, 2] > 0) and np.max(np.abs(f1 - f0)) > 0
     with pytest.raises(ValueError, match="force_regularization"):
         ActuationTSIDScene(ActuationModel(robot), [CoMTask("c")], force_regularization=-1.0)
+
+
+def test_tsid_with_internal_force_regularization_has_one_answer(legs):
+    robot, _ = legs
+
+    def solve_once():
+        m = ActuationModel(robot)
+        tasks = [CoMTask("com"), CartesianTask("pelvis", "world", "pelvis",
+                                               weights=[0, 0, 0, 1, 1, 1])]  # fmt: skip
+        scene = ActuationTSIDScene(m, tasks, contacts=FEET)
+        solver = QPSolver(eps_abs=1e-9)
+        q, u = robot.q0.copy(), robot.q0[robot.actuated_q].copy()
+        ud = np.zeros(m.nv)
+        rng = np.random.default_rng(0)
+        for k in range(20):
+            for t in tasks:
+                t.set_reference(0.05 * np.sin(0.01 * k + np.arange(t.dim)))
+            ud[6:] = 0.01 * rng.standard_normal(m.nv - 6)
+            q = m.update_actuators(u, ud, q).q
+            x = solver.solve(scene.build_problem())
+        assert solver.fallback_count == 0
+        return x
+
+    # Two solvers on the same problems agree: the wrenches are unique (without ε_f the
+    # internal wrenches came out 9 mN apart).
+    assert np.max(np.abs(solve_once() - solve_once())) < 1e-9

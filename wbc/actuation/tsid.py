@@ -13,7 +13,7 @@ Per level ``min Σ_i ‖W_i (J_u,i ũ̈ + J̇_u,i ũ̇ − v̇_d,i)‖² + ε‖
   period ``dt``: ``u̇ + ü dt`` and ``u + u̇ dt + ½ ü dt²`` inside their boxes,
 * unilateral contacts ``f_z ≥ 0`` and a linearized friction pyramid;
 
-plus, optionally, ``ε_f ‖P f‖²`` on the internal contact wrenches.
+plus ``ε_f ‖P f‖²`` on the internal contact wrenches.
 
 ``QPSolver`` solves it; the loop-closure forces never appear because ``Ĝᵀ Kᵀ = 0``.
 """
@@ -50,8 +50,10 @@ class ActuationTSIDScene(Scene):
         regularization: ε on every decision variable.
         force_regularization: ε_f on the internal contact wrenches (those without a
             base wrench, ``ε_f (I − Gᵀ (G Gᵀ)⁻¹ G)``, as in ``acceleration_tsid``): it
-            picks how the feet share the load without biasing the tasks. Off by default:
-            on the legs at 1e-5 the QP took 9 instead of 7 iterations.
+            picks how the feet share the load without biasing the tasks. Without it the
+            wrenches are unique only up to ε: on the legs two solvers given the same
+            problem returned wrenches 9 mN apart after 7 to 15 iterations, with 1e-5 the
+            same answer (5e-14) after 10.
 
     Raises:
         ValueError: ``model`` is not an ActuationModel, negative ``friction`` or
@@ -72,7 +74,7 @@ class ActuationTSIDScene(Scene):
         velocity_limits: bool = False,
         position_limits: bool = False,
         regularization: float = 1e-8,
-        force_regularization: float = 0.0,
+        force_regularization: float = 1e-5,
     ):
         if not isinstance(model, ActuationModel):
             raise ValueError(f"model must be an ActuationModel, got {type(model).__name__}")
