@@ -449,8 +449,12 @@ class ClosedLoopKinematics:
         K = self.constraint_jacobian(sol.q)
         v_new = v.copy()
         if self.nc:
-            # K q̇ = 0 with ũ̇ kept: the passive rows solve K_p q̇_p = −K_u ũ̇.
-            v_new[self._not_u] = -np.linalg.solve(K[:, self._not_u], K[:, self._u] @ v[self._u])
+            # K q̇ = 0 with ũ̇ kept: the passive rows solve K_p q̇_p = −K_u ũ̇ (damped
+            # least squares where the mechanism is singular: finite, never NaN).
+            K_p, rhs = K[:, self._not_u], K[:, self._u] @ v[self._u]
+            K_p_inv, _ = self._inverse(K_p)
+            v_new[self._not_u] = -(K_p_inv @ rhs if K_p_inv is not None
+                                   else _damped_solve(K_p, rhs, 1e-6))  # fmt: skip
         return sol.q, v_new, before
 
     def actuators_of(self, q: np.ndarray) -> np.ndarray:

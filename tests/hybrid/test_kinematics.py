@@ -379,3 +379,23 @@ def test_mujoco_integrator_per_mechanism_and_bad_name():
     bad = dataclasses.replace(hybrid.elbow_arm.mechanism(), mj_integrator="euler")
     with pytest.raises(ValueError, match="mj_integrator"):
         hybrid.build(bad)
+
+
+def test_projection_keeps_actuators_and_stays_finite_at_the_dead_centre(arm):
+    r, kin = arm
+    rng = np.random.default_rng(5)
+    q = r.q0.copy()
+    passive = np.setdiff1d(np.arange(r.nv), r.u_index)
+    q[r.q_index(passive)] += 1e-5 * rng.standard_normal(len(passive))  # open the loop
+    v = rng.normal(0, 0.3, r.nv)
+    q_p, v_p, before = kin.project(q, v)
+    assert before > 1e-7 and np.max(np.abs(kin.residual(q_p))) < 1e-12
+    assert np.allclose(kin.actuators_of(q_p), kin.actuators_of(q), atol=0)
+    assert np.allclose(v_p[r.u_index], v[r.u_index], atol=0)
+    assert np.max(np.abs(kin.constraint_jacobian(q_p) @ v_p)) < 1e-10
+    # Dead centre: the passive block is singular; the damped velocity stays finite.
+    y = kin.independent_of(r.q0)
+    y[r.independent_joints.index("elbow")] = np.pi - elbow_arm.CRANK_ANGLE
+    q_s = kin.inverse(y).q
+    q_s2, v_s, _ = kin.project(q_s, v)
+    assert np.all(np.isfinite(q_s2)) and np.all(np.isfinite(v_s))
