@@ -47,7 +47,10 @@ FIT_S = 50
 #: With one mixture over all 36 + C dimensions and reg_covar = 1e-3 the velocity
 #: predicted at the states of an unseen demonstration was off by more than the speed
 #: itself (start poses: 7 cm MAE against 1.3 cm for the mean of the training demos).
-REPRODUCTION = {"factorize": "pair", "phase_input": True, "reg_covar": 0.3}
+#: reg_covar was compared at 0.05, 0.1, 0.2, 0.3 and 1 on these experiments: below 0.1
+#: start poses and learning curves suffer (regression noise), above 0.2 the per-pair
+#: mixtures blend the single-arm anticlockwise turns away (direction at 0.45 m).
+REPRODUCTION = {"factorize": "pair", "phase_input": True, "reg_covar": 0.2}
 
 
 def single_threaded(run: Callable[..., dict]) -> Callable[..., dict]:

@@ -9,8 +9,8 @@ Algorithm 1 starts at the unseen pose and integrates the GMR velocity. With six
 demonstrations the velocity regression is the weak point: one mixture over all
 36 variables fitted its regression matrices to the noise of six starts, and at
 the states of an unseen demonstration its velocity was off by more than the
-speed itself (MAE 7 cm, twice the spread of the demonstrations). One mixture per
-frame pair, the phase as an input and a covariance regularization of 0.3
+speed itself (MAE 7 cm, five times the spread of the demonstrations). One mixture per
+frame pair, the phase as an input and a covariance regularization of 0.2
 (z-score units²) make it follow the demonstrated motion from the new start
 (``common.REPRODUCTION``).
 """

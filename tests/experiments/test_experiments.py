@@ -63,7 +63,7 @@ def test_direction(tmp_path):
     m = _check_report(rep, tmp_path, "direction.png")
     # fig. 4.6b at the width of the single-arm demonstrations (0.50 m): the per-pair
     # mixtures turn both hands anticlockwise, a combination never demonstrated
-    # (measured 3.2 cm vs 7.1 cm to the clockwise R15 with 3 demonstrations per context).
+    # (measured 3.4 cm vs 7.3 cm to the clockwise R15 with 3 demonstrations per context).
     # At 0.30 m (R21) the width scaling of the anticlockwise turn is in no demonstration
     # and the reproduction follows R11: the check, the thesis's claim for every
     # R2x, reports that (see learning.experiments.direction).
@@ -78,7 +78,7 @@ def test_start_poses(tmp_path):
     assert rep["checks"]["H11_starts_at_unseen_start"]
     assert rep["checks"]["A11_starts_at_unseen_start"]
     # Four training demonstrations (full run: six). ProMP conditioned on the unseen start
-    # (4.12) measured 0.9 cm; GMR (Algorithm 1 from the unseen start) 1.6 / 3.0 cm, where
+    # (4.12) measured 0.9 cm; GMR (Algorithm 1 from the unseen start) 1.7 / 3.3 cm, where
     # one mixture over all 36 variables gave 7 cm (full run).
     assert m["mae_promp_H11_m"]["value"] < 0.03 and m["mae_promp_A11_m"]["value"] < 0.03
     assert m["mae_H11_m"]["value"] < 0.03 and m["mae_A11_m"]["value"] < 0.045
@@ -90,7 +90,7 @@ def test_learning_curves(tmp_path):
     m = _check_report(rep, tmp_path, "learning_curves.png")
     # The GMR learning curve falls with data (fig. 4.8a). That GMR beats every other
     # regressor at the smallest size (fig. 4.8b) is the check ``gmr_best_at_smallest_size``;
-    # on these demonstrations GMR (1.0 cm) is level with SVR, MLP and GBR (0.8-0.9 cm)
+    # on these demonstrations GMR (1.1 cm) is close to SVR, MLP and GBR (0.8-0.9 cm)
     # there, not below them.
     assert "gmr_best_at_smallest_size" in rep["checks"]
     gmr = sorted((int(k.split("_")[2]), v["value"]) for k, v in m.items()
@@ -160,7 +160,7 @@ def test_prioritization_soft_beats_fixed(prioritization_report):
 def test_gmr_vs_promp(tmp_path):
     rep = gmr_vs_promp.run(tmp_path, quick=True)
     m = _check_report(rep, tmp_path, "gmr_vs_promp.png")
-    # Five contexts with three demonstrations each (full run: 10 x 10); measured 1.2 cm
+    # Five contexts with three demonstrations each (full run: 10 x 10); measured 1.3 cm
     # (GMR) and 1.6 cm (ProMP), thesis 2.7 cm for both.
     assert m["mae_promp_m"]["value"] < 0.03 and m["mae_gmr_m"]["value"] < 0.03
     assert m["gmr_step_us"]["value"] > 0 and m["promp_step_us"]["value"] > 0
