@@ -5,6 +5,7 @@
 * :class:`ActuationVelocityScene` (``actuation_velocity``, 6.1) and
   :class:`ActuationTSIDScene` (``actuation_tsid``, 6.3, 6.5, 6.6).
 * :class:`CoMTask`: centre-of-mass task for tree and actuation-space models.
+* :class:`ClosedLoopSimulation`: MuJoCo with the loops projected closed after every step.
 """
 
 
@@ -25,6 +26,7 @@ def __getattr__(name: str):
 
 from .. import scenes as _scenes  # noqa: E402, F401  (scenes first: see __getattr__)
 from .model import ActuationModel  # noqa: E402
+from .sim import ClosedLoopSimulation  # noqa: E402
 from .tasks import CoMTask  # noqa: E402
 from .tsid import ActuationTSIDScene  # noqa: E402
 from .velocity import ActuationVelocityScene  # noqa: E402
@@ -32,4 +34,5 @@ from .velocity import ActuationVelocityScene  # noqa: E402
 #: scene name -> class, as in :data:`wbc.scenes.SCENES`
 SCENES = {"actuation_velocity": ActuationVelocityScene, "actuation_tsid": ActuationTSIDScene}
 
-__all__ = ["SCENES", "ActuationModel", "ActuationTSIDScene", "ActuationVelocityScene", "CoMTask"]
+__all__ = ["SCENES", "ActuationModel", "ActuationTSIDScene", "ActuationVelocityScene",
+           "ClosedLoopSimulation", "CoMTask"]
