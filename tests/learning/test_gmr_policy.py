@@ -258,15 +258,21 @@ def test_pair_factorization_is_one_policy_per_frame_pair(pair_setup):
     assert pair.n_active_ == sum(b.n_active_ for b in blocks)
 
 
-def test_pair_policy_state_round_trip(pair_setup):
-    """get_state / set_state of a factorized policy reproduces bit for bit."""
+def test_pair_policy_state_round_trip(pair_setup, tmp_path):
+    """get_state / set_state of a factorized policy, and a model file written and read
+    back, reproduce bit for bit."""
+    from learning import persistence
+
     data, pair, _ = pair_setup
     arrays, meta = pair.get_state()
     assert len(meta["parts"]) == 2 and not any(k.startswith("mixture.") for k in arrays)
     copy = GMRPolicy(**pair.get_params()).set_state(arrays, meta)
+    loaded = persistence.load(persistence.save(pair, tmp_path / "pair.npz"))
+    assert loaded.factorize == "pair" and loaded.phase_input
     a = pair.reproduce(data.kappa[-1], x0=data.x[-1, 0])
-    b = copy.reproduce(data.kappa[-1], x0=data.x[-1, 0])
-    assert np.array_equal(a.x, b.x) and np.array_equal(a.variance, b.variance)
+    for other in (copy, loaded):
+        b = other.reproduce(data.kappa[-1], x0=data.x[-1, 0])
+        assert np.array_equal(a.x, b.x) and np.array_equal(a.variance, b.variance)
 
 
 def test_phase_input_stepper_equals_the_direct_regression(pair_setup):
