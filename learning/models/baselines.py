@@ -167,7 +167,14 @@ def make_regressor(
     if name == "dtr":
         return DecisionTreeRegressor(random_state=random_state, **params)
     if name == "gpr":
-        kernel = ConstantKernel(1.0) * RBF(length_scale=np.ones(n_inputs)) + WhiteKernel(1e-2)
+        # Bounded length scales and noise. Unbounded, the optimizer ran to length scales
+        # of 1e-5 with a noise of 0.7 (z units), i.e. predicted the mean (5-6 cm in fig.
+        # 4.8b); with the context length scales free below 0.5 it kept each width apart
+        # (0.01), which cannot interpolate. Input 0 is the phase, the others κ.
+        bounds = np.array([(1e-2, 1e3)] + [(0.5, 1e3)] * (n_inputs - 1))
+        kernel = ConstantKernel(1.0) * RBF(
+            length_scale=np.ones(n_inputs), length_scale_bounds=bounds
+        ) + WhiteKernel(1e-3, noise_level_bounds=(1e-8, 1e-1))
         return GaussianProcessRegressor(
             kernel=kernel, normalize_y=True, random_state=random_state, **params
         )
