@@ -186,6 +186,10 @@ def test_cmaes_improves_and_respects_budgets():
     assert all(a.best >= b.best for a, b in zip(history, history[1:], strict=False))
     res = CMAES(popsize=10, max_rollouts=55, seed=3).minimize(problem, x0)
     assert res.rollouts == 50 and res.stopped == "rollouts"
+    # the first generation always runs: a result needs a candidate
+    res = CMAES(popsize=10, max_rollouts=5, seed=3).minimize(problem, x0)
+    assert res.rollouts == 10 and res.stopped == "rollouts" and np.isfinite(res.best_cost)
+    assert res.best_cost == problem.evaluate(res.best_x[None])[0]
     res = CMAES(popsize=10, max_generations=10**6, max_seconds=0.2).minimize(problem, x0)
     assert res.stopped == "seconds" and res.history[-1].seconds >= 0.2
     with pytest.raises(ValueError, match="popsize"):
