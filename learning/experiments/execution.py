@@ -24,7 +24,8 @@ Held objects stay welded to the hands they were demonstrated with.
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
+from typing import Any
 
 import numpy as np
 import pinocchio as pin
@@ -91,8 +92,19 @@ class ConstraintExecutor:
         self._act_v = np.asarray(self.robot.actuated_v, dtype=int)
         self._qmin, self._qmax = self.robot.position_limits
 
-    def _start(self, x0: np.ndarray, body: str | None, grasp: pin.SE3) -> None:
-        """Reach the start relative poses, reset the simulation, weld the held object."""
+    def carriers(self, context: Mapping[str, Any]) -> list[tuple[str, dict[str, pin.SE3]]]:
+        """Return the held objects of ``context`` as ``(body, {hand: grasp})`` from its plan.
+
+        The grasps (hand poses in the object frame) are those the family's teacher
+        uses; they do not depend on the random start, so any generator gives them.
+        """
+        home = self.dem._hand_poses(self.robot.q0)
+        plan = self.family.plan(context, home, np.random.default_rng(0))
+        return [(c.body, dict(c.grasps)) for c in plan.carriers if c.body is not None]
+
+    def _start(self, x0: np.ndarray,
+               carriers: Sequence[tuple[str, Mapping[str, pin.SE3]]]) -> None:
+        """Reach the start relative poses, reset the simulation, weld the held objects."""
         base = self.dem._hand_poses(self.robot.q0)  # world poses of the hands at q0
         data = self.robot.model.createData()
         pin.framesForwardKinematics(self.robot.model, data, self.robot.q0)
@@ -110,17 +122,18 @@ class ConstraintExecutor:
         self.h_solvers = [QPSolver() for _ in self.h_scenes]
         q = self.dem.reach(targets)
         self.dem.sim.reset(q)
-        if body is not None:
-            left = targets["left_hand"]
-            obj = left * grasp.inverse()
-            plan = Plan([Carrier(lambda s, obj=obj: obj, {h: grasp for h in targets}, body)])
-            self.dem._attach(plan)
-        else:
-            self.dem._attach(Plan([]))
+        plan = []
+        for body, grasps in carriers:
+            hand = next(iter(grasps))
+            obj = targets[hand] * grasps[hand].inverse()
+            plan.append(Carrier(lambda s, obj=obj: obj, dict(grasps), body))
+        # The welds keep the hands' relative poses at the start: the object is placed
+        # from the first hand's grasp, the others are welded where they are.
+        self.dem._attach(Plan(plan))
 
     def run(self, x: np.ndarray, duration: float, scheme: str,
             priorities: np.ndarray | None = None, alpha: np.ndarray | None = None,
-            body: str | None = None, grasp: pin.SE3 | None = None) -> np.ndarray:
+            carriers: Sequence[tuple[str, Mapping[str, pin.SE3]]] = ()) -> np.ndarray:
         """Execute the reproduction ``x`` (n, 6P) over ``duration`` seconds; return executed poses.
 
         Args:
@@ -129,8 +142,8 @@ class ConstraintExecutor:
             scheme: ``soft``, ``fixed`` or ``fusion``.
             priorities: soft priorities (n, 6P) for ``soft``.
             alpha: hierarchy weights (n, H) for ``fusion``.
-            body: object welded to both hands during execution (``None``: none).
-            grasp: pose of the left hand in the object frame (with ``body``).
+            carriers: held objects ``(body, {hand: grasp})`` welded to their hands
+                during execution (:meth:`carriers` gives a context's); none: bare hands.
 
         Returns:
             Executed relative poses (n, 6P) resampled to the reproduction's grid.
@@ -142,7 +155,7 @@ class ConstraintExecutor:
             raise ValueError("priorities: the soft scheme needs one priority per variable")
         if scheme == "fusion" and (alpha is None or alpha.shape != (n, len(self.hierarchies))):
             raise ValueError("alpha: the fusion scheme needs (n, H) hierarchy weights")
-        self._start(x[0], body, grasp if grasp is not None else pin.SE3.Identity())
+        self._start(x[0], carriers)
         sim, model, robot = self.dem.sim, self.model, self.robot
         dt = 1.0 / CONTROL_HZ
         substeps = int(round(dt / sim.dt))

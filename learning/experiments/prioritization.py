@@ -1,15 +1,25 @@
 """Experiment ``prioritization``: soft priorities vs fixed weights vs strict fusion (fig. 4.10).
 
-Rotate Object, both arms (R11…R15, R21…R25), leave-one-context-out: the model
-is fitted on the other contexts, reproduces the held-out one from the mean
-start of its demonstrations, and the reproduction is executed in closed loop by
-the WBC on the simulated ``dual_panda`` with the object welded to both hands
-(:class:`~.execution.ConstraintExecutor`). Three constraints of 6 variables
-each (18 task variables) on 14 arm joints: the problem is over-constrained, so
-the prioritization decides which errors the robot makes. The score is the MAE
-of the executed relative positions against the held-out demonstrations' mean.
-The soft priorities are the model's own (4.10, σ̄² per quantity over the
-reproduction, as in fig. 4.9); σ̄² per step is reported beside them.
+All three evaluation tasks of section 4.5.3 on ``dual_panda``, leave one context
+out: the models learn from every other context of the task (the single-arm
+ones included) and are evaluated on each held-out context that uses both arms
+(Rotate Object R11…R25 learning from R11…R25 as in 4.5.3; Human-Robot
+Collaboration H11, H12 learning from H11…H32; Assembly A11 learning from
+A11…A31). The robot starts where the teacher started: every executed held-out
+demonstration is reproduced conditioned on its own start pose x0 and executed
+in closed loop by the WBC on MuJoCo from that pose, with the held objects
+welded to their hands (:class:`~.execution.ConstraintExecutor`). Three
+constraints of 6 variables each (18 task variables) on 14 arm joints: the
+problem is over-constrained, so the prioritization decides which errors the
+robot makes. Schemes (4.5.4): ``soft``, the model's priorities (4.10, σ̄² per
+quantity over the reproduction, as in fig. 4.9) as WBC task weights; ``fixed``,
+w = 1 on all 18 variables with the same gains; ``fusion``, the strict
+hierarchies of [Sil+19] fused with their variance weights.
+
+The score is the thesis's: the MAE of the executed relative positions against
+the mean of the held-out context's demonstrations, averaged over the executed
+demonstrations of a context and then over the held-out contexts (one per
+fold); the MAE against each executed demonstration itself is reported beside.
 """
 
 from __future__ import annotations
@@ -19,8 +29,6 @@ from pathlib import Path
 import numpy as np
 
 from ..demonstrator import family
-from ..demonstrator.dual_arm import GRASP
-from ..models.base import pose_quantities, priorities_from_variance
 from ..models.baselines import StrictHierarchyFusion
 from .common import (
     figure,
@@ -35,79 +43,126 @@ from .common import (
 )
 from .execution import ConstraintExecutor
 
-CONTEXTS = ("R11", "R12", "R13", "R14", "R15", "R21", "R22", "R23", "R24", "R25")
-QUICK_FOLDS = ("R13", "R23")
+#: per task family: the contexts the models learn from, and the held-out contexts
+#: evaluated (those with both arms: 18 constraint variables on 14 joints)
+TASKS = {
+    "rotate_object": (
+        ("R11", "R12", "R13", "R14", "R15", "R21", "R22", "R23", "R24", "R25"),
+        ("R11", "R12", "R13", "R14", "R15", "R21", "R22", "R23", "R24", "R25"),
+    ),
+    "hrc_carry": (("H11", "H12", "H21", "H22", "H31", "H32"), ("H11", "H12")),
+    "assembly": (("A11", "A21", "A31"), ("A11",)),
+}
+#: held-out contexts of the reduced budget: the two of the earlier Rotate Object
+#: runs, the context with tilt allowed (fig. 4.9c) and the only Assembly one
+QUICK_FOLDS = {"rotate_object": ("R13", "R23"), "hrc_carry": ("H12",), "assembly": ("A11",)}
 SCHEMES = ("soft", "fixed", "fusion")
-#: extra run: priorities (4.10) with σ̄² the largest variance at each step instead
-PER_STEP = "soft_per_step"
+#: demonstrations per context (thesis D = 10); the reduced budget learns from as many
+#: (at D = 3 the models are another regime: a held-out context is guessed from two or
+#: three demonstrations per context) but executes fewer held-out demonstrations
+D = 10
+#: held-out demonstrations executed per context: all in the full run
+QUICK_EXECUTED = 3
 
 
 @single_threaded
 def run(out_dir: Path, quick: bool = False) -> dict:
-    """Write ``prioritization.png``; metrics: closed-loop MAE per scheme."""
-    import pinocchio as pin
+    """Write ``prioritization.png`` and every run's MAE (``prioritization_runs.json``).
 
+    Metrics: closed-loop MAE (m) per scheme, overall, per task and per held-out context.
+    """
     out_dir = Path(out_dir)
-    n = 3 if quick else 10
-    folds = QUICK_FOLDS if quick else CONTEXTS
-    data, index = load_set("rotate_object", CONTEXTS, n)
-    fam = family("rotate_object")
-    executor = ConstraintExecutor(fam)
-    cols = position_columns(data.names)
-    errors = {s: [] for s in (*SCHEMES, PER_STEP)}
+    n_exec = QUICK_EXECUTED if quick else D
+    folds: dict[str, dict[str, np.ndarray]] = {}  # task -> context -> (scheme, demo) errors
+    own: dict[str, dict[str, np.ndarray]] = {}
     per_constraint = {s: np.zeros(3) for s in SCHEMES}
-    for held in folds:
-        train = np.concatenate([index[c] for c in CONTEXTS if c != held])
-        fusion = StrictHierarchyFusion(base=gmr_model()).fit_set(thin(data.subset(train)))
-        ref = data.x[index[held]].mean(axis=0)
-        out = fusion.reproduce_hierarchies(data.kappa[index[held][0]], x0=ref[0])
-        base_rep = fusion.base_.reproduce(data.kappa[index[held][0]], x0=ref[0])
-        alpha = out.weights
-        duration = float(np.mean(data.durations[index[held]]))
-        width = fam.context(held)["width"]
-        body = fam.object_for_width(width)
-        grasp = pin.SE3(GRASP, np.array([0.0, width / 2, 0.0]))
-        # The soft priorities are the model's, as in fig. 4.9 and the studio: (4.10)
-        # per quantity, σ̄² over the whole reproduction.
-        quantities = pose_quantities(base_rep.variance.shape[-1])
-        per_step = priorities_from_variance(base_rep.variance, quantities, per_sample=True)
-        for scheme in (*SCHEMES, PER_STEP):
-            prio = per_step if scheme == PER_STEP else base_rep.priorities
-            executed = executor.run(base_rep.x, duration, "soft" if scheme == PER_STEP else scheme,
-                                    priorities=prio, alpha=alpha, body=body, grasp=grasp)
-            errors[scheme].append(mae(executed, ref, cols))
-            if scheme == PER_STEP:
-                continue
-            for c in range(3):
-                per_constraint[scheme][c] += mae(executed, ref, cols[cols // 6 == c]) / len(folds)
-    fig, axes = figure(1, 2, (10, 3.4))
+    n_folds = 0
+    for task, (contexts, held_out) in TASKS.items():
+        held_out = QUICK_FOLDS[task] if quick else held_out
+        data, index = load_set(task, contexts, D)
+        fam = family(task)
+        executor = ConstraintExecutor(fam)
+        cols = position_columns(data.names)
+        folds[task], own[task] = {}, {}
+        for held in held_out:
+            train = np.concatenate([index[c] for c in contexts if c != held])
+            fusion = StrictHierarchyFusion(base=gmr_model()).fit_set(thin(data.subset(train)))
+            ref = data.x[index[held]].mean(axis=0)
+            carriers = executor.carriers(fam.context(held))
+            errs = np.zeros((len(SCHEMES), n_exec))
+            errs_own = np.zeros_like(errs)
+            for j, i in enumerate(index[held][:n_exec]):
+                # The robot starts where the teacher started; the model is conditioned there.
+                out = fusion.reproduce_hierarchies(data.kappa[i], x0=data.x[i, 0])
+                rep = out.reproduction
+                prio = fusion.base_.reproduce(data.kappa[i], x0=data.x[i, 0]).priorities
+                for k, scheme in enumerate(SCHEMES):
+                    executed = executor.run(rep.x, float(data.durations[i]), scheme,
+                                            priorities=prio, alpha=out.weights,
+                                            carriers=carriers)
+                    errs[k, j] = mae(executed, ref, cols)
+                    errs_own[k, j] = mae(executed, data.x[i], cols)
+                    for c in range(3):
+                        per_constraint[scheme][c] += mae(
+                            executed, ref, cols[cols // 6 == c]) / n_exec
+            folds[task][held], own[task][held] = errs, errs_own
+            n_folds += 1
+    for s in SCHEMES:
+        per_constraint[s] /= n_folds
+
+    def fold_means(table):
+        return {t: {c: e.mean(axis=1) for c, e in ctx.items()} for t, ctx in table.items()}
+
+    by_fold, by_fold_own = fold_means(folds), fold_means(own)
+    all_folds = np.array([m for t in by_fold.values() for m in t.values()])  # (F, schemes)
+    all_own = np.array([m for t in by_fold_own.values() for m in t.values()])
+    mean = dict(zip(SCHEMES, all_folds.mean(axis=0), strict=True))
+    mean_own = dict(zip(SCHEMES, all_own.mean(axis=0), strict=True))
+
+    fig, axes = figure(1, 2, (11, 3.4))
     ax = axes[0][0]
-    xs = np.arange(len(folds))
-    for i, s in enumerate(SCHEMES):
-        ax.bar(xs + (i - 1) * 0.27, errors[s], 0.27, label=s)
-    ax.set_xticks(xs, folds, fontsize=7)
+    labels_f = [c for t in by_fold.values() for c in t]
+    xs = np.arange(len(labels_f))
+    for k, s in enumerate(SCHEMES):
+        ax.bar(xs + (k - 1) * 0.27, all_folds[:, k], 0.27, label=s)
+    ax.set_xticks(xs, labels_f, fontsize=7)
     ax.set_ylabel("closed-loop MAE (m)")
     ax.legend(fontsize=7)
-    ax.set_title("Soft priorities vs fixed w=1 vs strict fusion")
+    ax.set_title("Soft priorities vs fixed w=1 vs strict fusion (held-out contexts)")
     ax = axes[0][1]
     labels = ["base-left", "base-right", "left-right"]
-    for i, s in enumerate(SCHEMES):
-        ax.bar(np.arange(3) + (i - 1) * 0.27, per_constraint[s], 0.27, label=s)
+    for k, s in enumerate(SCHEMES):
+        ax.bar(np.arange(3) + (k - 1) * 0.27, per_constraint[s], 0.27, label=s)
     ax.set_xticks(np.arange(3), labels)
     ax.set_ylabel("MAE (m)")
-    ax.set_title("per constraint")
+    ax.set_title("per constraint, all folds")
     save(fig, out_dir, "prioritization.png")
-    mean = {s: float(np.mean(errors[s])) for s in (*SCHEMES, PER_STEP)}
+    import json
+
+    runs = {t: {c: {s: folds[t][c][k].tolist() for k, s in enumerate(SCHEMES)} for c in ctx}
+            for t, ctx in folds.items()}
+    (out_dir / "prioritization_runs.json").write_text(json.dumps(runs, indent=1))
+
     metrics = {f"mae_{s}_m": metric(mean[s], "m", "soft lowest (fig. 4.10)") for s in SCHEMES}
-    metrics[f"mae_{PER_STEP}_m"] = metric(mean[PER_STEP], "m")
     metrics["mae_m"] = metric(mean["soft"], "m", "0.005-0.02")
     for s in SCHEMES:
+        metrics[f"mae_{s}_vs_own_demo_m"] = metric(mean_own[s], "m")
         for c, lab in enumerate(labels):
             metrics[f"mae_{s}_{lab}_m"] = metric(float(per_constraint[s][c]), "m")
+    for task, ctx in by_fold.items():
+        task_mean = np.mean(list(ctx.values()), axis=0)
+        for k, s in enumerate(SCHEMES):
+            metrics[f"mae_{s}_{task}_m"] = metric(float(task_mean[k]), "m")
+        for c, m in ctx.items():
+            for k, s in enumerate(SCHEMES):
+                metrics[f"mae_{s}_{c}_m"] = metric(float(m[k]), "m")
+    metrics["folds_soft_below_fixed"] = metric(
+        float(np.sum(all_folds[:, 0] < all_folds[:, 1])), "count", None)
+    metrics["folds"] = metric(float(len(all_folds)), "count", None)
     return {
         "metrics": metrics,
         "checks": {
-            "soft_beats_fixed": mean["soft"] < mean["fixed"],
-            "soft_beats_fusion": mean["soft"] < mean["fusion"],
+            "soft_beats_fixed": bool(mean["soft"] < mean["fixed"]),
+            "soft_beats_fusion": bool(mean["soft"] < mean["fusion"]),
         },
     }

@@ -142,19 +142,63 @@ def test_priorities_fig_4_9_shapes(priorities_report):
 def test_prioritization(prioritization_report):
     rep, out = prioritization_report
     m = _check_report(rep, out, "prioritization.png")
-    # closed loop on dual_panda, over-constrained: every variant tracks within 5 cm
-    for name in ("mae_soft_m", "mae_fixed_m", "mae_fusion_m"):
-        assert 0.0 < m[name]["value"] < 0.05, name
+    assert (out / "prioritization_runs.json").stat().st_size > 100
+    assert m["folds"]["value"] == 4  # R13, R23, H12, A11
+    # Closed loop on dual_panda, over-constrained, each run from its demonstration's
+    # own start. Rotate Object and HRC track within 5 cm (quick budget measured 1.5 and
+    # 3.9-4.3 cm over the schemes); Assembly A11, never demonstrated with both arms
+    # (learned from A21 and A31), within 12 cm (measured 9.7-10.8 cm; full run 9.3-10.0).
+    for scheme in ("soft", "fixed", "fusion"):
+        for task, bound in (("rotate_object", 0.05), ("hrc_carry", 0.05), ("assembly", 0.12)):
+            name = f"mae_{scheme}_{task}_m"
+            assert 0.0 < m[name]["value"] < bound, name
+        assert m[f"mae_{scheme}_vs_own_demo_m"]["value"] > 0.0
 
 
 def test_prioritization_soft_beats_fixed(prioritization_report):
-    """Fig. 4.10 (1) on the reduced budget (D = 3, folds R13 and R23): the learned soft
-    priorities track better than fixed w = 1 (measured 2.6 vs 3.0 cm, fusion 2.9 cm).
-    At D = 10 over all ten folds the three tie (1.06, 1.06, 1.00 cm): the model is then
-    confident in the unseen context, its priorities stay near 1 except at the start."""
+    """Fig. 4.10 (1) on the reduced budget (D = 10 models, folds R13, R23, H12, A11, three
+    executed demonstrations each): the learned soft priorities track better than fixed
+    w = 1 on the mean over the folds (measured 4.15 vs 4.53 cm, fusion 4.43 cm). The margin
+    comes from Assembly, where soft is below fixed in every one of the ten full-run
+    executions (9.3 vs 10.0 cm), and HRC with tilt (full run 4.7 vs 4.9 cm); on Rotate
+    Object the schemes tie (quick 1.54 / 1.50 / 1.50, full run 2.28 / 2.29 / 2.30 cm)."""
     rep = prioritization_report[0]
+    m = rep["metrics"]
     assert rep["checks"]["soft_beats_fixed"]
-    assert rep["metrics"]["mae_soft_m"]["value"] < rep["metrics"]["mae_fixed_m"]["value"]
+    assert m["mae_soft_m"]["value"] < m["mae_fixed_m"]["value"]
+    assert m["mae_soft_assembly_m"]["value"] < m["mae_fixed_assembly_m"]["value"]
+
+
+def test_prioritization_soft_beats_fusion(prioritization_report):
+    """Fig. 4.10 (2) on the reduced budget: soft below the fusion of strict hierarchies."""
+    rep = prioritization_report[0]
+    assert rep["checks"]["soft_beats_fusion"]
+    assert rep["metrics"]["mae_soft_m"]["value"] < rep["metrics"]["mae_fusion_m"]["value"]
+
+
+def test_executor_weights_reach_the_qp():
+    """Soft with every priority 1 is the fixed scheme exactly (same tasks, gains and
+    start); zero priorities on the base-hand constraints change the executed motion."""
+    import numpy as np
+
+    from learning.demonstrator import family
+    from learning.experiments.common import load_set
+    from learning.experiments.execution import ConstraintExecutor
+
+    fam = family("rotate_object")
+    data, index = load_set("rotate_object", ("R13",), 1)
+    x = data.x[index["R13"][0]][:60]  # the first 30 % of the demonstration
+    executor = ConstraintExecutor(fam)
+    carriers = executor.carriers(fam.context("R13"))
+    fixed = executor.run(x, 0.6, "fixed", carriers=carriers)
+    ones = executor.run(x, 0.6, "soft", priorities=np.ones_like(x), carriers=carriers)
+    np.testing.assert_allclose(ones, fixed, atol=1e-12)
+    low = np.ones_like(x)
+    low[:, :12] = 0.0  # only the relative pose is tracked
+    free = executor.run(x, 0.6, "soft", priorities=low, carriers=carriers)
+    assert np.max(np.abs(free[:, :3] - fixed[:, :3])) > 1e-3
+    # the executed start is the commanded one (the robot starts where x starts)
+    np.testing.assert_allclose(fixed[0, :3], x[0, :3], atol=5e-3)
 
 
 def test_gmr_vs_promp(tmp_path):
