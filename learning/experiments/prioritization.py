@@ -41,7 +41,7 @@ from .common import (
     single_threaded,
     thin,
 )
-from .execution import ConstraintExecutor
+from .execution import ConstraintExecutor, poses_from_vector
 
 #: per task family: the contexts the models learn from, and the held-out contexts
 #: evaluated (those with both arms: 18 constraint variables on 14 joints)
@@ -65,6 +65,23 @@ D = 10
 QUICK_EXECUTED = 3
 
 
+def inconsistency(x: np.ndarray) -> float:
+    """Mean gap (m) between the reproduced and the implied relative hand position.
+
+    The base-hand reproductions imply a relative pose of the hands; its distance to
+    the reproduced relative one is the part of the 18 targets that no joint motion
+    can meet at once, where the priorities decide which constraint gives way.
+
+    Args:
+        x: reproduced poses ``[base-left, base-right, left-right]`` (n, 18).
+    """
+    gaps = []
+    for row in x:
+        left, right, rel = poses_from_vector(row)
+        gaps.append(np.linalg.norm((left.inverse() * right).translation - rel.translation))
+    return float(np.mean(gaps))
+
+
 @single_threaded
 def run(out_dir: Path, quick: bool = False) -> dict:
     """Write ``prioritization.png`` and every run's MAE (``prioritization_runs.json``).
@@ -76,6 +93,7 @@ def run(out_dir: Path, quick: bool = False) -> dict:
     folds: dict[str, dict[str, np.ndarray]] = {}  # task -> context -> (scheme, demo) errors
     own: dict[str, dict[str, np.ndarray]] = {}
     per_constraint = {s: np.zeros(3) for s in SCHEMES}
+    conflict: dict[str, list[float]] = {}  # task -> inconsistency of the targets per fold
     n_folds = 0
     for task, (contexts, held_out) in TASKS.items():
         held_out = QUICK_FOLDS[task] if quick else held_out
@@ -91,11 +109,13 @@ def run(out_dir: Path, quick: bool = False) -> dict:
             carriers = executor.carriers(fam.context(held))
             errs = np.zeros((len(SCHEMES), n_exec))
             errs_own = np.zeros_like(errs)
+            gaps = []
             for j, i in enumerate(index[held][:n_exec]):
                 # The robot starts where the teacher started; the model is conditioned there.
                 out = fusion.reproduce_hierarchies(data.kappa[i], x0=data.x[i, 0])
                 rep = out.reproduction
                 prio = fusion.base_.reproduce(data.kappa[i], x0=data.x[i, 0]).priorities
+                gaps.append(inconsistency(rep.x))
                 for k, scheme in enumerate(SCHEMES):
                     executed = executor.run(rep.x, float(data.durations[i]), scheme,
                                             priorities=prio, alpha=out.weights,
@@ -106,6 +126,7 @@ def run(out_dir: Path, quick: bool = False) -> dict:
                         per_constraint[scheme][c] += mae(
                             executed, ref, cols[cols // 6 == c]) / n_exec
             folds[task][held], own[task][held] = errs, errs_own
+            conflict.setdefault(task, []).append(float(np.mean(gaps)))
             n_folds += 1
     for s in SCHEMES:
         per_constraint[s] /= n_folds
@@ -150,6 +171,7 @@ def run(out_dir: Path, quick: bool = False) -> dict:
         for c, lab in enumerate(labels):
             metrics[f"mae_{s}_{lab}_m"] = metric(float(per_constraint[s][c]), "m")
     for task, ctx in by_fold.items():
+        metrics[f"target_inconsistency_{task}_m"] = metric(float(np.mean(conflict[task])), "m")
         task_mean = np.mean(list(ctx.values()), axis=0)
         for k, s in enumerate(SCHEMES):
             metrics[f"mae_{s}_{task}_m"] = metric(float(task_mean[k]), "m")

@@ -153,6 +153,10 @@ def test_prioritization(prioritization_report):
             name = f"mae_{scheme}_{task}_m"
             assert 0.0 < m[name]["value"] < bound, name
         assert m[f"mae_{scheme}_vs_own_demo_m"]["value"] > 0.0
+    # the per-pair reproductions disagree on the relative hand position (measured 5.8,
+    # 10.2, 7.3 cm; full run 6.6, 6.7, 7.8): the 18 targets cannot all be met at once
+    for task in ("rotate_object", "hrc_carry", "assembly"):
+        assert m[f"target_inconsistency_{task}_m"]["value"] > 0.01, task
 
 
 def test_prioritization_soft_beats_fixed(prioritization_report):
@@ -177,7 +181,7 @@ def test_prioritization_soft_beats_fusion(prioritization_report):
 
 
 def test_executor_weights_reach_the_qp():
-    """Soft with every priority 1 is the fixed scheme exactly (same tasks, gains and
+    """Soft with every priority 1 is the fixed scheme (same tasks, gains and
     start); zero priorities on the base-hand constraints change the executed motion."""
     import numpy as np
 
@@ -192,13 +196,15 @@ def test_executor_weights_reach_the_qp():
     carriers = executor.carriers(fam.context("R13"))
     fixed = executor.run(x, 0.6, "fixed", carriers=carriers)
     ones = executor.run(x, 0.6, "soft", priorities=np.ones_like(x), carriers=carriers)
-    np.testing.assert_allclose(ones, fixed, atol=1e-12)
+    np.testing.assert_allclose(ones, fixed, atol=1e-8)  # equal up to QP round-off
     low = np.ones_like(x)
     low[:, :12] = 0.0  # only the relative pose is tracked
     free = executor.run(x, 0.6, "soft", priorities=low, carriers=carriers)
     assert np.max(np.abs(free[:, :3] - fixed[:, :3])) > 1e-3
     # the executed start is the commanded one (the robot starts where x starts)
     np.testing.assert_allclose(fixed[0, :3], x[0, :3], atol=5e-3)
+    # a demonstration's three constraints are consistent (the reproductions' are not)
+    assert prioritization.inconsistency(x) < 1e-5
 
 
 def test_gmr_vs_promp(tmp_path):
