@@ -4,10 +4,10 @@
 the scripted demonstrator of :mod:`learning.demonstrator` (both hands carry a box
 of width 0.25–0.55 m and turn it by 90°, clockwise or anticlockwise, performed
 through the WBC in simulation). The archive in ``sessions/examples/`` holds the
-demonstrations and a GMR model fitted on them (fitting takes minutes on two
-cores, so it is done when the archive is built). When the studio seeds an empty
-store it checks that the shipped model reproduces with the installed learning
-code and refits it otherwise (:func:`ensure_example_model`).
+demonstrations and a GMR model fitted on them with the studio's default
+hyper-parameters (:func:`server.learn.default_hyperparameters`). When the studio
+seeds an empty store it checks that the shipped model reproduces with the
+installed learning code and refits it otherwise (:func:`ensure_example_model`).
 """
 
 from __future__ import annotations
@@ -19,7 +19,6 @@ import numpy as np
 from sessions import SessionStore
 
 EXAMPLE_SAMPLES = 100
-EXAMPLE_HYPERPARAMETERS = {"n_components": 10, "context_reg": 0.5, "random_state": 0}
 #: demonstrations per context and sample stride (the recordings run at 250 Hz)
 EXAMPLE_PER_CONTEXT, EXAMPLE_STRIDE = 2, 4
 
@@ -29,7 +28,7 @@ def fit_example_model(store: SessionStore, session_id: str):
     from learning.models.gmr_policy import GMRPolicy
     from learning.preprocessing import prepare
 
-    from .learn import learning_schema, model_to_bytes, to_demonstration
+    from .learn import default_hyperparameters, learning_schema, model_to_bytes, to_demonstration
 
     session = store.get_session(session_id)
     schema = learning_schema(session.context_schema)
@@ -37,12 +36,13 @@ def fit_example_model(store: SessionStore, session_id: str):
     demos = [to_demonstration(store.load_demonstration(session_id, d.id), session.task_frames,
                               d.context, d.label) for d in infos]  # fmt: skip
     data = prepare(demos, schema, EXAMPLE_SAMPLES)
-    model = GMRPolicy(**EXAMPLE_HYPERPARAMETERS)
+    hyper = default_hyperparameters("gmr")
+    model = GMRPolicy(**hyper)
     model.schema_, model.names_ = schema, list(data.names)
     model.fit_set(data)
     return store.add_model(
         session_id, "gmr", model_to_bytes(model), ext="npz",
-        hyperparameters=EXAMPLE_HYPERPARAMETERS,
+        hyperparameters=hyper,
         metrics={"mean_duration_s": float(np.mean(data.durations)), "n_demonstrations": len(demos),
                  "n_contexts": len(data.context_groups())},
         demonstrations=[d.id for d in infos],

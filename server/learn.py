@@ -29,6 +29,21 @@ MODEL_KINDS = ("gmr", "promp")
 MAX_GRID = 64
 
 
+def default_hyperparameters(kind: str) -> dict:
+    """Return the hyper-parameters a fit uses where the request names none.
+
+    They are the chapter-4 experiments' (``learning.experiments.common``): the
+    classes' own defaults (one 50-component mixture over all variables) fit
+    noise on a session's handful of demonstrations.
+    """
+    from learning.experiments.common import REPRODUCTION
+
+    if kind == "gmr":
+        return {"n_components": 10, "context_reg": 0.3, "max_iter": 200, "random_state": 0,
+                **REPRODUCTION}  # fmt: skip
+    return {"n_basis": 15, "n_components": 3, "context_reg": 0.3, "random_state": 0}
+
+
 def learning_schema(context_schema: list[dict]) -> LearningSchema:
     """Return the learning package's schema for a session's (JSON) context schema."""
     out = []
@@ -113,6 +128,8 @@ def check_fit(store: SessionStore, session_id: str | None, params: dict) -> dict
     names = set(_model_class(kind)().get_params())
     hyper = params.get("hyperparameters", {})
     grid = params.get("grid", {})
+    if isinstance(hyper, dict):
+        hyper = {**default_hyperparameters(kind), **hyper}
     for field, d in (("hyperparameters", hyper), ("grid", grid)):
         if not isinstance(d, dict):
             raise InvalidInput(f"params.{field}", "must be an object")
