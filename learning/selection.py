@@ -94,6 +94,7 @@ def grid_search(
     progress: Progress | None = None,
     columns: Sequence[int] | None = None,
     refit: bool = True,
+    max_folds: int | None = None,
 ) -> SearchResult:
     """Select hyper-parameters by leave-one-context-out cross-validation.
 
@@ -105,6 +106,9 @@ def grid_search(
         progress: called as ``progress(done, total, message)`` after every fold.
         columns: constraint variables scored (default: all).
         refit: fit the best parameters on all data.
+        max_folds: hold out at most this many contexts, evenly spread over the
+            contexts in order of appearance and excluding the first and last (nested
+            searches, where every candidate costs one fit per fold); default: all.
 
     Raises:
         ValueError: fewer than two contexts, or an unknown hyper-parameter.
@@ -112,6 +116,12 @@ def grid_search(
     groups = data.context_groups()
     if len(groups) < 2:
         raise ValueError(f"data: leave-one-context-out needs >= 2 contexts, got {len(groups)}")
+    if max_folds is not None:
+        if max_folds < 1:
+            raise ValueError(f"max_folds: must be >= 1, got {max_folds}")
+        if max_folds < len(groups):
+            pick = np.round(np.linspace(0, len(groups) - 1, max_folds + 2)[1:-1]).astype(int)
+            groups = [groups[i] for i in pick]
     combos = param_grid(grid)
     for name in grid:
         if name not in model.get_params():

@@ -88,17 +88,25 @@ def test_start_poses(tmp_path):
 def test_learning_curves(tmp_path):
     rep = learning_curves.run(tmp_path, quick=True)
     m = _check_report(rep, tmp_path, "learning_curves.png")
-    # The GMR learning curve falls with data (fig. 4.8a). That GMR beats every other
+    # Every model tuned by an inner leave-one-context-out search on the training contexts
+    # only. The GMR learning curve falls with data (fig. 4.8a). That GMR beats every other
     # regressor at the smallest size (fig. 4.8b) is the check ``gmr_best_at_smallest_size``;
-    # on these demonstrations GMR (1.1 cm) is close to SVR, MLP and GBR (0.8-0.9 cm)
-    # there, not below them.
+    # on these demonstrations GMR (1.1 cm, tuned) is above GPR (0.75 cm, alpha 1e-2 picked),
+    # SVR, MLP and GBR (0.8-0.9 cm) there, below DTR and RFR (1.3-1.9 cm).
     assert "gmr_best_at_smallest_size" in rep["checks"]
     gmr = sorted((int(k.split("_")[2]), v["value"]) for k, v in m.items()
                  if k.startswith("mae_gmr_") and k.count("_") == 3)
     assert [n for n, _ in gmr] == [225, 675]  # 1 and 3 demonstrations x 25 samples x 9
     assert gmr[-1][1] < gmr[0][1]
-    assert gmr[0][1] < 0.015  # one demonstration per context; DTR and GPR are above it
-    assert gmr[0][1] < min(m[f"mae_{r}_225_m"]["value"] for r in ("dtr", "gpr", "rfr"))
+    assert gmr[0][1] < 0.015  # one demonstration per context; DTR and RFR are above it
+    assert gmr[0][1] < min(m[f"mae_{r}_225_m"]["value"] for r in ("dtr", "rfr"))
+    chosen = json.loads((tmp_path / "selected_params.json").read_text())
+    assert set(chosen) == set(learning_curves.GRIDS)
+    for name, cells in chosen.items():  # 2 sizes x 2 held-out contexts, from the grid
+        assert len(cells) == 4, name
+        grid = learning_curves.GRIDS[name][:2]
+        assert all((p if name == "gmr" else p["params"]) in json.loads(json.dumps(grid))
+                   for p in cells.values()), name
     assert set(k.split("_")[1] for k in m if k.count("_") == 3) == {
         "gmr", "gbr", "rfr", "dtr", "gpr", "svr", "mlp"}
 
