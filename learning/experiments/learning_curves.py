@@ -23,6 +23,14 @@ GMR starts from ``common.REPRODUCTION`` (K = 10 upper bound, the Dirichlet proce
 leaves out what the data do not support) and searches the covariance
 regularization, the setting that decided the small sizes (one held-out width, one
 demonstration per context: 2.3 / 1.2 / 1.1 cm at reg_covar 0.1 / 0.2 / 0.4).
+
+Full run (5 outer folds, 8 min on two shared cores), MAE in cm at 450 / 900 / 2250
+/ 4500 samples: GMR 1.15 / 0.82 / 0.55 / 0.45, GBR 1.06 / 0.90 / 0.76 / 0.76, MLP
+1.00 / 0.98 / 0.65 / 0.67, SVR 1.83 / 0.97 / 1.25 / 1.17, RFR, DTR 1.3-1.6, GPR
+2.84 / 2.26 / 1.14 / 0.83. GMR is best from 900 samples on; at the smallest size
+MLP and GBR are below it, so the thesis's finding (check
+``gmr_best_at_smallest_size``) is not reproduced. The searches pick reg_covar 0.4
+at one demonstration per context and 0.1 at ten.
 """
 
 from __future__ import annotations
