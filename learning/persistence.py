@@ -26,7 +26,6 @@ from __future__ import annotations
 import hashlib
 import json
 import os
-import tempfile
 import zipfile
 from collections.abc import Mapping
 from pathlib import Path
@@ -35,6 +34,7 @@ from typing import Any
 import numpy as np
 
 from .context import ContextSchema
+from .files import write_atomic
 from .models.base import ConstraintModel
 from .models.baselines import FixedPriorities, StrictHierarchyFusion
 from .models.gmr_policy import GMRPolicy
@@ -135,16 +135,7 @@ def save(model: ConstraintModel, path: str | os.PathLike) -> Path:
     header["checksum"] = _checksum(header, arrays)
     payload = dict(arrays)
     payload["__meta__"] = np.frombuffer(json.dumps(header).encode(), dtype=np.uint8)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, suffix=".tmp")
-    try:
-        with os.fdopen(fd, "wb") as fh:
-            np.savez(fh, **payload)
-        os.replace(tmp, path)
-    finally:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-    return path
+    return write_atomic(path, lambda fh: np.savez(fh, **payload))
 
 
 def load(path: str | os.PathLike) -> ConstraintModel:

@@ -466,17 +466,25 @@ class TeachingScene:
             rows.append(f"| {t['name']} | {shown} | {t['priority']} |")
         return "\n".join(rows)
 
-    def _start_optimize(self) -> None:
+    def _latest_model(self):
+        """Return ``(session, model)`` of the active session's newest model, or None."""
         session = self.studio.active_session()
         if session is None:
-            return
+            return None
         models = self.studio.store.list_models(session.id)
         if not models:
             self._fit_status.content = "⚠ no model yet: press Fit"
+            return None
+        return session, models[-1]
+
+    def _start_optimize(self) -> None:
+        latest = self._latest_model()
+        if latest is None:
             return
+        session, model = latest
         try:
             job = self.studio.jobs.submit(
-                "optimize", {"model_id": models[-1].id, "context": self.context()}, session.id
+                "optimize", {"model_id": model.id, "context": self.context()}, session.id
             )
         except ValueError as exc:
             self._fit_status.content = f"⚠ {exc}"
@@ -486,15 +494,12 @@ class TeachingScene:
         self.studio.notify()
 
     def _start_reproduce(self) -> None:
-        session = self.studio.active_session()
-        if session is None:
+        latest = self._latest_model()
+        if latest is None:
             return
-        models = self.studio.store.list_models(session.id)
-        if not models:
-            self._fit_status.content = "⚠ no model yet: press Fit"
-            return
+        session, model = latest
         try:
-            self.studio.reproduce(session.id, models[-1].id, self.context(), execute=True)
+            self.studio.reproduce(session.id, model.id, self.context(), execute=True)
         except ValueError as exc:
             self._fit_status.content = f"⚠ {exc}"
 

@@ -14,12 +14,12 @@ from __future__ import annotations
 
 import json
 import os
-import tempfile
 from pathlib import Path
 
 import numpy as np
 
 from ..demonstration import Demonstration
+from ..files import write_atomic
 
 __all__ = ["FAMILY_VERSIONS", "cache_dir", "load_cached", "store", "version"]
 
@@ -80,16 +80,7 @@ def load_cached(family: str, context: str, seed: int) -> list[Demonstration]:
 def store(family: str, context: str, seed: int, demos: list[Demonstration]) -> Path:
     """Write the demonstrations of one context atomically; return the file path."""
     path = _path(family, context, seed)
-    path.parent.mkdir(parents=True, exist_ok=True)
     arrays = {f"{i}/{k}": v for i, d in enumerate(demos) for k, v in d.to_arrays().items()}
     arrays["meta"] = np.array(json.dumps([d.meta() for d in demos]))
-    fd, tmp = tempfile.mkstemp(dir=path.parent, suffix=".tmp")
-    try:
-        # Through the open file: given a name, numpy would append ".npz" to it.
-        with os.fdopen(fd, "wb") as fh:
-            np.savez_compressed(fh, **arrays)
-        os.replace(tmp, path)
-    finally:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-    return path
+    # Through the open file: given a name, numpy would append ".npz" to it.
+    return write_atomic(path, lambda fh: np.savez_compressed(fh, **arrays))
