@@ -96,24 +96,32 @@ def _squat_tasks(actuated_names):
     return com_xy, pelvis, com_z, limits
 
 
+def _squat_scene(robot, kind: str, dt: float, limit_margin=None):
+    """Return ``(model, tasks, scene)`` of the squat for the hybrid or the serial model.
+
+    ``limit_margin`` (actuator units) shrinks the hybrid box; the serial box is
+    the conservative one of ``robot.serial`` already.
+    """
+    if kind == "hybrid":
+        model = ActuationModel(robot)
+        tasks = list(_squat_tasks(robot.actuated_joints))
+        extra = {} if limit_margin is None else {"limit_margin": limit_margin}
+        scene = ActuationVelocityScene(model, tasks, dt=dt, contacts=FEET, limit_gain=0.5,
+                                       **extra)  # fmt: skip
+    else:
+        model = RobotModel(robot.serial)
+        tasks = list(_squat_tasks(robot.serial.actuated_joints))
+        scene = VelocityQPScene(model, tasks, dt=dt, contacts=FEET, limit_gain=0.5)
+    return model, tasks, scene
+
+
 def _squat(kind: str, duration: float, dt: float, depth: float) -> SquatRun:
     robot = hybrid.load("hybrid_ankle_legs")
     kin = hybrid.ClosedLoopKinematics(robot)
     serial = robot.serial
-    if kind == "hybrid":
-        model = ActuationModel(robot)
-        names = robot.actuated_joints
-        lo, hi = robot.position_limits
-    else:
-        model = RobotModel(serial)
-        names = serial.actuated_joints
-        lo, hi = serial.position_limits
-    com_xy, pelvis, com_z, limits = _squat_tasks(names)
-    tasks = [com_xy, pelvis, com_z, limits]
-    if kind == "hybrid":
-        scene = ActuationVelocityScene(model, tasks, dt=dt, contacts=FEET, limit_gain=0.5)
-    else:
-        scene = VelocityQPScene(model, tasks, dt=dt, contacts=FEET, limit_gain=0.5)
+    model, tasks, scene = _squat_scene(robot, kind, dt)
+    com_xy, pelvis, com_z, limits = tasks
+    lo, hi = (robot if kind == "hybrid" else serial).position_limits
     solver = QPSolver(eps_abs=EPS_ABS)
     ctrl = CartesianPositionController(kp=2.0, max_output=0.3)
     avoid = JointLimitAvoidance(lo, hi, kp=0.05, influence_distance=0.1 * (hi - lo))
@@ -262,21 +270,9 @@ def _squat_mujoco(kind: str, duration: float, dt: float, depth: float,
     lo, hi = robot.position_limits
     prismatic = [robot.mechanism.joint(j).kind == "prismatic" for j in robot.actuated_joints]
     margin = np.where(prismatic, SQUAT_MARGIN_PRISMATIC, SQUAT_MARGIN_REVOLUTE)
-    if kind == "hybrid":
-        model = ActuationModel(robot)
-        names = robot.actuated_joints
-        box_lo, box_hi = lo + margin, hi - margin
-    else:
-        model = RobotModel(serial)
-        names = serial.actuated_joints
-        box_lo, box_hi = serial.position_limits
-    com_xy, pelvis, com_z, limits = _squat_tasks(names)
-    tasks = [com_xy, pelvis, com_z, limits]
-    if kind == "hybrid":
-        scene = ActuationVelocityScene(model, tasks, dt=dt, contacts=FEET, limit_gain=0.5,
-                                       limit_margin=margin)  # fmt: skip
-    else:
-        scene = VelocityQPScene(model, tasks, dt=dt, contacts=FEET, limit_gain=0.5)
+    model, tasks, scene = _squat_scene(robot, kind, dt, limit_margin=margin)
+    com_xy, pelvis, com_z, limits = tasks
+    box_lo, box_hi = (lo + margin, hi - margin) if kind == "hybrid" else serial.position_limits
     solver = QPSolver(eps_abs=SQUAT_MUJOCO_EPS_ABS)
     ctrl = CartesianPositionController(kp=2.0, max_output=0.3)
     balance = CartesianPositionController(kp=SQUAT_BALANCE_KP, max_output=0.3)
