@@ -70,9 +70,14 @@ def test_rotate_object_demo_is_physically_consistent(rotate):
     r_start = pin.exp3(poses[0, 0, 3:])
     turned = np.linalg.norm(pin.log3(r_end @ r_start.T))
     assert abs(turned - np.pi / 2) < 0.2
-    # The same seed performs the same demonstration.
+    # The same seed performs the same demonstration. Not bit for bit: one full-suite run
+    # of five differed (the second run in the same process, single-threaded BLAS), which
+    # round-off in reductions whose SIMD path depends on array alignment can explain;
+    # the message reports the size of any difference.
     again = rotate.perform("R13", context_seed(7, "rotate_object", "R13", 0)).demo
-    assert np.array_equal(again.poses, demo.poses)
+    assert again.poses.shape == demo.poses.shape
+    diff = float(np.abs(again.poses - demo.poses).max())
+    assert diff < 1e-9, f"same seed, demonstrations differ by {diff:.3g}"
 
 
 def test_start_poses_vary_goal_is_shared(rotate):
