@@ -33,10 +33,12 @@ from .base import (
     ridge_fit,
     ridge_predict,
 )
+from .context_metric import fit_context_scales, kernel_regression
 from .gmm import Conditioner, Mixture
 
 MODES = ("autonomous", "time")
 FACTORIZE = ("joint", "pair")
+CONTEXT_METRICS = ("zscore", "relevance")
 PRIORITY_WEIGHTS = ("state", "velocity")
 
 
@@ -163,6 +165,18 @@ class GMRPolicy(ConstraintModel):
             ``p(x | v̂_t, κ, k)``. At rest ``v̂ ≈ 0`` holds at the start and at the
             goal alike, so the velocity weights mix the varied starts into the
             variance at the goal; the state weights do not.
+        context_metric: how the κ columns are scaled before fitting, i.e. how the
+            mixture compares contexts. ``"zscore"`` divides each entry by its
+            standard deviation. ``"relevance"`` divides it by the pose change it
+            causes (:func:`~learning.models.context_metric.fit_context_scales`,
+            per frame pair with ``factorize="pair"``), so that an entry without
+            effect on a pair drops out of its comparisons and unseen combinations
+            of context values are reproduced from the demonstrations that differ
+            only in what matters; ``context_reg`` is then in squared z-units of the
+            pose. Goal and start poses are then kernel-weighted means of the
+            demonstrated ones over the same metric (bandwidth²
+            ``context_reg + reg_covar``, the κ-variance a component fitted to
+            one context ends with) instead of the ridge regression of step 1.
         random_state: seed of the mixture fit.
     """
 
@@ -191,6 +205,7 @@ class GMRPolicy(ConstraintModel):
         speed_margin: float = 1.5,
         priority_weights: str = "state",
         random_state: int | None = 0,
+        context_metric: str = "zscore",
     ):
         self.n_components = n_components
         self.weight_concentration_prior = weight_concentration_prior
@@ -213,6 +228,7 @@ class GMRPolicy(ConstraintModel):
         self.speed_margin = speed_margin
         self.priority_weights = priority_weights
         self.random_state = random_state
+        self.context_metric = context_metric
 
     # -- fitting ----------------------------------------------------------------------
     def fit_set(self, data: TrajectorySet) -> GMRPolicy:
@@ -304,6 +320,10 @@ class GMRPolicy(ConstraintModel):
             raise ValueError(f"mode must be one of {MODES}, got {self.mode!r}")
         if self.factorize not in FACTORIZE:
             raise ValueError(f"factorize must be one of {FACTORIZE}, got {self.factorize!r}")
+        if self.context_metric not in CONTEXT_METRICS:
+            raise ValueError(
+                f"context_metric must be one of {CONTEXT_METRICS}, got {self.context_metric!r}"
+            )
         n, m = x.shape
         c = kappa.shape[1]
         pair = self.factorize == "pair"
@@ -342,12 +362,18 @@ class GMRPolicy(ConstraintModel):
         scale = np.where(scale > 1e-9 * max(1.0, float(np.abs(mean).max())), scale, 1.0)
         if phase_in:
             scale[0] /= self.phase_weight
+        relevance = self.context_metric == "relevance" and c > 0
+        if relevance and not pair:
+            xz = (x - mean[layout["x"]]) / scale[layout["x"]]
+            scale[layout["kappa"]] = fit_context_scales(xz, kappa, t).scale
         self.mean_, self.scale_, self.layout_ = mean, scale, layout
         self.context_dim_, self.n_dims_ = c, m
         self.horizon_, self.dt_ = float(horizon), float(dt)
         zk = (seq_kappa - mean[layout["kappa"]]) / scale[layout["kappa"]]
         self.goal_coef_ = ridge_fit(goal_features(zk), goals)
         self.start_coef_ = ridge_fit(goal_features(zk), starts)
+        if relevance:
+            self.seq_context_, self.seq_goals_, self.seq_starts_ = zk, goals, starts
         self.lower_, self.upper_ = x.min(axis=0), x.max(axis=0)
         self.speed_limit_ = np.abs(v).max(axis=0) * self.speed_margin
         if pair:
@@ -425,6 +451,9 @@ class GMRPolicy(ConstraintModel):
             "speed_limit_",
         ):
             arrays[name] = getattr(self, name)
+        if self._uses_kernel():
+            for name in ("seq_context_", "seq_goals_", "seq_starts_"):
+                arrays[name] = getattr(self, name)
         meta = {
             "layout": {k: v.tolist() for k, v in self.layout_.items()},
             "context_dim": self.context_dim_,
@@ -465,8 +494,12 @@ class GMRPolicy(ConstraintModel):
             "lower_",
             "upper_",
             "speed_limit_",
+            "seq_context_",
+            "seq_goals_",
+            "seq_starts_",
         ):
-            setattr(self, name, np.asarray(arrays[name], dtype=float))
+            if name in arrays:
+                setattr(self, name, np.asarray(arrays[name], dtype=float))
         self.layout_ = {k: np.asarray(v, dtype=int) for k, v in meta["layout"].items()}
         self.context_dim_, self.n_dims_ = int(meta["context_dim"]), int(meta["n_dims"])
         self.horizon_, self.dt_ = float(meta["horizon"]), float(meta["dt"])
@@ -491,16 +524,27 @@ class GMRPolicy(ConstraintModel):
     def predict_goal(self, context: Mapping[str, Any] | np.ndarray | None = None) -> np.ndarray:
         """Return the goal pose ``x_e`` predicted for a context, shape (M,)."""
         self._check_fitted()
-        return ridge_predict(
-            self.goal_coef_, goal_features(self._z_kappa(self.encode_context(context)))
-        )
+        return self._predict_end(context, "goal")
 
     def predict_start(self, context: Mapping[str, Any] | np.ndarray | None = None) -> np.ndarray:
         """Return the mean start pose predicted for a context, shape (M,)."""
         self._check_fitted()
-        return ridge_predict(
-            self.start_coef_, goal_features(self._z_kappa(self.encode_context(context)))
-        )
+        return self._predict_end(context, "start")
+
+    def _uses_kernel(self) -> bool:
+        return self.context_metric == "relevance" and self.context_dim_ > 0
+
+    def _predict_end(self, context, which: str) -> np.ndarray:
+        kappa = self.encode_context(context)
+        parts = getattr(self, "parts_", None)
+        if not self._uses_kernel():
+            coef = self.goal_coef_ if which == "goal" else self.start_coef_
+            return ridge_predict(coef, goal_features(self._z_kappa(kappa)))
+        if parts is not None:
+            return np.concatenate([p._predict_end(kappa, which) for p in parts])
+        targets = self.seq_goals_ if which == "goal" else self.seq_starts_
+        return kernel_regression(self._z_kappa(kappa), self.seq_context_, targets,
+                                 self.context_reg + self.reg_covar)
 
     def velocity(
         self, x: np.ndarray, context: Mapping | np.ndarray | None = None, t: float = 0.0
@@ -744,7 +788,7 @@ class Stepper:
         # Only the regression rows are needed when the state's responsibilities are reused.
         self._g2_out = np.ascontiguousarray(g2[:, :, nz_x:]).reshape(-1, m)
         self._o2_out = np.ascontiguousarray(o2[:, :, nz_x:]).reshape(-1)
-        self.goal = ridge_predict(policy.goal_coef_, goal_features(policy._z_kappa(kappa)))
+        self.goal = policy.predict_goal(kappa)
         extent = np.maximum(policy.upper_ - policy.lower_, 1e-12)
         box_lo = policy.lower_ - policy.box_margin * extent
         box_hi = policy.upper_ + policy.box_margin * extent

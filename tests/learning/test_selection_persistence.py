@@ -43,12 +43,15 @@ def test_grid_search_rejects_unknown_parameters_and_single_context(toy_train):
 def fitted(toy_train):
     return {
         "gmr": GMRPolicy(n_components=5, max_iter=100).fit(toy_train, SCHEMA),
+        "gmr-relevance": GMRPolicy(
+            n_components=5, max_iter=100, context_metric="relevance"
+        ).fit(toy_train, SCHEMA),
         "promp": ProMPPolicy().fit(toy_train, SCHEMA),
         "fixed": FixedPriorities(ProMPPolicy()).fit(toy_train, SCHEMA),
     }
 
 
-@pytest.mark.parametrize("kind", ["gmr", "promp", "fixed"])
+@pytest.mark.parametrize("kind", ["gmr", "gmr-relevance", "promp", "fixed"])
 def test_save_load_round_trip_gives_identical_reproductions(kind, fitted, toy_train, tmp_path):
     """Arrays are stored bit-exactly (npz, float64), so reproductions are equal exactly."""
     model = fitted[kind]
