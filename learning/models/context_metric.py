@@ -14,10 +14,14 @@ rests (R15 against R32), but turns the other way with the other direction (R31
 against R32). :func:`fit_context_scales` finds the diagonal metric
 ``d²(κ_a, κ_b) = Σ_j s_j² (κ_aj − κ_bj)²`` whose distances between the training
 contexts best match (non-negative least squares) the squared distances between
-their mean trajectories, in the z-scored units of the pose; an entry without
-effect gets ``s_j = 0`` and drops out of every comparison. This is the diagonal
-form of metric learning, and the analogue of the length scales that automatic
-relevance determination fits in a Gaussian process.
+their mean trajectories; an entry without effect gets ``s_j = 0`` and drops
+out of every comparison. Distances are measured against the spread of the
+demonstrations within a context (their mean squared deviation from the
+context's mean trajectory), so ``d = 1`` means two contexts differ as much as
+two demonstrations of one context typically do, whatever the units of κ and of
+the pose. This is the diagonal form of metric learning, and the analogue of the
+length scales that automatic relevance determination fits in a Gaussian
+process.
 """
 
 from __future__ import annotations
@@ -39,27 +43,37 @@ class ContextScales(NamedTuple):
     """Result of :func:`fit_context_scales`.
 
     Attributes:
-        weights: ``s_j`` per κ entry (z-units of pose per unit of κ), shape (C,).
+        weights: ``s_j`` per κ entry (per unit of κ, in units of the within-context
+            spread), shape (C,).
         scale: divisor per κ entry, ``1/s_j`` (``IRRELEVANT_SCALE`` where ``s_j ≈ 0``).
-        residual: RMS misfit of the squared distances (z-units²).
+        residual: RMS misfit of the squared distances (units of the spread²).
         n_contexts: distinct training contexts the metric was fitted on.
+        spread: mean squared deviation of a demonstration from its context's mean
+            trajectory (units of ``x``², summed over the variables); 1 where no
+            context has repeated demonstrations, and the distances stay in units of x.
     """
 
     weights: np.ndarray
     scale: np.ndarray
     residual: float
     n_contexts: int
+    spread: float
 
 
 def mean_trajectories(
     x: np.ndarray, kappa: np.ndarray, t: np.ndarray
-) -> tuple[np.ndarray, np.ndarray]:
-    """Return the distinct contexts (K, C) and their mean trajectories (K, T, M).
+) -> tuple[np.ndarray, np.ndarray, float]:
+    """Return the distinct contexts (K, C), their mean trajectories (K, T, M) and the spread.
 
     Args:
         x: poses, shape (N, M), any scaling.
         kappa: context of every sample, shape (N, C).
         t: phase of every sample, shape (N,); samples of equal phase are averaged.
+
+    Returns:
+        ``(contexts, means, spread)``: ``spread`` is the mean over samples of the squared
+        deviation from their context's mean at their phase, summed over the M
+        variables (0 with one demonstration per context).
     """
     keys, inv = np.unique(np.round(kappa, 9), axis=0, return_inverse=True)
     inv = inv.reshape(-1)
@@ -71,14 +85,17 @@ def mean_trajectories(
     np.add.at(counts, (inv, ti), 1.0)
     # A context sampled on another phase grid leaves gaps: compare only shared phases.
     with np.errstate(invalid="ignore"):
-        return keys, sums / counts
+        means = sums / counts
+    spread = float(np.mean(np.sum((x - means[inv, ti]) ** 2, axis=1)))
+    return keys, means, spread
 
 
 def fit_context_scales(x: np.ndarray, kappa: np.ndarray, t: np.ndarray) -> ContextScales:
     """Fit the diagonal κ metric whose distances match the trajectory distances.
 
     Args:
-        x: z-scored poses of the training samples, shape (N, M).
+        x: poses of the training samples, shape (N, M) (z-scored: every variable counts
+            alike).
         kappa: their contexts, shape (N, C).
         t: their phases, shape (N,).
 
@@ -87,9 +104,11 @@ def fit_context_scales(x: np.ndarray, kappa: np.ndarray, t: np.ndarray) -> Conte
     """
     x, kappa, t = (np.asarray(a, dtype=float) for a in (x, kappa, t))
     c = kappa.shape[1]
-    keys, means = mean_trajectories(x, kappa, t)
+    keys, means, spread = mean_trajectories(x, kappa, t)
     if len(keys) < 2:
-        return ContextScales(np.zeros(c), np.full(c, IRRELEVANT_SCALE), 0.0, len(keys))
+        return ContextScales(np.zeros(c), np.full(c, IRRELEVANT_SCALE), 0.0, len(keys), 1.0)
+    # Without repeated demonstrations (spread numerically 0) distances stay in x units.
+    unit = spread if spread > 1e-12 * max(float(np.mean(np.sum(x * x, axis=1))), 1e-300) else 1.0
     rows, rhs = [], []
     for a in range(len(keys)):
         for b in range(a + 1, len(keys)):
@@ -100,12 +119,12 @@ def fit_context_scales(x: np.ndarray, kappa: np.ndarray, t: np.ndarray) -> Conte
             rows.append((keys[a] - keys[b]) ** 2)
             # Summed over the pose variables, averaged over the phase.
             rhs.append(float(np.mean(np.sum(diff[shared] ** 2, axis=1))))
-    a_mat, b_vec = np.array(rows), np.array(rhs)
+    a_mat, b_vec = np.array(rows), np.array(rhs) / unit
     s2, _ = nnls(a_mat, b_vec)
     weights = np.sqrt(s2)
     residual = float(np.sqrt(np.mean((a_mat @ s2 - b_vec) ** 2)))
     scale = np.where(weights > IRRELEVANT, 1.0 / np.maximum(weights, IRRELEVANT), IRRELEVANT_SCALE)
-    return ContextScales(weights, scale, residual, len(keys))
+    return ContextScales(weights, scale, residual, len(keys), unit)
 
 
 def kernel_regression(

@@ -172,9 +172,10 @@ class GMRPolicy(ConstraintModel):
             per frame pair with ``factorize="pair"``), so that an entry without
             effect on a pair drops out of its comparisons and unseen combinations
             of context values are reproduced from the demonstrations that differ
-            only in what matters; ``context_reg`` is then in squared z-units of the
-            pose. Goal and start poses are then kernel-weighted means of the
-            demonstrated ones over the same metric (bandwidth²
+            only in what matters; ``context_reg`` is then in units of the squared
+            spread of the demonstrations within a context. Goal and start poses
+            are then kernel-weighted means of the demonstrated ones over the same
+            metric (bandwidth²
             ``context_reg + reg_covar``, the κ-variance a component fitted to
             one context ends with) instead of the ridge regression of step 1.
         random_state: seed of the mixture fit.
