@@ -28,9 +28,10 @@ VERSION = 2  # 2: fresh solver per demonstration, reachable HRC board (v1 files 
 #: per-family overrides of VERSION; bump a family here when only its output changes
 FAMILY_VERSIONS: dict[str, int] = {
     # 3: g1 stands on its feet only (free base, torque-mode balance), pelvis no longer held
-    "rotate_panel": 3,
-    "wipe_whiteboard": 3,
-    "place_object": 3,
+    # 4: g1 workspaces within the arms' reach (panel, board and table closer, forearms raised)
+    "rotate_panel": 4,
+    "wipe_whiteboard": 4,
+    "place_object": 4,
 }
 
 

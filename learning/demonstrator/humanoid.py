@@ -218,7 +218,9 @@ class RotatePanel(TaskFamily):
         "R11": "Rotate Panel 30° clockwise", "R12": "Rotate Panel 60° clockwise",
         "R21": "Rotate Panel 30° anticlockwise", "R22": "Rotate Panel 60° anticlockwise",
     }  # fmt: skip
-    objects = (ObjectSpec("panel", (0.01, 0.18, 0.12), 0.4, HANDS, rgba=(0.2, 0.3, 0.7, 1.0)),)
+    #: half distance between the grasps (m): the panel's side edges
+    GRIP = 0.12
+    objects = (ObjectSpec("panel", (0.01, 0.13, 0.10), 0.4, HANDS, rgba=(0.2, 0.3, 0.7, 1.0)),)
 
     def plan(
         self, context: Mapping[str, Any], home: Mapping[str, pin.SE3], rng: np.random.Generator
@@ -227,23 +229,26 @@ class RotatePanel(TaskFamily):
         sign = -1.0 if context["direction"] == "cw" else 1.0
         angle = float(context["angle"])
         centre = 0.5 * (home["left_hand"].translation + home["right_hand"].translation)
-        start_c = centre + np.array([0.12, 0.0, 0.06]) + _uniform(rng, (0.03, 0.03, 0.03))
-        goal_c = centre + np.array([0.18, 0.0, 0.14])
+        # g1's arm reaches 0.42 m from the shoulder, stretched and singular. The
+        # panel turns 0.18 m below the shoulders and 0.22 m in front of them: at 60°
+        # the lower hand is 0.36 m from its shoulder and every arm joint stays
+        # 0.3 rad or more inside its limits.
+        start_c = centre + np.array([0.10, 0.0, 0.12]) + _uniform(rng, (0.03, 0.03, 0.03))
+        goal_c = centre + np.array([0.15, 0.0, 0.20])
         start = pin.SE3(np.eye(3), start_c)
         goal = pin.SE3(rotx(sign * angle), goal_c)
-        grasps = {}
-        for hand in HANDS:
-            y = 0.5 * (home[hand].translation[1] - home[self._other(hand)].translation[1])
-            grasps[hand] = pin.SE3(home[hand].rotation, np.array([0.0, 0.7 * y, 0.0]))
+        # Forearms point forward, along the turning axis: the turn is mostly a wrist
+        # roll (±1.97 rad), not a pitch or yaw of the wrist (±1.61 rad) across the
+        # forearm, which the default hand orientation (pointing down) would need.
+        grasps = {
+            "left_hand": pin.SE3(np.eye(3), np.array([0.0, self.GRIP, 0.0])),
+            "right_hand": pin.SE3(np.eye(3), np.array([0.0, -self.GRIP, 0.0])),
+        }
 
         def path(s: float) -> pin.SE3:
             return interpolate_pose(start, goal, s)
 
         return Plan([Carrier(path, grasps, "panel", 0.7)], duration=3.0)
-
-    @staticmethod
-    def _other(hand: str) -> str:
-        return "right_hand" if hand == "left_hand" else "left_hand"
 
 
 class WipeWhiteboard(TaskFamily):
@@ -287,13 +292,18 @@ class WipeWhiteboard(TaskFamily):
         side = 1.0 if hand == "left_hand" else -1.0
         # Board through a point in front of the shoulder, inclined by alpha to the floor,
         # its top leaning away from the robot: in-plane axes u (lateral) and v (up-slope).
-        centre = home[hand].translation + np.array([0.16, -side * 0.04, 0.06])
+        # g1's arm reaches 0.42 m from the shoulder, stretched and singular: the
+        # board's lowest wiping point is 0.10 m ahead of and 0.10 m above the
+        # default hand, so the far end of every stroke stays within 0.38 m.
+        centre = home[hand].translation + np.array([0.10, -side * 0.04, 0.10])
         u = np.array([0.0, 1.0, 0.0])
         v = np.array([np.cos(alpha), 0.0, np.sin(alpha)])
         r = 0.06
         motion = context["motion"]
-        # The palm follows the board: pitch the home orientation with the slope.
-        rot = roty(0.25 * (np.deg2rad(60.0) - alpha)) @ home[hand].rotation
+        # The palm follows the board: the forearm, pointing down in the default
+        # posture, is raised by 0.6 rad and by 3/4 of the slope beyond 60°. With
+        # the default orientation the wrist pitch reaches its limit on the board.
+        rot = roty(0.75 * (np.deg2rad(60.0) - alpha) - 0.6) @ home[hand].rotation
         start = pin.SE3(
             rot,
             home[hand].translation
@@ -362,7 +372,11 @@ class PlaceObject(TaskFamily):
             + _uniform(rng, (0.03, 0.03, 0.03)),
         )
         # The box (5 cm half height) sits on the table top; the hand holds its centre.
-        goal = pin.SE3(rot, np.array([0.30, side * 0.20, h + 0.05]))
+        # On the way the forearm, pointing down in the default posture, is raised by
+        # 0.6 rad: kept as it is, the wrist pitch reaches its limit above the table.
+        # The table top lies 0.26 m ahead, where the arm keeps 0.3 rad or more
+        # inside its limits at every height.
+        goal = pin.SE3(roty(-0.6) @ rot, np.array([0.26, side * 0.22, h + 0.05]))
         bar = _rest(home, other)
 
         def path(s: float) -> pin.SE3:

@@ -160,3 +160,40 @@ def test_g1_fast_two_arm_motion_keeps_balance():
     assert res.com_margin > 0.01
     assert res.foot_slip < 0.002
     assert res.fallbacks == 0
+
+
+@pytest.fixture(scope="module")
+def g1_panel():
+    return Demonstrator(family("rotate_panel"))
+
+
+@pytest.mark.parametrize("cid", ["R12", "R22"])
+def test_g1_rotate_panel_60deg_is_within_reach(g1_panel, cid):
+    # 60° is the widest turn: both hands follow the panel to within 1 cm (measured
+    # 3.4-3.8 mm; at the old workspace the lower hand trailed by 5-6 cm) and end
+    # turned with it, every arm joint at least 0.2 rad inside its limits (measured
+    # 0.29 rad, a wrist roll), balanced on the feet.
+    fam = g1_panel.family
+    # perform draws its plan first from the same generator: this is its plan
+    plan = fam.plan(fam.schema.validate(fam.context(cid)), g1_panel.home,
+                    context_seed(0, "rotate_panel", cid, 0))  # fmt: skip
+    res = g1_panel.perform(cid, context_seed(0, "rotate_panel", cid, 0))
+    assert res.tracking_error < 0.01
+    robot = g1_panel.robot
+    q_end = res.demo.q[-1]
+    ends = g1_panel._hand_poses(q_end)
+    for hand, target in plan.hand_targets(1.0).items():
+        assert np.linalg.norm(ends[hand].translation - target.translation) < 0.01, hand
+        assert np.linalg.norm(pin.log3(target.rotation.T @ ends[hand].rotation)) < 0.03, hand
+    start = g1_panel._hand_poses(res.demo.q[0])["right_hand"]
+    turn = pin.log3(ends["right_hand"].rotation @ start.rotation.T)
+    sign = -1.0 if fam.context(cid)["direction"] == "cw" else 1.0
+    assert abs(turn[0] - sign * fam.context(cid)["angle"]) < 0.03
+    lo, hi = robot.position_limits
+    arm = [i for i, j in enumerate(robot.actuated_joints)
+           if any(k in j for k in ("shoulder", "elbow", "wrist"))]  # fmt: skip
+    qa = res.demo.q[:, robot.actuated_q][:, arm]
+    assert np.minimum(qa - lo[arm], hi[arm] - qa).min() > 0.2
+    assert res.com_margin > 0.05
+    assert res.foot_slip < 0.002
+    assert res.fallbacks == 0
