@@ -50,7 +50,20 @@ FIT_S = 50
 #: reg_covar was compared at 0.05, 0.1, 0.2, 0.3 and 1 on these experiments: below 0.1
 #: start poses and learning curves suffer (regression noise), above 0.2 the per-pair
 #: mixtures blend the single-arm anticlockwise turns away (direction at 0.45 m).
-REPRODUCTION = {"factorize": "pair", "phase_input": True, "reg_covar": 0.2}
+#: Contexts are compared in the metric learned from the demonstrations
+#: (``context_metric="relevance"``, learning.models.context_metric): z-scored, the
+#: unseen "anticlockwise, both arms" contexts followed the clockwise demonstrations of
+#: the same width (direction MAE 4.8-5.8 cm at 0.30-0.40 m, 0.6-0.9 cm to clockwise);
+#: in the learned metric the left hand ignores what the right arm does and reproduces
+#: its anticlockwise turn (1.3-2.5 cm, 4.8-6.8 cm to clockwise). Interpolating over
+#: the width alone it is a little less sharp: leave-one-context-out over R11-R25
+#: 0.65 cm against 0.51 cm, size 0.47 against 0.32 cm (full data, 2026-12-15).
+REPRODUCTION = {
+    "factorize": "pair",
+    "phase_input": True,
+    "reg_covar": 0.2,
+    "context_metric": "relevance",
+}
 
 
 def single_threaded(run: Callable[..., dict]) -> Callable[..., dict]:

@@ -13,11 +13,19 @@ component ties the left hand's motion to the right hand's, and conditioned on
 (anticlockwise, both arms) it followed the clockwise two-arm demonstrations at
 every width (MAE 4.5–7.8 cm against 0.6–1.5 cm to R1x).
 
-The single-arm turns are shown at 0.50 m only (table 4.2). How the anticlockwise
-motion scales with the width (the hand ends ``w/2`` above the centre instead of
-below) is in no demonstration, so the check, the thesis's statement for all of
-R21…R25, is expected to hold near 0.50 m and not at 0.30 m, where the nearest
-demonstrations in context space are the clockwise ones of the same width.
+Which demonstrations count as "near" an unseen context is decided by the context
+metric. With z-scored κ, (anticlockwise, both arms, 0.30 m) is as far from
+(clockwise, both arms, 0.30 m) as from (anticlockwise, left arm, 0.50 m), and at
+0.30–0.40 m the reproduction followed the clockwise demonstration of the same
+width (MAE 4.8–5.8 cm, 0.6–0.9 cm from clockwise). The learned metric
+(``context_metric="relevance"`` in ``REPRODUCTION``) weighs each κ entry by what
+it does to each frame pair: for the left hand the right arm's flag has no effect
+(R15 against R32) while the direction has a large one (R31 against R32), so R31
+is the nearest demonstration of the left hand and both hands turn anticlockwise
+at every width (full run: 1.3–2.5 cm, 4.8–6.8 cm from clockwise). How the turn
+scales with the width (the hand ends ``w/2`` above the centre) is still in no
+demonstration: at 0.30 m the hands turn as far as at 0.50 m, which is most of
+the remaining error.
 """
 
 from __future__ import annotations
