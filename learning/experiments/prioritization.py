@@ -16,10 +16,19 @@ quantity over the reproduction, as in fig. 4.9) as WBC task weights; ``fixed``,
 w = 1 on all 18 variables with the same gains; ``fusion``, the strict
 hierarchies of [Sil+19] fused with their variance weights.
 
+The model is the GMR of the other reproduction experiments
+(:data:`~.common.REPRODUCTION`) with the priorities of Algorithm 1: the variances
+(4.9) collapse ``p(x | v̂_t, κ)`` with that conditional's own component weights,
+the responsibilities of the estimated twist (``priority_weights="velocity"``),
+see :data:`MODEL`.
+
 The score is the thesis's: the MAE of the executed relative positions against
 the mean of the held-out context's demonstrations, averaged over the executed
 demonstrations of a context and then over the held-out contexts (one per
-fold); the MAE against each executed demonstration itself is reported beside.
+fold); the MAE against each executed demonstration itself is reported beside,
+and so are the open-loop errors of the reproduced targets and the mean position
+priority of each constraint, which show whether the priorities single out the
+constraint whose target is wrong.
 """
 
 from __future__ import annotations
@@ -29,8 +38,10 @@ from pathlib import Path
 import numpy as np
 
 from ..demonstrator import family
+from ..models.base import pose_quantities, priorities_from_variance
 from ..models.baselines import StrictHierarchyFusion
 from .common import (
+    REPRODUCTION,
     figure,
     gmr_model,
     load_set,
@@ -63,6 +74,22 @@ SCHEMES = ("soft", "fixed", "fusion")
 D = 10
 #: held-out demonstrations executed per context: all in the full run
 QUICK_EXECUTED = 3
+#: GMR of the soft scheme and of the fusion's variances. The reproduction experiments'
+#: settings: with the plain joint mixture (z-scored contexts) the reproduced targets
+#: were 2-5x further off (quick run, open loop: Assembly base-hand 8.6/7.8 cm against
+#: 3.0/2.7, relative 15.6 against 8.1; HRC H12 6.1/5.1/4.7 against 2.0/2.1/0.6) and
+#: the closed-loop MAE was 4.2-4.5 cm against 2.0-2.1. Component weights of (4.9): the
+#: thesis's (Algorithm 1, line 9: p(x | v̂_t, κ) and its own weights). The default,
+#: the responsibilities of the current state (x_t, t, κ), puts all weight on the one
+#: component the state lies on (max weight 1.00 at the start of A11 against 0.36-0.49
+#: for the twist's), so the collapse loses the spread between components: for A11's
+#: relative pose, predicted from the single-arm contexts only (8.1 cm off open loop,
+#: the base-hand targets 2.7-3.0 cm), the between-component std at the start was
+#: 0.1 cm against 7.7 cm, and its mean position priority 0.86 against 0.73
+#: (base-hand 0.93-0.94 against 0.88-0.93).
+MODEL = {**REPRODUCTION, "priority_weights": "velocity"}
+#: constraint labels, in the order of the frame pairs
+LABELS = ("base-left", "base-right", "left-right")
 
 
 def inconsistency(x: np.ndarray) -> float:
@@ -94,6 +121,9 @@ def run(out_dir: Path, quick: bool = False) -> dict:
     own: dict[str, dict[str, np.ndarray]] = {}
     per_constraint = {s: np.zeros(3) for s in SCHEMES}
     conflict: dict[str, list[float]] = {}  # task -> inconsistency of the targets per fold
+    # task -> per fold, per constraint: open-loop target error (m), mean position priority
+    target_err: dict[str, list[np.ndarray]] = {}
+    prio_mean: dict[str, list[np.ndarray]] = {}
     n_folds = 0
     for task, (contexts, held_out) in TASKS.items():
         held_out = QUICK_FOLDS[task] if quick else held_out
@@ -104,18 +134,24 @@ def run(out_dir: Path, quick: bool = False) -> dict:
         folds[task], own[task] = {}, {}
         for held in held_out:
             train = np.concatenate([index[c] for c in contexts if c != held])
-            fusion = StrictHierarchyFusion(base=gmr_model()).fit_set(thin(data.subset(train)))
+            fusion = StrictHierarchyFusion(base=gmr_model(**MODEL)).fit_set(
+                thin(data.subset(train)))
             ref = data.x[index[held]].mean(axis=0)
             carriers = executor.carriers(fam.context(held))
             errs = np.zeros((len(SCHEMES), n_exec))
             errs_own = np.zeros_like(errs)
-            gaps = []
+            gaps, t_err, p_mean = [], np.zeros(3), np.zeros(3)
             for j, i in enumerate(index[held][:n_exec]):
                 # The robot starts where the teacher started; the model is conditioned there.
                 out = fusion.reproduce_hierarchies(data.kappa[i], x0=data.x[i, 0])
                 rep = out.reproduction
-                prio = fusion.base_.reproduce(data.kappa[i], x0=data.x[i, 0]).priorities
+                # The base model's own priorities (4.10) from the same reproduction; the
+                # fusion's reproduction carries its hierarchy weights in their place.
+                prio = priorities_from_variance(rep.variance, pose_quantities(rep.x.shape[1]))
                 gaps.append(inconsistency(rep.x))
+                for c in range(3):
+                    t_err[c] += mae(rep.x, ref, cols[cols // 6 == c]) / n_exec
+                    p_mean[c] += float(prio[:, 6 * c : 6 * c + 3].mean()) / n_exec
                 for k, scheme in enumerate(SCHEMES):
                     executed = executor.run(rep.x, float(data.durations[i]), scheme,
                                             priorities=prio, alpha=out.weights,
@@ -127,6 +163,8 @@ def run(out_dir: Path, quick: bool = False) -> dict:
                             executed, ref, cols[cols // 6 == c]) / n_exec
             folds[task][held], own[task][held] = errs, errs_own
             conflict.setdefault(task, []).append(float(np.mean(gaps)))
+            target_err.setdefault(task, []).append(t_err)
+            prio_mean.setdefault(task, []).append(p_mean)
             n_folds += 1
     for s in SCHEMES:
         per_constraint[s] /= n_folds
@@ -151,7 +189,7 @@ def run(out_dir: Path, quick: bool = False) -> dict:
     ax.legend(fontsize=7)
     ax.set_title("Soft priorities vs fixed w=1 vs strict fusion (held-out contexts)")
     ax = axes[0][1]
-    labels = ["base-left", "base-right", "left-right"]
+    labels = list(LABELS)
     for k, s in enumerate(SCHEMES):
         ax.bar(np.arange(3) + (k - 1) * 0.27, per_constraint[s], 0.27, label=s)
     ax.set_xticks(np.arange(3), labels)
@@ -172,6 +210,10 @@ def run(out_dir: Path, quick: bool = False) -> dict:
             metrics[f"mae_{s}_{lab}_m"] = metric(float(per_constraint[s][c]), "m")
     for task, ctx in by_fold.items():
         metrics[f"target_inconsistency_{task}_m"] = metric(float(np.mean(conflict[task])), "m")
+        errs_t, prios_t = np.mean(target_err[task], axis=0), np.mean(prio_mean[task], axis=0)
+        for c, lab in enumerate(labels):
+            metrics[f"target_error_{lab}_{task}_m"] = metric(float(errs_t[c]), "m")
+            metrics[f"priority_{lab}_{task}"] = metric(float(prios_t[c]), "")
         task_mean = np.mean(list(ctx.values()), axis=0)
         for k, s in enumerate(SCHEMES):
             metrics[f"mae_{s}_{task}_m"] = metric(float(task_mean[k]), "m")
