@@ -33,10 +33,12 @@ from scipy.optimize import nnls
 
 __all__ = ["ContextScales", "fit_context_scales", "kernel_regression"]
 
-#: a scale below this (z-units of pose per unit of κ) marks an entry as irrelevant
+#: a squared scale below this fraction of the largest one marks an entry as irrelevant
 IRRELEVANT = 1e-6
 #: κ scale of an irrelevant entry: its z-score is ~0 for every context
 IRRELEVANT_SCALE = 1e6
+#: relative ridge on the squared scales (selects the minimum-norm NNLS solution)
+RIDGE = 1e-10
 
 
 class ContextScales(NamedTuple):
@@ -120,10 +122,18 @@ def fit_context_scales(x: np.ndarray, kappa: np.ndarray, t: np.ndarray) -> Conte
             # Summed over the pose variables, averaged over the phase.
             rhs.append(float(np.mean(np.sum(diff[shared] ** 2, axis=1))))
     a_mat, b_vec = np.array(rows), np.array(rhs) / unit
-    s2, _ = nnls(a_mat, b_vec)
+    # Entries that always change together (the one-hot columns of a category when only
+    # two of its values were demonstrated) leave NNLS a choice of vertex: it would put
+    # all weight on one of them, and an unseen value would then look exactly like one of
+    # the demonstrated ones. A vanishing ridge selects the minimum-norm solution, which
+    # shares the weight between them.
+    ridge = RIDGE * max(float(np.trace(a_mat.T @ a_mat)) / c, 1e-300)
+    s2, _ = nnls(np.vstack([a_mat, np.sqrt(ridge) * np.eye(c)]), np.r_[b_vec, np.zeros(c)])
     weights = np.sqrt(s2)
     residual = float(np.sqrt(np.mean((a_mat @ s2 - b_vec) ** 2)))
-    scale = np.where(weights > IRRELEVANT, 1.0 / np.maximum(weights, IRRELEVANT), IRRELEVANT_SCALE)
+    relevant = s2 > IRRELEVANT * max(float(s2.max()), 1e-300)
+    weights = np.where(relevant, weights, 0.0)
+    scale = np.where(relevant, 1.0 / np.maximum(weights, 1e-300), IRRELEVANT_SCALE)
     return ContextScales(weights, scale, residual, len(keys), unit)
 
 

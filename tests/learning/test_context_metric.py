@@ -6,7 +6,6 @@ import numpy as np
 import pytest
 
 from learning.models.context_metric import (
-    IRRELEVANT,
     IRRELEVANT_SCALE,
     fit_context_scales,
     kernel_regression,
@@ -27,7 +26,8 @@ def _samples(contexts, trajectory):
 
 def test_scales_recover_the_effect_of_each_entry_and_zero_for_an_irrelevant_one():
     """x(t) = t·[2w, ±1 by category a]: the metric's distances are exact, so NNLS recovers
-    s_w = 2·rms(t), s_a0² + s_a1² = 4·mean(t²) and s = 0 for the flag b that does nothing."""
+    s_w = 2·rms(t), s_a0² = s_a1² = 2·mean(t²) (minimum norm) and s = 0 for the flag b
+    that does nothing."""
     contexts = [
         [w, *a, *b]
         for w, a, b in itertools.product((0.3, 0.4, 0.5), ((1, 0), (0, 1)), ((1, 0), (0, 1)))
@@ -38,10 +38,12 @@ def test_scales_recover_the_effect_of_each_entry_and_zero_for_an_irrelevant_one(
 
     res = fit_context_scales(*_samples(contexts, trajectory))
     mt2 = float(np.mean(T**2))
-    assert res.n_contexts == 12 and res.residual < 1e-9 and res.spread == 1.0
-    assert res.weights[0] == pytest.approx(2.0 * np.sqrt(mt2), rel=1e-9)
-    assert res.weights[1] ** 2 + res.weights[2] ** 2 == pytest.approx(4.0 * mt2, rel=1e-9)
-    assert np.all(res.weights[3:] < IRRELEVANT) and np.all(res.scale[3:] == IRRELEVANT_SCALE)
+    assert res.n_contexts == 12 and res.residual < 1e-6 and res.spread == 1.0
+    assert res.weights[0] == pytest.approx(2.0 * np.sqrt(mt2), rel=1e-6)
+    assert res.weights[1] ** 2 + res.weights[2] ** 2 == pytest.approx(4.0 * mt2, rel=1e-6)
+    # The two one-hot columns of a always change together: they share the weight.
+    assert res.weights[1] == pytest.approx(res.weights[2], rel=1e-6)
+    assert np.all(res.weights[3:] == 0.0) and np.all(res.scale[3:] == IRRELEVANT_SCALE)
 
 
 def test_distances_are_in_units_of_the_spread_within_a_context():
@@ -54,8 +56,8 @@ def test_distances_are_in_units_of_the_spread_within_a_context():
     res = fit_context_scales(
         np.concatenate([x + offset, x - offset]), np.concatenate([kappa, kappa]), np.r_[t, t]
     )
-    assert res.spread == pytest.approx(delta**2, rel=1e-9)
-    assert res.weights[0] == pytest.approx(2.0 * np.sqrt(np.mean(T**2)) / delta, rel=1e-9)
+    assert res.spread == pytest.approx(delta**2, rel=1e-6)
+    assert res.weights[0] == pytest.approx(2.0 * np.sqrt(np.mean(T**2)) / delta, rel=1e-6)
 
 
 def test_single_context_makes_every_entry_irrelevant():
