@@ -72,6 +72,9 @@ class ObjectSpec:
         hands: hand task frames that may grasp it (one weld each).
         fixed: a static body (a bar, a board) instead of a free one.
         rgba: colour.
+        rigid: weld it to the hands with the stiff grasp of
+            :data:`~learning.demonstrator.runner.WELD_SOLREF` instead of MuJoCo's
+            default softness.
     """
 
     name: str
@@ -80,6 +83,7 @@ class ObjectSpec:
     hands: tuple[str, ...] = ()
     fixed: bool = False
     rgba: tuple[float, float, float, float] = (0.8, 0.5, 0.2, 1.0)
+    rigid: bool = False
 
 
 @dataclass
@@ -143,6 +147,9 @@ class TaskFamily(abc.ABC):
         contexts: context id → context values (thesis ids, e.g. ``"R11"``).
         objects: bodies added to the MuJoCo scene.
         descriptions: context id → human-readable description.
+        posture: joint name → angle (rad) of the ready posture the teacher puts
+            the arms in before grasping; the start pose is reached from it, and
+            joints not named keep the robot's default posture.
     """
 
     name: str = ""
@@ -153,6 +160,7 @@ class TaskFamily(abc.ABC):
     contexts: dict[str, dict[str, Any]] = {}
     descriptions: dict[str, str] = {}
     objects: tuple[ObjectSpec, ...] = ()
+    posture: dict[str, float] = {}
 
     def context(self, cid: str) -> dict[str, Any]:
         """Return the values of context ``cid``.

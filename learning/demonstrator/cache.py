@@ -32,6 +32,11 @@ FAMILY_VERSIONS: dict[str, int] = {
     "rotate_panel": 4,
     "wipe_whiteboard": 4,
     "place_object": 4,
+    # 3: dual-arm workspaces inside the Panda's wrist range (ready postures, turning at
+    # chest height, 45° grasps at table height), joint-limit avoidance, stiff grasp welds
+    "rotate_object": 3,
+    "hrc_carry": 3,
+    "assembly": 3,
 }
 
 

@@ -3,8 +3,9 @@
 Per demonstration:
 
 1. the start pose: the WBC (same scene, kinematic integration, no physics) moves
-   the robot from its default posture to the hand poses of the plan at ``s = 0``,
-   so the start configuration is reached the way the robot would reach it;
+   the robot from the family's ready posture (its default posture where the
+   family names none) to the hand poses of the plan at ``s = 0``, so the start
+   configuration is reached the way the robot would reach it;
 2. the simulation is reset there, every carried object is placed at its carrier
    pose and welded to its grasping hands at their actual relative pose;
 3. the teacher's profile (timing, hesitations, noise; :mod:`.teacher`) drives
@@ -27,8 +28,9 @@ import mujoco
 import numpy as np
 import pinocchio as pin
 
-from wbc.bindings import CartesianBinding, JointBinding
+from wbc.bindings import CartesianBinding, JointBinding, JointLimitBinding
 from wbc.controllers import CartesianPositionController, JointPositionController
+from wbc.controllers.joint_limits import JointLimitAvoidance
 from wbc.loop import ControlLoop
 from wbc.robot_model import RobotModel
 from wbc.scenes.velocity_qp import VelocityQPScene
@@ -47,6 +49,17 @@ __all__ = ["DemoResult", "Demonstrator", "build_world"]
 CONTROL_HZ = 250.0
 #: rest recorded before and after the motion (s)
 REST = 0.2
+#: joint-limit avoidance (2.20) of a fixed-base robot: influence distance (rad), gain
+#: (rad/s) and base weight (the hands' tasks weigh 1)
+LIMIT_DISTANCE = 0.3
+LIMIT_GAIN = 1.0
+LIMIT_WEIGHT = 1.0
+#: weld softness of a rigid grasp (:attr:`ObjectSpec.rigid`; MuJoCo solref: time
+#: constant (s), damping ratio; solimp). MuJoCo's default (0.02 s, impedance 0.9–0.95)
+#: let a 0.4 kg bar held at one end swing 29 mm / 0.22 rad about the hand; 5 ms (five
+#: physics steps) and 0.95–0.99 hold it to 0.3 mm / 0.002 rad.
+WELD_SOLREF = (0.005, 1.0)
+WELD_SOLIMP = (0.95, 0.99, 0.001, 0.5, 2.0)
 
 
 def build_world(robot, family: TaskFamily) -> mujoco.MjModel:
@@ -59,6 +72,7 @@ def build_world(robot, family: TaskFamily) -> mujoco.MjModel:
     """
     spec = robot.mj_spec.copy()
     for obj in family.objects:
+        soft = dict(solref=list(WELD_SOLREF), solimp=list(WELD_SOLIMP)) if obj.rigid else {}
         body = spec.worldbody.add_body(name=obj.name, pos=[0.0, 0.0, -1.0])
         if not obj.fixed:
             body.add_freejoint(name=f"{obj.name}_free")
@@ -77,6 +91,7 @@ def build_world(robot, family: TaskFamily) -> mujoco.MjModel:
                 name1=obj.name,
                 name2="world",
                 objtype=mujoco.mjtObj.mjOBJ_BODY,
+                **soft,
             )
         for hand in obj.hands:
             spec.add_equality(
@@ -86,6 +101,7 @@ def build_world(robot, family: TaskFamily) -> mujoco.MjModel:
                 name2=_hand_body(robot, hand),
                 objtype=mujoco.mjtObj.mjOBJ_BODY,
                 active=False,
+                **soft,
             )
     return spec.compile()
 
@@ -109,6 +125,10 @@ class DemoResult:
         hesitation: the teacher's hesitation ``(t, length)`` or ``None``.
         foot_slip: largest horizontal displacement of a sole from where it stood
             at the start (m, floating base only).
+        grasp_error: largest distance (m) and rotation angle (rad) of a hand from
+            its grasp pose on the object it holds (a rigid grasp keeps both near 0).
+        goal_error: distance (m) and rotation angle (rad) of the held objects from
+            their goal poses at the end (the largest over the objects).
     """
 
     demo: Demonstration
@@ -117,6 +137,8 @@ class DemoResult:
     fallbacks: int
     hesitation: tuple[float, float] | None
     foot_slip: float | None = None
+    grasp_error: tuple[float, float] = (0.0, 0.0)
+    goal_error: tuple[float, float] = (0.0, 0.0)
 
 
 class Demonstrator:
@@ -153,6 +175,19 @@ class Demonstrator:
         posture = JointTask("posture", list(robot.actuated_joints), weights=posture_w,
                             priority=prio)
         tasks.append(posture)
+        self.limits = None
+        if not self.floating:
+            # The hands' six-dimensional tasks leave a 7-dof arm one redundant direction
+            # (the elbow's swivel), which the faint posture does not steer away from a
+            # limit: without this task the wrist (joints 5, 6) ran into its limits. The
+            # standing controller of a floating base has its own limit task.
+            lo, hi = robot.position_limits
+            wide = [i for i in range(len(lo)) if hi[i] - lo[i] > 2 * LIMIT_DISTANCE]
+            limit_task = JointTask("joint_limits", [robot.actuated_joints[i] for i in wide],
+                                   weights=LIMIT_WEIGHT, priority=prio)  # fmt: skip
+            tasks.append(limit_task)
+        else:
+            limit_task = None
         contacts: tuple[str, ...] = ()
         self.com_task = None
         if self.floating:
@@ -183,6 +218,14 @@ class Demonstrator:
             target=robot.q0[robot.actuated_q],
         )
         bindings = [*self.bindings.values(), self.posture]
+        if limit_task is not None:
+            self.limits = JointLimitBinding(
+                limit_task,
+                JointLimitAvoidance(lo[wide], hi[wide], kp=LIMIT_GAIN,
+                                    influence_distance=LIMIT_DISTANCE),
+                self.model,
+            )  # fmt: skip
+            bindings.append(self.limits)
         if self.com_task is not None:
             from wbc.com import CoMBinding
             from wbc.controllers.acceleration import CoMPositionController
@@ -201,6 +244,11 @@ class Demonstrator:
             self.standing = StandingController(robot, self.sim, family.hands, CONTROL_HZ)
             self.track = self.standing.hand_bindings
         self.loop = self._make_loop()
+        self.q_ready = robot.q0.copy()
+        for joint, angle in family.posture.items():
+            if not robot.model.existJointName(joint):
+                raise KeyError(f"posture: {family.name} names unknown joint {joint!r}")
+            self.q_ready[robot.model.joints[robot.model.getJointId(joint)].idx_q] = angle
         self.home = self._hand_poses(robot.q0)
         self.home_com = self._com(robot.q0)
         m = self.world
@@ -211,6 +259,9 @@ class Demonstrator:
                 j = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, f"{obj.name}_free")
                 self._free[obj.name] = (int(m.jnt_qposadr[j]), int(m.jnt_dofadr[j]))
         self._fixed_bodies = {o.name for o in family.objects if o.fixed}
+        self._body_ids = {
+            o.name: mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, o.name) for o in family.objects
+        }
 
     # -- kinematics ------------------------------------------------------------------
     def _hand_poses(self, q: np.ndarray) -> dict[str, pin.SE3]:
@@ -241,11 +292,11 @@ class Demonstrator:
     def reach(
         self, targets: dict[str, pin.SE3], iterations: int = 600, tol: float = 1e-4
     ) -> np.ndarray:
-        """Move the model kinematically from the default posture to ``targets``; return q."""
+        """Move the model kinematically from the ready posture to ``targets``; return q."""
         robot, model = self.robot, self.model
-        q = robot.q0.copy()
+        q = self.q_ready.copy()
         self._set_targets(targets, {h: np.zeros(6) for h in targets})
-        self.posture.set_target(q=robot.q0[robot.actuated_q])
+        self.posture.set_target(q=q[robot.actuated_q])
         posture_w = self.posture.task.weights.copy()
         # A faint posture only resolves the redundancy: the hands must reach the start.
         self.posture.task.weights = 1e-3 * posture_w
@@ -253,6 +304,8 @@ class Demonstrator:
             self.com_binding.set_target(position=self.home_com)
         dt = 1.0 / CONTROL_HZ
         bindings = [*self.bindings.values(), self.posture]
+        if self.limits is not None:
+            bindings.append(self.limits)
         if self.com_task is not None:
             bindings.append(self.com_binding)
         for _ in range(iterations):
@@ -276,19 +329,18 @@ class Demonstrator:
         m.eq_active0[:] = 0
         d.eq_active[:] = 0
         carried = {c.body for c in plan.carriers if c.body is not None}
-        for obj in self.family.objects:
-            if obj.fixed:
-                continue
-            if obj.name not in carried:
-                self._place(
-                    obj.name, pin.SE3(np.eye(3), np.array([0.0, 2.0 + 0.3 * len(carried), 0.05]))
-                )
-                self._weld(f"{obj.name}@park", obj.name, None)
+        parked = [o.name for o in self.family.objects if not o.fixed and o.name not in carried]
+        for k, name in enumerate(parked):
+            self._place(name, pin.SE3(np.eye(3), np.array([0.0, 2.0 + 0.3 * k, 0.05])))
         for c in plan.carriers:
             if c.body is None:
                 continue
             self._place(c.body, c.path(0.0))
+        # The welds take their relative poses from the body poses, which only exist
+        # once the placed configuration has gone through the kinematics.
         mujoco.mj_forward(m, d)
+        for name in parked:
+            self._weld(f"{name}@park", name, None)
         for c in plan.carriers:
             if c.body is None:
                 continue
@@ -305,6 +357,9 @@ class Demonstrator:
         d.qpos[qadr : qadr + 3] = pose.translation
         d.qpos[qadr + 3 : qadr + 7] = [quat.w, quat.x, quat.y, quat.z]
         d.qvel[vadr : vadr + 6] = 0.0
+
+    def _object_pose(self, body: str) -> pin.SE3:
+        return self._body_pose(self._body_ids[body])
 
     def _body_pose(self, bid: int) -> pin.SE3:
         d = self.sim.data
@@ -390,12 +445,18 @@ class Demonstrator:
         )
         dt = 1.0 / CONTROL_HZ
         prev = schedule[0]
+        held = [c for c in plan.carriers if c.body is not None]
+        grasp = np.zeros(2)
         for k, targets in enumerate(schedule):
             nxt = schedule[min(k + 1, len(schedule) - 1)]
             twists = {h: _twist(targets[h], nxt[h], dt) for h in targets}
             self._set_targets(targets, twists, self.track)
             recorder.sample()
             self.loop.step()
+            for c in held:
+                obj = self._object_pose(c.body)
+                for hand, offset in c.grasps.items():
+                    grasp = np.maximum(grasp, _pose_error(obj * offset, sim.frame_pose(hand)))
             for h in self.bindings:
                 if h in targets:
                     err = max(
@@ -408,6 +469,9 @@ class Demonstrator:
                 slip = max(slip, float(np.abs(self.feet() - feet0).max()))
         recorder.sample()
         demo = recorder.stop(values, label=context_id)
+        goal = np.zeros(2)
+        for c in held:
+            goal = np.maximum(goal, _pose_error(c.path(1.0), self._object_pose(c.body)))
         return DemoResult(
             demo,
             err,
@@ -415,6 +479,8 @@ class Demonstrator:
             self.loop.fallback_count - fallbacks0,
             profile.hesitation,
             slip if self.floating else None,
+            (float(grasp[0]), float(grasp[1])),
+            (float(goal[0]), float(goal[1])),
         )
 
     def feet(self) -> np.ndarray:
@@ -438,6 +504,12 @@ class Demonstrator:
                 for sy in (-hy, hy):
                     pts.append((m.rotation @ np.array([sx, sy, 0.0]) + m.translation)[:2])
         return convex_margin(np.array(pts), com[:2])
+
+
+def _pose_error(a: pin.SE3, b: pin.SE3) -> np.ndarray:
+    """Distance (m) and rotation angle (rad) between two poses."""
+    return np.array([np.linalg.norm(b.translation - a.translation),
+                     np.linalg.norm(pin.log3(a.rotation.T @ b.rotation))])  # fmt: skip
 
 
 def _twist(a: pin.SE3, b: pin.SE3, dt: float) -> np.ndarray:

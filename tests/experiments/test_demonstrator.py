@@ -197,3 +197,62 @@ def test_g1_rotate_panel_60deg_is_within_reach(g1_panel, cid):
     assert res.com_margin > 0.05
     assert res.foot_slip < 0.002
     assert res.fallbacks == 0
+
+
+@pytest.fixture(scope="module")
+def dual_arm():
+    return {name: Demonstrator(family(name)) for name in ("rotate_object", "hrc_carry", "assembly")}
+
+
+@pytest.mark.parametrize(
+    ("name", "cid"),
+    [("rotate_object", "R15"), ("rotate_object", "R31"), ("hrc_carry", "H12"), ("assembly", "A11")],
+)
+def test_dual_arm_demo_inside_limits_rigid_grasp_reaches_goal(dual_arm, name, cid):
+    # The widest turn with both arms, a one-arm turn, the tilted carry and the two-part
+    # join: every arm joint stays >= 0.15 rad inside its limits, the hands keep their
+    # grasp poses on the welded objects within 5 mm / 0.03 rad, and the objects end
+    # within 1 cm / 0.02 rad of their goals. Before the workspaces were moved, joints
+    # 2, 4 and 5 sat at their limits and the grasps slid by 1-6 cm. Measured: margin
+    # 0.18 / 0.22 / 0.22 / 0.33 rad, grasp 2.4 / 0.4 / 1.4 / 0.6 mm, goal 1.5 / 4.0 /
+    # 2.1 / 0.5 mm (R15 / R31 / H12 / A11).
+    dem = dual_arm[name]
+    res = dem.perform(cid, context_seed(0, name, cid, 0))
+    robot = dem.robot
+    lo, hi = robot.position_limits
+    arm = [i for i, j in enumerate(robot.actuated_joints) if "finger" not in j]
+    assert len(arm) == 14
+    qa = res.demo.q[:, robot.actuated_q][:, arm]
+    margin = float(np.minimum(qa - lo[arm], hi[arm] - qa).min())
+    assert margin > 0.15, f"closest joint {margin:.3f} rad from its limit"
+    assert res.grasp_error[0] < 0.005 and res.grasp_error[1] < 0.03, res.grasp_error
+    assert res.goal_error[0] < 0.01 and res.goal_error[1] < 0.02, res.goal_error
+    assert res.fallbacks == 0
+    # Every recorded rotation (base-left, base-right, left-right) stays >= 0.5 rad away
+    # from pi, where its so(3) vector would flip sign (measured at most 2.40 rad).
+    rot = res.demo.poses.reshape(len(res.demo.t), 3, 6)[:, :, 3:]
+    assert np.linalg.norm(rot, axis=2).max() < np.pi - 0.5
+
+
+def test_grasp_and_goal_errors_measure_the_held_object(dual_arm):
+    # An object placed 2 cm above its carrier pose is welded there: the hand keeps
+    # tracking the plan, so the hand sits 2 cm from its grasp pose on the object all
+    # along and the object ends 2 cm above its goal; both errors must read that.
+    dem = dual_arm["assembly"]
+    place = dem._place
+    dem._place = lambda body, pose: place(body, pin.SE3(pose.rotation, pose.translation
+                                                        + np.array([0.0, 0.0, 0.02])))
+    try:
+        res = dem.perform("A21", context_seed(0, "assembly", "A21", 0))
+    finally:
+        del dem._place
+    assert abs(res.grasp_error[0] - 0.02) < 0.002, res.grasp_error
+    assert abs(res.goal_error[0] - 0.02) < 0.002, res.goal_error
+
+
+def test_unknown_ready_posture_joint_is_named():
+    class Bad(type(family("assembly"))):
+        posture = {"left_panda_joint9": 0.0}
+
+    with pytest.raises(KeyError, match="left_panda_joint9"):
+        Demonstrator(Bad())
