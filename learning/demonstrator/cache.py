@@ -35,8 +35,10 @@ FAMILY_VERSIONS: dict[str, int] = {
     # 3: dual-arm workspaces inside the Panda's wrist range (ready postures, turning at
     # chest height, 45° grasps at table height), joint-limit avoidance, stiff grasp welds
     "rotate_object": 3,
-    "hrc_carry": 3,
     "assembly": 3,
+    # 4: HRC hands point inward and 45° down (the board's roll is the roll of the
+    # base→hand rotation vector); v3 gripped 45° down forward
+    "hrc_carry": 4,
 }
 
 

@@ -16,11 +16,13 @@ sign. Hence:
   joint. The object is held at chest height (1.30–1.33 m, 0.22–0.25 m above the
   shoulders), where a forward-pointing hand keeps every joint ≥ 0.3 rad inside
   its range, wherever it is across the robot's width.
-* The other tasks grasp with the approach axis forward and 45° down
-  (:data:`GRASP`), at table height 0.5–0.6 m ahead of the shoulders.
+* HRC holds the board's near corners with the approach axes inward and 45° down
+  (:data:`SIDE`), Assembly its parts with the approach axis forward and 45° down
+  (:data:`GRASP`), both at table height 0.45–0.5 m ahead of the shoulders.
 
 A resting arm holds its hand still with its family's grasp orientation
-(:data:`FORWARD_REST`, :data:`REST`).
+(:data:`FORWARD_REST`, :data:`SIDE_REST`, :data:`REST`). Each family starts from
+a ready posture of the arms near its starts (``posture``).
 
 * **Rotate Object** (R11…R42): the object (width 0.30–0.50 m) is carried from a
   random start in front of the robot to a fixed goal and turned by 90° about
@@ -64,7 +66,17 @@ FORWARD = {
 #: hand orientation in a carried object's frame (approach axis forward and 45° down; a
 #: rotation by 2.36 rad from the base, 2.42 at most with the tilts and turns drawn)
 GRASP = roty(3 * np.pi / 4)
-#: world poses of resting hands
+#: hand orientation in the board's frame (HRC): the approach axis inward and 45° down,
+#: a rotation about the forward axis only, so the person's roll of the board adds to the
+#: roll of the base→hand rotation vector alone (2.36 rad from the identity, ±0.35 with
+#: the tilt; π/2 between the hands)
+SIDE = {"left_hand": rotx(3 * np.pi / 4), "right_hand": rotx(-3 * np.pi / 4)}
+#: world poses of resting hands in HRC (every joint can be ≥ 0.89 rad inside its range)
+SIDE_REST = {
+    "left_hand": pin.SE3(SIDE["left_hand"], np.array([0.50, 0.30, 1.05])),
+    "right_hand": pin.SE3(SIDE["right_hand"], np.array([0.50, -0.30, 1.05])),
+}
+#: world poses of resting hands (Assembly)
 REST = {
     "left_hand": pin.SE3(GRASP, np.array([0.50, 0.30, 1.05])),
     "right_hand": pin.SE3(GRASP, np.array([0.50, -0.30, 1.05])),
@@ -99,9 +111,9 @@ def _arm_posture(left: tuple[float, ...], right: tuple[float, ...]) -> dict[str,
 FORWARD_POSTURE = _arm_posture(
     (-1.00, -0.59, 0.58, -2.41, 2.31, 2.48, 0.28), (1.00, -0.59, -0.58, -2.41, -2.31, 2.48, -0.28)
 )
-#: hands at the near edge of the board at its mean start: every joint ≥ 0.34 rad inside
+#: hands at the near edge of the board at its mean start: every joint ≥ 0.66 rad inside
 HRC_POSTURE = _arm_posture(
-    (-2.28, 1.43, 1.77, -2.46, -1.51, 2.33, -2.09), (1.41, -1.31, -1.15, -2.72, -1.81, 2.00, -1.14)
+    (1.33, -1.10, -1.26, -2.29, -1.71, 1.28, 1.24), (-1.53, -0.64, 1.20, -2.30, 1.23, 1.42, 0.03)
 )
 #: hands at the mean starts of tube and connector: every joint ≥ 0.39 rad inside
 ASSEMBLY_POSTURE = _arm_posture(
@@ -250,8 +262,8 @@ class HumanRobotCollaboration(TaskFamily):
 
         edge = np.array([-0.28, 0.0, 0.0])  # the robot holds the near edge
         sides = {
-            "left_hand": pin.SE3(GRASP, edge + [0.0, 0.18, 0.0]),
-            "right_hand": pin.SE3(GRASP, edge + [0.0, -0.18, 0.0]),
+            "left_hand": pin.SE3(SIDE["left_hand"], edge + [0.0, 0.18, 0.0]),
+            "right_hand": pin.SE3(SIDE["right_hand"], edge + [0.0, -0.18, 0.0]),
         }
         if arms == "both":
             grasps, holds = sides, {}
@@ -260,7 +272,7 @@ class HumanRobotCollaboration(TaskFamily):
             # take the hand 0.45 m across, past the wrist's range.
             hand = f"{arms}_hand"
             other = "right_hand" if arms == "left" else "left_hand"
-            grasps, holds = {hand: sides[hand]}, {other: REST[other]}
+            grasps, holds = {hand: sides[hand]}, {other: SIDE_REST[other]}
         return Plan([Carrier(path, grasps, "board")], holds, duration=3.0)
 
 

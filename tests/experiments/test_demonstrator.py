@@ -214,8 +214,8 @@ def test_dual_arm_demo_inside_limits_rigid_grasp_reaches_goal(dual_arm, name, ci
     # grasp poses on the welded objects within 5 mm / 0.03 rad, and the objects end
     # within 1 cm / 0.02 rad of their goals. Before the workspaces were moved, joints
     # 2, 4 and 5 sat at their limits and the grasps slid by 1-6 cm. Measured: margin
-    # 0.18 / 0.22 / 0.22 / 0.33 rad, grasp 2.4 / 0.4 / 1.4 / 0.6 mm, goal 1.5 / 4.0 /
-    # 2.1 / 0.5 mm (R15 / R31 / H12 / A11).
+    # 0.18 / 0.22 / 0.30 / 0.33 rad, grasp 2.4 / 0.4 / 0.1 / 0.6 mm, goal 1.5 / 4.0 /
+    # 0.3 / 0.5 mm (R15 / R31 / H12 / A11).
     dem = dual_arm[name]
     res = dem.perform(cid, context_seed(0, name, cid, 0))
     robot = dem.robot
