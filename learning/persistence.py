@@ -14,11 +14,11 @@ models written before the goal/start regression gained context interactions
 interaction coefficients, which predict exactly what the file did, and GMR
 models written before ``phase_weight`` existed were fitted without phase
 localization, so they get ``phase_weight = 0`` rather than today's default;
-version 1 predates ``phase_input`` and ``factorize`` too, so those are pinned to
-what every version-1 model was (``False``, ``"joint"``: one mixture), whatever the
-defaults become. Version 2 files may hold a pair-factorized GMR (``parts`` in
-the state, ``part<i>.`` arrays). A newer version than :data:`VERSION` is refused
-with the version it names.
+version 1 predates ``phase_input``, ``factorize`` and ``context_metric`` too, so
+those are pinned to what every version-1 model was (``False``, ``"joint"``: one
+mixture, ``"zscore"``), whatever the defaults become. Version 2 files may hold a
+pair-factorized GMR (``parts`` in the state, ``part<i>.`` arrays). A newer version
+than :data:`VERSION` is refused with the version it names.
 """
 
 from __future__ import annotations
@@ -207,7 +207,12 @@ def _migrate_gmr_v1(arrays: dict[str, np.ndarray], meta: dict[str, Any], prefix:
     if kind != "gmr":
         return
     params = meta.setdefault("params", {})
-    for name, value in (("phase_weight", 0.0), ("phase_input", False), ("factorize", "joint")):
+    for name, value in (
+        ("phase_weight", 0.0),
+        ("phase_input", False),
+        ("factorize", "joint"),
+        ("context_metric", "zscore"),
+    ):
         params.setdefault(name, value)
     c = int(meta.get("state", {}).get("context_dim", 0))
     n_quadratic = c * (c + 1) // 2

@@ -76,17 +76,17 @@ D = 10
 QUICK_EXECUTED = 3
 #: GMR of the soft scheme and of the fusion's variances. The reproduction experiments'
 #: settings: with the plain joint mixture (z-scored contexts) the reproduced targets
-#: were 2-5x further off (quick run, open loop: Assembly base-hand 8.6/7.8 cm against
-#: 3.0/2.7, relative 15.6 against 8.1; HRC H12 6.1/5.1/4.7 against 2.0/2.1/0.6) and
-#: the closed-loop MAE was 4.2-4.5 cm against 2.0-2.1. Component weights of (4.9): the
-#: thesis's (Algorithm 1, line 9: p(x | v̂_t, κ) and its own weights). The default,
-#: the responsibilities of the current state (x_t, t, κ), puts all weight on the one
-#: component the state lies on (max weight 1.00 at the start of A11 against 0.36-0.49
-#: for the twist's), so the collapse loses the spread between components: for A11's
-#: relative pose, predicted from the single-arm contexts only (8.1 cm off open loop,
-#: the base-hand targets 2.7-3.0 cm), the between-component std at the start was
-#: 0.1 cm against 7.7 cm, and its mean position priority 0.86 against 0.73
-#: (base-hand 0.93-0.94 against 0.88-0.93).
+#: were further off (quick run, open loop: Assembly base-hand 4.6/4.9 cm against
+#: 2.8/2.2, relative 7.4 against 6.5; HRC H12 base-hand 3.4/3.6 against 2.0/1.9) and the
+#: closed-loop MAE was 2.56-2.61 cm against 1.85-1.90. Component weights of (4.9): the
+#: thesis's (Algorithm 1, line 9: p(x | v̂_t, κ) with its own weights). The default,
+#: the responsibilities of the current state (x_t, t, κ), sit on the component the
+#: state lies on (max weight 1.00 for the base-hand pairs at the start of A11), so the
+#: collapse keeps little of the spread between components (A11 relative pose at the
+#: start: 1.2 cm std against 4.6 cm), and the rigidly held object of Rotate Object,
+#: whose reproduced relative pose is the most accurate target (0.05 cm open loop, the
+#: base-hand ones 1.6-1.7 cm), got the lowest priority (0.45 against 0.63-0.64; with
+#: the twist's weights 0.77 against 0.69-0.70).
 MODEL = {**REPRODUCTION, "priority_weights": "velocity"}
 #: constraint labels, in the order of the frame pairs
 LABELS = ("base-left", "base-right", "left-right")

@@ -62,12 +62,12 @@ def test_version_1_linear_goal_regression_migrates_to_the_same_prediction(exampl
     # A version-1 file from before the interaction features: 1 + C rows, no phase_weight.
     for name in ("goal_coef_", "start_coef_"):
         arrays[name] = arrays[name][: 1 + c]
-    for name in ("phase_weight", "phase_input", "factorize"):
+    for name in ("phase_weight", "phase_input", "factorize", "context_metric"):
         header["params"].pop(name, None)
     header["version"] = 1
     model = persistence.load(_write(tmp_path / "v1.npz", arrays, header))
     assert model.phase_weight == 0.0  # fitted before phase localization existed
-    assert (model.phase_input, model.factorize) == (False, "joint")
+    assert (model.phase_input, model.factorize, model.context_metric) == (False, "joint", "zscore")
     assert model.goal_coef_.shape[0] == 1 + c + c * (c + 1) // 2
     rng = np.random.default_rng(0)
     for _ in range(5):
