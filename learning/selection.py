@@ -95,6 +95,7 @@ def grid_search(
     columns: Sequence[int] | None = None,
     refit: bool = True,
     max_folds: int | None = None,
+    groups: Sequence[np.ndarray] | None = None,
 ) -> SearchResult:
     """Select hyper-parameters by leave-one-context-out cross-validation.
 
@@ -109,13 +110,27 @@ def grid_search(
         max_folds: hold out at most this many contexts, evenly spread over the
             contexts in order of appearance and excluding the first and last (nested
             searches, where every candidate costs one fit per fold); default: all.
+        groups: the folds' held-out demonstration indices instead of one per context,
+            e.g. one demonstration each to select for unseen start poses in a single
+            context (each group should hold demonstrations of one context).
 
     Raises:
         ValueError: fewer than two contexts, or an unknown hyper-parameter.
     """
-    groups = data.context_groups()
-    if len(groups) < 2:
-        raise ValueError(f"data: leave-one-context-out needs >= 2 contexts, got {len(groups)}")
+    if groups is None:
+        groups = data.context_groups()
+        if len(groups) < 2:
+            raise ValueError(
+                f"data: leave-one-context-out needs >= 2 contexts, got {len(groups)}"
+            )
+    else:
+        groups = [np.asarray(g, dtype=int) for g in groups]
+        bad = [g for g in groups if len(g) == 0 or g.min() < 0 or g.max() >= data.n_demos]
+        if len(groups) < 2 or bad:
+            raise ValueError(
+                f"groups: need >= 2 non-empty groups of indices below {data.n_demos}, "
+                f"got {len(groups)} ({len(bad)} invalid)"
+            )
     if max_folds is not None:
         if max_folds < 1:
             raise ValueError(f"max_folds: must be >= 1, got {max_folds}")

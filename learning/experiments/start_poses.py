@@ -13,14 +13,25 @@ speed itself (MAE 7 cm, five times the spread of the demonstrations). One mixtur
 frame pair, the phase as an input and a covariance regularization of 0.2
 (z-score units²) make it follow the demonstrated motion from the new start
 (``common.REPRODUCTION``).
+
+Both models' hyper-parameters are selected on the six training demonstrations
+alone, by leave-one-demonstration-out (each fold reproduces one training
+demonstration from its own start): the experiment's own question asked of the
+training data, as the thesis selects by cross-validation (4.5.2). Grids: GMR
+``n_components`` 3/5/10 (the DP-GMM's upper bound), ``reg_covar`` 0.1/0.2/0.4/0.8
+(around ``REPRODUCTION``) and ``attractor_onset`` 0.6/0.8 (the class default and
+an earlier blend for short data); ProMP ``n_basis`` 10/15/20. The selections are
+written to ``selected_params.json``.
 """
 
 from __future__ import annotations
 
+import json
 from pathlib import Path
 
 import numpy as np
 
+from ..selection import grid_search
 from .common import (
     REPRODUCTION,
     figure,
@@ -37,17 +48,31 @@ from .common import (
 
 CASES = (("hrc_carry", "H11"), ("assembly", "A11"))
 PAIRS = ("base-left_hand", "base-right_hand")
+GMR_GRID = {"n_components": [3, 5, 10], "reg_covar": [0.1, 0.2, 0.4, 0.8],
+            "attractor_onset": [0.6, 0.8]}  # fmt: skip
+PROMP_GRID = {"n_basis": [10, 15, 20]}
+QUICK_GMR_GRID = {"n_components": [5], "reg_covar": [0.2, 0.4], "attractor_onset": [0.6]}
+QUICK_PROMP_GRID = {"n_basis": [15]}
 
 
-def _case(family: str, context: str, n_train: int, n_test: int):
+def _select(model, grid, fit, columns):
+    """Fit ``model`` with the grid point of the lowest leave-one-demonstration-out MAE."""
+    folds = [np.array([i]) for i in range(fit.n_demos)]
+    res = grid_search(model, grid, fit, columns=columns, groups=folds)
+    return res.best_model, res.best_params
+
+
+def _case(family: str, context: str, n_train: int, n_test: int, quick: bool):
     data, index = load_set(family, (context,), n_train + n_test)
     idx = index[context]
     train, test = idx[:n_train], idx[n_train:]
     fit = thin(data.subset(train))
-    # Few demonstrations of one context: few components, attractor blended in earlier.
-    model = gmr_model(**REPRODUCTION, n_components=5, attractor_onset=0.6).fit_set(fit)
-    promp = promp_model(n_components=1).fit_set(fit)
     cols = position_columns(data.names)
+    model, gmr_params = _select(gmr_model(**REPRODUCTION), QUICK_GMR_GRID if quick else GMR_GRID,
+                                fit, cols)
+    promp, promp_params = _select(promp_model(n_components=1),
+                                  QUICK_PROMP_GRID if quick else PROMP_GRID, fit, cols)
+    selected = {"gmr": gmr_params, "promp": promp_params}
     reps, errors, start_err, goal_err, promp_err = [], [], [], [], []
     for i in test:
         rep = model.reproduce(data.kappa[i], x0=data.x[i, 0])
@@ -56,7 +81,7 @@ def _case(family: str, context: str, n_train: int, n_test: int):
         start_err.append(float(np.abs(rep.x[0, cols] - data.x[i, 0, cols]).max()))
         goal_err.append(float(np.abs(rep.x[-1, cols] - data.x[i, -1, cols]).mean()))
         promp_err.append(mae(promp.reproduce(data.kappa[i], x0=data.x[i, 0]).x, data.x[i], cols))
-    return data, train, test, reps, errors, start_err, goal_err, promp_err
+    return data, train, test, reps, errors, start_err, goal_err, promp_err, selected
 
 
 @single_threaded
@@ -64,11 +89,11 @@ def run(out_dir: Path, quick: bool = False) -> dict:
     """Train on 6, test on 4 unseen starts for H11 and A11; write ``start_poses.png``."""
     out_dir = Path(out_dir)
     n_train, n_test = (4, 2) if quick else (6, 4)
-    metrics, checks = {}, {}
+    metrics, checks, selected = {}, {}, {}
     fig, axes = figure(2, 3, (12, 6.0))
     for row, (fam, ctx) in enumerate(CASES):
-        data, train, test, reps, errors, start_err, goal_err, promp_err = _case(
-            fam, ctx, n_train, n_test)
+        data, train, test, reps, errors, start_err, goal_err, promp_err, selected[ctx] = _case(
+            fam, ctx, n_train, n_test, quick)
         for k, var in enumerate("xyz"):
             ax = axes[row][k]
             for pi, pair in enumerate(PAIRS):
@@ -88,6 +113,7 @@ def run(out_dir: Path, quick: bool = False) -> dict:
         checks[f"{ctx}_promp_mae_below_2cm"] = float(np.mean(promp_err)) <= 0.02
         checks[f"{ctx}_starts_at_unseen_start"] = max(start_err) < 1e-9
     save(fig, out_dir, "start_poses.png")
+    (out_dir / "selected_params.json").write_text(json.dumps(selected, indent=1))
     metrics["mae_m"] = metric(
         float(np.mean([metrics[f"mae_{c}_m"]["value"] for _, c in CASES])), "m")
     return {"metrics": metrics, "checks": checks}

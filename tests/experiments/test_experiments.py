@@ -75,11 +75,13 @@ def test_start_poses(tmp_path):
     m = _check_report(rep, tmp_path, "start_poses.png")
     assert rep["checks"]["H11_starts_at_unseen_start"]
     assert rep["checks"]["A11_starts_at_unseen_start"]
-    # Four training demonstrations (full run: six). ProMP conditioned on the unseen start
-    # (4.12) measured 0.9 cm; GMR (Algorithm 1 from the unseen start) 1.7 / 3.3 cm, where
+    # Four training demonstrations (full run: six), hyper-parameters selected by
+    # leave-one-demonstration-out on them. ProMP conditioned on the unseen start (4.12)
+    # measured 0.7 / 1.1 cm; GMR (Algorithm 1 from the unseen start) 0.9 / 2.0 cm, where
     # one mixture over all 36 variables gave 7 cm (full run).
     assert m["mae_promp_H11_m"]["value"] < 0.03 and m["mae_promp_A11_m"]["value"] < 0.03
-    assert m["mae_H11_m"]["value"] < 0.03 and m["mae_A11_m"]["value"] < 0.045
+    assert m["mae_H11_m"]["value"] < 0.03 and m["mae_A11_m"]["value"] < 0.035
+    assert json.loads((tmp_path / "selected_params.json").read_text())["A11"]["gmr"]
     assert m["goal_error_H11_m"]["value"] < 0.03 and m["goal_error_A11_m"]["value"] < 0.03
 
 

@@ -39,6 +39,20 @@ def test_grid_search_rejects_unknown_parameters_and_single_context(toy_train):
         grid_search(ProMPPolicy(), {}, toy_train.subset(toy_train.context_groups()[0]))
 
 
+def test_grid_search_leave_one_demonstration_out_in_one_context(toy_train):
+    """Explicit groups: one held-out demonstration per fold of a single context; each fold
+    score equals the MAE of a model fitted on the other demonstrations (to 1e-12)."""
+    one = toy_train.subset(toy_train.context_groups()[0][:4])
+    groups = [np.array([i]) for i in range(one.n_demos)]
+    res = grid_search(ProMPPolicy(), {"n_basis": [6, 10]}, one, groups=groups, refit=False)
+    assert [len(c["scores"]) for c in res.candidates] == [4, 4]
+    params = res.candidates[1]["params"]
+    serial = ProMPPolicy(**params).fit_set(one.subset([0, 1, 3]))
+    assert abs(reproduction_mae(serial, one.subset([2])) - res.candidates[1]["scores"][2]) < 1e-12
+    with pytest.raises(ValueError, match="groups"):
+        grid_search(ProMPPolicy(), {}, one, groups=[np.array([0]), np.array([9])])
+
+
 @pytest.fixture(scope="module")
 def fitted(toy_train):
     return {
