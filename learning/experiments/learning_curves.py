@@ -6,31 +6,76 @@ per context and reproduce the held-out one. GMR (Algorithm 1, started at the
 mean start pose) is compared with the time-indexed scikit-learn regressors GBR,
 RFR, DTR, GPR, SVR and MLP (fig. 4.8b). The number of training samples is
 ``d · S_fit · (contexts − 1)`` with the demonstrations thinned to ``S_fit`` = 50
-samples for fitting.
+samples for fitting. Small sizes take fewer whole demonstrations, not fewer
+samples of each: Algorithm 1 integrates velocities along a trajectory and needs
+its start and goal, and thinning in time would change the step the models are
+fitted for, not the amount of demonstrated variation.
 
 Hyper-parameters are tuned as in the thesis ("grid search and leave-one-out
 cross validation"), nested so that the held-out context never takes part: inside
-each outer fold and at each size, every model (GMR and each regressor) picks its
-parameters from a grid of the same number of candidates (``GRIDS``) by
-leave-one-context-out on the training contexts only
+each outer fold and at each size, every model picks its parameters from its grid
+(``GRIDS``) by leave-one-context-out on the training contexts only
 (:func:`learning.selection.grid_search`), and the winner is refitted on all
 training contexts. To keep the run within minutes on two cores the inner search
 holds out ``INNER_FOLDS`` of the nine training contexts (spread over them), not
 each of them. The selected parameters of every cell are written to
-``selected_params.json``.
+``selected_params.json``, every candidate's inner scores to ``inner_scores.json``.
 
-GMR starts from ``common.REPRODUCTION`` (K = 10 upper bound, the Dirichlet process
-leaves out what the data do not support) and searches the covariance
-regularization, the setting that decided the small sizes (one held-out width, one
-demonstration per context: 2.3 / 1.2 / 1.1 cm at reg_covar 0.1 / 0.2 / 0.4).
+Grids (from the thesis and the estimators' documentation, fixed before the full
+runs): each model's two or three hyper-parameters that its documentation names as
+the ones to tune, three values (two for the slow kernel models) spanning the
+useful range:
 
-Full run (5 outer folds, 8 min on two shared cores), MAE in cm at 450 / 900 / 2250
-/ 4500 samples: GMR 1.15 / 0.82 / 0.55 / 0.45, GBR 1.06 / 0.90 / 0.76 / 0.76, MLP
-1.00 / 0.98 / 0.65 / 0.67, SVR 1.83 / 0.97 / 1.25 / 1.17, RFR, DTR 1.3-1.6, GPR
-2.84 / 2.26 / 1.14 / 0.83. GMR is best from 900 samples on; at the smallest size
-MLP and GBR are below it, so the thesis's finding (check
-``gmr_best_at_smallest_size``) is not reproduced. The searches pick reg_covar 0.4
-at one demonstration per context and 0.1 at ten.
+- GMR: the weight concentration prior γ, which the thesis calls the most
+  important DP-GMM hyper-parameter, at 1e-2, 1 and 1e2 (the expected number of
+  Dirichlet-process clusters, ``γ ln(1 + N/γ)``, then ranges from one to more than
+  the truncation K at N = 450…4500 samples); the covariance regularization 0.1,
+  0.2 and 0.4 (z-score units²; the setting that decided the small sizes: one
+  held-out width at one demonstration per context gave 2.3 / 1.2 / 1.1 cm); and
+  how contexts are compared, the learned ``"relevance"`` metric of
+  ``common.REPRODUCTION`` or ``"zscore"``. 18 candidates, K = 10.
+- GBR: ``max_depth`` 2/3/4 × ``learning_rate`` 0.05/0.1/0.2 (60 trees), 9.
+- RFR: ``max_features`` 1/0.5/0.33 × ``min_samples_leaf`` 1/3/10 (40 trees), 9.
+- DTR: ``max_depth`` unlimited/10/6 × ``min_samples_leaf`` 1/3/10, 9.
+- SVR (RBF): ``C`` 1/10 × ``gamma`` "scale" (scikit-learn's 1/(n_features · Var X))/1, 4.
+- MLP: ``alpha`` 1e-4/1e-2 × hidden layers (32, 32)/(64, 64), 4.
+- GPR: ``alpha`` 1e-10 (scikit-learn's default jitter)/1e-2, 2. Every fit also
+  maximizes the marginal likelihood over the nine kernel hyper-parameters (signal
+  variance, a length scale per input, noise level; scikit-learn's way of tuning a
+  GP). ``alpha`` adds a fixed noise on top of the fitted one; it matters at one
+  demonstration per context, where the demonstration-to-demonstration spread is
+  not observable and the likelihood prefers a nearly noise-free fit. The kernel's
+  noise bound was 0.1 and held the fitted noise there from two demonstrations per
+  context on (the likelihood's optimum is 0.24-0.28): it is now 1.
+
+The first two values of each axis are the quick mode's.
+
+**γ is nearly inert here.** scikit-learn's variational DP mixture, initialized
+by k-means, keeps every one of the K components (all weights above the pruning
+threshold, for γ from 1e-2 to 1e2, also with a tolerance of 1e-6 and 130 EM
+iterations): γ only enters as a pseudo-count next to the ≥ 45 samples each
+component holds. ``gmr_gamma_spread_m`` is the largest difference of inner-search
+MAE between γ values at equal other parameters: 0.02 cm in the full run (0.26 cm
+on the v2 demonstrations), against MAEs of 0.3-1.8 cm. The number of components
+is therefore K, fixed at 10: on one held-out width (v2 data, z-scored contexts)
+K = 3 / 5 / 10 / 30 gave 1.85 / 1.24 / 1.21 / 1.87 cm at one demonstration per
+context and 0.58 / 0.46 / 0.37 / 0.39 cm at ten; K = 20 takes 4-7x the fit time of
+K = 10 at ten demonstrations and does not fit the budget.
+
+**Budget.** One cell (size, held-out context) with these grids took 47 s (one
+demonstration per context) to 148 s (ten) with three inner folds, about 16 min for
+the full run on two cores: the inner search keeps two folds (``INNER_FOLDS``), as
+before, and its picks stay noisy. The full run takes 18-19 min of CPU (9-10 min on
+two free cores; 21-25 min wall on the shared machine).
+
+Full run (rotate_object demonstrations v3, 5 outer folds), MAE in cm at 450 / 900
+/ 2250 / 4500 samples: GMR 0.92 / 0.54 / 0.37 / 0.34, MLP 1.28 / 0.99 / 0.82 /
+0.67, GBR 1.76 / 1.59 / 1.32 / 1.32, SVR 1.81 / 1.08 / 1.36 / 1.22, GPR 2.69 /
+0.88 / 0.49 / 0.51, RFR and DTR 1.4-1.8. GMR is lowest at every size (check
+``gmr_best_at_smallest_size`` passes). The searches pick z-scored contexts in 17
+of 20 GMR cells and reg_covar 0.1 in 16. On the v2 demonstrations the same code
+gave GMR 1.35 / 0.80 / 0.56 / 0.45 against MLP 1.00 and GBR 1.11 at 450 samples
+(check failed; the reg_covar-only grid had given 1.15 there).
 """
 
 from __future__ import annotations
@@ -46,7 +91,7 @@ import numpy as np
 
 from ..models.baselines import REGRESSORS, RegressorPolicy
 from ..preprocessing import TrajectorySet
-from ..selection import grid_search
+from ..selection import grid_search, param_grid
 from .common import (
     REPRODUCTION,
     figure,
@@ -64,45 +109,55 @@ CONTEXTS = ("R11", "R12", "R13", "R14", "R15", "R21", "R22", "R23", "R24", "R25"
 #: held-out contexts (half of them: interior and edge widths, both directions)
 FOLDS = ("R11", "R13", "R15", "R22", "R24")
 QUICK_FOLDS = ("R13", "R23")
-#: candidates of each model's inner search, the same number for every model; the
-#: first two are the quick mode's. Regressors: ``RegressorPolicy(params=...)``.
-GRIDS: dict[str, list[dict[str, Any]]] = {
-    "gmr": [{"reg_covar": 0.2}, {"reg_covar": 0.4}, {"reg_covar": 0.1}],
-    "gbr": [{"n_estimators": 30, "max_depth": 3}, {"n_estimators": 60, "max_depth": 2},
-            {"n_estimators": 30, "max_depth": 4}],
-    "rfr": [{"n_estimators": 40, "n_jobs": 1},
-            {"n_estimators": 40, "n_jobs": 1, "min_samples_leaf": 5},
-            {"n_estimators": 40, "n_jobs": 1, "max_features": 0.5}],
-    "dtr": [{}, {"min_samples_leaf": 5}, {"max_depth": 8}],
-    "gpr": [{}, {"alpha": 1e-2}, {"alpha": 1e-4}],
-    "svr": [{"C": 3.0, "epsilon": 0.01}, {"C": 10.0, "epsilon": 0.01},
-            {"C": 1.0, "epsilon": 0.05}],
-    "mlp": [{"hidden_layer_sizes": (64, 64), "max_iter": 300},
-            {"hidden_layer_sizes": (64, 64), "max_iter": 300, "alpha": 1e-2},
-            {"hidden_layer_sizes": (32, 32), "max_iter": 300}],
+#: search axes of each model (see the module docstring); a model's candidates are
+#: all combinations. GMR axes are GMRPolicy hyper-parameters, the others keyword
+#: arguments of the estimator in ``RegressorPolicy(params=...)``. The first two
+#: values of each axis are the quick mode's.
+GRIDS: dict[str, dict[str, list[Any]]] = {
+    "gmr": {"weight_concentration_prior": [1e-2, 1.0, 1e2], "reg_covar": [0.2, 0.4, 0.1],
+            "context_metric": ["relevance", "zscore"]},
+    "gbr": {"n_estimators": [60], "max_depth": [3, 2, 4], "learning_rate": [0.1, 0.05, 0.2]},
+    "rfr": {"n_estimators": [40], "n_jobs": [1], "max_features": [1.0, 0.5, 0.33],
+            "min_samples_leaf": [1, 3, 10]},
+    "dtr": {"max_depth": [None, 10, 6], "min_samples_leaf": [1, 3, 10]},
+    "gpr": {"alpha": [1e-10, 1e-2]},
+    "svr": {"C": [1.0, 10.0], "gamma": ["scale", 1.0], "epsilon": [0.01]},
+    "mlp": {"hidden_layer_sizes": [(64, 64), (32, 32)], "alpha": [1e-4, 1e-2],
+            "max_iter": [300]},
 }
 #: training contexts held out by the inner search (full run, quick mode)
 INNER_FOLDS = (2, 1)
 
 
-def _search_space(name: str, n_candidates: int):
-    """Return the unfitted model and the ``grid_search`` grid of ``name``."""
-    cands = GRIDS[name][:n_candidates]
-    if name == "gmr":
-        model = gmr_model(**REPRODUCTION, n_components=10)
-        return model, {k: [c[k] for c in cands] for k in cands[0]}
-    return RegressorPolicy(name, cands[0], max_train=3000), {"params": cands}
+def search_axes(name: str, quick: bool = False) -> dict[str, list[Any]]:
+    """Return the search axes of model ``name`` (quick: the first two values of each)."""
+    return {k: v[:2] if quick else list(v) for k, v in GRIDS[name].items()}
+
+
+def candidates(name: str, quick: bool = False) -> list[dict[str, Any]]:
+    """Return the parameter sets searched for model ``name``."""
+    return param_grid(search_axes(name, quick))
 
 
 def _cell(train: TrajectorySet, kappa: np.ndarray, ref: np.ndarray, cols: np.ndarray,
-          n_candidates: int, inner_folds: int) -> dict[str, tuple[float, dict]]:
+          quick: bool, inner_folds: int) -> dict[str, tuple[float, dict, list]]:
     """Tune, refit and score every model on one (size, held-out context) cell."""
     out = {}
     for name in ("gmr", *REGRESSORS):
-        model, grid = _search_space(name, n_candidates)
-        res = grid_search(model, grid, train, columns=cols, max_folds=inner_folds)
-        rep = res.best_model.reproduce(kappa, x0=ref[0])
-        out[name] = (mae(rep.x, ref, cols), res.best_params)
+        cands = candidates(name, quick)
+        if name == "gmr":
+            model, grid = gmr_model(**REPRODUCTION), search_axes(name, quick)
+        else:
+            model = RegressorPolicy(name, cands[0], max_train=3000)
+            grid = {"params": cands}
+        if len(cands) == 1:
+            # Nothing to choose between: no inner folds, one fit.
+            best, params, scores = model.fit_set(train), cands[0], []
+        else:
+            res = grid_search(model, grid, train, columns=cols, max_folds=inner_folds)
+            best, params, scores = res.best_model, res.best_params, res.candidates
+        rep = best.reproduce(kappa, x0=ref[0])
+        out[name] = (mae(rep.x, ref, cols), params, scores)
     return out
 
 
@@ -110,17 +165,31 @@ def _run_cells(cells: Sequence[Mapping[str, Any]], n_jobs: int) -> list[dict]:
     if n_jobs <= 1:
         return [_cell(**c) for c in cells]
     ctx = multiprocessing.get_context("spawn")
+    # Largest training sets first: the longest cells do not end up last on one worker.
+    order = sorted(range(len(cells)), key=lambda i: -cells[i]["train"].n_demos)
     with ProcessPoolExecutor(max_workers=n_jobs, mp_context=ctx) as pool:
-        return [f.result() for f in [pool.submit(_cell, **c) for c in cells]]
+        futures = {i: pool.submit(_cell, **cells[i]) for i in order}
+        return [futures[i].result() for i in range(len(cells))]
+
+
+def gamma_spread(scores: Sequence[Mapping[str, Any]]) -> float:
+    """Largest inner-search MAE difference between GMR candidates that differ only in γ."""
+    by_rest: dict[str, list[float]] = {}
+    for c in scores:
+        rest = {k: v for k, v in c["params"].items() if k != "weight_concentration_prior"}
+        by_rest.setdefault(json.dumps(rest, sort_keys=True), []).append(c["mean"])
+    return max((max(v) - min(v) for v in by_rest.values()), default=0.0)
 
 
 @single_threaded
 def run(out_dir: Path, quick: bool = False, n_jobs: int = 2) -> dict:
-    """Write ``learning_curves.png`` and ``selected_params.json``; metrics: MAE per model.
+    """Write ``learning_curves.png``, ``selected_params.json`` and ``inner_scores.json``.
+
+    Metrics: MAE (m) per model and size, ``gmr_gamma_spread_m``.
 
     Args:
         out_dir: output folder.
-        quick: fewer sizes, folds, samples and candidates (tests).
+        quick: fewer sizes, folds, samples, inner folds and candidates (tests).
         n_jobs: worker processes over the (size, held-out context) cells.
     """
     out_dir = Path(out_dir)
@@ -130,7 +199,6 @@ def run(out_dir: Path, quick: bool = False, n_jobs: int = 2) -> dict:
     data, index = load_set("rotate_object", CONTEXTS, max(sizes))
     cols = position_columns(data.names)
     models = ["gmr", *REGRESSORS]
-    n_candidates = 2 if quick else 3
     inner = INNER_FOLDS[1] if quick else INNER_FOLDS[0]
     cells, keys = [], []
     for si, d in enumerate(sizes):
@@ -140,15 +208,20 @@ def run(out_dir: Path, quick: bool = False, n_jobs: int = 2) -> dict:
                 "train": thin(data.subset(train), n_samples),
                 "kappa": data.kappa[index[held][0]],
                 "ref": data.x[index[held]].mean(axis=0),
-                "cols": cols, "n_candidates": n_candidates, "inner_folds": inner,
+                "cols": cols, "quick": quick, "inner_folds": inner,
             })
             keys.append((si, fi))
     curves = {m: np.zeros((len(sizes), len(folds))) for m in models}
     selected: dict[str, dict[str, Any]] = {}
+    inner_scores: dict[str, dict[str, Any]] = {}
+    spread = 0.0
     for (si, fi), res in zip(keys, _run_cells(cells, n_jobs), strict=True):
-        for m, (err, params) in res.items():
+        cell = f"{sizes[si]}demos/{folds[fi]}"
+        for m, (err, params, scores) in res.items():
             curves[m][si, fi] = err
-            selected.setdefault(m, {})[f"{sizes[si]}demos/{folds[fi]}"] = params
+            selected.setdefault(m, {})[cell] = params
+            inner_scores.setdefault(m, {})[cell] = scores
+        spread = max(spread, gamma_spread(res["gmr"][2]))
     n_train = [d * n_samples * (len(CONTEXTS) - 1) for d in sizes]
     fig, axes = figure(1, 2, (11, 3.6))
     ax = axes[0][0]
@@ -167,11 +240,13 @@ def run(out_dir: Path, quick: bool = False, n_jobs: int = 2) -> dict:
     ax.set_title("(b) GMR vs other regressors")
     save(fig, out_dir, "learning_curves.png")
     (out_dir / "selected_params.json").write_text(json.dumps(selected, indent=1))
+    (out_dir / "inner_scores.json").write_text(json.dumps(inner_scores, indent=1))
     metrics = {}
     for m in models:
         for si in range(len(sizes)):
             metrics[f"mae_{m}_{n_train[si]}_m"] = metric(float(curves[m][si].mean()), "m")
     metrics["mae_m"] = metric(float(curves["gmr"][-1].mean()), "m", "≈0.02 (fig. 4.8a)")
+    metrics["gmr_gamma_spread_m"] = metric(spread, "m", "γ the most important (4.5.2)")
     small = {m: float(curves[m][0].mean()) for m in models}
     others = [small[m] for m in REGRESSORS]
     return {

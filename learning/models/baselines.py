@@ -167,14 +167,17 @@ def make_regressor(
     if name == "dtr":
         return DecisionTreeRegressor(random_state=random_state, **params)
     if name == "gpr":
-        # Bounded length scales and noise. Unbounded, the optimizer ran to length scales
-        # of 1e-5 with a noise of 0.7 (z units), i.e. predicted the mean (5-6 cm in fig.
-        # 4.8b); with the context length scales free below 0.5 it kept each width apart
-        # (0.01), which cannot interpolate. Input 0 is the phase, the others κ.
+        # Bounded length scales. Unbounded, the optimizer ran to length scales of 1e-5
+        # with a noise of 0.7 (z units), i.e. predicted the mean (5-6 cm in fig. 4.8b);
+        # with the context length scales free below 0.5 it kept each width apart (0.01),
+        # which cannot interpolate. Input 0 is the phase, the others κ. The noise may
+        # reach the variance of the (normalized) targets and starts there, as in
+        # scikit-learn's WhiteKernel: with two or more demonstrations per context the
+        # marginal likelihood puts it at 0.24-0.28, and a bound of 0.1 held it there.
         bounds = np.array([(1e-2, 1e3)] + [(0.5, 1e3)] * (n_inputs - 1))
         kernel = ConstantKernel(1.0) * RBF(
             length_scale=np.ones(n_inputs), length_scale_bounds=bounds
-        ) + WhiteKernel(1e-3, noise_level_bounds=(1e-8, 1e-1))
+        ) + WhiteKernel(1.0, noise_level_bounds=(1e-8, 1.0))
         return GaussianProcessRegressor(
             kernel=kernel, normalize_y=True, random_state=random_state, **params
         )

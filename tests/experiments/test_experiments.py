@@ -88,27 +88,39 @@ def test_start_poses(tmp_path):
 def test_learning_curves(tmp_path):
     rep = learning_curves.run(tmp_path, quick=True)
     m = _check_report(rep, tmp_path, "learning_curves.png")
+    sizes = [225, 675]  # 1 and 3 demonstrations x 25 samples x 9 training contexts
+    models = ("gmr", "gbr", "rfr", "dtr", "gpr", "svr", "mlp")
+    mae = {k: [m[f"mae_{k}_{n}_m"]["value"] for n in sizes] for k in models}
     # Every model tuned by an inner leave-one-context-out search on the training contexts
-    # only. The GMR learning curve falls with data (fig. 4.8a). That GMR beats every other
-    # regressor at the smallest size (fig. 4.8b) is the check ``gmr_best_at_smallest_size``;
-    # on these demonstrations GMR (1.1 cm, tuned) is above GPR (0.75 cm, alpha 1e-2 picked),
-    # SVR, MLP and GBR (0.8-0.9 cm) there, below DTR and RFR (1.3-1.9 cm).
-    assert "gmr_best_at_smallest_size" in rep["checks"]
-    gmr = sorted((int(k.split("_")[2]), v["value"]) for k, v in m.items()
-                 if k.startswith("mae_gmr_") and k.count("_") == 3)
-    assert [n for n, _ in gmr] == [225, 675]  # 1 and 3 demonstrations x 25 samples x 9
-    assert gmr[-1][1] < gmr[0][1]
-    assert gmr[0][1] < 0.015  # one demonstration per context; DTR and RFR are above it
-    assert gmr[0][1] < min(m[f"mae_{r}_225_m"]["value"] for r in ("dtr", "rfr"))
+    # only. The GMR learning curve falls with data (fig. 4.8a): measured 0.90 -> 0.54 cm
+    # (full run: 450 -> 4500 samples in the module docstring).
+    assert mae["gmr"][1] < 0.8 * mae["gmr"][0]
+    assert mae["gmr"][0] < 0.02
+    # fig. 4.8b claims GMR is best at the smallest size. The check reports it from the
+    # same numbers: in this reduced run it is not
+    # (225 samples: SVR 0.87, GMR 0.90, MLP 0.97 cm); in the full run it is.
+    assert rep["checks"]["gmr_best_at_smallest_size"] == (
+        mae["gmr"][0] < min(mae[r][0] for r in models[1:]))
+    # What holds with margin: GMR below the trees and GPR at the smallest size
+    # (GBR 1.59, RFR 1.65, DTR 1.71, GPR 2.34 cm).
+    assert mae["gmr"][0] < 0.75 * min(mae[r][0] for r in ("gbr", "rfr", "dtr", "gpr"))
+    # γ (weight concentration prior) barely changes the inner-search MAE: the DP mixture
+    # keeps all K components whatever γ (quick: 0.0005 cm, full run: 0.02 cm).
+    assert m["gmr_gamma_spread_m"]["value"] < 0.2 * mae["gmr"][0]
     chosen = json.loads((tmp_path / "selected_params.json").read_text())
-    assert set(chosen) == set(learning_curves.GRIDS)
-    for name, cells in chosen.items():  # 2 sizes x 2 held-out contexts, from the grid
-        assert len(cells) == 4, name
-        grid = learning_curves.GRIDS[name][:2]
-        assert all((p if name == "gmr" else p["params"]) in json.loads(json.dumps(grid))
-                   for p in cells.values()), name
-    assert set(k.split("_")[1] for k in m if k.count("_") == 3) == {
-        "gmr", "gbr", "rfr", "dtr", "gpr", "svr", "mlp"}
+    scores = json.loads((tmp_path / "inner_scores.json").read_text())
+    assert set(chosen) == set(scores) == set(learning_curves.GRIDS) == set(models)
+    for name in models:  # 2 sizes x 2 held-out contexts, every pick from the quick grid
+        cands = json.loads(json.dumps(learning_curves.candidates(name, quick=True)))
+        assert len(chosen[name]) == 4, name
+        for cell, params in chosen[name].items():
+            assert (params if name == "gmr" else params["params"]) in cands, (name, cell)
+            # one inner fold per candidate in quick mode; the pick has the lowest score
+            cell_scores = scores[name][cell]
+            assert len(cell_scores) == len(cands) and all(
+                len(c["scores"]) == 1 for c in cell_scores), (name, cell)
+            best = min(cell_scores, key=lambda c: c["mean"])
+            assert best["params"] == params, (name, cell)
 
 
 @pytest.fixture(scope="module")
