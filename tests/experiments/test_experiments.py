@@ -166,7 +166,7 @@ def test_prioritization(prioritization_report):
     assert m["folds"]["value"] == 4  # R13, R23, H12, A11
     # Closed loop on dual_panda, over-constrained, each run from its demonstration's
     # own start, with the reproduction experiments' GMR (quick budget measured
-    # Rotate Object 1.14-1.19 cm, HRC H12 1.30-1.31, Assembly A11 3.79-3.97 over the
+    # Rotate Object 1.14-1.19 cm, HRC H12 1.29-1.30, Assembly A11 3.79-3.97 over the
     # schemes; A11 was never demonstrated with both arms: learned from A21 and A31).
     for scheme in ("soft", "fixed", "fusion"):
         for task, bound in (("rotate_object", 0.02), ("hrc_carry", 0.02), ("assembly", 0.06)):
@@ -174,7 +174,7 @@ def test_prioritization(prioritization_report):
             assert 0.0 < m[name]["value"] < bound, name
         assert m[f"mae_{scheme}_vs_own_demo_m"]["value"] > 0.0
     # the per-pair reproductions disagree on the relative hand position (measured 1.2,
-    # 0.7, 7.8 cm): the 18 targets cannot all be met at once
+    # 1.0, 7.8 cm): the 18 targets cannot all be met at once
     for task in ("rotate_object", "hrc_carry", "assembly"):
         assert m[f"target_inconsistency_{task}_m"]["value"] > 0.004, task
 
@@ -186,8 +186,8 @@ def test_prioritization_priorities_flag_the_wrong_target(prioritization_report):
     (open loop measured 6.5 cm off against 2.8 / 2.2 cm for base-left / base-right;
     priorities 0.75 against 0.93 / 0.91). With a rigidly held object (Rotate Object,
     HRC) the relative pose is the most accurate target and has the highest priority
-    (Rotate 0.05 cm, 0.77 against 1.6-1.7 cm, 0.69-0.70; HRC 0.08 cm, 0.92 against
-    1.9-2.0 cm, 0.82-0.84)."""
+    (Rotate 0.05 cm, 0.77 against 1.6-1.7 cm, 0.69-0.70; HRC 0.11 cm, 0.89 against
+    1.9-2.0 cm, 0.82-0.83)."""
     m = prioritization_report[0]["metrics"]
     pairs = ("base-left", "base-right", "left-right")
     for task in ("assembly", "rotate_object", "hrc_carry"):
@@ -207,12 +207,12 @@ def test_prioritization_priorities_flag_the_wrong_target(prioritization_report):
 def test_prioritization_soft_vs_fixed(prioritization_report):
     """Fig. 4.10 (1), soft priorities against fixed w = 1. The thesis finds soft lower;
     here the two tie over the folds: reduced budget (D = 10 models, folds R13, R23, H12,
-    A11, three executed demonstrations each) 1.85 vs 1.90 cm, full run (13 folds, 130
-    executions) 1.442 vs 1.436 cm, soft lower in 8 of 13 folds, so the test does not
+    A11, three executed demonstrations each) 1.85 vs 1.89 cm, full run (13 folds, 130
+    executions) 1.444 vs 1.439 cm, soft lower in 8 of 13 folds, so the test does not
     claim an order overall (the report's check ``soft_beats_fixed`` says which way it
     went). Soft is lower on Assembly alone, where the wrong relative target gets the
     lowest priority (quick 3.79 vs 3.97 cm, full 4.08 vs 4.13); on Rotate Object and HRC
-    the schemes tie (quick 1.144 vs 1.153 and 1.314 vs 1.305 cm)."""
+    the schemes tie (quick 1.144 vs 1.153 and 1.298 vs 1.293 cm)."""
     m = prioritization_report[0]["metrics"]
     assert abs(m["mae_soft_m"]["value"] - m["mae_fixed_m"]["value"]) < 0.001
     assert m["mae_soft_assembly_m"]["value"] < m["mae_fixed_assembly_m"]["value"]
@@ -224,8 +224,8 @@ def test_prioritization_soft_vs_fixed(prioritization_report):
 def test_prioritization_soft_vs_fusion(prioritization_report):
     """Fig. 4.10 (2): the thesis finds soft below the fusion of strict hierarchies
     [Sil+19]; here the two tie within 1 mm on every task and over the folds (quick
-    1.85 vs 1.88 cm: Rotate 1.14 vs 1.19, HRC 1.31 vs 1.30, Assembly 3.79 vs 3.82; full
-    run 1.442 vs 1.431 cm, Assembly 4.08 vs 3.98), so the test does not claim an order."""
+    1.85 vs 1.87 cm: Rotate 1.14 vs 1.19, HRC 1.30 vs 1.30, Assembly 3.79 vs 3.82; full
+    run 1.444 vs 1.433 cm, Assembly 4.08 vs 3.98), so the test does not claim an order."""
     m = prioritization_report[0]["metrics"]
     for task in ("", "_rotate_object", "_hrc_carry", "_assembly"):
         gap = m[f"mae_soft{task}_m"]["value"] - m[f"mae_fusion{task}_m"]["value"]
