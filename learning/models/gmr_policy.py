@@ -175,9 +175,9 @@ class GMRPolicy(ConstraintModel):
             only in what matters; ``context_reg`` is then in units of the squared
             spread of the demonstrations within a context. Goal and start poses
             are then kernel-weighted means of the demonstrated ones over the same
-            metric (bandwidth²
-            ``context_reg + reg_covar``, the κ-variance a component fitted to
-            one context ends with) instead of the ridge regression of step 1.
+            metric (bandwidth² ``context_reg + reg_covar``, the κ-variance a
+            component fitted to one context ends with) instead of the ridge
+            regression of step 1.
         random_state: seed of the mixture fit.
     """
 
@@ -373,7 +373,8 @@ class GMRPolicy(ConstraintModel):
         zk = (seq_kappa - mean[layout["kappa"]]) / scale[layout["kappa"]]
         self.goal_coef_ = ridge_fit(goal_features(zk), goals)
         self.start_coef_ = ridge_fit(goal_features(zk), starts)
-        if relevance:
+        if relevance and not pair:
+            # A factorized policy's goal comes from its parts' metrics, not from these.
             self.seq_context_, self.seq_goals_, self.seq_starts_ = zk, goals, starts
         self.lower_, self.upper_ = x.min(axis=0), x.max(axis=0)
         self.speed_limit_ = np.abs(v).max(axis=0) * self.speed_margin
@@ -452,7 +453,7 @@ class GMRPolicy(ConstraintModel):
             "speed_limit_",
         ):
             arrays[name] = getattr(self, name)
-        if self._uses_kernel():
+        if self._uses_kernel() and parts is None:
             for name in ("seq_context_", "seq_goals_", "seq_starts_"):
                 arrays[name] = getattr(self, name)
         meta = {
