@@ -14,10 +14,11 @@ SUDO := $(shell [ "$$(id -u)" = 0 ] || echo sudo)
 
 .PHONY: serve test lint bench clean
 
-$(STAMP): pyproject.toml
+$(STAMP): pyproject.toml constraints.txt
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
 	$(BIN)/python -m pip install --upgrade pip
-	$(BIN)/python -m pip install -e ".[test]"
+	# constraints.txt pins the versions the suite was run with (pip freeze of that venv)
+	$(BIN)/python -m pip install -c constraints.txt -e ".[test]"
 	touch $(STAMP)
 
 $(CHROMIUM):
@@ -28,11 +29,12 @@ $(CHROMIUM):
 serve: $(STAMP)
 	$(BIN)/wbc-studio serve
 
-test: $(STAMP) $(CHROMIUM)
+test: $(STAMP) $(CHROMIUM) lint
 	$(BIN)/python -m pytest -q tests
 
 lint: $(STAMP)
 	$(BIN)/ruff check server wbc learning robots web sessions tests
+	$(BIN)/ruff format --check server wbc learning robots web sessions tests
 
 bench: $(STAMP)
 	$(BIN)/wbc-studio bench wbc

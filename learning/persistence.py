@@ -182,8 +182,9 @@ def load(path: str | os.PathLike) -> ConstraintModel:
     return _build(arrays, header)
 
 
-def migrate_v1(arrays: Mapping[str, np.ndarray], header: Mapping[str, Any]
-               ) -> tuple[dict[str, np.ndarray], dict[str, Any]]:  # fmt: skip
+def migrate_v1(
+    arrays: Mapping[str, np.ndarray], header: Mapping[str, Any]
+) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
     """Bring a version-1 model's arrays and header to version 2 (see the module doc).
 
     Wrapped models (``fixed``, ``strict_fusion``) migrate their GMR base, whose

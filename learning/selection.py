@@ -120,9 +120,7 @@ def grid_search(
     if groups is None:
         groups = data.context_groups()
         if len(groups) < 2:
-            raise ValueError(
-                f"data: leave-one-context-out needs >= 2 contexts, got {len(groups)}"
-            )
+            raise ValueError(f"data: leave-one-context-out needs >= 2 contexts, got {len(groups)}")
     else:
         groups = [np.asarray(g, dtype=int) for g in groups]
         bad = [g for g in groups if len(g) == 0 or g.min() < 0 or g.max() >= data.n_demos]

@@ -77,11 +77,19 @@ def _panda_posture(model: pin.Model, prefixes=("",)) -> np.ndarray:
 
 
 G1_POSTURE = {
-    "left_hip_pitch_joint": -0.15, "left_knee_joint": 0.35, "left_ankle_pitch_joint": -0.20,
-    "right_hip_pitch_joint": -0.15, "right_knee_joint": 0.35, "right_ankle_pitch_joint": -0.20,
-    "left_shoulder_pitch_joint": 0.2, "left_shoulder_roll_joint": 0.25, "left_elbow_joint": 0.9,
-    "right_shoulder_pitch_joint": 0.2, "right_shoulder_roll_joint": -0.25, "right_elbow_joint": 0.9,
-}  # fmt: skip
+    "left_hip_pitch_joint": -0.15,
+    "left_knee_joint": 0.35,
+    "left_ankle_pitch_joint": -0.20,
+    "right_hip_pitch_joint": -0.15,
+    "right_knee_joint": 0.35,
+    "right_ankle_pitch_joint": -0.20,
+    "left_shoulder_pitch_joint": 0.2,
+    "left_shoulder_roll_joint": 0.25,
+    "left_elbow_joint": 0.9,
+    "right_shoulder_pitch_joint": 0.2,
+    "right_shoulder_roll_joint": -0.25,
+    "right_elbow_joint": 0.9,
+}
 G1_SOLE = (0.035, 0.0, -0.035)  # centre of the four contact spheres' bottoms, ankle-roll frame
 
 
@@ -196,9 +204,10 @@ def load(name: str, cache_dir: str | Path | None = None) -> Robot:
         parent = model.frames[model.getFrameId(link)]
         placement = parent.placement * pin.SE3(np.eye(3), np.array(xyz))
         model.addFrame(
-            pin.Frame(frame, parent.parentJoint, model.getFrameId(link), placement,
-                      pin.FrameType.OP_FRAME)
-        )  # fmt: skip
+            pin.Frame(
+                frame, parent.parentJoint, model.getFrameId(link), placement, pin.FrameType.OP_FRAME
+            )
+        )
     loader = _mesh_loader()
     collision = pin.buildGeomFromUrdfString(
         model, sim_xml, pin.GeometryType.COLLISION, mesh_loader=loader
@@ -218,9 +227,14 @@ def load(name: str, cache_dir: str | Path | None = None) -> Robot:
     kp = {j: d.kp(j) for j in actuated}
     kv = {j: d.kv(j) for j in actuated}
     spec = build_spec(
-        model, collision, visual, site_frames=site_frames, actuated=actuated,
-        servo_kp=kp, servo_kv=kv,
-    )  # fmt: skip
+        model,
+        collision,
+        visual,
+        site_frames=site_frames,
+        actuated=actuated,
+        servo_kp=kp,
+        servo_kv=kv,
+    )
     mj_model = spec.compile()
     q0 = d.posture(model)
     return Robot(

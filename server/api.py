@@ -61,11 +61,17 @@ def health(request: Request) -> S.Health:
     st = studio(request)
     s = st.loop.stats()
     return S.Health(
-        status="ok", loop_hz=s.measured_hz, loop_rate_hz=s.rate_hz,
-        missed_deadlines=s.missed_deadlines, cycles=s.cycles, last_cycle_us=s.last_cycle_us,
-        robot=st.robot_name, jobs_running=len(st.jobs.running()),
-        rerun=bool(st.hub and st.hub.running), viser=st.scene is not None,
-    )  # fmt: skip
+        status="ok",
+        loop_hz=s.measured_hz,
+        loop_rate_hz=s.rate_hz,
+        missed_deadlines=s.missed_deadlines,
+        cycles=s.cycles,
+        last_cycle_us=s.last_cycle_us,
+        robot=st.robot_name,
+        jobs_running=len(st.jobs.running()),
+        rerun=bool(st.hub and st.hub.running),
+        viser=st.scene is not None,
+    )
 
 
 @router.get("/robots", response_model=list[str], tags=["robots"])
@@ -78,8 +84,14 @@ def list_robots() -> list[str]:
 def get_robot(name: str, request: Request) -> S.RobotOut:
     """One catalog robot: task frames and joints."""
     r = studio(request).robot(name)
-    return S.RobotOut(name=r.name, frames=list(r.frames), actuated_joints=r.actuated_joints,
-                      floating_base=r.floating_base, nq=r.nq, nv=r.nv)  # fmt: skip
+    return S.RobotOut(
+        name=r.name,
+        frames=list(r.frames),
+        actuated_joints=r.actuated_joints,
+        floating_base=r.floating_base,
+        nq=r.nq,
+        nv=r.nv,
+    )
 
 
 @router.get("/studio", response_model=S.StudioOut, tags=["studio"])
@@ -90,8 +102,11 @@ def get_studio(request: Request) -> S.StudioOut:
     viser_url = None
     if st.viser_server is not None:
         # Loopback binds embed viser directly; other binds go through the token-checked proxy.
-        viser_url = ("/viser/" if st.config.needs_token
-                     else f"http://127.0.0.1:{st.viser_server.get_port()}/")  # fmt: skip
+        viser_url = (
+            "/viser/"
+            if st.config.needs_token
+            else f"http://127.0.0.1:{st.viser_server.get_port()}/"
+        )
     rerun_url = None
     if st.hub is not None and st.hub.running:
         # the same for the rerun viewer and its gRPC-web stream (server.rerun_proxy)
@@ -121,8 +136,9 @@ def list_sessions(request: Request) -> list[S.SessionOut]:
     return [_session_out(st, s) for s in st.store.list_sessions()]
 
 
-@router.post("/sessions", response_model=S.SessionOut, status_code=201, responses=ERRORS,
-             tags=["sessions"])  # fmt: skip
+@router.post(
+    "/sessions", response_model=S.SessionOut, status_code=201, responses=ERRORS, tags=["sessions"]
+)
 def create_session(body: S.SessionIn, request: Request) -> S.SessionOut:
     """Create a session for a catalog robot and some of its task frames."""
     st = studio(request)
@@ -131,14 +147,16 @@ def create_session(body: S.SessionIn, request: Request) -> S.SessionOut:
     robot = st.robot(body.robot)
     for f in body.task_frames:
         if f not in robot.frames:
-            raise InvalidInput("task_frames", f"{f!r} is not a frame of {body.robot}: "
-                               f"{list(robot.frames)}")  # fmt: skip
+            raise InvalidInput(
+                "task_frames", f"{f!r} is not a frame of {body.robot}: {list(robot.frames)}"
+            )
     schema = [v.model_dump(exclude_none=True) for v in body.context_schema]
     for v in schema:
         if not v.get("categories"):
             v.pop("categories", None)
-    info = st.store.create_session(body.name, body.robot, body.task_frames, schema,
-                                   body.description)  # fmt: skip
+    info = st.store.create_session(
+        body.name, body.robot, body.task_frames, schema, body.description
+    )
     return _session_out(st, info)
 
 
@@ -149,8 +167,7 @@ def get_session(sid: str, request: Request) -> S.SessionOut:
     return _session_out(st, st.store.get_session(sid))
 
 
-@router.patch("/sessions/{sid}", response_model=S.SessionOut, responses=ERRORS,
-              tags=["sessions"])  # fmt: skip
+@router.patch("/sessions/{sid}", response_model=S.SessionOut, responses=ERRORS, tags=["sessions"])
 def patch_session(sid: str, body: S.SessionPatch, request: Request) -> S.SessionOut:
     """Rename a session or change its description."""
     st = studio(request)
@@ -168,19 +185,28 @@ def delete_session(sid: str, request: Request) -> Response:
     return Response(status_code=204)
 
 
-@router.get("/sessions/{sid}/export", responses={200: {"content": {"application/zip": {}}},
-            **ERRORS}, tags=["sessions"])  # fmt: skip
+@router.get(
+    "/sessions/{sid}/export",
+    responses={200: {"content": {"application/zip": {}}}, **ERRORS},
+    tags=["sessions"],
+)
 def export_session(sid: str, request: Request) -> Response:
     """The whole session as one archive (``.wbcs``, a checked zip)."""
     st = studio(request)
     data = sessions.export_session(st.store, sid)
     disposition = f'attachment; filename="{sid}.wbcs"'
-    return Response(data, media_type="application/zip",
-                    headers={"Content-Disposition": disposition})  # fmt: skip
+    return Response(
+        data, media_type="application/zip", headers={"Content-Disposition": disposition}
+    )
 
 
-@router.post("/sessions/import", response_model=S.SessionOut, status_code=201, responses=ERRORS,
-             tags=["sessions"])  # fmt: skip
+@router.post(
+    "/sessions/import",
+    response_model=S.SessionOut,
+    status_code=201,
+    responses=ERRORS,
+    tags=["sessions"],
+)
 async def import_session(
     request: Request,
     file: Annotated[UploadFile, File(description="an archive made by the export")],
@@ -189,22 +215,29 @@ async def import_session(
     """Import a session archive; every check runs before anything is written."""
     st = studio(request)
     data = await _read_limited(file, sessions.Limits().archive)
-    info = await asyncio.to_thread(sessions.import_session, st.store, data,
-                                   session_id=session_id, known_robots=st.known_robot,
-                                   validate_model=validate_model_file)  # fmt: skip
+    info = await asyncio.to_thread(
+        sessions.import_session,
+        st.store,
+        data,
+        session_id=session_id,
+        known_robots=st.known_robot,
+        validate_model=validate_model_file,
+    )
     st.notify()
     return _session_out(st, info)
 
 
-@router.get("/sessions/{sid}/context-schema", response_model=list[dict], responses=ERRORS,
-            tags=["sessions"])  # fmt: skip
+@router.get(
+    "/sessions/{sid}/context-schema", response_model=list[dict], responses=ERRORS, tags=["sessions"]
+)
 def get_context_schema(sid: str, request: Request) -> list[dict]:
     """The session's context variables."""
     return studio(request).store.get_session(sid).context_schema
 
 
-@router.put("/sessions/{sid}/context-schema", response_model=list[dict], responses=ERRORS,
-            tags=["sessions"])  # fmt: skip
+@router.put(
+    "/sessions/{sid}/context-schema", response_model=list[dict], responses=ERRORS, tags=["sessions"]
+)
 def put_context_schema(sid: str, body: list[S.ContextVariableIn], request: Request) -> list[dict]:
     """Replace the context variables (every stored demonstration must still fit)."""
     st = studio(request)
@@ -218,20 +251,37 @@ def put_context_schema(sid: str, body: list[S.ContextVariableIn], request: Reque
 
 
 # -- demonstrations --------------------------------------------------------------------
-@router.get("/sessions/{sid}/demonstrations", response_model=list[S.DemoOut], responses=ERRORS,
-            tags=["demonstrations"])  # fmt: skip
+@router.get(
+    "/sessions/{sid}/demonstrations",
+    response_model=list[S.DemoOut],
+    responses=ERRORS,
+    tags=["demonstrations"],
+)
 def list_demonstrations(sid: str, request: Request) -> list[S.DemoOut]:
     """A session's demonstrations."""
     return [S.DemoOut(**d.to_dict()) for d in studio(request).store.list_demonstrations(sid)]
 
 
-@router.get("/sessions/{sid}/demonstrations/{did}", responses={
-    200: {"content": {"application/json": {}, "application/vnd.apache.parquet": {},
-                      "text/csv": {}}}, **ERRORS}, tags=["demonstrations"])  # fmt: skip
+@router.get(
+    "/sessions/{sid}/demonstrations/{did}",
+    responses={
+        200: {
+            "content": {
+                "application/json": {},
+                "application/vnd.apache.parquet": {},
+                "text/csv": {},
+            }
+        },
+        **ERRORS,
+    },
+    tags=["demonstrations"],
+)
 def get_demonstration(
-    sid: str, did: str, request: Request,
+    sid: str,
+    did: str,
+    request: Request,
     format: Annotated[str, Query(pattern="^(json|parquet|csv|meta)$")] = "json",
-) -> Response:  # fmt: skip
+) -> Response:
     """One demonstration: ``json`` (metadata and arrays), ``parquet``, ``csv`` or ``meta``."""
     st = studio(request)
     info = st.store.get_demonstration(sid, did)
@@ -239,9 +289,11 @@ def get_demonstration(
         return Response(json.dumps(info.to_dict()), media_type="application/json")
     if format == "parquet":
         disposition = f'attachment; filename="{did}.parquet"'
-        return Response(st.store.demonstration_bytes(sid, did),
-                        media_type="application/vnd.apache.parquet",
-                        headers={"Content-Disposition": disposition})  # fmt: skip
+        return Response(
+            st.store.demonstration_bytes(sid, did),
+            media_type="application/vnd.apache.parquet",
+            headers={"Content-Disposition": disposition},
+        )
     arrays = st.store.load_demonstration(sid, did)
     if format == "csv":
         return Response(arrays.to_csv(), media_type="text/csv")
@@ -249,8 +301,13 @@ def get_demonstration(
     return Response(json.dumps(body), media_type="application/json")
 
 
-@router.post("/sessions/{sid}/demonstrations", response_model=S.DemoOut, status_code=201,
-             responses=ERRORS, tags=["demonstrations"])  # fmt: skip
+@router.post(
+    "/sessions/{sid}/demonstrations",
+    response_model=S.DemoOut,
+    status_code=201,
+    responses=ERRORS,
+    tags=["demonstrations"],
+)
 def upload_demonstration(sid: str, body: S.DemoIn, request: Request) -> S.DemoOut:
     """Store a demonstration given as arrays (JSON)."""
     st = studio(request)
@@ -260,14 +317,20 @@ def upload_demonstration(sid: str, body: S.DemoIn, request: Request) -> S.DemoOu
     return S.DemoOut(**info.to_dict())
 
 
-@router.post("/sessions/{sid}/demonstrations/parquet", response_model=S.DemoOut,
-             status_code=201, responses=ERRORS, tags=["demonstrations"])  # fmt: skip
+@router.post(
+    "/sessions/{sid}/demonstrations/parquet",
+    response_model=S.DemoOut,
+    status_code=201,
+    responses=ERRORS,
+    tags=["demonstrations"],
+)
 async def upload_demonstration_parquet(
-    sid: str, request: Request,
+    sid: str,
+    request: Request,
     file: Annotated[UploadFile, File(description="a demonstration file (documented columns)")],
     context: Annotated[str, Form(description="the context as a JSON object")],
     label: Annotated[str, Form()] = "",
-) -> S.DemoOut:  # fmt: skip
+) -> S.DemoOut:
     """Store a demonstration given as a Parquet file."""
     st = studio(request)
     data = await _read_limited(file, st.config.max_upload_bytes)
@@ -281,8 +344,12 @@ async def upload_demonstration_parquet(
     return S.DemoOut(**info.to_dict())
 
 
-@router.patch("/sessions/{sid}/demonstrations/{did}", response_model=S.DemoOut,
-              responses=ERRORS, tags=["demonstrations"])  # fmt: skip
+@router.patch(
+    "/sessions/{sid}/demonstrations/{did}",
+    response_model=S.DemoOut,
+    responses=ERRORS,
+    tags=["demonstrations"],
+)
 def relabel_demonstration(sid: str, did: str, body: S.DemoPatch, request: Request) -> S.DemoOut:
     """Change a demonstration's label or context."""
     st = studio(request)
@@ -291,8 +358,12 @@ def relabel_demonstration(sid: str, did: str, body: S.DemoPatch, request: Reques
     return S.DemoOut(**info.to_dict())
 
 
-@router.delete("/sessions/{sid}/demonstrations/{did}", status_code=204, responses=ERRORS,
-               tags=["demonstrations"])  # fmt: skip
+@router.delete(
+    "/sessions/{sid}/demonstrations/{did}",
+    status_code=204,
+    responses=ERRORS,
+    tags=["demonstrations"],
+)
 def delete_demonstration(sid: str, did: str, request: Request) -> Response:
     """Delete a demonstration."""
     st = studio(request)
@@ -307,9 +378,13 @@ def _recording_out(st: Studio) -> S.RecordingOut:
     if rec is None:
         return S.RecordingOut(recording=False)
     return S.RecordingOut(
-        recording=True, session_id=rec.session.id, context=rec.context, label=rec.label,
-        n_samples=rec.n_samples, duration=rec.duration,
-    )  # fmt: skip
+        recording=True,
+        session_id=rec.session.id,
+        context=rec.context,
+        label=rec.label,
+        n_samples=rec.n_samples,
+        duration=rec.duration,
+    )
 
 
 @router.get("/recording", response_model=S.RecordingOut, tags=["recording"])
@@ -318,8 +393,9 @@ def get_recording(request: Request) -> S.RecordingOut:
     return _recording_out(studio(request))
 
 
-@router.post("/recording/start", response_model=S.RecordingOut, responses=ERRORS,
-             tags=["recording"])  # fmt: skip
+@router.post(
+    "/recording/start", response_model=S.RecordingOut, responses=ERRORS, tags=["recording"]
+)
 def start_recording(body: S.RecordingStart, request: Request) -> S.RecordingOut:
     """Start recording the live robot for a session, with a context."""
     st = studio(request)
@@ -327,8 +403,9 @@ def start_recording(body: S.RecordingStart, request: Request) -> S.RecordingOut:
     return _recording_out(st)
 
 
-@router.put("/recording/context", response_model=S.RecordingOut, responses=ERRORS,
-            tags=["recording"])  # fmt: skip
+@router.put(
+    "/recording/context", response_model=S.RecordingOut, responses=ERRORS, tags=["recording"]
+)
 def set_recording_context(body: S.RecordingContext, request: Request) -> S.RecordingOut:
     """Change the context of the running recording."""
     st = studio(request)
@@ -345,8 +422,13 @@ def stop_recording(request: Request, body: S.RecordingStop | None = None) -> S.D
 
 
 # -- models and reproduction ----------------------------------------------------------
-@router.post("/sessions/{sid}/models/fit", response_model=S.JobOut, status_code=202,
-             responses=ERRORS, tags=["models"])  # fmt: skip
+@router.post(
+    "/sessions/{sid}/models/fit",
+    response_model=S.JobOut,
+    status_code=202,
+    responses=ERRORS,
+    tags=["models"],
+)
 def fit_model(sid: str, body: S.FitIn, request: Request) -> S.JobOut:
     """Start a fit job (grid search by leave-one-context-out CV when ``grid`` is given)."""
     st = studio(request)
@@ -356,42 +438,55 @@ def fit_model(sid: str, body: S.FitIn, request: Request) -> S.JobOut:
     return S.JobOut(**job.to_dict())
 
 
-@router.get("/sessions/{sid}/models", response_model=list[S.ModelOut], responses=ERRORS,
-            tags=["models"])  # fmt: skip
+@router.get(
+    "/sessions/{sid}/models", response_model=list[S.ModelOut], responses=ERRORS, tags=["models"]
+)
 def list_models(sid: str, request: Request) -> list[S.ModelOut]:
     """A session's fitted models."""
     return [S.ModelOut(**m.to_dict()) for m in studio(request).store.list_models(sid)]
 
 
-@router.get("/sessions/{sid}/models/{mid}", response_model=S.ModelOut, responses=ERRORS,
-            tags=["models"])  # fmt: skip
+@router.get(
+    "/sessions/{sid}/models/{mid}", response_model=S.ModelOut, responses=ERRORS, tags=["models"]
+)
 def get_model(sid: str, mid: str, request: Request) -> S.ModelOut:
     """One model's metadata (hyper-parameters, scores)."""
     return S.ModelOut(**studio(request).store.get_model(sid, mid).to_dict())
 
 
-@router.get("/sessions/{sid}/models/{mid}/file", responses={
-    200: {"content": {"application/octet-stream": {}}}, **ERRORS}, tags=["models"])  # fmt: skip
+@router.get(
+    "/sessions/{sid}/models/{mid}/file",
+    responses={200: {"content": {"application/octet-stream": {}}}, **ERRORS},
+    tags=["models"],
+)
 def get_model_file(sid: str, mid: str, request: Request) -> Response:
     """The model file (npz: arrays and JSON, loadable with ``learning.persistence``)."""
     data = studio(request).store.model_bytes(sid, mid)
     disposition = f'attachment; filename="{mid}.npz"'
-    return Response(data, media_type="application/octet-stream",
-                    headers={"Content-Disposition": disposition})  # fmt: skip
+    return Response(
+        data, media_type="application/octet-stream", headers={"Content-Disposition": disposition}
+    )
 
 
-@router.post("/sessions/{sid}/reproduce", response_model=S.ReproductionOut, responses=ERRORS,
-             tags=["models"])  # fmt: skip
+@router.post(
+    "/sessions/{sid}/reproduce", response_model=S.ReproductionOut, responses=ERRORS, tags=["models"]
+)
 def reproduce(sid: str, body: S.ReproduceIn, request: Request) -> S.ReproductionOut:
     """Predict the constraints and priorities for a context; optionally run them."""
     st = studio(request)
-    result = st.reproduce(sid, body.model_id, body.context, execute=body.execute,
-                          from_robot=body.from_robot)  # fmt: skip
+    result = st.reproduce(
+        sid, body.model_id, body.context, execute=body.execute, from_robot=body.from_robot
+    )
     return S.ReproductionOut(**result)
 
 
-@router.post("/sessions/{sid}/optimize", response_model=S.JobOut, status_code=202,
-             responses=ERRORS, tags=["models"])  # fmt: skip
+@router.post(
+    "/sessions/{sid}/optimize",
+    response_model=S.JobOut,
+    status_code=202,
+    responses=ERRORS,
+    tags=["models"],
+)
 def optimize(sid: str, body: S.OptimizeIn, request: Request) -> S.JobOut:
     """Start an *Optimize priorities* job (CMA-ES, costs f1–f4 of 5.13–5.16)."""
     st = studio(request)
@@ -403,8 +498,9 @@ def optimize(sid: str, body: S.OptimizeIn, request: Request) -> S.JobOut:
     return S.JobOut(**job.to_dict())
 
 
-@router.get("/sessions/{sid}/optimizations", response_model=list[dict], responses=ERRORS,
-            tags=["models"])  # fmt: skip
+@router.get(
+    "/sessions/{sid}/optimizations", response_model=list[dict], responses=ERRORS, tags=["models"]
+)
 def list_optimizations(sid: str, request: Request) -> list[dict]:
     """A session's finished optimization runs (configuration, history, profiles)."""
     return [r.to_dict() for r in studio(request).store.list_optimization_runs(sid)]
@@ -435,8 +531,11 @@ def get_job(jid: str, request: Request) -> S.JobOut:
     return S.JobOut(**studio(request).store.get_job(jid).to_dict())
 
 
-@router.get("/jobs/{jid}/recording", responses={
-    200: {"content": {"application/octet-stream": {}}}, **ERRORS}, tags=["jobs"])  # fmt: skip
+@router.get(
+    "/jobs/{jid}/recording",
+    responses={200: {"content": {"application/octet-stream": {}}}, **ERRORS},
+    tags=["jobs"],
+)
 def get_job_recording(jid: str, request: Request) -> Response:
     """The job's rerun recording (``.rrd``; open it with ``rerun <file>``)."""
     st = studio(request)
@@ -444,8 +543,11 @@ def get_job_recording(jid: str, request: Request) -> Response:
     if not path.is_file():
         raise NotFound(f"job {jid} has no recording")
     disposition = f'attachment; filename="{jid}.rrd"'
-    return Response(path.read_bytes(), media_type="application/octet-stream",
-                    headers={"Content-Disposition": disposition})  # fmt: skip
+    return Response(
+        path.read_bytes(),
+        media_type="application/octet-stream",
+        headers={"Content-Disposition": disposition},
+    )
 
 
 @router.post("/jobs/{jid}/cancel", response_model=S.JobOut, responses=ERRORS, tags=["jobs"])
@@ -454,8 +556,11 @@ def cancel_job(jid: str, request: Request) -> S.JobOut:
     return S.JobOut(**studio(request).jobs.cancel(jid).to_dict())
 
 
-@router.get("/jobs/{jid}/events", responses={200: {"content": {"text/event-stream": {}}},
-            **ERRORS}, tags=["jobs"])  # fmt: skip
+@router.get(
+    "/jobs/{jid}/events",
+    responses={200: {"content": {"text/event-stream": {}}}, **ERRORS},
+    tags=["jobs"],
+)
 async def job_events(jid: str, request: Request) -> StreamingResponse:
     """Server-sent events: the job as JSON on every change, until it ends."""
     st = studio(request)
@@ -476,8 +581,9 @@ async def job_events(jid: str, request: Request) -> StreamingResponse:
                 return
             await asyncio.sleep(0.1)
 
-    return StreamingResponse(stream(), media_type="text/event-stream",
-                             headers={"Cache-Control": "no-cache"})  # fmt: skip
+    return StreamingResponse(
+        stream(), media_type="text/event-stream", headers={"Cache-Control": "no-cache"}
+    )
 
 
 # -- controller ------------------------------------------------------------------------
@@ -490,27 +596,41 @@ def get_controller(request: Request) -> S.ControllerOut:
     poses = loop.poses()
     s = loop.stats()
     return S.ControllerOut(
-        robot=st.robot_name, time=t, q=q.tolist(), qd=v.tolist(), driven_frames=loop.frames,
+        robot=st.robot_name,
+        time=t,
+        q=q.tolist(),
+        qd=v.tolist(),
+        driven_frames=loop.frames,
         targets={f: _pose_out(m) for f, m in loop.targets().items()},
-        poses={f: _pose_out(m) for f, m in poses.items()}, playing=loop.playing,
+        poses={f: _pose_out(m) for f, m in poses.items()},
+        playing=loop.playing,
         obstacle=None if loop.obstacle is None else loop.obstacle.tolist(),
-        controller=loop.controller_name, scene=loop.scene_name, solver=loop.solver_name,
-        torque_mode=loop.torque_mode, task_weights=loop.task_weights(),
-        stats={"rate_hz": s.rate_hz, "measured_hz": s.measured_hz, "cycles": s.cycles,
-               "missed_deadlines": s.missed_deadlines, "last_cycle_us": s.last_cycle_us,
-               "diverged": s.diverged, "fallbacks": s.fallbacks},
-    )  # fmt: skip
+        controller=loop.controller_name,
+        scene=loop.scene_name,
+        solver=loop.solver_name,
+        torque_mode=loop.torque_mode,
+        task_weights=loop.task_weights(),
+        stats={
+            "rate_hz": s.rate_hz,
+            "measured_hz": s.measured_hz,
+            "cycles": s.cycles,
+            "missed_deadlines": s.missed_deadlines,
+            "last_cycle_us": s.last_cycle_us,
+            "diverged": s.diverged,
+            "fallbacks": s.fallbacks,
+        },
+    )
 
 
-@router.get("/controller/scenes", response_model=list[S.ControllerChoiceOut],
-            tags=["controller"])  # fmt: skip
+@router.get("/controller/scenes", response_model=list[S.ControllerChoiceOut], tags=["controller"])
 def list_controller_choices(request: Request) -> list[S.ControllerChoiceOut]:
     """Every live scene with every solver, and whether it fits the live robot (why not)."""
     return [S.ControllerChoiceOut(**c) for c in studio(request).controller_choices()]
 
 
-@router.put("/controller/scene", response_model=S.ControllerOut, responses=ERRORS,
-            tags=["controller"])  # fmt: skip
+@router.put(
+    "/controller/scene", response_model=S.ControllerOut, responses=ERRORS, tags=["controller"]
+)
 def put_controller_scene(body: S.ControllerChoiceIn, request: Request) -> S.ControllerOut:
     """Switch the live scene and/or solver between two control cycles.
 
@@ -521,8 +641,9 @@ def put_controller_scene(body: S.ControllerChoiceIn, request: Request) -> S.Cont
     return get_controller(request)
 
 
-@router.put("/controller/targets/{frame}", response_model=S.TargetOut, responses=ERRORS,
-            tags=["controller"])  # fmt: skip
+@router.put(
+    "/controller/targets/{frame}", response_model=S.TargetOut, responses=ERRORS, tags=["controller"]
+)
 def put_target(frame: str, body: S.TargetIn, request: Request) -> S.TargetOut:
     """Move an end-effector target; the robot follows."""
     st = studio(request)
@@ -530,8 +651,9 @@ def put_target(frame: str, body: S.TargetIn, request: Request) -> S.TargetOut:
     return _pose_out(st.loop.targets()[frame])
 
 
-@router.put("/controller/obstacle", response_model=S.ControllerOut, responses=ERRORS,
-            tags=["controller"])  # fmt: skip
+@router.put(
+    "/controller/obstacle", response_model=S.ControllerOut, responses=ERRORS, tags=["controller"]
+)
 def put_obstacle(body: S.ObstacleIn, request: Request) -> S.ControllerOut:
     """Place the spherical obstacle; the hands keep away from it (potential fields, 5.1–5.3)."""
     st = studio(request)
@@ -560,8 +682,9 @@ def list_tasks(request: Request) -> list[dict]:
     return studio(request).loop.describe_tasks()
 
 
-@router.patch("/controller/tasks/{name}", response_model=dict, responses=ERRORS,
-              tags=["controller"])  # fmt: skip
+@router.patch(
+    "/controller/tasks/{name}", response_model=dict, responses=ERRORS, tags=["controller"]
+)
 def patch_task(name: str, body: S.TaskPatch, request: Request) -> dict:
     """Change a task's weights or activation while the robot runs."""
     try:

@@ -142,14 +142,18 @@ def _experiment(args) -> int:
     group = len(names) > 1 or args.name != names[0]
     failed, reports = [], {}
     for name in names:
-        report = run_experiment(name, args.out / name if group else args.out, args.quick,
-                                args.ray_address)  # fmt: skip
+        report = run_experiment(
+            name, args.out / name if group else args.out, args.quick, args.ray_address
+        )
         seconds = report["seconds"]
         reports[name] = report
         bad = [c for c, ok in report["checks"].items() if not ok]
         failed += [f"{name}:{c}" for c in bad]
-        print(f"{name}: {len(report['checks']) - len(bad)}/{len(report['checks'])} checks "
-              f"passed ({seconds:.0f} s)", flush=True)  # fmt: skip
+        print(
+            f"{name}: {len(report['checks']) - len(bad)}/{len(report['checks'])} checks "
+            f"passed ({seconds:.0f} s)",
+            flush=True,
+        )
     if group:
         from learning.experiments.summary import write_summary
 

@@ -29,10 +29,14 @@ def _serve(args) -> int:
     from server.config import StudioConfig, default_data_dir
 
     config = StudioConfig(
-        host=args.host, port=args.port, data_dir=args.data_dir or default_data_dir(),
-        robot=args.robot, ray_address=args.ray_address, token=args.token,
+        host=args.host,
+        port=args.port,
+        data_dir=args.data_dir or default_data_dir(),
+        robot=args.robot,
+        ray_address=args.ray_address,
+        token=args.token,
         viser_port=args.viser_port,
-    )  # fmt: skip
+    )
     if config.needs_token:
         print(f"access token (required on every request): {config.token}", flush=True)
         print(f"open http://{args.host}:{args.port}/?token={config.token}", flush=True)
@@ -40,8 +44,13 @@ def _serve(args) -> int:
         print(f"wbc-studio: open http://{args.host}:{args.port}/", flush=True)
     # Viewer streams (rerun's gRPC-web, the scene socket) never end by themselves: on
     # shutdown they get a few seconds, then their tasks are cancelled.
-    uvicorn.run(create_app(config), host=args.host, port=args.port, log_level="info",
-                timeout_graceful_shutdown=SHUTDOWN_GRACE_S)  # fmt: skip
+    uvicorn.run(
+        create_app(config),
+        host=args.host,
+        port=args.port,
+        log_level="info",
+        timeout_graceful_shutdown=SHUTDOWN_GRACE_S,
+    )
     return 0
 
 
@@ -49,8 +58,9 @@ def _examples_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--out", type=Path, default=Path("sessions/examples"), help="output folder")
 
 
-@command("make-examples", "regenerate the example sessions shipped with the package",
-         _examples_args)  # fmt: skip
+@command(
+    "make-examples", "regenerate the example sessions shipped with the package", _examples_args
+)
 def _make_examples(args) -> int:
     from server.examples import write_example
 

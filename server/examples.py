@@ -33,20 +33,30 @@ def fit_example_model(store: SessionStore, session_id: str):
     session = store.get_session(session_id)
     schema = learning_schema(session.context_schema)
     infos = store.list_demonstrations(session_id)
-    demos = [to_demonstration(store.load_demonstration(session_id, d.id), session.task_frames,
-                              d.context, d.label) for d in infos]  # fmt: skip
+    demos = [
+        to_demonstration(
+            store.load_demonstration(session_id, d.id), session.task_frames, d.context, d.label
+        )
+        for d in infos
+    ]
     data = prepare(demos, schema, EXAMPLE_SAMPLES)
     hyper = default_hyperparameters("gmr")
     model = GMRPolicy(**hyper)
     model.schema_, model.names_ = schema, list(data.names)
     model.fit_set(data)
     return store.add_model(
-        session_id, "gmr", model_to_bytes(model), ext="npz",
+        session_id,
+        "gmr",
+        model_to_bytes(model),
+        ext="npz",
         hyperparameters=hyper,
-        metrics={"mean_duration_s": float(np.mean(data.durations)), "n_demonstrations": len(demos),
-                 "n_contexts": len(data.context_groups())},
+        metrics={
+            "mean_duration_s": float(np.mean(data.durations)),
+            "n_demonstrations": len(demos),
+            "n_contexts": len(data.context_groups()),
+        },
         demonstrations=[d.id for d in infos],
-    )  # fmt: skip
+    )
 
 
 def ensure_example_model(store: SessionStore, session_id: str) -> None:

@@ -252,12 +252,19 @@ class JobRunner:
                 work_dir.mkdir(parents=True, exist_ok=True)
                 process = _CTX.Process(
                     target=_child_main,
-                    args=(spec.target, jid, job.params, messages, cancel,
-                          str(self.store.job_recording_path(job)), self.rerun_url,
-                          str(work_dir)),
+                    args=(
+                        spec.target,
+                        jid,
+                        job.params,
+                        messages,
+                        cancel,
+                        str(self.store.job_recording_path(job)),
+                        self.rerun_url,
+                        str(work_dir),
+                    ),
                     name=f"job-{job.kind}-{jid}",
                     daemon=True,
-                )  # fmt: skip
+                )
                 process.start()
                 self._running[jid] = _Running(jid, process, messages, cancel)
                 self.store.update_job(jid, state="running", message="started")
@@ -330,9 +337,11 @@ class JobRunner:
                 )
         except Exception as exc:  # a failing finish hook fails the job, not the scheduler
             self.store.update_job(
-                run.job_id, state="failed", message="storing the result failed",
+                run.job_id,
+                state="failed",
+                message="storing the result failed",
                 error=f"{type(exc).__name__}: {exc}\n{traceback.format_exc()}",
-            )  # fmt: skip
+            )
         finally:
             with self._lock:
                 self._running.pop(run.job_id, None)

@@ -39,8 +39,13 @@ def default_hyperparameters(kind: str) -> dict:
     from learning.experiments.common import REPRODUCTION
 
     if kind == "gmr":
-        return {"n_components": 10, "context_reg": 0.3, "max_iter": 200, "random_state": 0,
-                **REPRODUCTION}  # fmt: skip
+        return {
+            "n_components": 10,
+            "context_reg": 0.3,
+            "max_iter": 200,
+            "random_state": 0,
+            **REPRODUCTION,
+        }
     return {"n_basis": 15, "n_components": 3, "context_reg": 0.3, "random_state": 0}
 
 
@@ -49,11 +54,13 @@ def learning_schema(context_schema: list[dict]) -> LearningSchema:
     out = []
     for v in context_schema:
         if v["kind"] == "real":
-            out.append(LearningVariable(v["name"], "real", v.get("unit", ""),
-                                        range=(v["low"], v["high"])))  # fmt: skip
+            out.append(
+                LearningVariable(v["name"], "real", v.get("unit", ""), range=(v["low"], v["high"]))
+            )
         else:
-            out.append(LearningVariable(v["name"], "categorical",
-                                        categories=tuple(v["categories"])))  # fmt: skip
+            out.append(
+                LearningVariable(v["name"], "categorical", categories=tuple(v["categories"]))
+            )
     return LearningSchema(tuple(out))
 
 
@@ -61,10 +68,15 @@ def to_demonstration(arrays: DemoArrays, frames: list[str], context: dict, label
     """Return the learning package's demonstration for stored arrays."""
     n = arrays.n_samples
     return Demonstration(
-        t=arrays.t, q=arrays.q, v=arrays.qd, frames=list(frames),
-        poses=arrays.poses.reshape(n, -1), twists=arrays.twists.reshape(n, -1),
-        context=dict(context), label=label,
-    )  # fmt: skip
+        t=arrays.t,
+        q=arrays.q,
+        v=arrays.qd,
+        frames=list(frames),
+        poses=arrays.poses.reshape(n, -1),
+        twists=arrays.twists.reshape(n, -1),
+        context=dict(context),
+        label=label,
+    )
 
 
 def model_to_bytes(model) -> bytes:
@@ -161,12 +173,17 @@ def check_fit(store: SessionStore, session_id: str | None, params: dict) -> dict
         raise InvalidInput("params.grid", "cross-validation needs demonstrations of 2+ contexts")
     base = store.session_dir(session_id)
     return {
-        "model": kind, "hyperparameters": hyper, "grid": grid, "n_samples": n_samples,
+        "model": kind,
+        "hyperparameters": hyper,
+        "grid": grid,
+        "n_samples": n_samples,
         "demonstrations": [d.id for d in demos],
         "files": [str(base / d.file) for d in demos],
-        "contexts": [d.context for d in demos], "labels": [d.label for d in demos],
-        "frames": session.task_frames, "schema": session.context_schema,
-    }  # fmt: skip
+        "contexts": [d.context for d in demos],
+        "labels": [d.label for d in demos],
+        "frames": session.task_frames,
+        "schema": session.context_schema,
+    }
 
 
 def run_fit(params: dict, ctx: JobContext) -> dict:
@@ -188,6 +205,7 @@ def run_fit(params: dict, ctx: JobContext) -> dict:
     rec = ctx.rerun()
     search = None
     if params["grid"]:
+
         def progress(done: int, total: int, message: str) -> None:
             ctx.check_cancel()
             ctx.progress(0.05 + 0.85 * done / total, message)
@@ -240,8 +258,8 @@ def run_fit(params: dict, ctx: JobContext) -> dict:
 
 
 def _jsonable(v) -> bool:
-    return v is None or isinstance(v, str | bool | int) or (
-        isinstance(v, float) and math.isfinite(v)
+    return (
+        v is None or isinstance(v, str | bool | int) or (isinstance(v, float) and math.isfinite(v))
     )
 
 
@@ -249,10 +267,14 @@ def finish_fit(store: SessionStore, job, result: dict) -> dict:
     """Store the fitted model in the session; return the job's result without the bytes."""
     files = result.pop("files")
     info = store.add_model(
-        job.session_id, result["kind"], files["model.npz"], ext="npz",
-        hyperparameters=result["hyperparameters"], metrics=result["metrics"],
+        job.session_id,
+        result["kind"],
+        files["model.npz"],
+        ext="npz",
+        hyperparameters=result["hyperparameters"],
+        metrics=result["metrics"],
         demonstrations=result["demonstrations"],
-    )  # fmt: skip
+    )
     return {**result, "model_id": info.id}
 
 
@@ -278,9 +300,15 @@ class ModelCache:
             return self._load(session_id, model_id)
 
 
-def reproduce(store: SessionStore, cache: ModelCache, session_id: str, model_id: str,
-              context: dict, x0: np.ndarray | None = None,
-              horizon: float = 1.25) -> dict:  # fmt: skip
+def reproduce(
+    store: SessionStore,
+    cache: ModelCache,
+    session_id: str,
+    model_id: str,
+    context: dict,
+    x0: np.ndarray | None = None,
+    horizon: float = 1.25,
+) -> dict:
     """Reproduce a model for a context: predicted constraints and priorities.
 
     Args:
@@ -313,8 +341,11 @@ def reproduce(store: SessionStore, cache: ModelCache, session_id: str, model_id:
     except ValueError as exc:
         raise InvalidInput("context", str(exc)) from None
     return {
-        "t": rep.t.tolist(), "names": list(model.names_), "x": rep.x.tolist(),
-        "priorities": rep.priorities.tolist(), "goal": rep.goal.tolist(),
+        "t": rep.t.tolist(),
+        "names": list(model.names_),
+        "x": rep.x.tolist(),
+        "priorities": rep.priorities.tolist(),
+        "goal": rep.goal.tolist(),
         "reached": int(rep.reached),
         "duration_s": horizon * float(info.metrics.get("mean_duration_s", 5.0)),
-    }  # fmt: skip
+    }

@@ -57,8 +57,10 @@ FIELD_DAMPING = 8.0  # 1/s: a torque-level field tracks its repulsive velocity w
 #: scenes of the live loop; the actuation scenes need a series-parallel hybrid robot
 LIVE_SCENES = ("velocity", "velocity_qp", "acceleration", "acceleration_tsid")
 #: scenes whose inequalities (limits, friction, torques) only the QP enforces
-_NEEDS_QP = {"velocity_qp": "joint position and velocity limits",
-             "acceleration_tsid": "friction cones and torque limits"}  # fmt: skip
+_NEEDS_QP = {
+    "velocity_qp": "joint position and velocity limits",
+    "acceleration_tsid": "friction cones and torque limits",
+}
 
 
 def check_controller(robot: Robot, scene: str, solver: str) -> None:
@@ -68,18 +70,22 @@ def check_controller(robot: Robot, scene: str, solver: str) -> None:
         ValueError: ``"scene: <reason>"`` or ``"solver: <reason>"``.
     """
     if scene not in LIVE_SCENES:
-        extra = (" (actuation scenes need a series-parallel hybrid robot)"
-                 if scene in SCENES else "")  # fmt: skip
-        raise ValueError(f"scene: {scene!r} is not a live scene{extra}; "
-                         f"live scenes: {', '.join(LIVE_SCENES)}")  # fmt: skip
+        extra = " (actuation scenes need a series-parallel hybrid robot)" if scene in SCENES else ""
+        raise ValueError(
+            f"scene: {scene!r} is not a live scene{extra}; live scenes: {', '.join(LIVE_SCENES)}"
+        )
     if solver not in SOLVERS:
         raise ValueError(f"solver: unknown solver {solver!r}; solvers: {', '.join(SOLVERS)}")
     if solver != "qp" and scene in _NEEDS_QP:
-        raise ValueError(f"solver: {solver!r} ignores the inequalities of {scene!r} "
-                         f"({_NEEDS_QP[scene]}); use 'qp'")  # fmt: skip
+        raise ValueError(
+            f"solver: {solver!r} ignores the inequalities of {scene!r} "
+            f"({_NEEDS_QP[scene]}); use 'qp'"
+        )
     if scene == "acceleration" and robot.floating_base:
-        raise ValueError(f"scene: 'acceleration' gives no torques for the floating base of "
-                         f"{robot.name!r}; use 'acceleration_tsid' (contacts)")  # fmt: skip
+        raise ValueError(
+            f"scene: 'acceleration' gives no torques for the floating base of "
+            f"{robot.name!r}; use 'acceleration_tsid' (contacts)"
+        )
 
 
 class AccelerationFieldBinding(PotentialFieldBinding):
@@ -141,8 +147,9 @@ class LiveLoop:
         root: root frame of the end-effector tasks; it must not move with the joints.
     """
 
-    def __init__(self, robot: Robot, frames: list[str], rate_hz: float = 250.0,
-                 root: str = "world"):  # fmt: skip
+    def __init__(
+        self, robot: Robot, frames: list[str], rate_hz: float = 250.0, root: str = "world"
+    ):
         if not np.isfinite(rate_hz) or not 1.0 <= rate_hz <= 1000.0:
             raise ValueError(f"rate_hz must be in [1, 1000], got {rate_hz}")
         self.robot = robot
@@ -204,8 +211,9 @@ class LiveLoop:
         return isinstance(self.control, TorqueLoop)
 
     # -- scene and solver --------------------------------------------------------------
-    def _build_control(self, scene_name: str, solver_name: str,
-                       targets: dict[str, pin.SE3] | None) -> ControlLoop | TorqueLoop:  # fmt: skip
+    def _build_control(
+        self, scene_name: str, solver_name: str, targets: dict[str, pin.SE3] | None
+    ) -> ControlLoop | TorqueLoop:
         # One scene over the loop's tasks, bindings with the level's controllers, the
         # targets (root_M_tip per bound task) carried over, and the loop that applies
         # the level: joint references (velocity) or torques (acceleration).
@@ -235,15 +243,22 @@ class LiveLoop:
             # The field binding takes its base weights from the task, which the last
             # scene's field left scaled by 5.3: start again from the configured ones.
             t.weights = [AVOID_WEIGHT] * 3 + [0] * 3
-            field = RadialPotentialField(kp=AVOID_GAIN, influence_distance=AVOID_DISTANCE,
-                                         max_output=0.5)  # fmt: skip
+            field = RadialPotentialField(
+                kp=AVOID_GAIN, influence_distance=AVOID_DISTANCE, max_output=0.5
+            )
             self._avoid[f] = field_cls(t, field, self.model, center=centre)
             bindings.append(self._avoid[f])
         n = len(self.robot.actuated_joints)
-        posture_ctrl = (JointPositionController(n, kp=1.0) if level == "velocity"
-                        else JointAccelerationController(n, kp=1.0))  # fmt: skip
-        bindings.append(JointBinding(self.posture, posture_ctrl, self.model,
-                                     target=self.robot.q0[self.robot.actuated_q]))  # fmt: skip
+        posture_ctrl = (
+            JointPositionController(n, kp=1.0)
+            if level == "velocity"
+            else JointAccelerationController(n, kp=1.0)
+        )
+        bindings.append(
+            JointBinding(
+                self.posture, posture_ctrl, self.model, target=self.robot.q0[self.robot.actuated_q]
+            )
+        )
         solver = SOLVERS[solver_name]()
         if level == "velocity":
             return ControlLoop(self.sim, scene, solver, bindings, rate=self.rate_hz)
@@ -268,8 +283,11 @@ class LiveLoop:
         with self._lock:  # the cycle holds this lock: the switch falls between two cycles
             if torque and self._trajectory is not None:
                 self._end_trajectory()  # see play(): trajectories run on velocity scenes only
-            targets = {name: b.target.copy() for name, b in self.control.bindings.items()
-                       if name in self.tasks}  # fmt: skip
+            targets = {
+                name: b.target.copy()
+                for name, b in self.control.bindings.items()
+                if name in self.tasks
+            }
             old = self.control
             self.control = self._build_control(scene, solver, targets)
             self.control.cycles = old.cycles
@@ -294,11 +312,17 @@ class LiveLoop:
     def targets(self) -> dict[str, pin.SE3]:
         """Current end-effector targets (world)."""
         with self._lock:
-            return {f: self._world_M_root * self.control.bindings[t].target
-                    for f, t in self.world_tasks.items()}  # fmt: skip
+            return {
+                f: self._world_M_root * self.control.bindings[t].target
+                for f, t in self.world_tasks.items()
+            }
 
-    def play(self, times: np.ndarray, targets: dict[str, list[pin.SE3]],
-             weights: dict[str, np.ndarray] | None = None) -> None:  # fmt: skip
+    def play(
+        self,
+        times: np.ndarray,
+        targets: dict[str, list[pin.SE3]],
+        weights: dict[str, np.ndarray] | None = None,
+    ) -> None:
         """Execute a trajectory: task targets (and weights) over time.
 
         Trajectories run on velocity-level scenes only: with the learned priorities as
@@ -313,8 +337,10 @@ class LiveLoop:
                 an entry keep weight 1, tasks not in ``targets`` get weight 0.
         """
         if self.torque_mode:
-            raise ValueError(f"execute: trajectories run on velocity-level scenes; the live "
-                             f"scene is {self.scene_name!r}")  # fmt: skip
+            raise ValueError(
+                f"execute: trajectories run on velocity-level scenes; the live "
+                f"scene is {self.scene_name!r}"
+            )
         times = np.asarray(times, dtype=float)
         if times.ndim != 1 or times.size < 2 or np.any(np.diff(times) <= 0):
             raise ValueError("times must be increasing with at least two samples")
@@ -438,9 +464,16 @@ class LiveLoop:
         with self._lock:
             now = time.monotonic()
             measured = sum(1 for w in self._window if now - w <= 1.0)
-            return LoopStats(self.rate_hz, float(measured), self.control.cycles, self._missed,
-                             self._last_us, self._state[0], self._diverged,
-                             self._fallbacks_before + self.control.fallback_count)  # fmt: skip
+            return LoopStats(
+                self.rate_hz,
+                float(measured),
+                self.control.cycles,
+                self._missed,
+                self._last_us,
+                self._state[0],
+                self._diverged,
+                self._fallbacks_before + self.control.fallback_count,
+            )
 
     # -- the loop ----------------------------------------------------------------------
     def cycle(self) -> None:

@@ -34,8 +34,16 @@ def check_optimize(store: SessionStore, session_id: str | None, params: dict) ->
     if session_id is None:
         raise InvalidInput("session_id", "an optimize job needs a session")
     session = store.get_session(session_id)
-    allowed = {"model_id", "context", "cost", "popsize", "generations", "n_basis", "steps",
-               "ray_address"}  # fmt: skip
+    allowed = {
+        "model_id",
+        "context",
+        "cost",
+        "popsize",
+        "generations",
+        "n_basis",
+        "steps",
+        "ray_address",
+    }
     extra = set(params) - allowed
     if extra:
         raise InvalidInput(f"params.{sorted(extra)[0]}", "unknown parameter")
@@ -47,8 +55,12 @@ def check_optimize(store: SessionStore, session_id: str | None, params: dict) ->
     if cost not in COSTS:
         raise InvalidInput("params.cost", f"must be one of {COSTS}")
     out = {"model_id": model.id, "context": context, "cost": cost}
-    for name, default, lo, hi in (("popsize", 12, 4, 200), ("generations", 10, 1, 300),
-                                  ("n_basis", 6, 2, 30), ("steps", 100, 20, 400)):  # fmt: skip
+    for name, default, lo, hi in (
+        ("popsize", 12, 4, 200),
+        ("generations", 10, 1, 300),
+        ("n_basis", 6, 2, 30),
+        ("steps", 100, 20, 400),
+    ):
         value = params.get(name, default)
         if isinstance(value, bool) or not isinstance(value, int) or not lo <= value <= hi:
             raise InvalidInput(f"params.{name}", f"must be an integer in [{lo}, {hi}]")
@@ -60,11 +72,14 @@ def check_optimize(store: SessionStore, session_id: str | None, params: dict) ->
     if not keep or not goal:
         raise InvalidInput("session_id", "the costs need a relative pair and a root pair")
     out.update(
-        robot=session.robot, pairs=pairs, keep=keep[0], goal=goal[0],
+        robot=session.robot,
+        pairs=pairs,
+        keep=keep[0],
+        goal=goal[0],
         model_file=str(store.session_dir(session_id) / model.file),
         duration_s=float(model.metrics.get("mean_duration_s", 5.0)),
         ray_address=params.get("ray_address"),
-    )  # fmt: skip
+    )
     return out
 
 
@@ -84,24 +99,31 @@ def run_optimize(params: dict, ctx: JobContext) -> dict:
     phase = np.linspace(0.0, 1.0, steps)
     src = rep.t / rep.t[-1]
     x = np.stack([np.interp(phase, src, rep.x[:, j]) for j in range(rep.x.shape[1])], axis=1)
-    prio = np.stack([np.interp(phase, src, rep.priorities[:, j])
-                     for j in range(rep.priorities.shape[1])], axis=1)  # fmt: skip
+    prio = np.stack(
+        [np.interp(phase, src, rep.priorities[:, j]) for j in range(rep.priorities.shape[1])],
+        axis=1,
+    )
     tasks, seeds = [], {}
     for k, name in enumerate(params["pairs"]):
         root, tip = name.split("~")
         block = x[:, 6 * k : 6 * k + 6]
         rotations = np.array([pin.exp3(r) for r in block[:, 3:]])
         tasks.append(TaskReference(name, root, tip, block[:, :3], rotations))
-        seeds[name] = RBFPriority.fit(phase, prio[:, 6 * k : 6 * k + 6].mean(axis=1),
-                                      params["n_basis"])  # fmt: skip
+        seeds[name] = RBFPriority.fit(
+            phase, prio[:, 6 * k : 6 * k + 6].mean(axis=1), params["n_basis"]
+        )
     config = RolloutConfig(params["robot"], tuple(tasks), dt=params["duration_s"] / steps)
     encoding = PriorityEncoding(seeds)
     names = params["pairs"]
-    wbc = WBCParameters(kp=dict.fromkeys(names, 2.0), weight=dict.fromkeys(names, 1.0),
-                        saturation=dict.fromkeys(names, 0.5))  # fmt: skip
+    wbc = WBCParameters(
+        kp=dict.fromkeys(names, 2.0),
+        weight=dict.fromkeys(names, 1.0),
+        saturation=dict.fromkeys(names, 0.5),
+    )
     keep, goal = params["keep"], params["goal"]
-    cost = {"f1": f1(keep), "f2": f2(keep, goal), "f3": f3(keep, goal),
-            "f4": f4(keep, goal)}[params["cost"]]  # fmt: skip
+    cost = {"f1": f1(keep), "f2": f2(keep, goal), "f3": f3(keep, goal), "f4": f4(keep, goal)}[
+        params["cost"]
+    ]
     problem = PriorityProblem(config, encoding, cost, wbc)
     z0 = np.zeros(encoding.dimension)
     seed_cost = float(cost(problem.trace(z0)))
@@ -113,12 +135,19 @@ def run_optimize(params: dict, ctx: JobContext) -> dict:
         rec.set_time("generation", sequence=g.generation)
         rec.log("cmaes/best", rr.Scalars(g.best))
         rec.log("cmaes/median", rr.Scalars(g.generation_median))
-        ctx.progress(0.05 + 0.9 * (g.generation + 1) / generations,
-                     f"generation {g.generation + 1}/{generations}: best {g.best:.4g}")  # fmt: skip
+        ctx.progress(
+            0.05 + 0.9 * (g.generation + 1) / generations,
+            f"generation {g.generation + 1}/{generations}: best {g.best:.4g}",
+        )
 
     ctx.progress(0.05, f"seed cost {seed_cost:.4g}")
-    es = CMAES(sigma0=1.0, popsize=params["popsize"], max_generations=generations, seed=0,
-               callback=on_generation)  # fmt: skip
+    es = CMAES(
+        sigma0=1.0,
+        popsize=params["popsize"],
+        max_generations=generations,
+        seed=0,
+        callback=on_generation,
+    )
     with make_backend(params.get("ray_address"), n_workers=1) as backend:
         result = es.minimize(problem, z0, backend)
     profiles = problem.priorities(result.best_x[None])[0]
@@ -132,7 +161,7 @@ def run_optimize(params: dict, ctx: JobContext) -> dict:
         "config": {
             k: params[k]
             for k in ("model_id", "context", "cost", "popsize", "generations", "n_basis", "steps")
-        },  # fmt: skip
+        },
         "seed_cost": seed_cost,
         "best_cost": float(result.best_cost),
         "rollouts": int(result.rollouts),
@@ -140,7 +169,7 @@ def run_optimize(params: dict, ctx: JobContext) -> dict:
         "history": [
             {"generation": g.generation, "best": g.best, "median": g.generation_median}
             for g in result.history
-        ],  # fmt: skip
+        ],
         "tasks": names,
         "phase": phase.tolist(),
         "seed_priorities": seed_profiles.tolist(),
@@ -150,8 +179,9 @@ def run_optimize(params: dict, ctx: JobContext) -> dict:
 
 def finish_optimize(store: SessionStore, job, result: dict) -> dict:
     """Store the run with the session; the job keeps the summary."""
-    run = store.add_optimization_run(job.session_id, result["config"], result,
-                                     model_id=result["config"]["model_id"])  # fmt: skip
+    run = store.add_optimization_run(
+        job.session_id, result["config"], result, model_id=result["config"]["model_id"]
+    )
     summary = {k: result[k] for k in ("seed_cost", "best_cost", "rollouts", "stopped", "tasks")}
     return {**summary, "optimization_run_id": run.id}
 

@@ -21,8 +21,9 @@ _HOP = {"connection", "keep-alive", "transfer-encoding", "te", "upgrade", "conte
 _PRIVATE = {"host", "cookie", "authorization"}
 
 
-async def forward(request: Request, url: str,
-                  on_chunk: Callable[[int], None] | None = None) -> StreamingResponse:  # fmt: skip
+async def forward(
+    request: Request, url: str, on_chunk: Callable[[int], None] | None = None
+) -> StreamingResponse:
     """Send ``request`` (method, query, body, headers) to ``url`` and stream the answer back.
 
     Args:
@@ -37,8 +38,9 @@ async def forward(request: Request, url: str,
     body = await request.body() if request.method in ("POST", "PUT", "PATCH") else None
     client = httpx.AsyncClient(timeout=httpx.Timeout(None, connect=10.0))
     params = [(k, v) for k, v in request.query_params.multi_items() if k != "token"]
-    upstream_request = client.build_request(request.method, url, params=params,
-                                            headers=headers, content=body)  # fmt: skip
+    upstream_request = client.build_request(
+        request.method, url, params=params, headers=headers, content=body
+    )
     try:
         upstream = await client.send(upstream_request, stream=True)
     except httpx.HTTPError:

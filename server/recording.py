@@ -28,8 +28,14 @@ class Recording:
         rate_hz: sampling rate (Hz), at most the loop rate.
     """
 
-    def __init__(self, loop: LiveLoop, session: SessionInfo, context: dict, label: str = "",
-                 rate_hz: float = 50.0):  # fmt: skip
+    def __init__(
+        self,
+        loop: LiveLoop,
+        session: SessionInfo,
+        context: dict,
+        label: str = "",
+        rate_hz: float = 50.0,
+    ):
         self.loop = loop
         self.session = session
         self.context = context
@@ -89,5 +95,6 @@ class Recording:
             rel = self.kinematics.compute(q[k], v[k])
             poses[k] = rel.poses.reshape(n_pairs, 6)
             twists[k] = rel.twists.reshape(n_pairs, 6)
-        return DemoArrays(t=t - t[0], q=q, qd=v, pairs=tuple(self.kinematics.pairs),
-                          poses=poses, twists=twists)  # fmt: skip
+        return DemoArrays(
+            t=t - t[0], q=q, qd=v, pairs=tuple(self.kinematics.pairs), poses=poses, twists=twists
+        )

@@ -81,12 +81,24 @@ class RerunHub:
         if exe is None:
             self.error = "the rerun binary is not installed"
             return False
-        cmd = [exe, "--serve-web", "--bind", self.host, "--port", str(self.grpc_port),
-               "--web-viewer-port", str(self.web_port),
-               "--server-memory-limit", self.memory_limit]  # fmt: skip
+        cmd = [
+            exe,
+            "--serve-web",
+            "--bind",
+            self.host,
+            "--port",
+            str(self.grpc_port),
+            "--web-viewer-port",
+            str(self.web_port),
+            "--server-memory-limit",
+            self.memory_limit,
+        ]
         env = dict(os.environ, RERUN_ANALYTICS="false")
         self.process = subprocess.Popen(
-            cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, env=env,
+            cmd,
+            stdout=subprocess.DEVNULL,
+            stderr=subprocess.DEVNULL,
+            env=env,
             preexec_fn=_die_with_parent if sys.platform == "linux" else None,
         )
         deadline = time.monotonic() + timeout

@@ -224,8 +224,11 @@ class ControllerOut(BaseModel):
 class ControllerChoiceIn(Strict):
     """``PUT /api/controller/scene``: the scene and/or solver of the live loop."""
 
-    scene: str | None = Field(None, description="velocity, velocity_qp, acceleration or "
-                              "acceleration_tsid; unchanged when omitted")  # fmt: skip
+    scene: str | None = Field(
+        None,
+        description="velocity, velocity_qp, acceleration or "
+        "acceleration_tsid; unchanged when omitted",
+    )
     solver: str | None = Field(None, description="hls or qp; unchanged when omitted")
 
 

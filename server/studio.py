@@ -62,9 +62,12 @@ class Studio:
             from .examples import ensure_example_model
 
             for path in example_archives():
-                info = sessions.import_session(self.store, path.read_bytes(),
-                                               known_robots=self.known_robot,
-                                               validate_model=validate_model_file)  # fmt: skip
+                info = sessions.import_session(
+                    self.store,
+                    path.read_bytes(),
+                    known_robots=self.known_robot,
+                    validate_model=validate_model_file,
+                )
                 ensure_example_model(self.store, info.id)
         listed = self.store.list_sessions()
         self.active_session_id: str | None = listed[0].id if listed else None
@@ -82,8 +85,7 @@ class Studio:
             from .tasks import JOB_KINDS
 
             job_kinds = JOB_KINDS
-        self.jobs = JobRunner(self.store, job_kinds, max_parallel=config.max_jobs,
-                              rerun_url=None)  # fmt: skip
+        self.jobs = JobRunner(self.store, job_kinds, max_parallel=config.max_jobs, rerun_url=None)
         self.models = ModelCache(self.store)
         self.last_reproduction: dict | None = None
         self.scene = None
@@ -185,8 +187,11 @@ class Studio:
                 try:  # keep the chosen scene and solver when they fit the new robot
                     self.loop.set_controller(*choice)
                 except ValueError:
-                    log.info("controller %s + %s does not fit %s; using the default",
-                             *choice, session.robot)  # fmt: skip
+                    log.info(
+                        "controller %s + %s does not fit %s; using the default",
+                        *choice,
+                        session.robot,
+                    )
                 if running:
                     self.loop.start()
             self.active_session_id = session_id
@@ -245,9 +250,12 @@ class Studio:
             rec, self.recording = self.recording, None
         arrays = rec.stop()
         info = self.store.add_demonstration(
-            rec.session.id, arrays, rec.context, rec.label if label is None else label,
+            rec.session.id,
+            arrays,
+            rec.context,
+            rec.label if label is None else label,
             source="recorded",
-        )  # fmt: skip
+        )
         self.notify()
         return info
 
@@ -304,13 +312,26 @@ class Studio:
                     check_controller(self.loop.robot, scene, solver)
                     out.append({"scene": scene, "solver": solver, "available": True})
                 except ValueError as exc:
-                    out.append({"scene": scene, "solver": solver, "available": False,
-                                "reason": str(exc).partition(": ")[2]})  # fmt: skip
+                    out.append(
+                        {
+                            "scene": scene,
+                            "solver": solver,
+                            "available": False,
+                            "reason": str(exc).partition(": ")[2],
+                        }
+                    )
         return out
 
     # -- reproduction ------------------------------------------------------------------
-    def reproduce(self, session_id: str, model_id: str, context: dict, execute: bool = False,
-                  from_robot: bool = True, store: bool = True) -> dict:  # fmt: skip
+    def reproduce(
+        self,
+        session_id: str,
+        model_id: str,
+        context: dict,
+        execute: bool = False,
+        from_robot: bool = True,
+        store: bool = True,
+    ) -> dict:
         """Reproduce a model for a context; optionally execute it on the live robot.
 
         Args:
@@ -331,14 +352,16 @@ class Studio:
         live = session.robot == self.robot_name
         if execute and not live:
             raise InvalidInput(
-                "execute", f"the live robot is {self.robot_name!r}, the session's is "
+                "execute",
+                f"the live robot is {self.robot_name!r}, the session's is "
                 f"{session.robot!r}; activate the session first",
-            )  # fmt: skip
+            )
         if execute and self.loop.torque_mode:
             raise InvalidInput(
-                "execute", f"reproductions run on velocity-level scenes (velocity, velocity_qp); "
+                "execute",
+                f"reproductions run on velocity-level scenes (velocity, velocity_qp); "
                 f"the live scene is {self.loop.scene_name!r}",
-            )  # fmt: skip
+            )
         x0 = None
         if from_robot and live:
             from learning.recorder import RelativeKinematics

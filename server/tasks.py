@@ -22,8 +22,12 @@ def run_experiment(params: dict, ctx: JobContext) -> dict:
         kwargs["ray_address"] = params["ray_address"]
     report = func(ctx.work_dir, **kwargs)
     ctx.progress(1.0, "done")
-    return {"experiment": params["name"], "metrics": report["metrics"],
-            "checks": report["checks"], "out_dir": str(ctx.work_dir)}  # fmt: skip
+    return {
+        "experiment": params["name"],
+        "metrics": report["metrics"],
+        "checks": report["checks"],
+        "out_dir": str(ctx.work_dir),
+    }
 
 
 def check_experiment(store: SessionStore, session_id: str | None, params: dict) -> dict:

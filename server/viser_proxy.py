@@ -40,8 +40,9 @@ async def viser_socket(ws: WebSocket) -> None:
         return
     protocols = ws.scope.get("subprotocols") or []
     upstream_url = f"ws://127.0.0.1:{_viser_port(ws.app)}"
-    async with websockets.connect(upstream_url, subprotocols=protocols or None,
-                                  max_size=None) as upstream:  # fmt: skip
+    async with websockets.connect(
+        upstream_url, subprotocols=protocols or None, max_size=None
+    ) as upstream:
         await ws.accept(subprotocol=upstream.subprotocol)
 
         async def down() -> None:

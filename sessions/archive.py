@@ -57,8 +57,10 @@ from .store import (
 
 FORMAT = "wbc-studio-session"
 FORMAT_VERSION = 1
-_MEMBER = re.compile(r"^(demos/[0-9a-f]{12}\.parquet|models/[0-9a-f]{12}\.(npz|json)|"
-                     r"reproductions/[0-9a-f]{12}\.json|jobs/[0-9a-f]{12}\.rrd)$")  # fmt: skip
+_MEMBER = re.compile(
+    r"^(demos/[0-9a-f]{12}\.parquet|models/[0-9a-f]{12}\.(npz|json)|"
+    r"reproductions/[0-9a-f]{12}\.json|jobs/[0-9a-f]{12}\.rrd)$"
+)
 #: first bytes of a rerun recording (``RRF`` and a format digit)
 RRD_MAGIC = b"RRF"
 
@@ -320,9 +322,19 @@ def _import(store, zf, session_id, known_robots, validate_model, limits) -> Sess
         created = float(_require(d, "created", (int, float), where))
         demo_ids.add(did)
         demo_rows.append(
-            (did, sid, label, _json(context), arrays.n_samples, arrays.duration, rel,
-             d["sha256"], created, source)
-        )  # fmt: skip
+            (
+                did,
+                sid,
+                label,
+                _json(context),
+                arrays.n_samples,
+                arrays.duration,
+                rel,
+                d["sha256"],
+                created,
+                source,
+            )
+        )
     model_ids = set()
     for i, m in enumerate(_require(manifest, "models", list, "manifest")):
         where = f"models[{i}]"
@@ -335,11 +347,18 @@ def _import(store, zf, session_id, known_robots, validate_model, limits) -> Sess
         kind = _require(m, "kind", str, where)
         model_ids.add(mid)
         model_rows.append(
-            (mid, sid, kind, _json(_require(m, "hyperparameters", dict, where)),
-             _json(_require(m, "metrics", dict, where)),
-             _json(_require(m, "demonstrations", list, where)), rel, m["sha256"],
-             float(_require(m, "created", (int, float), where)))
-        )  # fmt: skip
+            (
+                mid,
+                sid,
+                kind,
+                _json(_require(m, "hyperparameters", dict, where)),
+                _json(_require(m, "metrics", dict, where)),
+                _json(_require(m, "demonstrations", list, where)),
+                rel,
+                m["sha256"],
+                float(_require(m, "created", (int, float), where)),
+            )
+        )
     for i, r in enumerate(_require(manifest, "reproductions", list, "manifest")):
         where = f"reproductions[{i}]"
         rid, rel = _file_row(r, where, "reproductions", ("json",))
@@ -353,17 +372,29 @@ def _import(store, zf, session_id, known_robots, validate_model, limits) -> Sess
         if model_id not in model_ids:
             raise ArchiveError(f"{where}: unknown model {model_id!r}", field=f"{where}.model_id")
         rep_rows.append(
-            (rid, sid, model_id, _json(context), rel, r["sha256"],
-             float(_require(r, "created", (int, float), where)))
-        )  # fmt: skip
+            (
+                rid,
+                sid,
+                model_id,
+                _json(context),
+                rel,
+                r["sha256"],
+                float(_require(r, "created", (int, float), where)),
+            )
+        )
     for i, r in enumerate(manifest.get("optimization_runs", [])):
         where = f"optimization_runs[{i}]"
         rid = check_id(_require(r, "id", str, where), f"{where}.id")
         run_rows.append(
-            (rid, sid, r.get("model_id"), _json(_require(r, "config", dict, where)),
-             _json(_require(r, "result", dict, where)),
-             float(_require(r, "created", (int, float), where)))
-        )  # fmt: skip
+            (
+                rid,
+                sid,
+                r.get("model_id"),
+                _json(_require(r, "config", dict, where)),
+                _json(_require(r, "result", dict, where)),
+                float(_require(r, "created", (int, float), where)),
+            )
+        )
     job_rows, recordings = _job_rows(store, manifest, sid, take)
     unlisted = set(members) - referenced - {"manifest.json"}
     if unlisted:
@@ -380,10 +411,17 @@ def _import(store, zf, session_id, known_robots, validate_model, limits) -> Sess
         with store._tx() as c:
             c.execute(
                 "INSERT INTO sessions VALUES (?,?,?,?,?,?,?,?)",
-                (sid, name, robot, _json(frames), _json(schema.to_list()),
-                 description if isinstance(description, str) else "",
-                 float(s.get("created", now)), float(s.get("updated", now))),
-            )  # fmt: skip
+                (
+                    sid,
+                    name,
+                    robot,
+                    _json(frames),
+                    _json(schema.to_list()),
+                    description if isinstance(description, str) else "",
+                    float(s.get("created", now)),
+                    float(s.get("updated", now)),
+                ),
+            )
             c.executemany(
                 "INSERT INTO demonstrations (id, session_id, label, context, n_samples, "
                 "duration, file, sha256, created, source) VALUES (?,?,?,?,?,?,?,?,?,?)",
@@ -409,8 +447,9 @@ def _optional(d: dict, key: str, types, where: str):
     return _require(d, key, types, where)
 
 
-def _job_rows(store: SessionStore, manifest: dict, sid: str, take
-              ) -> tuple[list[tuple], dict[str, bytes]]:  # fmt: skip
+def _job_rows(
+    store: SessionStore, manifest: dict, sid: str, take
+) -> tuple[list[tuple], dict[str, bytes]]:
     # Rows for the jobs table and the recordings to write (``jobs/<id>.rrd`` under the
     # id the job gets here), every field checked.
     rows, recordings, seen = [], {}, set()
@@ -422,12 +461,14 @@ def _job_rows(store: SessionStore, manifest: dict, sid: str, take
         seen.add(jid)
         state = _require(j, "state", str, where)
         if state not in JOB_FINAL:
-            raise ArchiveError(f"{where}.state {state!r} is not a final state {JOB_FINAL}",
-                               field=f"{where}.state")  # fmt: skip
+            raise ArchiveError(
+                f"{where}.state {state!r} is not a final state {JOB_FINAL}", field=f"{where}.state"
+            )
         progress = float(_require(j, "progress", (int, float), where))
         if not 0.0 <= progress <= 1.0:
-            raise ArchiveError(f"{where}.progress {progress} is outside [0, 1]",
-                               field=f"{where}.progress")  # fmt: skip
+            raise ArchiveError(
+                f"{where}.progress {progress} is outside [0, 1]", field=f"{where}.progress"
+            )
         times = [_optional(j, k, (int, float), where) for k in ("started", "finished")]
         result = _optional(j, "result", dict, where)
         rec = _optional(j, "recording", dict, where)
@@ -435,19 +476,31 @@ def _job_rows(store: SessionStore, manifest: dict, sid: str, take
         if rec is not None:
             rel = _require(rec, "file", str, f"{where}.recording")
             if rel != f"jobs/{jid}.rrd":
-                raise ArchiveError(f"{where}.recording.file {rel!r} does not match its id",
-                                   field=f"{where}.recording.file")  # fmt: skip
+                raise ArchiveError(
+                    f"{where}.recording.file {rel!r} does not match its id",
+                    field=f"{where}.recording.file",
+                )
             blob = take(rel, f"{where}.recording", _require(rec, "sha256", str, where))
             if not blob.startswith(RRD_MAGIC):
-                raise ArchiveError(f"{where}: {rel!r} is not a rerun recording",
-                                   field=f"{where}.recording")  # fmt: skip
+                raise ArchiveError(
+                    f"{where}: {rel!r} is not a rerun recording", field=f"{where}.recording"
+                )
             recordings[f"jobs/{target}.rrd"] = blob
         rows.append(
-            (target, sid, _require(j, "kind", str, where), state, progress,
-             _require(j, "message", str, where), _json(_require(j, "params", dict, where)),
-             None if result is None else _json(result), _optional(j, "error", str, where),
-             float(_require(j, "created", (int, float), where)), *times)
-        )  # fmt: skip
+            (
+                target,
+                sid,
+                _require(j, "kind", str, where),
+                state,
+                progress,
+                _require(j, "message", str, where),
+                _json(_require(j, "params", dict, where)),
+                None if result is None else _json(result),
+                _optional(j, "error", str, where),
+                float(_require(j, "created", (int, float), where)),
+                *times,
+            )
+        )
     return rows, recordings
 
 

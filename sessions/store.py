@@ -274,8 +274,9 @@ class SessionStore:
         """Folder of a session's files."""
         return self.data_dir / "sessions" / check_id(session_id, "session_id")
 
-    def _insert_with_file(self, session_id: str, path: Path, data: bytes, sql: str,
-                          args: tuple, touch: bool = True) -> None:  # fmt: skip
+    def _insert_with_file(
+        self, session_id: str, path: Path, data: bytes, sql: str, args: tuple, touch: bool = True
+    ) -> None:
         # The file first, then its row: a crash in between leaves only an unreferenced
         # file (swept at open); a failed insert removes it at once.
         write_atomic(path, data)
@@ -375,9 +376,17 @@ class SessionStore:
                 raise Conflict(f"session {sid} already exists")
             c.execute(
                 "INSERT INTO sessions VALUES (?,?,?,?,?,?,?,?)",
-                (sid, name, robot, _json(list(task_frames)), _json(context_schema.to_list()),
-                 description, now, now),
-            )  # fmt: skip
+                (
+                    sid,
+                    name,
+                    robot,
+                    _json(list(task_frames)),
+                    _json(context_schema.to_list()),
+                    description,
+                    now,
+                    now,
+                ),
+            )
         return self.get_session(sid)
 
     def get_session(self, session_id: str) -> SessionInfo:
@@ -489,12 +498,24 @@ class SessionStore:
         if path.exists():
             raise Conflict(f"demonstration {did} already exists")
         self._insert_with_file(
-            session_id, path, data,
+            session_id,
+            path,
+            data,
             "INSERT INTO demonstrations (id, session_id, label, context, n_samples, "
             "duration, file, sha256, created, source) VALUES (?,?,?,?,?,?,?,?,?,?)",
-            (did, session_id, label, _json(context), arrays.n_samples, arrays.duration,
-             rel, sha256(data), time.time() if created is None else created, source),
-        )  # fmt: skip
+            (
+                did,
+                session_id,
+                label,
+                _json(context),
+                arrays.n_samples,
+                arrays.duration,
+                rel,
+                sha256(data),
+                time.time() if created is None else created,
+                source,
+            ),
+        )
         return self.get_demonstration(session_id, did)
 
     def list_demonstrations(self, session_id: str) -> list[DemoInfo]:
@@ -577,11 +598,22 @@ class SessionStore:
             raise Conflict(f"model {mid} already exists")
         data = bytes(data)
         self._insert_with_file(
-            session_id, path, data, "INSERT INTO models VALUES (?,?,?,?,?,?,?,?,?)",
-            (mid, session_id, kind, _json(hyperparameters or {}), _json(metrics or {}),
-             _json(list(demonstrations or [])), rel, sha256(data),
-             time.time() if created is None else created),
-        )  # fmt: skip
+            session_id,
+            path,
+            data,
+            "INSERT INTO models VALUES (?,?,?,?,?,?,?,?,?)",
+            (
+                mid,
+                session_id,
+                kind,
+                _json(hyperparameters or {}),
+                _json(metrics or {}),
+                _json(list(demonstrations or [])),
+                rel,
+                sha256(data),
+                time.time() if created is None else created,
+            ),
+        )
         return self.get_model(session_id, mid)
 
     def list_models(self, session_id: str) -> list[ModelInfo]:
@@ -622,10 +654,21 @@ class SessionStore:
         rel = f"reproductions/{rid}.json"
         path = self.session_dir(session_id) / rel
         self._insert_with_file(
-            session_id, path, data, "INSERT INTO reproductions VALUES (?,?,?,?,?,?,?)",
-            (rid, session_id, model_id, _json(context), rel, sha256(data),
-             time.time() if created is None else created), touch=False,
-        )  # fmt: skip
+            session_id,
+            path,
+            data,
+            "INSERT INTO reproductions VALUES (?,?,?,?,?,?,?)",
+            (
+                rid,
+                session_id,
+                model_id,
+                _json(context),
+                rel,
+                sha256(data),
+                time.time() if created is None else created,
+            ),
+            touch=False,
+        )
         return self.get_reproduction(session_id, rid)
 
     def get_reproduction(self, session_id: str, reproduction_id: str) -> ReproductionInfo:
@@ -657,9 +700,15 @@ class SessionStore:
         with self._tx() as c:
             c.execute(
                 "INSERT INTO optimization_runs VALUES (?,?,?,?,?,?)",
-                (rid, session_id, model_id, _json(config), _json(result),
-                 time.time() if created is None else created),
-            )  # fmt: skip
+                (
+                    rid,
+                    session_id,
+                    model_id,
+                    _json(config),
+                    _json(result),
+                    time.time() if created is None else created,
+                ),
+            )
         return self.list_optimization_runs(session_id, rid)[0]
 
     def list_optimization_runs(
@@ -710,11 +759,19 @@ class SessionStore:
             c.execute(
                 "UPDATE jobs SET state=?, progress=?, message=?, result=?, error=?, started=?, "
                 "finished=? WHERE id=?",
-                (new_state, prog, job.message if message is None else message,
-                 _json(result) if result is not None else (
-                     None if job.result is None else _json(job.result)),
-                 job.error if error is None else error, started, finished, job_id),
-            )  # fmt: skip
+                (
+                    new_state,
+                    prog,
+                    job.message if message is None else message,
+                    _json(result)
+                    if result is not None
+                    else (None if job.result is None else _json(job.result)),
+                    job.error if error is None else error,
+                    started,
+                    finished,
+                    job_id,
+                ),
+            )
         return self.get_job(job_id)
 
     def get_job(self, job_id: str) -> JobInfo:

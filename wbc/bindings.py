@@ -236,8 +236,18 @@ class CartesianBinding(Binding):
         # Targets are checked when set and the model only accepts finite q, so the error
         # and the output are finite: the compiled controller writes straight in place.
         ff = c._zeros if self._ff is None else self._ff
-        kernels.cartesian_velocity(self._R_ref, self._p_ref, R, p, c.kp, ff, c._inv_max_vec,
-                                   c.error, c._E, self.task.reference)  # fmt: skip
+        kernels.cartesian_velocity(
+            self._R_ref,
+            self._p_ref,
+            R,
+            p,
+            c.kp,
+            ff,
+            c._inv_max_vec,
+            c.error,
+            c._E,
+            self.task.reference,
+        )
         return True
 
     def _compute(self, model: RobotModel, level: str) -> np.ndarray:
@@ -314,8 +324,9 @@ class JointBinding(Binding):
         c = self.controller
         # finite by construction (checked targets, finite q): written straight in place
         ff = c._zeros if self._ff is None else self._ff
-        kernels.joint_velocity(self.target, model.q, self._qi, c.kp, ff, c._inv_max_vec,
-                               c.error, self.task.reference)  # fmt: skip
+        kernels.joint_velocity(
+            self.target, model.q, self._qi, c.kp, ff, c._inv_max_vec, c.error, self.task.reference
+        )
         return True
 
     def _compute(self, model: RobotModel, level: str) -> np.ndarray:

@@ -98,8 +98,11 @@ class CoMBinding(Binding):
             ValueError: wrong length or non-finite values, naming the field.
         """
         new = {}
-        for field, value in (("position", position), ("velocity", velocity),
-                             ("acceleration", acceleration)):  # fmt: skip
+        for field, value in (
+            ("position", position),
+            ("velocity", velocity),
+            ("acceleration", acceleration),
+        ):
             if value is None:
                 continue
             arr = np.asarray(value, dtype=float)

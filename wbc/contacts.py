@@ -52,10 +52,17 @@ def wrench_constraint_matrix(friction: float, half_x: float, half_y: float) -> n
     C = np.zeros((CONSTRAINT_ROWS, 6))
     fx, fy, fz, tx, ty, tz = range(6)
     rows = [
-        (fx, 1.0, mu), (fx, -1.0, mu), (fy, 1.0, mu), (fy, -1.0, mu),
-        (ty, 1.0, half_x), (ty, -1.0, half_x), (tx, 1.0, half_y), (tx, -1.0, half_y),
-        (tz, 1.0, mu * min(half_x, half_y)), (tz, -1.0, mu * min(half_x, half_y)),
-    ]  # fmt: skip
+        (fx, 1.0, mu),
+        (fx, -1.0, mu),
+        (fy, 1.0, mu),
+        (fy, -1.0, mu),
+        (ty, 1.0, half_x),
+        (ty, -1.0, half_x),
+        (tx, 1.0, half_y),
+        (tx, -1.0, half_y),
+        (tz, 1.0, mu * min(half_x, half_y)),
+        (tz, -1.0, mu * min(half_x, half_y)),
+    ]
     for i, (col, sign, bound) in enumerate(rows):
         C[i, col] = sign
         C[i, fz] = -bound
@@ -156,9 +163,9 @@ class ContactSet:
         #: constant wrench inequality rows ``C f ≤ 0`` of all contacts (block diagonal)
         self.wrench_constraints = np.zeros((CONSTRAINT_ROWS * len(contacts), 6 * len(contacts)))
         for j, c in enumerate(contacts):
-            self.wrench_constraints[CONSTRAINT_ROWS * j : CONSTRAINT_ROWS * (j + 1),
-                                    6 * j : 6 * j + 6] = wrench_constraint_matrix(
-                self.friction, *c.half_size)  # fmt: skip
+            self.wrench_constraints[
+                CONSTRAINT_ROWS * j : CONSTRAINT_ROWS * (j + 1), 6 * j : 6 * j + 6
+            ] = wrench_constraint_matrix(self.friction, *c.half_size)
 
     def __len__(self) -> int:
         return len(self.contacts)
@@ -226,9 +233,11 @@ class ContactSet:
         """Horizontal displacement (m) of every contact frame from ``reference`` poses."""
         oMf = self.model.data.oMf
         return np.array(
-            [np.linalg.norm(oMf[c.frame_id].translation[:2] - r.translation[:2])
-             for c, r in zip(self.contacts, reference, strict=True)]
-        )  # fmt: skip
+            [
+                np.linalg.norm(oMf[c.frame_id].translation[:2] - r.translation[:2])
+                for c, r in zip(self.contacts, reference, strict=True)
+            ]
+        )
 
     def describe(self) -> dict:
         """Configuration as plain data."""

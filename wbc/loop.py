@@ -158,9 +158,13 @@ class Loop(ABC):
         for b in self._binding_list:
             if not b.update(model, level):
                 self.events.append(
-                    LoopEvent(sim.time, b.task.name, "nonfinite_output",
-                              "controller output not finite; last reference kept")
-                )  # fmt: skip
+                    LoopEvent(
+                        sim.time,
+                        b.task.name,
+                        "nonfinite_output",
+                        "controller output not finite; last reference kept",
+                    )
+                )
 
     def run(self, duration: float, callback: Callable[[Loop], None] | None = None) -> None:
         """Run for ``duration`` seconds of simulated time.

@@ -64,13 +64,17 @@ class Simulation:
         self._motor = np.array([names.index(f"tau_{j}") for j in robot.actuated_joints])
         self._servo = np.array([names.index(f"servo_{j}") for j in robot.actuated_joints])
         self._qpos_adr = np.array(
-            [m.jnt_qposadr[mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, j)]
-             for j in robot.actuated_joints]
-        )  # fmt: skip
+            [
+                m.jnt_qposadr[mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, j)]
+                for j in robot.actuated_joints
+            ]
+        )
         self._dof_adr = np.array(
-            [m.jnt_dofadr[mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, j)]
-             for j in robot.actuated_joints]
-        )  # fmt: skip
+            [
+                m.jnt_dofadr[mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, j)]
+                for j in robot.actuated_joints
+            ]
+        )
         self._robot_nq, self._robot_nv = robot.nq, robot.nv
         self._n_act = len(robot.actuated_joints)
         # Fixed-base servos compensate gravity as the arms' joint controllers do; a

@@ -153,9 +153,13 @@ class TorqueLoop(Loop):
         else:
             self.fallbacks += 1
             self.events.append(
-                LoopEvent(sim.time, "", "solver_fallback",
-                          f"{self.solver.info.status}; last torques kept, reference held")
-            )  # fmt: skip
+                LoopEvent(
+                    sim.time,
+                    "",
+                    "solver_fallback",
+                    f"{self.solver.info.status}; last torques kept, reference held",
+                )
+            )
             if not self._have_torque:
                 self.torque[:] = 0.0
             qdd = np.zeros_like(self.qd_ref)

@@ -49,8 +49,13 @@ class StudioPort(Protocol):
 
     def set_target(self, frame: str, position, wxyz=None) -> None: ...  # noqa: D102
 
-    def reproduce(self, session_id: str, model_id: str, context: dict,  # noqa: D102
-                  execute: bool = False) -> dict: ...  # fmt: skip
+    def reproduce(
+        self,
+        session_id: str,
+        model_id: str,
+        context: dict,  # noqa: D102
+        execute: bool = False,
+    ) -> dict: ...
 
     def notify(self) -> None: ...  # noqa: D102
 
@@ -158,9 +163,12 @@ class TeachingScene:
             self._loop = loop
             for frame, pose in loop.targets().items():
                 handle = self.server.scene.add_transform_controls(
-                    f"/targets/{frame}", scale=GIZMO_SCALE, position=pose.translation,
-                    wxyz=_wxyz(pose.rotation), depth_test=False,
-                )  # fmt: skip
+                    f"/targets/{frame}",
+                    scale=GIZMO_SCALE,
+                    position=pose.translation,
+                    wxyz=_wxyz(pose.rotation),
+                    depth_test=False,
+                )
                 handle.on_update(self._gizmo_callback(frame))
                 self._gizmos[frame] = handle
             self.last_drawn_version = -1
@@ -254,12 +262,17 @@ class TeachingScene:
                             # a round step (10^k, about 1/100 of the range) keeps typed values
                             step = 10.0 ** math.floor(math.log10((var.high - var.low) / 100.0))
                             self._decimals[var.name] = max(0, -int(math.log10(step)))
-                            h = gui.add_slider(f"{var.name} ({var.unit})" if var.unit else var.name,
-                                               min=var.low, max=var.high, step=step,
-                                               initial_value=var.default)  # fmt: skip
+                            h = gui.add_slider(
+                                f"{var.name} ({var.unit})" if var.unit else var.name,
+                                min=var.low,
+                                max=var.high,
+                                step=step,
+                                initial_value=var.default,
+                            )
                         else:
-                            h = gui.add_dropdown(var.name, list(var.categories),
-                                                 initial_value=var.default)  # fmt: skip
+                            h = gui.add_dropdown(
+                                var.name, list(var.categories), initial_value=var.default
+                            )
                         self._context_inputs[var.name] = h
                     self._label = gui.add_text("label", initial_value="")
                     self._record = gui.add_button("Record", color="red")
@@ -284,12 +297,17 @@ class TeachingScene:
                     self._reproduce.on_click(lambda _: self._start_reproduce())
                     self._prio_plot = gui.add_uplot(
                         data=(np.zeros(1), np.zeros(1)),
-                        series=(viser.uplot.Series(label="t (s)"),
-                                viser.uplot.Series(label="priority")),
-                        title="priorities", aspect=1.6,
-                        scales={"x": viser.uplot.Scale(time=False),
-                                "y": viser.uplot.Scale(auto=False, range=(0.0, 1.05))},
-                    )  # fmt: skip
+                        series=(
+                            viser.uplot.Series(label="t (s)"),
+                            viser.uplot.Series(label="priority"),
+                        ),
+                        title="priorities",
+                        aspect=1.6,
+                        scales={
+                            "x": viser.uplot.Scale(time=False),
+                            "y": viser.uplot.Scale(auto=False, range=(0.0, 1.05)),
+                        },
+                    )
                     self._prio_names: list[str] = []
                     self._optimize = gui.add_button("Optimize priorities")
                     self._optimize.on_click(lambda _: self._start_optimize())
@@ -297,9 +315,14 @@ class TeachingScene:
                 self._gui.append(tasks)
                 with tasks:
                     for t in self.studio.loop.describe_tasks():
-                        h = gui.add_slider(f"{t['name']}", min=0.0, max=1.0, step=0.01,
-                                           initial_value=t["activation"],
-                                           hint=f"activation of the {t['type']} task")  # fmt: skip
+                        h = gui.add_slider(
+                            f"{t['name']}",
+                            min=0.0,
+                            max=1.0,
+                            step=0.01,
+                            initial_value=t["activation"],
+                            hint=f"activation of the {t['type']} task",
+                        )
                         h.on_update(self._activation_callback(t["name"]))
                     self._task_info = gui.add_markdown(self._tasks_markdown())
             control = gui.add_folder("Controller", expand_by_default=False)
@@ -308,11 +331,15 @@ class TeachingScene:
                 choices = self.studio.controller_choices()
                 loop = self.studio.loop
                 self._scene_pick = gui.add_dropdown(
-                    "scene", list(dict.fromkeys(c["scene"] for c in choices)),
-                    initial_value=loop.scene_name)  # fmt: skip
+                    "scene",
+                    list(dict.fromkeys(c["scene"] for c in choices)),
+                    initial_value=loop.scene_name,
+                )
                 self._solver_pick = gui.add_dropdown(
-                    "solver", list(dict.fromkeys(c["solver"] for c in choices)),
-                    initial_value=loop.solver_name)  # fmt: skip
+                    "solver",
+                    list(dict.fromkeys(c["solver"] for c in choices)),
+                    initial_value=loop.solver_name,
+                )
                 apply = gui.add_button("Switch controller")
                 apply.on_click(lambda _: self._switch_controller())
                 self._controller_info = gui.add_markdown(self._controller_markdown())
@@ -417,10 +444,11 @@ class TeachingScene:
                 return
             if not getattr(self, "_obstacle_nodes", ()):
                 gizmo = self.server.scene.add_transform_controls(
-                    "/obstacle", scale=0.12, disable_rotations=True, position=p,
-                    depth_test=False)  # fmt: skip
+                    "/obstacle", scale=0.12, disable_rotations=True, position=p, depth_test=False
+                )
                 sphere = self.server.scene.add_icosphere(
-                    "/obstacle/sphere", radius=0.04, color=(220, 60, 40))  # fmt: skip
+                    "/obstacle/sphere", radius=0.04, color=(220, 60, 40)
+                )
 
                 def on_update(event) -> None:
                     self.studio.loop.set_obstacle(np.asarray(event.target.position))
@@ -518,8 +546,11 @@ class TeachingScene:
             if a == loop.root and b in self._gizmos:
                 points = x[:, 6 * k : 6 * k + 3] @ root.rotation.T + root.translation
                 self.server.scene.add_spline_catmull_rom(
-                    f"/reproduction/{b}", points, color=(20, 160, 60), thickness=0.006,
-                )  # fmt: skip
+                    f"/reproduction/{b}",
+                    points,
+                    color=(20, 160, 60),
+                    thickness=0.006,
+                )
             names.append(f"{a}~{b}")
             series.append(prio[:, 6 * k : 6 * k + 6].mean(axis=1))
         t = np.asarray(rep["t"]) / max(rep["t"][-1], 1e-9) * rep["duration_s"]
@@ -531,9 +562,11 @@ class TeachingScene:
         colors = ["#c33", "#36c", "#393", "#c93", "#939", "#399"]
         self._prio_plot.series = (
             viser.uplot.Series(label="t (s)"),
-            *[viser.uplot.Series(label=n, stroke=colors[i % len(colors)], width=2)
-              for i, n in enumerate(names)],
-        )  # fmt: skip
+            *[
+                viser.uplot.Series(label=n, stroke=colors[i % len(colors)], width=2)
+                for i, n in enumerate(names)
+            ],
+        )
         self._prio_plot.scales = {
             "x": viser.uplot.Scale(time=False, auto=False, range=(0.0, float(t[-1]))),
             "y": viser.uplot.Scale(auto=False, range=(0.0, 1.05)),
@@ -588,8 +621,10 @@ class TeachingScene:
         head = "| label | " + " | ".join(names) + " | s |\n|---|" + "---|" * (len(names) + 1)
         rows = []
         for d in demos:
-            vals = [f"{d.context[n]:.3g}" if isinstance(d.context[n], float) else d.context[n]
-                    for n in names]  # fmt: skip
+            vals = [
+                f"{d.context[n]:.3g}" if isinstance(d.context[n], float) else d.context[n]
+                for n in names
+            ]
             rows.append(f"| {d.label or d.id} | " + " | ".join(vals) + f" | {d.duration:.1f} |")
         self._demo_list.content = (
             f"{len(demos)} demonstrations\n\n" + head + ("\n" + "\n".join(rows) if rows else "")

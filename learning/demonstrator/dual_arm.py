@@ -149,21 +149,27 @@ class RotateObject(TaskFamily):
         )
     )
     contexts = {
-        **{f"R1{i + 1}": {"width": w, "direction": "cw", "arms": "both"}
-           for i, w in enumerate((0.30, 0.35, 0.40, 0.45, 0.50))},
-        **{f"R2{i + 1}": {"width": w, "direction": "acw", "arms": "both"}
-           for i, w in enumerate((0.30, 0.35, 0.40, 0.45, 0.50))},
+        **{
+            f"R1{i + 1}": {"width": w, "direction": "cw", "arms": "both"}
+            for i, w in enumerate((0.30, 0.35, 0.40, 0.45, 0.50))
+        },
+        **{
+            f"R2{i + 1}": {"width": w, "direction": "acw", "arms": "both"}
+            for i, w in enumerate((0.30, 0.35, 0.40, 0.45, 0.50))
+        },
         "R31": {"width": 0.50, "direction": "acw", "arms": "left"},
         "R32": {"width": 0.50, "direction": "cw", "arms": "left"},
         "R41": {"width": 0.50, "direction": "cw", "arms": "right"},
         "R42": {"width": 0.50, "direction": "acw", "arms": "right"},
-    }  # fmt: skip
+    }
     descriptions = {
-        cid: (f"Rotate obj. {c['width']:.2f}m "
-              + ("" if c["arms"] == "both" else f"{c['arms']} arm ")
-              + ("clockwise" if c["direction"] == "cw" else "anticlockwise"))
+        cid: (
+            f"Rotate obj. {c['width']:.2f}m "
+            + ("" if c["arms"] == "both" else f"{c['arms']} arm ")
+            + ("clockwise" if c["direction"] == "cw" else "anticlockwise")
+        )
         for cid, c in contexts.items()
-    }  # fmt: skip
+    }
     posture = FORWARD_POSTURE
     objects = tuple(
         ObjectSpec(f"object_{int(round(w * 100))}", (0.03, w / 2, 0.03), 0.4, HANDS, rigid=True)
@@ -182,8 +188,10 @@ class RotateObject(TaskFamily):
         goal_c = np.array([0.58, 0.0, 1.33])
         start_c = np.array([0.52, 0.0, 1.30]) + _uniform(rng, (0.05, 0.05, 0.03))
         grip = FORWARD[context["direction"]]
-        ends = {"left_hand": pin.SE3(grip["left_hand"], np.array([0.0, w / 2, 0.0])),
-                "right_hand": pin.SE3(grip["right_hand"], np.array([0.0, -w / 2, 0.0]))}
+        ends = {
+            "left_hand": pin.SE3(grip["left_hand"], np.array([0.0, w / 2, 0.0])),
+            "right_hand": pin.SE3(grip["right_hand"], np.array([0.0, -w / 2, 0.0])),
+        }
         if arms == "both":
             grasps, holds = ends, {}
         else:
@@ -230,10 +238,13 @@ class HumanRobotCollaboration(TaskFamily):
         "H32": {"tilt": "yes", "arms": "right"},
     }
     descriptions = {
-        "H11": "HRC no tilt", "H12": "HRC with tilt",
-        "H21": "HRC no tilt left arm", "H22": "HRC with tilt left arm",
-        "H31": "HRC no tilt right arm", "H32": "HRC with tilt right arm",
-    }  # fmt: skip
+        "H11": "HRC no tilt",
+        "H12": "HRC with tilt",
+        "H21": "HRC no tilt left arm",
+        "H22": "HRC with tilt left arm",
+        "H31": "HRC no tilt right arm",
+        "H32": "HRC with tilt right arm",
+    }
     posture = HRC_POSTURE
     objects = (
         ObjectSpec("board", (0.30, 0.22, 0.01), 1.0, HANDS, rgba=(0.6, 0.6, 0.7, 1.0), rigid=True),
@@ -296,7 +307,11 @@ class Assembly(TaskFamily):
             "tube", (0.12, 0.02, 0.02), 0.3, ("left_hand",), rgba=(0.3, 0.6, 0.9, 1.0), rigid=True
         ),
         ObjectSpec(
-            "connector", (0.04, 0.03, 0.03), 0.2, ("right_hand",), rgba=(0.9, 0.3, 0.3, 1.0),
+            "connector",
+            (0.04, 0.03, 0.03),
+            0.2,
+            ("right_hand",),
+            rgba=(0.9, 0.3, 0.3, 1.0),
             rigid=True,
         ),
     )

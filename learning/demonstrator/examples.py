@@ -57,16 +57,24 @@ def _schema_list(fam: RotateObject) -> list[dict[str, Any]]:
     for v in fam.schema.variables:
         if v.kind == "real":
             lo, hi = v.range
-            out.append({"name": v.name, "kind": "real", "unit": v.unit, "low": lo, "high": hi,
-                        "default": round(0.5 * (lo + hi), 4)})
+            out.append(
+                {
+                    "name": v.name,
+                    "kind": "real",
+                    "unit": v.unit,
+                    "low": lo,
+                    "high": hi,
+                    "default": round(0.5 * (lo + hi), 4),
+                }
+            )
         else:
             out.append({"name": v.name, "kind": "categorical", "categories": list(v.categories)})
     return out
 
 
-def rotate_object_example(n: int = 10, seed: int = 0,
-                          contexts: Sequence[str] = EXAMPLE_CONTEXTS,
-                          stride: int = 2) -> ExampleSession:
+def rotate_object_example(
+    n: int = 10, seed: int = 0, contexts: Sequence[str] = EXAMPLE_CONTEXTS, stride: int = 2
+) -> ExampleSession:
     """Return the Rotate Object example: ``n`` demonstrations per context from ``seed``.
 
     Args:
@@ -83,11 +91,18 @@ def rotate_object_example(n: int = 10, seed: int = 0,
         for d in by_ctx[c]:
             sl = slice(0, None, int(stride))
             p = len(d.pairs)
-            demos.append({
-                "t": d.t[sl], "q": d.q[sl], "qd": d.v[sl], "pairs": d.pairs,
-                "poses": d.poses[sl].reshape(-1, p, 6), "twists": d.twists[sl].reshape(-1, p, 6),
-                "context": dict(d.context), "label": c,
-            })  # fmt: skip
+            demos.append(
+                {
+                    "t": d.t[sl],
+                    "q": d.q[sl],
+                    "qd": d.v[sl],
+                    "pairs": d.pairs,
+                    "poses": d.poses[sl].reshape(-1, p, 6),
+                    "twists": d.twists[sl].reshape(-1, p, 6),
+                    "context": dict(d.context),
+                    "label": c,
+                }
+            )
     return ExampleSession(
         name="Rotate Object (example)",
         robot=fam.robot_name,
@@ -111,14 +126,25 @@ def write_archive(path: str | Path, example: ExampleSession) -> Path:
     from sessions.archive import export_to_file
 
     with tempfile.TemporaryDirectory() as tmp, SessionStore(tmp) as store:
-        info = store.create_session(example.name, example.robot, example.task_frames,
-                                    example.context_schema, example.description)
+        info = store.create_session(
+            example.name,
+            example.robot,
+            example.task_frames,
+            example.context_schema,
+            example.description,
+        )
         for i, d in enumerate(example.demos):
-            arrays = DemoArrays(t=d["t"], q=d["q"], qd=d["qd"], pairs=tuple(d["pairs"]),
-                                poses=d["poses"], twists=d["twists"])
-            store.add_demonstration(info.id, arrays, d["context"], label=d["label"],
-                                    source="scripted", created=float(i))
+            arrays = DemoArrays(
+                t=d["t"],
+                q=d["q"],
+                qd=d["qd"],
+                pairs=tuple(d["pairs"]),
+                poses=d["poses"],
+                twists=d["twists"],
+            )
+            store.add_demonstration(
+                info.id, arrays, d["context"], label=d["label"], source="scripted", created=float(i)
+            )
         path = Path(path)
         path.parent.mkdir(parents=True, exist_ok=True)
         return export_to_file(store, info.id, path)
-

@@ -90,8 +90,9 @@ class AccelerationLimitBinding(JointLimitBinding):
         kv: velocity gain ``K_v`` (1/s).
     """
 
-    def __init__(self, task: JointTask, controller: JointLimitAvoidance, model: RobotModel,
-                 kv: float = 20.0):  # fmt: skip
+    def __init__(
+        self, task: JointTask, controller: JointLimitAvoidance, model: RobotModel, kv: float = 20.0
+    ):
         super().__init__(task, controller, model)
         self.kv = float(kv)
         self._vi = task.v_indices
@@ -153,10 +154,12 @@ class StandingController:
         posture = JointTask("posture", list(joints), weights=posture_w)
         limits = JointTask("limits", list(joints), weights=20.0)
         self.scene = AccelerationTSIDScene(
-            model, [com, torso, *hand_tasks.values(), posture, limits], contacts=FEET,
+            model,
+            [com, torso, *hand_tasks.values(), posture, limits],
+            contacts=FEET,
             reduced=True,
             contact_gains=(400.0, 40.0),
-        )  # fmt: skip
+        )
         self.com_binding = CoMBinding(com, CoMPositionController(kp=100.0), model)
         self.torso_binding = CartesianBinding(
             torso, CartesianAccelerationController(kp=100.0), model
@@ -166,15 +169,22 @@ class StandingController:
             for h, t in hand_tasks.items()
         }
         self.posture = JointBinding(
-            posture, JointAccelerationController(posture.dim, kp=50.0), model,
+            posture,
+            JointAccelerationController(posture.dim, kp=50.0),
+            model,
             target=robot.q0[robot.actuated_q],
-        )  # fmt: skip
+        )
         lo, hi = robot.position_limits
         self.limits = AccelerationLimitBinding(
             limits, JointLimitAvoidance(lo, hi, kp=1.0, influence_distance=0.15), model
         )
-        self.bindings = [self.com_binding, self.torso_binding, *self.hand_bindings.values(),
-                         self.posture, self.limits]  # fmt: skip
+        self.bindings = [
+            self.com_binding,
+            self.torso_binding,
+            *self.hand_bindings.values(),
+            self.posture,
+            self.limits,
+        ]
 
     def make_loop(self) -> TorqueLoop:
         """Return a torque loop with a fresh solver, anchored at the simulation's state."""
@@ -215,9 +225,11 @@ class RotatePanel(TaskFamily):
         "R22": {"angle": 1.0472, "direction": "acw"},
     }
     descriptions = {
-        "R11": "Rotate Panel 30° clockwise", "R12": "Rotate Panel 60° clockwise",
-        "R21": "Rotate Panel 30° anticlockwise", "R22": "Rotate Panel 60° anticlockwise",
-    }  # fmt: skip
+        "R11": "Rotate Panel 30° clockwise",
+        "R12": "Rotate Panel 60° clockwise",
+        "R21": "Rotate Panel 30° anticlockwise",
+        "R22": "Rotate Panel 60° anticlockwise",
+    }
     #: half distance between the grasps (m): the panel's side edges
     GRIP = 0.12
     objects = (ObjectSpec("panel", (0.01, 0.13, 0.10), 0.4, HANDS, rgba=(0.2, 0.3, 0.7, 1.0)),)
@@ -266,20 +278,28 @@ class WipeWhiteboard(TaskFamily):
         )
     )
     contexts = {
-        **{f"W1{i + 1}": {"board_angle": round(float(np.deg2rad(a)), 4), "motion": "cw",
-                          "arm": "left"} for i, a in enumerate((40, 50, 60, 70, 80))},
+        **{
+            f"W1{i + 1}": {
+                "board_angle": round(float(np.deg2rad(a)), 4),
+                "motion": "cw",
+                "arm": "left",
+            }
+            for i, a in enumerate((40, 50, 60, 70, 80))
+        },
         "W21": {"board_angle": 0.6981, "motion": "acw", "arm": "left"},
         "W22": {"board_angle": 0.6981, "motion": "horizontal", "arm": "left"},
         "W31": {"board_angle": 0.6981, "motion": "cw", "arm": "right"},
         "W32": {"board_angle": 0.6981, "motion": "acw", "arm": "right"},
         "W33": {"board_angle": 0.6981, "motion": "horizontal", "arm": "right"},
-    }  # fmt: skip
+    }
     descriptions = {
-        cid: (f"Wipe Board {np.rad2deg(c['board_angle']):.0f}° "
-              + {"cw": "clockwise", "acw": "anticlockwise", "horizontal": "horizontal"}[c["motion"]]
-              + f" {c['arm']}")
+        cid: (
+            f"Wipe Board {np.rad2deg(c['board_angle']):.0f}° "
+            + {"cw": "clockwise", "acw": "anticlockwise", "horizontal": "horizontal"}[c["motion"]]
+            + f" {c['arm']}"
+        )
         for cid, c in contexts.items()
-    }  # fmt: skip
+    }
     objects = (ObjectSpec("sponge", (0.03, 0.05, 0.02), 0.1, HANDS, rgba=(0.9, 0.8, 0.2, 1.0)),)
 
     def plan(
@@ -342,11 +362,15 @@ class PlaceObject(TaskFamily):
     hands = HANDS
     schema = ContextSchema((ContextVariable("table_height", "real", "m", (0.7, 0.95)), ARM))
     contexts = {
-        **{f"P1{i + 1}": {"table_height": h, "arm": "left"}
-           for i, h in enumerate((0.77, 0.80, 0.83, 0.85, 0.87))},
-        **{f"P2{i + 1}": {"table_height": h, "arm": "right"}
-           for i, h in enumerate((0.77, 0.80, 0.83, 0.85, 0.87))},
-    }  # fmt: skip
+        **{
+            f"P1{i + 1}": {"table_height": h, "arm": "left"}
+            for i, h in enumerate((0.77, 0.80, 0.83, 0.85, 0.87))
+        },
+        **{
+            f"P2{i + 1}": {"table_height": h, "arm": "right"}
+            for i, h in enumerate((0.77, 0.80, 0.83, 0.85, 0.87))
+        },
+    }
     descriptions = {
         cid: f"Place Object {100 * c['table_height']:.0f}cm {c['arm']}"
         for cid, c in contexts.items()

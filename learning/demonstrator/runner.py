@@ -172,8 +172,9 @@ class Demonstrator:
         # The waist of a humanoid has a small range: keep it near its posture so the
         # arms, not the trunk, follow the hands.
         posture_w[[i for i, j in enumerate(robot.actuated_joints) if j.startswith("waist")]] = 1.0
-        posture = JointTask("posture", list(robot.actuated_joints), weights=posture_w,
-                            priority=prio)
+        posture = JointTask(
+            "posture", list(robot.actuated_joints), weights=posture_w, priority=prio
+        )
         tasks.append(posture)
         self.limits = None
         if not self.floating:
@@ -183,8 +184,12 @@ class Demonstrator:
             # standing controller of a floating base has its own limit task.
             lo, hi = robot.position_limits
             wide = [i for i in range(len(lo)) if hi[i] - lo[i] > 2 * LIMIT_DISTANCE]
-            limit_task = JointTask("joint_limits", [robot.actuated_joints[i] for i in wide],
-                                   weights=LIMIT_WEIGHT, priority=prio)  # fmt: skip
+            limit_task = JointTask(
+                "joint_limits",
+                [robot.actuated_joints[i] for i in wide],
+                weights=LIMIT_WEIGHT,
+                priority=prio,
+            )
             tasks.append(limit_task)
         else:
             limit_task = None
@@ -221,10 +226,11 @@ class Demonstrator:
         if limit_task is not None:
             self.limits = JointLimitBinding(
                 limit_task,
-                JointLimitAvoidance(lo[wide], hi[wide], kp=LIMIT_GAIN,
-                                    influence_distance=LIMIT_DISTANCE),
+                JointLimitAvoidance(
+                    lo[wide], hi[wide], kp=LIMIT_GAIN, influence_distance=LIMIT_DISTANCE
+                ),
                 self.model,
-            )  # fmt: skip
+            )
             bindings.append(self.limits)
         if self.com_task is not None:
             from wbc.com import CoMBinding
@@ -508,8 +514,12 @@ class Demonstrator:
 
 def _pose_error(a: pin.SE3, b: pin.SE3) -> np.ndarray:
     """Distance (m) and rotation angle (rad) between two poses."""
-    return np.array([np.linalg.norm(b.translation - a.translation),
-                     np.linalg.norm(pin.log3(a.rotation.T @ b.rotation))])  # fmt: skip
+    return np.array(
+        [
+            np.linalg.norm(b.translation - a.translation),
+            np.linalg.norm(pin.log3(a.rotation.T @ b.rotation)),
+        ]
+    )
 
 
 def _twist(a: pin.SE3, b: pin.SE3, dt: float) -> np.ndarray:

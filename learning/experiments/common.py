@@ -101,9 +101,15 @@ def thin(data: TrajectorySet, n_samples: int = FIT_S) -> TrajectorySet:
     """Return ``data`` on ``n_samples`` of its time grid (models fit faster, same span)."""
     idx = np.unique(np.round(np.linspace(0, len(data.t) - 1, n_samples)).astype(int))
     return TrajectorySet(
-        t=data.t[idx], x=data.x[:, idx], v=data.v[:, idx], twists=data.twists[:, idx],
-        kappa=data.kappa, contexts=data.contexts, labels=data.labels,
-        durations=data.durations, names=data.names,
+        t=data.t[idx],
+        x=data.x[:, idx],
+        v=data.v[:, idx],
+        twists=data.twists[:, idx],
+        kappa=data.kappa,
+        contexts=data.contexts,
+        labels=data.labels,
+        durations=data.durations,
+        names=data.names,
     )
 
 
@@ -169,15 +175,21 @@ def reproduce_context(model, data: TrajectorySet, idx: np.ndarray):
     return model.reproduce(data.kappa[idx[0]], x0=ref[0]), ref
 
 
-def fit_contexts(model, data: TrajectorySet, index: Mapping[str, np.ndarray],
-                 contexts: Sequence[str]):
+def fit_contexts(
+    model, data: TrajectorySet, index: Mapping[str, np.ndarray], contexts: Sequence[str]
+):
     """Fit ``model`` on the demonstrations of ``contexts`` (thinned to FIT_S); return it."""
     train = np.concatenate([index[c] for c in contexts])
     return model.fit_set(thin(data.subset(train)))
 
 
-def reproduce_contexts(model, data: TrajectorySet, index: Mapping[str, np.ndarray],
-                       contexts: Sequence[str], columns: np.ndarray):
+def reproduce_contexts(
+    model,
+    data: TrajectorySet,
+    index: Mapping[str, np.ndarray],
+    contexts: Sequence[str],
+    columns: np.ndarray,
+):
     """Reproduce each context from its mean start; return ``(MAE per context, x per context)``."""
     errors, reps = {}, {}
     for c in contexts:
@@ -187,9 +199,15 @@ def reproduce_contexts(model, data: TrajectorySet, index: Mapping[str, np.ndarra
     return errors, reps
 
 
-def plot_contexts(out_dir: Path, name: str, title: str, data: TrajectorySet,
-                  index: Mapping[str, np.ndarray], reproductions: Mapping[str, np.ndarray],
-                  pairs: Sequence[str]) -> str:
+def plot_contexts(
+    out_dir: Path,
+    name: str,
+    title: str,
+    data: TrajectorySet,
+    index: Mapping[str, np.ndarray],
+    reproductions: Mapping[str, np.ndarray],
+    pairs: Sequence[str],
+) -> str:
     """Write fig. 4.6-style x/y/z plots of ``reproductions`` over their contexts' means."""
     fig, axes = figure(1, 3, (12, 3.2))
     plot_positions(axes[0], data, {c: index[c] for c in reproductions}, reproductions, pairs)
@@ -219,9 +237,14 @@ def save(fig, out_dir: Path, name: str) -> str:
     return name
 
 
-def plot_positions(axes, data: TrajectorySet, groups: Mapping[str, np.ndarray],
-                   reproductions: Mapping[str, np.ndarray], pairs: Sequence[str],
-                   colors: Sequence[str] = ("tab:blue", "tab:green")) -> None:
+def plot_positions(
+    axes,
+    data: TrajectorySet,
+    groups: Mapping[str, np.ndarray],
+    reproductions: Mapping[str, np.ndarray],
+    pairs: Sequence[str],
+    colors: Sequence[str] = ("tab:blue", "tab:green"),
+) -> None:
     """Plot x/y/z (one axis each) of ``pairs``: demonstration means grey, reproductions dashed."""
     t = data.t
     for k, var in enumerate("xyz"):
@@ -231,7 +254,8 @@ def plot_positions(axes, data: TrajectorySet, groups: Mapping[str, np.ndarray],
             for idx in groups.values():
                 ax.plot(t, data.x[idx, :, j].mean(axis=0), color="0.6", lw=2.5)
             for x in reproductions.values():
-                ax.plot(np.linspace(0, 1, len(x)), x[:, j], "--", color=colors[pi % len(colors)],
-                        lw=1.2)
+                ax.plot(
+                    np.linspace(0, 1, len(x)), x[:, j], "--", color=colors[pi % len(colors)], lw=1.2
+                )
         ax.set_xlabel("t (normalized)")
         ax.set_ylabel(f"{var} (m)")

@@ -64,12 +64,18 @@ def run(out_dir: Path, quick: bool = False) -> dict:
     errors, reps = reproduce_contexts(model, data, index, test, cols)
     # The same width turned clockwise: what the model would give if it ignored direction.
     wrong = {c: mae(reps[c], data.x[index[f"R1{c[-1]}"]].mean(axis=0), cols) for c in test}
-    plot_contexts(out_dir, "direction.png", "Rotate Object: anticlockwise, both arms (unseen)",
-                  data, index, reps, PAIRS)
+    plot_contexts(
+        out_dir,
+        "direction.png",
+        "Rotate Object: anticlockwise, both arms (unseen)",
+        data,
+        index,
+        reps,
+        PAIRS,
+    )
     return {
         "metrics": {
-            "mae_m": metric(float(np.mean(list(errors.values()))), "m",
-                            "figure only (fig. 4.6b)"),
+            "mae_m": metric(float(np.mean(list(errors.values()))), "m", "figure only (fig. 4.6b)"),
             "mae_vs_clockwise_m": metric(float(np.mean(list(wrong.values()))), "m"),
             **{f"mae_{c}_m": metric(v, "m") for c, v in errors.items()},
             **{f"mae_vs_clockwise_{c}_m": metric(v, "m") for c, v in wrong.items()},

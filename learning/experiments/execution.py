@@ -48,8 +48,10 @@ SCHEMES = ("soft", "fixed", "fusion")
 
 def poses_from_vector(x: np.ndarray) -> list[pin.SE3]:
     """Return the relative poses of one row ``[p, r]*P`` (so(3) rotation vectors)."""
-    return [pin.SE3(pin.exp3(x[6 * k + 3 : 6 * k + 6]), x[6 * k : 6 * k + 3].copy())
-            for k in range(len(x) // 6)]
+    return [
+        pin.SE3(pin.exp3(x[6 * k + 3 : 6 * k + 6]), x[6 * k : 6 * k + 3].copy())
+        for k in range(len(x) // 6)
+    ]
 
 
 class ConstraintExecutor:
@@ -62,8 +64,12 @@ class ConstraintExecutor:
             constraint indices); default all permutations.
     """
 
-    def __init__(self, family: TaskFamily, kp: float = 10.0,
-                 hierarchies: Sequence[Sequence[int]] | None = None):
+    def __init__(
+        self,
+        family: TaskFamily,
+        kp: float = 10.0,
+        hierarchies: Sequence[Sequence[int]] | None = None,
+    ):
         import itertools
 
         self.dem = Demonstrator(family)
@@ -75,7 +81,8 @@ class ConstraintExecutor:
         p = len(self.pairs)
         self.hierarchies = np.array(
             list(itertools.permutations(range(p))) if hierarchies is None else hierarchies,
-            dtype=int)
+            dtype=int,
+        )
         self.tasks = [CartesianTask(f"{a}-{b}", a, b) for a, b in self.pairs]
         dt = 1.0 / CONTROL_HZ
         self.scene = VelocityQPScene(self.model, self.tasks, dt=dt)
@@ -102,8 +109,7 @@ class ConstraintExecutor:
         plan = self.family.plan(context, home, np.random.default_rng(0))
         return [(c.body, dict(c.grasps)) for c in plan.carriers if c.body is not None]
 
-    def _start(self, x0: np.ndarray,
-               carriers: Sequence[tuple[str, Mapping[str, pin.SE3]]]) -> None:
+    def _start(self, x0: np.ndarray, carriers: Sequence[tuple[str, Mapping[str, pin.SE3]]]) -> None:
         """Reach the start relative poses, reset the simulation, weld the held objects."""
         base = self.dem._hand_poses(self.robot.q0)  # world poses of the hands at q0
         data = self.robot.model.createData()
@@ -131,9 +137,15 @@ class ConstraintExecutor:
         # from the first hand's grasp, the others are welded where they are.
         self.dem._attach(Plan(plan))
 
-    def run(self, x: np.ndarray, duration: float, scheme: str,
-            priorities: np.ndarray | None = None, alpha: np.ndarray | None = None,
-            carriers: Sequence[tuple[str, Mapping[str, pin.SE3]]] = ()) -> np.ndarray:
+    def run(
+        self,
+        x: np.ndarray,
+        duration: float,
+        scheme: str,
+        priorities: np.ndarray | None = None,
+        alpha: np.ndarray | None = None,
+        carriers: Sequence[tuple[str, Mapping[str, pin.SE3]]] = (),
+    ) -> np.ndarray:
         """Execute the reproduction ``x`` (n, 6P) over ``duration`` seconds; return executed poses.
 
         Args:
@@ -188,8 +200,9 @@ class ConstraintExecutor:
             if scheme == "fusion":
                 w = at(alpha, s)
                 qd = np.zeros(robot.nv)
-                for tasks, scene, solver, wh in zip(self.h_tasks, self.h_scenes,
-                                                    self.h_solvers, w, strict=True):
+                for tasks, scene, solver, wh in zip(
+                    self.h_tasks, self.h_scenes, self.h_solvers, w, strict=True
+                ):
                     if wh < 1e-6:
                         continue
                     for task, r in zip(tasks, refs, strict=True):

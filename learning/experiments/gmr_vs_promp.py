@@ -87,8 +87,9 @@ def run(out_dir: Path, quick: bool = False) -> dict:
         best[name] = res.best_params
         fitted[name] = res.best_model
     labels = [data.labels[g[0]] for g in fit_data.context_groups()]
-    t_gmr, t_promp = _step_times(fitted["gmr"], fitted["promp"], data.kappa[0], data.x[0, 0],
-                                 200 if quick else 2000)
+    t_gmr, t_promp = _step_times(
+        fitted["gmr"], fitted["promp"], data.kappa[0], data.x[0, 0], 200 if quick else 2000
+    )
     fig, axes = figure(1, 2, (10, 3.4))
     ax = axes[0][0]
     xs = np.arange(len(labels))

@@ -52,8 +52,14 @@ COM_MARGIN = 0.01
 MAX_SLIP = 0.002
 
 
-def execute(dem: Demonstrator, names: list[str], x: np.ndarray, duration: float,
-            context_id: str, rng: np.random.Generator) -> dict[str, float]:
+def execute(
+    dem: Demonstrator,
+    names: list[str],
+    x: np.ndarray,
+    duration: float,
+    context_id: str,
+    rng: np.random.Generator,
+) -> dict[str, float]:
     """Track the reproduced world → hand poses on the simulated robot; return figures.
 
     The objects of the context's plan (sponge, box, bar) are attached as in the
@@ -106,11 +112,22 @@ def execute(dem: Demonstrator, names: list[str], x: np.ndarray, duration: float,
         margin = min(margin, dem.support_margin())
         slip = max(slip, float(np.abs(dem.feet() - feet0).max()))
         com_dev = max(com_dev, float(np.linalg.norm(dem.standing.com_binding.error[:2])))
-        err = max(err, float(np.linalg.norm(dem.sim.frame_pose("left_hand").translation
-                                            - prev["left_hand"].translation)))
+        err = max(
+            err,
+            float(
+                np.linalg.norm(
+                    dem.sim.frame_pose("left_hand").translation - prev["left_hand"].translation
+                )
+            ),
+        )
         prev = cur
-    return {"com_margin": float(margin), "tracking_error": err, "foot_slip": slip,
-            "com_deviation": com_dev, "fallbacks": float(dem.loop.fallback_count)}  # fmt: skip
+    return {
+        "com_margin": float(margin),
+        "tracking_error": err,
+        "foot_slip": slip,
+        "com_deviation": com_dev,
+        "fallbacks": float(dem.loop.fallback_count),
+    }
 
 
 @single_threaded
@@ -141,8 +158,7 @@ def run(out_dir: Path, quick: bool = False) -> dict:
             for k, var in enumerate("xyz"):
                 j = data.names.index(f"{PAIR}/{var}")
                 axes[row][k].plot(data.t, ref[:, j], color="0.6", lw=2.5, zorder=0)
-                axes[row][k].plot(np.linspace(0, 1, len(rep.x)), rep.x[:, j], "--",
-                                  color="tab:red")
+                axes[row][k].plot(np.linspace(0, 1, len(rep.x)), rep.x[:, j], "--", color="tab:red")
             metrics[f"mae_{c}_m"] = metric(mae(rep.x, ref, cols), "m", "figure only (fig. 4.13)")
             metrics[f"mae_{c}_all_m"] = metric(mae(rep.x, ref, all_cols), "m")
             duration = float(np.mean(data.durations[index[c]]))

@@ -114,16 +114,22 @@ QUICK_FOLDS = ("R13", "R23")
 #: arguments of the estimator in ``RegressorPolicy(params=...)``. The first two
 #: values of each axis are the quick mode's.
 GRIDS: dict[str, dict[str, list[Any]]] = {
-    "gmr": {"weight_concentration_prior": [1e-2, 1.0, 1e2], "reg_covar": [0.2, 0.4, 0.1],
-            "context_metric": ["relevance", "zscore"]},
+    "gmr": {
+        "weight_concentration_prior": [1e-2, 1.0, 1e2],
+        "reg_covar": [0.2, 0.4, 0.1],
+        "context_metric": ["relevance", "zscore"],
+    },
     "gbr": {"n_estimators": [60], "max_depth": [3, 2, 4], "learning_rate": [0.1, 0.05, 0.2]},
-    "rfr": {"n_estimators": [40], "n_jobs": [1], "max_features": [1.0, 0.5, 0.33],
-            "min_samples_leaf": [1, 3, 10]},
+    "rfr": {
+        "n_estimators": [40],
+        "n_jobs": [1],
+        "max_features": [1.0, 0.5, 0.33],
+        "min_samples_leaf": [1, 3, 10],
+    },
     "dtr": {"max_depth": [None, 10, 6], "min_samples_leaf": [1, 3, 10]},
     "gpr": {"alpha": [1e-10, 1e-2]},
     "svr": {"C": [1.0, 10.0], "gamma": ["scale", 1.0], "epsilon": [0.01]},
-    "mlp": {"hidden_layer_sizes": [(64, 64), (32, 32)], "alpha": [1e-4, 1e-2],
-            "max_iter": [300]},
+    "mlp": {"hidden_layer_sizes": [(64, 64), (32, 32)], "alpha": [1e-4, 1e-2], "max_iter": [300]},
 }
 #: training contexts held out by the inner search (full run, quick mode)
 INNER_FOLDS = (2, 1)
@@ -139,8 +145,14 @@ def candidates(name: str, quick: bool = False) -> list[dict[str, Any]]:
     return param_grid(search_axes(name, quick))
 
 
-def _cell(train: TrajectorySet, kappa: np.ndarray, ref: np.ndarray, cols: np.ndarray,
-          quick: bool, inner_folds: int) -> dict[str, tuple[float, dict, list]]:
+def _cell(
+    train: TrajectorySet,
+    kappa: np.ndarray,
+    ref: np.ndarray,
+    cols: np.ndarray,
+    quick: bool,
+    inner_folds: int,
+) -> dict[str, tuple[float, dict, list]]:
     """Tune, refit and score every model on one (size, held-out context) cell."""
     out = {}
     for name in ("gmr", *REGRESSORS):
@@ -204,12 +216,16 @@ def run(out_dir: Path, quick: bool = False, n_jobs: int = 2) -> dict:
     for si, d in enumerate(sizes):
         for fi, held in enumerate(folds):
             train = np.concatenate([index[c][:d] for c in CONTEXTS if c != held])
-            cells.append({
-                "train": thin(data.subset(train), n_samples),
-                "kappa": data.kappa[index[held][0]],
-                "ref": data.x[index[held]].mean(axis=0),
-                "cols": cols, "quick": quick, "inner_folds": inner,
-            })
+            cells.append(
+                {
+                    "train": thin(data.subset(train), n_samples),
+                    "kappa": data.kappa[index[held][0]],
+                    "ref": data.x[index[held]].mean(axis=0),
+                    "cols": cols,
+                    "quick": quick,
+                    "inner_folds": inner,
+                }
+            )
             keys.append((si, fi))
     curves = {m: np.zeros((len(sizes), len(folds))) for m in models}
     selected: dict[str, dict[str, Any]] = {}
@@ -254,6 +270,7 @@ def run(out_dir: Path, quick: bool = False, n_jobs: int = 2) -> dict:
         "checks": {
             "gmr_best_at_smallest_size": bool(small["gmr"] < min(others)),
             "gmr_improves_or_holds_with_data": bool(
-                curves["gmr"][-1].mean() <= 1.1 * curves["gmr"][0].mean()),
+                curves["gmr"][-1].mean() <= 1.1 * curves["gmr"][0].mean()
+            ),
         },
     }

@@ -112,8 +112,9 @@ def run(out_dir: Path, quick: bool = False) -> dict:
             ax.plot(data.t, data.x[i, :, j], color="0.8", lw=0.8)
         sd = np.sqrt(rep.variance[:, j])
         ax.plot(t, rep.x[:, j], color="tab:purple")
-        ax.fill_between(t, rep.x[:, j] - 2 * sd, rep.x[:, j] + 2 * sd, color="tab:purple",
-                        alpha=0.2)
+        ax.fill_between(
+            t, rep.x[:, j] - 2 * sd, rep.x[:, j] + 2 * sd, color="tab:purple", alpha=0.2
+        )
         ax.set_title(f"({'bc'[col]}) {cid} {ROLL}: reproduction ± 2σ")
         axp.plot(t, p, color="tab:purple")
         axp.set_ylim(-0.05, 1.05)
@@ -126,5 +127,6 @@ def run(out_dir: Path, quick: bool = False) -> dict:
     # "high throughout the whole motion" without tilt (thesis, fig. 4.9b)
     checks["roll_priority_high_without_tilt"] = metrics["roll_priority_min_H11"]["value"] > 0.7
     checks["roll_priority_drops_with_tilt"] = (
-        metrics["roll_priority_end_H12"]["value"] < 0.5 and half["H12"] < half["H11"] - 0.25)
+        metrics["roll_priority_end_H12"]["value"] < 0.5 and half["H12"] < half["H11"] - 0.25
+    )
     return {"metrics": metrics, "checks": checks}

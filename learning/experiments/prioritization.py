@@ -135,7 +135,8 @@ def run(out_dir: Path, quick: bool = False) -> dict:
         for held in held_out:
             train = np.concatenate([index[c] for c in contexts if c != held])
             fusion = StrictHierarchyFusion(base=gmr_model(**MODEL)).fit_set(
-                thin(data.subset(train)))
+                thin(data.subset(train))
+            )
             ref = data.x[index[held]].mean(axis=0)
             carriers = executor.carriers(fam.context(held))
             errs = np.zeros((len(SCHEMES), n_exec))
@@ -153,14 +154,20 @@ def run(out_dir: Path, quick: bool = False) -> dict:
                     t_err[c] += mae(rep.x, ref, cols[cols // 6 == c]) / n_exec
                     p_mean[c] += float(prio[:, 6 * c : 6 * c + 3].mean()) / n_exec
                 for k, scheme in enumerate(SCHEMES):
-                    executed = executor.run(rep.x, float(data.durations[i]), scheme,
-                                            priorities=prio, alpha=out.weights,
-                                            carriers=carriers)
+                    executed = executor.run(
+                        rep.x,
+                        float(data.durations[i]),
+                        scheme,
+                        priorities=prio,
+                        alpha=out.weights,
+                        carriers=carriers,
+                    )
                     errs[k, j] = mae(executed, ref, cols)
                     errs_own[k, j] = mae(executed, data.x[i], cols)
                     for c in range(3):
-                        per_constraint[scheme][c] += mae(
-                            executed, ref, cols[cols // 6 == c]) / n_exec
+                        per_constraint[scheme][c] += (
+                            mae(executed, ref, cols[cols // 6 == c]) / n_exec
+                        )
             folds[task][held], own[task][held] = errs, errs_own
             conflict.setdefault(task, []).append(float(np.mean(gaps)))
             target_err.setdefault(task, []).append(t_err)
@@ -198,8 +205,10 @@ def run(out_dir: Path, quick: bool = False) -> dict:
     save(fig, out_dir, "prioritization.png")
     import json
 
-    runs = {t: {c: {s: folds[t][c][k].tolist() for k, s in enumerate(SCHEMES)} for c in ctx}
-            for t, ctx in folds.items()}
+    runs = {
+        t: {c: {s: folds[t][c][k].tolist() for k, s in enumerate(SCHEMES)} for c in ctx}
+        for t, ctx in folds.items()
+    }
     (out_dir / "prioritization_runs.json").write_text(json.dumps(runs, indent=1))
 
     metrics = {f"mae_{s}_m": metric(mean[s], "m", "soft lowest (fig. 4.10)") for s in SCHEMES}
@@ -221,7 +230,8 @@ def run(out_dir: Path, quick: bool = False) -> dict:
             for k, s in enumerate(SCHEMES):
                 metrics[f"mae_{s}_{c}_m"] = metric(float(m[k]), "m")
     metrics["folds_soft_below_fixed"] = metric(
-        float(np.sum(all_folds[:, 0] < all_folds[:, 1])), "count", None)
+        float(np.sum(all_folds[:, 0] < all_folds[:, 1])), "count", None
+    )
     metrics["folds"] = metric(float(len(all_folds)), "count", None)
     return {
         "metrics": metrics,

@@ -37,13 +37,18 @@ def run(out_dir: Path, quick: bool = False) -> dict:
     model = fit_contexts(gmr_model(**REPRODUCTION), data, index, TRAIN)
     cols = position_columns(data.names)
     errors, reps = reproduce_contexts(model, data, index, TEST, cols)
-    ends = {c: float(np.abs(reps[c][-1, cols] - data.x[index[c]].mean(0)[-1, cols]).mean())
-            for c in TEST}  # fmt: skip
+    ends = {
+        c: float(np.abs(reps[c][-1, cols] - data.x[index[c]].mean(0)[-1, cols]).mean())
+        for c in TEST
+    }
     # The reproduction must follow the unseen width, not a demonstrated neighbour.
-    neighbour = {c: mae(reps[c], data.x[index[other]].mean(axis=0), cols)
-                 for c, other in (("R12", "R11"), ("R14", "R15"))}  # fmt: skip
-    plot_contexts(out_dir, "size.png", "Rotate Object: unseen widths R12, R14", data, index,
-                  reps, PAIRS)
+    neighbour = {
+        c: mae(reps[c], data.x[index[other]].mean(axis=0), cols)
+        for c, other in (("R12", "R11"), ("R14", "R15"))
+    }
+    plot_contexts(
+        out_dir, "size.png", "Rotate Object: unseen widths R12, R14", data, index, reps, PAIRS
+    )
     mean = float(np.mean(list(errors.values())))
     return {
         "metrics": {
@@ -54,7 +59,6 @@ def run(out_dir: Path, quick: bool = False) -> dict:
         },
         "checks": {
             "mae_below_2cm": mean <= 0.02,
-            "closer_to_unseen_width_than_to_neighbour": all(
-                errors[c] < neighbour[c] for c in TEST),
+            "closer_to_unseen_width_than_to_neighbour": all(errors[c] < neighbour[c] for c in TEST),
         },
     }

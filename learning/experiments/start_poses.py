@@ -48,8 +48,11 @@ from .common import (
 
 CASES = (("hrc_carry", "H11"), ("assembly", "A11"))
 PAIRS = ("base-left_hand", "base-right_hand")
-GMR_GRID = {"n_components": [3, 5, 10], "reg_covar": [0.1, 0.2, 0.4, 0.8],
-            "attractor_onset": [0.6, 0.8]}  # fmt: skip
+GMR_GRID = {
+    "n_components": [3, 5, 10],
+    "reg_covar": [0.1, 0.2, 0.4, 0.8],
+    "attractor_onset": [0.6, 0.8],
+}
 PROMP_GRID = {"n_basis": [10, 15, 20]}
 QUICK_GMR_GRID = {"n_components": [5], "reg_covar": [0.2, 0.4], "attractor_onset": [0.6]}
 QUICK_PROMP_GRID = {"n_basis": [15]}
@@ -68,10 +71,12 @@ def _case(family: str, context: str, n_train: int, n_test: int, quick: bool):
     train, test = idx[:n_train], idx[n_train:]
     fit = thin(data.subset(train))
     cols = position_columns(data.names)
-    model, gmr_params = _select(gmr_model(**REPRODUCTION), QUICK_GMR_GRID if quick else GMR_GRID,
-                                fit, cols)
-    promp, promp_params = _select(promp_model(n_components=1),
-                                  QUICK_PROMP_GRID if quick else PROMP_GRID, fit, cols)
+    model, gmr_params = _select(
+        gmr_model(**REPRODUCTION), QUICK_GMR_GRID if quick else GMR_GRID, fit, cols
+    )
+    promp, promp_params = _select(
+        promp_model(n_components=1), QUICK_PROMP_GRID if quick else PROMP_GRID, fit, cols
+    )
     selected = {"gmr": gmr_params, "promp": promp_params}
     reps, errors, start_err, goal_err, promp_err = [], [], [], [], []
     for i in test:
@@ -93,7 +98,8 @@ def run(out_dir: Path, quick: bool = False) -> dict:
     fig, axes = figure(2, 3, (12, 6.0))
     for row, (fam, ctx) in enumerate(CASES):
         data, train, test, reps, errors, start_err, goal_err, promp_err, selected[ctx] = _case(
-            fam, ctx, n_train, n_test, quick)
+            fam, ctx, n_train, n_test, quick
+        )
         for k, var in enumerate("xyz"):
             ax = axes[row][k]
             for pi, pair in enumerate(PAIRS):
@@ -115,5 +121,6 @@ def run(out_dir: Path, quick: bool = False) -> dict:
     save(fig, out_dir, "start_poses.png")
     (out_dir / "selected_params.json").write_text(json.dumps(selected, indent=1))
     metrics["mae_m"] = metric(
-        float(np.mean([metrics[f"mae_{c}_m"]["value"] for _, c in CASES])), "m")
+        float(np.mean([metrics[f"mae_{c}_m"]["value"] for _, c in CASES])), "m"
+    )
     return {"metrics": metrics, "checks": checks}

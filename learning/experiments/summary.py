@@ -47,8 +47,9 @@ def write_summary(
     for name, rep in reports.items():
         lines += ["", f"## {name}", "", "| metric | value | unit | thesis |", "|---|---|---|---|"]
         for m, v in rep.get("metrics", {}).items():
-            lines.append(f"| {m} | {_fmt(v.get('value'))} | {v.get('unit', '')} | "
-                         f"{_fmt(v.get('thesis'))} |")
+            lines.append(
+                f"| {m} | {_fmt(v.get('value'))} | {v.get('unit', '')} | {_fmt(v.get('thesis'))} |"
+            )
         checks = rep.get("checks", {})
         if checks:
             lines += ["", "| check | passed |", "|---|---|"]

@@ -384,8 +384,17 @@ class GMRPolicy(ConstraintModel):
             for b in range(m // 6):
                 blk = slice(6 * b, 6 * b + 6)
                 part = GMRPolicy(**params)
-                part._fit_core(x[:, blk], v[:, blk], kappa, t, starts=starts[:, blk],
-                               goals=goals[:, blk], seq_kappa=seq_kappa, horizon=horizon, dt=dt)
+                part._fit_core(
+                    x[:, blk],
+                    v[:, blk],
+                    kappa,
+                    t,
+                    starts=starts[:, blk],
+                    goals=goals[:, blk],
+                    seq_kappa=seq_kappa,
+                    horizon=horizon,
+                    dt=dt,
+                )
                 self.parts_.append(part)
             self.mixture_ = None
             self.converged_ = all(p.converged_ for p in self.parts_)
@@ -478,12 +487,15 @@ class GMRPolicy(ConstraintModel):
             params = {**self.get_params(), "factorize": "joint"}
             self.parts_ = [
                 GMRPolicy(**params).set_state(
-                    {k[len(f"part{i}.") :]: a for k, a in arrays.items()
-                     if k.startswith(f"part{i}.")},
+                    {
+                        k[len(f"part{i}.") :]: a
+                        for k, a in arrays.items()
+                        if k.startswith(f"part{i}.")
+                    },
                     part_meta,
                 )
                 for i, part_meta in enumerate(meta["parts"])
-            ]  # fmt: skip
+            ]
             self.mixture_ = None
         else:
             self.parts_ = None
@@ -545,8 +557,9 @@ class GMRPolicy(ConstraintModel):
         if parts is not None:
             return np.concatenate([p._predict_end(kappa, which) for p in parts])
         targets = self.seq_goals_ if which == "goal" else self.seq_starts_
-        return kernel_regression(self._z_kappa(kappa), self.seq_context_, targets,
-                                 self.context_reg + self.reg_covar)
+        return kernel_regression(
+            self._z_kappa(kappa), self.seq_context_, targets, self.context_reg + self.reg_covar
+        )
 
     def velocity(
         self, x: np.ndarray, context: Mapping | np.ndarray | None = None, t: float = 0.0
@@ -736,9 +749,17 @@ def _fold(policy: GMRPolicy, kappa: np.ndarray) -> _Block:
     cx = policy._cond_x.fix(np.arange(m, m + len(zk)), zk)
     g2, o2 = _physical(cx, mv, sv, mx, sx)
     return _Block(
-        g1.reshape(k, -1, m), o1.reshape(k, -1), g1t, g2.reshape(k, -1, m), o2.reshape(k, -1),
-        cv.log_norm, cx.log_norm, cx.cond_var * (sx * sx), cv._nz, cx._nz,
-    )  # fmt: skip
+        g1.reshape(k, -1, m),
+        o1.reshape(k, -1),
+        g1t,
+        g2.reshape(k, -1, m),
+        o2.reshape(k, -1),
+        cv.log_norm,
+        cx.log_norm,
+        cx.cond_var * (sx * sx),
+        cv._nz,
+        cx._nz,
+    )
 
 
 class Stepper:

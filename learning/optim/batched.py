@@ -120,8 +120,11 @@ class BatchedKinematicRollout:
         if W.ndim != 3 or W.shape[1:] != (T, S):
             raise ValueError(f"priorities must have shape (N, {T}, {S}), got {W.shape}")
         names = [t.name for t in cfg.tasks]
-        for label, table in (("kp", params.kp), ("weight", params.weight),
-                             ("saturation", params.saturation)):  # fmt: skip
+        for label, table in (
+            ("kp", params.kp),
+            ("weight", params.weight),
+            ("saturation", params.saturation),
+        ):
             for n in names:
                 if n not in table:
                     raise KeyError(f"params.{label} has no entry for task {n!r}")
@@ -185,14 +188,18 @@ class BatchedKinematicRollout:
             q = q + x * cfg.dt
         traces = []
         for n in range(N):
-            traces.append(RolloutTrace(
-                cfg.dt, Q[n], QD[n],
-                {nm: E[n, :, i] for i, nm in enumerate(names)},
-                {nm: P[n, :, i] for i, nm in enumerate(names)},
-                {nm: V[n, :, i] for i, nm in enumerate(names)},
-                None,
-                {nm: W[n, i] for i, nm in enumerate(names)},
-            ))  # fmt: skip
+            traces.append(
+                RolloutTrace(
+                    cfg.dt,
+                    Q[n],
+                    QD[n],
+                    {nm: E[n, :, i] for i, nm in enumerate(names)},
+                    {nm: P[n, :, i] for i, nm in enumerate(names)},
+                    {nm: V[n, :, i] for i, nm in enumerate(names)},
+                    None,
+                    {nm: W[n, i] for i, nm in enumerate(names)},
+                )
+            )
         return traces
 
     def _solve(self, A: np.ndarray, b: np.ndarray, w: np.ndarray, qmax_inv: float) -> np.ndarray:
@@ -216,10 +223,14 @@ class BatchedKinematicRollout:
         idx = np.clip(np.minimum(k, nf), 1, min(m, nf)) - 1
         s_m = s[np.arange(N), idx]
         lam = np.where(
-            s_m >= qmax_inv, 0.0,
-            np.where(s_m <= 0.5 * qmax_inv, 0.5 * qmax_inv,
-                     np.sqrt(np.clip(s_m * (qmax_inv - s_m), 0.0, None))),
-        )  # fmt: skip
+            s_m >= qmax_inv,
+            0.0,
+            np.where(
+                s_m <= 0.5 * qmax_inv,
+                0.5 * qmax_inv,
+                np.sqrt(np.clip(s_m * (qmax_inv - s_m), 0.0, None)),
+            ),
+        )
         g = np.einsum("nmf,nm->nf", Aw, r)
         x = np.zeros((N, nf))
         # At least nf active rows: G + λ²I is positive definite (λ = 0 only when

@@ -139,9 +139,7 @@ class MaxJerk:
         """Return the cost of ``trace``."""
         if trace.n_samples < 3:
             raise ValueError("jerk needs at least 3 samples")
-        return _penalty(
-            trace, np.max(np.linalg.norm(joint_jerk(trace, self.from_rest), axis=1))
-        )
+        return _penalty(trace, np.max(np.linalg.norm(joint_jerk(trace, self.from_rest), axis=1)))
 
 
 @dataclass(frozen=True)

@@ -69,12 +69,15 @@ def avoidance(out_dir: Path, quick: bool = False, ray_address: str | None = None
     far = Rollout(panda_circle(radius=radius, obstacle=np.array([5.0, 5.0, 5.0])))
     free = Rollout(type(base_cfg)(base_cfg.robot, base_cfg.tasks, dt=base_cfg.dt))
     # the same ball without avoidance tasks: the distances show it is on the path
-    blind = Rollout(type(base_cfg)(base_cfg.robot, base_cfg.tasks, dt=base_cfg.dt,
-                                   obstacles=base_cfg.obstacles))  # fmt: skip
+    blind = Rollout(
+        type(base_cfg)(base_cfg.robot, base_cfg.tasks, dt=base_cfg.dt, obstacles=base_cfg.obstacles)
+    )
     tr_thesis, tr_firm = circle.run(thesis_set), circle.run(firm_set)
     tr_far, tr_free, tr_blind = far.run(firm_set), free.run(firm_set), blind.run(firm_set)
-    err = {k: np.linalg.norm(tr.errors["hand"][:, :3], axis=1)
-           for k, tr in (("thesis", tr_thesis), ("firm", tr_firm), ("free", tr_free))}  # fmt: skip
+    err = {
+        k: np.linalg.norm(tr.errors["hand"][:, :3], axis=1)
+        for k, tr in (("thesis", tr_thesis), ("firm", tr_firm), ("free", tr_free))
+    }
     metrics["circle_min_distance_without_avoidance"] = _metric(float(tr_blind.distance.min()), "m")
     metrics["circle_start_distance"] = _metric(float(tr_firm.distance[0]), "m")
     metrics["circle_min_distance_thesis_gains"] = _metric(float(tr_thesis.distance.min()), "m")
@@ -104,8 +107,9 @@ def avoidance(out_dir: Path, quick: bool = False, ray_address: str | None = None
         for use_lambda in (True, False):
             fitness = GAFitness(use_regularizer=use_lambda)
             problem = ParameterProblem(cfg, fitness)
-            ga = GeneticAlgorithm(GA_LOWER, GA_UPPER, population=population,
-                                  generations=generations, seed=5)  # fmt: skip
+            ga = GeneticAlgorithm(
+                GA_LOWER, GA_UPPER, population=population, generations=generations, seed=5
+            )
             res = ga.maximize(problem, initial=MANUAL_PARAMETERS.to_vector()[None], backend=backend)
             results[use_lambda] = res
             history[use_lambda] = [-r.best for r in res.history]
@@ -116,10 +120,15 @@ def avoidance(out_dir: Path, quick: bool = False, ray_address: str | None = None
     opt_parts = reg.parts(problem.trace(opt_x))
     nolam_x = results[False].best_x
     nolam_parts = GAFitness(use_regularizer=False).parts(problem.trace(nolam_x))
-    for label, parts in (("optimized", opt_parts), ("manual", manual_parts),
-                         ("no_lambda", nolam_parts)):  # fmt: skip
-        thesis = {"optimized": (0.956, 0.600, 0.611, 0.347),
-                  "manual": (0.618, 0.600, 0.615, 0.314)}.get(label)  # fmt: skip
+    for label, parts in (
+        ("optimized", opt_parts),
+        ("manual", manual_parts),
+        ("no_lambda", nolam_parts),
+    ):
+        thesis = {
+            "optimized": (0.956, 0.600, 0.611, 0.347),
+            "manual": (0.618, 0.600, 0.615, 0.314),
+        }.get(label)
         for i, key in enumerate(("left", "keep", "avoid")):
             metrics[f"{label}_f_{'LKA'[i]}"] = _metric(
                 parts.task_fitness[key], "1", thesis[i] if thesis else None
@@ -171,8 +180,12 @@ def avoidance(out_dir: Path, quick: bool = False, ray_address: str | None = None
 
     def draw(plt):
         fig, ax = plt.subplots(1, 3, figsize=(15, 4))
-        for label, tr in (("thesis gains", tr_thesis), ("firm gains", tr_firm),
-                          ("no obstacle", tr_free), ("no avoidance", tr_blind)):  # fmt: skip
+        for label, tr in (
+            ("thesis gains", tr_thesis),
+            ("firm gains", tr_firm),
+            ("no obstacle", tr_free),
+            ("no avoidance", tr_blind),
+        ):
             p = tr.positions["hand"]
             ax[0].plot(p[:, 1], p[:, 2], label=label)
         ax[0].set_title("circle (y-z), fig. 5.3")
@@ -219,8 +232,13 @@ def priority_functions(out_dir: Path, quick: bool = False, ray_address: str | No
     with make_backend(ray_address) as backend:
         for name, cost in costs.items():
             problem = PriorityProblem(cfg, encoding, cost, params)
-            es = CMAES(sigma0=1.0, popsize=100, max_generations=generations, seed=1,
-                       checkpoint=out_dir / f"cmaes_{name}.ckpt")  # fmt: skip
+            es = CMAES(
+                sigma0=1.0,
+                popsize=100,
+                max_generations=generations,
+                seed=1,
+                checkpoint=out_dir / f"cmaes_{name}.ckpt",
+            )
             res = es.minimize(problem, z0, backend)
             # Seconds summed over every (resumed) part of the run, from the checkpoint.
             metrics[f"{name}_wall_time"] = _metric(res.history[-1].seconds, "s")
@@ -273,9 +291,16 @@ def priority_functions(out_dir: Path, quick: bool = False, ray_address: str | No
         ),
     }
     t = np.arange(S) / (S - 1)
-    (out_dir / "profiles.json").write_text(json.dumps(
-        {n: {task: P[i, ::10].round(4).tolist() for i, task in enumerate(tasks)}
-         for n, P in profiles.items()} | {"t": t[::10].round(4).tolist()}, indent=1))  # fmt: skip
+    (out_dir / "profiles.json").write_text(
+        json.dumps(
+            {
+                n: {task: P[i, ::10].round(4).tolist() for i, task in enumerate(tasks)}
+                for n, P in profiles.items()
+            }
+            | {"t": t[::10].round(4).tolist()},
+            indent=1,
+        )
+    )
 
     def draw(plt):
         fig, ax = plt.subplots(1, 6, figsize=(24, 3.6), sharey=False)

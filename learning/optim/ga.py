@@ -118,8 +118,12 @@ class GeneticAlgorithm(AskTellOptimizer):
         return self.result_
 
     def _initial_state(self, problem: Problem, initial: np.ndarray | None) -> dict:
-        return {"rng": np.random.default_rng(self.seed), "initial": initial, "pop": None,
-                "cost": None}  # fmt: skip
+        return {
+            "rng": np.random.default_rng(self.seed),
+            "initial": initial,
+            "pop": None,
+            "cost": None,
+        }
 
     def _next_size(self, state: dict) -> int:
         return self.population

@@ -60,6 +60,7 @@ __all__ = [
     "feedforward_twists",
 ]
 
+
 def feedforward_twists(positions: np.ndarray, rotations: np.ndarray, dt: float) -> np.ndarray:
     """Feed-forward twists ``v_r`` (2.17) of a sampled reference, in its root frame, (S, 6).
 
@@ -200,11 +201,19 @@ class WBCParameters:
     def to_vector(self, tasks: tuple[str, str] = ("left", "keep")) -> np.ndarray:
         """Inverse of :meth:`from_vector`."""
         a, b = tasks
-        return np.array([
-            self.kp[a], self.weight[a], self.saturation[a],
-            self.kp[b], self.weight[b], self.saturation[b],
-            self.avoid_kp, self.avoid_d0, self.avoid_saturation,
-        ])  # fmt: skip
+        return np.array(
+            [
+                self.kp[a],
+                self.weight[a],
+                self.saturation[a],
+                self.kp[b],
+                self.weight[b],
+                self.saturation[b],
+                self.avoid_kp,
+                self.avoid_d0,
+                self.avoid_saturation,
+            ]
+        )
 
 
 @dataclass(frozen=True)
@@ -304,17 +313,25 @@ class Rollout:
             model = None
             if config.obstacles:
                 spec = self.robot.mj_spec.copy()
-                add_obstacle_bodies(spec, [
-                    Obstacle(ob.name, ob.shape, pin.SE3(ob.rotation, ob.position(0)))
-                    for ob in config.obstacles
-                ])  # fmt: skip
+                add_obstacle_bodies(
+                    spec,
+                    [
+                        Obstacle(ob.name, ob.shape, pin.SE3(ob.rotation, ob.position(0)))
+                        for ob in config.obstacles
+                    ],
+                )
                 model = spec.compile()
             self.sim = Simulation(self.robot, config.physics_hz, model=model)
             self.mocap = [
-                int(self.sim.model.body_mocapid[mujoco.mj_name2id(
-                    self.sim.model, mujoco.mjtObj.mjOBJ_BODY, obstacle_geom_name(ob.name))])
+                int(
+                    self.sim.model.body_mocapid[
+                        mujoco.mj_name2id(
+                            self.sim.model, mujoco.mjtObj.mjOBJ_BODY, obstacle_geom_name(ob.name)
+                        )
+                    ]
+                )
                 for ob in config.obstacles
-            ]  # fmt: skip
+            ]
             self.substeps = int(round(config.dt * config.physics_hz))
             if self.substeps < 1 or abs(self.substeps - config.dt * config.physics_hz) > 1e-9:
                 raise ValueError("physics_hz * dt must be a positive integer")
@@ -349,10 +366,11 @@ class Rollout:
             for t in self.tasks
         ]
         fields = [
-            RadialPotentialField(params.avoid_kp, params.avoid_d0,
-                                 max_output=params.avoid_saturation)
+            RadialPotentialField(
+                params.avoid_kp, params.avoid_d0, max_output=params.avoid_saturation
+            )
             for _ in self.avoid
-        ]  # fmt: skip
+        ]
         model, rm = self.robot.model, self.model
         q = self.q0.copy()
         qd = np.zeros(rm.nv)

@@ -125,9 +125,12 @@ def dual_arm_step(
     rel = left0.actInv(right0)
     rot = np.repeat(left0.rotation[None], steps, axis=0)
     keep = TaskReference(
-        "keep", "left_hand", "right_hand",
-        np.repeat(rel.translation[None], steps, axis=0), np.repeat(rel.rotation[None], steps, 0),
-    )  # fmt: skip
+        "keep",
+        "left_hand",
+        "right_hand",
+        np.repeat(rel.translation[None], steps, axis=0),
+        np.repeat(rel.rotation[None], steps, 0),
+    )
     if not moving:
         left_pos = np.repeat((left0.translation + np.asarray(step))[None], steps, axis=0)
         bar_xy = right0.translation[:2] + np.asarray(bar_offset)
@@ -139,16 +142,24 @@ def dual_arm_step(
         # A capsule (a forearm) sweeping in y, 0.12 m in front of the right hand.
         walk = np.linspace(-0.6, 0.3, steps)
         centre = np.stack(
-            [np.full(steps, right0.translation[0] + 0.12), right0.translation[1] + walk,
-             np.full(steps, right0.translation[2])], axis=1,
-        )  # fmt: skip
+            [
+                np.full(steps, right0.translation[0] + 0.12),
+                right0.translation[1] + walk,
+                np.full(steps, right0.translation[2]),
+            ],
+            axis=1,
+        )
         obstacles = (ObstacleTrack("human", Capsule(0.06, 0.3), centre),)
     left = TaskReference("left", "world", "left_hand", left_pos, rot)
     links = ("right_panda_hand", "right_panda_leftfinger", "right_panda_rightfinger")
     return RolloutConfig(
-        "dual_panda", (left, keep), dt=dt, obstacles=obstacles, avoid_links=links,
+        "dual_panda",
+        (left, keep),
+        dt=dt,
+        obstacles=obstacles,
+        avoid_links=links,
         integrator=integrator,
-    )  # fmt: skip
+    )
 
 
 def _rotate_demo(steps: int, width: float, angle: float, lag: float) -> dict[str, np.ndarray]:
@@ -207,16 +218,17 @@ def rotate_object_priorities(
     """
     demos = [
         _rotate_demo(steps, w, np.deg2rad(ang), 0.0)
-        for w, ang in zip(np.linspace(0.45, 0.55, n_demos), np.linspace(45, 75, n_demos),
-                          strict=True)
-    ]  # fmt: skip
+        for w, ang in zip(
+            np.linspace(0.45, 0.55, n_demos), np.linspace(45, 75, n_demos), strict=True
+        )
+    ]
     var = {}
     for name in ("left", "right", "keep"):
-        X = np.array([[np.r_[M.translation, pin.log3(M.rotation)] for M in d[name]]
-                      for d in demos])  # fmt: skip
+        X = np.array([[np.r_[M.translation, pin.log3(M.rotation)] for M in d[name]] for d in demos])
         var[name] = X.var(axis=0).mean(axis=1)
     names = list(var)
     w = priorities_from_variance(np.concatenate([var[n] for n in names]))
     t = np.arange(steps) / (steps - 1)
-    return {n: RBFPriority.fit(t, w[i * steps : (i + 1) * steps], n_basis)
-            for i, n in enumerate(names)}  # fmt: skip
+    return {
+        n: RBFPriority.fit(t, w[i * steps : (i + 1) * steps], n_basis) for i, n in enumerate(names)
+    }

@@ -49,7 +49,19 @@ def load(name: str, cache_dir=None) -> HybridRobot:
 
 
 __all__ = [
-    "ActuationMaps", "ClosedLoopKinematics", "HybridRobot", "Joint", "Link", "Loop",
-    "LoopFrames", "LoopSolution", "Mechanism", "Shape", "SingularConfigurationError",
-    "UnreachableError", "build", "load", "names",
-]  # fmt: skip
+    "ActuationMaps",
+    "ClosedLoopKinematics",
+    "HybridRobot",
+    "Joint",
+    "Link",
+    "Loop",
+    "LoopFrames",
+    "LoopSolution",
+    "Mechanism",
+    "Shape",
+    "SingularConfigurationError",
+    "UnreachableError",
+    "build",
+    "load",
+    "names",
+]

@@ -45,71 +45,200 @@ PITCH_SERIAL = (-0.5180, 0.5750)  # rad
 def _leg(side: str, s: float) -> tuple[list[Link], list[Joint], list[Loop]]:
     grey, blue, dark = (0.75, 0.75, 0.8, 1.0), (0.3, 0.45, 0.8, 1.0), (0.25, 0.25, 0.3, 1.0)
     links = [
-        Link(f"{side}_hip_yaw_link", 1.0, (0, 0, -0.03), (0.08, 0.08, 0.08),
-             (Shape("sphere", (0.05,), rgba=grey),)),
+        Link(
+            f"{side}_hip_yaw_link",
+            1.0,
+            (0, 0, -0.03),
+            (0.08, 0.08, 0.08),
+            (Shape("sphere", (0.05,), rgba=grey),),
+        ),
         Link(f"{side}_hip_roll_link", 1.0, (0, 0, 0), (0.08, 0.08, 0.08)),
-        Link(f"{side}_thigh", 5.0, (0, 0, -0.18), (0.1, 0.1, THIGH),
-             (Shape("cylinder", (0.045, THIGH), (0, 0, -THIGH / 2), rgba=blue),)),
-        Link(f"{side}_shank", 3.0, (0, 0, -0.17), (0.09, 0.09, SHANK),
-             (Shape("cylinder", (0.04, SHANK), (0, 0, -SHANK / 2), rgba=blue),)),
+        Link(
+            f"{side}_thigh",
+            5.0,
+            (0, 0, -0.18),
+            (0.1, 0.1, THIGH),
+            (Shape("cylinder", (0.045, THIGH), (0, 0, -THIGH / 2), rgba=blue),),
+        ),
+        Link(
+            f"{side}_shank",
+            3.0,
+            (0, 0, -0.17),
+            (0.09, 0.09, SHANK),
+            (Shape("cylinder", (0.04, SHANK), (0, 0, -SHANK / 2), rgba=blue),),
+        ),
         Link(f"{side}_ankle_cross", 0.1, (0, 0, 0), (0.03, 0.03, 0.03)),
-        Link(f"{side}_foot", 1.2, (0.03, 0, -0.05), (0.22, 0.1, 0.04),
-             (Shape("box", (0.22, 0.10, 0.03), (0.03, 0, SOLE_Z + 0.015), rgba=dark,
-                    collide=True),)),
-    ]  # fmt: skip
+        Link(
+            f"{side}_foot",
+            1.2,
+            (0.03, 0, -0.05),
+            (0.22, 0.1, 0.04),
+            (Shape("box", (0.22, 0.10, 0.03), (0.03, 0, SOLE_Z + 0.015), rgba=dark, collide=True),),
+        ),
+    ]
     joints = [
-        Joint(f"{side}_hip_yaw", "revolute", "pelvis", f"{side}_hip_yaw_link", (0, 0, 1),
-              xyz=(0, s * HIP_Y, -0.06), lower=-0.6, upper=0.6, velocity=6.0, effort=150.0,
-              actuated=True, independent=True),
-        Joint(f"{side}_hip_roll", "revolute", f"{side}_hip_yaw_link", f"{side}_hip_roll_link",
-              (1, 0, 0), lower=-0.5, upper=0.5, velocity=6.0, effort=200.0,
-              actuated=True, independent=True),
-        Joint(f"{side}_hip_pitch", "revolute", f"{side}_hip_roll_link", f"{side}_thigh",
-              (0, 1, 0), lower=-2.0, upper=0.6, velocity=6.0, effort=250.0,
-              actuated=True, independent=True),
-        Joint(f"{side}_knee", "revolute", f"{side}_thigh", f"{side}_shank", (0, 1, 0),
-              xyz=(0, 0, -THIGH), lower=0.0, upper=2.4, velocity=6.0, effort=300.0,
-              actuated=True, independent=True),
+        Joint(
+            f"{side}_hip_yaw",
+            "revolute",
+            "pelvis",
+            f"{side}_hip_yaw_link",
+            (0, 0, 1),
+            xyz=(0, s * HIP_Y, -0.06),
+            lower=-0.6,
+            upper=0.6,
+            velocity=6.0,
+            effort=150.0,
+            actuated=True,
+            independent=True,
+        ),
+        Joint(
+            f"{side}_hip_roll",
+            "revolute",
+            f"{side}_hip_yaw_link",
+            f"{side}_hip_roll_link",
+            (1, 0, 0),
+            lower=-0.5,
+            upper=0.5,
+            velocity=6.0,
+            effort=200.0,
+            actuated=True,
+            independent=True,
+        ),
+        Joint(
+            f"{side}_hip_pitch",
+            "revolute",
+            f"{side}_hip_roll_link",
+            f"{side}_thigh",
+            (0, 1, 0),
+            lower=-2.0,
+            upper=0.6,
+            velocity=6.0,
+            effort=250.0,
+            actuated=True,
+            independent=True,
+        ),
+        Joint(
+            f"{side}_knee",
+            "revolute",
+            f"{side}_thigh",
+            f"{side}_shank",
+            (0, 1, 0),
+            xyz=(0, 0, -THIGH),
+            lower=0.0,
+            upper=2.4,
+            velocity=6.0,
+            effort=300.0,
+            actuated=True,
+            independent=True,
+        ),
         # Mechanical stops of the universal joint lie beyond what the actuators reach.
-        Joint(f"{side}_ankle_pitch", "revolute", f"{side}_shank", f"{side}_ankle_cross",
-              (0, 1, 0), xyz=(0, 0, -SHANK), lower=-1.2, upper=1.2, velocity=20.0,
-              effort=400.0, independent=True),
-        Joint(f"{side}_ankle_roll", "revolute", f"{side}_ankle_cross", f"{side}_foot",
-              (1, 0, 0), lower=-1.0, upper=1.0, velocity=20.0, effort=400.0, independent=True),
-    ]  # fmt: skip
+        Joint(
+            f"{side}_ankle_pitch",
+            "revolute",
+            f"{side}_shank",
+            f"{side}_ankle_cross",
+            (0, 1, 0),
+            xyz=(0, 0, -SHANK),
+            lower=-1.2,
+            upper=1.2,
+            velocity=20.0,
+            effort=400.0,
+            independent=True,
+        ),
+        Joint(
+            f"{side}_ankle_roll",
+            "revolute",
+            f"{side}_ankle_cross",
+            f"{side}_foot",
+            (1, 0, 0),
+            lower=-1.0,
+            upper=1.0,
+            velocity=20.0,
+            effort=400.0,
+            independent=True,
+        ),
+    ]
     loops = []
     for i, ey in ((1, LEVER_Y), (2, -LEVER_Y)):
         a = f"{side}_act{i}"
         links += [
             Link(f"{a}_cardan", 0.05, (0, 0, 0), (0.02, 0.02, 0.02)),
-            Link(f"{a}_cylinder", 0.35, (0, 0, 0.06), (0.03, 0.03, 0.15),
-                 (Shape("cylinder", (0.015, 0.15), (0, 0, 0.075), rgba=grey),)),
+            Link(
+                f"{a}_cylinder",
+                0.35,
+                (0, 0, 0.06),
+                (0.03, 0.03, 0.15),
+                (Shape("cylinder", (0.015, 0.15), (0, 0, 0.075), rgba=grey),),
+            ),
             # The rod frame's z axis points down the actuator: +stroke extends it.
-            Link(f"{a}_rod", 0.15, (0, 0, 0.2), (0.015, 0.015, 0.15),
-                 (Shape("cylinder", (0.008, 0.16), (0, 0, ROD_LENGTH - 0.08), rgba=dark),)),
-        ]  # fmt: skip
+            Link(
+                f"{a}_rod",
+                0.15,
+                (0, 0, 0.2),
+                (0.015, 0.015, 0.15),
+                (Shape("cylinder", (0.008, 0.16), (0, 0, ROD_LENGTH - 0.08), rgba=dark),),
+            ),
+        ]
         joints += [
-            Joint(f"{a}_rx", "revolute", f"{side}_shank", f"{a}_cardan", (1, 0, 0),
-                  xyz=(LEVER_X, ey, -SHANK + ROD_TOP), rpy=(np.pi, 0.0, 0.0), lower=-0.8,
-                  upper=0.8, velocity=20.0, effort=100.0),
-            Joint(f"{a}_ry", "revolute", f"{a}_cardan", f"{a}_cylinder", (0, 1, 0),
-                  lower=-0.8, upper=0.8, velocity=20.0, effort=100.0),
-            Joint(f"{a}", "prismatic", f"{a}_cylinder", f"{a}_rod", (0, 0, 1),
-                  lower=STROKE[0], upper=STROKE[1], velocity=ACT_VELOCITY, effort=ACT_FORCE,
-                  actuated=True),
-        ]  # fmt: skip
-        loops.append(Loop(f"{a}_loop", f"{a}_rod", (0, 0, ROD_LENGTH), f"{side}_foot",
-                          (LEVER_X, ey, LEVER_Z)))  # fmt: skip
+            Joint(
+                f"{a}_rx",
+                "revolute",
+                f"{side}_shank",
+                f"{a}_cardan",
+                (1, 0, 0),
+                xyz=(LEVER_X, ey, -SHANK + ROD_TOP),
+                rpy=(np.pi, 0.0, 0.0),
+                lower=-0.8,
+                upper=0.8,
+                velocity=20.0,
+                effort=100.0,
+            ),
+            Joint(
+                f"{a}_ry",
+                "revolute",
+                f"{a}_cardan",
+                f"{a}_cylinder",
+                (0, 1, 0),
+                lower=-0.8,
+                upper=0.8,
+                velocity=20.0,
+                effort=100.0,
+            ),
+            Joint(
+                f"{a}",
+                "prismatic",
+                f"{a}_cylinder",
+                f"{a}_rod",
+                (0, 0, 1),
+                lower=STROKE[0],
+                upper=STROKE[1],
+                velocity=ACT_VELOCITY,
+                effort=ACT_FORCE,
+                actuated=True,
+            ),
+        ]
+        loops.append(
+            Loop(
+                f"{a}_loop", f"{a}_rod", (0, 0, ROD_LENGTH), f"{side}_foot", (LEVER_X, ey, LEVER_Z)
+            )
+        )
     return links, joints, loops
 
 
 def mechanism() -> Mechanism:
     """Return the description of ``hybrid_ankle_legs``."""
     links = [
-        Link("pelvis", 30.0, (0, 0, 0.35), (0.25, 0.35, 0.5),
-             (Shape("box", (0.16, 0.30, 0.10), (0, 0, 0), rgba=(0.5, 0.5, 0.55, 1.0)),
-              Shape("box", (0.20, 0.32, 0.45), (0, 0, 0.28), rgba=(0.6, 0.6, 0.65, 1.0)))),
-    ]  # fmt: skip
+        Link(
+            "pelvis",
+            30.0,
+            (0, 0, 0.35),
+            (0.25, 0.35, 0.5),
+            (
+                Shape("box", (0.16, 0.30, 0.10), (0, 0, 0), rgba=(0.5, 0.5, 0.55, 1.0)),
+                Shape("box", (0.20, 0.32, 0.45), (0, 0, 0.28), rgba=(0.6, 0.6, 0.65, 1.0)),
+            ),
+        ),
+    ]
     joints, loops = [], []
     for side, s in (("left", 1.0), ("right", -1.0)):
         lk, jt, lp = _leg(side, s)
@@ -118,9 +247,13 @@ def mechanism() -> Mechanism:
         loops += lp
     posture = {}
     for side in ("left", "right"):
-        posture.update({
-            f"{side}_hip_pitch": -0.15, f"{side}_knee": 0.30, f"{side}_ankle_pitch": -0.15,
-        })  # fmt: skip
+        posture.update(
+            {
+                f"{side}_hip_pitch": -0.15,
+                f"{side}_knee": 0.30,
+                f"{side}_ankle_pitch": -0.15,
+            }
+        )
     serial_limits = {}
     for side in ("left", "right"):
         serial_limits[f"{side}_ankle_pitch"] = PITCH_SERIAL

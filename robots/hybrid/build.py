@@ -31,12 +31,15 @@ ARMATURE_PASSIVE = 1e-4
 #: do not change the residual (tests/hybrid, notes in wbc/actuation/experiments.py).
 LOOP_SOLREF = (0.001, 1.0)
 LOOP_SOLIMP = (0.9999, 0.9999, 0.001, 0.5, 2.0)
-_INTEGRATORS = {"implicitfast": mujoco.mjtIntegrator.mjINT_IMPLICITFAST,
-                "RK4": mujoco.mjtIntegrator.mjINT_RK4}  # fmt: skip
+_INTEGRATORS = {
+    "implicitfast": mujoco.mjtIntegrator.mjINT_IMPLICITFAST,
+    "RK4": mujoco.mjtIntegrator.mjINT_RK4,
+}
 
 
-def _pin_model(mech: Mechanism, urdf: str, frames: dict) -> tuple[pin.Model, pin.GeometryModel,
-                                                                  pin.GeometryModel]:
+def _pin_model(
+    mech: Mechanism, urdf: str, frames: dict
+) -> tuple[pin.Model, pin.GeometryModel, pin.GeometryModel]:
     if mech.floating_base:
         model = pin.buildModelFromXML(urdf, pin.JointModelFreeFlyer())
     else:
@@ -48,9 +51,10 @@ def _pin_model(mech: Mechanism, urdf: str, frames: dict) -> tuple[pin.Model, pin
         parent = model.frames[model.getFrameId(link)]
         placement = parent.placement * pin.SE3(np.eye(3), np.array(xyz, dtype=float))
         model.addFrame(
-            pin.Frame(name, parent.parentJoint, model.getFrameId(link), placement,
-                      pin.FrameType.OP_FRAME)
-        )  # fmt: skip
+            pin.Frame(
+                name, parent.parentJoint, model.getFrameId(link), placement, pin.FrameType.OP_FRAME
+            )
+        )
     collision = pin.buildGeomFromUrdfString(model, urdf, pin.GeometryType.COLLISION)
     visual = pin.buildGeomFromUrdfString(model, urdf, pin.GeometryType.VISUAL)
     return model, collision, visual
@@ -88,8 +92,9 @@ def _serial(mech: Mechanism) -> Robot:
     kp = {j: mech.kp.get(j, 800.0) for j in independent}
     kv = {j: mech.kv.get(j, 40.0) for j in independent}
     sites = [f for f in mech.frames.values() if f != "universe"]
-    spec = build_spec(model, collision, visual, site_frames=sites, actuated=independent,
-                      servo_kp=kp, servo_kv=kv)  # fmt: skip
+    spec = build_spec(
+        model, collision, visual, site_frames=sites, actuated=independent, servo_kp=kp, servo_kv=kv
+    )
     q0 = pin.neutral(model)
     for name, value in mech.posture.items():
         q0[model.joints[model.getJointId(name)].idx_q] = value
@@ -126,10 +131,16 @@ def build(mech: Mechanism) -> HybridRobot:
     model, collision, visual = _pin_model(mech, urdf, {**mech.extra_frames, **loop_frames})
     joint_names = [j.name for j in mech.joints]
     _set_armature(model, mech, joint_names)
-    actuated = [model.names[i] for i in range(1, model.njoints)
-                if model.names[i] in joint_names and mech.joint(model.names[i]).actuated]
-    independent = [model.names[i] for i in range(1, model.njoints)
-                   if model.names[i] in joint_names and mech.joint(model.names[i]).independent]
+    actuated = [
+        model.names[i]
+        for i in range(1, model.njoints)
+        if model.names[i] in joint_names and mech.joint(model.names[i]).actuated
+    ]
+    independent = [
+        model.names[i]
+        for i in range(1, model.njoints)
+        if model.names[i] in joint_names and mech.joint(model.names[i]).independent
+    ]
 
     constraint_models, loops = [], []
     for lp in mech.loops:
@@ -137,13 +148,21 @@ def build(mech: Mechanism) -> HybridRobot:
         fb = model.getFrameId(f"{lp.name}_b")
         a, b = model.frames[fa], model.frames[fb]
         cm = pin.RigidConstraintModel(
-            pin.ContactType.CONTACT_3D, model, a.parentJoint, a.placement, b.parentJoint,
-            b.placement, pin.ReferenceFrame.LOCAL,
-        )  # fmt: skip
+            pin.ContactType.CONTACT_3D,
+            model,
+            a.parentJoint,
+            a.placement,
+            b.parentJoint,
+            b.placement,
+            pin.ReferenceFrame.LOCAL,
+        )
         cm.name = lp.name
         constraint_models.append(cm)
-        rows = (0, 1, 2) if lp.planar_normal is None else tuple(
-            i for i in range(3) if i != lp.planar_normal)
+        rows = (
+            (0, 1, 2)
+            if lp.planar_normal is None
+            else tuple(i for i in range(3) if i != lp.planar_normal)
+        )
         loops.append(LoopFrames(lp.name, fa, fb, rows))
 
     kp = {j: mech.kp[j] for j in actuated}
@@ -151,11 +170,13 @@ def build(mech: Mechanism) -> HybridRobot:
     sites = [f for f in mech.frames.values() if f != "universe"]
     sites += [f for f in mech.contact_frames if f not in sites]
     sites += list(loop_frames)
-    spec = build_spec(model, collision, visual, site_frames=sites, actuated=actuated,
-                      servo_kp=kp, servo_kv=kv)  # fmt: skip
+    spec = build_spec(
+        model, collision, visual, site_frames=sites, actuated=actuated, servo_kp=kp, servo_kv=kv
+    )
     if mech.mj_integrator not in _INTEGRATORS:
-        raise ValueError(f"mj_integrator must be one of {sorted(_INTEGRATORS)}, "
-                         f"got {mech.mj_integrator!r}")  # fmt: skip
+        raise ValueError(
+            f"mj_integrator must be one of {sorted(_INTEGRATORS)}, got {mech.mj_integrator!r}"
+        )
     spec.option.integrator = _INTEGRATORS[mech.mj_integrator]
     for lp in mech.loops:
         eq = spec.add_equality()
@@ -198,8 +219,9 @@ def _default_posture(robot: HybridRobot) -> np.ndarray:
     y = np.array([mech.posture.get(j, 0.0) for j in robot.independent_joints])
     sol = kin.inverse(y, pin.neutral(robot.model), strict=False)
     if not sol.converged:
-        raise RuntimeError(f"{mech.name}: default posture cannot be assembled "
-                           f"(residual {sol.residual:.3g} m)")  # fmt: skip
+        raise RuntimeError(
+            f"{mech.name}: default posture cannot be assembled (residual {sol.residual:.3g} m)"
+        )
     q = sol.q
     if robot.floating_base and robot.contact_frames:
         data = robot.model.createData()

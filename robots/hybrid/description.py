@@ -196,9 +196,13 @@ class Mechanism:
             ET.SubElement(el, "origin", xyz=_fmt(j.xyz), rpy=_fmt(j.rpy))
             ET.SubElement(el, "axis", xyz=_fmt(j.axis))
             ET.SubElement(
-                el, "limit", lower=repr(j.lower), upper=repr(j.upper),
-                velocity=repr(j.velocity), effort=repr(j.effort),
-            )  # fmt: skip
+                el,
+                "limit",
+                lower=repr(j.lower),
+                upper=repr(j.upper),
+                velocity=repr(j.velocity),
+                effort=repr(j.effort),
+            )
         return robot
 
 
@@ -213,10 +217,15 @@ def _link_element(link: Link) -> ET.Element:
     ET.SubElement(inertial, "mass", value=repr(link.mass))
     m, (sx, sy, sz) = link.mass, link.inertia_box
     ET.SubElement(
-        inertial, "inertia",
-        ixx=repr(m * (sy**2 + sz**2) / 12), iyy=repr(m * (sx**2 + sz**2) / 12),
-        izz=repr(m * (sx**2 + sy**2) / 12), ixy="0", ixz="0", iyz="0",
-    )  # fmt: skip
+        inertial,
+        "inertia",
+        ixx=repr(m * (sy**2 + sz**2) / 12),
+        iyy=repr(m * (sx**2 + sz**2) / 12),
+        izz=repr(m * (sx**2 + sy**2) / 12),
+        ixy="0",
+        ixz="0",
+        iyz="0",
+    )
     for i, shape in enumerate(link.shapes):
         tags = ("visual", "collision") if shape.collide else ("visual",)
         for tag in tags:
@@ -226,8 +235,9 @@ def _link_element(link: Link) -> ET.Element:
             if shape.kind == "box":
                 ET.SubElement(geom, "box", size=_fmt(shape.size))
             elif shape.kind == "cylinder":
-                ET.SubElement(geom, "cylinder", radius=repr(shape.size[0]),
-                              length=repr(shape.size[1]))  # fmt: skip
+                ET.SubElement(
+                    geom, "cylinder", radius=repr(shape.size[0]), length=repr(shape.size[1])
+                )
             else:
                 ET.SubElement(geom, "sphere", radius=repr(shape.size[0]))
             if tag == "visual":

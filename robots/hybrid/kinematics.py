@@ -169,8 +169,9 @@ class ClosedLoopKinematics:
             pin.updateFramePlacements(self.model, self.data)
         return self._jacobian_now()
 
-    def constraint_drift(self, q: np.ndarray, v: np.ndarray, *, computed: bool = False
-                         ) -> np.ndarray:  # fmt: skip
+    def constraint_drift(
+        self, q: np.ndarray, v: np.ndarray, *, computed: bool = False
+    ) -> np.ndarray:
         """Return ``K̇ q̇``: the loop residual's acceleration at ``q̈ = 0`` (m/s²).
 
         The residual frame rotates, but every term it adds multiplies ``p_a − p_b`` or
@@ -406,7 +407,7 @@ class ClosedLoopKinematics:
         q = self._guess(q_guess)
         if base is not None:
             q[:7] = _check_vector("base", base, 7)
-        q[r.q_index(r.y_index[len(r.base_v):])] = y
+        q[r.q_index(r.y_index[len(r.base_v) :])] = y
         sol = self.solve_loops(q, self._not_y, tol=tol)
         if strict and not sol.converged:
             raise UnreachableError(
@@ -415,8 +416,9 @@ class ClosedLoopKinematics:
             )
         return sol
 
-    def project(self, q: np.ndarray, v: np.ndarray, *, tol: float = 1e-12) -> tuple[
-            np.ndarray, np.ndarray, float]:  # fmt: skip
+    def project(
+        self, q: np.ndarray, v: np.ndarray, *, tol: float = 1e-12
+    ) -> tuple[np.ndarray, np.ndarray, float]:
         """Project a state onto the loop-closure manifold, keeping base and actuators.
 
         Post-stabilization of a simulated closed-loop state: ``q`` becomes the closed
@@ -445,7 +447,8 @@ class ClosedLoopKinematics:
         sol = self.solve_loops(q, self._not_u, tol=tol, polish=False)
         if not sol.converged:
             raise UnreachableError(
-                f"q: the actuator positions close no loop (residual {sol.residual:.3g} m)")
+                f"q: the actuator positions close no loop (residual {sol.residual:.3g} m)"
+            )
         K = self.constraint_jacobian(sol.q)
         v_new = v.copy()
         if self.nc:
@@ -453,8 +456,9 @@ class ClosedLoopKinematics:
             # least squares where the mechanism is singular: finite, never NaN).
             K_p, rhs = K[:, self._not_u], K[:, self._u] @ v[self._u]
             K_p_inv, _ = self._inverse(K_p)
-            v_new[self._not_u] = -(K_p_inv @ rhs if K_p_inv is not None
-                                   else _damped_solve(K_p, rhs, 1e-6))  # fmt: skip
+            v_new[self._not_u] = -(
+                K_p_inv @ rhs if K_p_inv is not None else _damped_solve(K_p, rhs, 1e-6)
+            )
         return sol.q, v_new, before
 
     def actuators_of(self, q: np.ndarray) -> np.ndarray:
@@ -464,7 +468,7 @@ class ClosedLoopKinematics:
     def independent_of(self, q: np.ndarray) -> np.ndarray:
         """Return the independent joint positions ``y`` (without the floating base)."""
         r = self.robot
-        return np.asarray(q)[r.q_index(r.y_index[len(r.base_v):])].copy()
+        return np.asarray(q)[r.q_index(r.y_index[len(r.base_v) :])].copy()
 
     # -- dynamics in actuation space -----------------------------------------------
     def actuation_dynamics(self, q: np.ndarray, v: np.ndarray):

@@ -54,11 +54,15 @@ def run(quick: bool = False) -> dict:
                 loop.cycle()
                 times[k] = time.perf_counter() - t0
             error = float(np.linalg.norm(loop.poses()[FRAMES[0]].translation - goal.translation))
-            cases.append({
-                "case": f"{ROBOT} {scene}", "impl": solver,
-                "median_us": float(np.median(times) * 1e6),
-                "p99_us": float(np.percentile(times, 99) * 1e6), "n": n,
-                "final_error_m": error,
-            })  # fmt: skip
+            cases.append(
+                {
+                    "case": f"{ROBOT} {scene}",
+                    "impl": solver,
+                    "median_us": float(np.median(times) * 1e6),
+                    "p99_us": float(np.percentile(times, 99) * 1e6),
+                    "n": n,
+                    "final_error_m": error,
+                }
+            )
     loop.set_controller("velocity_qp", "qp")
     return {"benchmark": "live", "cases": cases}

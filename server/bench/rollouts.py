@@ -27,8 +27,14 @@ import numpy as np
 
 def _row(case: str, impl: str, samples: list[float], **extra) -> dict:
     a = np.asarray(samples) * 1e6
-    return {"case": case, "impl": impl, "median_us": float(np.median(a)),
-            "p99_us": float(np.percentile(a, 99)), "n": len(a), **extra}  # fmt: skip
+    return {
+        "case": case,
+        "impl": impl,
+        "median_us": float(np.median(a)),
+        "p99_us": float(np.percentile(a, 99)),
+        "n": len(a),
+        **extra,
+    }
 
 
 def _time(fn, n: int) -> list[float]:
@@ -73,14 +79,16 @@ def run(quick: bool = False, full: bool = False) -> dict:
     single = _time(lambda: kin.run(params, pri), 5 if quick else 20)
     cases.append(_row("rollout/kinematic-single", "wbc-studio", single))
     mj = Rollout(rotate_object(integrator="mujoco"))
-    cases.append(_row("rollout/mujoco", "wbc-studio", _time(lambda: mj.run(params, pri),
-                                                           2 if quick else 8)))  # fmt: skip
+    cases.append(
+        _row("rollout/mujoco", "wbc-studio", _time(lambda: mj.run(params, pri), 2 if quick else 8))
+    )
 
     panda = robots.load("panda")
     rng = np.random.default_rng(0)
     for backend in ("coal", "mujoco"):
-        rod = RobotObstacleDistance(panda.model, panda.collision_model, backend=backend,
-                                    mj_spec=panda.mj_spec)  # fmt: skip
+        rod = RobotObstacleDistance(
+            panda.model, panda.collision_model, backend=backend, mj_spec=panda.mj_spec
+        )
         rod.set_obstacle("ball", Sphere(0.08), pin.SE3(np.eye(3), np.array([0.5, 0.2, 0.5])))
         rod.set_obstacle(
             "box", Box((0.05, 0.1, 0.3)), pin.SE3(np.eye(3), np.array([0.3, -0.4, 0.3]))
@@ -102,9 +110,17 @@ def run(quick: bool = False, full: bool = False) -> dict:
         )
         wall = time.perf_counter() - t
     total = wall * 300 / generations
-    cases.append(_row("cmaes/30k-study", "wbc-studio", [total], extrapolated=not full,
-                      generations_measured=generations, rollouts_measured=res.rollouts,
-                      workers=workers))  # fmt: skip
+    cases.append(
+        _row(
+            "cmaes/30k-study",
+            "wbc-studio",
+            [total],
+            extrapolated=not full,
+            generations_measured=generations,
+            rollouts_measured=res.rollouts,
+            workers=workers,
+        )
+    )
     return {
         "benchmark": "rollouts",
         "cases": cases,

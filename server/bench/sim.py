@@ -85,8 +85,15 @@ def hold_posture(
     base = np.linalg.norm(q[:3] - q0[:3]) if robot.floating_base else 0.0
     height = float(q[2] - q0[2]) if robot.floating_base else 0.0
     drift = float(np.max(np.abs(q[robot.actuated_q] - q0[robot.actuated_q])))
-    return HoldResult(name, steps * sim.dt, drift, float(base), height, steps * sim.dt / wall,
-                      float(np.median(durations) * 1e6))  # fmt: skip
+    return HoldResult(
+        name,
+        steps * sim.dt,
+        drift,
+        float(base),
+        height,
+        steps * sim.dt / wall,
+        float(np.median(durations) * 1e6),
+    )
 
 
 def run(quick: bool = False) -> dict:
@@ -96,7 +103,14 @@ def run(quick: bool = False) -> dict:
     cases = []
     for name in robots.names():
         r = hold_posture(name, 0.2 if quick else 1.0)
-        cases.append({"case": f"{name}/physics-step", "impl": "wbc-studio",
-                      "median_us": r.step_us, "p99_us": r.step_us, "n": int(r.seconds * 1000),
-                      "real_time_factor": r.real_time_factor})  # fmt: skip
+        cases.append(
+            {
+                "case": f"{name}/physics-step",
+                "impl": "wbc-studio",
+                "median_us": r.step_us,
+                "p99_us": r.step_us,
+                "n": int(r.seconds * 1000),
+                "real_time_factor": r.real_time_factor,
+            }
+        )
     return {"benchmark": "sim", "cases": cases}

@@ -50,9 +50,12 @@ def build(robot, reduced: bool):
     ]
     posture = JointTask("posture", robot.actuated_joints, weights=np.where(leg, 0.01, 0.5))
     scene = AccelerationTSIDScene(
-        model, [com, torso, *hands, posture], contacts=("left_foot", "right_foot"),
-        reduced=reduced, contact_gains=(400.0, 40.0),
-    )  # fmt: skip
+        model,
+        [com, torso, *hands, posture],
+        contacts=("left_foot", "right_foot"),
+        reduced=reduced,
+        contact_gains=(400.0, 40.0),
+    )
     bindings = [
         CoMBinding(com, CoMPositionController(kp=100.0), model),
         CartesianBinding(torso, CartesianAccelerationController(kp=100.0), model),
@@ -101,12 +104,16 @@ def cases(quick: bool = False) -> list[dict]:
         # a control loop is single-threaded; threaded BLAS on these sizes only adds jitter
         with threadpool_limits(limits=1, user_api="blas"):
             samples, fallbacks = _time(robot, reduced, n, warmup=50)
-        rows.append({
-            "case": case, "impl": "wbc-studio",
-            "median_us": float(np.median(samples)),
-            "p99_us": float(np.percentile(samples, 99)),
-            "n": int(n), "fallbacks": int(fallbacks),
-        })  # fmt: skip
+        rows.append(
+            {
+                "case": case,
+                "impl": "wbc-studio",
+                "median_us": float(np.median(samples)),
+                "p99_us": float(np.percentile(samples, 99)),
+                "n": int(n),
+                "fallbacks": int(fallbacks),
+            }
+        )
     return rows
 
 

@@ -109,8 +109,11 @@ class _Ours:
         name, T = next(iter(targets.items()))
         task = self.by_name[name].task
         self.model.update(self.q)  # the integrated q (pink and mink update on integration)
-        return float(np.linalg.norm(self.model.relative_pose(task.root, task.tip).translation
-                                    - T.translation))  # fmt: skip
+        return float(
+            np.linalg.norm(
+                self.model.relative_pose(task.root, task.tip).translation - T.translation
+            )
+        )
 
 
 class _Pink:
@@ -131,8 +134,9 @@ class _Pink:
             if root == "world":
                 t = FrameTask(tip_f, position_cost=1.0, orientation_cost=1.0)
             else:
-                t = RelativeFrameTask(tip_f, robot.frames[root], position_cost=1.0,
-                                      orientation_cost=1.0)  # fmt: skip
+                t = RelativeFrameTask(
+                    tip_f, robot.frames[root], position_cost=1.0, orientation_cost=1.0
+                )
             t.set_target_from_configuration(self.cfg)
             self.tasks[name] = t
         self.frames = {name: (robot.frames[root], robot.frames[tip]) for name, root, tip in tasks}
@@ -154,8 +158,9 @@ class _Pink:
     def cycle(self, targets):
         for name, T in targets.items():
             self.tasks[name].set_target(T)
-        v = self.pink.solve_ik(self.cfg, self.all_tasks, DT, solver=self.backend,
-                               limits=self.limits)  # fmt: skip
+        v = self.pink.solve_ik(
+            self.cfg, self.all_tasks, DT, solver=self.backend, limits=self.limits
+        )
         self.cfg.integrate_inplace(v, DT)
 
 
@@ -176,16 +181,23 @@ class _Mink:
             if root == "world":
                 t = mink.FrameTask(tip_f, "site", position_cost=1.0, orientation_cost=1.0)
             else:
-                t = mink.RelativeFrameTask(tip_f, "site", robot.frames[root], "site",
-                                           position_cost=1.0, orientation_cost=1.0)  # fmt: skip
+                t = mink.RelativeFrameTask(
+                    tip_f,
+                    "site",
+                    robot.frames[root],
+                    "site",
+                    position_cost=1.0,
+                    orientation_cost=1.0,
+                )
             t.set_target_from_configuration(self.cfg)
             self.tasks[name] = t
         self.frames = {name: (robot.frames[root], robot.frames[tip]) for name, root, tip in tasks}
         posture = mink.PostureTask(mj, cost=POSTURE_WEIGHT)
         posture.set_target_from_configuration(self.cfg)
         self.all_tasks = [*self.tasks.values(), posture]
-        vmax = {j: float(v) for j, v in zip(robot.actuated_joints, robot.velocity_limit,
-                                            strict=True)}  # fmt: skip
+        vmax = {
+            j: float(v) for j, v in zip(robot.actuated_joints, robot.velocity_limit, strict=True)
+        }
         self.limits = [mink.ConfigurationLimit(mj), mink.VelocityLimit(mj, vmax)]
 
     def prepare(self, targets):
@@ -259,22 +271,32 @@ def run(quick: bool = False) -> dict:
         moving = {name for name, root, _ in tasks if root == "world"}
         targets = _targets(ours.start, moving, n + warmup)
         samples, err = _time(ours, targets, warmup)
-        cases.append(_row(case, ours.impl, samples, backend=ours.backend,
-                          fallbacks=ours.fallbacks(), tracking_error_m=err))  # fmt: skip
+        cases.append(
+            _row(
+                case,
+                ours.impl,
+                samples,
+                backend=ours.backend,
+                fallbacks=ours.fallbacks(),
+                tracking_error_m=err,
+            )
+        )
         for cls in (_Pink, _Mink):
             best = None
             for backend in backends:
                 s, e = _time(cls(robot, tasks, backend), targets, warmup)
                 if best is None or np.median(s) < np.median(best[1]):
                     best = (backend, s, e)
-            cases.append(_row(case, cls.impl, best[1], backend=best[0],
-                              tracking_error_m=best[2]))  # fmt: skip
+            cases.append(_row(case, cls.impl, best[1], backend=best[0], tracking_error_m=best[2]))
     from server.bench import tsid
 
     cases += tsid.cases(quick)  # humanoid acceleration_tsid rows (issue 4), no peer runs it
     ours_median = {r["case"]: r["median_us"] for r in cases if r["impl"] == "wbc-studio"}
     for r in cases:
         r["ratio_to_wbc_studio"] = r["median_us"] / ours_median[r["case"]]
-    return {"benchmark": "wbc", "cases": cases, "backends": backends,
-            "budget_us": {"panda/1-task": 50.0, "dual_panda/3-tasks": 120.0,
-                          "g1/tsid-full": 500.0}}  # fmt: skip
+    return {
+        "benchmark": "wbc",
+        "cases": cases,
+        "backends": backends,
+        "budget_us": {"panda/1-task": 50.0, "dual_panda/3-tasks": 120.0, "g1/tsid-full": 500.0},
+    }

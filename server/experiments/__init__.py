@@ -31,11 +31,19 @@ EXPERIMENTS: dict[str, str] = {
 
 #: groups of experiments runnable at once (``wbc-studio experiment GROUP --out DIR``)
 GROUPS: dict[str, tuple[str, ...]] = {
-    "chapter4": ("size", "direction", "start-poses", "learning-curves", "priorities",
-                 "prioritization", "gmr-vs-promp", "humanoid"),
+    "chapter4": (
+        "size",
+        "direction",
+        "start-poses",
+        "learning-curves",
+        "priorities",
+        "prioritization",
+        "gmr-vs-promp",
+        "humanoid",
+    ),
     "chapter5": ("avoidance", "priority-functions"),
     "chapter6": ("hybrid-squat", "hybrid-elbow", "hybrid-cost"),
-}  # fmt: skip
+}
 
 
 def expand(name: str) -> list[str]:

@@ -23,8 +23,9 @@ class ServedStudio:
     def __init__(self, data_dir, **config):
         self.port = free_port()
         config.setdefault("rerun", False)
-        self.config = StudioConfig(data_dir=data_dir, port=self.port, viser_port=free_port(),
-                                   **config)  # fmt: skip
+        self.config = StudioConfig(
+            data_dir=data_dir, port=self.port, viser_port=free_port(), **config
+        )
         self.app = create_app(self.config)
         self.server = uvicorn.Server(
             uvicorn.Config(self.app, host="127.0.0.1", port=self.port, log_level="warning")
@@ -72,8 +73,9 @@ def project(camera, point, box):
     d = np.asarray(point) - c
     z, t = d @ f, np.tan(camera.fov / 2)
     nx, ny = (d @ r) / (z * t * camera.aspect), (d @ up) / (z * t)
-    return np.array([box["x"] + (nx + 1) / 2 * box["width"],
-                     box["y"] + (1 - ny) / 2 * box["height"]])  # fmt: skip
+    return np.array(
+        [box["x"] + (nx + 1) / 2 * box["width"], box["y"] + (1 - ny) / 2 * box["height"]]
+    )
 
 
 def write_metrics(name: str, values: dict) -> None:

@@ -36,8 +36,10 @@ def test_one_viewer_controls_the_others_watch(tmp_path):
         wxyz = [q.w, q.x, q.y, q.z]
         goal = start.translation + np.array([0.0, 0.04, 0.06])
         _drag(a, "right_hand", goal, wxyz)
-        wait_for(lambda: np.linalg.norm(studio.loop.targets()["right_hand"].translation - goal)
-                 < 1e-9, timeout=10)  # fmt: skip
+        wait_for(
+            lambda: np.linalg.norm(studio.loop.targets()["right_hand"].translation - goal) < 1e-9,
+            timeout=10,
+        )
         controller = studio.controller_client
         assert controller is not None and controller.startswith("client ")
 
@@ -47,8 +49,10 @@ def test_one_viewer_controls_the_others_watch(tmp_path):
         assert np.linalg.norm(studio.loop.targets()["right_hand"].translation - goal) < 1e-9
         assert studio.controller_client == controller
 
-        wait_for(lambda: np.linalg.norm(studio.loop.poses()["right_hand"].translation - goal)
-                 < 3e-3, timeout=10)  # fmt: skip
+        wait_for(
+            lambda: np.linalg.norm(studio.loop.poses()["right_hand"].translation - goal) < 3e-3,
+            timeout=10,
+        )
 
         # latency over the socket: drag message sent -> redraw of a cycle run with its target
         scene, loop = studio.scene, studio.loop
@@ -64,8 +68,9 @@ def test_one_viewer_controls_the_others_watch(tmp_path):
             target = goal + np.array([0.0, 0.0, 0.01 * (i % 2)])
             t_send = time.monotonic()
             _drag(a, "right_hand", target, wxyz)
-            until(lambda t=target: np.linalg.norm(loop.targets()["right_hand"].translation - t)
-                  < 1e-9)  # fmt: skip
+            until(
+                lambda t=target: np.linalg.norm(loop.targets()["right_hand"].translation - t) < 1e-9
+            )
             version = loop.version
             until(lambda v=version: scene.last_drawn_version > v + 1)
             latencies.append(scene.last_draw_time - t_send)
@@ -78,10 +83,14 @@ def test_one_viewer_controls_the_others_watch(tmp_path):
         wait_for(lambda: studio.controller_client not in (None, controller), timeout=10)
         b.stop.set()
         lat = np.array(latencies)
-        write_metrics("gizmo_socket_to_robot", {
-            "latency_ms_median": 1e3 * float(np.median(lat)),
-            "latency_ms_p95": 1e3 * float(np.percentile(lat, 95)),
-            "latency_ms_max": 1e3 * float(lat.max()), "samples": int(lat.size),
-            "definition": "TransformControlsUpdateMessage sent on the scene socket -> first "
-                          "scene redraw after a control cycle that ran with the new target",
-        })  # fmt: skip
+        write_metrics(
+            "gizmo_socket_to_robot",
+            {
+                "latency_ms_median": 1e3 * float(np.median(lat)),
+                "latency_ms_p95": 1e3 * float(np.percentile(lat, 95)),
+                "latency_ms_max": 1e3 * float(lat.max()),
+                "samples": int(lat.size),
+                "definition": "TransformControlsUpdateMessage sent on the scene socket -> first "
+                "scene redraw after a control cycle that ran with the new target",
+            },
+        )

@@ -17,14 +17,26 @@ class Viewer(threading.Thread):
 
     def __init__(self, port: int):
         super().__init__(daemon=True)
-        self.ws = connect(f"ws://127.0.0.1:{port}", subprotocols=[f"viser-v{viser.__version__}"],
-                          max_size=None)  # fmt: skip
+        self.ws = connect(
+            f"ws://127.0.0.1:{port}", subprotocols=[f"viser-v{viser.__version__}"], max_size=None
+        )
         # viser registers a client with its first camera message, as a browser sends it
-        self.ws.send(msgspec.msgpack.encode({
-            "type": "ViewerCameraMessage", "wxyz": [1.0, 0.0, 0.0, 0.0],
-            "position": [1.9, -1.1, 1.9], "fov": 1.3, "near": 0.01, "far": 100.0,
-            "image_height": 600, "image_width": 800, "look_at": [0.35, 0.0, 1.0],
-            "up_direction": [0.0, 0.0, 1.0]}))  # fmt: skip
+        self.ws.send(
+            msgspec.msgpack.encode(
+                {
+                    "type": "ViewerCameraMessage",
+                    "wxyz": [1.0, 0.0, 0.0, 0.0],
+                    "position": [1.9, -1.1, 1.9],
+                    "fov": 1.3,
+                    "near": 0.01,
+                    "far": 100.0,
+                    "image_height": 600,
+                    "image_width": 800,
+                    "look_at": [0.35, 0.0, 1.0],
+                    "up_direction": [0.0, 0.0, 1.0],
+                }
+            )
+        )
         self.messages = 0
         self.bytes = 0
         self.stop = threading.Event()
@@ -67,8 +79,10 @@ def test_four_viewers_api_and_a_fit_job(tmp_path):
         statuses = []
         k = 0
         # drive the API while the job runs, and for at least 10 s
-        while (api.get(f"/api/jobs/{job['id']}").json()["state"] in ("queued", "running")
-               or time.monotonic() - t0 < 10.0):  # fmt: skip
+        while (
+            api.get(f"/api/jobs/{job['id']}").json()["state"] in ("queued", "running")
+            or time.monotonic() - t0 < 10.0
+        ):
             offset = 0.05 * np.array([np.cos(k / 10), np.sin(k / 10), 0.0])
             statuses.append(
                 api.put(
@@ -91,12 +105,20 @@ def test_four_viewers_api_and_a_fit_job(tmp_path):
         cycles = s1.cycles - s0.cycles
         missed = s1.missed_deadlines - s0.missed_deadlines
         assert cycles > 0
-        write_metrics("load_check", {
-            "viewers": 4, "duration_s": t1 - t0, "api_requests": len(statuses),
-            "loop_rate_hz": s1.rate_hz, "loop_measured_hz": cycles / (t1 - t0),
-            "cycles": cycles, "missed_deadlines": missed,
-            "missed_fraction": missed / cycles,
-            "viewer_messages_per_s": [(v.messages - c) / (t1 - t0)
-                                      for v, c in zip(viewers, counts0, strict=True)],
-            "note": "missed = cycle started more than one period (4 ms) late; machine shared",
-        })  # fmt: skip
+        write_metrics(
+            "load_check",
+            {
+                "viewers": 4,
+                "duration_s": t1 - t0,
+                "api_requests": len(statuses),
+                "loop_rate_hz": s1.rate_hz,
+                "loop_measured_hz": cycles / (t1 - t0),
+                "cycles": cycles,
+                "missed_deadlines": missed,
+                "missed_fraction": missed / cycles,
+                "viewer_messages_per_s": [
+                    (v.messages - c) / (t1 - t0) for v, c in zip(viewers, counts0, strict=True)
+                ],
+                "note": "missed = cycle started more than one period (4 ms) late; machine shared",
+            },
+        )

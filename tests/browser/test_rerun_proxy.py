@@ -33,8 +33,11 @@ def test_rerun_viewer_through_the_token_checked_proxy(tmp_path):
         assert hub.running and hub.host == "127.0.0.1"
         stats = served.app.state.rerun_proxy
         # without the token: the viewer's page, its wasm and the gRPC-web stream are refused
-        for method, path in [("GET", "rerun/"), ("GET", "rerun/re_viewer_bg.wasm"),
-                             ("POST", f"{MESSAGE_SERVICE}/ReadMessages")]:  # fmt: skip
+        for method, path in [
+            ("GET", "rerun/"),
+            ("GET", "rerun/re_viewer_bg.wasm"),
+            ("POST", f"{MESSAGE_SERVICE}/ReadMessages"),
+        ]:
             r = httpx.request(method, served.url + path)
             assert r.status_code == 401 and "token" in r.json()["detail"], (path, r.status_code)
         assert (stats.viewer_requests, stats.streams_opened) == (0, 0)

@@ -43,8 +43,9 @@ def _drag(page, served, frame, pixels=40.0, moves=10):
     origin = project(client.camera, target.translation, box)
     best = None
     for axis in range(3):
-        tip = project(client.camera, target.translation + 0.8 * 0.18 * target.rotation[:, axis],
-                      box)  # fmt: skip
+        tip = project(
+            client.camera, target.translation + 0.8 * 0.18 * target.rotation[:, axis], box
+        )
         if best is None or np.linalg.norm(tip - origin) > np.linalg.norm(best[1] - origin):
             best = (axis, tip)
     axis, tip = best
@@ -114,16 +115,19 @@ def test_dragging_a_gizmo_moves_the_hand(page, served):
     wait_for(lambda: len(scene.latencies) > n_server)
     server = np.array(scene.latencies)
     assert np.all(server > 0)
-    write_metrics("gizmo_to_robot", {
-        "studio_latency_ms_median": 1e3 * float(np.median(server)),
-        "studio_latency_ms_p95": 1e3 * float(np.percentile(server, 95)),
-        "studio_samples": int(server.size),
-        "end_to_end_ms_median": 1e3 * float(np.median(end_to_end)),
-        "end_to_end_samples": len(end_to_end),
-        "definition": "studio: gizmo update received by the server -> first scene redraw "
-                      "after a control cycle that used it; end to end: Playwright mouse down "
-                      "-> that redraw, in headless chromium with software WebGL",
-    })  # fmt: skip
+    write_metrics(
+        "gizmo_to_robot",
+        {
+            "studio_latency_ms_median": 1e3 * float(np.median(server)),
+            "studio_latency_ms_p95": 1e3 * float(np.percentile(server, 95)),
+            "studio_samples": int(server.size),
+            "end_to_end_ms_median": 1e3 * float(np.median(end_to_end)),
+            "end_to_end_samples": len(end_to_end),
+            "definition": "studio: gizmo update received by the server -> first scene redraw "
+            "after a control cycle that used it; end to end: Playwright mouse down "
+            "-> that redraw, in headless chromium with software WebGL",
+        },
+    )
 
 
 def test_record_a_demonstration_with_a_chosen_context(page, served):
@@ -212,8 +216,10 @@ def test_switch_scene_and_solver_from_the_page(page, served):
     wait_for(lambda: studio.loop.state()[0] > t0 + 2.5, timeout=300, step=0.1)
     error = np.linalg.norm(studio.loop.poses()[frame].translation - goal)
     page.screenshot(path=OUT / "controller-switch.png")
-    write_metrics("controller_switch", {"scene": "acceleration_tsid", "solver": "qp",
-                                        "hand_error_m_after_2.5s": float(error)})  # fmt: skip
+    write_metrics(
+        "controller_switch",
+        {"scene": "acceleration_tsid", "solver": "qp", "hand_error_m_after_2.5s": float(error)},
+    )
     assert error < 3e-3, error
     page.select_option("#scene-pick", "velocity_qp")
     page.click("#switch-controller")

@@ -54,8 +54,13 @@ def test_experiment_group_writes_reports_and_summary(tmp_path, capsys):
         assert report["experiment"] == name and report["checks"] and report["metrics"]
         assert report["seconds"] > 0
         assert f"{name}: " in out
-    assert rc == (0 if all(
-        all(json.loads((tmp_path / n / "report.json").read_text())["checks"].values())
-        for n in names) else 1)  # fmt: skip
+    assert rc == (
+        0
+        if all(
+            all(json.loads((tmp_path / n / "report.json").read_text())["checks"].values())
+            for n in names
+        )
+        else 1
+    )
     summary = (tmp_path / "README.md").read_text()
     assert all(f"## {name}" in summary for name in names)

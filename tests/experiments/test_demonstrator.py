@@ -81,8 +81,9 @@ def test_rotate_object_demo_is_physically_consistent(rotate):
 
 
 def test_start_poses_vary_goal_is_shared(rotate):
-    demos = [rotate.perform("R11", context_seed(3, "rotate_object", "R11", i)).demo
-             for i in range(3)]
+    demos = [
+        rotate.perform("R11", context_seed(3, "rotate_object", "R11", i)).demo for i in range(3)
+    ]
     data = prepare(demos, family("rotate_object").schema, 50)
     j = data.names.index("base-left_hand/x")
     starts = data.x[:, 0, j]
@@ -175,8 +176,11 @@ def test_g1_rotate_panel_60deg_is_within_reach(g1_panel, cid):
     # 0.29 rad, a wrist roll), balanced on the feet.
     fam = g1_panel.family
     # perform draws its plan first from the same generator: this is its plan
-    plan = fam.plan(fam.schema.validate(fam.context(cid)), g1_panel.home,
-                    context_seed(0, "rotate_panel", cid, 0))  # fmt: skip
+    plan = fam.plan(
+        fam.schema.validate(fam.context(cid)),
+        g1_panel.home,
+        context_seed(0, "rotate_panel", cid, 0),
+    )
     res = g1_panel.perform(cid, context_seed(0, "rotate_panel", cid, 0))
     assert res.tracking_error < 0.01
     robot = g1_panel.robot
@@ -190,8 +194,11 @@ def test_g1_rotate_panel_60deg_is_within_reach(g1_panel, cid):
     sign = -1.0 if fam.context(cid)["direction"] == "cw" else 1.0
     assert abs(turn[0] - sign * fam.context(cid)["angle"]) < 0.03
     lo, hi = robot.position_limits
-    arm = [i for i, j in enumerate(robot.actuated_joints)
-           if any(k in j for k in ("shoulder", "elbow", "wrist"))]  # fmt: skip
+    arm = [
+        i
+        for i, j in enumerate(robot.actuated_joints)
+        if any(k in j for k in ("shoulder", "elbow", "wrist"))
+    ]
     qa = res.demo.q[:, robot.actuated_q][:, arm]
     assert np.minimum(qa - lo[arm], hi[arm] - qa).min() > 0.2
     assert res.com_margin > 0.05
@@ -240,8 +247,9 @@ def test_grasp_and_goal_errors_measure_the_held_object(dual_arm):
     # along and the object ends 2 cm above its goal; both errors must read that.
     dem = dual_arm["assembly"]
     place = dem._place
-    dem._place = lambda body, pose: place(body, pin.SE3(pose.rotation, pose.translation
-                                                        + np.array([0.0, 0.0, 0.02])))
+    dem._place = lambda body, pose: place(
+        body, pin.SE3(pose.rotation, pose.translation + np.array([0.0, 0.0, 0.02]))
+    )
     try:
         res = dem.perform("A21", context_seed(0, "assembly", "A21", 0))
     finally:

@@ -100,7 +100,8 @@ def test_learning_curves(tmp_path):
     # same numbers: in this reduced run it is not
     # (225 samples: SVR 0.87, GMR 0.90, MLP 0.97 cm); in the full run it is.
     assert rep["checks"]["gmr_best_at_smallest_size"] == (
-        mae["gmr"][0] < min(mae[r][0] for r in models[1:]))
+        mae["gmr"][0] < min(mae[r][0] for r in models[1:])
+    )
     # What holds with margin: GMR below the trees and GPR at the smallest size
     # (GBR 1.59, RFR 1.65, DTR 1.71, GPR 2.34 cm).
     assert mae["gmr"][0] < 0.75 * min(mae[r][0] for r in ("gbr", "rfr", "dtr", "gpr"))
@@ -118,7 +119,8 @@ def test_learning_curves(tmp_path):
             # one inner fold per candidate in quick mode; the pick has the lowest score
             cell_scores = scores[name][cell]
             assert len(cell_scores) == len(cands) and all(
-                len(c["scores"]) == 1 for c in cell_scores), (name, cell)
+                len(c["scores"]) == 1 for c in cell_scores
+            ), (name, cell)
             best = min(cell_scores, key=lambda c: c["mean"])
             assert best["params"] == params, (name, cell)
 
@@ -150,8 +152,11 @@ def test_priorities_fig_4_9_shapes(priorities_report):
     fig. 4.9b/c: the roll priority stays high all along without tilt and drops with it."""
     rep = priorities_report[0]
     m = rep["metrics"]
-    for check in ("base_hand_priorities_rise", "roll_priority_high_without_tilt",
-                  "roll_priority_drops_with_tilt"):  # fmt: skip
+    for check in (
+        "base_hand_priorities_rise",
+        "roll_priority_high_without_tilt",
+        "roll_priority_drops_with_tilt",
+    ):
         assert rep["checks"][check], check
     for side in ("left", "right"):
         assert m[f"{side}_x_priority_end"]["value"] > m[f"{side}_x_priority_start"]["value"] + 0.1
@@ -194,8 +199,10 @@ def test_prioritization_priorities_flag_the_wrong_target(prioritization_report):
         err = {p: m[f"target_error_{p}_{task}_m"]["value"] for p in pairs}
         prio = {p: m[f"priority_{p}_{task}"]["value"] for p in pairs}
         assert all(0.0 <= v <= 1.0 for v in prio.values()), task
-        base_err, base_prio = (err["base-left"], err["base-right"]), (
-            prio["base-left"], prio["base-right"])
+        base_err, base_prio = (
+            (err["base-left"], err["base-right"]),
+            (prio["base-left"], prio["base-right"]),
+        )
         if task == "assembly":
             assert err["left-right"] > 2.0 * max(base_err)
             assert prio["left-right"] < min(base_prio) - 0.1
@@ -287,8 +294,12 @@ def test_write_summary(tmp_path, n_ok):
 
     (tmp_path / "size").mkdir()
     (tmp_path / "size" / "size.png").write_bytes(b"\x89PNG")
-    reports = {"size": {"metrics": {"mae_m": {"value": 0.0123, "unit": "m", "thesis": 0.02}},
-                        "checks": {"a": n_ok > 0, "b": n_ok > 1}}}
+    reports = {
+        "size": {
+            "metrics": {"mae_m": {"value": 0.0123, "unit": "m", "thesis": 0.02}},
+            "checks": {"a": n_ok > 0, "b": n_ok > 1},
+        }
+    }
     path = write_summary(tmp_path, reports)
     text = path.read_text()
     assert f"{n_ok}/2 checks passed" in text

@@ -180,17 +180,33 @@ def test_tsid_solution_matches_pinocchio_constrained_dynamics(legs):
         data = model.createData()
         pin.framesForwardKinematics(model, data, robot.q0)
         world = pin.SE3(data.oMf[robot.frame_id(foot)])
-        cms.append(pin.RigidConstraintModel(pin.ContactType.CONTACT_6D, model, fr.parentJoint,
-                                            fr.placement, 0, world,
-                                            pin.ReferenceFrame.LOCAL))  # fmt: skip
+        cms.append(
+            pin.RigidConstraintModel(
+                pin.ContactType.CONTACT_6D,
+                model,
+                fr.parentJoint,
+                fr.placement,
+                0,
+                world,
+                pin.ReferenceFrame.LOCAL,
+            )
+        )
     for c in cms:
         cds.append(c.createData())
     data = model.createData()
     pin.initConstraintDynamics(model, data, cms, cds)
     tau_tree = np.zeros(model.nv)
     tau_tree[robot.actuated_v] = tau
-    a = pin.constraintDynamics(model, data, robot.q0, np.zeros(model.nv), tau_tree, cms, cds,
-                               pin.ProximalSettings(1e-14, 1e-12, 100))  # fmt: skip
+    a = pin.constraintDynamics(
+        model,
+        data,
+        robot.q0,
+        np.zeros(model.nv),
+        tau_tree,
+        cms,
+        cds,
+        pin.ProximalSettings(1e-14, 1e-12, 100),
+    )
     assert np.max(np.abs(a - m.G_hat @ udd)) < 1e-6
 
 
@@ -220,8 +236,11 @@ def test_tsid_torques_drive_the_mujoco_loops_to_the_target(arm):
         m.update(q, ud)
         pose = m.frame_pose("hand")
         errors.append(float(np.linalg.norm(target - pose.translation)))
-        hand.set_reference(cartesian.compute_acceleration(
-            pin.SE3(pose.rotation, target), pose, m.relative_twist("world", "hand")))
+        hand.set_reference(
+            cartesian.compute_acceleration(
+                pin.SE3(pose.rotation, target), pose, m.relative_twist("world", "hand")
+            )
+        )
         posture.set_reference(joints.compute_acceleration(u0, m.actuator_positions, ud))
         x = solver.solve(scene.build_problem())
         eom = max(eom, scene.eom_residual(x))
@@ -328,9 +347,15 @@ def test_velocity_scene_bounds_refer_to_the_command_with_margins_and_rate_limit(
     vmax = robot.velocity_limit
     dt, gain = 0.002, 0.5
     margin, vmargin, amax = 0.1 * (hi - lo) / 2, 0.2 * vmax, 5.0
-    scene = ActuationVelocityScene(m, [CartesianTask("hand", "world", "hand")], dt=dt,
-                                   limit_gain=gain, limit_margin=margin,
-                                   velocity_margin=vmargin, acceleration_limit=amax)
+    scene = ActuationVelocityScene(
+        m,
+        [CartesianTask("hand", "world", "hand")],
+        dt=dt,
+        limit_gain=gain,
+        limit_margin=margin,
+        velocity_margin=vmargin,
+        acceleration_limit=amax,
+    )
     # A command 1 mm/1 mrad below the margin's edge of the upper stroke end.
     u_cmd = hi - margin - 1e-3
     previous = np.linspace(-0.5, 0.5, len(lo)) * vmax
@@ -400,24 +425,26 @@ def test_com_task_is_the_library_task_with_the_actuation_space_drift(legs):
     lib_tree = com.CoMTask("com_tree")
     lib_tree.bind(tree)
     loop_part = m.tree.com_jacobian() @ m._loop_bias()
-    np.testing.assert_allclose(task.compute_jdot_qdot(m) - lib_tree.compute_jdot_qdot(tree),
-                               loop_part, atol=1e-10)  # fmt: skip
+    np.testing.assert_allclose(
+        task.compute_jdot_qdot(m) - lib_tree.compute_jdot_qdot(tree), loop_part, atol=1e-10
+    )
     assert np.linalg.norm(loop_part) > 1e-4
     # On a tree model it is the library's task.
     mine_tree = CoMTask("com_mine")
     mine_tree.bind(tree)
-    np.testing.assert_allclose(mine_tree.compute_jdot_qdot(tree),
-                               lib_tree.compute_jdot_qdot(tree), atol=1e-15)  # fmt: skip
+    np.testing.assert_allclose(
+        mine_tree.compute_jdot_qdot(tree), lib_tree.compute_jdot_qdot(tree), atol=1e-15
+    )
     # The library's CoM binding drives it on the actuation model.
-    binding = com.CoMBinding(task, CoMPositionController(kp=2.0), m,
-                             target=m.com() + np.array([0.0, 0.0, -0.1]))  # fmt: skip
+    binding = com.CoMBinding(
+        task, CoMPositionController(kp=2.0), m, target=m.com() + np.array([0.0, 0.0, -0.1])
+    )
     assert binding.update(m, "velocity")
     np.testing.assert_allclose(task.reference, [0.0, 0.0, -0.2], atol=1e-12)
     assert binding.update(m, "acceleration")
     vcom = m.com_jacobian() @ m.qd
     kd = binding.controller.kd
-    np.testing.assert_allclose(task.reference, 2.0 * np.array([0, 0, -0.1]) - kd * vcom,
-                               atol=1e-9)  # fmt: skip
+    np.testing.assert_allclose(task.reference, 2.0 * np.array([0, 0, -0.1]) - kd * vcom, atol=1e-9)
 
 
 @pytest.mark.parametrize("which", ["legs", "arm"])
@@ -527,8 +554,10 @@ def test_tsid_with_internal_force_regularization_has_one_answer(legs):
 
     def solve_once():
         m = ActuationModel(robot)
-        tasks = [CoMTask("com"), CartesianTask("pelvis", "world", "pelvis",
-                                               weights=[0, 0, 0, 1, 1, 1])]  # fmt: skip
+        tasks = [
+            CoMTask("com"),
+            CartesianTask("pelvis", "world", "pelvis", weights=[0, 0, 0, 1, 1, 1]),
+        ]
         scene = ActuationTSIDScene(m, tasks, contacts=FEET)
         solver = QPSolver(eps_abs=1e-9)
         q, u = robot.q0.copy(), robot.q0[robot.actuated_q].copy()

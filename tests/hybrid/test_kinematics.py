@@ -99,8 +99,9 @@ def test_J_u_matches_finite_differences_of_the_forward_mapping(robot, kin):
                 qq = kin.forward(uu, q).q
                 pin.framesForwardKinematics(robot.model, data, qq)
                 poses.append(data.oMf[frame].copy())
-            fd = (pin.log6(oMf.actInv(poses[0])).vector
-                  - pin.log6(oMf.actInv(poses[1])).vector) / (2 * EPS)  # fmt: skip
+            fd = (pin.log6(oMf.actInv(poses[0])).vector - pin.log6(oMf.actInv(poses[1])).vector) / (
+                2 * EPS
+            )
             assert np.max(np.abs(fd - J_u[:, nb + i])) < 1e-6
 
 
@@ -189,8 +190,9 @@ def test_pinocchio_and_mujoco_agree_on_closed_loop_forward_dynamics(robot, kin):
     tau[robot.actuated_v] = rng.normal(0, 20, robot.n_actuators)
     m = robot.mj_spec.compile()
     m.body_gravcomp[:] = 0.0
-    m.opt.disableflags |= (mujoco.mjtDisableBit.mjDSBL_CONTACT
-                           | mujoco.mjtDisableBit.mjDSBL_ACTUATION)  # fmt: skip
+    m.opt.disableflags |= (
+        mujoco.mjtDisableBit.mjDSBL_CONTACT | mujoco.mjtDisableBit.mjDSBL_ACTUATION
+    )
     d = mujoco.MjData(m)
     d.qpos[:] = robot.q_to_mj(q)
     d.qvel[:] = robot.v_to_mj(q, v)
@@ -276,8 +278,12 @@ def test_serial_ankle_box_is_conservative_and_hybrid_reaches_further():
     # Pure pitch at the serial limit leaves stroke unused; the hybrid box allows more.
     assert np.max(strokes(p_lo, 0.0)) < hi - 1e-3
     assert np.max(strokes(p_lo - 0.08, 0.0)) < hi
-    assert r.serial.model.lowerPositionLimit[r.serial.model.joints[
-        r.serial.model.getJointId("left_ankle_pitch")].idx_q] == p_lo
+    assert (
+        r.serial.model.lowerPositionLimit[
+            r.serial.model.joints[r.serial.model.getJointId("left_ankle_pitch")].idx_q
+        ]
+        == p_lo
+    )
 
 
 def test_serial_elbow_velocity_is_conservative():

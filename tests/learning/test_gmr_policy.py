@@ -222,8 +222,13 @@ def _block(data, b):
     import dataclasses
 
     sl = slice(6 * b, 6 * b + 6)
-    return dataclasses.replace(data, x=data.x[:, :, sl], v=data.v[:, :, sl],
-                               twists=data.twists[:, :, sl], names=data.names[sl])  # fmt: skip
+    return dataclasses.replace(
+        data,
+        x=data.x[:, :, sl],
+        v=data.v[:, :, sl],
+        twists=data.twists[:, :, sl],
+        names=data.names[sl],
+    )
 
 
 @pytest.fixture(scope="module")
@@ -252,8 +257,9 @@ def test_pair_factorization_is_one_policy_per_frame_pair(pair_setup):
     assert stop > len(rep.x) // 2
     both = np.hstack([p.x for p in parts])
     assert np.allclose(rep.x[: stop + 1], both[: stop + 1], rtol=0, atol=1e-12)
-    assert np.allclose(rep.variance[:stop], np.hstack([p.variance for p in parts])[:stop],
-                       rtol=0, atol=1e-12)  # fmt: skip
+    assert np.allclose(
+        rep.variance[:stop], np.hstack([p.variance for p in parts])[:stop], rtol=0, atol=1e-12
+    )
     assert np.allclose(rep.goal, np.r_[parts[0].goal, parts[1].goal], rtol=0, atol=1e-12)
     assert pair.n_active_ == sum(b.n_active_ for b in blocks)
 

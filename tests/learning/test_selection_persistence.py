@@ -57,9 +57,9 @@ def test_grid_search_leave_one_demonstration_out_in_one_context(toy_train):
 def fitted(toy_train):
     return {
         "gmr": GMRPolicy(n_components=5, max_iter=100).fit(toy_train, SCHEMA),
-        "gmr-relevance": GMRPolicy(
-            n_components=5, max_iter=100, context_metric="relevance"
-        ).fit(toy_train, SCHEMA),
+        "gmr-relevance": GMRPolicy(n_components=5, max_iter=100, context_metric="relevance").fit(
+            toy_train, SCHEMA
+        ),
         "promp": ProMPPolicy().fit(toy_train, SCHEMA),
         "fixed": FixedPriorities(ProMPPolicy()).fit(toy_train, SCHEMA),
     }

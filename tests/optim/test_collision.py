@@ -3,7 +3,6 @@
 import numpy as np
 import pinocchio as pin
 import pytest
-from scipy.optimize import minimize
 from scipy.spatial import ConvexHull as ScipyHull
 
 import robots
@@ -133,27 +132,25 @@ def test_point_cluster_hull_equals_box():
 
 
 def _qp_distance(A1, b1, A2, b2, x0, y0):
-    """min ||x - y||² s.t. A1 x <= b1, A2 y <= b2 (two polytopes), by SLSQP from interior points."""
+    """min ||x - y||² s.t. A1 x <= b1, A2 y <= b2 (two polytopes), by daqp's active set.
 
-    def f(z):
-        r = z[:3] - z[3:]
-        return r @ r, np.r_[2 * r, -2 * r]
+    An active-set QP is exact at its optimum whatever the scipy version (SLSQP's line
+    search stopped early on scipy 1.17). ``x0``/``y0`` are interior points: the
+    polytopes are checked not to be empty.
+    """
+    import qpsolvers
 
-    A = np.zeros((A1.shape[0] + A2.shape[0], 6))
-    A[: A1.shape[0], :3] = A1
-    A[A1.shape[0] :, 3:] = A2
-    b = np.r_[b1, b2]
-    cons = {"type": "ineq", "fun": lambda z: b - A @ z, "jac": lambda z: -A}
-    sol = minimize(
-        f,
-        np.r_[x0, y0],
-        jac=True,
-        constraints=[cons],
-        method="SLSQP",
-        options={"ftol": 1e-16, "maxiter": 1000},
-    )
-    assert sol.success, sol.message
-    return np.linalg.norm(sol.x[:3] - sol.x[3:])
+    assert np.all(A1 @ x0 <= b1) and np.all(A2 @ y0 <= b2)
+    H = np.block([[np.eye(3), -np.eye(3)], [-np.eye(3), np.eye(3)]]) * 2.0
+    C = np.zeros((A1.shape[0] + A2.shape[0], 6))
+    C[: A1.shape[0], :3] = A1
+    C[A1.shape[0] :, 3:] = A2
+    u = np.r_[b1, b2]
+    # a vanishing ridge makes the Hessian definite (x - y is all the cost sees)
+    z = qpsolvers.solve_qp(H + 1e-12 * np.eye(6), np.zeros(6), C, u, solver="daqp")
+    assert z is not None
+    assert np.all(C @ z <= u + 1e-9)
+    return np.linalg.norm(z[:3] - z[3:])
 
 
 @pytest.fixture(scope="module")
@@ -231,8 +228,9 @@ def test_mujoco_backend_agrees_with_coal_on_a_floating_base():
     links = ["left_wrist_yaw_link", "pelvis_contour_link", "torso_link"]
     kw = dict(links=links)
     coal_q = RobotObstacleDistance(g1.model, g1.collision_model, **kw)
-    mj_q = RobotObstacleDistance(g1.model, g1.collision_model, backend="mujoco",
-                                 mj_spec=g1.mj_spec, **kw)  # fmt: skip
+    mj_q = RobotObstacleDistance(
+        g1.model, g1.collision_model, backend="mujoco", mj_spec=g1.mj_spec, **kw
+    )
     for rod in (coal_q, mj_q):
         rod.set_obstacle("ball", Sphere(0.1), pin.SE3(np.eye(3), np.array([0.6, 0.3, 0.9])))
     for _ in range(3):

@@ -107,9 +107,11 @@ def test_mujoco_obstacles_are_physical_and_distances_match_mj_geomdistance():
     m = ro.sim.model
     d = mujoco.MjData(m)
     ball = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, obstacle_geom_name("ball"))
-    link_geoms = [mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, "col_" + go.name)
-                  for go in ro.robot.collision_model.geometryObjects
-                  if go.parentJoint != 0]  # fmt: skip
+    link_geoms = [
+        mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, "col_" + go.name)
+        for go in ro.robot.collision_model.geometryObjects
+        if go.parentJoint != 0
+    ]
     assert min(link_geoms) >= 0 and ball >= 0
     fromto = np.zeros(6)
     worst = 0.0
@@ -121,8 +123,16 @@ def test_mujoco_obstacles_are_physical_and_distances_match_mj_geomdistance():
         worst = max(worst, abs(dist - mj.distance[k]))
     assert worst < 1e-5
     # with avoidance on, the simulated hand keeps its margin as the kinematic one does
-    guarded = Rollout(RolloutConfig(cfg.robot, cfg.tasks, dt=cfg.dt, obstacles=cfg.obstacles,
-                                    avoid_links=cfg.avoid_links, integrator="mujoco")).run(FIRM)
+    guarded = Rollout(
+        RolloutConfig(
+            cfg.robot,
+            cfg.tasks,
+            dt=cfg.dt,
+            obstacles=cfg.obstacles,
+            avoid_links=cfg.avoid_links,
+            integrator="mujoco",
+        )
+    ).run(FIRM)
     assert guarded.distance.min() > 0.05
 
 

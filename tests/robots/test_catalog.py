@@ -167,8 +167,9 @@ def test_viewer_urdf_matches_pinocchio(panda):
     assert set(urdf.actuated_joint_names) == set(panda.actuated_joints) - {"panda_finger_joint2"}
     rng = np.random.default_rng(5)
     q = random_state(panda, rng)
-    cfg = {j: q[panda.model.joints[panda.model.getJointId(j)].idx_q]
-           for j in urdf.actuated_joint_names}  # fmt: skip
+    cfg = {
+        j: q[panda.model.joints[panda.model.getJointId(j)].idx_q] for j in urdf.actuated_joint_names
+    }
     urdf.update_cfg(cfg)
     data = panda.model.createData()
     pin.framesForwardKinematics(panda.model, data, q)

@@ -285,8 +285,9 @@ def test_export_delete_import_identical(client, sid):
                 "arrays": demo_json(seed=i),
             },
         )
-    job = client.post("/api/jobs", json={"kind": "logs", "session_id": other,
-                                         "params": {"n": 30}}).json()  # fmt: skip
+    job = client.post(
+        "/api/jobs", json={"kind": "logs", "session_id": other, "params": {"n": 30}}
+    ).json()
     assert sse_events(client, f"/api/jobs/{job['id']}/events")[-1]["state"] == "succeeded"
     rrd = client.get(f"/api/jobs/{job['id']}/recording")
     assert rrd.status_code == 200 and rrd.content.startswith(b"RRF") and len(rrd.content) > 100

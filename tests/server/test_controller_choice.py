@@ -23,8 +23,13 @@ FITTING = {
 
 @pytest.fixture(scope="module")
 def client(tmp_path_factory):
-    config = StudioConfig(data_dir=tmp_path_factory.mktemp("data"), viser_port=0,
-                          rerun=False, seed_examples=False, robot="dual_panda")  # fmt: skip
+    config = StudioConfig(
+        data_dir=tmp_path_factory.mktemp("data"),
+        viser_port=0,
+        rerun=False,
+        seed_examples=False,
+        robot="dual_panda",
+    )
     with TestClient(create_app(config)) as c:
         yield c
 
@@ -67,7 +72,10 @@ def test_combinations_that_do_not_fit_are_refused_and_change_nothing(client):
         assert r.json()["field"] == field and reason in r.json()["detail"], r.json()
     after = client.get("/api/controller").json()
     assert (after["scene"], after["solver"], after["controller"]) == (
-        before["scene"], before["solver"], before["controller"])  # fmt: skip
+        before["scene"],
+        before["solver"],
+        before["controller"],
+    )
     assert (after["scene"], after["solver"]) == ("velocity_qp", "qp")
 
 
@@ -88,15 +96,20 @@ def test_the_hand_tracks_after_a_switch(client, scene, solver):
     assert ctrl["torque_mode"] == scene.startswith("acceleration")
     # the targets carried over: the switch itself moves nothing
     for frame in ("left_hand", "right_hand"):
-        np.testing.assert_allclose(ctrl["targets"][frame]["position"],
-                                   before["targets"][frame]["position"], atol=1e-12)  # fmt: skip
+        np.testing.assert_allclose(
+            ctrl["targets"][frame]["position"], before["targets"][frame]["position"], atol=1e-12
+        )
     hand = np.array(before["targets"]["left_hand"]["position"])
     right = np.array(before["targets"]["right_hand"]["position"])
     # alternate the direction so that repeated moves stay in the workspace
     sign = 1.0 if hand[2] < 1.1 else -1.0
     goal = hand + sign * np.array([0.0, 0.04, 0.05])
-    assert client.put("/api/controller/targets/left_hand",
-                      json={"position": goal.tolist()}).status_code == 200  # fmt: skip
+    assert (
+        client.put(
+            "/api/controller/targets/left_hand", json={"position": goal.tolist()}
+        ).status_code
+        == 200
+    )
     ctrl = wait_sim(client, 2.5)
     reached = np.array(ctrl["poses"]["left_hand"]["position"])
     held = np.array(ctrl["poses"]["right_hand"]["position"])
@@ -108,10 +121,15 @@ def test_the_hand_tracks_after_a_switch(client, scene, solver):
 def test_trajectories_stay_on_velocity_scenes(client):
     studio = client.app.state.studio
     loop = studio.loop
-    r = client.post("/api/sessions", json={
-        "name": "torque", "robot": "dual_panda", "task_frames": ["world", "left_hand"],
-        "context_schema": [{"name": "w", "kind": "real", "unit": "m", "low": 0.0, "high": 1.0}],
-    })  # fmt: skip
+    r = client.post(
+        "/api/sessions",
+        json={
+            "name": "torque",
+            "robot": "dual_panda",
+            "task_frames": ["world", "left_hand"],
+            "context_schema": [{"name": "w", "kind": "real", "unit": "m", "low": 0.0, "high": 1.0}],
+        },
+    )
     sid = r.json()["id"]
     # a trajectory playing when a torque-level scene comes in ends; the hand holds there
     name = loop.world_tasks["left_hand"]

@@ -53,10 +53,14 @@ def test_reproduce_an_unseen_context_on_the_live_robot(client, example):
     sid = example["id"]
     model = client.get(f"/api/sessions/{sid}/models").json()[0]
     start = np.array(client.get("/api/controller").json()["poses"]["left_hand"]["position"])
-    r = client.post(f"/api/sessions/{sid}/reproduce", json={
-        "model_id": model["id"],
-        "context": {"width": 0.375, "direction": "acw", "arms": "both"},
-        "execute": True})  # fmt: skip
+    r = client.post(
+        f"/api/sessions/{sid}/reproduce",
+        json={
+            "model_id": model["id"],
+            "context": {"width": 0.375, "direction": "acw", "arms": "both"},
+            "execute": True,
+        },
+    )
     assert r.status_code == 200, r.text
     rep = r.json()
     x, prio = np.array(rep["x"]), np.array(rep["priorities"])
@@ -74,13 +78,19 @@ def test_reproduce_an_unseen_context_on_the_live_robot(client, example):
     stored = client.get(f"/api/sessions/{sid}").json()
     assert stored["n_models"] == 1
     bad = [
-        ({"model_id": model["id"], "context": {"width": 0.9, "direction": "cw", "arms": "both"}},
-         "context.width"),
-        ({"model_id": model["id"], "context": {"width": 0.4, "arms": "both"}},
-         "context.direction"),
-        ({"model_id": "0123456789ab", "context": {"width": 0.4, "direction": "cw",
-                                                  "arms": "both"}}, None),
-    ]  # fmt: skip
+        (
+            {"model_id": model["id"], "context": {"width": 0.9, "direction": "cw", "arms": "both"}},
+            "context.width",
+        ),
+        ({"model_id": model["id"], "context": {"width": 0.4, "arms": "both"}}, "context.direction"),
+        (
+            {
+                "model_id": "0123456789ab",
+                "context": {"width": 0.4, "direction": "cw", "arms": "both"},
+            },
+            None,
+        ),
+    ]
     for body, field in bad:
         r = client.post(f"/api/sessions/{sid}/reproduce", json=body)
         assert r.status_code in (404, 422) and r.json()["field"] == field, r.json()
@@ -89,8 +99,11 @@ def test_reproduce_an_unseen_context_on_the_live_robot(client, example):
 def test_fit_job_over_sse_stores_a_model(client, example):
     sid = example["id"]
     demos = client.get(f"/api/sessions/{sid}/demonstrations").json()
-    two_contexts = [d["id"] for d in demos if d["context"]["direction"] == "cw"
-                    and d["context"]["width"] in (0.3, 0.5)]  # fmt: skip
+    two_contexts = [
+        d["id"]
+        for d in demos
+        if d["context"]["direction"] == "cw" and d["context"]["width"] in (0.3, 0.5)
+    ]
     assert len(two_contexts) == 4
     before_models = client.get(f"/api/sessions/{sid}/models").json()
     before_jobs = client.get("/api/jobs").json()

@@ -42,8 +42,10 @@ def test_hub_binds_loopback_and_stops():
 
 
 def test_hub_dies_with_a_killed_server():
-    code = ("from server.rerun_hub import RerunHub; h = RerunHub(); assert h.start(); "
-            "print(h.process.pid, flush=True); import time; time.sleep(120)")  # fmt: skip
+    code = (
+        "from server.rerun_hub import RerunHub; h = RerunHub(); assert h.start(); "
+        "print(h.process.pid, flush=True); import time; time.sleep(120)"
+    )
     parent = subprocess.Popen([sys.executable, "-c", code], stdout=subprocess.PIPE, text=True)
     pid = int(parent.stdout.readline())
     assert _alive(pid)

@@ -19,8 +19,16 @@ ROOT = Path(__file__).resolve().parents[2]
 
 def _start(data_dir: Path, port: int) -> tuple[subprocess.Popen, float]:
     exe = str(Path(sys.executable).with_name("wbc-studio"))
-    cmd = [exe, "serve", "--port", str(port), "--viser-port", str(free_port()),
-           "--data-dir", str(data_dir)]  # fmt: skip
+    cmd = [
+        exe,
+        "serve",
+        "--port",
+        str(port),
+        "--viser-port",
+        str(free_port()),
+        "--data-dir",
+        str(data_dir),
+    ]
     t0 = time.monotonic()
     proc = subprocess.Popen(
         cmd, cwd=ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True

@@ -15,8 +15,13 @@ def test_loopback_detection():
 
 @pytest.fixture(scope="module")
 def guarded(tmp_path_factory):
-    config = StudioConfig(host="0.0.0.0", data_dir=tmp_path_factory.mktemp("d"), viser=False,
-                          rerun=False, seed_examples=False)  # fmt: skip
+    config = StudioConfig(
+        host="0.0.0.0",
+        data_dir=tmp_path_factory.mktemp("d"),
+        viser=False,
+        rerun=False,
+        seed_examples=False,
+    )
     with TestClient(create_app(config)) as c:
         yield c, config.token
 
@@ -26,8 +31,9 @@ def test_every_request_needs_the_token(guarded):
     for path in ("/", "/api/health", "/api/sessions", "/docs", "/openapi.json"):
         r = client.get(path)
         assert r.status_code == 401 and "token" in r.json()["detail"], path
-    r = client.post("/api/sessions", json={"name": "x", "robot": "panda",
-                                           "task_frames": ["world", "hand"]})  # fmt: skip
+    r = client.post(
+        "/api/sessions", json={"name": "x", "robot": "panda", "task_frames": ["world", "hand"]}
+    )
     assert r.status_code == 401
     assert client.get("/api/health", headers={"Authorization": "Bearer wrong"}).status_code == 401
     ok = client.get("/api/health", headers={"Authorization": f"Bearer {token}"})

@@ -37,8 +37,13 @@ def _fill_jobs(store, session, rrd):
     """A succeeded job with its recording, a failed one without, one still running."""
     done = store.create_job("fit", {"grid": {"n_components": [3, 5]}}, session.id)
     store.update_job(done.id, state="running")
-    store.update_job(done.id, state="succeeded", progress=1.0, message="fitted",
-                     result={"model_id": "abcabcabcabc", "score": 0.25})  # fmt: skip
+    store.update_job(
+        done.id,
+        state="succeeded",
+        progress=1.0,
+        message="fitted",
+        result={"model_id": "abcabcabcabc", "score": 0.25},
+    )
     path = store.job_recording_path(store.get_job(done.id))
     path.parent.mkdir(parents=True, exist_ok=True)
     path.write_bytes(rrd)
@@ -52,14 +57,23 @@ def _fill_jobs(store, session, rrd):
 def _fill(store, session):
     demos = []
     for i, (w, d) in enumerate([(0.3, "clockwise"), (0.5, "anticlockwise")]):
-        demos.append(store.add_demonstration(session.id, make_arrays(seed=i),
-                                             {"width": w, "direction": d}, f"d{i}"))  # fmt: skip
+        demos.append(
+            store.add_demonstration(
+                session.id, make_arrays(seed=i), {"width": w, "direction": d}, f"d{i}"
+            )
+        )
     buf = io.BytesIO()
     np.savez(buf, means=np.arange(6.0).reshape(2, 3))
-    model = store.add_model(session.id, "GMRPolicy", buf.getvalue(), hyperparameters={"k": 5},
-                            demonstrations=[d.id for d in demos])  # fmt: skip
-    store.add_reproduction(session.id, model.id, {"width": 0.4, "direction": "clockwise"},
-                           {"x": [[1.0, 2.0]]})  # fmt: skip
+    model = store.add_model(
+        session.id,
+        "GMRPolicy",
+        buf.getvalue(),
+        hyperparameters={"k": 5},
+        demonstrations=[d.id for d in demos],
+    )
+    store.add_reproduction(
+        session.id, model.id, {"width": 0.4, "direction": "clockwise"}, {"x": [[1.0, 2.0]]}
+    )
     store.add_optimization_run(session.id, {"algo": "cma"}, {"best": 0.1}, model.id)
     return demos, model
 
@@ -71,17 +85,18 @@ def _snapshot(store, sid):
         "demos": [d.to_dict() for d in store.list_demonstrations(sid)],
         "arrays": [
             store.load_demonstration(sid, d.id).to_json() for d in store.list_demonstrations(sid)
-        ],  # fmt: skip
+        ],
         "models": [(m.to_dict(), store.model_bytes(sid, m.id)) for m in store.list_models(sid)],
         "reps": [
             (r.to_dict(), store.reproduction_result(sid, r.id))
             for r in store.list_reproductions(sid)
-        ],  # fmt: skip
+        ],
         "runs": [r.to_dict() for r in store.list_optimization_runs(sid)],
         "jobs": [
             (j.to_dict(), _recording(store, j))
-            for j in store.list_jobs(sid) if j.state in ("succeeded", "failed", "cancelled")
-        ],  # fmt: skip
+            for j in store.list_jobs(sid)
+            if j.state in ("succeeded", "failed", "cancelled")
+        ],
     }
 
 
@@ -111,10 +126,12 @@ def test_export_delete_import_is_identical(store, session, rrd_bytes):
     # the copy's jobs get fresh ids (job ids are global), with the same rows and bytes
     jobs = store.list_jobs(copy.id)
     assert {j.id for j in jobs}.isdisjoint({done.id, failed.id}) and len(jobs) == 2
-    strip = [{k: v for k, v in j[0].items() if k not in ("id", "session_id")}
-             for j in before["jobs"]]  # fmt: skip
-    assert [{k: v for k, v in j.to_dict().items() if k not in ("id", "session_id")}
-            for j in jobs] == strip  # fmt: skip
+    strip = [
+        {k: v for k, v in j[0].items() if k not in ("id", "session_id")} for j in before["jobs"]
+    ]
+    assert [
+        {k: v for k, v in j.to_dict().items() if k not in ("id", "session_id")} for j in jobs
+    ] == strip
     assert [_recording(store, j) for j in jobs] == [None, rrd_bytes]
 
 
@@ -133,8 +150,11 @@ def _tampered(archive: bytes, edit) -> bytes:
 
 
 def _names(store):
-    return sorted(str(p.relative_to(store.data_dir)) for p in store.data_dir.rglob("*")
-                  if p.is_file() and not p.name.startswith("studio.sqlite"))  # fmt: skip
+    return sorted(
+        str(p.relative_to(store.data_dir))
+        for p in store.data_dir.rglob("*")
+        if p.is_file() and not p.name.startswith("studio.sqlite")
+    )
 
 
 def test_import_rejects_bad_archives_and_writes_nothing(store, session, rrd_bytes):

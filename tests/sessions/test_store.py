@@ -84,8 +84,9 @@ def test_session_crud_and_demonstrations(store, session):
     d = store.add_demonstration(session.id, a, {"width": 0.3, "direction": "clockwise"}, "R11")
     assert d.n_samples == 50 and d.duration == pytest.approx(1.0)
     assert store.load_demonstration(session.id, d.id).equals(a)
-    d2 = store.relabel_demonstration(session.id, d.id, label="R12", context={
-        "width": 0.35, "direction": "clockwise"})  # fmt: skip
+    d2 = store.relabel_demonstration(
+        session.id, d.id, label="R12", context={"width": 0.35, "direction": "clockwise"}
+    )
     assert (d2.label, d2.context["width"]) == ("R12", 0.35)
     s2 = store.update_session(session.id, name="renamed")
     assert s2.name == "renamed" and s2.robot == "dual_panda"
@@ -105,9 +106,10 @@ def test_rejected_changes_store_nothing(store, session):
         store.add_demonstration(session.id, a, {"width": 9.0, "direction": "clockwise"})
     with pytest.raises(InvalidInput, match="pairs"):
         store.add_demonstration(
-            session.id, make_arrays(frames=["world", "left_hand"]),
+            session.id,
+            make_arrays(frames=["world", "left_hand"]),
             {"width": 0.4, "direction": "clockwise"},
-        )  # fmt: skip
+        )
     with pytest.raises(InvalidInput, match="task_frames"):
         store.create_session("x", "panda", ["hand"], SCHEMA)
     with pytest.raises(Conflict):
@@ -126,12 +128,17 @@ def test_rejected_changes_store_nothing(store, session):
 def test_models_reproductions_and_jobs(store, session):
     m = store.add_model(session.id, "GMRPolicy", b"{}", ext="json", metrics={"mae": 0.01})
     assert store.model_bytes(session.id, m.id) == b"{}"
-    r = store.add_reproduction(session.id, m.id, {"width": 0.42, "direction": "clockwise"},
-                               {"t": [0.0, 1.0], "x": [[0.0], [1.0]]})  # fmt: skip
+    r = store.add_reproduction(
+        session.id,
+        m.id,
+        {"width": 0.42, "direction": "clockwise"},
+        {"t": [0.0, 1.0], "x": [[0.0], [1.0]]},
+    )
     assert store.reproduction_result(session.id, r.id)["x"] == [[0.0], [1.0]]
     with pytest.raises(InvalidInput, match="result"):
-        store.add_reproduction(session.id, m.id, {"width": 0.4, "direction": "clockwise"},
-                               {"x": float("nan")})  # fmt: skip
+        store.add_reproduction(
+            session.id, m.id, {"width": 0.4, "direction": "clockwise"}, {"x": float("nan")}
+        )
     job = store.create_job("fit", {"grid": {}}, session.id)
     assert job.state == "queued" and job.progress == 0.0
     job = store.update_job(job.id, state="running", progress=1.7, message="fold 3/3")

@@ -48,8 +48,13 @@ def test_joint_pd_2_18_and_2_22():
     c = JointPositionController(3, kp=[1, 2, 3], kd=[0.5, 0.5, 0.5])
     qr, q, qd, qdr = np.array([1.0, 2, 3]), np.zeros(3), np.ones(3), np.full(3, 2.0)
     assert np.abs(c.compute(qr, q, qdr) - (qdr + [1, 4, 9])).max() == 0
-    assert np.abs(c.compute_acceleration(qr, q, qd, qdr, np.ones(3))
-                  - (1 + 0.5 * (qdr - qd) + np.array([1, 4, 9]))).max() == 0  # fmt: skip
+    assert (
+        np.abs(
+            c.compute_acceleration(qr, q, qd, qdr, np.ones(3))
+            - (1 + 0.5 * (qdr - qd) + np.array([1, 4, 9]))
+        ).max()
+        == 0
+    )
 
 
 def test_sigmoid_5_2():

@@ -38,11 +38,16 @@ def _run(robot, hierarchy: int) -> dict:
     limits = JointTask("limits", [robot.actuated_joints[ELBOW]], priority=limits_priority)
     lo, hi = robot.position_limits
     ctrl = CartesianPositionController(kp=5.0, max_output=1.0)
-    avoid = JointLimitAvoidance(lo[ELBOW : ELBOW + 1], hi[ELBOW : ELBOW + 1], kp=1.0,
-                                influence_distance=D0)  # fmt: skip
+    avoid = JointLimitAvoidance(
+        lo[ELBOW : ELBOW + 1], hi[ELBOW : ELBOW + 1], kp=1.0, influence_distance=D0
+    )
     traj_b = CartesianBinding(trajectory, ctrl, model)
-    loop = ControlLoop(sim, VelocityScene(model, [trajectory, limits]), HLSSolver(),
-                       [traj_b, JointLimitBinding(limits, avoid, model)])  # fmt: skip
+    loop = ControlLoop(
+        sim,
+        VelocityScene(model, [trajectory, limits]),
+        HLSSolver(),
+        [traj_b, JointLimitBinding(limits, avoid, model)],
+    )
     start = traj_b.target.copy()
     qd, dist, err = [], [], []
     w = 2 * np.pi / PERIOD
@@ -57,8 +62,13 @@ def _run(robot, hierarchy: int) -> dict:
         dist.append(min(q - lo[ELBOW], hi[ELBOW] - q))
         err.append(np.linalg.norm(ctrl.error[:3]))
     jumps = np.abs(np.diff(qd))
-    return {"max_jump": jumps.max(), "variation": jumps.sum(), "min_distance": min(dist),
-            "max_error": max(err), "events": len(loop.events)}  # fmt: skip
+    return {
+        "max_jump": jumps.max(),
+        "variation": jumps.sum(),
+        "min_distance": min(dist),
+        "max_error": max(err),
+        "events": len(loop.events),
+    }
 
 
 @pytest.fixture(scope="module")

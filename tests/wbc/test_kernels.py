@@ -15,8 +15,11 @@ def test_log3_matches_exact_rotation_vectors_everywhere():
     for k in range(1500):
         axis = rng.normal(size=3)
         axis /= np.linalg.norm(axis)
-        theta = [np.pi - 10 ** rng.uniform(-9, -1), rng.uniform(0, np.pi),
-                 10 ** rng.uniform(-9, -3)][k % 3]  # fmt: skip
+        theta = [
+            np.pi - 10 ** rng.uniform(-9, -1),
+            rng.uniform(0, np.pi),
+            10 ** rng.uniform(-9, -3),
+        ][k % 3]
         w = axis * theta
         kernels.log3(pin.exp3(w), out)
         worst = max(worst, np.abs(out - w).max())
@@ -39,12 +42,14 @@ def test_stacked_cost_and_bounds_kernels():
     lb, ub = np.zeros(3), np.zeros(3)
     k = 0.5 / 0.002
     idx = np.arange(3)
-    kernels.velocity_bounds(q, idx, idx, k * np.full(3, -1.0), k * np.full(3, 1.0), k,
-                            np.full(3, 2.0), True, lb, ub)  # fmt: skip
+    kernels.velocity_bounds(
+        q, idx, idx, k * np.full(3, -1.0), k * np.full(3, 1.0), k, np.full(3, 2.0), True, lb, ub
+    )
     assert np.allclose(lb, [-2.0, -2.0, 2.0]) and np.allclose(ub, [2.0, 2.0, 2.0])
     q[1] = 0.999  # 1 mm below the upper limit: gamma * distance / dt binds
-    kernels.velocity_bounds(q, idx, idx, k * np.full(3, -1.0), k * np.full(3, 1.0), k,
-                            np.full(3, 2.0), True, lb, ub)  # fmt: skip
+    kernels.velocity_bounds(
+        q, idx, idx, k * np.full(3, -1.0), k * np.full(3, 1.0), k, np.full(3, 2.0), True, lb, ub
+    )
     assert ub[1] == np.float64(k * 1.0) - k * 0.999
     assert kernels.finite_pose(np.eye(3), np.zeros(3))
     assert not kernels.finite_pose(np.eye(3), np.array([np.nan, 0, 0]))

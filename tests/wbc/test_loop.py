@@ -36,8 +36,10 @@ def _reach_setup(robot, scene_cls, solver):
 
 @pytest.mark.parametrize("kind", ["velocity_qp", "velocity"])
 def test_panda_reaches_goal_20cm_away(panda, kind):
-    scene_cls, solver = {"velocity_qp": (VelocityQPScene, QPSolver()),
-                         "velocity": (VelocityScene, HLSSolver())}[kind]  # fmt: skip
+    scene_cls, solver = {
+        "velocity_qp": (VelocityQPScene, QPSolver()),
+        "velocity": (VelocityScene, HLSSolver()),
+    }[kind]
     sim, loop = _reach_setup(panda, scene_cls, solver)
     goal = loop.bindings["ee"].target.copy()
     offset = 0.2 * np.array([0.5, 0.5, -np.sqrt(0.5)])
@@ -86,8 +88,9 @@ def test_dual_panda_holds_relative_pose_while_left_circles(dual_panda):
         loop.step()
         actual_rel = sim.frame_pose("left_hand").actInv(sim.frame_pose("right_hand"))
         rel_err.append(np.linalg.norm(actual_rel.translation - rel_target.translation))
-        left_err.append(np.linalg.norm(sim.frame_pose("left_hand").translation
-                                       - target.translation))  # fmt: skip
+        left_err.append(
+            np.linalg.norm(sim.frame_pose("left_hand").translation - target.translation)
+        )
     rel_err, left_err = np.array(rel_err), np.array(left_err)
     moved = np.linalg.norm(sim.frame_pose("left_hand").translation - start.translation)
     assert rel_err.max() < 2e-3, rel_err.max()
@@ -109,9 +112,10 @@ def _drive_to_limit(robot, with_avoidance: bool) -> float:
     drive = JointTask("drive", arm, priority=1)
     target = q0[:7].copy()
     target[j] = hi[j] + 0.5  # beyond the limit
-    tasks, bindings = [drive], [JointBinding(drive, JointPositionController(7, kp=2.0,
-                                                                           max_output=1.0),
-                                             model, target)]  # fmt: skip
+    tasks, bindings = (
+        [drive],
+        [JointBinding(drive, JointPositionController(7, kp=2.0, max_output=1.0), model, target)],
+    )
     if with_avoidance:
         limits = JointTask("limits", arm, priority=0)
         avoid = JointLimitAvoidance(lo[:7], hi[:7], kp=1.0, influence_distance=0.2)

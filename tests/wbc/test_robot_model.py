@@ -9,11 +9,19 @@ import pytest
 from wbc.robot_model import RobotModel
 
 CHAINS = {
-    "panda": [("world", "hand", None), ("base", "hand", None), ("base", "hand", "hand"),
-              ("hand", "base", "world")],
-    "dual_panda": [("left_hand", "right_hand", None), ("left_hand", "right_hand", "base"),
-                   ("right_hand", "left_hand", "right_hand"), ("world", "left_hand", "right_hand")],
-}  # fmt: skip
+    "panda": [
+        ("world", "hand", None),
+        ("base", "hand", None),
+        ("base", "hand", "hand"),
+        ("hand", "base", "world"),
+    ],
+    "dual_panda": [
+        ("left_hand", "right_hand", None),
+        ("left_hand", "right_hand", "base"),
+        ("right_hand", "left_hand", "right_hand"),
+        ("world", "left_hand", "right_hand"),
+    ],
+}
 
 
 def _random_q(robot, rng):
@@ -65,8 +73,13 @@ def test_relative_pose_is_root_inverse_times_tip(dual_panda):
     expected = model.frame_pose("left_hand").inverse() * model.frame_pose("right_hand")
     got = model.relative_pose("left_hand", "right_hand")
     assert np.abs(got.homogeneous - expected.homogeneous).max() < 1e-12
-    assert np.abs(model.relative_pose("world", "left_hand").homogeneous
-                  - model.frame_pose("left_hand").homogeneous).max() < 1e-15  # fmt: skip
+    assert (
+        np.abs(
+            model.relative_pose("world", "left_hand").homogeneous
+            - model.frame_pose("left_hand").homogeneous
+        ).max()
+        < 1e-15
+    )
 
 
 def test_jdot_qdot_matches_finite_difference_of_jacobian(dual_panda):

@@ -24,8 +24,10 @@ def _pair(robot, tasks, **qp_kwargs):
 
 @pytest.mark.parametrize("kind", ["velocity", "velocity_qp"])
 def test_feasible_tasks_are_met(dual_panda, kind):
-    tasks = [CartesianTask("left", "world", "left_hand"),
-             CartesianTask("rel", "left_hand", "right_hand", ref_frame="base")]  # fmt: skip
+    tasks = [
+        CartesianTask("left", "world", "left_hand"),
+        CartesianTask("rel", "left_hand", "right_hand", ref_frame="base"),
+    ]
     tasks[0].set_reference(V_D)
     tasks[1].set_reference(-0.5 * V_D)
     scene, solver = _pair(dual_panda, tasks)[0 if kind == "velocity" else 1]

@@ -12,8 +12,10 @@ from wbc.solvers import HLSSolver, QPSolver, adaptive_damping
 
 
 def _problem(levels, n, bounds=None, eq=None):
-    lv = [Level(k, np.array(A, float), np.array(b, float), np.array(w, float))
-          for k, (A, b, w) in enumerate(levels)]  # fmt: skip
+    lv = [
+        Level(k, np.array(A, float), np.array(b, float), np.array(w, float))
+        for k, (A, b, w) in enumerate(levels)
+    ]
     p = Problem.empty(n, lv, bounds=bounds is not None)
     if bounds is not None:
         p.lb[:], p.ub[:] = bounds
@@ -94,8 +96,9 @@ def test_strict_levels_match_nullspace_reference(solver, n_levels):
         levels = [levels[0], (merged_A, merged_b, np.ones(5))]
     p = _problem(levels, 5)
     x = solver.solve(p)
-    x_ref = _hierarchy_reference([(np.asarray(A), np.asarray(b), np.asarray(w))
-                                  for A, b, w in levels], 5)  # fmt: skip
+    x_ref = _hierarchy_reference(
+        [(np.asarray(A), np.asarray(b), np.asarray(w)) for A, b, w in levels], 5
+    )
     assert np.abs(x - x_ref).max() < 1e-9
     # the first level is feasible and met exactly
     assert np.abs(levels[0][0] @ x - levels[0][1]).max() < 1e-9
@@ -162,8 +165,12 @@ def test_hls_joint_weights_lock_and_scale():
 
 def test_infeasible_qp_falls_back_and_counts():
     # x = 1 and 0 <= x <= 0.5 contradict: proxsuite cannot solve it
-    p = _problem([(np.eye(2), np.ones(2), np.ones(2))], 2, bounds=(np.zeros(2), np.full(2, 0.5)),
-                 eq=(np.array([[1.0, 0.0]]), np.array([1.0])))  # fmt: skip
+    p = _problem(
+        [(np.eye(2), np.ones(2), np.ones(2))],
+        2,
+        bounds=(np.zeros(2), np.full(2, 0.5)),
+        eq=(np.array([[1.0, 0.0]]), np.array([1.0])),
+    )
     solver = QPSolver(max_iter=200)
     x = solver.solve(p)
     assert solver.fallback_count == 1 and solver.info.fallback

@@ -67,6 +67,9 @@ def cosine_path(t: float, waypoints):
             w = np.pi / T
             s = t - t0
             d = p1 - p0
-            return (p0 + d * (1 - np.cos(w * s)) / 2, d * w * np.sin(w * s) / 2,
-                    d * w * w * np.cos(w * s) / 2)  # fmt: skip
+            return (
+                p0 + d * (1 - np.cos(w * s)) / 2,
+                d * w * np.sin(w * s) / 2,
+                d * w * w * np.cos(w * s) / 2,
+            )
     return pts[-1].copy(), zero, zero.copy()

@@ -104,8 +104,10 @@ def test_reach_matches_the_velocity_level_loop(panda):
     tloop.run(4.0)
     p_accel = sim.frame_pose("hand").translation
 
-    print(f"reach error: velocity {np.linalg.norm(p_velocity - goal.translation) * 1e3:.3f} mm, "
-          f"acceleration {np.linalg.norm(p_accel - goal.translation) * 1e3:.3f} mm")  # fmt: skip
+    print(
+        f"reach error: velocity {np.linalg.norm(p_velocity - goal.translation) * 1e3:.3f} mm, "
+        f"acceleration {np.linalg.norm(p_accel - goal.translation) * 1e3:.3f} mm"
+    )
     for p in (p_velocity, p_accel):
         assert np.linalg.norm(p - goal.translation) < 1e-3
     assert np.linalg.norm(p_accel - p_velocity) < 1e-3

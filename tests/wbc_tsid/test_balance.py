@@ -69,8 +69,9 @@ def scenario(g1):
         loop.set_target("com", position=c0 + p, velocity=v, acceleration=a)
         for name, M in hands0.items():  # the hands travel with the CoM
             target = pin.SE3(M.rotation, M.translation + p)
-            loop.set_target(name, pose=target, twist=np.r_[v, 0, 0, 0],
-                            acceleration=np.r_[a, 0, 0, 0])  # fmt: skip
+            loop.set_target(
+                name, pose=target, twist=np.r_[v, 0, 0, 0], acceleration=np.r_[a, 0, 0, 0]
+            )
         loop.step()
         t = sim.time - SETTLE_STEPS * sim.dt
         p, _, _ = cosine_path(t, WAYPOINTS)
@@ -95,8 +96,10 @@ def scenario(g1):
 def _phase(rec, t0, t1):
     sel = (rec["t"] >= t0) & (rec["t"] < t1)
     err = rec["err"][sel]
-    print(f"CoM error {t0:.0f}-{t1:.0f} s: RMS {np.sqrt(np.mean(err**2)) * 1e3:.3f} mm, "
-          f"max {err.max() * 1e3:.3f} mm")  # fmt: skip
+    print(
+        f"CoM error {t0:.0f}-{t1:.0f} s: RMS {np.sqrt(np.mean(err**2)) * 1e3:.3f} mm, "
+        f"max {err.max() * 1e3:.3f} mm"
+    )
     return err
 
 

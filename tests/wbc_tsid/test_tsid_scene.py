@@ -39,8 +39,7 @@ def _random_state(robot, rng, dq=0.1, dv=0.3):
 def _scene(robot, reduced, **kw):
     model = RobotModel(robot)
     model.update(robot.q0)
-    scene = AccelerationTSIDScene(model, balance_tasks(robot), contacts=FEET, reduced=reduced,
-                                  **kw)  # fmt: skip
+    scene = AccelerationTSIDScene(model, balance_tasks(robot), contacts=FEET, reduced=reduced, **kw)
     return model, scene
 
 
@@ -111,10 +110,12 @@ def test_wrench_constraints_are_friction_cop_and_torsion():
         f[2] = abs(f[2]) * 200 + 1e-3
         cop = np.array([-f[4], f[3]]) / f[2]
         inside = (
-            abs(f[0]) <= m * f[2] and abs(f[1]) <= m * f[2]
-            and abs(cop[0]) <= X and abs(cop[1]) <= Y
+            abs(f[0]) <= m * f[2]
+            and abs(f[1]) <= m * f[2]
+            and abs(cop[0]) <= X
+            and abs(cop[1]) <= Y
             and abs(f[5]) <= m * min(X, Y) * f[2]
-        )  # fmt: skip
+        )
         assert inside == bool(np.all(C @ f <= 0))
 
 

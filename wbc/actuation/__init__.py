@@ -34,5 +34,11 @@ from .velocity import ActuationVelocityScene  # noqa: E402
 #: scene name -> class, as in :data:`wbc.scenes.SCENES`
 SCENES = {"actuation_velocity": ActuationVelocityScene, "actuation_tsid": ActuationTSIDScene}
 
-__all__ = ["SCENES", "ActuationModel", "ActuationTSIDScene", "ActuationVelocityScene",
-           "ClosedLoopSimulation", "CoMTask"]
+__all__ = [
+    "SCENES",
+    "ActuationModel",
+    "ActuationTSIDScene",
+    "ActuationVelocityScene",
+    "ClosedLoopSimulation",
+    "CoMTask",
+]

@@ -17,12 +17,20 @@ def run(quick: bool = False) -> dict:
     cases = []
     for row in cost_table(60 if quick else 1000):
         scene = "actuation_velocity" if row["wbc"] == "(6.1)" else "actuation_tsid"
-        cases.append({
-            "case": f"{row['robot']}/{scene}", "impl": f"wbc-studio/{row['model']}",
-            "median_us": row["median_us"], "p99_us": row["p99_us"], "n": row["n"],
-            "N_n": row["N_n"], "N_m": row["N_m"], "N_p": row["N_p"], "N_q": row["N_q"],
-            "N_c": row["N_c"],
-        })  # fmt: skip
+        cases.append(
+            {
+                "case": f"{row['robot']}/{scene}",
+                "impl": f"wbc-studio/{row['model']}",
+                "median_us": row["median_us"],
+                "p99_us": row["p99_us"],
+                "n": row["n"],
+                "N_n": row["N_n"],
+                "N_m": row["N_m"],
+                "N_p": row["N_p"],
+                "N_q": row["N_q"],
+                "N_c": row["N_c"],
+            }
+        )
     by_case: dict[str, dict[str, float]] = {}
     for c in cases:
         by_case.setdefault(c["case"], {})[c["impl"]] = c["median_us"]

@@ -106,8 +106,7 @@ def _squat_scene(robot, kind: str, dt: float, limit_margin=None):
         model = ActuationModel(robot)
         tasks = list(_squat_tasks(robot.actuated_joints))
         extra = {} if limit_margin is None else {"limit_margin": limit_margin}
-        scene = ActuationVelocityScene(model, tasks, dt=dt, contacts=FEET, limit_gain=0.5,
-                                       **extra)  # fmt: skip
+        scene = ActuationVelocityScene(model, tasks, dt=dt, contacts=FEET, limit_gain=0.5, **extra)
     else:
         model = RobotModel(robot.serial)
         tasks = list(_squat_tasks(robot.serial.actuated_joints))
@@ -130,8 +129,9 @@ def _squat(kind: str, duration: float, dt: float, depth: float) -> SquatRun:
     model.update(q)
     c0 = model.com().copy()
     pelvis_ref = model.frame_pose("pelvis")
-    act_idx = [robot.actuated_joints.index(f"{side}_act{i}")
-               for side in ("left", "right") for i in (1, 2)]  # fmt: skip
+    act_idx = [
+        robot.actuated_joints.index(f"{side}_act{i}") for side in ("left", "right") for i in (1, 2)
+    ]
     ipitch = robot.independent_joints.index("left_ankle_pitch")
     feet0 = [model.frame_pose(f).translation.copy() for f in FEET]
     n = int(round(duration / dt))
@@ -143,8 +143,9 @@ def _squat(kind: str, duration: float, dt: float, depth: float) -> SquatRun:
     for k in range(n):
         phase = 0.5 * (1.0 - np.cos(2.0 * np.pi * t[k] / duration))
         c_ref = c0 + np.array([0.0, 0.0, -depth * phase])
-        c_ref_dot = np.array([0.0, 0.0, -depth * np.pi / duration
-                              * np.sin(2.0 * np.pi * t[k] / duration)])  # fmt: skip
+        c_ref_dot = np.array(
+            [0.0, 0.0, -depth * np.pi / duration * np.sin(2.0 * np.pi * t[k] / duration)]
+        )
         model.update(q)
         c = model.com()
         v = ctrl.compute(_pose(c_ref), _pose(c), np.concatenate([c_ref_dot, np.zeros(3)]))
@@ -173,8 +174,13 @@ def _squat(kind: str, duration: float, dt: float, depth: float) -> SquatRun:
         com_own[k] = model.com()[2]
         acts[k] = q_full[robot.actuated_q][act_idx]
         pitch[k] = kin.independent_of(q_full)[ipitch]
-        drift = max(drift, *(float(np.linalg.norm(model.frame_pose(f).translation - p0))
-                             for f, p0 in zip(FEET, feet0, strict=True)))  # fmt: skip
+        drift = max(
+            drift,
+            *(
+                float(np.linalg.norm(model.frame_pose(f).translation - p0))
+                for f, p0 in zip(FEET, feet0, strict=True)
+            ),
+        )
     return SquatRun(t, com, com_own, acts, pitch, drift, inside, solver.fallback_count)
 
 
@@ -229,8 +235,9 @@ def _support_margin(sim, robot) -> float:
     for frame, (hx, hy) in robot.contact_frames.items():
         pose = sim.frame_pose(frame)
         for sx, sy in ((1, 1), (1, -1), (-1, 1), (-1, -1)):
-            corners.append((pose.rotation @ np.array([sx * hx, sy * hy, 0.0])
-                            + pose.translation)[:2])  # fmt: skip
+            corners.append(
+                (pose.rotation @ np.array([sx * hx, sy * hy, 0.0]) + pose.translation)[:2]
+            )
     hull = ConvexHull(np.array(corners))
     c = sim.data.subtree_com[1][:2]
     return float(-np.max(hull.equations[:, :2] @ c + hull.equations[:, 2]))
@@ -250,8 +257,9 @@ def _gravity_feedforward(model: ActuationModel, feet: list[int]) -> np.ndarray:
     return g[nb:] - Jc[:, nb:].T @ f
 
 
-def _squat_mujoco(kind: str, duration: float, dt: float, depth: float,
-                  feedforward: bool = True) -> MujocoSquatRun:
+def _squat_mujoco(
+    kind: str, duration: float, dt: float, depth: float, feedforward: bool = True
+) -> MujocoSquatRun:
     """The squat of :func:`_squat` with MuJoCo closing the loops and servoing the actuators.
 
     As on RH5 (6.2.2), the velocity WBC (6.1) runs every ``dt`` on the measured state
@@ -276,8 +284,7 @@ def _squat_mujoco(kind: str, duration: float, dt: float, depth: float,
     solver = QPSolver(eps_abs=SQUAT_MUJOCO_EPS_ABS)
     ctrl = CartesianPositionController(kp=2.0, max_output=0.3)
     balance = CartesianPositionController(kp=SQUAT_BALANCE_KP, max_output=0.3)
-    avoid = JointLimitAvoidance(box_lo, box_hi, kp=0.05,
-                                influence_distance=0.1 * (box_hi - box_lo))  # fmt: skip
+    avoid = JointLimitAvoidance(box_lo, box_hi, kp=0.05, influence_distance=0.1 * (box_hi - box_lo))
     ori = CartesianPositionController(kp=2.0)
     sim = ClosedLoopSimulation(robot, physics_hz=SQUAT_PHYSICS_HZ)
     dyn = model if kind == "hybrid" else ActuationModel(robot)
@@ -299,10 +306,10 @@ def _squat_mujoco(kind: str, duration: float, dt: float, depth: float,
     model.update(q_full if kind == "hybrid" else serial_q(q_full))
     c0 = model.com().copy()
     pelvis_ref = model.frame_pose("pelvis")
-    command = (kin.actuators_of(q_full) if kind == "hybrid"
-               else serial_q(q_full)[serial.actuated_q])  # fmt: skip
-    act_idx = [robot.actuated_joints.index(f"{side}_act{i}")
-               for side in ("left", "right") for i in (1, 2)]  # fmt: skip
+    command = kin.actuators_of(q_full) if kind == "hybrid" else serial_q(q_full)[serial.actuated_q]
+    act_idx = [
+        robot.actuated_joints.index(f"{side}_act{i}") for side in ("left", "right") for i in (1, 2)
+    ]
     feet0 = [sim.frame_pose(f).translation.copy() for f in FEET]
     n = int(round(duration / dt))
     t = np.arange(n) * dt
@@ -311,8 +318,9 @@ def _squat_mujoco(kind: str, duration: float, dt: float, depth: float,
     for k in range(n):
         phase = 0.5 * (1.0 - np.cos(2.0 * np.pi * t[k] / duration))
         c_ref = c0 + np.array([0.0, 0.0, -depth * phase])
-        c_ref_dot = np.array([0.0, 0.0, -depth * np.pi / duration
-                              * np.sin(2.0 * np.pi * t[k] / duration)])  # fmt: skip
+        c_ref_dot = np.array(
+            [0.0, 0.0, -depth * np.pi / duration * np.sin(2.0 * np.pi * t[k] / duration)]
+        )
         measured = sim.q
         q_full = kin.forward(kin.actuators_of(measured), measured).q
         if kind == "hybrid":
@@ -365,10 +373,26 @@ def _squat_mujoco(kind: str, duration: float, dt: float, depth: float,
         com[k] = sim.data.subtree_com[1][2]
         support[k] = _support_margin(sim, robot)
         acts[k] = u_meas[act_idx]
-        drift = max(drift, *(float(np.linalg.norm(sim.frame_pose(f).translation - p0))
-                             for f, p0 in zip(FEET, feet0, strict=True)))  # fmt: skip
-    return MujocoSquatRun(t, com, support, acts, inside, excess, lag, drift, residual,
-                          sim.step_violation, solver.fallback_count)  # fmt: skip
+        drift = max(
+            drift,
+            *(
+                float(np.linalg.norm(sim.frame_pose(f).translation - p0))
+                for f, p0 in zip(FEET, feet0, strict=True)
+            ),
+        )
+    return MujocoSquatRun(
+        t,
+        com,
+        support,
+        acts,
+        inside,
+        excess,
+        lag,
+        drift,
+        residual,
+        sim.step_violation,
+        solver.fallback_count,
+    )
 
 
 def run_squat(out_dir: Path, quick: bool = False) -> dict:
@@ -387,20 +411,50 @@ def run_squat(out_dir: Path, quick: bool = False) -> dict:
     lo, hi = hybrid.ankle_legs.STROKE
     s_range = float(s.com.max() - s.com.min())
     h_range = float(h.com.max() - h.com.min())
-    _plot(out_dir, "squat.png", [
-        ("CoM z (m)", [(s.t, s.com, "serial (kinematic)"), (h.t, h.com, "hybrid (kinematic)"),
-                       (ms.t, ms.com, "serial (MuJoCo)"), (mh.t, mh.com, "hybrid (MuJoCo)")]),
-        ("ankle actuators (m)", [(s.t, s.actuators[:, 0], "serial L1"),
-                                 (h.t, h.actuators[:, 0], "hybrid L1"),
-                                 (h.t, np.full_like(h.t, hi), "stroke limit")]),
-        ("ankle pitch (rad)", [(s.t, s.pitch, "serial"), (h.t, h.pitch, "hybrid"),
-                               (s.t, np.full_like(s.t, hybrid.ankle_legs.PITCH_SERIAL[0]),
-                                "serial box")]),
-    ])  # fmt: skip
-    _save_json(out_dir, "squat.json", {k: {"t": r.t.tolist(), "com": r.com.tolist(),
-                                           "actuators": r.actuators.tolist(),
-                                           "pitch": r.pitch.tolist()}
-                                       for k, r in runs.items()})  # fmt: skip
+    _plot(
+        out_dir,
+        "squat.png",
+        [
+            (
+                "CoM z (m)",
+                [
+                    (s.t, s.com, "serial (kinematic)"),
+                    (h.t, h.com, "hybrid (kinematic)"),
+                    (ms.t, ms.com, "serial (MuJoCo)"),
+                    (mh.t, mh.com, "hybrid (MuJoCo)"),
+                ],
+            ),
+            (
+                "ankle actuators (m)",
+                [
+                    (s.t, s.actuators[:, 0], "serial L1"),
+                    (h.t, h.actuators[:, 0], "hybrid L1"),
+                    (h.t, np.full_like(h.t, hi), "stroke limit"),
+                ],
+            ),
+            (
+                "ankle pitch (rad)",
+                [
+                    (s.t, s.pitch, "serial"),
+                    (h.t, h.pitch, "hybrid"),
+                    (s.t, np.full_like(s.t, hybrid.ankle_legs.PITCH_SERIAL[0]), "serial box"),
+                ],
+            ),
+        ],
+    )
+    _save_json(
+        out_dir,
+        "squat.json",
+        {
+            k: {
+                "t": r.t.tolist(),
+                "com": r.com.tolist(),
+                "actuators": r.actuators.tolist(),
+                "pitch": r.pitch.tolist(),
+            }
+            for k, r in runs.items()
+        },
+    )
     metrics = {
         "serial_com_min": {"value": float(s.com.min()), "unit": "m", "thesis": 0.957},
         "serial_com_max": {"value": float(s.com.max()), "unit": "m", "thesis": 1.100},
@@ -412,16 +466,12 @@ def run_squat(out_dir: Path, quick: bool = False) -> dict:
         "range_gain_m": {"value": h_range - s_range, "unit": "m", "thesis": 0.045},
         "range_gain": {"value": 1.0 - s_range / h_range, "unit": "1", "thesis": 0.25},
         "hybrid_ankle_pitch_min": {"value": float(h.pitch.min()), "unit": "rad", "thesis": None},
-        "serial_ankle_pitch_min": {"value": float(s.pitch.min()), "unit": "rad",
-                                   "thesis": -0.5236},
+        "serial_ankle_pitch_min": {"value": float(s.pitch.min()), "unit": "rad", "thesis": -0.5236},
         "serial_actuator_max": {"value": float(s.actuators.max()), "unit": "m", "thesis": None},
-        "hybrid_actuator_max": {"value": float(h.actuators.max()), "unit": "m",
-                                "thesis": 0.0647},
+        "hybrid_actuator_max": {"value": float(h.actuators.max()), "unit": "m", "thesis": 0.0647},
         "stroke_upper": {"value": hi, "unit": "m", "thesis": 0.0647},
-        "serial_own_model_com_min": {"value": float(s.com_own.min()), "unit": "m",
-                                     "thesis": None},
-        "feet_drift_max": {"value": max(s.feet_drift, h.feet_drift), "unit": "m",
-                           "thesis": None},
+        "serial_own_model_com_min": {"value": float(s.com_own.min()), "unit": "m", "thesis": None},
+        "feet_drift_max": {"value": max(s.feet_drift, h.feet_drift), "unit": "m", "thesis": None},
         # MuJoCo in the loop (5 ms WBC, servos with static feed-forward, measured state).
         "mujoco_serial_com_min": {"value": float(ms.com.min()), "unit": "m", "thesis": 0.957},
         "mujoco_serial_com_max": {"value": float(ms.com.max()), "unit": "m", "thesis": 1.100},
@@ -429,43 +479,66 @@ def run_squat(out_dir: Path, quick: bool = False) -> dict:
         "mujoco_hybrid_com_max": {"value": float(mh.com.max()), "unit": "m", "thesis": 1.100},
         "mujoco_range_gain_m": {"value": mh_range - ms_range, "unit": "m", "thesis": 0.045},
         "mujoco_range_gain": {"value": 1.0 - ms_range / mh_range, "unit": "1", "thesis": 0.25},
-        "mujoco_support_margin_min": {"value": float(min(ms.support_margin.min(),
-                                                         mh.support_margin.min())),
-                                      "unit": "m", "thesis": None},
-        "mujoco_hybrid_actuator_max": {"value": float(mh.actuators.max()), "unit": "m",
-                                       "thesis": 0.0647},
-        "mujoco_measured_box_excess_max": {"value": max(ms.measured_excess, mh.measured_excess),
-                                           "unit": "m", "thesis": None},
-        "mujoco_ankle_tracking_error_max": {"value": max(ms.tracking_error, mh.tracking_error),
-                                            "unit": "m", "thesis": None},
-        "mujoco_feet_drift_max": {"value": max(ms.feet_drift, mh.feet_drift), "unit": "m",
-                                  "thesis": None},
+        "mujoco_support_margin_min": {
+            "value": float(min(ms.support_margin.min(), mh.support_margin.min())),
+            "unit": "m",
+            "thesis": None,
+        },
+        "mujoco_hybrid_actuator_max": {
+            "value": float(mh.actuators.max()),
+            "unit": "m",
+            "thesis": 0.0647,
+        },
+        "mujoco_measured_box_excess_max": {
+            "value": max(ms.measured_excess, mh.measured_excess),
+            "unit": "m",
+            "thesis": None,
+        },
+        "mujoco_ankle_tracking_error_max": {
+            "value": max(ms.tracking_error, mh.tracking_error),
+            "unit": "m",
+            "thesis": None,
+        },
+        "mujoco_feet_drift_max": {
+            "value": max(ms.feet_drift, mh.feet_drift),
+            "unit": "m",
+            "thesis": None,
+        },
         # After the post-step projection (ClosedLoopSimulation), and MuJoCo's own soft
         # loops within one step (before it).
-        "mujoco_loop_residual_max": {"value": max(ms.loop_residual, mh.loop_residual),
-                                     "unit": "m", "thesis": None},
-        "mujoco_step_violation_max": {"value": max(ms.step_violation, mh.step_violation),
-                                      "unit": "m", "thesis": None},
-    }  # fmt: skip
+        "mujoco_loop_residual_max": {
+            "value": max(ms.loop_residual, mh.loop_residual),
+            "unit": "m",
+            "thesis": None,
+        },
+        "mujoco_step_violation_max": {
+            "value": max(ms.step_violation, mh.step_violation),
+            "unit": "m",
+            "thesis": None,
+        },
+    }
     checks = {
         "hybrid_actuators_inside_box_every_cycle": h.inside_box
         and bool(np.all(h.actuators >= lo - 1e-9) and np.all(h.actuators <= hi + 1e-9)),
         "serial_inside_conservative_box_every_cycle": s.inside_box,
-        "serial_actuators_inside_stroke": bool(np.all(s.actuators >= lo - 1e-9)
-                                               and np.all(s.actuators <= hi + 1e-9)),
+        "serial_actuators_inside_stroke": bool(
+            np.all(s.actuators >= lo - 1e-9) and np.all(s.actuators <= hi + 1e-9)
+        ),
         "hybrid_squats_lower": bool(h.com.min() < s.com.min() - 0.01),
         "no_solver_fallbacks": s.fallbacks == 0 and h.fallbacks == 0,
         "mujoco_commands_inside_box_every_cycle": ms.command_inside and mh.command_inside,
-        "mujoco_measured_actuators_inside_box_every_cycle": max(ms.measured_excess,
-                                                                mh.measured_excess) <= 0.0,
+        "mujoco_measured_actuators_inside_box_every_cycle": max(
+            ms.measured_excess, mh.measured_excess
+        )
+        <= 0.0,
         "mujoco_com_inside_support_polygon_every_cycle": bool(
-            ms.support_margin.min() > 0.0 and mh.support_margin.min() > 0.0),
+            ms.support_margin.min() > 0.0 and mh.support_margin.min() > 0.0
+        ),
         "mujoco_hybrid_squats_lower": bool(mh.com.min() < ms.com.min() - 0.01),
         "mujoco_feet_stay": max(ms.feet_drift, mh.feet_drift) < 0.01,
         "mujoco_no_solver_fallbacks": ms.fallbacks == 0 and mh.fallbacks == 0,
-        "mujoco_loops_closed_to_1e-9_every_step": max(ms.loop_residual, mh.loop_residual)
-        < 1e-9,
-    }  # fmt: skip
+        "mujoco_loops_closed_to_1e-9_every_step": max(ms.loop_residual, mh.loop_residual) < 1e-9,
+    }
     return {"metrics": metrics, "checks": checks}
 
 
@@ -599,8 +672,13 @@ class MujocoElbowRun:
 ELBOW_ACCELERATION_LIMIT = 8.0
 
 
-def _elbow_mujoco(punches: int, dt: float, stroke: float, hold: float,
-                  acceleration_limit: float = ELBOW_ACCELERATION_LIMIT) -> MujocoElbowRun:
+def _elbow_mujoco(
+    punches: int,
+    dt: float,
+    stroke: float,
+    hold: float,
+    acceleration_limit: float = ELBOW_ACCELERATION_LIMIT,
+) -> MujocoElbowRun:
     """Run the actuation-space WBC on MuJoCo: measure ``u``, close the loops, servo ``u``."""
     robot = hybrid.load("hybrid_elbow_arm")
     kin = hybrid.ClosedLoopKinematics(robot)
@@ -609,8 +687,9 @@ def _elbow_mujoco(punches: int, dt: float, stroke: float, hold: float,
     model = ActuationModel(robot)
     hand = CartesianTask("hand", "world", "hand", weights=[1, 1, 1, 0, 0, 0])
     posture = JointTask("posture", ["shoulder_roll", "shoulder_yaw", "wrist_pitch"], weights=0.05)
-    scene = ActuationVelocityScene(model, [hand, posture], dt=dt,
-                                   acceleration_limit=acceleration_limit)
+    scene = ActuationVelocityScene(
+        model, [hand, posture], dt=dt, acceleration_limit=acceleration_limit
+    )
     solver = QPSolver(eps_abs=EPS_ABS)
     ctrl = CartesianPositionController(kp=20.0)
     sim = ClosedLoopSimulation(robot)
@@ -648,8 +727,9 @@ def _elbow_mujoco(punches: int, dt: float, stroke: float, hold: float,
             res = max(res, sim.loop_residual())
             v = sim.v
             ev, av = max(ev, abs(float(v[elbow_v]))), max(av, abs(float(v[act_v])))
-    return MujocoElbowRun(ev, av, cmd, res, sim.step_violation, mres,
-                          float(np.sqrt(np.mean(np.square(err)))))
+    return MujocoElbowRun(
+        ev, av, cmd, res, sim.step_violation, mres, float(np.sqrt(np.mean(np.square(err))))
+    )
 
 
 def run_elbow(out_dir: Path, quick: bool = False) -> dict:
@@ -664,59 +744,103 @@ def run_elbow(out_dir: Path, quick: bool = False) -> dict:
     h_peak = float(np.max(np.abs(h.elbow_velocity)))
     limit_u = elbow_arm.ACT_VELOCITY
     limit_y = elbow_arm.ELBOW_VELOCITY_SERIAL
-    _plot(out_dir, "elbow.png", [
-        ("hand speed (m/s)", [(s.t, s.ee_speed, "serial"), (h.t, h.ee_speed, "hybrid")]),
-        ("actuator vel. (m/s)", [(s.t, s.actuator_velocity, "serial"),
-                                 (h.t, h.actuator_velocity, "hybrid"),
-                                 (h.t, np.full_like(h.t, limit_u), "limit")]),
-        ("elbow vel. (rad/s)", [(s.t, s.elbow_velocity, "serial"),
-                                (h.t, h.elbow_velocity, "hybrid"),
-                                (s.t, np.full_like(s.t, limit_y), "conservative")]),
-    ])  # fmt: skip
-    _save_json(out_dir, "elbow.json", {k: {"t": r.t.tolist(),
-                                           "elbow_velocity": r.elbow_velocity.tolist(),
-                                           "actuator_velocity": r.actuator_velocity.tolist(),
-                                           "ee_speed": r.ee_speed.tolist()}
-                                       for k, r in runs.items()})  # fmt: skip
+    _plot(
+        out_dir,
+        "elbow.png",
+        [
+            ("hand speed (m/s)", [(s.t, s.ee_speed, "serial"), (h.t, h.ee_speed, "hybrid")]),
+            (
+                "actuator vel. (m/s)",
+                [
+                    (s.t, s.actuator_velocity, "serial"),
+                    (h.t, h.actuator_velocity, "hybrid"),
+                    (h.t, np.full_like(h.t, limit_u), "limit"),
+                ],
+            ),
+            (
+                "elbow vel. (rad/s)",
+                [
+                    (s.t, s.elbow_velocity, "serial"),
+                    (h.t, h.elbow_velocity, "hybrid"),
+                    (s.t, np.full_like(s.t, limit_y), "conservative"),
+                ],
+            ),
+        ],
+    )
+    _save_json(
+        out_dir,
+        "elbow.json",
+        {
+            k: {
+                "t": r.t.tolist(),
+                "elbow_velocity": r.elbow_velocity.tolist(),
+                "actuator_velocity": r.actuator_velocity.tolist(),
+                "ee_speed": r.ee_speed.tolist(),
+            }
+            for k, r in runs.items()
+        },
+    )
     metrics = {
         "serial_peak_elbow_velocity": {"value": s_peak, "unit": "rad/s", "thesis": 3.09},
         "hybrid_peak_elbow_velocity": {"value": h_peak, "unit": "rad/s", "thesis": None},
         "elbow_velocity_ratio": {"value": h_peak / s_peak, "unit": "1", "thesis": 2.0},
         "conservative_elbow_limit": {"value": limit_y, "unit": "rad/s", "thesis": 3.09},
         "actuator_velocity_limit": {"value": limit_u, "unit": "m/s", "thesis": 0.266},
-        "hybrid_peak_actuator_velocity": {"value": float(np.max(np.abs(h.actuator_velocity))),
-                                          "unit": "m/s", "thesis": 0.266},
-        "serial_peak_actuator_velocity": {"value": float(np.max(np.abs(s.actuator_velocity))),
-                                          "unit": "m/s", "thesis": None},
-        "serial_peak_hand_speed": {"value": float(s.ee_speed.max()), "unit": "m/s",
-                                   "thesis": None},
-        "hybrid_peak_hand_speed": {"value": float(h.ee_speed.max()), "unit": "m/s",
-                                   "thesis": None},
-        "serial_hand_error_rms": {"value": float(np.sqrt(np.mean(s.ee_error**2))), "unit": "m",
-                                  "thesis": None},
-        "hybrid_hand_error_rms": {"value": float(np.sqrt(np.mean(h.ee_error**2))), "unit": "m",
-                                  "thesis": None},
+        "hybrid_peak_actuator_velocity": {
+            "value": float(np.max(np.abs(h.actuator_velocity))),
+            "unit": "m/s",
+            "thesis": 0.266,
+        },
+        "serial_peak_actuator_velocity": {
+            "value": float(np.max(np.abs(s.actuator_velocity))),
+            "unit": "m/s",
+            "thesis": None,
+        },
+        "serial_peak_hand_speed": {"value": float(s.ee_speed.max()), "unit": "m/s", "thesis": None},
+        "hybrid_peak_hand_speed": {"value": float(h.ee_speed.max()), "unit": "m/s", "thesis": None},
+        "serial_hand_error_rms": {
+            "value": float(np.sqrt(np.mean(s.ee_error**2))),
+            "unit": "m",
+            "thesis": None,
+        },
+        "hybrid_hand_error_rms": {
+            "value": float(np.sqrt(np.mean(h.ee_error**2))),
+            "unit": "m",
+            "thesis": None,
+        },
         # The same WBC with MuJoCo in the loop: measured strokes, loops closed by MuJoCo.
-        "mujoco_peak_elbow_velocity": {"value": mj.peak_elbow_velocity, "unit": "rad/s",
-                                       "thesis": None},
-        "mujoco_peak_actuator_velocity": {"value": mj.peak_actuator_velocity, "unit": "m/s",
-                                          "thesis": 0.266},
-        "mujoco_command_acceleration_limit": {"value": ELBOW_ACCELERATION_LIMIT,
-                                              "unit": "m/s^2", "thesis": None},
-        "mujoco_peak_commanded_actuator_velocity": {"value": mj.peak_command_velocity,
-                                                    "unit": "m/s", "thesis": None},
+        "mujoco_peak_elbow_velocity": {
+            "value": mj.peak_elbow_velocity,
+            "unit": "rad/s",
+            "thesis": None,
+        },
+        "mujoco_peak_actuator_velocity": {
+            "value": mj.peak_actuator_velocity,
+            "unit": "m/s",
+            "thesis": 0.266,
+        },
+        "mujoco_command_acceleration_limit": {
+            "value": ELBOW_ACCELERATION_LIMIT,
+            "unit": "m/s^2",
+            "thesis": None,
+        },
+        "mujoco_peak_commanded_actuator_velocity": {
+            "value": mj.peak_command_velocity,
+            "unit": "m/s",
+            "thesis": None,
+        },
         "mujoco_loop_residual_max": {"value": mj.loop_residual, "unit": "m", "thesis": None},
         "mujoco_step_violation_max": {"value": mj.step_violation, "unit": "m", "thesis": None},
-        "mujoco_mapping_residual_max": {"value": mj.mapping_residual, "unit": "m",
-                                        "thesis": None},
+        "mujoco_mapping_residual_max": {"value": mj.mapping_residual, "unit": "m", "thesis": None},
         "mujoco_hand_error_rms": {"value": mj.ee_error_rms, "unit": "m", "thesis": None},
-    }  # fmt: skip
+    }
     checks = {
         "hybrid_actuators_inside_box_every_cycle": h.inside_box
         and bool(np.max(np.abs(h.actuator_velocity)) <= limit_u + 1e-7),
         "serial_inside_conservative_box_every_cycle": s.inside_box and s_peak <= limit_y + 1e-7,
         "serial_actuator_never_exceeds_its_limit": bool(
-            np.max(np.abs(s.actuator_velocity)) <= limit_u + 1e-6),
+            np.max(np.abs(s.actuator_velocity)) <= limit_u + 1e-6
+        ),
         "hybrid_exceeds_conservative_elbow_limit": h_peak > limit_y,
         "hybrid_elbow_at_least_1_5x_faster": h_peak > 1.5 * s_peak,
         "no_solver_fallbacks": s.fallbacks == 0 and h.fallbacks == 0,
@@ -725,7 +849,7 @@ def run_elbow(out_dir: Path, quick: bool = False) -> dict:
         "mujoco_mapping_closes_measured_loops": mj.mapping_residual < 1e-9,
         "mujoco_loops_closed_to_1e-9_every_step": mj.loop_residual < 1e-9,
         "mujoco_elbow_beats_conservative_limit": mj.peak_elbow_velocity > limit_y,
-    }  # fmt: skip
+    }
     return {"metrics": metrics, "checks": checks}
 
 
@@ -772,13 +896,20 @@ def _cost_case(robot_name: str, kind: str, scene_type: str, cycles: int) -> dict
     n_tree = target.nv
     n_ind = r.n_independent
     return {
-        "robot": robot_name, "model": kind, "wbc": "(6.1)" if scene_type == "velocity"
-        else "(6.3)", "N_n": int(n_tree), "N_m": int(n_ind), "N_p": int(r.n_actuators),
-        "N_q": int(p.n), "N_c": int(p.A.shape[0]),
-        "median_us": float(np.median(times) * 1e6), "p99_us": float(np.percentile(times, 99)
-                                                                    * 1e6),
-        "n": cycles, "fallbacks": solver.fallback_count, "x_finite": bool(np.isfinite(x).all()),
-    }  # fmt: skip
+        "robot": robot_name,
+        "model": kind,
+        "wbc": "(6.1)" if scene_type == "velocity" else "(6.3)",
+        "N_n": int(n_tree),
+        "N_m": int(n_ind),
+        "N_p": int(r.n_actuators),
+        "N_q": int(p.n),
+        "N_c": int(p.A.shape[0]),
+        "median_us": float(np.median(times) * 1e6),
+        "p99_us": float(np.percentile(times, 99) * 1e6),
+        "n": cycles,
+        "fallbacks": solver.fallback_count,
+        "x_finite": bool(np.isfinite(x).all()),
+    }
 
 
 def _library_case(robot_name: str, scene_type: str, cycles: int) -> dict:
@@ -790,8 +921,10 @@ def _library_case(robot_name: str, scene_type: str, cycles: int) -> dict:
     model = RobotModel(serial)
     legs = robot.floating_base
     if legs:
-        tasks = [CoMTask("com"),
-                 CartesianTask("pelvis", "world", "pelvis", weights=[0, 0, 0, 1, 1, 1])]
+        tasks = [
+            CoMTask("com"),
+            CartesianTask("pelvis", "world", "pelvis", weights=[0, 0, 0, 1, 1, 1]),
+        ]
     else:
         tasks = [CartesianTask("hand", "world", "hand")]
     contacts = FEET if legs else ()
@@ -807,14 +940,18 @@ def _library_case(robot_name: str, scene_type: str, cycles: int) -> dict:
     for k in range(cycles):
         for task in tasks:
             task.set_reference(0.05 * np.sin(0.01 * k + np.arange(task.dim)))
-        qd[len(qd) - len(serial.actuated_joints):] = 0.01 * rng.standard_normal(
-            len(serial.actuated_joints))
+        qd[len(qd) - len(serial.actuated_joints) :] = 0.01 * rng.standard_normal(
+            len(serial.actuated_joints)
+        )
         t0 = time.perf_counter()
         model.update(q, qd)
         solver.solve(scene.build_problem())
         times.append(time.perf_counter() - t0)
-    return {"median_us": float(np.median(times) * 1e6), "N_q": int(scene.problem.n),
-            "fallbacks": solver.fallback_count}  # fmt: skip
+    return {
+        "median_us": float(np.median(times) * 1e6),
+        "N_q": int(scene.problem.n),
+        "fallbacks": solver.fallback_count,
+    }
 
 
 def cost_table(cycles: int = 300) -> list[dict]:
@@ -843,15 +980,25 @@ def run_cost(out_dir: Path, quick: bool = False) -> dict:
         metrics[f"{key}/serial_us"] = {"value": s["median_us"], "unit": "us", "thesis": None}
         metrics[f"{key}/hybrid_us"] = {"value": h["median_us"], "unit": "us", "thesis": None}
         metrics[f"{key}/ratio"] = {"value": ratio, "unit": "1", "thesis": "1.2-2.5"}
-        metrics[f"{key}/N_n_serial_hybrid"] = {"value": [s["N_n"], h["N_n"]], "unit": "dof",
-                                               "thesis": None}  # fmt: skip
+        metrics[f"{key}/N_n_serial_hybrid"] = {
+            "value": [s["N_n"], h["N_n"]],
+            "unit": "dof",
+            "thesis": None,
+        }
         metrics[f"{key}/N_q_N_c"] = {"value": [h["N_q"], h["N_c"]], "unit": "1", "thesis": None}
-        lib = _library_case(s["robot"], "velocity" if s["wbc"] == "(6.1)" else "tsid",
-                            max(rows[i]["n"], 30))  # fmt: skip
-        metrics[f"{key}/library_serial_us"] = {"value": lib["median_us"], "unit": "us",
-                                               "thesis": None}  # fmt: skip
-        metrics[f"{key}/hybrid_over_library"] = {"value": h["median_us"] / lib["median_us"],
-                                                 "unit": "1", "thesis": "1.2-2.5"}  # fmt: skip
+        lib = _library_case(
+            s["robot"], "velocity" if s["wbc"] == "(6.1)" else "tsid", max(rows[i]["n"], 30)
+        )
+        metrics[f"{key}/library_serial_us"] = {
+            "value": lib["median_us"],
+            "unit": "us",
+            "thesis": None,
+        }
+        metrics[f"{key}/hybrid_over_library"] = {
+            "value": h["median_us"] / lib["median_us"],
+            "unit": "1",
+            "thesis": "1.2-2.5",
+        }
         checks[f"{key}/same_qp_size"] = (s["N_q"], s["N_c"]) == (h["N_q"], h["N_c"])
         checks[f"{key}/library_same_qp_size"] = lib["N_q"] == h["N_q"]
         checks[f"{key}/solved_without_fallback"] = (

@@ -27,14 +27,17 @@ from . import kernels
 
 __all__ = ["ActuationModel"]
 
+
 def _finite(field: str, value, size: int) -> np.ndarray:
     """``value`` as a float vector of ``size``, or ``ValueError`` naming ``field``."""
-    arr = value if type(value) is np.ndarray and value.dtype == float else np.asarray(
-        value, dtype=float)  # fmt: skip
+    arr = (
+        value
+        if type(value) is np.ndarray and value.dtype == float
+        else np.asarray(value, dtype=float)
+    )
     # One dot product catches NaN and inf.
     if arr.shape != (size,) or not math.isfinite(arr @ arr):
-        raise ValueError(f"{field} must be a finite vector of size {size}, got shape "
-                         f"{arr.shape}")  # fmt: skip
+        raise ValueError(f"{field} must be a finite vector of size {size}, got shape {arr.shape}")
     return arr
 
 
@@ -128,8 +131,7 @@ class ActuationModel(RobotModel):
         for i, lp in enumerate(loops):
             self._mask_a[i], self._mask_b[i] = support(lp.frame_a), support(lp.frame_b)
             self._loop_rows[i, : len(lp.rows)] = lp.rows
-        self._geometry = (self._pa, self._pb, self._Ra, self._mask_a, self._mask_b,
-                          self._loop_rows)  # fmt: skip
+        self._geometry = (self._pa, self._pb, self._Ra, self._mask_a, self._mask_b, self._loop_rows)
         # References into data.oMf stay valid across updates (the vector never resizes).
         oMf = self.data.oMf
         self._loop_frames = [(oMf[lp.frame_a], oMf[lp.frame_b]) for lp in loops]
@@ -156,8 +158,9 @@ class ActuationModel(RobotModel):
         kernels.loop_residual(self._geometry, self._phi)
         cond = np.inf
         if self._compiled:
-            cond = kernels.actuation_map(self._K, self._u_idx, self._p_idx, self._G_hat_buf,
-                                         self._Kp_inv, self._work)  # fmt: skip
+            cond = kernels.actuation_map(
+                self._K, self._u_idx, self._p_idx, self._G_hat_buf, self._Kp_inv, self._work
+            )
         if cond <= self.kin.singular_condition:
             self.condition = cond
             self.G_hat = self._G_hat_buf
@@ -207,8 +210,9 @@ class ActuationModel(RobotModel):
         Raises:
             ValueError: wrong size or non-finite values, naming ``q`` or ``qd``.
         """
-        self._set_state(_finite("q", q, self.nq),
-                        None if qd is None else _finite("qd", qd, self.nv))  # fmt: skip
+        self._set_state(
+            _finite("q", q, self.nq), None if qd is None else _finite("qd", qd, self.nv)
+        )
 
     def _set_state(self, q: np.ndarray, qd: np.ndarray | None) -> None:
         self.q[:] = q
@@ -288,8 +292,7 @@ class ActuationModel(RobotModel):
             if self.hybrid and self.G_hat is self._G_hat_buf:
                 # K_p⁻¹ of this cycle's Ĝ: c_p = −K_p⁻¹ K̇ q̇.
                 d = self._dj_data
-                pin.computeJointJacobiansTimeVariation(self.model, d, self.q,
-                                                       self.tree_velocity)  # fmt: skip
+                pin.computeJointJacobiansTimeVariation(self.model, d, self.q, self.tree_velocity)
                 kernels.loop_drift(d.J, d.dJ, self.tree_velocity, self._geometry, self._drift)
                 c[self._passive] = -(self._Kp_inv @ self._drift)
             elif self.hybrid:
@@ -372,8 +375,13 @@ class ActuationModel(RobotModel):
 
     def bias_forces(self) -> np.ndarray:
         """``h_u = Ĝᵀ (H c + h)``: tree bias plus the loops' acceleration, projected."""
-        return self._cached("h", lambda: self.G_hat.T @ (
-            self.tree.mass_matrix() @ self._loop_bias() + self.tree.bias_forces()))  # fmt: skip
+        return self._cached(
+            "h",
+            lambda: (
+                self.G_hat.T
+                @ (self.tree.mass_matrix() @ self._loop_bias() + self.tree.bias_forces())
+            ),
+        )
 
     def gravity(self) -> np.ndarray:
         """Actuation-space gravity ``Ĝᵀ g(q)``."""
@@ -391,8 +399,9 @@ class ActuationModel(RobotModel):
         """CoM acceleration at ``ũ̈ = 0`` (m/s²), loop-closure acceleration included."""
 
         def compute():
-            pin.centerOfMass(self.model, self._dyn_data, self.q, self.tree_velocity,
-                             self._loop_bias())  # fmt: skip
+            pin.centerOfMass(
+                self.model, self._dyn_data, self.q, self.tree_velocity, self._loop_bias()
+            )
             return self._dyn_data.acom[0].copy()
 
         return self._cached("acom", compute)

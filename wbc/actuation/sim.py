@@ -46,8 +46,9 @@ class ClosedLoopSimulation(Simulation):
         ValueError: ``robot`` is not a hybrid robot with loops; non-positive ``tol``.
     """
 
-    def __init__(self, robot: HybridRobot, physics_hz: float = 1000.0, model=None,
-                 tol: float = 1e-12):  # fmt: skip
+    def __init__(
+        self, robot: HybridRobot, physics_hz: float = 1000.0, model=None, tol: float = 1e-12
+    ):
         if not isinstance(robot, HybridRobot) or not robot.loops:
             raise ValueError(f"robot must be a hybrid robot with loops, got {robot.name!r}")
         if not np.isfinite(tol) or tol <= 0:

@@ -100,8 +100,11 @@ class ActuationTSIDScene(Scene):
 
     def _variables(self) -> tuple[tuple[str, slice], ...]:
         nv, na, nc = self.nv, self.n_act, 6 * len(self._contact_ids)
-        return (("udd", slice(0, nv)), ("tau", slice(nv, nv + na)),
-                ("f", slice(nv + na, nv + na + nc)))  # fmt: skip
+        return (
+            ("udd", slice(0, nv)),
+            ("tau", slice(nv, nv + na)),
+            ("f", slice(nv + na, nv + na + nc)),
+        )
 
     def _make_problem(self, levels: list[Level]) -> Problem:
         nv, na, nc = self.nv, self.n_act, len(self._contact_ids)
@@ -146,8 +149,9 @@ class ActuationTSIDScene(Scene):
             b[nv + 6 * j : nv + 6 * j + 6] = -model._jdot_qdot(0, fid, 0)
         if problem.force_hessian is not None:
             nb = model.n_base
-            internal_force_hessian(self._Jc[:, :nb].T if nb else None, self._freg,
-                                   self._eye_f, problem.force_hessian)  # fmt: skip
+            internal_force_hessian(
+                self._Jc[:, :nb].T if nb else None, self._freg, self._eye_f, problem.force_hessian
+            )
         lb, ub, act = problem.lb, problem.ub, self._act
         lb[act] = -np.inf
         ub[act] = np.inf

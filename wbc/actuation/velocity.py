@@ -91,22 +91,27 @@ class ActuationVelocityScene(ContactVelocityScene):
         lo, hi = robot.position_limits
         margin = np.broadcast_to(np.asarray(limit_margin, dtype=float), lo.shape)
         if not np.isfinite(margin).all() or np.any(margin < 0) or np.any(2 * margin >= hi - lo):
-            raise ValueError(f"limit_margin must be non-negative and below half the stroke, "
-                             f"got {limit_margin!r}")  # fmt: skip
+            raise ValueError(
+                f"limit_margin must be non-negative and below half the stroke, got {limit_margin!r}"
+            )
         self._umin, self._umax = lo + margin, hi - margin
         vmargin = np.broadcast_to(np.asarray(velocity_margin, dtype=float), lo.shape)
-        if not np.isfinite(vmargin).all() or np.any(vmargin < 0) or np.any(
-                vmargin >= robot.velocity_limit):
-            raise ValueError(f"velocity_margin must be non-negative and below the velocity "
-                             f"limits, got {velocity_margin!r}")  # fmt: skip
+        if (
+            not np.isfinite(vmargin).all()
+            or np.any(vmargin < 0)
+            or np.any(vmargin >= robot.velocity_limit)
+        ):
+            raise ValueError(
+                f"velocity_margin must be non-negative and below the velocity "
+                f"limits, got {velocity_margin!r}"
+            )
         self._vmax = robot.velocity_limit - vmargin
         if acceleration_limit is None:
             self._amax = None
         else:
             amax = np.broadcast_to(np.asarray(acceleration_limit, dtype=float), lo.shape)
             if not np.isfinite(amax).all() or np.any(amax <= 0):
-                raise ValueError(f"acceleration_limit must be positive, got "
-                                 f"{acceleration_limit!r}")  # fmt: skip
+                raise ValueError(f"acceleration_limit must be positive, got {acceleration_limit!r}")
             self._amax = amax.copy()
         self._previous = np.zeros(len(lo))
         self._scratch = np.empty(len(self._act))
@@ -127,8 +132,9 @@ class ActuationVelocityScene(ContactVelocityScene):
             return
         u = np.asarray(u, dtype=float)
         if u.shape != (len(self._act),) or not np.isfinite(u).all():
-            raise ValueError(f"u must be a finite vector of size {len(self._act)}, "
-                             f"got shape {u.shape}")  # fmt: skip
+            raise ValueError(
+                f"u must be a finite vector of size {len(self._act)}, got shape {u.shape}"
+            )
         self._command = u.copy()
 
     def set_command_velocities(self, ud: np.ndarray) -> None:
@@ -139,8 +145,9 @@ class ActuationVelocityScene(ContactVelocityScene):
         """
         ud = np.asarray(ud, dtype=float)
         if ud.shape != self._previous.shape or not np.isfinite(ud).all():
-            raise ValueError(f"ud must be a finite vector of size {len(self._previous)}, "
-                             f"got shape {ud.shape}")  # fmt: skip
+            raise ValueError(
+                f"ud must be a finite vector of size {len(self._previous)}, got shape {ud.shape}"
+            )
         self._previous[:] = ud
 
     def _variables(self) -> tuple[tuple[str, slice], ...]:
@@ -175,6 +182,10 @@ class ActuationVelocityScene(ContactVelocityScene):
     def describe(self) -> dict:
         """Scene configuration as plain data."""
         d = super().describe()
-        d.update(dt=self.dt, contacts=list(self.contacts), robot=self.model.robot.name,
-                 hybrid=self.model.hybrid)  # fmt: skip
+        d.update(
+            dt=self.dt,
+            contacts=list(self.contacts),
+            robot=self.model.robot.name,
+            hybrid=self.model.hybrid,
+        )
         return d

@@ -72,8 +72,9 @@ class CartesianPositionController(Controller):
     ) -> np.ndarray:
         """:meth:`compute` on rotation matrices and positions (no SE3 objects)."""
         ff = self._zeros if feedforward is None else np.asarray(feedforward, dtype=float)
-        kernels.cartesian_velocity(R_ref, p_ref, R, p, self.kp, ff, self._inv_max_vec,
-                                   self.error, self._E, self.output)  # fmt: skip
+        kernels.cartesian_velocity(
+            R_ref, p_ref, R, p, self.kp, ff, self._inv_max_vec, self.error, self._E, self.output
+        )
         return self.output
 
     def compute_error_arrays(

@@ -45,8 +45,16 @@ class JointPositionController(Controller):
         """Desired joint velocity (2.18), saturated; returns :attr:`output`."""
         ff = self._zeros if feedforward is None else np.asarray(feedforward, dtype=float)
         q = np.asarray(q, dtype=float)
-        kernels.joint_velocity(np.asarray(reference, dtype=float), q, self._index, self.kp, ff,
-                               self._inv_max_vec, self.error, self.output)  # fmt: skip
+        kernels.joint_velocity(
+            np.asarray(reference, dtype=float),
+            q,
+            self._index,
+            self.kp,
+            ff,
+            self._inv_max_vec,
+            self.error,
+            self.output,
+        )
         return self.output
 
     def compute_acceleration(

@@ -48,8 +48,9 @@ class JointLimitAvoidance(Controller):
         super().__init__(n, max_output)
         self.lower, self.upper = lower.copy(), upper.copy()
         self.kp = check_gain("kp", kp, n)
-        self.influence_distance = check_gain("influence_distance", influence_distance, n,
-                                             positive=True)  # fmt: skip
+        self.influence_distance = check_gain(
+            "influence_distance", influence_distance, n, positive=True
+        )
         if not np.isfinite(self.influence_distance).all():
             raise ValueError("influence_distance must be finite")
         if not np.isfinite(alpha) or alpha <= 0:

@@ -34,8 +34,9 @@ class _Field(Controller):
             raise ValueError(f"alpha must be positive, got {alpha!r}")
         self.influence_distance = float(influence_distance)
         self.alpha = float(alpha)
-        self.max_output_linear = check_gain("max_output", max_output, 3, allow_none=True,
-                                            positive=True)  # fmt: skip
+        self.max_output_linear = check_gain(
+            "max_output", max_output, 3, allow_none=True, positive=True
+        )
         #: activation (5.3) of the last call, in [0, 1]
         self.activation = 0.0
         #: distance of the last call (m)

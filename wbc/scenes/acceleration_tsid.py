@@ -63,8 +63,9 @@ class ForceRegularizedProblem(Problem):
         return H, g
 
 
-def internal_force_hessian(G: np.ndarray | None, eps: float, eye: np.ndarray,
-                           out: np.ndarray) -> None:  # fmt: skip
+def internal_force_hessian(
+    G: np.ndarray | None, eps: float, eye: np.ndarray, out: np.ndarray
+) -> None:
     """Write ``ε_f (I − Gᵀ (G Gᵀ)⁻¹ G)`` into ``out``: the regularization of internal forces.
 
     Args:
@@ -135,8 +136,10 @@ class AccelerationTSIDScene(Scene):
         contact_gains: tuple[float, float] = (0.0, 0.0),
         joint_weights=None,
     ):
-        for field, value in (("regularization", regularization),
-                             ("force_regularization", force_regularization)):  # fmt: skip
+        for field, value in (
+            ("regularization", regularization),
+            ("force_regularization", force_regularization),
+        ):
             if not np.isfinite(value) or value < 0:
                 raise ValueError(f"{field} must be non-negative, got {value!r}")
         gains = np.asarray(contact_gains, dtype=float)
@@ -144,8 +147,15 @@ class AccelerationTSIDScene(Scene):
             raise ValueError(f"contact_gains must be two gains >= 0, got {contact_gains!r}")
         self.contact_gains = (float(gains[0]), float(gains[1]))
         robot = model.robot
-        self.contacts = ContactSet(model, contacts, friction, min_normal_force, floor_height,
-                                   contact_tolerance, support_margin)  # fmt: skip
+        self.contacts = ContactSet(
+            model,
+            contacts,
+            friction,
+            min_normal_force,
+            floor_height,
+            contact_tolerance,
+            support_margin,
+        )
         self.contacts.check_on_floor()
         self.reduced = bool(reduced)
         self._reg = float(regularization)
@@ -197,8 +207,11 @@ class AccelerationTSIDScene(Scene):
         nv, na, nc = self.nv, self.na, self.contacts.dim
         if self.reduced:
             return (("qdd", slice(0, nv)), ("f", slice(nv, nv + nc)))
-        return (("qdd", slice(0, nv)), ("tau", slice(nv, nv + na)),
-                ("f", slice(nv + na, nv + na + nc)))  # fmt: skip
+        return (
+            ("qdd", slice(0, nv)),
+            ("tau", slice(nv, nv + na)),
+            ("f", slice(nv + na, nv + na + nc)),
+        )
 
     def _make_problem(self, levels: list[Level]) -> Problem:
         nv, na, nc, n = self.nv, self.na, self.nc, self.n
@@ -271,8 +284,9 @@ class AccelerationTSIDScene(Scene):
         np.subtract(ref, drift, out=b[row : row + nc])
 
     def _internal_force_hessian(self, Jc: np.ndarray, out: np.ndarray) -> None:
-        internal_force_hessian(Jc[:, self._unact].T if self.nb else None, self._freg,
-                               self._eye_f, out)  # fmt: skip
+        internal_force_hessian(
+            Jc[:, self._unact].T if self.nb else None, self._freg, self._eye_f, out
+        )
 
     def _contact_reference(self, Jc: np.ndarray) -> np.ndarray:
         """Desired contact accelerations ``K_p e_c − K_d v_c`` (zero without gains)."""
@@ -327,6 +341,9 @@ class AccelerationTSIDScene(Scene):
     def describe(self) -> dict:
         """Scene configuration as plain data."""
         d = super().describe()
-        d.update(self.contacts.describe(), reduced=self.reduced,
-                 torque_limits=self._torque_limits.tolist())  # fmt: skip
+        d.update(
+            self.contacts.describe(),
+            reduced=self.reduced,
+            torque_limits=self._torque_limits.tolist(),
+        )
         return d

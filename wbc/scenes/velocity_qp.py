@@ -57,6 +57,15 @@ class VelocityQPScene(ContactVelocityScene):
         self._vlim = self._vmax if self.velocity_limits else np.full(len(self._vmax), np.inf)
 
     def _build_bounds(self, problem: Problem) -> None:
-        kernels.velocity_bounds(self.model.q, self._act_q, self._act_v, self._kqmin,
-                                self._kqmax, self._kgain, self._vlim, self.position_limits,
-                                problem.lb, problem.ub)  # fmt: skip
+        kernels.velocity_bounds(
+            self.model.q,
+            self._act_q,
+            self._act_v,
+            self._kqmin,
+            self._kqmax,
+            self._kgain,
+            self._vlim,
+            self.position_limits,
+            problem.lb,
+            problem.ub,
+        )

@@ -112,9 +112,13 @@ class QPSolver(Solver):
         for name, value in (("eps_primal_inf", eps_primal_inf), ("eps_dual_inf", eps_dual_inf)):
             if not np.isfinite(value) or value <= 0:
                 raise ValueError(f"{name} must be positive, got {value!r}")
-        self._settings = {"eps_abs": float(eps_abs), "eps_rel": float(eps_rel),
-                          "max_iter": int(max_iter), "eps_primal_inf": float(eps_primal_inf),
-                          "eps_dual_inf": float(eps_dual_inf)}  # fmt: skip
+        self._settings = {
+            "eps_abs": float(eps_abs),
+            "eps_rel": float(eps_rel),
+            "max_iter": int(max_iter),
+            "eps_primal_inf": float(eps_primal_inf),
+            "eps_dual_inf": float(eps_dual_inf),
+        }
         self.fallback = fallback if fallback is not None else HLSSolver()
         self._levels: list[_LevelQP] = []
         self._x = np.zeros(0)
