@@ -33,8 +33,8 @@ test: $(STAMP) $(CHROMIUM) lint
 	$(BIN)/python -m pytest -q tests
 
 lint: $(STAMP)
-	$(BIN)/ruff check server wbc learning robots web sessions tests
-	$(BIN)/ruff format --check server wbc learning robots web sessions tests
+	$(BIN)/ruff check server wbc learning robots web sessions experiments tests
+	$(BIN)/ruff format --check server wbc learning robots web sessions experiments tests
 
 bench: $(STAMP)
 	$(BIN)/wbc-studio bench wbc

@@ -44,7 +44,7 @@ def _sim_args(p: argparse.ArgumentParser) -> None:
 
 @command("sim", "hold the default posture under joint servos and summarize", _sim_args)
 def _sim(args) -> int:
-    from server.bench.sim import hold_posture
+    from wbc.hold import hold_posture
 
     result = hold_posture(args.robot, args.seconds, cache_dir=args.cache_dir, progress=True)
     print(result.format())
@@ -95,7 +95,7 @@ def _resolve(lookup, name: str):
 
 @command("bench", "run a benchmark against its peers", _bench_args)
 def _bench(args) -> int:
-    from server import bench
+    from experiments import bench
 
     run = _resolve(bench.get, args.name)
     if run is None:
@@ -120,7 +120,7 @@ def run_experiment(
     """Run one experiment, write ``out/report.json`` and return the report."""
     import time
 
-    from server import experiments
+    import experiments
 
     out.mkdir(parents=True, exist_ok=True)
     start = time.perf_counter()
@@ -134,7 +134,7 @@ def run_experiment(
 
 @command("experiment", "run a thesis experiment and write DIR/report.json", _experiment_args)
 def _experiment(args) -> int:
-    from server import experiments
+    import experiments
 
     names = _resolve(experiments.expand, args.name)
     if names is None:
@@ -155,7 +155,7 @@ def _experiment(args) -> int:
             flush=True,
         )
     if group:
-        from learning.experiments.summary import write_summary
+        from experiments.chapter4.summary import write_summary
 
         print(f"summary: {write_summary(args.out, reports)}")
     if failed:

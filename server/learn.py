@@ -32,21 +32,13 @@ MAX_GRID = 64
 def default_hyperparameters(kind: str) -> dict:
     """Return the hyper-parameters a fit uses where the request names none.
 
-    They are the chapter-4 experiments' (``learning.experiments.common``): the
-    classes' own defaults (one 50-component mixture over all variables) fit
-    noise on a session's handful of demonstrations.
+    They are :mod:`learning.models.presets`: the classes' own defaults (one
+    50-component mixture over all variables) fit noise on a session's handful of
+    demonstrations.
     """
-    from learning.experiments.common import REPRODUCTION
+    from learning.models.presets import GMR_DEFAULTS, PROMP_DEFAULTS
 
-    if kind == "gmr":
-        return {
-            "n_components": 10,
-            "context_reg": 0.3,
-            "max_iter": 200,
-            "random_state": 0,
-            **REPRODUCTION,
-        }
-    return {"n_basis": 15, "n_components": 3, "context_reg": 0.3, "random_state": 0}
+    return dict(GMR_DEFAULTS if kind == "gmr" else PROMP_DEFAULTS)
 
 
 def learning_schema(context_schema: list[dict]) -> LearningSchema:

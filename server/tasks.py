@@ -13,7 +13,7 @@ def run_experiment(params: dict, ctx: JobContext) -> dict:
     """Job body: run a registered thesis experiment into the job's work folder."""
     import inspect
 
-    from server import experiments
+    import experiments
 
     ctx.progress(0.0, f"experiment {params['name']}")
     func = experiments.get(params["name"])
@@ -32,7 +32,7 @@ def run_experiment(params: dict, ctx: JobContext) -> dict:
 
 def check_experiment(store: SessionStore, session_id: str | None, params: dict) -> dict:
     """Validate the parameters of an experiment job."""
-    from server import experiments
+    import experiments
 
     name = params.get("name")
     if name not in experiments.EXPERIMENTS:

@@ -28,7 +28,7 @@ ARMATURE_PASSIVE = 1e-4
 #: raises a time constant below two timesteps to two timesteps (and diverges without
 #: that safety), so 1 ms acts as 2 ms at the catalog's 1 kHz and takes effect from
 #: 2 kHz on. The impedance 0.9999 is MuJoCo's largest; iterations, tolerance and noslip
-#: do not change the residual (tests/hybrid, notes in wbc/actuation/experiments.py).
+#: do not change the residual (tests/hybrid, notes in experiments/chapter6/hybrid.py).
 LOOP_SOLREF = (0.001, 1.0)
 LOOP_SOLIMP = (0.9999, 0.9999, 0.001, 0.5, 2.0)
 _INTEGRATORS = {

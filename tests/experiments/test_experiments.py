@@ -13,7 +13,8 @@ import json
 
 import pytest
 
-from learning.experiments import (
+import experiments
+from experiments.chapter4 import (
     direction,
     gmr_vs_promp,
     humanoid,
@@ -23,7 +24,6 @@ from learning.experiments import (
     size,
     start_poses,
 )
-from server import experiments
 
 
 def _check_report(report: dict, out_dir, plot: str) -> dict:
@@ -38,14 +38,14 @@ def _check_report(report: dict, out_dir, plot: str) -> dict:
 
 def test_registered():
     for name, target in {
-        "size": "learning.experiments.size:run",
-        "direction": "learning.experiments.direction:run",
-        "start-poses": "learning.experiments.start_poses:run",
-        "learning-curves": "learning.experiments.learning_curves:run",
-        "priorities": "learning.experiments.priorities:run",
-        "prioritization": "learning.experiments.prioritization:run",
-        "gmr-vs-promp": "learning.experiments.gmr_vs_promp:run",
-        "humanoid": "learning.experiments.humanoid:run",
+        "size": "experiments.chapter4.size:run",
+        "direction": "experiments.chapter4.direction:run",
+        "start-poses": "experiments.chapter4.start_poses:run",
+        "learning-curves": "experiments.chapter4.learning_curves:run",
+        "priorities": "experiments.chapter4.priorities:run",
+        "prioritization": "experiments.chapter4.prioritization:run",
+        "gmr-vs-promp": "experiments.chapter4.gmr_vs_promp:run",
+        "humanoid": "experiments.chapter4.humanoid:run",
     }.items():
         assert experiments.EXPERIMENTS[name] == target
 
@@ -244,9 +244,9 @@ def test_executor_weights_reach_the_qp():
     start); zero priorities on the base-hand constraints change the executed motion."""
     import numpy as np
 
+    from experiments.chapter4.common import load_set
+    from experiments.chapter4.execution import ConstraintExecutor
     from learning.demonstrator import family
-    from learning.experiments.common import load_set
-    from learning.experiments.execution import ConstraintExecutor
 
     fam = family("rotate_object")
     data, index = load_set("rotate_object", ("R13",), 1)
@@ -290,7 +290,7 @@ def test_humanoid(tmp_path):
 
 @pytest.mark.parametrize("n_ok", [0, 2])
 def test_write_summary(tmp_path, n_ok):
-    from learning.experiments.summary import write_summary
+    from experiments.chapter4.summary import write_summary
 
     (tmp_path / "size").mkdir()
     (tmp_path / "size" / "size.png").write_bytes(b"\x89PNG")

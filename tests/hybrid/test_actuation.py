@@ -4,6 +4,7 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
+from experiments.chapter6 import hybrid as experiments
 from robots import hybrid
 from robots.hybrid import elbow_arm
 from wbc.actuation import (
@@ -11,7 +12,6 @@ from wbc.actuation import (
     ActuationTSIDScene,
     ActuationVelocityScene,
     CoMTask,
-    experiments,
 )
 from wbc.robot_model import RobotModel
 from wbc.scenes.velocity_qp import VelocityQPScene

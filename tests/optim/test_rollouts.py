@@ -4,16 +4,16 @@ problems, MuJoCo vs kinematic, local vs serial backends on rollouts."""
 import numpy as np
 import pytest
 
-from learning.optim import CMAES, GAFitness, GeneticAlgorithm, LocalBackend, PriorityEncoding, f2
-from learning.optim.problems import ParameterProblem, PriorityProblem
-from learning.optim.rollouts import Rollout, RolloutConfig, WBCParameters
-from learning.optim.scenarios import (
+from experiments.chapter5.scenarios import (
     MANUAL_PARAMETERS,
     dual_arm_step,
     panda_circle,
     rotate_object,
     rotate_object_priorities,
 )
+from learning.optim import CMAES, GAFitness, GeneticAlgorithm, LocalBackend, PriorityEncoding, f2
+from learning.optim.problems import ParameterProblem, PriorityProblem
+from learning.optim.rollouts import Rollout, RolloutConfig, WBCParameters
 
 FIRM = WBCParameters({"hand": 1.5}, {"hand": 1.0}, {"hand": 0.5}, 1.0, 0.2, 0.5)
 THREE = WBCParameters(
@@ -188,7 +188,7 @@ def test_cmaes_improves_rotate_object_and_backends_agree():
 
 
 def test_ga_improves_dual_arm_fitness_over_manual():
-    from learning.optim.experiments import GA_LOWER, GA_UPPER
+    from experiments.chapter5.optimization import GA_LOWER, GA_UPPER
 
     problem = ParameterProblem(dual_arm_step(steps=60), GAFitness())
     manual = -problem.evaluate(MANUAL_PARAMETERS.to_vector()[None])[0]

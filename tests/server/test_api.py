@@ -399,7 +399,7 @@ def test_controller_tasks_can_be_reweighted(client, sid):
 
 
 def test_experiment_jobs_are_checked_before_queueing(client):
-    from server.experiments import EXPERIMENTS
+    from experiments import EXPERIMENTS
 
     name = sorted(EXPERIMENTS)[0]
     before = client.get("/api/jobs").json()

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from server.bench import get
+from experiments.bench import get
 
 
 def test_bench_wbc_quick_reports_every_case_and_impl():

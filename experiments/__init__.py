@@ -1,4 +1,11 @@
-"""Experiments of ``wbc-studio experiment NAME --out DIR``.
+"""Research beside the product: the thesis reproductions and the peer benchmarks.
+
+``chapter4``, ``chapter5`` and ``chapter6`` reproduce the thesis experiments;
+``bench`` times the project against its peers (``wbc-studio bench NAME``). Only the
+CLI's ``experiment`` and ``bench`` commands and the ``experiment`` job kind import this
+package; no product module does.
+
+The registry below lists the experiments of ``wbc-studio experiment NAME --out DIR``.
 
 Each entry names a function ``run(out_dir: pathlib.Path, quick: bool = False) -> dict``
 that writes its plots into ``out_dir`` and returns ``{"metrics": {METRIC: {"value",
@@ -13,19 +20,19 @@ from collections.abc import Callable
 
 #: experiment name -> "module:function"; imported only when asked for.
 EXPERIMENTS: dict[str, str] = {
-    "avoidance": "learning.optim.experiments:avoidance",
-    "priority-functions": "learning.optim.experiments:priority_functions",
-    "hybrid-squat": "wbc.actuation.experiments:run_squat",
-    "hybrid-elbow": "wbc.actuation.experiments:run_elbow",
-    "hybrid-cost": "wbc.actuation.experiments:run_cost",
-    "size": "learning.experiments.size:run",
-    "direction": "learning.experiments.direction:run",
-    "start-poses": "learning.experiments.start_poses:run",
-    "learning-curves": "learning.experiments.learning_curves:run",
-    "priorities": "learning.experiments.priorities:run",
-    "prioritization": "learning.experiments.prioritization:run",
-    "gmr-vs-promp": "learning.experiments.gmr_vs_promp:run",
-    "humanoid": "learning.experiments.humanoid:run",
+    "avoidance": "experiments.chapter5.optimization:avoidance",
+    "priority-functions": "experiments.chapter5.optimization:priority_functions",
+    "hybrid-squat": "experiments.chapter6.hybrid:run_squat",
+    "hybrid-elbow": "experiments.chapter6.hybrid:run_elbow",
+    "hybrid-cost": "experiments.chapter6.hybrid:run_cost",
+    "size": "experiments.chapter4.size:run",
+    "direction": "experiments.chapter4.direction:run",
+    "start-poses": "experiments.chapter4.start_poses:run",
+    "learning-curves": "experiments.chapter4.learning_curves:run",
+    "priorities": "experiments.chapter4.priorities:run",
+    "prioritization": "experiments.chapter4.prioritization:run",
+    "gmr-vs-promp": "experiments.chapter4.gmr_vs_promp:run",
+    "humanoid": "experiments.chapter4.humanoid:run",
 }
 
 

@@ -21,8 +21,9 @@ from pathlib import Path
 
 import numpy as np
 
-from ..models.promp import rbf_basis
-from ..selection import grid_search
+from learning.models.promp import rbf_basis
+from learning.selection import grid_search
+
 from .common import (
     REPRODUCTION,
     figure,

@@ -1,4 +1,4 @@
-"""Posture-holding simulation: the ``wbc-studio sim`` command and the ``sim`` benchmark."""
+"""Posture-holding simulation: the ``wbc-studio sim`` command (and the ``sim`` benchmark)."""
 
 from __future__ import annotations
 
@@ -94,23 +94,3 @@ def hold_posture(
         steps * sim.dt / wall,
         float(np.median(durations) * 1e6),
     )
-
-
-def run(quick: bool = False) -> dict:
-    """Benchmark one physics step of each catalog robot holding its posture."""
-    import robots
-
-    cases = []
-    for name in robots.names():
-        r = hold_posture(name, 0.2 if quick else 1.0)
-        cases.append(
-            {
-                "case": f"{name}/physics-step",
-                "impl": "wbc-studio",
-                "median_us": r.step_us,
-                "p99_us": r.step_us,
-                "n": int(r.seconds * 1000),
-                "real_time_factor": r.real_time_factor,
-            }
-        )
-    return {"benchmark": "sim", "cases": cases}

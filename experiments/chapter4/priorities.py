@@ -26,7 +26,8 @@ from pathlib import Path
 
 import numpy as np
 
-from ..models.base import pose_quantities, priorities_from_variance, reference_variance
+from learning.models.base import pose_quantities, priorities_from_variance, reference_variance
+
 from .common import (
     figure,
     gmr_model,

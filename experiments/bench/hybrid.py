@@ -7,7 +7,7 @@ solve — with the QP sizes of table 6.4 as extra fields.
 
 from __future__ import annotations
 
-from .experiments import cost_table
+from experiments.chapter6.hybrid import cost_table
 
 __all__ = ["run"]
 

@@ -37,9 +37,10 @@ from pathlib import Path
 
 import numpy as np
 
-from ..demonstrator import family
-from ..models.base import pose_quantities, priorities_from_variance
-from ..models.baselines import StrictHierarchyFusion
+from learning.demonstrator import family
+from learning.models.base import pose_quantities, priorities_from_variance
+from learning.models.baselines import StrictHierarchyFusion
+
 from .common import (
     REPRODUCTION,
     figure,

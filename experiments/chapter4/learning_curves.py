@@ -89,9 +89,10 @@ from typing import Any
 
 import numpy as np
 
-from ..models.baselines import REGRESSORS, RegressorPolicy
-from ..preprocessing import TrajectorySet
-from ..selection import grid_search, param_grid
+from learning.models.baselines import REGRESSORS, RegressorPolicy
+from learning.preprocessing import TrajectorySet
+from learning.selection import grid_search, param_grid
+
 from .common import (
     REPRODUCTION,
     figure,

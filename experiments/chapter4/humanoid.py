@@ -22,8 +22,9 @@ from pathlib import Path
 import numpy as np
 import pinocchio as pin
 
-from ..demonstrator import family
-from ..demonstrator.runner import CONTROL_HZ, Demonstrator, _twist
+from learning.demonstrator import family
+from learning.demonstrator.runner import CONTROL_HZ, Demonstrator, _twist
+
 from .common import (
     figure,
     load_set,

@@ -31,7 +31,8 @@ from pathlib import Path
 
 import numpy as np
 
-from ..selection import grid_search
+from learning.selection import grid_search
+
 from .common import (
     REPRODUCTION,
     figure,

@@ -9,7 +9,7 @@ MuJoCo runs (``mujoco_*``): the WBC reads the simulated state, closes the loops 
 the measured strokes and servoes the actuators; MuJoCo closes the loops with soft
 equalities and :class:`~wbc.actuation.sim.ClosedLoopSimulation` projects its state
 onto the closed loops after every physics step. ``run(out_dir, quick)`` functions
-follow ``server/experiments`` (metrics with the thesis's numbers next to them, checks).
+follow ``experiments`` (metrics with the thesis's numbers next to them, checks).
 """
 
 from __future__ import annotations
@@ -24,18 +24,17 @@ import pinocchio as pin
 
 from robots import hybrid
 from robots.hybrid import elbow_arm
-
-from ..controllers.cartesian import CartesianPositionController
-from ..controllers.joint_limits import JointLimitAvoidance
-from ..robot_model import RobotModel
-from ..scenes.velocity_qp import VelocityQPScene
-from ..solvers.qp import QPSolver
-from ..tasks import CartesianTask, JointTask
-from .model import ActuationModel
-from .sim import ClosedLoopSimulation
-from .tasks import CoMTask
-from .tsid import ActuationTSIDScene
-from .velocity import ActuationVelocityScene
+from wbc.actuation.model import ActuationModel
+from wbc.actuation.sim import ClosedLoopSimulation
+from wbc.actuation.tasks import CoMTask
+from wbc.actuation.tsid import ActuationTSIDScene
+from wbc.actuation.velocity import ActuationVelocityScene
+from wbc.controllers.cartesian import CartesianPositionController
+from wbc.controllers.joint_limits import JointLimitAvoidance
+from wbc.robot_model import RobotModel
+from wbc.scenes.velocity_qp import VelocityQPScene
+from wbc.solvers.qp import QPSolver
+from wbc.tasks import CartesianTask, JointTask
 
 __all__ = ["cost_table", "run_cost", "run_elbow", "run_squat"]
 
@@ -914,7 +913,7 @@ def _cost_case(robot_name: str, kind: str, scene_type: str, cycles: int) -> dict
 
 def _library_case(robot_name: str, scene_type: str, cycles: int) -> dict:
     """The library's own tree-type scene on the serial abstraction, for reference."""
-    from ..scenes.acceleration_tsid import AccelerationTSIDScene
+    from wbc.scenes.acceleration_tsid import AccelerationTSIDScene
 
     robot = hybrid.load(robot_name)
     serial = robot.serial

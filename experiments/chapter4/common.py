@@ -16,11 +16,12 @@ from typing import Any
 
 import numpy as np
 
-from ..demonstration import Demonstration
-from ..demonstrator import family, generate
-from ..models.gmr_policy import GMRPolicy
-from ..models.promp import ProMPPolicy
-from ..preprocessing import TrajectorySet, prepare
+from learning.demonstration import Demonstration
+from learning.demonstrator import family, generate
+from learning.models.gmr_policy import GMRPolicy
+from learning.models.presets import REPRODUCTION
+from learning.models.promp import ProMPPolicy
+from learning.preprocessing import TrajectorySet, prepare
 
 __all__ = [
     "REPRODUCTION",
@@ -40,30 +41,21 @@ SEED = 0
 S = 200
 #: samples per demonstration the models are fitted on (every 4th of S)
 FIT_S = 50
-#: GMR settings of the reproduction experiments (size, direction, start poses, learning
-#: curves, GMR vs ProMP): one DP-GMM per frame pair, the phase as an input of the
-#: velocity regression and a covariance regularization that keeps the regression
-#: matrices of 12 + C dimensions estimable from a few demonstrations (see GMRPolicy).
-#: With one mixture over all 36 + C dimensions and reg_covar = 1e-3 the velocity
-#: predicted at the states of an unseen demonstration was off by more than the speed
-#: itself (start poses: 7 cm MAE against 1.3 cm for the mean of the training demos).
-#: reg_covar was compared at 0.05, 0.1, 0.2, 0.3 and 1 on these experiments: below 0.1
-#: start poses and learning curves suffer (regression noise), above 0.2 the per-pair
-#: mixtures blend the single-arm anticlockwise turns away (direction at 0.45 m).
-#: Contexts are compared in the metric learned from the demonstrations
-#: (``context_metric="relevance"``, learning.models.context_metric): z-scored, the
-#: unseen "anticlockwise, both arms" contexts followed the clockwise demonstrations of
-#: the same width (direction MAE 4.8-5.8 cm at 0.30-0.40 m, 0.6-0.9 cm to clockwise);
-#: in the learned metric the left hand ignores what the right arm does and reproduces
-#: its anticlockwise turn (1.3-2.5 cm, 4.8-6.8 cm to clockwise). Interpolating over
-#: the width alone it is a little less sharp: leave-one-context-out over R11-R25
-#: 0.65 cm against 0.51 cm, size 0.47 against 0.32 cm (full data, 2026-12-15).
-REPRODUCTION = {
-    "factorize": "pair",
-    "phase_input": True,
-    "reg_covar": 0.2,
-    "context_metric": "relevance",
-}
+# The evidence behind learning.models.presets.REPRODUCTION, on these experiments:
+# With one mixture over all 36 + C dimensions and reg_covar = 1e-3 the velocity
+# predicted at the states of an unseen demonstration was off by more than the speed
+# itself (start poses: 7 cm MAE against 1.3 cm for the mean of the training demos).
+# reg_covar was compared at 0.05, 0.1, 0.2, 0.3 and 1 on these experiments: below 0.1
+# start poses and learning curves suffer (regression noise), above 0.2 the per-pair
+# mixtures blend the single-arm anticlockwise turns away (direction at 0.45 m).
+# Contexts are compared in the metric learned from the demonstrations
+# (``context_metric="relevance"``, learning.models.context_metric): z-scored, the
+# unseen "anticlockwise, both arms" contexts followed the clockwise demonstrations of
+# the same width (direction MAE 4.8-5.8 cm at 0.30-0.40 m, 0.6-0.9 cm to clockwise);
+# in the learned metric the left hand ignores what the right arm does and reproduces
+# its anticlockwise turn (1.3-2.5 cm, 4.8-6.8 cm to clockwise). Interpolating over
+# the width alone it is a little less sharp: leave-one-context-out over R11-R25
+# 0.65 cm against 0.51 cm, size 0.47 against 0.32 cm (full data, 2026-12-15).
 
 
 def single_threaded(run: Callable[..., dict]) -> Callable[..., dict]:

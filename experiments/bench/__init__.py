@@ -12,13 +12,13 @@ from collections.abc import Callable
 
 #: benchmark name -> module path; modules are imported only when asked for.
 BENCHMARKS: dict[str, str] = {
-    "sim": "server.bench.sim",
-    "gmr": "server.bench.gmr",
-    "rollouts": "server.bench.rollouts",
-    "wbc": "server.bench.wbc",
-    "tsid": "server.bench.tsid",
-    "hybrid": "wbc.actuation.bench",
-    "live": "server.bench.live",
+    "sim": "experiments.bench.sim",
+    "gmr": "experiments.bench.gmr",
+    "rollouts": "experiments.bench.rollouts",
+    "wbc": "experiments.bench.wbc",
+    "tsid": "experiments.bench.tsid",
+    "hybrid": "experiments.bench.hybrid",
+    "live": "experiments.bench.live",
 }
 
 

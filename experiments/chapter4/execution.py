@@ -30,16 +30,15 @@ from typing import Any
 import numpy as np
 import pinocchio as pin
 
+from learning.demonstration import frame_pairs
+from learning.demonstrator.base import Carrier, Plan, TaskFamily
+from learning.demonstrator.runner import CONTROL_HZ, Demonstrator
+from learning.recorder import RelativeKinematics
 from wbc.controllers.cartesian import pose_error
 from wbc.robot_model import RobotModel
 from wbc.scenes.velocity_qp import VelocityQPScene
 from wbc.solvers.qp import QPSolver
 from wbc.tasks import CartesianTask
-
-from ..demonstration import frame_pairs
-from ..demonstrator.base import Carrier, Plan, TaskFamily
-from ..demonstrator.runner import CONTROL_HZ, Demonstrator
-from ..recorder import RelativeKinematics
 
 __all__ = ["ConstraintExecutor", "poses_from_vector"]
 
@@ -221,7 +220,7 @@ class ConstraintExecutor:
             sim.set_position_reference(q_ref[self._act_q], qd[self._act_v])
             sim.step(substeps)
             targets = nxt
-        from ..preprocessing import continuous_poses
+        from learning.preprocessing import continuous_poses
 
         out = continuous_poses(out)
         return np.stack([np.interp(grid, phase, out[:, j]) for j in range(out.shape[1])], axis=1)

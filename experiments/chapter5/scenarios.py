@@ -22,11 +22,10 @@ import numpy as np
 import pinocchio as pin
 
 from learning.models.base import priorities_from_variance
+from learning.optim.priority import RBFPriority
+from learning.optim.rollouts import ObstacleTrack, RolloutConfig, TaskReference, WBCParameters
 from wbc.collision import Capsule, Sphere
 from wbc.robot_model import RobotModel
-
-from .priority import RBFPriority
-from .rollouts import ObstacleTrack, RolloutConfig, TaskReference, WBCParameters
 
 __all__ = [
     "MANUAL_PARAMETERS",

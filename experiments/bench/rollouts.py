@@ -51,10 +51,10 @@ def run(quick: bool = False, full: bool = False) -> dict:
     import pinocchio as pin
 
     import robots
+    from experiments.chapter5.scenarios import rotate_object, rotate_object_priorities
     from learning.optim import CMAES, LocalBackend, PriorityEncoding, f1
     from learning.optim.problems import PriorityProblem
     from learning.optim.rollouts import Rollout, WBCParameters
-    from learning.optim.scenarios import rotate_object, rotate_object_priorities
     from wbc.collision import Box, Capsule, ConvexHull, RobotObstacleDistance, Sphere
 
     cases = []

@@ -11,14 +11,15 @@ from pathlib import Path
 
 import numpy as np
 
-from .backends import make_backend
-from .cmaes import CMAES
-from .costs import f1, f2, f3, f4, joint_jerk
-from .fitness import GAFitness
-from .ga import GeneticAlgorithm
-from .priority import PriorityEncoding
-from .problems import ParameterProblem, PriorityProblem
-from .rollouts import Rollout, WBCParameters
+from learning.optim.backends import make_backend
+from learning.optim.cmaes import CMAES
+from learning.optim.costs import f1, f2, f3, f4, joint_jerk
+from learning.optim.fitness import GAFitness
+from learning.optim.ga import GeneticAlgorithm
+from learning.optim.priority import PriorityEncoding
+from learning.optim.problems import ParameterProblem, PriorityProblem
+from learning.optim.rollouts import Rollout, WBCParameters
+
 from .scenarios import (
     MANUAL_PARAMETERS,
     dual_arm_step,

@@ -288,7 +288,7 @@ def run(quick: bool = False) -> dict:
                 if best is None or np.median(s) < np.median(best[1]):
                     best = (backend, s, e)
             cases.append(_row(case, cls.impl, best[1], backend=best[0], tracking_error_m=best[2]))
-    from server.bench import tsid
+    from experiments.bench import tsid
 
     cases += tsid.cases(quick)  # humanoid acceleration_tsid rows (issue 4), no peer runs it
     ours_median = {r["case"]: r["median_us"] for r in cases if r["impl"] == "wbc-studio"}
