@@ -8,34 +8,26 @@ from contextlib import asynccontextmanager
 from importlib import resources
 
 from fastapi import FastAPI, Request
-from fastapi.exceptions import RequestValidationError
-from fastapi.responses import HTMLResponse, JSONResponse
-from starlette.exceptions import HTTPException as StarletteHTTPException
-
-from sessions import Conflict, InvalidInput, NotFound, StoreError, TooLarge
+from fastapi.responses import HTMLResponse
 
 from . import rerun_proxy, viser_proxy
-from .api import router
 from .config import StudioConfig
+from .errors import error_response, install_error_handlers
 from .jobs import JobKind
+from .routers import (
+    controller,
+    demonstrations,
+    jobs,
+    models,
+    recording,
+    robots,
+    sessions,
+    studio,
+)
 from .studio import Studio
 
 log = logging.getLogger("wbc_studio")
 TOKEN_COOKIE = "wbc_token"
-
-
-def _error(status: int, detail: str, field: str | None = None) -> JSONResponse:
-    return JSONResponse({"detail": detail, "field": field}, status_code=status)
-
-
-def _validation_reason(exc: RequestValidationError) -> tuple[str, str | None]:
-    errors = exc.errors()
-    if not errors:
-        return "invalid request", None
-    first = errors[0]
-    loc = [str(x) for x in first.get("loc", ()) if x not in ("body", "query", "path")]
-    field = ".".join(loc) or None
-    return f"{field + ': ' if field else ''}{first.get('msg', 'invalid')}", field
 
 
 def landing_page() -> str:
@@ -72,49 +64,30 @@ def create_app(config: StudioConfig, job_kinds: dict[str, JobKind] | None = None
     app = FastAPI(
         title="wbc-studio",
         description="Teach whole-body controllers by demonstration (ARC-OPT). Every route "
-        "lives under /api/; errors are JSON objects with a reason in `detail`.",
+        "lives under /api/; errors are JSON objects with a reason in `detail`, the "
+        "offending field in `field` and every problem in `errors`.",
         version="0.1.0",
         lifespan=lifespan,
     )
-    app.include_router(router)
+    app.include_router(studio.router)
+    app.include_router(robots.router)
+    app.include_router(sessions.router)
+    app.include_router(demonstrations.router)
+    app.include_router(recording.router)
+    app.include_router(models.router)
+    app.include_router(jobs.router)
+    app.include_router(controller.router)
     app.include_router(viser_proxy.router)
     app.include_router(rerun_proxy.router)
     app.state.rerun_proxy = rerun_proxy.RerunProxyStats()
 
-    @app.exception_handler(NotFound)
-    async def _not_found(_: Request, exc: NotFound):
-        return _error(404, str(exc))
-
-    @app.exception_handler(TooLarge)
-    async def _too_large(_: Request, exc: TooLarge):
-        return _error(413, str(exc), exc.field)
-
-    @app.exception_handler(InvalidInput)
-    async def _invalid(_: Request, exc: InvalidInput):
-        return _error(422, str(exc), exc.field)
-
-    @app.exception_handler(Conflict)
-    async def _conflict(_: Request, exc: Conflict):
-        return _error(409, str(exc))
-
-    @app.exception_handler(StoreError)
-    async def _store(_: Request, exc: StoreError):
-        return _error(500, str(exc))
-
-    @app.exception_handler(RequestValidationError)
-    async def _request_invalid(_: Request, exc: RequestValidationError):
-        detail, field = _validation_reason(exc)
-        return _error(422, detail, field)
-
-    @app.exception_handler(StarletteHTTPException)
-    async def _http(_: Request, exc: StarletteHTTPException):
-        return _error(exc.status_code, str(exc.detail))
+    install_error_handlers(app)
 
     @app.middleware("http")
     async def guard(request: Request, call_next):
         length = request.headers.get("content-length")
         if length is not None and length.isdigit() and int(length) > config.max_upload_bytes:
-            return _error(413, f"request body over {config.max_upload_bytes} bytes", "body")
+            return error_response(413, f"request body over {config.max_upload_bytes} bytes", "body")
         from_query = False
         if config.needs_token:
             given = request.headers.get("authorization", "").removeprefix("Bearer ").strip()
@@ -124,7 +97,7 @@ def create_app(config: StudioConfig, job_kinds: dict[str, JobKind] | None = None
             if not given:
                 given = request.cookies.get(TOKEN_COOKIE, "")
             if not hmac.compare_digest(given.encode(), config.token.encode()):
-                return _error(401, "a valid access token is required (printed at start)")
+                return error_response(401, "a valid access token is required (printed at start)")
         response = await call_next(request)
         if from_query:
             response.set_cookie(TOKEN_COOKIE, config.token, httponly=True, samesite="strict")

@@ -16,6 +16,7 @@ Progress is throttled into the store (at most ``10`` writes per second per job).
 from __future__ import annotations
 
 import importlib
+import logging
 import multiprocessing as mp
 import os
 import queue
@@ -25,10 +26,25 @@ import traceback
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from sessions import InvalidInput, JobInfo, NotFound, SessionStore
 
+if TYPE_CHECKING:
+    from .services.jobs import JobEvents
+
 _CTX = mp.get_context("spawn")
+log = logging.getLogger("wbc_studio")
+#: longest error line kept in a job row
+MAX_ERROR_CHARS = 500
+
+
+def error_line(exc: BaseException) -> str:
+    """One readable line for a failed job: the exception's type and first line."""
+    text = str(exc).strip()
+    first = text.splitlines()[0] if text else ""
+    line = f"{type(exc).__name__}: {first}" if first else type(exc).__name__
+    return line[:MAX_ERROR_CHARS]
 
 
 class JobCancelled(Exception):
@@ -104,7 +120,7 @@ def _child_main(target, job_id, params, messages, cancel, recording_path, rerun_
         ctx.close()
         messages.put(("cancelled", None))
     except BaseException as exc:  # report everything; the parent owns the job's state
-        messages.put(("failed", f"{type(exc).__name__}: {exc}\n{traceback.format_exc()}"))
+        messages.put(("failed", error_line(exc), traceback.format_exc()))
 
 
 @dataclass(frozen=True)
@@ -146,6 +162,8 @@ class JobRunner:
         max_parallel: processes at a time (1 or 2 on a 2-core machine).
         rerun_url: gRPC url of the rerun hub, or None.
         cancel_grace_s: seconds between the cooperative cancel and ``terminate()``.
+        events: the publisher every job change is written through (event streams
+            subscribe to it), or None.
     """
 
     def __init__(
@@ -155,8 +173,10 @@ class JobRunner:
         max_parallel: int = 1,
         rerun_url: str | None = None,
         cancel_grace_s: float = 3.0,
+        events: JobEvents | None = None,
     ):
         self.store = store
+        self.events = events
         self.kinds = dict(kinds)
         self.max_parallel = max_parallel
         self.rerun_url = rerun_url
@@ -183,6 +203,8 @@ class JobRunner:
         if spec.check is not None:
             params = spec.check(self.store, session_id, params)
         job = self.store.create_job(kind, params, session_id)
+        if self.events is not None:
+            self.events.write(lambda: job)
         with self._lock:
             self._queue.append(job.id)
         self._wake.set()
@@ -194,12 +216,12 @@ class JobRunner:
         with self._lock:
             if job_id in self._queue:
                 self._queue.remove(job_id)
-                return self.store.update_job(job_id, state="cancelled", message="cancelled")
+                return self._update(job_id, state="cancelled", message="cancelled")
             run = self._running.get(job_id)
             if run is not None and run.cancel_deadline is None:
                 run.cancel.set()
                 run.cancel_deadline = time.monotonic() + self.cancel_grace_s
-                return self.store.update_job(job_id, message="cancelling")
+                return self._update(job_id, message="cancelling")
         if job.state in ("succeeded", "failed", "cancelled"):
             raise InvalidInput("job_id", f"job {job_id} already {job.state}")
         return job
@@ -214,7 +236,7 @@ class JobRunner:
         with self._lock:
             queued, self._queue = self._queue, []
         for jid in queued:
-            self.store.update_job(jid, state="cancelled", message="server stopped")
+            self._update(jid, state="cancelled", message="server stopped")
         for jid in self.running():
             try:
                 self.cancel(jid)
@@ -230,6 +252,12 @@ class JobRunner:
                 run.process.terminate()
             run.process.join(1.0)
             self._finish(run, ("cancelled", None))
+
+    def _update(self, job_id: str, **changes) -> JobInfo:
+        # Every change goes through the publisher, so event streams are pushed, not polled.
+        if self.events is None:
+            return self.store.update_job(job_id, **changes)
+        return self.events.write(lambda: self.store.update_job(job_id, **changes))
 
     # -- scheduler ---------------------------------------------------------------------
     def _loop(self) -> None:
@@ -267,7 +295,7 @@ class JobRunner:
                 )
                 process.start()
                 self._running[jid] = _Running(jid, process, messages, cancel)
-                self.store.update_job(jid, state="running", message="started")
+                self._update(jid, state="running", message="started")
 
     def _poll(self, run: _Running) -> None:
         while True:
@@ -311,7 +339,7 @@ class JobRunner:
         p, message = run.pending
         run.pending = None
         run.last_write = now
-        self.store.update_job(run.job_id, progress=p, message=message)
+        self._update(run.job_id, progress=p, message=message)
 
     def _finish(self, run: _Running, msg: tuple) -> None:
         if run.done:
@@ -325,22 +353,26 @@ class JobRunner:
                 result = payload if isinstance(payload, dict) else {"value": payload}
                 if spec.finish is not None:
                     result = spec.finish(self.store, job, result)
-                self.store.update_job(
+                self._update(
                     run.job_id, state="succeeded", progress=1.0, message="done", result=result
                 )
             elif state == "cancelled":
-                self.store.update_job(run.job_id, state="cancelled", message="cancelled")
+                self._update(run.job_id, state="cancelled", message="cancelled")
             else:
-                text = str(payload)
-                self.store.update_job(
-                    run.job_id, state="failed", message=text.splitlines()[0][:200], error=text
-                )
+                # The user sees one line; the traceback (server paths) goes to the log only.
+                line = str(payload).strip().splitlines()[0] if str(payload).strip() else "failed"
+                if len(msg) > 2 and msg[2]:
+                    log.error("job %s failed: %s\n%s", run.job_id, line, msg[2])
+                else:
+                    log.error("job %s failed: %s", run.job_id, line)
+                self._update(run.job_id, state="failed", message=line[:200], error=line)
         except Exception as exc:  # a failing finish hook fails the job, not the scheduler
-            self.store.update_job(
+            log.exception("storing the result of job %s failed", run.job_id)
+            self._update(
                 run.job_id,
                 state="failed",
                 message="storing the result failed",
-                error=f"{type(exc).__name__}: {exc}\n{traceback.format_exc()}",
+                error=f"storing the result failed: {error_line(exc)}",
             )
         finally:
             with self._lock:

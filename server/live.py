@@ -26,6 +26,7 @@ import numpy as np
 import pinocchio as pin
 
 from robots import Robot
+from sessions import InvalidInput, NotFound
 from wbc.bindings import CartesianBinding, JointBinding, PotentialFieldBinding
 from wbc.controllers import (
     CartesianAccelerationController,
@@ -67,24 +68,25 @@ def check_controller(robot: Robot, scene: str, solver: str) -> None:
     """Check that a scene and a solver can drive ``robot`` in the live loop.
 
     Raises:
-        ValueError: ``"scene: <reason>"`` or ``"solver: <reason>"``.
+        InvalidInput: field ``scene`` or ``solver``, with the reason.
     """
     if scene not in LIVE_SCENES:
         extra = " (actuation scenes need a series-parallel hybrid robot)" if scene in SCENES else ""
-        raise ValueError(
-            f"scene: {scene!r} is not a live scene{extra}; live scenes: {', '.join(LIVE_SCENES)}"
+        raise InvalidInput(
+            "scene", f"{scene!r} is not a live scene{extra}; live scenes: {', '.join(LIVE_SCENES)}"
         )
     if solver not in SOLVERS:
-        raise ValueError(f"solver: unknown solver {solver!r}; solvers: {', '.join(SOLVERS)}")
+        raise InvalidInput("solver", f"unknown solver {solver!r}; solvers: {', '.join(SOLVERS)}")
     if solver != "qp" and scene in _NEEDS_QP:
-        raise ValueError(
-            f"solver: {solver!r} ignores the inequalities of {scene!r} "
-            f"({_NEEDS_QP[scene]}); use 'qp'"
+        raise InvalidInput(
+            "solver",
+            f"{solver!r} ignores the inequalities of {scene!r} ({_NEEDS_QP[scene]}); use 'qp'",
         )
     if scene == "acceleration" and robot.floating_base:
-        raise ValueError(
-            f"scene: 'acceleration' gives no torques for the floating base of "
-            f"{robot.name!r}; use 'acceleration_tsid' (contacts)"
+        raise InvalidInput(
+            "scene",
+            f"'acceleration' gives no torques for the floating base of "
+            f"{robot.name!r}; use 'acceleration_tsid' (contacts)",
         )
 
 
@@ -273,7 +275,7 @@ class LiveLoop:
         ends (the hands hold where they are) in a torque-level one.
 
         Raises:
-            ValueError: ``"scene: …"`` / ``"solver: …"`` naming why the combination does
+            InvalidInput: field ``scene`` or ``solver``, naming why the combination does
                 not fit this robot (nothing changes then).
         """
         scene = self.scene_name if scene is None else scene
@@ -337,20 +339,24 @@ class LiveLoop:
                 an entry keep weight 1, tasks not in ``targets`` get weight 0.
         """
         if self.torque_mode:
-            raise ValueError(
-                f"execute: trajectories run on velocity-level scenes; the live "
-                f"scene is {self.scene_name!r}"
+            raise InvalidInput(
+                "execute",
+                f"trajectories run on velocity-level scenes; the live scene is {self.scene_name!r}",
             )
         times = np.asarray(times, dtype=float)
         if times.ndim != 1 or times.size < 2 or np.any(np.diff(times) <= 0):
-            raise ValueError("times must be increasing with at least two samples")
+            raise InvalidInput("times", "must be increasing with at least two samples")
         weights = weights or {}
         for name, seq in targets.items():
             if name not in self.tasks or len(seq) != times.size:
-                raise ValueError(f"targets[{name!r}] must be a live task with {times.size} poses")
+                raise InvalidInput(
+                    f"targets.{name}", f"must be a live task with {times.size} poses"
+                )
         for name, w in weights.items():
             if name not in targets or np.shape(w) != (times.size, 6) or not np.isfinite(w).all():
-                raise ValueError(f"weights[{name!r}] must be finite with shape ({times.size}, 6)")
+                raise InvalidInput(
+                    f"weights.{name}", f"must be finite with shape ({times.size}, 6)"
+                )
         with self._lock:
             self._trajectory = (self.sim.time, times - times[0], dict(targets), dict(weights))
 
@@ -408,7 +414,7 @@ class LiveLoop:
         """Put the spherical obstacle at ``position`` (world, m), or remove it (None)."""
         p = PARKED if position is None else np.asarray(position, dtype=float)
         if p.shape != (3,) or not np.isfinite(p).all():
-            raise ValueError("position: needs three finite numbers")
+            raise InvalidInput("position", "needs three finite numbers")
         with self._lock:
             self._obstacle = p.copy()
             centre = self._world_M_root.actInv(p)  # SE3 acting on a point: root coordinates
@@ -431,20 +437,20 @@ class LiveLoop:
         """Change a task's weights and/or activation (kept as the teaching configuration).
 
         Raises:
-            KeyError: unknown task. ValueError: weights of the wrong length, negative or
-                non-finite; activation outside [0, 1].
+            NotFound: unknown task. InvalidInput: field ``weights`` (wrong length,
+                negative or non-finite) or ``activation`` (outside [0, 1]).
         """
         with self._lock:
             task = self.posture if name == "posture" else self.tasks.get(name)
             if task is None:
                 known = [*self.tasks, "posture"]
-                raise KeyError(f"no task {name!r}; tasks: {known}")
+                raise NotFound(f"no task {name!r}; tasks: {known}")
             if weights is not None:
                 w = np.asarray(weights, dtype=float)
                 if w.shape != (task.dim,) or not np.isfinite(w).all() or (w < 0).any():
-                    raise ValueError(f"weights: need {task.dim} finite non-negative values")
+                    raise InvalidInput("weights", f"need {task.dim} finite non-negative values")
             if activation is not None and not 0.0 <= float(activation) <= 1.0:
-                raise ValueError(f"activation: must be in [0, 1], got {activation}")
+                raise InvalidInput("activation", f"must be in [0, 1], got {activation}")
             if weights is not None:
                 task.weights = w
                 if name in self._teach_weights:

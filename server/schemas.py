@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from typing import Any, Literal
 
-from pydantic import BaseModel, ConfigDict, Field
+from pydantic import BaseModel, ConfigDict, Field, model_serializer
 
 
 class Strict(BaseModel):
@@ -13,11 +13,37 @@ class Strict(BaseModel):
     model_config = ConfigDict(extra="forbid")
 
 
+class ErrorItem(BaseModel):
+    """One problem with a request."""
+
+    loc: list[str] = Field(description="where: body/query/path, then the field's parts")
+    field: str | None = Field(description="the offending field, dotted (``a.b.0``), or None")
+    msg: str = Field(description="what is wrong with it")
+
+
 class ErrorBody(BaseModel):
     """Every error response."""
 
-    detail: str = Field(description="why the request failed")
+    detail: str = Field(description="why the request failed (one line)")
     field: str | None = Field(None, description="the offending field, when one is to blame")
+    errors: list[ErrorItem] = Field([], description="every problem found, the field as data")
+
+
+class ContextVariableOut(BaseModel):
+    """A context variable as stored."""
+
+    name: str
+    kind: Literal["real", "categorical"]
+    unit: str = ""
+    default: float | str | None = None
+    low: float | None = None
+    high: float | None = None
+    categories: list[str] | None = None
+
+    @model_serializer(mode="wrap")
+    def _stored_form(self, handler):
+        # as stored: a real variable has no ``categories``, a categorical no range
+        return {k: v for k, v in handler(self).items() if v is not None or k == "default"}
 
 
 class Health(BaseModel):
@@ -82,7 +108,7 @@ class SessionOut(BaseModel):
     name: str
     robot: str
     task_frames: list[str]
-    context_schema: list[dict[str, Any]]
+    context_schema: list[ContextVariableOut]
     description: str
     created: float
     updated: float
@@ -201,6 +227,18 @@ class TargetOut(BaseModel):
     wxyz: list[float]
 
 
+class LoopStatsOut(BaseModel):
+    """Counters of the live loop."""
+
+    rate_hz: float = Field(description="nominal control rate (Hz)")
+    measured_hz: float = Field(description="cycles in the last second of wall time")
+    cycles: int
+    missed_deadlines: int = Field(description="cycles that started more than a period late")
+    last_cycle_us: float = Field(description="compute time of the last cycle (µs)")
+    diverged: int = Field(description="simulation divergences caught (state restored)")
+    fallbacks: int = Field(description="QP solves that fell back to damped least squares")
+
+
 class ControllerOut(BaseModel):
     """``GET /api/controller``."""
 
@@ -218,7 +256,32 @@ class ControllerOut(BaseModel):
     solver: str = Field(description="live solver (wbc.solvers.SOLVERS name)")
     torque_mode: bool = Field(description="the simulation takes torques (acceleration scenes)")
     task_weights: dict[str, list[float]]
-    stats: dict[str, Any]
+    stats: LoopStatsOut
+
+
+class TaskOut(BaseModel):
+    """A task of the live scene."""
+
+    name: str
+    type: str = Field(description="cartesian, joint or com")
+    weights: list[float]
+    priority: int
+    activation: float
+    root: str | None = None
+    tip: str | None = None
+    ref_frame: str | None = None
+    joints: list[str] | None = None
+
+
+class OptimizationRunOut(BaseModel):
+    """A finished optimization run: its configuration and result (history, profiles)."""
+
+    id: str
+    session_id: str
+    model_id: str | None
+    config: dict[str, Any]
+    result: dict[str, Any]
+    created: float
 
 
 class ControllerChoiceIn(Strict):

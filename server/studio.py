@@ -1,7 +1,8 @@
 """The studio: store, live robot, recording, jobs and viewers behind one object.
 
-The REST API and the viser scene both call this object, so everything the page
-does the API does too. It is created and started in the FastAPI lifespan.
+It holds the state; what can be done with it lives in :mod:`server.services`, which the
+REST API and the viser scene both call, so everything the page does the API does too.
+It is created and started in the FastAPI lifespan.
 """
 
 from __future__ import annotations
@@ -11,20 +12,17 @@ import threading
 from importlib import resources
 from pathlib import Path
 
-import numpy as np
-import pinocchio as pin
-
 import robots
 import sessions
 from sessions import InvalidInput, NotFound, SessionStore
-from wbc.solvers import SOLVERS
 
 from .config import StudioConfig
 from .jobs import JobKind, JobRunner
-from .learn import ModelCache, reproduce, validate_model_file
-from .live import LIVE_SCENES, LiveLoop, check_controller
+from .learn import ModelCache, validate_model_file
+from .live import LiveLoop
 from .recording import Recording
 from .rerun_hub import RerunHub
+from .services import JobEvents, Services
 
 log = logging.getLogger("wbc_studio")
 
@@ -57,7 +55,8 @@ class Studio:
         self.config = config
         self.store = SessionStore(config.data_dir)
         self._robots: dict[str, robots.Robot] = {}
-        self._lock = threading.RLock()
+        #: guards the recording and the swap of the live loop
+        self.lock = threading.RLock()
         if config.seed_examples and not self.store.list_sessions():
             from .examples import ensure_example_model
 
@@ -79,18 +78,28 @@ class Studio:
             self.active_session_id = match[0].id if match else None
         active = self.active_session()
         self.loop = self._make_loop(robot_name, self._root_for(active))
+        #: increases whenever :attr:`loop` is replaced, so viewers rebuild the robot
+        self.loop_generation = 0
         self.recording: Recording | None = None
         self.hub = RerunHub() if config.rerun else None
         if job_kinds is None:
             from .tasks import JOB_KINDS
 
             job_kinds = JOB_KINDS
-        self.jobs = JobRunner(self.store, job_kinds, max_parallel=config.max_jobs, rerun_url=None)
+        self.job_events = JobEvents()
+        self.jobs = JobRunner(
+            self.store,
+            job_kinds,
+            max_parallel=config.max_jobs,
+            rerun_url=None,
+            events=self.job_events,
+        )
         self.models = ModelCache(self.store)
         self.last_reproduction: dict | None = None
         self.scene = None
         self.viser_server = None
         self.controller_client: str | None = None
+        self.services = Services(self)
 
     # -- robots ------------------------------------------------------------------------
     @staticmethod
@@ -100,7 +109,7 @@ class Studio:
 
     def robot(self, name: str) -> robots.Robot:
         """Load (once) and return a catalog robot."""
-        with self._lock:
+        with self.lock:
             if name not in self._robots:
                 if not self.known_robot(name):
                     raise NotFound(f"no robot {name!r}; known: {', '.join(robots.names())}")
@@ -145,7 +154,7 @@ class Studio:
             self.viser_server = viser.ViserServer(
                 host="127.0.0.1", port=self.config.viser_port, verbose=False
             )
-            self.scene = TeachingScene(self.viser_server, self)
+            self.scene = TeachingScene(self.viser_server, self.services)
             self.scene.start()
 
     def stop(self) -> None:
@@ -156,7 +165,7 @@ class Studio:
         """
         steps = []
         if self.recording is not None:
-            steps.append(self.cancel_recording)
+            steps.append(self.services.recording.cancel)
         if self.scene is not None:
             steps.append(self.scene.stop)
         if self.viser_server is not None:
@@ -175,7 +184,7 @@ class Studio:
     def activate(self, session_id: str) -> sessions.SessionInfo:
         """Show ``session_id`` in the scene (switching the live robot if needed)."""
         session = self.store.get_session(session_id)
-        with self._lock:
+        with self.lock:
             if self.recording is not None:
                 raise InvalidInput("session_id", "stop the recording before switching sessions")
             root = self._root_for(session)
@@ -184,9 +193,10 @@ class Studio:
                 self.loop.stop()
                 choice = (self.loop.scene_name, self.loop.solver_name)
                 self.loop = self._make_loop(session.robot, root)
+                self.loop_generation += 1
                 try:  # keep the chosen scene and solver when they fit the new robot
                     self.loop.set_controller(*choice)
-                except ValueError:
+                except InvalidInput:
                     log.info(
                         "controller %s + %s does not fit %s; using the default",
                         *choice,
@@ -213,186 +223,3 @@ class Studio:
         """Tell the scene that stored data changed (demonstrations, models, jobs)."""
         if self.scene is not None:
             self.scene.data_changed()
-
-    # -- recording ---------------------------------------------------------------------
-    def start_recording(self, session_id: str, context: dict, label: str = "") -> Recording:
-        """Start recording a demonstration of the live robot for ``session_id``."""
-        session = self.store.get_session(session_id)
-        context = session.schema.validate(context)
-        if session.robot != self.robot_name:
-            raise InvalidInput(
-                "session_id",
-                f"session robot {session.robot!r} is not the live robot {self.robot_name!r}; "
-                "activate the session first",
-            )
-        with self._lock:
-            if self.recording is not None:
-                raise InvalidInput("recording", "a recording is already running")
-            rec = Recording(self.loop, session, context, label)
-            rec.start()
-            self.recording = rec
-        self.notify()
-        return rec
-
-    def set_recording_context(self, context: dict) -> Recording:
-        """Change the context of the running recording."""
-        with self._lock:
-            if self.recording is None:
-                raise InvalidInput("recording", "no recording is running")
-            self.recording.context = self.recording.session.schema.validate(context)
-            return self.recording
-
-    def stop_recording(self, label: str | None = None) -> sessions.DemoInfo:
-        """Stop the recording and store the demonstration."""
-        with self._lock:
-            if self.recording is None:
-                raise InvalidInput("recording", "no recording is running")
-            rec, self.recording = self.recording, None
-        arrays = rec.stop()
-        info = self.store.add_demonstration(
-            rec.session.id,
-            arrays,
-            rec.context,
-            rec.label if label is None else label,
-            source="recorded",
-        )
-        self.notify()
-        return info
-
-    def cancel_recording(self) -> None:
-        """Stop the recording without storing anything."""
-        with self._lock:
-            rec, self.recording = self.recording, None
-        if rec is not None:
-            rec.cancel()
-        self.notify()
-
-    # -- controller --------------------------------------------------------------------
-    def set_target(self, frame: str, position, wxyz=None) -> None:
-        """Move an end-effector target (world, m; quaternion w, x, y, z)."""
-        p = np.asarray(position, dtype=float)
-        if p.shape != (3,) or not np.all(np.isfinite(p)):
-            raise InvalidInput("position", "needs three finite numbers")
-        targets = self.loop.targets()
-        if frame not in targets:
-            raise InvalidInput("frame", f"{frame!r} is not driven; driven: {list(targets)}")
-        if wxyz is None:
-            rot = targets[frame].rotation
-        else:
-            w = np.asarray(wxyz, dtype=float)
-            if w.shape != (4,) or not np.all(np.isfinite(w)) or np.linalg.norm(w) < 1e-9:
-                raise InvalidInput("wxyz", "needs a finite non-zero quaternion (w, x, y, z)")
-            w = w / np.linalg.norm(w)
-            rot = pin.Quaternion(w[0], w[1], w[2], w[3]).toRotationMatrix()
-        self.loop.set_target(frame, pin.SE3(rot, p))
-        if self.scene is not None:
-            self.scene.target_moved(frame)
-
-    def set_controller(self, scene: str | None = None, solver: str | None = None) -> None:
-        """Switch the live loop's scene and/or solver (see :meth:`LiveLoop.set_controller`).
-
-        Raises:
-            InvalidInput: the combination does not fit the live robot (field ``scene`` or
-                ``solver``, with the reason).
-        """
-        try:
-            self.loop.set_controller(scene, solver)
-        except ValueError as exc:
-            field, _, reason = str(exc).partition(": ")
-            raise InvalidInput(field, reason) from None
-        if self.scene is not None:
-            self.scene.controller_changed()
-
-    def controller_choices(self) -> list[dict]:
-        """Every live scene with every solver: ``available`` and the ``reason`` if not."""
-        out = []
-        for scene in LIVE_SCENES:
-            for solver in SOLVERS:
-                try:
-                    check_controller(self.loop.robot, scene, solver)
-                    out.append({"scene": scene, "solver": solver, "available": True})
-                except ValueError as exc:
-                    out.append(
-                        {
-                            "scene": scene,
-                            "solver": solver,
-                            "available": False,
-                            "reason": str(exc).partition(": ")[2],
-                        }
-                    )
-        return out
-
-    # -- reproduction ------------------------------------------------------------------
-    def reproduce(
-        self,
-        session_id: str,
-        model_id: str,
-        context: dict,
-        execute: bool = False,
-        from_robot: bool = True,
-        store: bool = True,
-    ) -> dict:
-        """Reproduce a model for a context; optionally execute it on the live robot.
-
-        Args:
-            session_id: the session.
-            model_id: a fitted model of the session.
-            context: context values (need not have been demonstrated).
-            execute: play the predicted task targets, weighted by the predicted
-                priorities, on the live robot.
-            from_robot: start from the live robot's relative poses (Algorithm 1 from
-                the current state) instead of the predicted start; needs the session's
-                robot to be live.
-            store: keep the reproduction in the session.
-
-        Returns:
-            The prediction (see :func:`server.learn.reproduce`), plus ``id`` when stored.
-        """
-        session = self.store.get_session(session_id)
-        live = session.robot == self.robot_name
-        if execute and not live:
-            raise InvalidInput(
-                "execute",
-                f"the live robot is {self.robot_name!r}, the session's is "
-                f"{session.robot!r}; activate the session first",
-            )
-        if execute and self.loop.torque_mode:
-            raise InvalidInput(
-                "execute",
-                f"reproductions run on velocity-level scenes (velocity, velocity_qp); "
-                f"the live scene is {self.loop.scene_name!r}",
-            )
-        x0 = None
-        if from_robot and live:
-            from learning.recorder import RelativeKinematics
-
-            _, q, v = self.loop.state()
-            x0 = RelativeKinematics(self.loop.robot, session.task_frames).compute(q, v).poses
-        result = reproduce(self.store, self.models, session_id, model_id, context, x0=x0)
-        if store:
-            result["id"] = self.store.add_reproduction(session_id, model_id, context, result).id
-        result["executed"] = False
-        if execute:
-            self.execute(session, result)
-            result["executed"] = True
-        self.last_reproduction = {"session_id": session_id, **result}
-        if self.scene is not None:
-            self.scene.reproduction_changed()
-        return result
-
-    def execute(self, session: sessions.SessionInfo, result: dict) -> None:
-        """Play a reproduction's constraints and priorities on the live loop."""
-        x = np.asarray(result["x"])
-        prio = np.asarray(result["priorities"])
-        times = np.asarray(result["t"]) / max(result["t"][-1], 1e-9) * result["duration_s"]
-        targets, weights = {}, {}
-        for k, (a, b) in enumerate(session.pairs):
-            name = f"{a}~{b}"
-            if name not in self.loop.tasks:
-                continue
-            block = x[:, 6 * k : 6 * k + 6]
-            targets[name] = [pin.SE3(pin.exp3(row[3:]), row[:3]) for row in block]
-            weights[name] = prio[:, 6 * k : 6 * k + 6]
-        if not targets:
-            raise InvalidInput("execute", "none of the session's frame pairs is a live task")
-        self.loop.play(times, targets, weights)

@@ -31,37 +31,24 @@ CAMERA_POSITION = (1.9, -1.1, 1.9)  # m, world: in front of the table, to the ri
 CAMERA_LOOK_AT = (0.35, 0.0, 1.0)
 
 
-class StudioPort(Protocol):
-    """What the scene needs of the studio (implemented by ``server.studio.Studio``)."""
+class ServicesPort(Protocol):
+    """What the scene needs of the studio: its services (``server.services.Services``).
 
-    store: Any
-    loop: Any
-    jobs: Any
+    The scene reaches the store, the live loop and the jobs only through these.
+    """
+
+    live: Any
+    obstacles: Any
     recording: Any
+    demonstrations: Any
+    fit: Any
+    optimize: Any
+    reproduction: Any
+    jobs: Any
     controller_client: str | None
     last_reproduction: dict | None
 
     def active_session(self): ...  # noqa: D102
-
-    def start_recording(self, session_id: str, context: dict, label: str = ""): ...  # noqa: D102
-
-    def stop_recording(self, label: str | None = None): ...  # noqa: D102
-
-    def set_target(self, frame: str, position, wxyz=None) -> None: ...  # noqa: D102
-
-    def reproduce(
-        self,
-        session_id: str,
-        model_id: str,
-        context: dict,  # noqa: D102
-        execute: bool = False,
-    ) -> dict: ...
-
-    def notify(self) -> None: ...  # noqa: D102
-
-    def set_controller(self, scene: str | None = None, solver: str | None = None) -> None: ...  # noqa: D102
-
-    def controller_choices(self) -> list[dict]: ...  # noqa: D102
 
 
 def _wxyz(rotation: np.ndarray) -> np.ndarray:
@@ -74,19 +61,19 @@ class TeachingScene:
 
     Args:
         server: the viser server (created in the FastAPI lifespan).
-        studio: the studio.
+        services: the studio's services.
         fps: robot redraw rate (Hz).
     """
 
-    def __init__(self, server: viser.ViserServer, studio: StudioPort, fps: float = 30.0):
+    def __init__(self, server: viser.ViserServer, services: ServicesPort, fps: float = 30.0):
         self.server = server
-        self.studio = studio
+        self.services = services
         self.fps = fps
         self._lock = threading.RLock()
         self._stop = threading.Event()
         self._thread: threading.Thread | None = None
         self._robot_name: str | None = None
-        self._loop = None
+        self._generation: int | None = None
         self._urdf: ViserUrdf | None = None
         self._cfg_index: np.ndarray | None = None
         self._gizmos: dict[str, viser.TransformControlsHandle] = {}
@@ -132,7 +119,7 @@ class TeachingScene:
             if pending is not None:
                 t_rx, version_rx = pending
                 deadline = time.monotonic() + period
-                while self.studio.loop.version <= version_rx + 1 and time.monotonic() < deadline:
+                while self.services.live.version <= version_rx + 1 and time.monotonic() < deadline:
                     time.sleep(0.001)
             try:
                 self.redraw()
@@ -148,8 +135,8 @@ class TeachingScene:
     # -- robot -------------------------------------------------------------------------
     def _build_robot(self) -> None:
         with self._lock:
-            loop = self.studio.loop
-            robot = loop.robot
+            live = self.services.live
+            robot = live.robot
             if self._urdf is not None:
                 self._urdf.remove()
             for g in self._gizmos.values():
@@ -160,8 +147,8 @@ class TeachingScene:
             model = robot.model
             self._cfg_index = np.array([model.joints[model.getJointId(n)].idx_q for n in names])
             self._robot_name = robot.name
-            self._loop = loop
-            for frame, pose in loop.targets().items():
+            self._generation = live.generation
+            for frame, pose in live.targets().items():
                 handle = self.server.scene.add_transform_controls(
                     f"/targets/{frame}",
                     scale=GIZMO_SCALE,
@@ -178,53 +165,56 @@ class TeachingScene:
         def on_update(event) -> None:
             who = f"client {event.client_id}" if event.client_id is not None else "server"
             with self._lock:
-                if self.studio.controller_client is None:
-                    self.studio.controller_client = who
+                if self.services.controller_client is None:
+                    self.services.controller_client = who
                     self._refresh_status()
-                elif self.studio.controller_client != who:
+                elif self.services.controller_client != who:
                     self._put_back(frame)
                     return
             handle = event.target
-            self.studio.set_target(frame, np.asarray(handle.position), np.asarray(handle.wxyz))
+            live = self.services.live
+            live.set_target(
+                frame, np.asarray(handle.position), np.asarray(handle.wxyz), from_scene=True
+            )
             with self._lock:
                 if self._pending is None:
-                    self._pending = (time.monotonic(), self.studio.loop.version)
+                    self._pending = (time.monotonic(), live.version)
             self._urgent.set()
 
         return on_update
 
     def _put_back(self, frame: str) -> None:
-        pose = self.studio.loop.targets()[frame]
+        pose = self.services.live.targets()[frame]
         handle = self._gizmos[frame]
         handle.position = pose.translation
         handle.wxyz = _wxyz(pose.rotation)
 
     def _client_left(self, client) -> None:
         with self._lock:
-            if self.studio.controller_client == f"client {client.client_id}":
-                self.studio.controller_client = None
+            if self.services.controller_client == f"client {client.client_id}":
+                self.services.controller_client = None
                 self._refresh_status()
 
     def redraw(self) -> None:
         """Push the latest joint configuration to the meshes (when it changed)."""
-        loop = self.studio.loop
-        if loop is not self._loop:
+        live = self.services.live
+        if live.generation != self._generation:
             self._build_robot()
             return
-        version = loop.version
+        version = live.version
         if version == self.last_drawn_version:
             return
-        _, q, _ = loop.state()
+        _, q, _ = live.state()
         with self._lock:
             self._urdf.update_cfg(q[self._cfg_index])
             self.last_drawn_version = version
             self.frames_drawn += 1
             self.last_draw_time = time.monotonic()
         if self.frames_drawn % 10 == 0:
-            if self.studio.recording is not None:
+            if self.services.recording.status().recording:
                 self._refresh_status()
             self._refresh_fit()
-        if self.studio.loop.playing or self.frames_drawn % 10 == 0:
+        if live.playing or self.frames_drawn % 10 == 0:
             self._refresh_priorities()
 
     def target_moved(self, frame: str) -> None:
@@ -246,7 +236,7 @@ class TeachingScene:
             self._gui = []
             self._context_inputs = {}
             self._decimals: dict[str, int] = {}
-            session = self.studio.active_session()
+            session = self.services.active_session()
             title = f"**{session.name}** · {session.robot}" if session else "no session"
             self._title = gui.add_markdown(title)
             self._status = gui.add_markdown("")
@@ -314,7 +304,7 @@ class TeachingScene:
                 tasks = gui.add_folder("Tasks", expand_by_default=False)
                 self._gui.append(tasks)
                 with tasks:
-                    for t in self.studio.loop.describe_tasks():
+                    for t in self.services.live.describe_tasks():
                         h = gui.add_slider(
                             f"{t['name']}",
                             min=0.0,
@@ -328,17 +318,17 @@ class TeachingScene:
             control = gui.add_folder("Controller", expand_by_default=False)
             self._gui.append(control)
             with control:
-                choices = self.studio.controller_choices()
-                loop = self.studio.loop
+                live = self.services.live
+                choices = live.controller_choices()
                 self._scene_pick = gui.add_dropdown(
                     "scene",
-                    list(dict.fromkeys(c["scene"] for c in choices)),
-                    initial_value=loop.scene_name,
+                    list(dict.fromkeys(c.scene for c in choices)),
+                    initial_value=live.scene_name,
                 )
                 self._solver_pick = gui.add_dropdown(
                     "solver",
-                    list(dict.fromkeys(c["solver"] for c in choices)),
-                    initial_value=loop.solver_name,
+                    list(dict.fromkeys(c.solver for c in choices)),
+                    initial_value=live.solver_name,
                 )
                 apply = gui.add_button("Switch controller")
                 apply.on_click(lambda _: self._switch_controller())
@@ -368,19 +358,20 @@ class TeachingScene:
 
     def _take_control(self, event) -> None:
         with self._lock:
-            self.studio.controller_client = f"client {event.client_id}"
+            self.services.controller_client = f"client {event.client_id}"
         self._refresh_status()
 
     def _toggle_record(self, event) -> None:
-        session = self.studio.active_session()
+        session = self.services.active_session()
         if session is None:
             return
+        recording = self.services.recording
         try:
-            if self.studio.recording is None:
-                self.studio.start_recording(session.id, self.context(), self._label.value)
+            if not recording.status().recording:
+                recording.start(session.id, self.context(), self._label.value)
                 self._record.label = "Stop"
             else:
-                self.studio.stop_recording(self._label.value)
+                recording.stop(self._label.value)
                 self._record.label = "Record"
         except ValueError as exc:
             self._status.content = f"⚠ {exc}"
@@ -388,54 +379,47 @@ class TeachingScene:
         self._refresh_status()
 
     def _reset(self) -> None:
-        self.studio.loop.reset()
-        self.targets_reset()
+        self.services.live.reset()  # moves the gizmos back through targets_reset
 
     def _refresh_status(self) -> None:
-        who = self.studio.controller_client
-        rec = self.studio.recording
+        who = self.services.controller_client
+        rec = self.services.recording.status()
         lines = [f"control: {who or 'free'}"]
-        if rec is not None:
+        if rec.recording:
             lines.append(f"● recording: {rec.n_samples} samples, {rec.duration:.1f} s")
         self._status.content = "  \n".join(lines)
 
     def _start_fit(self) -> None:
-        session = self.studio.active_session()
+        session = self.services.active_session()
         if session is None:
             return
         try:
-            job = self.studio.jobs.submit("fit", {"model": "gmr", "n_samples": 100}, session.id)
+            job = self.services.fit.submit(session.id)
         except ValueError as exc:
             self._fit_status.content = f"⚠ {exc}"
             return
         self._fit_job = job.id
         self._fit_status.content = "fit queued"
-        self.studio.notify()
 
     def _refresh_fit(self) -> None:
         jid = getattr(self, "_fit_job", None)
         if jid is None or not hasattr(self, "_fit_progress"):
             return
-        job = self.studio.store.get_job(jid)
+        job = self.services.jobs.get(jid)
         self._fit_progress.value = 100.0 * job.progress
         self._fit_status.content = f"{job.kind} {job.state}: {job.message}"
         if job.state in ("succeeded", "failed", "cancelled"):
             self._fit_job = None
 
     def _add_obstacle(self) -> None:
-        # in front of the first hand, inside its field's reach
-        frame = next(iter(self._gizmos))
-        p = self.studio.loop.targets()[frame].translation + np.array([0.12, 0.0, 0.0])
-        self.studio.loop.set_obstacle(p)
-        self.obstacle_moved()
+        self.services.obstacles.place_near_hand()  # shown through obstacle_moved
 
     def _remove_obstacle(self) -> None:
-        self.studio.loop.set_obstacle(None)
-        self.obstacle_moved()
+        self.services.obstacles.remove()
 
     def obstacle_moved(self) -> None:
         """Show (or hide) the obstacle and its gizmo where the loop has it."""
-        p = self.studio.loop.obstacle
+        p = self.services.obstacles.position
         with self._lock:
             if p is None:
                 for h in getattr(self, "_obstacle_nodes", ()):
@@ -451,7 +435,7 @@ class TeachingScene:
                 )
 
                 def on_update(event) -> None:
-                    self.studio.loop.set_obstacle(np.asarray(event.target.position))
+                    self.services.obstacles.place(event.target.position, from_scene=True)
 
                 gizmo.on_update(on_update)
                 self._obstacle_nodes = (sphere, gizmo)
@@ -460,35 +444,35 @@ class TeachingScene:
 
     def _switch_controller(self) -> None:
         try:
-            self.studio.set_controller(self._scene_pick.value, self._solver_pick.value)
+            self.services.live.set_controller(self._scene_pick.value, self._solver_pick.value)
         except Exception as exc:  # the reason of a refused combination, shown in the panel
             self._controller_info.content = f"{self._controller_markdown()}\n\n**refused:** {exc}"
 
     def _controller_markdown(self) -> str:
-        loop = self.studio.loop
-        mode = "torque mode" if loop.torque_mode else "joint servos"
-        return f"live: `{loop.scene_name}` + `{loop.solver_name}` ({mode})"
+        live = self.services.live
+        mode = "torque mode" if live.torque_mode else "joint servos"
+        return f"live: `{live.scene_name}` + `{live.solver_name}` ({mode})"
 
     def controller_changed(self) -> None:
         """The live scene or solver changed (API or panel): show it."""
         if not hasattr(self, "_controller_info"):
             return
-        loop = self.studio.loop
+        live = self.services.live
         with self._lock:
-            self._scene_pick.value = loop.scene_name
-            self._solver_pick.value = loop.solver_name
+            self._scene_pick.value = live.scene_name
+            self._solver_pick.value = live.solver_name
             self._controller_info.content = self._controller_markdown()
 
     def _activation_callback(self, name: str):
         def on_update(event) -> None:
-            self.studio.loop.set_task(name, activation=float(event.target.value))
+            self.services.live.set_task(name, activation=float(event.target.value))
             self._task_info.content = self._tasks_markdown()
 
         return on_update
 
     def _tasks_markdown(self) -> str:
         rows = ["| task | weights | priority |", "|---|---|---|"]
-        for t in self.studio.loop.describe_tasks():
+        for t in self.services.live.describe_tasks():
             w = t["weights"]
             shown = " ".join(f"{v:.2g}" for v in w[:6]) + (" …" if len(w) > 6 else "")
             rows.append(f"| {t['name']} | {shown} | {t['priority']} |")
@@ -496,14 +480,14 @@ class TeachingScene:
 
     def _latest_model(self):
         """Return ``(session, model)`` of the active session's newest model, or None."""
-        session = self.studio.active_session()
+        session = self.services.active_session()
         if session is None:
             return None
-        models = self.studio.store.list_models(session.id)
-        if not models:
+        model = self.services.reproduction.latest_model(session.id)
+        if model is None:
             self._fit_status.content = "⚠ no model yet: press Fit"
             return None
-        return session, models[-1]
+        return session, model
 
     def _start_optimize(self) -> None:
         latest = self._latest_model()
@@ -511,15 +495,14 @@ class TeachingScene:
             return
         session, model = latest
         try:
-            job = self.studio.jobs.submit(
-                "optimize", {"model_id": model.id, "context": self.context()}, session.id
+            job = self.services.optimize.submit(
+                session.id, {"model_id": model.id, "context": self.context()}
             )
         except ValueError as exc:
             self._fit_status.content = f"⚠ {exc}"
             return
         self._fit_job = job.id
         self._fit_status.content = "optimization queued"
-        self.studio.notify()
 
     def _start_reproduce(self) -> None:
         latest = self._latest_model()
@@ -527,23 +510,23 @@ class TeachingScene:
             return
         session, model = latest
         try:
-            self.studio.reproduce(session.id, model.id, self.context(), execute=True)
+            self.services.reproduction.reproduce(session.id, model.id, self.context(), execute=True)
         except ValueError as exc:
             self._fit_status.content = f"⚠ {exc}"
 
     def reproduction_changed(self) -> None:
         """Draw the predicted end-effector paths and reset the priority plot."""
-        rep = self.studio.last_reproduction
+        rep = self.services.last_reproduction
         if rep is None:
             return
-        session = self.studio.active_session()
+        session = self.services.active_session()
         x = np.asarray(rep["x"])
         prio = np.asarray(rep["priorities"])
         names, series = [], []
-        loop = self.studio.loop
-        root = loop.root_pose
+        live = self.services.live
+        root = live.root_pose
         for k, (a, b) in enumerate(session.pairs):
-            if a == loop.root and b in self._gizmos:
+            if a == live.root and b in self._gizmos:
                 points = x[:, 6 * k : 6 * k + 3] @ root.rotation.T + root.translation
                 self.server.scene.add_spline_catmull_rom(
                     f"/reproduction/{b}",
@@ -588,35 +571,27 @@ class TeachingScene:
         self.priority_samples = n
 
     def _replay(self) -> None:
-        session = self.studio.active_session()
+        session = self.services.active_session()
         did = self._demo_pick.value
         if session is None or did == "-":
             return
-        arrays = self.studio.store.load_demonstration(session.id, did)
-        targets = {}
-        for k, (a, b) in enumerate(session.pairs):
-            name = f"{a}~{b}"
-            if a == self.studio.loop.root and name in self.studio.loop.tasks:
-                targets[name] = [pin.SE3(pin.exp3(r[3:]), r[:3]) for r in arrays.poses[:, k]]
-        if targets:
-            try:
-                self.studio.loop.play(arrays.t, targets)
-            except ValueError as exc:  # e.g. a torque-level scene is live
-                self._fit_status.content = f"⚠ {exc}"
+        try:
+            self.services.reproduction.replay(session.id, did)
+        except ValueError as exc:  # e.g. a torque-level scene is live
+            self._fit_status.content = f"⚠ {exc}"
 
     def _delete_demo(self) -> None:
-        session = self.studio.active_session()
+        session = self.services.active_session()
         did = self._demo_pick.value
         if session is None or did == "-":
             return
-        self.studio.store.delete_demonstration(session.id, did)
-        self.studio.notify()
+        self.services.demonstrations.delete(session.id, did)
 
     def _refresh_demos(self) -> None:
-        session = self.studio.active_session()
+        session = self.services.active_session()
         if session is None or not hasattr(self, "_demo_list"):
             return
-        demos = self.studio.store.list_demonstrations(session.id)
+        demos = self.services.demonstrations.list(session.id)
         names = session.schema.names
         head = "| label | " + " | ".join(names) + " | s |\n|---|" + "---|" * (len(names) + 1)
         rows = []
@@ -634,7 +609,7 @@ class TeachingScene:
     # -- notifications from the studio -------------------------------------------------
     def session_changed(self) -> None:
         """The active session changed: rebuild robot (if needed) and panels."""
-        if self.studio.loop is not self._loop:
+        if self.services.live.generation != self._generation:
             self._build_robot()
         self._build_gui()
 

@@ -211,7 +211,7 @@ def test_switch_scene_and_solver_from_the_page(page, served):
     hand, far = (studio.loop.targets()[f].translation for f in (frame, other))
     away = (hand - far) / np.linalg.norm(hand - far)
     goal = hand + 0.03 * away + np.array([0.0, 0.0, 0.04])
-    studio.set_target(frame, goal)
+    studio.services.live.set_target(frame, goal)
     t0 = studio.loop.state()[0]
     wait_for(lambda: studio.loop.state()[0] > t0 + 2.5, timeout=300, step=0.1)
     error = np.linalg.norm(studio.loop.poses()[frame].translation - goal)
@@ -237,5 +237,5 @@ def test_switch_scene_and_solver_from_the_page(page, served):
     assert (studio.loop.scene_name, studio.loop.solver_name) == ("velocity", "hls")
     assert panel._controller_info.content == "live: `velocity` + `hls` (joint servos)"
     wait_for(lambda: "velocity + hls" in status.inner_text(), timeout=30)
-    studio.set_controller("velocity_qp", "qp")
+    studio.services.live.set_controller("velocity_qp", "qp")
     assert (panel._scene_pick.value, panel._solver_pick.value) == ("velocity_qp", "qp")

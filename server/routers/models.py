@@ -1,0 +1,66 @@
+"""``/api/sessions/{sid}/models``, ``reproduce`` and ``optimize``: learning from a session."""
+
+from __future__ import annotations
+
+from fastapi import APIRouter
+from fastapi.responses import Response
+
+from .. import schemas as S
+from ..deps import ModelDep, ServicesDep, SessionDep, StudioDep
+from .common import ERRORS
+
+router = APIRouter(prefix="/api/sessions/{sid}", tags=["models"])
+
+
+@router.post("/models/fit", response_model=S.JobOut, status_code=202, responses=ERRORS)
+def fit_model(session: SessionDep, body: S.FitIn, services: ServicesDep) -> S.JobOut:
+    """Start a fit job (grid search by leave-one-context-out CV when ``grid`` is given)."""
+    job = services.fit.submit(session.id, body.model_dump(exclude_none=True))
+    return S.JobOut(**job.to_dict())
+
+
+@router.get("/models", response_model=list[S.ModelOut], responses=ERRORS)
+def list_models(session: SessionDep, st: StudioDep) -> list[S.ModelOut]:
+    """A session's fitted models."""
+    return [S.ModelOut(**m.to_dict()) for m in st.store.list_models(session.id)]
+
+
+@router.get("/models/{mid}", response_model=S.ModelOut, responses=ERRORS)
+def get_model(model: ModelDep) -> S.ModelOut:
+    """One model's metadata (hyper-parameters, scores)."""
+    return S.ModelOut(**model.to_dict())
+
+
+@router.get(
+    "/models/{mid}/file",
+    responses={200: {"content": {"application/octet-stream": {}}}, **ERRORS},
+)
+def get_model_file(model: ModelDep, st: StudioDep) -> Response:
+    """The model file (npz: arrays and JSON, loadable with ``learning.persistence``)."""
+    data = st.store.model_bytes(model.session_id, model.id)
+    disposition = f'attachment; filename="{model.id}.npz"'
+    return Response(
+        data, media_type="application/octet-stream", headers={"Content-Disposition": disposition}
+    )
+
+
+@router.post("/reproduce", response_model=S.ReproductionOut, responses=ERRORS)
+def reproduce(session: SessionDep, body: S.ReproduceIn, services: ServicesDep) -> S.ReproductionOut:
+    """Predict the constraints and priorities for a context; optionally run them."""
+    result = services.reproduction.reproduce(
+        session.id, body.model_id, body.context, execute=body.execute, from_robot=body.from_robot
+    )
+    return S.ReproductionOut(**result)
+
+
+@router.post("/optimize", response_model=S.JobOut, status_code=202, responses=ERRORS)
+def optimize(session: SessionDep, body: S.OptimizeIn, services: ServicesDep) -> S.JobOut:
+    """Start an *Optimize priorities* job (CMA-ES, costs f1–f4 of 5.13–5.16)."""
+    job = services.optimize.submit(session.id, body.model_dump(exclude_none=True))
+    return S.JobOut(**job.to_dict())
+
+
+@router.get("/optimizations", response_model=list[S.OptimizationRunOut], responses=ERRORS)
+def list_optimizations(session: SessionDep, services: ServicesDep) -> list[S.OptimizationRunOut]:
+    """A session's finished optimization runs (configuration, history, profiles)."""
+    return [S.OptimizationRunOut(**r.to_dict()) for r in services.optimize.runs(session.id)]

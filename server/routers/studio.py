@@ -1,0 +1,63 @@
+"""``/api/health`` and ``/api/studio``: liveness, loop figures, what the page shows."""
+
+from __future__ import annotations
+
+from fastapi import APIRouter, Request
+
+from .. import rerun_proxy
+from .. import schemas as S
+from ..deps import StudioDep
+from .common import ERRORS
+from .sessions import session_out
+
+router = APIRouter(prefix="/api", tags=["studio"])
+
+
+@router.get("/health", response_model=S.Health)
+def health(st: StudioDep) -> S.Health:
+    """Liveness and control-loop figures."""
+    s = st.loop.stats()
+    return S.Health(
+        status="ok",
+        loop_hz=s.measured_hz,
+        loop_rate_hz=s.rate_hz,
+        missed_deadlines=s.missed_deadlines,
+        cycles=s.cycles,
+        last_cycle_us=s.last_cycle_us,
+        robot=st.robot_name,
+        jobs_running=len(st.jobs.running()),
+        rerun=bool(st.hub and st.hub.running),
+        viser=st.scene is not None,
+    )
+
+
+@router.get("/studio", response_model=S.StudioOut)
+def get_studio(request: Request, st: StudioDep) -> S.StudioOut:
+    """What the scene shows, and where the viewers are."""
+    active = st.active_session()
+    viser_url = None
+    if st.viser_server is not None:
+        # Loopback binds embed viser directly; other binds go through the token-checked proxy.
+        viser_url = (
+            "/viser/"
+            if st.config.needs_token
+            else f"http://127.0.0.1:{st.viser_server.get_port()}/"
+        )
+    rerun_url = None
+    if st.hub is not None and st.hub.running:
+        # the same for the rerun viewer and its gRPC-web stream (server.rerun_proxy)
+        rerun_url = rerun_proxy.viewer_url(request) if st.config.needs_token else st.hub.viewer_url
+    return S.StudioOut(
+        active_session=session_out(st, active) if active else None,
+        robot=st.robot_name,
+        viser_url=viser_url,
+        rerun_url=rerun_url,
+        token_required=st.config.needs_token,
+        controlled_by=st.controller_client,
+    )
+
+
+@router.put("/studio/session", response_model=S.SessionOut, responses=ERRORS)
+def set_active_session(body: S.ActiveIn, st: StudioDep) -> S.SessionOut:
+    """Show a session in the scene (switches the live robot to the session's robot)."""
+    return session_out(st, st.activate(body.session_id))

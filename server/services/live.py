@@ -1,0 +1,180 @@
+"""The live robot: its state for viewers, its targets, tasks, controller and reset."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import pinocchio as pin
+
+from sessions import InvalidInput
+from wbc.solvers import SOLVERS
+
+from ..live import LIVE_SCENES, check_controller
+from .base import Service
+
+
+@dataclass(frozen=True)
+class ControllerChoice:
+    """One scene/solver pair of the live loop and whether it fits the live robot.
+
+    Attributes:
+        scene: scene name (``wbc.scenes.SCENES``).
+        solver: solver name (``wbc.solvers.SOLVERS``).
+        available: whether the pair can drive the live robot.
+        reason: why not, when it cannot.
+    """
+
+    scene: str
+    solver: str
+    available: bool
+    reason: str | None = None
+
+
+class LiveService(Service):
+    """Read the live loop's latest state and change what it does."""
+
+    # -- what viewers read -------------------------------------------------------------
+    @property
+    def generation(self) -> int:
+        """Changes whenever the live loop is replaced (another robot or root frame)."""
+        return self.studio.loop_generation
+
+    @property
+    def loop(self):
+        """The live loop (read its state; change it through this service)."""
+        return self.studio.loop
+
+    @property
+    def robot(self):
+        """The live robot (:class:`robots.Robot`)."""
+        return self.studio.loop.robot
+
+    @property
+    def frames(self) -> list[str]:
+        """The driven end-effector frames."""
+        return list(self.studio.loop.frames)
+
+    @property
+    def root(self) -> str:
+        """Root frame of the end-effector tasks."""
+        return self.studio.loop.root
+
+    @property
+    def root_pose(self) -> pin.SE3:
+        """World pose of the root frame."""
+        return self.studio.loop.root_pose
+
+    @property
+    def playing(self) -> bool:
+        """Whether a trajectory (reproduction, replay) is being executed."""
+        return self.studio.loop.playing
+
+    @property
+    def scene_name(self) -> str:
+        """The live scene."""
+        return self.studio.loop.scene_name
+
+    @property
+    def solver_name(self) -> str:
+        """The live solver."""
+        return self.studio.loop.solver_name
+
+    @property
+    def torque_mode(self) -> bool:
+        """Whether the simulation takes torques (acceleration-level scene)."""
+        return self.studio.loop.torque_mode
+
+    @property
+    def version(self) -> int:
+        """Cycle counter of the loop; viewers redraw when it changes."""
+        return self.studio.loop.version
+
+    def state(self) -> tuple[float, np.ndarray, np.ndarray]:
+        """Latest ``(t, q, v)`` of the live robot (s, configuration, velocity)."""
+        return self.studio.loop.state()
+
+    def targets(self) -> dict[str, pin.SE3]:
+        """End-effector targets (world)."""
+        return self.studio.loop.targets()
+
+    def describe_tasks(self) -> list[dict]:
+        """Every task of the live scene (name, type, weights, priority, activation)."""
+        return self.studio.loop.describe_tasks()
+
+    # -- changes -----------------------------------------------------------------------
+    def set_target(self, frame: str, position, wxyz=None, *, from_scene: bool = False) -> pin.SE3:
+        """Move an end-effector target (world, m; quaternion w, x, y, z); the robot follows.
+
+        Args:
+            frame: a driven frame.
+            position: three finite numbers (m).
+            wxyz: orientation; the current one when None.
+            from_scene: the scene's own gizmo moved it (the gizmo is already there).
+
+        Returns:
+            The new target (world).
+
+        Raises:
+            InvalidInput: field ``frame``, ``position`` or ``wxyz`` with the reason.
+        """
+        loop = self.studio.loop
+        p = np.asarray(position, dtype=float)
+        if p.shape != (3,) or not np.all(np.isfinite(p)):
+            raise InvalidInput("position", "needs three finite numbers")
+        targets = loop.targets()
+        if frame not in targets:
+            raise InvalidInput("frame", f"{frame!r} is not driven; driven: {list(targets)}")
+        if wxyz is None:
+            rot = targets[frame].rotation
+        else:
+            w = np.asarray(wxyz, dtype=float)
+            if w.shape != (4,) or not np.all(np.isfinite(w)) or np.linalg.norm(w) < 1e-9:
+                raise InvalidInput("wxyz", "needs a finite non-zero quaternion (w, x, y, z)")
+            w = w / np.linalg.norm(w)
+            rot = pin.Quaternion(w[0], w[1], w[2], w[3]).toRotationMatrix()
+        loop.set_target(frame, pin.SE3(rot, p))
+        scene = self._scene()
+        if scene is not None and not from_scene:
+            scene.target_moved(frame)
+        return loop.targets()[frame]
+
+    def set_task(self, name: str, weights=None, activation: float | None = None) -> dict:
+        """Change a task's weights and/or activation while the robot runs.
+
+        Raises:
+            NotFound: no such task. InvalidInput: field ``weights`` or ``activation``.
+        """
+        return self.studio.loop.set_task(name, weights, activation)
+
+    def reset(self) -> None:
+        """Put the robot back to its default posture, targets at its hands."""
+        self.studio.loop.reset()
+        scene = self._scene()
+        if scene is not None:
+            scene.targets_reset()
+
+    def set_controller(self, scene: str | None = None, solver: str | None = None) -> None:
+        """Switch the live scene and/or solver between two cycles.
+
+        Raises:
+            InvalidInput: the combination does not fit the live robot (field ``scene`` or
+                ``solver``, with the reason); nothing changes then.
+        """
+        self.studio.loop.set_controller(scene, solver)
+        view = self._scene()
+        if view is not None:
+            view.controller_changed()
+
+    def controller_choices(self) -> list[ControllerChoice]:
+        """Every live scene with every solver, and why a pair does not fit the robot."""
+        out = []
+        robot = self.studio.loop.robot
+        for scene in LIVE_SCENES:
+            for solver in SOLVERS:
+                try:
+                    check_controller(robot, scene, solver)
+                    out.append(ControllerChoice(scene, solver, True))
+                except InvalidInput as exc:
+                    out.append(ControllerChoice(scene, solver, False, exc.reason))
+        return out
