@@ -13,10 +13,14 @@ installed learning code and refits it otherwise (:func:`ensure_example_model`).
 from __future__ import annotations
 
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from sessions import SessionStore
+
+if TYPE_CHECKING:
+    from learning.demonstrator.examples import ExampleSession
 
 EXAMPLE_SAMPLES = 100
 #: demonstrations per context and sample stride (the recordings run at 250 Hz)
@@ -76,11 +80,43 @@ def ensure_example_model(store: SessionStore, session_id: str) -> None:
         fit_example_model(store, session_id)
 
 
+def write_archive(path: str | Path, example: ExampleSession) -> Path:
+    """Build a session from ``example`` in a temporary store and export it to ``path``."""
+    import tempfile
+
+    from sessions import DemoArrays
+    from sessions.archive import export_to_file
+
+    with tempfile.TemporaryDirectory() as tmp, SessionStore(tmp) as store:
+        info = store.create_session(
+            example.name,
+            example.robot,
+            example.task_frames,
+            example.context_schema,
+            example.description,
+        )
+        for i, d in enumerate(example.demos):
+            arrays = DemoArrays(
+                t=d["t"],
+                q=d["q"],
+                qd=d["qd"],
+                pairs=tuple(d["pairs"]),
+                poses=d["poses"],
+                twists=d["twists"],
+            )
+            store.add_demonstration(
+                info.id, arrays, d["context"], label=d["label"], source="scripted", created=float(i)
+            )
+        path = Path(path)
+        path.parent.mkdir(parents=True, exist_ok=True)
+        return export_to_file(store, info.id, path)
+
+
 def write_example(path: Path) -> Path:
     """Generate *Rotate Object* with the scripted demonstrator, fit its model, export."""
     import tempfile
 
-    from learning.demonstrator.examples import rotate_object_example, write_archive
+    from learning.demonstrator.examples import rotate_object_example
     from sessions import export_session, import_session
 
     example = rotate_object_example(n=EXAMPLE_PER_CONTEXT, stride=EXAMPLE_STRIDE)

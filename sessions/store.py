@@ -199,7 +199,8 @@ class JobInfo(_Row):
 _R = TypeVar("_R", bound=_Row)
 
 
-def _json(value) -> str:
+def canonical_json(value) -> str:
+    """Return ``value`` as JSON with sorted keys; NaN and infinity are refused."""
     return json.dumps(value, sort_keys=True, allow_nan=False)
 
 
@@ -380,8 +381,8 @@ class SessionStore:
                     sid,
                     name,
                     robot,
-                    _json(list(task_frames)),
-                    _json(context_schema.to_list()),
+                    canonical_json(list(task_frames)),
+                    canonical_json(context_schema.to_list()),
                     description,
                     now,
                     now,
@@ -436,14 +437,14 @@ class SessionStore:
                     raise InvalidInput(
                         "context_schema", f"rejects demonstration {d.id}: {exc}"
                     ) from None
-            schema_json = _json(schema.to_list())
+            schema_json = canonical_json(schema.to_list())
         with self._tx() as c:
             c.execute(
                 "UPDATE sessions SET name=?, description=?, context_schema=?, updated=? WHERE id=?",
                 (
                     current.name if name is None else name,
                     current.description if description is None else description,
-                    _json(current.context_schema) if schema_json is None else schema_json,
+                    canonical_json(current.context_schema) if schema_json is None else schema_json,
                     time.time(),
                     session_id,
                 ),
@@ -507,7 +508,7 @@ class SessionStore:
                 did,
                 session_id,
                 label,
-                _json(context),
+                canonical_json(context),
                 arrays.n_samples,
                 arrays.duration,
                 rel,
@@ -547,7 +548,7 @@ class SessionStore:
         with self._tx() as c:
             c.execute(
                 "UPDATE demonstrations SET label=?, context=? WHERE session_id=? AND id=?",
-                (new_label, _json(new_context), session_id, demo_id),
+                (new_label, canonical_json(new_context), session_id, demo_id),
             )
             self._touch(c, session_id)
         return self.get_demonstration(session_id, demo_id)
@@ -606,9 +607,9 @@ class SessionStore:
                 mid,
                 session_id,
                 kind,
-                _json(hyperparameters or {}),
-                _json(metrics or {}),
-                _json(list(demonstrations or [])),
+                canonical_json(hyperparameters or {}),
+                canonical_json(metrics or {}),
+                canonical_json(list(demonstrations or [])),
                 rel,
                 sha256(data),
                 time.time() if created is None else created,
@@ -647,7 +648,7 @@ class SessionStore:
         self.get_model(session_id, model_id)
         context = session.schema.validate(context)
         try:
-            data = _json(result).encode()
+            data = canonical_json(result).encode()
         except (TypeError, ValueError) as exc:
             raise InvalidInput("result", f"not JSON-able without NaN ({exc})") from None
         rid = new_id() if reproduction_id is None else check_id(reproduction_id)
@@ -662,7 +663,7 @@ class SessionStore:
                 rid,
                 session_id,
                 model_id,
-                _json(context),
+                canonical_json(context),
                 rel,
                 sha256(data),
                 time.time() if created is None else created,
@@ -704,8 +705,8 @@ class SessionStore:
                     rid,
                     session_id,
                     model_id,
-                    _json(config),
-                    _json(result),
+                    canonical_json(config),
+                    canonical_json(result),
                     time.time() if created is None else created,
                 ),
             )
@@ -733,7 +734,7 @@ class SessionStore:
             c.execute(
                 "INSERT INTO jobs (id, session_id, kind, state, params, created) "
                 "VALUES (?,?,?,?,?,?)",
-                (jid, session_id, kind, "queued", _json(params), time.time()),
+                (jid, session_id, kind, "queued", canonical_json(params), time.time()),
             )
         return self.get_job(jid)
 
@@ -763,9 +764,9 @@ class SessionStore:
                     new_state,
                     prog,
                     job.message if message is None else message,
-                    _json(result)
+                    canonical_json(result)
                     if result is not None
-                    else (None if job.result is None else _json(job.result)),
+                    else (None if job.result is None else canonical_json(job.result)),
                     job.error if error is None else error,
                     started,
                     finished,

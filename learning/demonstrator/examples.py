@@ -6,25 +6,19 @@ demonstrations as plain arrays — without importing the session store (learning
 does not depend on sessions). The studio's shipped example
 ``sessions/examples/rotate_object.wbcs`` (demonstrations plus a fitted model) is
 rebuilt from it by ``wbc-studio make-examples`` (:mod:`server.examples`); a bare
-archive of demonstrations comes from the store's export API::
-
-    from learning.demonstrator.examples import rotate_object_example, write_archive
-    write_archive("rotate_object.wbcs", rotate_object_example(n=3, seed=0, stride=5))
-
-where :func:`write_archive` imports ``sessions`` only when called.
+archive of demonstrations comes from :func:`server.examples.write_archive`.
 """
 
 from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass, field
-from pathlib import Path
 from typing import Any
 
 from . import generate
 from .dual_arm import RotateObject
 
-__all__ = ["ExampleSession", "rotate_object_example", "write_archive"]
+__all__ = ["ExampleSession", "rotate_object_example"]
 
 #: the contexts of the example: both arms, all widths, both directions (R11…R25)
 EXAMPLE_CONTEXTS = ("R11", "R12", "R13", "R14", "R15", "R21", "R22", "R23", "R24", "R25")
@@ -116,35 +110,3 @@ def rotate_object_example(
         ),
         demos=demos,
     )
-
-
-def write_archive(path: str | Path, example: ExampleSession) -> Path:
-    """Build a session from ``example`` in a temporary store and export it to ``path``."""
-    import tempfile
-
-    from sessions import DemoArrays, SessionStore
-    from sessions.archive import export_to_file
-
-    with tempfile.TemporaryDirectory() as tmp, SessionStore(tmp) as store:
-        info = store.create_session(
-            example.name,
-            example.robot,
-            example.task_frames,
-            example.context_schema,
-            example.description,
-        )
-        for i, d in enumerate(example.demos):
-            arrays = DemoArrays(
-                t=d["t"],
-                q=d["q"],
-                qd=d["qd"],
-                pairs=tuple(d["pairs"]),
-                poses=d["poses"],
-                twists=d["twists"],
-            )
-            store.add_demonstration(
-                info.id, arrays, d["context"], label=d["label"], source="scripted", created=float(i)
-            )
-        path = Path(path)
-        path.parent.mkdir(parents=True, exist_ok=True)
-        return export_to_file(store, info.id, path)

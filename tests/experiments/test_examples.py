@@ -4,7 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from learning.demonstrator.examples import rotate_object_example, write_archive
+from learning.demonstrator.examples import rotate_object_example
+from server.examples import write_archive
 
 
 def test_example_archive_imports(tmp_path):
