@@ -38,8 +38,10 @@ from pathlib import Path
 
 import numpy as np
 
+from learning.files import write_atomic
+
 from .context import ContextSchema
-from .demofile import read_parquet, write_atomic
+from .demofile import read_parquet
 from .errors import ArchiveError, Conflict, InvalidInput, TooLarge
 from .migrations import SCHEMA_VERSION
 from .store import (

@@ -31,8 +31,10 @@ from dataclasses import asdict, dataclass, fields
 from pathlib import Path
 from typing import ClassVar, TypeVar
 
+from learning.files import write_atomic
+
 from .context import ContextSchema
-from .demofile import DemoArrays, read_parquet, write_atomic
+from .demofile import DemoArrays, read_parquet
 from .errors import Conflict, InvalidInput, NotFound
 from .migrations import SCHEMA_VERSION, migrate
 
