@@ -18,6 +18,7 @@ from sessions import DemoArrays, InvalidInput, NotFound, TooLarge
 from . import rerun_proxy
 from . import schemas as S
 from .learn import validate_model_file
+from .services.controller_spec import validate_archive_spec
 from .studio import Studio
 
 router = APIRouter(prefix="/api")
@@ -222,6 +223,7 @@ async def import_session(
         session_id=session_id,
         known_robots=st.known_robot,
         validate_model=validate_model_file,
+        validate_controller=validate_archive_spec,
     )
     st.notify()
     return _session_out(st, info)

@@ -18,6 +18,7 @@ from . import rerun_proxy, viser_proxy
 from .api import router
 from .config import StudioConfig
 from .jobs import JobKind
+from .routers import controller_spec
 from .studio import Studio
 
 log = logging.getLogger("wbc_studio")
@@ -77,6 +78,7 @@ def create_app(config: StudioConfig, job_kinds: dict[str, JobKind] | None = None
         lifespan=lifespan,
     )
     app.include_router(router)
+    app.include_router(controller_spec.router)
     app.include_router(viser_proxy.router)
     app.include_router(rerun_proxy.router)
     app.state.rerun_proxy = rerun_proxy.RerunProxyStats()

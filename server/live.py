@@ -26,20 +26,15 @@ import numpy as np
 import pinocchio as pin
 
 from robots import Robot
-from wbc.bindings import CartesianBinding, JointBinding, PotentialFieldBinding
-from wbc.controllers import (
-    CartesianAccelerationController,
-    CartesianPositionController,
-    JointAccelerationController,
-    JointPositionController,
-    RadialPotentialField,
-)
+from wbc.bindings import CartesianBinding, PotentialFieldBinding
+from wbc.composition import WholeBodyController, build
 from wbc.loop import ControlLoop
 from wbc.robot_model import RobotModel
 from wbc.scenes import SCENES
 from wbc.sim import Simulation, SimulationDiverged
 from wbc.solvers import SOLVERS
-from wbc.tasks import CartesianTask, JointTask
+from wbc.spec import SCENE_LEVELS, ControllerSpec, SpecError
+from wbc.tasks import CartesianTask, Task
 from wbc.torque_loop import TorqueLoop
 
 TASK_GAIN = 4.0  # 1/s
@@ -88,25 +83,6 @@ def check_controller(robot: Robot, scene: str, solver: str) -> None:
         )
 
 
-class AccelerationFieldBinding(PotentialFieldBinding):
-    """A potential field on acceleration level: the repulsive velocity of 5.1–5.2 tracked.
-
-    The field gives a task velocity ``v_f``; the task acceleration is
-    ``K_d (v_f − v)`` with ``v`` the tip's velocity (root axes), so the hand moves
-    away as on velocity level, at the rate ``K_d`` (:data:`FIELD_DAMPING`, 1/s).
-    """
-
-    def _compute(self, model: RobotModel, level: str) -> np.ndarray:
-        u = super()._compute(model, "velocity").copy()
-        if level == "velocity":
-            return u
-        rid, tid, _ = self.task._ids
-        twist = self._rot.apply(model, model._relative_jacobian(rid, tid, rid) @ model.qd)
-        u[:3] = FIELD_DAMPING * (u[:3] - twist[:3])
-        u[3:] = 0.0
-        return u
-
-
 @dataclass(frozen=True)
 class LoopStats:
     """Counters of the live loop.
@@ -137,6 +113,84 @@ def pair_name(root: str, tip: str) -> str:
     return f"{root}~{tip}"
 
 
+def live_spec(
+    robot: Robot,
+    frames: list[str],
+    root: str = "world",
+    scene: str = DEFAULT_CONTROLLER[0],
+    solver: str = DEFAULT_CONTROLLER[1],
+    rate_hz: float = 250.0,
+) -> ControllerSpec:
+    """The live loop's default controller for ``robot`` and its driven ``frames``.
+
+    One Cartesian task per end effector (``<root>~<frame>``, weight 1), one relative
+    task per pair of them (weight 0 while teaching), one radial potential field per
+    end effector around the obstacle (2.19, 5.1–5.3) and a low-weight posture. The
+    Cartesian P gain has the same bandwidth on both levels, critically damped on
+    acceleration level (``K_p = TASK_GAIN²``, ``K_d = 2 TASK_GAIN``).
+    """
+    pose = {
+        "type": "pose",
+        "velocity": {"kp": TASK_GAIN, "max_output": MAX_TWIST},
+        "acceleration": {"kp": TASK_GAIN**2, "max_output": MAX_ACCEL},
+    }
+    field = {"kp": AVOID_GAIN, "influence_distance": AVOID_DISTANCE, "max_output": 0.5}
+    avoid = {
+        "type": "field",
+        "velocity": field,
+        "acceleration": {**field, "damping": FIELD_DAMPING},
+    }
+    posture = {
+        "type": "joint",
+        "target": "default",
+        "velocity": {"kp": 1.0},
+        "acceleration": {"kp": 1.0},
+    }
+
+    def chain(a: str, b: str, weights, controller) -> dict:
+        name = pair_name(a, b)
+        return {
+            "name": name,
+            "type": "cartesian",
+            "root": a,
+            "tip": b,
+            "weights": weights,
+            "controller": controller,
+        }
+
+    tasks = [chain(root, f, 1.0, pose) for f in frames]
+    tasks += [chain(a, b, 0.0, pose) for a, b in itertools.combinations(frames, 2)]
+    for f in frames:
+        t = chain(root, f, [AVOID_WEIGHT] * 3 + [0.0] * 3, avoid)
+        t["name"] = pair_name("avoid", f)
+        tasks.append(t)
+    tasks.append(
+        {
+            "name": "posture",
+            "type": "joint",
+            "joints": "actuated",
+            "weights": POSTURE_WEIGHT,
+            "controller": posture,
+        }
+    )
+    return ControllerSpec.from_dict(
+        {
+            "robot": robot.name,
+            "rate_hz": rate_hz,
+            "tasks": tasks,
+            "contacts": _live_contacts(robot, scene),
+            "scene": {"type": scene},
+            "solver": {"type": solver},
+        }
+    )
+
+
+def _live_contacts(robot: Robot, scene: str) -> list[str]:
+    # Torque-level TSID stands on the robot's contact frames; the velocity scenes of the
+    # live loop hold nothing fixed.
+    return list(robot.contact_frames) if scene == "acceleration_tsid" else []
+
+
 class LiveLoop:
     """The robot simulation under the WBC, stepped at ``rate_hz`` on a thread.
 
@@ -145,10 +199,16 @@ class LiveLoop:
         frames: end-effector task frames the gizmos drive.
         rate_hz: control rate (Hz); it must divide the 1 kHz physics rate.
         root: root frame of the end-effector tasks; it must not move with the joints.
+        spec: the controller (default :func:`live_spec`); see :meth:`check_spec`.
     """
 
     def __init__(
-        self, robot: Robot, frames: list[str], rate_hz: float = 250.0, root: str = "world"
+        self,
+        robot: Robot,
+        frames: list[str],
+        rate_hz: float = 250.0,
+        root: str = "world",
+        spec: ControllerSpec | None = None,
     ):
         if not np.isfinite(rate_hz) or not 1.0 <= rate_hz <= 1000.0:
             raise ValueError(f"rate_hz must be in [1, 1000], got {rate_hz}")
@@ -163,24 +223,13 @@ class LiveLoop:
             raise ValueError(f"root frame {root!r} moves with the joints")
         self._world_M_root = self.model.relative_pose("world", root).copy()
         self.world_tasks = {f: pair_name(root, f) for f in self.frames}
-        self.tasks: dict[str, CartesianTask] = {}
-        for f in self.frames:
-            self.tasks[self.world_tasks[f]] = CartesianTask(self.world_tasks[f], root, f)
-        for a, b in itertools.combinations(self.frames, 2):
-            self.tasks[pair_name(a, b)] = CartesianTask(pair_name(a, b), a, b, weights=0.0)
-        # One radial potential field per end effector (2.19, 5.1–5.3) around the obstacle.
-        self.avoid_tasks = {
-            f: CartesianTask(pair_name("avoid", f), root, f, weights=[AVOID_WEIGHT] * 3 + [0] * 3)
-            for f in self.frames
-        }
-        posture = JointTask("posture", robot.actuated_joints, weights=POSTURE_WEIGHT)
-        self.posture = posture
-        self._teach_weights = {n: t.weights.copy() for n, t in self.tasks.items()}
         self._obstacle = PARKED.copy()
-        self._avoid: dict[str, PotentialFieldBinding] = {}
-        self.scene_name, self.solver_name = DEFAULT_CONTROLLER
         self._fallbacks_before = 0
-        self.control = self._build_control(*DEFAULT_CONTROLLER, targets=None)
+        if spec is None:
+            spec = live_spec(robot, self.frames, root, *DEFAULT_CONTROLLER, rate_hz=self.rate_hz)
+        self.check_spec(spec)
+        self.spec = spec
+        self.wbc, self.control = self._build(spec, targets=None)
         self.period = self.control.dt
         self._lock = threading.Lock()
         self._trajectory = None
@@ -201,68 +250,119 @@ class LiveLoop:
         return self._world_M_root.copy()
 
     @property
+    def running(self) -> bool:
+        """Whether the loop thread runs."""
+        return self._thread is not None
+
+    @property
     def controller_name(self) -> str:
         """Scene and solver of the loop."""
         return f"{type(self.control.scene).__name__} + {type(self.control.solver).__name__}"
+
+    @property
+    def scene_name(self) -> str:
+        """Name of the live scene."""
+        return self.spec.scene.type
+
+    @property
+    def solver_name(self) -> str:
+        """Name of the live solver."""
+        return self.spec.solver.type
 
     @property
     def torque_mode(self) -> bool:
         """Whether the scene is on acceleration level (the simulation takes torques)."""
         return isinstance(self.control, TorqueLoop)
 
-    # -- scene and solver --------------------------------------------------------------
-    def _build_control(
-        self, scene_name: str, solver_name: str, targets: dict[str, pin.SE3] | None
-    ) -> ControlLoop | TorqueLoop:
-        # One scene over the loop's tasks, bindings with the level's controllers, the
-        # targets (root_M_tip per bound task) carried over, and the loop that applies
-        # the level: joint references (velocity) or torques (acceleration).
-        check_controller(self.robot, scene_name, solver_name)
-        tasks = [*self.tasks.values(), *self.avoid_tasks.values(), self.posture]
-        cls = SCENES[scene_name]
-        dt = 1.0 / self.rate_hz
-        if scene_name == "velocity_qp":
-            scene = cls(self.model, tasks, dt=dt)
-        elif scene_name == "acceleration_tsid":
-            scene = cls(self.model, tasks, contacts=list(self.robot.contact_frames))
-        else:
-            scene = cls(self.model, tasks)
-        level = scene.level
-        bindings: list = []
-        for name, t in self.tasks.items():
-            if level == "velocity":
-                ctrl = CartesianPositionController(kp=TASK_GAIN, max_output=MAX_TWIST)
-            else:  # the same bandwidth, critically damped: kp = TASK_GAIN², kd = 2 TASK_GAIN
-                ctrl = CartesianAccelerationController(kp=TASK_GAIN**2, max_output=MAX_ACCEL)
-            target = None if targets is None else targets.get(name)
-            bindings.append(CartesianBinding(t, ctrl, self.model, target=target))
-        centre = self._world_M_root.actInv(self._obstacle)
-        field_cls = PotentialFieldBinding if level == "velocity" else AccelerationFieldBinding
-        self._avoid = {}
-        for f, t in self.avoid_tasks.items():
-            # The field binding takes its base weights from the task, which the last
-            # scene's field left scaled by 5.3: start again from the configured ones.
-            t.weights = [AVOID_WEIGHT] * 3 + [0] * 3
-            field = RadialPotentialField(
-                kp=AVOID_GAIN, influence_distance=AVOID_DISTANCE, max_output=0.5
-            )
-            self._avoid[f] = field_cls(t, field, self.model, center=centre)
-            bindings.append(self._avoid[f])
-        n = len(self.robot.actuated_joints)
-        posture_ctrl = (
-            JointPositionController(n, kp=1.0)
-            if level == "velocity"
-            else JointAccelerationController(n, kp=1.0)
-        )
-        bindings.append(
-            JointBinding(
-                self.posture, posture_ctrl, self.model, target=self.robot.q0[self.robot.actuated_q]
-            )
-        )
-        solver = SOLVERS[solver_name]()
-        if level == "velocity":
-            return ControlLoop(self.sim, scene, solver, bindings, rate=self.rate_hz)
-        return TorqueLoop(self.sim, scene, solver, bindings, rate=self.rate_hz)
+    @property
+    def tasks(self) -> dict[str, CartesianTask]:
+        """The Cartesian tasks with a pose controller (targets and trajectories drive them)."""
+        return {
+            n: self.wbc.tasks[n]
+            for n, b in self.wbc.bindings.items()
+            if isinstance(b, CartesianBinding)
+        }
+
+    @property
+    def posture(self) -> Task | None:
+        """The posture task, if the controller has one."""
+        return self.wbc.tasks.get("posture")
+
+    @property
+    def _avoid(self) -> dict[str, PotentialFieldBinding]:
+        return {n: b for n, b in self.wbc.bindings.items() if isinstance(b, PotentialFieldBinding)}
+
+    # -- controller ----------------------------------------------------------------------
+    def check_spec(self, spec: ControllerSpec) -> None:
+        """Check that ``spec`` can drive this loop: robot, scene and solver, rate, tasks.
+
+        The live loop needs, for each driven frame ``f``, a Cartesian task
+        ``<root>~<f>`` from the loop's root to ``f`` with a pose controller (the gizmos
+        set its target).
+
+        Raises:
+            SpecError: naming the field.
+        """
+        if spec.robot != self.robot.name:
+            raise SpecError("robot", f"the live robot is {self.robot.name!r}, not {spec.robot!r}")
+        try:
+            check_controller(self.robot, spec.scene.type, spec.solver.type)
+        except ValueError as err:
+            field, _, reason = str(err).partition(": ")
+            raise SpecError(f"{field}.type", reason) from None
+        if spec.rate_hz != self.rate_hz:
+            raise SpecError("rate_hz", f"the live loop runs at {self.rate_hz:g} Hz")
+        names = [t.name for t in spec.tasks]
+        for f, name in self.world_tasks.items():
+            if name not in names:
+                raise SpecError("tasks", f"the live loop drives {f!r} through a task {name!r}")
+            i = names.index(name)
+            t = spec.tasks[i]
+            if t.type != "cartesian" or (t.root, t.tip) != (self.root, f):
+                raise SpecError(f"tasks[{i}]", f"{name!r} must be the chain {self.root} → {f}")
+            if t.controller is None or t.controller.type != "pose":
+                raise SpecError(f"tasks[{i}].controller", f"{name!r} needs a pose controller")
+
+    def _build(
+        self, spec: ControllerSpec, targets: dict[str, pin.SE3] | None
+    ) -> tuple[WholeBodyController, ControlLoop | TorqueLoop]:
+        # The controller of the spec on the loop's model, the targets (root_M_tip per
+        # pose task) carried over, the fields around the obstacle, and the loop that
+        # applies the level: joint references (velocity) or torques (acceleration).
+        wbc = build(spec, self.robot, self.model)
+        for name, b in wbc.bindings.items():
+            if isinstance(b, CartesianBinding) and targets and name in targets:
+                b.set_target(pose=targets[name])
+            elif isinstance(b, PotentialFieldBinding):
+                root_M_world = self.model.relative_pose(b.task.root, "world")
+                b.set_target(center=root_M_world.act(self._obstacle))
+        return wbc, wbc.make_loop(self.sim, self.rate_hz)
+
+    def set_spec(self, spec: ControllerSpec) -> None:
+        """Replace the controller by ``spec`` between two cycles.
+
+        Targets of pose tasks carry over by name; weights, activations, gains, scene
+        and solver are the spec's. A running trajectory goes on in a velocity scene
+        and ends in a torque-level one (as :meth:`set_controller`).
+
+        Raises:
+            SpecError: naming the field; nothing changes then.
+        """
+        self.check_spec(spec)
+        torque = SCENE_LEVELS[spec.scene.type] != "velocity"
+        with self._lock:  # the cycle holds this lock: the switch falls between two cycles
+            if torque and self._trajectory is not None:
+                self._end_trajectory()  # see play(): trajectories run on velocity scenes only
+            targets = {
+                name: b.target.copy()
+                for name, b in self.control.bindings.items()
+                if isinstance(b, CartesianBinding)
+            }
+            wbc, control = self._build(spec, targets)
+            old = self.control
+            control.cycles = old.cycles
+            self._fallbacks_before += old.fallback_count
+            self.wbc, self.control, self.spec = wbc, control, spec
 
     def set_controller(self, scene: str | None = None, solver: str | None = None) -> None:
         """Switch the scene and/or solver between two cycles; targets and tasks carry over.
@@ -270,29 +370,25 @@ class LiveLoop:
         Torque-level scenes (``acceleration``, ``acceleration_tsid``) drive the simulation
         in torque mode (:class:`wbc.torque_loop.TorqueLoop`); velocity scenes through
         the joint servos. A running trajectory goes on in a new velocity scene and
-        ends (the hands hold where they are) in a torque-level one.
+        ends (the hands hold where they are) in a torque-level one. The controllers
+        take the gains the spec gives for the new scene's level.
 
         Raises:
             ValueError: ``"scene: …"`` / ``"solver: …"`` naming why the combination does
-                not fit this robot (nothing changes then).
+                not fit this robot, or the spec field the new scene cannot build (nothing
+                changes then).
         """
         scene = self.scene_name if scene is None else scene
         solver = self.solver_name if solver is None else solver
         check_controller(self.robot, scene, solver)
-        torque = SCENES[scene].level != "velocity"
-        with self._lock:  # the cycle holds this lock: the switch falls between two cycles
-            if torque and self._trajectory is not None:
-                self._end_trajectory()  # see play(): trajectories run on velocity scenes only
-            targets = {
-                name: b.target.copy()
-                for name, b in self.control.bindings.items()
-                if name in self.tasks
-            }
-            old = self.control
-            self.control = self._build_control(scene, solver, targets)
-            self.control.cycles = old.cycles
-            self._fallbacks_before += old.fallback_count
-            self.scene_name, self.solver_name = scene, solver
+        same = scene == self.spec.scene.type
+        spec = self.spec.replace(
+            scene=self.spec.scene if same else {"type": scene},
+            solver=self.spec.solver if solver == self.solver_name else {"type": solver},
+            contacts=self.spec.contacts if same else _live_contacts(self.robot, scene),
+            limits=self.spec.limits if same else {},
+        )
+        self.set_spec(spec)
 
     def _frame_poses(self) -> dict[str, pin.SE3]:
         return {f: self.model.relative_pose("world", f).copy() for f in self.frames}
@@ -360,11 +456,14 @@ class LiveLoop:
         with self._lock:
             return self._trajectory is not None
 
+    def _teach_weights(self, name: str):
+        return self.spec.task(name).weights
+
     def _end_trajectory(self) -> None:
         # Teaching again: the hands hold where the trajectory left them.
         self._trajectory = None
         for name, task in self.tasks.items():
-            task.weights = self._teach_weights[name]
+            task.weights = self._teach_weights(name)
         for f, name in self.world_tasks.items():
             self.control.set_target(name, pose=self.model.relative_pose(self.root, f))
 
@@ -376,7 +475,7 @@ class LiveLoop:
             self.model.update(self.sim.q, self.sim.v)
             self.control.reset_reference()
             for name, task in self.tasks.items():
-                task.weights = self._teach_weights[name]
+                task.weights = self._teach_weights(name)
                 root, tip = task.root, task.tip
                 self.control.set_target(name, pose=self.model.relative_pose(root, tip))
             self._state = (self.sim.time, self.sim.q, self.sim.v)
@@ -411,9 +510,9 @@ class LiveLoop:
             raise ValueError("position: needs three finite numbers")
         with self._lock:
             self._obstacle = p.copy()
-            centre = self._world_M_root.actInv(p)  # SE3 acting on a point: root coordinates
             for b in self._avoid.values():
-                b.set_target(center=centre)
+                root_M_world = self.model.relative_pose(b.task.root, "world")
+                b.set_target(center=root_M_world.act(p))  # root coordinates
 
     @property
     def obstacle(self) -> np.ndarray | None:
@@ -424,20 +523,22 @@ class LiveLoop:
     def describe_tasks(self) -> list[dict]:
         """Configuration of every task of the scene (name, type, weights, activation, …)."""
         with self._lock:
-            tasks = [*self.tasks.values(), *self.avoid_tasks.values(), self.posture]
-            return [t.describe() for t in tasks]
+            return [t.describe() for t in self.wbc.tasks.values()]
 
     def set_task(self, name: str, weights=None, activation: float | None = None) -> dict:
         """Change a task's weights and/or activation (kept as the teaching configuration).
+
+        Tasks of potential fields are not set: their weights follow the field (5.3).
 
         Raises:
             KeyError: unknown task. ValueError: weights of the wrong length, negative or
                 non-finite; activation outside [0, 1].
         """
         with self._lock:
-            task = self.posture if name == "posture" else self.tasks.get(name)
+            fields = self._avoid
+            task = None if name in fields else self.wbc.tasks.get(name)
             if task is None:
-                known = [*self.tasks, "posture"]
+                known = [n for n in self.wbc.tasks if n not in fields]
                 raise KeyError(f"no task {name!r}; tasks: {known}")
             if weights is not None:
                 w = np.asarray(weights, dtype=float)
@@ -445,18 +546,21 @@ class LiveLoop:
                     raise ValueError(f"weights: need {task.dim} finite non-negative values")
             if activation is not None and not 0.0 <= float(activation) <= 1.0:
                 raise ValueError(f"activation: must be in [0, 1], got {activation}")
+            changes = {}
             if weights is not None:
                 task.weights = w
-                if name in self._teach_weights:
-                    self._teach_weights[name] = w.copy()
+                changes["weights"] = w.tolist()
             if activation is not None:
                 task.activation = float(activation)
+                changes["activation"] = float(activation)
+            if changes:
+                self.spec = self.spec.with_task(name, **changes)
             return task.describe()
 
     def task_weights(self) -> dict[str, list[float]]:
         """Current weights of the Cartesian tasks (obstacle tasks: as set by 5.3)."""
         with self._lock:
-            tasks = [*self.tasks.values(), *self.avoid_tasks.values()]
+            tasks = [t for t in self.wbc.tasks.values() if isinstance(t, CartesianTask)]
             return {t.name: t.weights.tolist() for t in tasks}
 
     def stats(self) -> LoopStats:

@@ -25,6 +25,11 @@ from .learn import ModelCache, reproduce, validate_model_file
 from .live import LIVE_SCENES, LiveLoop, check_controller
 from .recording import Recording
 from .rerun_hub import RerunHub
+from .services.controller_spec import (
+    attach_example_spec,
+    load_session_spec,
+    validate_archive_spec,
+)
 
 log = logging.getLogger("wbc_studio")
 
@@ -67,8 +72,10 @@ class Studio:
                     path.read_bytes(),
                     known_robots=self.known_robot,
                     validate_model=validate_model_file,
+                    validate_controller=validate_archive_spec,
                 )
                 ensure_example_model(self.store, info.id)
+                attach_example_spec(self.store, info.id, path.stem)
         listed = self.store.list_sessions()
         self.active_session_id: str | None = listed[0].id if listed else None
         robot_name = config.robot or (listed[0].robot if listed else DEFAULT_ROBOT)
@@ -79,6 +86,7 @@ class Studio:
             self.active_session_id = match[0].id if match else None
         active = self.active_session()
         self.loop = self._make_loop(robot_name, self._root_for(active))
+        load_session_spec(self, active)
         self.recording: Recording | None = None
         self.hub = RerunHub() if config.rerun else None
         if job_kinds is None:
@@ -180,7 +188,7 @@ class Studio:
                 raise InvalidInput("session_id", "stop the recording before switching sessions")
             root = self._root_for(session)
             if session.robot != self.robot_name or root != self.loop.root:
-                running = self.loop._thread is not None
+                running = self.loop.running
                 self.loop.stop()
                 choice = (self.loop.scene_name, self.loop.solver_name)
                 self.loop = self._make_loop(session.robot, root)
@@ -195,6 +203,7 @@ class Studio:
                 if running:
                     self.loop.start()
             self.active_session_id = session_id
+            load_session_spec(self, session)
         if self.scene is not None:
             self.scene.session_changed()
         return session

@@ -7,6 +7,7 @@ An archive (``.wbcs``) is a zip file::
     models/<id>.<npz|json>        one file per model
     reproductions/<id>.json       one file per reproduction
     jobs/<id>.rrd                 the rerun recording of a finished job, if it made one
+    controller.yaml               the session's controller spec, if it has one
 
 Jobs in a final state (succeeded, failed, cancelled) travel with their rows and
 recordings; a job still queued or running belongs to a process of the exporting
@@ -63,6 +64,10 @@ _MEMBER = re.compile(
 )
 #: first bytes of a rerun recording (``RRF`` and a format digit)
 RRD_MAGIC = b"RRF"
+
+
+#: the session's controller spec (YAML), when it has one
+CONTROLLER_MEMBER = "controller.yaml"
 
 
 @dataclass(frozen=True)
@@ -132,6 +137,9 @@ def export_session(store: SessionStore, session_id: str) -> bytes:
             zf.writestr(row.file, (base / row.file).read_bytes(), compress_type=kind)
         for rel, blob in recordings.items():
             zf.writestr(rel, blob)
+        spec = store.controller_spec(session_id)
+        if spec is not None:
+            zf.writestr(CONTROLLER_MEMBER, spec)
     return buf.getvalue()
 
 
@@ -169,7 +177,7 @@ def _check_members(zf: zipfile.ZipFile, limits: Limits) -> dict[str, zipfile.Zip
             continue
         if name in members:
             raise ArchiveError(f"duplicate member {name!r}", field="archive.members")
-        if name != "manifest.json" and not _MEMBER.match(name):
+        if name not in ("manifest.json", CONTROLLER_MEMBER) and not _MEMBER.match(name):
             raise ArchiveError(f"unexpected member {name!r}", field="archive.members")
         if info.file_size > limits.member:
             raise TooLarge("archive.members", f"{name!r} is over {limits.member} bytes")
@@ -211,6 +219,7 @@ def import_session(
     known_robots: Callable[[str], bool] | None = None,
     validate_model: Callable[[bytes, str], None] = validate_model_file,
     limits: Limits | None = None,
+    validate_controller: Callable[[str, str], None] | None = None,
 ) -> SessionInfo:
     """Import an archive made by :func:`export_session`.
 
@@ -221,6 +230,8 @@ def import_session(
         known_robots: predicate on the robot name (the catalog); no check when None.
         validate_model: raises on a model file that does not load.
         limits: size limits.
+        validate_controller: ``(yaml_text, robot)`` raises ``ValueError`` on a controller
+            spec that is not valid for the session's robot; no check when None.
 
     Returns:
         The imported session.
@@ -238,7 +249,9 @@ def import_session(
         raise ArchiveError(f"not a zip archive ({exc})") from None
     with zf:
         try:
-            return _import(store, zf, session_id, known_robots, validate_model, limits)
+            return _import(
+                store, zf, session_id, known_robots, validate_model, limits, validate_controller
+            )
         except (ArchiveError, Conflict, TooLarge):
             raise
         except InvalidInput as exc:
@@ -247,7 +260,9 @@ def import_session(
             raise ArchiveError(f"broken archive ({exc})") from None
 
 
-def _import(store, zf, session_id, known_robots, validate_model, limits) -> SessionInfo:
+def _import(
+    store, zf, session_id, known_robots, validate_model, limits, validate_controller=None
+) -> SessionInfo:
     members = _check_members(zf, limits)
     try:
         manifest = json.loads(_read(zf, members["manifest.json"], limits.manifest))
@@ -396,7 +411,18 @@ def _import(store, zf, session_id, known_robots, validate_model, limits) -> Sess
             )
         )
     job_rows, recordings = _job_rows(store, manifest, sid, take)
-    unlisted = set(members) - referenced - {"manifest.json"}
+    controller = None
+    if CONTROLLER_MEMBER in members:
+        try:
+            controller = _read(zf, members[CONTROLLER_MEMBER], limits.manifest).decode()
+        except UnicodeDecodeError:
+            raise ArchiveError(f"{CONTROLLER_MEMBER} is not text", field="controller") from None
+        if validate_controller is not None:
+            try:
+                validate_controller(controller, robot)
+            except ValueError as exc:
+                raise ArchiveError(f"{CONTROLLER_MEMBER}: {exc}", field="controller") from None
+    unlisted = set(members) - referenced - {"manifest.json", CONTROLLER_MEMBER}
     if unlisted:
         raise ArchiveError(f"members not in the manifest: {sorted(unlisted)[:5]}")
 
@@ -407,8 +433,10 @@ def _import(store, zf, session_id, known_robots, validate_model, limits) -> Sess
                 write_atomic(base / rel, blob)
         for rel, blob in recordings.items():
             write_atomic(base / rel, blob)
+        if controller is not None:
+            write_atomic(base / CONTROLLER_MEMBER, controller.encode())
         now = time.time()
-        with store._tx() as c:
+        with store.transaction() as c:
             c.execute(
                 "INSERT INTO sessions VALUES (?,?,?,?,?,?,?,?)",
                 (

@@ -17,6 +17,7 @@ they are marked failed.
 
 from __future__ import annotations
 
+import contextlib
 import hashlib
 import itertools
 import json
@@ -250,6 +251,13 @@ class SessionStore:
                 raise
             self._conn.execute("COMMIT")
 
+    def transaction(self) -> contextlib.AbstractContextManager[sqlite3.Connection]:
+        """One write transaction (``BEGIN IMMEDIATE`` … ``COMMIT``, rolled back on error).
+
+        For writers of several tables at once (the archive import).
+        """
+        return self._tx()
+
     def _rows(self, sql: str, args: tuple = ()) -> list[sqlite3.Row]:
         with self._lock:
             return self._conn.execute(sql, args).fetchall()
@@ -459,6 +467,25 @@ class SessionStore:
         with self._tx() as c:
             c.execute("DELETE FROM sessions WHERE id=?", (session_id,))
         shutil.rmtree(self.session_dir(session_id), ignore_errors=True)
+
+    # -- controller spec ---------------------------------------------------------------
+    #: file of a session's controller spec (YAML text), beside its other files
+    CONTROLLER_FILE = "controller.yaml"
+
+    def set_controller_spec(self, session_id: str, text: str) -> None:
+        """Save the session's controller spec (YAML text, validated by the caller)."""
+        self.get_session(session_id)
+        if not isinstance(text, str):
+            raise InvalidInput("spec", "the controller spec must be text")
+        write_atomic(self.session_dir(session_id) / self.CONTROLLER_FILE, text.encode())
+        with self._tx() as c:
+            self._touch(c, session_id)
+
+    def controller_spec(self, session_id: str) -> str | None:
+        """The session's controller spec (YAML text), or None when it has none."""
+        self.get_session(session_id)
+        path = self.session_dir(session_id) / self.CONTROLLER_FILE
+        return path.read_text() if path.is_file() else None
 
     # -- demonstrations ----------------------------------------------------------------
     def add_demonstration(

@@ -15,6 +15,8 @@ from __future__ import annotations
 
 import math
 from abc import ABC, abstractmethod
+from dataclasses import dataclass
+from typing import Any, ClassVar, Generic, TypeVar
 
 import numpy as np
 import pinocchio as pin
@@ -31,10 +33,17 @@ from .robot_model import RobotModel
 from .tasks import CartesianTask, JointTask, Task
 
 __all__ = [
+    "AccelerationFieldBinding",
+    "AccelerationLimitBinding",
     "Binding",
     "CartesianBinding",
+    "FieldReference",
     "JointBinding",
     "JointLimitBinding",
+    "JointReference",
+    "LimitReference",
+    "PointReference",
+    "PoseReference",
     "PotentialFieldBinding",
     "as_pose",
 ]
@@ -93,8 +102,69 @@ def _finite_vector(value, size: int, field: str) -> np.ndarray:
     return arr.copy()
 
 
-class Binding(ABC):
+# -- references: the setpoint of each kind of binding -------------------------------------
+# ``None`` leaves a field as it is. Each binding takes one kind (``reference_type``) in
+# ``set_reference``, and the same fields as keywords in ``set_target``.
+
+
+@dataclass(frozen=True)
+class PoseReference:
+    """Setpoint of a Cartesian task: ``root_M_tip`` and feed-forward (root axes).
+
+    Attributes:
+        pose: pose of the tip in the root frame (``pin.SE3``, 4×4 or ``(xyz, quat_xyzw)``).
+        twist: twist feed-forward (6; m/s, rad/s).
+        acceleration: acceleration feed-forward (6; m/s², rad/s²; acceleration level).
+    """
+
+    pose: Any = None
+    twist: Any = None
+    acceleration: Any = None
+
+
+@dataclass(frozen=True)
+class JointReference:
+    """Setpoint of a joint task: positions, velocities and accelerations of its joints."""
+
+    q: Any = None
+    qd: Any = None
+    qdd: Any = None
+
+
+@dataclass(frozen=True)
+class PointReference:
+    """Setpoint of a point task (the CoM): position (m), velocity, acceleration (world)."""
+
+    position: Any = None
+    velocity: Any = None
+    acceleration: Any = None
+
+
+@dataclass(frozen=True)
+class FieldReference:
+    """Where a potential field is: centre (and plane normal), root coordinates (m)."""
+
+    center: Any = None
+    normal: Any = None
+
+
+@dataclass(frozen=True)
+class LimitReference:
+    """The base weights of a limit task (its setpoint, the limits, is fixed)."""
+
+    base_weights: Any = None
+
+
+R = TypeVar("R")
+
+
+class Binding(ABC, Generic[R]):
     """Base: one controller driving one task.
+
+    The contract: :meth:`set_reference` takes the binding's :attr:`reference_type`
+    (or :meth:`set_target` the same fields as keywords) and validates it;
+    :meth:`update` runs the controller on the model's current state and writes the
+    task's reference (and, for repulsive controllers, its weights).
 
     Attributes:
         task: the driven task.
@@ -102,14 +172,34 @@ class Binding(ABC):
         error: task-space error of the last update (for reporting).
     """
 
+    #: the setpoint type of this binding
+    reference_type: ClassVar[type]
+
     def __init__(self, task: Task, controller) -> None:
         self.task = task
         self.controller = controller
         self.error = np.zeros(task.dim)
 
+    def set_reference(self, reference: R) -> None:
+        """Set the setpoint from a :attr:`reference_type` object.
+
+        Raises:
+            ValueError: a reference of another kind, or a bad field (named).
+        """
+        if not isinstance(reference, self.reference_type):
+            raise ValueError(
+                f"task {self.task.name!r} takes a {self.reference_type.__name__}, "
+                f"got {type(reference).__name__}"
+            )
+        self.set_target(**vars(reference))
+
     @abstractmethod
-    def set_target(self, **kwargs) -> None:
-        """Set the setpoint; raises ``ValueError`` naming a bad field."""
+    def set_target(self, **fields) -> None:
+        """Set the setpoint from the fields of :attr:`reference_type` (``None``: unchanged).
+
+        Raises:
+            ValueError: a bad field, named.
+        """
 
     @abstractmethod
     def _compute(self, model: RobotModel, level: str) -> np.ndarray:
@@ -139,7 +229,7 @@ class _Rotator:
         self.out = np.zeros(6)
 
     def matrix(self, model: RobotModel) -> np.ndarray:
-        oMf = model._oMf
+        oMf = model.frame_placements
         return oMf[self.fid].rotation.T @ oMf[self.rid].rotation
 
     def apply(self, model: RobotModel, u: np.ndarray) -> np.ndarray:
@@ -165,6 +255,8 @@ class CartesianBinding(Binding):
         feedforward: reference twist (6, root axes), default 0.
     """
 
+    reference_type = PoseReference
+
     def __init__(
         self,
         task: CartesianTask,
@@ -181,12 +273,12 @@ class CartesianBinding(Binding):
         if not task.bound:
             task.bind(model)
         self._rot = _Rotator(task, model)
-        rid, tid, _ = task._ids
+        rid, tid, _ = task.frame_ids
         self._pair = (rid, tid)
         self._world_root = rid == 0
         if self._world_root:
             # the world pose of the tip: views into pinocchio's data, valid every cycle
-            M = model._oMf[tid]
+            M = model.frame_placements[tid]
             self._R, self._p = M.rotation, M.translation
         self.target = model.relative_pose(task.root, task.tip)
         self._R_ref, self._p_ref = self.target.rotation, self.target.translation
@@ -231,11 +323,11 @@ class CartesianBinding(Binding):
         if self._world_root:
             R, p = self._R, self._p
         else:
-            M = model._relative_pose(*self._pair)
+            M = model.relative_pose_by_id(*self._pair)
             R, p = M.rotation, M.translation
         # Targets are checked when set and the model only accepts finite q, so the error
         # and the output are finite: the compiled controller writes straight in place.
-        ff = c._zeros if self._ff is None else self._ff
+        ff = c.zero_feedforward if self._ff is None else self._ff
         kernels.cartesian_velocity(
             self._R_ref,
             self._p_ref,
@@ -243,21 +335,21 @@ class CartesianBinding(Binding):
             p,
             c.kp,
             ff,
-            c._inv_max_vec,
+            c.inverse_max_output,
             c.error,
-            c._E,
+            c.rotation_buffer,
             self.task.reference,
         )
         return True
 
     def _compute(self, model: RobotModel, level: str) -> np.ndarray:
-        rid, tid, _ = self.task._ids
-        pose = model._relative_pose(rid, tid)
+        rid, tid, _ = self.task.frame_ids
+        pose = model.relative_pose_by_id(rid, tid)
         c = self.controller
         if level == "velocity":
             u = c.compute(self.target, pose, self._ff)
         else:
-            twist = model._relative_jacobian(rid, tid, rid) @ model.qd
+            twist = model.relative_jacobian_by_id(rid, tid, rid) @ model.qd
             u = c.compute_acceleration(
                 self.target, pose, twist, self.feedforward, self.acceleration
             )
@@ -274,6 +366,8 @@ class JointBinding(Binding):
         target: reference joint positions; default the current ones.
         feedforward: reference joint velocities, default 0.
     """
+
+    reference_type = JointReference
 
     def __init__(
         self,
@@ -323,9 +417,16 @@ class JointBinding(Binding):
             return super().update(model, level)
         c = self.controller
         # finite by construction (checked targets, finite q): written straight in place
-        ff = c._zeros if self._ff is None else self._ff
+        ff = c.zero_feedforward if self._ff is None else self._ff
         kernels.joint_velocity(
-            self.target, model.q, self._qi, c.kp, ff, c._inv_max_vec, c.error, self.task.reference
+            self.target,
+            model.q,
+            self._qi,
+            c.kp,
+            ff,
+            c.inverse_max_output,
+            c.error,
+            self.task.reference,
         )
         return True
 
@@ -349,6 +450,8 @@ class JointLimitBinding(Binding):
         controller: a controller of the same dimension.
         model: the robot model.
     """
+
+    reference_type = LimitReference
 
     def __init__(self, task: JointTask, controller: JointLimitAvoidance, model: RobotModel):
         if not isinstance(task, JointTask):
@@ -378,7 +481,7 @@ class JointLimitBinding(Binding):
         """Write the repulsive reference and the activation-scaled weights."""
         ok = super().update(model, level)
         if ok:
-            self.task._write_weights(self.base_weights * self.controller.activation)
+            self.task.write_weights(self.base_weights * self.controller.activation)
         return ok
 
 
@@ -396,6 +499,8 @@ class PotentialFieldBinding(Binding):
         center: field centre ``p_0`` (a point of the plane for planar fields).
         normal: plane normal (planar fields only).
     """
+
+    reference_type = FieldReference
 
     def __init__(self, task: CartesianTask, controller, model: RobotModel, center, normal=None):
         if not isinstance(task, CartesianTask):
@@ -425,8 +530,8 @@ class PotentialFieldBinding(Binding):
             self.normal[:] = n
 
     def _compute(self, model: RobotModel, level: str) -> np.ndarray:
-        rid, tid, _ = self.task._ids
-        p = model._relative_pose(rid, tid).translation
+        rid, tid, _ = self.task.frame_ids
+        p = model.relative_pose_by_id(rid, tid).translation
         c = self.controller
         if isinstance(c, PlanarPotentialField):
             u = c.compute(p, self.center, self.normal)
@@ -441,5 +546,71 @@ class PotentialFieldBinding(Binding):
         if ok:
             w = np.zeros(6)
             w[:3] = self.base_weights[:3] * self.controller.activation
-            self.task._write_weights(w)
+            self.task.write_weights(w)
         return ok
+
+
+class AccelerationLimitBinding(JointLimitBinding):
+    """Joint-limit avoidance (2.20) on acceleration level, for scenes without limits.
+
+    The repulsive joint velocity ``q̇_d`` of the controller becomes the desired
+    acceleration ``q̈_d = K_v (q̇_d − q̇)``; the weights follow the activation (5.3),
+    so the task acts only near a limit. The TSID scene bounds torques, not joint
+    positions: without it a hand whose target lies past a wrist limit presses the
+    joint against its stop, and the QP, unaware, bends the legs to get there.
+
+    Args:
+        task: the joint task.
+        controller: the limit avoidance of the same joints.
+        model: the robot model.
+        kv: velocity gain ``K_v`` (1/s).
+    """
+
+    def __init__(
+        self, task: JointTask, controller: JointLimitAvoidance, model: RobotModel, kv: float = 20.0
+    ):
+        super().__init__(task, controller, model)
+        self.kv = float(kv)
+        self._vi = task.v_indices
+
+    def _compute(self, model: RobotModel, level: str) -> np.ndarray:
+        u = super()._compute(model, level)
+        if level == "velocity":
+            return u
+        return self.kv * (u - model.qd[self._vi])
+
+
+class AccelerationFieldBinding(PotentialFieldBinding):
+    """A potential field on acceleration level: the repulsive velocity of 5.1–5.2 tracked.
+
+    The field gives a task velocity ``v_f``; the task acceleration is
+    ``K_d (v_f − v)`` with ``v`` the tip's velocity (root axes), so the hand moves
+    away as on velocity level, at the rate ``K_d``.
+
+    Args (as :class:`PotentialFieldBinding`, and):
+        damping: ``K_d`` (1/s).
+    """
+
+    def __init__(
+        self,
+        task: CartesianTask,
+        controller,
+        model: RobotModel,
+        center,
+        normal=None,
+        damping: float = 8.0,
+    ):
+        super().__init__(task, controller, model, center, normal)
+        if not np.isfinite(damping) or damping < 0:
+            raise ValueError(f"damping must be non-negative, got {damping!r}")
+        self.damping = float(damping)
+
+    def _compute(self, model: RobotModel, level: str) -> np.ndarray:
+        u = super()._compute(model, "velocity").copy()
+        if level == "velocity":
+            return u
+        rid, tid, _ = self.task.frame_ids
+        twist = self._rot.apply(model, model.relative_jacobian_by_id(rid, tid, rid) @ model.qd)
+        u[:3] = self.damping * (u[:3] - twist[:3])
+        u[3:] = 0.0
+        return u

@@ -27,6 +27,8 @@ import mujoco
 import numpy as np
 import pinocchio as pin
 
+from .robot_model import point_jacobian
+
 __all__ = [
     "Box",
     "Capsule",
@@ -425,20 +427,6 @@ def add_obstacle_bodies(spec: mujoco.MjSpec, obstacles, collide: bool = True) ->
             raise TypeError(f"obstacle {ob.name!r}: unsupported shape {shape!r}")
         names.append(body.name)
     return names
-
-
-def point_jacobian(
-    model: pin.Model, data: pin.Data, joint_id: int, point: np.ndarray
-) -> np.ndarray:
-    """Return the 3×nv Jacobian of a world point rigidly attached to ``joint_id``.
-
-    ``data`` must hold the joint Jacobians (``pin.computeJointJacobians``). The
-    linear velocity of the point is ``v_j + ω × (p − p_j)`` with the joint's
-    world-aligned twist, so ``J_p = J_v − [p − p_j]× J_ω``.
-    """
-    J = pin.getJointJacobian(model, data, joint_id, pin.ReferenceFrame.LOCAL_WORLD_ALIGNED)
-    r = np.asarray(point, dtype=float) - data.oMi[joint_id].translation
-    return J[:3] - pin.skew(r) @ J[3:]
 
 
 # -- helpers ----------------------------------------------------------------------------

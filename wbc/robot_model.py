@@ -27,7 +27,7 @@ import pinocchio as pin
 
 from robots import Robot
 
-__all__ = ["RobotModel"]
+__all__ = ["RobotModel", "point_jacobian"]
 
 _LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
 _LOCAL = pin.ReferenceFrame.LOCAL
@@ -39,6 +39,20 @@ def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     a0, a1, a2 = a
     b0, b1, b2 = b
     return np.array((a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0))
+
+
+def point_jacobian(
+    model: pin.Model, data: pin.Data, joint_id: int, point: np.ndarray
+) -> np.ndarray:
+    """Return the 3×nv Jacobian of a world point rigidly attached to ``joint_id``.
+
+    ``data`` must hold the joint Jacobians (``pin.computeJointJacobians``). The
+    linear velocity of the point is ``v_j + ω × (p − p_j)`` with the joint's
+    world-aligned twist, so ``J_p = J_v − [p − p_j]× J_ω``.
+    """
+    J = pin.getJointJacobian(model, data, joint_id, pin.ReferenceFrame.LOCAL_WORLD_ALIGNED)
+    r = np.asarray(point, dtype=float) - data.oMi[joint_id].translation
+    return J[:3] - pin.skew(r) @ J[3:]
 
 
 class RobotModel:
@@ -55,6 +69,8 @@ class RobotModel:
         nv: number of dofs (size of q̇ and of every Jacobian's rows).
         q: configuration of the last update (pinocchio convention).
         qd: velocity of the last update.
+        frame_placements: world placement of every frame by id (``pin.SE3`` views into
+            ``data.oMf``, valid after every update; do not modify).
     """
 
     def __init__(self, robot: Robot):
@@ -76,7 +92,7 @@ class RobotModel:
         self._zero_a = np.zeros(self.nv)
         # References into data.oMf / data.oMi stay valid (the vectors never resize) and
         # see every update; fetching them once saves a wrapper per access.
-        self._oMf = [self.data.oMf[i] for i in range(self.model.nframes)]
+        self.frame_placements = [self.data.oMf[i] for i in range(self.model.nframes)]
         self._oMi = [self.data.oMi[i] for i in range(self.model.njoints)]
         self._parent = [f.parentJoint for f in self.model.frames]
         self._rel: dict[tuple[int, int], tuple[int, pin.SE3]] = {}
@@ -160,27 +176,27 @@ class RobotModel:
     # -- poses -----------------------------------------------------------------------
     def frame_pose(self, frame: str) -> pin.SE3:
         """World pose of ``frame`` (a copy)."""
-        return self._oMf[self.frame_index(frame)].copy()
+        return self.frame_placements[self.frame_index(frame)].copy()
 
     def relative_pose(self, root: str, tip: str) -> pin.SE3:
         """Pose ``root_M_tip`` of ``tip`` in the coordinates of ``root`` (a copy)."""
-        return self._relative_pose(self.frame_index(root), self.frame_index(tip)).copy()
+        return self.relative_pose_by_id(self.frame_index(root), self.frame_index(tip)).copy()
 
-    def _relative_pose(self, rid: int, tid: int) -> pin.SE3:
+    def relative_pose_by_id(self, rid: int, tid: int) -> pin.SE3:
         """``root_M_tip`` by frame ids, computed once per cycle (shared: do not modify)."""
         if rid == 0:
-            return self._oMf[tid]
+            return self.frame_placements[tid]
         key = (rid, tid)
         entry = self._rel.get(key)
         if entry is not None and entry[0] == self._cycle:
             return entry[1]
-        M = self._oMf[rid].actInv(self._oMf[tid])
+        M = self.frame_placements[rid].actInv(self.frame_placements[tid])
         self._rel[key] = (self._cycle, M)
         return M
 
     def rotation(self, frame: str) -> np.ndarray:
         """World rotation of ``frame`` (3×3, a view valid until the next update)."""
-        return self._oMf[self.frame_index(frame)].rotation
+        return self.frame_placements[self.frame_index(frame)].rotation
 
     # -- Jacobians -------------------------------------------------------------------
     def frame_jacobian(self, frame: str) -> np.ndarray:
@@ -218,11 +234,12 @@ class RobotModel:
         """
         rid, tid = self.frame_index(root), self.frame_index(tip)
         fid = rid if ref_frame is None else self.frame_index(ref_frame)
-        return self._relative_jacobian(rid, tid, fid, out)
+        return self.relative_jacobian_by_id(rid, tid, fid, out)
 
-    def _relative_jacobian(
+    def relative_jacobian_by_id(
         self, rid: int, tid: int, fid: int, out: np.ndarray | None = None
     ) -> np.ndarray:
+        """:meth:`relative_jacobian` by frame ids (``frame_index``), for per-cycle callers."""
         if out is None:
             out = np.empty((6, self.nv))
         if fid == 0 and rid == 0:
@@ -231,7 +248,7 @@ class RobotModel:
         # A virtual frame at the tip origin with the axes of ref_frame, rigidly attached
         # once to the tip's joint and once to the root's joint: the difference of the
         # two LOCAL Jacobians is the relative Jacobian, already in ref_frame axes.
-        oMf, oMi, parent = self._oMf, self._oMi, self._parent
+        oMf, oMi, parent = self.frame_placements, self._oMi, self._parent
         oMv = oMf[fid].copy()
         oMv.translation = oMf[tid].translation
         jt = parent[tid]
@@ -261,9 +278,10 @@ class RobotModel:
         """
         rid, tid = self.frame_index(root), self.frame_index(tip)
         fid = rid if ref_frame is None else self.frame_index(ref_frame)
-        return self._jdot_qdot(rid, tid, fid)
+        return self.jdot_qdot_by_id(rid, tid, fid)
 
-    def _jdot_qdot(self, rid: int, tid: int, fid: int) -> np.ndarray:
+    def jdot_qdot_by_id(self, rid: int, tid: int, fid: int) -> np.ndarray:
+        """:meth:`jdot_qdot` by frame ids (``frame_index``), for per-cycle callers."""
         model, data = self.model, self.data
         if self._acc_cycle != self._cycle:
             pin.forwardKinematics(model, data, self.q, self.qd, self._zero_a)
@@ -275,7 +293,7 @@ class RobotModel:
             return v.linear, v.angular, a.linear, a.angular
 
         vt, wt, at, alt = point(tid)
-        oMf = self._oMf
+        oMf = self.frame_placements
         if rid == 0:
             lin_v, ang_v, lin_a, ang_a = vt, wt, at, alt
         else:

@@ -21,9 +21,9 @@ from typing import ClassVar
 
 import numpy as np
 
-from .robot_model import RobotModel
+from .robot_model import RobotModel, point_jacobian
 
-__all__ = ["CartesianTask", "JointTask", "Task"]
+__all__ = ["AvoidanceTask", "CartesianTask", "JointTask", "Task"]
 
 
 def _check_vector(field: str, value, size: int, nonnegative: bool = False) -> np.ndarray:
@@ -63,7 +63,7 @@ class Task(ABC):
         self.dim = int(dim)
         self._weights = _check_vector("weights", weights, self.dim, nonnegative=True)
         #: bumped whenever weights or activation change (scenes copy them only then)
-        self._wversion = 0
+        self.weights_version = 0
         if isinstance(priority, bool) or not isinstance(priority, int | np.integer) or priority < 0:
             raise ValueError(f"priority must be a non-negative integer, got {priority!r}")
         self.priority = int(priority)
@@ -73,7 +73,8 @@ class Task(ABC):
         #: A scene may make this a view of its problem's right-hand side, so write into
         #: it (``set_reference`` or ``task.reference[:] = ...``), never rebind it.
         self.reference = np.zeros(self.dim)
-        self._reference_owner = None  # weakref to the scene whose buffer `reference` is
+        #: weak reference to the scene whose problem buffer :attr:`reference` is, if any
+        self.reference_owner = None
         self._model: RobotModel | None = None
 
     # -- per-cycle configuration ------------------------------------------------------
@@ -85,12 +86,16 @@ class Task(ABC):
     @weights.setter
     def weights(self, value) -> None:
         self._weights[:] = _check_vector("weights", value, self.dim, nonnegative=True)
-        self._wversion += 1
+        self.weights_version += 1
 
-    def _write_weights(self, values: np.ndarray) -> None:
-        """Set weights known to be valid (controllers' activations), without checks."""
+    def write_weights(self, values: np.ndarray) -> None:
+        """Set weights known to be valid (a binding's activation-scaled weights, 5.3).
+
+        No checks: the per-cycle path of repulsive controllers, whose weights are
+        products of validated base weights and activations in [0, 1].
+        """
         np.copyto(self._weights, values)
-        self._wversion += 1
+        self.weights_version += 1
 
     @property
     def activation(self) -> float:
@@ -103,7 +108,7 @@ class Task(ABC):
         if not 0.0 <= a <= 1.0:
             raise ValueError(f"activation must be in [0, 1], got {value!r}")
         self._activation = a
-        self._wversion = getattr(self, "_wversion", 0) + 1
+        self.weights_version = getattr(self, "weights_version", 0) + 1
 
     def effective_weights(self, out: np.ndarray | None = None) -> np.ndarray:
         """``activation · weights``, the row weights the scene uses."""
@@ -174,6 +179,9 @@ class CartesianTask(Task):
         weights: six weights (or a scalar).
         priority: strict priority level (0 highest).
         activation: factor in [0, 1] on all weights.
+
+    Attributes:
+        frame_ids: pinocchio ids of ``(root, tip, ref_frame)``, set by :meth:`bind`.
     """
 
     kind = "cartesian"
@@ -198,7 +206,7 @@ class CartesianTask(Task):
             raise ValueError(f"root and tip of task {name!r} are the same frame {root!r}")
         self.root, self.tip = root, tip
         self.ref_frame = root if ref_frame is None else ref_frame
-        self._ids = (0, 0, 0)
+        self.frame_ids = (0, 0, 0)
 
     def bind(self, model: RobotModel) -> None:
         """Resolve ``root``, ``tip`` and ``ref_frame`` (``KeyError`` naming the field)."""
@@ -208,23 +216,23 @@ class CartesianTask(Task):
                 ids.append(model.frame_index(getattr(self, field)))
             except KeyError as err:
                 raise KeyError(f"task {self.name!r}: {field}: {err.args[0]}") from None
-        self._ids = tuple(ids)
+        self.frame_ids = tuple(ids)
         super().bind(model)
 
     def compute_jacobian(self, model: RobotModel, out: np.ndarray) -> np.ndarray:
         """Relative Jacobian ``J_tip − J_root`` expressed in ``ref_frame`` (6×nv)."""
-        rid, tid, fid = self._ids
-        return model._relative_jacobian(rid, tid, fid, out)
+        rid, tid, fid = self.frame_ids
+        return model.relative_jacobian_by_id(rid, tid, fid, out)
 
     def compute_jdot_qdot(self, model: RobotModel) -> np.ndarray:
         """Relative drift ``J̇ q̇`` in ``ref_frame`` (6)."""
-        rid, tid, fid = self._ids
-        return model._jdot_qdot(rid, tid, fid)
+        rid, tid, fid = self.frame_ids
+        return model.jdot_qdot_by_id(rid, tid, fid)
 
     def compute_value(self, model: RobotModel) -> np.ndarray:
         """Current relative twist in ``ref_frame`` (6)."""
-        rid, tid, fid = self._ids
-        return model._relative_jacobian(rid, tid, fid) @ model.qd
+        rid, tid, fid = self.frame_ids
+        return model.relative_jacobian_by_id(rid, tid, fid) @ model.qd
 
     def describe(self) -> dict:
         """Configuration as plain data."""
@@ -295,3 +303,41 @@ class JointTask(Task):
         d = super().describe()
         d.update(joints=list(self.joints))
         return d
+
+
+class AvoidanceTask(Task):
+    """Linear velocity of the closest point of one link to an obstacle, ``J_p q̇ = v_t`` (5.1).
+
+    The point and its joint are set every cycle from the distance query
+    (:class:`wbc.collision.RobotObstacleDistance`); the reference is the repulsive
+    velocity of a potential field and the activation its 5.3 activation.
+
+    Args:
+        name: unique task name.
+        link: the link (pinocchio frame) whose closest point is controlled.
+
+    Attributes:
+        joint_id: pinocchio joint the point moves with.
+        point: the point (world, m).
+    """
+
+    kind = "cartesian"
+
+    def __init__(self, name: str, link: str) -> None:
+        super().__init__(name, 3, 1.0, 0, 0.0)
+        self.link = link
+        self.joint_id = 0
+        self.point = np.zeros(3)
+
+    def compute_jacobian(self, model: RobotModel, out: np.ndarray) -> np.ndarray:
+        """Jacobian of the world velocity of :attr:`point` (3×nv)."""
+        out[:] = point_jacobian(model.model, model.data, self.joint_id, self.point)
+        return out
+
+    def compute_jdot_qdot(self, model: RobotModel) -> np.ndarray:
+        """Not used on velocity level; the point moves with the query, so it is zero."""
+        return np.zeros(3)
+
+    def compute_value(self, model: RobotModel) -> np.ndarray:
+        """Current velocity of the control point."""
+        return point_jacobian(model.model, model.data, self.joint_id, self.point) @ model.qd

@@ -3,7 +3,7 @@
 Task frames ``world``, ``pelvis``, ``left_hand``, ``right_hand`` (thesis: world,
 base, left, right; six pairs, M = 36). The robot stands freely on both feet:
 its floating base is free in MuJoCo and nothing but the feet touches the world.
-Balance comes from the :class:`StandingController`, a CoM task and the two soles
+Balance comes from the :class:`wbc.standing.StandingController`, a CoM task and the two soles
 as rigid contacts with friction, centre-of-pressure and torque limits, solved as
 task-space inverse dynamics and sent as joint torques (2.16; the acceleration
 form of 4.13). Hands keep the orientation of the default posture unless the
@@ -26,38 +26,12 @@ from typing import Any
 import numpy as np
 import pinocchio as pin
 
-from wbc.bindings import CartesianBinding, JointBinding, JointLimitBinding
-from wbc.com import CoMBinding, CoMTask
-from wbc.controllers.acceleration import (
-    CartesianAccelerationController,
-    CoMPositionController,
-    JointAccelerationController,
-)
-from wbc.controllers.joint_limits import JointLimitAvoidance
-from wbc.robot_model import RobotModel
-from wbc.scenes.acceleration_tsid import AccelerationTSIDScene
-from wbc.sim import Simulation
-from wbc.solvers.qp import QPSolver
-from wbc.tasks import CartesianTask, JointTask
-from wbc.torque_loop import TorqueLoop
+from wbc.standing import FEET
 
 from ..context import ContextSchema, ContextVariable
 from .base import Carrier, ObjectSpec, Plan, TaskFamily, interpolate_pose, rotx, roty
 
-__all__ = [
-    "FEET",
-    "AccelerationLimitBinding",
-    "PlaceObject",
-    "RotatePanel",
-    "StandingController",
-    "WipeWhiteboard",
-]
-
-#: task frames of the soles, the only contacts of the standing robot
-FEET = ("left_foot", "right_foot")
-#: P gain of the hand tasks (1/s²): the carried objects are not in the model, and
-#: their weight (1-4 N) costs a hand about g·m/(m_arm K_p) of position error
-HAND_KP = 400.0
+__all__ = ["FEET", "PlaceObject", "RotatePanel", "WipeWhiteboard"]
 
 FRAMES = ("world", "pelvis", "left_hand", "right_hand")
 HANDS = ("left_hand", "right_hand")
@@ -72,137 +46,6 @@ def _rest(home: Mapping[str, pin.SE3], hand: str) -> pin.SE3:
     """A relaxed hand pose slightly in front of the default posture."""
     h = home[hand]
     return pin.SE3(h.rotation, h.translation + np.array([0.08, 0.0, 0.06]))
-
-
-class AccelerationLimitBinding(JointLimitBinding):
-    """Joint-limit avoidance (2.20) on acceleration level, for scenes without limits.
-
-    The repulsive joint velocity ``q̇_d`` of the controller becomes the desired
-    acceleration ``q̈_d = K_v (q̇_d − q̇)``; the weights follow the activation (5.3),
-    so the task acts only near a limit. The TSID scene bounds torques, not joint
-    positions: without it a hand whose target lies past a wrist limit presses the
-    joint against its stop, and the QP, unaware, bends the legs to get there.
-
-    Args:
-        task: the joint task.
-        controller: the limit avoidance of the same joints.
-        model: the robot model.
-        kv: velocity gain ``K_v`` (1/s).
-    """
-
-    def __init__(
-        self, task: JointTask, controller: JointLimitAvoidance, model: RobotModel, kv: float = 20.0
-    ):
-        super().__init__(task, controller, model)
-        self.kv = float(kv)
-        self._vi = task.v_indices
-
-    def _compute(self, model: RobotModel, level: str) -> np.ndarray:
-        u = super()._compute(model, level)
-        if level == "velocity":
-            return u
-        return self.kv * (u - model.qd[self._vi])
-
-
-class StandingController:
-    """Torque-mode whole-body controller of a robot standing on both feet (2.16, 4.13).
-
-    One weighted level of the ``acceleration_tsid`` scene: the CoM (weight 10,
-    PD with K_p = 100 1/s²), the torso orientation in the world (weight 5), one
-    6-D task per hand (weight 1, K_p = 100 1/s²) and a joint posture (weak on the
-    legs, stiffer on the small-range waist so the arms follow the hands). The
-    soles are rigid contacts with a friction pyramid (μ = 0.7), the centre of
-    pressure 1 cm inside each sole and a contact-pose feedback that keeps an
-    unloaded foot in place; torques stay within the effort limits. The torque
-    loop sends τ as feed-forward plus a low-gain joint PD (section 6.2.2).
-
-    Thesis 4.13 poses the CoM as a hard equality of a velocity QP on RH5's stiff
-    position-controlled joints. On g1's servos (250 N·m/rad at the ankles, twice
-    the robot's gravity stiffness m g h) a velocity loop closed on the measured
-    CoM excites the lightly damped sway of the compliant ankles and falls, and
-    one open on the integrated reference tips over once the knees bend; the
-    torque loop measures the sway and damps it.
-
-    Args:
-        robot: the catalog robot (floating base, ``left_sole``/``right_sole``).
-        sim: its simulation.
-        hands: hand task frames driven by Cartesian tasks.
-        rate: control rate (Hz).
-
-    Attributes:
-        model: the robot model of the scene.
-        hand_bindings: hand task frame → its binding (world pose targets).
-        com_binding: the CoM binding.
-        torso_binding: the torso orientation binding.
-        posture: the posture binding.
-    """
-
-    def __init__(self, robot, sim: Simulation, hands: tuple[str, ...], rate: float):
-        self.sim = sim
-        self.rate = float(rate)
-        model = RobotModel(robot)
-        # The contacts must rest on the floor in the state the scene is made in.
-        model.update(robot.q0)
-        self.model = model
-        joints = robot.actuated_joints
-        leg = np.array([any(k in j for k in ("hip", "knee", "ankle")) for j in joints])
-        waist = np.array([j.startswith("waist") for j in joints])
-        posture_w = np.where(leg, 0.1, np.where(waist, 1.0, 0.02))
-        com = CoMTask("com", [10.0, 10.0, 1.0])
-        torso = CartesianTask("torso", "world", "torso", weights=[0, 0, 0, 5, 5, 5])
-        hand_tasks = {h: CartesianTask(h, "world", h, "world", weights=1.0) for h in hands}
-        posture = JointTask("posture", list(joints), weights=posture_w)
-        limits = JointTask("limits", list(joints), weights=20.0)
-        self.scene = AccelerationTSIDScene(
-            model,
-            [com, torso, *hand_tasks.values(), posture, limits],
-            contacts=FEET,
-            reduced=True,
-            contact_gains=(400.0, 40.0),
-        )
-        self.com_binding = CoMBinding(com, CoMPositionController(kp=100.0), model)
-        self.torso_binding = CartesianBinding(
-            torso, CartesianAccelerationController(kp=100.0), model
-        )
-        self.hand_bindings = {
-            h: CartesianBinding(t, CartesianAccelerationController(kp=HAND_KP), model)
-            for h, t in hand_tasks.items()
-        }
-        self.posture = JointBinding(
-            posture,
-            JointAccelerationController(posture.dim, kp=50.0),
-            model,
-            target=robot.q0[robot.actuated_q],
-        )
-        lo, hi = robot.position_limits
-        self.limits = AccelerationLimitBinding(
-            limits, JointLimitAvoidance(lo, hi, kp=1.0, influence_distance=0.15), model
-        )
-        self.bindings = [
-            self.com_binding,
-            self.torso_binding,
-            *self.hand_bindings.values(),
-            self.posture,
-            self.limits,
-        ]
-
-    def make_loop(self) -> TorqueLoop:
-        """Return a torque loop with a fresh solver, anchored at the simulation's state."""
-        solver = QPSolver(eps_abs=1e-6)
-        return TorqueLoop(self.sim, self.scene, solver, self.bindings, rate=self.rate)
-
-    def hold(self, q: np.ndarray, com_xy) -> None:
-        """Hold posture and torso orientation of ``q`` and the CoM at ``com_xy`` (m, world).
-
-        The CoM keeps its height in ``q``.
-        """
-        model, robot = self.model, self.model.robot
-        model.update(q)
-        com = model.com().copy()
-        com[:2] = com_xy
-        self.com_binding.set_target(position=com, velocity=np.zeros(3))
-        self.torso_binding.set_target(pose=model.frame_pose("torso"), twist=np.zeros(6))
-        self.posture.set_target(q=q[robot.actuated_q])
 
 
 class RotatePanel(TaskFamily):

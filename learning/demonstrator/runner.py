@@ -13,7 +13,7 @@ Per demonstration:
    solver in the :class:`wbc.loop.ControlLoop`, whose joint servos track the
    integrated velocities; a floating-base robot stands freely on its feet and
    is driven instead in torque mode by the
-   :class:`~.humanoid.StandingController` (CoM task, feet as rigid contacts with
+   :class:`~wbc.standing.StandingController` (CoM task, feet as rigid contacts with
    friction and centre-of-pressure limits, 2.16 and 4.13);
 4. the :class:`~learning.recorder.Recorder` samples the simulated robot every
    control cycle from a short rest before the motion to a short rest after it.
@@ -28,22 +28,17 @@ import mujoco
 import numpy as np
 import pinocchio as pin
 
-from wbc.bindings import CartesianBinding, JointBinding, JointLimitBinding
-from wbc.controllers import CartesianPositionController, JointPositionController
-from wbc.controllers.joint_limits import JointLimitAvoidance
-from wbc.loop import ControlLoop
-from wbc.robot_model import RobotModel
-from wbc.scenes.velocity_qp import VelocityQPScene
+from wbc.composition import build
 from wbc.sim import Simulation
-from wbc.solvers.qp import QPSolver
-from wbc.tasks import CartesianTask, JointTask
+from wbc.spec import ControllerSpec
+from wbc.standing import FEET, StandingController
 
 from ..demonstration import Demonstration
 from ..recorder import Recorder
 from .base import Plan, TaskFamily
 from .teacher import Teacher
 
-__all__ = ["DemoResult", "Demonstrator", "build_world"]
+__all__ = ["DemoResult", "Demonstrator", "build_world", "demonstrator_spec"]
 
 #: control rate of the demonstrations (Hz)
 CONTROL_HZ = 250.0
@@ -106,6 +101,94 @@ def build_world(robot, family: TaskFamily) -> mujoco.MjModel:
     return spec.compile()
 
 
+def demonstrator_spec(robot, hands: tuple[str, ...], kp: float = 8.0) -> ControllerSpec:
+    """The velocity-level controller of the demonstrator (``velocity_qp`` + ``qp``).
+
+    One 6-D world task per hand (P gain ``kp``, saturated at 0.6 m/s and 1.5 rad/s)
+    and a faint posture. A fixed base adds joint-limit avoidance (2.20) on every joint
+    whose range is wider than twice the influence distance: the hands' 6-D tasks
+    leave a 7-dof arm one redundant direction (the elbow's swivel), which the faint
+    posture does not steer away from a limit; without the limit task the wrist
+    (joints 5, 6) ran into its limits. A floating base (whose motion the standing
+    controller performs; this controller only finds the start pose, kinematically)
+    holds the pelvis with the feet, so the legs keep their stance, and keeps the CoM
+    over the feet with a CoM task on the hands' level with a high weight: on a strict
+    level above them it drives the small-range waist joints into their limits, where
+    the problem turns infeasible.
+
+    Args:
+        robot: the catalog robot.
+        hands: the hand task frames.
+        kp: Cartesian P gain of the hand tasks (1/s).
+    """
+    floating = bool(robot.floating_base)
+    prio = 1 if floating else 0
+    joints = list(robot.actuated_joints)
+    # The waist of a humanoid has a small range: keep it near its posture so the arms,
+    # not the trunk, follow the hands.
+    posture_w = [1.0 if j.startswith("waist") else 0.02 for j in joints]
+    sat = [0.6] * 3 + [1.5] * 3
+    tasks = [
+        {
+            "name": h,
+            "type": "cartesian",
+            "root": "world",
+            "tip": h,
+            "ref_frame": "world",
+            "priority": prio,
+            "controller": {"type": "pose", "velocity": {"kp": kp, "max_output": sat}},
+        }
+        for h in hands
+    ]
+    tasks.append(
+        {
+            "name": "posture",
+            "type": "joint",
+            "joints": "actuated",
+            "weights": posture_w,
+            "priority": prio,
+            "controller": {"type": "joint", "target": "default", "velocity": {"kp": 1.0}},
+        }
+    )
+    contacts: list[str] = []
+    if floating:
+        contacts = ["left_foot", "right_foot", "pelvis"]
+        com = {
+            "name": "com",
+            "type": "com",
+            "weights": [3.0, 3.0, 0.0],
+            "priority": prio,
+            "controller": {"type": "com", "velocity": {"kp": 5.0, "max_output": 0.2}},
+        }
+        tasks.insert(0, com)
+    else:
+        lo, hi = robot.position_limits
+        wide = [joints[i] for i in range(len(lo)) if hi[i] - lo[i] > 2 * LIMIT_DISTANCE]
+        tasks.append(
+            {
+                "name": "joint_limits",
+                "type": "joint",
+                "joints": wide,
+                "weights": LIMIT_WEIGHT,
+                "priority": prio,
+                "controller": {
+                    "type": "joint_limits",
+                    "velocity": {"kp": LIMIT_GAIN, "influence_distance": LIMIT_DISTANCE},
+                },
+            }
+        )
+    return ControllerSpec.from_dict(
+        {
+            "robot": robot.name,
+            "rate_hz": CONTROL_HZ,
+            "tasks": tasks,
+            "contacts": contacts,
+            "scene": {"type": "velocity_qp"},
+            "solver": {"type": "qp"},
+        }
+    )
+
+
 def _hand_body(robot, hand: str) -> str:
     m = robot.mj_model
     sid = robot.mj_site_id(hand)
@@ -158,98 +241,28 @@ class Demonstrator:
         self.robot = robots.load(family.robot_name)
         self.world = build_world(self.robot, family)
         self.sim = Simulation(self.robot, model=self.world)
-        self.model = RobotModel(self.robot)
         robot = self.robot
         self.floating = bool(robot.floating_base)
-        tasks = []
-        self.hand_tasks = {}
-        prio = 1 if self.floating else 0
-        for hand in family.hands:
-            t = CartesianTask(hand, "world", hand, "world", weights=1.0, priority=prio)
-            tasks.append(t)
-            self.hand_tasks[hand] = t
-        posture_w = np.full(len(robot.actuated_joints), 0.02)
-        # The waist of a humanoid has a small range: keep it near its posture so the
-        # arms, not the trunk, follow the hands.
-        posture_w[[i for i, j in enumerate(robot.actuated_joints) if j.startswith("waist")]] = 1.0
-        posture = JointTask(
-            "posture", list(robot.actuated_joints), weights=posture_w, priority=prio
-        )
-        tasks.append(posture)
-        self.limits = None
-        if not self.floating:
-            # The hands' six-dimensional tasks leave a 7-dof arm one redundant direction
-            # (the elbow's swivel), which the faint posture does not steer away from a
-            # limit: without this task the wrist (joints 5, 6) ran into its limits. The
-            # standing controller of a floating base has its own limit task.
-            lo, hi = robot.position_limits
-            wide = [i for i in range(len(lo)) if hi[i] - lo[i] > 2 * LIMIT_DISTANCE]
-            limit_task = JointTask(
-                "joint_limits",
-                [robot.actuated_joints[i] for i in wide],
-                weights=LIMIT_WEIGHT,
-                priority=prio,
-            )
-            tasks.append(limit_task)
-        else:
-            limit_task = None
-        contacts: tuple[str, ...] = ()
-        self.com_task = None
-        if self.floating:
-            from wbc.com import CoMTask
-
-            # This velocity scene only finds the start pose, kinematically (reach):
-            # the pelvis is held with the feet, so the legs keep their stance (free,
-            # the faint posture of reach lets the robot bow to the hands) and the
-            # waist and arms keep the CoM over the feet. The CoM task shares the
-            # hands' level with a high weight: on a strict level above them it drives
-            # the small-range waist joints into their limits, where the problem turns
-            # infeasible. The motion itself runs in torque mode on the free base.
-            contacts = ("left_foot", "right_foot", "pelvis")
-            self.com_task = CoMTask("com", weights=[3.0, 3.0, 0.0], priority=prio)
-            tasks.insert(0, self.com_task)
-        self.scene = VelocityQPScene(self.model, tasks, dt=1.0 / CONTROL_HZ, contacts=contacts)
-        self.solver = QPSolver()
+        #: the velocity-level controller that finds the start poses (and, on a fixed
+        #: base, performs the demonstrations)
+        self.wbc = build(demonstrator_spec(robot, family.hands, kp), robot)
+        self.model = self.wbc.model
+        self.scene = self.wbc.scene
         self.model.update(robot.q0, np.zeros(robot.nv))
-        ctrl = dict(kp=kp, max_output=np.r_[np.full(3, 0.6), np.full(3, 1.5)])
-        self.bindings = {
-            h: CartesianBinding(t, CartesianPositionController(**ctrl), self.model)
-            for h, t in self.hand_tasks.items()
-        }
-        self.posture = JointBinding(
-            posture,
-            JointPositionController(posture.dim, kp=1.0),
-            self.model,
-            target=robot.q0[robot.actuated_q],
-        )
-        bindings = [*self.bindings.values(), self.posture]
-        if limit_task is not None:
-            self.limits = JointLimitBinding(
-                limit_task,
-                JointLimitAvoidance(
-                    lo[wide], hi[wide], kp=LIMIT_GAIN, influence_distance=LIMIT_DISTANCE
-                ),
-                self.model,
-            )
-            bindings.append(self.limits)
-        if self.com_task is not None:
-            from wbc.com import CoMBinding
-            from wbc.controllers.acceleration import CoMPositionController
-
-            self.com_binding = CoMBinding(
-                self.com_task, CoMPositionController(kp=5.0, max_output=0.2), self.model
-            )
-            bindings.insert(0, self.com_binding)
-        self._bindings = bindings
+        b = self.wbc.bindings
+        self.hand_tasks = {h: self.wbc.tasks[h] for h in family.hands}
+        self.bindings = {h: b[h] for h in family.hands}
+        self.posture = b["posture"]
+        self.limits = b.get("joint_limits")
+        self.com_task = self.wbc.tasks.get("com")
+        self.com_binding = b.get("com")
         self.standing = None
         #: hand bindings that execute the demonstrations
         self.track = self.bindings
         if self.floating:
-            from .humanoid import StandingController
-
             self.standing = StandingController(robot, self.sim, family.hands, CONTROL_HZ)
             self.track = self.standing.hand_bindings
-        self.loop = self._make_loop()
+        self.loop = self.make_loop()
         self.q_ready = robot.q0.copy()
         for joint, angle in family.posture.items():
             if not robot.model.existJointName(joint):
@@ -278,11 +291,25 @@ class Demonstrator:
     def _com(self, q: np.ndarray) -> np.ndarray:
         return pin.centerOfMass(self.robot.model, self.robot.model.createData(), q).copy()
 
-    def _make_loop(self):
-        """Return a control loop with a fresh solver (velocity servos, or torque mode)."""
+    @property
+    def solver(self):
+        """The solver of the velocity-level controller."""
+        return self.wbc.solver
+
+    @solver.setter
+    def solver(self, solver) -> None:
+        self.wbc.solver = solver
+
+    def make_loop(self):
+        """Return a control loop with a fresh solver (velocity servos, or torque mode).
+
+        A fresh solver (no warm start from the previous demonstration) makes a
+        demonstration depend on its seed only, to the last bit.
+        """
+        self.wbc.new_solver()
         if self.standing is not None:
             return self.standing.make_loop()
-        return ControlLoop(self.sim, self.scene, self.solver, self._bindings, rate=CONTROL_HZ)
+        return self.wbc.make_loop(self.sim, CONTROL_HZ)
 
     def _set_targets(
         self,
@@ -299,7 +326,7 @@ class Demonstrator:
         self, targets: dict[str, pin.SE3], iterations: int = 600, tol: float = 1e-4
     ) -> np.ndarray:
         """Move the model kinematically from the ready posture to ``targets``; return q."""
-        robot, model = self.robot, self.model
+        robot = self.robot
         q = self.q_ready.copy()
         self._set_targets(targets, {h: np.zeros(6) for h in targets})
         self.posture.set_target(q=q[robot.actuated_q])
@@ -309,16 +336,8 @@ class Demonstrator:
         if self.com_task is not None:
             self.com_binding.set_target(position=self.home_com)
         dt = 1.0 / CONTROL_HZ
-        bindings = [*self.bindings.values(), self.posture]
-        if self.limits is not None:
-            bindings.append(self.limits)
-        if self.com_task is not None:
-            bindings.append(self.com_binding)
         for _ in range(iterations):
-            model.update(q, np.zeros(robot.nv))
-            for b in bindings:
-                b.update(model, "velocity")
-            x = self.solver.solve(self.scene.build_problem())
+            x = self.wbc.compute(q, np.zeros(robot.nv))
             qd = x[: robot.nv]
             if not np.all(np.isfinite(qd)):
                 break
@@ -330,7 +349,12 @@ class Demonstrator:
         return q
 
     # -- objects ---------------------------------------------------------------------
-    def _attach(self, plan: Plan) -> None:
+    def attach_objects(self, plan: Plan) -> None:
+        """Place the objects of ``plan`` at their start poses and weld them to their hands.
+
+        Objects the plan does not carry are parked out of reach; static objects are
+        welded to the hands that hold them.
+        """
         m, d = self.sim.model, self.sim.data
         m.eq_active0[:] = 0
         d.eq_active[:] = 0
@@ -402,16 +426,13 @@ class Demonstrator:
         """Perform and record one demonstration of ``context_id``."""
         fam = self.family
         values = fam.schema.validate(fam.context(context_id))
-        # A fresh solver (no warm start from the previous demonstration): a
-        # demonstration then depends on its seed only, to the last bit.
-        self.solver = QPSolver()
-        self.loop = self._make_loop()
+        self.loop = self.make_loop()
         plan = fam.plan(values, self.home, rng)
         for body, pose in plan.static_poses.items():
             self.place_fixed(body, pose)
         q_start = self.reach(plan.hand_targets(0.0))
         self.sim.reset(q_start)
-        self._attach(plan)
+        self.attach_objects(plan)
         self.loop.reset_reference()
         self.posture.set_target(q=q_start[self.robot.actuated_q])
         com_target = self._com(q_start)
@@ -491,8 +512,6 @@ class Demonstrator:
 
     def feet(self) -> np.ndarray:
         """Horizontal positions of the soles in the simulation (m, world), shape (2, 2)."""
-        from .humanoid import FEET
-
         return np.array([self.sim.frame_pose(f).translation[:2] for f in FEET])
 
     def support_margin(self) -> float:

@@ -38,26 +38,24 @@ from wbc.collision import (
     Sphere,
     add_obstacle_bodies,
     obstacle_geom_name,
-    point_jacobian,
 )
+from wbc.composition import build
 from wbc.controllers.cartesian import CartesianPositionController
 from wbc.controllers.potential_field import RadialPotentialField
-from wbc.robot_model import RobotModel
-from wbc.scenes.velocity import VelocityScene
 from wbc.sim import Simulation, SimulationDiverged
-from wbc.solvers.hls import HLSSolver
-from wbc.tasks import CartesianTask, Task
+from wbc.spec import ControllerSpec
+from wbc.tasks import AvoidanceTask
 
 from .trace import RolloutTrace
 
 __all__ = [
-    "AvoidanceTask",
     "ObstacleTrack",
     "Rollout",
     "RolloutConfig",
     "TaskReference",
     "WBCParameters",
     "feedforward_twists",
+    "rollout_spec",
 ]
 
 
@@ -77,34 +75,6 @@ def feedforward_twists(positions: np.ndarray, rotations: np.ndarray, dt: float) 
         ff[k, :3] = rotations[k] @ xi[:3]
         ff[k, 3:] = rotations[k] @ xi[3:]
     return ff
-
-
-class AvoidanceTask(Task):
-    """Linear velocity of the closest point of one link, ``J_p q̇ = v_t`` (5.1).
-
-    The point and its joint are set every cycle from the distance query.
-    """
-
-    kind = "cartesian"
-
-    def __init__(self, name: str, link: str) -> None:
-        super().__init__(name, 3, 1.0, 0, 0.0)
-        self.link = link
-        self.joint_id = 0
-        self.point = np.zeros(3)
-
-    def compute_jacobian(self, model: RobotModel, out: np.ndarray) -> np.ndarray:
-        """Jacobian of the world velocity of :attr:`point` (3×nv)."""
-        out[:] = point_jacobian(model.model, model.data, self.joint_id, self.point)
-        return out
-
-    def compute_jdot_qdot(self, model: RobotModel) -> np.ndarray:
-        """Not used on velocity level; the point moves with the query, so it is zero."""
-        return np.zeros(3)
-
-    def compute_value(self, model: RobotModel) -> np.ndarray:
-        """Current velocity of the control point."""
-        return point_jacobian(model.model, model.data, self.joint_id, self.point) @ model.qd
 
 
 @dataclass(frozen=True)
@@ -263,6 +233,28 @@ class RolloutConfig:
         return len(self.tasks[0].positions)
 
 
+def rollout_spec(config: RolloutConfig, locked_joints: tuple[str, ...] = ()) -> ControllerSpec:
+    """The controller of a rollout: its Cartesian tasks on the ``velocity`` scene, ``hls``.
+
+    The tasks carry no feedback law: the rollout computes the references itself with
+    the per-run gains of :class:`WBCParameters` (the avoidance tasks, whose point moves
+    with the distance query, are added at build).
+    """
+    return ControllerSpec.from_dict(
+        {
+            "robot": config.robot,
+            "rate_hz": 1.0 / config.dt,
+            "tasks": [
+                {"name": t.name, "type": "cartesian", "root": t.root, "tip": t.tip}
+                for t in config.tasks
+            ],
+            "locked_joints": list(locked_joints),
+            "scene": {"type": "velocity"},
+            "solver": {"type": "hls", "settings": {"max_solution_norm": config.max_solution_norm}},
+        }
+    )
+
+
 class Rollout:
     """A reusable rollout of one :class:`RolloutConfig` (one simulator, built once).
 
@@ -275,22 +267,16 @@ class Rollout:
 
         self.config = config
         self.robot = robots.load(config.robot)
-        self.model = RobotModel(self.robot)
         self.q0 = self.robot.q0.copy() if config.q0 is None else np.asarray(config.q0, float)
-        self.tasks = [CartesianTask(t.name, t.root, t.tip) for t in config.tasks]
-        self.avoid = [AvoidanceTask(f"avoid_{link}", link) for link in config.avoid_links]
         pm = self.robot.model
         locked = config.locked_joints
         if locked is None:
             locked = tuple(n for n in pm.names if "finger" in n)
-        jw = np.ones(pm.nv)
-        for name in locked:
-            if not pm.existJointName(name):
-                raise ValueError(f"locked_joints: {name!r} is not a joint of {config.robot!r}")
-            j = pm.joints[pm.getJointId(name)]
-            jw[j.idx_v : j.idx_v + j.nv] = 0.0
-        self.scene = VelocityScene(self.model, [*self.tasks, *self.avoid], joint_weights=jw)
-        self.solver = HLSSolver(max_solution_norm=config.max_solution_norm)
+        self.spec = rollout_spec(config, locked)
+        self.avoid = [AvoidanceTask(f"avoid_{link}", link) for link in config.avoid_links]
+        self.wbc = build(self.spec, self.robot, extra_tasks=self.avoid)
+        self.model, self.scene, self.solver = self.wbc.model, self.wbc.scene, self.wbc.solver
+        self.tasks = [self.wbc.tasks[t.name] for t in config.tasks]
         self.controllers = [CartesianPositionController() for _ in self.tasks]
         self.references = [
             [pin.SE3(R, p) for p, R in zip(t.positions, t.rotations, strict=True)]

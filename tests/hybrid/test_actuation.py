@@ -60,13 +60,13 @@ def test_drifts_match_finite_differences_along_constant_actuator_velocity(which,
     m = ActuationModel(robot)
     m.update(q, ud)
     fid = m.frame_index(frame)
-    drift = m._jdot_qdot(0, fid, 0)
+    drift = m.jdot_qdot_by_id(0, fid, 0)
     com_drift = m.com_drift()
     h = 1e-5
     twists, coms = [], []
     for s in (1.0, -1.0):
         m.update(_advance(robot, kin, q, ud, s * h), ud)
-        twists.append(m._relative_jacobian(0, fid, 0) @ ud)
+        twists.append(m.relative_jacobian_by_id(0, fid, 0) @ ud)
         coms.append(m.com_jacobian() @ ud)
     assert np.max(np.abs((twists[0] - twists[1]) / (2 * h) - drift)) < 1e-4
     assert np.max(np.abs((coms[0] - coms[1]) / (2 * h) - com_drift)) < 1e-4

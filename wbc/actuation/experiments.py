@@ -251,7 +251,7 @@ def _gravity_feedforward(model: ActuationModel, feet: list[int]) -> np.ndarray:
     ``J_cu,bᵀ f = g_b``), the actuator rows then give ``τ = g_a − J_cu,aᵀ f``.
     """
     g = model.gravity()
-    Jc = np.vstack([model._relative_jacobian(0, fid, 0) for fid in feet])
+    Jc = np.vstack([model.relative_jacobian_by_id(0, fid, 0) for fid in feet])
     nb = model.n_base
     f = np.linalg.lstsq(Jc[:, :nb].T, g[:nb], rcond=None)[0]
     return g[nb:] - Jc[:, nb:].T @ f

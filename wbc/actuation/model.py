@@ -47,7 +47,7 @@ class ActuationModel(RobotModel):
     The tree quantities come from a :class:`~wbc.robot_model.RobotModel` of the
     spanning tree (:attr:`tree`, updated here with ``q̇ = Ĝ ũ̇``); this class maps
     them. Only the public robot-model interface and its documented id-based
-    ``_relative_jacobian`` / ``_jdot_qdot`` are used, so tree-model speed-ups carry over.
+    ``relative_jacobian_by_id`` / ``jdot_qdot_by_id`` are used, so tree-model speed-ups carry over.
 
     Args:
         robot: a :class:`~robots.hybrid.HybridRobot` (loops resolved through ``G``)
@@ -146,6 +146,14 @@ class ActuationModel(RobotModel):
         self._drift = np.zeros(nc)
         # J̇ of the loop points in its own data: the tree's velocity pass stays untouched.
         self._dj_data = model.createData()
+
+    @property
+    def compiled_map(self) -> bool:
+        """Whether the last update's ``Ĝ`` is the compiled, well-conditioned map.
+
+        ``False`` when it came from the damped fallback of the closed-loop kinematics.
+        """
+        return self.G_hat is self._G_hat_buf
 
     def _update_maps(self) -> None:
         """``K`` and ``Ĝ`` at the tree state just computed (compiled; damped if singular)."""
@@ -324,7 +332,7 @@ class ActuationModel(RobotModel):
     # -- Jacobians (6.2) ---------------------------------------------------------------
     def frame_jacobian(self, frame: str) -> np.ndarray:
         """``J_u`` of ``frame`` at its origin, world-aligned axes (6×nv)."""
-        return self._relative_jacobian(0, self.frame_index(frame), 0)
+        return self.relative_jacobian_by_id(0, self.frame_index(frame), 0)
 
     def tree_jacobian(self, frame: str) -> np.ndarray:
         """World-aligned frame Jacobian of the spanning tree (6×``N_n``), for comparison."""
@@ -336,12 +344,12 @@ class ActuationModel(RobotModel):
         """``J_u = J G G_u⁻¹`` of the relative chain ``root → tip`` in ``ref_frame`` (6.2)."""
         rid, tid = self.frame_index(root), self.frame_index(tip)
         fid = rid if ref_frame is None else self.frame_index(ref_frame)
-        return self._relative_jacobian(rid, tid, fid, out)
+        return self.relative_jacobian_by_id(rid, tid, fid, out)
 
-    def _relative_jacobian(
+    def relative_jacobian_by_id(
         self, rid: int, tid: int, fid: int, out: np.ndarray | None = None
     ) -> np.ndarray:
-        J = self.tree._relative_jacobian(rid, tid, fid)
+        J = self.tree.relative_jacobian_by_id(rid, tid, fid)
         if out is None:
             return J @ self.G_hat
         np.matmul(J, self.G_hat, out=out)
@@ -352,17 +360,17 @@ class ActuationModel(RobotModel):
         return self.relative_jacobian(root, tip, ref_frame) @ self.qd
 
     def jdot_qdot(self, root: str, tip: str, ref_frame: str | None = None) -> np.ndarray:
-        """``J̇_u ũ̇`` of the relative chain in ``ref_frame`` (see :meth:`_jdot_qdot`)."""
+        """``J̇_u ũ̇`` of the relative chain in ``ref_frame`` (see :meth:`jdot_qdot_by_id`)."""
         rid, tid = self.frame_index(root), self.frame_index(tip)
         fid = rid if ref_frame is None else self.frame_index(ref_frame)
-        return self._jdot_qdot(rid, tid, fid)
+        return self.jdot_qdot_by_id(rid, tid, fid)
 
-    def _jdot_qdot(self, rid: int, tid: int, fid: int) -> np.ndarray:
+    def jdot_qdot_by_id(self, rid: int, tid: int, fid: int) -> np.ndarray:
         """``J̇_u ũ̇``: the task acceleration at ``ũ̈ = 0``, so ``J̇ q̇ + J c`` (``q̈ = c``)."""
-        drift = self.tree._jdot_qdot(rid, tid, fid)
+        drift = self.tree.jdot_qdot_by_id(rid, tid, fid)
         if not self.hybrid:
             return drift
-        return drift + self.tree._relative_jacobian(rid, tid, fid) @ self._loop_bias()
+        return drift + self.tree.relative_jacobian_by_id(rid, tid, fid) @ self._loop_bias()
 
     # -- dynamics in actuation space (6.4) ---------------------------------------------
     def tree_mass_matrix(self) -> np.ndarray:

@@ -117,6 +117,6 @@ class ClosedLoopSimulation(Simulation):
         # max_iter and a residual check instead of the kinematics' fallback: the
         # caller's fallback also projects the velocity.
         sol = model.update_actuators(u, q_guess=q, tol=self.tol, max_iter=8)
-        if not sol.converged or model.G_hat is not model._G_hat_buf:
+        if not sol.converged or not model.compiled_map:
             return None
         return sol.q, model.G_hat @ v[model.u_index], before

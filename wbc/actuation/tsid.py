@@ -142,11 +142,11 @@ class ActuationTSIDScene(Scene):
         A[:nv, :nv] = model.mass_matrix()
         b[:nv] = -model.bias_forces()
         for j, fid in enumerate(self._contact_ids):
-            Jc = model._relative_jacobian(0, fid, 0, self._Jc[6 * j : 6 * j + 6])
+            Jc = model.relative_jacobian_by_id(0, fid, 0, self._Jc[6 * j : 6 * j + 6])
             f0 = nv + na + 6 * j
             A[:nv, f0 : f0 + 6] = -Jc.T
             A[nv + 6 * j : nv + 6 * j + 6, :nv] = Jc
-            b[nv + 6 * j : nv + 6 * j + 6] = -model._jdot_qdot(0, fid, 0)
+            b[nv + 6 * j : nv + 6 * j + 6] = -model.jdot_qdot_by_id(0, fid, 0)
         if problem.force_hessian is not None:
             nb = model.n_base
             internal_force_hessian(

@@ -55,11 +55,14 @@ class Controller(ABC):
 
     Attributes:
         output: the last control output (a buffer reused every call).
+        zero_feedforward: zeros of the output size (the feed-forward when none is given).
+        inverse_max_output: ``1/v̄`` per element, 0 where unbounded (for the compiled
+            kernels; kept in step with :attr:`max_output`).
     """
 
     def __init__(self, dim: int, max_output=None):
         self.dim = int(dim)
-        self._zeros = np.zeros(self.dim)
+        self.zero_feedforward = np.zeros(self.dim)
         self.max_output = max_output
         self._sat = np.zeros(self.dim)
         self.output = np.zeros(self.dim)
@@ -77,8 +80,7 @@ class Controller(ABC):
             arr = None
         self._max_output = arr
         self._inv_max = None if arr is None else 1.0 / arr
-        #: 1/v̄ per element for the compiled kernels (0: unbounded)
-        self._inv_max_vec = np.zeros(self.dim) if arr is None else self._inv_max.copy()
+        self.inverse_max_output = np.zeros(self.dim) if arr is None else self._inv_max.copy()
         # A uniform bound needs no per-element division.
         self._uniform = None
         if arr is not None and np.all(arr == arr[0]):

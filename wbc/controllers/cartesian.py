@@ -40,6 +40,10 @@ class CartesianPositionController(Controller):
 
     Raises:
         ValueError: negative or non-finite gains, bad lengths (naming the field).
+
+    Attributes:
+        error: the pose error ``e`` of the last call (6).
+        rotation_buffer: 3×3 work buffer of the orientation error (compiled kernels).
     """
 
     def __init__(self, kp=1.0, kd=0.0, max_output=None):
@@ -48,7 +52,7 @@ class CartesianPositionController(Controller):
         self.kd = check_gain("kd", kd, 6)
         self.error = np.zeros(6)
         self._lin, self._ang = self.error[:3], self.error[3:]
-        self._E = np.zeros((3, 3))
+        self.rotation_buffer = np.zeros((3, 3))
 
     def compute_error(self, reference: pin.SE3, pose: pin.SE3) -> np.ndarray:
         """Pose error (6), stored in :attr:`error`."""
@@ -71,9 +75,18 @@ class CartesianPositionController(Controller):
         feedforward: np.ndarray | None = None,
     ) -> np.ndarray:
         """:meth:`compute` on rotation matrices and positions (no SE3 objects)."""
-        ff = self._zeros if feedforward is None else np.asarray(feedforward, dtype=float)
+        ff = self.zero_feedforward if feedforward is None else np.asarray(feedforward, dtype=float)
         kernels.cartesian_velocity(
-            R_ref, p_ref, R, p, self.kp, ff, self._inv_max_vec, self.error, self._E, self.output
+            R_ref,
+            p_ref,
+            R,
+            p,
+            self.kp,
+            ff,
+            self.inverse_max_output,
+            self.error,
+            self.rotation_buffer,
+            self.output,
         )
         return self.output
 
@@ -82,7 +95,7 @@ class CartesianPositionController(Controller):
     ) -> np.ndarray:
         """:func:`pose_error` on rotation matrices and positions, into :attr:`error`."""
         np.subtract(p_ref, p, out=self._lin)
-        self._ang[:] = pin.log3(np.matmul(R_ref, R.T, out=self._E))
+        self._ang[:] = pin.log3(np.matmul(R_ref, R.T, out=self.rotation_buffer))
         return self.error
 
     def compute_acceleration(

@@ -43,7 +43,7 @@ class JointPositionController(Controller):
         self, reference: np.ndarray, q: np.ndarray, feedforward: np.ndarray | None = None
     ) -> np.ndarray:
         """Desired joint velocity (2.18), saturated; returns :attr:`output`."""
-        ff = self._zeros if feedforward is None else np.asarray(feedforward, dtype=float)
+        ff = self.zero_feedforward if feedforward is None else np.asarray(feedforward, dtype=float)
         q = np.asarray(q, dtype=float)
         kernels.joint_velocity(
             np.asarray(reference, dtype=float),
@@ -51,7 +51,7 @@ class JointPositionController(Controller):
             self._index,
             self.kp,
             ff,
-            self._inv_max_vec,
+            self.inverse_max_output,
             self.error,
             self.output,
         )

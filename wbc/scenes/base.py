@@ -105,15 +105,15 @@ class Scene(ABC):
         plain_rhs = type(self)._task_rhs is Scene._task_rhs
         self._copy_rhs = []
         for t, _, b, _, _ in self._views:
-            owner = t._reference_owner() if t._reference_owner is not None else None
+            owner = t.reference_owner() if t.reference_owner is not None else None
             if plain_rhs and owner is None:
                 b[:] = t.reference
                 t.reference = b
-                t._reference_owner = weakref.ref(self)
+                t.reference_owner = weakref.ref(self)
                 self._copy_rhs.append(False)
             else:
                 self._copy_rhs.append(True)
-        self._wversions = [-1] * len(self._views)
+        self._weights_seen = [-1] * len(self._views)
 
     # -- hooks --------------------------------------------------------------------------
     def _variables(self) -> tuple[tuple[str, slice], ...]:
@@ -152,15 +152,15 @@ class Scene(ABC):
         """
         model = self.model
         rhs = self._task_rhs
-        versions, copy_rhs = self._wversions, self._copy_rhs
+        versions, copy_rhs = self._weights_seen, self._copy_rhs
         for i, (task, A, b, w, jacobian) in enumerate(self._views):
             if not task.constant_jacobian:
                 jacobian(model, A)
             if copy_rhs[i]:
                 rhs(task, b)
-            if versions[i] != task._wversion:
-                np.multiply(task._weights, task._activation, out=w)
-                versions[i] = task._wversion
+            if versions[i] != task.weights_version:
+                task.effective_weights(out=w)
+                versions[i] = task.weights_version
         self._build_constraints(self.problem)
         return self.problem
 
@@ -270,7 +270,7 @@ class ContactVelocityScene(Scene):
     def _build_constraints(self, problem: Problem) -> None:
         model = self.model
         for i, fid in enumerate(self._contact_ids):
-            model._relative_jacobian(0, fid, 0, problem.A[6 * i : 6 * i + 6, : self.nv])
+            model.relative_jacobian_by_id(0, fid, 0, problem.A[6 * i : 6 * i + 6, : self.nv])
         self._build_bounds(problem)
 
     @abstractmethod
