@@ -268,7 +268,7 @@ class Demonstrator:
             if not robot.model.existJointName(joint):
                 raise KeyError(f"posture: {family.name} names unknown joint {joint!r}")
             self.q_ready[robot.model.joints[robot.model.getJointId(joint)].idx_q] = angle
-        self.home = self._hand_poses(robot.q0)
+        self.home = self.hand_poses(robot.q0)
         self.home_com = self._com(robot.q0)
         m = self.world
         self._eq = {mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_EQUALITY, i): i for i in range(m.neq)}
@@ -283,7 +283,8 @@ class Demonstrator:
         }
 
     # -- kinematics ------------------------------------------------------------------
-    def _hand_poses(self, q: np.ndarray) -> dict[str, pin.SE3]:
+    def hand_poses(self, q: np.ndarray) -> dict[str, pin.SE3]:
+        """World poses of the family's hands in configuration ``q``."""
         data = self.robot.model.createData()
         pin.framesForwardKinematics(self.robot.model, data, q)
         return {h: pin.SE3(data.oMf[self.robot.frame_id(h)]) for h in self.family.hands}

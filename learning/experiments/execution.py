@@ -105,13 +105,13 @@ class ConstraintExecutor:
         The grasps (hand poses in the object frame) are those the family's teacher
         uses; they do not depend on the random start, so any generator gives them.
         """
-        home = self.dem._hand_poses(self.robot.q0)
+        home = self.dem.hand_poses(self.robot.q0)
         plan = self.family.plan(context, home, np.random.default_rng(0))
         return [(c.body, dict(c.grasps)) for c in plan.carriers if c.body is not None]
 
     def _start(self, x0: np.ndarray, carriers: Sequence[tuple[str, Mapping[str, pin.SE3]]]) -> None:
         """Reach the start relative poses, reset the simulation, weld the held objects."""
-        base = self.dem._hand_poses(self.robot.q0)  # world poses of the hands at q0
+        base = self.dem.hand_poses(self.robot.q0)  # world poses of the hands at q0
         data = self.robot.model.createData()
         pin.framesForwardKinematics(self.robot.model, data, self.robot.q0)
         root = self.family.frames[0]
@@ -135,7 +135,7 @@ class ConstraintExecutor:
             plan.append(Carrier(lambda s, obj=obj: obj, dict(grasps), body))
         # The welds keep the hands' relative poses at the start: the object is placed
         # from the first hand's grasp, the others are welded where they are.
-        self.dem._attach(Plan(plan))
+        self.dem.attach_objects(Plan(plan))
 
     def run(
         self,

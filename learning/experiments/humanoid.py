@@ -94,8 +94,8 @@ def execute(
     for c in plan.carriers:
         held = start[next(iter(c.grasps))]
         c.path = lambda s, p=held: p
-    dem._attach(plan)
-    dem.loop = dem._make_loop()
+    dem.attach_objects(plan)
+    dem.loop = dem.make_loop()
     dem.loop.reset_reference()
     dem.standing.hold(q, dem.home_com[:2])
     feet0 = dem.feet()
