@@ -185,11 +185,11 @@ def test_g1_rotate_panel_60deg_is_within_reach(g1_panel, cid):
     assert res.tracking_error < 0.01
     robot = g1_panel.robot
     q_end = res.demo.q[-1]
-    ends = g1_panel._hand_poses(q_end)
+    ends = g1_panel.hand_poses(q_end)
     for hand, target in plan.hand_targets(1.0).items():
         assert np.linalg.norm(ends[hand].translation - target.translation) < 0.01, hand
         assert np.linalg.norm(pin.log3(target.rotation.T @ ends[hand].rotation)) < 0.03, hand
-    start = g1_panel._hand_poses(res.demo.q[0])["right_hand"]
+    start = g1_panel.hand_poses(res.demo.q[0])["right_hand"]
     turn = pin.log3(ends["right_hand"].rotation @ start.rotation.T)
     sign = -1.0 if fam.context(cid)["direction"] == "cw" else 1.0
     assert abs(turn[0] - sign * fam.context(cid)["angle"]) < 0.03
