@@ -26,6 +26,7 @@ import numpy as np
 import pinocchio as pin
 
 from robots import Robot
+from sessions import InvalidInput, NotFound
 from wbc.bindings import CartesianBinding, PotentialFieldBinding
 from wbc.composition import WholeBodyController, build
 from wbc.loop import ControlLoop
@@ -62,24 +63,25 @@ def check_controller(robot: Robot, scene: str, solver: str) -> None:
     """Check that a scene and a solver can drive ``robot`` in the live loop.
 
     Raises:
-        ValueError: ``"scene: <reason>"`` or ``"solver: <reason>"``.
+        InvalidInput: field ``scene`` or ``solver``, with the reason.
     """
     if scene not in LIVE_SCENES:
         extra = " (actuation scenes need a series-parallel hybrid robot)" if scene in SCENES else ""
-        raise ValueError(
-            f"scene: {scene!r} is not a live scene{extra}; live scenes: {', '.join(LIVE_SCENES)}"
+        raise InvalidInput(
+            "scene", f"{scene!r} is not a live scene{extra}; live scenes: {', '.join(LIVE_SCENES)}"
         )
     if solver not in SOLVERS:
-        raise ValueError(f"solver: unknown solver {solver!r}; solvers: {', '.join(SOLVERS)}")
+        raise InvalidInput("solver", f"unknown solver {solver!r}; solvers: {', '.join(SOLVERS)}")
     if solver != "qp" and scene in _NEEDS_QP:
-        raise ValueError(
-            f"solver: {solver!r} ignores the inequalities of {scene!r} "
-            f"({_NEEDS_QP[scene]}); use 'qp'"
+        raise InvalidInput(
+            "solver",
+            f"{solver!r} ignores the inequalities of {scene!r} ({_NEEDS_QP[scene]}); use 'qp'",
         )
     if scene == "acceleration" and robot.floating_base:
-        raise ValueError(
-            f"scene: 'acceleration' gives no torques for the floating base of "
-            f"{robot.name!r}; use 'acceleration_tsid' (contacts)"
+        raise InvalidInput(
+            "scene",
+            f"'acceleration' gives no torques for the floating base of "
+            f"{robot.name!r}; use 'acceleration_tsid' (contacts)",
         )
 
 
@@ -307,9 +309,8 @@ class LiveLoop:
             raise SpecError("robot", f"the live robot is {self.robot.name!r}, not {spec.robot!r}")
         try:
             check_controller(self.robot, spec.scene.type, spec.solver.type)
-        except ValueError as err:
-            field, _, reason = str(err).partition(": ")
-            raise SpecError(f"{field}.type", reason) from None
+        except InvalidInput as err:
+            raise SpecError(f"{err.field}.type", err.reason) from None
         if spec.rate_hz != self.rate_hz:
             raise SpecError("rate_hz", f"the live loop runs at {self.rate_hz:g} Hz")
         names = [t.name for t in spec.tasks]
@@ -374,7 +375,7 @@ class LiveLoop:
         take the gains the spec gives for the new scene's level.
 
         Raises:
-            ValueError: ``"scene: …"`` / ``"solver: …"`` naming why the combination does
+            InvalidInput: field ``scene`` or ``solver``, naming why the combination does
                 not fit this robot, or the spec field the new scene cannot build (nothing
                 changes then).
         """
@@ -388,7 +389,10 @@ class LiveLoop:
             contacts=self.spec.contacts if same else _live_contacts(self.robot, scene),
             limits=self.spec.limits if same else {},
         )
-        self.set_spec(spec)
+        try:
+            self.set_spec(spec)
+        except SpecError as err:
+            raise InvalidInput(err.field, err.reason) from None
 
     def _frame_poses(self) -> dict[str, pin.SE3]:
         return {f: self.model.relative_pose("world", f).copy() for f in self.frames}
@@ -433,20 +437,24 @@ class LiveLoop:
                 an entry keep weight 1, tasks not in ``targets`` get weight 0.
         """
         if self.torque_mode:
-            raise ValueError(
-                f"execute: trajectories run on velocity-level scenes; the live "
-                f"scene is {self.scene_name!r}"
+            raise InvalidInput(
+                "execute",
+                f"trajectories run on velocity-level scenes; the live scene is {self.scene_name!r}",
             )
         times = np.asarray(times, dtype=float)
         if times.ndim != 1 or times.size < 2 or np.any(np.diff(times) <= 0):
-            raise ValueError("times must be increasing with at least two samples")
+            raise InvalidInput("times", "must be increasing with at least two samples")
         weights = weights or {}
         for name, seq in targets.items():
             if name not in self.tasks or len(seq) != times.size:
-                raise ValueError(f"targets[{name!r}] must be a live task with {times.size} poses")
+                raise InvalidInput(
+                    f"targets.{name}", f"must be a live task with {times.size} poses"
+                )
         for name, w in weights.items():
             if name not in targets or np.shape(w) != (times.size, 6) or not np.isfinite(w).all():
-                raise ValueError(f"weights[{name!r}] must be finite with shape ({times.size}, 6)")
+                raise InvalidInput(
+                    f"weights.{name}", f"must be finite with shape ({times.size}, 6)"
+                )
         with self._lock:
             self._trajectory = (self.sim.time, times - times[0], dict(targets), dict(weights))
 
@@ -507,7 +515,7 @@ class LiveLoop:
         """Put the spherical obstacle at ``position`` (world, m), or remove it (None)."""
         p = PARKED if position is None else np.asarray(position, dtype=float)
         if p.shape != (3,) or not np.isfinite(p).all():
-            raise ValueError("position: needs three finite numbers")
+            raise InvalidInput("position", "needs three finite numbers")
         with self._lock:
             self._obstacle = p.copy()
             for b in self._avoid.values():
@@ -531,21 +539,21 @@ class LiveLoop:
         Tasks of potential fields are not set: their weights follow the field (5.3).
 
         Raises:
-            KeyError: unknown task. ValueError: weights of the wrong length, negative or
-                non-finite; activation outside [0, 1].
+            NotFound: unknown task. InvalidInput: field ``weights`` (wrong length,
+                negative or non-finite) or ``activation`` (outside [0, 1]).
         """
         with self._lock:
             fields = self._avoid
             task = None if name in fields else self.wbc.tasks.get(name)
             if task is None:
                 known = [n for n in self.wbc.tasks if n not in fields]
-                raise KeyError(f"no task {name!r}; tasks: {known}")
+                raise NotFound(f"no task {name!r}; tasks: {known}")
             if weights is not None:
                 w = np.asarray(weights, dtype=float)
                 if w.shape != (task.dim,) or not np.isfinite(w).all() or (w < 0).any():
-                    raise ValueError(f"weights: need {task.dim} finite non-negative values")
+                    raise InvalidInput("weights", f"need {task.dim} finite non-negative values")
             if activation is not None and not 0.0 <= float(activation) <= 1.0:
-                raise ValueError(f"activation: must be in [0, 1], got {activation}")
+                raise InvalidInput("activation", f"must be in [0, 1], got {activation}")
             changes = {}
             if weights is not None:
                 task.weights = w
