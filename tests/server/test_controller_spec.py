@@ -103,7 +103,7 @@ def test_an_edited_spec_changes_the_live_weights_on_the_next_cycles(client):
         assert yaml.safe_load(zf.read("controller.yaml")) == saved
     files = {"file": ("s.wbcs", data, "application/zip")}
     r = client.post("/api/sessions/import", files=files, data={"session_id": "0123456789ab"})
-    assert r.status_code == 200, r.text
+    assert r.status_code == 201, r.text
     assert yaml.safe_load(studio.store.controller_spec("0123456789ab")) == saved
     # a task patched through the API shows in the spec
     r = client.patch(f"/api/controller/tasks/{PAIR}", json={"weights": [0.0] * 6})
