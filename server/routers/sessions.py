@@ -15,6 +15,7 @@ from sessions import InvalidInput, TooLarge
 from .. import schemas as S
 from ..deps import SessionDep, StudioDep
 from ..learn import validate_model_file
+from ..services.controller_spec import validate_archive_spec
 from ..studio import Studio
 from .common import ERRORS
 
@@ -120,6 +121,7 @@ async def import_session(
         session_id=session_id,
         known_robots=st.known_robot,
         validate_model=validate_model_file,
+        validate_controller=validate_archive_spec,
     )
     st.notify()
     return await run_in_threadpool(session_out, st, info)
