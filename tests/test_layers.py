@@ -202,3 +202,12 @@ def test_private_attribute_scan_flags_a_foreign_private():
         "        return self._own, other._own, store._tx, super()._base, p._replace()\n"
     )
     assert private_attribute_uses(source, "probe") == ["probe:5 store._tx"]
+
+
+def test_no_product_module_reaches_into_a_private_attribute_of_another():
+    wrong = [
+        u
+        for p in source_files(PRODUCT)
+        for u in private_attribute_uses(p.read_text(), module_name(p))
+    ]
+    assert wrong == []
