@@ -19,9 +19,10 @@ from typing import Any
 
 import numpy as np
 
+from wbc.so3 import make_continuous
+
 from .context import ContextSchema
 from .demonstration import Demonstration, constraint_names
-from .so3 import make_continuous
 
 
 def continuous_poses(poses: np.ndarray) -> np.ndarray:

@@ -16,9 +16,10 @@ from typing import Any, NamedTuple, Protocol
 import numpy as np
 import pinocchio as pin
 
+from wbc.so3 import log3
+
 from .context import ContextSchema
 from .demonstration import Demonstration, frame_pairs
-from .so3 import log3
 
 StateSource = Callable[[], tuple[float, np.ndarray, np.ndarray]]
 

@@ -15,6 +15,8 @@ import math
 import numpy as np
 from numba import njit
 
+from .so3 import log3_into as log3
+
 __all__ = [
     "cartesian_velocity",
     "finite_pose",
@@ -23,51 +25,6 @@ __all__ = [
     "stacked_cost",
     "velocity_bounds",
 ]
-
-_PI = math.pi
-
-
-@njit(cache=True)
-def log3(R: np.ndarray, out: np.ndarray) -> None:  # pragma: no cover - compiled
-    """Rotation vector ``θ ω̂`` of the rotation matrix ``R`` into ``out`` (3).
-
-    Exact near θ = 0 (series) and near θ = π (axis from the symmetric part, its sign
-    from the antisymmetric part), like ``pinocchio.log3``.
-    """
-    c = 0.5 * (R[0, 0] + R[1, 1] + R[2, 2] - 1.0)
-    wx = R[2, 1] - R[1, 2]
-    wy = R[0, 2] - R[2, 0]
-    wz = R[1, 0] - R[0, 1]
-    # atan2 of (sin θ, cos θ) stays accurate at both ends, where acos(c) does not
-    theta = math.atan2(0.5 * math.sqrt(wx * wx + wy * wy + wz * wz), c)
-    if theta < 1e-4:
-        f = 0.5 + theta * theta / 12.0  # θ / (2 sin θ), series
-        out[0], out[1], out[2] = f * wx, f * wy, f * wz
-    elif theta < _PI - 1e-3:
-        f = theta / (2.0 * math.sin(theta))
-        out[0], out[1], out[2] = f * wx, f * wy, f * wz
-    else:
-        # R + Rᵀ = 2 c I + 2 (1 − c) a aᵀ: take the axis from the largest diagonal entry.
-        d = 1.0 - c
-        a0 = (R[0, 0] - c) / d
-        a1 = (R[1, 1] - c) / d
-        a2 = (R[2, 2] - c) / d
-        if a0 >= a1 and a0 >= a2:
-            x = math.sqrt(max(a0, 0.0))
-            y = (R[0, 1] + R[1, 0]) / (2.0 * d * x)
-            z = (R[0, 2] + R[2, 0]) / (2.0 * d * x)
-        elif a1 >= a2:
-            y = math.sqrt(max(a1, 0.0))
-            x = (R[0, 1] + R[1, 0]) / (2.0 * d * y)
-            z = (R[1, 2] + R[2, 1]) / (2.0 * d * y)
-        else:
-            z = math.sqrt(max(a2, 0.0))
-            x = (R[0, 2] + R[2, 0]) / (2.0 * d * z)
-            y = (R[1, 2] + R[2, 1]) / (2.0 * d * z)
-        n = math.sqrt(x * x + y * y + z * z)
-        if x * wx + y * wy + z * wz < 0.0:  # w = 2 sin θ a, sin θ > 0 below π
-            n = -n
-        out[0], out[1], out[2] = theta * x / n, theta * y / n, theta * z / n
 
 
 @njit(cache=True)

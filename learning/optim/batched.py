@@ -19,38 +19,14 @@ from __future__ import annotations
 import numpy as np
 import pinocchio as pin
 
+from wbc.so3 import log3
+
 from .rollouts import RolloutConfig, WBCParameters, feedforward_twists
 from .trace import RolloutTrace
 
-__all__ = ["BatchedKinematicRollout", "batch_log3"]
+__all__ = ["BatchedKinematicRollout"]
 
 _LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
-
-
-def batch_log3(R: np.ndarray) -> np.ndarray:
-    """Rotation vectors of rotation matrices ``R`` (..., 3, 3), as ``pin.log3``.
-
-    ``θ = atan2(‖w‖, (tr R − 1)/2)`` with ``w = vee(R − Rᵀ)/2`` keeps full precision
-    at small angles; within 1e-6 of θ = π the axis is taken from pinocchio.
-    """
-    w = 0.5 * np.stack(
-        [R[..., 2, 1] - R[..., 1, 2], R[..., 0, 2] - R[..., 2, 0], R[..., 1, 0] - R[..., 0, 1]],
-        axis=-1,
-    )
-    s = np.linalg.norm(w, axis=-1)
-    c = 0.5 * (R[..., 0, 0] + R[..., 1, 1] + R[..., 2, 2] - 1.0)
-    theta = np.arctan2(s, c)
-    t2 = theta * theta
-    with np.errstate(divide="ignore", invalid="ignore"):
-        factor = np.where(theta < 1e-4, 1.0 + t2 / 6.0 + 7.0 * t2 * t2 / 360.0, theta / s)
-    out = factor[..., None] * w
-    near_pi = theta > np.pi - 1e-6
-    if np.any(near_pi):
-        flat_R = R.reshape(-1, 3, 3)
-        flat = out.reshape(-1, 3)
-        for i in np.flatnonzero(near_pi.ravel()):
-            flat[i] = pin.log3(flat_R[i])
-    return out
 
 
 def _skew(v: np.ndarray) -> np.ndarray:
@@ -164,7 +140,7 @@ class BatchedKinematicRollout:
             rel_R = RrT @ Rt
             e = np.empty((N, T, 6))
             e[..., :3] = self.ref_p[k][None] - rel_p
-            e[..., 3:] = batch_log3(self.ref_R[k][None] @ np.swapaxes(rel_R, -1, -2))
+            e[..., 3:] = log3(self.ref_R[k][None] @ np.swapaxes(rel_R, -1, -2))
             u = kp * e + self.ff[k][None]
             scale = np.max(np.abs(u) / sat[None, :, None], axis=-1)
             u /= np.maximum(scale, 1.0)[..., None]

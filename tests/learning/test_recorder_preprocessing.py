@@ -8,7 +8,7 @@ import robots
 from learning.demonstration import Demonstration
 from learning.preprocessing import Normalizer, continuous_poses, prepare, trim_still
 from learning.recorder import Recorder, RelativeKinematics
-from learning.so3 import exp3, log3
+from wbc.so3 import exp3, log3
 
 
 @pytest.fixture(scope="module")

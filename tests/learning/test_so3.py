@@ -1,7 +1,7 @@
 import numpy as np
 import pinocchio as pin
 
-from learning.so3 import exp3, log3, make_continuous
+from wbc.so3 import exp3, log3, make_continuous
 
 
 def random_rotvecs(n, rng, max_angle=np.pi):

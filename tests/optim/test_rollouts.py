@@ -171,6 +171,7 @@ def test_kinematic_and_mujoco_rollouts_agree():
     assert np.max(np.abs(np.diff(kin.q, axis=0) - kin.qd[:-1] * kin.dt)) < 1e-12
 
 
+@pytest.mark.slow
 def test_cmaes_improves_rotate_object_and_backends_agree():
     steps = 40
     seeds = rotate_object_priorities(steps=steps, n_basis=4)
@@ -187,6 +188,7 @@ def test_cmaes_improves_rotate_object_and_backends_agree():
     assert local.best_cost == serial.best_cost
 
 
+@pytest.mark.slow
 def test_ga_improves_dual_arm_fitness_over_manual():
     from experiments.chapter5.optimization import GA_LOWER, GA_UPPER
 
@@ -213,11 +215,12 @@ def test_bad_rollout_input():
 def test_batched_rollout_equals_the_wbc_rollout():
     import pinocchio as pin
 
-    from learning.optim.batched import BatchedKinematicRollout, batch_log3
+    from learning.optim.batched import BatchedKinematicRollout
+    from wbc.so3 import log3
 
     rng = np.random.default_rng(4)
     Rs = np.array([pin.exp3(rng.normal(size=3) * a) for a in (1e-9, 1e-5, 1e-2, 1.0, 3.1)])
-    assert np.max(np.abs(batch_log3(Rs) - np.array([pin.log3(R) for R in Rs]))) < 1e-12
+    assert np.max(np.abs(log3(Rs) - np.array([pin.log3(R) for R in Rs]))) < 1e-12
     steps = 50
     cfg = rotate_object(steps=steps)
     enc = PriorityEncoding(rotate_object_priorities(steps=steps, n_basis=5))

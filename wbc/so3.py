@@ -5,11 +5,18 @@ unit axis ``ω̂``. The principal logarithm restricts ``θ`` to ``[0, π]``; alo
 trajectory that passes through ``θ = π`` it jumps from ``π ω̂`` to ``-π ω̂``. The
 continuous form replaces such a sample by an equivalent vector ``ω̂ (θ + 2πk)``
 (the same rotation), which is how section 4.4.2 keeps regression targets smooth.
+
+The one SO(3) module of the project: the vectorized maps here serve the recorder,
+the preprocessing and the batched rollouts; :func:`log3_into` is the compiled
+single-matrix log of the per-cycle kernels (:mod:`wbc.kernels`).
 """
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
+from numba import njit
 
 _SMALL = 1e-8
 
@@ -47,32 +54,38 @@ def exp3(r: np.ndarray) -> np.ndarray:
 def log3(rotation: np.ndarray) -> np.ndarray:
     """Return the principal rotation vectors of rotation matrices, eqs. (4.3)-(4.5).
 
-    The angle is ``θ ∈ [0, π]``. At ``θ = π`` the axis sign is ambiguous; this
-    returns the axis with a non-negative z component (the "upper half" of 4.4.2),
-    then non-negative y, then x.
+    The angle is ``θ = atan2(‖w‖, (tr R − 1)/2) ∈ [0, π]`` with ``w = vee(R − Rᵀ)/2``,
+    accurate at both ends, where ``acos`` of the trace is not. At ``θ = π`` the axis
+    sign is ambiguous; this returns the axis with a non-negative z component (the
+    "upper half" of 4.4.2), then non-negative y, then x.
 
     Args:
-        rotation: rotation matrices, shape (3, 3) or (N, 3, 3).
+        rotation: rotation matrices, shape (..., 3, 3).
 
     Returns:
-        Rotation vectors (rad), shape (3,) or (N, 3).
+        Rotation vectors (rad), shape (..., 3).
     """
     rot = np.asarray(rotation, dtype=float)
-    single = rot.ndim == 2
+    if rot.shape[-2:] != (3, 3):
+        raise ValueError(f"rotation must have shape (..., 3, 3), got {rot.shape}")
+    shape = rot.shape[:-2]
     rot = rot.reshape(-1, 3, 3)
-    cos = np.clip((np.trace(rot, axis1=1, axis2=2) - 1.0) / 2.0, -1.0, 1.0)
-    theta = np.arccos(cos)
     vee = np.stack(
         [rot[:, 2, 1] - rot[:, 1, 2], rot[:, 0, 2] - rot[:, 2, 0], rot[:, 1, 0] - rot[:, 0, 1]],
         axis=1,
     )
-    sin = np.sin(theta)
+    cos = np.clip((np.trace(rot, axis1=1, axis2=2) - 1.0) / 2.0, -1.0, 1.0)
+    sin2 = np.linalg.norm(vee, axis=1)  # 2 sin θ
+    theta = np.arctan2(sin2 / 2.0, cos)
     out = np.empty((rot.shape[0], 3))
     # Near π, (R - Rᵀ)/(2 sin θ) loses all precision; use the symmetric part instead.
     near_pi = theta > np.pi - 1e-3
     regular = ~near_pi
     small = regular & (theta < 1e-4)
-    factor = np.where(small, 0.5 + theta**2 / 12.0, theta / (2.0 * np.where(small, 1.0, sin)))
+    t2 = theta * theta
+    with np.errstate(divide="ignore", invalid="ignore"):
+        # θ / (2 sin θ), its series below 1e-4 rad
+        factor = np.where(small, 0.5 + t2 / 12.0 + 7.0 * t2 * t2 / 720.0, theta / sin2)
     out[regular] = factor[regular, None] * vee[regular]
     if np.any(near_pi):
         r = rot[near_pi]
@@ -89,7 +102,7 @@ def log3(rotation: np.ndarray) -> np.ndarray:
         canon = _canonical_sign(axis)
         sign = np.where(at_pi, canon, np.where(sign == 0, 1.0, sign))
         out[near_pi] = (sign * th)[:, None] * axis
-    return out[0] if single else out
+    return out.reshape(shape + (3,))
 
 
 def _canonical_sign(axis: np.ndarray) -> np.ndarray:
@@ -130,3 +143,46 @@ def make_continuous(rotvec: np.ndarray) -> np.ndarray:
         cands = (theta[i] + 2.0 * np.pi * ks)[:, None] * axis
         r[i] = cands[np.argmin(np.linalg.norm(cands - r[i - 1], axis=1))]
     return r
+
+
+@njit(cache=True)
+def log3_into(R: np.ndarray, out: np.ndarray) -> None:  # pragma: no cover - compiled
+    """Rotation vector ``θ ω̂`` of the rotation matrix ``R`` into ``out`` (3).
+
+    Exact near θ = 0 (series) and near θ = π (axis from the symmetric part, its sign
+    from the antisymmetric part), like ``pinocchio.log3``.
+    """
+    c = 0.5 * (R[0, 0] + R[1, 1] + R[2, 2] - 1.0)
+    wx = R[2, 1] - R[1, 2]
+    wy = R[0, 2] - R[2, 0]
+    wz = R[1, 0] - R[0, 1]
+    # atan2 of (sin θ, cos θ) stays accurate at both ends, where acos(c) does not
+    theta = math.atan2(0.5 * math.sqrt(wx * wx + wy * wy + wz * wz), c)
+    if theta < 1e-4:
+        f = 0.5 + theta * theta / 12.0  # θ / (2 sin θ), series
+        out[0], out[1], out[2] = f * wx, f * wy, f * wz
+    elif theta < math.pi - 1e-3:
+        f = theta / (2.0 * math.sin(theta))
+        out[0], out[1], out[2] = f * wx, f * wy, f * wz
+    else:
+        # R + Rᵀ = 2 c I + 2 (1 − c) a aᵀ: take the axis from the largest diagonal entry.
+        d = 1.0 - c
+        a0 = (R[0, 0] - c) / d
+        a1 = (R[1, 1] - c) / d
+        a2 = (R[2, 2] - c) / d
+        if a0 >= a1 and a0 >= a2:
+            x = math.sqrt(max(a0, 0.0))
+            y = (R[0, 1] + R[1, 0]) / (2.0 * d * x)
+            z = (R[0, 2] + R[2, 0]) / (2.0 * d * x)
+        elif a1 >= a2:
+            y = math.sqrt(max(a1, 0.0))
+            x = (R[0, 1] + R[1, 0]) / (2.0 * d * y)
+            z = (R[1, 2] + R[2, 1]) / (2.0 * d * y)
+        else:
+            z = math.sqrt(max(a2, 0.0))
+            x = (R[0, 2] + R[2, 0]) / (2.0 * d * z)
+            y = (R[1, 2] + R[2, 1]) / (2.0 * d * z)
+        n = math.sqrt(x * x + y * y + z * z)
+        if x * wx + y * wy + z * wz < 0.0:  # w = 2 sin θ a, sin θ > 0 below π
+            n = -n
+        out[0], out[1], out[2] = theta * x / n, theta * y / n, theta * z / n
