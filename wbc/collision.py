@@ -12,10 +12,9 @@ Two backends compute the same thing: ``"coal"`` (pinocchio's geometry library,
 GJK/EPA on the shapes) and ``"mujoco"`` (``mj_geomDistance`` on a copy of the
 robot's ``MjSpec`` with the obstacles added as mocap bodies). They agree to
 1e-6 m. ``wbc-studio bench rollouts`` times both (case
-``distance/panda-10-links-4-obstacles``: 10 links, 16 link geometries, 64 pairs):
-about 85 µs per query with coal (pinocchio's ``computeDistances`` on one
-geometry model; forward kinematics included) against 100 µs with MuJoCo, so
-coal is the default.
+``distance/panda-10-links-4-obstacles``); coal (pinocchio's ``computeDistances`` on
+one geometry model, forward kinematics included) is the faster there, so it is the
+default.
 """
 
 from __future__ import annotations

@@ -34,8 +34,8 @@ _LOCAL = pin.ReferenceFrame.LOCAL
 
 
 def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    # np.cross costs ~10 µs per call in numpy 2 (broadcasting machinery); 3-vectors
-    # need none of it.
+    # np.cross pays numpy 2's broadcasting machinery on every call; 3-vectors need
+    # none of it.
     a0, a1, a2 = a
     b0, b1, b2 = b
     return np.array((a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0))

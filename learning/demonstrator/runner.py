@@ -51,8 +51,8 @@ LIMIT_GAIN = 1.0
 LIMIT_WEIGHT = 1.0
 #: weld softness of a rigid grasp (:attr:`ObjectSpec.rigid`; MuJoCo solref: time
 #: constant (s), damping ratio; solimp). MuJoCo's default (0.02 s, impedance 0.9–0.95)
-#: let a 0.4 kg bar held at one end swing 29 mm / 0.22 rad about the hand; 5 ms (five
-#: physics steps) and 0.95–0.99 hold it to 0.3 mm / 0.002 rad.
+#: lets a bar held at one end swing visibly about the hand; five physics steps and
+#: 0.95–0.99 hold it rigid to a fraction of a millimetre.
 WELD_SOLREF = (0.005, 1.0)
 WELD_SOLIMP = (0.95, 0.99, 0.001, 0.5, 2.0)
 

@@ -167,10 +167,10 @@ def make_regressor(
     if name == "dtr":
         return DecisionTreeRegressor(random_state=random_state, **params)
     if name == "gpr":
-        # Bounded length scales. Unbounded, the optimizer ran to length scales of 1e-5
-        # with a noise of 0.7 (z units), i.e. predicted the mean (5-6 cm in fig. 4.8b);
-        # with the context length scales free below 0.5 it kept each width apart (0.01),
-        # which cannot interpolate. Input 0 is the phase, the others κ. The noise may
+        # Bounded length scales. Unbounded, the optimizer runs to tiny length scales
+        # with a large noise, i.e. predicts the mean (fig. 4.8b); with the context
+        # length scales free below 0.5 it keeps each width apart, which cannot
+        # interpolate. Input 0 is the phase, the others κ. The noise may
         # reach the variance of the (normalized) targets and starts there, as in
         # scikit-learn's WhiteKernel: with two or more demonstrations per context the
         # marginal likelihood puts it at 0.24-0.28, and a bound of 0.1 held it there.

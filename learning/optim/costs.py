@@ -128,9 +128,8 @@ class MaxJerk:
     ``from_rest`` (see :func:`joint_jerk`) also counts the jump from rest to the
     first command. It is off by default: that jump is ``q̇₀/Δt²`` (2500 q̇₀ at
     Δt = 20 ms), so under f4 (5.16), which adds rad/s³ to metres unscaled, CMA-ES
-    then settles on all priorities 0, a robot that does not move (measured on
-    *Rotate Object*: cost 0.36 with zero jerk against 1.01 for the best moving
-    solution without it).
+    then settles on all priorities 0, a robot that does not move (on *Rotate
+    Object* that costs less than the best moving solution).
     """
 
     from_rest: bool = False

@@ -259,10 +259,10 @@ def mechanism() -> Mechanism:
         serial_limits[f"{side}_ankle_pitch"] = PITCH_SERIAL
         serial_limits[f"{side}_ankle_roll"] = (-ROLL_SERIAL, ROLL_SERIAL)
     # Joint-level servos as on RH5 (6.2.2), kv/kp = 20 ms (prismatic) and 37.5 ms
-    # (revolute). As position servos alone they lag up to 9 mm under the body's weight
-    # and the MuJoCo squat (wbc/actuation hybrid-squat) tips over at the bottom; with the
-    # static feed-forward of the actuation-space dynamics (PD + feed-forward, 6.2.2) they
-    # lag below 0.5 mm and it stands (5x stiffer servos without feed-forward did too).
+    # (revolute). As position servos alone they lag under the body's weight and the
+    # MuJoCo squat (experiment hybrid-squat) tips over at the bottom; with the static
+    # feed-forward of the actuation-space dynamics (PD + feed-forward, 6.2.2) the lag is
+    # small and it stands (much stiffer servos without feed-forward did too).
     kp, kv = {}, {}
     for j in joints:
         if j.actuated:
