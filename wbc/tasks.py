@@ -53,7 +53,7 @@ class Task(ABC):
         ValueError: bad ``name``, ``weights``, ``priority`` or ``activation``.
     """
 
-    #: task type as in DESIGN.md (``cartesian`` | ``joint`` | ``com``)
+    #: task type as in docs/DESIGN.md (``cartesian`` | ``joint`` | ``com``)
     kind: ClassVar[str] = ""
 
     def __init__(self, name: str, dim: int, weights=1.0, priority: int = 0, activation=1.0):

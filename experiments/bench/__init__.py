@@ -1,7 +1,7 @@
 """Benchmarks of ``wbc-studio bench NAME``.
 
 Each benchmark module exposes ``run(quick: bool = False) -> dict`` returning the
-machine-readable object of DESIGN.md ("Machine-readable output"):
+machine-readable object of docs/DESIGN.md ("Machine-readable output"):
 ``{"benchmark": NAME, "cases": [{"case", "impl", "median_us", "p99_us", "n"}, ...]}``.
 """
 

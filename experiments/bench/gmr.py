@@ -89,9 +89,10 @@ def _row(case, impl, med, p99, n, **extra):
 
 
 def _bench_k(k: int, data, quick: bool) -> list[dict]:
-    from gmr import GMM
-
     from learning.models.gmr_policy import GMRPolicy
+    from learning.optional import require
+
+    GMM = require("gmr").GMM
 
     x, v, kappa, lengths = data
     rows = []
@@ -215,7 +216,7 @@ def _bench_k(k: int, data, quick: bool) -> list[dict]:
 
 
 def run(quick: bool = False) -> dict:
-    """Run the benchmark; return the DESIGN.md machine-readable object."""
+    """Run the benchmark; return the docs/DESIGN.md machine-readable object."""
     data = _data()
     rows = []
     for k in (10, 50):

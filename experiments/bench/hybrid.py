@@ -13,7 +13,7 @@ __all__ = ["run"]
 
 
 def run(quick: bool = False) -> dict:
-    """Return ``{"benchmark": "hybrid", "cases": [...]}`` in the DESIGN.md format."""
+    """Return ``{"benchmark": "hybrid", "cases": [...]}`` in the docs/DESIGN.md format."""
     cases = []
     for row in cost_table(60 if quick else 1000):
         scene = "actuation_velocity" if row["wbc"] == "(6.1)" else "actuation_tsid"

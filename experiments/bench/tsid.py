@@ -1,6 +1,6 @@
 """``wbc-studio bench tsid``: one cycle of the humanoid TSID controller on ``g1``.
 
-The problem of DESIGN.md's humanoid budget: ``g1`` on the ``acceleration_tsid``
+The problem of docs/DESIGN.md's humanoid budget: ``g1`` on the ``acceleration_tsid``
 scene with two 6-D foot contacts (friction pyramid, CoP, torsion; contact
 feedback gains as in the balance tests), a CoM task,
 torso orientation, both hands (positions), a posture task over all actuated
@@ -118,5 +118,5 @@ def cases(quick: bool = False) -> list[dict]:
 
 
 def run(quick: bool = False) -> dict:
-    """The ``tsid`` benchmark object (DESIGN.md "Machine-readable output")."""
+    """The ``tsid`` benchmark object (docs/DESIGN.md "Machine-readable output")."""
     return {"benchmark": "tsid", "cases": cases(quick)}

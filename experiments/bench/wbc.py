@@ -120,7 +120,9 @@ class _Pink:
     impl = "pink"
 
     def __init__(self, robot, tasks, backend):
-        import pink
+        from learning.optional import require
+
+        pink = require("pink")
         from pink.limits import ConfigurationLimit, VelocityLimit
         from pink.tasks import FrameTask, PostureTask, RelativeFrameTask
 
@@ -168,8 +170,9 @@ class _Mink:
     impl = "mink"
 
     def __init__(self, robot, tasks, backend):
-        import mink
+        from learning.optional import require
 
+        mink = require("mink")
         self.mink = mink
         self.backend = backend
         mj = robot.mj_model
@@ -253,12 +256,15 @@ def run(quick: bool = False) -> dict:
     """Run the arm cases through wbc-studio, pink and mink, and the g1 TSID cases.
 
     Returns:
-        The DESIGN.md object; pink and mink have no TSID, so the ``g1/tsid-*`` rows
+        The docs/DESIGN.md object; pink and mink have no TSID, so the ``g1/tsid-*`` rows
         are wbc-studio only (full and reduced form).
     """
-    import qpsolvers
-
     import robots
+    from learning.optional import require
+
+    qpsolvers = require("qpsolvers")
+    require("pink")
+    require("mink")
 
     n, warmup = (300, 50) if quick else (3000, 300)
     backends = [
