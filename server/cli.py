@@ -181,7 +181,13 @@ def main(argv: list[str] | None = None) -> int:
     for var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
         os.environ.setdefault(var, "1")
     args = build_parser().parse_args(argv)
-    return COMMANDS[args.command][2](args) or 0
+    from learning.optional import MissingExtra
+
+    try:
+        return COMMANDS[args.command][2](args) or 0
+    except MissingExtra as exc:  # an optional dependency: say which extra installs it
+        print(f"wbc-studio {args.command}: {exc}", file=sys.stderr)
+        return 2
 
 
 if __name__ == "__main__":

@@ -123,8 +123,9 @@ class RayBackend(Backend):
     def __init__(
         self, address: str | None = None, n_actors: int | None = None, **init_kwargs: object
     ) -> None:
-        import ray
+        from learning.optional import require
 
+        ray = require("ray")
         self._ray = ray
         if not ray.is_initialized():
             ray.init(address=address, include_dashboard=False, log_to_driver=False, **init_kwargs)

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import sys
 
 import pytest
 
@@ -64,3 +65,24 @@ def test_experiment_group_writes_reports_and_summary(tmp_path, capsys):
     )
     summary = (tmp_path / "README.md").read_text()
     assert all(f"## {name}" in summary for name in names)
+
+
+@pytest.mark.parametrize(
+    ("argv", "blocked", "extra"),
+    [(["bench", "wbc", "--quick"], "pink", "bench"), (["bench", "gmr", "--quick"], "gmr", "bench")],
+)
+def test_a_missing_optional_package_names_its_extra(monkeypatch, capsys, argv, blocked, extra):
+    # None in sys.modules makes ``import`` raise ImportError, as if it were not installed
+    monkeypatch.setitem(sys.modules, blocked, None)
+    assert main(argv) == 2
+    err = capsys.readouterr().err
+    assert f"pip install 'wbc-studio[{extra}]'" in err and blocked in err
+
+
+def test_the_ray_backend_names_the_ray_extra(monkeypatch):
+    from learning.optim import RayBackend
+    from learning.optional import MissingExtra
+
+    monkeypatch.setitem(sys.modules, "ray", None)
+    with pytest.raises(MissingExtra, match=r"wbc-studio\[ray\]"):
+        RayBackend()
