@@ -12,13 +12,13 @@ export OMP_NUM_THREADS ?= 1
 CHROMIUM := /usr/bin/chromium
 SUDO := $(shell [ "$$(id -u)" = 0 ] || echo sudo)
 
-.PHONY: serve test lint bench clean
+.PHONY: serve test test-quick lint bench clean
 
 $(STAMP): pyproject.toml constraints.txt
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
 	$(BIN)/python -m pip install --upgrade pip
 	# constraints.txt pins the versions the suite was run with (pip freeze of that venv)
-	$(BIN)/python -m pip install -c constraints.txt -e ".[test]"
+	$(BIN)/python -m pip install -c constraints.txt -e ".[dev]"
 	touch $(STAMP)
 
 $(CHROMIUM):
@@ -29,8 +29,13 @@ $(CHROMIUM):
 serve: $(STAMP)
 	$(BIN)/wbc-studio serve
 
+# everything, the browser and slow tests included
 test: $(STAMP) $(CHROMIUM) lint
 	$(BIN)/python -m pytest -q tests
+
+# the minutes-long tests and the browser left out (markers in pyproject.toml)
+test-quick: $(STAMP) lint
+	$(BIN)/python -m pytest -q -m "not slow and not browser" tests
 
 lint: $(STAMP)
 	$(BIN)/ruff check server wbc learning robots web sessions experiments tests

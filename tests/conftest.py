@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import os
 import tempfile
+from pathlib import Path
 
 import pytest
 
@@ -39,3 +40,13 @@ def dual_panda(robot_cache):
 @pytest.fixture(scope="session")
 def g1(robot_cache):
     return robot_cache("g1")
+
+
+_BROWSER = Path(__file__).parent / "browser"
+
+
+def pytest_collection_modifyitems(config, items):
+    """Mark every test under tests/browser ``browser`` (they need /usr/bin/chromium)."""
+    for item in items:
+        if _BROWSER in Path(str(item.path)).parents:
+            item.add_marker(pytest.mark.browser)

@@ -50,6 +50,7 @@ def test_registered():
         assert experiments.EXPERIMENTS[name] == target
 
 
+@pytest.mark.slow
 def test_size(tmp_path):
     rep = size.run(tmp_path, quick=True)
     m = _check_report(rep, tmp_path, "size.png")
@@ -58,6 +59,7 @@ def test_size(tmp_path):
     assert m["mae_m"]["value"] < 0.06
 
 
+@pytest.mark.slow
 def test_direction(tmp_path):
     rep = direction.run(tmp_path, quick=True)
     m = _check_report(rep, tmp_path, "direction.png")
@@ -70,6 +72,7 @@ def test_direction(tmp_path):
         assert m[f"mae_{c}_m"]["value"] < 0.05, c
 
 
+@pytest.mark.slow
 def test_start_poses(tmp_path):
     rep = start_poses.run(tmp_path, quick=True)
     m = _check_report(rep, tmp_path, "start_poses.png")
@@ -85,6 +88,7 @@ def test_start_poses(tmp_path):
     assert m["goal_error_H11_m"]["value"] < 0.03 and m["goal_error_A11_m"]["value"] < 0.03
 
 
+@pytest.mark.slow
 def test_learning_curves(tmp_path):
     rep = learning_curves.run(tmp_path, quick=True)
     m = _check_report(rep, tmp_path, "learning_curves.png")
@@ -137,6 +141,7 @@ def prioritization_report(tmp_path_factory):
     return prioritization.run(out, quick=True), out
 
 
+@pytest.mark.slow
 def test_priorities(priorities_report):
     rep, out = priorities_report
     m = _check_report(rep, out, "priorities.png")
@@ -147,6 +152,7 @@ def test_priorities(priorities_report):
     assert rep["checks"]["relative_above_base_hand_at_start"]
 
 
+@pytest.mark.slow
 def test_priorities_fig_4_9_shapes(priorities_report):
     """Fig. 4.9a: base-hand x priorities low at the start and rising towards the end;
     fig. 4.9b/c: the roll priority stays high all along without tilt and drops with it."""
@@ -164,6 +170,7 @@ def test_priorities_fig_4_9_shapes(priorities_report):
     assert m["roll_priority_end_H12"]["value"] < 0.5
 
 
+@pytest.mark.slow
 def test_prioritization(prioritization_report):
     rep, out = prioritization_report
     m = _check_report(rep, out, "prioritization.png")
@@ -184,6 +191,7 @@ def test_prioritization(prioritization_report):
         assert m[f"target_inconsistency_{task}_m"]["value"] > 0.004, task
 
 
+@pytest.mark.slow
 def test_prioritization_priorities_flag_the_wrong_target(prioritization_report):
     """Algorithm 1's priorities (4.9 over p(x | v̂, κ), 4.10), mean over each task's
     folds of the position priorities: lowest for the constraint whose reproduced target
@@ -211,6 +219,7 @@ def test_prioritization_priorities_flag_the_wrong_target(prioritization_report):
             assert prio["left-right"] > max(base_prio) + 0.04, task
 
 
+@pytest.mark.slow
 def test_prioritization_soft_vs_fixed(prioritization_report):
     """Fig. 4.10 (1), soft priorities against fixed w = 1. The thesis finds soft lower;
     here the two tie over the folds: reduced budget (D = 10 models, folds R13, R23, H12,
@@ -228,6 +237,7 @@ def test_prioritization_soft_vs_fixed(prioritization_report):
         assert abs(gap) < 0.001, task
 
 
+@pytest.mark.slow
 def test_prioritization_soft_vs_fusion(prioritization_report):
     """Fig. 4.10 (2): the thesis finds soft below the fusion of strict hierarchies
     [Sil+19]; here the two tie within 1 mm on every task and over the folds (quick
@@ -266,6 +276,7 @@ def test_executor_weights_reach_the_qp():
     assert prioritization.inconsistency(x) < 1e-5
 
 
+@pytest.mark.slow
 def test_gmr_vs_promp(tmp_path):
     rep = gmr_vs_promp.run(tmp_path, quick=True)
     m = _check_report(rep, tmp_path, "gmr_vs_promp.png")
@@ -276,6 +287,7 @@ def test_gmr_vs_promp(tmp_path):
     assert rep["folds"] == ["R11", "R13", "R15", "R21", "R23"]
 
 
+@pytest.mark.slow
 def test_humanoid(tmp_path):
     rep = humanoid.run(tmp_path, quick=True)
     m = _check_report(rep, tmp_path, "humanoid.png")

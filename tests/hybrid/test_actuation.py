@@ -284,6 +284,7 @@ def test_bad_input_names_the_field(arm):
 
 
 # -- experiments (quick) -----------------------------------------------------------------
+@pytest.mark.slow
 def test_squat_experiment_hybrid_reaches_lower_inside_the_actuator_box(tmp_path):
     out = experiments.run_squat(tmp_path, quick=True)
     assert all(out["checks"].values()), out["checks"]
@@ -309,6 +310,7 @@ def test_squat_experiment_hybrid_reaches_lower_inside_the_actuator_box(tmp_path)
     assert (tmp_path / "squat.png").is_file()
 
 
+@pytest.mark.slow
 def test_elbow_experiment_hybrid_elbow_is_faster_inside_the_actuator_box(tmp_path):
     out = experiments.run_elbow(tmp_path, quick=True)
     assert all(out["checks"].values()), out["checks"]
@@ -327,6 +329,7 @@ def test_elbow_experiment_hybrid_elbow_is_faster_inside_the_actuator_box(tmp_pat
     assert m["mujoco_mapping_residual_max"]["value"] < 1e-9
 
 
+@pytest.mark.slow
 def test_cost_experiment_reports_equal_qp_sizes_as_table_6_4(tmp_path):
     out = experiments.run_cost(tmp_path, quick=True)
     assert all(out["checks"].values()), out["checks"]
