@@ -76,13 +76,13 @@ def _model_parts(model: ConstraintModel) -> tuple[dict[str, np.ndarray], dict[st
     if kind in _WRAPPERS:
         base_arrays, base_meta = _model_parts(model.base_)
         arrays = {f"base.{k}": v for k, v in base_arrays.items()}
-        params = {k: v for k, v in model.get_params().items() if k != "base"}
+        params = {k: v for k, v in model.get_params(deep=False).items() if k != "base"}
         state: dict[str, Any] = {"base": base_meta}
         if kind == "strict_fusion":
             arrays["hierarchies_"] = model.hierarchies_
     else:
         arrays, state = model.get_state()
-        params = model.get_params()
+        params = model.get_params(deep=False)
     schema = getattr(model, "schema_", None)
     meta = {
         "kind": kind,

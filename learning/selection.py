@@ -9,7 +9,6 @@ state of the caller leaks into them); a callback reports progress.
 
 from __future__ import annotations
 
-import itertools
 import multiprocessing
 from collections.abc import Callable, Mapping, Sequence
 from concurrent.futures import ProcessPoolExecutor, as_completed
@@ -17,6 +16,8 @@ from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
+from sklearn.base import clone
+from sklearn.model_selection import LeaveOneGroupOut, ParameterGrid
 
 from .models.base import ConstraintModel
 from .preprocessing import TrajectorySet
@@ -52,7 +53,7 @@ def _fold(
     test: np.ndarray,
     columns,
 ) -> float:
-    m = model.clone().set_params(**params)
+    m = clone(model).set_params(**params)
     m.schema_, m.names_ = None, list(data.names)
     m.fit_set(data.subset(train))
     return reproduction_mae(m, data.subset(test), columns)
@@ -76,14 +77,29 @@ class SearchResult:
 
 
 def param_grid(grid: Mapping[str, Sequence[Any]]) -> list[dict[str, Any]]:
-    """Return all combinations of a grid ``{name: [values]}``."""
-    if not grid:
-        return [{}]
-    names = list(grid)
-    for n in names:
-        if len(grid[n]) == 0:
-            raise ValueError(f"grid[{n!r}]: needs at least one value")
-    return [dict(zip(names, vals, strict=True)) for vals in itertools.product(*grid.values())]
+    """Return all combinations of a grid ``{name: [values]}`` (scikit-learn's ``ParameterGrid``).
+
+    Raises:
+        ValueError: a hyper-parameter with no values; the message names it.
+    """
+    for name, values in grid.items():
+        if len(values) == 0:
+            raise ValueError(f"grid[{name!r}]: needs at least one value")
+    return list(ParameterGrid(dict(grid)))
+
+
+def context_folds(data: TrajectorySet) -> list[np.ndarray]:
+    """Return the held-out indices of leave-one-context-out (``LeaveOneGroupOut``).
+
+    One fold per context, in the order the contexts first appear.
+    """
+    groups = data.context_groups()
+    labels = np.empty(data.n_demos, dtype=int)
+    for i, g in enumerate(groups):
+        labels[g] = i  # labels in order of appearance: the folds come in that order
+    if len(groups) < 2:
+        return groups
+    return [test for _, test in LeaveOneGroupOut().split(labels, groups=labels)]
 
 
 def grid_search(
@@ -118,7 +134,7 @@ def grid_search(
         ValueError: fewer than two contexts, or an unknown hyper-parameter.
     """
     if groups is None:
-        groups = data.context_groups()
+        groups = context_folds(data)
         if len(groups) < 2:
             raise ValueError(f"data: leave-one-context-out needs >= 2 contexts, got {len(groups)}")
     else:
@@ -167,7 +183,7 @@ def grid_search(
         ctx = multiprocessing.get_context("spawn")
         with ProcessPoolExecutor(max_workers=int(n_jobs), mp_context=ctx) as pool:
             futures = {
-                pool.submit(_fold, model.clone(), combos[ci], data, tr, te, columns): (ci, gi)
+                pool.submit(_fold, clone(model), combos[ci], data, tr, te, columns): (ci, gi)
                 for ci, gi, tr, te in tasks
             }
             for fut in as_completed(futures):
@@ -187,7 +203,7 @@ def grid_search(
     ]
     result = SearchResult(dict(combos[best]), float(means[best]), candidates)
     if refit:
-        m = model.clone().set_params(**combos[best])
+        m = clone(model).set_params(**combos[best])
         m.schema_, m.names_ = getattr(model, "schema_", None), list(data.names)
         result.best_model = m.fit_set(data)
     return result

@@ -89,6 +89,8 @@ def _row(case, impl, med, p99, n, **extra):
 
 
 def _bench_k(k: int, data, quick: bool) -> list[dict]:
+    from sklearn.base import clone
+
     from learning.models.gmr_policy import GMRPolicy
     from learning.optional import require
 
@@ -180,7 +182,7 @@ def _bench_k(k: int, data, quick: bool) -> list[dict]:
     n_fit = 1 if quick else 3
     fits = [fit_us]
     for seed in range(1, n_fit):
-        p = pol.clone().set_params(random_state=seed)
+        p = clone(pol).set_params(random_state=seed)
         t0 = time.perf_counter()
         p.fit_arrays(x, v, kappa, lengths=lengths, dt=1.0 / 99)
         fits.append((time.perf_counter() - t0) * 1e6)

@@ -7,6 +7,7 @@ from collections.abc import Mapping, Sequence
 from typing import Any, NamedTuple
 
 import numpy as np
+from sklearn.base import BaseEstimator
 
 from ..context import ContextSchema
 from ..demonstration import Demonstration
@@ -138,43 +139,12 @@ def priorities_from_variance(
     return np.where(top > 0, np.clip(1.0 - variance / safe, 0.0, 1.0), 1.0)
 
 
-class ParamsMixin:
-    """``get_params`` / ``set_params`` / ``clone`` from the constructor signature."""
-
-    @classmethod
-    def _param_names(cls) -> list[str]:
-        import inspect
-
-        sig = inspect.signature(cls.__init__)
-        return [p for p in sig.parameters if p != "self"]
-
-    def get_params(self) -> dict[str, Any]:
-        """Return the hyper-parameters."""
-        return {p: getattr(self, p) for p in self._param_names()}
-
-    def set_params(self, **params: Any):
-        """Set hyper-parameters; return self.
-
-        Raises:
-            ValueError: unknown hyper-parameter name.
-        """
-        names = self._param_names()
-        for key, value in params.items():
-            if key not in names:
-                raise ValueError(f"{type(self).__name__} has no hyper-parameter {key!r}")
-            setattr(self, key, value)
-        return self
-
-    def clone(self):
-        """Return an unfitted copy with the same hyper-parameters."""
-        return type(self)(**self.get_params())
-
-
-class ConstraintModel(ParamsMixin, abc.ABC):
+class ConstraintModel(BaseEstimator, abc.ABC):
     """A model of task constraints and priorities learned from demonstrations.
 
-    Subclasses keep hyper-parameters as constructor arguments and put fitted state
-    in attributes ending in ``_`` (scikit-learn style).
+    A scikit-learn estimator: subclasses keep hyper-parameters as constructor
+    arguments (``get_params``/``set_params``, :func:`sklearn.base.clone`) and put
+    fitted state in attributes ending in ``_``.
     """
 
     #: name used in model files and the studio.

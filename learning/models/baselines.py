@@ -19,6 +19,7 @@ from collections.abc import Mapping
 from typing import Any, NamedTuple
 
 import numpy as np
+from sklearn.base import clone
 
 from ..preprocessing import TrajectorySet
 from .base import ConstraintModel, Reproduction, pose_quantities, priorities_from_variance
@@ -43,7 +44,7 @@ class FixedPriorities(ConstraintModel):
         """Fit the base model; return self."""
         if not 0.0 <= float(self.value) <= 1.0:
             raise ValueError(f"value: priority must lie in [0, 1], got {self.value}")
-        base = self.base.clone() if self.base is not None else ProMPPolicy()
+        base = clone(self.base) if self.base is not None else ProMPPolicy()
         base.schema_ = getattr(self, "schema_", None)
         base.names_ = list(data.names)
         self.base_ = base.fit_set(data)
@@ -111,7 +112,7 @@ class StrictHierarchyFusion(ConstraintModel):
             )
         if not 0.0 < float(self.discount) <= 1.0:
             raise ValueError(f"discount: must lie in (0, 1], got {self.discount}")
-        base = self.base.clone() if self.base is not None else ProMPPolicy()
+        base = clone(self.base) if self.base is not None else ProMPPolicy()
         base.schema_ = getattr(self, "schema_", None)
         base.names_ = list(data.names)
         self.base_ = base.fit_set(data)

@@ -1,5 +1,6 @@
 import numpy as np
 import pytest
+import sklearn.base
 
 from learning.models.gmr_policy import GMRPolicy
 from learning.preprocessing import prepare
@@ -182,7 +183,7 @@ def test_rollout_rejects_bad_input(auto_policy):
 def test_scikit_learn_style_surface(auto_policy):
     params = auto_policy.get_params()
     assert params["n_components"] == 10 and "reg_covar" in params
-    clone = auto_policy.clone()
+    clone = sklearn.base.clone(auto_policy)
     assert clone.get_params() == params and not hasattr(clone, "mixture_")
     with pytest.raises(ValueError, match="n_widgets"):
         clone.set_params(n_widgets=3)

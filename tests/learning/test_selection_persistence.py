@@ -76,7 +76,10 @@ def test_save_load_round_trip_gives_identical_reproductions(kind, fitted, toy_tr
     a, b = model.reproduce(ctx, x0=x0), loaded.reproduce(ctx, x0=x0)
     for name in ("x", "v", "priorities", "variance"):
         assert np.array_equal(getattr(a, name), getattr(b, name))
-    assert loaded.schema_ == SCHEMA and loaded.get_params().keys() == model.get_params().keys()
+    assert (
+        loaded.schema_ == SCHEMA
+        and loaded.get_params(deep=False).keys() == model.get_params(deep=False).keys()
+    )
 
 
 def test_tampered_truncated_or_foreign_files_are_rejected(fitted, tmp_path):
