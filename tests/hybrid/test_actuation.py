@@ -6,14 +6,9 @@ import pytest
 
 from robots import hybrid
 from robots.hybrid import elbow_arm
-from wbc.actuation import (
-    ActuationModel,
-    ActuationTSIDScene,
-    ActuationVelocityScene,
-    CoMTask,
-    experiments,
-)
+from wbc.actuation import ActuationModel, CoMTask, experiments
 from wbc.robot_model import RobotModel
+from wbc.scenes import ActuationTSIDScene, ActuationVelocityScene
 from wbc.scenes.velocity_qp import VelocityQPScene
 from wbc.solvers.qp import QPSolver
 from wbc.tasks import CartesianTask, JointTask

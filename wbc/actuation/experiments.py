@@ -28,14 +28,14 @@ from robots.hybrid import elbow_arm
 from ..controllers.cartesian import CartesianPositionController
 from ..controllers.joint_limits import JointLimitAvoidance
 from ..robot_model import RobotModel
+from ..scenes.actuation_tsid import ActuationTSIDScene
+from ..scenes.actuation_velocity import ActuationVelocityScene
 from ..scenes.velocity_qp import VelocityQPScene
 from ..solvers.qp import QPSolver
 from ..tasks import CartesianTask, JointTask
 from .model import ActuationModel
 from .sim import ClosedLoopSimulation
 from .tasks import CoMTask
-from .tsid import ActuationTSIDScene
-from .velocity import ActuationVelocityScene
 
 __all__ = ["cost_table", "run_cost", "run_elbow", "run_squat"]
 

@@ -28,10 +28,10 @@ from collections.abc import Sequence
 
 import numpy as np
 
+from ..actuation.model import ActuationModel
 from ..problem import Problem
-from ..scenes.base import ContactVelocityScene
 from ..tasks import Task
-from .model import ActuationModel
+from .base import ContactVelocityScene
 
 __all__ = ["ActuationVelocityScene"]
 

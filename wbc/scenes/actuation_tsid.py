@@ -24,11 +24,11 @@ from collections.abc import Sequence
 
 import numpy as np
 
+from ..actuation.model import ActuationModel
 from ..problem import Level, Problem
-from ..scenes.acceleration_tsid import ForceRegularizedProblem, internal_force_hessian
-from ..scenes.base import Scene, check_nonnegative, contact_frame_ids
 from ..tasks import Task
-from .model import ActuationModel
+from .acceleration_tsid import ForceRegularizedProblem, internal_force_hessian
+from .base import Scene, check_nonnegative, contact_frame_ids
 
 __all__ = ["ActuationTSIDScene"]
 
