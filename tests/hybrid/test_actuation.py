@@ -4,9 +4,10 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
+from experiments.chapter6 import hybrid as experiments
 from robots import hybrid
 from robots.hybrid import elbow_arm
-from wbc.actuation import ActuationModel, CoMTask, experiments
+from wbc.actuation import ActuationModel, CoMTask
 from wbc.robot_model import RobotModel
 from wbc.scenes import ActuationTSIDScene, ActuationVelocityScene
 from wbc.scenes.velocity_qp import VelocityQPScene

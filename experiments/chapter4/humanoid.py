@@ -9,7 +9,7 @@ The hierarchical ProMP model (4.11, 4.12) predicts the constraints; the
 reproduced world → hand poses are then executed in closed loop by the same
 controller the demonstrator uses: the robot stands freely on its two feet
 (floating base free in MuJoCo), balanced by the torque-mode
-:class:`~learning.demonstrator.humanoid.StandingController` (CoM task, soles as
+:class:`~wbc.standing.StandingController` (CoM task, soles as
 rigid contacts with friction and centre-of-pressure limits; 2.16, 4.13). The
 CoM's ground projection is checked to stay inside the support polygon, with a
 margin, all along, and the soles not to slip.
@@ -22,8 +22,9 @@ from pathlib import Path
 import numpy as np
 import pinocchio as pin
 
-from ..demonstrator import family
-from ..demonstrator.runner import CONTROL_HZ, Demonstrator, _twist
+from learning.demonstrator import family
+from learning.demonstrator.runner import CONTROL_HZ, Demonstrator, _twist
+
 from .common import (
     figure,
     load_set,
