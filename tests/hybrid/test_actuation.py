@@ -7,13 +7,9 @@ import pytest
 from experiments.chapter6 import hybrid as experiments
 from robots import hybrid
 from robots.hybrid import elbow_arm
-from wbc.actuation import (
-    ActuationModel,
-    ActuationTSIDScene,
-    ActuationVelocityScene,
-    CoMTask,
-)
+from wbc.actuation import ActuationModel, CoMTask
 from wbc.robot_model import RobotModel
+from wbc.scenes import ActuationTSIDScene, ActuationVelocityScene
 from wbc.scenes.velocity_qp import VelocityQPScene
 from wbc.solvers.qp import QPSolver
 from wbc.tasks import CartesianTask, JointTask
