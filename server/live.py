@@ -34,6 +34,7 @@ from wbc.controllers import (
     JointPositionController,
     RadialPotentialField,
 )
+from wbc.limits import MAX_WEIGHT, check_bounded, check_position
 from wbc.loop import ControlLoop
 from wbc.robot_model import RobotModel
 from wbc.scenes import SCENES
@@ -302,8 +303,9 @@ class LiveLoop:
         """Move one end effector's target (world frame); stops a running trajectory."""
         if frame not in self.frames:
             raise KeyError(f"frame {frame!r} is not driven; driven frames: {self.frames}")
-        if not (np.all(np.isfinite(pose.translation)) and np.all(np.isfinite(pose.rotation))):
-            raise ValueError(f"target of {frame!r} must be finite")
+        if not np.all(np.isfinite(pose.rotation)):
+            raise ValueError(f"rotation: target of {frame!r} must be finite")
+        check_position("position", pose.translation)
         with self._lock:
             if self._trajectory is not None:
                 self._end_trajectory()
@@ -349,8 +351,11 @@ class LiveLoop:
             if name not in self.tasks or len(seq) != times.size:
                 raise ValueError(f"targets[{name!r}] must be a live task with {times.size} poses")
         for name, w in weights.items():
-            if name not in targets or np.shape(w) != (times.size, 6) or not np.isfinite(w).all():
-                raise ValueError(f"weights[{name!r}] must be finite with shape ({times.size}, 6)")
+            ok = name in targets and np.shape(w) == (times.size, 6) and np.isfinite(w).all()
+            if not ok or (np.asarray(w) < 0).any() or (np.asarray(w) > MAX_WEIGHT).any():
+                raise ValueError(
+                    f"weights[{name!r}] must be in [0, {MAX_WEIGHT:g}] with shape ({times.size}, 6)"
+                )
         with self._lock:
             self._trajectory = (self.sim.time, times - times[0], dict(targets), dict(weights))
 
@@ -406,9 +411,7 @@ class LiveLoop:
 
     def set_obstacle(self, position: np.ndarray | None) -> None:
         """Put the spherical obstacle at ``position`` (world, m), or remove it (None)."""
-        p = PARKED if position is None else np.asarray(position, dtype=float)
-        if p.shape != (3,) or not np.isfinite(p).all():
-            raise ValueError("position: needs three finite numbers")
+        p = PARKED if position is None else check_position("position", position)
         with self._lock:
             self._obstacle = p.copy()
             centre = self._world_M_root.actInv(p)  # SE3 acting on a point: root coordinates
@@ -431,8 +434,9 @@ class LiveLoop:
         """Change a task's weights and/or activation (kept as the teaching configuration).
 
         Raises:
-            KeyError: unknown task. ValueError: weights of the wrong length, negative or
-                non-finite; activation outside [0, 1].
+            KeyError: unknown task. ValueError: ``"weights: ..."`` for weights of the wrong
+                length, non-finite or outside ``[0, wbc.limits.MAX_WEIGHT]``;
+                ``"activation: ..."`` outside [0, 1].
         """
         with self._lock:
             task = self.posture if name == "posture" else self.tasks.get(name)
@@ -440,9 +444,7 @@ class LiveLoop:
                 known = [*self.tasks, "posture"]
                 raise KeyError(f"no task {name!r}; tasks: {known}")
             if weights is not None:
-                w = np.asarray(weights, dtype=float)
-                if w.shape != (task.dim,) or not np.isfinite(w).all() or (w < 0).any():
-                    raise ValueError(f"weights: need {task.dim} finite non-negative values")
+                w = check_bounded("weights", weights, task.dim, 0.0, MAX_WEIGHT)
             if activation is not None and not 0.0 <= float(activation) <= 1.0:
                 raise ValueError(f"activation: must be in [0, 1], got {activation}")
             if weights is not None:

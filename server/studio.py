@@ -17,6 +17,7 @@ import pinocchio as pin
 import robots
 import sessions
 from sessions import InvalidInput, NotFound, SessionStore
+from wbc.limits import check_position, check_unit_quaternion
 from wbc.solvers import SOLVERS
 
 from .config import StudioConfig
@@ -270,19 +271,18 @@ class Studio:
     # -- controller --------------------------------------------------------------------
     def set_target(self, frame: str, position, wxyz=None) -> None:
         """Move an end-effector target (world, m; quaternion w, x, y, z)."""
-        p = np.asarray(position, dtype=float)
-        if p.shape != (3,) or not np.all(np.isfinite(p)):
-            raise InvalidInput("position", "needs three finite numbers")
+        try:
+            p = check_position("position", position)
+            w = None if wxyz is None else check_unit_quaternion("wxyz", wxyz)
+        except ValueError as exc:
+            field, _, reason = str(exc).partition(": ")
+            raise InvalidInput(field, reason) from None
         targets = self.loop.targets()
         if frame not in targets:
             raise InvalidInput("frame", f"{frame!r} is not driven; driven: {list(targets)}")
         if wxyz is None:
             rot = targets[frame].rotation
         else:
-            w = np.asarray(wxyz, dtype=float)
-            if w.shape != (4,) or not np.all(np.isfinite(w)) or np.linalg.norm(w) < 1e-9:
-                raise InvalidInput("wxyz", "needs a finite non-zero quaternion (w, x, y, z)")
-            w = w / np.linalg.norm(w)
             rot = pin.Quaternion(w[0], w[1], w[2], w[3]).toRotationMatrix()
         self.loop.set_target(frame, pin.SE3(rot, p))
         if self.scene is not None:

@@ -21,12 +21,15 @@ from typing import ClassVar
 
 import numpy as np
 
+from .limits import MAX_WEIGHT
 from .robot_model import RobotModel
 
 __all__ = ["CartesianTask", "JointTask", "Task"]
 
 
-def _check_vector(field: str, value, size: int, nonnegative: bool = False) -> np.ndarray:
+def _check_vector(
+    field: str, value, size: int, nonnegative: bool = False, upper: float = np.inf
+) -> np.ndarray:
     arr = np.asarray(value, dtype=float)
     if arr.ndim == 0:
         arr = np.full(size, float(arr))
@@ -36,6 +39,8 @@ def _check_vector(field: str, value, size: int, nonnegative: bool = False) -> np
         raise ValueError(f"{field} must be finite, got {arr.tolist()}")
     if nonnegative and (arr < 0).any():
         raise ValueError(f"{field} must be non-negative, got {arr.tolist()}")
+    if (arr > upper).any():
+        raise ValueError(f"{field} must be at most {upper:g}, got {arr.tolist()}")
     return arr
 
 
@@ -44,7 +49,8 @@ class Task(ABC):
 
     Args:
         name: unique name within a scene.
-        weights: one non-negative weight per task variable (or a scalar for all).
+        weights: one weight per task variable (or a scalar for all), in
+            ``[0, wbc.limits.MAX_WEIGHT]``.
         priority: strict priority level, 0 the highest; tasks with the same priority
             share a level and are traded off by their weights.
         activation: factor in [0, 1] on all weights (0 switches the task off).
@@ -61,7 +67,7 @@ class Task(ABC):
             raise ValueError(f"name must be a non-empty string, got {name!r}")
         self.name = name
         self.dim = int(dim)
-        self._weights = _check_vector("weights", weights, self.dim, nonnegative=True)
+        self._weights = _check_vector("weights", weights, self.dim, True, MAX_WEIGHT)
         #: bumped whenever weights or activation change (scenes copy them only then)
         self._wversion = 0
         if isinstance(priority, bool) or not isinstance(priority, int | np.integer) or priority < 0:
@@ -84,7 +90,7 @@ class Task(ABC):
 
     @weights.setter
     def weights(self, value) -> None:
-        self._weights[:] = _check_vector("weights", value, self.dim, nonnegative=True)
+        self._weights[:] = _check_vector("weights", value, self.dim, True, MAX_WEIGHT)
         self._wversion += 1
 
     def _write_weights(self, values: np.ndarray) -> None:

@@ -15,15 +15,20 @@ from abc import ABC, abstractmethod
 
 import numpy as np
 
+from ..limits import MAX_GAIN
+
 __all__ = ["Controller", "check_gain"]
 
 
 def check_gain(field: str, value, size: int, allow_none: bool = False, positive: bool = False):
     """Validate a gain/saturation vector (scalar broadcast to ``size``).
 
+    Gains (``positive`` false) lie in ``[0, wbc.limits.MAX_GAIN]``; saturations and
+    distances (``positive`` true) are positive and may be infinite (no bound).
+
     Raises:
         ValueError: wrong length, non-finite, negative (or non-positive when
-            ``positive``) values, naming ``field``.
+            ``positive``) values, or gains above ``MAX_GAIN``, naming ``field``.
     """
     if value is None:
         if allow_none:
@@ -42,6 +47,8 @@ def check_gain(field: str, value, size: int, allow_none: bool = False, positive:
         raise ValueError(f"{field} must be non-negative, got {arr.tolist()}")
     if not positive and not np.isfinite(arr).all():
         raise ValueError(f"{field} must be finite, got {arr.tolist()}")
+    if not positive and (arr > MAX_GAIN).any():
+        raise ValueError(f"{field} must be at most {MAX_GAIN:g}, got {arr.tolist()}")
     return arr
 
 
