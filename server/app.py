@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import hmac
 import logging
 from contextlib import asynccontextmanager
 from importlib import resources
@@ -18,10 +17,11 @@ from . import rerun_proxy, viser_proxy
 from .api import router
 from .config import StudioConfig
 from .jobs import JobKind
+from .routers import recovery
+from .security import SecurityMiddleware, caused_by_body_limit, install_log_redaction
 from .studio import Studio
 
 log = logging.getLogger("wbc_studio")
-TOKEN_COOKIE = "wbc_token"
 
 
 def _error(status: int, detail: str, field: str | None = None) -> JSONResponse:
@@ -62,8 +62,6 @@ def create_app(config: StudioConfig, job_kinds: dict[str, JobKind] | None = None
         st = Studio(config, job_kinds={**JOB_KINDS, **(job_kinds or {})})
         st.start()
         app.state.studio = st
-        if config.needs_token:
-            log.warning("access token: %s", config.token)
         try:
             yield
         finally:
@@ -77,6 +75,7 @@ def create_app(config: StudioConfig, job_kinds: dict[str, JobKind] | None = None
         lifespan=lifespan,
     )
     app.include_router(router)
+    app.include_router(recovery.router)
     app.include_router(viser_proxy.router)
     app.include_router(rerun_proxy.router)
     app.state.rerun_proxy = rerun_proxy.RerunProxyStats()
@@ -108,27 +107,20 @@ def create_app(config: StudioConfig, job_kinds: dict[str, JobKind] | None = None
 
     @app.exception_handler(StarletteHTTPException)
     async def _http(_: Request, exc: StarletteHTTPException):
+        if caused_by_body_limit(exc):  # FastAPI wraps body errors into a 400
+            return _error(413, f"request body over {config.max_upload_bytes} bytes", "body")
         return _error(exc.status_code, str(exc.detail))
 
-    @app.middleware("http")
-    async def guard(request: Request, call_next):
-        length = request.headers.get("content-length")
-        if length is not None and length.isdigit() and int(length) > config.max_upload_bytes:
-            return _error(413, f"request body over {config.max_upload_bytes} bytes", "body")
-        from_query = False
-        if config.needs_token:
-            given = request.headers.get("authorization", "").removeprefix("Bearer ").strip()
-            if not given:
-                given = request.query_params.get("token", "")
-                from_query = bool(given)
-            if not given:
-                given = request.cookies.get(TOKEN_COOKIE, "")
-            if not hmac.compare_digest(given.encode(), config.token.encode()):
-                return _error(401, "a valid access token is required (printed at start)")
-        response = await call_next(request)
-        if from_query:
-            response.set_cookie(TOKEN_COOKIE, config.token, httponly=True, samesite="strict")
-        return response
+    # Host, Origin, cross-site state changes, token and body size (server.security).
+    app.add_middleware(
+        SecurityMiddleware,
+        host=config.host,
+        token=config.token,
+        max_body_bytes=config.max_upload_bytes,
+        allowed_hosts=config.allowed_hosts,
+        read_only_posts=(f"/{rerun_proxy.MESSAGE_SERVICE}/",),
+    )
+    install_log_redaction()
 
     @app.get("/", response_class=HTMLResponse, include_in_schema=False)
     def index() -> HTMLResponse:

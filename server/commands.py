@@ -16,6 +16,12 @@ def _serve_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--ray-address", default=None, help="Ray cluster for optimization rollouts")
     p.add_argument("--viser-port", type=int, default=8080, help="port of the 3D scene")
     p.add_argument("--token", default=None, help="access token (generated for non-loopback)")
+    p.add_argument(
+        "--allowed-host",
+        action="append",
+        default=[],
+        help="a host name the studio answers to besides the bound address (repeatable)",
+    )
 
 
 SHUTDOWN_GRACE_S = 3.0  # s
@@ -35,6 +41,7 @@ def _serve(args) -> int:
         robot=args.robot,
         ray_address=args.ray_address,
         token=args.token,
+        allowed_hosts=tuple(args.allowed_host),
         viser_port=args.viser_port,
     )
     if config.needs_token:

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import ipaddress
 import secrets
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -15,14 +14,14 @@ def default_data_dir() -> Path:
     return Path(platformdirs.user_data_dir("wbc-studio"))
 
 
+#: the binds that need no token: only the local machine reaches them, and only these
+#: exact names (another 127.0.0.0/8 address is not "the loopback the user asked for")
+LOOPBACK_BINDS = frozenset({"127.0.0.1", "localhost", "::1"})
+
+
 def is_loopback(host: str) -> bool:
-    """Whether ``host`` only listens on the local machine."""
-    if host == "localhost":
-        return True
-    try:
-        return ipaddress.ip_address(host).is_loopback
-    except ValueError:
-        return False
+    """Whether ``host`` is one of the loopback binds that need no token."""
+    return host in LOOPBACK_BINDS
 
 
 @dataclass
@@ -36,6 +35,8 @@ class StudioConfig:
         robot: robot of the live scene; the active session's robot when None.
         ray_address: Ray cluster for optimization rollouts (local processes when None).
         token: access token; generated for non-loopback binds when None.
+        allowed_hosts: host names the HTTP server answers to besides the bound address
+            and the loopback names (``Host`` header check against DNS rebinding).
         viser: start the viser scene server.
         viser_port: viser's port (0: a free port).
         rerun: start the rerun hub.
@@ -51,6 +52,7 @@ class StudioConfig:
     robot: str | None = None
     ray_address: str | None = None
     token: str | None = None
+    allowed_hosts: tuple[str, ...] = ()
     viser: bool = True
     viser_port: int = 8080
     rerun: bool = True

@@ -8,11 +8,10 @@ port, where the HTTP middleware checks the token. Responses are streamed through
 
 from __future__ import annotations
 
-import hmac
 from collections.abc import Callable
 
 import httpx
-from fastapi import Request, WebSocket
+from fastapi import Request
 from fastapi.responses import StreamingResponse
 
 # Hop-by-hop headers, and what must not reach the loopback viewer (the token) or come
@@ -59,15 +58,3 @@ async def forward(
 
     out = {k: v for k, v in upstream.headers.items() if k.lower() not in _HOP}
     return StreamingResponse(chunks(), status_code=upstream.status_code, headers=out)
-
-
-async def socket_allowed(ws: WebSocket) -> bool:
-    """Whether a websocket carries the token (cookie or ``?token=``); closes it if not."""
-    config = ws.app.state.studio.config
-    if not config.needs_token:
-        return True
-    given = ws.cookies.get("wbc_token", "") or ws.query_params.get("token", "")
-    if hmac.compare_digest(given.encode(), config.token.encode()):
-        return True
-    await ws.close(code=1008, reason="a valid access token is required")
-    return False

@@ -3,6 +3,8 @@
 The loop's hook stores ``(t, q, v)`` at ``rate_hz`` (every k-th cycle); at stop the
 relative pose and twist of every pair of the session's task frames is computed
 for each sample (4.6) and the arrays become a :class:`sessions.DemoArrays`.
+With a journal (:class:`sessions.journal.RecordingJournal`) every sample is also
+appended to disk as it comes, so a crash loses at most one flush period.
 """
 
 from __future__ import annotations
@@ -13,6 +15,7 @@ import numpy as np
 
 from learning.recorder import RelativeKinematics
 from sessions import DemoArrays, InvalidInput, SessionInfo
+from sessions.journal import RecordingJournal
 
 from .live import LiveLoop
 
@@ -26,6 +29,7 @@ class Recording:
         context: its (validated) context.
         label: its label.
         rate_hz: sampling rate (Hz), at most the loop rate.
+        journal: where the samples are appended as they come, or None.
     """
 
     def __init__(
@@ -35,8 +39,10 @@ class Recording:
         context: dict,
         label: str = "",
         rate_hz: float = 50.0,
+        journal: RecordingJournal | None = None,
     ):
         self.loop = loop
+        self.journal = journal
         self.session = session
         self.context = context
         self.label = label
@@ -56,6 +62,8 @@ class Recording:
             self._t.append(t)
             self._q.append(q)
             self._v.append(v)
+        if self.journal is not None:
+            self.journal.append(t, q, v)
 
     @property
     def n_samples(self) -> int:
@@ -86,15 +94,26 @@ class Recording:
         self.loop.remove_hook(self._hook)
         with self._lock:
             t, q, v = np.array(self._t), np.array(self._q), np.array(self._v)
-        if t.size < 2:
-            raise InvalidInput("recording", f"needs at least 2 samples, got {t.size}")
-        n_pairs = len(self.kinematics.pairs)
-        poses = np.empty((t.size, n_pairs, 6))
-        twists = np.empty((t.size, n_pairs, 6))
-        for k in range(t.size):
-            rel = self.kinematics.compute(q[k], v[k])
-            poses[k] = rel.poses.reshape(n_pairs, 6)
-            twists[k] = rel.twists.reshape(n_pairs, 6)
-        return DemoArrays(
-            t=t - t[0], q=q, qd=v, pairs=tuple(self.kinematics.pairs), poses=poses, twists=twists
-        )
+        return demo_arrays(self.kinematics, t, q, v)
+
+
+def demo_arrays(
+    kinematics: RelativeKinematics, t: np.ndarray, q: np.ndarray, v: np.ndarray
+) -> DemoArrays:
+    """The demonstration of samples ``(t, q, v)``: relative poses and twists of every pair.
+
+    Raises:
+        InvalidInput: fewer than two samples.
+    """
+    if t.size < 2:
+        raise InvalidInput("recording", f"needs at least 2 samples, got {t.size}")
+    n_pairs = len(kinematics.pairs)
+    poses = np.empty((t.size, n_pairs, 6))
+    twists = np.empty((t.size, n_pairs, 6))
+    for k in range(t.size):
+        rel = kinematics.compute(q[k], v[k])
+        poses[k] = rel.poses.reshape(n_pairs, 6)
+        twists[k] = rel.twists.reshape(n_pairs, 6)
+    return DemoArrays(
+        t=t - t[0], q=q, qd=v, pairs=tuple(kinematics.pairs), poses=poses, twists=twists
+    )

@@ -16,7 +16,9 @@ import pinocchio as pin
 
 import robots
 import sessions
+from learning.recorder import RelativeKinematics
 from sessions import InvalidInput, NotFound, SessionStore
+from sessions import journal as rec_journal
 from wbc.limits import check_position, check_unit_quaternion
 from wbc.solvers import SOLVERS
 
@@ -24,7 +26,7 @@ from .config import StudioConfig
 from .jobs import JobKind, JobRunner
 from .learn import ModelCache, reproduce, validate_model_file
 from .live import LIVE_SCENES, LiveLoop, check_controller
-from .recording import Recording
+from .recording import Recording, demo_arrays
 from .rerun_hub import RerunHub
 
 log = logging.getLogger("wbc_studio")
@@ -157,7 +159,7 @@ class Studio:
         """
         steps = []
         if self.recording is not None:
-            steps.append(self.cancel_recording)
+            steps.append(self._interrupt_recording)
         if self.scene is not None:
             steps.append(self.scene.stop)
         if self.viser_server is not None:
@@ -229,7 +231,19 @@ class Studio:
         with self._lock:
             if self.recording is not None:
                 raise InvalidInput("recording", "a recording is already running")
-            rec = Recording(self.loop, session, context, label)
+            journal = rec_journal.RecordingJournal(
+                self.store.data_dir,
+                session.id,
+                context,
+                label,
+                self.loop.robot.model.nq,
+                self.loop.robot.model.nv,
+            )
+            try:
+                rec = Recording(self.loop, session, context, label, journal=journal)
+            except KeyError as exc:  # an imported session may name frames the robot lacks
+                journal.close(remove=True)
+                raise InvalidInput("task_frames", str(exc.args[0])) from None
             rec.start()
             self.recording = rec
         self.notify()
@@ -249,14 +263,23 @@ class Studio:
             if self.recording is None:
                 raise InvalidInput("recording", "no recording is running")
             rec, self.recording = self.recording, None
-        arrays = rec.stop()
-        info = self.store.add_demonstration(
-            rec.session.id,
-            arrays,
-            rec.context,
-            rec.label if label is None else label,
-            source="recorded",
-        )
+        try:
+            arrays = rec.stop()
+        except InvalidInput:
+            rec.journal.close(remove=True)  # too short to be a demonstration
+            raise
+        try:
+            info = self.store.add_demonstration(
+                rec.session.id,
+                arrays,
+                rec.context,
+                rec.label if label is None else label,
+                source="recorded",
+            )
+        except BaseException:
+            rec.journal.close(remove=False)  # kept: recoverable as an interrupted recording
+            raise
+        rec.journal.close(remove=True)
         self.notify()
         return info
 
@@ -266,6 +289,60 @@ class Studio:
             rec, self.recording = self.recording, None
         if rec is not None:
             rec.cancel()
+            rec.journal.close(remove=True)
+        self.notify()
+
+    def _interrupt_recording(self) -> None:
+        """Stop sampling at shutdown; the journal stays, recoverable at the next start."""
+        with self._lock:
+            rec, self.recording = self.recording, None
+        if rec is not None:
+            rec.cancel()
+            rec.journal.close(remove=False)
+
+    # -- interrupted recordings (crash recovery) ---------------------------------------
+    def interrupted_recordings(self) -> list[rec_journal.InterruptedRecording]:
+        """Recordings a crash or a shutdown interrupted, oldest first."""
+        with self._lock:
+            running = {self.recording.journal.id} if self.recording is not None else set()
+        return rec_journal.list_interrupted(self.store.data_dir, running)
+
+    def keep_interrupted(self, journal_id: str, label: str | None = None) -> sessions.DemoInfo:
+        """Store an interrupted recording as a demonstration (source ``"interrupted"``).
+
+        Raises:
+            NotFound: no such interrupted recording, or its session is gone.
+            InvalidInput: too few samples, or the session's frames are not the robot's.
+        """
+        rec = rec_journal.get_interrupted(self.store.data_dir, journal_id)
+        session = self.store.get_session(rec.session_id)
+        robot = self.loop.robot if session.robot == self.robot_name else robots.load(session.robot)
+        if rec.q.shape[1] != robot.model.nq or rec.qd.shape[1] != robot.model.nv:
+            raise InvalidInput("journal_id", f"the journal's sizes do not fit {session.robot!r}")
+        try:
+            kinematics = RelativeKinematics(robot, session.task_frames)
+        except KeyError as exc:
+            raise InvalidInput("task_frames", str(exc.args[0])) from None
+        arrays = demo_arrays(kinematics, rec.t, rec.q, rec.qd)
+        info = self.store.add_demonstration(
+            session.id,
+            arrays,
+            rec.context,
+            rec.label if label is None else label,
+            source="interrupted",
+        )
+        rec.path.unlink(missing_ok=True)
+        self.notify()
+        return info
+
+    def discard_interrupted(self, journal_id: str) -> None:
+        """Delete an interrupted recording.
+
+        Raises:
+            NotFound: no such interrupted recording.
+        """
+        rec = rec_journal.get_interrupted(self.store.data_dir, journal_id)
+        rec.path.unlink(missing_ok=True)
         self.notify()
 
     # -- controller --------------------------------------------------------------------

@@ -15,7 +15,7 @@ import websockets
 from fastapi import APIRouter, Request, WebSocket, WebSocketDisconnect
 from fastapi.responses import StreamingResponse
 
-from .proxy import forward, socket_allowed
+from .proxy import forward
 
 router = APIRouter(include_in_schema=False)
 
@@ -35,9 +35,7 @@ async def viser_http(path: str, request: Request) -> StreamingResponse:
 
 @router.websocket("/viser")
 async def viser_socket(ws: WebSocket) -> None:
-    """Bridge the scene's websocket to viser, after checking the token."""
-    if not await socket_allowed(ws):
-        return
+    """Bridge the scene's websocket to viser (Origin and token checked by the middleware)."""
     protocols = ws.scope.get("subprotocols") or []
     upstream_url = f"ws://127.0.0.1:{_viser_port(ws.app)}"
     async with websockets.connect(

@@ -38,7 +38,7 @@ from .migrations import SCHEMA_VERSION, migrate
 
 JOB_STATES = ("queued", "running", "succeeded", "failed", "cancelled")
 JOB_FINAL = ("succeeded", "failed", "cancelled")
-DEMO_SOURCES = ("recorded", "uploaded", "scripted", "imported")
+DEMO_SOURCES = ("recorded", "uploaded", "scripted", "imported", "interrupted")
 MODEL_EXTENSIONS = ("npz", "json")
 _ID_CHARS = set("0123456789abcdef")
 

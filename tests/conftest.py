@@ -39,3 +39,27 @@ def dual_panda(robot_cache):
 @pytest.fixture(scope="session")
 def g1(robot_cache):
     return robot_cache("g1")
+
+
+def _as_the_studio_page(init):
+    """Make ``TestClient`` talk like the studio's own page on a loopback bind.
+
+    The security middleware (server/security.py) answers only Host names of the bound
+    address or loopback and needs the client header on state changes; the page sends
+    both. Tests that check the refusals drop the header or set other values per
+    request.
+    """
+
+    def wrapped(self, app, base_url="http://127.0.0.1", *args, headers=None, **kwargs):
+        from server.security import CLIENT_HEADER
+
+        init(self, app, base_url, *args, headers={CLIENT_HEADER: "1", **(headers or {})}, **kwargs)
+
+    return wrapped
+
+
+from starlette.testclient import TestClient  # noqa: E402
+
+if not getattr(TestClient.__init__, "_studio_page", False):
+    TestClient.__init__ = _as_the_studio_page(TestClient.__init__)
+    TestClient.__init__._studio_page = True

@@ -13,6 +13,9 @@ from metrics_out import write_metrics
 from studio_helpers import demo_json
 
 from server.rerun_hub import free_port
+from server.security import CLIENT_HEADER
+
+PAGE = {CLIENT_HEADER: "1"}  # what the studio page sends with state changes
 
 ROOT = Path(__file__).resolve().parents[2]
 
@@ -65,7 +68,7 @@ def test_kill_9_loses_nothing_stored_and_fails_the_running_job(tmp_path):
     port = free_port()
     proc, first_start = _start(tmp_path, port)
     try:
-        api = httpx.Client(base_url=f"http://127.0.0.1:{port}", timeout=30)
+        api = httpx.Client(base_url=f"http://127.0.0.1:{port}", timeout=30, headers=PAGE)
         sid = api.get("/api/studio").json()["active_session"]["id"]
         stored = api.post(
             f"/api/sessions/{sid}/demonstrations",
@@ -100,7 +103,7 @@ def test_kill_9_loses_nothing_stored_and_fails_the_running_job(tmp_path):
 
     proc, second_start = _start(tmp_path, port)
     try:
-        api = httpx.Client(base_url=f"http://127.0.0.1:{port}", timeout=30)
+        api = httpx.Client(base_url=f"http://127.0.0.1:{port}", timeout=30, headers=PAGE)
         assert _snapshot(api, sid) == before
         ids = [d["id"] for d in before["demos"]]
         assert stored.json()["id"] in ids and recorded["id"] in ids

@@ -6,8 +6,10 @@ from server.config import StudioConfig, is_loopback
 
 
 def test_loopback_detection():
-    assert all(is_loopback(h) for h in ("127.0.0.1", "localhost", "::1", "127.0.0.2"))
-    assert not any(is_loopback(h) for h in ("0.0.0.0", "192.168.1.5", "::", "example.org"))
+    assert all(is_loopback(h) for h in ("127.0.0.1", "localhost", "::1"))
+    assert not any(
+        is_loopback(h) for h in ("0.0.0.0", "192.168.1.5", "::", "example.org", "127.0.0.2")
+    )
     assert StudioConfig(host="127.0.0.1").token is None
     generated = StudioConfig(host="0.0.0.0").token
     assert generated and len(generated) >= 24 and generated != StudioConfig(host="0.0.0.0").token
