@@ -26,6 +26,7 @@ import numpy as np
 import pinocchio as pin
 
 from robots import Robot
+from sessions import InvalidInput, NotFound
 from wbc.bindings import CartesianBinding, JointBinding, PotentialFieldBinding
 from wbc.controllers import (
     CartesianAccelerationController,
@@ -42,6 +43,16 @@ from wbc.sim import Simulation, SimulationDiverged
 from wbc.solvers import SOLVERS
 from wbc.tasks import CartesianTask, JointTask
 from wbc.torque_loop import TorqueLoop
+
+
+def _checked(check, *args):
+    """``check(*args)`` of :mod:`wbc.limits`, its ``"field: reason"`` as InvalidInput."""
+    try:
+        return check(*args)
+    except ValueError as exc:
+        field, _, reason = str(exc).partition(": ")
+        raise InvalidInput(field, reason) from None
+
 
 TASK_GAIN = 4.0  # 1/s
 MAX_TWIST = [0.5, 0.5, 0.5, 1.5, 1.5, 1.5]  # m/s, rad/s
@@ -68,24 +79,25 @@ def check_controller(robot: Robot, scene: str, solver: str) -> None:
     """Check that a scene and a solver can drive ``robot`` in the live loop.
 
     Raises:
-        ValueError: ``"scene: <reason>"`` or ``"solver: <reason>"``.
+        InvalidInput: field ``scene`` or ``solver``, with the reason.
     """
     if scene not in LIVE_SCENES:
         extra = " (actuation scenes need a series-parallel hybrid robot)" if scene in SCENES else ""
-        raise ValueError(
-            f"scene: {scene!r} is not a live scene{extra}; live scenes: {', '.join(LIVE_SCENES)}"
+        raise InvalidInput(
+            "scene", f"{scene!r} is not a live scene{extra}; live scenes: {', '.join(LIVE_SCENES)}"
         )
     if solver not in SOLVERS:
-        raise ValueError(f"solver: unknown solver {solver!r}; solvers: {', '.join(SOLVERS)}")
+        raise InvalidInput("solver", f"unknown solver {solver!r}; solvers: {', '.join(SOLVERS)}")
     if solver != "qp" and scene in _NEEDS_QP:
-        raise ValueError(
-            f"solver: {solver!r} ignores the inequalities of {scene!r} "
-            f"({_NEEDS_QP[scene]}); use 'qp'"
+        raise InvalidInput(
+            "solver",
+            f"{solver!r} ignores the inequalities of {scene!r} ({_NEEDS_QP[scene]}); use 'qp'",
         )
     if scene == "acceleration" and robot.floating_base:
-        raise ValueError(
-            f"scene: 'acceleration' gives no torques for the floating base of "
-            f"{robot.name!r}; use 'acceleration_tsid' (contacts)"
+        raise InvalidInput(
+            "scene",
+            f"'acceleration' gives no torques for the floating base of "
+            f"{robot.name!r}; use 'acceleration_tsid' (contacts)",
         )
 
 
@@ -274,7 +286,7 @@ class LiveLoop:
         ends (the hands hold where they are) in a torque-level one.
 
         Raises:
-            ValueError: ``"scene: …"`` / ``"solver: …"`` naming why the combination does
+            InvalidInput: field ``scene`` or ``solver``, naming why the combination does
                 not fit this robot (nothing changes then).
         """
         scene = self.scene_name if scene is None else scene
@@ -339,22 +351,25 @@ class LiveLoop:
                 an entry keep weight 1, tasks not in ``targets`` get weight 0.
         """
         if self.torque_mode:
-            raise ValueError(
-                f"execute: trajectories run on velocity-level scenes; the live "
-                f"scene is {self.scene_name!r}"
+            raise InvalidInput(
+                "execute",
+                f"trajectories run on velocity-level scenes; the live scene is {self.scene_name!r}",
             )
         times = np.asarray(times, dtype=float)
         if times.ndim != 1 or times.size < 2 or np.any(np.diff(times) <= 0):
-            raise ValueError("times must be increasing with at least two samples")
+            raise InvalidInput("times", "must be increasing with at least two samples")
         weights = weights or {}
         for name, seq in targets.items():
             if name not in self.tasks or len(seq) != times.size:
-                raise ValueError(f"targets[{name!r}] must be a live task with {times.size} poses")
+                raise InvalidInput(
+                    f"targets.{name}", f"must be a live task with {times.size} poses"
+                )
         for name, w in weights.items():
             ok = name in targets and np.shape(w) == (times.size, 6) and np.isfinite(w).all()
             if not ok or (np.asarray(w) < 0).any() or (np.asarray(w) > MAX_WEIGHT).any():
-                raise ValueError(
-                    f"weights[{name!r}] must be in [0, {MAX_WEIGHT:g}] with shape ({times.size}, 6)"
+                bounds = f"[0, {MAX_WEIGHT:g}]"
+                raise InvalidInput(
+                    f"weights.{name}", f"must be in {bounds} with shape ({times.size}, 6)"
                 )
         with self._lock:
             self._trajectory = (self.sim.time, times - times[0], dict(targets), dict(weights))
@@ -411,7 +426,7 @@ class LiveLoop:
 
     def set_obstacle(self, position: np.ndarray | None) -> None:
         """Put the spherical obstacle at ``position`` (world, m), or remove it (None)."""
-        p = PARKED if position is None else check_position("position", position)
+        p = PARKED if position is None else _checked(check_position, "position", position)
         with self._lock:
             self._obstacle = p.copy()
             centre = self._world_M_root.actInv(p)  # SE3 acting on a point: root coordinates
@@ -434,19 +449,19 @@ class LiveLoop:
         """Change a task's weights and/or activation (kept as the teaching configuration).
 
         Raises:
-            KeyError: unknown task. ValueError: ``"weights: ..."`` for weights of the wrong
-                length, non-finite or outside ``[0, wbc.limits.MAX_WEIGHT]``;
-                ``"activation: ..."`` outside [0, 1].
+            NotFound: unknown task. InvalidInput: field ``weights`` (wrong length,
+                non-finite or outside ``[0, wbc.limits.MAX_WEIGHT]``) or ``activation``
+                (outside [0, 1]).
         """
         with self._lock:
             task = self.posture if name == "posture" else self.tasks.get(name)
             if task is None:
                 known = [*self.tasks, "posture"]
-                raise KeyError(f"no task {name!r}; tasks: {known}")
+                raise NotFound(f"no task {name!r}; tasks: {known}")
             if weights is not None:
-                w = check_bounded("weights", weights, task.dim, 0.0, MAX_WEIGHT)
+                w = _checked(check_bounded, "weights", weights, task.dim, 0.0, MAX_WEIGHT)
             if activation is not None and not 0.0 <= float(activation) <= 1.0:
-                raise ValueError(f"activation: must be in [0, 1], got {activation}")
+                raise InvalidInput("activation", f"must be in [0, 1], got {activation}")
             if weights is not None:
                 task.weights = w
                 if name in self._teach_weights:

@@ -254,19 +254,21 @@ class SecurityMiddleware:
                 raise
 
 
-def caused_by_body_limit(exc: BaseException | None) -> bool:
-    """Whether ``exc`` or an exception in its cause/context chain is :class:`BodyTooLarge`."""
+def caused_by_body_limit(exc: BaseException | None) -> BodyTooLarge | None:
+    """The :class:`BodyTooLarge` that ``exc`` is or was caused by, else None."""
     seen = 0
     while exc is not None and seen < 10:
         if isinstance(exc, BodyTooLarge):
-            return True
+            return exc
         exc = exc.__cause__ or exc.__context__
         seen += 1
-    return False
+    return None
 
 
 async def _send_error(send, status: int, detail: str, field: str | None) -> None:
-    body = json.dumps({"detail": detail, "field": field}).encode()
+    loc = [] if field is None else [field]
+    errors = [{"loc": loc, "field": field, "msg": detail}]
+    body = json.dumps({"detail": detail, "field": field, "errors": errors}).encode()
     await send(
         {
             "type": "http.response.start",

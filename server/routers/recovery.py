@@ -2,11 +2,12 @@
 
 from __future__ import annotations
 
-from fastapi import APIRouter, Path, Request
+from fastapi import APIRouter, Path
 from fastapi.responses import Response
 from pydantic import BaseModel, Field
 
 from .. import schemas as S
+from ..deps import ServicesDep
 
 router = APIRouter(prefix="/api/recording/interrupted", tags=["recording"])
 ERRORS = {404: {"model": S.ErrorBody}, 422: {"model": S.ErrorBody}}
@@ -33,23 +34,22 @@ class KeepIn(BaseModel):
 
 
 @router.get("", response_model=list[InterruptedOut])
-def list_interrupted(request: Request) -> list[InterruptedOut]:
+def list_interrupted(services: ServicesDep) -> list[InterruptedOut]:
     """Recordings interrupted by a crash or a shutdown, oldest first."""
-    st = request.app.state.studio
-    return [InterruptedOut(**r.to_dict()) for r in st.interrupted_recordings()]
+    return [InterruptedOut(**r.to_dict()) for r in services.recording.interrupted()]
 
 
 @router.post("/{jid}/keep", response_model=S.DemoOut, status_code=201, responses=ERRORS)
 def keep_interrupted(
-    request: Request, jid: str = JournalId, body: KeepIn | None = None
+    services: ServicesDep, jid: str = JournalId, body: KeepIn | None = None
 ) -> S.DemoOut:
     """Store the interrupted recording as a demonstration (source ``interrupted``)."""
-    info = request.app.state.studio.keep_interrupted(jid, None if body is None else body.label)
+    info = services.recording.keep_interrupted(jid, None if body is None else body.label)
     return S.DemoOut(**info.to_dict())
 
 
 @router.delete("/{jid}", status_code=204, responses=ERRORS)
-def discard_interrupted(request: Request, jid: str = JournalId) -> Response:
+def discard_interrupted(services: ServicesDep, jid: str = JournalId) -> Response:
     """Delete the interrupted recording."""
-    request.app.state.studio.discard_interrupted(jid)
+    services.recording.discard_interrupted(jid)
     return Response(status_code=204)
