@@ -161,6 +161,9 @@ class JobRunner:
         kinds: job kind name -> :class:`JobKind`.
         max_parallel: processes at a time (1 or 2 on a 2-core machine).
         rerun_url: gRPC url of the rerun hub, or None.
+        ray_address: the Ray cluster of the jobs' rollouts (``serve --ray-address``),
+            added to every job's parameters when its process starts; never taken from
+            a request (:meth:`submit` refuses it).
         cancel_grace_s: seconds between the cooperative cancel and ``terminate()``.
         events: the publisher every job change is written through (event streams
             subscribe to it), or None.
@@ -174,8 +177,10 @@ class JobRunner:
         rerun_url: str | None = None,
         cancel_grace_s: float = 3.0,
         events: JobEvents | None = None,
+        ray_address: str | None = None,
     ):
         self.store = store
+        self.ray_address = ray_address
         self.events = events
         self.kinds = dict(kinds)
         self.max_parallel = max_parallel
@@ -197,6 +202,13 @@ class JobRunner:
         """
         if kind not in self.kinds:
             raise InvalidInput("kind", f"unknown job kind {kind!r}; known: {sorted(self.kinds)}")
+        if isinstance(params, dict) and "ray_address" in params:
+            # Ray's client protocol unpickles what the cluster sends: where jobs connect
+            # is decided by whoever started the server, never by a request.
+            raise InvalidInput(
+                "params.ray_address",
+                "where jobs run is server configuration (wbc-studio serve --ray-address)",
+            )
         spec = self.kinds[kind]
         if session_id is not None:
             self.store.get_session(session_id)
@@ -283,7 +295,7 @@ class JobRunner:
                     args=(
                         spec.target,
                         jid,
-                        job.params,
+                        self._process_params(job.params),
                         messages,
                         cancel,
                         str(self.store.job_recording_path(job)),
@@ -296,6 +308,12 @@ class JobRunner:
                 process.start()
                 self._running[jid] = _Running(jid, process, messages, cancel)
                 self._update(jid, state="running", message="started")
+
+    def _process_params(self, params: dict) -> dict:
+        """The stored parameters plus the server's own settings (the Ray address)."""
+        if self.ray_address is None:
+            return params
+        return {**params, "ray_address": self.ray_address}
 
     def _poll(self, run: _Running) -> None:
         while True:

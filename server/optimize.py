@@ -42,7 +42,6 @@ def check_optimize(store: SessionStore, session_id: str | None, params: dict) ->
         "generations",
         "n_basis",
         "steps",
-        "ray_address",
     }
     extra = set(params) - allowed
     if extra:
@@ -78,7 +77,6 @@ def check_optimize(store: SessionStore, session_id: str | None, params: dict) ->
         goal=goal[0],
         model_file=str(store.session_dir(session_id) / model.file),
         duration_s=float(model.metrics.get("mean_duration_s", 5.0)),
-        ray_address=params.get("ray_address"),
     )
     return out
 

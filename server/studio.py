@@ -93,6 +93,7 @@ class Studio:
             max_parallel=config.max_jobs,
             rerun_url=None,
             events=self.job_events,
+            ray_address=config.ray_address,
         )
         self.models = ModelCache(self.store)
         self.last_reproduction: dict | None = None

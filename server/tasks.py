@@ -41,13 +41,10 @@ def check_experiment(store: SessionStore, session_id: str | None, params: dict) 
     quick = params.get("quick", True)
     if not isinstance(quick, bool):
         raise InvalidInput("params.quick", "must be true or false")
-    extra = set(params) - {"name", "quick", "ray_address"}
+    extra = set(params) - {"name", "quick"}
     if extra:
         raise InvalidInput(f"params.{sorted(extra)[0]}", "unknown parameter")
-    ray_address = params.get("ray_address")
-    if ray_address is not None and not isinstance(ray_address, str):
-        raise InvalidInput("params.ray_address", "must be a string")
-    return {"name": name, "quick": quick, "ray_address": ray_address}
+    return {"name": name, "quick": quick}
 
 
 JOB_KINDS: dict[str, JobKind] = {

@@ -103,16 +103,13 @@ class JobService(Service):
     def submit(self, kind: str, params: dict, session_id: str | None = None) -> sessions.JobInfo:
         """Queue a job (``fit``, ``optimize``, ``experiment``, …) and tell the scene.
 
-        ``serve --ray-address`` is the default Ray address of experiment jobs.
+        Where jobs run is server configuration (``serve --ray-address``), never a
+        request field: the runner adds it when it starts the process.
 
         Raises:
             InvalidInput: unknown kind or parameters its check rejects.
         """
-        params = dict(params)
-        ray = self.studio.config.ray_address
-        if kind == "experiment" and ray and "ray_address" not in params:
-            params["ray_address"] = ray
-        job = self.studio.jobs.submit(kind, params, session_id)
+        job = self.studio.jobs.submit(kind, dict(params), session_id)
         self.studio.notify()
         return job
 

@@ -21,10 +21,7 @@ class OptimizeService(Service):
         Raises:
             InvalidInput: a parameter the optimize kind's check rejects.
         """
-        params = dict(params)
-        if self.studio.config.ray_address:
-            params["ray_address"] = self.studio.config.ray_address
-        return self.studio.services.jobs.submit("optimize", params, session_id)
+        return self.studio.services.jobs.submit("optimize", dict(params), session_id)
 
     def runs(self, session_id: str) -> list[sessions.OptimizationRunInfo]:
         """A session's finished optimization runs."""

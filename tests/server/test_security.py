@@ -175,3 +175,30 @@ def test_bearer_token_allows_state_changes_without_the_header(guarded):
     r = plain.post("/api/controller/reset", headers={"Authorization": f"Bearer {token}"})
     assert r.status_code == 200, r.text
     assert plain.post("/api/controller/reset").status_code == 403
+
+
+@pytest.mark.parametrize(
+    "body",
+    [
+        {"kind": "experiment", "params": {"name": "avoidance", "ray_address": "ray://evil:10001"}},
+        {"kind": "fit", "params": {"ray_address": "ray://evil:10001"}},
+        {"kind": "optimize", "params": {"model_id": "0123456789ab", "ray_address": "auto"}},
+    ],
+)
+def test_no_request_decides_where_jobs_connect(client, body):
+    sid = client.get("/api/sessions").json()[0]["id"]
+    before = client.get("/api/jobs").json()
+    r = client.post("/api/jobs", json={**body, "session_id": sid})
+    assert r.status_code == 422 and r.json()["field"] == "params.ray_address", r.text
+    assert "serve --ray-address" in r.json()["detail"]
+    assert client.get("/api/jobs").json() == before
+
+
+def test_the_ray_address_is_the_servers_setting(client):
+    runner = client.app.state.studio.jobs
+    assert runner.ray_address is None and runner._process_params({"a": 1}) == {"a": 1}
+    runner.ray_address = "ray://cluster.local:10001"
+    try:
+        assert runner._process_params({"a": 1}) == {"a": 1, "ray_address": runner.ray_address}
+    finally:
+        runner.ray_address = None
