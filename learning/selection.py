@@ -10,14 +10,14 @@ state of the caller leaks into them); a callback reports progress.
 from __future__ import annotations
 
 import itertools
-import multiprocessing
 from collections.abc import Callable, Mapping, Sequence
-from concurrent.futures import ProcessPoolExecutor, as_completed
+from concurrent.futures import as_completed
 from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
 
+from .lifetime import worker_pool
 from .models.base import ConstraintModel
 from .preprocessing import TrajectorySet
 
@@ -164,8 +164,7 @@ def grid_search(
             scores[ci, gi] = _fold(model, combos[ci], data, tr, te, columns)
             report(ci, gi)
     else:
-        ctx = multiprocessing.get_context("spawn")
-        with ProcessPoolExecutor(max_workers=int(n_jobs), mp_context=ctx) as pool:
+        with worker_pool(int(n_jobs)) as pool:  # workers die with this process
             futures = {
                 pool.submit(_fold, model.clone(), combos[ci], data, tr, te, columns): (ci, gi)
                 for ci, gi, tr, te in tasks

@@ -16,10 +16,12 @@ Progress is throttled into the store (at most ``10`` writes per second per job).
 from __future__ import annotations
 
 import importlib
+import json
 import logging
 import multiprocessing as mp
 import os
 import queue
+import signal
 import threading
 import time
 import traceback
@@ -28,6 +30,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING
 
+from learning.lifetime import die_with_parent
 from sessions import InvalidInput, JobInfo, NotFound, SessionStore
 
 if TYPE_CHECKING:
@@ -106,7 +109,13 @@ class JobContext:
             self._rec.flush()
 
 
-def _child_main(target, job_id, params, messages, cancel, recording_path, rerun_url, work_dir):
+def _child_main(
+    target, job_id, params, messages, cancel, recording_path, rerun_url, work_dir, server_pid
+):
+    # The job leads its own process group (its worker pools join it) and dies with the
+    # server, even by kill -9: death signal plus heartbeat (learning.lifetime).
+    os.setpgid(0, 0)
+    die_with_parent(server_pid, own_group=True)
     # Jobs yield the CPU to the server process, whose live loop has deadlines.
     if hasattr(os, "nice"):
         os.nice(10)
@@ -121,6 +130,62 @@ def _child_main(target, job_id, params, messages, cancel, recording_path, rerun_
         messages.put(("cancelled", None))
     except BaseException as exc:  # report everything; the parent owns the job's state
         messages.put(("failed", error_line(exc), traceback.format_exc()))
+
+
+#: the file in a job's work folder naming its process (pid and kernel start time)
+PROCESS_FILE = "process.json"
+
+
+def _start_ticks(pid: int) -> int | None:
+    """The kernel start time of ``pid`` (clock ticks since boot), None if it is gone."""
+    try:
+        stat = Path(f"/proc/{pid}/stat").read_text()
+    except OSError:
+        return None
+    return int(stat[stat.rindex(")") + 2 :].split()[19])
+
+
+def write_process_file(work_dir: Path, pid: int) -> None:
+    """Note a job process (its pid leads the job's process group) in its work folder."""
+    record = {"pid": int(pid), "start": _start_ticks(pid)}
+    tmp = Path(work_dir) / f".{PROCESS_FILE}.tmp"
+    tmp.write_text(json.dumps(record))
+    os.replace(tmp, Path(work_dir) / PROCESS_FILE)
+
+
+def reap_orphaned_jobs(data_dir: Path, timeout: float = 10.0) -> list[int]:
+    """Kill the process groups of job processes that outlived a crashed server.
+
+    Run at start, before the store marks interrupted jobs as failed: a job whose
+    process still runs is ended first, so nothing writes into the data folder after
+    its job was marked. A pid is trusted only if its kernel start time matches the
+    one noted when the job started (pids are reused).
+
+    Returns:
+        The pids that were killed.
+    """
+    killed = []
+    for path in sorted((Path(data_dir) / "work").glob(f"*/{PROCESS_FILE}")):
+        try:
+            record = json.loads(path.read_text())
+            pid, start = int(record["pid"]), record["start"]
+        except (OSError, ValueError, KeyError, TypeError):
+            path.unlink(missing_ok=True)
+            continue
+        if start is not None and _start_ticks(pid) == start:
+            try:
+                os.killpg(pid, signal.SIGKILL)
+            except OSError:
+                try:
+                    os.kill(pid, signal.SIGKILL)
+                except OSError:
+                    pass
+            deadline = time.monotonic() + timeout
+            while _start_ticks(pid) == start and time.monotonic() < deadline:
+                time.sleep(0.05)
+            killed.append(pid)
+        path.unlink(missing_ok=True)
+    return killed
 
 
 @dataclass(frozen=True)
@@ -301,11 +366,13 @@ class JobRunner:
                         str(self.store.job_recording_path(job)),
                         self.rerun_url,
                         str(work_dir),
+                        os.getpid(),
                     ),
                     name=f"job-{job.kind}-{jid}",
                     daemon=True,
                 )
                 process.start()
+                write_process_file(work_dir, process.pid)
                 self._running[jid] = _Running(jid, process, messages, cancel)
                 self._update(jid, state="running", message="started")
 
@@ -397,3 +464,5 @@ class JobRunner:
                 self._running.pop(run.job_id, None)
             if run.process.is_alive():
                 run.process.join(1.0)
+            if not run.process.is_alive():
+                (self.store.data_dir / "work" / run.job_id / PROCESS_FILE).unlink(missing_ok=True)

@@ -17,7 +17,7 @@ import sessions
 from sessions import InvalidInput, NotFound, SessionStore
 
 from .config import StudioConfig
-from .jobs import JobKind, JobRunner
+from .jobs import JobKind, JobRunner, reap_orphaned_jobs
 from .learn import ModelCache, validate_model_file
 from .live import LiveLoop
 from .recording import Recording
@@ -53,6 +53,10 @@ class Studio:
 
     def __init__(self, config: StudioConfig, job_kinds: dict[str, JobKind] | None = None):
         self.config = config
+        # Job processes of a crashed server end before the store marks their jobs.
+        reaped = reap_orphaned_jobs(config.data_dir)
+        if reaped:
+            log.warning("killed %d job process(es) left by the previous server", len(reaped))
         self.store = SessionStore(config.data_dir)
         self._robots: dict[str, robots.Robot] = {}
         #: guards the recording and the swap of the live loop

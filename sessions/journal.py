@@ -72,7 +72,7 @@ class RecordingJournal:
         self._file.write((json.dumps(header) + "\n").encode())
         self._file.flush()
         os.fsync(self._file.fileno())
-        self._pending: list[np.ndarray] = []
+        self._pending: list[tuple] = []
         self._lock = threading.Lock()
         self._stop = threading.Event()
         self._thread = threading.Thread(target=self._flusher, name="journal", daemon=True)
@@ -80,16 +80,19 @@ class RecordingJournal:
 
     def append(self, t: float, q: np.ndarray, v: np.ndarray) -> None:
         """Queue one sample (written by the flusher thread within the flush period)."""
-        row = np.concatenate(([t], q, v)).astype("<f8", copy=False)
+        # The control loop calls this: keep it to a list append, pack in the flusher.
         with self._lock:
-            self._pending.append(row)
+            self._pending.append((t, q, v))
 
     def flush(self) -> None:
         """Write the queued samples and fsync."""
         with self._lock:
             rows, self._pending = self._pending, []
         if rows and not self._file.closed:
-            self._file.write(np.stack(rows).tobytes())
+            packed = np.empty((len(rows), 1 + self.nq + self.nv), dtype="<f8")
+            for k, (t, q, v) in enumerate(rows):
+                packed[k, 0], packed[k, 1 : 1 + self.nq], packed[k, 1 + self.nq :] = t, q, v
+            self._file.write(packed.tobytes())
             self._file.flush()
             os.fsync(self._file.fileno())
 

@@ -306,9 +306,13 @@ class SessionStore:
         if ids:
             with self._tx() as c:
                 c.execute(
-                    "UPDATE jobs SET state='failed', error=?, finished=? "
+                    "UPDATE jobs SET state='failed', error=?, message=?, finished=? "
                     "WHERE state IN ('queued', 'running')",
-                    ("interrupted: the server stopped while the job ran", time.time()),
+                    (
+                        "interrupted: the server stopped while the job ran",
+                        "interrupted",  # not the last progress message of the dead job
+                        time.time(),
+                    ),
                 )
         return ids
 

@@ -8,11 +8,11 @@ processes. Families: :data:`FAMILIES`.
 
 from __future__ import annotations
 
-import multiprocessing
 from collections.abc import Sequence
-from concurrent.futures import ProcessPoolExecutor, as_completed
+from concurrent.futures import as_completed
 
 from ..demonstration import Demonstration
+from ..lifetime import worker_pool
 from .base import TaskFamily
 from .cache import load_cached, store
 
@@ -108,8 +108,7 @@ def generate(
                 store(name, c, seed, have[c])
 
         if n_jobs > 1 and len(missing) > 1:
-            ctx = multiprocessing.get_context("spawn")
-            with ProcessPoolExecutor(max_workers=min(n_jobs, len(missing)), mp_context=ctx) as pool:
+            with worker_pool(min(n_jobs, len(missing))) as pool:  # die with this process
                 futs = {pool.submit(_perform, name, c, seed, k, n): c for c, k in missing}
                 for f in as_completed(futs):
                     keep(futs[f], f.result())

@@ -8,12 +8,12 @@ the backend or the number of workers.
 
 from __future__ import annotations
 
-import multiprocessing as mp
 import os
 from concurrent.futures import ProcessPoolExecutor
 
 import numpy as np
 
+from ..lifetime import worker_pool
 from .base import Backend, Problem
 
 __all__ = ["LocalBackend", "RayBackend", "SerialBackend", "make_backend"]
@@ -76,12 +76,8 @@ class LocalBackend(Backend):
         # Spawned children copy the environment at start: set it only around the spawn.
         os.environ.update({k: "1" for k in saved})
         try:
-            self._pool = ProcessPoolExecutor(
-                self.n_workers,
-                mp_context=mp.get_context("spawn"),
-                initializer=_init_worker,
-                initargs=(problem,),
-            )
+            # Workers die with this process, even by kill -9 (learning.lifetime).
+            self._pool = worker_pool(self.n_workers, _init_worker, (problem,))
             # Start every worker now so the environment above is what they inherit.
             for f in [self._pool.submit(os.getpid) for _ in range(self.n_workers)]:
                 f.result()

@@ -1,9 +1,13 @@
 """``kill -9`` of a real server: what was being recorded or computed is not lost or orphaned."""
 
+import json
 import os
 import signal
+import sqlite3
+import threading
 import time
 
+import httpx
 import pytest
 from serve_process import client, start_server
 
@@ -57,3 +61,158 @@ def test_kill_9_during_a_recording_recovers_the_partial_demonstration(tmp_path):
         assert len(arrays["t"]) == cut["n_samples"] and arrays["t"][0] == 0.0
     finally:
         _stop(proc)
+
+
+def _alive(pid: int, start) -> bool:
+    try:
+        stat = open(f"/proc/{pid}/stat").read()
+    except OSError:
+        return False
+    fields = stat[stat.rindex(")") + 2 :].split()
+    return fields[0] != "Z" and int(fields[19]) == start
+
+
+def _start_ticks(pid: int):
+    stat = open(f"/proc/{pid}/stat").read()
+    return int(stat[stat.rindex(")") + 2 :].split()[19])
+
+
+def _descendants(pid: int) -> list[int]:
+    """The pids whose parent chain leads to ``pid``."""
+    parents = {}
+    for entry in os.listdir("/proc"):
+        if entry.isdigit():
+            try:
+                stat = open(f"/proc/{entry}/stat").read()
+            except OSError:
+                continue
+            parents[int(entry)] = int(stat[stat.rindex(")") + 2 :].split()[1])
+    out, frontier = [], [pid]
+    while frontier:
+        p = frontier.pop()
+        kids = [c for c, pp in parents.items() if pp == p]
+        out += kids
+        frontier += kids
+    return out
+
+
+def _wait_running(api, jid: str, timeout: float = 180) -> None:
+    deadline = time.monotonic() + timeout
+    while api.get(f"/api/jobs/{jid}").json()["state"] != "running":
+        assert time.monotonic() < deadline, "the job did not start"
+        time.sleep(0.2)
+
+
+def _job_processes(data_dir, jid: str, wait_workers: int = 0, timeout: float = 120):
+    """(pid, start ticks) of a job's process and of its workers (at least ``wait_workers``)."""
+    record = json.loads((data_dir / "work" / jid / "process.json").read_text())
+    deadline = time.monotonic() + timeout
+    while True:
+        procs = [(p, _start_ticks(p)) for p in [record["pid"], *_descendants(record["pid"])]]
+        if len(procs) > wait_workers or time.monotonic() > deadline:
+            return procs
+        time.sleep(0.5)
+
+
+def _integrity(data_dir) -> str:
+    with sqlite3.connect(data_dir / "studio.sqlite") as db:
+        return db.execute("PRAGMA integrity_check").fetchone()[0]
+
+
+@pytest.mark.timeout(1200)
+def test_kill_9_during_a_fit_an_optimize_and_an_import_leaves_no_process_and_a_sound_store(
+    tmp_path,
+):
+    port = free_port()
+    results = {}
+    proc = start_server(tmp_path, port)
+    try:
+        api = client(port)
+        sid = api.get("/api/studio").json()["active_session"]["id"]
+        model_id = api.get(f"/api/sessions/{sid}/models").json()[0]["id"]
+        fit = api.post(
+            f"/api/sessions/{sid}/models/fit", json={"grid": {"n_components": [5, 10, 20, 30]}}
+        ).json()
+        _wait_running(api, fit["id"])
+        fit_procs = _job_processes(tmp_path, fit["id"])
+    finally:
+        proc.kill()  # kill -9 of the server alone: the job must follow by itself
+        proc.wait(30)
+    deadline = time.monotonic() + 10
+    while any(_alive(*p) for p in fit_procs) and time.monotonic() < deadline:
+        time.sleep(0.1)
+    results["fit"] = [p for p in fit_procs if _alive(*p)]
+
+    proc = start_server(tmp_path, port)
+    try:
+        api = client(port)
+        job = api.get(f"/api/jobs/{fit['id']}").json()
+        assert job["state"] == "failed" and job["message"] == "interrupted", job
+        assert "interrupted" in job["error"]
+        opt = api.post(
+            f"/api/sessions/{sid}/optimize",
+            json={"model_id": model_id, "popsize": 8, "generations": 300, "steps": 400},
+        )
+        assert opt.status_code == 202, opt.text
+        opt = opt.json()
+        _wait_running(api, opt["id"])
+        opt_procs = _job_processes(tmp_path, opt["id"], wait_workers=1)
+        assert len(opt_procs) >= 2  # the job process and its rollout worker
+    finally:
+        proc.kill()
+        proc.wait(30)
+    deadline = time.monotonic() + 10
+    while any(_alive(*p) for p in opt_procs) and time.monotonic() < deadline:
+        time.sleep(0.1)
+    results["optimize"] = [p for p in opt_procs if _alive(*p)]
+
+    proc = start_server(tmp_path, port)
+    try:
+        api = client(port)
+        job = api.get(f"/api/jobs/{opt['id']}").json()
+        assert job["state"] == "failed" and job["message"] == "interrupted", job
+        sessions_before = api.get("/api/sessions").json()
+        archive = api.get(f"/api/sessions/{sid}/export").content
+        sent = threading.Event()
+        head = b'--b\r\nContent-Disposition: form-data; name="file"; filename="s.wbcs"\r\n'
+        head += b"Content-Type: application/zip\r\n\r\n"
+
+        def parts():  # the archive, slowly after its first half: killed while receiving
+            yield head
+            for k in range(0, len(archive), 4096):
+                yield archive[k : k + 4096]
+                if k > len(archive) // 2:
+                    sent.set()
+                    time.sleep(0.05)
+            yield b"\r\n--b--\r\n"
+
+        upload = threading.Thread(
+            target=_post_quietly,
+            args=(port, "/api/sessions/import", parts(), "multipart/form-data; boundary=b"),
+            daemon=True,
+        )
+        upload.start()
+        assert sent.wait(60)
+    finally:
+        proc.kill()
+        proc.wait(30)
+    upload.join(30)
+    assert _integrity(tmp_path) == "ok"
+    proc = start_server(tmp_path, port)
+    try:
+        api = client(port)
+        assert api.get("/api/sessions").json() == sessions_before  # the import never landed
+        for j in (fit, opt):
+            assert api.get(f"/api/jobs/{j['id']}").json()["state"] == "failed"
+        assert api.get("/api/health").json()["jobs_running"] == 0
+    finally:
+        _stop(proc)
+    assert _integrity(tmp_path) == "ok"
+    assert results == {"fit": [], "optimize": []}, results  # no job process survived
+
+
+def _post_quietly(port: int, path: str, parts, content_type: str) -> None:
+    try:
+        client(port).post(path, content=parts, headers={"Content-Type": content_type})
+    except httpx.HTTPError:
+        pass  # the server was killed mid-request
