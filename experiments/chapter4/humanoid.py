@@ -22,8 +22,9 @@ from pathlib import Path
 import numpy as np
 import pinocchio as pin
 
-from ..demonstrator import family
-from ..demonstrator.runner import CONTROL_HZ, Demonstrator, _twist
+from learning.demonstrator import family
+from learning.demonstrator.runner import CONTROL_HZ, Demonstrator, _twist
+
 from .common import (
     figure,
     load_set,
@@ -94,8 +95,8 @@ def execute(
     for c in plan.carriers:
         held = start[next(iter(c.grasps))]
         c.path = lambda s, p=held: p
-    dem._attach(plan)
-    dem.loop = dem._make_loop()
+    dem.attach_objects(plan)
+    dem.loop = dem.make_loop()
     dem.loop.reset_reference()
     dem.standing.hold(q, dem.home_com[:2])
     feet0 = dem.feet()

@@ -30,16 +30,15 @@ from typing import Any
 import numpy as np
 import pinocchio as pin
 
+from learning.demonstration import frame_pairs
+from learning.demonstrator.base import Carrier, Plan, TaskFamily
+from learning.demonstrator.runner import CONTROL_HZ, Demonstrator
+from learning.recorder import RelativeKinematics
 from wbc.controllers.cartesian import pose_error
 from wbc.robot_model import RobotModel
 from wbc.scenes.velocity_qp import VelocityQPScene
 from wbc.solvers.qp import QPSolver
 from wbc.tasks import CartesianTask
-
-from ..demonstration import frame_pairs
-from ..demonstrator.base import Carrier, Plan, TaskFamily
-from ..demonstrator.runner import CONTROL_HZ, Demonstrator
-from ..recorder import RelativeKinematics
 
 __all__ = ["ConstraintExecutor", "poses_from_vector"]
 
@@ -105,13 +104,13 @@ class ConstraintExecutor:
         The grasps (hand poses in the object frame) are those the family's teacher
         uses; they do not depend on the random start, so any generator gives them.
         """
-        home = self.dem._hand_poses(self.robot.q0)
+        home = self.dem.hand_poses(self.robot.q0)
         plan = self.family.plan(context, home, np.random.default_rng(0))
         return [(c.body, dict(c.grasps)) for c in plan.carriers if c.body is not None]
 
     def _start(self, x0: np.ndarray, carriers: Sequence[tuple[str, Mapping[str, pin.SE3]]]) -> None:
         """Reach the start relative poses, reset the simulation, weld the held objects."""
-        base = self.dem._hand_poses(self.robot.q0)  # world poses of the hands at q0
+        base = self.dem.hand_poses(self.robot.q0)  # world poses of the hands at q0
         data = self.robot.model.createData()
         pin.framesForwardKinematics(self.robot.model, data, self.robot.q0)
         root = self.family.frames[0]
@@ -135,7 +134,7 @@ class ConstraintExecutor:
             plan.append(Carrier(lambda s, obj=obj: obj, dict(grasps), body))
         # The welds keep the hands' relative poses at the start: the object is placed
         # from the first hand's grasp, the others are welded where they are.
-        self.dem._attach(Plan(plan))
+        self.dem.attach_objects(Plan(plan))
 
     def run(
         self,
@@ -221,7 +220,7 @@ class ConstraintExecutor:
             sim.set_position_reference(q_ref[self._act_q], qd[self._act_v])
             sim.step(substeps)
             targets = nxt
-        from ..preprocessing import continuous_poses
+        from learning.preprocessing import continuous_poses
 
         out = continuous_poses(out)
         return np.stack([np.interp(grid, phase, out[:, j]) for j in range(out.shape[1])], axis=1)
