@@ -16,6 +16,8 @@ from starlette.exceptions import HTTPException as StarletteHTTPException
 
 from sessions import Conflict, InvalidInput, NotFound, StoreError, TooLarge
 
+from .security import caused_by_body_limit
+
 log = logging.getLogger("wbc_studio")
 
 #: the parts of a request a pydantic ``loc`` starts with; not part of the field name
@@ -93,4 +95,7 @@ def install_error_handlers(app: FastAPI) -> None:
 
     @app.exception_handler(StarletteHTTPException)
     async def _http(_: Request, exc: StarletteHTTPException):
+        too_large = caused_by_body_limit(exc)  # FastAPI wraps body errors into a 400
+        if too_large is not None:
+            return error_response(413, str(too_large), too_large.field)
         return error_response(exc.status_code, str(exc.detail))

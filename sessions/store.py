@@ -41,7 +41,7 @@ from .migrations import SCHEMA_VERSION, migrate
 
 JOB_STATES = ("queued", "running", "succeeded", "failed", "cancelled")
 JOB_FINAL = ("succeeded", "failed", "cancelled")
-DEMO_SOURCES = ("recorded", "uploaded", "scripted", "imported")
+DEMO_SOURCES = ("recorded", "uploaded", "scripted", "imported", "interrupted")
 MODEL_EXTENSIONS = ("npz", "json")
 _ID_CHARS = set("0123456789abcdef")
 
@@ -317,9 +317,13 @@ class SessionStore:
         if ids:
             with self._tx() as c:
                 c.execute(
-                    "UPDATE jobs SET state='failed', error=?, finished=? "
+                    "UPDATE jobs SET state='failed', error=?, message=?, finished=? "
                     "WHERE state IN ('queued', 'running')",
-                    ("interrupted: the server stopped while the job ran", time.time()),
+                    (
+                        "interrupted: the server stopped while the job ran",
+                        "interrupted",  # not the last progress message of the dead job
+                        time.time(),
+                    ),
                 )
         return ids
 

@@ -8,6 +8,7 @@ import numpy as np
 import pinocchio as pin
 
 from sessions import InvalidInput
+from wbc.limits import check_position, check_unit_quaternion
 from wbc.solvers import SOLVERS
 
 from ..live import LIVE_SCENES, check_controller
@@ -108,8 +109,9 @@ class LiveService(Service):
 
         Args:
             frame: a driven frame.
-            position: three finite numbers (m).
-            wxyz: orientation; the current one when None.
+            position: three finite numbers (m) within ``wbc.limits.WORKSPACE_RADIUS``.
+            wxyz: orientation, a unit quaternion (``wbc.limits.check_unit_quaternion``);
+                the current one when None.
             from_scene: the scene's own gizmo moved it (the gizmo is already there).
 
         Returns:
@@ -119,19 +121,18 @@ class LiveService(Service):
             InvalidInput: field ``frame``, ``position`` or ``wxyz`` with the reason.
         """
         loop = self.studio.loop
-        p = np.asarray(position, dtype=float)
-        if p.shape != (3,) or not np.all(np.isfinite(p)):
-            raise InvalidInput("position", "needs three finite numbers")
+        try:
+            p = check_position("position", position)
+            w = None if wxyz is None else check_unit_quaternion("wxyz", wxyz)
+        except ValueError as exc:
+            field, _, reason = str(exc).partition(": ")
+            raise InvalidInput(field, reason) from None
         targets = loop.targets()
         if frame not in targets:
             raise InvalidInput("frame", f"{frame!r} is not driven; driven: {list(targets)}")
         if wxyz is None:
             rot = targets[frame].rotation
         else:
-            w = np.asarray(wxyz, dtype=float)
-            if w.shape != (4,) or not np.all(np.isfinite(w)) or np.linalg.norm(w) < 1e-9:
-                raise InvalidInput("wxyz", "needs a finite non-zero quaternion (w, x, y, z)")
-            w = w / np.linalg.norm(w)
             rot = pin.Quaternion(w[0], w[1], w[2], w[3]).toRotationMatrix()
         loop.set_target(frame, pin.SE3(rot, p))
         scene = self._scene()
