@@ -9,9 +9,8 @@ state of the caller leaks into them); a callback reports progress.
 
 from __future__ import annotations
 
-import multiprocessing
 from collections.abc import Callable, Mapping, Sequence
-from concurrent.futures import ProcessPoolExecutor, as_completed
+from concurrent.futures import as_completed
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -19,6 +18,7 @@ import numpy as np
 from sklearn.base import clone
 from sklearn.model_selection import LeaveOneGroupOut, ParameterGrid
 
+from .lifetime import worker_pool
 from .models.base import ConstraintModel
 from .preprocessing import TrajectorySet
 
@@ -180,8 +180,7 @@ def grid_search(
             scores[ci, gi] = _fold(model, combos[ci], data, tr, te, columns)
             report(ci, gi)
     else:
-        ctx = multiprocessing.get_context("spawn")
-        with ProcessPoolExecutor(max_workers=int(n_jobs), mp_context=ctx) as pool:
+        with worker_pool(int(n_jobs)) as pool:  # workers die with this process
             futures = {
                 pool.submit(_fold, clone(model), combos[ci], data, tr, te, columns): (ci, gi)
                 for ci, gi, tr, te in tasks

@@ -2,17 +2,16 @@
 
 from __future__ import annotations
 
-import hmac
 import logging
 from contextlib import asynccontextmanager
 from importlib import resources
 
-from fastapi import FastAPI, Request
+from fastapi import FastAPI
 from fastapi.responses import HTMLResponse
 
 from . import rerun_proxy, viser_proxy
 from .config import StudioConfig
-from .errors import error_response, install_error_handlers
+from .errors import install_error_handlers
 from .jobs import JobKind
 from .routers import (
     controller,
@@ -21,14 +20,15 @@ from .routers import (
     jobs,
     models,
     recording,
+    recovery,
     robots,
     sessions,
     studio,
 )
+from .security import SecurityMiddleware, install_log_redaction
 from .studio import Studio
 
 log = logging.getLogger("wbc_studio")
-TOKEN_COOKIE = "wbc_token"
 
 
 def landing_page() -> str:
@@ -55,8 +55,6 @@ def create_app(config: StudioConfig, job_kinds: dict[str, JobKind] | None = None
         st = Studio(config, job_kinds={**JOB_KINDS, **(job_kinds or {})})
         st.start()
         app.state.studio = st
-        if config.needs_token:
-            log.warning("access token: %s", config.token)
         try:
             yield
         finally:
@@ -75,6 +73,7 @@ def create_app(config: StudioConfig, job_kinds: dict[str, JobKind] | None = None
     app.include_router(sessions.router)
     app.include_router(demonstrations.router)
     app.include_router(recording.router)
+    app.include_router(recovery.router)
     app.include_router(models.router)
     app.include_router(jobs.router)
     app.include_router(controller.router)
@@ -85,25 +84,16 @@ def create_app(config: StudioConfig, job_kinds: dict[str, JobKind] | None = None
 
     install_error_handlers(app)
 
-    @app.middleware("http")
-    async def guard(request: Request, call_next):
-        length = request.headers.get("content-length")
-        if length is not None and length.isdigit() and int(length) > config.max_upload_bytes:
-            return error_response(413, f"request body over {config.max_upload_bytes} bytes", "body")
-        from_query = False
-        if config.needs_token:
-            given = request.headers.get("authorization", "").removeprefix("Bearer ").strip()
-            if not given:
-                given = request.query_params.get("token", "")
-                from_query = bool(given)
-            if not given:
-                given = request.cookies.get(TOKEN_COOKIE, "")
-            if not hmac.compare_digest(given.encode(), config.token.encode()):
-                return error_response(401, "a valid access token is required (printed at start)")
-        response = await call_next(request)
-        if from_query:
-            response.set_cookie(TOKEN_COOKIE, config.token, httponly=True, samesite="strict")
-        return response
+    # Host, Origin, cross-site state changes, token and body size (server.security).
+    app.add_middleware(
+        SecurityMiddleware,
+        host=config.host,
+        token=config.token,
+        max_body_bytes=config.max_upload_bytes,
+        allowed_hosts=config.allowed_hosts,
+        read_only_posts=(f"/{rerun_proxy.MESSAGE_SERVICE}/",),
+    )
+    install_log_redaction()
 
     @app.get("/", response_class=HTMLResponse, include_in_schema=False)
     def index() -> HTMLResponse:

@@ -16,10 +16,12 @@ Progress is throttled into the store (at most ``10`` writes per second per job).
 from __future__ import annotations
 
 import importlib
+import json
 import logging
 import multiprocessing as mp
 import os
 import queue
+import signal
 import threading
 import time
 import traceback
@@ -28,6 +30,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING
 
+from learning.lifetime import die_with_parent
 from sessions import InvalidInput, JobInfo, NotFound, SessionStore
 
 if TYPE_CHECKING:
@@ -106,7 +109,13 @@ class JobContext:
             self._rec.flush()
 
 
-def _child_main(target, job_id, params, messages, cancel, recording_path, rerun_url, work_dir):
+def _child_main(
+    target, job_id, params, messages, cancel, recording_path, rerun_url, work_dir, server_pid
+):
+    # The job leads its own process group (its worker pools join it) and dies with the
+    # server, even by kill -9: death signal plus heartbeat (learning.lifetime).
+    os.setpgid(0, 0)
+    die_with_parent(server_pid, own_group=True)
     # Jobs yield the CPU to the server process, whose live loop has deadlines.
     if hasattr(os, "nice"):
         os.nice(10)
@@ -121,6 +130,62 @@ def _child_main(target, job_id, params, messages, cancel, recording_path, rerun_
         messages.put(("cancelled", None))
     except BaseException as exc:  # report everything; the parent owns the job's state
         messages.put(("failed", error_line(exc), traceback.format_exc()))
+
+
+#: the file in a job's work folder naming its process (pid and kernel start time)
+PROCESS_FILE = "process.json"
+
+
+def _start_ticks(pid: int) -> int | None:
+    """The kernel start time of ``pid`` (clock ticks since boot), None if it is gone."""
+    try:
+        stat = Path(f"/proc/{pid}/stat").read_text()
+    except OSError:
+        return None
+    return int(stat[stat.rindex(")") + 2 :].split()[19])
+
+
+def write_process_file(work_dir: Path, pid: int) -> None:
+    """Note a job process (its pid leads the job's process group) in its work folder."""
+    record = {"pid": int(pid), "start": _start_ticks(pid)}
+    tmp = Path(work_dir) / f".{PROCESS_FILE}.tmp"
+    tmp.write_text(json.dumps(record))
+    os.replace(tmp, Path(work_dir) / PROCESS_FILE)
+
+
+def reap_orphaned_jobs(data_dir: Path, timeout: float = 10.0) -> list[int]:
+    """Kill the process groups of job processes that outlived a crashed server.
+
+    Run at start, before the store marks interrupted jobs as failed: a job whose
+    process still runs is ended first, so nothing writes into the data folder after
+    its job was marked. A pid is trusted only if its kernel start time matches the
+    one noted when the job started (pids are reused).
+
+    Returns:
+        The pids that were killed.
+    """
+    killed = []
+    for path in sorted((Path(data_dir) / "work").glob(f"*/{PROCESS_FILE}")):
+        try:
+            record = json.loads(path.read_text())
+            pid, start = int(record["pid"]), record["start"]
+        except (OSError, ValueError, KeyError, TypeError):
+            path.unlink(missing_ok=True)
+            continue
+        if start is not None and _start_ticks(pid) == start:
+            try:
+                os.killpg(pid, signal.SIGKILL)
+            except OSError:
+                try:
+                    os.kill(pid, signal.SIGKILL)
+                except OSError:
+                    pass
+            deadline = time.monotonic() + timeout
+            while _start_ticks(pid) == start and time.monotonic() < deadline:
+                time.sleep(0.05)
+            killed.append(pid)
+        path.unlink(missing_ok=True)
+    return killed
 
 
 @dataclass(frozen=True)
@@ -161,6 +226,9 @@ class JobRunner:
         kinds: job kind name -> :class:`JobKind`.
         max_parallel: processes at a time (1 or 2 on a 2-core machine).
         rerun_url: gRPC url of the rerun hub, or None.
+        ray_address: the Ray cluster of the jobs' rollouts (``serve --ray-address``),
+            added to every job's parameters when its process starts; never taken from
+            a request (:meth:`submit` refuses it).
         cancel_grace_s: seconds between the cooperative cancel and ``terminate()``.
         events: the publisher every job change is written through (event streams
             subscribe to it), or None.
@@ -174,8 +242,10 @@ class JobRunner:
         rerun_url: str | None = None,
         cancel_grace_s: float = 3.0,
         events: JobEvents | None = None,
+        ray_address: str | None = None,
     ):
         self.store = store
+        self.ray_address = ray_address
         self.events = events
         self.kinds = dict(kinds)
         self.max_parallel = max_parallel
@@ -197,6 +267,13 @@ class JobRunner:
         """
         if kind not in self.kinds:
             raise InvalidInput("kind", f"unknown job kind {kind!r}; known: {sorted(self.kinds)}")
+        if isinstance(params, dict) and "ray_address" in params:
+            # Ray's client protocol unpickles what the cluster sends: where jobs connect
+            # is decided by whoever started the server, never by a request.
+            raise InvalidInput(
+                "params.ray_address",
+                "where jobs run is server configuration (wbc-studio serve --ray-address)",
+            )
         spec = self.kinds[kind]
         if session_id is not None:
             self.store.get_session(session_id)
@@ -283,19 +360,27 @@ class JobRunner:
                     args=(
                         spec.target,
                         jid,
-                        job.params,
+                        self._process_params(job.params),
                         messages,
                         cancel,
                         str(self.store.job_recording_path(job)),
                         self.rerun_url,
                         str(work_dir),
+                        os.getpid(),
                     ),
                     name=f"job-{job.kind}-{jid}",
                     daemon=True,
                 )
                 process.start()
+                write_process_file(work_dir, process.pid)
                 self._running[jid] = _Running(jid, process, messages, cancel)
                 self._update(jid, state="running", message="started")
+
+    def _process_params(self, params: dict) -> dict:
+        """The stored parameters plus the server's own settings (the Ray address)."""
+        if self.ray_address is None:
+            return params
+        return {**params, "ray_address": self.ray_address}
 
     def _poll(self, run: _Running) -> None:
         while True:
@@ -379,3 +464,5 @@ class JobRunner:
                 self._running.pop(run.job_id, None)
             if run.process.is_alive():
                 run.process.join(1.0)
+            if not run.process.is_alive():
+                (self.store.data_dir / "work" / run.job_id / PROCESS_FILE).unlink(missing_ok=True)
