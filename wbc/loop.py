@@ -152,6 +152,30 @@ class Loop(ABC):
             return False
         return True
 
+    def set_reference(self, task: str, reference) -> bool:
+        """Send a typed setpoint to the binding of ``task``.
+
+        ``reference`` is the binding's ``reference_type`` (e.g.
+        :class:`~wbc.bindings.PoseReference`). Never raises for bad values while running
+        (see :meth:`set_target`).
+
+        Returns:
+            Whether the reference was accepted.
+
+        Raises:
+            KeyError: ``task`` has no binding (a configuration error).
+        """
+        binding = self.bindings.get(task)
+        if binding is None:
+            bound = ", ".join(self.bindings)
+            raise KeyError(f"no controller bound to task {task!r}; bound: {bound}")
+        try:
+            binding.set_reference(reference)
+        except (ValueError, TypeError) as err:
+            self.events.append(LoopEvent(self.sim.time, task, "rejected_target", str(err)))
+            return False
+        return True
+
     def _update_bindings(self, level: str) -> None:
         """Run every binding on the updated model (task references and weights)."""
         model, sim = self.model, self.sim

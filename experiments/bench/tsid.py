@@ -27,42 +27,58 @@ PERIOD = 2.0  # s
 
 def build(robot, reduced: bool):
     """Model, scene, bindings and solver of the benchmarked humanoid controller."""
-    from wbc.bindings import CartesianBinding, JointBinding
-    from wbc.com import CoMBinding, CoMTask
-    from wbc.controllers.acceleration import (
-        CartesianAccelerationController,
-        CoMPositionController,
-        JointAccelerationController,
-    )
-    from wbc.robot_model import RobotModel
-    from wbc.scenes.acceleration_tsid import AccelerationTSIDScene
-    from wbc.solvers import QPSolver
-    from wbc.tasks import CartesianTask, JointTask
+    from wbc.composition import build as build_controller
+    from wbc.spec import ControllerSpec
 
-    model = RobotModel(robot)
-    model.update(robot.q0)
     leg = [any(k in j for k in ("hip", "knee", "ankle")) for j in robot.actuated_joints]
-    com = CoMTask("com", 10.0)
-    torso = CartesianTask("torso", "world", "torso", weights=[0, 0, 0, 5, 5, 5])
+
+    def acc(kind: str, kp: float) -> dict:
+        return {"type": kind, "acceleration": {"kp": kp}}
+
     hands = [
-        CartesianTask(f"{side}_hand", "world", f"{side}_hand", weights=[1, 1, 1, 0, 0, 0])
+        {
+            "name": f"{side}_hand",
+            "type": "cartesian",
+            "root": "world",
+            "tip": f"{side}_hand",
+            "weights": [1, 1, 1, 0, 0, 0],
+            "controller": acc("pose", 50.0),
+        }
         for side in ("left", "right")
     ]
-    posture = JointTask("posture", robot.actuated_joints, weights=np.where(leg, 0.01, 0.5))
-    scene = AccelerationTSIDScene(
-        model,
-        [com, torso, *hands, posture],
-        contacts=("left_foot", "right_foot"),
-        reduced=reduced,
-        contact_gains=(400.0, 40.0),
+    spec = ControllerSpec.from_dict(
+        {
+            "robot": robot.name,
+            "rate_hz": 1.0 / DT,
+            "tasks": [
+                {"name": "com", "type": "com", "weights": 10.0, "controller": acc("com", 100.0)},
+                {
+                    "name": "torso",
+                    "type": "cartesian",
+                    "root": "world",
+                    "tip": "torso",
+                    "weights": [0, 0, 0, 5, 5, 5],
+                    "controller": acc("pose", 100.0),
+                },
+                *hands,
+                {
+                    "name": "posture",
+                    "type": "joint",
+                    "joints": "actuated",
+                    "weights": np.where(leg, 0.01, 0.5).tolist(),
+                    "controller": acc("joint", 50.0),
+                },
+            ],
+            "contacts": ["left_foot", "right_foot"],
+            "scene": {
+                "type": "acceleration_tsid",
+                "settings": {"reduced": reduced, "contact_gains": [400.0, 40.0]},
+            },
+            "solver": {"type": "qp", "settings": {"eps_abs": 1e-6}},
+        }
     )
-    bindings = [
-        CoMBinding(com, CoMPositionController(kp=100.0), model),
-        CartesianBinding(torso, CartesianAccelerationController(kp=100.0), model),
-        *[CartesianBinding(h, CartesianAccelerationController(kp=50.0), model) for h in hands],
-        JointBinding(posture, JointAccelerationController(posture.dim, kp=50.0), model),
-    ]
-    return model, scene, bindings, QPSolver(eps_abs=1e-6)
+    wbc = build_controller(spec, robot)
+    return wbc.model, wbc.scene, list(wbc.bindings.values()), wbc.solver
 
 
 def _time(robot, reduced: bool, n: int, warmup: int) -> tuple[np.ndarray, int]:

@@ -66,30 +66,49 @@ class _Ours:
     impl = "wbc-studio"
 
     def __init__(self, robot, tasks):
-        from wbc.bindings import CartesianBinding, JointBinding
-        from wbc.controllers import CartesianPositionController, JointPositionController
-        from wbc.robot_model import RobotModel
-        from wbc.scenes import VelocityQPScene
-        from wbc.solvers import QPSolver
-        from wbc.tasks import CartesianTask, JointTask
+        from wbc.composition import build
+        from wbc.spec import ControllerSpec
 
         self.robot = robot
-        self.model = RobotModel(robot)
         self.q = robot.q0.copy()
-        self.model.update(self.q)
-        cart = [CartesianTask(name, root, tip) for name, root, tip in tasks]
-        posture = JointTask("posture", robot.actuated_joints, weights=POSTURE_WEIGHT)
-        self.scene = VelocityQPScene(self.model, [*cart, posture], dt=DT)
-        self.solver = QPSolver()
-        self.bindings = [
-            CartesianBinding(t, CartesianPositionController(kp=GAIN), self.model) for t in cart
-        ]
-        n = len(robot.actuated_joints)
-        self.bindings.append(
-            JointBinding(posture, JointPositionController(n, kp=GAIN), self.model, robot.q0[:n])
+        pose = {"type": "pose", "velocity": {"kp": GAIN}}
+        spec = ControllerSpec.from_dict(
+            {
+                "robot": robot.name,
+                "rate_hz": 1.0 / DT,
+                "tasks": [
+                    {
+                        "name": name,
+                        "type": "cartesian",
+                        "root": root,
+                        "tip": tip,
+                        "controller": pose,
+                    }
+                    for name, root, tip in tasks
+                ]
+                + [
+                    {
+                        "name": "posture",
+                        "type": "joint",
+                        "joints": "actuated",
+                        "weights": POSTURE_WEIGHT,
+                        "controller": {
+                            "type": "joint",
+                            "target": "default",
+                            "velocity": {"kp": GAIN},
+                        },
+                    }
+                ],
+                "scene": {"type": "velocity_qp"},
+                "solver": {"type": "qp"},
+            }
         )
-        self.by_name = {b.task.name: b for b in self.bindings}
-        self.start = {t.name: self.model.relative_pose(t.root, t.tip) for t in cart}
+        wbc = build(spec, robot)
+        self.model, self.scene, self.solver = wbc.model, wbc.scene, wbc.solver
+        self.model.update(self.q)
+        self.bindings = list(wbc.bindings.values())
+        self.by_name = wbc.bindings
+        self.start = {name: self.model.relative_pose(root, tip) for name, root, tip in tasks}
         self.backend = "proxsuite"
 
     def cycle(self, targets: dict[str, pin.SE3]) -> None:

@@ -131,10 +131,19 @@ def test_max_output_assigned_after_construction_saturates():
         c.max_output = -1.0
 
 
-def test_scene_registry_names_lazy_actuation_scenes():
-    from wbc.scenes import SCENES
+def test_scene_registry_holds_every_scene_without_an_import_cycle():
+    import subprocess
+    import sys
 
-    assert {"velocity", "velocity_qp", "acceleration", "acceleration_tsid"} <= set(SCENES)
-    assert "actuation_tsid" in SCENES and SCENES["actuation_tsid"].__name__ == "ActuationTSIDScene"
-    with pytest.raises(KeyError, match="known: velocity"):
-        SCENES["nope"]
+    from wbc.scenes import SCENES
+    from wbc.spec import SCENE_LEVELS
+
+    assert set(SCENES) == set(SCENE_LEVELS)
+    assert {name: cls.level for name, cls in SCENES.items()} == SCENE_LEVELS
+    assert SCENES["actuation_tsid"].__name__ == "ActuationTSIDScene"
+    # either package first, in a fresh interpreter: no cycle to hide
+    for first, second in (("wbc.actuation", "wbc.scenes"), ("wbc.scenes", "wbc.actuation")):
+        code = f"import {first}, {second}; print(sorted({second.split('.')[0]}.scenes.SCENES))"
+        out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
+        assert out.returncode == 0, out.stderr
+        assert "actuation_velocity" in out.stdout

@@ -5,7 +5,7 @@ from .acceleration import (
     CoMPositionController,
     JointAccelerationController,
 )
-from .base import Controller, check_gain
+from .base import Controller, RepulsiveController, TrackingController, check_gain
 from .cartesian import CartesianPositionController, pose_error
 from .joint import JointPositionController
 from .joint_limits import JointLimitAvoidance
@@ -26,6 +26,8 @@ __all__ = [
     "JointPositionController",
     "PlanarPotentialField",
     "RadialPotentialField",
+    "RepulsiveController",
+    "TrackingController",
     "check_gain",
     "distance_activation",
     "pose_error",

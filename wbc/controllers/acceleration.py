@@ -1,11 +1,12 @@
 """Acceleration-level controllers: Cartesian PD (2.21), joint PD (2.22), CoM PD.
 
 The Cartesian and joint controllers are the PD laws of
-:mod:`wbc.controllers.cartesian` / :mod:`wbc.controllers.joint` whose :meth:`compute`
-is the acceleration form, with the derivative gain defaulting to critical damping
-``K_d = 2 √K_p`` (a unit-mass second-order error system without overshoot). The
-bindings call ``compute_acceleration`` on acceleration scenes, so they drive any
-acceleration task.
+:mod:`wbc.controllers.cartesian` / :mod:`wbc.controllers.joint` with the
+derivative gain defaulting to critical damping ``K_d = 2 √K_p`` (a unit-mass
+second-order error system without overshoot). As every
+:class:`~wbc.controllers.base.TrackingController`, ``compute`` is the velocity form
+and ``compute_acceleration`` the acceleration form; the bindings call the latter on
+acceleration scenes, so they drive any acceleration task.
 
 :class:`CoMPositionController` is the PD law for the centre of mass (3 variables,
 world coordinates): ``v_d = v_r + K_p (c_r − c)`` on velocity level (as 2.17) and
@@ -16,7 +17,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .base import Controller, check_gain
+from .base import TrackingController, check_gain
 from .cartesian import CartesianPositionController
 from .joint import JointPositionController
 
@@ -49,12 +50,6 @@ class CartesianAccelerationController(CartesianPositionController):
         kp_arr = check_gain("kp", kp, 6)
         super().__init__(kp_arr, critical_damping(kp_arr) if kd is None else kd, max_output)
 
-    def compute(self, reference, pose, twist, reference_twist=None, reference_acceleration=None):
-        """Desired spatial acceleration (2.21); see :meth:`compute_acceleration`."""
-        return self.compute_acceleration(
-            reference, pose, twist, reference_twist, reference_acceleration
-        )
-
 
 class JointAccelerationController(JointPositionController):
     """Joint PD with acceleration feed-forward (2.22).
@@ -77,14 +72,8 @@ class JointAccelerationController(JointPositionController):
         kp_arr = check_gain("kp", kp, int(dim))
         super().__init__(dim, kp_arr, critical_damping(kp_arr) if kd is None else kd, max_output)
 
-    def compute(self, reference, q, qd, reference_velocity=None, reference_acceleration=None):
-        """Desired joint acceleration (2.22); see :meth:`compute_acceleration`."""
-        return self.compute_acceleration(
-            reference, q, qd, reference_velocity, reference_acceleration
-        )
 
-
-class CoMPositionController(Controller):
+class CoMPositionController(TrackingController):
     """PD control of the centre of mass (world coordinates, 3 variables).
 
     Args:

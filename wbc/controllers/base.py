@@ -15,7 +15,7 @@ from abc import ABC, abstractmethod
 
 import numpy as np
 
-__all__ = ["Controller", "check_gain"]
+__all__ = ["Controller", "RepulsiveController", "TrackingController", "check_gain"]
 
 
 def check_gain(field: str, value, size: int, allow_none: bool = False, positive: bool = False):
@@ -45,7 +45,7 @@ def check_gain(field: str, value, size: int, allow_none: bool = False, positive:
     return arr
 
 
-class Controller(ABC):
+class Controller:
     """Base of all controllers.
 
     Args:
@@ -86,10 +86,6 @@ class Controller(ABC):
         if arr is not None and np.all(arr == arr[0]):
             self._uniform = 1.0 / float(arr[0])
 
-    @abstractmethod
-    def compute(self, *args, **kwargs) -> np.ndarray:
-        """Control output from setpoint and feedback (signature per controller)."""
-
     def saturate(self, u: np.ndarray) -> np.ndarray:
         """Scale ``u`` in place so that ``|u_i| ≤ max_output_i`` for all i; returns ``u``."""
         if self._uniform is not None:
@@ -103,3 +99,50 @@ class Controller(ABC):
             if scale > 1.0:
                 u /= scale
         return u
+
+
+class TrackingController(Controller, ABC):
+    """A PD law tracking a setpoint: Cartesian pose, joint positions or the CoM.
+
+    The contract the bindings rely on: :meth:`compute` is the velocity form
+    (2.17, 2.18), :meth:`compute_acceleration` the acceleration form (2.21, 2.22);
+    a binding calls the one of its scene's level. ``reference`` and ``measured`` are
+    of the controller's kind (``pin.SE3`` poses, or position vectors); velocities and
+    accelerations are vectors of :attr:`dim` values in the same frame.
+
+    Attributes:
+        error: the tracking error of the last call (dim).
+    """
+
+    @abstractmethod
+    def compute(self, reference, measured, feedforward: np.ndarray | None = None) -> np.ndarray:
+        """Desired velocity ``v_r + K_p e`` (saturated); ``feedforward`` is ``v_r``."""
+
+    @abstractmethod
+    def compute_acceleration(
+        self,
+        reference,
+        measured,
+        velocity: np.ndarray,
+        reference_velocity: np.ndarray | None = None,
+        reference_acceleration: np.ndarray | None = None,
+    ) -> np.ndarray:
+        """Desired acceleration ``a_r + K_d (v_r − v) + K_p e`` (saturated)."""
+
+
+class RepulsiveController(Controller, ABC):
+    """A law that pushes away from a limit or an obstacle, active only near it (5.1–5.3).
+
+    Its :attr:`activation` (in [0, 1], per output or one for all) scales the weights of
+    the task it drives, so the task constrains the robot only inside the influence
+    distance. ``compute`` takes the measured position first, then the geometry of
+    what is avoided (none for joint limits, a centre, a point and a normal).
+
+    Attributes:
+        activation: activation (5.3) of the last call.
+        influence_distance: ``d_0``, beyond which the output and the activation are 0.
+    """
+
+    @abstractmethod
+    def compute(self, measured: np.ndarray, *geometry: np.ndarray) -> np.ndarray:
+        """Repulsive velocity at ``measured`` (saturated), and :attr:`activation` set."""

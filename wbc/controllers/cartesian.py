@@ -6,7 +6,7 @@ import numpy as np
 import pinocchio as pin
 
 from .. import kernels
-from .base import Controller, check_gain
+from .base import TrackingController, check_gain
 
 __all__ = ["CartesianPositionController", "pose_error"]
 
@@ -25,7 +25,7 @@ def pose_error(reference: pin.SE3, pose: pin.SE3, out: np.ndarray | None = None)
     return out
 
 
-class CartesianPositionController(Controller):
+class CartesianPositionController(TrackingController):
     """PD position/orientation control in Cartesian space.
 
     Velocity level (2.17, 4.2): ``v_d = v_r + K_p e``, saturated at ``v̄``.

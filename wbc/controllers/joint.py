@@ -5,12 +5,12 @@ from __future__ import annotations
 import numpy as np
 
 from .. import kernels
-from .base import Controller, check_gain
+from .base import TrackingController, check_gain
 
 __all__ = ["JointPositionController"]
 
 
-class JointPositionController(Controller):
+class JointPositionController(TrackingController):
     """PD position control in joint space.
 
     Velocity level (2.18): ``q̇_d = q̇_r + K_p (q_r − q)``; acceleration level (2.22):

@@ -4,13 +4,13 @@ from __future__ import annotations
 
 import numpy as np
 
-from .base import Controller, check_gain
+from .base import RepulsiveController, check_gain
 from .potential_field import sigmoid
 
 __all__ = ["JointLimitAvoidance"]
 
 
-class JointLimitAvoidance(Controller):
+class JointLimitAvoidance(RepulsiveController):
     """Repulsive joint velocities near position limits, with distance-based activation.
 
     For each joint, ``d`` is the distance to its nearest limit ``q_0`` (negative once

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .base import Controller, check_gain
+from .base import RepulsiveController, check_gain
 
 __all__ = ["PlanarPotentialField", "RadialPotentialField", "sigmoid"]
 
@@ -24,7 +24,7 @@ def distance_activation(d: float, d0: float) -> float:
     return min(1.0, (d0 - d) / d0)
 
 
-class _Field(Controller):
+class _Field(RepulsiveController):
     def __init__(self, kp, influence_distance, alpha, max_output):
         super().__init__(6, None)
         self.kp = check_gain("kp", kp, 3)
