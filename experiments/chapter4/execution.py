@@ -34,11 +34,11 @@ from learning.demonstration import frame_pairs
 from learning.demonstrator.base import Carrier, Plan, TaskFamily
 from learning.demonstrator.runner import CONTROL_HZ, Demonstrator
 from learning.recorder import RelativeKinematics
+from wbc.composition import build
 from wbc.controllers.cartesian import pose_error
 from wbc.robot_model import RobotModel
-from wbc.scenes.velocity_qp import VelocityQPScene
 from wbc.solvers.qp import QPSolver
-from wbc.tasks import CartesianTask
+from wbc.spec import ControllerSpec
 
 __all__ = ["ConstraintExecutor", "poses_from_vector"]
 
@@ -82,21 +82,40 @@ class ConstraintExecutor:
             list(itertools.permutations(range(p))) if hierarchies is None else hierarchies,
             dtype=int,
         )
-        self.tasks = [CartesianTask(f"{a}-{b}", a, b) for a, b in self.pairs]
-        dt = 1.0 / CONTROL_HZ
-        self.scene = VelocityQPScene(self.model, self.tasks, dt=dt)
+        # One weighted level with the learned priorities, and one strict hierarchy per
+        # order of the pairs (fusion of Silvério et al., 4.5.4): the same tasks on the
+        # velocity_qp scene, built from specs on the execution's own model.
+        main = build(self._spec([0] * p), self.robot, self.model)
+        self.tasks = list(main.tasks.values())
+        self.scene = main.scene
         self.h_tasks, self.h_scenes = [], []
         for h in self.hierarchies:
-            tasks = [None] * p
+            levels = [0] * p
             for level, c in enumerate(h):
-                a, b = self.pairs[c]
-                tasks[c] = CartesianTask(f"{a}-{b}", a, b, priority=level)
-            self.h_tasks.append(tasks)
-            self.h_scenes.append(VelocityQPScene(self.model, tasks, dt=dt))
+                levels[c] = level
+            hier = build(self._spec(levels), self.robot, self.model)
+            self.h_tasks.append(list(hier.tasks.values()))
+            self.h_scenes.append(hier.scene)
         self.kin = RelativeKinematics(self.robot, family.frames)
         self._act_q = np.asarray(self.robot.actuated_q, dtype=int)
         self._act_v = np.asarray(self.robot.actuated_v, dtype=int)
         self._qmin, self._qmax = self.robot.position_limits
+
+    def _spec(self, priorities: Sequence[int]) -> ControllerSpec:
+        """One Cartesian task per frame pair (no feedback law: the run sets references)."""
+        tasks = [
+            {"name": f"{a}-{b}", "type": "cartesian", "root": a, "tip": b, "priority": int(k)}
+            for (a, b), k in zip(self.pairs, priorities, strict=True)
+        ]
+        return ControllerSpec.from_dict(
+            {
+                "robot": self.robot.name,
+                "rate_hz": CONTROL_HZ,
+                "tasks": tasks,
+                "scene": {"type": "velocity_qp"},
+                "solver": {"type": "qp"},
+            }
+        )
 
     def carriers(self, context: Mapping[str, Any]) -> list[tuple[str, dict[str, pin.SE3]]]:
         """Return the held objects of ``context`` as ``(body, {hand: grasp})`` from its plan.
