@@ -29,6 +29,7 @@ from robots import Robot
 from sessions import InvalidInput, NotFound
 from wbc.bindings import CartesianBinding, PotentialFieldBinding
 from wbc.composition import WholeBodyController, build
+from wbc.limits import MAX_WEIGHT, check_bounded, check_position
 from wbc.loop import ControlLoop
 from wbc.robot_model import RobotModel
 from wbc.scenes import SCENES
@@ -37,6 +38,16 @@ from wbc.solvers import SOLVERS
 from wbc.spec import SCENE_LEVELS, ControllerSpec, SpecError
 from wbc.tasks import CartesianTask, Task
 from wbc.torque_loop import TorqueLoop
+
+
+def _checked(check, *args):
+    """``check(*args)`` of :mod:`wbc.limits`, its ``"field: reason"`` as InvalidInput."""
+    try:
+        return check(*args)
+    except ValueError as exc:
+        field, _, reason = str(exc).partition(": ")
+        raise InvalidInput(field, reason) from None
+
 
 TASK_GAIN = 4.0  # 1/s
 MAX_TWIST = [0.5, 0.5, 0.5, 1.5, 1.5, 1.5]  # m/s, rad/s
@@ -402,8 +413,9 @@ class LiveLoop:
         """Move one end effector's target (world frame); stops a running trajectory."""
         if frame not in self.frames:
             raise KeyError(f"frame {frame!r} is not driven; driven frames: {self.frames}")
-        if not (np.all(np.isfinite(pose.translation)) and np.all(np.isfinite(pose.rotation))):
-            raise ValueError(f"target of {frame!r} must be finite")
+        if not np.all(np.isfinite(pose.rotation)):
+            raise ValueError(f"rotation: target of {frame!r} must be finite")
+        check_position("position", pose.translation)
         with self._lock:
             if self._trajectory is not None:
                 self._end_trajectory()
@@ -451,9 +463,11 @@ class LiveLoop:
                     f"targets.{name}", f"must be a live task with {times.size} poses"
                 )
         for name, w in weights.items():
-            if name not in targets or np.shape(w) != (times.size, 6) or not np.isfinite(w).all():
+            ok = name in targets and np.shape(w) == (times.size, 6) and np.isfinite(w).all()
+            if not ok or (np.asarray(w) < 0).any() or (np.asarray(w) > MAX_WEIGHT).any():
+                bounds = f"[0, {MAX_WEIGHT:g}]"
                 raise InvalidInput(
-                    f"weights.{name}", f"must be finite with shape ({times.size}, 6)"
+                    f"weights.{name}", f"must be in {bounds} with shape ({times.size}, 6)"
                 )
         with self._lock:
             self._trajectory = (self.sim.time, times - times[0], dict(targets), dict(weights))
@@ -513,9 +527,7 @@ class LiveLoop:
 
     def set_obstacle(self, position: np.ndarray | None) -> None:
         """Put the spherical obstacle at ``position`` (world, m), or remove it (None)."""
-        p = PARKED if position is None else np.asarray(position, dtype=float)
-        if p.shape != (3,) or not np.isfinite(p).all():
-            raise InvalidInput("position", "needs three finite numbers")
+        p = PARKED if position is None else _checked(check_position, "position", position)
         with self._lock:
             self._obstacle = p.copy()
             for b in self._avoid.values():
@@ -540,7 +552,8 @@ class LiveLoop:
 
         Raises:
             NotFound: unknown task. InvalidInput: field ``weights`` (wrong length,
-                negative or non-finite) or ``activation`` (outside [0, 1]).
+                non-finite or outside ``[0, wbc.limits.MAX_WEIGHT]``) or ``activation``
+                (outside [0, 1]).
         """
         with self._lock:
             fields = self._avoid
@@ -549,9 +562,7 @@ class LiveLoop:
                 known = [n for n in self.wbc.tasks if n not in fields]
                 raise NotFound(f"no task {name!r}; tasks: {known}")
             if weights is not None:
-                w = np.asarray(weights, dtype=float)
-                if w.shape != (task.dim,) or not np.isfinite(w).all() or (w < 0).any():
-                    raise InvalidInput("weights", f"need {task.dim} finite non-negative values")
+                w = _checked(check_bounded, "weights", weights, task.dim, 0.0, MAX_WEIGHT)
             if activation is not None and not 0.0 <= float(activation) <= 1.0:
                 raise InvalidInput("activation", f"must be in [0, 1], got {activation}")
             changes = {}
