@@ -14,6 +14,7 @@ import math
 import os
 import tempfile
 import threading
+import time
 from pathlib import Path
 
 import numpy as np
@@ -212,7 +213,9 @@ def run_fit(params: dict, ctx: JobContext) -> dict:
             rec.set_time("fold", sequence=done)
 
         model.schema_ = schema
+        start = time.perf_counter()
         search = grid_search(model, params["grid"], data, n_jobs=1, progress=progress)
+        fit_time = time.perf_counter() - start
         for i, cand in enumerate(search.candidates):
             rec.set_time("candidate", sequence=i)
             rec.log("cv/mae_mean", rr.Scalars(cand["mean"]))
@@ -221,8 +224,12 @@ def run_fit(params: dict, ctx: JobContext) -> dict:
         ctx.check_cancel()
         ctx.progress(0.3, "fitting")
         model.schema_, model.names_ = schema, list(data.names)
+        start = time.perf_counter()
         model.fit_set(data)
+        fit_time = time.perf_counter() - start
     ctx.check_cancel()
+    ctx.progress(0.9, "model card: leave-one-context-out score and baselines")
+    card = model_card(model, data, params["demonstrations"], fit_time_s=fit_time)
     ctx.progress(0.92, "reproducing the demonstrated contexts")
     errors = []
     for group in data.context_groups():
@@ -247,6 +254,9 @@ def run_fit(params: dict, ctx: JobContext) -> dict:
     }
     if search is not None:
         metrics["cv_mae"] = search.best_score
+    if card.score is not None:
+        metrics["loco_mae"] = card.score
+    metrics["card"] = card.to_dict()
     return {
         "kind": params["model"],
         "hyperparameters": {k: v for k, v in model.get_params().items() if _jsonable(v)},
@@ -255,6 +265,16 @@ def run_fit(params: dict, ctx: JobContext) -> dict:
         "demonstrations": params["demonstrations"],
         "files": {"model.npz": model_to_bytes(model)},
     }
+
+
+def model_card(model, data, demonstrations, fit_time_s: float | None = None):
+    """Return the model card of a fitted model (:func:`learning.evaluation.evaluate`).
+
+    With a one-context session there is no leave-one-context-out score; the card says so.
+    """
+    from learning.evaluation import evaluate
+
+    return evaluate(model, data, demonstrations, fit_time_s=fit_time_s)
 
 
 def _jsonable(v) -> bool:
