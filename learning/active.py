@@ -1,0 +1,306 @@
+"""Where to teach next: a map of predictive uncertainty over the context space (thesis 7.2).
+
+The context space of a schema is covered by a grid: every real variable on
+``n_grid`` equally spaced values within its range, every combination of categories
+enumerated. Each cell gets a variance, and the cells of largest variance are the
+suggested contexts to demonstrate next. Two criteria:
+
+- ``"predictive"``: the model's own predicted variance of the constraints, the
+  collapsed conditional covariance of GMR (4.9) or the predictive covariance of
+  the ProMP (4.12), averaged over the motion and the position variables (m²).
+  It is what the priorities are made of: large where the demonstrations of a
+  context disagree. That is the spread of the teacher's motions (aleatoric); it
+  is also large where components of different contexts mix.
+- ``"epistemic"`` (default): the posterior variance of the mean motion as a
+  function of the context, i.e. of a Gaussian process over κ with the model's
+  own context metric and kernel bandwidth (``context_reg + reg_covar``, the
+  κ-variance with which the model lets neighbouring contexts share their
+  components), scaled by how much the demonstrated contexts' mean motions differ
+  (m²). A demonstration in a context reduces exactly this uncertainty around it,
+  whatever the spread of the teacher's hand, and it grows with the distance to
+  the demonstrated contexts in the directions of κ that change the motion
+  (for GMR's relevance metric an entry without effect does not count). Picking
+  its maximum is the greedy rule of uncertainty sampling for a Gaussian
+  process, which for a stationary kernel approximates the reduction of the
+  variance integrated over the context space.
+"""
+
+from __future__ import annotations
+
+import itertools
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from .context import ContextSchema
+from .models.base import ConstraintModel, pose_quantities
+from .preprocessing import TrajectorySet
+
+__all__ = [
+    "CRITERIA",
+    "Suggestion",
+    "UncertaintyMap",
+    "context_grid",
+    "epistemic_variance",
+    "predictive_variance",
+    "uncertainty_map",
+]
+
+CRITERIA = ("epistemic", "predictive")
+#: nugget of the Gaussian process over κ, relative to its signal variance: a
+#: demonstrated context's mean motion is known up to the teacher's spread
+NUGGET = 0.05
+#: at most this many grid cells (``n_grid`` shrinks when many real variables)
+MAX_CELLS = 4000
+
+
+@dataclass(frozen=True)
+class Suggestion:
+    """A context to demonstrate next.
+
+    Attributes:
+        rank: 1 for the most uncertain context.
+        context: the context values.
+        variance: the criterion's variance there (m²).
+    """
+
+    rank: int
+    context: dict[str, Any]
+    variance: float
+
+
+@dataclass
+class UncertaintyMap:
+    """The variance of one criterion on a grid over the context space.
+
+    Attributes:
+        criterion: ``"epistemic"`` or ``"predictive"``.
+        real_axes: grid values per real variable, in schema order.
+        categories: the enumerated category combinations (one dict per combination).
+        variance: shape ``(len(categories), *[len(v) for v in real_axes.values()])`` (m²).
+    """
+
+    criterion: str
+    real_axes: dict[str, list[float]]
+    categories: list[dict[str, str]]
+    variance: np.ndarray
+
+    def context(self, index: tuple[int, ...]) -> dict[str, Any]:
+        """Return the context values of cell ``index`` = (category combination, real indices…)."""
+        out: dict[str, Any] = dict(self.categories[index[0]])
+        for (name, values), i in zip(self.real_axes.items(), index[1:], strict=True):
+            out[name] = float(values[i])
+        return out
+
+    def suggestions(
+        self, n: int = 5, exclude: Sequence[Mapping[str, Any]] = ()
+    ) -> list[Suggestion]:
+        """Return the ``n`` cells of largest variance, most uncertain first.
+
+        Args:
+            n: number of suggestions.
+            exclude: contexts not to suggest (e.g. the demonstrated ones); a cell is
+                excluded when its categories match and its reals are within 1e-9.
+        """
+        if n < 1:
+            raise ValueError(f"n: need at least one suggestion, got {n}")
+        order = np.argsort(-self.variance, axis=None, kind="stable")
+        out: list[Suggestion] = []
+        for flat in order:
+            idx = np.unravel_index(flat, self.variance.shape)
+            ctx = self.context(tuple(int(i) for i in idx))
+            if any(_same(ctx, e) for e in exclude):
+                continue
+            out.append(Suggestion(len(out) + 1, ctx, float(self.variance[idx])))
+            if len(out) == n:
+                break
+        return out
+
+    def slice_2d(self, category: int = 0) -> tuple[np.ndarray, list[str]]:
+        """Return a heat map over the first one or two real variables for one category.
+
+        Further real variables are maximized out (the map shows the largest variance
+        over them). Returns ``(map (n1, n2) or (1, n1), axis names)``.
+        """
+        v = self.variance[category]
+        names = list(self.real_axes)
+        while v.ndim > 2:
+            v = v.max(axis=-1)
+        if v.ndim == 0:
+            return v.reshape(1, 1), []
+        if v.ndim == 1:
+            return v[None, :], names[:1]
+        return v, names[:2]
+
+
+def _same(a: Mapping[str, Any], b: Mapping[str, Any]) -> bool:
+    for k, va in a.items():
+        vb = b.get(k)
+        if isinstance(va, str) or isinstance(vb, str):
+            if str(va) != str(vb):
+                return False
+        elif vb is None or abs(float(va) - float(vb)) > 1e-9:
+            return False
+    return True
+
+
+def context_grid(
+    schema: ContextSchema,
+    n_grid: int = 11,
+    ranges: Mapping[str, tuple[float, float]] | None = None,
+) -> tuple[dict[str, list[float]], list[dict[str, str]]]:
+    """Return the grid of real values and the enumerated category combinations.
+
+    Args:
+        schema: the context schema.
+        n_grid: values per real variable (fewer if the grid would exceed ``MAX_CELLS``).
+        ranges: bounds of real variables without a range in the schema.
+
+    Raises:
+        ValueError: a real variable has no range; ``n_grid < 2``.
+    """
+    if n_grid < 2:
+        raise ValueError(f"n_grid: need at least 2 values per real variable, got {n_grid}")
+    ranges = dict(ranges or {})
+    reals = [v for v in schema.variables if v.kind == "real"]
+    cats = [v for v in schema.variables if v.kind == "categorical"]
+    combos = [
+        dict(zip([v.name for v in cats], vals, strict=True))
+        for vals in itertools.product(*[v.categories for v in cats])
+    ]
+    while reals and len(combos) * n_grid ** len(reals) > MAX_CELLS and n_grid > 2:
+        n_grid -= 1
+    axes: dict[str, list[float]] = {}
+    for v in reals:
+        rng = v.range if v.range is not None else ranges.get(v.name)
+        if rng is None:
+            raise ValueError(f"context {v.name!r}: a real variable needs a range for the grid")
+        axes[v.name] = np.linspace(float(rng[0]), float(rng[1]), n_grid).tolist()
+    return axes, combos
+
+
+def _position_mask(m: int) -> np.ndarray:
+    q = pose_quantities(m)
+    return np.ones(m, dtype=bool) if q is None else q == 0
+
+
+def predictive_variance(model: ConstraintModel, context: Mapping[str, Any] | np.ndarray) -> float:
+    """Return the model's predicted position variance for a context (m²).
+
+    The mean over the reproduced motion (from the model's predicted start) and over
+    the position variables of ``Reproduction.variance``: GMR's collapsed conditional
+    variance (4.9), the ProMP's predictive variance (4.12).
+    """
+    rep = model.reproduce(context)
+    return float(rep.variance[:, _position_mask(rep.variance.shape[1])].mean())
+
+
+def _metric_parts(model: ConstraintModel) -> list[tuple[Any, float, slice]]:
+    """Return ``(scaler(κ) -> z, kernel bandwidth², columns)`` per independent block."""
+    parts = getattr(model, "parts_", None)
+    if parts:
+        return [
+            (p._z_kappa, float(p.context_reg + p.reg_covar), slice(6 * b, 6 * b + 6))
+            for b, p in enumerate(parts)
+        ]
+    if hasattr(model, "layout_"):  # one GMR mixture over all variables
+        return [(model._z_kappa, float(model.context_reg + model.reg_covar), slice(None))]
+    if hasattr(model, "mixture_") and hasattr(model, "scale_"):  # ProMP: z-scored κ
+        c = model.context_dim_
+        mean, scale = model.mean_[:c], model.scale_[:c]
+        return [(lambda k: (k - mean) / scale, float(model.context_reg + model.reg_covar), None)]
+    raise ValueError(f"model: no context metric known for {type(model).__name__}")
+
+
+def _gp_variance(z_train: np.ndarray, z_query: np.ndarray, bandwidth2: float) -> np.ndarray:
+    """Posterior variance of a unit GP with kernel exp(−d²/(2h²)) and nugget NUGGET."""
+
+    def kernel(a, b):
+        d2 = np.sum((a[:, None, :] - b[None, :, :]) ** 2, axis=-1)
+        return np.exp(-0.5 * d2 / bandwidth2)
+
+    k_tt = kernel(z_train, z_train) + NUGGET * np.eye(len(z_train))
+    k_qt = kernel(z_query, z_train)
+    sol = np.linalg.solve(k_tt, k_qt.T)
+    return np.maximum(1.0 - np.einsum("qt,tq->q", k_qt, sol), 0.0)
+
+
+def epistemic_variance(
+    model: ConstraintModel, data: TrajectorySet, kappa: np.ndarray
+) -> np.ndarray:
+    """Return the posterior variance of the mean motion at encoded contexts ``kappa`` (m²).
+
+    For every block of variables the model compares contexts with its own metric
+    (one per frame pair for a pair-factorized GMR), a Gaussian process over the
+    scaled κ of the demonstrated contexts gives the unit posterior variance at the
+    query; it is scaled by the variance, across the demonstrated contexts, of their
+    mean trajectories (position variables of the block, averaged over the motion),
+    and the blocks are averaged over their position variables.
+
+    Args:
+        model: a fitted GMR or ProMP model.
+        data: the demonstrations it was fitted on.
+        kappa: encoded query contexts, shape (Q, C).
+    """
+    kappa = np.atleast_2d(np.asarray(kappa, dtype=float))
+    groups = data.context_groups()
+    train = np.array([data.kappa[g[0]] for g in groups])
+    means = np.array([data.x[g].mean(axis=0) for g in groups])  # (K, S, M)
+    pos = _position_mask(means.shape[2])
+    total = np.zeros(len(kappa))
+    count = 0
+    for scaler, h2, cols in _metric_parts(model):
+        sel = np.zeros(means.shape[2], dtype=bool)
+        sel[cols if cols is not None else slice(None)] = True
+        sel &= pos
+        signal = float(means[:, :, sel].var(axis=0).mean()) if len(groups) > 1 else 0.0
+        z_train = np.array([scaler(k) for k in train])
+        z_query = np.array([scaler(k) for k in kappa])
+        total += int(sel.sum()) * signal * _gp_variance(z_train, z_query, max(h2, 1e-12))
+        count += int(sel.sum())
+    return total / max(count, 1)
+
+
+def uncertainty_map(
+    model: ConstraintModel,
+    schema: ContextSchema,
+    criterion: str = "epistemic",
+    data: TrajectorySet | None = None,
+    n_grid: int = 11,
+) -> UncertaintyMap:
+    """Return the uncertainty map of a fitted model over the whole context space.
+
+    Args:
+        model: fitted model (GMR or ProMP; ``predictive`` works with any model).
+        schema: the context schema (ranges of the real variables).
+        criterion: one of :data:`CRITERIA`.
+        data: the training demonstrations (needed by ``"epistemic"``; also the ranges
+            of real variables the schema gives none for).
+        n_grid: grid values per real variable.
+
+    Raises:
+        ValueError: unknown criterion; ``"epistemic"`` without data.
+    """
+    if criterion not in CRITERIA:
+        raise ValueError(f"criterion: must be one of {CRITERIA}, got {criterion!r}")
+    ranges = {}
+    if data is not None and data.contexts:
+        for v in schema.variables:
+            if v.kind == "real":
+                vals = [float(c[v.name]) for c in data.contexts]
+                ranges[v.name] = (min(vals), max(vals))
+    axes, combos = context_grid(schema, n_grid, ranges)
+    shape = (len(combos), *[len(v) for v in axes.values()])
+    cells = [
+        {**combos[idx[0]], **{n: axes[n][i] for n, i in zip(axes, idx[1:], strict=True)}}
+        for idx in np.ndindex(*shape)
+    ]
+    if criterion == "epistemic":
+        if data is None:
+            raise ValueError("data: the epistemic criterion needs the training demonstrations")
+        var = epistemic_variance(model, data, schema.encode_many(cells))
+    else:
+        var = np.array([predictive_variance(model, schema.encode(c)) for c in cells])
+    return UncertaintyMap(criterion, axes, combos, var.reshape(shape))

@@ -1,0 +1,93 @@
+"""Where to teach next: the uncertainty map and its suggestions."""
+
+import numpy as np
+import pytest
+from sklearn.gaussian_process import GaussianProcessRegressor
+from sklearn.gaussian_process.kernels import RBF
+
+from learning.active import NUGGET, context_grid, epistemic_variance, uncertainty_map
+from learning.models.gmr_policy import GMRPolicy
+from learning.models.promp import ProMPPolicy, rbf_basis
+from tests.learning.toy import SCHEMA
+
+
+@pytest.fixture(scope="module")
+def promp(toy_train):
+    m = ProMPPolicy(n_basis=8, n_components=2, context_reg=0.3)
+    m.schema_ = SCHEMA
+    return m.fit_set(toy_train)
+
+
+@pytest.fixture(scope="module")
+def gmr(toy_train):
+    m = GMRPolicy(n_components=5, reg_covar=0.2, context_reg=0.3, max_iter=100, phase_input=True)
+    m.schema_ = SCHEMA
+    return m.fit_set(toy_train)
+
+
+def test_grid_covers_the_ranges_and_enumerates_the_categories():
+    axes, combos = context_grid(SCHEMA, n_grid=5)
+    assert axes == {"width": pytest.approx([0.2, 0.3, 0.4, 0.5, 0.6])}
+    assert combos == [{"direction": "cw"}, {"direction": "ccw"}]
+    with pytest.raises(ValueError, match="n_grid"):
+        context_grid(SCHEMA, n_grid=1)
+
+
+def test_promp_suggestions_carry_its_predictive_variance(promp):
+    umap = uncertainty_map(promp, SCHEMA, criterion="predictive", n_grid=9)
+    assert umap.variance.shape == (2, 9)
+    sugg = umap.suggestions(4)
+    assert [s.rank for s in sugg] == [1, 2, 3, 4]
+    assert sugg[0].variance == pytest.approx(umap.variance.max())
+    phi = rbf_basis(np.linspace(0, 1, promp.n_samples_), promp.n_basis)
+    for s in sugg:
+        # Independent: (4.12) from the weight distribution, Φ_t Σ_w Φ_tᵀ + noise per variable.
+        _, cov = promp.weight_distribution(s.context)
+        b, m = promp.n_basis, promp.n_dims_
+        c4 = cov.reshape(b, m, b, m)
+        var = np.stack([np.einsum("tb,tc,bc->t", phi, phi, c4[:, j, :, j]) for j in range(m)], 1)
+        var = np.maximum(var, 0) + promp.noise_var_
+        assert s.variance == pytest.approx(var[:, :3].mean(), rel=1e-9)
+
+
+def test_gmr_suggestions_carry_its_predictive_variance(gmr):
+    umap = uncertainty_map(gmr, SCHEMA, criterion="predictive", n_grid=5)
+    for s in umap.suggestions(3):
+        rep = gmr.rollout(gmr.predict_start(s.context), s.context)
+        assert s.variance == pytest.approx(rep.variance[:, :3].mean(), rel=1e-9)
+
+
+def test_epistemic_variance_is_a_gaussian_process_posterior_in_the_model_metric(promp, toy_train):
+    umap = uncertainty_map(promp, SCHEMA, criterion="epistemic", data=toy_train, n_grid=9)
+    sugg = umap.suggestions(3, exclude=[{"width": 0.3, "direction": "cw"}])
+    assert all(not (s.context["width"] == 0.3 and s.context["direction"] == "cw") for s in sugg)
+    # Independent: scikit-learn's GP with the same kernel and nugget, times the signal.
+    groups = toy_train.context_groups()
+    train = np.array([toy_train.kappa[g[0]] for g in groups])
+    means = np.array([toy_train.x[g].mean(axis=0) for g in groups])
+    signal = means[:, :, :3].var(axis=0).mean()
+    c = promp.context_dim_
+    z = (train - promp.mean_[:c]) / promp.scale_[:c]
+    h2 = promp.context_reg + promp.reg_covar
+    gp = GaussianProcessRegressor(RBF(np.sqrt(h2), "fixed"), alpha=NUGGET, optimizer=None)
+    gp.fit(z, np.zeros(len(z)))
+    for s in sugg:
+        kq = SCHEMA.encode(s.context)
+        _, std = gp.predict(((kq - promp.mean_[:c]) / promp.scale_[:c])[None], return_std=True)
+        assert s.variance == pytest.approx(signal * std[0] ** 2, rel=1e-6)
+    # Demonstrated contexts are the least uncertain, the range's ends the most.
+    demo = epistemic_variance(promp, toy_train, train)
+    assert demo.max() < 0.1 * umap.variance.max()
+    assert sugg[0].context["width"] in (0.2, 0.6)
+
+
+def test_bad_requests_name_the_field(promp):
+    with pytest.raises(ValueError, match="criterion"):
+        uncertainty_map(promp, SCHEMA, criterion="entropy")
+    with pytest.raises(ValueError, match="data"):
+        uncertainty_map(promp, SCHEMA, criterion="epistemic")
+    umap = uncertainty_map(promp, SCHEMA, criterion="predictive", n_grid=3)
+    with pytest.raises(ValueError, match="n:"):
+        umap.suggestions(0)
+    heat, names = umap.slice_2d(1)
+    assert heat.shape == (1, 3) and names == ["width"]
