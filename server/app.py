@@ -15,6 +15,7 @@ from .config import StudioConfig
 from .errors import error_response, install_error_handlers
 from .jobs import JobKind
 from .routers import (
+    assistant,
     controller,
     demonstrations,
     jobs,
@@ -77,6 +78,7 @@ def create_app(config: StudioConfig, job_kinds: dict[str, JobKind] | None = None
     app.include_router(models.router)
     app.include_router(jobs.router)
     app.include_router(controller.router)
+    app.include_router(assistant.router)
     app.include_router(viser_proxy.router)
     app.include_router(rerun_proxy.router)
     app.state.rerun_proxy = rerun_proxy.RerunProxyStats()

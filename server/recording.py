@@ -69,6 +69,11 @@ class Recording:
         with self._lock:
             return self._t[-1] - self._t[0] if len(self._t) > 1 else 0.0
 
+    def samples(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Return a copy of ``(t, q, v)`` sampled so far (for live identification)."""
+        with self._lock:
+            return np.array(self._t), np.array(self._q), np.array(self._v)
+
     def start(self) -> None:
         """Start sampling."""
         self.loop.add_hook(self._hook)

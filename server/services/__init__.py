@@ -10,6 +10,7 @@ from __future__ import annotations
 
 from typing import TYPE_CHECKING
 
+from .assistant import AssistantService
 from .demonstrations import DemonstrationService
 from .fit import FitService
 from .jobs import JobEvents, JobService, JobSubscription
@@ -48,6 +49,7 @@ class Services:
         self.optimize = OptimizeService(studio)
         self.reproduction = ReproductionService(studio)
         self.jobs = JobService(studio)
+        self.assistant = AssistantService(studio)
 
     def active_session(self):
         """The session the scene shows, or None."""

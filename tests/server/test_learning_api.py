@@ -135,6 +135,9 @@ def test_fit_job_over_sse_stores_a_model(client, example):
     new = models[-1]
     assert new["id"] == result["model_id"] and new["demonstrations"] == two_contexts
     assert new["metrics"]["cv_mae"] == min(c["mean"] for c in result["candidates"])
+    card = new["metrics"]["card"]  # the fit job scores the model by leave-one-context-out
+    assert card["n_contexts"] == 2 and len(card["per_context"]) == 2
+    assert new["metrics"]["loco_mae"] == card["score"] and card["fit_time_s"] > 0
     # the job's rerun recording is kept with the session
     from pathlib import Path
 
