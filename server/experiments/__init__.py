@@ -26,6 +26,8 @@ EXPERIMENTS: dict[str, str] = {
     "prioritization": "learning.experiments.prioritization:run",
     "gmr-vs-promp": "learning.experiments.gmr_vs_promp:run",
     "humanoid": "learning.experiments.humanoid:run",
+    "active-teaching": "learning.experiments.active_teaching:run",
+    "context-identification": "learning.experiments.active_teaching:run_identification",
 }
 
 

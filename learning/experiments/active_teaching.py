@@ -1,0 +1,293 @@
+"""Beyond the thesis (7.2): does teaching where the model suggests pay, and can contexts be told?
+
+``active-teaching`` (:func:`run`): Rotate Object and HRC Carry with the scripted
+teacher as the user. Each context of the family has three demonstrations: the
+first two are what the teacher shows when the context is taught, the third of
+every context is the held-out test set. Teaching starts from two contexts and
+adds one context (its two demonstrations) at a time, chosen
+
+- by the suggestions (:mod:`learning.active`): the not yet taught context of
+  largest epistemic variance (default criterion) or predictive variance;
+- at random (10 seeds);
+- on a fixed grid: the family's table order (table 4.2), a sweep over the context
+  values that does not look at the model.
+
+After every step a GMR model (the chapter-4 settings) is fitted and reproduces
+every context from its held-out demonstration's start; the error is the MAE of the
+position variables against that demonstration, averaged over all contexts. The
+figure of merit is the number of demonstrations needed to reach 1.5 cm.
+
+``context-identification`` (:func:`run_identification`): the six task families;
+every demonstration in turn is held out, the identifier is fitted on the others and
+identifies it from the first 25, 50 and 100 % of its motion. Novelty: the
+identifier of one family scores its own held-out demonstrations against those of
+another family with the same task frames (AUROC).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from pathlib import Path
+
+import numpy as np
+
+from ..active import epistemic_variance, predictive_variance
+from ..demonstrator import family, generate
+from ..identification import ContextIdentifier
+from ..preprocessing import prepare
+from .common import (
+    REPRODUCTION,
+    SEED,
+    gmr_model,
+    load_set,
+    metric,
+    position_columns,
+    single_threaded,
+    thin,
+)
+
+#: the start contexts of every strategy (the same two for all, spread over the space)
+STARTS = {"rotate_object": ("R11", "R25"), "hrc_carry": ("H11", "H22")}
+#: demonstrations per context: two taught, one held out
+PER_CONTEXT, TAUGHT = 3, 2
+#: the error to reach (m)
+TARGET = 0.015
+RANDOM_SEEDS = 10
+
+
+def _errors_at(model, data, index, contexts, cols) -> float:
+    errs = []
+    for c in contexts:
+        i = index[c][TAUGHT]  # the held-out demonstration of every context
+        rep = model.reproduce(data.kappa[i], x0=data.x[i, 0])
+        x = rep.x
+        if len(x) != data.x.shape[1]:
+            grid = np.linspace(0.0, 1.0, len(x))
+            x = np.stack([np.interp(data.t, grid, x[:, j]) for j in range(x.shape[1])], 1)
+        errs.append(float(np.mean(np.abs(x[:, cols] - data.x[i][:, cols]))))
+    return float(np.mean(errs))
+
+
+class _Teacher:
+    """Fits the model on a set of taught contexts (cached) and scores it on the held-out set."""
+
+    def __init__(self, name: str):
+        fam = family(name)
+        self.contexts = list(fam.contexts)
+        self.data, self.index = load_set(name, self.contexts, PER_CONTEXT)
+        self.cols = position_columns(self.data.names)
+        self._cache: dict[frozenset, tuple[object, float]] = {}
+
+    def train_set(self, taught: Sequence[str]):
+        idx = np.concatenate([self.index[c][:TAUGHT] for c in taught])
+        return thin(self.data.subset(idx))
+
+    def fit(self, taught: Sequence[str]):
+        key = frozenset(taught)
+        if key not in self._cache:
+            model = gmr_model(**REPRODUCTION).fit_set(self.train_set(taught))
+            err = _errors_at(model, self.data, self.index, self.contexts, self.cols)
+            self._cache[key] = (model, err)
+        return self._cache[key]
+
+    def run(self, choose, starts: Sequence[str], n_steps: int) -> list[float]:
+        taught = list(starts)
+        curve = []
+        for step in range(n_steps):
+            model, err = self.fit(taught)
+            curve.append(err)
+            rest = [c for c in self.contexts if c not in taught]
+            if not rest or step == n_steps - 1:
+                break
+            taught.append(choose(model, taught, rest))
+        return curve
+
+
+def _suggested(teacher: _Teacher, criterion: str):
+    kappa = {c: teacher.data.kappa[teacher.index[c][0]] for c in teacher.contexts}
+
+    def choose(model, taught, rest):
+        cand = np.array([kappa[c] for c in rest])
+        if criterion == "epistemic":
+            var = epistemic_variance(model, teacher.train_set(taught), cand)
+        else:
+            var = np.array([predictive_variance(model, k) for k in cand])
+        return rest[int(np.argmax(var))]
+
+    return choose
+
+
+def _random(seed: int):
+    rng = np.random.default_rng(seed)
+    return lambda model, taught, rest: rest[int(rng.integers(len(rest)))]
+
+
+def _grid(model, taught, rest):
+    return rest[0]
+
+
+def demonstrations_to_reach(curve: Sequence[float], target: float = TARGET) -> float:
+    """Return the demonstrations taught when ``curve`` first reaches ``target`` (inf: never)."""
+    for k, e in enumerate(curve):
+        if e <= target:
+            return float(TAUGHT * (2 + k))
+    return float("inf")
+
+
+def _count(n: float) -> dict:
+    """A demonstrations count as a metric; -1 when the target was never reached."""
+    return metric(n if np.isfinite(n) else -1.0, "demonstrations (-1: never)")
+
+
+def _plot(out_dir: Path, name: str, curves: dict[str, list[float]], randoms: list[list[float]]):
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(6, 4))
+    r = np.array(randoms) * 100
+    n = TAUGHT * (2 + np.arange(r.shape[1]))
+    ax.fill_between(n, np.percentile(r, 10, axis=0), np.percentile(r, 90, axis=0), alpha=0.2)
+    ax.plot(n, np.median(r, axis=0), label=f"random (median, 10-90 %, {len(randoms)} seeds)")
+    for label, c in curves.items():
+        ax.plot(TAUGHT * (2 + np.arange(len(c))), np.array(c) * 100, marker="o", label=label)
+    ax.axhline(TARGET * 100, color="k", lw=0.8, ls="--", label=f"{TARGET * 100:.1f} cm")
+    ax.set_xlabel("demonstrations")
+    ax.set_ylabel("held-out position MAE (cm)")
+    ax.set_title(name)
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    path = out_dir / f"active_teaching_{name}.png"
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
+@single_threaded
+def run(out_dir: Path, quick: bool = False) -> dict:
+    """Learning curves of suggested, random and grid teaching (``active-teaching``)."""
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    families = ("hrc_carry",) if quick else ("rotate_object", "hrc_carry")
+    seeds = 2 if quick else RANDOM_SEEDS
+    metrics: dict = {}
+    checks: dict = {}
+    for name in families:
+        teacher = _Teacher(name)
+        n_steps = len(teacher.contexts) - 1
+        curves = {
+            "suggested (epistemic)": teacher.run(
+                _suggested(teacher, "epistemic"), STARTS[name], n_steps
+            ),
+            "suggested (predictive)": teacher.run(
+                _suggested(teacher, "predictive"), STARTS[name], n_steps
+            ),
+            "grid (table order)": teacher.run(_grid, STARTS[name], n_steps),
+        }
+        randoms = [teacher.run(_random(s), STARTS[name], n_steps) for s in range(seeds)]
+        _plot(out_dir, name, curves, randoms)
+        n_random = float(np.median([demonstrations_to_reach(c) for c in randoms]))
+        for label, c in curves.items():
+            key = label.split(" ")[0] + ("" if "(" not in label else "_" + label.split("(")[1][:-1])
+            key = key.replace(" ", "_")
+            metrics[f"{name}/{key}/demos_to_1.5cm"] = _count(demonstrations_to_reach(c))
+            metrics[f"{name}/{key}/final_mae"] = metric(c[-1], "m")
+            for k, e in enumerate(c):
+                metrics[f"{name}/{key}/mae_at_{TAUGHT * (2 + k)}"] = metric(e, "m")
+        metrics[f"{name}/random/demos_to_1.5cm_median"] = _count(n_random)
+        for k, e in enumerate(np.median(np.array(randoms), axis=0)):
+            metrics[f"{name}/random/mae_at_{TAUGHT * (2 + k)}_median"] = metric(e, "m")
+        n_sugg = demonstrations_to_reach(curves["suggested (epistemic)"])
+        saving = 1.0 - n_sugg / n_random if np.isfinite(n_random) and n_random > 0 else 0.0
+        if np.isfinite(n_random) and not np.isfinite(n_sugg):
+            saving = -1.0
+        metrics[f"{name}/suggested_saving_vs_random"] = metric(saving, "fraction")
+        checks[f"{name}: suggestions reach 1.5 cm with >= 30 % fewer demonstrations"] = bool(
+            np.isfinite(n_sugg) and saving >= 0.3
+        )
+    return {"metrics": metrics, "checks": checks}
+
+
+# -- context identification ----------------------------------------------------------------
+#: families whose demonstrations share task frames (novelty: one against the next)
+NOVELTY_PAIRS = (
+    ("rotate_object", "hrc_carry"),
+    ("hrc_carry", "assembly"),
+    ("assembly", "rotate_object"),
+    ("rotate_panel", "wipe_whiteboard"),
+    ("wipe_whiteboard", "place_object"),
+    ("place_object", "rotate_panel"),
+)
+FRACTIONS = (0.25, 0.5, 1.0)
+
+
+def _auroc(negatives: Sequence[float], positives: Sequence[float]) -> float:
+    from sklearn.metrics import roc_auc_score
+
+    y = np.r_[np.zeros(len(negatives)), np.ones(len(positives))]
+    return float(roc_auc_score(y, np.r_[negatives, positives]))
+
+
+@single_threaded
+def run_identification(out_dir: Path, quick: bool = False) -> dict:
+    """Categorical accuracy, real-variable RMSE and novelty AUROC (``context-identification``)."""
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    names = ("rotate_object", "hrc_carry", "assembly") if quick else tuple(dict(NOVELTY_PAIRS))
+    n_per = {"rotate_object": 3, "hrc_carry": 3, "assembly": 3}
+    demos, sets = {}, {}
+    for name in names:
+        by_ctx = generate(name, None, n=n_per.get(name, 2), seed=SEED)
+        demos[name] = [d for ds in by_ctx.values() for d in ds]
+        sets[name] = prepare(demos[name], family(name).schema, 100)
+    hits: dict[float, list[bool]] = {f: [] for f in FRACTIONS}
+    sq: dict[tuple[str, float], list[float]] = {}
+    own: dict[str, list[float]] = {n: [] for n in names}
+    per_family: dict[tuple[str, float], list[bool]] = {}
+    for name in names:
+        schema = family(name).schema
+        data = sets[name]
+        for i, demo in enumerate(demos[name]):
+            rest = np.setdiff1d(np.arange(data.n_demos), [i])
+            ident = ContextIdentifier().fit(data.subset(rest), schema)
+            for f in FRACTIONS:
+                res = ident.identify_demonstration(demo, f)
+                for v in schema.variables:
+                    if v.kind == "categorical":
+                        ok = res.context[v.name] == demo.context[v.name]
+                        hits[f].append(ok)
+                        per_family.setdefault((name, f), []).append(ok)
+                    else:
+                        err = res.real[v.name].mean - float(demo.context[v.name])
+                        sq.setdefault((f"{name}/{v.name} ({v.unit})", f), []).append(err**2)
+                if f == 1.0:
+                    own[name].append(res.novelty)
+    metrics: dict = {}
+    for f in FRACTIONS:
+        metrics[f"categorical_accuracy@{int(f * 100)}%"] = metric(np.mean(hits[f]), "fraction")
+        for (name, ff), v in per_family.items():
+            if ff == f:
+                metrics[f"{name}/categorical_accuracy@{int(f * 100)}%"] = metric(
+                    np.mean(v), "fraction"
+                )
+    for (var, f), v in sq.items():
+        unit = var.split("(")[1][:-1]
+        metrics[f"{var.split(' ')[0]}/rmse@{int(f * 100)}%"] = metric(np.sqrt(np.mean(v)), unit)
+    aurocs = []
+    for a, b in NOVELTY_PAIRS:
+        if a not in names or b not in names:
+            continue
+        ident = ContextIdentifier().fit(sets[a], family(a).schema)
+        others = [ident.identify_demonstration(d).novelty for d in demos[b]]
+        auc = _auroc(own[a], others)
+        aurocs.append(auc)
+        metrics[f"novelty_auroc/{a}_vs_{b}"] = metric(auc, "")
+    metrics["novelty_auroc/min"] = metric(min(aurocs), "")
+    widths = [np.sqrt(np.mean(v)) for (var, f), v in sq.items() if "width" in var and f == 0.5]
+    checks = {
+        "categorical accuracy >= 90 % at 50 % of the motion": bool(np.mean(hits[0.5]) >= 0.9),
+        "width RMSE <= 2 cm at 50 % of the motion": bool(widths and max(widths) <= 0.02),
+        "novelty AUROC >= 0.9 for every pair of families": bool(min(aurocs) >= 0.9),
+    }
+    return {"metrics": metrics, "checks": checks}

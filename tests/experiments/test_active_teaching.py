@@ -1,0 +1,51 @@
+"""The active-teaching and context-identification experiments on their quick budgets."""
+
+from __future__ import annotations
+
+import json
+
+from learning.experiments import active_teaching
+from server import experiments
+
+
+def test_registered():
+    assert experiments.EXPERIMENTS["active-teaching"] == "learning.experiments.active_teaching:run"
+    assert (
+        experiments.EXPERIMENTS["context-identification"]
+        == "learning.experiments.active_teaching:run_identification"
+    )
+
+
+def test_demonstrations_to_reach():
+    assert active_teaching.demonstrations_to_reach([0.03, 0.02, 0.014]) == 8.0
+    assert active_teaching.demonstrations_to_reach([0.03, 0.02]) == float("inf")
+
+
+def test_active_teaching_quick(tmp_path):
+    rep = active_teaching.run(tmp_path, quick=True)
+    json.dumps(rep, allow_nan=False)
+    m = rep["metrics"]
+    assert (tmp_path / "active_teaching_hrc_carry.png").stat().st_size > 5000
+    # HRC: 6 contexts, 2 to start, 4 added; every curve has its 5 points.
+    for key in ("suggested_epistemic", "suggested_predictive", "grid_table_order"):
+        curve = [m[f"hrc_carry/{key}/mae_at_{n}"]["value"] for n in (4, 6, 8, 10, 12)]
+        assert all(0.0 < e < 0.1 for e in curve), (key, curve)
+    # With every context taught the strategies fit the same model.
+    finals = {
+        m[f"hrc_carry/{k}/final_mae"]["value"] for k in ("suggested_epistemic", "grid_table_order")
+    }
+    assert len(finals) == 1
+    assert set(rep["checks"]) == {
+        "hrc_carry: suggestions reach 1.5 cm with >= 30 % fewer demonstrations"
+    }
+
+
+def test_context_identification_quick(tmp_path):
+    rep = active_teaching.run_identification(tmp_path, quick=True)
+    json.dumps(rep, allow_nan=False)
+    m = rep["metrics"]
+    for f in (25, 50, 100):
+        assert 0.0 <= m[f"categorical_accuracy@{f}%"]["value"] <= 1.0
+    # Rotate Object's width is visible from the start (the hands hold the object's ends).
+    assert m["rotate_object/width/rmse@50%"]["value"] < 0.05
+    assert m["novelty_auroc/min"]["value"] > 0.5
