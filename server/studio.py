@@ -147,6 +147,7 @@ class Studio:
         if self.config.viser:
             import viser
 
+            from web.assistant import attach_assistant
             from web.scene import TeachingScene
 
             # viser has no access control of its own, so it listens on loopback only;
@@ -156,6 +157,7 @@ class Studio:
             )
             self.scene = TeachingScene(self.viser_server, self.services)
             self.scene.start()
+            attach_assistant(self.scene)
 
     def stop(self) -> None:
         """Stop everything started by :meth:`start` and close the store.

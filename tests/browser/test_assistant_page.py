@@ -1,0 +1,92 @@
+"""The assistant panel in chromium: heat map, suggestions, Record this, live identification."""
+
+import pytest
+from browser_helpers import ARGS, CHROMIUM, OUT, ServedStudio, wait_for
+from playwright.sync_api import sync_playwright
+
+
+@pytest.fixture(scope="module")
+def served(tmp_path_factory):
+    with ServedStudio(tmp_path_factory.mktemp("data")) as s:
+        yield s
+
+
+@pytest.fixture(scope="module")
+def page(served):
+    OUT.mkdir(parents=True, exist_ok=True)
+    with sync_playwright() as p:
+        browser = p.chromium.launch(executable_path=CHROMIUM, headless=True, args=ARGS)
+        page = browser.new_page(viewport={"width": 1100, "height": 900})
+        page.goto(served.url)
+        wait_for(lambda: served.studio.viser_server.get_clients(), timeout=60)
+        record = page.frame_locator("#scene").get_by_role("button", name="Record", exact=True)
+        record.wait_for(timeout=120000)
+        yield page
+        browser.close()
+
+
+def test_heat_map_and_suggestions_after_a_fit(page, served):
+    studio = served.studio
+    sid = studio.active_session_id
+    demos = studio.store.list_demonstrations(sid)
+    two = [
+        d.id for d in demos if d.context["width"] in (0.3, 0.5) and d.context["direction"] == "cw"
+    ]
+    job = studio.services.fit.submit(sid, {"demonstrations": two, "n_samples": 30})
+    wait_for(lambda: studio.store.get_job(job.id).state == "succeeded", timeout=300, step=0.5)
+    model = studio.store.list_models(sid)[-1]
+    panel = studio.scene.assistant
+    wait_for(lambda: panel._state is not None and panel._state[1] == model.id, timeout=60)
+    frame = page.frame_locator("#scene")
+    frame.get_by_text(f"model {model.id}").wait_for(timeout=30000)
+    buttons = frame.get_by_role("button", name="Record this")
+    wait_for(lambda: buttons.count() == 5, timeout=30)
+    # The heat map: one row per (direction, arms), one column per width, σ in cm.
+    assert panel.heat.shape == (6, 11)
+    img = frame.get_by_role("img").first
+    box = img.bounding_box()
+    assert box is not None and box["width"] > 100 and box["height"] > 30
+    # The most uncertain context is listed first, and it is not one the model has seen.
+    first = panel.suggestions[0]
+    assert first.variance == pytest.approx(panel._umap.variance.max())
+    assert first.context not in [
+        {"width": 0.3, "direction": "cw", "arms": "both"},
+        {"width": 0.5, "direction": "cw", "arms": "both"},
+    ]
+    # The comparison lists the new model with its held-out score.
+    frame.get_by_text(f"{model.id} gmr:").wait_for(timeout=10000)
+    page.screenshot(path=OUT / "assistant_suggestions.png")
+
+
+def test_record_this_fills_the_record_form(page, served):
+    studio = served.studio
+    panel = studio.scene.assistant
+    frame = page.frame_locator("#scene")
+    target = panel.suggestions[1].context
+    frame.get_by_role("button", name="Record this").nth(1).click()
+    wait_for(lambda: studio.scene.context() == {**target, "width": round(target["width"], 2)})
+    page.screenshot(path=OUT / "assistant_record_this.png")
+
+
+def test_live_identification_updates_while_recording(page, served):
+    studio = served.studio
+    panel = studio.scene.assistant
+    frame = page.frame_locator("#scene")
+    frame.get_by_role("button", name="Record", exact=True).click()
+    try:
+        wait_for(lambda: studio.recording is not None)
+        text = frame.get_by_text("identified (")
+        text.wait_for(timeout=30000)
+        count = panel.n_identified
+        # The identification follows the recording: it is recomputed as samples come in.
+        wait_for(lambda: panel.n_identified >= count + 3, timeout=30)
+        ident = panel.identification
+        assert ident is not None and abs(sum(ident.posterior.values()) - 1.0) < 1e-9
+        # The form holds the identified context.
+        ctx = studio.scene.context()
+        assert ctx["direction"] == ident.context["direction"]
+        assert ctx["arms"] == ident.context["arms"]
+        page.screenshot(path=OUT / "assistant_identification.png")
+    finally:
+        studio.services.recording.cancel()
+    frame.get_by_text("identification: not recording").wait_for(timeout=10000)
