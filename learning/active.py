@@ -197,16 +197,23 @@ def predictive_variance(model: ConstraintModel, context: Mapping[str, Any] | np.
     return float(rep.variance[:, _position_mask(rep.variance.shape[1])].mean())
 
 
+def _gmr_scaler(policy):
+    """κ scaled as the GMR mixture sees it (its κ columns' mean and scale, z-score or relevance)."""
+    idx = policy.layout_["kappa"]
+    mean, scale = policy.mean_[idx], policy.scale_[idx]
+    return lambda k: (np.asarray(k, dtype=float) - mean) / scale
+
+
 def _metric_parts(model: ConstraintModel) -> list[tuple[Any, float, slice]]:
     """Return ``(scaler(κ) -> z, kernel bandwidth², columns)`` per independent block."""
     parts = getattr(model, "parts_", None)
     if parts:
         return [
-            (p._z_kappa, float(p.context_reg + p.reg_covar), slice(6 * b, 6 * b + 6))
+            (_gmr_scaler(p), float(p.context_reg + p.reg_covar), slice(6 * b, 6 * b + 6))
             for b, p in enumerate(parts)
         ]
     if hasattr(model, "layout_"):  # one GMR mixture over all variables
-        return [(model._z_kappa, float(model.context_reg + model.reg_covar), slice(None))]
+        return [(_gmr_scaler(model), float(model.context_reg + model.reg_covar), slice(None))]
     if hasattr(model, "mixture_") and hasattr(model, "scale_"):  # ProMP: z-scored κ
         c = model.context_dim_
         mean, scale = model.mean_[:c], model.scale_[:c]

@@ -90,8 +90,6 @@ class AssistantPanel:
 
     def _run(self) -> None:
         while not self._stop.wait(PERIOD):
-            if getattr(self.scene, "_stop", None) is not None and self.scene._stop.is_set():
-                return
             try:
                 self.refresh()
             except Exception as exc:  # noqa: BLE001 - a failed refresh must not end the panel
@@ -116,20 +114,8 @@ class AssistantPanel:
             self._umap = None
 
     def _fill_form(self, ctx: dict[str, Any]) -> None:
-        """Set the Record form's inputs to ``ctx`` (reals rounded to the form's step)."""
-        inputs = self.scene._context_inputs
-        decimals = getattr(self.scene, "_decimals", {})
-        for name, value in ctx.items():
-            h = inputs.get(name)
-            if h is None:
-                continue
-            if isinstance(value, float):
-                lo, hi = getattr(h, "min", None), getattr(h, "max", None)
-                if lo is not None and hi is not None:
-                    value = min(max(value, lo), hi)
-                h.value = round(value, decimals.get(name, 3))
-            else:
-                h.value = value
+        """Set the Record form's inputs to ``ctx``."""
+        self.scene.fill_context(ctx)
 
     def _record_this(self, index: int) -> None:
         if index < len(self.suggestions):

@@ -4,15 +4,15 @@ from __future__ import annotations
 
 import json
 
-from learning.experiments import active_teaching
-from server import experiments
+import experiments
+from experiments import active_teaching
 
 
 def test_registered():
-    assert experiments.EXPERIMENTS["active-teaching"] == "learning.experiments.active_teaching:run"
+    assert experiments.EXPERIMENTS["active-teaching"] == "experiments.active_teaching:run"
     assert (
         experiments.EXPERIMENTS["context-identification"]
-        == "learning.experiments.active_teaching:run_identification"
+        == "experiments.active_teaching:run_identification"
     )
 
 
