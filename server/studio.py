@@ -110,6 +110,7 @@ class Studio:
         self.models = ModelCache(self.store)
         self.last_reproduction: dict | None = None
         self.scene = None
+        self.assistant_panel = None
         self.viser_server = None
         self.controller_client: str | None = None
         self.services = Services(self)
@@ -160,6 +161,7 @@ class Studio:
         if self.config.viser:
             import viser
 
+            from web.assistant import attach_assistant
             from web.scene import TeachingScene
 
             # viser has no access control of its own, so it listens on loopback only;
@@ -169,6 +171,7 @@ class Studio:
             )
             self.scene = TeachingScene(self.viser_server, self.services)
             self.scene.start()
+            self.assistant_panel = attach_assistant(self.scene)
 
     def stop(self) -> None:
         """Stop everything started by :meth:`start` and close the store.
@@ -179,6 +182,8 @@ class Studio:
         steps = []
         if self.recording is not None:
             steps.append(self.services.recording.interrupt)
+        if self.assistant_panel is not None:
+            steps.append(self.assistant_panel.stop)
         if self.scene is not None:
             steps.append(self.scene.stop)
         if self.viser_server is not None:
