@@ -16,6 +16,12 @@ def _serve_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--ray-address", default=None, help="Ray cluster for optimization rollouts")
     p.add_argument("--viser-port", type=int, default=8080, help="port of the 3D scene")
     p.add_argument("--token", default=None, help="access token (generated for non-loopback)")
+    p.add_argument(
+        "--loop",
+        choices=("thread", "process"),
+        default="thread",
+        help="run the live control loop on a thread of the server or in its own process",
+    )
 
 
 SHUTDOWN_GRACE_S = 3.0  # s
@@ -36,6 +42,7 @@ def _serve(args) -> int:
         ray_address=args.ray_address,
         token=args.token,
         viser_port=args.viser_port,
+        loop=args.loop,
     )
     if config.needs_token:
         print(f"access token (required on every request): {config.token}", flush=True)

@@ -9,6 +9,9 @@ from pathlib import Path
 
 import platformdirs
 
+#: where the live loop may run (``serve --loop``)
+LOOP_IMPLS = ("thread", "process")
+
 
 def default_data_dir() -> Path:
     """The user data folder of wbc-studio."""
@@ -43,6 +46,8 @@ class StudioConfig:
         max_jobs: job processes at a time.
         max_upload_bytes: limit of any request body (bytes).
         seed_examples: import the shipped example sessions into an empty store.
+        loop: where the live loop runs: ``thread`` (in the server process) or
+            ``process`` (its own process, state shared through shared memory).
     """
 
     host: str = "127.0.0.1"
@@ -58,9 +63,12 @@ class StudioConfig:
     max_jobs: int = 1
     max_upload_bytes: int = 256 * 2**20
     seed_examples: bool = True
+    loop: str = "thread"
 
     def __post_init__(self) -> None:
         self.data_dir = Path(self.data_dir)
+        if self.loop not in LOOP_IMPLS:
+            raise ValueError(f"loop must be one of {', '.join(LOOP_IMPLS)}, got {self.loop!r}")
         if not is_loopback(self.host) and not self.token:
             self.token = secrets.token_urlsafe(24)
 

@@ -81,6 +81,12 @@ def install_error_handlers(app: FastAPI) -> None:
         log.error("store error: %s", exc)
         return error_response(500, str(exc))
 
+    from .loop_process import LoopUnavailable
+
+    @app.exception_handler(LoopUnavailable)
+    async def _loop_down(_: Request, exc: LoopUnavailable):
+        return error_response(503, str(exc))
+
     @app.exception_handler(RequestValidationError)
     async def _request_invalid(_: Request, exc: RequestValidationError):
         errors = validation_errors(exc)

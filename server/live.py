@@ -122,6 +122,13 @@ class LoopStats:
         sim_time: simulated time (s).
         diverged: simulation divergences caught (state restored each time).
         fallbacks: QP solves that fell back to damped least squares.
+        impl: where the loop runs: ``thread`` (in the server) or ``process`` (its own).
+        alive: whether the loop's thread or process runs.
+        stalled: whether it has not finished a cycle for over ``stall_s``.
+        heartbeat_age_s: seconds since the last finished cycle.
+        restarts: loop processes restarted after a crash or stall.
+        web_stalls: times the loop process saw the server stop beating for over 1 s.
+        samples_lost: cycles whose samples the server could not hand to the hooks.
     """
 
     rate_hz: float
@@ -132,11 +139,22 @@ class LoopStats:
     sim_time: float
     diverged: int
     fallbacks: int
+    impl: str = "thread"
+    alive: bool = True
+    stalled: bool = False
+    heartbeat_age_s: float = 0.0
+    restarts: int = 0
+    web_stalls: int = 0
+    samples_lost: int = 0
 
 
 def pair_name(root: str, tip: str) -> str:
     """Task name of the virtual chain ``root → tip``."""
     return f"{root}~{tip}"
+
+
+#: cycles whose start lateness and compute time :meth:`LiveLoop.timing` keeps
+TIMING_WINDOW = 1 << 15
 
 
 class LiveLoop:
@@ -147,10 +165,18 @@ class LiveLoop:
         frames: end-effector task frames the gizmos drive.
         rate_hz: control rate (Hz); it must divide the 1 kHz physics rate.
         root: root frame of the end-effector tasks; it must not move with the joints.
+        stall_s: a running loop that has not finished a cycle for this long is stalled (s).
     """
 
+    impl = "thread"
+
     def __init__(
-        self, robot: Robot, frames: list[str], rate_hz: float = 250.0, root: str = "world"
+        self,
+        robot: Robot,
+        frames: list[str],
+        rate_hz: float = 250.0,
+        root: str = "world",
+        stall_s: float = 1.0,
     ):
         if not np.isfinite(rate_hz) or not 1.0 <= rate_hz <= 1000.0:
             raise ValueError(f"rate_hz must be in [1, 1000], got {rate_hz}")
@@ -196,6 +222,11 @@ class LiveLoop:
         self._stop = threading.Event()
         self._thread: threading.Thread | None = None
         self.version = 0  # increases every cycle; viewers redraw when it changes
+        self.stall_s = stall_s
+        self._last_end = time.monotonic()
+        self._lateness = np.zeros(TIMING_WINDOW)  # s after the cycle's deadline it started
+        self._compute = np.zeros(TIMING_WINDOW)  # s the cycle took
+        self._timed = 0
 
     @property
     def root_pose(self) -> pin.SE3:
@@ -470,6 +501,8 @@ class LiveLoop:
         with self._lock:
             now = time.monotonic()
             measured = sum(1 for w in self._window if now - w <= 1.0)
+            alive = self._thread is not None and self._thread.is_alive()
+            age = now - self._last_end
             return LoopStats(
                 self.rate_hz,
                 float(measured),
@@ -479,7 +512,34 @@ class LiveLoop:
                 self._state[0],
                 self._diverged,
                 self._fallbacks_before + self.control.fallback_count,
+                impl=self.impl,
+                alive=alive,
+                stalled=alive and age > self.stall_s,
+                heartbeat_age_s=age,
             )
+
+    def timing(self) -> dict:
+        """The recent cycles' start lateness and compute time, oldest first.
+
+        Returns:
+            ``{"cycles": n, "lateness_s": (m,), "compute_s": (m,)}``: ``n`` cycles timed
+            since start, the last ``m = min(n, TIMING_WINDOW)`` of them; lateness is how
+            long after its deadline a cycle started (a missed deadline: over a period).
+        """
+        with self._lock:
+            n = self._timed
+            m = min(n, TIMING_WINDOW)
+            idx = np.arange(n - m, n) % TIMING_WINDOW
+            return {
+                "cycles": n,
+                "lateness_s": self._lateness[idx].copy(),
+                "compute_s": self._compute[idx].copy(),
+            }
+
+    @property
+    def running(self) -> bool:
+        """Whether the loop thread was started (and not stopped)."""
+        return self._thread is not None
 
     # -- the loop ----------------------------------------------------------------------
     def cycle(self) -> None:
@@ -520,9 +580,15 @@ class LiveLoop:
     def _run(self) -> None:
         deadline = time.monotonic()
         while not self._stop.is_set():
+            start = time.monotonic()
             self.cycle()
             now = time.monotonic()
             with self._lock:
+                k = self._timed % TIMING_WINDOW
+                self._lateness[k] = start - deadline
+                self._compute[k] = now - start
+                self._timed += 1
+                self._last_end = now
                 self._window.append(now)
                 if len(self._window) > 2 * self.rate_hz:
                     del self._window[: len(self._window) - int(2 * self.rate_hz)]
@@ -540,6 +606,7 @@ class LiveLoop:
         if self._thread is not None:
             return
         self._stop.clear()
+        self._last_end = time.monotonic()
         self._thread = threading.Thread(target=self._run, name="live-loop", daemon=True)
         self._thread.start()
 

@@ -49,7 +49,9 @@ class ContextVariableOut(BaseModel):
 class Health(BaseModel):
     """``GET /api/health``."""
 
-    status: Literal["ok"]
+    status: Literal["ok", "degraded"] = Field(
+        description="degraded while the control loop is down or stalled"
+    )
     loop_hz: float = Field(description="measured control-loop rate over the last second (Hz)")
     loop_rate_hz: float = Field(description="nominal control-loop rate (Hz)")
     missed_deadlines: int = Field(description="cycles that started more than a period late")
@@ -59,6 +61,12 @@ class Health(BaseModel):
     jobs_running: int
     rerun: bool = Field(description="whether the rerun hub runs")
     viser: bool = Field(description="whether the viser scene runs")
+    loop_impl: Literal["thread", "process"] = Field(description="where the control loop runs")
+    loop_alive: bool = Field(description="whether the loop's thread or process runs")
+    loop_stalled: bool = Field(description="no cycle finished for over a second")
+    loop_heartbeat_age_s: float = Field(description="seconds since the last finished cycle")
+    loop_restarts: int = Field(description="loop processes restarted after a crash or stall")
+    web_stalls: int = Field(description="server stalls over 1 s seen by the loop process")
 
 
 class RobotOut(BaseModel):
@@ -237,6 +245,10 @@ class LoopStatsOut(BaseModel):
     last_cycle_us: float = Field(description="compute time of the last cycle (µs)")
     diverged: int = Field(description="simulation divergences caught (state restored)")
     fallbacks: int = Field(description="QP solves that fell back to damped least squares")
+    impl: Literal["thread", "process"] = Field("thread", description="where the loop runs")
+    alive: bool = True
+    stalled: bool = False
+    restarts: int = 0
 
 
 class ControllerOut(BaseModel):
@@ -319,6 +331,7 @@ class StudioOut(BaseModel):
     rerun_url: str | None
     token_required: bool
     controlled_by: str | None
+    loop: LoopStatsOut = Field(description="the control loop's figures and health")
 
 
 class FitIn(Strict):

@@ -116,9 +116,13 @@ class Studio:
                 self._robots[name] = robots.load(name)
             return self._robots[name]
 
-    def _make_loop(self, robot_name: str, root: str = "world") -> LiveLoop:
+    def _make_loop(self, robot_name: str, root: str = "world"):
         robot = self.robot(robot_name)
         frames = DRIVEN_FRAMES.get(robot_name, [f for f in robot.frames if f != "world"][:2])
+        if self.config.loop == "process":
+            from .loop_process import ProcessLoop
+
+            return ProcessLoop(robot, frames, rate_hz=self.config.loop_hz, root=root)
         return LiveLoop(robot, frames, rate_hz=self.config.loop_hz, root=root)
 
     def _root_for(self, session: sessions.SessionInfo | None) -> str:
@@ -189,7 +193,7 @@ class Studio:
                 raise InvalidInput("session_id", "stop the recording before switching sessions")
             root = self._root_for(session)
             if session.robot != self.robot_name or root != self.loop.root:
-                running = self.loop._thread is not None
+                running = self.loop.running
                 self.loop.stop()
                 choice = (self.loop.scene_name, self.loop.solver_name)
                 self.loop = self._make_loop(session.robot, root)

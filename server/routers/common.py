@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from .. import schemas as S
+from ..live import LoopStats
 
 #: error statuses a route may answer, each with the JSON error body
 ERRORS = {
@@ -11,3 +12,20 @@ ERRORS = {
     413: {"model": S.ErrorBody},
     422: {"model": S.ErrorBody},
 }
+
+
+def stats_out(s: LoopStats) -> S.LoopStatsOut:
+    """The loop's counters and health as the API shows them."""
+    return S.LoopStatsOut(
+        rate_hz=s.rate_hz,
+        measured_hz=s.measured_hz,
+        cycles=s.cycles,
+        missed_deadlines=s.missed_deadlines,
+        last_cycle_us=s.last_cycle_us,
+        diverged=s.diverged,
+        fallbacks=s.fallbacks,
+        impl=s.impl,
+        alive=s.alive,
+        stalled=s.stalled,
+        restarts=s.restarts,
+    )

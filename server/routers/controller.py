@@ -10,7 +10,7 @@ from fastapi import APIRouter
 from .. import schemas as S
 from ..deps import ServicesDep, StudioDep
 from ..studio import Studio
-from .common import ERRORS
+from .common import ERRORS, stats_out
 
 router = APIRouter(prefix="/api/controller", tags=["controller"])
 
@@ -42,15 +42,7 @@ def controller_out(st: Studio) -> S.ControllerOut:
         solver=loop.solver_name,
         torque_mode=loop.torque_mode,
         task_weights=loop.task_weights(),
-        stats=S.LoopStatsOut(
-            rate_hz=s.rate_hz,
-            measured_hz=s.measured_hz,
-            cycles=s.cycles,
-            missed_deadlines=s.missed_deadlines,
-            last_cycle_us=s.last_cycle_us,
-            diverged=s.diverged,
-            fallbacks=s.fallbacks,
-        ),
+        stats=stats_out(s),
     )
 
 

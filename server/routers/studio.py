@@ -7,7 +7,7 @@ from fastapi import APIRouter, Request
 from .. import rerun_proxy
 from .. import schemas as S
 from ..deps import StudioDep
-from .common import ERRORS
+from .common import ERRORS, stats_out
 from .sessions import session_out
 
 router = APIRouter(prefix="/api", tags=["studio"])
@@ -18,7 +18,7 @@ def health(st: StudioDep) -> S.Health:
     """Liveness and control-loop figures."""
     s = st.loop.stats()
     return S.Health(
-        status="ok",
+        status="ok" if s.alive and not s.stalled else "degraded",
         loop_hz=s.measured_hz,
         loop_rate_hz=s.rate_hz,
         missed_deadlines=s.missed_deadlines,
@@ -28,6 +28,12 @@ def health(st: StudioDep) -> S.Health:
         jobs_running=len(st.jobs.running()),
         rerun=bool(st.hub and st.hub.running),
         viser=st.scene is not None,
+        loop_impl=s.impl,
+        loop_alive=s.alive,
+        loop_stalled=s.stalled,
+        loop_heartbeat_age_s=s.heartbeat_age_s,
+        loop_restarts=s.restarts,
+        web_stalls=s.web_stalls,
     )
 
 
@@ -54,6 +60,7 @@ def get_studio(request: Request, st: StudioDep) -> S.StudioOut:
         rerun_url=rerun_url,
         token_required=st.config.needs_token,
         controlled_by=st.controller_client,
+        loop=stats_out(st.loop.stats()),
     )
 
 
