@@ -57,6 +57,9 @@ def _bench_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--quick", action="store_true", help="fewer repetitions (smoke run)")
     p.add_argument("--full", action="store_true", help="full budget where a benchmark has one")
     p.add_argument("--ray-address", default=None, help="run rollouts on this Ray cluster")
+    p.add_argument(
+        "--load", action="store_true", help="live: the loop's deadlines under the studio's load"
+    )
 
 
 def _call_with_supported(func: Callable, *args, **options):
@@ -101,7 +104,11 @@ def _bench(args) -> int:
     if run is None:
         return 2
     result = _call_with_supported(
-        run, quick=args.quick, full=args.full or None, ray_address=args.ray_address
+        run,
+        quick=args.quick,
+        full=args.full or None,
+        ray_address=args.ray_address,
+        load=args.load or None,
     )
     print(json.dumps(result, indent=2) if args.json else format_cases(result))
     return 0

@@ -22,6 +22,8 @@ def _serve_args(p: argparse.ArgumentParser) -> None:
         default="thread",
         help="run the live control loop on a thread of the server or in its own process",
     )
+    p.add_argument("--max-jobs", type=int, default=1, help="job processes at a time")
+    p.add_argument("--no-rerun", action="store_true", help="do not start the rerun hub")
 
 
 SHUTDOWN_GRACE_S = 3.0  # s
@@ -43,6 +45,8 @@ def _serve(args) -> int:
         token=args.token,
         viser_port=args.viser_port,
         loop=args.loop,
+        max_jobs=args.max_jobs,
+        rerun=not args.no_rerun,
     )
     if config.needs_token:
         print(f"access token (required on every request): {config.token}", flush=True)

@@ -251,6 +251,19 @@ class LoopStatsOut(BaseModel):
     restarts: int = 0
 
 
+class LoopTimingOut(BaseModel):
+    """``GET /api/controller/timing``: deadlines and jitter of recent cycles."""
+
+    cycles: int = Field(description="cycles timed since start; pass as ``since`` next time")
+    n: int = Field(description="cycles summarized")
+    period_s: float
+    deadlines_kept: float = Field(description="fraction started and finished in their period")
+    lateness_p50_us: float = Field(description="median start lateness (jitter, µs)")
+    lateness_p99_us: float
+    compute_median_us: float = Field(description="median cycle compute time (µs)")
+    compute_p99_us: float
+
+
 class ControllerOut(BaseModel):
     """``GET /api/controller``."""
 

@@ -18,14 +18,21 @@ ROBOT = "dual_panda"
 FRAMES = ["left_hand", "right_hand"]
 
 
-def run(quick: bool = False) -> dict:
+def run(quick: bool = False, load: bool = False) -> dict:
     """Time ``LiveLoop.cycle`` for every scene/solver pair that fits ``dual_panda``.
+
+    With ``load``, measure the loop's deadlines in a loaded studio instead
+    (:mod:`server.bench.live_load`).
 
     Returns:
         ``{"benchmark": "live", "cases": [...]}``, one case per scene with the solver as
         ``impl``, in µs per cycle; each case also gives the hand's tracking error at the
         end (m), so a fast but failing controller shows.
     """
+    if load:
+        from server.bench.live_load import run as run_load
+
+        return run_load(quick=quick)
     import robots
     from server.live import LIVE_SCENES, LiveLoop, check_controller
     from wbc.solvers import SOLVERS

@@ -3,9 +3,10 @@
 from __future__ import annotations
 
 from dataclasses import asdict
+from typing import Annotated
 
 import pinocchio as pin
-from fastapi import APIRouter
+from fastapi import APIRouter, Query
 
 from .. import schemas as S
 from ..deps import ServicesDep, StudioDep
@@ -50,6 +51,14 @@ def controller_out(st: Studio) -> S.ControllerOut:
 def get_controller(st: StudioDep) -> S.ControllerOut:
     """State of the live robot: joints, end-effector targets and poses, loop figures."""
     return controller_out(st)
+
+
+@router.get("/timing", response_model=S.LoopTimingOut)
+def get_timing(
+    services: ServicesDep, since: Annotated[int, Query(ge=0, description="first cycle")] = 0
+) -> S.LoopTimingOut:
+    """How the loop kept its deadlines: cycles on time, start jitter, compute time."""
+    return S.LoopTimingOut(**asdict(services.live.timing(since)))
 
 
 @router.get("/scenes", response_model=list[S.ControllerChoiceOut])

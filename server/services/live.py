@@ -31,6 +31,31 @@ class ControllerChoice:
     reason: str | None = None
 
 
+@dataclass(frozen=True)
+class LoopTiming:
+    """How the loop kept its deadlines over recent cycles.
+
+    Attributes:
+        cycles: cycles timed since the loop started (the next ``since``).
+        n: cycles summarized here.
+        period_s: the control period (s).
+        deadlines_kept: fraction of them that started and finished within their period.
+        lateness_p50_us: median start lateness after the deadline (µs): the jitter.
+        lateness_p99_us: its 99th percentile (µs).
+        compute_median_us: median compute time of a cycle, physics included (µs).
+        compute_p99_us: its 99th percentile (µs).
+    """
+
+    cycles: int
+    n: int
+    period_s: float
+    deadlines_kept: float
+    lateness_p50_us: float
+    lateness_p99_us: float
+    compute_median_us: float
+    compute_p99_us: float
+
+
 class LiveService(Service):
     """Read the live loop's latest state and change what it does."""
 
@@ -97,6 +122,30 @@ class LiveService(Service):
     def targets(self) -> dict[str, pin.SE3]:
         """End-effector targets (world)."""
         return self.studio.loop.targets()
+
+    def timing(self, since: int = 0) -> LoopTiming:
+        """The loop's deadlines and jitter over the cycles numbered ``since`` and later.
+
+        Only the last :data:`server.live.TIMING_WINDOW` cycles are kept.
+        """
+        loop = self.studio.loop
+        raw = loop.timing()
+        late, compute = np.asarray(raw["lateness_s"]), np.asarray(raw["compute_s"])
+        first = raw["cycles"] - late.size
+        late, compute = late[max(since - first, 0) :], compute[max(since - first, 0) :]
+        period = 1.0 / loop.rate_hz
+        if late.size == 0:
+            return LoopTiming(raw["cycles"], 0, period, 1.0, 0.0, 0.0, 0.0, 0.0)
+        return LoopTiming(
+            cycles=raw["cycles"],
+            n=int(late.size),
+            period_s=period,
+            deadlines_kept=float(np.mean(late + compute <= period)),
+            lateness_p50_us=float(np.median(late) * 1e6),
+            lateness_p99_us=float(np.percentile(late, 99) * 1e6),
+            compute_median_us=float(np.median(compute) * 1e6),
+            compute_p99_us=float(np.percentile(compute, 99) * 1e6),
+        )
 
     def describe_tasks(self) -> list[dict]:
         """Every task of the live scene (name, type, weights, priority, activation)."""

@@ -1,56 +1,13 @@
 """Load check: four viewers on the scene socket, the API driven, a fit job running."""
 
-import threading
 import time
 
 import httpx
-import msgspec
 import numpy as np
 import pytest
-import viser
 from browser_helpers import ServedStudio, wait_for, write_metrics
-from websockets.sync.client import connect
 
-
-class Viewer(threading.Thread):
-    """A scene socket client that only counts what the server pushes."""
-
-    def __init__(self, port: int):
-        super().__init__(daemon=True)
-        self.ws = connect(
-            f"ws://127.0.0.1:{port}", subprotocols=[f"viser-v{viser.__version__}"], max_size=None
-        )
-        # viser registers a client with its first camera message, as a browser sends it
-        self.ws.send(
-            msgspec.msgpack.encode(
-                {
-                    "type": "ViewerCameraMessage",
-                    "wxyz": [1.0, 0.0, 0.0, 0.0],
-                    "position": [1.9, -1.1, 1.9],
-                    "fov": 1.3,
-                    "near": 0.01,
-                    "far": 100.0,
-                    "image_height": 600,
-                    "image_width": 800,
-                    "look_at": [0.35, 0.0, 1.0],
-                    "up_direction": [0.0, 0.0, 1.0],
-                }
-            )
-        )
-        self.messages = 0
-        self.bytes = 0
-        self.stop = threading.Event()
-
-    def run(self):
-        while not self.stop.is_set():
-            try:
-                msg = self.ws.recv(timeout=0.5)
-            except TimeoutError:
-                continue
-            except Exception:
-                return
-            self.messages += 1
-            self.bytes += len(msg)
+from server.bench.live_load import Viewer
 
 
 @pytest.mark.timeout(600)

@@ -143,3 +143,18 @@ def test_job_events_reach_every_subscriber_in_order(client):
     # a finished job's stream gives its final state at once, then ends
     again = sse_events(client, f"/api/jobs/{jid}/events")
     assert [e["state"] for e in again] == ["succeeded"]
+
+
+def test_loop_timing_counts_the_cycles_asked_for(client):
+    first = client.get("/api/controller/timing").json()
+    assert first["n"] == min(first["cycles"], 1 << 15) > 0 and first["period_s"] == 1 / 250
+    assert 0.0 <= first["deadlines_kept"] <= 1.0
+    assert first["compute_p99_us"] >= first["compute_median_us"] > 0.0
+    assert first["lateness_p99_us"] >= first["lateness_p50_us"]
+    later = client.get("/api/controller/timing", params={"since": first["cycles"]}).json()
+    assert later["n"] == later["cycles"] - first["cycles"], (first, later)
+    r = client.get("/api/controller/timing", params={"since": -1})
+    assert r.status_code == 422 and r.json()["field"] == "since"
+    h = client.get("/api/health").json()
+    assert h["loop_impl"] == "thread" and h["loop_alive"] and not h["loop_stalled"], h
+    assert h["status"] == "ok" and h["loop_restarts"] == 0
