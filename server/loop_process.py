@@ -440,6 +440,8 @@ class ProcessLoop:
 
     def _respawn(self, why: str) -> None:
         with self._rpc_lock:
+            if self._stop.is_set():  # stopping: nothing to restart
+                return
             log.error("the loop process %s; restarting it", why)
             old = self._process
             if old is not None and old.is_alive():

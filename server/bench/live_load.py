@@ -128,6 +128,11 @@ class _Server:
             time.sleep(0.5)
         raise RuntimeError("serve did not answer /api/health in time")
 
+    def tail(self, chars: int = 3000) -> str:
+        """The end of the server's output."""
+        self.log.seek(0)
+        return self.log.read().decode(errors="replace")[-chars:]
+
     def stop(self) -> None:
         self.process.terminate()
         try:
@@ -193,6 +198,8 @@ def measure(data_dir: Path, robot: str, scene: str, solver: str, impl: str, seco
     try:
         client = httpx.Client(base_url=server.url, timeout=60)
         server.wait_ready(client)
+        # from the default posture (a floating base on its feet), straight into the scene
+        client.post("/api/controller/reset")
         r = client.put("/api/controller/scene", json={"scene": scene, "solver": solver})
         if r.status_code != 200:
             raise RuntimeError(f"{robot}: {scene} + {solver} refused: {r.text}")
@@ -212,6 +219,8 @@ def measure(data_dir: Path, robot: str, scene: str, solver: str, impl: str, seco
         timing = client.get("/api/controller/timing", params={"since": since}).json()
         job_states = [client.get(f"/api/jobs/{j}").json()["state"] for j in jobs]
         health = client.get("/api/health").json()
+    except Exception as exc:
+        raise RuntimeError(f"{robot}/{impl}: {exc}\nserver log:\n{server.tail()}") from exc
     finally:
         stop.set()
         for v in viewers:

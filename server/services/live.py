@@ -66,11 +66,6 @@ class LiveService(Service):
         return self.studio.loop_generation
 
     @property
-    def loop(self):
-        """The live loop (read its state; change it through this service)."""
-        return self.studio.loop
-
-    @property
     def robot(self):
         """The live robot (:class:`robots.Robot`)."""
         return self.studio.loop.robot
@@ -208,9 +203,15 @@ class LiveService(Service):
 
         Raises:
             InvalidInput: the combination does not fit the live robot (field ``scene`` or
-                ``solver``, with the reason); nothing changes then.
+                ``solver``, with the reason), or the scene cannot be built in the robot's
+                state (field ``scene``, e.g. a contact off the floor); nothing changes then.
         """
-        self.studio.loop.set_controller(scene, solver)
+        try:
+            self.studio.loop.set_controller(scene, solver)
+        except InvalidInput:
+            raise
+        except ValueError as exc:  # the scene cannot be built in the robot's state
+            raise InvalidInput("scene", str(exc)) from None
         view = self._scene()
         if view is not None:
             view.controller_changed()
