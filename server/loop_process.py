@@ -10,7 +10,9 @@ block, which the server drains in order and hands to the loop hooks, so a record
 gets every sample, as on the thread.
 
 Changes (targets, trajectories, tasks, controller, obstacle, reset) are messages on
-a pipe, answered after the child has published the snapshot that shows them.
+a pipe. The loop's own thread answers them between two cycles, while it waits for
+the next deadline, after publishing the snapshot that shows them: no lock and no
+second thread compete with the cycle.
 
 Each side watches the other through a heartbeat in the block. A child that dies is
 restarted from the last snapshot (configuration, controller, obstacle, task
@@ -25,6 +27,7 @@ import itertools
 import logging
 import multiprocessing as mp
 import os
+import signal
 import threading
 import time
 from collections.abc import Callable
@@ -36,6 +39,7 @@ import pinocchio as pin
 
 from robots import Robot
 from sessions import InvalidInput, NotFound
+from wbc.spec import SpecError
 
 from .live import LoopStats
 
@@ -197,6 +201,7 @@ class _Publisher:
 
 def _describe(loop) -> dict:
     return {
+        "spec": loop.spec,
         "scene": loop.scene_name,
         "solver": loop.solver_name,
         "controller": loop.controller_name,
@@ -215,6 +220,9 @@ def _command(loop, name: str, args: tuple):
     elif name == "set_controller":
         loop.set_controller(*args)
         return _describe(loop)
+    elif name == "set_spec":
+        loop.set_spec(args[0])
+        return _describe(loop)
     elif name == "set_task":
         return loop.set_task(*args)
     elif name == "describe_tasks":
@@ -227,17 +235,18 @@ def _command(loop, name: str, args: tuple):
         loop.reset(*args)
     elif name == "timing":
         return loop.timing()
-    elif name == "crash":  # the tests' way to kill the loop where it runs
-        os._exit(3)
-    elif name == "stall":  # likewise: hold the loop's lock for ``args[0]`` seconds
-        with loop._lock:
-            time.sleep(args[0])
+    elif name == "crash":  # the tests' way to kill the loop where it runs, as a crash would
+        os.kill(os.getpid(), signal.SIGKILL)
+    elif name == "stall":  # likewise: hold the loop for ``args[0]`` seconds
+        time.sleep(args[0])
     else:
         raise InvalidInput("command", f"unknown loop command {name!r}")
     return None
 
 
 def _error_reply(exc: BaseException) -> tuple:
+    if isinstance(exc, SpecError):
+        return ("spec", exc.field, exc.reason)
     if isinstance(exc, InvalidInput):
         return ("invalid", exc.field, exc.reason)
     if isinstance(exc, NotFound):
@@ -260,7 +269,8 @@ def _child_main(robot_name, frames, rate_hz, root, shm_name, layout, conn, init)
     shm = shared_memory.SharedMemory(name=shm_name)  # the server owns and unlinks it
     block = _Block(shm, layout)
     loop = LiveLoop(robots.load(robot_name), frames, rate_hz=rate_hz, root=root)
-    loop.set_controller(init["scene"], init["solver"])
+    if init["spec"] is not None:
+        loop.set_spec(init["spec"])
     for name, (weights, activation) in init["tasks"].items():
         loop.set_task(name, weights, activation)
     if init["obstacle"] is not None:
@@ -285,21 +295,31 @@ def _child_main(robot_name, frames, rate_hz, root, shm_name, layout, conn, init)
             },
         )
     )
-    loop.start()
-    try:
+
+    def serve(seconds: float) -> None:
+        # Between two cycles: answer commands until the next deadline.
+        end = time.monotonic() + seconds
         while True:
+            left = end - time.monotonic()
             try:
+                if not conn.poll(max(0.0, left)):
+                    return
                 rid, name, args = conn.recv()
             except (EOFError, OSError):  # the server is gone: so is its loop
-                break
+                loop.stop()
+                return
             try:
                 out = ("ok", _command(loop, name, args))
                 pub.publish()
             except Exception as exc:  # every error goes back to the caller
                 out = _error_reply(exc)
             conn.send((rid, *out))
+            if left <= 0.0:
+                return
+
+    try:
+        loop.run(wait=serve)
     finally:
-        loop.stop()
         block.release()
         shm.close()
 
@@ -309,8 +329,7 @@ def _child_main(robot_name, frames, rate_hz, root, shm_name, layout, conn, init)
 class _Settings:
     """What the server changed, replayed into a restarted child."""
 
-    scene: str | None = None
-    solver: str | None = None
+    spec: object | None = None
     obstacle: np.ndarray | None = None
     tasks: dict[str, tuple] = field(default_factory=dict)
 
@@ -374,12 +393,8 @@ class ProcessLoop:
 
     # -- the child's life --------------------------------------------------------------
     def _first_init(self) -> dict:
-        from .live import DEFAULT_CONTROLLER
-
-        scene, solver = DEFAULT_CONTROLLER
         return {
-            "scene": scene,
-            "solver": solver,
+            "spec": None,
             "tasks": {},
             "obstacle": None,
             "q": None,
@@ -392,8 +407,7 @@ class ProcessLoop:
         t, q, _ = self.state()
         s = self._settings
         return {
-            "scene": s.scene or self._info["scene"],
-            "solver": s.solver or self._info["solver"],
+            "spec": s.spec,
             "tasks": dict(s.tasks),
             "obstacle": s.obstacle,
             "q": q,
@@ -515,6 +529,8 @@ class ProcessLoop:
         kind = reply[1]
         if kind == "ok":
             return reply[2]
+        if kind == "spec":
+            raise SpecError(reply[2], reply[3])
         if kind == "invalid":
             raise InvalidInput(reply[2], reply[3])
         if kind == "notfound":
@@ -540,7 +556,17 @@ class ProcessLoop:
     def set_controller(self, scene: str | None = None, solver: str | None = None) -> None:
         """Switch the scene and/or solver between two cycles (see ``LiveLoop``)."""
         self._info.update(self._call("set_controller", scene, solver))
-        self._settings.scene, self._settings.solver = self._info["scene"], self._info["solver"]
+        self._settings.spec = self._info["spec"]
+
+    def set_spec(self, spec) -> None:
+        """Replace the controller by a :class:`wbc.spec.ControllerSpec` between two cycles."""
+        self._info.update(self._call("set_spec", spec))
+        self._settings.spec = self._info["spec"]
+
+    @property
+    def spec(self):
+        """The live controller's :class:`wbc.spec.ControllerSpec`."""
+        return self._info["spec"]
 
     def set_task(self, name: str, weights=None, activation: float | None = None) -> dict:
         """Change a task's weights and/or activation (see ``LiveLoop.set_task``)."""

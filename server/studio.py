@@ -17,12 +17,17 @@ import sessions
 from sessions import InvalidInput, NotFound, SessionStore
 
 from .config import StudioConfig
-from .jobs import JobKind, JobRunner
+from .jobs import JobKind, JobRunner, reap_orphaned_jobs
 from .learn import ModelCache, validate_model_file
 from .live import LiveLoop
 from .recording import Recording
 from .rerun_hub import RerunHub
 from .services import JobEvents, Services
+from .services.controller_spec import (
+    attach_example_spec,
+    load_session_spec,
+    validate_archive_spec,
+)
 
 log = logging.getLogger("wbc_studio")
 
@@ -53,6 +58,10 @@ class Studio:
 
     def __init__(self, config: StudioConfig, job_kinds: dict[str, JobKind] | None = None):
         self.config = config
+        # Job processes of a crashed server end before the store marks their jobs.
+        reaped = reap_orphaned_jobs(config.data_dir)
+        if reaped:
+            log.warning("killed %d job process(es) left by the previous server", len(reaped))
         self.store = SessionStore(config.data_dir)
         self._robots: dict[str, robots.Robot] = {}
         #: guards the recording and the swap of the live loop
@@ -66,8 +75,10 @@ class Studio:
                     path.read_bytes(),
                     known_robots=self.known_robot,
                     validate_model=validate_model_file,
+                    validate_controller=validate_archive_spec,
                 )
                 ensure_example_model(self.store, info.id)
+                attach_example_spec(self.store, info.id, path.stem)
         listed = self.store.list_sessions()
         self.active_session_id: str | None = listed[0].id if listed else None
         robot_name = config.robot or (listed[0].robot if listed else DEFAULT_ROBOT)
@@ -78,6 +89,7 @@ class Studio:
             self.active_session_id = match[0].id if match else None
         active = self.active_session()
         self.loop = self._make_loop(robot_name, self._root_for(active))
+        load_session_spec(self, active)
         #: increases whenever :attr:`loop` is replaced, so viewers rebuild the robot
         self.loop_generation = 0
         self.recording: Recording | None = None
@@ -93,6 +105,7 @@ class Studio:
             max_parallel=config.max_jobs,
             rerun_url=None,
             events=self.job_events,
+            ray_address=config.ray_address,
         )
         self.models = ModelCache(self.store)
         self.last_reproduction: dict | None = None
@@ -169,7 +182,7 @@ class Studio:
         """
         steps = []
         if self.recording is not None:
-            steps.append(self.services.recording.cancel)
+            steps.append(self.services.recording.interrupt)
         if self.scene is not None:
             steps.append(self.scene.stop)
         if self.viser_server is not None:
@@ -209,6 +222,7 @@ class Studio:
                 if running:
                     self.loop.start()
             self.active_session_id = session_id
+            load_session_spec(self, session)
         if self.scene is not None:
             self.scene.session_changed()
         return session

@@ -17,6 +17,7 @@ they are marked failed.
 
 from __future__ import annotations
 
+import contextlib
 import hashlib
 import itertools
 import json
@@ -31,14 +32,16 @@ from dataclasses import asdict, dataclass, fields
 from pathlib import Path
 from typing import ClassVar, TypeVar
 
+from learning.files import write_atomic
+
 from .context import ContextSchema
-from .demofile import DemoArrays, read_parquet, write_atomic
+from .demofile import DemoArrays, read_parquet
 from .errors import Conflict, InvalidInput, NotFound
 from .migrations import SCHEMA_VERSION, migrate
 
 JOB_STATES = ("queued", "running", "succeeded", "failed", "cancelled")
 JOB_FINAL = ("succeeded", "failed", "cancelled")
-DEMO_SOURCES = ("recorded", "uploaded", "scripted", "imported")
+DEMO_SOURCES = ("recorded", "uploaded", "scripted", "imported", "interrupted")
 MODEL_EXTENSIONS = ("npz", "json")
 _ID_CHARS = set("0123456789abcdef")
 
@@ -199,7 +202,8 @@ class JobInfo(_Row):
 _R = TypeVar("_R", bound=_Row)
 
 
-def _json(value) -> str:
+def canonical_json(value) -> str:
+    """Return ``value`` as JSON with sorted keys; NaN and infinity are refused."""
     return json.dumps(value, sort_keys=True, allow_nan=False)
 
 
@@ -249,6 +253,13 @@ class SessionStore:
                 self._conn.execute("ROLLBACK")
                 raise
             self._conn.execute("COMMIT")
+
+    def transaction(self) -> contextlib.AbstractContextManager[sqlite3.Connection]:
+        """One write transaction (``BEGIN IMMEDIATE`` … ``COMMIT``, rolled back on error).
+
+        For writers of several tables at once (the archive import).
+        """
+        return self._tx()
 
     def _rows(self, sql: str, args: tuple = ()) -> list[sqlite3.Row]:
         with self._lock:
@@ -306,9 +317,13 @@ class SessionStore:
         if ids:
             with self._tx() as c:
                 c.execute(
-                    "UPDATE jobs SET state='failed', error=?, finished=? "
+                    "UPDATE jobs SET state='failed', error=?, message=?, finished=? "
                     "WHERE state IN ('queued', 'running')",
-                    ("interrupted: the server stopped while the job ran", time.time()),
+                    (
+                        "interrupted: the server stopped while the job ran",
+                        "interrupted",  # not the last progress message of the dead job
+                        time.time(),
+                    ),
                 )
         return ids
 
@@ -380,8 +395,8 @@ class SessionStore:
                     sid,
                     name,
                     robot,
-                    _json(list(task_frames)),
-                    _json(context_schema.to_list()),
+                    canonical_json(list(task_frames)),
+                    canonical_json(context_schema.to_list()),
                     description,
                     now,
                     now,
@@ -436,14 +451,14 @@ class SessionStore:
                     raise InvalidInput(
                         "context_schema", f"rejects demonstration {d.id}: {exc}"
                     ) from None
-            schema_json = _json(schema.to_list())
+            schema_json = canonical_json(schema.to_list())
         with self._tx() as c:
             c.execute(
                 "UPDATE sessions SET name=?, description=?, context_schema=?, updated=? WHERE id=?",
                 (
                     current.name if name is None else name,
                     current.description if description is None else description,
-                    _json(current.context_schema) if schema_json is None else schema_json,
+                    canonical_json(current.context_schema) if schema_json is None else schema_json,
                     time.time(),
                     session_id,
                 ),
@@ -459,6 +474,25 @@ class SessionStore:
         with self._tx() as c:
             c.execute("DELETE FROM sessions WHERE id=?", (session_id,))
         shutil.rmtree(self.session_dir(session_id), ignore_errors=True)
+
+    # -- controller spec ---------------------------------------------------------------
+    #: file of a session's controller spec (YAML text), beside its other files
+    CONTROLLER_FILE = "controller.yaml"
+
+    def set_controller_spec(self, session_id: str, text: str) -> None:
+        """Save the session's controller spec (YAML text, validated by the caller)."""
+        self.get_session(session_id)
+        if not isinstance(text, str):
+            raise InvalidInput("spec", "the controller spec must be text")
+        write_atomic(self.session_dir(session_id) / self.CONTROLLER_FILE, text.encode())
+        with self._tx() as c:
+            self._touch(c, session_id)
+
+    def controller_spec(self, session_id: str) -> str | None:
+        """The session's controller spec (YAML text), or None when it has none."""
+        self.get_session(session_id)
+        path = self.session_dir(session_id) / self.CONTROLLER_FILE
+        return path.read_text() if path.is_file() else None
 
     # -- demonstrations ----------------------------------------------------------------
     def add_demonstration(
@@ -507,7 +541,7 @@ class SessionStore:
                 did,
                 session_id,
                 label,
-                _json(context),
+                canonical_json(context),
                 arrays.n_samples,
                 arrays.duration,
                 rel,
@@ -547,7 +581,7 @@ class SessionStore:
         with self._tx() as c:
             c.execute(
                 "UPDATE demonstrations SET label=?, context=? WHERE session_id=? AND id=?",
-                (new_label, _json(new_context), session_id, demo_id),
+                (new_label, canonical_json(new_context), session_id, demo_id),
             )
             self._touch(c, session_id)
         return self.get_demonstration(session_id, demo_id)
@@ -606,9 +640,9 @@ class SessionStore:
                 mid,
                 session_id,
                 kind,
-                _json(hyperparameters or {}),
-                _json(metrics or {}),
-                _json(list(demonstrations or [])),
+                canonical_json(hyperparameters or {}),
+                canonical_json(metrics or {}),
+                canonical_json(list(demonstrations or [])),
                 rel,
                 sha256(data),
                 time.time() if created is None else created,
@@ -647,7 +681,7 @@ class SessionStore:
         self.get_model(session_id, model_id)
         context = session.schema.validate(context)
         try:
-            data = _json(result).encode()
+            data = canonical_json(result).encode()
         except (TypeError, ValueError) as exc:
             raise InvalidInput("result", f"not JSON-able without NaN ({exc})") from None
         rid = new_id() if reproduction_id is None else check_id(reproduction_id)
@@ -662,7 +696,7 @@ class SessionStore:
                 rid,
                 session_id,
                 model_id,
-                _json(context),
+                canonical_json(context),
                 rel,
                 sha256(data),
                 time.time() if created is None else created,
@@ -704,8 +738,8 @@ class SessionStore:
                     rid,
                     session_id,
                     model_id,
-                    _json(config),
-                    _json(result),
+                    canonical_json(config),
+                    canonical_json(result),
                     time.time() if created is None else created,
                 ),
             )
@@ -733,7 +767,7 @@ class SessionStore:
             c.execute(
                 "INSERT INTO jobs (id, session_id, kind, state, params, created) "
                 "VALUES (?,?,?,?,?,?)",
-                (jid, session_id, kind, "queued", _json(params), time.time()),
+                (jid, session_id, kind, "queued", canonical_json(params), time.time()),
             )
         return self.get_job(jid)
 
@@ -763,9 +797,9 @@ class SessionStore:
                     new_state,
                     prog,
                     job.message if message is None else message,
-                    _json(result)
+                    canonical_json(result)
                     if result is not None
-                    else (None if job.result is None else _json(job.result)),
+                    else (None if job.result is None else canonical_json(job.result)),
                     job.error if error is None else error,
                     started,
                     finished,

@@ -1,13 +1,21 @@
-"""Recording demonstrations of the live robot: start, relabel the context, stop, cancel."""
+"""Recording demonstrations of the live robot: start, relabel the context, stop, cancel.
+
+Every recording writes a journal (:mod:`sessions.journal`) as it samples; a recording
+that a crash or a shutdown interrupted is found at the next start and can be kept
+(stored with source ``"interrupted"``) or discarded.
+"""
 
 from __future__ import annotations
 
 from dataclasses import dataclass
 
+import robots
 import sessions
+from learning.recorder import RelativeKinematics
 from sessions import InvalidInput
+from sessions import journal as rec_journal
 
-from ..recording import Recording
+from ..recording import Recording, demo_arrays
 from .base import Service
 
 
@@ -68,7 +76,15 @@ class RecordingService(Service):
         with st.lock:
             if st.recording is not None:
                 raise InvalidInput("recording", "a recording is already running")
-            rec = Recording(st.loop, session, context, label)
+            model = st.loop.robot.model
+            journal = rec_journal.RecordingJournal(
+                st.store.data_dir, session.id, context, label, model.nq, model.nv
+            )
+            try:
+                rec = Recording(st.loop, session, context, label, journal=journal)
+            except KeyError as exc:  # an imported session may name frames the robot lacks
+                journal.close(remove=True)
+                raise InvalidInput("task_frames", str(exc.args[0])) from None
             rec.start()
             st.recording = rec
         st.notify()
@@ -90,14 +106,23 @@ class RecordingService(Service):
             if st.recording is None:
                 raise InvalidInput("recording", "no recording is running")
             rec, st.recording = st.recording, None
-        arrays = rec.stop()
-        info = st.store.add_demonstration(
-            rec.session.id,
-            arrays,
-            rec.context,
-            rec.label if label is None else label,
-            source="recorded",
-        )
+        try:
+            arrays = rec.stop()
+        except InvalidInput:
+            rec.journal.close(remove=True)  # too short to be a demonstration
+            raise
+        try:
+            info = st.store.add_demonstration(
+                rec.session.id,
+                arrays,
+                rec.context,
+                rec.label if label is None else label,
+                source="recorded",
+            )
+        except BaseException:
+            rec.journal.close(remove=False)  # kept: recoverable as an interrupted recording
+            raise
+        rec.journal.close(remove=True)
         st.notify()
         return info
 
@@ -108,4 +133,61 @@ class RecordingService(Service):
             rec, st.recording = st.recording, None
         if rec is not None:
             rec.cancel()
+            rec.journal.close(remove=True)
         st.notify()
+
+    def interrupt(self) -> None:
+        """Stop sampling at shutdown; the journal stays, recoverable at the next start."""
+        st = self.studio
+        with st.lock:
+            rec, st.recording = st.recording, None
+        if rec is not None:
+            rec.cancel()
+            rec.journal.close(remove=False)
+
+    # -- interrupted recordings (crash recovery) ---------------------------------------
+    def interrupted(self) -> list[rec_journal.InterruptedRecording]:
+        """Recordings a crash or a shutdown interrupted, oldest first."""
+        st = self.studio
+        with st.lock:
+            running = {st.recording.journal.id} if st.recording is not None else set()
+        return rec_journal.list_interrupted(st.store.data_dir, running)
+
+    def keep_interrupted(self, journal_id: str, label: str | None = None) -> sessions.DemoInfo:
+        """Store an interrupted recording as a demonstration (source ``"interrupted"``).
+
+        Raises:
+            NotFound: no such interrupted recording, or its session is gone.
+            InvalidInput: too few samples, sizes or frames that do not fit the robot.
+        """
+        st = self.studio
+        rec = rec_journal.get_interrupted(st.store.data_dir, journal_id)
+        session = st.store.get_session(rec.session_id)
+        robot = st.loop.robot if session.robot == st.robot_name else robots.load(session.robot)
+        if rec.q.shape[1] != robot.model.nq or rec.qd.shape[1] != robot.model.nv:
+            raise InvalidInput("journal_id", f"the journal's sizes do not fit {session.robot!r}")
+        try:
+            kinematics = RelativeKinematics(robot, session.task_frames)
+        except KeyError as exc:
+            raise InvalidInput("task_frames", str(exc.args[0])) from None
+        arrays = demo_arrays(kinematics, rec.t, rec.q, rec.qd)
+        info = st.store.add_demonstration(
+            session.id,
+            arrays,
+            rec.context,
+            rec.label if label is None else label,
+            source="interrupted",
+        )
+        rec.path.unlink(missing_ok=True)
+        st.notify()
+        return info
+
+    def discard_interrupted(self, journal_id: str) -> None:
+        """Delete an interrupted recording.
+
+        Raises:
+            NotFound: no such interrupted recording.
+        """
+        rec = rec_journal.get_interrupted(self.studio.store.data_dir, journal_id)
+        rec.path.unlink(missing_ok=True)
+        self.studio.notify()

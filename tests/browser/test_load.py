@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 from browser_helpers import ServedStudio, wait_for, write_metrics
 
-from server.bench.live_load import Viewer
+from experiments.bench.live_load import Viewer
 
 
 @pytest.mark.timeout(600)

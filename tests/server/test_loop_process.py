@@ -57,6 +57,8 @@ def _assert_gap_free(demo, t):
 def test_the_api_reads_snapshots_of_the_loop_process(client, sid):
     studio = client.app.state.studio
     assert studio.loop.impl == "process" and studio.loop.alive
+    # the first cycles (solver set-up) may be slow on a loaded machine: a stall is shown
+    wait_for(lambda: client.get("/api/health").json()["status"] == "ok", timeout=30)
     h = client.get("/api/health").json()
     assert h["loop_impl"] == "process" and h["loop_alive"] and h["status"] == "ok", h
     ctrl = client.get("/api/controller").json()
