@@ -378,6 +378,7 @@ class ProcessLoop:
         self._ids = itertools.count()
         self._hooks: list[Callable] = []
         self._hooks_lock = threading.Lock()
+        self._drain_lock = threading.Lock()
         self._read = 0  # ring samples handed to the hooks
         self.samples_lost = 0
         self.restarts = 0
@@ -488,8 +489,13 @@ class ProcessLoop:
                 log.exception("restarting the loop process failed")
 
     def _drain(self) -> None:
-        lay = self.layout
         while not self._stop.wait(0.02):
+            self.drain()
+
+    def drain(self) -> None:
+        """Hand every sample published so far to the hooks, in order (any thread)."""
+        lay = self.layout
+        with self._drain_lock:
             head = int(self._block.counters[_HEAD])
             if head - self._read > RING - 16:  # the writer lapped us: those samples are gone
                 self.samples_lost += head - self._read - (RING - 16)
@@ -724,12 +730,16 @@ class ProcessLoop:
 
     # -- hooks and lifecycle -----------------------------------------------------------
     def add_hook(self, hook: Callable[[float, np.ndarray, np.ndarray], None]) -> None:
-        """Call ``hook(t, q, v)`` for every cycle, in order, on the server's drain thread."""
+        """Call ``hook(t, q, v)`` for every cycle from now, in order, on the drain thread."""
+        if self._watch is not None:
+            self.drain()  # what was published before belongs to the hooks already there
         with self._hooks_lock:
             self._hooks.append(hook)
 
     def remove_hook(self, hook) -> None:
-        """Stop calling ``hook`` (samples already drained were handed to it)."""
+        """Stop calling ``hook``, after handing it every sample published until now."""
+        if self._watch is not None:
+            self.drain()
         with self._hooks_lock:
             if hook in self._hooks:
                 self._hooks.remove(hook)

@@ -192,11 +192,14 @@ def measure(data_dir: Path, robot: str, scene: str, solver: str, impl: str, seco
     """One loaded case: the loop's timing over ``seconds`` of load."""
     import httpx
 
+    from server.security import CLIENT_HEADER
+
     server = _Server(data_dir, robot, impl)
     viewers: list[Viewer] = []
     stop = threading.Event()
     try:
-        client = httpx.Client(base_url=server.url, timeout=60)
+        # the header the page sends with state changes (cross-site requests lack it)
+        client = httpx.Client(base_url=server.url, timeout=60, headers={CLIENT_HEADER: "1"})
         server.wait_ready(client)
         # from the default posture (a floating base on its feet), straight into the scene
         client.post("/api/controller/reset")
