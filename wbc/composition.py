@@ -18,6 +18,8 @@ import numpy as np
 
 from robots import Robot
 
+from .actuation.model import ActuationModel
+from .actuation.tasks import CoMTask as ActuationCoMTask
 from .bindings import (
     AccelerationFieldBinding,
     AccelerationLimitBinding,
@@ -171,9 +173,23 @@ def check_frames(spec: ControllerSpec, robot: Robot) -> None:
     joints("locked_joints", spec.locked_joints, False)
 
 
+def _parameters(cls) -> list[str]:
+    """Keyword arguments of ``cls``'s constructor, those it passes on to a base included."""
+    names: list[str] = []
+    for klass in cls.__mro__:
+        init = klass.__dict__.get("__init__")
+        if init is None:
+            continue
+        params = inspect.signature(init).parameters.values()
+        names += [p.name for p in params if p.kind not in (p.VAR_KEYWORD, p.VAR_POSITIONAL)]
+        if not any(p.kind is p.VAR_KEYWORD for p in params):
+            break
+    skip = ("self", "model", "tasks")
+    return [n for n in dict.fromkeys(names) if n not in skip]
+
+
 def _kwargs(cls, path: str, given: dict, what: str) -> None:
-    params = inspect.signature(cls.__init__).parameters
-    known = [p for p in params if p not in ("self", "model", "tasks")]
+    known = _parameters(cls)
     for k in given:
         if k not in known:
             raise SpecError(f"{path}.{k}", f"{what} has no setting {k!r}; settings: {known}")
@@ -193,7 +209,7 @@ def build_solver(spec: ControllerSpec) -> Solver:
         raise SpecError("solver.settings", str(err)) from None
 
 
-def _task(i: int, t: TaskSpec, robot: Robot) -> Task:
+def _task(i: int, t: TaskSpec, robot: Robot, model: RobotModel) -> Task:
     path = f"tasks[{i}]"
     try:
         if t.type == "cartesian":
@@ -207,7 +223,9 @@ def _task(i: int, t: TaskSpec, robot: Robot) -> Task:
                     f"{path}.weights", f"expected {len(joints)} values, got {len(t.weights)}"
                 )
             return JointTask(t.name, joints, t.weights, t.priority, t.activation)
-        return CoMTask(t.name, t.weights, t.priority, t.activation)
+        # On an actuation-space model the CoM drift includes the loops' acceleration.
+        cls = ActuationCoMTask if isinstance(model, ActuationModel) else CoMTask
+        return cls(t.name, t.weights, t.priority, t.activation)
     except SpecError:
         raise
     except ValueError as err:
@@ -222,7 +240,7 @@ def _scene(spec: ControllerSpec, model: RobotModel, tasks: list[Task]) -> Scene:
     cls = SCENES[s.type]
     what = f"scene {s.type!r}"
     _kwargs(cls, "scene.settings", s.settings, what)
-    params = inspect.signature(cls.__init__).parameters
+    params = _parameters(cls)
     kwargs = dict(s.settings)
     if "dt" in params and "dt" not in kwargs:
         kwargs["dt"] = 1.0 / spec.rate_hz
@@ -342,7 +360,7 @@ def build(
     check_frames(spec, robot)
     if model is None:
         model = _model_for(spec, robot)
-    tasks = [_task(i, t, robot) for i, t in enumerate(spec.tasks)]
+    tasks = [_task(i, t, robot, model) for i, t in enumerate(spec.tasks)]
     scene = _scene(spec, model, [*tasks, *extra_tasks])
     solver = build_solver(spec)
     bindings = {}
@@ -355,7 +373,5 @@ def build(
 
 def _model_for(spec: ControllerSpec, robot: Robot) -> RobotModel:
     if spec.scene.type.startswith("actuation_"):
-        from .actuation.model import ActuationModel
-
         return ActuationModel(robot)
     return RobotModel(robot)

@@ -27,6 +27,7 @@ from robots.hybrid import elbow_arm
 from wbc.actuation.model import ActuationModel
 from wbc.actuation.sim import ClosedLoopSimulation
 from wbc.actuation.tasks import CoMTask
+from wbc.composition import build
 from wbc.controllers.cartesian import CartesianPositionController
 from wbc.controllers.joint_limits import JointLimitAvoidance
 from wbc.robot_model import RobotModel
@@ -34,6 +35,7 @@ from wbc.scenes.actuation_tsid import ActuationTSIDScene
 from wbc.scenes.actuation_velocity import ActuationVelocityScene
 from wbc.scenes.velocity_qp import VelocityQPScene
 from wbc.solvers.qp import QPSolver
+from wbc.spec import ControllerSpec
 from wbc.tasks import CartesianTask, JointTask
 
 __all__ = ["cost_table", "run_cost", "run_elbow", "run_squat"]
@@ -87,12 +89,49 @@ class SquatRun:
     fallbacks: int
 
 
-def _squat_tasks(actuated_names):
-    com_xy = CoMTask("com_xy", weights=[1.0, 1.0, 0.0], priority=0)
-    pelvis = CartesianTask("pelvis", "world", "pelvis", weights=[0, 0, 0, 1, 1, 1], priority=0)
-    com_z = CoMTask("com_z", weights=[0.0, 0.0, 1.0], priority=1)
-    limits = JointTask("joint_limits", actuated_names, weights=0.0, priority=1)
-    return com_xy, pelvis, com_z, limits
+def _squat_spec(robot, kind: str, dt: float, limit_margin=None) -> ControllerSpec:
+    """The squat controller: CoM and pelvis orientation, CoM height and joint limits.
+
+    CoM over the feet and the pelvis orientation on the first level; the CoM height
+    and the joint-limit task (its weights set per cycle) on the second; the feet are
+    rigid contacts.
+    """
+    hybrid_model = kind == "hybrid"
+    settings: dict = {"dt": dt}
+    if hybrid_model and limit_margin is not None:
+        settings["limit_margin"] = limit_margin
+    return ControllerSpec.from_dict(
+        {
+            "robot": robot.name,
+            "rate_hz": 1.0 / dt,
+            "tasks": [
+                {"name": "com_xy", "type": "com", "weights": [1.0, 1.0, 0.0], "priority": 0},
+                {
+                    "name": "pelvis",
+                    "type": "cartesian",
+                    "root": "world",
+                    "tip": "pelvis",
+                    "weights": [0, 0, 0, 1, 1, 1],
+                    "priority": 0,
+                },
+                {"name": "com_z", "type": "com", "weights": [0.0, 0.0, 1.0], "priority": 1},
+                {
+                    "name": "joint_limits",
+                    "type": "joint",
+                    "joints": "actuated",
+                    "weights": 0.0,
+                    "priority": 1,
+                },
+            ],
+            "contacts": list(FEET),
+            "limits": {"gain": 0.5},
+            "scene": {
+                "type": "actuation_velocity" if hybrid_model else "velocity_qp",
+                "settings": settings,
+            },
+            "solver": {"type": "qp", "settings": {"eps_abs": EPS_ABS}},
+        }
+    )
 
 
 def _squat_scene(robot, kind: str, dt: float, limit_margin=None):
@@ -101,16 +140,9 @@ def _squat_scene(robot, kind: str, dt: float, limit_margin=None):
     ``limit_margin`` (actuator units) shrinks the hybrid box; the serial box is
     the conservative one of ``robot.serial`` already.
     """
-    if kind == "hybrid":
-        model = ActuationModel(robot)
-        tasks = list(_squat_tasks(robot.actuated_joints))
-        extra = {} if limit_margin is None else {"limit_margin": limit_margin}
-        scene = ActuationVelocityScene(model, tasks, dt=dt, contacts=FEET, limit_gain=0.5, **extra)
-    else:
-        model = RobotModel(robot.serial)
-        tasks = list(_squat_tasks(robot.serial.actuated_joints))
-        scene = VelocityQPScene(model, tasks, dt=dt, contacts=FEET, limit_gain=0.5)
-    return model, tasks, scene
+    target = robot if kind == "hybrid" else robot.serial
+    wbc = build(_squat_spec(target, kind, dt, limit_margin), target)
+    return wbc.model, list(wbc.tasks.values()), wbc.scene
 
 
 def _squat(kind: str, duration: float, dt: float, depth: float) -> SquatRun:
