@@ -624,20 +624,43 @@ def _elbow(kind: str, punches: int, dt: float, stroke: float, hold: float) -> El
     p_a, p_b = _punch_points(robot)
     y_a = np.array([-1.3, 0.0, 0.0, -1.9, 0.3])
     q_full = kin.inverse(y_a).q
-    posture_joints = ["shoulder_roll", "shoulder_yaw", "wrist_pitch"]
-    hand = CartesianTask("hand", "world", "hand", weights=[1, 1, 1, 0, 0, 0])
-    posture = JointTask("posture", posture_joints, weights=0.05)
+    target = robot if kind == "hybrid" else serial
+    spec = ControllerSpec.from_dict(
+        {
+            "robot": target.name,
+            "rate_hz": 1.0 / dt,
+            "tasks": [
+                {
+                    "name": "hand",
+                    "type": "cartesian",
+                    "root": "world",
+                    "tip": "hand",
+                    "weights": [1, 1, 1, 0, 0, 0],
+                },
+                {
+                    "name": "posture",
+                    "type": "joint",
+                    "joints": ["shoulder_roll", "shoulder_yaw", "wrist_pitch"],
+                    "weights": 0.05,
+                },
+            ],
+            "scene": {
+                "type": "actuation_velocity" if kind == "hybrid" else "velocity_qp",
+                "settings": {"dt": dt},
+            },
+            "solver": {"type": "qp", "settings": {"eps_abs": EPS_ABS}},
+        }
+    )
+    wbc = build(spec, target)
+    model, scene = wbc.model, wbc.scene
+    hand, posture = wbc.tasks["hand"], wbc.tasks["posture"]
     if kind == "hybrid":
-        model = ActuationModel(robot)
-        scene = ActuationVelocityScene(model, [hand, posture], dt=dt)
         q = q_full.copy()
         vmax, lo, hi = robot.velocity_limit, *robot.position_limits
     else:
-        model = RobotModel(serial)
-        scene = VelocityQPScene(model, [hand, posture], dt=dt)
         q = y_a.copy()
         vmax, lo, hi = serial.velocity_limit, *serial.position_limits
-    solver = QPSolver(eps_abs=EPS_ABS)
+    solver = wbc.solver
     ctrl = CartesianPositionController(kp=20.0)
     ie = robot.independent_joints.index("elbow")
     ia = robot.actuated_joints.index("elbow_act")
