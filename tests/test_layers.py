@@ -39,8 +39,9 @@ EXPERIMENT_ENTRY_POINTS = {
     ("server.tasks", "check_experiment"),
 }
 
-#: private-looking names that are public API (``collections.namedtuple``'s methods)
-PUBLIC_UNDERSCORE = {"_replace", "_asdict", "_fields", "_make", "_field_defaults"}
+#: private-looking names that are public API (``collections.namedtuple``'s methods,
+#: ``os._exit``)
+PUBLIC_UNDERSCORE = {"_replace", "_asdict", "_fields", "_make", "_field_defaults", "_exit"}
 
 
 @dataclass(frozen=True)
