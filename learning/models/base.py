@@ -7,7 +7,7 @@ from collections.abc import Mapping, Sequence
 from typing import Any, NamedTuple
 
 import numpy as np
-from sklearn.base import BaseEstimator
+from sklearn.base import BaseEstimator, clone
 
 from ..context import ContextSchema
 from ..demonstration import Demonstration
@@ -149,6 +149,10 @@ class ConstraintModel(BaseEstimator, abc.ABC):
 
     #: name used in model files and the studio.
     kind: str = ""
+
+    def clone(self) -> ConstraintModel:
+        """Return an unfitted copy with the same hyper-parameters (:func:`sklearn.base.clone`)."""
+        return clone(self)
 
     def fit(
         self,
