@@ -28,6 +28,7 @@ from .services.controller_spec import (
     load_session_spec,
     validate_archive_spec,
 )
+from .settings import StudioSettings
 
 log = logging.getLogger("wbc_studio")
 
@@ -80,6 +81,9 @@ class Studio:
                 ensure_example_model(self.store, info.id)
                 attach_example_spec(self.store, info.id, path.stem)
         listed = self.store.list_sessions()
+        self.settings = StudioSettings.load(config.data_dir)
+        # the session shown before the restart, else the first one
+        listed.sort(key=lambda s: s.id != self.settings.active_session_id)
         self.active_session_id: str | None = listed[0].id if listed else None
         robot_name = config.robot or (listed[0].robot if listed else DEFAULT_ROBOT)
         if not self.known_robot(robot_name):
@@ -90,6 +94,7 @@ class Studio:
         active = self.active_session()
         self.loop = self._make_loop(robot_name, self._root_for(active))
         load_session_spec(self, active)
+        self._restore_settings()
         #: increases whenever :attr:`loop` is replaced, so viewers rebuild the robot
         self.loop_generation = 0
         self.recording: Recording | None = None
@@ -219,9 +224,25 @@ class Studio:
                     self.loop.start()
             self.active_session_id = session_id
             load_session_spec(self, session)
+        self.settings.active_session_id = session_id
+        self.settings.save()
         if self.scene is not None:
             self.scene.session_changed()
         return session
+
+    def _restore_settings(self) -> None:
+        """Put back the controller and task weights chosen before the restart."""
+        st = self.settings
+        if st.scene or st.solver:
+            try:
+                self.loop.set_controller(st.scene, st.solver)
+            except InvalidInput as exc:
+                log.info("saved controller not restored: %s", exc)
+        for name, task in st.tasks.get(self.robot_name, {}).items():
+            try:
+                self.loop.set_task(name, task.get("weights"), task.get("activation"))
+            except (InvalidInput, NotFound) as exc:
+                log.info("saved task %s not restored: %s", name, exc)
 
     def active_session(self) -> sessions.SessionInfo | None:
         """The session the scene shows."""

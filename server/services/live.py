@@ -146,7 +146,10 @@ class LiveService(Service):
         Raises:
             NotFound: no such task. InvalidInput: field ``weights`` or ``activation``.
         """
-        return self.studio.loop.set_task(name, weights, activation)
+        st = self.studio
+        task = st.loop.set_task(name, weights, activation)
+        st.settings.remember_task(st.robot_name, task)
+        return task
 
     def reset(self) -> None:
         """Put the robot back to its default posture, targets at its hands."""
@@ -162,7 +165,10 @@ class LiveService(Service):
             InvalidInput: the combination does not fit the live robot (field ``scene`` or
                 ``solver``, with the reason); nothing changes then.
         """
-        self.studio.loop.set_controller(scene, solver)
+        st = self.studio
+        st.loop.set_controller(scene, solver)
+        st.settings.scene, st.settings.solver = st.loop.scene_name, st.loop.solver_name
+        st.settings.save()
         view = self._scene()
         if view is not None:
             view.controller_changed()
