@@ -10,6 +10,7 @@ model files.
 from __future__ import annotations
 
 import functools
+import hashlib
 import math
 import os
 import tempfile
@@ -21,7 +22,7 @@ import numpy as np
 from learning.context import ContextSchema as LearningSchema
 from learning.context import ContextVariable as LearningVariable
 from learning.demonstration import Demonstration
-from sessions import DemoArrays, InvalidInput, SessionStore, read_parquet
+from sessions import Corrupt, DemoArrays, InvalidInput, SessionStore, read_parquet
 
 from .jobs import JobContext, JobKind
 
@@ -163,6 +164,14 @@ def check_fit(store: SessionStore, session_id: str | None, params: dict) -> dict
     contexts = {tuple(sorted(d.context.items())) for d in demos}
     if grid and len(contexts) < 2:
         raise InvalidInput("params.grid", "cross-validation needs demonstrations of 2+ contexts")
+    damaged = []
+    for d in demos:  # damaged files are refused here, each named (409), not in the job
+        try:
+            store.verify_file(session_id, d)
+        except Corrupt as exc:
+            damaged.append(str(exc))
+    if damaged:
+        raise Corrupt("; ".join(damaged))
     base = store.session_dir(session_id)
     return {
         "model": kind,
@@ -171,11 +180,23 @@ def check_fit(store: SessionStore, session_id: str | None, params: dict) -> dict
         "n_samples": n_samples,
         "demonstrations": [d.id for d in demos],
         "files": [str(base / d.file) for d in demos],
+        "sha256": [d.sha256 for d in demos],
         "contexts": [d.context for d in demos],
         "labels": [d.label for d in demos],
         "frames": session.task_frames,
         "schema": session.context_schema,
     }
+
+
+def _verified(path: str, digest: str, demo_id: str) -> bytes:
+    """A demonstration file's bytes, checked against its SHA-256 as the job reads it."""
+    try:
+        data = Path(path).read_bytes()
+    except OSError:
+        raise Corrupt(f"demonstration {demo_id}: its file is missing") from None
+    if hashlib.sha256(data).hexdigest() != digest:
+        raise Corrupt(f"demonstration {demo_id}: its file fails its SHA-256 check (damaged)")
+    return data
 
 
 def run_fit(params: dict, ctx: JobContext) -> dict:
@@ -187,8 +208,15 @@ def run_fit(params: dict, ctx: JobContext) -> dict:
 
     schema = learning_schema(params["schema"])
     demos = [
-        to_demonstration(read_parquet(Path(f)), params["frames"], c, lab)
-        for f, c, lab in zip(params["files"], params["contexts"], params["labels"], strict=True)
+        to_demonstration(read_parquet(_verified(f, digest, did)), params["frames"], c, lab)
+        for f, digest, did, c, lab in zip(
+            params["files"],
+            params["sha256"],
+            params["demonstrations"],
+            params["contexts"],
+            params["labels"],
+            strict=True,
+        )
     ]
     ctx.progress(0.02, f"preprocessing {len(demos)} demonstrations")
     data = prepare(demos, schema, params["n_samples"])

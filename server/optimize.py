@@ -13,12 +13,13 @@ The run, its history and the optimized profiles are stored with the session.
 
 from __future__ import annotations
 
+import hashlib
 from pathlib import Path
 
 import numpy as np
 import pinocchio as pin
 
-from sessions import InvalidInput, SessionStore
+from sessions import Corrupt, InvalidInput, SessionStore
 
 from .jobs import JobContext, JobKind
 
@@ -49,6 +50,7 @@ def check_optimize(store: SessionStore, session_id: str | None, params: dict) ->
     if "model_id" not in params:
         raise InvalidInput("params.model_id", "missing")
     model = store.get_model(session_id, params["model_id"])
+    store.verify_file(session_id, model)  # a damaged model is a 409 naming it
     context = session.schema.validate(params.get("context", session.schema.defaults()))
     cost = params.get("cost", "f1")
     if cost not in COSTS:
@@ -76,6 +78,7 @@ def check_optimize(store: SessionStore, session_id: str | None, params: dict) ->
         keep=keep[0],
         goal=goal[0],
         model_file=str(store.session_dir(session_id) / model.file),
+        model_sha256=model.sha256,
         duration_s=float(model.metrics.get("mean_duration_s", 5.0)),
     )
     return out
@@ -91,7 +94,10 @@ def run_optimize(params: dict, ctx: JobContext) -> dict:
 
     from .learn import model_from_bytes
 
-    model = model_from_bytes(Path(params["model_file"]).read_bytes())
+    data = Path(params["model_file"]).read_bytes()
+    if hashlib.sha256(data).hexdigest() != params["model_sha256"]:
+        raise Corrupt(f"model {params['model_id']}: its file fails its SHA-256 check (damaged)")
+    model = model_from_bytes(data)
     rep = model.reproduce(params["context"])
     steps = params["steps"]
     phase = np.linspace(0.0, 1.0, steps)

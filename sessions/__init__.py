@@ -10,7 +10,15 @@ one Parquet file per demonstration); :func:`export_session` and
 from .archive import Limits, export_session, import_session, validate_model_file
 from .context import ContextSchema, ContextVariable
 from .demofile import DemoArrays, read_parquet
-from .errors import ArchiveError, Conflict, InvalidInput, NotFound, StoreError, TooLarge
+from .errors import (
+    ArchiveError,
+    Conflict,
+    Corrupt,
+    InvalidInput,
+    NotFound,
+    StoreError,
+    TooLarge,
+)
 from .migrations import SCHEMA_VERSION
 from .store import (
     DemoInfo,
@@ -29,6 +37,7 @@ __all__ = [
     "Conflict",
     "ContextSchema",
     "ContextVariable",
+    "Corrupt",
     "DemoArrays",
     "DemoInfo",
     "InvalidInput",

@@ -41,7 +41,7 @@ import numpy as np
 
 from .context import ContextSchema
 from .demofile import read_parquet, write_atomic
-from .errors import ArchiveError, Conflict, InvalidInput, TooLarge
+from .errors import ArchiveError, Conflict, Corrupt, InvalidInput, TooLarge
 from .migrations import SCHEMA_VERSION
 from .store import (
     DEMO_SOURCES,
@@ -100,10 +100,30 @@ def export_session(store: SessionStore, session_id: str) -> bytes:
     """Return the archive of one session (see the module docstring)."""
     session = store.get_session(session_id)
     base = store.session_dir(session_id)
-    demos = store.list_demonstrations(session_id)
-    models = store.list_models(session_id)
-    reps = store.list_reproductions(session_id)
-    runs = store.list_optimization_runs(session_id)
+    # A missing or damaged file is left out of the archive and listed under "damaged",
+    # with the rows that need it, so the archive still imports and says what is lost.
+    damaged = []
+
+    def sound(rows):
+        kept = []
+        for row in rows:
+            try:
+                store.verify_file(session_id, row)
+                kept.append(row)
+            except Corrupt as exc:
+                damaged.append({"id": row.id, "file": row.file, "reason": str(exc)})
+        return kept
+
+    demos = sound(store.list_demonstrations(session_id))
+    lost = {d["id"] for d in damaged}
+    models = [m for m in sound(store.list_models(session_id)) if not lost & set(m.demonstrations)]
+    models_left = {m.id for m in models}
+    reps = [r for r in sound(store.list_reproductions(session_id)) if r.model_id in models_left]
+    runs = [
+        r
+        for r in store.list_optimization_runs(session_id)
+        if r.model_id is None or r.model_id in models_left
+    ]
     jobs, recordings = [], {}
     for job in store.list_jobs(session_id):
         if job.state not in JOB_FINAL:
@@ -127,6 +147,7 @@ def export_session(store: SessionStore, session_id: str) -> bytes:
         "reproductions": [r.to_dict() for r in reps],
         "optimization_runs": [r.to_dict() for r in runs],
         "jobs": jobs,
+        "damaged": damaged,
     }
     buf = io.BytesIO()
     with zipfile.ZipFile(buf, "w", compression=zipfile.ZIP_DEFLATED) as zf:
@@ -397,7 +418,10 @@ def _import(
                 float(_require(r, "created", (int, float), where)),
             )
         )
-    for i, r in enumerate(manifest.get("optimization_runs", [])):
+    runs = manifest.get("optimization_runs", [])
+    if not isinstance(runs, list):
+        raise ArchiveError("manifest: optimization_runs must be a list", field="optimization_runs")
+    for i, r in enumerate(runs):
         where = f"optimization_runs[{i}]"
         rid = check_id(_require(r, "id", str, where), f"{where}.id")
         run_rows.append(
@@ -481,7 +505,10 @@ def _job_rows(
     # Rows for the jobs table and the recordings to write (``jobs/<id>.rrd`` under the
     # id the job gets here), every field checked.
     rows, recordings, seen = [], {}, set()
-    for i, j in enumerate(manifest.get("jobs", [])):
+    jobs = manifest.get("jobs", [])
+    if not isinstance(jobs, list):
+        raise ArchiveError("manifest: jobs must be a list", field="jobs")
+    for i, j in enumerate(jobs):
         where = f"jobs[{i}]"
         jid = check_id(_require(j, "id", str, where), f"{where}.id")
         if jid in seen:

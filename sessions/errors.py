@@ -27,6 +27,13 @@ class Conflict(StoreError):
     """A change that clashes with what is stored, e.g. an id already taken (HTTP 409)."""
 
 
+class Corrupt(Conflict):
+    """A stored file that is missing or fails its SHA-256 check (HTTP 409).
+
+    The message names the object (``demonstration 0123456789ab``) and what is wrong.
+    """
+
+
 class ArchiveError(InvalidInput):
     """A session archive that fails the import checks (HTTP 422)."""
 

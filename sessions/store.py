@@ -34,7 +34,7 @@ from typing import ClassVar, TypeVar
 
 from .context import ContextSchema
 from .demofile import DemoArrays, read_parquet, write_atomic
-from .errors import Conflict, InvalidInput, NotFound
+from .errors import Conflict, Corrupt, InvalidInput, NotFound
 from .migrations import SCHEMA_VERSION, migrate
 
 JOB_STATES = ("queued", "running", "succeeded", "failed", "cancelled")
@@ -306,7 +306,27 @@ class SessionStore:
         (self.session_dir(session_id) / info.file).unlink(missing_ok=True)
 
     def _file_bytes(self, session_id: str, info) -> bytes:
-        return (self.session_dir(session_id) / info.file).read_bytes()
+        """The bytes of a row's file, verified against the row's SHA-256.
+
+        Raises:
+            Corrupt: the file is missing or its bytes are not the ones stored, naming
+                the object (``demonstration <id>``, ``model <id>``, …).
+        """
+        kind = {"DemoInfo": "demonstration", "ModelInfo": "model"}.get(type(info).__name__)
+        what = f"{kind or type(info).__name__.removesuffix('Info').lower()} {info.id}"
+        try:
+            data = (self.session_dir(session_id) / info.file).read_bytes()
+        except FileNotFoundError:
+            raise Corrupt(f"{what}: its file {info.file} is missing") from None
+        except OSError as exc:
+            raise Corrupt(f"{what}: its file {info.file} cannot be read ({exc})") from None
+        if sha256(data) != info.sha256:
+            raise Corrupt(f"{what}: its file {info.file} fails its SHA-256 check (damaged)")
+        return data
+
+    def verify_file(self, session_id: str, info) -> None:
+        """Check a row's file against its SHA-256 (``Corrupt`` when it fails)."""
+        self._file_bytes(session_id, info)
 
     # -- recovery ----------------------------------------------------------------------
     def _fail_interrupted_jobs(self) -> list[str]:
@@ -561,7 +581,7 @@ class SessionStore:
     def load_demonstration(self, session_id: str, demo_id: str) -> DemoArrays:
         """Return one demonstration's arrays."""
         info = self.get_demonstration(session_id, demo_id)
-        return read_parquet(self.session_dir(session_id) / info.file)
+        return read_parquet(self._file_bytes(session_id, info))
 
     def demonstration_bytes(self, session_id: str, demo_id: str) -> bytes:
         """Return the Parquet file of one demonstration."""
