@@ -76,7 +76,7 @@ def install_error_handlers(app: FastAPI) -> None:
 
     @app.exception_handler(Conflict)
     async def _conflict(_: Request, exc: Conflict):
-        return error_response(409, str(exc))
+        return error_response(409, str(exc), exc.field)
 
     @app.exception_handler(StoreError)
     async def _store(_: Request, exc: StoreError):

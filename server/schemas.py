@@ -2,9 +2,22 @@
 
 from __future__ import annotations
 
-from typing import Any, Literal
+from typing import Annotated, Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, model_serializer
+
+from wbc.limits import MAX_WEIGHT, QUATERNION_TOLERANCE, WORKSPACE_RADIUS
+
+#: a stored object's id (12 lowercase hex digits), stated in the schema
+Id = Annotated[str, Field(pattern=r"^[0-9a-f]{12}$", description="12 lowercase hex digits")]
+#: a coordinate of a position within the workspace (m, wbc.limits.WORKSPACE_RADIUS)
+Coordinate = Annotated[float, Field(ge=-WORKSPACE_RADIUS, le=WORKSPACE_RADIUS)]
+#: a unit-quaternion component (wbc.limits.check_unit_quaternion checks the norm)
+QuaternionPart = Annotated[
+    float, Field(ge=-1.0 - QUATERNION_TOLERANCE, le=1.0 + QUATERNION_TOLERANCE)
+]
+#: a task weight (wbc.limits.MAX_WEIGHT)
+Weight = Annotated[float, Field(ge=0.0, le=MAX_WEIGHT)]
 
 
 class Strict(BaseModel):
@@ -160,7 +173,7 @@ class DemoPatch(Strict):
 class RecordingStart(Strict):
     """``POST /api/recording/start``."""
 
-    session_id: str
+    session_id: Id
     context: dict[str, Any]
     label: str = ""
 
@@ -209,15 +222,17 @@ class JobIn(Strict):
     """``POST /api/jobs``: start a job of any registered kind."""
 
     kind: str
-    session_id: str | None = None
+    session_id: Id | None = None
     params: dict[str, Any] = {}
 
 
 class TargetIn(Strict):
     """``PUT /api/controller/targets/{frame}``."""
 
-    position: list[float] = Field(description="world position (m)", min_length=3, max_length=3)
-    wxyz: list[float] | None = Field(None, description="orientation quaternion (w, x, y, z)")
+    position: list[Coordinate] = Field(description="world position (m)", min_length=3, max_length=3)
+    wxyz: list[QuaternionPart] | None = Field(
+        None, description="orientation, a unit quaternion (w, x, y, z)", min_length=4, max_length=4
+    )
 
 
 class TargetOut(BaseModel):
@@ -288,11 +303,11 @@ class ControllerChoiceIn(Strict):
     """``PUT /api/controller/scene``: the scene and/or solver of the live loop."""
 
     scene: str | None = Field(
-        None,
-        description="velocity, velocity_qp, acceleration or "
-        "acceleration_tsid; unchanged when omitted",
+        None, max_length=100, description="the live scene; unchanged when omitted"
     )
-    solver: str | None = Field(None, description="hls or qp; unchanged when omitted")
+    solver: str | None = Field(
+        None, max_length=100, description="the live solver (hls or qp); unchanged when omitted"
+    )
 
 
 class ControllerChoiceOut(BaseModel):
@@ -307,7 +322,7 @@ class ControllerChoiceOut(BaseModel):
 class ActiveIn(Strict):
     """``PUT /api/studio/session``."""
 
-    session_id: str
+    session_id: Id
 
 
 class StudioOut(BaseModel):
@@ -348,7 +363,7 @@ class ModelOut(BaseModel):
 class ReproduceIn(Strict):
     """``POST /api/sessions/{id}/reproduce``."""
 
-    model_id: str
+    model_id: Id
     context: dict[str, Any]
     execute: bool = Field(False, description="play it on the live robot")
     from_robot: bool = Field(True, description="start from the live robot's poses")
@@ -371,14 +386,18 @@ class ReproductionOut(BaseModel):
 class TaskPatch(Strict):
     """``PATCH /api/controller/tasks/{name}``."""
 
-    weights: list[float] | None = Field(None, description="per-variable weights (>= 0)")
-    activation: float | None = Field(None, description="factor in [0, 1] on all weights")
+    weights: list[Weight] | None = Field(
+        None, description="per-variable weights", min_length=1, max_length=1000
+    )
+    activation: float | None = Field(
+        None, ge=0.0, le=1.0, description="factor in [0, 1] on all weights"
+    )
 
 
 class OptimizeIn(Strict):
     """``POST /api/sessions/{id}/optimize``: CMA-ES over RBF priority functions (5.2)."""
 
-    model_id: str
+    model_id: Id
     context: dict[str, Any] | None = Field(None, description="default: the schema defaults")
     cost: Literal["f1", "f2", "f3", "f4"] = "f1"
     popsize: int = 12
@@ -390,4 +409,4 @@ class OptimizeIn(Strict):
 class ObstacleIn(Strict):
     """``PUT /api/controller/obstacle``."""
 
-    position: list[float] = Field(description="world position (m)", min_length=3, max_length=3)
+    position: list[Coordinate] = Field(description="world position (m)", min_length=3, max_length=3)

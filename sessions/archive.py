@@ -28,6 +28,7 @@ from __future__ import annotations
 
 import io
 import json
+import math
 import re
 import shutil
 import stat
@@ -55,6 +56,7 @@ from .store import (
     new_id,
     sha256,
 )
+from .text import MAX_NAME, MAX_TEXT, check_text
 
 FORMAT = "wbc-studio-session"
 FORMAT_VERSION = 1
@@ -162,6 +164,27 @@ def export_session(store: SessionStore, session_id: str) -> bytes:
         if spec is not None:
             zf.writestr(CONTROLLER_MEMBER, spec)
     return buf.getvalue()
+
+
+def _text(field: str, value, max_length: int = MAX_NAME, allow_empty: bool = True) -> str:
+    # The same text check as the API's and the store's (sessions.text).
+    try:
+        return check_text(field, value, max_length, allow_empty)
+    except InvalidInput as exc:
+        raise ArchiveError(str(exc), field=field) from None
+
+
+def _time(value, field: str) -> float:
+    """A finite time stamp (s); ``"abc"``, null, NaN and infinities are refused."""
+    if isinstance(value, bool) or not isinstance(value, int | float):
+        raise ArchiveError(f"manifest: {field} must be a number", field=field)
+    try:
+        t = float(value)
+    except OverflowError:
+        t = math.inf
+    if not math.isfinite(t):
+        raise ArchiveError(f"manifest: {field} must be finite", field=field)
+    return t
 
 
 def _require(d: dict, key: str, types, where: str):
@@ -303,7 +326,7 @@ def _import(
             field="manifest.schema_version",
         )
     s = _require(manifest, "session", dict, "manifest")
-    name = _require(s, "name", str, "session")
+    name = _text("session.name", _require(s, "name", str, "session"), allow_empty=False)
     robot = _require(s, "robot", str, "session")
     if known_robots is not None and not known_robots(robot):
         raise ArchiveError(f"unknown robot {robot!r}", field="session.robot")
@@ -314,7 +337,7 @@ def _import(
         schema = ContextSchema.from_list(_require(s, "context_schema", list, "session"))
     except InvalidInput as exc:
         raise ArchiveError(str(exc), field="session.context_schema") from None
-    description = s.get("description", "")
+    description = _text("session.description", s.get("description", ""), MAX_TEXT)
     sid = check_id(_require(s, "id", str, "session") if session_id is None else session_id)
     try:
         store.get_session(sid)
@@ -354,8 +377,8 @@ def _import(
         source = d.get("source", "imported")
         if source not in DEMO_SOURCES:
             raise ArchiveError(f"{where}.source {source!r} is unknown", field=f"{where}.source")
-        label = _require(d, "label", str, where)
-        created = float(_require(d, "created", (int, float), where))
+        label = _text(f"{where}.label", _require(d, "label", str, where))
+        created = _time(_require(d, "created", (int, float), where), f"{where}.created")
         demo_ids.add(did)
         demo_rows.append(
             (
@@ -392,7 +415,7 @@ def _import(
                 canonical_json(_require(m, "demonstrations", list, where)),
                 rel,
                 m["sha256"],
-                float(_require(m, "created", (int, float), where)),
+                _time(_require(m, "created", (int, float), where), f"{where}.created"),
             )
         )
     for i, r in enumerate(_require(manifest, "reproductions", list, "manifest")):
@@ -415,7 +438,7 @@ def _import(
                 canonical_json(context),
                 rel,
                 r["sha256"],
-                float(_require(r, "created", (int, float), where)),
+                _time(_require(r, "created", (int, float), where), f"{where}.created"),
             )
         )
     runs = manifest.get("optimization_runs", [])
@@ -431,7 +454,7 @@ def _import(
                 r.get("model_id"),
                 canonical_json(_require(r, "config", dict, where)),
                 canonical_json(_require(r, "result", dict, where)),
-                float(_require(r, "created", (int, float), where)),
+                _time(_require(r, "created", (int, float), where), f"{where}.created"),
             )
         )
     job_rows, recordings = _job_rows(store, manifest, sid, take)
@@ -469,9 +492,9 @@ def _import(
                     robot,
                     canonical_json(frames),
                     canonical_json(schema.to_list()),
-                    description if isinstance(description, str) else "",
-                    float(s.get("created", now)),
-                    float(s.get("updated", now)),
+                    description,
+                    _time(s.get("created", now), "session.created"),
+                    _time(s.get("updated", now), "session.updated"),
                 ),
             )
             c.executemany(
@@ -552,7 +575,7 @@ def _job_rows(
                 canonical_json(_require(j, "params", dict, where)),
                 None if result is None else canonical_json(result),
                 _optional(j, "error", str, where),
-                float(_require(j, "created", (int, float), where)),
+                _time(_require(j, "created", (int, float), where), f"{where}.created"),
                 *times,
             )
         )

@@ -11,6 +11,10 @@ import re
 from dataclasses import dataclass, field
 
 from .errors import InvalidInput
+from .text import check_text
+
+#: most categories of one categorical variable
+MAX_CATEGORIES = 1000
 
 _NAME = re.compile(r"^[A-Za-z_][A-Za-z0-9_]{0,63}$")
 KINDS = ("real", "categorical")
@@ -46,6 +50,12 @@ class ContextVariable:
             raise InvalidInput("context_schema.name", f"invalid variable name {self.name!r}")
         if self.kind not in KINDS:
             raise InvalidInput(f"{where}.kind", f"must be one of {KINDS}, got {self.kind!r}")
+        check_text(f"{where}.unit", self.unit)
+        if len(self.categories) > MAX_CATEGORIES:
+            raise InvalidInput(f"{where}.categories", f"at most {MAX_CATEGORIES} categories")
+        for k, cat in enumerate(self.categories):
+            if isinstance(cat, str):
+                check_text(f"{where}.categories.{k}", cat, allow_empty=False)
         if self.kind == "real":
             for bound in ("low", "high"):
                 value = getattr(self, bound)
@@ -81,11 +91,15 @@ class ContextVariable:
         if self.kind == "real":
             if isinstance(value, bool) or not isinstance(value, int | float):
                 raise InvalidInput(where, f"expected a number, got {value!r}")
-            if not math.isfinite(value):
+            try:
+                number = float(value)
+            except OverflowError:  # an integer with hundreds of digits
+                raise InvalidInput(where, "is far outside any range") from None
+            if not math.isfinite(number):
                 raise InvalidInput(where, "must be finite")
-            if not self.low <= value <= self.high:
-                raise InvalidInput(where, f"{value} outside [{self.low}, {self.high}] {self.unit}")
-            return float(value)
+            if not self.low <= number <= self.high:
+                raise InvalidInput(where, f"{number} outside [{self.low}, {self.high}] {self.unit}")
+            return number
         if value not in self.categories:
             raise InvalidInput(where, f"{value!r} is not one of {list(self.categories)}")
         return str(value)

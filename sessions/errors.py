@@ -24,7 +24,16 @@ class InvalidInput(StoreError, ValueError):
 
 
 class Conflict(StoreError):
-    """A change that clashes with what is stored, e.g. an id already taken (HTTP 409)."""
+    """A change that clashes with what is stored, e.g. an id already taken (HTTP 409).
+
+    Args:
+        message: what clashes.
+        field: the request field it concerns, if one is to blame.
+    """
+
+    def __init__(self, message: str, field: str | None = None):
+        super().__init__(message)
+        self.field = field
 
 
 class Corrupt(Conflict):

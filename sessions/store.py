@@ -36,6 +36,7 @@ from .context import ContextSchema
 from .demofile import DemoArrays, read_parquet, write_atomic
 from .errors import Conflict, Corrupt, InvalidInput, NotFound
 from .migrations import SCHEMA_VERSION, migrate
+from .text import MAX_TEXT, check_text
 
 JOB_STATES = ("queued", "running", "succeeded", "failed", "cancelled")
 JOB_FINAL = ("succeeded", "failed", "cancelled")
@@ -387,8 +388,8 @@ class SessionStore:
             InvalidInput: a bad field. Conflict: ``session_id`` already exists.
 
         """
-        if not isinstance(name, str) or not 0 < len(name) <= 200:
-            raise InvalidInput("name", "needs 1 to 200 characters")
+        check_text("name", name, allow_empty=False)
+        check_text("description", description, MAX_TEXT)
         if not isinstance(robot, str) or not robot:
             raise InvalidInput("robot", "missing")
         if (
@@ -851,6 +852,4 @@ class SessionStore:
 
 
 def _check_label(label: str) -> str:
-    if not isinstance(label, str) or len(label) > 200:
-        raise InvalidInput("label", "must be a string of at most 200 characters")
-    return label
+    return check_text("label", label)

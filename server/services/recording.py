@@ -12,7 +12,7 @@ from dataclasses import dataclass
 import robots
 import sessions
 from learning.recorder import RelativeKinematics
-from sessions import InvalidInput
+from sessions import Conflict, InvalidInput
 from sessions import journal as rec_journal
 
 from ..recording import Recording, demo_arrays
@@ -62,7 +62,8 @@ class RecordingService(Service):
 
         Raises:
             InvalidInput: a bad context (field ``context.<name>``), a session of another
-                robot than the live one, or a recording already running.
+                robot than the live one. Conflict: a recording already runs (or none
+                runs, for stop and context).
         """
         st = self.studio
         session = st.store.get_session(session_id)
@@ -75,7 +76,7 @@ class RecordingService(Service):
             )
         with st.lock:
             if st.recording is not None:
-                raise InvalidInput("recording", "a recording is already running")
+                raise Conflict("recording: a recording is already running", "recording")
             model = st.loop.robot.model
             journal = rec_journal.RecordingJournal(
                 st.store.data_dir, session.id, context, label, model.nq, model.nv
@@ -95,7 +96,7 @@ class RecordingService(Service):
         st = self.studio
         with st.lock:
             if st.recording is None:
-                raise InvalidInput("recording", "no recording is running")
+                raise Conflict("recording: no recording is running", "recording")
             st.recording.context = st.recording.session.schema.validate(context)
             return st.recording
 
@@ -104,7 +105,7 @@ class RecordingService(Service):
         st = self.studio
         with st.lock:
             if st.recording is None:
-                raise InvalidInput("recording", "no recording is running")
+                raise Conflict("recording: no recording is running", "recording")
             rec, st.recording = st.recording, None
         try:
             arrays = rec.stop()

@@ -218,7 +218,7 @@ def test_record_a_demonstration_while_the_hand_follows(client, sid):
             "/api/recording/start",
             json={"session_id": sid, "context": {"width": 0.45, "direction": "clockwise"}},
         ).status_code
-        == 422
+        == 409
     )
     ctrl = client.get("/api/controller").json()
     start = np.array(ctrl["poses"]["left_hand"]["position"])
@@ -237,7 +237,7 @@ def test_record_a_demonstration_while_the_hand_follows(client, sid):
     assert np.linalg.norm(poses[0, 0, :3] - start) < 5e-3
     assert np.linalg.norm(poses[-1, 0, :3] - goal) < 5e-3
     assert len(client.get(f"/api/sessions/{sid}/demonstrations").json()) == n_before + 1
-    assert client.post("/api/recording/stop").status_code == 422
+    assert client.post("/api/recording/stop").status_code == 409
     assert client.get("/api/recording").json() == {
         "recording": False,
         "session_id": None,
@@ -262,7 +262,8 @@ def test_controller_rejections(client, sid):
             content=json.dumps(body),
             headers={"content-type": "application/json"},
         )
-        assert r.status_code == 422 and r.json()["field"] == field, r.json()
+        named = r.json()["field"].split(".")[0]  # a bad element is named with its index
+        assert r.status_code == 422 and named == field, r.json()
     assert client.get("/api/controller").json()["targets"] == before
 
 
@@ -391,7 +392,9 @@ def test_controller_tasks_can_be_reweighted(client, sid):
         ("world~left_hand", {"activation": 1.5}, 422, "activation"),
     ]:
         r = client.patch(f"/api/controller/tasks/{name}", json=body)
-        assert r.status_code == status and r.json()["field"] == field, r.json()
+        # a bad element is named with its index (weights.5)
+        named = (r.json()["field"] or "").split(".")[0] or None
+        assert r.status_code == status and named == field, r.json()
     assert client.get("/api/controller/tasks").json() == before
     client.patch(
         "/api/controller/tasks/left_hand~right_hand", json={"weights": [0.0] * 6, "activation": 1.0}
@@ -419,7 +422,7 @@ def test_the_hand_keeps_away_from_an_obstacle(client, sid):
     goal = hand + [0.12, 0.0, 0.0]
     obstacle = hand + [0.06, 0.0, 0.0]
     bad = client.put("/api/controller/obstacle", json={"position": [0.1, 0.2]})
-    assert bad.status_code == 422 and bad.json()["field"] == "position"
+    assert bad.status_code == 422 and bad.json()["field"].split(".")[0] == "position"
     r = client.put("/api/controller/obstacle", json={"position": obstacle.tolist()})
     assert r.status_code == 200 and r.json()["obstacle"] == obstacle.tolist()
     client.put("/api/controller/targets/right_hand", json={"position": goal.tolist()})

@@ -42,8 +42,8 @@ def test_huge_weights_are_refused_and_the_loop_keeps_running(client):
     cycles = _health_within(client, 1.0)["cycles"]
     for name in CARTESIAN:
         r = client.patch(f"/api/controller/tasks/{name}", json={"weights": [1e12] * 6})
-        assert r.status_code == 422 and r.json()["field"] == "weights", r.json()
-        assert "1e+12" in r.json()["detail"] or "1000000000000" in r.json()["detail"]
+        assert r.status_code == 422 and r.json()["field"].startswith("weights"), r.json()
+        assert "10000" in r.json()["detail"]  # the bound, wbc.limits.MAX_WEIGHT
         _wait_cycles(client, _health_within(client, 1.0)["cycles"])
     assert client.get("/api/controller/tasks").json() == before
     assert _wait_cycles(client, cycles) > cycles
@@ -74,10 +74,10 @@ def test_the_largest_accepted_weights_keep_the_loop_running(client):
 def test_absurd_targets_are_refused_naming_the_field(client, body, field):
     before = client.get("/api/controller").json()["targets"]
     r = client.put("/api/controller/targets/left_hand", json=body)
-    assert r.status_code == 422 and r.json()["field"] == field, r.json()
+    assert r.status_code == 422 and r.json()["field"].startswith(field), r.json()
     assert client.get("/api/controller").json()["targets"] == before
 
 
 def test_far_obstacle_is_refused(client):
     r = client.put("/api/controller/obstacle", json={"position": [0.0, 1e300, 0.0]})
-    assert r.status_code == 422 and r.json()["field"] == "position", r.json()
+    assert r.status_code == 422 and r.json()["field"].startswith("position"), r.json()
