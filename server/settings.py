@@ -15,7 +15,7 @@ import threading
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from sessions.demofile import write_atomic
+from learning.files import write_atomic
 
 __all__ = ["SETTINGS_FILE", "StudioSettings"]
 
