@@ -8,6 +8,7 @@ import pytest
 from browser_helpers import ServedStudio, wait_for, write_metrics
 
 from experiments.bench.live_load import Viewer
+from server.security import CLIENT_HEADER
 
 
 @pytest.mark.timeout(600)
@@ -19,7 +20,8 @@ def test_four_viewers_api_and_a_fit_job(tmp_path):
         for v in viewers:
             v.start()
         wait_for(lambda: len(studio.viser_server.get_clients()) == 4, timeout=30)
-        api = httpx.Client(base_url=served.url, timeout=30)
+        # the client header the page's fetch sends with state changes (server.security)
+        api = httpx.Client(base_url=served.url, timeout=30, headers={CLIENT_HEADER: "1"})
         demos = api.get(f"/api/sessions/{sid}/demonstrations").json()
         chosen = [
             d["id"]
