@@ -24,7 +24,23 @@ class InvalidInput(StoreError, ValueError):
 
 
 class Conflict(StoreError):
-    """A change that clashes with what is stored, e.g. an id already taken (HTTP 409)."""
+    """A change that clashes with what is stored, e.g. an id already taken (HTTP 409).
+
+    Args:
+        message: what clashes.
+        field: the request field it concerns, if one is to blame.
+    """
+
+    def __init__(self, message: str, field: str | None = None):
+        super().__init__(message)
+        self.field = field
+
+
+class Corrupt(Conflict):
+    """A stored file that is missing or fails its SHA-256 check (HTTP 409).
+
+    The message names the object (``demonstration 0123456789ab``) and what is wrong.
+    """
 
 
 class ArchiveError(InvalidInput):
