@@ -10,6 +10,8 @@ import mujoco
 import numpy as np
 import pinocchio as pin
 
+from .spec import RobotSpec
+
 
 @dataclass(eq=False)
 class Robot:
@@ -39,6 +41,11 @@ class Robot:
         servo_kp: default joint servo stiffness per actuated joint (N·m/rad).
         servo_kv: default joint servo damping per actuated joint (N·m·s/rad).
         viewer_urdf_xml: URDF text for viewers, meshes as absolute paths (DAE kept).
+        description: one line for users.
+        driven_frames: task frames the studio's gizmos drive.
+        avoid_links: link frames whose collision geometry avoidance checks (empty: all).
+        default_controller: ``(scene, solver)`` a session on this robot starts with.
+        spec: the spec the robot was built from (None for robots built in code).
     """
 
     name: str
@@ -56,6 +63,10 @@ class Robot:
     viewer_urdf_xml: str
     contact_frames: dict[str, tuple[float, float]] = field(default_factory=dict)
     description: str = ""
+    driven_frames: list[str] = field(default_factory=list)
+    avoid_links: list[str] = field(default_factory=list)
+    default_controller: tuple[str, str] = ("velocity_qp", "qp")
+    spec: RobotSpec | None = None
 
     # -- sizes and limits -------------------------------------------------------------
     @property

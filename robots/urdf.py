@@ -10,24 +10,60 @@ from .meshes import converted_stl
 
 
 def resolve_meshes(
-    root: ET.Element, *, convert_dae: bool, cache_dir: Path | None = None
+    root: ET.Element,
+    *,
+    convert_dae: bool,
+    cache_dir: Path | None = None,
+    base: Path | None = None,
+    package: Path | None = None,
 ) -> ET.Element:
     """Rewrite every ``<mesh filename=...>`` of ``root`` to an absolute file path in place.
 
     Args:
-        root: the ``<robot>`` element.
+        root: the ``<robot>`` element (or any element holding meshes).
         convert_dae: replace COLLADA meshes by their cached STL conversion (MuJoCo,
             pinocchio); keep them for viewers that read DAE colours (viser).
         cache_dir: mesh cache folder; default :func:`robots.meshes.default_cache_dir`.
+        base: folder relative URIs start in (the URDF's folder).
+        package: the robot package's folder, for a robot outside example-robot-data:
+            ``package://NAME/rest`` is ``package/NAME/rest`` or ``package/rest``, and no
+            mesh may lie outside it.
+
+    Raises:
+        FileNotFoundError: a mesh file does not exist.
+        ValueError: a mesh URI leaves the package or cannot be resolved.
     """
     for mesh in root.iter("mesh"):
-        path = resolve_uri(mesh.get("filename", ""))
+        uri = mesh.get("filename", "")
+        path = resolve_uri(uri) if package is None else package_uri(uri, base, package)
         if not path.is_file():
-            raise FileNotFoundError(f"mesh {mesh.get('filename')!r} resolves to missing {path}")
+            raise FileNotFoundError(f"mesh {uri!r} resolves to missing {path}")
         if convert_dae and path.suffix.lower() == ".dae":
             path = converted_stl(path, cache_dir)
         mesh.set("filename", str(path))
     return root
+
+
+def package_uri(uri: str, base: Path | None, package: Path) -> Path:
+    """Resolve a mesh URI of a robot package inside its folder.
+
+    Raises:
+        ValueError: the URI is absolute, names another scheme, or leaves ``package``.
+    """
+    package = package.resolve()
+    if uri.startswith("package://"):
+        rest = uri[len("package://") :]
+        first = package / rest
+        candidates = [first, package / rest.partition("/")[2]]
+        path = next((c for c in candidates if c.is_file()), first)
+    elif "://" in uri or uri.startswith("/"):
+        raise ValueError(f"mesh {uri!r}: a package's meshes are relative or package:// URIs")
+    else:
+        path = (base or package) / uri
+    path = path.resolve()
+    if not path.is_relative_to(package):
+        raise ValueError(f"mesh {uri!r} leaves the robot package")
+    return path
 
 
 def prefixed(root: ET.Element, prefix: str) -> list[ET.Element]:

@@ -137,6 +137,15 @@ def pair_name(root: str, tip: str) -> str:
     return f"{root}~{tip}"
 
 
+def initial_controller(robot: Robot) -> tuple[str, str]:
+    """The robot's default controller (its spec's) when the live loop runs it, else the loop's."""
+    try:
+        check_controller(robot, *robot.default_controller)
+    except ValueError:  # e.g. the actuation scenes of the closed-loop robots
+        return DEFAULT_CONTROLLER
+    return tuple(robot.default_controller)
+
+
 class LiveLoop:
     """The robot simulation under the WBC, stepped at ``rate_hz`` on a thread.
 
@@ -178,9 +187,9 @@ class LiveLoop:
         self._teach_weights = {n: t.weights.copy() for n, t in self.tasks.items()}
         self._obstacle = PARKED.copy()
         self._avoid: dict[str, PotentialFieldBinding] = {}
-        self.scene_name, self.solver_name = DEFAULT_CONTROLLER
+        self.scene_name, self.solver_name = initial_controller(robot)
         self._fallbacks_before = 0
-        self.control = self._build_control(*DEFAULT_CONTROLLER, targets=None)
+        self.control = self._build_control(self.scene_name, self.solver_name, targets=None)
         self.period = self.control.dt
         self._lock = threading.Lock()
         self._trajectory = None

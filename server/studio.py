@@ -29,12 +29,6 @@ from .rerun_hub import RerunHub
 log = logging.getLogger("wbc_studio")
 
 DEFAULT_ROBOT = "dual_panda"
-#: end effectors the scene's gizmos drive, per robot
-DRIVEN_FRAMES = {
-    "panda": ["hand"],
-    "dual_panda": ["left_hand", "right_hand"],
-    "g1": ["left_hand", "right_hand"],
-}
 
 
 def example_archives() -> list[Path]:
@@ -55,6 +49,7 @@ class Studio:
 
     def __init__(self, config: StudioConfig, job_kinds: dict[str, JobKind] | None = None):
         self.config = config
+        robots.use_user_dir(config.data_dir / "robots")  # robots users added (POST /api/robots)
         self.store = SessionStore(config.data_dir)
         self._robots: dict[str, robots.Robot] = {}
         self._lock = threading.RLock()
@@ -109,7 +104,7 @@ class Studio:
 
     def _make_loop(self, robot_name: str, root: str = "world") -> LiveLoop:
         robot = self.robot(robot_name)
-        frames = DRIVEN_FRAMES.get(robot_name, [f for f in robot.frames if f != "world"][:2])
+        frames = robot.driven_frames or [f for f in robot.frames if f != "world"][:2]
         return LiveLoop(robot, frames, rate_hz=self.config.loop_hz, root=root)
 
     def _root_for(self, session: sessions.SessionInfo | None) -> str:
@@ -118,7 +113,7 @@ class Studio:
         if session is None:
             return "world"
         first = session.task_frames[0]
-        driven = DRIVEN_FRAMES.get(session.robot, [])
+        driven = self.robot(session.robot).driven_frames
         return first if first in ("world", "base") and first not in driven else "world"
 
     @property

@@ -37,6 +37,44 @@ def names() -> list[str]:
     return sorted(_MECHANISMS)
 
 
+def build_from_spec(spec) -> HybridRobot:
+    """Build the hybrid robot a spec names as its ``builder`` (a :class:`robots.spec.RobotSpec`).
+
+    The mechanism gives the model; the spec adds what the studio uses on top of it
+    (driven frames, default controller).
+
+    Raises:
+        robots.spec.RobotSpecError: unknown builder, or a spec field the mechanism
+            defines itself.
+    """
+    from ..spec import RobotSpecError
+
+    if spec.builder not in _MECHANISMS:
+        raise RobotSpecError("builder", f"unknown builder {spec.builder!r}; known: {names()}")
+    given = [k for k in ("frames", "offset_frames", "contacts") if getattr(spec, k)]
+    if given or spec.posture.joints or spec.posture.rest_on:
+        raise RobotSpecError(
+            given[0] if given else "posture", "a builder's mechanism defines it; leave it out"
+        )
+    mechanism = _MECHANISMS[spec.builder]()
+    if spec.floating_base != mechanism.floating_base:
+        raise RobotSpecError("floating_base", f"the mechanism says {mechanism.floating_base}")
+    robot = build(mechanism)
+    robot.name = spec.name
+    for f in spec.driven_frames or ():
+        if f not in robot.frames:
+            raise RobotSpecError(
+                "driven_frames", f"{f!r} is not a task frame: {list(robot.frames)}"
+            )
+    robot.driven_frames = list(spec.driven_frames or ())
+    robot.default_controller = (spec.controller.scene, spec.controller.solver)
+    robot.avoid_links = list(spec.collision.avoid_links)
+    robot.spec = spec
+    if spec.description:
+        robot.description = spec.description
+    return robot
+
+
 def load(name: str, cache_dir=None) -> HybridRobot:
     """Build the hybrid robot ``name`` (about 0.3 s; primitive shapes, so ``cache_dir`` is unused).
 
@@ -62,6 +100,7 @@ __all__ = [
     "SingularConfigurationError",
     "UnreachableError",
     "build",
+    "build_from_spec",
     "load",
     "names",
 ]
