@@ -97,8 +97,8 @@ def compose_urdf(spec: RobotSpec, folder: Path | None) -> tuple[ET.Element, list
 
 
 def _root_links(robot: ET.Element) -> list[str]:
-    links = [el.get("name") for el in robot.iter("link")]
-    children = {el.find("child").get("link") for el in robot.iter("joint")}
+    links = [el.get("name") for el in robot.findall("link")]
+    children = {el.find("child").get("link") for el in robot.findall("joint")}
     return [name for name in links if name not in children]
 
 
@@ -106,6 +106,13 @@ def _resolve(root: ET.Element, origins, *, convert_dae: bool, cache_dir) -> ET.E
     for el, base, package in origins:
         resolve_meshes(el, convert_dae=convert_dae, cache_dir=cache_dir, base=base, package=package)
     return root
+
+
+def _link_frame(model: pin.Model, name: str) -> int:
+    # a URDF may name a joint like a link ("gripper"): the link's body frame is meant
+    if model.existFrame(name, pin.FrameType.BODY):
+        return model.getFrameId(name, pin.FrameType.BODY)
+    return model.getFrameId(name)
 
 
 def _posture(spec: RobotSpec, model: pin.Model) -> np.ndarray:
@@ -159,7 +166,8 @@ def build_robot(
     for frame, off in spec.offset_frames.items():
         if not model.existFrame(off.link):
             raise RobotSpecError(f"offset_frames.{frame}.link", f"no link {off.link!r}")
-        parent = model.frames[model.getFrameId(off.link)]
+        link_id = _link_frame(model, off.link)
+        parent = model.frames[link_id]
         local = pin.SE3(
             pin.rpy.rpyToMatrix(*off.rpy) if any(off.rpy) else np.eye(3), np.array(off.xyz)
         )
@@ -167,7 +175,7 @@ def build_robot(
             pin.Frame(
                 frame,
                 parent.parentJoint,
-                model.getFrameId(off.link),
+                link_id,
                 parent.placement * local,
                 pin.FrameType.OP_FRAME,
             )

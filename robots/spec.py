@@ -200,11 +200,37 @@ class Collision(_Strict):
     avoid_links: list[Name] = Field(default_factory=list)
 
 
+class PostureWeight(_Strict):
+    """Posture-task weight of the joints whose name contains one of ``joints_containing``."""
+
+    joints_containing: list[Name] = Field(min_length=1)
+    weight: float = Field(ge=0)
+
+
 class DefaultController(_Strict):
-    """The controller a session on this robot starts with: a scene and a solver of ``wbc``."""
+    """The controller a session on this robot starts with: a scene and a solver of ``wbc``.
+
+    Attributes:
+        scene: scene name (``velocity_qp`` for arms, ``acceleration_tsid`` for floating
+            bases standing on their contacts).
+        solver: solver name.
+        posture_kp: stiffness of the posture task on acceleration scenes (1/s²); None
+            keeps the studio's.
+        posture_weights: posture-task weights of joint groups (the first matching group;
+            the studio's weight for the rest), e.g. stiff legs under a heavy humanoid.
+    """
 
     scene: Name = "velocity_qp"
     solver: Name = "qp"
+    posture_kp: float | None = Field(default=None, gt=0)
+    posture_weights: list[PostureWeight] = Field(default_factory=list)
+
+    def posture_weight(self, joint: str, default: float) -> float:
+        """Return the posture weight of ``joint``."""
+        for g in self.posture_weights:
+            if any(part in joint for part in g.joints_containing):
+                return g.weight
+        return default
 
 
 class RobotSpec(_Strict):

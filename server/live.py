@@ -182,7 +182,13 @@ class LiveLoop:
             f: CartesianTask(pair_name("avoid", f), root, f, weights=[AVOID_WEIGHT] * 3 + [0] * 3)
             for f in self.frames
         }
-        posture = JointTask("posture", robot.actuated_joints, weights=POSTURE_WEIGHT)
+        controller = robot.spec.controller if robot.spec is not None else None
+        self._posture_kp = (controller.posture_kp if controller else None) or 1.0
+        weights = [
+            controller.posture_weight(j, POSTURE_WEIGHT) if controller else POSTURE_WEIGHT
+            for j in robot.actuated_joints
+        ]
+        posture = JointTask("posture", robot.actuated_joints, weights=weights)
         self.posture = posture
         self._teach_weights = {n: t.weights.copy() for n, t in self.tasks.items()}
         self._obstacle = PARKED.copy()
@@ -261,7 +267,7 @@ class LiveLoop:
         posture_ctrl = (
             JointPositionController(n, kp=1.0)
             if level == "velocity"
-            else JointAccelerationController(n, kp=1.0)
+            else JointAccelerationController(n, kp=self._posture_kp)
         )
         bindings.append(
             JointBinding(

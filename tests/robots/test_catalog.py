@@ -11,6 +11,8 @@ import robots
 from robots import meshes
 
 NAMES = ["panda", "dual_panda", "g1"]
+#: robots added by spec files only (robots/specs)
+NEW = ["ur5", "so_arm", "talos", "dual_ur5"]
 
 
 def random_state(robot, rng):
@@ -59,7 +61,7 @@ def test_dual_panda_arm_dof(dual_panda):
     assert len(arm) == 14
 
 
-@pytest.mark.parametrize("name", NAMES)
+@pytest.mark.parametrize("name", NAMES + NEW)
 def test_frame_poses_and_jacobians_agree(robot_cache, name):
     """Site poses and 6×nv Jacobians (world-aligned) agree to 1e-6 in 20 random states."""
     robot = robot_cache(name)
@@ -94,7 +96,7 @@ def test_frame_poses_and_jacobians_agree(robot_cache, name):
     assert worst_jac < 1e-6
 
 
-@pytest.mark.parametrize("name", ["panda", "dual_panda"])
+@pytest.mark.parametrize("name", ["panda", "dual_panda", "ur5", "so_arm", "dual_ur5"])
 def test_inverse_dynamics_agree(robot_cache, name):
     """RNEA (with armature) + joint damping equals mj_inverse to 1e-5 (constraints off)."""
     robot = robot_cache(name)
