@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 from scipy.spatial import ConvexHull
 
-from server.bench.sim import hold_posture
 from server.live import LiveLoop
+from wbc.hold import hold_posture
 
 from .test_catalog import NEW
 
