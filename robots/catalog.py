@@ -45,7 +45,8 @@ def _spec_files() -> dict[str, Path]:
     folder = _user_dir
     if folder is not None and folder.is_dir():
         for p in sorted(folder.glob(f"*/{SPEC_FILE}")):
-            files.setdefault(p.parent.name, p)
+            if not p.parent.name.startswith("."):  # packages being checked
+                files.setdefault(p.parent.name, p)
     return files
 
 

@@ -21,6 +21,7 @@ from .routers import (
     jobs,
     models,
     recording,
+    robot_packages,
     robots,
     sessions,
     studio,
@@ -72,6 +73,7 @@ def create_app(config: StudioConfig, job_kinds: dict[str, JobKind] | None = None
     )
     app.include_router(studio.router)
     app.include_router(robots.router)
+    app.include_router(robot_packages.router)
     app.include_router(sessions.router)
     app.include_router(demonstrations.router)
     app.include_router(recording.router)
