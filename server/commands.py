@@ -62,9 +62,13 @@ def _examples_args(p: argparse.ArgumentParser) -> None:
     "make-examples", "regenerate the example sessions shipped with the package", _examples_args
 )
 def _make_examples(args) -> int:
-    from server.examples import write_example
+    from learning.demonstrator.examples import ARM_EXAMPLES
+    from server.examples import arm_example_name, write_example
 
     args.out.mkdir(parents=True, exist_ok=True)
-    path = write_example(args.out / "rotate_object.wbcs")
-    print(f"wrote {path} ({path.stat().st_size} bytes)")
+    paths = [write_example(args.out / "rotate_object.wbcs")]
+    for family in ARM_EXAMPLES:
+        paths.append(write_example(args.out / "arms" / arm_example_name(family), family))
+    for path in paths:
+        print(f"wrote {path} ({path.stat().st_size} bytes)")
     return 0

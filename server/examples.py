@@ -1,5 +1,9 @@
 """Example sessions shipped with the package.
 
+Besides *Rotate Object* below, every arm added by a spec file gets examples of the
+arm families (:mod:`learning.demonstrator.arm`) in ``sessions/examples/arms/``
+(``ur5_place_object.wbcs``, …): not seeded into a fresh store, imported on demand.
+
 *Rotate Object* (thesis 4.6.1, table 4.2) on ``dual_panda``: demonstrations by
 the scripted demonstrator of :mod:`learning.demonstrator` (both hands carry a box
 of width 0.25–0.55 m and turn it by 90°, clockwise or anticlockwise, performed
@@ -25,6 +29,8 @@ if TYPE_CHECKING:
 EXAMPLE_SAMPLES = 100
 #: demonstrations per context and sample stride (the recordings run at 250 Hz)
 EXAMPLE_PER_CONTEXT, EXAMPLE_STRIDE = 2, 4
+#: demonstrations per context of the arm examples (one frame pair, quick to perform)
+ARM_EXAMPLE_PER_CONTEXT = 4
 
 
 def fit_example_model(store: SessionStore, session_id: str):
@@ -44,7 +50,8 @@ def fit_example_model(store: SessionStore, session_id: str):
         for d in infos
     ]
     data = prepare(demos, schema, EXAMPLE_SAMPLES)
-    hyper = default_hyperparameters("gmr")
+    n = len(session.task_frames)
+    hyper = default_hyperparameters("gmr", n * (n - 1) // 2)
     model = GMRPolicy(**hyper)
     model.schema_, model.names_ = schema, list(data.names)
     model.fit_set(data)
@@ -112,17 +119,35 @@ def write_archive(path: str | Path, example: ExampleSession) -> Path:
         return export_to_file(store, info.id, path)
 
 
-def write_example(path: Path) -> Path:
-    """Generate *Rotate Object* with the scripted demonstrator, fit its model, export."""
+def arm_example_name(family: str) -> str:
+    """Archive file name of an arm family: ``place_object@ur5`` is ``ur5_place_object.wbcs``."""
+    name, _, robot = family.partition("@")
+    return f"{robot}_{name}.wbcs"
+
+
+def write_example(path: Path, family: str | None = None) -> Path:
+    """Generate an example with the scripted demonstrator, fit its model, export.
+
+    Args:
+        path: archive to write.
+        family: an arm family of :data:`learning.demonstrator.examples.ARM_EXAMPLES`
+            (``place_object@ur5``); *Rotate Object* on ``dual_panda`` when None.
+    """
     import tempfile
 
-    from learning.demonstrator.examples import rotate_object_example
+    from learning.demonstrator.examples import ARM_EXAMPLES, family_example, rotate_object_example
     from sessions import export_session, import_session
 
-    example = rotate_object_example(n=EXAMPLE_PER_CONTEXT, stride=EXAMPLE_STRIDE)
+    if family is None:
+        example = rotate_object_example(n=EXAMPLE_PER_CONTEXT, stride=EXAMPLE_STRIDE)
+    else:
+        example = family_example(
+            family, ARM_EXAMPLES[family], n=ARM_EXAMPLE_PER_CONTEXT, stride=EXAMPLE_STRIDE
+        )
     with tempfile.TemporaryDirectory() as tmp, SessionStore(Path(tmp) / "store") as store:
         demos = write_archive(Path(tmp) / "demos.wbcs", example)
         session = import_session(store, demos.read_bytes())
         fit_example_model(store, session.id)
+        Path(path).parent.mkdir(parents=True, exist_ok=True)
         Path(path).write_bytes(export_session(store, session.id))
     return Path(path)

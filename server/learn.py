@@ -29,16 +29,20 @@ MODEL_KINDS = ("gmr", "promp")
 MAX_GRID = 64
 
 
-def default_hyperparameters(kind: str) -> dict:
+def default_hyperparameters(kind: str, n_pairs: int | None = None) -> dict:
     """Return the hyper-parameters a fit uses where the request names none.
 
     They are :mod:`learning.models.presets`: the classes' own defaults (one
     50-component mixture over all variables) fit noise on a session's handful of
-    demonstrations.
+    demonstrations. A session of one frame pair (an arm's base and hand) has nothing
+    to factorize per pair: its GMR is the joint one.
     """
     from learning.models.presets import GMR_DEFAULTS, PROMP_DEFAULTS
 
-    return dict(GMR_DEFAULTS if kind == "gmr" else PROMP_DEFAULTS)
+    hyper = dict(GMR_DEFAULTS if kind == "gmr" else PROMP_DEFAULTS)
+    if n_pairs == 1 and hyper.get("factorize") == "pair":
+        hyper["factorize"] = "joint"
+    return hyper
 
 
 def learning_schema(context_schema: list[dict]) -> LearningSchema:
@@ -133,7 +137,8 @@ def check_fit(store: SessionStore, session_id: str | None, params: dict) -> dict
     hyper = params.get("hyperparameters", {})
     grid = params.get("grid", {})
     if isinstance(hyper, dict):
-        hyper = {**default_hyperparameters(kind), **hyper}
+        n = len(session.task_frames)
+        hyper = {**default_hyperparameters(kind, n * (n - 1) // 2), **hyper}
     for field, d in (("hyperparameters", hyper), ("grid", grid)):
         if not isinstance(d, dict):
             raise InvalidInput(f"params.{field}", "must be an object")

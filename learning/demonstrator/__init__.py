@@ -50,9 +50,15 @@ FAMILIES = (
 def family(name: str) -> TaskFamily:
     """Return the task family ``name``.
 
+    Arm families carry their robot: ``place_object@ur5`` (:mod:`.arm`).
+
     Raises:
         KeyError: unknown family; the message lists the known ones.
     """
+    if "@" in name:
+        from .arm import arm_family
+
+        return arm_family(name)
     fams = _families()
     if name not in fams:
         raise KeyError(f"family: unknown task family {name!r}; known: {sorted(fams)}")

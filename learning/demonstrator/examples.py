@@ -15,10 +15,11 @@ from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
-from . import generate
+from . import family, generate
+from .base import TaskFamily
 from .dual_arm import RotateObject
 
-__all__ = ["ExampleSession", "rotate_object_example"]
+__all__ = ["ARM_EXAMPLES", "ExampleSession", "family_example", "rotate_object_example"]
 
 #: the contexts of the example: both arms, all widths, both directions (R11…R25)
 EXAMPLE_CONTEXTS = ("R11", "R12", "R13", "R14", "R15", "R21", "R22", "R23", "R24", "R25")
@@ -46,7 +47,7 @@ class ExampleSession:
     demos: list[dict[str, Any]] = field(default_factory=list)
 
 
-def _schema_list(fam: RotateObject) -> list[dict[str, Any]]:
+def _schema_list(fam: TaskFamily) -> list[dict[str, Any]]:
     out = []
     for v in fam.schema.variables:
         if v.kind == "real":
@@ -66,20 +67,8 @@ def _schema_list(fam: RotateObject) -> list[dict[str, Any]]:
     return out
 
 
-def rotate_object_example(
-    n: int = 10, seed: int = 0, contexts: Sequence[str] = EXAMPLE_CONTEXTS, stride: int = 2
-) -> ExampleSession:
-    """Return the Rotate Object example: ``n`` demonstrations per context from ``seed``.
-
-    Args:
-        n: demonstrations per context (thesis D = 10).
-        seed: master seed of the demonstrator.
-        contexts: context ids of table 4.2.
-        stride: keep every ``stride``-th recorded sample (the recordings run at the
-            250 Hz control rate; 125 Hz is plenty for S = 200 after resampling).
-    """
-    fam = RotateObject()
-    by_ctx = generate(fam.name, contexts, n=n, seed=seed)
+def _demos(name: str, contexts: Sequence[str], n: int, seed: int, stride: int) -> list[dict]:
+    by_ctx = generate(name, contexts, n=n, seed=seed)
     demos = []
     for c in contexts:
         for d in by_ctx[c]:
@@ -97,6 +86,58 @@ def rotate_object_example(
                     "label": c,
                 }
             )
+    return demos
+
+
+#: the example sessions of the arms added by spec files: family -> contexts taught
+#: (every other table height and both sides; the ones left out are unseen contexts)
+ARM_EXAMPLES = {
+    "place_object@ur5": ("P11", "P13", "P15", "P21", "P23", "P25"),
+    "wipe@ur5": ("W11", "W13", "W15", "W21", "W31"),
+}
+
+
+def family_example(name: str, contexts: Sequence[str], n: int = 2, seed: int = 0, stride: int = 4):
+    """Return an example session of any task family: ``n`` demonstrations per context.
+
+    Args:
+        name: task family (``place_object@ur5`` for an arm family).
+        contexts: context ids taught.
+        n: demonstrations per context.
+        seed: master seed of the demonstrator.
+        stride: keep every ``stride``-th recorded sample.
+    """
+    fam = family(name)
+    shown = ", ".join(contexts)
+    return ExampleSession(
+        name=f"{name.replace('_', ' ').title().replace('@', ' on ')} (example)",
+        robot=fam.robot_name,
+        task_frames=list(fam.frames),
+        context_schema=_schema_list(fam),
+        description=(
+            f"{type(fam).__doc__.splitlines()[0]} Contexts {shown}: "
+            + "; ".join(f"{c} {fam.descriptions[c]}" for c in contexts)
+            + f". {n} demonstrations per context by the scripted demonstrator through the "
+            f"WBC in simulation (seed {seed})."
+        ),
+        demos=_demos(name, contexts, n, seed, stride),
+    )
+
+
+def rotate_object_example(
+    n: int = 10, seed: int = 0, contexts: Sequence[str] = EXAMPLE_CONTEXTS, stride: int = 2
+) -> ExampleSession:
+    """Return the Rotate Object example: ``n`` demonstrations per context from ``seed``.
+
+    Args:
+        n: demonstrations per context (thesis D = 10).
+        seed: master seed of the demonstrator.
+        contexts: context ids of table 4.2.
+        stride: keep every ``stride``-th recorded sample (the recordings run at the
+            250 Hz control rate; 125 Hz is plenty for S = 200 after resampling).
+    """
+    fam = RotateObject()
+    demos = _demos(fam.name, contexts, n, seed, stride)
     return ExampleSession(
         name="Rotate Object (example)",
         robot=fam.robot_name,
