@@ -55,3 +55,16 @@ def test_talos_stands_10_s_under_its_default_controller(robot_cache):
     assert min(margins) > 0.02  # the CoM stays 2 cm inside the support polygon
     assert max(abs(h) for h in heights) < 0.02  # the pelvis neither sinks nor jumps
     assert loop.stats().diverged == 0
+
+
+@pytest.mark.parametrize("name", ["ur5", "so_arm", "dual_ur5"])
+def test_arm_opens_in_the_live_loop_with_its_default_controller(robot_cache, name):
+    robot = robot_cache(name)
+    loop = LiveLoop(robot, robot.driven_frames)
+    assert (loop.scene_name, loop.solver_name) == robot.default_controller == ("velocity_qp", "qp")
+    start = {f: loop.model.frame_pose(f).translation.copy() for f in robot.driven_frames}
+    for _ in range(250):  # 1 s holding the hands where they are
+        loop.cycle()
+    for f in robot.driven_frames:
+        assert np.linalg.norm(loop.model.frame_pose(f).translation - start[f]) < 1e-3
+    assert loop.stats().diverged == 0

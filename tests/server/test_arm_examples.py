@@ -1,0 +1,108 @@
+"""A new arm's example session: teach, fit and reproduce an unseen context through the API.
+
+The UR5 was added by a spec file only; its *Place Object* example
+(``sessions/examples/arms/ur5_place_object.wbcs``) was made by the scripted
+demonstrator of :mod:`learning.demonstrator.arm` with every other table height.
+The reproduction of a height nobody demonstrated is compared with the scripted
+demonstrations of that context.
+"""
+
+from __future__ import annotations
+
+from importlib import resources
+from pathlib import Path
+
+import numpy as np
+import pytest
+from fastapi.testclient import TestClient
+from studio_helpers import sse_events
+
+from learning.demonstrator import generate
+from server.app import create_app
+from server.config import StudioConfig
+
+FAMILY = "place_object@ur5"
+ARCHIVE = Path(str(resources.files("sessions") / "examples" / "arms" / "ur5_place_object.wbcs"))
+
+
+def _arrays(d) -> dict:
+    p = len(d.pairs)
+    return {
+        "t": d.t.tolist(),
+        "q": d.q.tolist(),
+        "qd": d.v.tolist(),
+        "pairs": [f"{a}~{b}" for a, b in d.pairs],
+        "poses": d.poses.reshape(-1, p, 6).tolist(),
+        "twists": d.twists.reshape(-1, p, 6).tolist(),
+    }
+
+
+@pytest.fixture(scope="module")
+def client(tmp_path_factory):
+    config = StudioConfig(
+        data_dir=tmp_path_factory.mktemp("data"), viser=False, rerun=False, seed_examples=False
+    )
+    with TestClient(create_app(config)) as c:
+        yield c
+
+
+def test_teach_fit_reproduce_an_unseen_context_on_the_ur5_example(client):
+    r = client.post(
+        "/api/sessions/import",
+        files={"file": (ARCHIVE.name, ARCHIVE.read_bytes(), "application/octet-stream")},
+    )
+    assert r.status_code == 201, r.text
+    session = r.json()
+    sid = session["id"]
+    assert session["robot"] == "ur5" and session["task_frames"] == ["base", "hand"]
+    taught = {d["label"] for d in client.get(f"/api/sessions/{sid}/demonstrations").json()}
+    assert taught == {"P11", "P13", "P15", "P21", "P23", "P25"}
+
+    # teach: one more demonstration (context P14) through the API
+    (demo,) = generate(FAMILY, ["P14"], n=1)["P14"]
+    r = client.post(
+        f"/api/sessions/{sid}/demonstrations",
+        json={"context": dict(demo.context), "label": "P14", "arrays": _arrays(demo)},
+    )
+    assert r.status_code == 201, r.text
+    assert r.json()["id"] in {
+        d["id"] for d in client.get(f"/api/sessions/{sid}/demonstrations").json()
+    }
+
+    # fit: leave-one-context-out CV picks how contexts are compared
+    body = {"n_samples": 100, "grid": {"context_metric": ["relevance", "zscore"]}}
+    r = client.post(f"/api/sessions/{sid}/models/fit", json=body)
+    assert r.status_code == 202, r.text
+    events = sse_events(client, f"/api/jobs/{r.json()['id']}/events", timeout=300)
+    assert events[-1]["state"] == "succeeded", events[-1]["error"]
+    model_id = events[-1]["result"]["model_id"]
+
+    # the studio shows the arm with its default controller
+    r = client.put("/api/studio/session", json={"session_id": sid})
+    assert r.status_code == 200, r.text
+    assert client.get("/api/studio").json()["robot"] == "ur5"
+
+    # reproduce a table height between the taught ones (P12: left, 0.12 reach below)
+    unseen = generate(FAMILY, ["P12"], n=2)["P12"]
+    context = dict(unseen[0].context)
+    r = client.post(
+        f"/api/sessions/{sid}/reproduce",
+        json={"model_id": model_id, "context": context, "from_robot": False},
+    )
+    assert r.status_code == 200, r.text
+    rep = r.json()
+    names = rep["names"]
+    cols = [names.index(f"base-hand/{a}") for a in ("x", "y", "z")]
+    x = np.array(rep["x"])[:, cols]
+    ends = np.array([d.poses[-1, :3] for d in unseen])
+    goal_error = float(np.linalg.norm(x[-1] - ends.mean(axis=0)))
+    # the path, timing aside: each reproduced sample's distance to the demonstrated paths
+    demo_points = np.vstack([d.poses[:, :3] for d in unseen])
+    nearest = np.linalg.norm(x[:, None, :] - demo_points[None, :, :], axis=2).min(axis=1)
+    path_error = float(nearest.mean())
+    print(
+        f"unseen P12: goal error {goal_error * 100:.2f} cm, "
+        f"mean path error {path_error * 100:.2f} cm"
+    )
+    assert goal_error <= 0.02
+    assert path_error <= 0.02
