@@ -8,6 +8,7 @@ points the catalog at it.
 
 from __future__ import annotations
 
+import os
 import threading
 from importlib import resources
 from pathlib import Path
@@ -18,6 +19,8 @@ from .spec import RobotSpec, read_spec
 
 #: file name of a user robot's spec inside its folder
 SPEC_FILE = "robot.yaml"
+#: environment variable naming the user robot folder, so processes started later see it
+USER_DIR_ENV = "WBC_STUDIO_ROBOTS"
 
 _user_dir: Path | None = None
 _lock = threading.Lock()
@@ -29,20 +32,31 @@ def shipped_dir() -> Path:
 
 
 def use_user_dir(path: str | Path | None) -> None:
-    """Add the robots of ``path/<name>/robot.yaml`` to the catalog (None: none)."""
+    """Add the robots of ``path/<name>/robot.yaml`` to the catalog (None: none).
+
+    The folder is also put in ``$WBC_STUDIO_ROBOTS``, so that processes started from
+    this one (the control loop's, the jobs') find the same robots.
+    """
     global _user_dir
     with _lock:
         _user_dir = Path(path) if path is not None else None
+        if _user_dir is None:
+            os.environ.pop(USER_DIR_ENV, None)
+        else:
+            os.environ[USER_DIR_ENV] = str(_user_dir)
 
 
 def user_dir() -> Path | None:
-    """The folder of user robots, if any."""
-    return _user_dir
+    """The folder of user robots, if any (``$WBC_STUDIO_ROBOTS`` in a child process)."""
+    if _user_dir is not None:
+        return _user_dir
+    env = os.environ.get(USER_DIR_ENV)
+    return Path(env) if env else None
 
 
 def _spec_files() -> dict[str, Path]:
     files = {p.stem: p for p in sorted(shipped_dir().glob("*.yaml"))}
-    folder = _user_dir
+    folder = user_dir()
     if folder is not None and folder.is_dir():
         for p in sorted(folder.glob(f"*/{SPEC_FILE}")):
             if not p.parent.name.startswith("."):  # packages being checked

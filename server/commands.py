@@ -16,6 +16,20 @@ def _serve_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--ray-address", default=None, help="Ray cluster for optimization rollouts")
     p.add_argument("--viser-port", type=int, default=8080, help="port of the 3D scene")
     p.add_argument("--token", default=None, help="access token (generated for non-loopback)")
+    p.add_argument(
+        "--allowed-host",
+        action="append",
+        default=[],
+        help="a host name the studio answers to besides the bound address (repeatable)",
+    )
+    p.add_argument(
+        "--loop",
+        choices=("thread", "process"),
+        default="thread",
+        help="run the live control loop on a thread of the server or in its own process",
+    )
+    p.add_argument("--max-jobs", type=int, default=1, help="job processes at a time")
+    p.add_argument("--no-rerun", action="store_true", help="do not start the rerun hub")
 
 
 SHUTDOWN_GRACE_S = 3.0  # s
@@ -35,7 +49,11 @@ def _serve(args) -> int:
         robot=args.robot,
         ray_address=args.ray_address,
         token=args.token,
+        allowed_hosts=tuple(args.allowed_host),
         viser_port=args.viser_port,
+        loop=args.loop,
+        max_jobs=args.max_jobs,
+        rerun=not args.no_rerun,
     )
     if config.needs_token:
         print(f"access token (required on every request): {config.token}", flush=True)

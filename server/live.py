@@ -29,6 +29,7 @@ from robots import Robot
 from sessions import InvalidInput, NotFound
 from wbc.bindings import CartesianBinding, PotentialFieldBinding
 from wbc.composition import WholeBodyController, build
+from wbc.limits import MAX_WEIGHT, check_bounded, check_position
 from wbc.loop import ControlLoop
 from wbc.robot_model import RobotModel
 from wbc.scenes import SCENES
@@ -37,6 +38,16 @@ from wbc.solvers import SOLVERS
 from wbc.spec import SCENE_LEVELS, ControllerSpec, SpecError
 from wbc.tasks import CartesianTask, Task
 from wbc.torque_loop import TorqueLoop
+
+
+def _checked(check, *args):
+    """``check(*args)`` of :mod:`wbc.limits`, its ``"field: reason"`` as InvalidInput."""
+    try:
+        return check(*args)
+    except ValueError as exc:
+        field, _, reason = str(exc).partition(": ")
+        raise InvalidInput(field, reason) from None
+
 
 TASK_GAIN = 4.0  # 1/s
 MAX_TWIST = [0.5, 0.5, 0.5, 1.5, 1.5, 1.5]  # m/s, rad/s
@@ -98,6 +109,13 @@ class LoopStats:
         sim_time: simulated time (s).
         diverged: simulation divergences caught (state restored each time).
         fallbacks: QP solves that fell back to damped least squares.
+        impl: where the loop runs: ``thread`` (in the server) or ``process`` (its own).
+        alive: whether the loop's thread or process runs.
+        stalled: whether it has not finished a cycle for over ``stall_s``.
+        heartbeat_age_s: seconds since the last finished cycle.
+        restarts: loop processes restarted after a crash or stall.
+        web_stalls: times the loop process saw the server stop beating for over 1 s.
+        samples_lost: cycles whose samples the server could not hand to the hooks.
     """
 
     rate_hz: float
@@ -108,6 +126,13 @@ class LoopStats:
     sim_time: float
     diverged: int
     fallbacks: int
+    impl: str = "thread"
+    alive: bool = True
+    stalled: bool = False
+    heartbeat_age_s: float = 0.0
+    restarts: int = 0
+    web_stalls: int = 0
+    samples_lost: int = 0
 
 
 def pair_name(root: str, tip: str) -> str:
@@ -208,6 +233,10 @@ def _live_contacts(robot: Robot, scene: str) -> list[str]:
     return list(robot.contact_frames) if scene == "acceleration_tsid" else []
 
 
+#: cycles whose start lateness and compute time :meth:`LiveLoop.timing` keeps
+TIMING_WINDOW = 1 << 15
+
+
 class LiveLoop:
     """The robot simulation under the WBC, stepped at ``rate_hz`` on a thread.
 
@@ -216,8 +245,11 @@ class LiveLoop:
         frames: end-effector task frames the gizmos drive.
         rate_hz: control rate (Hz); it must divide the 1 kHz physics rate.
         root: root frame of the end-effector tasks; it must not move with the joints.
+        stall_s: a running loop that has not finished a cycle for this long is stalled (s).
         spec: the controller (default :func:`live_spec`); see :meth:`check_spec`.
     """
+
+    impl = "thread"
 
     def __init__(
         self,
@@ -225,6 +257,7 @@ class LiveLoop:
         frames: list[str],
         rate_hz: float = 250.0,
         root: str = "world",
+        stall_s: float = 1.0,
         spec: ControllerSpec | None = None,
     ):
         if not np.isfinite(rate_hz) or not 1.0 <= rate_hz <= 1000.0:
@@ -261,6 +294,11 @@ class LiveLoop:
         self._stop = threading.Event()
         self._thread: threading.Thread | None = None
         self.version = 0  # increases every cycle; viewers redraw when it changes
+        self.stall_s = stall_s
+        self._last_end = time.monotonic()
+        self._lateness = np.zeros(TIMING_WINDOW)  # s after the cycle's deadline it started
+        self._compute = np.zeros(TIMING_WINDOW)  # s the cycle took
+        self._timed = 0
 
     @property
     def root_pose(self) -> pin.SE3:
@@ -418,8 +456,9 @@ class LiveLoop:
         """Move one end effector's target (world frame); stops a running trajectory."""
         if frame not in self.frames:
             raise KeyError(f"frame {frame!r} is not driven; driven frames: {self.frames}")
-        if not (np.all(np.isfinite(pose.translation)) and np.all(np.isfinite(pose.rotation))):
-            raise ValueError(f"target of {frame!r} must be finite")
+        if not np.all(np.isfinite(pose.rotation)):
+            raise ValueError(f"rotation: target of {frame!r} must be finite")
+        check_position("position", pose.translation)
         with self._lock:
             if self._trajectory is not None:
                 self._end_trajectory()
@@ -467,9 +506,11 @@ class LiveLoop:
                     f"targets.{name}", f"must be a live task with {times.size} poses"
                 )
         for name, w in weights.items():
-            if name not in targets or np.shape(w) != (times.size, 6) or not np.isfinite(w).all():
+            ok = name in targets and np.shape(w) == (times.size, 6) and np.isfinite(w).all()
+            if not ok or (np.asarray(w) < 0).any() or (np.asarray(w) > MAX_WEIGHT).any():
+                bounds = f"[0, {MAX_WEIGHT:g}]"
                 raise InvalidInput(
-                    f"weights.{name}", f"must be finite with shape ({times.size}, 6)"
+                    f"weights.{name}", f"must be in {bounds} with shape ({times.size}, 6)"
                 )
         with self._lock:
             self._trajectory = (self.sim.time, times - times[0], dict(targets), dict(weights))
@@ -529,9 +570,7 @@ class LiveLoop:
 
     def set_obstacle(self, position: np.ndarray | None) -> None:
         """Put the spherical obstacle at ``position`` (world, m), or remove it (None)."""
-        p = PARKED if position is None else np.asarray(position, dtype=float)
-        if p.shape != (3,) or not np.isfinite(p).all():
-            raise InvalidInput("position", "needs three finite numbers")
+        p = PARKED if position is None else _checked(check_position, "position", position)
         with self._lock:
             self._obstacle = p.copy()
             for b in self._avoid.values():
@@ -556,7 +595,8 @@ class LiveLoop:
 
         Raises:
             NotFound: unknown task. InvalidInput: field ``weights`` (wrong length,
-                negative or non-finite) or ``activation`` (outside [0, 1]).
+                non-finite or outside ``[0, wbc.limits.MAX_WEIGHT]``) or ``activation``
+                (outside [0, 1]).
         """
         with self._lock:
             fields = self._avoid
@@ -565,9 +605,7 @@ class LiveLoop:
                 known = [n for n in self.wbc.tasks if n not in fields]
                 raise NotFound(f"no task {name!r}; tasks: {known}")
             if weights is not None:
-                w = np.asarray(weights, dtype=float)
-                if w.shape != (task.dim,) or not np.isfinite(w).all() or (w < 0).any():
-                    raise InvalidInput("weights", f"need {task.dim} finite non-negative values")
+                w = _checked(check_bounded, "weights", weights, task.dim, 0.0, MAX_WEIGHT)
             if activation is not None and not 0.0 <= float(activation) <= 1.0:
                 raise InvalidInput("activation", f"must be in [0, 1], got {activation}")
             changes = {}
@@ -592,6 +630,8 @@ class LiveLoop:
         with self._lock:
             now = time.monotonic()
             measured = sum(1 for w in self._window if now - w <= 1.0)
+            alive = self._thread is not None and self._thread.is_alive()
+            age = now - self._last_end
             return LoopStats(
                 self.rate_hz,
                 float(measured),
@@ -601,7 +641,29 @@ class LiveLoop:
                 self._state[0],
                 self._diverged,
                 self._fallbacks_before + self.control.fallback_count,
+                impl=self.impl,
+                alive=alive,
+                stalled=alive and age > self.stall_s,
+                heartbeat_age_s=age,
             )
+
+    def timing(self) -> dict:
+        """The recent cycles' start lateness and compute time, oldest first.
+
+        Returns:
+            ``{"cycles": n, "lateness_s": (m,), "compute_s": (m,)}``: ``n`` cycles timed
+            since start, the last ``m = min(n, TIMING_WINDOW)`` of them; lateness is how
+            long after its deadline a cycle started (a missed deadline: over a period).
+        """
+        with self._lock:
+            n = self._timed
+            m = min(n, TIMING_WINDOW)
+            idx = np.arange(n - m, n) % TIMING_WINDOW
+            return {
+                "cycles": n,
+                "lateness_s": self._lateness[idx].copy(),
+                "compute_s": self._compute[idx].copy(),
+            }
 
     # -- the loop ----------------------------------------------------------------------
     def cycle(self) -> None:
@@ -640,11 +702,28 @@ class LiveLoop:
                 task.weights = 0.0
 
     def _run(self) -> None:
+        self.run()
+
+    def run(self, wait: Callable[[float], object] | None = None) -> None:
+        """Run cycles at the rate on the calling thread until :meth:`stop`.
+
+        Args:
+            wait: ``wait(seconds)`` between cycles, until the next deadline (0 when the
+                loop is late); it may do other work meanwhile, as the loop process
+                answers its commands there. Sleeping until stopped by default.
+        """
+        wait = self._stop.wait if wait is None else wait
         deadline = time.monotonic()
         while not self._stop.is_set():
+            start = time.monotonic()
             self.cycle()
             now = time.monotonic()
             with self._lock:
+                k = self._timed % TIMING_WINDOW
+                self._lateness[k] = start - deadline
+                self._compute[k] = now - start
+                self._timed += 1
+                self._last_end = now
                 self._window.append(now)
                 if len(self._window) > 2 * self.rate_hz:
                     del self._window[: len(self._window) - int(2 * self.rate_hz)]
@@ -654,14 +733,16 @@ class LiveLoop:
                 with self._lock:
                     self._missed += 1
                 deadline = now
+                wait(0.0)
                 continue
-            self._stop.wait(max(0.0, deadline - time.monotonic()))
+            wait(max(0.0, deadline - time.monotonic()))
 
     def start(self) -> None:
         """Start the loop thread."""
         if self._thread is not None:
             return
         self._stop.clear()
+        self._last_end = time.monotonic()
         self._thread = threading.Thread(target=self._run, name="live-loop", daemon=True)
         self._thread.start()
 

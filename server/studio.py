@@ -17,7 +17,7 @@ import sessions
 from sessions import InvalidInput, NotFound, SessionStore
 
 from .config import StudioConfig
-from .jobs import JobKind, JobRunner
+from .jobs import JobKind, JobRunner, reap_orphaned_jobs
 from .learn import ModelCache, validate_model_file
 from .live import LiveLoop
 from .recording import Recording
@@ -53,6 +53,10 @@ class Studio:
     def __init__(self, config: StudioConfig, job_kinds: dict[str, JobKind] | None = None):
         self.config = config
         robots.use_user_dir(config.data_dir / "robots")  # robots users added (POST /api/robots)
+        # Job processes of a crashed server end before the store marks their jobs.
+        reaped = reap_orphaned_jobs(config.data_dir)
+        if reaped:
+            log.warning("killed %d job process(es) left by the previous server", len(reaped))
         self.store = SessionStore(config.data_dir)
         self._robots: dict[str, robots.Robot] = {}
         #: guards the recording and the swap of the live loop
@@ -96,10 +100,12 @@ class Studio:
             max_parallel=config.max_jobs,
             rerun_url=None,
             events=self.job_events,
+            ray_address=config.ray_address,
         )
         self.models = ModelCache(self.store)
         self.last_reproduction: dict | None = None
         self.scene = None
+        self.assistant_panel = None
         self.viser_server = None
         self.controller_client: str | None = None
         self.services = Services(self)
@@ -119,9 +125,13 @@ class Studio:
                 self._robots[name] = robots.load(name)
             return self._robots[name]
 
-    def _make_loop(self, robot_name: str, root: str = "world") -> LiveLoop:
+    def _make_loop(self, robot_name: str, root: str = "world"):
         robot = self.robot(robot_name)
         frames = robot.driven_frames or [f for f in robot.frames if f != "world"][:2]
+        if self.config.loop == "process":
+            from .loop_process import ProcessLoop
+
+            return ProcessLoop(robot, frames, rate_hz=self.config.loop_hz, root=root)
         return LiveLoop(robot, frames, rate_hz=self.config.loop_hz, root=root)
 
     def _root_for(self, session: sessions.SessionInfo | None) -> str:
@@ -150,6 +160,7 @@ class Studio:
         if self.config.viser:
             import viser
 
+            from web.assistant import attach_assistant
             from web.scene import TeachingScene
 
             # viser has no access control of its own, so it listens on loopback only;
@@ -159,6 +170,7 @@ class Studio:
             )
             self.scene = TeachingScene(self.viser_server, self.services)
             self.scene.start()
+            self.assistant_panel = attach_assistant(self.scene)
 
     def stop(self) -> None:
         """Stop everything started by :meth:`start` and close the store.
@@ -168,7 +180,9 @@ class Studio:
         """
         steps = []
         if self.recording is not None:
-            steps.append(self.services.recording.cancel)
+            steps.append(self.services.recording.interrupt)
+        if self.assistant_panel is not None:
+            steps.append(self.assistant_panel.stop)
         if self.scene is not None:
             steps.append(self.scene.stop)
         if self.viser_server is not None:

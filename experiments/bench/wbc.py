@@ -66,30 +66,49 @@ class _Ours:
     impl = "wbc-studio"
 
     def __init__(self, robot, tasks):
-        from wbc.bindings import CartesianBinding, JointBinding
-        from wbc.controllers import CartesianPositionController, JointPositionController
-        from wbc.robot_model import RobotModel
-        from wbc.scenes import VelocityQPScene
-        from wbc.solvers import QPSolver
-        from wbc.tasks import CartesianTask, JointTask
+        from wbc.composition import build
+        from wbc.spec import ControllerSpec
 
         self.robot = robot
-        self.model = RobotModel(robot)
         self.q = robot.q0.copy()
-        self.model.update(self.q)
-        cart = [CartesianTask(name, root, tip) for name, root, tip in tasks]
-        posture = JointTask("posture", robot.actuated_joints, weights=POSTURE_WEIGHT)
-        self.scene = VelocityQPScene(self.model, [*cart, posture], dt=DT)
-        self.solver = QPSolver()
-        self.bindings = [
-            CartesianBinding(t, CartesianPositionController(kp=GAIN), self.model) for t in cart
-        ]
-        n = len(robot.actuated_joints)
-        self.bindings.append(
-            JointBinding(posture, JointPositionController(n, kp=GAIN), self.model, robot.q0[:n])
+        pose = {"type": "pose", "velocity": {"kp": GAIN}}
+        spec = ControllerSpec.from_dict(
+            {
+                "robot": robot.name,
+                "rate_hz": 1.0 / DT,
+                "tasks": [
+                    {
+                        "name": name,
+                        "type": "cartesian",
+                        "root": root,
+                        "tip": tip,
+                        "controller": pose,
+                    }
+                    for name, root, tip in tasks
+                ]
+                + [
+                    {
+                        "name": "posture",
+                        "type": "joint",
+                        "joints": "actuated",
+                        "weights": POSTURE_WEIGHT,
+                        "controller": {
+                            "type": "joint",
+                            "target": "default",
+                            "velocity": {"kp": GAIN},
+                        },
+                    }
+                ],
+                "scene": {"type": "velocity_qp"},
+                "solver": {"type": "qp"},
+            }
         )
-        self.by_name = {b.task.name: b for b in self.bindings}
-        self.start = {t.name: self.model.relative_pose(t.root, t.tip) for t in cart}
+        wbc = build(spec, robot)
+        self.model, self.scene, self.solver = wbc.model, wbc.scene, wbc.solver
+        self.model.update(self.q)
+        self.bindings = list(wbc.bindings.values())
+        self.by_name = wbc.bindings
+        self.start = {name: self.model.relative_pose(root, tip) for name, root, tip in tasks}
         self.backend = "proxsuite"
 
     def cycle(self, targets: dict[str, pin.SE3]) -> None:
@@ -120,7 +139,9 @@ class _Pink:
     impl = "pink"
 
     def __init__(self, robot, tasks, backend):
-        import pink
+        from learning.optional import require
+
+        pink = require("pink")
         from pink.limits import ConfigurationLimit, VelocityLimit
         from pink.tasks import FrameTask, PostureTask, RelativeFrameTask
 
@@ -168,8 +189,9 @@ class _Mink:
     impl = "mink"
 
     def __init__(self, robot, tasks, backend):
-        import mink
+        from learning.optional import require
 
+        mink = require("mink")
         self.mink = mink
         self.backend = backend
         mj = robot.mj_model
@@ -253,12 +275,15 @@ def run(quick: bool = False) -> dict:
     """Run the arm cases through wbc-studio, pink and mink, and the g1 TSID cases.
 
     Returns:
-        The DESIGN.md object; pink and mink have no TSID, so the ``g1/tsid-*`` rows
+        The docs/DESIGN.md object; pink and mink have no TSID, so the ``g1/tsid-*`` rows
         are wbc-studio only (full and reduced form).
     """
-    import qpsolvers
-
     import robots
+    from learning.optional import require
+
+    qpsolvers = require("qpsolvers")
+    require("pink")
+    require("mink")
 
     n, warmup = (300, 50) if quick else (3000, 300)
     backends = [

@@ -27,11 +27,11 @@ from robots.hybrid import elbow_arm
 from wbc.actuation.model import ActuationModel
 from wbc.actuation.sim import ClosedLoopSimulation
 from wbc.actuation.tasks import CoMTask
-from wbc.actuation.tsid import ActuationTSIDScene
-from wbc.actuation.velocity import ActuationVelocityScene
 from wbc.controllers.cartesian import CartesianPositionController
 from wbc.controllers.joint_limits import JointLimitAvoidance
 from wbc.robot_model import RobotModel
+from wbc.scenes.actuation_tsid import ActuationTSIDScene
+from wbc.scenes.actuation_velocity import ActuationVelocityScene
 from wbc.scenes.velocity_qp import VelocityQPScene
 from wbc.solvers.qp import QPSolver
 from wbc.tasks import CartesianTask, JointTask

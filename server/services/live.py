@@ -8,6 +8,7 @@ import numpy as np
 import pinocchio as pin
 
 from sessions import InvalidInput
+from wbc.limits import check_position, check_unit_quaternion
 from wbc.solvers import SOLVERS
 
 from ..live import LIVE_SCENES, check_controller
@@ -31,6 +32,31 @@ class ControllerChoice:
     reason: str | None = None
 
 
+@dataclass(frozen=True)
+class LoopTiming:
+    """How the loop kept its deadlines over recent cycles.
+
+    Attributes:
+        cycles: cycles timed since the loop started (the next ``since``).
+        n: cycles summarized here.
+        period_s: the control period (s).
+        deadlines_kept: fraction of them that started and finished within their period.
+        lateness_p50_us: median start lateness after the deadline (µs): the jitter.
+        lateness_p99_us: its 99th percentile (µs).
+        compute_median_us: median compute time of a cycle, physics included (µs).
+        compute_p99_us: its 99th percentile (µs).
+    """
+
+    cycles: int
+    n: int
+    period_s: float
+    deadlines_kept: float
+    lateness_p50_us: float
+    lateness_p99_us: float
+    compute_median_us: float
+    compute_p99_us: float
+
+
 class LiveService(Service):
     """Read the live loop's latest state and change what it does."""
 
@@ -39,11 +65,6 @@ class LiveService(Service):
     def generation(self) -> int:
         """Changes whenever the live loop is replaced (another robot or root frame)."""
         return self.studio.loop_generation
-
-    @property
-    def loop(self):
-        """The live loop (read its state; change it through this service)."""
-        return self.studio.loop
 
     @property
     def robot(self):
@@ -98,6 +119,30 @@ class LiveService(Service):
         """End-effector targets (world)."""
         return self.studio.loop.targets()
 
+    def timing(self, since: int = 0) -> LoopTiming:
+        """The loop's deadlines and jitter over the cycles numbered ``since`` and later.
+
+        Only the last :data:`server.live.TIMING_WINDOW` cycles are kept.
+        """
+        loop = self.studio.loop
+        raw = loop.timing()
+        late, compute = np.asarray(raw["lateness_s"]), np.asarray(raw["compute_s"])
+        first = raw["cycles"] - late.size
+        late, compute = late[max(since - first, 0) :], compute[max(since - first, 0) :]
+        period = 1.0 / loop.rate_hz
+        if late.size == 0:
+            return LoopTiming(raw["cycles"], 0, period, 1.0, 0.0, 0.0, 0.0, 0.0)
+        return LoopTiming(
+            cycles=raw["cycles"],
+            n=int(late.size),
+            period_s=period,
+            deadlines_kept=float(np.mean(late + compute <= period)),
+            lateness_p50_us=float(np.median(late) * 1e6),
+            lateness_p99_us=float(np.percentile(late, 99) * 1e6),
+            compute_median_us=float(np.median(compute) * 1e6),
+            compute_p99_us=float(np.percentile(compute, 99) * 1e6),
+        )
+
     def describe_tasks(self) -> list[dict]:
         """Every task of the live scene (name, type, weights, priority, activation)."""
         return self.studio.loop.describe_tasks()
@@ -108,8 +153,9 @@ class LiveService(Service):
 
         Args:
             frame: a driven frame.
-            position: three finite numbers (m).
-            wxyz: orientation; the current one when None.
+            position: three finite numbers (m) within ``wbc.limits.WORKSPACE_RADIUS``.
+            wxyz: orientation, a unit quaternion (``wbc.limits.check_unit_quaternion``);
+                the current one when None.
             from_scene: the scene's own gizmo moved it (the gizmo is already there).
 
         Returns:
@@ -119,19 +165,18 @@ class LiveService(Service):
             InvalidInput: field ``frame``, ``position`` or ``wxyz`` with the reason.
         """
         loop = self.studio.loop
-        p = np.asarray(position, dtype=float)
-        if p.shape != (3,) or not np.all(np.isfinite(p)):
-            raise InvalidInput("position", "needs three finite numbers")
+        try:
+            p = check_position("position", position)
+            w = None if wxyz is None else check_unit_quaternion("wxyz", wxyz)
+        except ValueError as exc:
+            field, _, reason = str(exc).partition(": ")
+            raise InvalidInput(field, reason) from None
         targets = loop.targets()
         if frame not in targets:
             raise InvalidInput("frame", f"{frame!r} is not driven; driven: {list(targets)}")
         if wxyz is None:
             rot = targets[frame].rotation
         else:
-            w = np.asarray(wxyz, dtype=float)
-            if w.shape != (4,) or not np.all(np.isfinite(w)) or np.linalg.norm(w) < 1e-9:
-                raise InvalidInput("wxyz", "needs a finite non-zero quaternion (w, x, y, z)")
-            w = w / np.linalg.norm(w)
             rot = pin.Quaternion(w[0], w[1], w[2], w[3]).toRotationMatrix()
         loop.set_target(frame, pin.SE3(rot, p))
         scene = self._scene()
@@ -159,9 +204,15 @@ class LiveService(Service):
 
         Raises:
             InvalidInput: the combination does not fit the live robot (field ``scene`` or
-                ``solver``, with the reason); nothing changes then.
+                ``solver``, with the reason), or the scene cannot be built in the robot's
+                state (field ``scene``, e.g. a contact off the floor); nothing changes then.
         """
-        self.studio.loop.set_controller(scene, solver)
+        try:
+            self.studio.loop.set_controller(scene, solver)
+        except InvalidInput:
+            raise
+        except ValueError as exc:  # the scene cannot be built in the robot's state
+            raise InvalidInput("scene", str(exc)) from None
         view = self._scene()
         if view is not None:
             view.controller_changed()
