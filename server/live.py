@@ -167,12 +167,18 @@ def live_spec(
         "velocity": field,
         "acceleration": {**field, "damping": FIELD_DAMPING},
     }
+    # the robot's spec may hold a heavy humanoid's legs firmly on torque level
+    defaults = robot.spec.controller if robot.spec is not None else None
     posture = {
         "type": "joint",
         "target": "default",
         "velocity": {"kp": 1.0},
-        "acceleration": {"kp": 1.0},
+        "acceleration": {"kp": (defaults.posture_kp if defaults else None) or 1.0},
     }
+    posture_weights = [
+        defaults.posture_weight(j, POSTURE_WEIGHT) if defaults else POSTURE_WEIGHT
+        for j in robot.actuated_joints
+    ]
 
     def chain(a: str, b: str, weights, controller) -> dict:
         name = pair_name(a, b)
@@ -196,7 +202,7 @@ def live_spec(
             "name": "posture",
             "type": "joint",
             "joints": "actuated",
-            "weights": POSTURE_WEIGHT,
+            "weights": posture_weights,
             "controller": posture,
         }
     )
@@ -210,6 +216,15 @@ def live_spec(
             "solver": {"type": solver},
         }
     )
+
+
+def initial_controller(robot: Robot) -> tuple[str, str]:
+    """The robot's default controller (its spec's) where the live loop runs it, else the loop's."""
+    try:
+        check_controller(robot, *robot.default_controller)
+    except InvalidInput:  # e.g. the actuation scenes of the closed-loop robots
+        return DEFAULT_CONTROLLER
+    return (robot.default_controller[0], robot.default_controller[1])
 
 
 def _live_contacts(robot: Robot, scene: str) -> list[str]:
@@ -261,7 +276,8 @@ class LiveLoop:
         self._obstacle = PARKED.copy()
         self._fallbacks_before = 0
         if spec is None:
-            spec = live_spec(robot, self.frames, root, *DEFAULT_CONTROLLER, rate_hz=self.rate_hz)
+            scene, solver = initial_controller(robot)
+            spec = live_spec(robot, self.frames, root, scene, solver, rate_hz=self.rate_hz)
         self.check_spec(spec)
         self.spec = spec
         self.wbc, self.control = self._build(spec, targets=None)

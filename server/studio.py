@@ -33,12 +33,6 @@ from .settings import StudioSettings
 log = logging.getLogger("wbc_studio")
 
 DEFAULT_ROBOT = "dual_panda"
-#: end effectors the scene's gizmos drive, per robot
-DRIVEN_FRAMES = {
-    "panda": ["hand"],
-    "dual_panda": ["left_hand", "right_hand"],
-    "g1": ["left_hand", "right_hand"],
-}
 
 
 def example_archives() -> list[Path]:
@@ -59,6 +53,7 @@ class Studio:
 
     def __init__(self, config: StudioConfig, job_kinds: dict[str, JobKind] | None = None):
         self.config = config
+        robots.use_user_dir(config.data_dir / "robots")  # robots users added (POST /api/robots)
         # Job processes of a crashed server end before the store marks their jobs.
         reaped = reap_orphaned_jobs(config.data_dir)
         if reaped:
@@ -137,7 +132,7 @@ class Studio:
 
     def _make_loop(self, robot_name: str, root: str = "world"):
         robot = self.robot(robot_name)
-        frames = DRIVEN_FRAMES.get(robot_name, [f for f in robot.frames if f != "world"][:2])
+        frames = robot.driven_frames or [f for f in robot.frames if f != "world"][:2]
         if self.config.loop == "process":
             from .loop_process import ProcessLoop
 
@@ -150,7 +145,7 @@ class Studio:
         if session is None:
             return "world"
         first = session.task_frames[0]
-        driven = DRIVEN_FRAMES.get(session.robot, [])
+        driven = self.robot(session.robot).driven_frames
         return first if first in ("world", "base") and first not in driven else "world"
 
     @property
