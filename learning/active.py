@@ -19,10 +19,11 @@ suggested contexts to demonstrate next. Two criteria:
   (m²). A demonstration in a context reduces exactly this uncertainty around it,
   whatever the spread of the teacher's hand, and it grows with the distance to
   the demonstrated contexts in the directions of κ that change the motion
-  (for GMR's relevance metric an entry without effect does not count). Picking
-  its maximum is the greedy rule of uncertainty sampling for a Gaussian
-  process, which for a stationary kernel approximates the reduction of the
-  variance integrated over the context space.
+  (for GMR's relevance metric an entry without effect does not count; one the
+  demonstrations never varied does, since no evidence of an effect is not
+  evidence of none). Picking its maximum is the greedy rule of uncertainty
+  sampling for a Gaussian process, which for a stationary kernel approximates
+  the reduction of the variance integrated over the context space.
 """
 
 from __future__ import annotations
@@ -36,6 +37,7 @@ import numpy as np
 
 from .context import ContextSchema
 from .models.base import ConstraintModel, pose_quantities
+from .models.context_metric import IRRELEVANT_SCALE
 from .preprocessing import TrajectorySet
 
 __all__ = [
@@ -197,27 +199,36 @@ def predictive_variance(model: ConstraintModel, context: Mapping[str, Any] | np.
     return float(rep.variance[:, _position_mask(rep.variance.shape[1])].mean())
 
 
-def _gmr_scaler(policy):
-    """κ scaled as the GMR mixture sees it (its κ columns' mean and scale, z-score or relevance)."""
-    idx = policy.layout_["kappa"]
-    mean, scale = policy.mean_[idx], policy.scale_[idx]
+def _scaler(mean: np.ndarray, scale: np.ndarray, train_kappa: np.ndarray):
+    """Return κ → scaled κ; an entry the training contexts never varied gets a relevant scale.
+
+    The model's metric calls an entry irrelevant when the demonstrations show no
+    effect of it (relevance metric), and an entry that never changed shows none: but
+    for where to teach next no evidence is not evidence of no effect. Such entries
+    get the median scale of the entries found relevant (z-score: unit scale).
+    """
+    scale = np.array(scale, dtype=float)
+    never = np.ptp(train_kappa, axis=0) < 1e-12 if len(train_kappa) else np.ones(len(scale), bool)
+    relevant = (scale < 0.1 * IRRELEVANT_SCALE) & ~never
+    scale[never] = float(np.median(scale[relevant])) if relevant.any() else 1.0
     return lambda k: (np.asarray(k, dtype=float) - mean) / scale
 
 
-def _metric_parts(model: ConstraintModel) -> list[tuple[Any, float, slice]]:
+def _metric_parts(model: ConstraintModel, train_kappa: np.ndarray) -> list[tuple[Any, float, Any]]:
     """Return ``(scaler(κ) -> z, kernel bandwidth², columns)`` per independent block."""
-    parts = getattr(model, "parts_", None)
-    if parts:
-        return [
-            (_gmr_scaler(p), float(p.context_reg + p.reg_covar), slice(6 * b, 6 * b + 6))
-            for b, p in enumerate(parts)
-        ]
-    if hasattr(model, "layout_"):  # one GMR mixture over all variables
-        return [(_gmr_scaler(model), float(model.context_reg + model.reg_covar), slice(None))]
+    parts = getattr(model, "parts_", None) or ([model] if hasattr(model, "layout_") else None)
+    if parts:  # GMR: one mixture per frame pair, or one over all variables
+        out = []
+        for b, p in enumerate(parts):
+            idx = p.layout_["kappa"]
+            cols = slice(6 * b, 6 * b + 6) if len(parts) > 1 else slice(None)
+            scaler = _scaler(p.mean_[idx], p.scale_[idx], train_kappa)
+            out.append((scaler, float(p.context_reg + p.reg_covar), cols))
+        return out
     if hasattr(model, "mixture_") and hasattr(model, "scale_"):  # ProMP: z-scored κ
         c = model.context_dim_
-        mean, scale = model.mean_[:c], model.scale_[:c]
-        return [(lambda k: (k - mean) / scale, float(model.context_reg + model.reg_covar), None)]
+        scaler = _scaler(model.mean_[:c], model.scale_[:c], train_kappa)
+        return [(scaler, float(model.context_reg + model.reg_covar), slice(None))]
     raise ValueError(f"model: no context metric known for {type(model).__name__}")
 
 
@@ -258,9 +269,9 @@ def epistemic_variance(
     pos = _position_mask(means.shape[2])
     total = np.zeros(len(kappa))
     count = 0
-    for scaler, h2, cols in _metric_parts(model):
+    for scaler, h2, cols in _metric_parts(model, train):
         sel = np.zeros(means.shape[2], dtype=bool)
-        sel[cols if cols is not None else slice(None)] = True
+        sel[cols] = True
         sel &= pos
         signal = float(means[:, :, sel].var(axis=0).mean()) if len(groups) > 1 else 0.0
         z_train = np.array([scaler(k) for k in train])

@@ -234,6 +234,7 @@ class AssistantPanel:
             if self.identification is not None or self._use.visible:
                 self._ident.content = "identification: not recording"
                 self._use.visible = False
+                self.identification = None
             return
         _, ident = self.services.assistant.identify_live()
         if ident is None:

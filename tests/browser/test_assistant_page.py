@@ -43,9 +43,12 @@ def test_heat_map_and_suggestions_after_a_fit(page, served):
     wait_for(lambda: buttons.count() == 5, timeout=30)
     # The heat map: one row per (direction, arms), one column per width, σ in cm.
     assert panel.heat.shape == (6, 11)
-    img = frame.get_by_role("img").first
-    box = img.bounding_box()
-    assert box is not None and box["width"] > 100 and box["height"] > 30
+    imgs = frame.locator("img")
+    boxes = [imgs.nth(i).bounding_box() for i in range(imgs.count())]
+    widest = max((b for b in boxes if b), key=lambda b: b["width"])
+    # the heat map fills the panel's width; its aspect is the grid's (6 rows, 11 columns)
+    assert widest["width"] > 150
+    assert widest["height"] / widest["width"] == pytest.approx(6 / 11, rel=0.1)
     # The most uncertain context is listed first, and it is not one the model has seen.
     first = panel.suggestions[0]
     assert first.variance == pytest.approx(panel._umap.variance.max())

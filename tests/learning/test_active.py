@@ -91,3 +91,20 @@ def test_bad_requests_name_the_field(promp):
         umap.suggestions(0)
     heat, names = umap.slice_2d(1)
     assert heat.shape == (1, 3) and names == ["width"]
+
+
+def test_a_category_never_demonstrated_counts_as_unknown(toy_train):
+    # Only clockwise demonstrated: the direction's one-hot entries never varied, so the
+    # model's metric has no evidence about them; the map must not call ccw known.
+    cw = [i for i, c in enumerate(toy_train.contexts) if c["direction"] == "cw"]
+    data = toy_train.subset(cw)
+    model = GMRPolicy(
+        n_components=3, reg_covar=0.2, context_reg=0.3, max_iter=50, context_metric="relevance"
+    )
+    model.schema_ = SCHEMA
+    model.fit_set(data)
+    kappa = SCHEMA.encode_many(
+        [{"width": 0.3, "direction": "cw"}, {"width": 0.3, "direction": "ccw"}]
+    )
+    known, unknown = epistemic_variance(model, data, kappa)
+    assert unknown > 5 * known, (known, unknown)
