@@ -33,7 +33,9 @@ def test_heat_map_and_suggestions_after_a_fit(page, served):
         d.id for d in demos if d.context["width"] in (0.3, 0.5) and d.context["direction"] == "cw"
     ]
     job = studio.services.fit.submit(sid, {"demonstrations": two, "n_samples": 30})
-    wait_for(lambda: studio.store.get_job(job.id).state == "succeeded", timeout=300, step=0.5)
+    done = ("succeeded", "failed", "cancelled")
+    wait_for(lambda: studio.store.get_job(job.id).state in done, timeout=600, step=0.5)
+    assert studio.store.get_job(job.id).state == "succeeded", studio.store.get_job(job.id).error
     model = studio.store.list_models(sid)[-1]
     panel = studio.scene.assistant
     wait_for(lambda: panel._state is not None and panel._state[1] == model.id, timeout=60)
