@@ -72,10 +72,18 @@ def _errors_at(model, data, index, contexts, cols) -> float:
 class _Teacher:
     """Fits the model on a set of taught contexts (cached) and scores it on the held-out set."""
 
-    def __init__(self, name: str):
+    def __init__(self, name: str, demos: dict[str, list] | None = None):
         fam = family(name)
         self.contexts = list(fam.contexts)
-        self.data, self.index = load_set(name, self.contexts, PER_CONTEXT)
+        if demos is None:
+            self.data, self.index = load_set(name, self.contexts, PER_CONTEXT)
+        else:  # given demonstrations per context (e.g. another cache version's)
+            flat = [d for c in self.contexts for d in demos[c][:PER_CONTEXT]]
+            self.data = prepare(flat, fam.schema, 200)
+            self.index = {
+                c: np.arange(PER_CONTEXT * i, PER_CONTEXT * (i + 1))
+                for i, c in enumerate(self.contexts)
+            }
         self.cols = position_columns(self.data.names)
         self._cache: dict[frozenset, tuple[object, float]] = {}
 
@@ -166,8 +174,15 @@ def _plot(out_dir: Path, name: str, curves: dict[str, list[float]], randoms: lis
 
 
 @single_threaded
-def run(out_dir: Path, quick: bool = False) -> dict:
-    """Learning curves of suggested, random and grid teaching (``active-teaching``)."""
+def run(out_dir: Path, quick: bool = False, demos: dict | None = None) -> dict:
+    """Learning curves of suggested, random and grid teaching (``active-teaching``).
+
+    Args:
+        out_dir: where the plots go.
+        quick: HRC Carry only, 2 random seeds.
+        demos: ``{family: {context: [Demonstration]}}`` instead of the scripted
+            demonstrator's cache.
+    """
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     families = ("hrc_carry",) if quick else ("rotate_object", "hrc_carry")
@@ -175,7 +190,7 @@ def run(out_dir: Path, quick: bool = False) -> dict:
     metrics: dict = {}
     checks: dict = {}
     for name in families:
-        teacher = _Teacher(name)
+        teacher = _Teacher(name, None if demos is None else demos[name])
         n_steps = len(teacher.contexts) - 1
         curves = {
             "suggested (epistemic)": teacher.run(
@@ -231,16 +246,24 @@ def _auroc(negatives: Sequence[float], positives: Sequence[float]) -> float:
 
 
 @single_threaded
-def run_identification(out_dir: Path, quick: bool = False) -> dict:
-    """Categorical accuracy, real-variable RMSE and novelty AUROC (``context-identification``)."""
+def run_identification(out_dir: Path, quick: bool = False, demos: dict | None = None) -> dict:
+    """Categorical accuracy, real-variable RMSE and novelty AUROC (``context-identification``).
+
+    Args:
+        out_dir: output folder (no plots).
+        quick: the three dual-arm families only.
+        demos: ``{family: {context: [Demonstration]}}`` instead of the scripted
+            demonstrator's cache.
+    """
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     names = ("rotate_object", "hrc_carry", "assembly") if quick else tuple(dict(NOVELTY_PAIRS))
     n_per = {"rotate_object": 3, "hrc_carry": 3, "assembly": 3}
-    demos, sets = {}, {}
+    given, demos, sets = demos, {}, {}
     for name in names:
-        by_ctx = generate(name, None, n=n_per.get(name, 2), seed=SEED)
-        demos[name] = [d for ds in by_ctx.values() for d in ds]
+        n = n_per.get(name, 2)
+        by_ctx = generate(name, None, n=n, seed=SEED) if given is None else given[name]
+        demos[name] = [d for ds in by_ctx.values() for d in ds[:n]]
         sets[name] = prepare(demos[name], family(name).schema, 100)
     hits: dict[float, list[bool]] = {f: [] for f in FRACTIONS}
     sq: dict[tuple[str, float], list[float]] = {}
