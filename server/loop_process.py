@@ -313,9 +313,7 @@ def _child_main(robot_name, frames, rate_hz, root, shm_name, layout, conn, init)
                 pub.publish()
             except Exception as exc:  # every error goes back to the caller
                 out = _error_reply(exc)
-            conn.send((rid, *out))
-            if left <= 0.0:
-                return
+            conn.send((rid, *out))  # late: still every pending command, then the cycle
 
     try:
         loop.run(wait=serve)
