@@ -33,6 +33,8 @@ EXPERIMENTS: dict[str, str] = {
     "prioritization": "experiments.chapter4.prioritization:run",
     "gmr-vs-promp": "experiments.chapter4.gmr_vs_promp:run",
     "humanoid": "experiments.chapter4.humanoid:run",
+    "active-teaching": "experiments.active_teaching:run",
+    "context-identification": "experiments.active_teaching:run_identification",
 }
 
 

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import os
 import tempfile
+from pathlib import Path
 
 import pytest
 
@@ -63,3 +64,13 @@ from starlette.testclient import TestClient  # noqa: E402
 if not getattr(TestClient.__init__, "_studio_page", False):
     TestClient.__init__ = _as_the_studio_page(TestClient.__init__)
     TestClient.__init__._studio_page = True
+
+
+_BROWSER = Path(__file__).parent / "browser"
+
+
+def pytest_collection_modifyitems(config, items):
+    """Mark every test under tests/browser ``browser`` (they need /usr/bin/chromium)."""
+    for item in items:
+        if _BROWSER in Path(str(item.path)).parents:
+            item.add_marker(pytest.mark.browser)

@@ -356,6 +356,17 @@ class TeachingScene:
                 for name, h in self._context_inputs.items()
             }
 
+    def fill_context(self, values: dict) -> None:
+        """Set the Record form to ``values`` (unknown names ignored, reals clamped and rounded)."""
+        with self._lock:
+            for name, value in values.items():
+                h = self._context_inputs.get(name)
+                if h is None:
+                    continue
+                if name in self._decimals:
+                    value = round(min(max(float(value), h.min), h.max), self._decimals[name])
+                h.value = value
+
     def _take_control(self, event) -> None:
         with self._lock:
             self.services.controller_client = f"client {event.client_id}"

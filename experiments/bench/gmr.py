@@ -89,9 +89,12 @@ def _row(case, impl, med, p99, n, **extra):
 
 
 def _bench_k(k: int, data, quick: bool) -> list[dict]:
-    from gmr import GMM
+    from sklearn.base import clone
 
     from learning.models.gmr_policy import GMRPolicy
+    from learning.optional import require
+
+    GMM = require("gmr").GMM
 
     x, v, kappa, lengths = data
     rows = []
@@ -179,7 +182,7 @@ def _bench_k(k: int, data, quick: bool) -> list[dict]:
     n_fit = 1 if quick else 3
     fits = [fit_us]
     for seed in range(1, n_fit):
-        p = pol.clone().set_params(random_state=seed)
+        p = clone(pol).set_params(random_state=seed)
         t0 = time.perf_counter()
         p.fit_arrays(x, v, kappa, lengths=lengths, dt=1.0 / 99)
         fits.append((time.perf_counter() - t0) * 1e6)
@@ -215,7 +218,7 @@ def _bench_k(k: int, data, quick: bool) -> list[dict]:
 
 
 def run(quick: bool = False) -> dict:
-    """Run the benchmark; return the DESIGN.md machine-readable object."""
+    """Run the benchmark; return the docs/DESIGN.md machine-readable object."""
     data = _data()
     rows = []
     for k in (10, 50):
