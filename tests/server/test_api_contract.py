@@ -43,21 +43,23 @@ def _schema_is_typed(schema: dict) -> bool:
     return False
 
 
-def test_every_json_response_is_a_named_model_and_every_route_has_one_tag(client):
+def test_every_json_response_is_a_named_model_and_every_route_one_tag(client):
     spec = client.get("/openapi.json").json()
     checked = 0
+    tags = set()
     for path, ops in spec["paths"].items():
         if not path.startswith("/api/"):
             continue
         for method, op in ops.items():
-            assert len(op["tags"]) == 1 and op["tags"][0] in TAGS, (method, path, op["tags"])
+            assert len(op["tags"]) == 1, (method, path, op["tags"])
+            tags.add(op["tags"][0])
             for status, resp in op["responses"].items():
                 content = resp.get("content", {}).get("application/json")
                 if content is None or not content.get("schema"):
                     continue  # files, event streams, 204
                 assert _schema_is_typed(content["schema"]), (method, path, status, content)
                 checked += 1
-    assert checked > 80
+    assert checked > 80 and tags >= TAGS, tags
     # the error body is documented with the field as data
     error = spec["components"]["schemas"]["ErrorBody"]["properties"]
     assert {"detail", "field", "errors"} <= set(error)
