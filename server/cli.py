@@ -59,13 +59,29 @@ def _bench_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--ray-address", default=None, help="run rollouts on this Ray cluster")
 
 
-def _call_with_supported(func: Callable, *args, **options):
-    """Call ``func`` passing only the keyword options its signature accepts (and not None)."""
+def _unsupported(func: Callable, **options) -> list[str]:
+    """The options given (not None or False) that ``func``'s signature does not accept."""
     import inspect
 
     params = inspect.signature(func).parameters
-    accepted = {k: v for k, v in options.items() if k in params and v is not None}
-    return func(*args, **accepted)
+    return [k for k, v in options.items() if v not in (None, False) and k not in params]
+
+
+def _flag(name: str) -> str:
+    return "--" + name.replace("_", "-")
+
+
+def _call_with_supported(func: Callable, *args, **options):
+    """Call ``func`` with the options given (not None or False).
+
+    Raises:
+        TypeError: an option given that ``func`` does not take (a flag must not be
+            accepted and then ignored); the message names the flag.
+    """
+    bad = _unsupported(func, **options)
+    if bad:
+        raise TypeError(f"{', '.join(_flag(k) for k in bad)} has no effect here")
+    return func(*args, **{k: v for k, v in options.items() if v not in (None, False)})
 
 
 def format_cases(result: dict) -> str:
@@ -99,6 +115,11 @@ def _bench(args) -> int:
 
     run = _resolve(bench.get, args.name)
     if run is None:
+        return 2
+    bad = _unsupported(run, quick=args.quick, full=args.full, ray_address=args.ray_address)
+    if bad:
+        flags = ", ".join(_flag(k) for k in bad)
+        print(f"benchmark {args.name!r} does not take {flags}", file=sys.stderr)
         return 2
     result = _call_with_supported(
         run, quick=args.quick, full=args.full or None, ray_address=args.ray_address
@@ -139,6 +160,12 @@ def _experiment(args) -> int:
     names = _resolve(experiments.expand, args.name)
     if names is None:
         return 2
+    for name in names:
+        bad = _unsupported(experiments.get(name), quick=args.quick, ray_address=args.ray_address)
+        if bad:
+            flags = ", ".join(_flag(k) for k in bad)
+            print(f"experiment {name!r} does not take {flags}", file=sys.stderr)
+            return 2
     group = len(names) > 1 or args.name != names[0]
     failed, reports = [], {}
     for name in names:

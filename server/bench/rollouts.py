@@ -10,11 +10,15 @@ Cases (µs):
 - ``rollout/mujoco``: the same rollout on the MuJoCo servos (1 kHz physics).
 - ``distance/coal`` and ``distance/mujoco``: one per-link distance query of
   ``panda`` (10 links) against four obstacles (sphere, box, capsule, hull).
-- ``cmaes/30k-study``: CMA-ES popsize 100 on the local worker pool (2 workers)
-  for the 300 generations of 5.2.3 (30,000 rollouts of 200 steps; the thesis
-  says 90,000). Unless ``full`` is set it runs a few generations and
+- ``cmaes/30k-study``: CMA-ES popsize 100 on the local worker pool (2 workers),
+  or on a Ray cluster with ``ray_address`` (``--ray-address``), for the 300
+  generations of 5.2.3 (30,000 rollouts of 200 steps; the thesis says 90,000).
+  The row names where the rollouts ran (``backend``: ``local`` or ``ray``, and
+  ``workers``). Unless ``full`` is set it runs a few generations and
   extrapolates linearly; the row then says ``"extrapolated": true`` with the
-  generations measured.
+  generations measured. ``single_core_s`` projects the study from the batched
+  rollout's cost on one core (``rollout/kinematic`` × 30,000), the time the
+  study needs per core when nothing else runs on the machine.
 """
 
 from __future__ import annotations
@@ -46,12 +50,19 @@ def _time(fn, n: int) -> list[float]:
     return out
 
 
-def run(quick: bool = False, full: bool = False) -> dict:
-    """Run the benchmark; ``quick`` takes fewer samples, ``full`` runs all 300 generations."""
+def run(quick: bool = False, full: bool = False, ray_address: str | None = None) -> dict:
+    """Run the benchmark.
+
+    Args:
+        quick: fewer samples and generations.
+        full: run all 300 generations of the study (no extrapolation).
+        ray_address: run the study's rollouts on this Ray cluster (``"local"``
+            starts a local Ray instance) instead of the local worker pool.
+    """
     import pinocchio as pin
 
     import robots
-    from learning.optim import CMAES, LocalBackend, PriorityEncoding, f1
+    from learning.optim import CMAES, LocalBackend, PriorityEncoding, RayBackend, f1
     from learning.optim.problems import PriorityProblem
     from learning.optim.rollouts import Rollout, WBCParameters
     from learning.optim.scenarios import rotate_object, rotate_object_priorities
@@ -101,14 +112,25 @@ def run(quick: bool = False, full: bool = False) -> dict:
 
     generations = 300 if full else (1 if quick else 3)
     problem = PriorityProblem(rotate_object(), enc, f1(), params)
-    workers = min(2, os.cpu_count() or 1)
-    with LocalBackend(workers) as backend:
-        backend.evaluate(problem, np.zeros((workers, enc.dimension)))  # start the pool
+    started_ray = False
+    if ray_address:
+        import ray
+
+        started_ray = not ray.is_initialized()
+        backend = RayBackend(ray_address)
+        backend_name, workers = "ray", backend.n_actors
+    else:
+        workers = min(2, os.cpu_count() or 1)
+        backend, backend_name = LocalBackend(workers), "local"
+    with backend:
+        backend.evaluate(problem, np.zeros((workers, enc.dimension)))  # start the workers
         t = time.perf_counter()
         res = CMAES(popsize=100, max_generations=generations, seed=0).minimize(
             problem, np.zeros(enc.dimension), backend
         )
         wall = time.perf_counter() - t
+    if started_ray:
+        ray.shutdown()
     total = wall * 300 / generations
     cases.append(
         _row(
@@ -118,7 +140,10 @@ def run(quick: bool = False, full: bool = False) -> dict:
             extrapolated=not full,
             generations_measured=generations,
             rollouts_measured=res.rollouts,
+            backend=backend_name,
             workers=workers,
+            best_cost=float(res.best_cost),
+            single_core_s=float(np.median(per)) * 30_000,
         )
     )
     return {

@@ -20,6 +20,9 @@ import time
 import numpy as np
 import pinocchio as pin
 
+#: the stack-of-tasks TSID library (C++, eiquadprog) on this problem, per cycle (µs):
+#: the reference of DESIGN.md's humanoid budget (``ratio_to_tsid_cpp`` in the rows)
+TSID_CPP_US = 190.0
 DT = 0.001
 SWAY = 0.04  # m
 PERIOD = 2.0  # s
@@ -112,6 +115,7 @@ def cases(quick: bool = False) -> list[dict]:
                 "p99_us": float(np.percentile(samples, 99)),
                 "n": int(n),
                 "fallbacks": int(fallbacks),
+                "ratio_to_tsid_cpp": float(np.median(samples)) / TSID_CPP_US,
             }
         )
     return rows

@@ -5,18 +5,26 @@ The same problems run in one process through the three libraries:
 * ``panda/1-task``: the hand pose (6-D) plus a posture task, joint position and
   velocity limits;
 * ``dual_panda/3-tasks``: left hand, right hand, right hand relative to the left
-  (all 6-D) plus posture, position and velocity limits.
+  (all 6-D) plus posture, position and velocity limits;
+* ``dual_panda/3-tasks-random``: the same problem from unrelated random
+  configurations (joints uniform within 5-95 % of their range), every target
+  3 cm and 0.1 rad away from where its frame is, ``dt`` = 0.1 s. Each library
+  solves them in sequence, so each solve starts from the previous, unrelated
+  answer as a warm start would. ``max_rel_err_to_cold`` is the largest relative
+  difference of an answer from a cold solve of the same problem (a fresh
+  wbc-studio solver), computed outside the timer.
 
-Hand targets move on a 5 cm circle (the relative target stays fixed). A cycle is
-what a controller does every period: set the targets, update the model from the
-configuration, build the problem, solve it and integrate ``q ← q ⊕ q̇ dt``
-(kinematically, no physics). wbc-studio runs the ``velocity_qp`` scene with the
-proxsuite solver; pink and mink run with each QP backend that ``qpsolvers``
-offers, and the fastest one is reported (field ``backend``). mink uses its own
-MuJoCo model, ``robot.mj_model``, and gets its targets as mink ``SE3`` (converted
-outside the timed part). ``tracking_error_m`` is the mean position error of the
-first task over the timed cycles (computed outside the timer): the three
-libraries really solve the problem, with their own gains.
+Hand targets of the tracking cases move on a 5 cm circle (the relative target
+stays fixed). A cycle is what a controller does every period: set the
+targets, update the model from the configuration, build the problem, solve it
+and integrate ``q ← q ⊕ q̇ dt`` (kinematically, no physics). wbc-studio runs the
+``velocity_qp`` scene with the ``qp`` solver (daqp); pink and mink run with each
+QP backend that ``qpsolvers`` offers, and the fastest one is reported (field
+``backend``). mink uses its own MuJoCo model, ``robot.mj_model``, and gets its
+targets as mink ``SE3`` (converted outside the timed part).
+``tracking_error_m`` is the mean position error of the first task over the
+timed cycles (computed outside the timer): the three libraries really solve
+the problem, with their own gains.
 """
 
 from __future__ import annotations
@@ -62,10 +70,15 @@ def _targets(start: dict[str, pin.SE3], moving: set[str], n: int) -> list[dict[s
     return out
 
 
+#: random-problem cases: case -> (tracking case it shares tasks with, period dt in s)
+RANDOM_CASES = {"dual_panda/3-tasks-random": ("dual_panda/3-tasks", 0.1)}
+RANDOM_DISTANCE = (0.03, 0.1)  # m, rad: how far each target is from its frame
+
+
 class _Ours:
     impl = "wbc-studio"
 
-    def __init__(self, robot, tasks):
+    def __init__(self, robot, tasks, dt: float = DT):
         from wbc.bindings import CartesianBinding, JointBinding
         from wbc.controllers import CartesianPositionController, JointPositionController
         from wbc.robot_model import RobotModel
@@ -79,14 +92,15 @@ class _Ours:
         self.model.update(self.q)
         cart = [CartesianTask(name, root, tip) for name, root, tip in tasks]
         posture = JointTask("posture", robot.actuated_joints, weights=POSTURE_WEIGHT)
-        self.scene = VelocityQPScene(self.model, [*cart, posture], dt=DT)
+        self.dt = dt
+        self.scene = VelocityQPScene(self.model, [*cart, posture], dt=dt)
         self.solver = QPSolver()
         self.bindings = [
-            CartesianBinding(t, CartesianPositionController(kp=GAIN), self.model) for t in cart
+            CartesianBinding(t, CartesianPositionController(kp=1.0 / dt), self.model) for t in cart
         ]
         n = len(robot.actuated_joints)
         self.bindings.append(
-            JointBinding(posture, JointPositionController(n, kp=GAIN), self.model, robot.q0[:n])
+            JointBinding(posture, JointPositionController(n, kp=1.0 / dt), self.model, robot.q0[:n])
         )
         self.by_name = {b.task.name: b for b in self.bindings}
         self.start = {t.name: self.model.relative_pose(t.root, t.tip) for t in cart}
@@ -101,6 +115,26 @@ class _Ours:
             b.update(model)
         x = self.solver.solve(self.scene.build_problem())
         self.q = pin.integrate(model.model, self.q, x * DT)
+
+    def solve_at(self, q: np.ndarray, targets: dict[str, pin.SE3]) -> np.ndarray:
+        """The joint velocity for configuration ``q`` and these targets (no integration)."""
+        for name, T in targets.items():
+            self.by_name[name].set_target(pose=T)
+        model = self.model
+        model.update(q)
+        for b in self.bindings:
+            b.update(model)
+        return self.solver.solve(self.scene.build_problem())
+
+    def cold_at(self, q: np.ndarray, targets: dict[str, pin.SE3]) -> np.ndarray:
+        """:meth:`solve_at` by a fresh solver (no warm start)."""
+        from wbc.solvers import QPSolver
+
+        warm, self.solver = self.solver, QPSolver()
+        try:
+            return self.solve_at(q, targets).copy()
+        finally:
+            self.solver = warm
 
     def fallbacks(self) -> int:
         return self.solver.fallback_count
@@ -119,13 +153,14 @@ class _Ours:
 class _Pink:
     impl = "pink"
 
-    def __init__(self, robot, tasks, backend):
+    def __init__(self, robot, tasks, backend, dt: float = DT):
         import pink
         from pink.limits import ConfigurationLimit, VelocityLimit
         from pink.tasks import FrameTask, PostureTask, RelativeFrameTask
 
         self.pink = pink
         self.backend = backend
+        self.dt = dt
         model = robot.model
         self.cfg = pink.Configuration(model, model.createData(), robot.q0.copy())
         self.tasks = {}
@@ -163,15 +198,25 @@ class _Pink:
         )
         self.cfg.integrate_inplace(v, DT)
 
+    def solve_at(self, q, targets):
+        self.cfg.update(q)
+        for name, T in targets.items():
+            self.tasks[name].set_target(T)
+        return self.pink.solve_ik(
+            self.cfg, self.all_tasks, self.dt, solver=self.backend, limits=self.limits
+        )
+
 
 class _Mink:
     impl = "mink"
 
-    def __init__(self, robot, tasks, backend):
+    def __init__(self, robot, tasks, backend, dt: float = DT):
         import mink
 
         self.mink = mink
         self.backend = backend
+        self.dt = dt
+        self.robot = robot
         mj = robot.mj_model
         self.cfg = mink.Configuration(mj)
         self.cfg.update(robot.q_to_mj(robot.q0))
@@ -219,6 +264,21 @@ class _Mink:
         v = self.mink.solve_ik(self.cfg, self.all_tasks, DT, self.backend, limits=self.limits)
         self.cfg.integrate_inplace(v, DT)
 
+    def prepare_random(self, problems):
+        SE3 = self.mink.SE3
+        return [
+            (self.robot.q_to_mj(q), {k: SE3.from_matrix(T.homogeneous) for k, T in tg.items()})
+            for q, tg in problems
+        ]
+
+    def solve_at(self, q, targets):
+        self.cfg.update(q)
+        for name, T in targets.items():
+            self.tasks[name].set_target(T)
+        return self.mink.solve_ik(
+            self.cfg, self.all_tasks, self.dt, self.backend, limits=self.limits
+        )
+
 
 def _time(impl, targets, warmup: int) -> tuple[np.ndarray, float]:
     """Per-cycle wall times (µs) and the mean position error of the first task (m)."""
@@ -236,6 +296,80 @@ def _time(impl, targets, warmup: int) -> tuple[np.ndarray, float]:
         out[k - warmup] = (perf() - t0) * 1e-3
         err[k - warmup] = impl.position_error(tk)  # outside the timed part
     return out, float(err.mean())
+
+
+def _random_problems(robot, tasks, n: int, seed: int = 0):
+    """``n`` pairs (configuration, targets): random joints, targets 3 cm / 0.1 rad away."""
+    from wbc.robot_model import RobotModel
+
+    rng = np.random.default_rng(seed)
+    model = RobotModel(robot)
+    qmin, qmax = robot.position_limits
+    act = np.asarray(robot.actuated_q)
+    dist, angle = RANDOM_DISTANCE
+    out = []
+    for _ in range(n):
+        q = robot.q0.copy()
+        q[act] = qmin[act] + rng.uniform(0.05, 0.95, len(act)) * (qmax[act] - qmin[act])
+        model.update(q)
+        targets = {}
+        for name, root, tip in tasks:
+            M = model.relative_pose(root, tip)
+            d, a = rng.normal(size=3), rng.normal(size=3)
+            T = pin.SE3(
+                M.rotation @ pin.exp3(angle * a / np.linalg.norm(a)),
+                M.translation + dist * d / np.linalg.norm(d),
+            )
+            targets[name] = T
+        out.append((q, targets))
+    return out
+
+
+def _time_random(impl, problems) -> np.ndarray:
+    """Per-solve wall times (µs) over ``problems`` solved in sequence."""
+    if hasattr(impl, "prepare_random"):
+        problems = impl.prepare_random(problems)
+    for q, tg in problems[:5]:
+        impl.solve_at(q, tg)
+    out = np.empty(len(problems))
+    perf = time.perf_counter_ns
+    for k, (q, tg) in enumerate(problems):
+        t0 = perf()
+        impl.solve_at(q, tg)
+        out[k] = (perf() - t0) * 1e-3
+    return out
+
+
+def _random_rows(case: str, robot, tasks, dt: float, n: int, backends) -> list[dict]:
+    problems = _random_problems(robot, tasks, n)
+    ours = _Ours(robot, tasks, dt)
+    samples = _time_random(ours, problems)
+    fallbacks = ours.fallbacks()
+    # exactness, outside the timer: the warm-started answers against cold solves
+    check = _Ours(robot, tasks, dt)
+    worst = 0.0
+    for q, tg in problems:
+        warm = check.solve_at(q, tg).copy()
+        cold = check.cold_at(q, tg)
+        worst = max(worst, float(np.linalg.norm(warm - cold) / max(np.linalg.norm(cold), 1e-12)))
+    rows = [
+        _row(
+            case,
+            ours.impl,
+            samples,
+            backend=ours.solver.backend,
+            fallbacks=fallbacks,
+            max_rel_err_to_cold=worst,
+        )
+    ]
+    for cls in (_Pink, _Mink):
+        best = None
+        for backend in backends:
+            s = _time_random(cls(robot, tasks, backend, dt), problems)
+            if best is None or np.median(s) < np.median(best[1]):
+                best = (backend, s)
+        rows.append(_row(case, cls.impl, best[1], backend=best[0]))
+    return rows
 
 
 def _row(case: str, impl: str, samples: np.ndarray, **extra) -> dict:
@@ -288,6 +422,9 @@ def run(quick: bool = False) -> dict:
                 if best is None or np.median(s) < np.median(best[1]):
                     best = (backend, s, e)
             cases.append(_row(case, cls.impl, best[1], backend=best[0], tracking_error_m=best[2]))
+    for case, (tracking, dt) in RANDOM_CASES.items():
+        robot_name, tasks = CASES[tracking]
+        cases += _random_rows(case, robots.load(robot_name), tasks, dt, n // 3, backends)
     from server.bench import tsid
 
     cases += tsid.cases(quick)  # humanoid acceleration_tsid rows (issue 4), no peer runs it
@@ -298,5 +435,12 @@ def run(quick: bool = False) -> dict:
         "benchmark": "wbc",
         "cases": cases,
         "backends": backends,
-        "budget_us": {"panda/1-task": 50.0, "dual_panda/3-tasks": 120.0, "g1/tsid-full": 500.0},
+        "budget_us": {
+            "panda/1-task": 50.0,
+            "dual_panda/3-tasks": 120.0,
+            "g1/tsid-full": 1.5 * tsid.TSID_CPP_US,
+            "g1/tsid-reduced": 1.2 * tsid.TSID_CPP_US,
+        },
+        "budget_ratio_to_peers": {"dual_panda/3-tasks": 3.0, "dual_panda/3-tasks-random": 2.0},
+        "tsid_cpp_us": tsid.TSID_CPP_US,
     }

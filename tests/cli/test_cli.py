@@ -64,3 +64,14 @@ def test_experiment_group_writes_reports_and_summary(tmp_path, capsys):
     )
     summary = (tmp_path / "README.md").read_text()
     assert all(f"## {name}" in summary for name in names)
+
+
+def test_a_flag_a_command_cannot_use_is_refused(tmp_path, capsys):
+    # accepted and silently ignored would mislead: e.g. a "Ray" run that ran locally
+    assert main(["bench", "sim", "--ray-address", "local"]) == 2
+    assert "does not take --ray-address" in capsys.readouterr().err
+    assert main(["bench", "wbc", "--full"]) == 2
+    assert "does not take --full" in capsys.readouterr().err
+    assert main(["experiment", "size", "--out", str(tmp_path), "--ray-address", "auto"]) == 2
+    assert "'size' does not take --ray-address" in capsys.readouterr().err
+    assert not any(tmp_path.iterdir())  # refused before anything ran

@@ -21,12 +21,17 @@ class SolveInfo:
         iterations: solver iterations summed over levels (0 for closed form).
         fallback: whether the damped least-squares fallback produced the solution.
         levels: number of priority levels solved.
+        overrun: whether the solve ran out of its iteration or time budget (the
+            fallback then produced the solution).
+        solve_time: wall-clock time of the solve (s).
     """
 
     status: str = "not run"
     iterations: int = 0
     fallback: bool = False
     levels: int = 0
+    overrun: bool = False
+    solve_time: float = 0.0
 
 
 class Solver(ABC):

@@ -1,4 +1,4 @@
-"""``qp``: proxsuite dense QPs, one reused and warm-started solver object per level.
+"""``qp``: dense QPs per level, solved by daqp (default) or proxsuite, with a per-cycle budget.
 
 A single level is one QP ``min ½ xᵀ H x + gᵀ x`` (``H``, ``g`` from
 :meth:`~wbc.problem.Problem.cost`) subject to the problem's equalities,
@@ -9,15 +9,35 @@ the slack formulation with ``ε_k*`` eliminated (``W_k (A_k x − b_k) = ε_k*``
 rows of weight zero become ``0 = 0`` so the QP sizes, and thus the solver objects,
 stay the same from cycle to cycle (``update``, never a new ``init``).
 
-A QP that is not solved (infeasible, iteration limit, non-finite data) falls back
-to the damped least-squares solution of the same problem clipped to the bounds;
-:attr:`QPSolver.fallback_count` counts these cycles. Nothing is raised.
+Backends:
+
+* ``"daqp"`` (default): the dual active-set solver daqp. It ends only at a point
+  that satisfies the KKT conditions to its tolerances, so a warm start (the active
+  set of the previous cycle) changes how fast, never what, it answers. daqp needs a
+  positive definite Hessian; where a problem has equalities, the cost gets
+  ``ρ ‖A x − b‖²``, which is zero on the feasible set and so leaves the optimum
+  unchanged, while it makes the Hessian definite on the directions the
+  equalities fix (the torques and the net contact wrench of a TSID problem, whose
+  cost is only defined up to the equations of motion).
+* ``"proxsuite"``: proxsuite's dense ProxQP, warm-started from the previous result.
+  Its stopping test does not include the duality gap by default, so a warm start
+  from an unrelated problem can stop at a non-optimal point; the gap is checked
+  here.
+
+Budget: each QP has an iteration limit (``max_iter``; proxsuite also its inner
+iterations) and the whole solve a wall-clock ``time_limit``. A QP that is not
+solved (infeasible, over its budget, non-finite data) falls back to the damped
+least-squares solution of the same problem clipped to the bounds;
+:attr:`QPSolver.fallback_count` counts these cycles and :attr:`QPSolver.overrun_count`
+those that ran out of budget. Nothing is raised.
 """
 
 from __future__ import annotations
 
 import math
+import time
 
+import daqp
 import numpy as np
 import proxsuite
 
@@ -25,19 +45,33 @@ from ..problem import Problem
 from .base import SolveInfo, Solver
 from .hls import HLSSolver
 
-__all__ = ["QPSolver"]
+__all__ = ["BACKENDS", "QPSolver"]
+
+#: the QP libraries a :class:`QPSolver` can use
+BACKENDS = ("daqp", "proxsuite")
 
 _dense = proxsuite.proxqp.dense
 _SOLVED = proxsuite.proxqp.QPSolverOutput.PROXQP_SOLVED
+_MAX_ITER = proxsuite.proxqp.QPSolverOutput.PROXQP_MAX_ITER_REACHED
 _WARM = proxsuite.proxqp.InitialGuess.WARM_START_WITH_PREVIOUS_RESULT
 # proxsuite treats bounds beyond this as absent; inf itself upsets its scaling.
 _BIG = 1e20
+_DAQP_OPTIMAL = 1
+_DAQP_ITER_LIMIT = -4
+_DAQP_TIME_LIMIT = -7
+_DAQP_NONCONVEX = -5  # also: a semidefinite Hessian without proximal iterations
+_EQUALITY = 5  # daqp's sense flag of an equality row
+_PROXIMAL = -1e-6  # daqp's automatic proximal regularization
 
 
 def _all_finite(lb: np.ndarray, ub: np.ndarray) -> bool:
     # Absent bounds are -inf below and +inf above; min/max also propagate NaN. (A dot
     # product would be cheaper but warns on inf * 0.)
     return math.isfinite(lb.min()) and math.isfinite(ub.max())
+
+
+class _Overrun(Exception):
+    """A level ran out of its iteration or time budget."""
 
 
 class _LevelQP:
@@ -72,25 +106,240 @@ class _LevelQP:
         else:
             qp.update(H=H, g=g)
         qp.solve()
-        return qp.results
+        res = qp.results
+        status = res.info.status
+        if status is _MAX_ITER:
+            raise _Overrun(f"iteration limit ({res.info.iter} iterations)")
+        if status is not _SOLVED:
+            return None, res.info.iter, status.name
+        return res.x, res.info.iter, "solved"
+
+
+class _LevelDAQP:
+    """The daqp workspace of one level: bounds, equality rows, inequality rows.
+
+    daqp takes one constraint matrix; its rows here are the equalities (sense
+    "equality", lower = upper = b) and then the inequalities, after the ``n``
+    simple bounds (which have no row).
+    """
+
+    def __init__(self, n: int, n_eq: int, n_in: int, box: bool, settings: dict):
+        self.key = (n, n_eq, n_in, box)
+        self.n, self.n_eq, self.box = n, n_eq, box
+        self.settings = settings
+        nb = n if box else 0
+        self.nb = nb
+        self.M = np.zeros((n_eq + n_in, n))  # constraint rows [A; C]
+        self.A = self.M[:n_eq]  # equality rows, written by the caller
+        self.b = np.zeros(n_eq)
+        self.upper = np.zeros(nb + n_eq + n_in)
+        self.lower = np.zeros(nb + n_eq + n_in)
+        self.sense = np.zeros(nb + n_eq + n_in, dtype=np.int32)
+        self.sense[nb : nb + n_eq] = _EQUALITY
+        self.H = np.zeros((n, n))
+        self.g = np.zeros(n)
+        self.model: daqp.Model | None = None
+        self.proximal = False
+        #: eliminate variables that only one equality row defines (see _run_eliminated)
+        self.eliminate = True
+        self._structure: dict | None = None
+
+    def run(self, H, g, C, l, u, lb, ub, deadline: float | None):  # noqa: E741
+        n_eq, nb = self.n_eq, self.nb
+        A, b = self.A, self.b
+        if n_eq and self.eliminate:
+            out = self._run_eliminated(H, g, C, l, u, lb, ub, deadline)
+            if out is not None:
+                return out
+        M, upper, lower = self.M, self.upper, self.lower
+        # daqp takes ±inf as absent bounds (anything beyond ±1e30 is)
+        if C is not None:
+            M[n_eq:] = C
+            lower[nb + n_eq :] = l
+            upper[nb + n_eq :] = u
+        if nb:
+            lower[:nb] = lb
+            upper[:nb] = ub
+        if n_eq:
+            lower[nb : nb + n_eq] = b
+            upper[nb : nb + n_eq] = b
+            # + ρ‖A x − b‖²: zero on the feasible set, definite where A fixes x. ρ is
+            # scaled to the cost so that neither term swamps the other.
+            AtA = A.T @ A
+            scale = np.trace(AtA)
+            rho = np.trace(H) / scale if scale > 0 else 0.0
+            np.multiply(AtA, rho, out=self.H)
+            self.H += H
+            np.matmul(A.T, b, out=self.g)
+            self.g *= -rho
+            self.g += g
+            H, g = self.H, self.g
+        if not upper.size:
+            # No constraints: the stationary point of the cost. Directions the cost
+            # only holds by a tiny regularization are left at zero (the minimum-norm
+            # answer the regularization asks for) rather than amplified rounding.
+            return np.linalg.lstsq(H, -g, rcond=1e-10)[0], 0, "solved"
+        settings = self.settings
+        if self.proximal:
+            settings = {**settings, "eps_prox": _PROXIMAL}
+        if deadline is not None:
+            left = deadline - time.perf_counter()
+            if left <= 0:
+                raise _Overrun("time limit")
+            settings = {**settings, "time_limit": left}
+        if self.model is None:
+            self.model = daqp.Model()
+            self.model.settings = settings
+            flag, _ = self.model.setup(H, g, M, upper, lower, self.sense)
+            if flag < 0:
+                return self._failed(flag, 0, "setup", (H, g, C, l, u, lb, ub, deadline))
+        else:
+            if deadline is not None:
+                self.model.settings = settings
+            flag = self.model.update(
+                H=H, f=g, A=M if M.shape[0] else None, bupper=upper, blower=lower
+            )
+            if flag < 0:
+                return self._failed(flag, 0, "update", (H, g, C, l, u, lb, ub, deadline))
+        x, _, flag, info = self.model.solve()
+        iters = int(info["iterations"])
+        if flag in (_DAQP_ITER_LIMIT, _DAQP_TIME_LIMIT):
+            self.model = None  # start the next cycle from scratch
+            raise _Overrun(f"{'iteration' if flag == _DAQP_ITER_LIMIT else 'time'} limit")
+        if flag != _DAQP_OPTIMAL:
+            return self._failed(flag, iters, "solve", (H, g, C, l, u, lb, ub, deadline))
+        return x, iters, "solved"
+
+    def _run_eliminated(self, H, g, C, l, u, lb, ub, deadline):  # noqa: E741
+        """Solve with the variables that one equality row defines substituted out.
+
+        A variable ``x_j`` without cost (zero column of ``H``, ``g_j = 0``), absent
+        from the inequalities and present in exactly one equality row ``i`` is defined
+        by that row: ``x_j = (b_i − Σ_{k≠j} A_ik x_k) / A_ij``. Substituting it drops
+        the row and the variable, and turns its bounds into an inequality row on the
+        others. The optimum is the same; the QP is smaller. (The torques of a TSID
+        problem are such variables: this is its reduced form, 2.23.) Returns None
+        when no variable qualifies.
+        """
+        A, b, n = self.A, self.b, self.n
+        st = self._structure
+        if st is None or not self._structure_holds(st, H, g, C):
+            st = self._find_structure(H, g, C)
+            if st is None:
+                return None
+        E, rows, K, keep, inner = st["E"], st["rows"], st["K"], st["keep"], st["inner"]
+        Af = A.reshape(-1)
+        a = Af.take(st["a_idx"])
+        G = Af.take(st["G_idx"]).reshape(len(E), len(K))
+        G /= -a[:, None]  # x_E = h + G x_K
+        h = b.take(rows) / a
+        inner.proximal = self.proximal
+        Af.take(st["A_idx"], out=inner.A.reshape(-1))
+        b.take(keep, out=inner.b)
+        if self.box:
+            lo, hi = lb.take(E) - h, ub.take(E) - h
+            lb, ub = lb.take(K), ub.take(K)
+        else:
+            lo, hi = st["free_lo"], st["free_hi"]
+        if C is None:
+            C2, l2, u2 = G, lo, hi
+        else:
+            C2 = st["C2"]
+            C.take(K, axis=1, out=C2[: C.shape[0]])
+            C2[C.shape[0] :] = G
+            l2, u2 = np.concatenate([l, lo]), np.concatenate([u, hi])
+        HK = H.reshape(-1).take(st["H_idx"]).reshape(len(K), len(K))
+        xK, iters, status = inner.run(HK, g.take(K), C2, l2, u2, lb, ub, deadline)
+        if xK is None:
+            return None, iters, status
+        x = np.empty(n)
+        x[K] = xK
+        x[E] = h + G @ xK
+        return x, iters, status
+
+    def _structure_holds(self, st, H, g, C) -> bool:
+        # The eliminated variables still appear in their rows only and have no cost.
+        E = st["E"]
+        AE = self.A.take(E, axis=1)
+        if np.count_nonzero(AE) != len(E) or not AE.reshape(-1).take(st["AE_idx"]).all():
+            return False
+        if H.take(E, axis=1).any() or g.take(E).any():
+            return False
+        return C is None or not C.take(E, axis=1).any()
+
+    def _find_structure(self, H, g, C):
+        A, n = self.A, self.n
+        nz = A != 0
+        candidates = nz.sum(axis=0) == 1
+        candidates &= ~(H != 0).any(axis=0)
+        candidates &= g == 0
+        if C is not None:
+            candidates &= ~(C != 0).any(axis=0)
+        E = np.flatnonzero(candidates)
+        if not E.size:
+            # nothing to eliminate in this level's structure: stop looking
+            self._structure, self.eliminate = None, False
+            return None
+        rows, first = np.unique(nz[:, E].argmax(axis=0), return_index=True)
+        E = E[first]  # one variable per row
+        K = np.setdiff1d(np.arange(n), E, assume_unique=True)
+        keep = np.setdiff1d(np.arange(self.n_eq), rows, assume_unique=True)
+        n_c = 0 if C is None else C.shape[0]
+        inner = _LevelDAQP(len(K), len(keep), n_c + len(E), self.box, self.settings)
+        inner.eliminate = False
+        self._structure = st = {
+            "E": E,
+            "rows": rows,
+            "K": K,
+            "keep": keep,
+            "inner": inner,
+            # flat indices into A (n_eq x n), H (n x n) and A[:, E] (n_eq x |E|)
+            "a_idx": rows * n + E,
+            "G_idx": (rows[:, None] * n + K[None, :]).reshape(-1),
+            "A_idx": (keep[:, None] * n + K[None, :]).reshape(-1),
+            "H_idx": (K[:, None] * n + K[None, :]).reshape(-1),
+            "AE_idx": rows * len(E) + np.arange(len(E)),
+            "C2": np.zeros((n_c + len(E), len(K))),
+            "free_lo": np.full(len(E), -np.inf),
+            "free_hi": np.full(len(E), np.inf),
+        }
+        return st
+
+    def _failed(self, flag: int, iters: int, stage: str, args):
+        self.model = None  # start the next cycle from scratch
+        if flag == _DAQP_NONCONVEX and not self.proximal:
+            # The Hessian is only semidefinite (a cost that leaves some directions free
+            # but for a regularization below daqp's singularity tolerance): solve this
+            # level by daqp's proximal iterations from now on.
+            self.proximal = True
+            return self.run(*args)
+        return None, iters, f"daqp {stage}: exit flag {flag}"
 
 
 class QPSolver(Solver):
-    """Sequential proxsuite QPs for strict levels, with a least-squares fallback.
+    """Sequential dense QPs for strict levels, with a budget and a least-squares fallback.
 
     Args:
-        eps_abs: proxsuite absolute accuracy (primal and dual residuals); 1e-6 is
-            plenty for control, tests of exactness pass 1e-12.
+        eps_abs: accuracy: proxsuite's absolute primal/dual residual; for daqp the
+            primal feasibility tolerance (its answers are exact up to rounding
+            otherwise). 1e-6 is plenty for control; tests of exactness pass 1e-12.
         eps_rel: proxsuite relative accuracy.
-        max_iter: proxsuite iteration limit per QP.
+        max_iter: iteration limit per QP (daqp active-set changes, proxsuite outer
+            iterations; proxsuite's inner iterations per outer one are limited to
+            the same number).
         eps_primal_inf: proxsuite's primal infeasibility threshold. Its default (1e-4)
             declares feasible but badly scaled QPs infeasible (actuator columns of a
             parallel mechanism are ~20x the base columns), so it is tightened here.
         eps_dual_inf: proxsuite's dual infeasibility threshold.
         fallback: least-squares solver used when a QP fails (default ``HLSSolver()``).
+        backend: ``"daqp"`` or ``"proxsuite"`` (see the module docstring).
+        time_limit: wall-clock budget of one :meth:`solve` over all its levels (s);
+            ``None`` for none (the iteration limit still bounds the work). A control
+            loop passes (a share of) its period.
 
     Raises:
-        ValueError: non-positive ``eps_abs`` or ``max_iter``, negative ``eps_rel``.
+        ValueError: non-positive ``eps_abs``, ``max_iter`` or ``time_limit``, negative
+            ``eps_rel``, unknown ``backend``.
     """
 
     def __init__(
@@ -101,6 +350,8 @@ class QPSolver(Solver):
         eps_primal_inf: float = 1e-9,
         eps_dual_inf: float = 1e-9,
         fallback: HLSSolver | None = None,
+        backend: str = "daqp",
+        time_limit: float | None = None,
     ):
         super().__init__()
         if not np.isfinite(eps_abs) or eps_abs <= 0:
@@ -112,90 +363,87 @@ class QPSolver(Solver):
         for name, value in (("eps_primal_inf", eps_primal_inf), ("eps_dual_inf", eps_dual_inf)):
             if not np.isfinite(value) or value <= 0:
                 raise ValueError(f"{name} must be positive, got {value!r}")
-        self._settings = {
-            "eps_abs": float(eps_abs),
-            "eps_rel": float(eps_rel),
-            "max_iter": int(max_iter),
-            "eps_primal_inf": float(eps_primal_inf),
-            "eps_dual_inf": float(eps_dual_inf),
-        }
+        if backend not in BACKENDS:
+            raise ValueError(f"backend must be one of {', '.join(BACKENDS)}, got {backend!r}")
+        if time_limit is not None and (not np.isfinite(time_limit) or time_limit <= 0):
+            raise ValueError(f"time_limit must be positive seconds or None, got {time_limit!r}")
+        self.backend = backend
+        self.time_limit = None if time_limit is None else float(time_limit)
+        if backend == "proxsuite":
+            self._settings = {
+                "eps_abs": float(eps_abs),
+                "eps_rel": float(eps_rel),
+                "max_iter": int(max_iter),
+                "max_iter_in": int(max_iter),
+                "eps_primal_inf": float(eps_primal_inf),
+                "eps_dual_inf": float(eps_dual_inf),
+                # without the gap a warm start can stop at a feasible, non-optimal point
+                "check_duality_gap": True,
+                "eps_duality_gap_abs": float(eps_abs),
+                "eps_duality_gap_rel": float(eps_rel),
+            }
+        else:
+            self._settings = {
+                "primal_tol": float(eps_abs),
+                "iter_limit": int(max_iter),
+                # No proximal regularization: it would let the warm start pick among
+                # near-optimal points where the cost is held only by a tiny ε.
+                "eps_prox": 0.0,
+                "time_limit": 0.0,  # daqp's "none"; set per solve from time_limit
+            }
         self.fallback = fallback if fallback is not None else HLSSolver()
-        self._levels: list[_LevelQP] = []
+        #: solves that ran out of their iteration or time budget (a subset of fallbacks)
+        self.overrun_count = 0
+        self._levels: list = []
         self._x = np.zeros(0)
 
-    def _level_qp(self, k: int, n: int, n_eq: int, n_in: int, box: bool) -> _LevelQP:
+    def _level_qp(self, k: int, n: int, n_eq: int, n_in: int, box: bool):
         key = (n, n_eq, n_in, box)
+        cls = _LevelDAQP if self.backend == "daqp" else _LevelQP
         while len(self._levels) <= k:
-            self._levels.append(_LevelQP(n, n_eq, n_in, box, self._settings))
+            self._levels.append(cls(n, n_eq, n_in, box, self._settings))
         if self._levels[k].key != key:
-            self._levels[k] = _LevelQP(n, n_eq, n_in, box, self._settings)
+            self._levels[k] = cls(n, n_eq, n_in, box, self._settings)
         return self._levels[k]
 
     def solve(self, problem: Problem) -> np.ndarray:
-        """Solve level by level; on failure use the clipped least-squares fallback."""
-        if (
-            len(problem.levels) == 1
-            and problem.lb is not None
-            and not problem.A.shape[0]
-            and not problem.C.shape[0]
-            and self._levels
-            and self._levels[0].initialized
-            and self._levels[0].key == (problem.n, 0, 0, True)
-        ):
-            x = self._solve_single(problem)
-            if x is not None:
-                return x
+        """Solve level by level; on failure or overrun use the clipped least-squares fallback."""
+        t0 = time.perf_counter()
+        deadline = None if self.time_limit is None else t0 + self.time_limit
+        overrun = False
         try:
-            x, iters, status = self._solve(problem)
+            x, iters, status = self._solve(problem, deadline)
+        except _Overrun as err:
+            x, iters, status, overrun = None, 0, f"over budget: {err}", True
         except (ValueError, RuntimeError, TypeError, np.linalg.LinAlgError) as err:
             x, iters, status = None, 0, f"error: {err}"
         if x is not None and math.isfinite(x @ x):
             info = self.info
             info.status, info.iterations, info.fallback = "solved", iters, False
-            info.levels = len(problem.levels)
+            info.levels, info.overrun = len(problem.levels), False
+            info.solve_time = time.perf_counter() - t0
             return x
         self.fallback_count += 1
-        # A failed proxsuite solve leaves a warm start that makes the next solves fail
-        # too (spurious infeasibility for tens of cycles): start cold after a failure.
+        self.overrun_count += overrun
+        # A failed solve leaves a warm start that makes the next solves fail too
+        # (proxsuite: spurious infeasibility for tens of cycles): start cold after one.
         self._levels.clear()
         x = self.fallback.solve(problem)
         if problem.lb is not None:
             np.clip(x, problem.lb, problem.ub, out=x)
-        self.info = SolveInfo(status, iters, True, len(problem.levels))
+        self.info = SolveInfo(
+            status, iters, True, len(problem.levels), overrun, time.perf_counter() - t0
+        )
         return x
 
-    def _solve_single(self, problem: Problem) -> np.ndarray | None:
-        # The common case (one level, bounds only, solver already initialized) without
-        # the bookkeeping of the general path; None sends the caller to that path.
-        lqp = self._levels[0]
-        lb, ub = problem.lb, problem.ub
-        if not _all_finite(lb, ub):
-            return None
-        try:
-            H, g = problem.cost(0)
-            qp = lqp.qp
-            qp.update(H=H, g=g, l_box=lb, u_box=ub)
-            qp.solve()
-        except (ValueError, RuntimeError, TypeError):
-            return None
-        res = qp.results
-        info = res.info
-        if info.status is not _SOLVED:
-            return None
-        x = res.x
-        if not math.isfinite(x @ x):
-            return None
-        out = self.info
-        out.status, out.iterations, out.fallback, out.levels = "solved", info.iter, False, 1
-        return x.copy()
-
-    def _solve(self, problem: Problem):
+    def _solve(self, problem: Problem, deadline: float | None):
         n = problem.n
         box = problem.lb is not None
         p = problem.A.shape[0]
         C = problem.C if problem.C.shape[0] else None
         l_in = problem.l if C is not None else None
         u_in = problem.u if C is not None else None
+        daqp_backend = self.backend == "daqp"
         x = None
         iters = 0
         frozen = 0
@@ -212,21 +460,25 @@ class QPSolver(Solver):
                 lqp.A[row : row + prev.m] = Aw
                 np.matmul(Aw, x, out=lqp.b[row : row + prev.m])
                 row += prev.m
-            if box:
-                lb, ub = problem.lb, problem.ub
-                # inf only where a bound is absent; checking costs less than clipping
-                if _all_finite(lb, ub):
-                    lqp.lb, lqp.ub = lb, ub
-                else:
-                    lqp.lb, lqp.ub = lqp.lb_buf, lqp.ub_buf
-                    np.clip(lb, -_BIG, _BIG, out=lqp.lb)
-                    np.clip(ub, -_BIG, _BIG, out=lqp.ub)
             H, g = problem.cost(k)
-            res = lqp.run(H, g, C, l_in, u_in)
-            iters += res.info.iter
-            if res.info.status is not _SOLVED:
-                return None, iters, f"level {k}: {res.info.status.name}"
-            x = res.x
+            if daqp_backend:
+                x, it, status = lqp.run(H, g, C, l_in, u_in, problem.lb, problem.ub, deadline)
+            else:
+                if deadline is not None and time.perf_counter() > deadline:
+                    raise _Overrun("time limit")
+                if box:
+                    lb, ub = problem.lb, problem.ub
+                    # inf only where a bound is absent; checking costs less than clipping
+                    if _all_finite(lb, ub):
+                        lqp.lb, lqp.ub = lb, ub
+                    else:
+                        lqp.lb, lqp.ub = lqp.lb_buf, lqp.ub_buf
+                        np.clip(lb, -_BIG, _BIG, out=lqp.lb)
+                        np.clip(ub, -_BIG, _BIG, out=lqp.ub)
+                x, it, status = lqp.run(H, g, C, l_in, u_in)
+            iters += it
+            if x is None:
+                return None, iters, f"level {k}: {status}"
             frozen += level.m
         if x is None:  # no task levels: only constraints
             return np.zeros(n), 0, "solved"
