@@ -18,6 +18,7 @@ from numba import njit
 __all__ = [
     "cartesian_velocity",
     "finite_pose",
+    "internal_force_projector",
     "joint_velocity",
     "log3",
     "stacked_cost",
@@ -192,3 +193,46 @@ def finite_pose(R: np.ndarray, p: np.ndarray) -> bool:  # pragma: no cover - com
             fro += R[i, j] * R[i, j]
     s = fro + p[0] * p[0] + p[1] * p[1] + p[2] * p[2]
     return math.isfinite(s) and abs(fro - 3.0) < 1e-6
+
+
+@njit(cache=True)
+def internal_force_projector(
+    G: np.ndarray, eps: float, out: np.ndarray
+) -> bool:  # pragma: no cover - compiled
+    """``out = ε (I − Gᵀ (G Gᵀ)⁻¹ G)`` for a full-row-rank ``G`` (r×k, r ≤ k).
+
+    ``G Gᵀ`` is factored by Cholesky. Returns False (``out`` untouched) when it is
+    not positive definite to rounding (``G`` rank deficient), so that the caller
+    can use a general solve.
+    """
+    r, k = G.shape
+    L = np.zeros((r, r))
+    for i in range(r):
+        for j in range(i + 1):
+            s = 0.0
+            for c in range(k):
+                s += G[i, c] * G[j, c]
+            d = s  # (G Gᵀ)_ij before elimination: the scale of the pivot
+            for c in range(j):
+                s -= L[i, c] * L[j, c]
+            if i == j:
+                if not s > 1e-12 * d:  # also False for NaN
+                    return False
+                L[i, i] = math.sqrt(s)
+            else:
+                L[i, j] = s / L[j, j]
+    # Y = L⁻¹ G (forward substitution), so Gᵀ (G Gᵀ)⁻¹ G = Yᵀ Y
+    Y = np.empty((r, k))
+    for c in range(k):
+        for i in range(r):
+            s = G[i, c]
+            for j in range(i):
+                s -= L[i, j] * Y[j, c]
+            Y[i, c] = s / L[i, i]
+    for a in range(k):
+        for b in range(k):
+            s = 0.0
+            for i in range(r):
+                s += Y[i, a] * Y[i, b]
+            out[a, b] = eps * ((1.0 if a == b else 0.0) - s)
+    return True

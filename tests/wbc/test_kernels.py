@@ -54,3 +54,19 @@ def test_stacked_cost_and_bounds_kernels():
     assert kernels.finite_pose(np.eye(3), np.zeros(3))
     assert not kernels.finite_pose(np.eye(3), np.array([np.nan, 0, 0]))
     assert not kernels.finite_pose(2 * np.eye(3), np.zeros(3))
+
+
+def test_internal_force_projector_matches_the_projection_formula():
+    from wbc.kernels import internal_force_projector
+
+    rng = np.random.default_rng(5)
+    eye = np.eye(12)
+    out = np.zeros((12, 12))
+    for scale in (1e-3, 1.0, 1e3):
+        G = rng.normal(size=(12, 6)).T * scale  # the transposed layout the scene passes
+        assert internal_force_projector(G, 1e-5, out)
+        ref = 1e-5 * (eye - G.T @ np.linalg.solve(G @ G.T, G))
+        assert np.abs(out - ref).max() < 1e-12 * 1e-5
+    G[3] = G[1]  # rank deficient: refused, out untouched
+    out[:] = 7.0
+    assert not internal_force_projector(G, 1.0, out) and (out == 7.0).all()

@@ -155,6 +155,7 @@ def _weighted_problem(weight: float) -> Problem:
     return p
 
 
+@pytest.mark.filterwarnings("ignore:overflow:RuntimeWarning", "ignore:invalid:RuntimeWarning")
 @pytest.mark.parametrize("backend", ["daqp", "proxsuite"])
 def test_huge_weights_give_a_bounded_solve_or_a_counted_fallback(backend):
     max_iter = 50

@@ -176,6 +176,30 @@ def test_full_and_reduced_forms_give_the_same_solution(g1):
             assert np.abs(a - b).max() < 1e-4 * max(1.0, np.abs(a).max())
 
 
+@pytest.mark.parametrize("reduced", [False, True], ids=["full", "reduced"])
+def test_daqp_path_equals_the_proxsuite_answer_on_random_states(g1, reduced):
+    # The default solver (daqp, torques substituted out of the full form, equalities
+    # in the cost) against the previous path (proxsuite, tight, cold) on the same
+    # problems, and the equations of motion and contacts of its answers.
+    rng = np.random.default_rng(11)
+    model, scene = _scene(g1, reduced)
+    solver = QPSolver()
+    for _ in range(20):
+        q, v = _random_state(g1, rng)
+        model.update(q, v)
+        for t in scene.tasks:
+            t.set_reference(rng.normal(size=t.dim))
+        problem = scene.build_problem()
+        x = solver.solve(problem).copy()
+        assert not solver.info.fallback, solver.info.status
+        old = QPSolver(eps_abs=1e-12, backend="proxsuite").solve(problem)
+        assert np.linalg.norm(x - old) < 1e-6 * np.linalg.norm(old)
+        assert np.abs(scene.dynamics_residual(x)).max() < 1e-6
+        assert np.abs(scene.contact_acceleration(x) - scene.contact_reference).max() < 1e-6
+        tau = scene.joint_torques(x)
+        assert np.all(np.abs(tau) <= scene.torque_limits + 1e-6)
+
+
 def test_torque_limits_bind(g1):
     model, scene = _scene(g1, False)
     model.update(g1.q0)

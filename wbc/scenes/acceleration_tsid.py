@@ -40,6 +40,7 @@ from collections.abc import Sequence
 import numpy as np
 import pinocchio as pin
 
+from .. import kernels
 from ..contacts import CONSTRAINT_ROWS, ContactSet
 from ..problem import Level, Problem
 from ..robot_model import RobotModel
@@ -78,6 +79,8 @@ def internal_force_hessian(
     """
     if G is None:
         np.multiply(eye, eps, out=out)
+        return
+    if kernels.internal_force_projector(G, eps, out):
         return
     np.matmul(G.T, np.linalg.solve(G @ G.T, G), out=out)
     np.subtract(eye, out, out=out)

@@ -92,7 +92,9 @@ class HLSSolver(Solver):
         n = problem.n
         x = np.zeros(n)
         try:
-            x = self._solve(problem, x)
+            # overflow (absurd weights) gives non-finite values, handled below
+            with np.errstate(all="ignore"):
+                x = self._solve(problem, x)
             status = "solved"
         except (np.linalg.LinAlgError, ValueError, FloatingPointError) as err:
             x[:] = 0.0

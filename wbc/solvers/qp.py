@@ -13,12 +13,18 @@ Backends:
 
 * ``"daqp"`` (default): the dual active-set solver daqp. It ends only at a point
   that satisfies the KKT conditions to its tolerances, so a warm start (the active
-  set of the previous cycle) changes how fast, never what, it answers. daqp needs a
-  positive definite Hessian; where a problem has equalities, the cost gets
-  ``ρ ‖A x − b‖²``, which is zero on the feasible set and so leaves the optimum
-  unchanged, while it makes the Hessian definite on the directions the
-  equalities fix (the torques and the net contact wrench of a TSID problem, whose
-  cost is only defined up to the equations of motion).
+  set of the previous cycle) changes how fast, never what, it answers. Two exact
+  transformations come first. Variables without cost that a single equality row
+  defines (the torques of a TSID problem) are substituted out, their bounds
+  becoming inequality rows on the rest: the TSID reduced form (2.23), derived
+  from the problem. daqp needs a positive definite Hessian; where equalities
+  remain, the cost gets ``ρ ‖A x − b‖²``, which is zero on the feasible set and so
+  leaves the optimum unchanged, while it makes the Hessian definite on the
+  directions the equalities fix (the net contact wrench, whose cost is only
+  defined through the equations of motion). A problem whose Hessian is still
+  singular to daqp's tolerance (a cost that holds some directions only by a
+  tiny regularization, which then picks the minimum-norm answer) is solved by
+  proxsuite instead, until its structure changes.
 * ``"proxsuite"``: proxsuite's dense ProxQP, warm-started from the previous result.
   Its stopping test does not include the duality gap by default, so a warm start
   from an unrelated problem can stop at a non-optimal point; the gap is checked
@@ -61,7 +67,6 @@ _DAQP_ITER_LIMIT = -4
 _DAQP_TIME_LIMIT = -7
 _DAQP_NONCONVEX = -5  # also: a semidefinite Hessian without proximal iterations
 _EQUALITY = 5  # daqp's sense flag of an equality row
-_PROXIMAL = -1e-6  # daqp's automatic proximal regularization
 
 
 def _all_finite(lb: np.ndarray, ub: np.ndarray) -> bool:
@@ -72,6 +77,10 @@ def _all_finite(lb: np.ndarray, ub: np.ndarray) -> bool:
 
 class _Overrun(Exception):
     """A level ran out of its iteration or time budget."""
+
+
+class _Semidefinite(Exception):
+    """daqp cannot factor a level's Hessian (only semidefinite to its tolerance)."""
 
 
 class _LevelQP:
@@ -139,7 +148,6 @@ class _LevelDAQP:
         self.H = np.zeros((n, n))
         self.g = np.zeros(n)
         self.model: daqp.Model | None = None
-        self.proximal = False
         #: eliminate variables that only one equality row defines (see _run_eliminated)
         self.eliminate = True
         self._structure: dict | None = None
@@ -180,8 +188,6 @@ class _LevelDAQP:
             # answer the regularization asks for) rather than amplified rounding.
             return np.linalg.lstsq(H, -g, rcond=1e-10)[0], 0, "solved"
         settings = self.settings
-        if self.proximal:
-            settings = {**settings, "eps_prox": _PROXIMAL}
         if deadline is not None:
             left = deadline - time.perf_counter()
             if left <= 0:
@@ -233,7 +239,6 @@ class _LevelDAQP:
         G = Af.take(st["G_idx"]).reshape(len(E), len(K))
         G /= -a[:, None]  # x_E = h + G x_K
         h = b.take(rows) / a
-        inner.proximal = self.proximal
         Af.take(st["A_idx"], out=inner.A.reshape(-1))
         b.take(keep, out=inner.b)
         if self.box:
@@ -307,12 +312,8 @@ class _LevelDAQP:
 
     def _failed(self, flag: int, iters: int, stage: str, args):
         self.model = None  # start the next cycle from scratch
-        if flag == _DAQP_NONCONVEX and not self.proximal:
-            # The Hessian is only semidefinite (a cost that leaves some directions free
-            # but for a regularization below daqp's singularity tolerance): solve this
-            # level by daqp's proximal iterations from now on.
-            self.proximal = True
-            return self.run(*args)
+        if flag == _DAQP_NONCONVEX:
+            raise _Semidefinite(f"daqp {stage}: exit flag {flag}")
         return None, iters, f"daqp {stage}: exit flag {flag}"
 
 
@@ -369,6 +370,16 @@ class QPSolver(Solver):
             raise ValueError(f"time_limit must be positive seconds or None, got {time_limit!r}")
         self.backend = backend
         self.time_limit = None if time_limit is None else float(time_limit)
+        self._options = {
+            "eps_abs": eps_abs,
+            "eps_rel": eps_rel,
+            "max_iter": max_iter,
+            "eps_primal_inf": eps_primal_inf,
+            "eps_dual_inf": eps_dual_inf,
+        }
+        # structure of the problem daqp could not factor (solved by proxsuite), if any
+        self._semidefinite: tuple | None = None
+        self._proxsuite: QPSolver | None = None
         if backend == "proxsuite":
             self._settings = {
                 "eps_abs": float(eps_abs),
@@ -412,7 +423,7 @@ class QPSolver(Solver):
         deadline = None if self.time_limit is None else t0 + self.time_limit
         overrun = False
         try:
-            x, iters, status = self._solve(problem, deadline)
+            x, iters, status = self._solve_any(problem, deadline)
         except _Overrun as err:
             x, iters, status, overrun = None, 0, f"over budget: {err}", True
         except (ValueError, RuntimeError, TypeError, np.linalg.LinAlgError) as err:
@@ -428,6 +439,8 @@ class QPSolver(Solver):
         # A failed solve leaves a warm start that makes the next solves fail too
         # (proxsuite: spurious infeasibility for tens of cycles): start cold after one.
         self._levels.clear()
+        if self._proxsuite is not None:
+            self._proxsuite._levels.clear()
         x = self.fallback.solve(problem)
         if problem.lb is not None:
             np.clip(x, problem.lb, problem.ub, out=x)
@@ -435,6 +448,20 @@ class QPSolver(Solver):
             status, iters, True, len(problem.levels), overrun, time.perf_counter() - t0
         )
         return x
+
+    def _solve_any(self, problem: Problem, deadline: float | None):
+        key = (problem.n, len(problem.levels), problem.A.shape[0], problem.C.shape[0])
+        if self.backend == "daqp" and self._semidefinite != key:
+            try:
+                return self._solve(problem, deadline)
+            except _Semidefinite:
+                self._semidefinite = key
+                self._levels.clear()
+        if self._semidefinite == key:
+            if self._proxsuite is None:
+                self._proxsuite = QPSolver(backend="proxsuite", **self._options)
+            return self._proxsuite._solve(problem, deadline)
+        return self._solve(problem, deadline)
 
     def _solve(self, problem: Problem, deadline: float | None):
         n = problem.n
