@@ -15,10 +15,10 @@ import pytest
 import robots
 from robots import hybrid
 from tests.wbc_tsid.common import balance_controller
-from wbc.actuation import ActuationModel, ActuationTSIDScene, ActuationVelocityScene, CoMTask
+from wbc.actuation import ActuationModel, CoMTask
 from wbc.problem import Level, Problem
 from wbc.robot_model import RobotModel
-from wbc.scenes import VelocityQPScene
+from wbc.scenes import ActuationTSIDScene, ActuationVelocityScene, VelocityQPScene
 from wbc.solvers import QPSolver
 from wbc.tasks import CartesianTask, JointTask
 
