@@ -68,7 +68,7 @@ def build(robot, reduced: bool):
     return model, scene, bindings, QPSolver(eps_abs=1e-6)
 
 
-def _time(robot, reduced: bool, n: int, warmup: int) -> tuple[np.ndarray, int]:
+def _time(robot, reduced: bool, n: int, warmup: int) -> tuple[np.ndarray, int, str]:
     model, scene, bindings, solver = build(robot, reduced)
     com_binding = bindings[0]
     c0 = com_binding.target.copy()
@@ -91,7 +91,7 @@ def _time(robot, reduced: bool, n: int, warmup: int) -> tuple[np.ndarray, int]:
             samples[k - warmup] = (t1 - t0) / 1e3
         v = v + x[: robot.nv] * DT
         q = pin.integrate(robot.model, q, v * DT)
-    return samples, solver.fallback_count
+    return samples, solver.fallback_count, solver.backend
 
 
 def cases(quick: bool = False) -> list[dict]:
@@ -106,7 +106,7 @@ def cases(quick: bool = False) -> list[dict]:
     for case, reduced in (("g1/tsid-full", False), ("g1/tsid-reduced", True)):
         # a control loop is single-threaded; threaded BLAS on these sizes only adds jitter
         with threadpool_limits(limits=1, user_api="blas"):
-            samples, fallbacks = _time(robot, reduced, n, warmup=50)
+            samples, fallbacks, backend = _time(robot, reduced, n, warmup=50)
         rows.append(
             {
                 "case": case,
@@ -115,6 +115,7 @@ def cases(quick: bool = False) -> list[dict]:
                 "p99_us": float(np.percentile(samples, 99)),
                 "n": int(n),
                 "fallbacks": int(fallbacks),
+                "backend": backend,
                 "ratio_to_tsid_cpp": float(np.median(samples)) / TSID_CPP_US,
             }
         )
