@@ -12,7 +12,8 @@ The same problems run in one process through the three libraries:
   solves them in sequence, so each solve starts from the previous, unrelated
   answer as a warm start would. ``max_rel_err_to_cold`` is the largest relative
   difference of an answer from a cold solve of the same problem (a fresh
-  wbc-studio solver), computed outside the timer.
+  wbc-studio solver), computed outside the timer. A peer backend that gives up
+  on one of the problems is left out (``failed_backends``).
 
 Hand targets of the tracking cases move on a 5 cm circle (the relative target
 stays fixed). A cycle is what a controller does every period: set the
@@ -104,7 +105,7 @@ class _Ours:
         )
         self.by_name = {b.task.name: b for b in self.bindings}
         self.start = {t.name: self.model.relative_pose(t.root, t.tip) for t in cart}
-        self.backend = "proxsuite"
+        self.backend = self.solver.backend
 
     def cycle(self, targets: dict[str, pin.SE3]) -> None:
         for name, T in targets.items():
@@ -363,12 +364,17 @@ def _random_rows(case: str, robot, tasks, dt: float, n: int, backends) -> list[d
         )
     ]
     for cls in (_Pink, _Mink):
-        best = None
+        best, failed = None, []
         for backend in backends:
-            s = _time_random(cls(robot, tasks, backend, dt), problems)
+            try:
+                s = _time_random(cls(robot, tasks, backend, dt), problems)
+            except Exception as exc:  # noqa: BLE001 - a backend that gives up on a problem
+                failed.append(f"{backend}: {type(exc).__name__}")
+                continue
             if best is None or np.median(s) < np.median(best[1]):
                 best = (backend, s)
-        rows.append(_row(case, cls.impl, best[1], backend=best[0]))
+        if best is not None:
+            rows.append(_row(case, cls.impl, best[1], backend=best[0], failed_backends=failed))
     return rows
 
 
