@@ -17,6 +17,7 @@ from numba import njit
 
 __all__ = [
     "cartesian_velocity",
+    "eliminate_defined_variables",
     "finite_pose",
     "internal_force_projector",
     "joint_velocity",
@@ -235,4 +236,96 @@ def internal_force_projector(
             for i in range(r):
                 s += Y[i, a] * Y[i, b]
             out[a, b] = eps * ((1.0 if a == b else 0.0) - s)
+    return True
+
+
+@njit(cache=True)
+def eliminate_defined_variables(
+    A: np.ndarray,
+    b: np.ndarray,
+    H: np.ndarray,
+    g: np.ndarray,
+    C: np.ndarray,
+    l: np.ndarray,  # noqa: E741 - the QP's name
+    u: np.ndarray,
+    lb: np.ndarray,
+    ub: np.ndarray,
+    E: np.ndarray,
+    rows: np.ndarray,
+    K: np.ndarray,
+    keep: np.ndarray,
+    A_out: np.ndarray,
+    b_out: np.ndarray,
+    H_out: np.ndarray,
+    g_out: np.ndarray,
+    C_out: np.ndarray,
+    l_out: np.ndarray,
+    u_out: np.ndarray,
+    lb_out: np.ndarray,
+    ub_out: np.ndarray,
+    G: np.ndarray,
+    h: np.ndarray,
+) -> bool:  # pragma: no cover - compiled
+    """The QP with the variables ``E`` substituted out (``x_E = h + G x_K``).
+
+    ``E[j]`` is defined by equality row ``rows[j]`` alone; ``K`` are the other
+    variables, ``keep`` the other equality rows. Writes the smaller QP: equalities
+    ``A_out x_K = b_out``, cost ``H_out``, ``g_out``, inequalities ``C_out`` (the rows
+    of ``C`` on ``K``, then one row per bound pair of ``x_E``) and bounds on ``x_K``
+    (``lb``/``ub`` empty for none). Returns False, writing nothing, when the
+    structure no longer holds: an ``E`` column with another non-zero in ``A``, a
+    zero defining entry, cost on ``E``, or ``E`` in ``C``.
+    """
+    n_eq, n = A.shape
+    ne = E.shape[0]
+    for j in range(ne):
+        e = E[j]
+        if A[rows[j], e] == 0.0 or g[e] != 0.0:
+            return False
+        for i in range(n_eq):
+            if i != rows[j] and A[i, e] != 0.0:
+                return False
+        for i in range(n):
+            if H[i, e] != 0.0:
+                return False
+        for i in range(C.shape[0]):
+            if C[i, e] != 0.0:
+                return False
+    nk = K.shape[0]
+    for j in range(ne):
+        r = rows[j]
+        a = A[r, E[j]]
+        h[j] = b[r] / a
+        for c in range(nk):
+            G[j, c] = -A[r, K[c]] / a
+    for i in range(keep.shape[0]):
+        r = keep[i]
+        b_out[i] = b[r]
+        for c in range(nk):
+            A_out[i, c] = A[r, K[c]]
+    for i in range(nk):
+        ki = K[i]
+        g_out[i] = g[ki]
+        for c in range(nk):
+            H_out[i, c] = H[ki, K[c]]
+    nc = C.shape[0]
+    for i in range(nc):
+        l_out[i] = l[i]
+        u_out[i] = u[i]
+        for c in range(nk):
+            C_out[i, c] = C[i, K[c]]
+    box = lb.shape[0] > 0
+    for j in range(ne):
+        for c in range(nk):
+            C_out[nc + j, c] = G[j, c]
+        if box:
+            l_out[nc + j] = lb[E[j]] - h[j]
+            u_out[nc + j] = ub[E[j]] - h[j]
+        else:
+            l_out[nc + j] = -np.inf
+            u_out[nc + j] = np.inf
+    if box:
+        for c in range(nk):
+            lb_out[c] = lb[K[c]]
+            ub_out[c] = ub[K[c]]
     return True

@@ -47,6 +47,7 @@ import daqp
 import numpy as np
 import proxsuite
 
+from .. import kernels
 from ..problem import Problem
 from .base import SolveInfo, Solver
 from .hls import HLSSolver
@@ -229,48 +230,57 @@ class _LevelDAQP:
         """
         A, b, n = self.A, self.b, self.n
         st = self._structure
-        if st is None or not self._structure_holds(st, H, g, C):
+        if st is None:
             st = self._find_structure(H, g, C)
             if st is None:
                 return None
-        E, rows, K, keep, inner = st["E"], st["rows"], st["K"], st["keep"], st["inner"]
-        Af = A.reshape(-1)
-        a = Af.take(st["a_idx"])
-        G = Af.take(st["G_idx"]).reshape(len(E), len(K))
-        G /= -a[:, None]  # x_E = h + G x_K
-        h = b.take(rows) / a
-        Af.take(st["A_idx"], out=inner.A.reshape(-1))
-        b.take(keep, out=inner.b)
-        if self.box:
-            lo, hi = lb.take(E) - h, ub.take(E) - h
-            lb, ub = lb.take(K), ub.take(K)
-        else:
-            lo, hi = st["free_lo"], st["free_hi"]
-        if C is None:
-            C2, l2, u2 = G, lo, hi
-        else:
-            C2 = st["C2"]
-            C.take(K, axis=1, out=C2[: C.shape[0]])
-            C2[C.shape[0] :] = G
-            l2, u2 = np.concatenate([l, lo]), np.concatenate([u, hi])
-        HK = H.reshape(-1).take(st["H_idx"]).reshape(len(K), len(K))
-        xK, iters, status = inner.run(HK, g.take(K), C2, l2, u2, lb, ub, deadline)
+        inner = st["inner"]
+        holds = kernels.eliminate_defined_variables(
+            A,
+            b,
+            H,
+            g,
+            st["C0"] if C is None else C,
+            st["empty"] if C is None else l,
+            st["empty"] if C is None else u,
+            lb if self.box else st["empty"],
+            ub if self.box else st["empty"],
+            st["E"],
+            st["rows"],
+            st["K"],
+            st["keep"],
+            inner.A,
+            inner.b,
+            st["HK"],
+            st["gK"],
+            st["C2"],
+            st["l2"],
+            st["u2"],
+            st["lbK"],
+            st["ubK"],
+            st["G"],
+            st["h"],
+        )
+        if not holds:  # the pattern changed: find it again next cycle
+            self._structure = None
+            return self._run_eliminated(H, g, C, l, u, lb, ub, deadline)
+        box = self.box
+        xK, iters, status = inner.run(
+            st["HK"],
+            st["gK"],
+            st["C2"],
+            st["l2"],
+            st["u2"],
+            st["lbK"] if box else None,
+            st["ubK"] if box else None,
+            deadline,
+        )
         if xK is None:
             return None, iters, status
         x = np.empty(n)
-        x[K] = xK
-        x[E] = h + G @ xK
+        x[st["K"]] = xK
+        x[st["E"]] = st["h"] + st["G"] @ xK
         return x, iters, status
-
-    def _structure_holds(self, st, H, g, C) -> bool:
-        # The eliminated variables still appear in their rows only and have no cost.
-        E = st["E"]
-        AE = self.A.take(E, axis=1)
-        if np.count_nonzero(AE) != len(E) or not AE.reshape(-1).take(st["AE_idx"]).all():
-            return False
-        if H.take(E, axis=1).any() or g.take(E).any():
-            return False
-        return C is None or not C.take(E, axis=1).any()
 
     def _find_structure(self, H, g, C):
         A, n = self.A, self.n
@@ -292,21 +302,24 @@ class _LevelDAQP:
         n_c = 0 if C is None else C.shape[0]
         inner = _LevelDAQP(len(K), len(keep), n_c + len(E), self.box, self.settings)
         inner.eliminate = False
+        nk, ne = len(K), len(E)
         self._structure = st = {
             "E": E,
             "rows": rows,
             "K": K,
             "keep": keep,
             "inner": inner,
-            # flat indices into A (n_eq x n), H (n x n) and A[:, E] (n_eq x |E|)
-            "a_idx": rows * n + E,
-            "G_idx": (rows[:, None] * n + K[None, :]).reshape(-1),
-            "A_idx": (keep[:, None] * n + K[None, :]).reshape(-1),
-            "H_idx": (K[:, None] * n + K[None, :]).reshape(-1),
-            "AE_idx": rows * len(E) + np.arange(len(E)),
-            "C2": np.zeros((n_c + len(E), len(K))),
-            "free_lo": np.full(len(E), -np.inf),
-            "free_hi": np.full(len(E), np.inf),
+            "HK": np.zeros((nk, nk)),
+            "gK": np.zeros(nk),
+            "C2": np.zeros((n_c + ne, nk)),
+            "l2": np.zeros(n_c + ne),
+            "u2": np.zeros(n_c + ne),
+            "lbK": np.zeros(nk),
+            "ubK": np.zeros(nk),
+            "G": np.zeros((ne, nk)),
+            "h": np.zeros(ne),
+            "C0": np.zeros((0, n)),
+            "empty": np.zeros(0),
         }
         return st
 
