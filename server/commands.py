@@ -22,6 +22,14 @@ def _serve_args(p: argparse.ArgumentParser) -> None:
         default=[],
         help="a host name the studio answers to besides the bound address (repeatable)",
     )
+    p.add_argument(
+        "--loop",
+        choices=("thread", "process"),
+        default="thread",
+        help="run the live control loop on a thread of the server or in its own process",
+    )
+    p.add_argument("--max-jobs", type=int, default=1, help="job processes at a time")
+    p.add_argument("--no-rerun", action="store_true", help="do not start the rerun hub")
 
 
 SHUTDOWN_GRACE_S = 3.0  # s
@@ -43,6 +51,9 @@ def _serve(args) -> int:
         token=args.token,
         allowed_hosts=tuple(args.allowed_host),
         viser_port=args.viser_port,
+        loop=args.loop,
+        max_jobs=args.max_jobs,
+        rerun=not args.no_rerun,
     )
     if config.needs_token:
         print(f"access token (required on every request): {config.token}", flush=True)

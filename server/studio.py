@@ -110,6 +110,7 @@ class Studio:
         self.models = ModelCache(self.store)
         self.last_reproduction: dict | None = None
         self.scene = None
+        self.assistant_panel = None
         self.viser_server = None
         self.controller_client: str | None = None
         self.services = Services(self)
@@ -129,9 +130,13 @@ class Studio:
                 self._robots[name] = robots.load(name)
             return self._robots[name]
 
-    def _make_loop(self, robot_name: str, root: str = "world") -> LiveLoop:
+    def _make_loop(self, robot_name: str, root: str = "world"):
         robot = self.robot(robot_name)
         frames = DRIVEN_FRAMES.get(robot_name, [f for f in robot.frames if f != "world"][:2])
+        if self.config.loop == "process":
+            from .loop_process import ProcessLoop
+
+            return ProcessLoop(robot, frames, rate_hz=self.config.loop_hz, root=root)
         return LiveLoop(robot, frames, rate_hz=self.config.loop_hz, root=root)
 
     def _root_for(self, session: sessions.SessionInfo | None) -> str:
@@ -160,6 +165,7 @@ class Studio:
         if self.config.viser:
             import viser
 
+            from web.assistant import attach_assistant
             from web.scene import TeachingScene
 
             # viser has no access control of its own, so it listens on loopback only;
@@ -169,6 +175,7 @@ class Studio:
             )
             self.scene = TeachingScene(self.viser_server, self.services)
             self.scene.start()
+            self.assistant_panel = attach_assistant(self.scene)
 
     def stop(self) -> None:
         """Stop everything started by :meth:`start` and close the store.
@@ -179,6 +186,8 @@ class Studio:
         steps = []
         if self.recording is not None:
             steps.append(self.services.recording.interrupt)
+        if self.assistant_panel is not None:
+            steps.append(self.assistant_panel.stop)
         if self.scene is not None:
             steps.append(self.scene.stop)
         if self.viser_server is not None:

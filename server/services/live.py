@@ -32,6 +32,31 @@ class ControllerChoice:
     reason: str | None = None
 
 
+@dataclass(frozen=True)
+class LoopTiming:
+    """How the loop kept its deadlines over recent cycles.
+
+    Attributes:
+        cycles: cycles timed since the loop started (the next ``since``).
+        n: cycles summarized here.
+        period_s: the control period (s).
+        deadlines_kept: fraction of them that started and finished within their period.
+        lateness_p50_us: median start lateness after the deadline (µs): the jitter.
+        lateness_p99_us: its 99th percentile (µs).
+        compute_median_us: median compute time of a cycle, physics included (µs).
+        compute_p99_us: its 99th percentile (µs).
+    """
+
+    cycles: int
+    n: int
+    period_s: float
+    deadlines_kept: float
+    lateness_p50_us: float
+    lateness_p99_us: float
+    compute_median_us: float
+    compute_p99_us: float
+
+
 class LiveService(Service):
     """Read the live loop's latest state and change what it does."""
 
@@ -40,11 +65,6 @@ class LiveService(Service):
     def generation(self) -> int:
         """Changes whenever the live loop is replaced (another robot or root frame)."""
         return self.studio.loop_generation
-
-    @property
-    def loop(self):
-        """The live loop (read its state; change it through this service)."""
-        return self.studio.loop
 
     @property
     def robot(self):
@@ -98,6 +118,30 @@ class LiveService(Service):
     def targets(self) -> dict[str, pin.SE3]:
         """End-effector targets (world)."""
         return self.studio.loop.targets()
+
+    def timing(self, since: int = 0) -> LoopTiming:
+        """The loop's deadlines and jitter over the cycles numbered ``since`` and later.
+
+        Only the last :data:`server.live.TIMING_WINDOW` cycles are kept.
+        """
+        loop = self.studio.loop
+        raw = loop.timing()
+        late, compute = np.asarray(raw["lateness_s"]), np.asarray(raw["compute_s"])
+        first = raw["cycles"] - late.size
+        late, compute = late[max(since - first, 0) :], compute[max(since - first, 0) :]
+        period = 1.0 / loop.rate_hz
+        if late.size == 0:
+            return LoopTiming(raw["cycles"], 0, period, 1.0, 0.0, 0.0, 0.0, 0.0)
+        return LoopTiming(
+            cycles=raw["cycles"],
+            n=int(late.size),
+            period_s=period,
+            deadlines_kept=float(np.mean(late + compute <= period)),
+            lateness_p50_us=float(np.median(late) * 1e6),
+            lateness_p99_us=float(np.percentile(late, 99) * 1e6),
+            compute_median_us=float(np.median(compute) * 1e6),
+            compute_p99_us=float(np.percentile(compute, 99) * 1e6),
+        )
 
     def describe_tasks(self) -> list[dict]:
         """Every task of the live scene (name, type, weights, priority, activation)."""
@@ -160,9 +204,15 @@ class LiveService(Service):
 
         Raises:
             InvalidInput: the combination does not fit the live robot (field ``scene`` or
-                ``solver``, with the reason); nothing changes then.
+                ``solver``, with the reason), or the scene cannot be built in the robot's
+                state (field ``scene``, e.g. a contact off the floor); nothing changes then.
         """
-        self.studio.loop.set_controller(scene, solver)
+        try:
+            self.studio.loop.set_controller(scene, solver)
+        except InvalidInput:
+            raise
+        except ValueError as exc:  # the scene cannot be built in the robot's state
+            raise InvalidInput("scene", str(exc)) from None
         view = self._scene()
         if view is not None:
             view.controller_changed()

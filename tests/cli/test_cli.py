@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import sys
 
 import pytest
 
@@ -75,3 +76,24 @@ def test_a_flag_a_command_cannot_use_is_refused(tmp_path, capsys):
     assert main(["experiment", "size", "--out", str(tmp_path), "--ray-address", "auto"]) == 2
     assert "'size' does not take --ray-address" in capsys.readouterr().err
     assert not any(tmp_path.iterdir())  # refused before anything ran
+
+
+@pytest.mark.parametrize(
+    ("argv", "blocked", "extra"),
+    [(["bench", "wbc", "--quick"], "pink", "bench"), (["bench", "gmr", "--quick"], "gmr", "bench")],
+)
+def test_a_missing_optional_package_names_its_extra(monkeypatch, capsys, argv, blocked, extra):
+    # None in sys.modules makes ``import`` raise ImportError, as if it were not installed
+    monkeypatch.setitem(sys.modules, blocked, None)
+    assert main(argv) == 2
+    err = capsys.readouterr().err
+    assert f"pip install 'wbc-studio[{extra}]'" in err and blocked in err
+
+
+def test_the_ray_backend_names_the_ray_extra(monkeypatch):
+    from learning.optim import RayBackend
+    from learning.optional import MissingExtra
+
+    monkeypatch.setitem(sys.modules, "ray", None)
+    with pytest.raises(MissingExtra, match=r"wbc-studio\[ray\]"):
+        RayBackend()
