@@ -19,7 +19,9 @@ from .so3 import log3_into as log3
 
 __all__ = [
     "cartesian_velocity",
+    "eliminate_defined_variables",
     "finite_pose",
+    "internal_force_projector",
     "joint_velocity",
     "log3",
     "stacked_cost",
@@ -149,3 +151,138 @@ def finite_pose(R: np.ndarray, p: np.ndarray) -> bool:  # pragma: no cover - com
             fro += R[i, j] * R[i, j]
     s = fro + p[0] * p[0] + p[1] * p[1] + p[2] * p[2]
     return math.isfinite(s) and abs(fro - 3.0) < 1e-6
+
+
+@njit(cache=True)
+def internal_force_projector(
+    G: np.ndarray, eps: float, out: np.ndarray
+) -> bool:  # pragma: no cover - compiled
+    """``out = ε (I − Gᵀ (G Gᵀ)⁻¹ G)`` for a full-row-rank ``G`` (r×k, r ≤ k).
+
+    ``G Gᵀ`` is factored by Cholesky. Returns False (``out`` untouched) when it is
+    not positive definite to rounding (``G`` rank deficient), so that the caller
+    can use a general solve.
+    """
+    r, k = G.shape
+    L = np.zeros((r, r))
+    for i in range(r):
+        for j in range(i + 1):
+            s = 0.0
+            for c in range(k):
+                s += G[i, c] * G[j, c]
+            d = s  # (G Gᵀ)_ij before elimination: the scale of the pivot
+            for c in range(j):
+                s -= L[i, c] * L[j, c]
+            if i == j:
+                if not s > 1e-12 * d:  # also False for NaN
+                    return False
+                L[i, i] = math.sqrt(s)
+            else:
+                L[i, j] = s / L[j, j]
+    # Y = L⁻¹ G (forward substitution), so Gᵀ (G Gᵀ)⁻¹ G = Yᵀ Y
+    Y = np.empty((r, k))
+    for c in range(k):
+        for i in range(r):
+            s = G[i, c]
+            for j in range(i):
+                s -= L[i, j] * Y[j, c]
+            Y[i, c] = s / L[i, i]
+    for a in range(k):
+        for b in range(k):
+            s = 0.0
+            for i in range(r):
+                s += Y[i, a] * Y[i, b]
+            out[a, b] = eps * ((1.0 if a == b else 0.0) - s)
+    return True
+
+
+@njit(cache=True)
+def eliminate_defined_variables(
+    A: np.ndarray,
+    b: np.ndarray,
+    H: np.ndarray,
+    g: np.ndarray,
+    C: np.ndarray,
+    l: np.ndarray,  # noqa: E741 - the QP's name
+    u: np.ndarray,
+    lb: np.ndarray,
+    ub: np.ndarray,
+    E: np.ndarray,
+    rows: np.ndarray,
+    K: np.ndarray,
+    keep: np.ndarray,
+    A_out: np.ndarray,
+    b_out: np.ndarray,
+    H_out: np.ndarray,
+    g_out: np.ndarray,
+    C_out: np.ndarray,
+    l_out: np.ndarray,
+    u_out: np.ndarray,
+    lb_out: np.ndarray,
+    ub_out: np.ndarray,
+    G: np.ndarray,
+    h: np.ndarray,
+) -> bool:  # pragma: no cover - compiled
+    """The QP with the variables ``E`` substituted out (``x_E = h + G x_K``).
+
+    ``E[j]`` is defined by equality row ``rows[j]`` alone; ``K`` are the other
+    variables, ``keep`` the other equality rows. Writes the smaller QP: equalities
+    ``A_out x_K = b_out``, cost ``H_out``, ``g_out``, inequalities ``C_out`` (the rows
+    of ``C`` on ``K``, then one row per bound pair of ``x_E``) and bounds on ``x_K``
+    (``lb``/``ub`` empty for none). Returns False, writing nothing, when the
+    structure no longer holds: an ``E`` column with another non-zero in ``A``, a
+    zero defining entry, cost on ``E``, or ``E`` in ``C``.
+    """
+    n_eq, n = A.shape
+    ne = E.shape[0]
+    for j in range(ne):
+        e = E[j]
+        if A[rows[j], e] == 0.0 or g[e] != 0.0:
+            return False
+        for i in range(n_eq):
+            if i != rows[j] and A[i, e] != 0.0:
+                return False
+        for i in range(n):
+            if H[i, e] != 0.0:
+                return False
+        for i in range(C.shape[0]):
+            if C[i, e] != 0.0:
+                return False
+    nk = K.shape[0]
+    for j in range(ne):
+        r = rows[j]
+        a = A[r, E[j]]
+        h[j] = b[r] / a
+        for c in range(nk):
+            G[j, c] = -A[r, K[c]] / a
+    for i in range(keep.shape[0]):
+        r = keep[i]
+        b_out[i] = b[r]
+        for c in range(nk):
+            A_out[i, c] = A[r, K[c]]
+    for i in range(nk):
+        ki = K[i]
+        g_out[i] = g[ki]
+        for c in range(nk):
+            H_out[i, c] = H[ki, K[c]]
+    nc = C.shape[0]
+    for i in range(nc):
+        l_out[i] = l[i]
+        u_out[i] = u[i]
+        for c in range(nk):
+            C_out[i, c] = C[i, K[c]]
+    box = lb.shape[0] > 0
+    for j in range(ne):
+        for c in range(nk):
+            C_out[nc + j, c] = G[j, c]
+        if box:
+            l_out[nc + j] = lb[E[j]] - h[j]
+            u_out[nc + j] = ub[E[j]] - h[j]
+        else:
+            l_out[nc + j] = -np.inf
+            u_out[nc + j] = np.inf
+    if box:
+        for c in range(nk):
+            lb_out[c] = lb[K[c]]
+            ub_out[c] = ub[K[c]]
+    return True
