@@ -175,10 +175,11 @@ def live_spec(
         "velocity": {"kp": 1.0},
         "acceleration": {"kp": (defaults.posture_kp if defaults else None) or 1.0},
     }
-    posture_weights = [
-        defaults.posture_weight(j, POSTURE_WEIGHT) if defaults else POSTURE_WEIGHT
-        for j in robot.actuated_joints
-    ]
+    posture_weights = (
+        [defaults.posture_weight(j, POSTURE_WEIGHT) for j in robot.actuated_joints]
+        if defaults and defaults.posture_weights
+        else POSTURE_WEIGHT
+    )
 
     def chain(a: str, b: str, weights, controller) -> dict:
         name = pair_name(a, b)
