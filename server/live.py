@@ -17,6 +17,7 @@ learned priorities (the soft priorities of 4.10 used as task weights, ch. 4).
 from __future__ import annotations
 
 import itertools
+import sys
 import threading
 import time
 from collections.abc import Callable
@@ -35,6 +36,7 @@ from wbc.robot_model import RobotModel
 from wbc.scenes import SCENES
 from wbc.sim import Simulation, SimulationDiverged
 from wbc.solvers import SOLVERS
+from wbc.solvers.qp import QPSolver
 from wbc.spec import SCENE_LEVELS, ControllerSpec, SpecError
 from wbc.tasks import CartesianTask, Task
 from wbc.torque_loop import TorqueLoop
@@ -386,6 +388,12 @@ class LiveLoop:
         # pose task) carried over, the fields around the obstacle, and the loop that
         # applies the level: joint references (velocity) or torques (acceleration).
         wbc = build(spec, self.robot, self.model)
+        if isinstance(wbc.solver, QPSolver) and "time_limit" not in spec.solver.settings:
+            # No input may hold the loop (and the GIL) for long: an overrun falls back to
+            # damped least squares and is counted. The budget is one period, but never
+            # below two GIL switch intervals, since another thread may take the GIL for
+            # one interval in the middle of a solve without any fault of the input.
+            wbc.solver.time_limit = max(1.0 / self.rate_hz, 2.0 * sys.getswitchinterval())
         for name, b in wbc.bindings.items():
             if isinstance(b, CartesianBinding) and targets and name in targets:
                 b.set_target(pose=targets[name])
