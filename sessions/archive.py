@@ -266,6 +266,7 @@ def import_session(
     validate_model: Callable[[bytes, str], None] = validate_model_file,
     limits: Limits | None = None,
     validate_controller: Callable[[str, str], None] | None = None,
+    robot_sizes: Callable[[str], tuple[int, int]] | None = None,
 ) -> SessionInfo:
     """Import an archive made by :func:`export_session`.
 
@@ -278,6 +279,8 @@ def import_session(
         limits: size limits.
         validate_controller: ``(yaml_text, robot)`` raises ``ValueError`` on a controller
             spec that is not valid for the session's robot; no check when None.
+        robot_sizes: ``robot -> (nq, nv)``; every demonstration must have these sizes
+            (checked from the Parquet footer before its data is read); no check when None.
 
     Returns:
         The imported session.
@@ -296,7 +299,14 @@ def import_session(
     with zf:
         try:
             return _import(
-                store, zf, session_id, known_robots, validate_model, limits, validate_controller
+                store,
+                zf,
+                session_id,
+                known_robots,
+                validate_model,
+                limits,
+                validate_controller,
+                robot_sizes,
             )
         except (ArchiveError, Conflict, TooLarge):
             raise
@@ -307,7 +317,14 @@ def import_session(
 
 
 def _import(
-    store, zf, session_id, known_robots, validate_model, limits, validate_controller=None
+    store,
+    zf,
+    session_id,
+    known_robots,
+    validate_model,
+    limits,
+    validate_controller=None,
+    robot_sizes=None,
 ) -> SessionInfo:
     members = _check_members(zf, limits)
     try:
@@ -347,6 +364,7 @@ def _import(
     except KeyError:
         pass
     pairs = frame_pairs(frames)
+    nq, nv = (None, None) if robot_sizes is None else robot_sizes(robot)
 
     referenced: set[str] = set()
     files: dict[str, bytes] = {}
@@ -370,7 +388,7 @@ def _import(
         did, rel = _file_row(d, where, "demos", ("parquet",))
         blob = take(rel, where, d["sha256"])
         try:
-            arrays = read_parquet(blob)
+            arrays = read_parquet(blob, nq, nv)
             context = schema.validate(_require(d, "context", dict, where))
         except InvalidInput as exc:
             raise ArchiveError(f"{where}: {exc}", field=where) from None

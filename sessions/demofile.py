@@ -29,7 +29,7 @@ import numpy as np
 import pyarrow as pa
 import pyarrow.parquet as pq
 
-from .errors import InvalidInput
+from .errors import InvalidInput, TooLarge
 
 FILE_VERSION = 1
 META_KEY = b"wbc_studio.demo"
@@ -185,6 +185,102 @@ class DemoArrays:
         return "\n".join(lines) + "\n"
 
 
+#: at most this many samples in one demonstration (an hour at 500 Hz)
+MAX_SAMPLES = 1_800_000
+#: at most this many decoded bytes (float64 values) in one demonstration file
+MAX_DECODED_BYTES = 512 * 2**20
+#: at most this many decoded bytes per byte of the file; a real recording compresses far
+#: less, while a forged footer can declare millions of rows in a few bytes
+MAX_DECODE_RATIO = 4096
+
+
+@dataclass(frozen=True)
+class DemoLayout:
+    """What a demonstration file declares, read from its footer without its data.
+
+    Attributes:
+        nq: configuration size the metadata declares.
+        nv: velocity size the metadata declares.
+        pairs: the frame pairs the metadata declares.
+        n_rows: number of rows the Parquet footer declares.
+        n_columns: number of columns the Parquet footer declares.
+    """
+
+    nq: int
+    nv: int
+    pairs: tuple[tuple[str, str], ...]
+    n_rows: int
+    n_columns: int
+
+    @property
+    def expected_columns(self) -> list[str]:
+        """The documented column names for this layout, in file order."""
+        cols = ["t"] + [f"q.{i}" for i in range(self.nq)] + [f"qd.{i}" for i in range(self.nv)]
+        for a, b in self.pairs:
+            cols += [f"{a}~{b}.{ax}" for ax in POSE_AXES + TWIST_AXES]
+        return cols
+
+
+def _layout(meta_raw: bytes | None, n_rows: int, n_columns: int) -> DemoLayout:
+    if meta_raw is None:
+        raise InvalidInput("file", "not a wbc-studio demonstration (no metadata)")
+    try:
+        meta = json.loads(meta_raw)
+        version, nq, nv = int(meta["version"]), int(meta["nq"]), int(meta["nv"])
+        pairs = tuple((str(a), str(b)) for a, b in meta["pairs"])
+    except (ValueError, KeyError, TypeError) as exc:
+        raise InvalidInput("file", f"bad demonstration metadata ({exc})") from None
+    if version != FILE_VERSION:
+        raise InvalidInput("file", f"demonstration file version {version} is not supported")
+    # The declared sizes must agree with the columns the file really has before any list
+    # of column names (let alone any array) is built from them.
+    for field, value in (("nq", nq), ("nv", nv)):
+        if not 0 <= value <= n_columns:
+            raise InvalidInput(
+                "q" if field == "nq" else "qd",
+                f"the metadata declares {field} = {value}, the file has {n_columns} columns",
+            )
+    declared = 1 + nq + nv + 12 * len(pairs)
+    if declared != n_columns:
+        raise InvalidInput(
+            "file", f"the metadata declares {declared} columns, the file has {n_columns}"
+        )
+    return DemoLayout(nq=nq, nv=nv, pairs=pairs, n_rows=n_rows, n_columns=n_columns)
+
+
+def check_layout(
+    layout: DemoLayout, file_size: int, nq: int | None = None, nv: int | None = None
+) -> None:
+    """Check the declared sizes against the file's size and the robot's dimensions.
+
+    Args:
+        layout: what the file declares.
+        file_size: the file's actual size (bytes).
+        nq: the robot's configuration size; not checked when None.
+        nv: the robot's velocity size; not checked when None.
+
+    Raises:
+        InvalidInput: sizes that do not fit the robot (field ``q`` or ``qd``).
+        TooLarge: more rows or decoded bytes than the limits, or than the file's size
+            can hold (field ``file``).
+    """
+    if nq is not None and layout.nq != nq:
+        raise InvalidInput("q", f"has {layout.nq} columns, the robot has nq = {nq}")
+    if nv is not None and layout.nv != nv:
+        raise InvalidInput("qd", f"has {layout.nv} columns, the robot has nv = {nv}")
+    if layout.n_rows > MAX_SAMPLES:
+        raise TooLarge("file", f"declares {layout.n_rows} samples, at most {MAX_SAMPLES}")
+    decoded = 8 * layout.n_rows * layout.n_columns
+    if decoded > MAX_DECODED_BYTES:
+        raise TooLarge("file", f"declares {decoded} bytes of values, at most {MAX_DECODED_BYTES}")
+    if decoded > MAX_DECODE_RATIO * max(file_size, 1):
+        raise TooLarge(
+            "file",
+            f"declares {layout.n_rows} rows x {layout.n_columns} columns "
+            f"in a file of {file_size} bytes",
+        )
+
+
 def from_table(table: pa.Table) -> DemoArrays:
     """Rebuild :class:`DemoArrays` from an Arrow table written by :meth:`DemoArrays.to_table`.
 
@@ -193,19 +289,13 @@ def from_table(table: pa.Table) -> DemoArrays:
 
     """
     raw = (table.schema.metadata or {}).get(META_KEY)
-    if raw is None:
-        raise InvalidInput("file", "not a wbc-studio demonstration (no metadata)")
-    try:
-        meta = json.loads(raw)
-        version, nq, nv = int(meta["version"]), int(meta["nq"]), int(meta["nv"])
-        pairs = tuple((str(a), str(b)) for a, b in meta["pairs"])
-    except (ValueError, KeyError, TypeError) as exc:
-        raise InvalidInput("file", f"bad demonstration metadata ({exc})") from None
-    if version != FILE_VERSION:
-        raise InvalidInput("file", f"demonstration file version {version} is not supported")
-    expected = ["t"] + [f"q.{i}" for i in range(nq)] + [f"qd.{i}" for i in range(nv)]
-    for a, b in pairs:
-        expected += [f"{a}~{b}.{ax}" for ax in POSE_AXES + TWIST_AXES]
+    layout = _layout(raw, table.num_rows, table.num_columns)
+    return _arrays(table, layout)
+
+
+def _arrays(table: pa.Table, layout: DemoLayout) -> DemoArrays:
+    nq, nv, pairs = layout.nq, layout.nv, layout.pairs
+    expected = layout.expected_columns
     if table.column_names != expected:
         raise InvalidInput("file", "columns do not match the documented layout")
     for name, typ in zip(table.schema.names, table.schema.types, strict=True):
@@ -224,18 +314,36 @@ def from_table(table: pa.Table) -> DemoArrays:
     )
 
 
-def read_parquet(source: Path | bytes) -> DemoArrays:
+def read_parquet(source: Path | bytes, nq: int | None = None, nv: int | None = None) -> DemoArrays:
     """Read a demonstration file (path or bytes).
 
+    The footer is read first: its declared rows, columns and sizes are checked
+    (:func:`check_layout`) before any column is decoded.
+
+    Args:
+        source: the file's path or bytes.
+        nq: the robot's configuration size; not checked when None.
+        nv: the robot's velocity size; not checked when None.
+
     Raises:
-        InvalidInput: the bytes are not a valid demonstration file.
+        InvalidInput: the bytes are not a valid demonstration file, or its sizes do not
+            fit the robot (field ``q`` or ``qd``).
+        TooLarge: the declared sizes are over the limits or beyond the file's size.
 
     """
     try:
         if isinstance(source, bytes | bytearray):
-            table = pq.read_table(io.BytesIO(source))
+            size = len(source)
+            handle = pq.ParquetFile(pa.BufferReader(source))
         else:
-            table = pq.read_table(source)
+            size = Path(source).stat().st_size
+            handle = pq.ParquetFile(source)
+        with handle:
+            md = handle.metadata
+            raw = (handle.schema_arrow.metadata or {}).get(META_KEY)
+            layout = _layout(raw, md.num_rows, md.num_columns)
+            check_layout(layout, size, nq, nv)
+            table = handle.read()
     except (pa.ArrowException, OSError) as exc:
         raise InvalidInput("file", f"not a readable Parquet file ({exc})") from None
-    return from_table(table)
+    return _arrays(table, layout)

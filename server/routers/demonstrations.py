@@ -15,7 +15,7 @@ from sessions import DemoArrays, InvalidInput
 from .. import schemas as S
 from ..deps import DemoDep, ServicesDep, SessionDep, StudioDep
 from .common import ERRORS
-from .sessions import read_limited
+from .sessions import read_limited, robot_sizes
 
 router = APIRouter(prefix="/api/sessions/{sid}/demonstrations", tags=["demonstrations"])
 
@@ -66,6 +66,10 @@ def get_demonstration(
 def upload_demonstration(session: SessionDep, body: S.DemoIn, st: StudioDep) -> S.DemoOut:
     """Store a demonstration given as arrays (JSON)."""
     arrays = DemoArrays.from_json(body.arrays.model_dump())
+    nq, nv = robot_sizes(st, session.robot)
+    for field, arr, size, name in (("q", arrays.q, nq, "nq"), ("qd", arrays.qd, nv, "nv")):
+        if arr.shape[1] != size:
+            raise InvalidInput(field, f"has {arr.shape[1]} columns, the robot has {name} = {size}")
     info = st.store.add_demonstration(
         session.id, arrays, body.context, body.label, source="uploaded"
     )
@@ -73,9 +77,11 @@ def upload_demonstration(session: SessionDep, body: S.DemoIn, st: StudioDep) -> 
     return S.DemoOut(**info.to_dict())
 
 
-def _store_parquet(st, session_id: str, data: bytes, ctx: dict, label: str) -> sessions.DemoInfo:
-    arrays = sessions.read_parquet(data)
-    info = st.store.add_demonstration(session_id, arrays, ctx, label, source="uploaded")
+def _store_parquet(st, session, data: bytes, ctx: dict, label: str) -> sessions.DemoInfo:
+    # The footer's declared sizes are checked against the file and the robot before
+    # any column is decoded (sessions.demofile.check_layout).
+    arrays = sessions.read_parquet(data, *robot_sizes(st, session.robot))
+    info = st.store.add_demonstration(session.id, arrays, ctx, label, source="uploaded")
     st.notify()
     return info
 
@@ -94,7 +100,7 @@ async def upload_demonstration_parquet(
         ctx = json.loads(context)
     except json.JSONDecodeError as exc:
         raise InvalidInput("context", f"not JSON ({exc})") from None
-    info = await run_in_threadpool(_store_parquet, st, session.id, data, ctx, label)
+    info = await run_in_threadpool(_store_parquet, st, session, data, ctx, label)
     return S.DemoOut(**info.to_dict())
 
 

@@ -48,6 +48,12 @@ async def read_limited(upload: UploadFile, limit: int) -> bytes:
     return data
 
 
+def robot_sizes(st: Studio, robot: str) -> tuple[int, int]:
+    """``(nq, nv)`` of a catalog robot, the sizes every demonstration of it must have."""
+    model = st.robot(robot).model
+    return int(model.nq), int(model.nv)
+
+
 @router.get("/sessions", response_model=list[S.SessionOut])
 def list_sessions(st: StudioDep) -> list[S.SessionOut]:
     """Every session."""
@@ -122,6 +128,7 @@ async def import_session(
         known_robots=st.known_robot,
         validate_model=validate_model_file,
         validate_controller=validate_archive_spec,
+        robot_sizes=lambda robot: robot_sizes(st, robot),
     )
     st.notify()
     return await run_in_threadpool(session_out, st, info)

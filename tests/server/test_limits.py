@@ -1,0 +1,174 @@
+"""Declared sizes are checked before anything is allocated; every refusal names the field.
+
+Covers issue 16's "Limits for every body and file" and "Integrity": Parquet footers whose
+declared sizes exceed the file or the robot, archive members over their kind's limit, and
+uploads whose bytes are not the ones sent or not the ones written.
+"""
+
+import hashlib
+import io
+import json
+import zipfile
+
+import numpy as np
+import pyarrow.parquet as pq
+import pytest
+from fastapi.testclient import TestClient
+
+import sessions
+from server.app import create_app
+from server.config import StudioConfig
+from sessions import DemoArrays, InvalidInput, TooLarge
+from sessions.demofile import META_KEY, DemoLayout, check_layout
+
+
+@pytest.fixture(scope="module")
+def client(tmp_path_factory):
+    config = StudioConfig(
+        data_dir=tmp_path_factory.mktemp("data"), viser=False, rerun=False, seed_examples=True
+    )
+    with TestClient(create_app(config)) as c:
+        yield c
+
+
+@pytest.fixture(scope="module")
+def sid(client):
+    return client.get("/api/sessions").json()[0]["id"]
+
+
+@pytest.fixture(scope="module")
+def demo(client, sid):
+    """A stored demonstration of the session: its arrays."""
+    did = client.get(f"/api/sessions/{sid}/demonstrations").json()[0]["id"]
+    raw = client.get(f"/api/sessions/{sid}/demonstrations/{did}?format=parquet").content
+    return sessions.read_parquet(raw)
+
+
+def _stored(client) -> dict:
+    data_dir = client.app.state.studio.store.data_dir
+    files = {
+        str(p.relative_to(data_dir)): hashlib.sha256(p.read_bytes()).hexdigest()
+        for p in sorted(data_dir.rglob("*"))
+        if p.is_file() and ".sqlite" not in p.name
+    }
+    listings = {
+        s["id"]: client.get(f"/api/sessions/{s['id']}/demonstrations").json()
+        for s in client.get("/api/sessions").json()
+    }
+    return {"files": files, "listings": listings}
+
+
+def _with_meta(arrays: DemoArrays, **meta) -> bytes:
+    table = arrays.to_table()
+    old = json.loads(table.schema.metadata[META_KEY])
+    table = table.replace_schema_metadata({META_KEY: json.dumps({**old, **meta}).encode()})
+    buf = io.BytesIO()
+    pq.write_table(table, buf, compression="zstd")
+    return buf.getvalue()
+
+
+def _fewer_q(arrays: DemoArrays, n: int) -> DemoArrays:
+    return DemoArrays(
+        t=arrays.t,
+        q=arrays.q[:, :n],
+        qd=arrays.qd,
+        pairs=arrays.pairs,
+        poses=arrays.poses,
+        twists=arrays.twists,
+    )
+
+
+def _post_parquet(client, sid, data: bytes, **form):
+    return client.post(
+        f"/api/sessions/{sid}/demonstrations/parquet",
+        files={"file": ("d.parquet", data)},
+        data={"context": json.dumps(form.pop("context", {})), **form},
+    )
+
+
+def _context(client, sid) -> dict:
+    did = client.get(f"/api/sessions/{sid}/demonstrations").json()[0]
+    return did["context"]
+
+
+def test_declared_nq_beyond_the_file_is_refused_before_decoding(client, sid, demo):
+    data = _with_meta(demo, nq=3_000_000)
+    assert len(data) < 10 * 2**20
+    with pytest.raises(InvalidInput) as exc:
+        sessions.read_parquet(data)
+    assert exc.value.field == "q" and "3000000" in exc.value.reason
+    before = _stored(client)
+    r = _post_parquet(client, sid, data, context=_context(client, sid))
+    assert r.status_code == 422, r.text
+    assert r.json()["field"] == "q"
+    assert _stored(client) == before
+
+
+def test_parquet_with_the_wrong_number_of_q_columns_for_the_robot_is_refused(client, sid, demo):
+    data = _fewer_q(demo, 3).to_parquet_bytes()
+    before = _stored(client)
+    r = _post_parquet(client, sid, data, context=_context(client, sid))
+    assert r.status_code == 422, r.text
+    body = r.json()
+    assert body["field"] == "q"
+    assert f"nq = {demo.q.shape[1]}" in body["detail"]
+    assert _stored(client) == before
+
+
+def test_json_demonstration_with_the_wrong_number_of_q_columns_is_refused(client, sid, demo):
+    before = _stored(client)
+    body = {"arrays": _fewer_q(demo, 3).to_json(), "context": _context(client, sid), "label": ""}
+    r = client.post(f"/api/sessions/{sid}/demonstrations", json=body)
+    assert r.status_code == 422, r.text
+    assert r.json()["field"] == "q"
+    assert _stored(client) == before
+
+
+def test_archive_demonstration_with_the_wrong_q_for_the_robot_is_refused(client, sid, demo):
+    archive = client.get(f"/api/sessions/{sid}/export").content
+    src = zipfile.ZipFile(io.BytesIO(archive))
+    manifest = json.loads(src.read("manifest.json"))
+    manifest["session"]["id"] = "abcdefabcdef"
+    row = manifest["demonstrations"][0]
+    bad = _fewer_q(demo, 3).to_parquet_bytes()
+    row["sha256"] = hashlib.sha256(bad).hexdigest()
+    out = io.BytesIO()
+    with zipfile.ZipFile(out, "w") as dst:
+        for info in src.infolist():
+            if info.filename == "manifest.json":
+                dst.writestr("manifest.json", json.dumps(manifest))
+            elif info.filename == row["file"]:
+                dst.writestr(info.filename, bad)
+            else:
+                dst.writestr(info.filename, src.read(info))
+    before = _stored(client)
+    r = client.post("/api/sessions/import", files={"file": ("a.wbcs", out.getvalue())})
+    assert r.status_code == 422, r.text
+    assert r.json()["field"] == "demonstrations[0]"
+    assert "q: has 3 columns" in r.json()["detail"]
+    assert _stored(client) == before
+
+
+@pytest.mark.parametrize(
+    ("n_rows", "n_columns", "file_size"),
+    [
+        (sessions.demofile.MAX_SAMPLES + 1, 10, 2**30),  # too many samples
+        (1_000_000, 100, 2**30),  # too many decoded bytes
+        (100_000, 50, 4_000),  # far more values than a 4 KB file holds
+    ],
+)
+def test_declared_rows_beyond_the_limits_or_the_file_are_refused(n_rows, n_columns, file_size):
+    layout = DemoLayout(nq=n_columns - 1, nv=0, pairs=(), n_rows=n_rows, n_columns=n_columns)
+    with pytest.raises(TooLarge) as exc:
+        check_layout(layout, file_size)
+    assert exc.value.field == "file"
+
+
+def test_a_real_recording_passes_the_footer_checks(demo):
+    data = demo.to_parquet_bytes()
+    back = sessions.read_parquet(data, demo.q.shape[1], demo.qd.shape[1])
+    assert back.equals(demo)
+    # the real file's ratio of decoded values to file bytes is far under the limit
+    ratio = 8 * demo.n_samples * (1 + demo.q.shape[1] + demo.qd.shape[1]) / len(data)
+    assert ratio < sessions.demofile.MAX_DECODE_RATIO / 10
+    assert np.isfinite(ratio)
