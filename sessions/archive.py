@@ -76,7 +76,15 @@ CONTROLLER_MEMBER = "controller.yaml"
 
 @dataclass(frozen=True)
 class Limits:
-    """Size limits of an import (bytes)."""
+    """Size limits of an import (bytes), for the whole archive and per member kind.
+
+    A member is held to the smaller of ``member`` and its kind's limit: ``manifest``
+    for ``manifest.json``, ``text`` for JSON and YAML members (reproductions, JSON
+    models, the controller spec), ``parquet`` for demonstrations, ``model`` for ``.npz``
+    models and ``recording`` for rerun recordings. Members over ``ratio_floor`` bytes
+    must also stay under their kind's compression ratio: Parquet and rerun recordings
+    are compressed already, so a high ratio there means forged or padded content.
+    """
 
     archive: int = 512 * 2**20
     member: int = 256 * 2**20
@@ -84,6 +92,31 @@ class Limits:
     manifest: int = 16 * 2**20
     members: int = 20_000
     ratio: float = 200.0
+    text: int = 16 * 2**20
+    parquet: int = 64 * 2**20
+    model: int = 128 * 2**20
+    recording: int = 128 * 2**20
+    parquet_ratio: float = 10.0
+    recording_ratio: float = 50.0
+    ratio_floor: int = 2**20
+
+    def for_member(self, name: str) -> tuple[int, float]:
+        """``(size limit in bytes, compression-ratio limit)`` of the member ``name``."""
+        if name == "manifest.json":
+            size, ratio = self.manifest, self.ratio
+        elif name.endswith(".parquet"):
+            size, ratio = self.parquet, self.parquet_ratio
+        elif name.endswith(".npz"):
+            size, ratio = self.model, self.ratio
+        elif name.endswith(".rrd"):
+            size, ratio = self.recording, self.recording_ratio
+        else:
+            size, ratio = self.text, self.ratio
+        return min(size, self.member), ratio
+
+
+#: bytes read from a member at a time
+_CHUNK = 2**20
 
 
 def validate_model_file(data: bytes, ext: str) -> None:
@@ -225,10 +258,19 @@ def _check_members(zf: zipfile.ZipFile, limits: Limits) -> dict[str, zipfile.Zip
             raise ArchiveError(f"duplicate member {name!r}", field="archive.members")
         if name not in ("manifest.json", CONTROLLER_MEMBER) and not _MEMBER.match(name):
             raise ArchiveError(f"unexpected member {name!r}", field="archive.members")
-        if info.file_size > limits.member:
-            raise TooLarge("archive.members", f"{name!r} is over {limits.member} bytes")
-        if info.compress_size and info.file_size / info.compress_size > limits.ratio:
-            raise TooLarge("archive.members", f"{name!r} compresses suspiciously well")
+        # Refused on the declared sizes, before a byte of the member is read.
+        size_limit, ratio_limit = limits.for_member(name)
+        if info.file_size > size_limit:
+            raise TooLarge(
+                "archive.members",
+                f"{name!r} declares {info.file_size} bytes, over its limit of {size_limit}",
+            )
+        ratio = info.file_size / max(info.compress_size, 1)
+        if info.file_size > limits.ratio_floor and ratio > ratio_limit:
+            raise TooLarge(
+                "archive.members",
+                f"{name!r} compresses {ratio:.0f}:1, over its limit of {ratio_limit:.0f}:1",
+            )
         total += info.file_size
         members[name] = info
     if total > limits.total:
@@ -238,13 +280,20 @@ def _check_members(zf: zipfile.ZipFile, limits: Limits) -> dict[str, zipfile.Zip
     return members
 
 
-def _read(zf: zipfile.ZipFile, info: zipfile.ZipInfo, limit: int) -> bytes:
-    # The declared size can lie; read at most one byte over the limit to find out.
+def _read(zf: zipfile.ZipFile, info: zipfile.ZipInfo, limits: Limits) -> bytes:
+    # The declared size can lie: read in chunks, counting, and stop at the first byte
+    # over the member's limit (or over what it declared).
+    limit = min(limits.for_member(info.filename)[0], info.file_size)
+    chunks, count = [], 0
     with zf.open(info) as f:
-        data = f.read(limit + 1)
-    if len(data) > limit:
-        raise TooLarge("archive.members", f"{info.filename!r} is over {limit} bytes")
-    return data
+        while chunk := f.read(min(_CHUNK, limit + 1 - count)):
+            count += len(chunk)
+            if count > limit:
+                raise TooLarge(
+                    "archive.members", f"{info.filename!r} holds more than {limit} bytes"
+                )
+            chunks.append(chunk)
+    return b"".join(chunks)
 
 
 def _file_row(row: dict, where: str, folder: str, exts: tuple[str, ...]) -> tuple[str, str]:
@@ -328,7 +377,7 @@ def _import(
 ) -> SessionInfo:
     members = _check_members(zf, limits)
     try:
-        manifest = json.loads(_read(zf, members["manifest.json"], limits.manifest))
+        manifest = json.loads(_read(zf, members["manifest.json"], limits))
     except (UnicodeDecodeError, json.JSONDecodeError) as exc:
         raise ArchiveError(f"manifest.json is not JSON ({exc})", field="manifest") from None
     if not isinstance(manifest, dict) or manifest.get("format") != FORMAT:
@@ -376,7 +425,7 @@ def _import(
         if rel in referenced:
             raise ArchiveError(f"{where}: file {rel!r} referenced twice", field=where)
         referenced.add(rel)
-        blob = _read(zf, members[rel], limits.member)
+        blob = _read(zf, members[rel], limits)
         if sha256(blob) != digest:
             raise ArchiveError(f"{where}: {rel!r} fails its SHA-256 check", field=where)
         files[rel] = blob
@@ -481,7 +530,7 @@ def _import(
     controller = None
     if CONTROLLER_MEMBER in members:
         try:
-            controller = _read(zf, members[CONTROLLER_MEMBER], limits.manifest).decode()
+            controller = _read(zf, members[CONTROLLER_MEMBER], limits).decode()
         except UnicodeDecodeError:
             raise ArchiveError(f"{CONTROLLER_MEMBER} is not text", field="controller") from None
         if validate_controller is not None:

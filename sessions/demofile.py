@@ -185,7 +185,7 @@ class DemoArrays:
         return "\n".join(lines) + "\n"
 
 
-#: at most this many samples in one demonstration (an hour at 500 Hz)
+#: at most this many samples in one demonstration
 MAX_SAMPLES = 1_800_000
 #: at most this many decoded bytes (float64 values) in one demonstration file
 MAX_DECODED_BYTES = 512 * 2**20

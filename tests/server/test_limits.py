@@ -172,3 +172,71 @@ def test_a_real_recording_passes_the_footer_checks(demo):
     ratio = 8 * demo.n_samples * (1 + demo.q.shape[1] + demo.qd.shape[1]) / len(data)
     assert ratio < sessions.demofile.MAX_DECODE_RATIO / 10
     assert np.isfinite(ratio)
+
+
+def _archive_with(archive: bytes, member: str, blob: bytes, declared: int | None = None) -> bytes:
+    """The archive (fresh session id) with one member replaced; its declared size forged."""
+    src = zipfile.ZipFile(io.BytesIO(archive))
+    manifest = json.loads(src.read("manifest.json"))
+    manifest["session"]["id"] = "abcdefabcdef"
+    out = io.BytesIO()
+    with zipfile.ZipFile(out, "w") as dst:
+        for info in src.infolist():
+            if info.filename == "manifest.json":
+                dst.writestr("manifest.json", json.dumps(manifest))
+            elif info.filename == member:
+                dst.writestr(member, blob, compress_type=zipfile.ZIP_STORED)
+                if declared is not None:
+                    # the central directory, which readers trust, gets the forged size
+                    dst.getinfo(member).file_size = declared
+            else:
+                dst.writestr(info.filename, src.read(info))
+    return out.getvalue()
+
+
+def test_a_member_declaring_200_mb_at_ratio_146_is_refused_before_it_is_read(client, sid):
+    archive = client.get(f"/api/sessions/{sid}/export").content
+    member = json.loads(zipfile.ZipFile(io.BytesIO(archive)).read("manifest.json"))[
+        "demonstrations"
+    ][0]["file"]
+    declared = 200 * 2**20
+    blob = np.random.default_rng(0).bytes(declared // 146)
+    data = _archive_with(archive, member, blob, declared)
+    info = zipfile.ZipFile(io.BytesIO(data)).getinfo(member)
+    assert info.file_size / info.compress_size == pytest.approx(146, rel=0.01)
+    before = _stored(client)
+    r = client.post("/api/sessions/import", files={"file": ("a.wbcs", data)})
+    assert r.status_code == 413, r.text
+    assert r.json()["field"] == "archive.members"
+    assert member in r.json()["detail"] and "declares" in r.json()["detail"]
+    assert _stored(client) == before
+
+
+def test_per_member_limits_follow_the_member_kind():
+    limits = sessions.Limits()
+    assert limits.for_member("manifest.json")[0] == limits.manifest
+    assert limits.for_member("controller.yaml")[0] == limits.text
+    assert limits.for_member("reproductions/0123456789ab.json")[0] == limits.text
+    assert limits.for_member("demos/0123456789ab.parquet") == (
+        limits.parquet,
+        limits.parquet_ratio,
+    )
+    assert limits.for_member("models/0123456789ab.npz")[0] == limits.model
+    assert limits.for_member("jobs/0123456789ab.rrd")[0] == limits.recording
+    # each kind's limit is under the whole-member ceiling and 200 MB
+    for name in ("manifest.json", "demos/a.parquet", "models/a.npz", "jobs/a.rrd", "x.json"):
+        assert limits.for_member(name)[0] <= min(limits.member, 200 * 2**20)
+
+
+def test_reading_a_member_counts_bytes_and_stops_at_its_limit():
+    from sessions.archive import _read
+
+    out = io.BytesIO()
+    with zipfile.ZipFile(out, "w", compression=zipfile.ZIP_DEFLATED) as zf:
+        zf.writestr("reproductions/0123456789ab.json", b" " * 5000)
+    zf = zipfile.ZipFile(io.BytesIO(out.getvalue()))
+    info = zf.getinfo("reproductions/0123456789ab.json")
+    with pytest.raises(TooLarge) as exc:
+        _read(zf, info, sessions.Limits(text=1000))
+    assert exc.value.field == "archive.members" and "1000" in exc.value.reason
+    assert _read(zf, info, sessions.Limits(text=5000)) == b" " * 5000
