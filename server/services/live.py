@@ -190,7 +190,10 @@ class LiveService(Service):
         Raises:
             NotFound: no such task. InvalidInput: field ``weights`` or ``activation``.
         """
-        return self.studio.loop.set_task(name, weights, activation)
+        st = self.studio
+        task = st.loop.set_task(name, weights, activation)
+        st.settings.remember_task(st.robot_name, task)
+        return task
 
     def reset(self) -> None:
         """Put the robot back to its default posture, targets at its hands."""
@@ -207,12 +210,15 @@ class LiveService(Service):
                 ``solver``, with the reason), or the scene cannot be built in the robot's
                 state (field ``scene``, e.g. a contact off the floor); nothing changes then.
         """
+        st = self.studio
         try:
-            self.studio.loop.set_controller(scene, solver)
+            st.loop.set_controller(scene, solver)
         except InvalidInput:
             raise
         except ValueError as exc:  # the scene cannot be built in the robot's state
             raise InvalidInput("scene", str(exc)) from None
+        st.settings.scene, st.settings.solver = st.loop.scene_name, st.loop.solver_name
+        st.settings.save()
         view = self._scene()
         if view is not None:
             view.controller_changed()
