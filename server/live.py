@@ -132,6 +132,36 @@ class LoopStats:
     fallbacks: int
 
 
+_NO_TWIST = np.zeros(6)
+
+
+class _PoseSamples:
+    """Poses of one task over time, interpolated on SE(3) with the segment twists.
+
+    Args:
+        times: sample times (s), increasing, shape (n,).
+        poses: n poses ``root_M_tip``.
+    """
+
+    def __init__(self, times: np.ndarray, poses: list[pin.SE3]):
+        self.p = np.array([m.translation for m in poses])
+        self.R = np.array([m.rotation for m in poses])
+        dt = np.diff(times)[:, None]
+        # log of R_k⁻¹ R_{k+1} (tip axes) and the segment's twist in root axes (m/s, rad/s)
+        self.log = np.array(
+            [pin.log3(a.T @ b) for a, b in zip(self.R[:-1], self.R[1:], strict=True)]
+        )
+        self.twist = np.hstack(
+            [np.diff(self.p, axis=0) / dt, np.einsum("kij,kj->ki", self.R[:-1], self.log) / dt]
+        )
+
+    def at(self, k: int, s: float) -> tuple[pin.SE3, np.ndarray]:
+        """Pose at fraction ``s`` of segment ``k`` and the segment's twist."""
+        p = (1.0 - s) * self.p[k] + s * self.p[k + 1]
+        R = self.R[k] @ pin.exp3(s * self.log[k])
+        return pin.SE3(R, p), self.twist[k]
+
+
 def pair_name(root: str, tip: str) -> str:
     """Task name of the virtual chain ``root → tip``."""
     return f"{root}~{tip}"
@@ -351,8 +381,9 @@ class LiveLoop:
         for name, w in weights.items():
             if name not in targets or np.shape(w) != (times.size, 6) or not np.isfinite(w).all():
                 raise ValueError(f"weights[{name!r}] must be finite with shape ({times.size}, 6)")
+        samples = {name: _PoseSamples(times - times[0], seq) for name, seq in targets.items()}
         with self._lock:
-            self._trajectory = (self.sim.time, times - times[0], dict(targets), dict(weights))
+            self._trajectory = (self.sim.time, times - times[0], samples, dict(weights))
 
     @property
     def playing(self) -> bool:
@@ -365,6 +396,7 @@ class LiveLoop:
         self._trajectory = None
         for name, task in self.tasks.items():
             task.weights = self._teach_weights[name]
+            self.control.set_target(name, twist=_NO_TWIST)
         for f, name in self.world_tasks.items():
             self.control.set_target(name, pose=self.model.relative_pose(self.root, f))
 
@@ -378,7 +410,8 @@ class LiveLoop:
             for name, task in self.tasks.items():
                 task.weights = self._teach_weights[name]
                 root, tip = task.root, task.tip
-                self.control.set_target(name, pose=self.model.relative_pose(root, tip))
+                pose = self.model.relative_pose(root, tip)
+                self.control.set_target(name, pose=pose, twist=_NO_TWIST)
             self._state = (self.sim.time, self.sim.q, self.sim.v)
             self._poses = self._frame_poses()
 
@@ -498,16 +531,22 @@ class LiveLoop:
         self._last_us = (time.perf_counter() - start) * 1e6
 
     def _apply_trajectory(self) -> None:
-        t0, times, targets, weights = self._trajectory
+        # The pose between two samples, interpolated on SE(3), with the segment's twist as
+        # feed-forward: a P controller on the next sample alone lags the motion by v/K_p.
+        t0, times, samples, weights = self._trajectory
         elapsed = self.sim.time - t0
         if elapsed > times[-1] + 1.0:  # one second to settle on the last sample
             self._end_trajectory()
             return
-        k = min(int(np.searchsorted(times, elapsed)), times.size - 1)
+        k = min(max(int(np.searchsorted(times, elapsed, side="right")) - 1, 0), times.size - 2)
+        s = float(np.clip((elapsed - times[k]) / (times[k + 1] - times[k]), 0.0, 1.0))
+        moving = elapsed < times[-1]
         for name, task in self.tasks.items():
-            if name in targets:
-                self.control.set_target(name, pose=targets[name][k])
-                task.weights = weights[name][k] if name in weights else 1.0
+            if name in samples:
+                pose, twist = samples[name].at(k, s)
+                self.control.set_target(name, pose=pose, twist=twist if moving else _NO_TWIST)
+                w = weights.get(name)
+                task.weights = 1.0 if w is None else (1.0 - s) * w[k] + s * w[k + 1]
             else:
                 task.weights = 0.0
 

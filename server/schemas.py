@@ -303,6 +303,14 @@ class ReproductionOut(BaseModel):
     reached: int
     duration_s: float
     executed: bool
+    start: str = Field(
+        "predicted",
+        description="'robot': Algorithm 1 ran from the live robot (it stood at a "
+        "demonstrated start); 'predicted': from the start predicted for the context",
+    )
+    approach_s: float = Field(
+        0.0, description="seconds the execution spends moving to the start first (s)"
+    )
 
 
 class TaskPatch(Strict):

@@ -45,6 +45,32 @@ def example_archives() -> list[Path]:
     return sorted(Path(str(p)) for p in folder.iterdir() if p.name.endswith(".wbcs"))
 
 
+#: how far (m, rad) the live relative poses may be from a reproduction's start for
+#: Algorithm 1 to run from the live robot (the spread of demonstrated starts)
+START_TOLERANCE = (0.05, 0.2)
+#: joint speed of the approach to a reproduction's start (rad/s)
+APPROACH_SPEED = 0.5
+#: samples of the approach path
+APPROACH_SAMPLES = 25
+#: time from the end of the approach to the reproduction's first sample (s)
+APPROACH_GAP = 0.5
+
+
+def _pair_distances(x: np.ndarray, y: np.ndarray) -> tuple[float, float]:
+    """Largest position (m) and rotation (rad) distance over the pairs of two pose vectors."""
+    dp, dr = 0.0, 0.0
+    for a, b in zip(np.reshape(x, (-1, 6)), np.reshape(y, (-1, 6)), strict=True):
+        dp = max(dp, float(np.linalg.norm(a[:3] - b[:3])))
+        dr = max(dr, float(np.linalg.norm(pin.log3(pin.exp3(a[3:]).T @ pin.exp3(b[3:])))))
+    return dp, dr
+
+
+def near_start(x_live: np.ndarray, x_start: np.ndarray) -> bool:
+    """Whether every pair's live pose lies within :data:`START_TOLERANCE` of the start."""
+    dp, dr = _pair_distances(x_live, x_start)
+    return dp <= START_TOLERANCE[0] and dr <= START_TOLERANCE[1]
+
+
 class Studio:
     """Everything a running studio holds.
 
@@ -362,37 +388,104 @@ class Studio:
                 f"reproductions run on velocity-level scenes (velocity, velocity_qp); "
                 f"the live scene is {self.loop.scene_name!r}",
             )
-        x0 = None
-        if from_robot and live:
+        x_live = None
+        if live and (from_robot or execute):
             from learning.recorder import RelativeKinematics
 
             _, q, v = self.loop.state()
-            x0 = RelativeKinematics(self.loop.robot, session.task_frames).compute(q, v).poses
-        result = reproduce(self.store, self.models, session_id, model_id, context, x0=x0)
+            x_live = RelativeKinematics(self.loop.robot, session.task_frames).compute(q, v).poses
+        # Algorithm 1 runs from the live robot only when it stands where the demonstrations
+        # start: elsewhere the autonomous system is outside its data, every frame pair drifts
+        # on its own and the pairs' targets contradict each other. Then the reproduction
+        # starts at the predicted start and the execution first moves the robot there.
+        result = reproduce(self.store, self.models, session_id, model_id, context)
+        start = "predicted"
+        if from_robot and x_live is not None and near_start(x_live, np.asarray(result["x"][0])):
+            result = reproduce(self.store, self.models, session_id, model_id, context, x0=x_live)
+            start = "robot"
         if store:
             result["id"] = self.store.add_reproduction(session_id, model_id, context, result).id
         result["executed"] = False
+        result["start"] = start
+        result["approach_s"] = 0.0
         if execute:
-            self.execute(session, result)
+            result["approach_s"] = self.execute(session, result, x_live)
             result["executed"] = True
         self.last_reproduction = {"session_id": session_id, **result}
         if self.scene is not None:
             self.scene.reproduction_changed()
         return result
 
-    def execute(self, session: sessions.SessionInfo, result: dict) -> None:
-        """Play a reproduction's constraints and priorities on the live loop."""
+    def execute(
+        self, session: sessions.SessionInfo, result: dict, x_live: np.ndarray | None = None
+    ) -> float:
+        """Play a reproduction's constraints and priorities on the live loop.
+
+        Args:
+            session: the reproduction's session (its robot is live).
+            result: the reproduction (see :meth:`reproduce`).
+            x_live: the live relative poses; when they are away from the reproduction's
+                start, an approach moves the robot there first (see :meth:`_approach`).
+
+        Returns:
+            The length of the approach (s) before the reproduction's first sample.
+        """
         x = np.asarray(result["x"])
         prio = np.asarray(result["priorities"])
         times = np.asarray(result["t"]) / max(result["t"][-1], 1e-9) * result["duration_s"]
+        approach_t = np.zeros(0)
+        approach_x = np.zeros((0, x.shape[1]))
+        if x_live is not None and not near_start(x_live, x[0]):
+            approach_t, approach_x = self._approach(session, x[0])
         targets, weights = {}, {}
         for k, (a, b) in enumerate(session.pairs):
             name = f"{a}~{b}"
             if name not in self.loop.tasks:
                 continue
-            block = x[:, 6 * k : 6 * k + 6]
+            block = np.vstack([approach_x[:, 6 * k : 6 * k + 6], x[:, 6 * k : 6 * k + 6]])
+            w = np.vstack([np.ones((len(approach_t), 6)), prio[:, 6 * k : 6 * k + 6]])
             targets[name] = [pin.SE3(pin.exp3(row[3:]), row[:3]) for row in block]
-            weights[name] = prio[:, 6 * k : 6 * k + 6]
+            weights[name] = w
         if not targets:
             raise InvalidInput("execute", "none of the session's frame pairs is a live task")
+        if len(approach_t):
+            times = np.r_[approach_t, approach_t[-1] + times - times[0] + APPROACH_GAP]
         self.loop.play(times, targets, weights)
+        return float(approach_t[-1] + APPROACH_GAP) if len(approach_t) else 0.0
+
+    def _approach(
+        self, session: sessions.SessionInfo, x_start: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """A path from the live robot to the demonstrated start nearest ``x_start``.
+
+        The path is the forward kinematics of a straight line in joint space, from the
+        live configuration to the first configuration of that demonstration: every
+        sample is reachable and inside the joint limits (a straight line in SE(3) from a
+        posture far from the task can run an arm into a limit and hold it there).
+
+        Returns:
+            Times (s) and relative poses of every pair, shapes (n,) and (n, M).
+        """
+        from learning.recorder import RelativeKinematics
+
+        best, q_start = np.inf, None
+        for d in self.store.list_demonstrations(session.id):
+            arrays = self.store.load_demonstration(session.id, d.id)
+            dp, dr = _pair_distances(arrays.poses[0].reshape(-1), x_start)
+            if dp + 0.1 * dr < best:
+                best, q_start = dp + 0.1 * dr, arrays.q[0]
+        _, q, v = self.loop.state()
+        if q_start is None:
+            q_start = q
+        kin = RelativeKinematics(self.loop.robot, session.task_frames)
+        model = self.loop.robot.model
+        joint_distance = float(np.abs(pin.difference(model, q, q_start)).max())
+        duration = max(1.0, joint_distance / APPROACH_SPEED)
+        s = np.linspace(0.0, 1.0, APPROACH_SAMPLES)
+        zero = np.zeros_like(v)
+        # smoothstep: the path starts and ends at rest
+        poses = [
+            kin.compute(pin.interpolate(model, q, q_start, a), zero).poses
+            for a in s * s * (3 - 2 * s)
+        ]
+        return duration * s, np.asarray(poses)
