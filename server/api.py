@@ -71,6 +71,9 @@ def health(request: Request) -> S.Health:
         jobs_running=len(st.jobs.running()),
         rerun=bool(st.hub and st.hub.running),
         viser=st.scene is not None,
+        diverged=s.diverged,
+        fallbacks=s.fallbacks,
+        fallen=s.fallen,
     )
 
 
@@ -618,6 +621,8 @@ def get_controller(request: Request) -> S.ControllerOut:
             "last_cycle_us": s.last_cycle_us,
             "diverged": s.diverged,
             "fallbacks": s.fallbacks,
+            "fallen": s.fallen,
+            "base_height": s.base_height,
         },
     )
 

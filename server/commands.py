@@ -62,9 +62,10 @@ def _examples_args(p: argparse.ArgumentParser) -> None:
     "make-examples", "regenerate the example sessions shipped with the package", _examples_args
 )
 def _make_examples(args) -> int:
-    from server.examples import write_example
+    from server.examples import EXAMPLES, write_example
 
     args.out.mkdir(parents=True, exist_ok=True)
-    path = write_example(args.out / "rotate_object.wbcs")
-    print(f"wrote {path} ({path.stat().st_size} bytes)")
+    for name in EXAMPLES:
+        path = write_example(args.out / name)
+        print(f"wrote {path} ({path.stat().st_size} bytes)")
     return 0

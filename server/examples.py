@@ -1,10 +1,11 @@
 """Example sessions shipped with the package.
 
-*Rotate Object* (thesis 4.6.1, table 4.2) on ``dual_panda``: demonstrations by
+*Rotate Object* (thesis 4.6.1, table 4.2) on ``dual_panda`` and *Rotate Panel*
+(4.6.2, table 4.3) on ``g1``, standing: demonstrations by
 the scripted demonstrator of :mod:`learning.demonstrator` (both hands carry a box
-of width 0.25–0.55 m and turn it by 90°, clockwise or anticlockwise, performed
-through the WBC in simulation). The archive in ``sessions/examples/`` holds the
-demonstrations and a GMR model fitted on them with the studio's default
+or panel and turn it, clockwise or anticlockwise, performed through the WBC in
+simulation). Each archive in ``sessions/examples/`` holds the demonstrations and a
+GMR model fitted on them with the studio's default
 hyper-parameters (:func:`server.learn.default_hyperparameters`). When the studio
 seeds an empty store it checks that the shipped model reproduces with the
 installed learning code and refits it otherwise (:func:`ensure_example_model`).
@@ -76,14 +77,23 @@ def ensure_example_model(store: SessionStore, session_id: str) -> None:
         fit_example_model(store, session_id)
 
 
+#: example archives shipped in ``sessions/examples/``: file name -> builder and its arguments
+EXAMPLES = {
+    "rotate_object.wbcs": ("rotate_object_example", {"n": EXAMPLE_PER_CONTEXT, "stride": 4}),
+    "rotate_panel_g1.wbcs": ("rotate_panel_example", {"n": EXAMPLE_PER_CONTEXT, "stride": 4}),
+}
+
+
 def write_example(path: Path) -> Path:
-    """Generate *Rotate Object* with the scripted demonstrator, fit its model, export."""
+    """Generate the example named by ``path``'s file name (:data:`EXAMPLES`), fit, export."""
     import tempfile
 
-    from learning.demonstrator.examples import rotate_object_example, write_archive
+    from learning.demonstrator import examples
+    from learning.demonstrator.examples import write_archive
     from sessions import export_session, import_session
 
-    example = rotate_object_example(n=EXAMPLE_PER_CONTEXT, stride=EXAMPLE_STRIDE)
+    builder, kwargs = EXAMPLES[Path(path).name]
+    example = getattr(examples, builder)(**kwargs)
     with tempfile.TemporaryDirectory() as tmp, SessionStore(Path(tmp) / "store") as store:
         demos = write_archive(Path(tmp) / "demos.wbcs", example)
         session = import_session(store, demos.read_bytes())

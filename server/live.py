@@ -52,6 +52,27 @@ PARKED = np.array([0.0, 0.0, -100.0])  # where the obstacle waits when removed (
 
 
 DEFAULT_CONTROLLER = ("velocity_qp", "qp")
+#: the default of a floating base: torque-level TSID with the feet as contacts keeps it up
+FLOATING_BASE_CONTROLLER = ("acceleration_tsid", "qp")
+#: a floating base has fallen when its height drops below this fraction of the start's
+FALL_HEIGHT_FRACTION = 0.6
+
+
+def default_controller(robot: Robot) -> tuple[str, str]:
+    """Scene and solver the live loop starts with for ``robot``.
+
+    A robot whose spec names a default controller (``default_controller``: scene and
+    solver) gets it; otherwise floating bases get :data:`FLOATING_BASE_CONTROLLER`
+    (velocity scenes hold the joints on their servos and the unactuated base falls)
+    and fixed bases :data:`DEFAULT_CONTROLLER`.
+    """
+    named = getattr(robot, "default_controller", None)
+    if named:
+        scene, solver = named
+        return str(scene), str(solver)
+    return FLOATING_BASE_CONTROLLER if robot.floating_base else DEFAULT_CONTROLLER
+
+
 MAX_ACCEL = [5.0, 5.0, 5.0, 15.0, 15.0, 15.0]  # m/s², rad/s² (torque-level scenes)
 FIELD_DAMPING = 8.0  # 1/s: a torque-level field tracks its repulsive velocity with this gain
 #: scenes of the live loop; the actuation scenes need a series-parallel hybrid robot
@@ -120,6 +141,9 @@ class LoopStats:
         sim_time: simulated time (s).
         diverged: simulation divergences caught (state restored each time).
         fallbacks: QP solves that fell back to damped least squares.
+        fallen: a floating base dropped below :data:`FALL_HEIGHT_FRACTION` of its start
+            height (cleared by :meth:`LiveLoop.reset`).
+        base_height: height of a floating base (m; 0 for fixed bases).
     """
 
     rate_hz: float
@@ -130,6 +154,8 @@ class LoopStats:
     sim_time: float
     diverged: int
     fallbacks: int
+    fallen: bool = False
+    base_height: float = 0.0
 
 
 _NO_TWIST = np.zeros(6)
@@ -208,9 +234,11 @@ class LiveLoop:
         self._teach_weights = {n: t.weights.copy() for n, t in self.tasks.items()}
         self._obstacle = PARKED.copy()
         self._avoid: dict[str, PotentialFieldBinding] = {}
-        self.scene_name, self.solver_name = DEFAULT_CONTROLLER
+        self.scene_name, self.solver_name = default_controller(robot)
         self._fallbacks_before = 0
-        self.control = self._build_control(*DEFAULT_CONTROLLER, targets=None)
+        self.control = self._build_control(self.scene_name, self.solver_name, targets=None)
+        self._start_height = float(self.sim.q[2]) if robot.floating_base else 0.0
+        self._fallen_at: float | None = None
         self.period = self.control.dt
         self._lock = threading.Lock()
         self._trajectory = None
@@ -404,6 +432,7 @@ class LiveLoop:
         """Put the robot back to ``q`` (default posture) at rest, targets at its hands."""
         with self._lock:
             self._trajectory = None
+            self._fallen_at = None
             self.sim.reset(q)
             self.model.update(self.sim.q, self.sim.v)
             self.control.reset_reference()
@@ -506,6 +535,8 @@ class LiveLoop:
                 self._state[0],
                 self._diverged,
                 self._fallbacks_before + self.control.fallback_count,
+                self._fallen_at is not None,
+                float(self._state[1][2]) if self.robot.floating_base else 0.0,
             )
 
     # -- the loop ----------------------------------------------------------------------
@@ -523,6 +554,12 @@ class LiveLoop:
             self._state = (self.sim.time, self.sim.q, self.sim.v)
             self.model.update(self._state[1], self._state[2])
             self._poses = self._frame_poses()
+            if (
+                self.robot.floating_base
+                and self._fallen_at is None
+                and self._state[1][2] < FALL_HEIGHT_FRACTION * self._start_height
+            ):
+                self._fallen_at = self.sim.time
             hooks = list(self._hooks)
             self.version += 1
         t, q, v = self._state

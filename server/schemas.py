@@ -33,6 +33,9 @@ class Health(BaseModel):
     jobs_running: int
     rerun: bool = Field(description="whether the rerun hub runs")
     viser: bool = Field(description="whether the viser scene runs")
+    diverged: int = Field(0, description="simulation divergences caught (state restored)")
+    fallbacks: int = Field(0, description="QP solves that fell back to damped least squares")
+    fallen: bool = Field(False, description="a floating base fell (cleared by a reset)")
 
 
 class RobotOut(BaseModel):

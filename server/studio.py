@@ -71,6 +71,19 @@ def near_start(x_live: np.ndarray, x_start: np.ndarray) -> bool:
     return dp <= START_TOLERANCE[0] and dr <= START_TOLERANCE[1]
 
 
+def example_robot(archive: bytes) -> str | None:
+    """The robot of a shipped example archive (its manifest), None when unreadable."""
+    import io
+    import json
+    import zipfile
+
+    try:
+        with zipfile.ZipFile(io.BytesIO(archive)) as zf:
+            return json.loads(zf.read("manifest.json"))["session"]["robot"]
+    except (zipfile.BadZipFile, KeyError, ValueError, TypeError):
+        return None
+
+
 class Studio:
     """Everything a running studio holds.
 
@@ -84,17 +97,8 @@ class Studio:
         self.store = SessionStore(config.data_dir)
         self._robots: dict[str, robots.Robot] = {}
         self._lock = threading.RLock()
-        if config.seed_examples and not self.store.list_sessions():
-            from .examples import ensure_example_model
-
-            for path in example_archives():
-                info = sessions.import_session(
-                    self.store,
-                    path.read_bytes(),
-                    known_robots=self.known_robot,
-                    validate_model=validate_model_file,
-                )
-                ensure_example_model(self.store, info.id)
+        if config.seed_examples:
+            self._seed_examples(config.robot)
         listed = self.store.list_sessions()
         self.active_session_id: str | None = listed[0].id if listed else None
         robot_name = config.robot or (listed[0].robot if listed else DEFAULT_ROBOT)
@@ -117,6 +121,24 @@ class Studio:
         self.scene = None
         self.viser_server = None
         self.controller_client: str | None = None
+
+    def _seed_examples(self, robot: str | None) -> None:
+        # An empty store gets every shipped example; a store without a session of the
+        # robot asked for (``serve --robot g1``) gets that robot's examples, so the studio
+        # always opens on a working session.
+        from .examples import ensure_example_model
+
+        present = {s.robot for s in self.store.list_sessions()}
+        if present and (robot is None or robot in present):
+            return
+        for path in example_archives():
+            data = path.read_bytes()
+            if present and example_robot(data) != robot:
+                continue
+            info = sessions.import_session(
+                self.store, data, known_robots=self.known_robot, validate_model=validate_model_file
+            )
+            ensure_example_model(self.store, info.id)
 
     # -- robots ------------------------------------------------------------------------
     @staticmethod

@@ -155,6 +155,10 @@ class TeachingScene:
             for g in self._gizmos.values():
                 g.remove()
             self._gizmos = {}
+            # The URDF hangs under a frame that carries a floating base's pose (the
+            # free-flyer block of q); a fixed base stays at the origin.
+            self._base = self.server.scene.add_frame("/robot", show_axes=False)
+            self._floating = bool(robot.floating_base)
             self._urdf = ViserUrdf(self.server, robot.urdf, root_node_name="/robot")
             names = self._urdf.get_actuated_joint_names()
             model = robot.model
@@ -216,11 +220,15 @@ class TeachingScene:
             return
         _, q, _ = loop.state()
         with self._lock:
+            if self._floating:
+                self._base.position = q[:3]
+                self._base.wxyz = np.array([q[6], q[3], q[4], q[5]])  # pinocchio: x, y, z, w
             self._urdf.update_cfg(q[self._cfg_index])
             self.last_drawn_version = version
             self.frames_drawn += 1
             self.last_draw_time = time.monotonic()
         if self.frames_drawn % 10 == 0:
+            self._refresh_alert()
             if self.studio.recording is not None:
                 self._refresh_status()
             self._refresh_fit()
@@ -250,9 +258,19 @@ class TeachingScene:
             title = f"**{session.name}** · {session.robot}" if session else "no session"
             self._title = gui.add_markdown(title)
             self._status = gui.add_markdown("")
-            self._take = gui.add_button("Take control")
+            self._take = gui.add_button(
+                "Take control", hint="drive the gizmos from this browser (others watch)"
+            )
             self._take.on_click(self._take_control)
-            self._gui += [self._title, self._status, self._take]
+            # A fall, a divergence or a solver fallback is shown here with a Reset.
+            self._alert = gui.add_markdown("")
+            self._alert_reset = gui.add_button(
+                "Reset robot", color="red", hint="back to the default posture, at rest"
+            )
+            self._alert_reset.on_click(lambda _: self._reset())
+            self._alert_reset.visible = False
+            self._alert_seen = (0, 0)
+            self._gui += [self._title, self._status, self._take, self._alert, self._alert_reset]
             if session is not None:
                 folder = gui.add_folder("Record")
                 self._gui.append(folder)
@@ -389,7 +407,35 @@ class TeachingScene:
 
     def _reset(self) -> None:
         self.studio.loop.reset()
+        stats = self.studio.loop.stats()
+        self._alert_seen = (stats.diverged, stats.fallbacks)
         self.targets_reset()
+        self._refresh_alert()
+
+    def alert_text(self) -> str:
+        """What went wrong in the loop since the last reset ("" when nothing did)."""
+        stats = self.studio.loop.stats()
+        diverged = stats.diverged - self._alert_seen[0]
+        fallbacks = stats.fallbacks - self._alert_seen[1]
+        lines = []
+        if stats.fallen:
+            lines.append(
+                f"⚠ **the robot fell** (base at {stats.base_height:.2f} m): "
+                f"press Reset, or pick a torque-level controller (acceleration_tsid)"
+            )
+        if diverged > 0:
+            lines.append(f"⚠ the simulation diverged {diverged}× (state restored)")
+        if fallbacks > 0:
+            lines.append(f"⚠ the QP failed {fallbacks}× (damped least-squares fallback used)")
+        return "  \n".join(lines)
+
+    def _refresh_alert(self) -> None:
+        if not hasattr(self, "_alert"):
+            return
+        text = self.alert_text()
+        if self._alert.content != text:
+            self._alert.content = text
+        self._alert_reset.visible = bool(text)
 
     def _refresh_status(self) -> None:
         who = self.studio.controller_client

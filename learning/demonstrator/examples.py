@@ -21,10 +21,17 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from . import generate
+from . import family, generate
+from .base import TaskFamily
 from .dual_arm import RotateObject
 
-__all__ = ["ExampleSession", "rotate_object_example", "write_archive"]
+__all__ = [
+    "ExampleSession",
+    "family_example",
+    "rotate_object_example",
+    "rotate_panel_example",
+    "write_archive",
+]
 
 #: the contexts of the example: both arms, all widths, both directions (R11…R25)
 EXAMPLE_CONTEXTS = ("R11", "R12", "R13", "R14", "R15", "R21", "R22", "R23", "R24", "R25")
@@ -52,7 +59,7 @@ class ExampleSession:
     demos: list[dict[str, Any]] = field(default_factory=list)
 
 
-def _schema_list(fam: RotateObject) -> list[dict[str, Any]]:
+def _schema_list(fam: TaskFamily) -> list[dict[str, Any]]:
     out = []
     for v in fam.schema.variables:
         if v.kind == "real":
@@ -72,19 +79,29 @@ def _schema_list(fam: RotateObject) -> list[dict[str, Any]]:
     return out
 
 
-def rotate_object_example(
-    n: int = 10, seed: int = 0, contexts: Sequence[str] = EXAMPLE_CONTEXTS, stride: int = 2
+def family_example(
+    name: str,
+    title: str,
+    description: str,
+    contexts: Sequence[str] | None = None,
+    n: int = 2,
+    seed: int = 0,
+    stride: int = 2,
 ) -> ExampleSession:
-    """Return the Rotate Object example: ``n`` demonstrations per context from ``seed``.
+    """Return an example session of task family ``name``: ``n`` demonstrations per context.
 
     Args:
-        n: demonstrations per context (thesis D = 10).
+        name: task family (see :data:`learning.demonstrator.FAMILIES`).
+        title: the session's display name.
+        description: free text (the demonstrator's seed and counts are appended).
+        contexts: context ids (default: all of the family).
+        n: demonstrations per context.
         seed: master seed of the demonstrator.
-        contexts: context ids of table 4.2.
         stride: keep every ``stride``-th recorded sample (the recordings run at the
-            250 Hz control rate; 125 Hz is plenty for S = 200 after resampling).
+            control rate; a fraction of it is plenty for S = 200 after resampling).
     """
-    fam = RotateObject()
+    fam = family(name)
+    contexts = list(fam.contexts) if contexts is None else list(contexts)
     by_ctx = generate(fam.name, contexts, n=n, seed=seed)
     demos = []
     for c in contexts:
@@ -104,17 +121,55 @@ def rotate_object_example(
                 }
             )
     return ExampleSession(
-        name="Rotate Object (example)",
+        name=title,
         robot=fam.robot_name,
         task_frames=list(fam.frames),
         context_schema=_schema_list(fam),
         description=(
-            "Rotate Object (thesis table 4.2, R11–R25): both hands carry a box of width "
-            "0.30–0.50 m from a random start to a goal and turn it by 90° about the forward "
-            f"axis, clockwise or anticlockwise. {n} demonstrations per context, performed by "
-            f"the scripted demonstrator through the WBC in simulation (seed {seed})."
+            f"{description} {n} demonstrations per context, performed by the scripted "
+            f"demonstrator through the WBC in simulation (seed {seed})."
         ),
         demos=demos,
+    )
+
+
+def rotate_object_example(
+    n: int = 10, seed: int = 0, contexts: Sequence[str] = EXAMPLE_CONTEXTS, stride: int = 2
+) -> ExampleSession:
+    """Return the Rotate Object example: ``n`` demonstrations per context from ``seed``.
+
+    Args:
+        n: demonstrations per context (thesis D = 10).
+        seed: master seed of the demonstrator.
+        contexts: context ids of table 4.2.
+        stride: keep every ``stride``-th recorded sample (the recordings run at the
+            250 Hz control rate; 125 Hz is plenty for S = 200 after resampling).
+    """
+    return family_example(
+        RotateObject.name,
+        "Rotate Object (example)",
+        "Rotate Object (thesis table 4.2, R11–R25): both hands carry a box of width "
+        "0.30–0.50 m from a random start to a goal and turn it by 90° about the forward "
+        "axis, clockwise or anticlockwise.",
+        contexts,
+        n,
+        seed,
+        stride,
+    )
+
+
+def rotate_panel_example(n: int = 2, seed: int = 0, stride: int = 4) -> ExampleSession:
+    """Return the g1 example, Rotate Panel (thesis table 4.3, R11–R22), standing freely."""
+    return family_example(
+        "rotate_panel",
+        "Rotate Panel on g1 (example)",
+        "Rotate Panel (thesis table 4.3, R11–R22): g1 stands on both feet, lifts a panel "
+        "held with both hands to its chest and turns it by 30° or 60° about the forward "
+        "axis, clockwise or anticlockwise.",
+        None,
+        n,
+        seed,
+        stride,
     )
 
 
