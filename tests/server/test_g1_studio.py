@@ -56,7 +56,7 @@ def studio(tmp_path_factory):
 @pytest.fixture(scope="module")
 def scene(studio):
     server = viser.ViserServer(host="127.0.0.1", port=free_port(), verbose=False)
-    sc = TeachingScene(server, studio)
+    sc = TeachingScene(server, studio.services)
     sc._build_robot()
     sc._build_gui()
     yield sc
@@ -70,7 +70,9 @@ def test_g1_opens_on_its_example_session(studio):
     assert len(demos) >= 4 and len({d.label for d in demos}) >= 2
     models = studio.store.list_models(session.id)
     assert models, "the example ships a fitted model"
-    rep = studio.reproduce(session.id, models[0].id, session.schema.defaults(), store=False)
+    rep = studio.services.reproduction.reproduce(
+        session.id, models[0].id, session.schema.defaults(), store=False
+    )
     x = np.asarray(rep["x"])
     assert x.shape[1] == 36 and np.isfinite(x).all()
 
@@ -103,7 +105,7 @@ def test_g1_stands_in_its_default_controller_drawn_at_its_pose(studio, scene):
 
 def test_a_fall_is_shown_with_a_reset(studio, scene):
     loop = studio.loop
-    studio.set_controller("velocity_qp", "qp")
+    studio.services.live.set_controller("velocity_qp", "qp")
     try:
         loop.reset()
         for _ in range(int(15 * loop.rate_hz)):
@@ -116,4 +118,4 @@ def test_a_fall_is_shown_with_a_reset(studio, scene):
         scene._reset()
         assert not loop.stats().fallen and not scene._alert_reset.visible
     finally:
-        studio.set_controller("acceleration_tsid", "qp")
+        studio.services.live.set_controller("acceleration_tsid", "qp")

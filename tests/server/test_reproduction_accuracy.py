@@ -12,7 +12,8 @@ import pytest
 
 from learning.recorder import RelativeKinematics
 from server.config import StudioConfig
-from server.studio import Studio, near_start
+from server.services.reproduce import near_start
+from server.studio import Studio
 
 END_POSITION, END_ROTATION = 0.01, 0.05  # m, rad
 RMS_POSITION, RMS_ROTATION = 0.02, 0.08  # m, rad
@@ -49,7 +50,7 @@ def _execute(st: Studio, context: dict) -> tuple[dict, np.ndarray, np.ndarray]:
     session = st.store.get_session(sid)
     model = st.store.list_models(sid)[0]
     st.loop.reset()
-    rep = st.reproduce(sid, model.id, context, execute=True, store=False)
+    rep = st.services.reproduction.reproduce(sid, model.id, context, execute=True, store=False)
     x = np.asarray(rep["x"])
     times = np.asarray(rep["t"]) / rep["t"][-1] * rep["duration_s"] + rep["approach_s"]
     kin = RelativeKinematics(st.loop.robot, session.task_frames)
