@@ -68,9 +68,14 @@ def test_reproduce_an_unseen_context_on_the_live_robot(client, example):
     assert np.all(prio >= 0) and np.all(prio <= 1) and prio.max() > prio.min()
     assert rep["names"][12] == "left_hand-right_hand/x"
     assert client.get("/api/controller").json()["playing"] is True
-    time.sleep(2.0)
-    ctrl = client.get("/api/controller").json()
-    moved = np.linalg.norm(np.array(ctrl["poses"]["left_hand"]["position"]) - start)
+    # the robot first moves from the default posture to the demonstrated start
+    assert rep["start"] == "predicted" and rep["approach_s"] > 1.0
+    deadline = time.monotonic() + 20.0
+    moved = 0.0
+    while moved <= 0.05 and time.monotonic() < deadline:
+        time.sleep(0.25)
+        ctrl = client.get("/api/controller").json()
+        moved = np.linalg.norm(np.array(ctrl["poses"]["left_hand"]["position"]) - start)
     assert moved > 0.05
     # the live task weights are the predicted priorities of the current sample
     w = np.array(ctrl["task_weights"]["left_hand~right_hand"])
