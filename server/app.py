@@ -17,6 +17,7 @@ from .jobs import JobKind
 from .routers import (
     controller,
     demonstrations,
+    docs,
     jobs,
     models,
     recording,
@@ -68,6 +69,8 @@ def create_app(config: StudioConfig, job_kinds: dict[str, JobKind] | None = None
         "offending field in `field` and every problem in `errors`.",
         version="0.1.0",
         lifespan=lifespan,
+        docs_url=None,  # served by routers.docs with local assets
+        redoc_url=None,  # ReDoc's bundle loads its logo from a CDN: Swagger UI only
     )
     app.include_router(studio.router)
     app.include_router(robots.router)
@@ -79,6 +82,7 @@ def create_app(config: StudioConfig, job_kinds: dict[str, JobKind] | None = None
     app.include_router(controller.router)
     app.include_router(viser_proxy.router)
     app.include_router(rerun_proxy.router)
+    app.include_router(docs.router)
     app.state.rerun_proxy = rerun_proxy.RerunProxyStats()
 
     install_error_handlers(app)

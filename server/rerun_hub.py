@@ -92,6 +92,8 @@ class RerunHub:
             str(self.web_port),
             "--server-memory-limit",
             self.memory_limit,
+            # the welcome screen fetches the examples manifest from the internet
+            "--hide-welcome-screen",
         ]
         env = dict(os.environ, RERUN_ANALYTICS="false")
         self.process = subprocess.Popen(

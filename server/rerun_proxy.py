@@ -11,11 +11,13 @@ Every request passes the token check of the HTTP middleware.
 
 from __future__ import annotations
 
+import re
 import urllib.parse
 from dataclasses import dataclass
 
+import httpx
 from fastapi import APIRouter, Request
-from fastapi.responses import StreamingResponse
+from fastapi.responses import HTMLResponse, JSONResponse, StreamingResponse
 
 from sessions import NotFound
 
@@ -45,11 +47,24 @@ class RerunProxyStats:
         self.bytes_streamed += n
 
 
+#: the viewer's examples list, served here: the default one is on the internet
+MANIFEST_PATH = "/rerun/wbc-studio-examples.json"
+#: what the viewer's page loads from the internet: web fonts (it falls back to its own)
+_FONT_LINKS = re.compile(r"<link[^>]*fonts\.(?:googleapis|gstatic)\.com[^>]*/?>", re.S)
+
+
 def viewer_url(request: Request) -> str:
-    """The proxied viewer, pointed at the proxied gRPC endpoint of this request's origin."""
+    """The proxied viewer, pointed at the proxied gRPC endpoint of this request's origin.
+
+    The query hides the welcome screen and names a local (empty) examples list, so
+    the viewer fetches nothing from the internet.
+    """
     scheme = "rerun+https" if request.url.scheme == "https" else "rerun+http"
     grpc = f"{scheme}://{request.url.netloc}/proxy"
-    return f"/rerun/?url={urllib.parse.quote(grpc)}"
+    return (
+        f"/rerun/?url={urllib.parse.quote(grpc)}&hide_welcome_screen"
+        f"&manifest_url={urllib.parse.quote(MANIFEST_PATH)}"
+    )
 
 
 def _hub(request: Request):
@@ -63,12 +78,28 @@ def _stats(request: Request) -> RerunProxyStats:
     return request.app.state.rerun_proxy
 
 
+@router.get(MANIFEST_PATH)
+def rerun_examples() -> JSONResponse:
+    """The viewer's examples list: none (the studio's recordings come over the proxy)."""
+    return JSONResponse([])
+
+
 @router.get("/rerun/{path:path}")
-async def rerun_viewer(path: str, request: Request) -> StreamingResponse:
-    """Forward the viewer's page and assets to the hub's web port."""
+async def rerun_viewer(path: str, request: Request):
+    """Forward the viewer's page and assets to the hub's web port.
+
+    The page itself is read whole and its web-font links dropped (offline).
+    """
     hub = _hub(request)
     _stats(request).viewer_requests += 1
-    return await forward(request, f"http://{hub.host}:{hub.web_port}/{path}")
+    url = f"http://{hub.host}:{hub.web_port}/{path}"
+    if path not in ("", "index.html"):
+        return await forward(request, url)
+    async with httpx.AsyncClient(timeout=10.0) as client:
+        upstream = await client.get(url)
+    if upstream.status_code != 200:
+        return HTMLResponse(upstream.text, status_code=upstream.status_code)
+    return HTMLResponse(_FONT_LINKS.sub("", upstream.text), headers={"Cache-Control": "no-store"})
 
 
 @router.post(f"/{MESSAGE_SERVICE}/{{method}}")

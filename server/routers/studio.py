@@ -49,7 +49,8 @@ def get_studio(request: Request, st: StudioDep) -> S.StudioOut:
     rerun_url = None
     if st.hub is not None and st.hub.running:
         # the same for the rerun viewer and its gRPC-web stream (server.rerun_proxy)
-        rerun_url = rerun_proxy.viewer_url(request) if st.config.needs_token else st.hub.viewer_url
+        # always through the studio: the proxy drops the viewer page's web-font links
+        rerun_url = rerun_proxy.viewer_url(request)
     return S.StudioOut(
         active_session=session_out(st, active) if active else None,
         robot=st.robot_name,

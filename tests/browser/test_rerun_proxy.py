@@ -9,7 +9,7 @@ import pytest
 from browser_helpers import ARGS, CHROMIUM, OUT, ServedStudio, wait_for
 from playwright.sync_api import sync_playwright
 
-from server.rerun_proxy import MESSAGE_SERVICE
+from server.rerun_proxy import MANIFEST_PATH, MESSAGE_SERVICE
 
 TOKEN = "rerun-token-for-the-test"
 
@@ -45,7 +45,10 @@ def test_rerun_viewer_through_the_token_checked_proxy(tmp_path):
         api = httpx.get(served.url + "api/studio", headers={"authorization": f"Bearer {TOKEN}"})
         rerun_url = api.json()["rerun_url"]
         grpc = f"rerun+http://127.0.0.1:{served.port}/proxy"
-        assert rerun_url == "/rerun/?url=" + urllib.parse.quote(grpc)
+        assert rerun_url == (
+            "/rerun/?url=" + urllib.parse.quote(grpc) + "&hide_welcome_screen"
+            "&manifest_url=" + urllib.parse.quote(MANIFEST_PATH)
+        )
         OUT.mkdir(parents=True, exist_ok=True)
         with sync_playwright() as p:
             browser = p.chromium.launch(executable_path=CHROMIUM, headless=True, args=ARGS)
