@@ -27,6 +27,10 @@ import viser
 from viser.extras import ViserUrdf
 
 GIZMO_SCALE = 0.18
+#: a gizmo this far from its target (m, 1 − |⟨q, q'⟩|) is moved there at the next redraw
+GIZMO_TOLERANCE = (1e-4, 1e-7)
+#: seconds after the last drag event before the redraw moves gizmos again
+DRAG_QUIET_S = 0.5
 CAMERA_POSITION = (1.9, -1.1, 1.9)  # m, world: in front of the table, to the right
 CAMERA_LOOK_AT = (0.35, 0.0, 1.0)
 
@@ -177,6 +181,7 @@ class TeachingScene:
                     return
             handle = event.target
             live = self.services.live
+            self._last_drag = time.monotonic()
             live.set_target(
                 frame, np.asarray(handle.position), np.asarray(handle.wxyz), from_scene=True
             )
@@ -192,6 +197,32 @@ class TeachingScene:
         handle = self._gizmos[frame]
         handle.position = pose.translation
         handle.wxyz = _wxyz(pose.rotation)
+
+    def sync_gizmos(self) -> int:
+        """Move every gizmo that is off its live target there; returns how many moved.
+
+        Targets move without the scene (a reproduction or replay plays them, a reset
+        puts them at the hands, a controller switch carries them over), so the redraw
+        calls this: the next drag starts where the target is. A gizmo being dragged
+        is left alone.
+        """
+        if time.monotonic() - getattr(self, "_last_drag", -np.inf) < DRAG_QUIET_S:
+            return 0
+        moved = 0
+        targets = self.services.live.targets()
+        with self._lock:
+            for frame, handle in self._gizmos.items():
+                pose = targets.get(frame)
+                if pose is None:
+                    continue
+                wxyz = _wxyz(pose.rotation)
+                off = np.linalg.norm(np.asarray(handle.position) - pose.translation)
+                turned = 1.0 - abs(float(np.dot(np.asarray(handle.wxyz), wxyz)))
+                if off > GIZMO_TOLERANCE[0] or turned > GIZMO_TOLERANCE[1]:
+                    handle.position = pose.translation
+                    handle.wxyz = wxyz
+                    moved += 1
+        return moved
 
     def _client_left(self, client) -> None:
         with self._lock:
@@ -224,6 +255,7 @@ class TeachingScene:
             self._refresh_fit()
         if live.playing or self.frames_drawn % 10 == 0:
             self._refresh_priorities()
+            self.sync_gizmos()
 
     def target_moved(self, frame: str) -> None:
         """A target changed outside the scene (API): move its gizmo."""
