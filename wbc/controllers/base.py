@@ -15,15 +15,20 @@ from abc import ABC, abstractmethod
 
 import numpy as np
 
+from ..limits import MAX_GAIN
+
 __all__ = ["Controller", "check_gain"]
 
 
 def check_gain(field: str, value, size: int, allow_none: bool = False, positive: bool = False):
     """Validate a gain/saturation vector (scalar broadcast to ``size``).
 
+    Gains (``positive`` false) lie in ``[0, wbc.limits.MAX_GAIN]``; saturations and
+    distances (``positive`` true) are positive and may be infinite (no bound).
+
     Raises:
         ValueError: wrong length, non-finite, negative (or non-positive when
-            ``positive``) values, naming ``field``.
+            ``positive``) values, or gains above ``MAX_GAIN``, naming ``field``.
     """
     if value is None:
         if allow_none:
@@ -42,6 +47,8 @@ def check_gain(field: str, value, size: int, allow_none: bool = False, positive:
         raise ValueError(f"{field} must be non-negative, got {arr.tolist()}")
     if not positive and not np.isfinite(arr).all():
         raise ValueError(f"{field} must be finite, got {arr.tolist()}")
+    if not positive and (arr > MAX_GAIN).any():
+        raise ValueError(f"{field} must be at most {MAX_GAIN:g}, got {arr.tolist()}")
     return arr
 
 
@@ -55,11 +62,14 @@ class Controller(ABC):
 
     Attributes:
         output: the last control output (a buffer reused every call).
+        zero_feedforward: zeros of the output size (the feed-forward when none is given).
+        inverse_max_output: ``1/v̄`` per element, 0 where unbounded (for the compiled
+            kernels; kept in step with :attr:`max_output`).
     """
 
     def __init__(self, dim: int, max_output=None):
         self.dim = int(dim)
-        self._zeros = np.zeros(self.dim)
+        self.zero_feedforward = np.zeros(self.dim)
         self.max_output = max_output
         self._sat = np.zeros(self.dim)
         self.output = np.zeros(self.dim)
@@ -77,8 +87,7 @@ class Controller(ABC):
             arr = None
         self._max_output = arr
         self._inv_max = None if arr is None else 1.0 / arr
-        #: 1/v̄ per element for the compiled kernels (0: unbounded)
-        self._inv_max_vec = np.zeros(self.dim) if arr is None else self._inv_max.copy()
+        self.inverse_max_output = np.zeros(self.dim) if arr is None else self._inv_max.copy()
         # A uniform bound needs no per-element division.
         self._uniform = None
         if arr is not None and np.all(arr == arr[0]):
