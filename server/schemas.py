@@ -379,6 +379,11 @@ class ReproductionOut(BaseModel):
     approach_s: float = Field(
         0.0, description="seconds the execution spends moving to the start first (s)"
     )
+    warnings: list[str] = Field(
+        default_factory=list,
+        description="extrapolation: context values outside the demonstrated range, "
+        "categories never demonstrated",
+    )
 
 
 class TaskPatch(Strict):

@@ -329,11 +329,27 @@ class TeachingScene:
                 learn = gui.add_folder("Learn")
                 self._gui.append(learn)
                 with learn:
-                    self._fit = gui.add_button("Fit")
+                    self._fit = gui.add_button(
+                        "Fit", hint="fit a model on this session's demonstrations (a job)"
+                    )
                     self._fit.on_click(lambda _: self._start_fit())
                     self._fit_progress = gui.add_progress_bar(0.0)
                     self._fit_status = gui.add_markdown("")
-                    self._reproduce = gui.add_button("Reproduce", color="green")
+                    self._cancel = gui.add_button(
+                        "Cancel job", color="gray", hint="stop the running fit or optimization"
+                    )
+                    self._cancel.on_click(lambda _: self._cancel_job())
+                    self._cancel.visible = False
+                    self._model_pick = gui.add_dropdown(
+                        "model", ["-"], hint="the model Reproduce and Optimize use"
+                    )
+                    self._model_options: dict[str, str] = {}
+                    self._warnings = gui.add_markdown("")
+                    self._reproduce = gui.add_button(
+                        "Reproduce",
+                        color="green",
+                        hint="predict the task for the context above and run it on the robot",
+                    )
                     self._reproduce.on_click(lambda _: self._start_reproduce())
                     self._prio_plot = gui.add_uplot(
                         data=(np.zeros(1), np.zeros(1)),
@@ -478,6 +494,7 @@ class TeachingScene:
             return
         self._fit_job = job.id
         self._fit_status.content = "fit queued"
+        self._cancel.visible = True
 
     def _refresh_fit(self) -> None:
         jid = getattr(self, "_fit_job", None)
@@ -486,8 +503,40 @@ class TeachingScene:
         job = self.services.jobs.get(jid)
         self._fit_progress.value = 100.0 * job.progress
         self._fit_status.content = f"{job.kind} {job.state}: {job.message}"
-        if job.state in ("succeeded", "failed", "cancelled"):
+        done = job.state in ("succeeded", "failed", "cancelled")
+        self._cancel.visible = not done
+        if done:
             self._fit_job = None
+            self._refresh_models()
+
+    def _cancel_job(self) -> None:
+        jid = getattr(self, "_fit_job", None)
+        if jid is None:
+            return
+        try:
+            job = self.services.jobs.cancel(jid)
+        except ValueError as exc:
+            self._fit_status.content = f"⚠ {exc}"
+            return
+        self._fit_status.content = f"{job.kind} {job.state}: cancel requested"
+
+    def _refresh_models(self) -> None:
+        """The model picker: every model of the session, newest first (type, date, data)."""
+        session = self.services.active_session()
+        if session is None or not hasattr(self, "_model_pick"):
+            return
+        models = self.services.reproduction.models(session.id)
+        options = {}
+        for m in reversed(models):
+            when = time.strftime("%Y-%m-%d %H:%M", time.localtime(m.created))
+            n = m.metrics.get("n_demonstrations", len(m.demonstrations))
+            options[f"{m.kind} · {when} · {n} demos · {m.id[:6]}"] = m.id
+        if list(options) == list(self._model_options):
+            return
+        keep = self._model_pick.value if self._model_pick.value in options else None
+        self._model_options = options
+        self._model_pick.options = list(options) or ["-"]
+        self._model_pick.value = keep or (next(iter(options)) if options else "-")
 
     def _add_obstacle(self) -> None:
         self.services.obstacles.place_near_hand()  # shown through obstacle_moved
@@ -561,11 +610,13 @@ class TeachingScene:
         session = self.services.active_session()
         if session is None:
             return None
-        model = self.services.reproduction.latest_model(session.id)
-        if model is None:
+        self._refresh_models()
+        picked = self._model_options.get(self._model_pick.value)
+        models = {m.id: m for m in self.services.reproduction.models(session.id)}
+        if picked not in models:
             self._fit_status.content = "⚠ no model yet: press Fit"
             return None
-        return session, model
+        return session, models[picked]
 
     def _start_optimize(self) -> None:
         latest = self._latest_model()
@@ -581,6 +632,7 @@ class TeachingScene:
             return
         self._fit_job = job.id
         self._fit_status.content = "optimization queued"
+        self._cancel.visible = True
 
     def _start_reproduce(self) -> None:
         latest = self._latest_model()
@@ -588,9 +640,13 @@ class TeachingScene:
             return
         session, model = latest
         try:
-            self.services.reproduction.reproduce(session.id, model.id, self.context(), execute=True)
+            rep = self.services.reproduction.reproduce(
+                session.id, model.id, self.context(), execute=True
+            )
         except ValueError as exc:
             self._fit_status.content = f"⚠ {exc}"
+            return
+        self._warnings.content = "  \n".join(f"⚠ {w}" for w in rep.get("warnings", []))
 
     def reproduction_changed(self) -> None:
         """Draw the predicted end-effector paths and reset the priority plot."""
@@ -648,10 +704,14 @@ class TeachingScene:
         self._prio_plot.data = (t[:n], *[s[:n] for s in series])
         self.priority_samples = n
 
+    def _picked_demo(self) -> str | None:
+        """Id of the demonstration picked in the Demonstrations panel, None for none."""
+        return getattr(self, "_demo_options", {}).get(self._demo_pick.value)
+
     def _replay(self) -> None:
         session = self.services.active_session()
-        did = self._demo_pick.value
-        if session is None or did == "-":
+        did = self._picked_demo()
+        if session is None or did is None:
             return
         try:
             self.services.reproduction.replay(session.id, did)
@@ -660,8 +720,8 @@ class TeachingScene:
 
     def _delete_demo(self) -> None:
         session = self.services.active_session()
-        did = self._demo_pick.value
-        if session is None or did == "-":
+        did = self._picked_demo()
+        if session is None or did is None:
             return
         self.services.demonstrations.delete(session.id, did)
 
@@ -682,7 +742,13 @@ class TeachingScene:
         self._demo_list.content = (
             f"{len(demos)} demonstrations\n\n" + head + ("\n" + "\n".join(rows) if rows else "")
         )
-        self._demo_pick.options = ["-", *[d.id for d in demos]]
+        options = {}
+        for k, d in enumerate(demos, 1):
+            ctx = ", ".join(str(d.context[n]) for n in names)
+            options[f"{k}. {d.label or 'unlabelled'} ({ctx})"] = d.id
+        self._demo_options = options
+        self._demo_pick.options = ["-", *options]
+        self._refresh_models()
 
     # -- notifications from the studio -------------------------------------------------
     def session_changed(self) -> None:

@@ -37,8 +37,47 @@ def near_start(x_live: np.ndarray, x_start: np.ndarray) -> bool:
     return dp <= START_TOLERANCE[0] and dr <= START_TOLERANCE[1]
 
 
+def extrapolation_warnings(schema, context: dict, demonstrated: list[dict]) -> list[str]:
+    """Warnings for a context outside what the demonstrations covered.
+
+    Args:
+        schema: the session's context schema (``sessions.ContextSchema``).
+        context: a validated context.
+        demonstrated: the contexts of the demonstrations the model learned from.
+
+    Returns:
+        One line per real variable outside the demonstrated range and per category
+        never demonstrated (empty when the context is covered).
+    """
+    out = []
+    for var in schema.variables:
+        value = context[var.name]
+        seen = [d[var.name] for d in demonstrated if var.name in d]
+        if not seen:
+            out.append(f"{var.name}: never demonstrated")
+        elif var.kind == "real":
+            lo, hi = min(seen), max(seen)
+            if not lo <= float(value) <= hi:
+                unit = f" {var.unit}" if var.unit else ""
+                out.append(
+                    f"{var.name}: {value:g}{unit} is outside the demonstrated range "
+                    f"[{lo:g}, {hi:g}]{unit}: the model extrapolates"
+                )
+        elif value not in seen:
+            shown = ", ".join(sorted(set(map(str, seen))))
+            out.append(
+                f"{var.name}: {value!r} was never demonstrated (demonstrated: {shown}); "
+                "the model has no data for it"
+            )
+    return out
+
+
 class ReproductionService(Service):
     """Reproduce a fitted model for a context and play it (or a demonstration) live."""
+
+    def models(self, session_id: str) -> list[sessions.ModelInfo]:
+        """The session's models, oldest first."""
+        return self.studio.store.list_models(session_id)
 
     def latest_model(self, session_id: str) -> sessions.ModelInfo | None:
         """The session's newest model, None when none is fitted."""
@@ -107,6 +146,7 @@ class ReproductionService(Service):
             start = "robot"
         if store:
             result["id"] = st.store.add_reproduction(session_id, model_id, context, result).id
+        result["warnings"] = self.warnings(session, model_id, context)
         result["executed"] = False
         result["start"] = start
         result["approach_s"] = 0.0
@@ -118,6 +158,14 @@ class ReproductionService(Service):
         if scene is not None:
             scene.reproduction_changed()
         return result
+
+    def warnings(self, session: sessions.SessionInfo, model_id: str, context: dict) -> list[str]:
+        """Extrapolation warnings of a context for a model (see :func:`extrapolation_warnings`)."""
+        store = self.studio.store
+        context = session.schema.validate(context)
+        used = set(store.get_model(session.id, model_id).demonstrations)
+        demos = [d for d in store.list_demonstrations(session.id) if not used or d.id in used]
+        return extrapolation_warnings(session.schema, context, [d.context for d in demos])
 
     def execute(
         self, session: sessions.SessionInfo, result: dict, x_live: np.ndarray | None = None
