@@ -1,0 +1,43 @@
+"""The landing page as a new user sees it: first-steps guide, explained figures, Cancel a job."""
+
+import httpx
+import pytest
+from browser_helpers import ARGS, CHROMIUM, OUT, ServedStudio, wait_for
+from playwright.sync_api import sync_playwright
+
+
+@pytest.mark.timeout(600)
+def test_guide_figures_and_cancel_a_job(tmp_path):
+    with ServedStudio(tmp_path) as served:
+        studio = served.studio
+        sid = studio.active_session_id
+        OUT.mkdir(parents=True, exist_ok=True)
+        with sync_playwright() as p:
+            browser = p.chromium.launch(executable_path=CHROMIUM, headless=True, args=ARGS)
+            page = browser.new_page(viewport={"width": 1200, "height": 800})
+            page.goto(served.url)
+            guide = page.locator("#guide")
+            guide.wait_for()
+            for step in ("Take control", "Record", "Fit", "Reproduce"):
+                assert step in guide.inner_text()
+            assert "more than one period late" in page.locator("#health").get_attribute("title")
+            for control in ("#scene-pick", "#solver-pick", "#switch-controller"):
+                assert page.locator(control).get_attribute("title")
+            # a fit job, cancelled from the page
+            r = httpx.post(
+                served.url + f"api/sessions/{sid}/models/fit",
+                json={"model": "gmr", "grid": {"n_components": [3, 5, 8, 10]}},
+                headers={"x-wbc-studio": "1"},
+            )
+            assert r.status_code == 202, r.text
+            jid = r.json()["id"]
+            button = page.locator("#jobs button.cancel")
+            button.first.wait_for(timeout=60_000)
+            page.screenshot(path=OUT / "manage-job-running.png", timeout=120_000)
+            button.first.click()
+            wait_for(lambda: studio.store.get_job(jid).state == "cancelled", timeout=120)
+            wait_for(lambda: "cancelled" in page.locator("#jobs").inner_text(), timeout=10)
+            assert page.locator("#jobs button.cancel").count() == 0
+            assert len(studio.store.list_models(sid)) == 1  # nothing stored by the cancelled fit
+            page.screenshot(path=OUT / "manage-job-cancelled.png", timeout=120_000)
+            browser.close()
