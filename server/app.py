@@ -14,6 +14,7 @@ from .config import StudioConfig
 from .errors import install_error_handlers
 from .jobs import JobKind
 from .routers import (
+    assistant,
     controller,
     controller_spec,
     demonstrations,
@@ -81,6 +82,7 @@ def create_app(config: StudioConfig, job_kinds: dict[str, JobKind] | None = None
     app.include_router(jobs.router)
     app.include_router(controller.router)
     app.include_router(controller_spec.router)
+    app.include_router(assistant.router)
     app.include_router(viser_proxy.router)
     app.include_router(rerun_proxy.router)
     app.include_router(docs.router)

@@ -19,6 +19,7 @@ from collections.abc import Mapping
 from typing import Any, NamedTuple
 
 import numpy as np
+from sklearn.base import clone
 
 from ..preprocessing import TrajectorySet
 from .base import ConstraintModel, Reproduction, pose_quantities, priorities_from_variance
@@ -43,7 +44,7 @@ class FixedPriorities(ConstraintModel):
         """Fit the base model; return self."""
         if not 0.0 <= float(self.value) <= 1.0:
             raise ValueError(f"value: priority must lie in [0, 1], got {self.value}")
-        base = self.base.clone() if self.base is not None else ProMPPolicy()
+        base = clone(self.base) if self.base is not None else ProMPPolicy()
         base.schema_ = getattr(self, "schema_", None)
         base.names_ = list(data.names)
         self.base_ = base.fit_set(data)
@@ -111,7 +112,7 @@ class StrictHierarchyFusion(ConstraintModel):
             )
         if not 0.0 < float(self.discount) <= 1.0:
             raise ValueError(f"discount: must lie in (0, 1], got {self.discount}")
-        base = self.base.clone() if self.base is not None else ProMPPolicy()
+        base = clone(self.base) if self.base is not None else ProMPPolicy()
         base.schema_ = getattr(self, "schema_", None)
         base.names_ = list(data.names)
         self.base_ = base.fit_set(data)
@@ -167,10 +168,10 @@ def make_regressor(
     if name == "dtr":
         return DecisionTreeRegressor(random_state=random_state, **params)
     if name == "gpr":
-        # Bounded length scales. Unbounded, the optimizer ran to length scales of 1e-5
-        # with a noise of 0.7 (z units), i.e. predicted the mean (5-6 cm in fig. 4.8b);
-        # with the context length scales free below 0.5 it kept each width apart (0.01),
-        # which cannot interpolate. Input 0 is the phase, the others κ. The noise may
+        # Bounded length scales. Unbounded, the optimizer runs to tiny length scales
+        # with a large noise, i.e. predicts the mean (fig. 4.8b); with the context
+        # length scales free below 0.5 it keeps each width apart, which cannot
+        # interpolate. Input 0 is the phase, the others κ. The noise may
         # reach the variance of the (normalized) targets and starts there, as in
         # scikit-learn's WhiteKernel: with two or more demonstrations per context the
         # marginal likelihood puts it at 0.24-0.28, and a bound of 0.1 held it there.

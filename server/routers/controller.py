@@ -3,14 +3,15 @@
 from __future__ import annotations
 
 from dataclasses import asdict
+from typing import Annotated
 
 import pinocchio as pin
-from fastapi import APIRouter
+from fastapi import APIRouter, Query
 
 from .. import schemas as S
 from ..deps import ServicesDep, StudioDep
 from ..studio import Studio
-from .common import ERRORS
+from .common import ERRORS, stats_out
 
 router = APIRouter(prefix="/api/controller", tags=["controller"])
 
@@ -42,17 +43,7 @@ def controller_out(st: Studio) -> S.ControllerOut:
         solver=loop.solver_name,
         torque_mode=loop.torque_mode,
         task_weights=loop.task_weights(),
-        stats=S.LoopStatsOut(
-            rate_hz=s.rate_hz,
-            measured_hz=s.measured_hz,
-            cycles=s.cycles,
-            missed_deadlines=s.missed_deadlines,
-            last_cycle_us=s.last_cycle_us,
-            diverged=s.diverged,
-            fallbacks=s.fallbacks,
-            fallen=s.fallen,
-            base_height=s.base_height,
-        ),
+        stats=stats_out(s),
     )
 
 
@@ -60,6 +51,14 @@ def controller_out(st: Studio) -> S.ControllerOut:
 def get_controller(st: StudioDep) -> S.ControllerOut:
     """State of the live robot: joints, end-effector targets and poses, loop figures."""
     return controller_out(st)
+
+
+@router.get("/timing", response_model=S.LoopTimingOut)
+def get_timing(
+    services: ServicesDep, since: Annotated[int, Query(ge=0, description="first cycle")] = 0
+) -> S.LoopTimingOut:
+    """How the loop kept its deadlines: cycles on time, start jitter, compute time."""
+    return S.LoopTimingOut(**asdict(services.live.timing(since)))
 
 
 @router.get("/scenes", response_model=list[S.ControllerChoiceOut])
