@@ -66,8 +66,11 @@ class JobContext:
         work_dir: a folder the job may write into (kept after the job).
     """
 
-    def __init__(self, job_id, messages, cancel, recording_path, rerun_url, work_dir):
+    def __init__(
+        self, job_id, messages, cancel, recording_path, rerun_url, work_dir, recording_name=""
+    ):
         self.job_id = job_id
+        self.recording_name = recording_name or f"job {job_id}"
         self._messages = messages
         self._cancel = cancel
         self.recording_path = Path(recording_path)
@@ -100,6 +103,8 @@ class JobContext:
             if self.rerun_url:
                 sinks.append(rr.GrpcSink(self.rerun_url))
             rec.set_sinks(*sinks)
+            # the viewer lists recordings by this name: job kind and session
+            rec.send_recording_name(self.recording_name)
             self._rec = rec
         return self._rec
 
@@ -110,7 +115,16 @@ class JobContext:
 
 
 def _child_main(
-    target, job_id, params, messages, cancel, recording_path, rerun_url, work_dir, server_pid
+    target,
+    job_id,
+    params,
+    messages,
+    cancel,
+    recording_path,
+    rerun_url,
+    work_dir,
+    server_pid,
+    recording_name="",
 ):
     # The job leads its own process group (its worker pools join it) and dies with the
     # server, even by kill -9: death signal plus heartbeat (learning.lifetime).
@@ -119,7 +133,7 @@ def _child_main(
     # Jobs yield the CPU to the server process, whose live loop has deadlines.
     if hasattr(os, "nice"):
         os.nice(10)
-    ctx = JobContext(job_id, messages, cancel, recording_path, rerun_url, work_dir)
+    ctx = JobContext(job_id, messages, cancel, recording_path, rerun_url, work_dir, recording_name)
     try:
         module, func = target.split(":")
         result = getattr(importlib.import_module(module), func)(params, ctx)
@@ -345,6 +359,16 @@ class JobRunner:
             self._wake.wait(0.05)
             self._wake.clear()
 
+    def _recording_name(self, job) -> str:
+        """``"<kind> · <session name> · <job id>"``: what the rerun viewer lists."""
+        parts = [job.kind]
+        if job.session_id:
+            try:
+                parts.append(self.store.get_session(job.session_id).name)
+            except Exception:  # a session deleted meanwhile: the kind and id still name it
+                pass
+        return " · ".join([*parts, job.id])
+
     def _start_queued(self) -> None:
         with self._lock:
             while self._queue and len(self._running) < self.max_parallel:
@@ -367,6 +391,7 @@ class JobRunner:
                         self.rerun_url,
                         str(work_dir),
                         os.getpid(),
+                        self._recording_name(job),
                     ),
                     name=f"job-{job.kind}-{jid}",
                     daemon=True,
