@@ -23,6 +23,7 @@ from .routers import (
     models,
     recording,
     recovery,
+    robot_packages,
     robots,
     sessions,
     studio,
@@ -74,6 +75,7 @@ def create_app(config: StudioConfig, job_kinds: dict[str, JobKind] | None = None
     )
     app.include_router(studio.router)
     app.include_router(robots.router)
+    app.include_router(robot_packages.router)
     app.include_router(sessions.router)
     app.include_router(demonstrations.router)
     app.include_router(recording.router)

@@ -1,11 +1,14 @@
 """Example sessions shipped with the package.
 
-*Rotate Object* (thesis 4.6.1, table 4.2) on ``dual_panda`` and *Rotate Panel*
-(4.6.2, table 4.3) on ``g1``, standing: demonstrations by
+Besides *Rotate Object* below, every arm added by a spec file gets examples of the
+arm families (:mod:`learning.demonstrator.arm`) in ``sessions/examples/arms/``
+(``ur5_place_object.wbcs``, …): not seeded into a fresh store, imported on demand.
+
+*Rotate Object* (thesis 4.6.1, table 4.2) on ``dual_panda``: demonstrations by
 the scripted demonstrator of :mod:`learning.demonstrator` (both hands carry a box
-or panel and turn it, clockwise or anticlockwise, performed through the WBC in
-simulation). Each archive in ``sessions/examples/`` holds the demonstrations and a
-GMR model fitted on them with the studio's default
+of width 0.25–0.55 m and turn it by 90°, clockwise or anticlockwise, performed
+through the WBC in simulation). The archive in ``sessions/examples/`` holds the
+demonstrations and a GMR model fitted on them with the studio's default
 hyper-parameters (:func:`server.learn.default_hyperparameters`). When the studio
 seeds an empty store it checks that the shipped model reproduces with the
 installed learning code and refits it otherwise (:func:`ensure_example_model`).
@@ -26,6 +29,8 @@ if TYPE_CHECKING:
 EXAMPLE_SAMPLES = 100
 #: demonstrations per context and sample stride (the recordings run at 250 Hz)
 EXAMPLE_PER_CONTEXT, EXAMPLE_STRIDE = 2, 4
+#: demonstrations per context of the arm examples (one frame pair, quick to perform)
+ARM_EXAMPLE_PER_CONTEXT = 4
 
 
 def fit_example_model(store: SessionStore, session_id: str):
@@ -45,7 +50,8 @@ def fit_example_model(store: SessionStore, session_id: str):
         for d in infos
     ]
     data = prepare(demos, schema, EXAMPLE_SAMPLES)
-    hyper = default_hyperparameters("gmr")
+    n = len(session.task_frames)
+    hyper = default_hyperparameters("gmr", n * (n - 1) // 2)
     model = GMRPolicy(**hyper)
     model.schema_, model.names_ = schema, list(data.names)
     model.fit_set(data)
@@ -81,13 +87,6 @@ def ensure_example_model(store: SessionStore, session_id: str) -> None:
         fit_example_model(store, session_id)
 
 
-#: example archives shipped in ``sessions/examples/``: file name -> builder and its arguments
-EXAMPLES = {
-    "rotate_object.wbcs": ("rotate_object_example", {"n": EXAMPLE_PER_CONTEXT, "stride": 4}),
-    "rotate_panel_g1.wbcs": ("rotate_panel_example", {"n": EXAMPLE_PER_CONTEXT, "stride": 4}),
-}
-
-
 def write_archive(path: str | Path, example: ExampleSession) -> Path:
     """Build a session from ``example`` in a temporary store and export it to ``path``."""
     import tempfile
@@ -120,18 +119,41 @@ def write_archive(path: str | Path, example: ExampleSession) -> Path:
         return export_to_file(store, info.id, path)
 
 
-def write_example(path: Path) -> Path:
-    """Generate the example named by ``path``'s file name (:data:`EXAMPLES`), fit, export."""
+def arm_example_name(family: str) -> str:
+    """Archive file name of an arm family: ``place_object@ur5`` is ``ur5_place_object.wbcs``."""
+    name, _, robot = family.partition("@")
+    return f"{robot}_{name}.wbcs"
+
+
+#: the g1 example shipped as ``sessions/examples/rotate_panel_g1.wbcs`` (seeded like
+#: *Rotate Object*): family and contexts
+G1_EXAMPLE = ("rotate_panel", ("R11", "R12", "R21", "R22"))
+
+
+def write_example(path: Path, family: str | None = None) -> Path:
+    """Generate an example with the scripted demonstrator, fit its model, export.
+
+    Args:
+        path: archive to write.
+        family: an arm family of :data:`learning.demonstrator.examples.ARM_EXAMPLES`
+            (``place_object@ur5``) or :data:`G1_EXAMPLE`'s family (*Rotate Panel* on
+            ``g1``, standing); *Rotate Object* on ``dual_panda`` when None.
+    """
     import tempfile
 
-    from learning.demonstrator import examples
+    from learning.demonstrator.examples import ARM_EXAMPLES, family_example, rotate_object_example
     from sessions import export_session, import_session
 
-    builder, kwargs = EXAMPLES[Path(path).name]
-    example = getattr(examples, builder)(**kwargs)
+    if family is None:
+        example = rotate_object_example(n=EXAMPLE_PER_CONTEXT, stride=EXAMPLE_STRIDE)
+    else:
+        contexts = ARM_EXAMPLES.get(family) or dict([G1_EXAMPLE])[family]
+        n = ARM_EXAMPLE_PER_CONTEXT if family in ARM_EXAMPLES else EXAMPLE_PER_CONTEXT
+        example = family_example(family, contexts, n=n, stride=EXAMPLE_STRIDE)
     with tempfile.TemporaryDirectory() as tmp, SessionStore(Path(tmp) / "store") as store:
         demos = write_archive(Path(tmp) / "demos.wbcs", example)
         session = import_session(store, demos.read_bytes())
         fit_example_model(store, session.id)
+        Path(path).parent.mkdir(parents=True, exist_ok=True)
         Path(path).write_bytes(export_session(store, session.id))
     return Path(path)

@@ -59,27 +59,6 @@ PARKED = np.array([0.0, 0.0, -100.0])  # where the obstacle waits when removed (
 
 
 DEFAULT_CONTROLLER = ("velocity_qp", "qp")
-#: the default of a floating base: torque-level TSID with the feet as contacts keeps it up
-FLOATING_BASE_CONTROLLER = ("acceleration_tsid", "qp")
-#: a floating base has fallen when its height drops below this fraction of the start's
-FALL_HEIGHT_FRACTION = 0.6
-
-
-def default_controller(robot: Robot) -> tuple[str, str]:
-    """Scene and solver the live loop starts with for ``robot``.
-
-    A robot whose spec names a default controller (``default_controller``: scene and
-    solver) gets it; otherwise floating bases get :data:`FLOATING_BASE_CONTROLLER`
-    (velocity scenes hold the joints on their servos and the unactuated base falls)
-    and fixed bases :data:`DEFAULT_CONTROLLER`.
-    """
-    named = getattr(robot, "default_controller", None)
-    if named:
-        scene, solver = named
-        return str(scene), str(solver)
-    return FLOATING_BASE_CONTROLLER if robot.floating_base else DEFAULT_CONTROLLER
-
-
 MAX_ACCEL = [5.0, 5.0, 5.0, 15.0, 15.0, 15.0]  # m/s², rad/s² (torque-level scenes)
 FIELD_DAMPING = 8.0  # 1/s: a torque-level field tracks its repulsive velocity with this gain
 #: scenes of the live loop; the actuation scenes need a series-parallel hybrid robot
@@ -89,6 +68,8 @@ _NEEDS_QP = {
     "velocity_qp": "joint position and velocity limits",
     "acceleration_tsid": "friction cones and torque limits",
 }
+#: a floating base has fallen when its height drops below this fraction of the start's
+FALL_HEIGHT_FRACTION = 0.6
 
 
 def check_controller(robot: Robot, scene: str, solver: str) -> None:
@@ -223,12 +204,18 @@ def live_spec(
         "velocity": field,
         "acceleration": {**field, "damping": FIELD_DAMPING},
     }
+    # the robot's spec may hold a heavy humanoid's legs firmly on torque level
+    defaults = robot.spec.controller if robot.spec is not None else None
     posture = {
         "type": "joint",
         "target": "default",
         "velocity": {"kp": 1.0},
-        "acceleration": {"kp": 1.0},
+        "acceleration": {"kp": (defaults.posture_kp if defaults else None) or 1.0},
     }
+    posture_weights = [
+        defaults.posture_weight(j, POSTURE_WEIGHT) if defaults else POSTURE_WEIGHT
+        for j in robot.actuated_joints
+    ]
 
     def chain(a: str, b: str, weights, controller) -> dict:
         name = pair_name(a, b)
@@ -252,7 +239,7 @@ def live_spec(
             "name": "posture",
             "type": "joint",
             "joints": "actuated",
-            "weights": POSTURE_WEIGHT,
+            "weights": posture_weights,
             "controller": posture,
         }
     )
@@ -266,6 +253,15 @@ def live_spec(
             "solver": {"type": solver},
         }
     )
+
+
+def initial_controller(robot: Robot) -> tuple[str, str]:
+    """The robot's default controller (its spec's) where the live loop runs it, else the loop's."""
+    try:
+        check_controller(robot, *robot.default_controller)
+    except InvalidInput:  # e.g. the actuation scenes of the closed-loop robots
+        return DEFAULT_CONTROLLER
+    return (robot.default_controller[0], robot.default_controller[1])
 
 
 def _live_contacts(robot: Robot, scene: str) -> list[str]:
@@ -317,9 +313,8 @@ class LiveLoop:
         self._obstacle = PARKED.copy()
         self._fallbacks_before = 0
         if spec is None:
-            spec = live_spec(
-                robot, self.frames, root, *default_controller(robot), rate_hz=self.rate_hz
-            )
+            scene, solver = initial_controller(robot)
+            spec = live_spec(robot, self.frames, root, scene, solver, rate_hz=self.rate_hz)
         self.check_spec(spec)
         self.spec = spec
         self.wbc, self.control = self._build(spec, targets=None)

@@ -28,16 +28,11 @@ from .services.controller_spec import (
     load_session_spec,
     validate_archive_spec,
 )
+from .settings import StudioSettings
 
 log = logging.getLogger("wbc_studio")
 
 DEFAULT_ROBOT = "dual_panda"
-#: end effectors the scene's gizmos drive, per robot
-DRIVEN_FRAMES = {
-    "panda": ["hand"],
-    "dual_panda": ["left_hand", "right_hand"],
-    "g1": ["left_hand", "right_hand"],
-}
 
 
 def example_archives() -> list[Path]:
@@ -71,6 +66,7 @@ class Studio:
 
     def __init__(self, config: StudioConfig, job_kinds: dict[str, JobKind] | None = None):
         self.config = config
+        robots.use_user_dir(config.data_dir / "robots")  # robots users added (POST /api/robots)
         # Job processes of a crashed server end before the store marks their jobs.
         reaped = reap_orphaned_jobs(config.data_dir)
         if reaped:
@@ -82,6 +78,9 @@ class Studio:
         if config.seed_examples:
             self._seed_examples(config.robot)
         listed = self.store.list_sessions()
+        self.settings = StudioSettings.load(config.data_dir)
+        # the session shown before the restart, else the first one
+        listed.sort(key=lambda s: s.id != self.settings.active_session_id)
         self.active_session_id: str | None = listed[0].id if listed else None
         robot_name = config.robot or (listed[0].robot if listed else DEFAULT_ROBOT)
         if not self.known_robot(robot_name):
@@ -92,6 +91,7 @@ class Studio:
         active = self.active_session()
         self.loop = self._make_loop(robot_name, self._root_for(active))
         load_session_spec(self, active)
+        self._restore_settings()
         #: increases whenever :attr:`loop` is replaced, so viewers rebuild the robot
         self.loop_generation = 0
         self.recording: Recording | None = None
@@ -157,7 +157,7 @@ class Studio:
 
     def _make_loop(self, robot_name: str, root: str = "world"):
         robot = self.robot(robot_name)
-        frames = DRIVEN_FRAMES.get(robot_name, [f for f in robot.frames if f != "world"][:2])
+        frames = robot.driven_frames or [f for f in robot.frames if f != "world"][:2]
         if self.config.loop == "process":
             from .loop_process import ProcessLoop
 
@@ -170,7 +170,7 @@ class Studio:
         if session is None:
             return "world"
         first = session.task_frames[0]
-        driven = DRIVEN_FRAMES.get(session.robot, [])
+        driven = self.robot(session.robot).driven_frames
         return first if first in ("world", "base") and first not in driven else "world"
 
     @property
@@ -253,9 +253,25 @@ class Studio:
                     self.loop.start()
             self.active_session_id = session_id
             load_session_spec(self, session)
+        self.settings.active_session_id = session_id
+        self.settings.save()
         if self.scene is not None:
             self.scene.session_changed()
         return session
+
+    def _restore_settings(self) -> None:
+        """Put back the controller and task weights chosen before the restart."""
+        st = self.settings
+        if st.scene or st.solver:
+            try:
+                self.loop.set_controller(st.scene, st.solver)
+            except InvalidInput as exc:
+                log.info("saved controller not restored: %s", exc)
+        for name, task in st.tasks.get(self.robot_name, {}).items():
+            try:
+                self.loop.set_task(name, task.get("weights"), task.get("activation"))
+            except (InvalidInput, NotFound) as exc:
+                log.info("saved task %s not restored: %s", name, exc)
 
     def active_session(self) -> sessions.SessionInfo | None:
         """The session the scene shows."""

@@ -28,6 +28,7 @@ from __future__ import annotations
 
 import io
 import json
+import math
 import re
 import shutil
 import stat
@@ -43,7 +44,7 @@ from learning.files import write_atomic
 
 from .context import ContextSchema
 from .demofile import read_parquet
-from .errors import ArchiveError, Conflict, InvalidInput, TooLarge
+from .errors import ArchiveError, Conflict, Corrupt, InvalidInput, TooLarge
 from .migrations import SCHEMA_VERSION
 from .store import (
     DEMO_SOURCES,
@@ -57,6 +58,7 @@ from .store import (
     new_id,
     sha256,
 )
+from .text import MAX_NAME, MAX_TEXT, check_text
 
 FORMAT = "wbc-studio-session"
 FORMAT_VERSION = 1
@@ -102,10 +104,30 @@ def export_session(store: SessionStore, session_id: str) -> bytes:
     """Return the archive of one session (see the module docstring)."""
     session = store.get_session(session_id)
     base = store.session_dir(session_id)
-    demos = store.list_demonstrations(session_id)
-    models = store.list_models(session_id)
-    reps = store.list_reproductions(session_id)
-    runs = store.list_optimization_runs(session_id)
+    # A missing or damaged file is left out of the archive and listed under "damaged",
+    # with the rows that need it, so the archive still imports and says what is lost.
+    damaged = []
+
+    def sound(rows):
+        kept = []
+        for row in rows:
+            try:
+                store.verify_file(session_id, row)
+                kept.append(row)
+            except Corrupt as exc:
+                damaged.append({"id": row.id, "file": row.file, "reason": str(exc)})
+        return kept
+
+    demos = sound(store.list_demonstrations(session_id))
+    lost = {d["id"] for d in damaged}
+    models = [m for m in sound(store.list_models(session_id)) if not lost & set(m.demonstrations)]
+    models_left = {m.id for m in models}
+    reps = [r for r in sound(store.list_reproductions(session_id)) if r.model_id in models_left]
+    runs = [
+        r
+        for r in store.list_optimization_runs(session_id)
+        if r.model_id is None or r.model_id in models_left
+    ]
     jobs, recordings = [], {}
     for job in store.list_jobs(session_id):
         if job.state not in JOB_FINAL:
@@ -129,6 +151,7 @@ def export_session(store: SessionStore, session_id: str) -> bytes:
         "reproductions": [r.to_dict() for r in reps],
         "optimization_runs": [r.to_dict() for r in runs],
         "jobs": jobs,
+        "damaged": damaged,
     }
     buf = io.BytesIO()
     with zipfile.ZipFile(buf, "w", compression=zipfile.ZIP_DEFLATED) as zf:
@@ -143,6 +166,27 @@ def export_session(store: SessionStore, session_id: str) -> bytes:
         if spec is not None:
             zf.writestr(CONTROLLER_MEMBER, spec)
     return buf.getvalue()
+
+
+def _text(field: str, value, max_length: int = MAX_NAME, allow_empty: bool = True) -> str:
+    # The same text check as the API's and the store's (sessions.text).
+    try:
+        return check_text(field, value, max_length, allow_empty)
+    except InvalidInput as exc:
+        raise ArchiveError(str(exc), field=field) from None
+
+
+def _time(value, field: str) -> float:
+    """A finite time stamp (s); ``"abc"``, null, NaN and infinities are refused."""
+    if isinstance(value, bool) or not isinstance(value, int | float):
+        raise ArchiveError(f"manifest: {field} must be a number", field=field)
+    try:
+        t = float(value)
+    except OverflowError:
+        t = math.inf
+    if not math.isfinite(t):
+        raise ArchiveError(f"manifest: {field} must be finite", field=field)
+    return t
 
 
 def _require(d: dict, key: str, types, where: str):
@@ -284,7 +328,7 @@ def _import(
             field="manifest.schema_version",
         )
     s = _require(manifest, "session", dict, "manifest")
-    name = _require(s, "name", str, "session")
+    name = _text("session.name", _require(s, "name", str, "session"), allow_empty=False)
     robot = _require(s, "robot", str, "session")
     if known_robots is not None and not known_robots(robot):
         raise ArchiveError(f"unknown robot {robot!r}", field="session.robot")
@@ -295,7 +339,7 @@ def _import(
         schema = ContextSchema.from_list(_require(s, "context_schema", list, "session"))
     except InvalidInput as exc:
         raise ArchiveError(str(exc), field="session.context_schema") from None
-    description = s.get("description", "")
+    description = _text("session.description", s.get("description", ""), MAX_TEXT)
     sid = check_id(_require(s, "id", str, "session") if session_id is None else session_id)
     try:
         store.get_session(sid)
@@ -335,8 +379,8 @@ def _import(
         source = d.get("source", "imported")
         if source not in DEMO_SOURCES:
             raise ArchiveError(f"{where}.source {source!r} is unknown", field=f"{where}.source")
-        label = _require(d, "label", str, where)
-        created = float(_require(d, "created", (int, float), where))
+        label = _text(f"{where}.label", _require(d, "label", str, where))
+        created = _time(_require(d, "created", (int, float), where), f"{where}.created")
         demo_ids.add(did)
         demo_rows.append(
             (
@@ -373,7 +417,7 @@ def _import(
                 canonical_json(_require(m, "demonstrations", list, where)),
                 rel,
                 m["sha256"],
-                float(_require(m, "created", (int, float), where)),
+                _time(_require(m, "created", (int, float), where), f"{where}.created"),
             )
         )
     for i, r in enumerate(_require(manifest, "reproductions", list, "manifest")):
@@ -396,10 +440,13 @@ def _import(
                 canonical_json(context),
                 rel,
                 r["sha256"],
-                float(_require(r, "created", (int, float), where)),
+                _time(_require(r, "created", (int, float), where), f"{where}.created"),
             )
         )
-    for i, r in enumerate(manifest.get("optimization_runs", [])):
+    runs = manifest.get("optimization_runs", [])
+    if not isinstance(runs, list):
+        raise ArchiveError("manifest: optimization_runs must be a list", field="optimization_runs")
+    for i, r in enumerate(runs):
         where = f"optimization_runs[{i}]"
         rid = check_id(_require(r, "id", str, where), f"{where}.id")
         run_rows.append(
@@ -409,7 +456,7 @@ def _import(
                 r.get("model_id"),
                 canonical_json(_require(r, "config", dict, where)),
                 canonical_json(_require(r, "result", dict, where)),
-                float(_require(r, "created", (int, float), where)),
+                _time(_require(r, "created", (int, float), where), f"{where}.created"),
             )
         )
     job_rows, recordings = _job_rows(store, manifest, sid, take)
@@ -447,9 +494,9 @@ def _import(
                     robot,
                     canonical_json(frames),
                     canonical_json(schema.to_list()),
-                    description if isinstance(description, str) else "",
-                    float(s.get("created", now)),
-                    float(s.get("updated", now)),
+                    description,
+                    _time(s.get("created", now), "session.created"),
+                    _time(s.get("updated", now), "session.updated"),
                 ),
             )
             c.executemany(
@@ -483,7 +530,10 @@ def _job_rows(
     # Rows for the jobs table and the recordings to write (``jobs/<id>.rrd`` under the
     # id the job gets here), every field checked.
     rows, recordings, seen = [], {}, set()
-    for i, j in enumerate(manifest.get("jobs", [])):
+    jobs = manifest.get("jobs", [])
+    if not isinstance(jobs, list):
+        raise ArchiveError("manifest: jobs must be a list", field="jobs")
+    for i, j in enumerate(jobs):
         where = f"jobs[{i}]"
         jid = check_id(_require(j, "id", str, where), f"{where}.id")
         if jid in seen:
@@ -527,7 +577,7 @@ def _job_rows(
                 canonical_json(_require(j, "params", dict, where)),
                 None if result is None else canonical_json(result),
                 _optional(j, "error", str, where),
-                float(_require(j, "created", (int, float), where)),
+                _time(_require(j, "created", (int, float), where), f"{where}.created"),
                 *times,
             )
         )

@@ -19,12 +19,7 @@ from . import family, generate
 from .base import TaskFamily
 from .dual_arm import RotateObject
 
-__all__ = [
-    "ExampleSession",
-    "family_example",
-    "rotate_object_example",
-    "rotate_panel_example",
-]
+__all__ = ["ARM_EXAMPLES", "ExampleSession", "family_example", "rotate_object_example"]
 
 #: the contexts of the example: both arms, all widths, both directions (R11…R25)
 EXAMPLE_CONTEXTS = ("R11", "R12", "R13", "R14", "R15", "R21", "R22", "R23", "R24", "R25")
@@ -72,30 +67,8 @@ def _schema_list(fam: TaskFamily) -> list[dict[str, Any]]:
     return out
 
 
-def family_example(
-    name: str,
-    title: str,
-    description: str,
-    contexts: Sequence[str] | None = None,
-    n: int = 2,
-    seed: int = 0,
-    stride: int = 2,
-) -> ExampleSession:
-    """Return an example session of task family ``name``: ``n`` demonstrations per context.
-
-    Args:
-        name: task family (see :data:`learning.demonstrator.FAMILIES`).
-        title: the session's display name.
-        description: free text (the demonstrator's seed and counts are appended).
-        contexts: context ids (default: all of the family).
-        n: demonstrations per context.
-        seed: master seed of the demonstrator.
-        stride: keep every ``stride``-th recorded sample (the recordings run at the
-            control rate; a fraction of it is plenty for S = 200 after resampling).
-    """
-    fam = family(name)
-    contexts = list(fam.contexts) if contexts is None else list(contexts)
-    by_ctx = generate(fam.name, contexts, n=n, seed=seed)
+def _demos(name: str, contexts: Sequence[str], n: int, seed: int, stride: int) -> list[dict]:
+    by_ctx = generate(name, contexts, n=n, seed=seed)
     demos = []
     for c in contexts:
         for d in by_ctx[c]:
@@ -113,16 +86,41 @@ def family_example(
                     "label": c,
                 }
             )
+    return demos
+
+
+#: the example sessions of the arms added by spec files: family -> contexts taught
+#: (every other table height and both sides; the ones left out are unseen contexts)
+ARM_EXAMPLES = {
+    "place_object@ur5": ("P11", "P13", "P15", "P21", "P23", "P25"),
+    "wipe@ur5": ("W11", "W13", "W15", "W21", "W31"),
+}
+
+
+def family_example(name: str, contexts: Sequence[str], n: int = 2, seed: int = 0, stride: int = 4):
+    """Return an example session of any task family: ``n`` demonstrations per context.
+
+    Args:
+        name: task family (``place_object@ur5`` for an arm family).
+        contexts: context ids taught.
+        n: demonstrations per context.
+        seed: master seed of the demonstrator.
+        stride: keep every ``stride``-th recorded sample.
+    """
+    fam = family(name)
+    shown = ", ".join(contexts)
     return ExampleSession(
-        name=title,
+        name=f"{name.replace('_', ' ').title().replace('@', ' on ')} (example)",
         robot=fam.robot_name,
         task_frames=list(fam.frames),
         context_schema=_schema_list(fam),
         description=(
-            f"{description} {n} demonstrations per context, performed by the scripted "
-            f"demonstrator through the WBC in simulation (seed {seed})."
+            f"{type(fam).__doc__.splitlines()[0]} Contexts {shown}: "
+            + "; ".join(f"{c} {fam.descriptions[c]}" for c in contexts)
+            + f". {n} demonstrations per context by the scripted demonstrator through the "
+            f"WBC in simulation (seed {seed})."
         ),
-        demos=demos,
+        demos=_demos(name, contexts, n, seed, stride),
     )
 
 
@@ -138,29 +136,18 @@ def rotate_object_example(
         stride: keep every ``stride``-th recorded sample (the recordings run at the
             250 Hz control rate; 125 Hz is plenty for S = 200 after resampling).
     """
-    return family_example(
-        RotateObject.name,
-        "Rotate Object (example)",
-        "Rotate Object (thesis table 4.2, R11–R25): both hands carry a box of width "
-        "0.30–0.50 m from a random start to a goal and turn it by 90° about the forward "
-        "axis, clockwise or anticlockwise.",
-        contexts,
-        n,
-        seed,
-        stride,
-    )
-
-
-def rotate_panel_example(n: int = 2, seed: int = 0, stride: int = 4) -> ExampleSession:
-    """Return the g1 example, Rotate Panel (thesis table 4.3, R11–R22), standing freely."""
-    return family_example(
-        "rotate_panel",
-        "Rotate Panel on g1 (example)",
-        "Rotate Panel (thesis table 4.3, R11–R22): g1 stands on both feet, lifts a panel "
-        "held with both hands to its chest and turns it by 30° or 60° about the forward "
-        "axis, clockwise or anticlockwise.",
-        None,
-        n,
-        seed,
-        stride,
+    fam = RotateObject()
+    demos = _demos(fam.name, contexts, n, seed, stride)
+    return ExampleSession(
+        name="Rotate Object (example)",
+        robot=fam.robot_name,
+        task_frames=list(fam.frames),
+        context_schema=_schema_list(fam),
+        description=(
+            "Rotate Object (thesis table 4.2, R11–R25): both hands carry a box of width "
+            "0.30–0.50 m from a random start to a goal and turn it by 90° about the forward "
+            f"axis, clockwise or anticlockwise. {n} demonstrations per context, performed by "
+            f"the scripted demonstrator through the WBC in simulation (seed {seed})."
+        ),
+        demos=demos,
     )

@@ -33,7 +33,9 @@ def test_heat_map_and_suggestions_after_a_fit(page, served):
         d.id for d in demos if d.context["width"] in (0.3, 0.5) and d.context["direction"] == "cw"
     ]
     job = studio.services.fit.submit(sid, {"demonstrations": two, "n_samples": 30})
-    wait_for(lambda: studio.store.get_job(job.id).state == "succeeded", timeout=300, step=0.5)
+    done = ("succeeded", "failed", "cancelled")
+    wait_for(lambda: studio.store.get_job(job.id).state in done, timeout=600, step=0.5)
+    assert studio.store.get_job(job.id).state == "succeeded", studio.store.get_job(job.id).error
     model = studio.store.list_models(sid)[-1]
     panel = studio.scene.assistant
     wait_for(lambda: panel._state is not None and panel._state[1] == model.id, timeout=60)
@@ -43,9 +45,12 @@ def test_heat_map_and_suggestions_after_a_fit(page, served):
     wait_for(lambda: buttons.count() == 5, timeout=30)
     # The heat map: one row per (direction, arms), one column per width, σ in cm.
     assert panel.heat.shape == (6, 11)
-    img = frame.get_by_role("img").first
-    box = img.bounding_box()
-    assert box is not None and box["width"] > 100 and box["height"] > 30
+    imgs = frame.locator("img")
+    boxes = [imgs.nth(i).bounding_box() for i in range(imgs.count())]
+    widest = max((b for b in boxes if b), key=lambda b: b["width"])
+    # the heat map fills the panel's width; its aspect is the grid's (6 rows, 11 columns)
+    assert widest["width"] > 150
+    assert widest["height"] / widest["width"] == pytest.approx(6 / 11, rel=0.1)
     # The most uncertain context is listed first, and it is not one the model has seen.
     first = panel.suggestions[0]
     assert first.variance == pytest.approx(panel._umap.variance.max())
