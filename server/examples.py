@@ -125,13 +125,19 @@ def arm_example_name(family: str) -> str:
     return f"{robot}_{name}.wbcs"
 
 
+#: the g1 example shipped as ``sessions/examples/rotate_panel_g1.wbcs`` (seeded like
+#: *Rotate Object*): family and contexts
+G1_EXAMPLE = ("rotate_panel", ("R11", "R12", "R21", "R22"))
+
+
 def write_example(path: Path, family: str | None = None) -> Path:
     """Generate an example with the scripted demonstrator, fit its model, export.
 
     Args:
         path: archive to write.
         family: an arm family of :data:`learning.demonstrator.examples.ARM_EXAMPLES`
-            (``place_object@ur5``); *Rotate Object* on ``dual_panda`` when None.
+            (``place_object@ur5``) or :data:`G1_EXAMPLE`'s family (*Rotate Panel* on
+            ``g1``, standing); *Rotate Object* on ``dual_panda`` when None.
     """
     import tempfile
 
@@ -141,9 +147,9 @@ def write_example(path: Path, family: str | None = None) -> Path:
     if family is None:
         example = rotate_object_example(n=EXAMPLE_PER_CONTEXT, stride=EXAMPLE_STRIDE)
     else:
-        example = family_example(
-            family, ARM_EXAMPLES[family], n=ARM_EXAMPLE_PER_CONTEXT, stride=EXAMPLE_STRIDE
-        )
+        contexts = ARM_EXAMPLES.get(family) or dict([G1_EXAMPLE])[family]
+        n = ARM_EXAMPLE_PER_CONTEXT if family in ARM_EXAMPLES else EXAMPLE_PER_CONTEXT
+        example = family_example(family, contexts, n=n, stride=EXAMPLE_STRIDE)
     with tempfile.TemporaryDirectory() as tmp, SessionStore(Path(tmp) / "store") as store:
         demos = write_archive(Path(tmp) / "demos.wbcs", example)
         session = import_session(store, demos.read_bytes())

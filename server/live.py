@@ -70,6 +70,8 @@ _NEEDS_QP = {
     "velocity_qp": "joint position and velocity limits",
     "acceleration_tsid": "friction cones and torque limits",
 }
+#: a floating base has fallen when its height drops below this fraction of the start's
+FALL_HEIGHT_FRACTION = 0.6
 
 
 def check_controller(robot: Robot, scene: str, solver: str) -> None:
@@ -111,6 +113,9 @@ class LoopStats:
         sim_time: simulated time (s).
         diverged: simulation divergences caught (state restored each time).
         fallbacks: QP solves that fell back to damped least squares.
+        fallen: a floating base dropped below :data:`FALL_HEIGHT_FRACTION` of its start
+            height (cleared by :meth:`LiveLoop.reset`).
+        base_height: height of a floating base (m; 0 for fixed bases).
         impl: where the loop runs: ``thread`` (in the server) or ``process`` (its own).
         alive: whether the loop's thread or process runs.
         stalled: whether it has not finished a cycle for over ``stall_s``.
@@ -128,6 +133,8 @@ class LoopStats:
     sim_time: float
     diverged: int
     fallbacks: int
+    fallen: bool = False
+    base_height: float = 0.0
     impl: str = "thread"
     alive: bool = True
     stalled: bool = False
@@ -135,6 +142,36 @@ class LoopStats:
     restarts: int = 0
     web_stalls: int = 0
     samples_lost: int = 0
+
+
+_NO_TWIST = np.zeros(6)
+
+
+class _PoseSamples:
+    """Poses of one task over time, interpolated on SE(3) with the segment twists.
+
+    Args:
+        times: sample times (s), increasing, shape (n,).
+        poses: n poses ``root_M_tip``.
+    """
+
+    def __init__(self, times: np.ndarray, poses: list[pin.SE3]):
+        self.p = np.array([m.translation for m in poses])
+        self.R = np.array([m.rotation for m in poses])
+        dt = np.diff(times)[:, None]
+        # log of R_k⁻¹ R_{k+1} (tip axes) and the segment's twist in root axes (m/s, rad/s)
+        self.log = np.array(
+            [pin.log3(a.T @ b) for a, b in zip(self.R[:-1], self.R[1:], strict=True)]
+        )
+        self.twist = np.hstack(
+            [np.diff(self.p, axis=0) / dt, np.einsum("kij,kj->ki", self.R[:-1], self.log) / dt]
+        )
+
+    def at(self, k: int, s: float) -> tuple[pin.SE3, np.ndarray]:
+        """Pose at fraction ``s`` of segment ``k`` and the segment's twist."""
+        p = (1.0 - s) * self.p[k] + s * self.p[k + 1]
+        R = self.R[k] @ pin.exp3(s * self.log[k])
+        return pin.SE3(R, p), self.twist[k]
 
 
 def pair_name(root: str, tip: str) -> str:
@@ -284,6 +321,8 @@ class LiveLoop:
         self.check_spec(spec)
         self.spec = spec
         self.wbc, self.control = self._build(spec, targets=None)
+        self._start_height = float(self.sim.q[2]) if robot.floating_base else 0.0
+        self._fallen_at: float | None = None
         self.period = self.control.dt
         self._lock = threading.Lock()
         self._trajectory = None
@@ -521,8 +560,9 @@ class LiveLoop:
                 raise InvalidInput(
                     f"weights.{name}", f"must be in {bounds} with shape ({times.size}, 6)"
                 )
+        samples = {name: _PoseSamples(times - times[0], seq) for name, seq in targets.items()}
         with self._lock:
-            self._trajectory = (self.sim.time, times - times[0], dict(targets), dict(weights))
+            self._trajectory = (self.sim.time, times - times[0], samples, dict(weights))
 
     @property
     def playing(self) -> bool:
@@ -538,6 +578,7 @@ class LiveLoop:
         self._trajectory = None
         for name, task in self.tasks.items():
             task.weights = self._teach_weights(name)
+            self.control.set_target(name, twist=_NO_TWIST)
         for f, name in self.world_tasks.items():
             self.control.set_target(name, pose=self.model.relative_pose(self.root, f))
 
@@ -545,13 +586,15 @@ class LiveLoop:
         """Put the robot back to ``q`` (default posture) at rest, targets at its hands."""
         with self._lock:
             self._trajectory = None
+            self._fallen_at = None
             self.sim.reset(q)
             self.model.update(self.sim.q, self.sim.v)
             self.control.reset_reference()
             for name, task in self.tasks.items():
                 task.weights = self._teach_weights(name)
                 root, tip = task.root, task.tip
-                self.control.set_target(name, pose=self.model.relative_pose(root, tip))
+                pose = self.model.relative_pose(root, tip)
+                self.control.set_target(name, pose=pose, twist=_NO_TWIST)
             self._state = (self.sim.time, self.sim.q, self.sim.v)
             self._poses = self._frame_poses()
 
@@ -654,6 +697,8 @@ class LiveLoop:
                 alive=alive,
                 stalled=alive and age > self.stall_s,
                 heartbeat_age_s=age,
+                fallen=self._fallen_at is not None,
+                base_height=float(self._state[1][2]) if self.robot.floating_base else 0.0,
             )
 
     def timing(self) -> dict:
@@ -689,6 +734,12 @@ class LiveLoop:
             self._state = (self.sim.time, self.sim.q, self.sim.v)
             self.model.update(self._state[1], self._state[2])
             self._poses = self._frame_poses()
+            if (
+                self.robot.floating_base
+                and self._fallen_at is None
+                and self._state[1][2] < FALL_HEIGHT_FRACTION * self._start_height
+            ):
+                self._fallen_at = self.sim.time
             hooks = list(self._hooks)
             self.version += 1
         t, q, v = self._state
@@ -697,16 +748,22 @@ class LiveLoop:
         self._last_us = (time.perf_counter() - start) * 1e6
 
     def _apply_trajectory(self) -> None:
-        t0, times, targets, weights = self._trajectory
+        # The pose between two samples, interpolated on SE(3), with the segment's twist as
+        # feed-forward: a P controller on the next sample alone lags the motion by v/K_p.
+        t0, times, samples, weights = self._trajectory
         elapsed = self.sim.time - t0
         if elapsed > times[-1] + 1.0:  # one second to settle on the last sample
             self._end_trajectory()
             return
-        k = min(int(np.searchsorted(times, elapsed)), times.size - 1)
+        k = min(max(int(np.searchsorted(times, elapsed, side="right")) - 1, 0), times.size - 2)
+        s = float(np.clip((elapsed - times[k]) / (times[k + 1] - times[k]), 0.0, 1.0))
+        moving = elapsed < times[-1]
         for name, task in self.tasks.items():
-            if name in targets:
-                self.control.set_target(name, pose=targets[name][k])
-                task.weights = weights[name][k] if name in weights else 1.0
+            if name in samples:
+                pose, twist = samples[name].at(k, s)
+                self.control.set_target(name, pose=pose, twist=twist if moving else _NO_TWIST)
+                w = weights.get(name)
+                task.weights = 1.0 if w is None else (1.0 - s) * w[k] + s * w[k + 1]
             else:
                 task.weights = 0.0
 

@@ -41,7 +41,7 @@ from robots import Robot
 from sessions import InvalidInput, NotFound
 from wbc.spec import SpecError
 
-from .live import LoopStats
+from .live import FALL_HEIGHT_FRACTION, LoopStats
 
 log = logging.getLogger("wbc_studio")
 _CTX = mp.get_context("spawn")
@@ -724,7 +724,18 @@ class ProcessLoop:
             restarts=self.restarts,
             web_stalls=int(c[_WEB_STALLS]),
             samples_lost=self.samples_lost,
+            **self._fall_state(),
         )
+
+    def _fall_state(self) -> dict:
+        # a floating base below FALL_HEIGHT_FRACTION of its default height has fallen
+        if not self.robot.floating_base:
+            return {}
+        height = float(self.state()[1][2])
+        return {
+            "fallen": height < FALL_HEIGHT_FRACTION * float(self.robot.q0[2]),
+            "base_height": height,
+        }
 
     # -- hooks and lifecycle -----------------------------------------------------------
     def add_hook(self, hook: Callable[[float, np.ndarray, np.ndarray], None]) -> None:

@@ -74,6 +74,9 @@ class Health(BaseModel):
     jobs_running: int
     rerun: bool = Field(description="whether the rerun hub runs")
     viser: bool = Field(description="whether the viser scene runs")
+    diverged: int = Field(0, description="simulation divergences caught (state restored)")
+    fallbacks: int = Field(0, description="QP solves that fell back to damped least squares")
+    fallen: bool = Field(False, description="a floating base fell (cleared by a reset)")
     loop_impl: Literal["thread", "process"] = Field(description="where the control loop runs")
     loop_alive: bool = Field(description="whether the loop's thread or process runs")
     loop_stalled: bool = Field(description="no cycle finished for over a second")
@@ -265,6 +268,9 @@ class LoopStatsOut(BaseModel):
     stalled: bool = False
     restarts: int = 0
 
+    fallen: bool = Field(False, description="a floating base fell (cleared by a reset)")
+    base_height: float = Field(0.0, description="height of a floating base (m; 0: fixed)")
+
 
 class LoopTimingOut(BaseModel):
     """``GET /api/controller/timing``: deadlines and jitter of recent cycles."""
@@ -407,6 +413,19 @@ class ReproductionOut(BaseModel):
     reached: int
     duration_s: float
     executed: bool
+    start: str = Field(
+        "predicted",
+        description="'robot': Algorithm 1 ran from the live robot (it stood at a "
+        "demonstrated start); 'predicted': from the start predicted for the context",
+    )
+    approach_s: float = Field(
+        0.0, description="seconds the execution spends moving to the start first (s)"
+    )
+    warnings: list[str] = Field(
+        default_factory=list,
+        description="extrapolation: context values outside the demonstrated range, "
+        "categories never demonstrated",
+    )
 
 
 class TaskPatch(Strict):

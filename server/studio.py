@@ -43,6 +43,19 @@ def example_archives() -> list[Path]:
     return sorted(Path(str(p)) for p in folder.iterdir() if p.name.endswith(".wbcs"))
 
 
+def example_robot(archive: bytes) -> str | None:
+    """The robot of a shipped example archive (its manifest), None when unreadable."""
+    import io
+    import json
+    import zipfile
+
+    try:
+        with zipfile.ZipFile(io.BytesIO(archive)) as zf:
+            return json.loads(zf.read("manifest.json"))["session"]["robot"]
+    except (zipfile.BadZipFile, KeyError, ValueError, TypeError):
+        return None
+
+
 class Studio:
     """Everything a running studio holds.
 
@@ -62,19 +75,8 @@ class Studio:
         self._robots: dict[str, robots.Robot] = {}
         #: guards the recording and the swap of the live loop
         self.lock = threading.RLock()
-        if config.seed_examples and not self.store.list_sessions():
-            from .examples import ensure_example_model
-
-            for path in example_archives():
-                info = sessions.import_session(
-                    self.store,
-                    path.read_bytes(),
-                    known_robots=self.known_robot,
-                    validate_model=validate_model_file,
-                    validate_controller=validate_archive_spec,
-                )
-                ensure_example_model(self.store, info.id)
-                attach_example_spec(self.store, info.id, path.stem)
+        if config.seed_examples:
+            self._seed_examples(config.robot)
         listed = self.store.list_sessions()
         self.settings = StudioSettings.load(config.data_dir)
         # the session shown before the restart, else the first one
@@ -114,6 +116,29 @@ class Studio:
         self.viser_server = None
         self.controller_client: str | None = None
         self.services = Services(self)
+
+    def _seed_examples(self, robot: str | None) -> None:
+        # An empty store gets every shipped example; a store without a session of the
+        # robot asked for (``serve --robot g1``) gets that robot's examples, so the studio
+        # always opens on a working session.
+        from .examples import ensure_example_model
+
+        present = {s.robot for s in self.store.list_sessions()}
+        if present and (robot is None or robot in present):
+            return
+        for path in example_archives():
+            data = path.read_bytes()
+            if present and example_robot(data) != robot:
+                continue
+            info = sessions.import_session(
+                self.store,
+                data,
+                known_robots=self.known_robot,
+                validate_model=validate_model_file,
+                validate_controller=validate_archive_spec,
+            )
+            ensure_example_model(self.store, info.id)
+            attach_example_spec(self.store, info.id, path.stem)
 
     # -- robots ------------------------------------------------------------------------
     @staticmethod

@@ -28,4 +28,6 @@ def stats_out(s: LoopStats) -> S.LoopStatsOut:
         alive=s.alive,
         stalled=s.stalled,
         restarts=s.restarts,
+        fallen=s.fallen,
+        base_height=s.base_height,
     )
