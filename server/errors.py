@@ -14,6 +14,7 @@ from fastapi.exceptions import RequestValidationError
 from fastapi.responses import JSONResponse
 from starlette.exceptions import HTTPException as StarletteHTTPException
 
+from learning.context import ContextError
 from sessions import Conflict, InvalidInput, NotFound, StoreError, TooLarge
 
 from .security import caused_by_body_limit
@@ -72,6 +73,10 @@ def install_error_handlers(app: FastAPI) -> None:
 
     @app.exception_handler(InvalidInput)
     async def _invalid(_: Request, exc: InvalidInput):
+        return error_response(422, str(exc), exc.field)
+
+    @app.exception_handler(ContextError)  # a context checked outside the store
+    async def _context_invalid(_: Request, exc: ContextError):
         return error_response(422, str(exc), exc.field)
 
     @app.exception_handler(Conflict)

@@ -32,10 +32,10 @@ def fit_example_model(store: SessionStore, session_id: str):
     from learning.models.gmr_policy import GMRPolicy
     from learning.preprocessing import prepare
 
-    from .learn import default_hyperparameters, learning_schema, model_to_bytes, to_demonstration
+    from .learn import default_hyperparameters, model_to_bytes, to_demonstration
 
     session = store.get_session(session_id)
-    schema = learning_schema(session.context_schema)
+    schema = session.schema
     infos = store.list_demonstrations(session_id)
     demos = [
         to_demonstration(

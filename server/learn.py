@@ -19,8 +19,7 @@ from pathlib import Path
 
 import numpy as np
 
-from learning.context import ContextSchema as LearningSchema
-from learning.context import ContextVariable as LearningVariable
+from learning.context import ContextSchema
 from learning.demonstration import Demonstration
 from sessions import DemoArrays, InvalidInput, SessionStore, read_parquet
 
@@ -40,21 +39,6 @@ def default_hyperparameters(kind: str) -> dict:
     from learning.models.presets import GMR_DEFAULTS, PROMP_DEFAULTS
 
     return dict(GMR_DEFAULTS if kind == "gmr" else PROMP_DEFAULTS)
-
-
-def learning_schema(context_schema: list[dict]) -> LearningSchema:
-    """Return the learning package's schema for a session's (JSON) context schema."""
-    out = []
-    for v in context_schema:
-        if v["kind"] == "real":
-            out.append(
-                LearningVariable(v["name"], "real", v.get("unit", ""), range=(v["low"], v["high"]))
-            )
-        else:
-            out.append(
-                LearningVariable(v["name"], "categorical", categories=tuple(v["categories"]))
-            )
-    return LearningSchema(tuple(out))
 
 
 def to_demonstration(arrays: DemoArrays, frames: list[str], context: dict, label: str = ""):
@@ -186,7 +170,7 @@ def run_fit(params: dict, ctx: JobContext) -> dict:
     from learning.preprocessing import prepare
     from learning.selection import grid_search
 
-    schema = learning_schema(params["schema"])
+    schema = ContextSchema.from_list(params["schema"])
     demos = [
         to_demonstration(read_parquet(Path(f)), params["frames"], c, lab)
         for f, c, lab in zip(params["files"], params["contexts"], params["labels"], strict=True)

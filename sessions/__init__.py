@@ -7,8 +7,9 @@ one Parquet file per demonstration); :func:`export_session` and
 :func:`import_session` move a whole session as one archive.
 """
 
+from learning.context import ContextError, ContextSchema, ContextVariable
+
 from .archive import Limits, export_session, import_session, validate_model_file
-from .context import ContextSchema, ContextVariable
 from .demofile import DemoArrays, read_parquet
 from .errors import ArchiveError, Conflict, InvalidInput, NotFound, StoreError, TooLarge
 from .migrations import SCHEMA_VERSION
@@ -27,6 +28,7 @@ __all__ = [
     "SCHEMA_VERSION",
     "ArchiveError",
     "Conflict",
+    "ContextError",
     "ContextSchema",
     "ContextVariable",
     "DemoArrays",

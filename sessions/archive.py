@@ -39,9 +39,9 @@ from pathlib import Path
 
 import numpy as np
 
+from learning.context import ContextError, ContextSchema
 from learning.files import write_atomic
 
-from .context import ContextSchema
 from .demofile import read_parquet
 from .errors import ArchiveError, Conflict, InvalidInput, TooLarge
 from .migrations import SCHEMA_VERSION
@@ -293,7 +293,7 @@ def _import(
         raise ArchiveError("task_frames needs at least two names", field="session.task_frames")
     try:
         schema = ContextSchema.from_list(_require(s, "context_schema", list, "session"))
-    except InvalidInput as exc:
+    except (ContextError, InvalidInput) as exc:
         raise ArchiveError(str(exc), field="session.context_schema") from None
     description = s.get("description", "")
     sid = check_id(_require(s, "id", str, "session") if session_id is None else session_id)
@@ -328,7 +328,7 @@ def _import(
         try:
             arrays = read_parquet(blob)
             context = schema.validate(_require(d, "context", dict, where))
-        except InvalidInput as exc:
+        except (ContextError, InvalidInput) as exc:
             raise ArchiveError(f"{where}: {exc}", field=where) from None
         if arrays.pairs != pairs:
             raise ArchiveError(f"{where}: frame pairs differ from the session's", field=where)

@@ -2,6 +2,11 @@
 
 from __future__ import annotations
 
+from collections.abc import Iterator
+from contextlib import contextmanager
+
+from learning.context import ContextError
+
 
 class StoreError(Exception):
     """Base of every error raised by :mod:`sessions`."""
@@ -21,6 +26,19 @@ class InvalidInput(StoreError, ValueError):
         super().__init__(f"{field}: {reason}")
         self.field = field
         self.reason = reason
+
+
+@contextmanager
+def context_input() -> Iterator[None]:
+    """Re-raise a :class:`learning.context.ContextError` as :class:`InvalidInput`.
+
+    The schema and its contexts are validated by :mod:`learning.context`; the store
+    reports every bad input as :class:`InvalidInput`, with the same field and reason.
+    """
+    try:
+        yield
+    except ContextError as exc:
+        raise InvalidInput(exc.field, exc.reason) from None
 
 
 class Conflict(StoreError):

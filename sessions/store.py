@@ -32,11 +32,11 @@ from dataclasses import asdict, dataclass, fields
 from pathlib import Path
 from typing import ClassVar, TypeVar
 
+from learning.context import ContextError, ContextSchema
 from learning.files import write_atomic
 
-from .context import ContextSchema
 from .demofile import DemoArrays, read_parquet
-from .errors import Conflict, InvalidInput, NotFound
+from .errors import Conflict, InvalidInput, NotFound, context_input
 from .migrations import SCHEMA_VERSION, migrate
 
 JOB_STATES = ("queued", "running", "succeeded", "failed", "cancelled")
@@ -381,7 +381,8 @@ class SessionStore:
         ):
             raise InvalidInput("task_frames", "needs at least two distinct frame names")
         if not isinstance(context_schema, ContextSchema):
-            context_schema = ContextSchema.from_list(context_schema)
+            with context_input():
+                context_schema = ContextSchema.from_list(context_schema)
         if not isinstance(description, str) or len(description) > 10_000:
             raise InvalidInput("description", "must be a string of at most 10000 characters")
         sid = new_id() if session_id is None else check_id(session_id, "session_id")
@@ -443,11 +444,12 @@ class SessionStore:
             raise InvalidInput("description", "must be a string of at most 10000 characters")
         schema_json = None
         if context_schema is not None:
-            schema = ContextSchema.from_list(context_schema)
+            with context_input():
+                schema = ContextSchema.from_list(context_schema)
             for d in self.list_demonstrations(session_id):
                 try:
                     schema.validate(d.context)
-                except InvalidInput as exc:
+                except ContextError as exc:
                     raise InvalidInput(
                         "context_schema", f"rejects demonstration {d.id}: {exc}"
                     ) from None
@@ -521,7 +523,8 @@ class SessionStore:
                 f"expected {['~'.join(p) for p in session.pairs]}, "
                 f"got {['~'.join(p) for p in arrays.pairs]}",
             )
-        context = session.schema.validate(context)
+        with context_input():
+            context = session.schema.validate(context)
         label = _check_label(label)
         if source not in DEMO_SOURCES:
             raise InvalidInput("source", f"must be one of {DEMO_SOURCES}")
@@ -577,7 +580,8 @@ class SessionStore:
         new_label = info.label if label is None else _check_label(label)
         new_context = info.context
         if context is not None:
-            new_context = self.get_session(session_id).schema.validate(context)
+            with context_input():
+                new_context = self.get_session(session_id).schema.validate(context)
         with self._tx() as c:
             c.execute(
                 "UPDATE demonstrations SET label=?, context=? WHERE session_id=? AND id=?",
@@ -679,7 +683,8 @@ class SessionStore:
         """Store a reproduction: the context and the predicted trajectory (JSON)."""
         session = self.get_session(session_id)
         self.get_model(session_id, model_id)
-        context = session.schema.validate(context)
+        with context_input():
+            context = session.schema.validate(context)
         try:
             data = canonical_json(result).encode()
         except (TypeError, ValueError) as exc:

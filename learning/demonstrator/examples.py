@@ -46,26 +46,6 @@ class ExampleSession:
     demos: list[dict[str, Any]] = field(default_factory=list)
 
 
-def _schema_list(fam: RotateObject) -> list[dict[str, Any]]:
-    out = []
-    for v in fam.schema.variables:
-        if v.kind == "real":
-            lo, hi = v.range
-            out.append(
-                {
-                    "name": v.name,
-                    "kind": "real",
-                    "unit": v.unit,
-                    "low": lo,
-                    "high": hi,
-                    "default": round(0.5 * (lo + hi), 4),
-                }
-            )
-        else:
-            out.append({"name": v.name, "kind": "categorical", "categories": list(v.categories)})
-    return out
-
-
 def rotate_object_example(
     n: int = 10, seed: int = 0, contexts: Sequence[str] = EXAMPLE_CONTEXTS, stride: int = 2
 ) -> ExampleSession:
@@ -101,7 +81,7 @@ def rotate_object_example(
         name="Rotate Object (example)",
         robot=fam.robot_name,
         task_frames=list(fam.frames),
-        context_schema=_schema_list(fam),
+        context_schema=fam.schema.to_list(),
         description=(
             "Rotate Object (thesis table 4.2, R11–R25): both hands carry a box of width "
             "0.30–0.50 m from a random start to a goal and turn it by 90° about the forward "

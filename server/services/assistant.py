@@ -20,7 +20,7 @@ from learning.identification import ContextIdentifier, Identification
 from learning.preprocessing import TrajectorySet, prepare
 from sessions import DemoArrays, InvalidInput, NotFound
 
-from ..learn import learning_schema, to_demonstration
+from ..learn import to_demonstration
 from .base import Service
 
 #: samples per demonstration of the assistant's data (the means of each context only)
@@ -69,7 +69,7 @@ class AssistantService(Service):
             )
             for d in infos
         ]
-        data = prepare(demos, learning_schema(session.context_schema), SAMPLES)
+        data = prepare(demos, session.schema, SAMPLES)
         with self._lock:
             self._data = {k: v for k, v in self._data.items() if k[0] != session_id}
             self._data[key] = data
@@ -107,7 +107,7 @@ class AssistantService(Service):
         info = store.get_model(session_id, model_id)
         model = self.studio.models.get(session_id, model_id)
         data = self.training_set(session_id, info.demonstrations or None)
-        schema = learning_schema(session.context_schema)
+        schema = session.schema
         try:
             umap = uncertainty_map(model, schema, criterion, data=data, n_grid=n_grid)
         except ValueError as exc:
@@ -129,7 +129,7 @@ class AssistantService(Service):
             if key in self._identifiers:
                 return self._identifiers[key]
         data = self.training_set(session_id)
-        ident = ContextIdentifier().fit(data, learning_schema(session.context_schema))
+        ident = ContextIdentifier().fit(data, session.schema)
         with self._lock:
             self._identifiers = {k: v for k, v in self._identifiers.items() if k[0] != session_id}
             self._identifiers[key] = ident

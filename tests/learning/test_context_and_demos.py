@@ -1,7 +1,7 @@
 import numpy as np
 import pytest
 
-from learning.context import ContextSchema, ContextVariable
+from learning.context import ContextError, ContextSchema, ContextVariable
 from learning.demonstration import Demonstration, constraint_names, frame_pairs
 from tests.learning.toy import SCHEMA
 
@@ -34,6 +34,93 @@ def test_encoding_matches_table_4_1():
 def test_bad_context_names_the_field(ctx, field):
     with pytest.raises(ValueError, match=field):
         SCHEMA.encode(ctx)
+
+
+HUGE = 10**400  # a JSON integer beyond the float range
+
+
+@pytest.mark.parametrize(
+    "value, reason",
+    [
+        (HUGE, "finite"),
+        (-HUGE, "finite"),
+        (float("inf"), "finite"),
+        (float("nan"), "finite"),
+        (True, "number"),
+        ("0.3", "number"),
+        (None, "number"),
+        (0.61, "outside"),
+    ],
+)
+def test_bad_real_value_is_a_context_error_naming_the_field(value, reason):
+    with pytest.raises(ContextError, match=reason) as info:
+        SCHEMA.validate({"width": value, "direction": "cw"})
+    assert info.value.field == "context.width"
+    assert isinstance(info.value, ValueError)
+
+
+REAL = {"name": "w", "kind": "real", "low": 0, "high": 1}
+CAT = {"name": "c", "kind": "categorical", "categories": ["a", "b"]}
+
+
+@pytest.mark.parametrize(
+    "item, field",
+    [
+        (REAL | {"high": HUGE}, "context_schema.w.high"),
+        (REAL | {"low": -HUGE}, "context_schema.w.low"),
+        (REAL | {"high": float("inf")}, "context_schema.w.high"),
+        (REAL | {"low": float("nan")}, "context_schema.w.low"),
+        (REAL | {"high": 0}, "context_schema.w.high"),
+        (REAL | {"low": 2}, "context_schema.w.high"),
+        ({"name": "w", "kind": "real", "high": 1}, "context_schema.w.low"),
+        (REAL | {"default": 2}, "context_schema.w.default"),
+        (REAL | {"categories": ["a", "b"]}, "context_schema.w.categories"),
+        (REAL | {"kind": "vector"}, "context_schema.w.kind"),
+        (REAL | {"colour": 1}, "context_schema.w"),
+        (REAL | {"name": "1w"}, "context_schema.name"),
+        (CAT | {"categories": ["a", "a"]}, "context_schema.c.categories"),
+        (CAT | {"categories": ["a"]}, "context_schema.c.categories"),
+        (CAT | {"categories": ["a", ""]}, "context_schema.c.categories"),
+        (CAT | {"low": 0}, "context_schema.c.low"),
+        (CAT | {"default": "z"}, "context_schema.c.default"),
+        ("w", "context_schema"),
+    ],
+)
+def test_bad_schema_is_a_context_error_naming_the_field(item, field):
+    with pytest.raises(ContextError) as info:
+        ContextSchema.from_list([item])
+    assert info.value.field == field
+
+
+def test_schema_json_form_defaults_and_older_range_form():
+    items = [
+        {"name": "w", "kind": "real", "unit": "m", "low": 0.2, "high": 0.6},
+        {"name": "d", "kind": "categorical", "categories": ["cw", "ccw"], "default": "ccw"},
+    ]
+    schema = ContextSchema.from_list(items)
+    assert schema.to_list() == [
+        items[0] | {"default": 0.4},
+        items[1] | {"unit": ""},
+    ]
+    assert schema.defaults() == {"w": 0.4, "d": "ccw"}
+    assert schema["w"].range == (0.2, 0.6) and (schema["w"].low, schema["w"].high) == (0.2, 0.6)
+    assert ContextSchema.from_dict(schema.to_dict()) == schema
+    # model files of earlier releases wrote a variable as {name, kind, unit, range, categories}
+    older = {
+        "variables": [
+            {"name": "w", "kind": "real", "unit": "m", "range": [0.2, 0.6], "categories": []},
+            {"name": "d", "kind": "categorical", "range": None, "categories": ["cw", "ccw"]},
+        ]
+    }
+    assert ContextSchema.from_dict(older) == ContextSchema.from_list(
+        items[:1] + [items[1] | {"default": "cw"}]
+    )
+    with pytest.raises(ContextError) as info:
+        ContextSchema.from_list(items + [items[0]])
+    assert info.value.field == "context_schema"
+    with pytest.raises(ContextError) as info:
+        schema.validate(["w", "d"])
+    assert info.value.field == "context"
 
 
 def make(n=5, frames=("a", "b", "c")):

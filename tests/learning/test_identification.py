@@ -63,14 +63,14 @@ def test_identifies_a_scripted_demonstration_generated_for_its_context(tmp_path)
     """Train on the shipped example (scripted Rotate Object), identify a fresh one."""
     from learning.demonstrator import family
     from learning.demonstrator.runner import Demonstrator, context_seed
-    from server.learn import learning_schema, to_demonstration
+    from server.learn import to_demonstration
     from server.studio import example_archives
     from sessions import SessionStore, import_session
 
     archive = next(p for p in example_archives() if p.name == "rotate_object.wbcs")
     with SessionStore(tmp_path / "store") as store:
         session = import_session(store, archive.read_bytes())
-        schema = learning_schema(session.context_schema)
+        schema = session.schema
         demos = [
             to_demonstration(
                 store.load_demonstration(session.id, d.id), session.task_frames, d.context, d.label

@@ -156,6 +156,11 @@ def test_bad_demonstrations_change_nothing(client, sid):
             "context.width",
         ),
         ({"context": {"width": 0.4}, "arrays": demo_json()}, "context.direction"),
+        # an integer of 400 digits does not fit a float: a 422, not an OverflowError
+        (
+            {"context": {"width": 10**400, "direction": "clockwise"}, "arrays": demo_json()},
+            "context.width",
+        ),
         ({"context": ctx, "arrays": demo_json(), "extra": 1}, "extra"),
     ]
     for body, field in cases:

@@ -11,7 +11,7 @@ from learning.evaluation import evaluate
 from learning.models.gmr_policy import GMRPolicy
 from server.app import create_app
 from server.config import StudioConfig
-from server.learn import default_hyperparameters, learning_schema, model_to_bytes
+from server.learn import default_hyperparameters, model_to_bytes
 
 
 @pytest.fixture(scope="module")
@@ -28,7 +28,7 @@ def fitted(client):
     session = client.get("/api/studio").json()["active_session"]
     sid = session["id"]
     info = st.store.get_session(sid)
-    schema = learning_schema(info.context_schema)
+    schema = info.schema
     data = st.services.assistant.training_set(sid)
     ids = [d.id for d in st.store.list_demonstrations(sid)]
     hyper = default_hyperparameters("gmr")

@@ -8,6 +8,7 @@ from session_helpers import FRAMES, SCHEMA, make_arrays
 from sessions import (
     SCHEMA_VERSION,
     Conflict,
+    ContextError,
     ContextSchema,
     DemoArrays,
     InvalidInput,
@@ -34,12 +35,12 @@ def test_context_schema_validates_and_names_fields():
         ({"width": 0.4, "direction": "clockwise", "speed": 1}, "context.speed"),
     ]
     for ctx, field in cases:
-        with pytest.raises(InvalidInput) as info:
+        with pytest.raises(ContextError) as info:
             schema.validate(ctx)
         assert info.value.field == field
-    with pytest.raises(InvalidInput, match="high"):
+    with pytest.raises(ContextError, match="high"):
         ContextSchema.from_list([{"name": "w", "kind": "real", "low": 1, "high": 0}])
-    with pytest.raises(InvalidInput, match="categories"):
+    with pytest.raises(ContextError, match="categories"):
         ContextSchema.from_list([{"name": "c", "kind": "categorical", "categories": ["a"]}])
     assert ContextSchema.from_list(schema.to_list()) == schema
 
@@ -102,8 +103,13 @@ def test_session_crud_and_demonstrations(store, session):
 def test_rejected_changes_store_nothing(store, session):
     a = make_arrays()
     before = sorted(p.name for p in store.data_dir.rglob("*") if p.is_file())
-    with pytest.raises(InvalidInput, match="context.width"):
-        store.add_demonstration(session.id, a, {"width": 9.0, "direction": "clockwise"})
+    for width in (9.0, 10**400, float("inf"), "0.4"):
+        with pytest.raises(InvalidInput, match="context.width") as info:
+            store.add_demonstration(session.id, a, {"width": width, "direction": "clockwise"})
+        assert info.value.field == "context.width"
+    with pytest.raises(InvalidInput, match="context_schema.width.high") as info:
+        store.create_session("x", "panda", FRAMES, [SCHEMA[0] | {"high": 10**400}])
+    assert info.value.field == "context_schema.width.high"
     with pytest.raises(InvalidInput, match="pairs"):
         store.add_demonstration(
             session.id,
