@@ -24,6 +24,8 @@ import numpy as np
 KINDS = ("real", "categorical")
 _NAME = re.compile(r"^[A-Za-z_][A-Za-z0-9_]{0,63}$")
 _KEYS = {"name", "kind", "unit", "low", "high", "categories", "default"}
+#: most categories of one categorical variable (its one-hot block in κ)
+MAX_CATEGORIES = 1000
 
 
 class ContextError(ValueError):
@@ -103,6 +105,8 @@ class ContextVariable:
             if isinstance(cats, str) or not isinstance(cats, Sequence):
                 raise ContextError(f"{where}.categories", "expected a list of strings")
             cats = tuple(cats)
+            if len(cats) > MAX_CATEGORIES:
+                raise ContextError(f"{where}.categories", f"at most {MAX_CATEGORIES} categories")
             if len(cats) < 2 or len(set(cats)) != len(cats):
                 raise ContextError(f"{where}.categories", "needs at least two distinct values")
             if not all(isinstance(c, str) and c for c in cats):

@@ -17,6 +17,7 @@ learned priorities (the soft priorities of 4.10 used as task weights, ch. 4).
 from __future__ import annotations
 
 import itertools
+import sys
 import threading
 import time
 from collections.abc import Callable
@@ -35,6 +36,7 @@ from wbc.robot_model import RobotModel
 from wbc.scenes import SCENES
 from wbc.sim import Simulation, SimulationDiverged
 from wbc.solvers import SOLVERS
+from wbc.solvers.qp import QPSolver
 from wbc.spec import SCENE_LEVELS, ControllerSpec, SpecError
 from wbc.tasks import CartesianTask, Task
 from wbc.torque_loop import TorqueLoop
@@ -167,12 +169,19 @@ def live_spec(
         "velocity": field,
         "acceleration": {**field, "damping": FIELD_DAMPING},
     }
+    # the robot's spec may hold a heavy humanoid's legs firmly on torque level
+    defaults = robot.spec.controller if robot.spec is not None else None
     posture = {
         "type": "joint",
         "target": "default",
         "velocity": {"kp": 1.0},
-        "acceleration": {"kp": 1.0},
+        "acceleration": {"kp": (defaults.posture_kp if defaults else None) or 1.0},
     }
+    posture_weights = (
+        [defaults.posture_weight(j, POSTURE_WEIGHT) for j in robot.actuated_joints]
+        if defaults and defaults.posture_weights
+        else POSTURE_WEIGHT
+    )
 
     def chain(a: str, b: str, weights, controller) -> dict:
         name = pair_name(a, b)
@@ -196,7 +205,7 @@ def live_spec(
             "name": "posture",
             "type": "joint",
             "joints": "actuated",
-            "weights": POSTURE_WEIGHT,
+            "weights": posture_weights,
             "controller": posture,
         }
     )
@@ -210,6 +219,15 @@ def live_spec(
             "solver": {"type": solver},
         }
     )
+
+
+def initial_controller(robot: Robot) -> tuple[str, str]:
+    """The robot's default controller (its spec's) where the live loop runs it, else the loop's."""
+    try:
+        check_controller(robot, *robot.default_controller)
+    except InvalidInput:  # e.g. the actuation scenes of the closed-loop robots
+        return DEFAULT_CONTROLLER
+    return (robot.default_controller[0], robot.default_controller[1])
 
 
 def _live_contacts(robot: Robot, scene: str) -> list[str]:
@@ -261,7 +279,8 @@ class LiveLoop:
         self._obstacle = PARKED.copy()
         self._fallbacks_before = 0
         if spec is None:
-            spec = live_spec(robot, self.frames, root, *DEFAULT_CONTROLLER, rate_hz=self.rate_hz)
+            scene, solver = initial_controller(robot)
+            spec = live_spec(robot, self.frames, root, scene, solver, rate_hz=self.rate_hz)
         self.check_spec(spec)
         self.spec = spec
         self.wbc, self.control = self._build(spec, targets=None)
@@ -369,6 +388,12 @@ class LiveLoop:
         # pose task) carried over, the fields around the obstacle, and the loop that
         # applies the level: joint references (velocity) or torques (acceleration).
         wbc = build(spec, self.robot, self.model)
+        if isinstance(wbc.solver, QPSolver) and "time_limit" not in spec.solver.settings:
+            # No input may hold the loop (and the GIL) for long: an overrun falls back to
+            # damped least squares and is counted. The budget is one period, but never
+            # below two GIL switch intervals, since another thread may take the GIL for
+            # one interval in the middle of a solve without any fault of the input.
+            wbc.solver.time_limit = max(1.0 / self.rate_hz, 2.0 * sys.getswitchinterval())
         for name, b in wbc.bindings.items():
             if isinstance(b, CartesianBinding) and targets and name in targets:
                 b.set_target(pose=targets[name])

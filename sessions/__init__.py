@@ -11,7 +11,15 @@ from learning.context import ContextError, ContextSchema, ContextVariable
 
 from .archive import Limits, export_session, import_session, validate_model_file
 from .demofile import DemoArrays, read_parquet
-from .errors import ArchiveError, Conflict, InvalidInput, NotFound, StoreError, TooLarge
+from .errors import (
+    ArchiveError,
+    Conflict,
+    Corrupt,
+    InvalidInput,
+    NotFound,
+    StoreError,
+    TooLarge,
+)
 from .migrations import SCHEMA_VERSION
 from .store import (
     DemoInfo,
@@ -31,6 +39,7 @@ __all__ = [
     "ContextError",
     "ContextSchema",
     "ContextVariable",
+    "Corrupt",
     "DemoArrays",
     "DemoInfo",
     "InvalidInput",

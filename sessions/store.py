@@ -36,8 +36,9 @@ from learning.context import ContextError, ContextSchema
 from learning.files import write_atomic
 
 from .demofile import DemoArrays, read_parquet
-from .errors import Conflict, InvalidInput, NotFound, context_input
+from .errors import Conflict, Corrupt, InvalidInput, NotFound, context_input
 from .migrations import SCHEMA_VERSION, migrate
+from .text import MAX_TEXT, check_text
 
 JOB_STATES = ("queued", "running", "succeeded", "failed", "cancelled")
 JOB_FINAL = ("succeeded", "failed", "cancelled")
@@ -90,6 +91,26 @@ class _Row:
     def to_dict(self) -> dict:
         """Return the JSON form."""
         return asdict(self)
+
+
+def parse_context_schema(items: list[dict] | ContextSchema) -> ContextSchema:
+    """Return the context schema of a session from its stored (JSON) form.
+
+    :mod:`learning.context` checks what the variables mean; their units and
+    categories are stored texts, so they pass the one text check as well.
+
+    Raises:
+        InvalidInput: naming the field (``context_schema.<name>.<key>``).
+    """
+    if not isinstance(items, ContextSchema):
+        with context_input():
+            items = ContextSchema.from_list(items)
+    for v in items.variables:
+        where = f"context_schema.{v.name}"
+        check_text(f"{where}.unit", v.unit)
+        for k, cat in enumerate(v.categories):
+            check_text(f"{where}.categories.{k}", cat, allow_empty=False)
+    return items
 
 
 @dataclass(frozen=True)
@@ -308,7 +329,27 @@ class SessionStore:
         (self.session_dir(session_id) / info.file).unlink(missing_ok=True)
 
     def _file_bytes(self, session_id: str, info) -> bytes:
-        return (self.session_dir(session_id) / info.file).read_bytes()
+        """The bytes of a row's file, verified against the row's SHA-256.
+
+        Raises:
+            Corrupt: the file is missing or its bytes are not the ones stored, naming
+                the object (``demonstration <id>``, ``model <id>``, …).
+        """
+        kind = {"DemoInfo": "demonstration", "ModelInfo": "model"}.get(type(info).__name__)
+        what = f"{kind or type(info).__name__.removesuffix('Info').lower()} {info.id}"
+        try:
+            data = (self.session_dir(session_id) / info.file).read_bytes()
+        except FileNotFoundError:
+            raise Corrupt(f"{what}: its file {info.file} is missing") from None
+        except OSError as exc:
+            raise Corrupt(f"{what}: its file {info.file} cannot be read ({exc})") from None
+        if sha256(data) != info.sha256:
+            raise Corrupt(f"{what}: its file {info.file} fails its SHA-256 check (damaged)")
+        return data
+
+    def verify_file(self, session_id: str, info) -> None:
+        """Check a row's file against its SHA-256 (``Corrupt`` when it fails)."""
+        self._file_bytes(session_id, info)
 
     # -- recovery ----------------------------------------------------------------------
     def _fail_interrupted_jobs(self) -> list[str]:
@@ -369,8 +410,8 @@ class SessionStore:
             InvalidInput: a bad field. Conflict: ``session_id`` already exists.
 
         """
-        if not isinstance(name, str) or not 0 < len(name) <= 200:
-            raise InvalidInput("name", "needs 1 to 200 characters")
+        check_text("name", name, allow_empty=False)
+        check_text("description", description, MAX_TEXT)
         if not isinstance(robot, str) or not robot:
             raise InvalidInput("robot", "missing")
         if (
@@ -380,9 +421,7 @@ class SessionStore:
             or not all(isinstance(f, str) and f for f in task_frames)
         ):
             raise InvalidInput("task_frames", "needs at least two distinct frame names")
-        if not isinstance(context_schema, ContextSchema):
-            with context_input():
-                context_schema = ContextSchema.from_list(context_schema)
+        context_schema = parse_context_schema(context_schema)
         if not isinstance(description, str) or len(description) > 10_000:
             raise InvalidInput("description", "must be a string of at most 10000 characters")
         sid = new_id() if session_id is None else check_id(session_id, "session_id")
@@ -444,8 +483,7 @@ class SessionStore:
             raise InvalidInput("description", "must be a string of at most 10000 characters")
         schema_json = None
         if context_schema is not None:
-            with context_input():
-                schema = ContextSchema.from_list(context_schema)
+            schema = parse_context_schema(context_schema)
             for d in self.list_demonstrations(session_id):
                 try:
                     schema.validate(d.context)
@@ -566,7 +604,7 @@ class SessionStore:
     def load_demonstration(self, session_id: str, demo_id: str) -> DemoArrays:
         """Return one demonstration's arrays."""
         info = self.get_demonstration(session_id, demo_id)
-        return read_parquet(self.session_dir(session_id) / info.file)
+        return read_parquet(self._file_bytes(session_id, info))
 
     def demonstration_bytes(self, session_id: str, demo_id: str) -> bytes:
         """Return the Parquet file of one demonstration."""
@@ -838,6 +876,4 @@ class SessionStore:
 
 
 def _check_label(label: str) -> str:
-    if not isinstance(label, str) or len(label) > 200:
-        raise InvalidInput("label", "must be a string of at most 200 characters")
-    return label
+    return check_text("label", label)

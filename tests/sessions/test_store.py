@@ -107,9 +107,18 @@ def test_rejected_changes_store_nothing(store, session):
         with pytest.raises(InvalidInput, match="context.width") as info:
             store.add_demonstration(session.id, a, {"width": width, "direction": "clockwise"})
         assert info.value.field == "context.width"
-    with pytest.raises(InvalidInput, match="context_schema.width.high") as info:
-        store.create_session("x", "panda", FRAMES, [SCHEMA[0] | {"high": 10**400}])
-    assert info.value.field == "context_schema.width.high"
+    bad_schemas = [
+        ([SCHEMA[0] | {"high": 10**400}], "context_schema.width.high"),
+        ([SCHEMA[0] | {"unit": "m\x00"}], "context_schema.width.unit"),
+        (
+            [SCHEMA[1] | {"categories": ["cw", "abc\u202egpj"]}],
+            "context_schema.direction.categories.1",
+        ),
+    ]
+    for items, field in bad_schemas:
+        with pytest.raises(InvalidInput) as info:
+            store.create_session("x", "panda", FRAMES, items)
+        assert info.value.field == field
     with pytest.raises(InvalidInput, match="pairs"):
         store.add_demonstration(
             session.id,
