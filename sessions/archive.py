@@ -40,9 +40,9 @@ from pathlib import Path
 
 import numpy as np
 
+from learning.context import ContextError
 from learning.files import write_atomic
 
-from .context import ContextSchema
 from .demofile import read_parquet
 from .errors import ArchiveError, Conflict, Corrupt, InvalidInput, TooLarge
 from .migrations import SCHEMA_VERSION
@@ -56,6 +56,7 @@ from .store import (
     check_id,
     frame_pairs,
     new_id,
+    parse_context_schema,
     sha256,
 )
 from .text import MAX_NAME, MAX_TEXT, check_text
@@ -336,7 +337,7 @@ def _import(
     if len(frames) < 2 or not all(isinstance(f, str) for f in frames):
         raise ArchiveError("task_frames needs at least two names", field="session.task_frames")
     try:
-        schema = ContextSchema.from_list(_require(s, "context_schema", list, "session"))
+        schema = parse_context_schema(_require(s, "context_schema", list, "session"))
     except InvalidInput as exc:
         raise ArchiveError(str(exc), field="session.context_schema") from None
     description = _text("session.description", s.get("description", ""), MAX_TEXT)
@@ -372,7 +373,7 @@ def _import(
         try:
             arrays = read_parquet(blob)
             context = schema.validate(_require(d, "context", dict, where))
-        except InvalidInput as exc:
+        except (ContextError, InvalidInput) as exc:
             raise ArchiveError(f"{where}: {exc}", field=where) from None
         if arrays.pairs != pairs:
             raise ArchiveError(f"{where}: frame pairs differ from the session's", field=where)

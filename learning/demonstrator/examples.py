@@ -16,7 +16,6 @@ from dataclasses import dataclass, field
 from typing import Any
 
 from . import family, generate
-from .base import TaskFamily
 from .dual_arm import RotateObject
 
 __all__ = ["ARM_EXAMPLES", "ExampleSession", "family_example", "rotate_object_example"]
@@ -45,26 +44,6 @@ class ExampleSession:
     context_schema: list[dict[str, Any]]
     description: str
     demos: list[dict[str, Any]] = field(default_factory=list)
-
-
-def _schema_list(fam: TaskFamily) -> list[dict[str, Any]]:
-    out = []
-    for v in fam.schema.variables:
-        if v.kind == "real":
-            lo, hi = v.range
-            out.append(
-                {
-                    "name": v.name,
-                    "kind": "real",
-                    "unit": v.unit,
-                    "low": lo,
-                    "high": hi,
-                    "default": round(0.5 * (lo + hi), 4),
-                }
-            )
-        else:
-            out.append({"name": v.name, "kind": "categorical", "categories": list(v.categories)})
-    return out
 
 
 def _demos(name: str, contexts: Sequence[str], n: int, seed: int, stride: int) -> list[dict]:
@@ -113,7 +92,7 @@ def family_example(name: str, contexts: Sequence[str], n: int = 2, seed: int = 0
         name=f"{name.replace('_', ' ').title().replace('@', ' on ')} (example)",
         robot=fam.robot_name,
         task_frames=list(fam.frames),
-        context_schema=_schema_list(fam),
+        context_schema=fam.schema.to_list(),
         description=(
             f"{type(fam).__doc__.splitlines()[0]} Contexts {shown}: "
             + "; ".join(f"{c} {fam.descriptions[c]}" for c in contexts)
@@ -142,7 +121,7 @@ def rotate_object_example(
         name="Rotate Object (example)",
         robot=fam.robot_name,
         task_frames=list(fam.frames),
-        context_schema=_schema_list(fam),
+        context_schema=fam.schema.to_list(),
         description=(
             "Rotate Object (thesis table 4.2, R11–R25): both hands carry a box of width "
             "0.30–0.50 m from a random start to a goal and turn it by 90° about the forward "
