@@ -20,8 +20,7 @@ from pathlib import Path
 
 import numpy as np
 
-from learning.context import ContextSchema as LearningSchema
-from learning.context import ContextVariable as LearningVariable
+from learning.context import ContextSchema
 from learning.demonstration import Demonstration
 from sessions import Corrupt, DemoArrays, InvalidInput, SessionStore, read_parquet
 
@@ -45,21 +44,6 @@ def default_hyperparameters(kind: str, n_pairs: int | None = None) -> dict:
     if n_pairs == 1 and hyper.get("factorize") == "pair":
         hyper["factorize"] = "joint"
     return hyper
-
-
-def learning_schema(context_schema: list[dict]) -> LearningSchema:
-    """Return the learning package's schema for a session's (JSON) context schema."""
-    out = []
-    for v in context_schema:
-        if v["kind"] == "real":
-            out.append(
-                LearningVariable(v["name"], "real", v.get("unit", ""), range=(v["low"], v["high"]))
-            )
-        else:
-            out.append(
-                LearningVariable(v["name"], "categorical", categories=tuple(v["categories"]))
-            )
-    return LearningSchema(tuple(out))
 
 
 def to_demonstration(arrays: DemoArrays, frames: list[str], context: dict, label: str = ""):
@@ -212,7 +196,7 @@ def run_fit(params: dict, ctx: JobContext) -> dict:
     from learning.preprocessing import prepare
     from learning.selection import grid_search
 
-    schema = learning_schema(params["schema"])
+    schema = ContextSchema.from_list(params["schema"])
     demos = [
         to_demonstration(read_parquet(_verified(f, digest, did)), params["frames"], c, lab)
         for f, digest, did, c, lab in zip(

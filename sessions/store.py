@@ -32,11 +32,11 @@ from dataclasses import asdict, dataclass, fields
 from pathlib import Path
 from typing import ClassVar, TypeVar
 
+from learning.context import ContextError, ContextSchema
 from learning.files import write_atomic
 
-from .context import ContextSchema
 from .demofile import DemoArrays, read_parquet
-from .errors import Conflict, Corrupt, InvalidInput, NotFound
+from .errors import Conflict, Corrupt, InvalidInput, NotFound, context_input
 from .migrations import SCHEMA_VERSION, migrate
 from .text import MAX_TEXT, check_text
 
@@ -91,6 +91,26 @@ class _Row:
     def to_dict(self) -> dict:
         """Return the JSON form."""
         return asdict(self)
+
+
+def parse_context_schema(items: list[dict] | ContextSchema) -> ContextSchema:
+    """Return the context schema of a session from its stored (JSON) form.
+
+    :mod:`learning.context` checks what the variables mean; their units and
+    categories are stored texts, so they pass the one text check as well.
+
+    Raises:
+        InvalidInput: naming the field (``context_schema.<name>.<key>``).
+    """
+    if not isinstance(items, ContextSchema):
+        with context_input():
+            items = ContextSchema.from_list(items)
+    for v in items.variables:
+        where = f"context_schema.{v.name}"
+        check_text(f"{where}.unit", v.unit)
+        for k, cat in enumerate(v.categories):
+            check_text(f"{where}.categories.{k}", cat, allow_empty=False)
+    return items
 
 
 @dataclass(frozen=True)
@@ -401,8 +421,7 @@ class SessionStore:
             or not all(isinstance(f, str) and f for f in task_frames)
         ):
             raise InvalidInput("task_frames", "needs at least two distinct frame names")
-        if not isinstance(context_schema, ContextSchema):
-            context_schema = ContextSchema.from_list(context_schema)
+        context_schema = parse_context_schema(context_schema)
         if not isinstance(description, str) or len(description) > 10_000:
             raise InvalidInput("description", "must be a string of at most 10000 characters")
         sid = new_id() if session_id is None else check_id(session_id, "session_id")
@@ -464,11 +483,11 @@ class SessionStore:
             raise InvalidInput("description", "must be a string of at most 10000 characters")
         schema_json = None
         if context_schema is not None:
-            schema = ContextSchema.from_list(context_schema)
+            schema = parse_context_schema(context_schema)
             for d in self.list_demonstrations(session_id):
                 try:
                     schema.validate(d.context)
-                except InvalidInput as exc:
+                except ContextError as exc:
                     raise InvalidInput(
                         "context_schema", f"rejects demonstration {d.id}: {exc}"
                     ) from None
@@ -542,7 +561,8 @@ class SessionStore:
                 f"expected {['~'.join(p) for p in session.pairs]}, "
                 f"got {['~'.join(p) for p in arrays.pairs]}",
             )
-        context = session.schema.validate(context)
+        with context_input():
+            context = session.schema.validate(context)
         label = _check_label(label)
         if source not in DEMO_SOURCES:
             raise InvalidInput("source", f"must be one of {DEMO_SOURCES}")
@@ -598,7 +618,8 @@ class SessionStore:
         new_label = info.label if label is None else _check_label(label)
         new_context = info.context
         if context is not None:
-            new_context = self.get_session(session_id).schema.validate(context)
+            with context_input():
+                new_context = self.get_session(session_id).schema.validate(context)
         with self._tx() as c:
             c.execute(
                 "UPDATE demonstrations SET label=?, context=? WHERE session_id=? AND id=?",
@@ -700,7 +721,8 @@ class SessionStore:
         """Store a reproduction: the context and the predicted trajectory (JSON)."""
         session = self.get_session(session_id)
         self.get_model(session_id, model_id)
-        context = session.schema.validate(context)
+        with context_input():
+            context = session.schema.validate(context)
         try:
             data = canonical_json(result).encode()
         except (TypeError, ValueError) as exc:

@@ -27,6 +27,10 @@ import viser
 from viser.extras import ViserUrdf
 
 GIZMO_SCALE = 0.18
+#: a gizmo this far from its target (m, 1 − |⟨q, q'⟩|) is moved there at the next redraw
+GIZMO_TOLERANCE = (1e-4, 1e-7)
+#: seconds after the last drag event before the redraw moves gizmos again
+DRAG_QUIET_S = 0.5
 CAMERA_POSITION = (1.9, -1.1, 1.9)  # m, world: in front of the table, to the right
 CAMERA_LOOK_AT = (0.35, 0.0, 1.0)
 
@@ -142,6 +146,10 @@ class TeachingScene:
             for g in self._gizmos.values():
                 g.remove()
             self._gizmos = {}
+            # The URDF hangs under a frame that carries a floating base's pose (the
+            # free-flyer block of q); a fixed base stays at the origin.
+            self._base = self.server.scene.add_frame("/robot", show_axes=False)
+            self._floating = bool(robot.floating_base)
             self._urdf = ViserUrdf(self.server, robot.urdf, root_node_name="/robot")
             names = self._urdf.get_actuated_joint_names()
             model = robot.model
@@ -173,6 +181,7 @@ class TeachingScene:
                     return
             handle = event.target
             live = self.services.live
+            self._last_drag = time.monotonic()
             live.set_target(
                 frame, np.asarray(handle.position), np.asarray(handle.wxyz), from_scene=True
             )
@@ -188,6 +197,32 @@ class TeachingScene:
         handle = self._gizmos[frame]
         handle.position = pose.translation
         handle.wxyz = _wxyz(pose.rotation)
+
+    def sync_gizmos(self) -> int:
+        """Move every gizmo that is off its live target there; returns how many moved.
+
+        Targets move without the scene (a reproduction or replay plays them, a reset
+        puts them at the hands, a controller switch carries them over), so the redraw
+        calls this: the next drag starts where the target is. A gizmo being dragged
+        is left alone.
+        """
+        if time.monotonic() - getattr(self, "_last_drag", -np.inf) < DRAG_QUIET_S:
+            return 0
+        moved = 0
+        targets = self.services.live.targets()
+        with self._lock:
+            for frame, handle in self._gizmos.items():
+                pose = targets.get(frame)
+                if pose is None:
+                    continue
+                wxyz = _wxyz(pose.rotation)
+                off = np.linalg.norm(np.asarray(handle.position) - pose.translation)
+                turned = 1.0 - abs(float(np.dot(np.asarray(handle.wxyz), wxyz)))
+                if off > GIZMO_TOLERANCE[0] or turned > GIZMO_TOLERANCE[1]:
+                    handle.position = pose.translation
+                    handle.wxyz = wxyz
+                    moved += 1
+        return moved
 
     def _client_left(self, client) -> None:
         with self._lock:
@@ -206,16 +241,21 @@ class TeachingScene:
             return
         _, q, _ = live.state()
         with self._lock:
+            if self._floating:
+                self._base.position = q[:3]
+                self._base.wxyz = np.array([q[6], q[3], q[4], q[5]])  # pinocchio: x, y, z, w
             self._urdf.update_cfg(q[self._cfg_index])
             self.last_drawn_version = version
             self.frames_drawn += 1
             self.last_draw_time = time.monotonic()
         if self.frames_drawn % 10 == 0:
+            self._refresh_alert()
             if self.services.recording.status().recording:
                 self._refresh_status()
             self._refresh_fit()
         if live.playing or self.frames_drawn % 10 == 0:
             self._refresh_priorities()
+            self.sync_gizmos()
 
     def target_moved(self, frame: str) -> None:
         """A target changed outside the scene (API): move its gizmo."""
@@ -240,9 +280,19 @@ class TeachingScene:
             title = f"**{session.name}** · {session.robot}" if session else "no session"
             self._title = gui.add_markdown(title)
             self._status = gui.add_markdown("")
-            self._take = gui.add_button("Take control")
+            self._take = gui.add_button(
+                "Take control", hint="drive the gizmos from this browser (others watch)"
+            )
             self._take.on_click(self._take_control)
-            self._gui += [self._title, self._status, self._take]
+            # A fall, a divergence or a solver fallback is shown here with a Reset.
+            self._alert = gui.add_markdown("")
+            self._alert_reset = gui.add_button(
+                "Reset robot", color="red", hint="back to the default posture, at rest"
+            )
+            self._alert_reset.on_click(lambda _: self._reset())
+            self._alert_reset.visible = False
+            self._alert_seen = (0, 0)
+            self._gui += [self._title, self._status, self._take, self._alert, self._alert_reset]
             if session is not None:
                 folder = gui.add_folder("Record")
                 self._gui.append(folder)
@@ -279,11 +329,27 @@ class TeachingScene:
                 learn = gui.add_folder("Learn")
                 self._gui.append(learn)
                 with learn:
-                    self._fit = gui.add_button("Fit")
+                    self._fit = gui.add_button(
+                        "Fit", hint="fit a model on this session's demonstrations (a job)"
+                    )
                     self._fit.on_click(lambda _: self._start_fit())
                     self._fit_progress = gui.add_progress_bar(0.0)
                     self._fit_status = gui.add_markdown("")
-                    self._reproduce = gui.add_button("Reproduce", color="green")
+                    self._cancel = gui.add_button(
+                        "Cancel job", color="gray", hint="stop the running fit or optimization"
+                    )
+                    self._cancel.on_click(lambda _: self._cancel_job())
+                    self._cancel.visible = False
+                    self._model_pick = gui.add_dropdown(
+                        "model", ["-"], hint="the model Reproduce and Optimize use"
+                    )
+                    self._model_options: dict[str, str] = {}
+                    self._warnings = gui.add_markdown("")
+                    self._reproduce = gui.add_button(
+                        "Reproduce",
+                        color="green",
+                        hint="predict the task for the context above and run it on the robot",
+                    )
                     self._reproduce.on_click(lambda _: self._start_reproduce())
                     self._prio_plot = gui.add_uplot(
                         data=(np.zeros(1), np.zeros(1)),
@@ -391,6 +457,34 @@ class TeachingScene:
 
     def _reset(self) -> None:
         self.services.live.reset()  # moves the gizmos back through targets_reset
+        stats = self.services.live.stats()
+        self._alert_seen = (stats.diverged, stats.fallbacks)
+        self._refresh_alert()
+
+    def alert_text(self) -> str:
+        """What went wrong in the loop since the last reset ("" when nothing did)."""
+        stats = self.services.live.stats()
+        diverged = stats.diverged - self._alert_seen[0]
+        fallbacks = stats.fallbacks - self._alert_seen[1]
+        lines = []
+        if stats.fallen:
+            lines.append(
+                f"⚠ **the robot fell** (base at {stats.base_height:.2f} m): "
+                f"press Reset, or pick a torque-level controller (acceleration_tsid)"
+            )
+        if diverged > 0:
+            lines.append(f"⚠ the simulation diverged {diverged}× (state restored)")
+        if fallbacks > 0:
+            lines.append(f"⚠ the QP failed {fallbacks}× (damped least-squares fallback used)")
+        return "  \n".join(lines)
+
+    def _refresh_alert(self) -> None:
+        if not hasattr(self, "_alert"):
+            return
+        text = self.alert_text()
+        if self._alert.content != text:
+            self._alert.content = text
+        self._alert_reset.visible = bool(text)
 
     def _refresh_status(self) -> None:
         who = self.services.controller_client
@@ -411,6 +505,7 @@ class TeachingScene:
             return
         self._fit_job = job.id
         self._fit_status.content = "fit queued"
+        self._cancel.visible = True
 
     def _refresh_fit(self) -> None:
         jid = getattr(self, "_fit_job", None)
@@ -419,8 +514,40 @@ class TeachingScene:
         job = self.services.jobs.get(jid)
         self._fit_progress.value = 100.0 * job.progress
         self._fit_status.content = f"{job.kind} {job.state}: {job.message}"
-        if job.state in ("succeeded", "failed", "cancelled"):
+        done = job.state in ("succeeded", "failed", "cancelled")
+        self._cancel.visible = not done
+        if done:
             self._fit_job = None
+            self._refresh_models()
+
+    def _cancel_job(self) -> None:
+        jid = getattr(self, "_fit_job", None)
+        if jid is None:
+            return
+        try:
+            job = self.services.jobs.cancel(jid)
+        except ValueError as exc:
+            self._fit_status.content = f"⚠ {exc}"
+            return
+        self._fit_status.content = f"{job.kind} {job.state}: cancel requested"
+
+    def _refresh_models(self) -> None:
+        """The model picker: every model of the session, newest first (type, date, data)."""
+        session = self.services.active_session()
+        if session is None or not hasattr(self, "_model_pick"):
+            return
+        models = self.services.reproduction.models(session.id)
+        options = {}
+        for m in reversed(models):
+            when = time.strftime("%Y-%m-%d %H:%M", time.localtime(m.created))
+            n = m.metrics.get("n_demonstrations", len(m.demonstrations))
+            options[f"{m.kind} · {when} · {n} demos · {m.id[:6]}"] = m.id
+        if list(options) == list(self._model_options):
+            return
+        keep = self._model_pick.value if self._model_pick.value in options else None
+        self._model_options = options
+        self._model_pick.options = list(options) or ["-"]
+        self._model_pick.value = keep or (next(iter(options)) if options else "-")
 
     def _add_obstacle(self) -> None:
         self.services.obstacles.place_near_hand()  # shown through obstacle_moved
@@ -494,11 +621,13 @@ class TeachingScene:
         session = self.services.active_session()
         if session is None:
             return None
-        model = self.services.reproduction.latest_model(session.id)
-        if model is None:
+        self._refresh_models()
+        picked = self._model_options.get(self._model_pick.value)
+        models = {m.id: m for m in self.services.reproduction.models(session.id)}
+        if picked not in models:
             self._fit_status.content = "⚠ no model yet: press Fit"
             return None
-        return session, model
+        return session, models[picked]
 
     def _start_optimize(self) -> None:
         latest = self._latest_model()
@@ -514,6 +643,7 @@ class TeachingScene:
             return
         self._fit_job = job.id
         self._fit_status.content = "optimization queued"
+        self._cancel.visible = True
 
     def _start_reproduce(self) -> None:
         latest = self._latest_model()
@@ -521,9 +651,13 @@ class TeachingScene:
             return
         session, model = latest
         try:
-            self.services.reproduction.reproduce(session.id, model.id, self.context(), execute=True)
+            rep = self.services.reproduction.reproduce(
+                session.id, model.id, self.context(), execute=True
+            )
         except ValueError as exc:
             self._fit_status.content = f"⚠ {exc}"
+            return
+        self._warnings.content = "  \n".join(f"⚠ {w}" for w in rep.get("warnings", []))
 
     def reproduction_changed(self) -> None:
         """Draw the predicted end-effector paths and reset the priority plot."""
@@ -581,10 +715,14 @@ class TeachingScene:
         self._prio_plot.data = (t[:n], *[s[:n] for s in series])
         self.priority_samples = n
 
+    def _picked_demo(self) -> str | None:
+        """Id of the demonstration picked in the Demonstrations panel, None for none."""
+        return getattr(self, "_demo_options", {}).get(self._demo_pick.value)
+
     def _replay(self) -> None:
         session = self.services.active_session()
-        did = self._demo_pick.value
-        if session is None or did == "-":
+        did = self._picked_demo()
+        if session is None or did is None:
             return
         try:
             self.services.reproduction.replay(session.id, did)
@@ -593,8 +731,8 @@ class TeachingScene:
 
     def _delete_demo(self) -> None:
         session = self.services.active_session()
-        did = self._demo_pick.value
-        if session is None or did == "-":
+        did = self._picked_demo()
+        if session is None or did is None:
             return
         self.services.demonstrations.delete(session.id, did)
 
@@ -615,7 +753,13 @@ class TeachingScene:
         self._demo_list.content = (
             f"{len(demos)} demonstrations\n\n" + head + ("\n" + "\n".join(rows) if rows else "")
         )
-        self._demo_pick.options = ["-", *[d.id for d in demos]]
+        options = {}
+        for k, d in enumerate(demos, 1):
+            ctx = ", ".join(str(d.context[n]) for n in names)
+            options[f"{k}. {d.label or 'unlabelled'} ({ctx})"] = d.id
+        self._demo_options = options
+        self._demo_pick.options = ["-", *options]
+        self._refresh_models()
 
     # -- notifications from the studio -------------------------------------------------
     def session_changed(self) -> None:

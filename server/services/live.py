@@ -115,6 +115,10 @@ class LiveService(Service):
         """Latest ``(t, q, v)`` of the live robot (s, configuration, velocity)."""
         return self.studio.loop.state()
 
+    def stats(self):
+        """Counters of the loop (:class:`server.live.LoopStats`)."""
+        return self.studio.loop.stats()
+
     def targets(self) -> dict[str, pin.SE3]:
         """End-effector targets (world)."""
         return self.studio.loop.targets()
