@@ -58,6 +58,7 @@ from .store import (
     new_id,
     parse_context_schema,
     sha256,
+    write_verified,
 )
 from .text import MAX_NAME, MAX_TEXT, check_text
 
@@ -547,9 +548,9 @@ def _import(
     try:
         for rel, blob in files.items():
             if not rel.startswith("jobs/"):
-                write_atomic(base / rel, blob)
+                write_verified(base / rel, blob)
         for rel, blob in recordings.items():
-            write_atomic(base / rel, blob)
+            write_verified(base / rel, blob)
         if controller is not None:
             write_atomic(base / CONTROLLER_MEMBER, controller.encode())
         now = time.time()

@@ -64,6 +64,24 @@ def frame_pairs(task_frames: list[str]) -> tuple[tuple[str, str], ...]:
     return tuple(itertools.combinations(task_frames, 2))
 
 
+def write_verified(path: Path, data: bytes) -> Path:
+    """Write a file atomically, then read it back and check its SHA-256.
+
+    Raises:
+        Corrupt: the bytes on disk are not the ones written (the file is removed).
+    """
+    write_atomic(path, data)
+    try:
+        back = Path(path).read_bytes()
+    except OSError as exc:
+        Path(path).unlink(missing_ok=True)
+        raise Corrupt(f"{Path(path).name}: cannot be read back after writing ({exc})") from None
+    if sha256(back) != sha256(data):
+        Path(path).unlink(missing_ok=True)
+        raise Corrupt(f"{Path(path).name}: the bytes on disk differ from the bytes written")
+    return Path(path)
+
+
 def sha256(data: bytes) -> str:
     """Return the hex SHA-256 of ``data``."""
     return hashlib.sha256(data).hexdigest()
@@ -310,8 +328,9 @@ class SessionStore:
         self, session_id: str, path: Path, data: bytes, sql: str, args: tuple, touch: bool = True
     ) -> None:
         # The file first, then its row: a crash in between leaves only an unreferenced
-        # file (swept at open); a failed insert removes it at once.
-        write_atomic(path, data)
+        # file (swept at open); a failed insert removes it at once. The file is read
+        # back and checked before its row exists, so no row names a file that is wrong.
+        write_verified(path, data)
         try:
             with self._tx() as c:
                 c.execute(sql, args)

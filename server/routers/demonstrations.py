@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import hashlib
 import json
 from typing import Annotated
 
@@ -93,9 +94,26 @@ async def upload_demonstration_parquet(
     file: Annotated[UploadFile, File(description="a demonstration file (documented columns)")],
     context: Annotated[str, Form(description="the context as a JSON object")],
     label: Annotated[str, Form()] = "",
+    sha256: Annotated[
+        str | None,
+        Form(
+            pattern="^[0-9a-fA-F]{64}$",
+            description="the file's SHA-256 (hex) as the client sent it; checked on arrival",
+        ),
+    ] = None,
 ) -> S.DemoOut:
-    """Store a demonstration given as a Parquet file."""
+    """Store a demonstration given as a Parquet file.
+
+    With ``sha256``, the bytes as received are hashed and compared before they are
+    parsed or stored, so a file damaged on the way is refused (422, field ``sha256``).
+    """
     data = await read_limited(file, st.config.max_upload_bytes)
+    if sha256 is not None:
+        received = await run_in_threadpool(lambda: hashlib.sha256(data).hexdigest())
+        if received != sha256.lower():
+            raise InvalidInput(
+                "sha256", f"the file as received hashes to {received}, not {sha256.lower()}"
+            )
     try:
         ctx = json.loads(context)
     except json.JSONDecodeError as exc:

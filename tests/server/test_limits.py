@@ -240,3 +240,58 @@ def test_reading_a_member_counts_bytes_and_stops_at_its_limit():
         _read(zf, info, sessions.Limits(text=1000))
     assert exc.value.field == "archive.members" and "1000" in exc.value.reason
     assert _read(zf, info, sessions.Limits(text=5000)) == b" " * 5000
+
+
+def test_an_upload_damaged_on_the_way_fails_its_sha256_before_it_is_stored(client, sid, demo):
+    data = demo.to_parquet_bytes()
+    sent = hashlib.sha256(data).hexdigest()
+    damaged = bytearray(data)
+    middle = len(damaged) // 2
+    damaged[middle : middle + 64] = bytes(b ^ 0xFF for b in damaged[middle : middle + 64])
+    before = _stored(client)
+    r = _post_parquet(client, sid, bytes(damaged), context=_context(client, sid), sha256=sent)
+    assert r.status_code == 422, r.text
+    assert r.json()["field"] == "sha256"
+    assert hashlib.sha256(bytes(damaged)).hexdigest() in r.json()["detail"]
+    assert _stored(client) == before
+    # the same file, undamaged, is stored and reads back equal
+    r = _post_parquet(client, sid, data, context=_context(client, sid), sha256=sent.upper())
+    assert r.status_code == 201, r.text
+    did = r.json()["id"]
+    back = client.get(f"/api/sessions/{sid}/demonstrations/{did}?format=parquet").content
+    assert sessions.read_parquet(back).equals(demo)
+    assert client.delete(f"/api/sessions/{sid}/demonstrations/{did}").status_code == 204
+
+
+def test_a_file_that_is_not_the_bytes_written_is_refused_and_leaves_no_row(
+    tmp_path, monkeypatch, demo
+):
+    import sessions.store as store_module
+    from sessions import Corrupt, SessionStore
+
+    store = SessionStore(tmp_path)
+    s = store.create_session("bad_disk", "any_robot", ["base", "hand"], [])
+    arrays = DemoArrays(
+        t=demo.t,
+        q=demo.q,
+        qd=demo.qd,
+        pairs=s.pairs,
+        poses=np.zeros((demo.n_samples, 1, 6)),
+        twists=np.zeros((demo.n_samples, 1, 6)),
+    )
+    real = store_module.write_atomic
+
+    def flips_a_byte(path, data):
+        bad = bytearray(data)
+        bad[len(bad) // 2] ^= 0x01
+        return real(path, bytes(bad))
+
+    monkeypatch.setattr(store_module, "write_atomic", flips_a_byte)
+    with pytest.raises(Corrupt, match="differ from the bytes written"):
+        store.add_demonstration(s.id, arrays, {})
+    assert store.list_demonstrations(s.id) == []
+    assert list((store.session_dir(s.id) / "demos").glob("*")) == []
+    monkeypatch.setattr(store_module, "write_atomic", real)
+    info = store.add_demonstration(s.id, arrays, {})
+    assert store.load_demonstration(s.id, info.id).equals(arrays)
+    store.close()
