@@ -26,14 +26,10 @@ from robots import hybrid
 from robots.hybrid import elbow_arm
 from wbc.actuation.model import ActuationModel
 from wbc.actuation.sim import ClosedLoopSimulation
-from wbc.actuation.tasks import CoMTask
 from wbc.composition import build
 from wbc.controllers.cartesian import CartesianPositionController
 from wbc.controllers.joint_limits import JointLimitAvoidance
-from wbc.robot_model import RobotModel
-from wbc.scenes.actuation_tsid import ActuationTSIDScene
 from wbc.scenes.actuation_velocity import ActuationVelocityScene
-from wbc.scenes.velocity_qp import VelocityQPScene
 from wbc.solvers.qp import QPSolver
 from wbc.spec import ControllerSpec
 from wbc.tasks import CartesianTask, JointTask
@@ -908,25 +904,46 @@ def run_elbow(out_dir: Path, quick: bool = False) -> dict:
 
 
 # -- hybrid-cost (table 6.4, fig. 6.13) -----------------------------------------------
+def _cost_spec(robot, scene_type: str) -> ControllerSpec:
+    """The cost-table controller: CoM and pelvis orientation on the legs, the hand on the arm.
+
+    ``scene_type`` is a scene name of :data:`wbc.scenes.SCENES`; the feet are rigid
+    contacts of the legs.
+    """
+    if robot.floating_base:
+        tasks = [
+            {"name": "com", "type": "com"},
+            {
+                "name": "pelvis",
+                "type": "cartesian",
+                "root": "world",
+                "tip": "pelvis",
+                "weights": [0, 0, 0, 1, 1, 1],
+            },
+        ]
+        contacts = list(FEET)
+    else:
+        tasks = [{"name": "hand", "type": "cartesian", "root": "world", "tip": "hand"}]
+        contacts = []
+    return ControllerSpec.from_dict(
+        {
+            "robot": robot.name,
+            "tasks": tasks,
+            "contacts": contacts,
+            "scene": {"type": scene_type},
+            "solver": {"type": "qp", "settings": {"eps_abs": EPS_ABS}},
+        }
+    )
+
+
 def _cost_case(robot_name: str, kind: str, scene_type: str, cycles: int) -> dict:
     robot = hybrid.load(robot_name)
     target = robot if kind == "hybrid" else robot.serial
     kin = hybrid.ClosedLoopKinematics(robot) if kind == "hybrid" else None
-    model = ActuationModel(target)
-    legs = robot.floating_base
-    if legs:
-        tasks = [
-            CoMTask("com"),
-            CartesianTask("pelvis", "world", "pelvis", weights=[0, 0, 0, 1, 1, 1]),
-        ]
-    else:
-        tasks = [CartesianTask("hand", "world", "hand")]
-    contacts = FEET if legs else ()
-    if scene_type == "velocity":
-        scene = ActuationVelocityScene(model, tasks, contacts=contacts)
-    else:
-        scene = ActuationTSIDScene(model, tasks, contacts=contacts)
-    solver = QPSolver(eps_abs=EPS_ABS)
+    scene_name = "actuation_velocity" if scene_type == "velocity" else "actuation_tsid"
+    wbc = build(_cost_spec(target, scene_name), target)
+    model, scene, solver = wbc.model, wbc.scene, wbc.solver
+    tasks = list(wbc.tasks.values())
     rng = np.random.default_rng(0)
     q = target.q0.copy()
     u = q[target.actuated_q].copy()
@@ -968,25 +985,11 @@ def _cost_case(robot_name: str, kind: str, scene_type: str, cycles: int) -> dict
 
 def _library_case(robot_name: str, scene_type: str, cycles: int) -> dict:
     """The library's own tree-type scene on the serial abstraction, for reference."""
-    from wbc.scenes.acceleration_tsid import AccelerationTSIDScene
-
-    robot = hybrid.load(robot_name)
-    serial = robot.serial
-    model = RobotModel(serial)
-    legs = robot.floating_base
-    if legs:
-        tasks = [
-            CoMTask("com"),
-            CartesianTask("pelvis", "world", "pelvis", weights=[0, 0, 0, 1, 1, 1]),
-        ]
-    else:
-        tasks = [CartesianTask("hand", "world", "hand")]
-    contacts = FEET if legs else ()
-    if scene_type == "velocity":
-        scene = VelocityQPScene(model, tasks, contacts=contacts)
-    else:
-        scene = AccelerationTSIDScene(model, tasks, contacts=contacts)
-    solver = QPSolver(eps_abs=EPS_ABS)
+    serial = hybrid.load(robot_name).serial
+    scene_name = "velocity_qp" if scene_type == "velocity" else "acceleration_tsid"
+    wbc = build(_cost_spec(serial, scene_name), serial)
+    model, scene, solver = wbc.model, wbc.scene, wbc.solver
+    tasks = list(wbc.tasks.values())
     rng = np.random.default_rng(0)
     q = serial.q0.copy()
     qd = np.zeros(serial.nv)
