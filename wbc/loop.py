@@ -141,16 +141,7 @@ class Loop(ABC):
         Raises:
             KeyError: ``task`` has no binding (a configuration error).
         """
-        binding = self.bindings.get(task)
-        if binding is None:
-            bound = ", ".join(self.bindings)
-            raise KeyError(f"no controller bound to task {task!r}; bound: {bound}")
-        try:
-            binding.set_target(**target)
-        except (ValueError, TypeError) as err:
-            self.events.append(LoopEvent(self.sim.time, task, "rejected_target", str(err)))
-            return False
-        return True
+        return self._deliver(task, lambda binding: binding.set_target(**target))
 
     def set_reference(self, task: str, reference) -> bool:
         """Send a typed setpoint to the binding of ``task``.
@@ -165,12 +156,16 @@ class Loop(ABC):
         Raises:
             KeyError: ``task`` has no binding (a configuration error).
         """
+        return self._deliver(task, lambda binding: binding.set_reference(reference))
+
+    def _deliver(self, task: str, send) -> bool:
+        # One place for both setpoint forms: a bad value is an event, never an exception.
         binding = self.bindings.get(task)
         if binding is None:
             bound = ", ".join(self.bindings)
             raise KeyError(f"no controller bound to task {task!r}; bound: {bound}")
         try:
-            binding.set_reference(reference)
+            send(binding)
         except (ValueError, TypeError) as err:
             self.events.append(LoopEvent(self.sim.time, task, "rejected_target", str(err)))
             return False
