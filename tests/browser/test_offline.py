@@ -44,12 +44,12 @@ def test_a_whole_journey_requests_only_the_studio(tmp_path):
             page.goto(served.url)
             wait_for(lambda: studio.viser_server.get_clients(), timeout=90)
             scene = page.frame_locator("#scene")
-            scene.get_by_role("button", name="Record").wait_for(timeout=60_000)
+            scene.get_by_role("button", name="Record", exact=True).wait_for(timeout=60_000)
             assert studio.hub is not None and studio.hub.running, studio.hub.error
             wait_for(lambda: page.locator("#rerun").get_attribute("src"), timeout=60)
             stats = served.app.state.rerun_proxy
             wait_for(lambda: stats.streams_opened >= 1, timeout=300, step=0.2)
-            scene.get_by_role("button", name="Reproduce").click()
+            scene.get_by_role("button", name="Reproduce", exact=True).click()
             wait_for(lambda: studio.last_reproduction is not None, timeout=60)
             page.wait_for_timeout(1000)
             page.screenshot(path=OUT / "offline-journey.png")

@@ -60,13 +60,13 @@ def test_upload_a_robot_and_record_a_demonstration_on_it(served, tmp_path):
         wait_for(lambda: served.studio.viser_server.get_clients(), timeout=60)
         frame = page.frame_locator("#scene")
         try:
-            frame.get_by_role("button", name="Record").wait_for(timeout=60000)
+            frame.get_by_role("button", name="Record", exact=True).wait_for(timeout=60000)
         finally:
             page.screenshot(path=OUT / "robot_session.png")
-        frame.get_by_role("button", name="Record").click()
+        frame.get_by_role("button", name="Record", exact=True).click()
         wait_for(lambda: studio.recording is not None)
         wait_for(lambda: studio.recording.duration > 1.0, timeout=10)
-        frame.get_by_role("button", name="Stop").click()
+        frame.get_by_role("button", name="Stop", exact=True).click()
         wait_for(lambda: len(studio.store.list_demonstrations(made["id"])) == 1, timeout=20)
         demo = studio.store.list_demonstrations(made["id"])[0]
         assert demo.source == "recorded" and demo.n_samples > 40

@@ -30,7 +30,7 @@ def page(served):
         page = browser.new_page(viewport={"width": 1100, "height": 760})
         page.goto(served.url)
         wait_for(lambda: served.studio.viser_server.get_clients(), timeout=60)
-        page.frame_locator("#scene").get_by_role("button", name="Record").wait_for()
+        page.frame_locator("#scene").get_by_role("button", name="Record", exact=True).wait_for()
         yield page
         browser.close()
 
@@ -144,11 +144,11 @@ def test_record_a_demonstration_with_a_chosen_context(page, served):
     gui_input(frame, "label").press("Enter")
     chosen = {"width": 0.45, "direction": "acw", "arms": "both"}
     wait_for(lambda: studio.scene.context() == chosen)
-    frame.get_by_role("button", name="Record").click()
+    frame.get_by_role("button", name="Record", exact=True).click()
     wait_for(lambda: studio.recording is not None)
     _drag(page, served, "right_hand", pixels=-30.0)
     wait_for(lambda: studio.recording.duration > 1.0, timeout=10)
-    frame.get_by_role("button", name="Stop").click()
+    frame.get_by_role("button", name="Stop", exact=True).click()
     wait_for(lambda: len(studio.store.list_demonstrations(sid)) == before + 1, timeout=20)
     assert studio.recording is None
     demos = studio.store.list_demonstrations(sid)
@@ -171,7 +171,7 @@ def test_reproduce_an_unseen_context(page, served):
     width.press("Enter")
     wait_for(lambda: studio.scene.context()["width"] == 0.375)
     start = studio.loop.poses()["left_hand"].translation
-    frame.get_by_role("button", name="Reproduce").click()
+    frame.get_by_role("button", name="Reproduce", exact=True).click()
     wait_for(lambda: studio.loop.playing, timeout=10)
     assert studio.last_reproduction is not None
     filled = []
