@@ -73,7 +73,10 @@ def _alive(pid: int, start) -> bool:
 
 
 def _start_ticks(pid: int):
-    stat = open(f"/proc/{pid}/stat").read()
+    try:
+        stat = open(f"/proc/{pid}/stat").read()
+    except OSError:  # it ended between being listed and being read
+        return None
     return int(stat[stat.rindex(")") + 2 :].split()[19])
 
 
@@ -109,6 +112,7 @@ def _job_processes(data_dir, jid: str, wait_workers: int = 0, timeout: float = 1
     deadline = time.monotonic() + timeout
     while True:
         procs = [(p, _start_ticks(p)) for p in [record["pid"], *_descendants(record["pid"])]]
+        procs = [(p, t) for p, t in procs if t is not None]
         if len(procs) > wait_workers or time.monotonic() > deadline:
             return procs
         time.sleep(0.5)

@@ -33,6 +33,7 @@ BEYOND_THE_SCHEMA = {
     "PUT /api/controller/scene": "the scene and solver must fit each other and the robot",
     "PUT /api/controller/targets/{frame}": "wxyz must have unit norm",
     "PUT /api/controller/spec": "the spec must be a valid controller spec for the robot",
+    "POST /api/robots": "the file must be a robot package (a zip of spec, URDF and meshes)",
 }
 schema = schemathesis.openapi.from_asgi("/openapi.json", APP, headers=PAGE)
 

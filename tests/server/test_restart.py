@@ -89,6 +89,7 @@ def test_kill_9_loses_nothing_stored_and_fails_the_running_job(tmp_path):
         time.sleep(1.0)
         recorded = api.post("/api/recording/stop", json={"label": "recorded"}).json()
         before = _snapshot(api, sid)
+        sessions_before = sorted(s["id"] for s in api.get("/api/sessions").json())
         assert len(before["demos"]) == 22
         job = api.post(
             f"/api/sessions/{sid}/models/fit", json={"grid": {"n_components": [5, 10, 20, 30]}}
@@ -109,7 +110,8 @@ def test_kill_9_loses_nothing_stored_and_fails_the_running_job(tmp_path):
         assert stored.json()["id"] in ids and recorded["id"] in ids
         after = api.get(f"/api/jobs/{job['id']}").json()
         assert after["state"] == "failed" and "interrupted" in after["error"]
-        assert [s["id"] for s in api.get("/api/sessions").json()] == [sid]  # not re-seeded
+        # not re-seeded: the shipped examples were imported once, at the first start
+        assert sorted(s["id"] for s in api.get("/api/sessions").json()) == sessions_before
         # the store still takes changes
         again = api.post(
             f"/api/sessions/{sid}/demonstrations",
