@@ -34,7 +34,9 @@ def test_guide_figures_and_cancel_a_job(tmp_path):
             button = page.locator("#jobs button.cancel")
             button.first.wait_for(timeout=60_000)
             page.screenshot(path=OUT / "manage-job-running.png", timeout=120_000)
-            button.first.click()
+            # The running job's row re-renders its progress a few times a second, so the
+            # button is never "stable" for Playwright; a person's click lands all the same.
+            button.first.click(force=True)
             wait_for(lambda: studio.store.get_job(jid).state == "cancelled", timeout=120)
             wait_for(lambda: "cancelled" in page.locator("#jobs").inner_text(), timeout=10)
             assert page.locator("#jobs button.cancel").count() == 0
