@@ -72,6 +72,12 @@ _NEEDS_QP = {
 }
 #: a floating base has fallen when its height drops below this fraction of the start's
 FALL_HEIGHT_FRACTION = 0.6
+#: P gain of a floating base's pose tasks on torque level (1/s²): its CoM, pelvis and
+#: posture tasks are stiffer than ``TASK_GAIN²`` and would win over the hands
+FLOATING_TASK_KP = 100.0
+#: frame of a floating base whose world orientation the support holds; a reproduction
+#: that covers the pair ``world~pelvis`` drives its whole pose
+SUPPORT_FRAME = "pelvis"
 
 
 def check_controller(robot: Robot, scene: str, solver: str) -> None:
@@ -179,6 +185,63 @@ def pair_name(root: str, tip: str) -> str:
     return f"{root}~{tip}"
 
 
+#: names of the tasks that keep a floating base up on torque level (:func:`support_tasks`)
+SUPPORT_TASKS = ("com", pair_name("world", SUPPORT_FRAME), "limits")
+
+
+def support_tasks(robot: Robot, scene: str) -> list[dict]:
+    """The tasks that keep a floating base up in a torque-level scene (none otherwise).
+
+    The live counterpart of :func:`wbc.standing.standing_spec`, beside the contacts:
+    the CoM over its start (PD, weight 10 across, 1 along the vertical), the pelvis's
+    world orientation (a pose task ``world~pelvis``, orientation weighted 5 while
+    teaching, so a reproduction of that pair drives it) and joint-limit avoidance on
+    acceleration level. Without the limits, the wrists of g1 run into their stops
+    along a reproduction and the impact tips it over; without the pelvis, it leans
+    and every pair rooted at the pelvis misses its prediction.
+
+    Args:
+        robot: the catalog robot.
+        scene: the live scene.
+    """
+    if not robot.floating_base or SCENE_LEVELS[scene] != "acceleration":
+        return []
+    tasks: list[dict] = [
+        {
+            "name": "com",
+            "type": "com",
+            "weights": [10.0, 10.0, 1.0],
+            "controller": {"type": "com", "acceleration": {"kp": FLOATING_TASK_KP}},
+        },
+        {
+            "name": "limits",
+            "type": "joint",
+            "joints": "actuated",
+            "weights": 20.0,
+            "controller": {
+                "type": "joint_limits",
+                "acceleration": {"kp": 1.0, "influence_distance": 0.15, "kv": 20.0},
+            },
+        },
+    ]
+    if SUPPORT_FRAME in robot.frames:
+        tasks.insert(
+            1,
+            {
+                "name": pair_name("world", SUPPORT_FRAME),
+                "type": "cartesian",
+                "root": "world",
+                "tip": SUPPORT_FRAME,
+                "weights": [0.0, 0.0, 0.0, 5.0, 5.0, 5.0],
+                "controller": {
+                    "type": "pose",
+                    "acceleration": {"kp": FLOATING_TASK_KP, "max_output": MAX_ACCEL},
+                },
+            },
+        )
+    return tasks
+
+
 def live_spec(
     robot: Robot,
     frames: list[str],
@@ -191,14 +254,17 @@ def live_spec(
 
     One Cartesian task per end effector (``<root>~<frame>``, weight 1), one relative
     task per pair of them (weight 0 while teaching), one radial potential field per
-    end effector around the obstacle (2.19, 5.1–5.3) and a low-weight posture. The
-    Cartesian P gain has the same bandwidth on both levels, critically damped on
-    acceleration level (``K_p = TASK_GAIN²``, ``K_d = 2 TASK_GAIN``).
+    end effector around the obstacle (2.19, 5.1–5.3) and a low-weight posture; a
+    floating base on torque level adds its :func:`support_tasks`. The Cartesian P gain
+    has the same bandwidth on both levels, critically damped on acceleration level
+    (``K_p = TASK_GAIN²``, ``K_d = 2 TASK_GAIN``), except on a floating base
+    (:data:`FLOATING_TASK_KP`).
     """
+    accel_kp = FLOATING_TASK_KP if robot.floating_base else TASK_GAIN**2
     pose = {
         "type": "pose",
         "velocity": {"kp": TASK_GAIN, "max_output": MAX_TWIST},
-        "acceleration": {"kp": TASK_GAIN**2, "max_output": MAX_ACCEL},
+        "acceleration": {"kp": accel_kp, "max_output": MAX_ACCEL},
     }
     field = {"kp": AVOID_GAIN, "influence_distance": AVOID_DISTANCE, "max_output": 0.5}
     avoid = {
@@ -246,6 +312,8 @@ def live_spec(
             "controller": posture,
         }
     )
+    names = {t["name"] for t in tasks}
+    tasks += [t for t in support_tasks(robot, scene) if t["name"] not in names]
     return ControllerSpec.from_dict(
         {
             "robot": robot.name,
@@ -485,7 +553,13 @@ class LiveLoop:
         solver = self.solver_name if solver is None else solver
         check_controller(self.robot, scene, solver)
         same = scene == self.spec.scene.type
+        tasks = self.spec.to_dict()["tasks"]
+        if not same:  # a floating base's support belongs to the torque level
+            tasks = [t for t in tasks if t["name"] not in SUPPORT_TASKS]
+            names = {t["name"] for t in tasks}
+            tasks += [t for t in support_tasks(self.robot, scene) if t["name"] not in names]
         spec = self.spec.replace(
+            tasks=tasks,
             scene=self.spec.scene if same else {"type": scene},
             solver=self.spec.solver if solver == self.solver_name else {"type": solver},
             contacts=self.spec.contacts if same else _live_contacts(self.robot, scene),
@@ -528,10 +602,13 @@ class LiveLoop:
     ) -> None:
         """Execute a trajectory: task targets (and weights) over time.
 
-        Trajectories run on velocity-level scenes only: with the learned priorities as
-        weights, task directions of weight near 0 are left undamped on acceleration
-        level (only the low posture task acts there), and the arms of the example
-        session reach several rad/s and saturate their torques.
+        On a fixed base, trajectories run on velocity-level scenes only: with the
+        learned priorities as weights, task directions of weight near 0 are left
+        undamped on acceleration level (only the low posture task acts there), and the
+        arms of the example session reach several rad/s and saturate their torques. A
+        floating base runs them on torque level, where its :func:`support_tasks` (CoM,
+        pelvis, joint limits) keep their teaching weights unless the trajectory covers
+        them, and the contacts hold the feet.
 
         Args:
             times: sample times (s from now), increasing, shape (n,).
@@ -539,10 +616,11 @@ class LiveLoop:
             weights: task name -> per-variable weights, shape (n, 6); tasks without
                 an entry keep weight 1, tasks not in ``targets`` get weight 0.
         """
-        if self.torque_mode:
+        if self.torque_mode and not self.robot.floating_base:
             raise InvalidInput(
                 "execute",
-                f"trajectories run on velocity-level scenes; the live scene is {self.scene_name!r}",
+                f"trajectories run on velocity-level scenes on a fixed base "
+                f"({self.robot.name!r}); the live scene is {self.scene_name!r}",
             )
         times = np.asarray(times, dtype=float)
         if times.ndim != 1 or times.size < 2 or np.any(np.diff(times) <= 0):
@@ -764,7 +842,7 @@ class LiveLoop:
                 self.control.set_target(name, pose=pose, twist=twist if moving else _NO_TWIST)
                 w = weights.get(name)
                 task.weights = 1.0 if w is None else (1.0 - s) * w[k] + s * w[k + 1]
-            else:
+            elif name not in SUPPORT_TASKS:
                 task.weights = 0.0
 
     def _run(self) -> None:

@@ -111,7 +111,8 @@ class ReproductionService(Service):
             and ``executed``.
 
         Raises:
-            InvalidInput: field ``execute`` when the live robot or scene cannot play it;
+            InvalidInput: field ``execute`` when the live robot or scene cannot play it (a
+                fixed base on a torque-level scene);
                 ``context.<name>`` for a bad context.
         """
         st = self.studio
@@ -123,11 +124,11 @@ class ReproductionService(Service):
                 f"the live robot is {st.robot_name!r}, the session's is "
                 f"{session.robot!r}; activate the session first",
             )
-        if execute and st.loop.torque_mode:
+        if execute and st.loop.torque_mode and not st.loop.robot.floating_base:
             raise InvalidInput(
                 "execute",
-                f"reproductions run on velocity-level scenes (velocity, velocity_qp); "
-                f"the live scene is {st.loop.scene_name!r}",
+                f"reproductions on a fixed base run on velocity-level scenes (velocity, "
+                f"velocity_qp); the live scene is {st.loop.scene_name!r}",
             )
         x_live = None
         if live and (from_robot or execute):
@@ -249,7 +250,7 @@ class ReproductionService(Service):
             so was played).
 
         Raises:
-            InvalidInput: field ``execute`` when a torque-level scene is live.
+            InvalidInput: field ``execute`` when a fixed base's torque-level scene is live.
         """
         st = self.studio
         session = st.store.get_session(session_id)
