@@ -44,16 +44,20 @@ def test_talos_stands_10_s_under_its_default_controller(robot_cache):
     assert (loop.scene_name, loop.solver_name) == ("acceleration_tsid", "qp")
     assert loop.torque_mode
     z0 = loop.sim.q[2]
-    margins, heights = [], []
+    soles = {f: loop.sim.frame_pose(f).translation[:2].copy() for f in talos.contact_frames}
+    margins, heights, slip = [], [], 0.0
     for k in range(int(round(10.0 / loop.period))):
         loop.cycle()
         if k % 25 == 0:
             loop.model.update(loop.sim.q, loop.sim.v)
             margins.append(_inside(_support_polygon(loop), loop.model.com()[:2]))
             heights.append(loop.sim.q[2] - z0)
+            for f, xy in soles.items():
+                slip = max(slip, float(np.linalg.norm(loop.sim.frame_pose(f).translation[:2] - xy)))
     assert loop.sim.time == pytest.approx(10.0, abs=1e-6)
     assert min(margins) > 0.02  # the CoM stays 2 cm inside the support polygon
     assert max(abs(h) for h in heights) < 0.02  # the pelvis neither sinks nor jumps
+    assert slip < 0.01, slip  # the soles stay where they stood (CoM and pelvis held)
     assert loop.stats().diverged == 0
 
 
