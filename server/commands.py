@@ -81,11 +81,12 @@ def _examples_args(p: argparse.ArgumentParser) -> None:
 )
 def _make_examples(args) -> int:
     from learning.demonstrator.examples import ARM_EXAMPLES
-    from server.examples import G1_EXAMPLE, arm_example_name, write_example
+    from server.examples import G1_EXAMPLE, TALOS_EXAMPLE, arm_example_name, write_example
 
     args.out.mkdir(parents=True, exist_ok=True)
     paths = [write_example(args.out / "rotate_object.wbcs")]
     paths.append(write_example(args.out / "rotate_panel_g1.wbcs", G1_EXAMPLE[0]))
+    paths.append(write_example(args.out / "rotate_panel_talos.wbcs", TALOS_EXAMPLE[0]))
     for family in ARM_EXAMPLES:
         paths.append(write_example(args.out / "arms" / arm_example_name(family), family))
     for path in paths:

@@ -128,6 +128,11 @@ def arm_example_name(family: str) -> str:
 #: the g1 example shipped as ``sessions/examples/rotate_panel_g1.wbcs`` (seeded like
 #: *Rotate Object*): family and contexts
 G1_EXAMPLE = ("rotate_panel", ("R11", "R12", "R21", "R22"))
+#: the Talos example shipped as ``sessions/examples/rotate_panel_talos.wbcs`` (seeded
+#: like g1's): family and contexts (R13 and R23, halfway, stay unseen)
+TALOS_EXAMPLE = ("rotate_panel@talos", ("R11", "R12", "R21", "R22"))
+#: the humanoid examples: family -> contexts taught
+HUMANOID_EXAMPLES = dict([G1_EXAMPLE, TALOS_EXAMPLE])
 
 
 def write_example(path: Path, family: str | None = None) -> Path:
@@ -136,8 +141,9 @@ def write_example(path: Path, family: str | None = None) -> Path:
     Args:
         path: archive to write.
         family: an arm family of :data:`learning.demonstrator.examples.ARM_EXAMPLES`
-            (``place_object@ur5``) or :data:`G1_EXAMPLE`'s family (*Rotate Panel* on
-            ``g1``, standing); *Rotate Object* on ``dual_panda`` when None.
+            (``place_object@ur5``) or a family of :data:`HUMANOID_EXAMPLES` (*Rotate
+            Panel* on ``g1`` or ``talos``, standing); *Rotate Object* on ``dual_panda``
+            when None.
     """
     import tempfile
 
@@ -147,7 +153,7 @@ def write_example(path: Path, family: str | None = None) -> Path:
     if family is None:
         example = rotate_object_example(n=EXAMPLE_PER_CONTEXT, stride=EXAMPLE_STRIDE)
     else:
-        contexts = ARM_EXAMPLES.get(family) or dict([G1_EXAMPLE])[family]
+        contexts = ARM_EXAMPLES.get(family) or HUMANOID_EXAMPLES[family]
         n = ARM_EXAMPLE_PER_CONTEXT if family in ARM_EXAMPLES else EXAMPLE_PER_CONTEXT
         example = family_example(family, contexts, n=n, stride=EXAMPLE_STRIDE)
     with tempfile.TemporaryDirectory() as tmp, SessionStore(Path(tmp) / "store") as store:

@@ -50,12 +50,18 @@ FAMILIES = (
 def family(name: str) -> TaskFamily:
     """Return the task family ``name``.
 
-    Arm families carry their robot: ``place_object@ur5`` (:mod:`.arm`).
+    Arm families carry their robot: ``place_object@ur5`` (:mod:`.arm`); so do the
+    humanoid families on another humanoid than g1: ``rotate_panel@talos``
+    (:mod:`.humanoid_scaled`).
 
     Raises:
         KeyError: unknown family; the message lists the known ones.
     """
     if "@" in name:
+        from .humanoid_scaled import HUMANOID_FAMILIES, humanoid_family
+
+        if name.partition("@")[0] in HUMANOID_FAMILIES:
+            return humanoid_family(name)
         from .arm import arm_family
 
         return arm_family(name)
