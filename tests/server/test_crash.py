@@ -106,16 +106,25 @@ def _wait_running(api, jid: str, timeout: float = 180) -> None:
         time.sleep(0.2)
 
 
-def _job_processes(data_dir, jid: str, wait_workers: int = 0, timeout: float = 120):
-    """(pid, start ticks) of a job's process and of its workers (at least ``wait_workers``)."""
-    record = json.loads((data_dir / "work" / jid / "process.json").read_text())
+def _wait_generations(api, jid: str, timeout: float = 240) -> None:
+    """Wait until an optimize job has reported a finished CMA-ES generation."""
+    _wait_running(api, jid)
     deadline = time.monotonic() + timeout
     while True:
-        procs = [(p, _start_ticks(p)) for p in [record["pid"], *_descendants(record["pid"])]]
-        procs = [(p, t) for p, t in procs if t is not None]
-        if len(procs) > wait_workers or time.monotonic() > deadline:
-            return procs
-        time.sleep(0.5)
+        job = api.get(f"/api/jobs/{jid}").json()
+        assert job["state"] == "running", job  # not failed, and not finished already
+        if job["message"].startswith("generation "):
+            return
+        assert time.monotonic() < deadline, "the optimization reported no generation"
+        time.sleep(0.2)
+
+
+def _job_processes(data_dir, jid: str) -> list[tuple[int, int]]:
+    """(pid, start ticks) of a job's process and of every process it started."""
+    record = json.loads((data_dir / "work" / jid / "process.json").read_text())
+    assert _start_ticks(record["pid"]) == record["start"], "the job process is not running"
+    procs = [(p, _start_ticks(p)) for p in [record["pid"], *_descendants(record["pid"])]]
+    return [(p, t) for p, t in procs if t is not None]
 
 
 def _integrity(data_dir) -> str:
@@ -123,15 +132,6 @@ def _integrity(data_dir) -> str:
         return db.execute("PRAGMA integrity_check").fetchone()[0]
 
 
-@pytest.mark.xfail(
-    reason=(
-        "known bug, open: on main after the last merges the optimize job's processes are "
-        "gone within seconds of it running (the test finds no job or rollout process to "
-        "kill); it passed on the hardening branch, so a later merge changed how optimize "
-        "jobs start"
-    ),
-    strict=False,
-)
 @pytest.mark.timeout(1200)
 def test_kill_9_during_a_fit_an_optimize_and_an_import_leaves_no_process_and_a_sound_store(
     tmp_path,
@@ -168,9 +168,10 @@ def test_kill_9_during_a_fit_an_optimize_and_an_import_leaves_no_process_and_a_s
         )
         assert opt.status_code == 202, opt.text
         opt = opt.json()
-        _wait_running(api, opt["id"])
-        opt_procs = _job_processes(tmp_path, opt["id"], wait_workers=1)
-        assert len(opt_procs) >= 2  # the job process and its rollout worker
+        # Killed while CMA-ES runs its rollouts (in the job process: one serial backend).
+        _wait_generations(api, opt["id"])
+        opt_procs = _job_processes(tmp_path, opt["id"])
+        assert len(opt_procs) >= 1, opt_procs
     finally:
         proc.kill()
         proc.wait(30)
