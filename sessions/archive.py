@@ -43,7 +43,7 @@ import numpy as np
 from learning.context import ContextError
 from learning.files import write_atomic
 
-from .demofile import read_parquet
+from .demofile import DemoArrays, read_parquet
 from .errors import ArchiveError, Conflict, Corrupt, InvalidInput, TooLarge
 from .migrations import SCHEMA_VERSION
 from .store import (
@@ -318,6 +318,8 @@ def import_session(
     limits: Limits | None = None,
     validate_controller: Callable[[str, str], None] | None = None,
     robot_sizes: Callable[[str], tuple[int, int]] | None = None,
+    check_frames: Callable[[str, list[str]], None] | None = None,
+    check_demonstration: Callable[[str, DemoArrays], None] | None = None,
 ) -> SessionInfo:
     """Import an archive made by :func:`export_session`.
 
@@ -332,6 +334,11 @@ def import_session(
             spec that is not valid for the session's robot; no check when None.
         robot_sizes: ``robot -> (nq, nv)``; every demonstration must have these sizes
             (checked from the Parquet footer before its data is read); no check when None.
+        check_frames: ``(robot, task_frames)`` raises :class:`InvalidInput` for a frame the
+            robot lacks; no check when None.
+        check_demonstration: ``(robot, arrays)`` raises :class:`InvalidInput` naming the
+            field a demonstration does not fit the robot in (the API's upload check); no
+            check when None.
 
     Returns:
         The imported session.
@@ -358,6 +365,8 @@ def import_session(
                 limits,
                 validate_controller,
                 robot_sizes,
+                check_frames,
+                check_demonstration,
             )
         except (ArchiveError, Conflict, TooLarge):
             raise
@@ -376,6 +385,8 @@ def _import(
     limits,
     validate_controller=None,
     robot_sizes=None,
+    check_frames=None,
+    check_demonstration=None,
 ) -> SessionInfo:
     members = _check_members(zf, limits)
     try:
@@ -403,6 +414,13 @@ def _import(
     frames = _require(s, "task_frames", list, "session")
     if len(frames) < 2 or not all(isinstance(f, str) for f in frames):
         raise ArchiveError("task_frames needs at least two names", field="session.task_frames")
+    if check_frames is not None:
+        try:
+            check_frames(robot, frames)
+        except InvalidInput as exc:
+            raise ArchiveError(
+                f"session.task_frames: {exc.reason}", field="session.task_frames"
+            ) from None
     try:
         schema = parse_context_schema(_require(s, "context_schema", list, "session"))
     except InvalidInput as exc:
@@ -440,6 +458,14 @@ def _import(
         blob = take(rel, where, d["sha256"])
         try:
             arrays = read_parquet(blob, nq, nv)
+            if check_demonstration is not None:
+                check_demonstration(robot, arrays)
+        except InvalidInput as exc:  # the demonstration does not fit the robot
+            raise ArchiveError(
+                f"{where} (demonstration {did}): {exc.field} {exc.reason}",
+                field=f"{where}.{exc.field}",
+            ) from None
+        try:
             context = schema.validate(_require(d, "context", dict, where))
         except (ContextError, InvalidInput) as exc:
             raise ArchiveError(f"{where}: {exc}", field=where) from None

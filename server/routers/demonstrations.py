@@ -15,6 +15,7 @@ from sessions import DemoArrays, InvalidInput
 
 from .. import schemas as S
 from ..deps import DemoDep, ServicesDep, SessionDep, StudioDep
+from ..services import robot_fit
 from .common import ERRORS
 from .sessions import read_limited, robot_sizes
 
@@ -67,10 +68,7 @@ def get_demonstration(
 def upload_demonstration(session: SessionDep, body: S.DemoIn, st: StudioDep) -> S.DemoOut:
     """Store a demonstration given as arrays (JSON)."""
     arrays = DemoArrays.from_json(body.arrays.model_dump())
-    nq, nv = robot_sizes(st, session.robot)
-    for field, arr, size, name in (("q", arrays.q, nq, "nq"), ("qd", arrays.qd, nv, "nv")):
-        if arr.shape[1] != size:
-            raise InvalidInput(field, f"has {arr.shape[1]} columns, the robot has {name} = {size}")
+    robot_fit.check_demonstration(st.robot(session.robot), arrays)
     info = st.store.add_demonstration(
         session.id, arrays, body.context, body.label, source="uploaded"
     )
@@ -82,6 +80,7 @@ def _store_parquet(st, session, data: bytes, ctx: dict, label: str) -> sessions.
     # The footer's declared sizes are checked against the file and the robot before
     # any column is decoded (sessions.demofile.check_layout).
     arrays = sessions.read_parquet(data, *robot_sizes(st, session.robot))
+    robot_fit.check_demonstration(st.robot(session.robot), arrays)
     info = st.store.add_demonstration(session.id, arrays, ctx, label, source="uploaded")
     st.notify()
     return info

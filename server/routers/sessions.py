@@ -15,6 +15,7 @@ from sessions import InvalidInput, TooLarge
 from .. import schemas as S
 from ..deps import SessionDep, StudioDep
 from ..learn import validate_model_file
+from ..services import robot_fit
 from ..services.controller_spec import validate_archive_spec
 from ..studio import Studio
 from .common import ERRORS
@@ -50,8 +51,7 @@ async def read_limited(upload: UploadFile, limit: int) -> bytes:
 
 def robot_sizes(st: Studio, robot: str) -> tuple[int, int]:
     """``(nq, nv)`` of a catalog robot, the sizes every demonstration of it must have."""
-    model = st.robot(robot).model
-    return int(model.nq), int(model.nv)
+    return robot_fit.robot_sizes(st.robot(robot))
 
 
 @router.get("/sessions", response_model=list[S.SessionOut])
@@ -65,12 +65,7 @@ def create_session(body: S.SessionIn, st: StudioDep) -> S.SessionOut:
     """Create a session for a catalog robot and some of its task frames."""
     if not st.known_robot(body.robot):
         raise InvalidInput("robot", f"unknown robot {body.robot!r}; known: {robots.names()}")
-    robot = st.robot(body.robot)
-    for f in body.task_frames:
-        if f not in robot.frames:
-            raise InvalidInput(
-                "task_frames", f"{f!r} is not a frame of {body.robot}: {list(robot.frames)}"
-            )
+    robot_fit.check_task_frames(st.robot(body.robot), body.task_frames)
     info = st.store.create_session(
         body.name, body.robot, body.task_frames, schema_data(body.context_schema), body.description
     )
@@ -129,6 +124,10 @@ async def import_session(
         validate_model=validate_model_file,
         validate_controller=validate_archive_spec,
         robot_sizes=lambda robot: robot_sizes(st, robot),
+        check_frames=lambda robot, frames: robot_fit.check_task_frames(st.robot(robot), frames),
+        check_demonstration=lambda robot, arrays: robot_fit.check_demonstration(
+            st.robot(robot), arrays
+        ),
     )
     st.notify()
     return await run_in_threadpool(session_out, st, info)

@@ -13,9 +13,11 @@ import zipfile
 import pytest
 from fastapi.testclient import TestClient
 
+import sessions
 from server.app import create_app
 from server.config import StudioConfig
 from server.security import CLIENT_HEADER
+from sessions import DemoArrays
 
 LIMIT = 8 * 2**20
 EVIL = "http://evil.example"
@@ -83,6 +85,52 @@ def _rezip(archive: bytes, edit) -> bytes:
                 data = json.dumps(manifest).encode()  # NaN written as NaN on purpose
             dst.writestr(info, data)
     return out.getvalue()
+
+
+def _rezip_demo(archive: bytes, edit) -> bytes:
+    """The archive with its first demonstration's arrays replaced by ``edit(arrays)``."""
+    src = zipfile.ZipFile(io.BytesIO(archive))
+    manifest = json.loads(src.read("manifest.json"))
+    manifest["session"]["id"] = "abcdefabcdef"
+    row = manifest["demonstrations"][0]
+    bad = edit(sessions.read_parquet(src.read(row["file"]))).to_parquet_bytes()
+    row["sha256"] = hashlib.sha256(bad).hexdigest()
+    out = io.BytesIO()
+    with zipfile.ZipFile(out, "w") as dst:
+        for info in src.infolist():
+            data = src.read(info)
+            if info.filename == "manifest.json":
+                data = json.dumps(manifest).encode()
+            elif info.filename == row["file"]:
+                data = bad
+            dst.writestr(info, data)
+    return out.getvalue()
+
+
+def _arrays(a: DemoArrays, **changes) -> DemoArrays:
+    fields = {k: getattr(a, k) for k in ("t", "q", "qd", "pairs", "poses", "twists")}
+    return DemoArrays(**{**fields, **changes})
+
+
+def _bare(archive: bytes, edit) -> bytes:
+    """The session alone (no demonstrations, models or jobs), its manifest edited."""
+    manifest = json.loads(zipfile.ZipFile(io.BytesIO(archive)).read("manifest.json"))
+    manifest["session"]["id"] = "abcdefabcdef"
+    for key in ("demonstrations", "models", "reproductions", "optimization_runs", "jobs"):
+        manifest[key] = []
+    edit(manifest)
+    out = io.BytesIO()
+    with zipfile.ZipFile(out, "w") as dst:
+        dst.writestr("manifest.json", json.dumps(manifest))
+    return out.getvalue()
+
+
+def _ghost_pair(a: DemoArrays) -> DemoArrays:
+    return _arrays(a, pairs=((a.pairs[0][0], "ghost_frame"), *a.pairs[1:]))
+
+
+def _ghost_frame(m):
+    m["session"]["task_frames"][-1] = "ghost_frame"
 
 
 def _set(path, value):
@@ -242,6 +290,41 @@ CASES = {
         lambda a: _import(_rezip(a, _set(["demonstrations", 0, "created"], float("inf")))),
         422,
         "demonstrations[0].created",
+    ),
+    "import frame the robot lacks": (
+        "POST",
+        "/api/sessions/import",
+        lambda a: _import(_rezip(a, _ghost_frame)),
+        422,
+        "session.task_frames",
+    ),
+    "import bare session, frame the robot lacks": (
+        "POST",
+        "/api/sessions/import",
+        lambda a: _import(_bare(a, _ghost_frame)),
+        422,
+        "session.task_frames",
+    ),
+    "import demo q of 3 columns": (
+        "POST",
+        "/api/sessions/import",
+        lambda a: _import(_rezip_demo(a, lambda d: _arrays(d, q=d.q[:, :3]))),
+        422,
+        "demonstrations[0].q",
+    ),
+    "import demo qd of 3 columns": (
+        "POST",
+        "/api/sessions/import",
+        lambda a: _import(_rezip_demo(a, lambda d: _arrays(d, qd=d.qd[:, :3]))),
+        422,
+        "demonstrations[0].qd",
+    ),
+    "import demo pair on a frame the robot lacks": (
+        "POST",
+        "/api/sessions/import",
+        lambda a: _import(_rezip_demo(a, _ghost_pair)),
+        422,
+        "demonstrations[0].pairs",
     ),
     "NUL in a name": (
         "POST",

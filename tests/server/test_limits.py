@@ -144,8 +144,8 @@ def test_archive_demonstration_with_the_wrong_q_for_the_robot_is_refused(client,
     before = _stored(client)
     r = client.post("/api/sessions/import", files={"file": ("a.wbcs", out.getvalue())})
     assert r.status_code == 422, r.text
-    assert r.json()["field"] == "demonstrations[0]"
-    assert "q: has 3 columns" in r.json()["detail"]
+    assert r.json()["field"] == "demonstrations[0].q"
+    assert f"(demonstration {row['id']}): q has 3 columns" in r.json()["detail"]
     assert _stored(client) == before
 
 
