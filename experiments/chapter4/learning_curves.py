@@ -81,14 +81,13 @@ gave GMR 1.35 / 0.80 / 0.56 / 0.45 against MLP 1.00 and GBR 1.11 at 450 samples
 from __future__ import annotations
 
 import json
-import multiprocessing
 from collections.abc import Mapping, Sequence
-from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
+from learning.lifetime import worker_pool
 from learning.models.baselines import REGRESSORS, RegressorPolicy
 from learning.preprocessing import TrajectorySet
 from learning.selection import grid_search, param_grid
@@ -177,10 +176,11 @@ def _cell(
 def _run_cells(cells: Sequence[Mapping[str, Any]], n_jobs: int) -> list[dict]:
     if n_jobs <= 1:
         return [_cell(**c) for c in cells]
-    ctx = multiprocessing.get_context("spawn")
     # Largest training sets first: the longest cells do not end up last on one worker.
     order = sorted(range(len(cells)), key=lambda i: -cells[i]["train"].n_demos)
-    with ProcessPoolExecutor(max_workers=n_jobs, mp_context=ctx) as pool:
+    # Spawned workers that die with this process, even by kill -9 (learning.lifetime);
+    # they stay in its process group, so a job's group kill takes them along.
+    with worker_pool(n_jobs) as pool:
         futures = {i: pool.submit(_cell, **cells[i]) for i in order}
         return [futures[i].result() for i in range(len(cells))]
 
