@@ -1,13 +1,23 @@
 """Controllers as data: a ControllerSpec validates with the field named, and builds the
-same controller as the hand assembly it replaced (equal solutions on random states)."""
+same controller as the hand assembly it replaced.
+
+Each example session's shipped spec equals the live loop's spec for that session, and
+built it makes the same QP data (every matrix and vector, bit for bit) and the same
+solutions (to 1e-9, no fallback) as the hand assembly on 20 random states; so does the
+standing controller of the humanoid demonstrator."""
 
 from __future__ import annotations
 
 import itertools
+import json
+import zipfile
+from importlib import resources
+from pathlib import Path
 
 import numpy as np
 import pytest
 
+from server.live import initial_controller, live_spec
 from wbc import specs
 from wbc.bindings import (
     AccelerationFieldBinding,
@@ -145,9 +155,8 @@ def assert_same_problem(p1, p2) -> None:
 def assert_same_solutions(robot, built, hand, spread=0.3, seed=0, tol=1e-9):
     """Equal problems (bit for bit), and solutions equal to ``tol`` (relative when > 1).
 
-    Two solves of bitwise-equal problems can differ in the round-off of the solver's
-    arithmetic (the order of its sums follows the memory layout); on the
-    ill-conditioned TSID problem that reaches the solver's own tolerance.
+    Both solvers must solve every problem (no least-squares fallback), so equal answers
+    are the QP's, not the fallback's.
     """
     model, scene, solver, bindings = hand
     rng = np.random.default_rng(seed)
@@ -163,24 +172,46 @@ def assert_same_solutions(robot, built, hand, spread=0.3, seed=0, tol=1e-9):
         assert_same_problem(problem, built_problem)
         x_hand = solver.solve(problem)
         x_spec = built.solver.solve(built_problem)
+        assert not solver.info.fallback and not built.solver.info.fallback
         assert np.isfinite(x_hand).all()
         scale = max(1.0, float(np.abs(x_hand).max()))
         worst = max(worst, float(np.abs(x_spec - x_hand).max()) / scale)
     assert worst <= tol, worst
 
 
-def test_the_example_session_spec_builds_todays_live_controller(dual_panda):
-    spec = specs.load("rotate_object")
-    assert spec.robot == "dual_panda" and (spec.scene.type, spec.solver.type) == (
-        "velocity_qp",
-        "qp",
-    )
-    built = build(spec, dual_panda)
-    hand = hand_assembled_live(
-        dual_panda, ["left_hand", "right_hand"], "base", "velocity_qp", "qp", 250.0
-    )
+def _example_archives() -> list[Path]:
+    folder = Path(str(resources.files("sessions") / "examples"))
+    return sorted([*folder.glob("*.wbcs"), *folder.glob("arms/*.wbcs")])
+
+
+def _live_root(robot, task_frames: list[str]) -> str:
+    # as the studio roots a session's live tasks (server.studio.Studio._root_for)
+    first = task_frames[0]
+    return first if first in ("world", "base") and first not in robot.driven_frames else "world"
+
+
+def test_every_example_session_has_a_shipped_spec():
+    assert {p.stem for p in _example_archives()} <= set(specs.names())
+    assert len(_example_archives()) >= 4
+
+
+@pytest.mark.parametrize("archive", _example_archives(), ids=lambda p: p.stem)
+def test_the_example_session_spec_builds_todays_live_controller(robot_cache, archive):
+    with zipfile.ZipFile(archive) as zf:
+        session = json.loads(zf.read("manifest.json"))["session"]
+    robot = robot_cache(session["robot"])
+    root = _live_root(robot, session["task_frames"])
+    scene, solver = initial_controller(robot)
+    spec = specs.load(archive.stem)
+    # the shipped YAML is the controller the live loop makes for this session today
+    assert spec == live_spec(robot, list(robot.driven_frames), root, scene, solver, 250.0)
+    assert (spec.scene.type, spec.solver.type) == (scene, solver)
+    built = build(spec, robot)
+    hand = hand_assembled_live(robot, list(robot.driven_frames), root, scene, solver, 250.0)
     assert [t.name for t in built.scene.tasks] == [t.name for t in hand[1].tasks]
-    assert_same_solutions(dual_panda, built, hand)
+    # a floating base stands on its soles only near the default posture
+    spread = 0.05 if robot.floating_base else 0.3
+    assert_same_solutions(robot, built, hand, spread=spread)
 
 
 @pytest.mark.parametrize("scene,solver", [("velocity", "hls"), ("acceleration", "qp")])
@@ -196,11 +227,9 @@ def test_the_example_spec_on_other_scenes_equals_the_hand_assembly(dual_panda, s
 def test_the_standing_spec_builds_the_standing_controller(g1):
     hands = ("left_hand", "right_hand")
     built = build(standing_spec(g1, hands, 250.0), g1)
-    # the soles rest on the floor only near the default posture: small perturbations.
-    # The problems are equal bit for bit; the solutions to the QP's accuracy (eps_abs
-    # 1e-6 on wrenches of hundreds of newtons).
+    # the soles rest on the floor only near the default posture: small perturbations
     hand = hand_assembled_standing(g1, hands)
-    assert_same_solutions(g1, built, hand, spread=0.05, seed=2, tol=1e-3)
+    assert_same_solutions(g1, built, hand, spread=0.05, seed=2)
 
 
 def test_yaml_and_json_round_trip(tmp_path):
