@@ -85,23 +85,73 @@ class SquatRun:
     fallbacks: int
 
 
-def _squat_spec(robot, kind: str, dt: float, limit_margin=None) -> ControllerSpec:
+#: P gain of the squat's CoM and pelvis tasks (1/s) and the CoM velocity bound (m/s)
+SQUAT_KP, SQUAT_MAX_SPEED = 2.0, 0.3
+#: weight of the joint-limit task at a limit (its activation scales it, 5.3)
+SQUAT_LIMIT_WEIGHT = 0.5
+
+
+def _squat_spec(
+    robot,
+    kind: str,
+    dt: float,
+    limit_margin=None,
+    eps_abs: float = EPS_ABS,
+    balance_kp: float = SQUAT_KP,
+    limit_box: tuple[np.ndarray, np.ndarray] | None = None,
+) -> ControllerSpec:
     """The squat controller: CoM and pelvis orientation, CoM height and joint limits.
 
     CoM over the feet and the pelvis orientation on the first level; the CoM height
-    and the joint-limit task (its weights set per cycle) on the second; the feet are
-    rigid contacts.
+    and the joint-limit task (activation-weighted, 5.3) on the second; the feet are
+    rigid contacts. Both CoM tasks get the same target; the horizontal one has the
+    gain ``balance_kp``.
+
+    Args:
+        robot: the hybrid robot (``kind`` "hybrid") or its serial abstraction.
+        kind: "hybrid" (actuation space) or "serial".
+        dt: control period (s).
+        limit_margin: shrinks the hybrid scene's actuator box (actuator units).
+        eps_abs: the QP's accuracy.
+        balance_kp: P gain of the horizontal CoM task (1/s).
+        limit_box: ``(lower, upper)`` of the joint-limit avoidance, whose
+            repulsion then is the caller's (it acts on the commands, which the
+            model's state need not hold); default the robot's limits, driven by
+            the built controller from the model's joints.
     """
     hybrid_model = kind == "hybrid"
     settings: dict = {"dt": dt}
     if hybrid_model and limit_margin is not None:
         settings["limit_margin"] = limit_margin
+    lo, hi = robot.position_limits if limit_box is None else limit_box
+
+    def com(kp: float) -> dict:
+        return {"type": "com", "velocity": {"kp": kp, "max_output": SQUAT_MAX_SPEED}}
+
+    limits: dict = {
+        "name": "joint_limits",
+        "type": "joint",
+        "joints": "actuated",
+        "weights": SQUAT_LIMIT_WEIGHT,
+        "priority": 1,
+    }
+    if limit_box is None:
+        limits["controller"] = {
+            "type": "joint_limits",
+            "velocity": {"kp": 0.05, "influence_distance": (0.1 * (hi - lo)).tolist()},
+        }
     return ControllerSpec.from_dict(
         {
             "robot": robot.name,
             "rate_hz": 1.0 / dt,
             "tasks": [
-                {"name": "com_xy", "type": "com", "weights": [1.0, 1.0, 0.0], "priority": 0},
+                {
+                    "name": "com_xy",
+                    "type": "com",
+                    "weights": [1.0, 1.0, 0.0],
+                    "priority": 0,
+                    "controller": com(balance_kp),
+                },
                 {
                     "name": "pelvis",
                     "type": "cartesian",
@@ -109,15 +159,16 @@ def _squat_spec(robot, kind: str, dt: float, limit_margin=None) -> ControllerSpe
                     "tip": "pelvis",
                     "weights": [0, 0, 0, 1, 1, 1],
                     "priority": 0,
+                    "controller": {"type": "pose", "velocity": {"kp": SQUAT_KP}},
                 },
-                {"name": "com_z", "type": "com", "weights": [0.0, 0.0, 1.0], "priority": 1},
                 {
-                    "name": "joint_limits",
-                    "type": "joint",
-                    "joints": "actuated",
-                    "weights": 0.0,
+                    "name": "com_z",
+                    "type": "com",
+                    "weights": [0.0, 0.0, 1.0],
                     "priority": 1,
+                    "controller": com(SQUAT_KP),
                 },
+                limits,
             ],
             "contacts": list(FEET),
             "limits": {"gain": 0.5},
@@ -125,37 +176,32 @@ def _squat_spec(robot, kind: str, dt: float, limit_margin=None) -> ControllerSpe
                 "type": "actuation_velocity" if hybrid_model else "velocity_qp",
                 "settings": settings,
             },
-            "solver": {"type": "qp", "settings": {"eps_abs": EPS_ABS}},
+            "solver": {"type": "qp", "settings": {"eps_abs": eps_abs}},
         }
     )
 
 
-def _squat_scene(robot, kind: str, dt: float, limit_margin=None):
-    """Return ``(model, tasks, scene)`` of the squat for the hybrid or the serial model.
-
-    ``limit_margin`` (actuator units) shrinks the hybrid box; the serial box is
-    the conservative one of ``robot.serial`` already.
-    """
-    target = robot if kind == "hybrid" else robot.serial
-    wbc = build(_squat_spec(target, kind, dt, limit_margin), target)
-    return wbc.model, list(wbc.tasks.values()), wbc.scene
+def _squat_reference(t: float, c0: np.ndarray, duration: float, depth: float):
+    """CoM reference (m) and its velocity (m/s) of the squat at time ``t`` (s)."""
+    phase = 0.5 * (1.0 - np.cos(2.0 * np.pi * t / duration))
+    c_ref = c0 + np.array([0.0, 0.0, -depth * phase])
+    c_ref_dot = np.array([0.0, 0.0, -depth * np.pi / duration * np.sin(2.0 * np.pi * t / duration)])
+    return c_ref, c_ref_dot
 
 
 def _squat(kind: str, duration: float, dt: float, depth: float) -> SquatRun:
     robot = hybrid.load("hybrid_ankle_legs")
     kin = hybrid.ClosedLoopKinematics(robot)
     serial = robot.serial
-    model, tasks, scene = _squat_scene(robot, kind, dt)
-    com_xy, pelvis, com_z, limits = tasks
-    lo, hi = (robot if kind == "hybrid" else serial).position_limits
-    solver = QPSolver(eps_abs=EPS_ABS)
-    ctrl = CartesianPositionController(kp=2.0, max_output=0.3)
-    avoid = JointLimitAvoidance(lo, hi, kp=0.05, influence_distance=0.1 * (hi - lo))
-    ori = CartesianPositionController(kp=2.0)
-    q = (robot.q0 if kind == "hybrid" else serial.q0).copy()
+    target = robot if kind == "hybrid" else serial
+    wbc = build(_squat_spec(target, kind, dt), target)
+    model = wbc.model
+    com_tasks = (wbc.binding("com_xy"), wbc.binding("com_z"))
+    lo, hi = target.position_limits
+    q = target.q0.copy()
     model.update(q)
     c0 = model.com().copy()
-    pelvis_ref = model.frame_pose("pelvis")
+    wbc.binding("pelvis").set_target(pose=model.frame_pose("pelvis"))
     act_idx = [
         robot.actuated_joints.index(f"{side}_act{i}") for side in ("left", "right") for i in (1, 2)
     ]
@@ -168,22 +214,11 @@ def _squat(kind: str, duration: float, dt: float, depth: float) -> SquatRun:
     q_full = robot.q0.copy()
     nb = 6
     for k in range(n):
-        phase = 0.5 * (1.0 - np.cos(2.0 * np.pi * t[k] / duration))
-        c_ref = c0 + np.array([0.0, 0.0, -depth * phase])
-        c_ref_dot = np.array(
-            [0.0, 0.0, -depth * np.pi / duration * np.sin(2.0 * np.pi * t[k] / duration)]
-        )
-        model.update(q)
-        c = model.com()
-        v = ctrl.compute(_pose(c_ref), _pose(c), np.concatenate([c_ref_dot, np.zeros(3)]))
-        com_xy.set_reference(v[:3])
-        com_z.set_reference(v[:3])
-        pelvis.set_reference(ori.compute(pelvis_ref, model.frame_pose("pelvis")))
-        joints = model.actuator_positions if kind == "hybrid" else q[serial.actuated_q]
-        limits.set_reference(avoid.compute(joints))
-        limits.weights = 0.5 * avoid.activation
-        x = solver.solve(scene.build_problem())
-        dv = np.zeros(robot.nv if kind == "hybrid" else serial.nv)
+        c_ref, c_ref_dot = _squat_reference(t[k], c0, duration, depth)
+        for b in com_tasks:
+            b.set_target(position=c_ref, velocity=c_ref_dot)
+        x = wbc.compute(q)
+        dv = np.zeros(target.nv)
         if kind == "hybrid":
             dv[:nb] = x[:nb] * dt
             u = model.actuator_positions + x[nb:] * dt
@@ -208,7 +243,7 @@ def _squat(kind: str, duration: float, dt: float, depth: float) -> SquatRun:
                 for f, p0 in zip(FEET, feet0, strict=True)
             ),
         )
-    return SquatRun(t, com, com_own, acts, pitch, drift, inside, solver.fallback_count)
+    return SquatRun(t, com, com_own, acts, pitch, drift, inside, wbc.solver.fallback_count)
 
 
 @dataclass
@@ -305,14 +340,24 @@ def _squat_mujoco(
     lo, hi = robot.position_limits
     prismatic = [robot.mechanism.joint(j).kind == "prismatic" for j in robot.actuated_joints]
     margin = np.where(prismatic, SQUAT_MARGIN_PRISMATIC, SQUAT_MARGIN_REVOLUTE)
-    model, tasks, scene = _squat_scene(robot, kind, dt, limit_margin=margin)
-    com_xy, pelvis, com_z, limits = tasks
     box_lo, box_hi = (lo + margin, hi - margin) if kind == "hybrid" else serial.position_limits
-    solver = QPSolver(eps_abs=SQUAT_MUJOCO_EPS_ABS)
-    ctrl = CartesianPositionController(kp=2.0, max_output=0.3)
-    balance = CartesianPositionController(kp=SQUAT_BALANCE_KP, max_output=0.3)
+    target = robot if kind == "hybrid" else serial
+    spec = _squat_spec(
+        target,
+        kind,
+        dt,
+        limit_margin=margin,
+        eps_abs=SQUAT_MUJOCO_EPS_ABS,
+        balance_kp=SQUAT_BALANCE_KP,
+        limit_box=(box_lo, box_hi),
+    )
+    wbc = build(spec, target)
+    model, scene = wbc.model, wbc.scene
+    com_xy, com_z, pelvis = (wbc.binding(n) for n in ("com_xy", "com_z", "pelvis"))
+    # The box bounds the commands, not the measured strokes the model holds: the
+    # repulsion is computed here on the command.
+    limits = wbc.task("joint_limits")
     avoid = JointLimitAvoidance(box_lo, box_hi, kp=0.05, influence_distance=0.1 * (box_hi - box_lo))
-    ori = CartesianPositionController(kp=2.0)
     sim = ClosedLoopSimulation(robot, physics_hz=SQUAT_PHYSICS_HZ)
     dyn = model if kind == "hybrid" else ActuationModel(robot)
     feet_ids = [dyn.frame_index(f) for f in FEET]
@@ -332,7 +377,7 @@ def _squat_mujoco(
 
     model.update(q_full if kind == "hybrid" else serial_q(q_full))
     c0 = model.com().copy()
-    pelvis_ref = model.frame_pose("pelvis")
+    pelvis.set_target(pose=model.frame_pose("pelvis"))
     command = kin.actuators_of(q_full) if kind == "hybrid" else serial_q(q_full)[serial.actuated_q]
     act_idx = [
         robot.actuated_joints.index(f"{side}_act{i}") for side in ("left", "right") for i in (1, 2)
@@ -343,11 +388,7 @@ def _squat_mujoco(
     com, support, acts = np.zeros(n), np.zeros(n), np.zeros((n, 4))
     inside, excess, lag, drift, residual = True, -np.inf, 0.0, 0.0, 0.0
     for k in range(n):
-        phase = 0.5 * (1.0 - np.cos(2.0 * np.pi * t[k] / duration))
-        c_ref = c0 + np.array([0.0, 0.0, -depth * phase])
-        c_ref_dot = np.array(
-            [0.0, 0.0, -depth * np.pi / duration * np.sin(2.0 * np.pi * t[k] / duration)]
-        )
+        c_ref, c_ref_dot = _squat_reference(t[k], c0, duration, depth)
         measured = sim.q
         q_full = kin.forward(kin.actuators_of(measured), measured).q
         if kind == "hybrid":
@@ -360,14 +401,13 @@ def _squat_mujoco(
             qs = serial_q(q_full)
             qs[serial.actuated_q] = command
             model.update(qs)
-        c = model.com()
-        v = ctrl.compute(_pose(c_ref), _pose(c), np.concatenate([c_ref_dot, np.zeros(3)]))
-        com_xy.set_reference(balance.compute(_pose(c_ref), _pose(c), np.zeros(6))[:3])
-        com_z.set_reference(v[:3])
-        pelvis.set_reference(ori.compute(pelvis_ref, model.frame_pose("pelvis")))
+        # balance on the measured CoM alone; the height follows the squat's reference
+        com_xy.set_target(position=c_ref)
+        com_z.set_target(position=c_ref, velocity=c_ref_dot)
+        wbc.update_references()
         limits.set_reference(avoid.compute(command))
-        limits.weights = 0.5 * avoid.activation
-        x = solver.solve(scene.build_problem())
+        limits.weights = SQUAT_LIMIT_WEIGHT * avoid.activation
+        x = wbc.solve()
         if kind == "hybrid":
             ud = x[6:]
             command = command + ud * dt
@@ -418,7 +458,7 @@ def _squat_mujoco(
         drift,
         residual,
         sim.step_violation,
-        solver.fallback_count,
+        wbc.solver.fallback_count,
     )
 
 

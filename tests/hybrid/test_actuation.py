@@ -8,6 +8,8 @@ from experiments.chapter6 import hybrid as experiments
 from robots import hybrid
 from robots.hybrid import elbow_arm
 from wbc.actuation import ActuationModel, CoMTask
+from wbc.bindings import CartesianBinding
+from wbc.controllers import CartesianPositionController
 from wbc.robot_model import RobotModel
 from wbc.scenes import ActuationTSIDScene, ActuationVelocityScene
 from wbc.scenes.velocity_qp import VelocityQPScene
@@ -574,3 +576,22 @@ def test_tsid_with_internal_force_regularization_has_one_answer(legs):
     # Two solvers on the same problems agree: the wrenches are unique (without ε_f the
     # internal wrenches came out 9 mN apart).
     assert np.max(np.abs(solve_once() - solve_once())) < 1e-9
+
+
+def test_a_pose_binding_on_the_actuation_model_reads_the_closed_loop_pose(legs):
+    # a spec's pose task on an actuation scene: the binding's twist is the controller's
+    # on the spanning tree's pose at the same closed-loop state
+    robot, kin = legs
+    model = ActuationModel(robot)
+    foot = CartesianTask("foot", "world", "left_foot")
+    ActuationVelocityScene(model, [foot], dt=0.01)
+    binding = CartesianBinding(foot, CartesianPositionController(kp=2.0), model)
+    start = binding.target.copy()
+    q, _ = _state(robot, kin, seed=5)
+    model.update(q)
+    assert binding.update(model, "velocity")
+    tree = RobotModel(robot)
+    tree.update(q)
+    expected = CartesianPositionController(kp=2.0).compute(start, tree.frame_pose("left_foot"))
+    assert np.abs(expected).max() > 1e-3  # the state moved the foot
+    np.testing.assert_allclose(foot.reference, expected, rtol=0, atol=1e-12)

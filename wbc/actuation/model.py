@@ -75,6 +75,8 @@ class ActuationModel(RobotModel):
         self.model = robot.model
         self.tree = RobotModel(robot)
         self.data = self.tree.data
+        # the tree's frame placements (views that every update refreshes), read by bindings
+        self.frame_placements = self.tree.frame_placements
         self._dyn_data = self.model.createData()
         self.nq = self.model.nq
         self.tree_nv = self.model.nv
