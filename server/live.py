@@ -277,15 +277,45 @@ def _live_contacts(robot: Robot, scene: str) -> list[str]:
 TIMING_WINDOW = 1 << 15
 
 
-class LiveLoop:
-    """The robot simulation under the WBC, stepped at ``rate_hz`` on a thread.
+class LoopBase:
+    """The settings every live loop is made with, in this thread or in a child process.
 
     Args:
         robot: the catalog robot.
         frames: end-effector task frames the gizmos drive.
-        rate_hz: control rate (Hz); it must divide the 1 kHz physics rate.
+        rate_hz: control rate (Hz), in [1, 1000]; it must divide the 1 kHz physics rate.
         root: root frame of the end-effector tasks; it must not move with the joints.
         stall_s: a running loop that has not finished a cycle for this long is stalled (s).
+
+    Raises:
+        ValueError: ``rate_hz`` outside [1, 1000].
+    """
+
+    #: where the loop runs: ``thread`` or ``process``
+    impl: str
+
+    def __init__(
+        self,
+        robot: Robot,
+        frames: list[str],
+        rate_hz: float = 250.0,
+        root: str = "world",
+        stall_s: float = 1.0,
+    ):
+        if not np.isfinite(rate_hz) or not 1.0 <= rate_hz <= 1000.0:
+            raise ValueError(f"rate_hz must be in [1, 1000], got {rate_hz}")
+        self.robot = robot
+        self.frames = list(frames)
+        self.rate_hz = float(rate_hz)
+        self.root = root
+        self.stall_s = stall_s
+
+
+class LiveLoop(LoopBase):
+    """The robot simulation under the WBC, stepped at ``rate_hz`` on a thread.
+
+    Args:
+        robot, frames, rate_hz, root, stall_s: as :class:`LoopBase`.
         spec: the controller (default :func:`live_spec`); see :meth:`check_spec`.
     """
 
@@ -300,15 +330,10 @@ class LiveLoop:
         stall_s: float = 1.0,
         spec: ControllerSpec | None = None,
     ):
-        if not np.isfinite(rate_hz) or not 1.0 <= rate_hz <= 1000.0:
-            raise ValueError(f"rate_hz must be in [1, 1000], got {rate_hz}")
-        self.robot = robot
-        self.frames = list(frames)
-        self.rate_hz = float(rate_hz)
+        super().__init__(robot, frames, rate_hz, root, stall_s)
         self.sim = Simulation(robot)
         self.model = RobotModel(robot)
         self.model.update(self.sim.q, self.sim.v)
-        self.root = root
         if root != "world" and np.abs(self.model.frame_jacobian(root)).max() > 0.0:
             raise ValueError(f"root frame {root!r} moves with the joints")
         self._world_M_root = self.model.relative_pose("world", root).copy()
@@ -336,7 +361,6 @@ class LiveLoop:
         self._stop = threading.Event()
         self._thread: threading.Thread | None = None
         self.version = 0  # increases every cycle; viewers redraw when it changes
-        self.stall_s = stall_s
         self._last_end = time.monotonic()
         self._lateness = np.zeros(TIMING_WINDOW)  # s after the cycle's deadline it started
         self._compute = np.zeros(TIMING_WINDOW)  # s the cycle took

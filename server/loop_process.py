@@ -41,7 +41,7 @@ from robots import Robot
 from sessions import InvalidInput, NotFound
 from wbc.spec import SpecError
 
-from .live import FALL_HEIGHT_FRACTION, LoopStats
+from .live import FALL_HEIGHT_FRACTION, LoopBase, LoopStats
 
 log = logging.getLogger("wbc_studio")
 _CTX = mp.get_context("spawn")
@@ -332,14 +332,12 @@ class _Settings:
     tasks: dict[str, tuple] = field(default_factory=dict)
 
 
-class ProcessLoop:
+class ProcessLoop(LoopBase):
     """The live loop in a child process, with the interface of :class:`server.live.LiveLoop`.
 
     Args:
-        robot: the catalog robot (the child loads the same one by name).
-        frames: end-effector task frames the gizmos drive.
-        rate_hz: control rate (Hz).
-        root: root frame of the end-effector tasks.
+        robot, frames, rate_hz, root: as :class:`server.live.LoopBase` (the child loads
+            the same robot by name).
         stall_s: a loop that has not published for this long is shown as stalled (s).
         kill_after_s: a stall this long ends the child, which is then restarted (s).
         answer_s: how long a command waits for the child's answer (s).
@@ -357,13 +355,7 @@ class ProcessLoop:
         kill_after_s: float = 10.0,
         answer_s: float = 5.0,
     ):
-        if not np.isfinite(rate_hz) or not 1.0 <= rate_hz <= 1000.0:
-            raise ValueError(f"rate_hz must be in [1, 1000], got {rate_hz}")
-        self.robot = robot
-        self.frames = list(frames)
-        self.rate_hz = float(rate_hz)
-        self.root = root
-        self.stall_s = stall_s
+        super().__init__(robot, frames, rate_hz, root, stall_s)
         self.kill_after_s = kill_after_s
         self.answer_s = answer_s
         self.layout = _Layout(robot.model.nq, robot.model.nv, len(self.frames))
