@@ -28,7 +28,7 @@ import numpy as np
 import pinocchio as pin
 
 from ..context import ContextSchema, ContextVariable
-from .base import Carrier, ObjectSpec, Plan, TaskFamily, interpolate_pose
+from .base import Carrier, ObjectSpec, Plan, TaskFamily, interpolate_pose, wipe_path
 
 __all__ = ["ARM_FAMILIES", "ArmPlaceObject", "ArmWipe", "ArmWorkspace", "arm_family"]
 
@@ -197,24 +197,7 @@ class ArmWipe(_ArmFamily):
         u = ws.lateral
         v = np.cos(alpha) * ws.forward + np.sin(alpha) * np.array([0.0, 0.0, 1.0])
         r = 0.15 * ws.reach
-        motion = context["motion"]
-        start = self._start(rng)
-        lead = 0.3
-
-        def stroke(phase: float) -> np.ndarray:
-            if motion == "horizontal":
-                return centre + r * np.sin(2 * np.pi * phase) * u
-            turn = -1.0 if motion == "cw" else 1.0
-            a = 2 * np.pi * phase
-            return centre + r * (np.sin(turn * a) * u + (1.0 - np.cos(a)) * v)
-
-        on_board = pin.SE3(rot, stroke(0.0))
-
-        def path(s: float) -> pin.SE3:
-            if s < lead:
-                return interpolate_pose(start, on_board, s / lead, lift=0.0)
-            return pin.SE3(rot, stroke((s - lead) / (1.0 - lead)))
-
+        path = wipe_path(self._start(rng), rot, centre, u, v, context["motion"], r, r)
         return Plan([Carrier(path, {ws.hand: pin.SE3.Identity()}, "sponge", 0.7)], duration=4.0)
 
 

@@ -28,6 +28,7 @@ __all__ = [
     "TaskFamily",
     "interpolate_pose",
     "rotz",
+    "wipe_path",
 ]
 
 PosePath = Callable[[float], pin.SE3]
@@ -59,6 +60,49 @@ def interpolate_pose(
     p = p + lift * np.sin(np.pi * s) * np.asarray(lift_axis, dtype=float)
     r = start.rotation @ pin.exp3(s * pin.log3(start.rotation.T @ goal.rotation))
     return pin.SE3(r, p)
+
+
+def wipe_path(
+    start: pin.SE3,
+    rotation: np.ndarray,
+    centre: np.ndarray,
+    u: np.ndarray,
+    v: np.ndarray,
+    motion: str,
+    radius: float,
+    sweep: float,
+    lead: float = 0.3,
+) -> PosePath:
+    """The hand's path of one wipe: approach the board, then one circle or stroke on it.
+
+    Args:
+        start: the hand's pose at ``s = 0``.
+        rotation: the hand's orientation on the board.
+        centre: the stroke's start on the board (m, world).
+        u: in-plane lateral axis of the board (unit).
+        v: in-plane up-slope axis of the board (unit).
+        motion: ``cw`` or ``acw`` (a circle of ``radius`` through ``centre`` whose
+            centre lies up-slope) or ``horizontal`` (side to side along ``u``).
+        radius: the circle's radius (m).
+        sweep: half width of the horizontal stroke (m).
+        lead: share of the path spent approaching the board.
+    """
+
+    def stroke(phase: float) -> np.ndarray:
+        if motion == "horizontal":
+            return centre + sweep * np.sin(2 * np.pi * phase) * u
+        turn = -1.0 if motion == "cw" else 1.0
+        a = 2 * np.pi * phase
+        return centre + radius * (np.sin(turn * a) * u + (1.0 - np.cos(a)) * v)
+
+    on_board = pin.SE3(rotation, stroke(0.0))
+
+    def path(s: float) -> pin.SE3:
+        if s < lead:
+            return interpolate_pose(start, on_board, s / lead, lift=0.0)
+        return pin.SE3(rotation, stroke((s - lead) / (1.0 - lead)))
+
+    return path
 
 
 @dataclass(frozen=True)

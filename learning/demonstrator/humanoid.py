@@ -29,7 +29,7 @@ import pinocchio as pin
 from wbc.standing import FEET
 
 from ..context import ContextSchema, ContextVariable
-from .base import Carrier, ObjectSpec, Plan, TaskFamily, interpolate_pose, rotx, roty
+from .base import Carrier, ObjectSpec, Plan, TaskFamily, interpolate_pose, rotx, roty, wipe_path
 
 __all__ = ["FEET", "PlaceObject", "RotatePanel", "WipeWhiteboard"]
 
@@ -161,8 +161,6 @@ class WipeWhiteboard(TaskFamily):
         centre = home[hand].translation + np.array([0.10, -side * 0.04, 0.10])
         u = np.array([0.0, 1.0, 0.0])
         v = np.array([np.cos(alpha), 0.0, np.sin(alpha)])
-        r = 0.06
-        motion = context["motion"]
         # The palm follows the board: the forearm, pointing down in the default
         # posture, is raised by 0.6 rad and by 3/4 of the slope beyond 60°. With
         # the default orientation the wrist pitch reaches its limit on the board.
@@ -173,22 +171,7 @@ class WipeWhiteboard(TaskFamily):
             + np.array([0.08, 0.0, 0.08])
             + _uniform(rng, (0.03, 0.03, 0.03)),
         )
-        lead = 0.3
-
-        def stroke(phase: float) -> np.ndarray:
-            if motion == "horizontal":
-                return centre + 0.08 * np.sin(2 * np.pi * phase) * u
-            turn = -1.0 if motion == "cw" else 1.0
-            a = 2 * np.pi * phase
-            return centre + r * (np.sin(turn * a) * u + (1.0 - np.cos(a)) * v)
-
-        on_board = pin.SE3(rot, stroke(0.0))
-
-        def path(s: float) -> pin.SE3:
-            if s < lead:
-                return interpolate_pose(start, on_board, s / lead, lift=0.0)
-            return pin.SE3(rot, stroke((s - lead) / (1.0 - lead)))
-
+        path = wipe_path(start, rot, centre, u, v, context["motion"], radius=0.06, sweep=0.08)
         return Plan(
             [Carrier(path, {hand: pin.SE3.Identity()}, "sponge", 0.7)],
             {other: _rest(home, other)},
