@@ -229,8 +229,9 @@ def _task(i: int, t: TaskSpec, robot: Robot, model: RobotModel) -> Task:
     except SpecError:
         raise
     except ValueError as err:
+        # the task's checks start their message with the argument's name
         msg = str(err)
-        name = msg.split(" ", 1)[0]
+        name = msg.split(" ", 1)[0].rstrip(":")
         sub = name if name in ("weights", "activation", "priority") else ""
         raise SpecError(f"{path}.{sub}" if sub else path, msg) from None
 

@@ -50,7 +50,9 @@ WORKSPACE_RADIUS = 100.0
 QUATERNION_TOLERANCE = 1e-2
 
 
-def check_bounded(field: str, value, size: int, lower: float, upper: float) -> np.ndarray:
+def check_bounded(
+    field: str, value, size: int, lower: float = -np.inf, upper: float = np.inf
+) -> np.ndarray:
     """A finite vector of ``size`` values in ``[lower, upper]`` (a scalar is broadcast).
 
     Raises:

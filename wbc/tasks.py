@@ -21,27 +21,10 @@ from typing import ClassVar
 
 import numpy as np
 
-from .limits import MAX_WEIGHT
+from .limits import MAX_WEIGHT, check_bounded
 from .robot_model import RobotModel, point_jacobian
 
 __all__ = ["AvoidanceTask", "CartesianTask", "JointTask", "Task"]
-
-
-def _check_vector(
-    field: str, value, size: int, nonnegative: bool = False, upper: float = np.inf
-) -> np.ndarray:
-    arr = np.asarray(value, dtype=float)
-    if arr.ndim == 0:
-        arr = np.full(size, float(arr))
-    if arr.shape != (size,):
-        raise ValueError(f"{field} must have length {size}, got shape {arr.shape}")
-    if not np.isfinite(arr).all():
-        raise ValueError(f"{field} must be finite, got {arr.tolist()}")
-    if nonnegative and (arr < 0).any():
-        raise ValueError(f"{field} must be non-negative, got {arr.tolist()}")
-    if (arr > upper).any():
-        raise ValueError(f"{field} must be at most {upper:g}, got {arr.tolist()}")
-    return arr
 
 
 class Task(ABC):
@@ -67,7 +50,7 @@ class Task(ABC):
             raise ValueError(f"name must be a non-empty string, got {name!r}")
         self.name = name
         self.dim = int(dim)
-        self._weights = _check_vector("weights", weights, self.dim, True, MAX_WEIGHT)
+        self._weights = check_bounded("weights", weights, self.dim, 0.0, MAX_WEIGHT)
         #: bumped whenever weights or activation change (scenes copy them only then)
         self.weights_version = 0
         if isinstance(priority, bool) or not isinstance(priority, int | np.integer) or priority < 0:
@@ -91,7 +74,7 @@ class Task(ABC):
 
     @weights.setter
     def weights(self, value) -> None:
-        self._weights[:] = _check_vector("weights", value, self.dim, True, MAX_WEIGHT)
+        self._weights[:] = check_bounded("weights", value, self.dim, 0.0, MAX_WEIGHT)
         self.weights_version += 1
 
     def write_weights(self, values: np.ndarray) -> None:
@@ -126,7 +109,7 @@ class Task(ABC):
         Raises:
             ValueError: wrong length or non-finite values.
         """
-        self.reference[:] = _check_vector(f"reference of task {self.name!r}", value, self.dim)
+        self.reference[:] = check_bounded(f"reference of task {self.name!r}", value, self.dim)
 
     # -- robot binding -------------------------------------------------------------
     def bind(self, model: RobotModel) -> None:

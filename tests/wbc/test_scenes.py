@@ -152,18 +152,18 @@ def test_bad_configuration_names_the_field(panda):
         VelocityScene(model, [CartesianTask("ee", "base", "gripper")])
     with pytest.raises(KeyError, match="joints"):
         VelocityScene(model, [JointTask("j", ["nope"])])
-    with pytest.raises(ValueError, match="weights must have length 6"):
+    with pytest.raises(ValueError, match="weights: must have length 6"):
         CartesianTask("ee", "base", "hand", weights=[1, 1, 1])
-    with pytest.raises(ValueError, match="weights must be non-negative"):
+    with pytest.raises(ValueError, match=r"weights: must be in \[0, 10000\]"):
         CartesianTask("ee", "base", "hand", weights=-1.0)
     with pytest.raises(ValueError, match="activation"):
         CartesianTask("ee", "base", "hand", activation=2.0)
     with pytest.raises(ValueError, match="priority"):
         CartesianTask("ee", "base", "hand", priority=-1)
     ee = CartesianTask("ee", "base", "hand")
-    with pytest.raises(ValueError, match="reference of task 'ee' must be finite"):
+    with pytest.raises(ValueError, match="reference of task 'ee': must be finite"):
         ee.set_reference([np.nan, 0, 0, 0, 0, 0])
-    with pytest.raises(ValueError, match="weights must be finite"):
+    with pytest.raises(ValueError, match="weights: must be finite"):
         ee.weights = [np.inf, 1, 1, 1, 1, 1]
     with pytest.raises(ValueError, match="duplicate task name"):
         VelocityScene(model, [ee, CartesianTask("ee", "world", "hand")])
