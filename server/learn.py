@@ -101,6 +101,77 @@ def _model_class(kind: str):
 
 
 # -- the fit job -----------------------------------------------------------------------
+#: resource bounds of a studio fit, beyond what the model classes accept: a request
+#: must not start a job that allocates a million components or runs EM for hours
+FIT_LIMITS = {"n_components": 200, "max_iter": 10_000, "n_init": 20, "n_basis": 200}
+
+
+def check_hyperparameter_values(
+    kind: str,
+    hyper: dict,
+    prefix: str,
+    n_pairs: int,
+    only: str | None = None,
+    index: int | None = None,
+) -> None:
+    """Check a fit's hyper-parameters before a job is queued (the model class's constraints).
+
+    Args:
+        kind: ``gmr`` or ``promp``.
+        hyper: name -> value (the presets merged with the request's).
+        prefix: the field the names go under (``params.hyperparameters``, ``params.grid``).
+        n_pairs: frame pairs of the session (``factorize="pair"`` needs several).
+        only: check this name only (a grid value).
+        index: the grid value's place in its list (named in the field).
+
+    Raises:
+        InvalidInput: field ``<prefix>.<name>`` (``.<index>`` for a grid value).
+    """
+    from learning.models.hyperparameters import HyperparameterError, check_hyperparameters
+
+    def field(name: str) -> str:
+        return f"{prefix}.{name}" + ("" if index is None else f".{index}")
+
+    checked = hyper if only is None else {only: hyper[only]}
+    try:
+        check_hyperparameters(_model_class(kind), checked)
+    except HyperparameterError as exc:
+        raise InvalidInput(field(exc.name), exc.reason) from None
+    for name, value in checked.items():
+        limit = FIT_LIMITS.get(name)
+        if limit is not None and isinstance(value, int) and value > limit:
+            raise InvalidInput(field(name), f"at most {limit} in the studio, got {value}")
+    if kind == "gmr" and hyper.get("factorize") == "pair" and (only in (None, "factorize")):
+        if n_pairs < 2:
+            raise InvalidInput(field("factorize"), "'pair' needs a session of several frame pairs")
+        if hyper.get("mode", "autonomous") != "autonomous":
+            raise InvalidInput(field("factorize"), "'pair' needs mode='autonomous'")
+
+
+def model_kinds(n_pairs: int) -> list[dict]:
+    """The model kinds a session can fit and their hyper-parameters (for the Fit dialog).
+
+    Args:
+        n_pairs: frame pairs of the session (the defaults depend on it).
+
+    Returns:
+        ``[{"kind", "hyperparameters": [...]}]`` with the studio's defaults
+        (:func:`learning.models.hyperparameters.describe_hyperparameters`).
+    """
+    from learning.models.hyperparameters import describe_hyperparameters
+
+    out = []
+    for kind in MODEL_KINDS:
+        defaults = default_hyperparameters(kind, n_pairs)
+        rows = describe_hyperparameters(_model_class(kind), defaults)
+        for row in rows:
+            row["preset"] = row["name"] in defaults
+            if row["name"] in FIT_LIMITS and row.get("high") is None:
+                row["high"], row["closed"] = FIT_LIMITS[row["name"]], "both"
+        out.append({"kind": kind, "hyperparameters": rows})
+    return out
+
+
 def check_fit(store: SessionStore, session_id: str | None, params: dict) -> dict:
     """Validate a fit request and attach what the job process needs (files, schema).
 
@@ -119,22 +190,26 @@ def check_fit(store: SessionStore, session_id: str | None, params: dict) -> dict
     kind = params.get("model", "gmr")
     if kind not in MODEL_KINDS:
         raise InvalidInput("params.model", f"must be one of {MODEL_KINDS}")
-    names = set(_model_class(kind)().get_params())
     hyper = params.get("hyperparameters", {})
     grid = params.get("grid", {})
+    n = len(session.task_frames)
+    n_pairs = n * (n - 1) // 2
     if isinstance(hyper, dict):
-        n = len(session.task_frames)
-        hyper = {**default_hyperparameters(kind, n * (n - 1) // 2), **hyper}
+        hyper = {**default_hyperparameters(kind, n_pairs), **hyper}
     for field, d in (("hyperparameters", hyper), ("grid", grid)):
         if not isinstance(d, dict):
             raise InvalidInput(f"params.{field}", "must be an object")
-        for key in d:
-            if key not in names:
-                raise InvalidInput(f"params.{field}.{key}", f"not a hyper-parameter of {kind}")
+    check_hyperparameter_values(kind, hyper, "params.hyperparameters", n_pairs)
+    names = set(_model_class(kind)().get_params())
+    for key in grid:
+        if key not in names:
+            raise InvalidInput(f"params.grid.{key}", f"not a hyper-parameter of {kind}")
     size = 1
     for key, values in grid.items():
         if not isinstance(values, list) or not values:
             raise InvalidInput(f"params.grid.{key}", "needs a non-empty list of values")
+        for i, value in enumerate(values):
+            check_hyperparameter_values(kind, {**hyper, key: value}, "params.grid", n_pairs, key, i)
         size *= len(values)
     if size > MAX_GRID:
         raise InvalidInput("params.grid", f"{size} combinations; at most {MAX_GRID}")

@@ -390,6 +390,13 @@ class ModelOut(BaseModel):
     file: str
     sha256: str
     created: float
+    loco_mae: float | None = Field(
+        None, description="leave-one-context-out position error (m, the model card's score)"
+    )
+    loco_rotation_mae: float | None = Field(
+        None, description="leave-one-context-out rotation error (rad)"
+    )
+    flags: list[str] = Field([], description="why the model card says not to trust it")
 
 
 class ReproduceIn(Strict):
@@ -455,3 +462,115 @@ class ObstacleIn(Strict):
     """``PUT /api/controller/obstacle``."""
 
     position: list[Coordinate] = Field(description="world position (m)", min_length=3, max_length=3)
+
+
+class HyperparameterOut(BaseModel):
+    """One hyper-parameter of a model kind, as the Fit dialog shows it."""
+
+    name: str
+    default: Any = Field(description="the studio's default for this session")
+    type: str = Field(description="integer, real, boolean or choice")
+    low: float | None = None
+    high: float | None = None
+    closed: str | None = Field(None, description="which bounds belong: left, right, both, neither")
+    options: list[str] | None = Field(None, description="the choices (type choice)")
+    nullable: bool = Field(False, description="null is accepted")
+    preset: bool = Field(False, description="set by the studio's presets (shown first)")
+    description: str = ""
+
+
+class ModelKindOut(BaseModel):
+    """``GET …/models/kinds``: a model kind a session can fit."""
+
+    kind: Literal["gmr", "promp"]
+    hyperparameters: list[HyperparameterOut]
+
+
+class TaskErrorsOut(BaseModel):
+    """Pose errors of one task over a rollout (m, rad)."""
+
+    position_mean: float
+    position_max: float
+    position_end: float
+    rotation_mean: float
+    rotation_max: float
+    rotation_end: float
+
+
+class RolloutMetricsOut(BaseModel):
+    """What one rollout of a side-by-side run measured."""
+
+    costs: dict[str, float | None] = Field(description="f1–f4 (5.13–5.16); null: diverged")
+    terms: dict[str, float | None] = Field(
+        description="tracking (keep, m/rad), goal (goal task, m/rad), kinetic_energy, "
+        "max_jerk (rad/s³): the terms of 5.12"
+    )
+    tasks: dict[str, TaskErrorsOut]
+    diverged: bool
+    duration_s: float
+
+
+class SideBySideOut(BaseModel):
+    """Initial and optimized priorities rolled out in the same conditions."""
+
+    kinematic: dict[str, RolloutMetricsOut] = Field(
+        description="the optimizer's own kinematic rollouts, by profile (initial, optimized)"
+    )
+    physics: dict[str, RolloutMetricsOut] = Field(
+        description="the same WBC on the MuJoCo simulation with joint servos, by profile"
+    )
+
+
+class GenerationOut(BaseModel):
+    """One CMA-ES generation: the best cost so far and the generation's median."""
+
+    generation: int
+    best: float
+    median: float
+
+
+class OptimizationOut(BaseModel):
+    """``GET …/optimizations/{id}``: a run's priority functions and costs."""
+
+    id: str
+    session_id: str
+    model_id: str | None
+    created: float
+    config: dict[str, Any]
+    cost: str = Field(description="the objective, f1–f4")
+    seed_cost: float = Field(description="objective of the initial (learned) priorities")
+    best_cost: float = Field(description="objective of the optimized priorities")
+    seed_kept: bool = Field(False, description="no candidate beat the initial priorities")
+    rollouts: int
+    history: list[GenerationOut]
+    tasks: list[str] = Field(description="the frame-pair tasks, in the profiles' order")
+    keep: str | None = Field(None, description="the tracked task of the costs")
+    goal: str | None = Field(None, description="the goal task of the costs")
+    duration_s: float | None = Field(None, description="length of the motion (s)")
+    phase: list[float] = Field(description="normalized time of the profile samples")
+    initial: list[list[float]] = Field(description="initial priorities, tasks × samples")
+    optimized: list[list[float]] = Field(description="optimized priorities, tasks × samples")
+    comparison: SideBySideOut | None = Field(
+        None, description="side-by-side metrics (runs stored before it existed have none)"
+    )
+
+
+class ApplyIn(Strict):
+    """``POST …/optimizations/{id}/apply``."""
+
+    profile: Literal["optimized", "initial"] = Field(
+        "optimized", description="which priority functions the live robot runs"
+    )
+
+
+class ApplyOut(BaseModel):
+    """The priorities now playing on the live robot."""
+
+    run_id: str
+    profile: Literal["optimized", "initial"]
+    tasks: list[str]
+    times: list[float] = Field(description="s from the start of the trajectory, per sample")
+    weights: list[list[float]] = Field(description="task weights, tasks × samples")
+    approach_s: float = Field(description="time spent moving to the start first (s)")
+    duration_s: float
+    started_at: float = Field(description="loop simulation time when it began (s, ±1 cycle)")

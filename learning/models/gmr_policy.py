@@ -17,11 +17,13 @@ from __future__ import annotations
 
 import warnings
 from collections.abc import Mapping
+from numbers import Integral, Real
 from typing import Any, NamedTuple
 
 import numpy as np
 from sklearn.exceptions import ConvergenceWarning
 from sklearn.mixture import BayesianGaussianMixture
+from sklearn.utils._param_validation import Interval, StrOptions
 from threadpoolctl import threadpool_limits
 
 from ..preprocessing import TrajectorySet
@@ -182,6 +184,33 @@ class GMRPolicy(ConstraintModel):
     """
 
     kind = "gmr"
+
+    #: what each hyper-parameter may be (scikit-learn's form; checked by
+    #: :func:`learning.models.hyperparameters.check_hyperparameters`)
+    _parameter_constraints: dict = {
+        "n_components": [Interval(Integral, 1, None, closed="left")],
+        "weight_concentration_prior": [Interval(Real, 0, None, closed="neither"), None],
+        "reg_covar": [Interval(Real, 0, None, closed="left")],
+        "covariance_prior": [Interval(Real, 0, None, closed="neither")],
+        "context_reg": [Interval(Real, 0, None, closed="left")],
+        "phase_weight": [Interval(Real, 0, None, closed="left")],
+        "phase_input": ["boolean"],
+        "factorize": [StrOptions(set(FACTORIZE))],
+        "max_iter": [Interval(Integral, 1, None, closed="left")],
+        "tol": [Interval(Real, 0, None, closed="neither")],
+        "n_init": [Interval(Integral, 1, None, closed="left")],
+        "prune_threshold": [Interval(Real, 0, 1, closed="left")],
+        "mode": [StrOptions(set(MODES))],
+        "attractor_gain": [Interval(Real, 0, None, closed="left")],
+        "attractor_onset": [Interval(Real, 0, 1, closed="both")],
+        "goal_tolerance": [Interval(Real, 0, None, closed="left")],
+        "stop_phase": [Interval(Real, 0, None, closed="left")],
+        "box_margin": [Interval(Real, 0, None, closed="left")],
+        "speed_margin": [Interval(Real, 0, None, closed="neither")],
+        "priority_weights": [StrOptions(set(PRIORITY_WEIGHTS))],
+        "random_state": ["random_state"],
+        "context_metric": [StrOptions(set(CONTEXT_METRICS))],
+    }
 
     def __init__(
         self,

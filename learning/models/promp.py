@@ -12,11 +12,13 @@ from __future__ import annotations
 
 import warnings
 from collections.abc import Mapping
+from numbers import Integral, Real
 from typing import Any
 
 import numpy as np
 from sklearn.exceptions import ConvergenceWarning
 from sklearn.mixture import GaussianMixture
+from sklearn.utils._param_validation import Interval
 from threadpoolctl import threadpool_limits
 
 from ..preprocessing import TrajectorySet
@@ -87,6 +89,19 @@ class ProMPPolicy(ConstraintModel):
     """
 
     kind = "promp"
+
+    #: what each hyper-parameter may be (scikit-learn's form; checked by
+    #: :func:`learning.models.hyperparameters.check_hyperparameters`)
+    _parameter_constraints: dict = {
+        "n_basis": [Interval(Integral, 1, None, closed="left")],
+        "width": [Interval(Real, 0, None, closed="neither"), None],
+        "ridge": [Interval(Real, 0, None, closed="left")],
+        "n_components": [Interval(Integral, 1, None, closed="left")],
+        "reg_covar": [Interval(Real, 0, None, closed="left")],
+        "context_reg": [Interval(Real, 0, None, closed="left")],
+        "condition_start": ["boolean"],
+        "random_state": ["random_state"],
+    }
 
     def __init__(
         self,

@@ -7,6 +7,7 @@ from fastapi.responses import Response
 
 from .. import schemas as S
 from ..deps import ModelDep, ServicesDep, SessionDep, StudioDep
+from ..learn import model_kinds
 from .common import ERRORS
 
 router = APIRouter(prefix="/api/sessions/{sid}", tags=["models"])
@@ -19,16 +20,34 @@ def fit_model(session: SessionDep, body: S.FitIn, services: ServicesDep) -> S.Jo
     return S.JobOut(**job.to_dict())
 
 
+def model_out(model) -> S.ModelOut:
+    """A model with its model card's leave-one-context-out score at the top."""
+    card = model.metrics.get("card") or {}
+    return S.ModelOut(
+        **model.to_dict(),
+        loco_mae=card.get("score", model.metrics.get("loco_mae")),
+        loco_rotation_mae=card.get("rotation_score"),
+        flags=card.get("flags", []),
+    )
+
+
 @router.get("/models", response_model=list[S.ModelOut], responses=ERRORS)
 def list_models(session: SessionDep, st: StudioDep) -> list[S.ModelOut]:
-    """A session's fitted models."""
-    return [S.ModelOut(**m.to_dict()) for m in st.store.list_models(session.id)]
+    """A session's fitted models (oldest first)."""
+    return [model_out(m) for m in st.store.list_models(session.id)]
+
+
+@router.get("/models/kinds", response_model=list[S.ModelKindOut], responses=ERRORS)
+def list_model_kinds(session: SessionDep) -> list[S.ModelKindOut]:
+    """The model kinds this session can fit, their hyper-parameters and defaults."""
+    n = len(session.task_frames)
+    return [S.ModelKindOut(**k) for k in model_kinds(n * (n - 1) // 2)]
 
 
 @router.get("/models/{mid}", response_model=S.ModelOut, responses=ERRORS)
 def get_model(model: ModelDep) -> S.ModelOut:
     """One model's metadata (hyper-parameters, scores)."""
-    return S.ModelOut(**model.to_dict())
+    return model_out(model)
 
 
 @router.get(
@@ -64,3 +83,39 @@ def optimize(session: SessionDep, body: S.OptimizeIn, services: ServicesDep) -> 
 def list_optimizations(session: SessionDep, services: ServicesDep) -> list[S.OptimizationRunOut]:
     """A session's finished optimization runs (configuration, history, profiles)."""
     return [S.OptimizationRunOut(**r.to_dict()) for r in services.optimize.runs(session.id)]
+
+
+@router.get("/optimizations/{rid}", response_model=S.OptimizationOut, responses=ERRORS)
+def get_optimization(session: SessionDep, rid: str, services: ServicesDep) -> S.OptimizationOut:
+    """A run's initial and optimized priority functions, its costs and side-by-side metrics."""
+    run = services.optimize.run(session.id, rid)
+    r = run.result
+    return S.OptimizationOut(
+        id=run.id,
+        session_id=run.session_id,
+        model_id=run.model_id,
+        created=run.created,
+        config=run.config,
+        cost=run.config.get("cost", "f1"),
+        seed_cost=r["seed_cost"],
+        best_cost=r["best_cost"],
+        seed_kept=r.get("seed_kept", False),
+        rollouts=r["rollouts"],
+        history=r["history"],
+        tasks=r["tasks"],
+        keep=r.get("keep"),
+        goal=r.get("goal"),
+        duration_s=r.get("duration_s"),
+        phase=r["phase"],
+        initial=r["seed_priorities"],
+        optimized=r["priorities"],
+        comparison=r.get("comparison"),
+    )
+
+
+@router.post("/optimizations/{rid}/apply", response_model=S.ApplyOut, responses=ERRORS)
+def apply_optimization(
+    session: SessionDep, rid: str, body: S.ApplyIn, services: ServicesDep
+) -> S.ApplyOut:
+    """Run a run's priorities on the live robot: its task weights follow the profile."""
+    return S.ApplyOut(**services.optimize.apply(session.id, rid, body.profile))
