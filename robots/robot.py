@@ -68,6 +68,14 @@ class Robot:
     default_controller: tuple[str, str] = ("velocity_qp", "qp")
     spec: RobotSpec | None = None
 
+    def driven_task(self, frame: str) -> tuple[float | list[float], str | None]:
+        """Weights and reference frame of the Cartesian task driving ``frame``.
+
+        See :meth:`robots.spec.RobotSpec.driven_task`; all six axes (weight 1, in the
+        root's axes) for a robot without a spec.
+        """
+        return (1.0, None) if self.spec is None else self.spec.driven_task(frame)
+
     # -- sizes and limits -------------------------------------------------------------
     @property
     def nq(self) -> int:

@@ -23,7 +23,7 @@ from __future__ import annotations
 
 import re
 from pathlib import Path
-from typing import Annotated, Any
+from typing import Annotated, Any, Literal
 
 import yaml
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
@@ -207,6 +207,31 @@ class PostureWeight(_Strict):
     weight: float = Field(ge=0)
 
 
+class DrivenTask(_Strict):
+    """Which axes the Cartesian task of a driven frame controls (a 5-dof arm cannot all six).
+
+    Attributes:
+        weights: weights of the task variables ``(x, y, z, rx, ry, rz)``; a zero leaves
+            that axis free.
+        ref_frame: axes the weights apply to: the task's ``root`` frame, or the driven
+            frame itself (``tip``), whose axes turn with the hand.
+    """
+
+    weights: list[float]
+    ref_frame: Literal["root", "tip"] = "root"
+
+    @field_validator("weights")
+    @classmethod
+    def _weights(cls, v):
+        if len(v) != 6:
+            raise ValueError(f"expected 6 values (x, y, z, rx, ry, rz), got {len(v)}")
+        if any(w < 0 for w in v):
+            raise ValueError("weights must be ≥ 0")
+        if not any(v[:3]):
+            raise ValueError("at least one position axis needs a weight")
+        return v
+
+
 class DefaultController(_Strict):
     """The controller a session on this robot starts with: a scene and a solver of ``wbc``.
 
@@ -249,6 +274,7 @@ class RobotSpec(_Strict):
         contacts: contact frame -> its rectangle.
         driven_frames: task frames the studio's gizmos drive (default: the first two
             task frames other than world and base).
+        driven_tasks: axes of a driven frame's Cartesian task (default: all six, weight 1).
         posture: default posture.
         armature: rotor inertia added to every actuated joint (kg·m²).
         damping: viscous damping of every actuated joint (N·m·s/rad); None keeps the URDF's.
@@ -267,6 +293,7 @@ class RobotSpec(_Strict):
     offset_frames: dict[Name, OffsetFrame] = Field(default_factory=dict)
     contacts: dict[Name, Contact] = Field(default_factory=dict)
     driven_frames: list[Name] | None = None
+    driven_tasks: dict[Name, DrivenTask] = Field(default_factory=dict)
     posture: Posture = Field(default_factory=Posture)
     armature: float = Field(default=0.1, ge=0)
     damping: float | None = Field(default=None, ge=0)
@@ -293,6 +320,9 @@ class RobotSpec(_Strict):
         for f in self.driven_frames or ():
             if self.builder is None and f not in self.frames:
                 raise ValueError(f"driven_frames: {f!r} is not a task frame")
+        for f in self.driven_tasks:
+            if self.builder is None and f not in self.default_driven_frames():
+                raise ValueError(f"driven_tasks: {f!r} is not a driven frame")
         for f in self.posture.rest_on:
             if f not in self.offset_frames and f not in self.frames.values():
                 raise ValueError(f"posture.rest_on: {f!r} is neither an offset nor a task frame")
@@ -305,6 +335,18 @@ class RobotSpec(_Strict):
         if self.driven_frames is not None:
             return list(self.driven_frames)
         return [f for f in self.frames if f not in ("world", "base")][:2]
+
+    def driven_task(self, frame: str) -> tuple[float | list[float], str | None]:
+        """Weights and reference frame of the Cartesian task driving ``frame``.
+
+        Returns:
+            ``(weights, ref_frame)``: the six weights (or 1.0 for all) and ``frame``
+            itself where the spec weighs the hand's own axes, else None (the root's).
+        """
+        task = self.driven_tasks.get(frame)
+        if task is None:
+            return 1.0, None
+        return list(task.weights), frame if task.ref_frame == "tip" else None
 
 
 def _field_path(loc: tuple[Any, ...]) -> str:

@@ -231,7 +231,13 @@ def live_spec(
             "controller": controller,
         }
 
-    tasks = [chain(root, f, 1.0, pose) for f in frames]
+    tasks = []
+    for f in frames:
+        # the robot spec may leave axes of a hand free that its joints cannot control
+        weights, ref = robot.driven_task(f)
+        tasks.append(chain(root, f, weights, pose))
+        if ref is not None:
+            tasks[-1]["ref_frame"] = ref
     tasks += [chain(a, b, 0.0, pose) for a, b in itertools.combinations(frames, 2)]
     for f in frames:
         t = chain(root, f, [AVOID_WEIGHT] * 3 + [0.0] * 3, avoid)

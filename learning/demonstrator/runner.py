@@ -128,18 +128,23 @@ def demonstrator_spec(robot, hands: tuple[str, ...], kp: float = 8.0) -> Control
     # not the trunk, follow the hands.
     posture_w = [1.0 if j.startswith("waist") else 0.02 for j in joints]
     sat = [0.6] * 3 + [1.5] * 3
-    tasks = [
-        {
-            "name": h,
-            "type": "cartesian",
-            "root": "world",
-            "tip": h,
-            "ref_frame": "world",
-            "priority": prio,
-            "controller": {"type": "pose", "velocity": {"kp": kp, "max_output": sat}},
-        }
-        for h in hands
-    ]
+    tasks = []
+    for h in hands:
+        # a hand the arm cannot turn about every axis (the robot spec's driven_tasks)
+        # leaves the axes it cannot control free
+        weights, ref = robot.driven_task(h)
+        tasks.append(
+            {
+                "name": h,
+                "type": "cartesian",
+                "root": "world",
+                "tip": h,
+                "ref_frame": ref or "world",
+                "weights": weights,
+                "priority": prio,
+                "controller": {"type": "pose", "velocity": {"kp": kp, "max_output": sat}},
+            }
+        )
     tasks.append(
         {
             "name": "posture",

@@ -28,15 +28,17 @@ frames:
   left_hand: left_tool0
   right_hand: right_tool0
 driven_frames: [left_hand, right_hand]
+# the hands in front of the table's middle, about 0.5 m apart (the UR5's tool sits
+# 0.11 m to the side of its shoulder, hence the unequal pans)
 posture:
   joints:
-    left_shoulder_pan_joint: 0.3
+    left_shoulder_pan_joint: -0.4
     left_shoulder_lift_joint: -1.2
     left_elbow_joint: 1.5
     left_wrist_1_joint: -1.87
     left_wrist_2_joint: -1.5708
     left_wrist_3_joint: 0.0
-    right_shoulder_pan_joint: -0.3
+    right_shoulder_pan_joint: 0.05
     right_shoulder_lift_joint: -1.2
     right_elbow_joint: 1.5
     right_wrist_1_joint: -1.87

@@ -5,6 +5,12 @@ urdf: {example_robot_data: so_arm_description/urdf/so100.urdf}
 floating_base: false
 frames: {world: universe, base: so_base, hand: so_tcp}
 driven_frames: [hand]
+# Five joints cannot turn the hand about all three axes: the pan joint turns it about the
+# vertical with the arm's plane, the flex joints pitch it in that plane, the wrist rolls it
+# about its approach axis (the tcp's y). The turn about the tcp's x axis (across the
+# approach axis, in the arm's plane) is left free, so the hand reaches its position.
+driven_tasks:
+  hand: {weights: [1.0, 1.0, 1.0, 0.0, 1.0, 1.0], ref_frame: tip}
 # the URDF names a link and a joint "gripper" (and "base"): unique frames for the tasks
 offset_frames:
   so_base: {link: base}

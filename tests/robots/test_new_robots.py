@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import numpy as np
+import pinocchio as pin
 import pytest
 from scipy.spatial import ConvexHull
 
@@ -68,3 +69,33 @@ def test_arm_opens_in_the_live_loop_with_its_default_controller(robot_cache, nam
     for f in robot.driven_frames:
         assert np.linalg.norm(loop.model.frame_pose(f).translation - start[f]) < 1e-3
     assert loop.stats().diverged == 0
+
+
+@pytest.mark.parametrize("six_axes", [False, True])
+def test_so_arm_reaches_a_position_its_five_joints_cannot_reach_in_6d(robot_cache, six_axes):
+    """The SO-100's hand task leaves the rotation its joints lack free (its spec's
+    ``driven_tasks``), so a drag across the arm's plane, the default orientation kept,
+    ends at the dragged position; with all six axes weighted equally it does not."""
+    robot = robot_cache("so_arm")
+    loop = LiveLoop(robot, robot.driven_frames)
+    name = loop.world_tasks["hand"]
+    task = loop.spec.task(name)
+    assert task.ref_frame == "hand" and list(task.weights) == [1.0, 1.0, 1.0, 0.0, 1.0, 1.0]
+    if six_axes:
+        loop.set_spec(loop.spec.with_task(name, weights=1.0, ref_frame=None))
+    start = loop.model.frame_pose("hand")
+    goal = pin.SE3(start.rotation, start.translation + np.array([0.08, 0.03, -0.03]))
+    loop.set_target("hand", goal)
+    for _ in range(750):  # 3 s
+        loop.cycle()
+    reached = loop.model.frame_pose("hand")
+    miss = float(np.linalg.norm(reached.translation - goal.translation))
+    print(f"so_arm {'6-D' if six_axes else 'spec'} task: {100 * miss:.2f} cm from the goal")
+    assert loop.stats().diverged == 0
+    if six_axes:
+        assert miss > 0.01
+        return
+    assert miss < 2e-3
+    # the free rotation is about the hand's own x axis: the other two are held
+    turn = pin.log3(goal.rotation.T @ reached.rotation)
+    assert np.linalg.norm(turn[1:]) < 0.05 * np.linalg.norm(turn) + 1e-3

@@ -80,6 +80,13 @@ BASE = {
         ({"gains": {"kp": "stiff"}}, "gains.kp"),
         ({"colour": "red"}, "colour"),
         ({"driven_frames": ["foot"]}, "driven_frames"),
+        ({"driven_tasks": {"foot": {"weights": [1, 1, 1, 1, 1, 1]}}}, "driven_tasks"),
+        ({"driven_tasks": {"hand": {"weights": [1, 1, 1]}}}, "driven_tasks.hand.weights"),
+        ({"driven_tasks": {"hand": {"weights": [0, 0, 0, 1, 1, 1]}}}, "driven_tasks.hand.weights"),
+        (
+            {"driven_tasks": {"hand": {"weights": [1] * 6, "ref_frame": "elbow"}}},
+            "driven_tasks.hand.ref_frame",
+        ),
         ({"posture": {"joints": {"panda_joint1": "up"}}}, "posture.joints.panda_joint1"),
     ],
 )

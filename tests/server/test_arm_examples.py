@@ -1,10 +1,11 @@
 """A new arm's example session: teach, fit and reproduce an unseen context through the API.
 
-The UR5 was added by a spec file only; its *Place Object* example
-(``sessions/examples/arms/ur5_place_object.wbcs``) was made by the scripted
-demonstrator of :mod:`learning.demonstrator.arm` with every other table height.
-The reproduction of a height nobody demonstrated is compared with the scripted
-demonstrations of that context.
+The UR5, the SO-100 (5 dof: its hand's task leaves one rotation free, by its spec)
+and the two-UR5 workcell (both hands carry the box) were added by spec files only;
+their *Place Object* examples (``sessions/examples/arms/<robot>_place_object.wbcs``)
+were made by the scripted demonstrator of :mod:`learning.demonstrator.arm` with every
+other table height. The reproduction of a height nobody demonstrated is compared with
+the scripted demonstrations of that context, hand by hand.
 """
 
 from __future__ import annotations
@@ -20,9 +21,12 @@ from studio_helpers import sse_events
 from learning.demonstrator import generate
 from server.app import create_app
 from server.config import StudioConfig
+from server.examples import arm_example_name
 
-FAMILY = "place_object@ur5"
-ARCHIVE = Path(str(resources.files("sessions") / "examples" / "arms" / "ur5_place_object.wbcs"))
+ARMS = Path(str(resources.files("sessions") / "examples" / "arms"))
+TAUGHT = {"P11", "P13", "P15", "P21", "P23", "P25"}
+#: arm -> its hands (the example's task frames after ``base``)
+HANDS = {"ur5": ["hand"], "so_arm": ["hand"], "dual_ur5": ["left_hand", "right_hand"]}
 
 
 def _arrays(d) -> dict:
@@ -46,20 +50,24 @@ def client(tmp_path_factory):
         yield c
 
 
-def test_teach_fit_reproduce_an_unseen_context_on_the_ur5_example(client):
+@pytest.mark.parametrize("robot", sorted(HANDS))
+def test_teach_fit_reproduce_an_unseen_context_on_the_arm_example(client, robot):
+    family = f"place_object@{robot}"
+    archive = ARMS / arm_example_name(family)
     r = client.post(
         "/api/sessions/import",
-        files={"file": (ARCHIVE.name, ARCHIVE.read_bytes(), "application/octet-stream")},
+        files={"file": (archive.name, archive.read_bytes(), "application/octet-stream")},
     )
     assert r.status_code == 201, r.text
     session = r.json()
     sid = session["id"]
-    assert session["robot"] == "ur5" and session["task_frames"] == ["base", "hand"]
+    hands = HANDS[robot]
+    assert session["robot"] == robot and session["task_frames"] == ["base", *hands]
     taught = {d["label"] for d in client.get(f"/api/sessions/{sid}/demonstrations").json()}
-    assert taught == {"P11", "P13", "P15", "P21", "P23", "P25"}
+    assert taught == TAUGHT
 
     # teach: one more demonstration (context P14) through the API
-    (demo,) = generate(FAMILY, ["P14"], n=1)["P14"]
+    (demo,) = generate(family, ["P14"], n=1)["P14"]
     r = client.post(
         f"/api/sessions/{sid}/demonstrations",
         json={"context": dict(demo.context), "label": "P14", "arrays": _arrays(demo)},
@@ -80,10 +88,10 @@ def test_teach_fit_reproduce_an_unseen_context_on_the_ur5_example(client):
     # the studio shows the arm with its default controller
     r = client.put("/api/studio/session", json={"session_id": sid})
     assert r.status_code == 200, r.text
-    assert client.get("/api/studio").json()["robot"] == "ur5"
+    assert client.get("/api/studio").json()["robot"] == robot
 
     # reproduce a table height between the taught ones (P12: left, 0.12 reach below)
-    unseen = generate(FAMILY, ["P12"], n=2)["P12"]
+    unseen = generate(family, ["P12"], n=2)["P12"]
     context = dict(unseen[0].context)
     r = client.post(
         f"/api/sessions/{sid}/reproduce",
@@ -92,17 +100,19 @@ def test_teach_fit_reproduce_an_unseen_context_on_the_ur5_example(client):
     assert r.status_code == 200, r.text
     rep = r.json()
     names = rep["names"]
-    cols = [names.index(f"base-hand/{a}") for a in ("x", "y", "z")]
-    x = np.array(rep["x"])[:, cols]
-    ends = np.array([d.poses[-1, :3] for d in unseen])
-    goal_error = float(np.linalg.norm(x[-1] - ends.mean(axis=0)))
-    # the path, timing aside: each reproduced sample's distance to the demonstrated paths
-    demo_points = np.vstack([d.poses[:, :3] for d in unseen])
-    nearest = np.linalg.norm(x[:, None, :] - demo_points[None, :, :], axis=2).min(axis=1)
-    path_error = float(nearest.mean())
-    print(
-        f"unseen P12: goal error {goal_error * 100:.2f} cm, "
-        f"mean path error {path_error * 100:.2f} cm"
-    )
-    assert goal_error <= 0.02
-    assert path_error <= 0.02
+    for hand in hands:
+        i = unseen[0].pairs.index(("base", hand))
+        cols = [names.index(f"base-{hand}/{a}") for a in ("x", "y", "z")]
+        x = np.array(rep["x"])[:, cols]
+        ends = np.array([d.poses[-1, 6 * i : 6 * i + 3] for d in unseen])
+        goal_error = float(np.linalg.norm(x[-1] - ends.mean(axis=0)))
+        # the path, timing aside: each reproduced sample's distance to the demonstrated paths
+        demo_points = np.vstack([d.poses[:, 6 * i : 6 * i + 3] for d in unseen])
+        nearest = np.linalg.norm(x[:, None, :] - demo_points[None, :, :], axis=2).min(axis=1)
+        path_error = float(nearest.mean())
+        print(
+            f"{robot} {hand} unseen P12: goal error {goal_error * 100:.2f} cm, "
+            f"mean path error {path_error * 100:.2f} cm"
+        )
+        assert goal_error <= 0.02
+        assert path_error <= 0.02
