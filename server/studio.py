@@ -283,6 +283,35 @@ class Studio:
             self.active_session_id = None
             return None
 
+    def delete_session(self, session_id: str) -> None:
+        """Delete a session; the scene stops showing it if it was the active one.
+
+        Raises:
+            InvalidInput: a recording of this session is running.
+        """
+        with self.lock:
+            if self.recording is not None and self.recording.session.id == session_id:
+                raise InvalidInput("session_id", "a recording of this session is running")
+            self.store.delete_session(session_id)
+            was_active = self.active_session_id == session_id
+            if was_active:
+                self.active_session_id = None
+        if was_active:
+            self.settings.active_session_id = None
+            self.settings.save()
+            if self.scene is not None:
+                self.scene.session_changed()
+        self.notify()
+
+    def rename_session(
+        self, session_id: str, name: str | None, description: str | None
+    ) -> sessions.SessionInfo:
+        """Rename a session or change its description; the scene's title follows."""
+        info = self.store.update_session(session_id, name, description)
+        if self.scene is not None and session_id == self.active_session_id:
+            self.scene.session_renamed()
+        return info
+
     def notify(self) -> None:
         """Tell the scene that stored data changed (demonstrations, models, jobs)."""
         if self.scene is not None:

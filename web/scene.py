@@ -277,8 +277,7 @@ class TeachingScene:
             self._context_inputs = {}
             self._decimals: dict[str, int] = {}
             session = self.services.active_session()
-            title = f"**{session.name}** · {session.robot}" if session else "no session"
-            self._title = gui.add_markdown(title)
+            self._title = gui.add_markdown(self._title_text(session))
             self._status = gui.add_markdown("")
             self._take = gui.add_button(
                 "Take control", hint="drive the gizmos from this browser (others watch)"
@@ -761,7 +760,16 @@ class TeachingScene:
         self._demo_pick.options = ["-", *options]
         self._refresh_models()
 
+    @staticmethod
+    def _title_text(session) -> str:
+        return f"**{session.name}** · {session.robot}" if session else "no session"
+
     # -- notifications from the studio -------------------------------------------------
+    def session_renamed(self) -> None:
+        """The active session was renamed: update the panel's title."""
+        with self._lock:
+            self._title.content = self._title_text(self.services.active_session())
+
     def session_changed(self) -> None:
         """The active session changed: rebuild robot (if needed) and panels."""
         if self.services.live.generation != self._generation:

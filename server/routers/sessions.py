@@ -86,16 +86,13 @@ def get_session(session: SessionDep, st: StudioDep) -> S.SessionOut:
 @router.patch("/sessions/{sid}", response_model=S.SessionOut, responses=ERRORS)
 def patch_session(session: SessionDep, body: S.SessionPatch, st: StudioDep) -> S.SessionOut:
     """Rename a session or change its description."""
-    return session_out(st, st.store.update_session(session.id, body.name, body.description))
+    return session_out(st, st.rename_session(session.id, body.name, body.description))
 
 
 @router.delete("/sessions/{sid}", status_code=204, responses=ERRORS)
 def delete_session(session: SessionDep, st: StudioDep) -> Response:
     """Delete a session with everything in it."""
-    if st.recording is not None and st.recording.session.id == session.id:
-        raise InvalidInput("session_id", "a recording of this session is running")
-    st.store.delete_session(session.id)
-    st.notify()
+    st.delete_session(session.id)
     return Response(status_code=204)
 
 
