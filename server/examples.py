@@ -33,15 +33,13 @@ EXAMPLE_PER_CONTEXT, EXAMPLE_STRIDE = 2, 4
 ARM_EXAMPLE_PER_CONTEXT = 4
 
 
-def fit_example_model(store: SessionStore, session_id: str):
-    """Fit a GMR model on all demonstrations of a session, in this process; store it."""
-    from learning.models.gmr_policy import GMRPolicy
+def _example_data(store: SessionStore, session_id: str):
+    """Return the session's demonstrations preprocessed as the example model sees them."""
     from learning.preprocessing import prepare
 
-    from .learn import default_hyperparameters, model_to_bytes, to_demonstration
+    from .learn import to_demonstration
 
     session = store.get_session(session_id)
-    schema = session.schema
     infos = store.list_demonstrations(session_id)
     demos = [
         to_demonstration(
@@ -49,25 +47,92 @@ def fit_example_model(store: SessionStore, session_id: str):
         )
         for d in infos
     ]
-    data = prepare(demos, schema, EXAMPLE_SAMPLES)
+    return prepare(demos, session.schema, EXAMPLE_SAMPLES), [d.id for d in infos]
+
+
+def _example_metrics(model, data, ids: list[str], fit_time_s: float | None) -> dict:
+    """The metrics of an example model, with its model card (as a fit job stores them)."""
+    from .learn import model_card
+
+    card = model_card(model, data, ids, fit_time_s=fit_time_s)
+    metrics = {
+        "mean_duration_s": float(np.mean(data.durations)),
+        "n_demonstrations": data.n_demos,
+        "n_contexts": len(data.context_groups()),
+        "card": card.to_dict(),
+    }
+    if card.score is not None:
+        metrics["loco_mae"] = card.score
+    return metrics
+
+
+def fit_example_model(store: SessionStore, session_id: str):
+    """Fit a GMR model on all demonstrations of a session, in this process; store it.
+
+    The model gets its model card (leave-one-context-out score, baselines), as a
+    model fitted by a fit job does.
+    """
+    import time
+
+    from learning.models.gmr_policy import GMRPolicy
+
+    from .learn import default_hyperparameters, model_to_bytes
+
+    session = store.get_session(session_id)
+    data, ids = _example_data(store, session_id)
     n = len(session.task_frames)
     hyper = default_hyperparameters("gmr", n * (n - 1) // 2)
     model = GMRPolicy(**hyper)
-    model.schema_, model.names_ = schema, list(data.names)
+    model.schema_, model.names_ = session.schema, list(data.names)
+    start = time.perf_counter()
     model.fit_set(data)
+    fit_time = time.perf_counter() - start
     return store.add_model(
         session_id,
         "gmr",
         model_to_bytes(model),
         ext="npz",
         hyperparameters=hyper,
-        metrics={
-            "mean_duration_s": float(np.mean(data.durations)),
-            "n_demonstrations": len(demos),
-            "n_contexts": len(data.context_groups()),
-        },
-        demonstrations=[d.id for d in infos],
+        metrics=_example_metrics(model, data, ids, fit_time),
+        demonstrations=ids,
     )
+
+
+def add_example_cards(store: SessionStore, session_id: str) -> int:
+    """Give every model of a session that has no model card one; return how many got one.
+
+    The model file is kept byte for byte (so its SHA-256 in an archive stays); the
+    model's row is stored again under the same id with the card in its metrics.
+    """
+    from .learn import model_from_bytes
+
+    data, ids = _example_data(store, session_id)
+    done = 0
+    for info in store.list_models(session_id):
+        if "card" in info.metrics:
+            continue
+        blob = store.model_bytes(session_id, info.id)
+        model = model_from_bytes(blob)
+        # Scored with the demonstrations it was fitted on, in its own order.
+        order = [ids.index(d) for d in info.demonstrations] if info.demonstrations else None
+        sub = data if order is None else data.subset(np.asarray(order))
+        used = ids if order is None else list(info.demonstrations)
+        metrics = {**info.metrics, **_example_metrics(model, sub, used, None)}
+        ext = info.file.rsplit(".", 1)[-1]
+        store.delete_model(session_id, info.id)
+        store.add_model(
+            session_id,
+            info.kind,
+            blob,
+            ext=ext,
+            hyperparameters=info.hyperparameters,
+            metrics=metrics,
+            demonstrations=list(info.demonstrations),
+            model_id=info.id,
+            created=info.created,
+        )
+        done += 1
+    return done
 
 
 def ensure_example_model(store: SessionStore, session_id: str) -> None:
