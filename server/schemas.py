@@ -181,6 +181,43 @@ class DemoPatch(Strict):
     context: dict[str, Any] | None = None
 
 
+class TrashedDemoOut(DemoOut):
+    """A demonstration in the trash (row and file kept until it is purged)."""
+
+    trashed: float = Field(description="when it was trashed (s since the epoch)")
+    reason: Literal["deleted", "trimmed"] = Field(
+        description="deleted, or replaced by a trimmed version"
+    )
+    replaced_by: str | None = Field(description="id of the trimmed version, for trimmed")
+
+
+class TrimIn(Strict):
+    """``POST …/demonstrations/{id}/trim``: the samples to keep, from its first sample."""
+
+    start: float = Field(ge=0.0, allow_inf_nan=False, description="first kept time (s)")
+    end: float = Field(gt=0.0, allow_inf_nan=False, description="last kept time (s)")
+
+
+class TrimRangeOut(BaseModel):
+    """A range of a demonstration's samples (s from its first sample)."""
+
+    start: float = Field(description="time of the first kept sample (s)")
+    end: float = Field(description="time of the last kept sample (s)")
+    first: int = Field(description="index of the first kept sample")
+    last: int = Field(description="index of the last kept sample")
+    n_kept: int = Field(description="samples kept")
+    n_samples: int = Field(description="samples of the whole demonstration")
+    duration: float = Field(description="the whole demonstration's duration (s)")
+
+
+class TrimOut(BaseModel):
+    """A trim: the new version (the original is in the trash) and the range it kept."""
+
+    demonstration: DemoOut
+    replaces: str = Field(description="id of the original, now in the trash")
+    range: TrimRangeOut
+
+
 class RecordingStart(Strict):
     """``POST /api/recording/start``."""
 

@@ -29,6 +29,7 @@ from .store import (
     ReproductionInfo,
     SessionInfo,
     SessionStore,
+    TrashedDemo,
     frame_pairs,
 )
 
@@ -53,6 +54,7 @@ __all__ = [
     "SessionStore",
     "StoreError",
     "TooLarge",
+    "TrashedDemo",
     "export_session",
     "frame_pairs",
     "import_session",

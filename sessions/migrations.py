@@ -89,7 +89,21 @@ _V2 = """
 ALTER TABLE demonstrations ADD COLUMN source TEXT NOT NULL DEFAULT 'recorded';
 """
 
-MIGRATIONS: tuple[str, ...] = (_V1, _V2)
+# v3: the demonstration trash. A deleted (or trimmed-away) demonstration keeps its row
+# and file; this table marks it, so a delete can be undone until it is purged.
+_V3 = """
+CREATE TABLE demonstration_trash (
+    session_id TEXT NOT NULL,
+    id TEXT NOT NULL,
+    trashed REAL NOT NULL,
+    reason TEXT NOT NULL,            -- 'deleted', 'trimmed' (replaced by a trimmed version)
+    replaced_by TEXT,                -- id of the trimmed version, for 'trimmed'
+    PRIMARY KEY (session_id, id),
+    FOREIGN KEY (session_id, id) REFERENCES demonstrations(session_id, id) ON DELETE CASCADE
+);
+"""
+
+MIGRATIONS: tuple[str, ...] = (_V1, _V2, _V3)
 SCHEMA_VERSION = len(MIGRATIONS)
 
 

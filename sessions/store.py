@@ -174,6 +174,38 @@ class DemoInfo(_Row):
     created: float
 
 
+#: SQL condition on ``demonstrations d``: the demonstration is not in the trash
+_NOT_TRASHED = (
+    "NOT EXISTS (SELECT 1 FROM demonstration_trash t WHERE t.session_id=d.session_id AND t.id=d.id)"
+)
+
+
+@dataclass(frozen=True)
+class TrashedDemo:
+    """A demonstration in the trash: its metadata, when and why it went there.
+
+    Attributes:
+        demo: the demonstration (its row and file are kept).
+        trashed: when it was trashed (s since the epoch).
+        reason: ``"deleted"``, or ``"trimmed"`` when a trimmed version replaced it.
+        replaced_by: id of that trimmed version, or None.
+    """
+
+    demo: DemoInfo
+    trashed: float
+    reason: str
+    replaced_by: str | None
+
+    def to_dict(self) -> dict:
+        """Return the JSON form (the demonstration's fields and the trash's)."""
+        return {
+            **self.demo.to_dict(),
+            "trashed": self.trashed,
+            "reason": self.reason,
+            "replaced_by": self.replaced_by,
+        }
+
+
 @dataclass(frozen=True)
 class ModelInfo(_Row):
     """A fitted model's metadata (its parameters are in the model file)."""
@@ -613,12 +645,148 @@ class SessionStore:
         return self.get_demonstration(session_id, did)
 
     def list_demonstrations(self, session_id: str) -> list[DemoInfo]:
-        """Return a session's demonstrations, oldest first."""
-        return self._list(DemoInfo, session_id)
+        """Return a session's demonstrations, oldest first (those in the trash left out)."""
+        self.get_session(session_id)
+        sql = (
+            f"SELECT d.* FROM demonstrations d WHERE session_id=? AND {_NOT_TRASHED} "
+            "ORDER BY created, id"
+        )
+        return [DemoInfo.from_row(r) for r in self._rows(sql, (session_id,))]
 
     def get_demonstration(self, session_id: str, demo_id: str) -> DemoInfo:
-        """Return one demonstration's metadata. Raises :class:`NotFound`."""
-        return self._get(DemoInfo, session_id, demo_id)
+        """Return one demonstration's metadata. Raises :class:`NotFound` (also when trashed)."""
+        info = self._get(DemoInfo, session_id, demo_id)
+        if self._trash_row(session_id, demo_id) is not None:
+            raise NotFound(f"demonstration {demo_id} is in the trash (restore it first)")
+        return info
+
+    # -- the demonstration trash -------------------------------------------------------
+    def _trash_row(self, session_id: str, demo_id: str) -> sqlite3.Row | None:
+        rows = self._rows(
+            "SELECT * FROM demonstration_trash WHERE session_id=? AND id=?", (session_id, demo_id)
+        )
+        return rows[0] if rows else None
+
+    def list_trash(self, session_id: str) -> list[TrashedDemo]:
+        """The session's trashed demonstrations, most recently trashed first."""
+        self.get_session(session_id)
+        rows = self._rows(
+            "SELECT d.*, t.trashed AS t_trashed, t.reason AS t_reason, "
+            "t.replaced_by AS t_replaced_by FROM demonstrations d JOIN demonstration_trash t "
+            "ON t.session_id=d.session_id AND t.id=d.id WHERE d.session_id=? "
+            "ORDER BY t.trashed DESC, d.id",
+            (session_id,),
+        )
+        return [
+            TrashedDemo(DemoInfo.from_row(r), r["t_trashed"], r["t_reason"], r["t_replaced_by"])
+            for r in rows
+        ]
+
+    def _trashed(self, session_id: str, demo_id: str) -> TrashedDemo:
+        check_id(demo_id, "demo_id")
+        for item in self.list_trash(session_id):
+            if item.demo.id == demo_id:
+                return item
+        raise NotFound(f"no demonstration {demo_id} in the trash of session {session_id}")
+
+    def trash_demonstration(self, session_id: str, demo_id: str) -> DemoInfo:
+        """Move a demonstration to the trash: its row and file stay, lists leave it out."""
+        info = self.get_demonstration(session_id, demo_id)
+        with self._tx() as c:
+            c.execute(
+                "INSERT INTO demonstration_trash (session_id, id, trashed, reason) "
+                "VALUES (?,?,?,'deleted')",
+                (session_id, demo_id, time.time()),
+            )
+            self._touch(c, session_id)
+        return info
+
+    def restore_demonstration(self, session_id: str, demo_id: str) -> DemoInfo:
+        """Take a demonstration out of the trash, its file checked against its SHA-256.
+
+        A demonstration trimmed away comes back in place of its trimmed version (which
+        goes to the trash), so a restore undoes a trim.
+
+        Raises:
+            NotFound: it is not in the trash.
+            Conflict: the session's context schema now rejects its context.
+            Corrupt: its file is missing or damaged.
+        """
+        item = self._trashed(session_id, demo_id)
+        try:
+            self.get_session(session_id).schema.validate(item.demo.context)
+        except ContextError as exc:
+            reason = f"demonstration {demo_id}: the session's schema rejects it ({exc})"
+            raise Conflict(reason) from None
+        self.verify_file(session_id, item.demo)
+        replacement = item.replaced_by
+        if replacement is not None and self._trash_row(session_id, replacement) is not None:
+            replacement = None
+        if replacement is not None and not self._rows(
+            "SELECT 1 FROM demonstrations WHERE session_id=? AND id=?", (session_id, replacement)
+        ):
+            replacement = None
+        with self._tx() as c:
+            c.execute(
+                "DELETE FROM demonstration_trash WHERE session_id=? AND id=?", (session_id, demo_id)
+            )
+            if replacement is not None:
+                c.execute(
+                    "INSERT INTO demonstration_trash (session_id, id, trashed, reason) "
+                    "VALUES (?,?,?,'deleted')",
+                    (session_id, replacement, time.time()),
+                )
+            self._touch(c, session_id)
+        return self.get_demonstration(session_id, demo_id)
+
+    def purge_demonstration(self, session_id: str, demo_id: str) -> None:
+        """Delete a trashed demonstration for good (row, then file)."""
+        item = self._trashed(session_id, demo_id)
+        self._delete_with_file("demonstrations", session_id, item.demo)
+
+    def replace_demonstration(self, session_id: str, demo_id: str, arrays: DemoArrays) -> DemoInfo:
+        """Store ``arrays`` as a new version of a demonstration; the old one goes to the trash.
+
+        The new version keeps the label, context and source. Both changes are one
+        transaction, after the new file is written and verified.
+        """
+        old = self.get_demonstration(session_id, demo_id)
+        if arrays.pairs != self.get_session(session_id).pairs:
+            raise InvalidInput("pairs", "a new version must keep the session's frame pairs")
+        did = new_id()
+        data = arrays.to_parquet_bytes()
+        rel = f"demos/{did}.parquet"
+        path = self.session_dir(session_id) / rel
+        write_verified(path, data)
+        try:
+            with self._tx() as c:
+                c.execute(
+                    "INSERT INTO demonstrations (id, session_id, label, context, n_samples, "
+                    "duration, file, sha256, created, source) VALUES (?,?,?,?,?,?,?,?,?,?)",
+                    (
+                        did,
+                        session_id,
+                        old.label,
+                        canonical_json(old.context),
+                        arrays.n_samples,
+                        arrays.duration,
+                        rel,
+                        sha256(data),
+                        # the new version takes the old one's place in the (oldest first) lists
+                        old.created,
+                        old.source,
+                    ),
+                )
+                c.execute(
+                    "INSERT INTO demonstration_trash (session_id, id, trashed, reason, "
+                    "replaced_by) VALUES (?,?,?,'trimmed',?)",
+                    (session_id, demo_id, time.time(), did),
+                )
+                self._touch(c, session_id)
+        except BaseException:
+            path.unlink(missing_ok=True)
+            raise
+        return self.get_demonstration(session_id, did)
 
     def load_demonstration(self, session_id: str, demo_id: str) -> DemoArrays:
         """Return one demonstration's arrays."""
@@ -648,7 +816,7 @@ class SessionStore:
         return self.get_demonstration(session_id, demo_id)
 
     def delete_demonstration(self, session_id: str, demo_id: str) -> None:
-        """Delete a demonstration (row, then file)."""
+        """Delete a demonstration for good (row, then file); the trash keeps it instead."""
         info = self.get_demonstration(session_id, demo_id)
         self._delete_with_file("demonstrations", session_id, info)
 

@@ -1,4 +1,8 @@
-"""``/api/sessions/{sid}/demonstrations``: list, read, upload, relabel, delete."""
+"""``/api/sessions/{sid}/demonstrations``: list, read, upload, relabel, delete, trim.
+
+A delete moves the demonstration to the trash (``…/demonstrations/trash``), where it
+can be restored or purged; a trim stores a new version and trashes the original.
+"""
 
 from __future__ import annotations
 
@@ -6,15 +10,17 @@ import hashlib
 import json
 from typing import Annotated
 
-from fastapi import APIRouter, File, Form, Query, UploadFile
+from fastapi import APIRouter, File, Form, Path, Query, UploadFile
 from fastapi.concurrency import run_in_threadpool
 from fastapi.responses import Response
 
 import sessions
 from sessions import DemoArrays, InvalidInput
+from sessions.store import check_id
 
 from .. import schemas as S
 from ..deps import DemoDep, ServicesDep, SessionDep, StudioDep
+from ..services.demonstrations import IDLE_SPEED
 from .common import ERRORS
 from .sessions import read_limited, robot_sizes
 
@@ -25,6 +31,47 @@ router = APIRouter(prefix="/api/sessions/{sid}/demonstrations", tags=["demonstra
 def list_demonstrations(session: SessionDep, services: ServicesDep) -> list[S.DemoOut]:
     """A session's demonstrations."""
     return [S.DemoOut(**d.to_dict()) for d in services.demonstrations.list(session.id)]
+
+
+def _range_out(span) -> S.TrimRangeOut:
+    return S.TrimRangeOut(
+        start=span.start,
+        end=span.end,
+        first=span.first,
+        last=span.last,
+        n_kept=span.n_kept,
+        n_samples=span.n_samples,
+        duration=span.duration,
+    )
+
+
+# The trash routes come before "/{did}", which would otherwise take "trash" for an id.
+@router.get("/trash", response_model=list[S.TrashedDemoOut], responses=ERRORS)
+def list_trash(session: SessionDep, services: ServicesDep) -> list[S.TrashedDemoOut]:
+    """The session's trashed demonstrations, most recently trashed first."""
+    return [S.TrashedDemoOut(**t.to_dict()) for t in services.demonstrations.trash(session.id)]
+
+
+@router.post("/trash/{did}/restore", response_model=S.DemoOut, responses=ERRORS)
+def restore_demonstration(
+    session: SessionDep,
+    did: Annotated[str, Path(description="id of the trashed demonstration")],
+    services: ServicesDep,
+) -> S.DemoOut:
+    """Undo a delete (or a trim: the trimmed version goes to the trash in its place)."""
+    info = services.demonstrations.restore(session.id, check_id(did, "did"))
+    return S.DemoOut(**info.to_dict())
+
+
+@router.delete("/trash/{did}", status_code=204, responses=ERRORS)
+def purge_demonstration(
+    session: SessionDep,
+    did: Annotated[str, Path(description="id of the trashed demonstration")],
+    services: ServicesDep,
+) -> Response:
+    """Delete a trashed demonstration and its file for good (cannot be undone)."""
+    services.demonstrations.purge(session.id, check_id(did, "did"))
+    return Response(status_code=204)
 
 
 @router.get(
@@ -132,6 +179,32 @@ def relabel_demonstration(demo: DemoDep, body: S.DemoPatch, st: StudioDep) -> S.
 
 @router.delete("/{did}", status_code=204, responses=ERRORS)
 def delete_demonstration(demo: DemoDep, services: ServicesDep) -> Response:
-    """Delete a demonstration."""
+    """Move a demonstration to the trash (its data stays; ``…/trash/{did}/restore`` undoes it)."""
     services.demonstrations.delete(demo.session_id, demo.id)
     return Response(status_code=204)
+
+
+@router.get("/{did}/trim", response_model=S.TrimRangeOut, responses=ERRORS)
+def suggest_trim(
+    demo: DemoDep,
+    services: ServicesDep,
+    speed_threshold: Annotated[
+        float, Query(ge=0.0, le=10.0, description="idle below this joint speed (rad/s, m/s)")
+    ] = IDLE_SPEED,
+) -> S.TrimRangeOut:
+    """The automatic idle trim: the range without the still periods at both ends."""
+    span = services.demonstrations.suggest_trim(demo.session_id, demo.id, speed_threshold)
+    return _range_out(span)
+
+
+@router.post("/{did}/trim", response_model=S.TrimOut, status_code=201, responses=ERRORS)
+def trim_demonstration(demo: DemoDep, body: S.TrimIn, services: ServicesDep) -> S.TrimOut:
+    """Keep the samples between ``start`` and ``end`` (s) as a new version.
+
+    The original goes to the trash (restoring it undoes the trim); a fit uses the new
+    version. A bad range gets 422 naming ``start`` or ``end`` and stores nothing.
+    """
+    info, span = services.demonstrations.trim(demo.session_id, demo.id, body.start, body.end)
+    return S.TrimOut(
+        demonstration=S.DemoOut(**info.to_dict()), replaces=demo.id, range=_range_out(span)
+    )

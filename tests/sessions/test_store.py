@@ -203,7 +203,7 @@ def test_migration_from_version_1_keeps_rows(tmp_path):
     )
     conn.close()
     with SessionStore(tmp_path / "d") as s:
-        assert s.migrated_from == 1 and SCHEMA_VERSION == len(MIGRATIONS) == 2
+        assert s.migrated_from == 1 and SCHEMA_VERSION == len(MIGRATIONS) == 3
         assert s.get_session("aaaaaaaaaaaa").name == "old"
         rows = s._rows("SELECT source FROM demonstrations")
         assert [r[0] for r in rows] == ["recorded"]
