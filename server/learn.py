@@ -196,6 +196,8 @@ def run_fit(params: dict, ctx: JobContext) -> dict:
     from learning.preprocessing import prepare
     from learning.selection import grid_search
 
+    from .rerun_timeline import log_profiles
+
     schema = ContextSchema.from_list(params["schema"])
     demos = [
         to_demonstration(read_parquet(_verified(f, digest, did)), params["frames"], c, lab)
@@ -248,12 +250,15 @@ def run_fit(params: dict, ctx: JobContext) -> dict:
         label = held.labels[0] or f"context {len(errors)}"
         n = min(len(rep.x), len(ref))
         errors.append(float(np.mean(np.abs(rep.x[:n] - ref[:n]))))
-        for k in range(0, n, max(1, n // 50)):
-            rec.set_time("phase", duration=float(rep.t[k]))
-            for j, name in enumerate(data.names[:6]):
-                rec.log(f"reproduction/{label}/{name}/model", rr.Scalars(rep.x[k, j]))
-                rec.log(f"reproduction/{label}/{name}/demos", rr.Scalars(ref[k, j]))
-                rec.log(f"priorities/{label}/{name}", rr.Scalars(rep.priorities[k, j]))
+        # on the time timeline (s), scaled by the held demonstrations' mean duration
+        span = float(np.mean(held.durations)) if len(held.durations) else float(rep.t[n - 1])
+        times = rep.t[:n] / max(float(rep.t[n - 1]), 1e-9) * span
+        curves = {}
+        for j, name in enumerate(data.names[:6]):
+            curves[f"reproduction/{label}/{name}/model"] = rep.x[:n, j]
+            curves[f"reproduction/{label}/{name}/demos"] = ref[:n, j]
+            curves[f"priorities/{label}/{name}"] = rep.priorities[:n, j]
+        log_profiles(rec, times, curves)
     ctx.progress(0.98, "saving")
     metrics = {
         "train_mae": float(np.mean(errors)),
@@ -377,4 +382,5 @@ def reproduce(
         "goal": rep.goal.tolist(),
         "reached": int(rep.reached),
         "duration_s": horizon * float(info.metrics.get("mean_duration_s", 5.0)),
+        "context": context,  # validated: the scene draws the demonstrations nearest it
     }

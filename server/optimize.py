@@ -93,6 +93,7 @@ def run_optimize(params: dict, ctx: JobContext) -> dict:
     from learning.optim.rollouts import RolloutConfig, TaskReference, WBCParameters
 
     from .learn import model_from_bytes
+    from .rerun_timeline import log_profiles
 
     data = Path(params["model_file"]).read_bytes()
     if hashlib.sha256(data).hexdigest() != params["model_sha256"]:
@@ -156,11 +157,11 @@ def run_optimize(params: dict, ctx: JobContext) -> dict:
         result = es.minimize(problem, z0, backend)
     profiles = problem.priorities(result.best_x[None])[0]
     seed_profiles = problem.priorities(z0[None])[0]
-    for k in range(0, steps, max(1, steps // 50)):
-        rec.set_time("phase", duration=float(phase[k]))
-        for j, name in enumerate(names):
-            rec.log(f"priorities/{name}/seed", rr.Scalars(seed_profiles[j, k]))
-            rec.log(f"priorities/{name}/optimized", rr.Scalars(profiles[j, k]))
+    curves = {}
+    for j, name in enumerate(names):
+        curves[f"priorities/{name}/seed"] = seed_profiles[j]
+        curves[f"priorities/{name}/optimized"] = profiles[j]
+    log_profiles(rec, phase * params["duration_s"], curves)
     return {
         "config": {
             k: params[k]

@@ -218,6 +218,20 @@ class TrimOut(BaseModel):
     range: TrimRangeOut
 
 
+class NearestIn(Strict):
+    """``POST …/demonstrations/nearest``: the demonstrations nearest a context."""
+
+    context: dict[str, Any]
+    k: int = Field(2, ge=1, le=20, description="how many demonstrations")
+
+
+class NearDemoOut(BaseModel):
+    """A demonstration and its z-scored context distance."""
+
+    demonstration: DemoOut
+    distance: float = Field(description="distance of the encoded contexts, z-scored per dim")
+
+
 class RecordingStart(Strict):
     """``POST /api/recording/start``."""
 

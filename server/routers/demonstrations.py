@@ -45,6 +45,20 @@ def _range_out(span) -> S.TrimRangeOut:
     )
 
 
+@router.post("/nearest", response_model=list[S.NearDemoOut], responses=ERRORS)
+def nearest_demonstrations(
+    session: SessionDep, body: S.NearestIn, services: ServicesDep
+) -> list[S.NearDemoOut]:
+    """The demonstrations whose contexts are nearest a context, nearest first.
+
+    The scene draws a reproduction against these.
+    """
+    return [
+        S.NearDemoOut(demonstration=S.DemoOut(**n.demo.to_dict()), distance=n.distance)
+        for n in services.demonstrations.nearest(session.id, body.context, body.k)
+    ]
+
+
 # The trash routes come before "/{did}", which would otherwise take "trash" for an id.
 @router.get("/trash", response_model=list[S.TrashedDemoOut], responses=ERRORS)
 def list_trash(session: SessionDep, services: ServicesDep) -> list[S.TrashedDemoOut]:

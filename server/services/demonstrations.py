@@ -14,6 +14,7 @@ import numpy as np
 import sessions
 from learning.preprocessing import active_span
 from sessions import DemoArrays, InvalidInput
+from sessions.errors import context_input
 
 from .base import Service
 
@@ -104,6 +105,31 @@ def sliced(arrays: DemoArrays, first: int, last: int) -> DemoArrays:
     )
 
 
+@dataclass(frozen=True)
+class NearDemo:
+    """A demonstration and its distance to a context.
+
+    Attributes:
+        demo: the demonstration.
+        distance: Euclidean distance of the encoded contexts (κ, table 4.1), each
+            dimension divided by its standard deviation over the demonstrations (the
+            metric of :class:`learning.evaluation.NearestDemonstration`).
+    """
+
+    demo: sessions.DemoInfo
+    distance: float
+
+
+def context_distances(schema, context: dict, demonstrated: list[dict]) -> np.ndarray:
+    """Z-scored κ distances of ``context`` to each of ``demonstrated`` (shape (D,))."""
+    if not demonstrated:
+        return np.zeros(0)
+    kappa = schema.encode_many(demonstrated)
+    scale = kappa.std(axis=0) if len(demonstrated) > 1 else np.ones(kappa.shape[1])
+    scale = np.where(scale > 1e-12, scale, 1.0)
+    return np.sqrt(np.sum(((kappa - schema.encode(context)) / scale) ** 2, axis=1))
+
+
 class DemonstrationService(Service):
     """List, trash, restore, purge and trim demonstrations; every change reaches the scene."""
 
@@ -131,6 +157,22 @@ class DemonstrationService(Service):
         """Delete a trashed demonstration and its file for good."""
         self.studio.store.purge_demonstration(session_id, demo_id)
         self.studio.notify()
+
+    def nearest(self, session_id: str, context: dict, k: int = 2) -> list[NearDemo]:
+        """The ``k`` demonstrations whose contexts are nearest ``context``, nearest first.
+
+        Raises:
+            InvalidInput: ``context.<name>`` for a context the schema rejects, ``k`` < 1.
+        """
+        if isinstance(k, bool) or not isinstance(k, int) or k < 1:
+            raise InvalidInput("k", f"must be an integer >= 1, got {k!r}")
+        session = self.studio.store.get_session(session_id)
+        with context_input():
+            context = session.schema.validate(context)
+        demos = self.list(session_id)
+        d = context_distances(session.schema, context, [x.context for x in demos])
+        order = sorted(range(len(demos)), key=lambda i: (d[i], demos[i].created))
+        return [NearDemo(demos[i], float(d[i])) for i in order[:k]]
 
     def suggest_trim(
         self, session_id: str, demo_id: str, speed_threshold: float = IDLE_SPEED

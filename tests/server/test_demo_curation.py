@@ -185,3 +185,33 @@ def test_bad_speed_threshold_and_unknown_ids(client, sid):
     assert r.status_code == 404
     r = client.post(f"/api/sessions/{sid}/demonstrations/trash/0123456789ab/restore")
     assert r.status_code == 404 and "trash" in r.json()["detail"]
+
+
+def test_nearest_demonstrations_by_z_scored_context_distance(client, sid):
+    r = client.post(
+        "/api/sessions",
+        json={
+            "name": "near",
+            "robot": "dual_panda",
+            "task_frames": FRAMES,
+            "context_schema": SCHEMA,
+        },
+    )
+    other = r.json()["id"]
+    widths = [0.35, 0.40, 0.45, 0.41]
+    demos = [_upload(client, other, w, seed=10 + i) for i, w in enumerate(widths)]
+    client.delete(f"/api/sessions/{other}/demonstrations/{demos[3]['id']}")  # trashed: left out
+    url = f"/api/sessions/{other}/demonstrations/nearest"
+    r = client.post(url, json={"context": {"width": 0.41, "direction": "clockwise"}, "k": 2})
+    assert r.status_code == 200, r.text
+    got = r.json()
+    std = np.std(widths[:3])  # the direction is the same everywhere: its scale is 1
+    assert [g["demonstration"]["id"] for g in got] == [demos[1]["id"], demos[2]["id"]]
+    np.testing.assert_allclose([g["distance"] for g in got], [0.01 / std, 0.04 / std], rtol=1e-9)
+    r = client.post(url, json={"context": {"width": 0.41, "direction": "anticlockwise"}})
+    # the other category adds sqrt(2) (two one-hot entries differ by 1)
+    np.testing.assert_allclose(r.json()[0]["distance"], np.hypot(0.01 / std, np.sqrt(2)), rtol=1e-9)
+    bad = client.post(url, json={"context": {"width": 9, "direction": "clockwise"}})
+    assert bad.status_code == 422 and bad.json()["field"] == "context.width"
+    bad = client.post(url, json={"context": {"width": 0.4, "direction": "clockwise"}, "k": 0})
+    assert bad.status_code == 422 and bad.json()["field"] == "k"
