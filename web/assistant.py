@@ -104,11 +104,20 @@ class AssistantPanel:
                 self._status = gui.add_markdown("fit a model to see where to teach next")
                 self._heat = gui.add_image(np.zeros((CELL, CELL, 3), np.uint8), label="uncertainty")
                 self._heat_caption = gui.add_markdown("")
-                self._category = gui.add_dropdown("map category", ["-"], visible=False)
+                self._category = gui.add_dropdown(
+                    "map category",
+                    ["-"],
+                    visible=False,
+                    hint="the categories whose uncertainty map is shown",
+                )
                 self._category.on_update(lambda _: self._draw_heat())
                 self._suggest_folder = gui.add_folder("Where to teach next")
                 self._ident = gui.add_markdown("identification: not recording")
-                self._use = gui.add_button("Use identified context", visible=False)
+                self._use = gui.add_button(
+                    "Use identified context",
+                    visible=False,
+                    hint="fill the Record form with the context identified from the motion",
+                )
                 self._use.on_click(lambda _: self._use_identified())
                 self._compare = gui.add_markdown("")
             self._umap = None
@@ -166,7 +175,8 @@ class AssistantPanel:
         with self._lock, self._suggest_folder:
             for i, s in enumerate(self.suggestions):
                 b = gui.add_button(
-                    f"Record this: {_describe(s.context)} (±{100 * s.variance**0.5:.1f} cm)"
+                    f"Record this: {_describe(s.context)} (±{100 * s.variance**0.5:.1f} cm)",
+                    hint="fill the Record form with this context, where the model is least sure",
                 )
                 b.on_click(lambda _, i=i: self._record_this(i))
                 self._suggestion_buttons.append(b)

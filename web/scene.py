@@ -33,6 +33,11 @@ GIZMO_TOLERANCE = (1e-4, 1e-7)
 DRAG_QUIET_S = 0.5
 CAMERA_POSITION = (1.9, -1.1, 1.9)  # m, world: in front of the table, to the right
 CAMERA_LOOK_AT = (0.35, 0.0, 1.0)
+#: colors of demonstration paths (RGB), one per demonstration in list order
+DEMO_COLORS = ((40, 90, 200), (150, 60, 170), (0, 140, 150), (120, 120, 40), (200, 80, 120))
+#: the demonstrations drawn with a reproduction, and their color
+NEAREST_K = 2
+NEAREST_COLOR = (235, 140, 20)
 
 
 class ServicesPort(Protocol):
@@ -308,24 +313,55 @@ class TeachingScene:
                                 max=var.high,
                                 step=step,
                                 initial_value=var.default,
+                                hint=f"context: {var.name} of the next demonstration or "
+                                f"reproduction ({var.low:g} to {var.high:g} {var.unit})",
                             )
                         else:
                             h = gui.add_dropdown(
-                                var.name, list(var.categories), initial_value=var.default
+                                var.name,
+                                list(var.categories),
+                                initial_value=var.default,
+                                hint=f"context: {var.name} of the next demonstration or "
+                                "reproduction",
                             )
                         self._context_inputs[var.name] = h
-                    self._label = gui.add_text("label", initial_value="")
-                    self._record = gui.add_button("Record", color="red")
+                    self._label = gui.add_text(
+                        "label", initial_value="", hint="a name for the next demonstration"
+                    )
+                    self._record = gui.add_button(
+                        "Record",
+                        color="red",
+                        hint="start recording a demonstration in the context above; "
+                        "press again to stop and store it",
+                    )
                     self._record.on_click(self._toggle_record)
                 demos = gui.add_folder("Demonstrations")
                 self._gui.append(demos)
                 with demos:
                     self._demo_list = gui.add_markdown("")
-                    self._demo_pick = gui.add_dropdown("demonstration", ["-"])
-                    replay = gui.add_button("Replay")
+                    self._demo_pick = gui.add_dropdown(
+                        "demonstration", ["-"], hint="the demonstration Replay and Delete act on"
+                    )
+                    replay = gui.add_button(
+                        "Replay", hint="play the picked demonstration on the robot"
+                    )
                     replay.on_click(lambda _: self._replay())
-                    delete = gui.add_button("Delete", color="gray")
+                    delete = gui.add_button(
+                        "Delete",
+                        color="gray",
+                        hint="move the picked demonstration to the trash (Undo brings it back)",
+                    )
                     delete.on_click(lambda _: self._delete_demo())
+                    self._undo = gui.add_button(
+                        "Undo delete",
+                        color="gray",
+                        hint="restore the demonstration deleted (or trimmed) last",
+                    )
+                    self._undo.on_click(lambda _: self._undo_delete())
+                    self._curation_status = gui.add_markdown("")
+                    self._paths_folder = gui.add_folder("3D paths", expand_by_default=False)
+                    self._path_boxes: dict[str, Any] = {}
+                    self._path_nodes: dict[str, list] = {}
                 learn = gui.add_folder("Learn")
                 self._gui.append(learn)
                 with learn:
@@ -365,7 +401,10 @@ class TeachingScene:
                         },
                     )
                     self._prio_names: list[str] = []
-                    self._optimize = gui.add_button("Optimize priorities")
+                    self._optimize = gui.add_button(
+                        "Optimize priorities",
+                        hint="search priority functions for the context above with CMA-ES (a job)",
+                    )
                     self._optimize.on_click(lambda _: self._start_optimize())
                 tasks = gui.add_folder("Tasks", expand_by_default=False)
                 self._gui.append(tasks)
@@ -390,23 +429,34 @@ class TeachingScene:
                     "scene",
                     list(dict.fromkeys(c.scene for c in choices)),
                     initial_value=live.scene_name,
+                    hint="the optimization problem of the whole-body controller",
                 )
                 self._solver_pick = gui.add_dropdown(
                     "solver",
                     list(dict.fromkeys(c.solver for c in choices)),
                     initial_value=live.solver_name,
+                    hint="the solver of that problem",
                 )
-                apply = gui.add_button("Switch controller")
+                apply = gui.add_button(
+                    "Switch controller",
+                    hint="switch to the scene and solver above between two cycles",
+                )
                 apply.on_click(lambda _: self._switch_controller())
                 self._controller_info = gui.add_markdown(self._controller_markdown())
             obstacle = gui.add_folder("Obstacle", expand_by_default=False)
             self._gui.append(obstacle)
             with obstacle:
-                add = gui.add_button("Add obstacle")
+                add = gui.add_button(
+                    "Add obstacle", hint="place a sphere near a hand; drag it, the arms avoid it"
+                )
                 add.on_click(lambda _: self._add_obstacle())
-                remove = gui.add_button("Remove obstacle", color="gray")
+                remove = gui.add_button(
+                    "Remove obstacle", color="gray", hint="take the obstacle away"
+                )
                 remove.on_click(lambda _: self._remove_obstacle())
-            reset = gui.add_button("Reset robot")
+            reset = gui.add_button(
+                "Reset robot", hint="put the robot back to its default posture, at rest"
+            )
             reset.on_click(lambda _: self._reset())
             self._gui.append(reset)
         self._refresh_status()
@@ -681,6 +731,7 @@ class TeachingScene:
                 )
             names.append(f"{a}~{b}")
             series.append(prio[:, 6 * k : 6 * k + 6].mean(axis=1))
+        self._draw_nearest(session, rep.get("context"))
         t = np.asarray(rep["t"]) / max(rep["t"][-1], 1e-9) * rep["duration_s"]
         with self._lock:
             self._prio_full = (t, series)
@@ -700,6 +751,36 @@ class TeachingScene:
             "y": viser.uplot.Scale(auto=False, range=(0.0, 1.05)),
         }
         self._refresh_priorities()
+
+    def _draw_nearest(self, session, context: dict | None) -> None:
+        """Draw the demonstrations nearest a reproduction's context beside its green paths."""
+        with self._lock:
+            for h in getattr(self, "_nearest_nodes", []):
+                h.remove()
+            self._nearest_nodes = []
+            self.nearest_drawn: list[str] = []
+        if session is None or context is None:
+            return
+        lines = []
+        for near in self.services.demonstrations.nearest(session.id, context, k=NEAREST_K):
+            arrays = self.services.demonstrations.load(session.id, near.demo.id)
+            with self._lock:
+                for frame, points in self._world_paths(arrays.poses, arrays.pairs).items():
+                    self._nearest_nodes.append(
+                        self.server.scene.add_spline_catmull_rom(
+                            f"/reproduction/nearest/{near.demo.id}/{frame}",
+                            points,
+                            color=NEAREST_COLOR,
+                            thickness=0.004,
+                        )
+                    )
+                self.nearest_drawn.append(near.demo.id)
+            lines.append(f"{near.demo.label or near.demo.id} (distance {near.distance:.2f})")
+        if hasattr(self, "_curation_status"):
+            self._curation_status.content = (
+                "reproduction (green) against its nearest demonstrations (orange): "
+                + "; ".join(lines)
+            )
 
     def _refresh_priorities(self) -> None:
         """Reveal the priority curves up to the time the robot has reached."""
@@ -734,7 +815,95 @@ class TeachingScene:
         did = self._picked_demo()
         if session is None or did is None:
             return
-        self.services.demonstrations.delete(session.id, did)
+        info = self.services.demonstrations.delete(session.id, did)  # to the trash
+        self._curation_status.content = f"deleted {info.label or info.id}: Undo brings it back"
+
+    def _undo_delete(self) -> None:
+        """Restore the demonstration trashed last (a delete, or the original of a trim)."""
+        session = self.services.active_session()
+        if session is None:
+            return
+        trash = self.services.demonstrations.trash(session.id)
+        if not trash:
+            self._curation_status.content = "the trash is empty"
+            return
+        try:
+            info = self.services.demonstrations.restore(session.id, trash[0].demo.id)
+        except ValueError as exc:  # e.g. the schema no longer accepts its context
+            self._curation_status.content = f"⚠ {exc}"
+            return
+        self._curation_status.content = f"restored {info.label or info.id}"
+
+    def _world_paths(self, poses: np.ndarray, pairs) -> dict[str, np.ndarray]:
+        """World positions (n, 3) of each task frame whose pair is relative to the root."""
+        live = self.services.live
+        root = live.root_pose
+        out = {}
+        for k, (a, b) in enumerate(pairs):
+            if a == live.root:
+                out[b] = poses[:, k, :3] @ root.rotation.T + root.translation
+        return out
+
+    def show_demo_path(self, demo_id: str, on: bool = True) -> int:
+        """Draw (or hide) a demonstration's task-frame paths; returns how many are drawn.
+
+        Each frame relative to the robot's root is drawn as a line in the demonstration's
+        color under ``/demos/<id>/<frame>``.
+        """
+        session = self.services.active_session()
+        with self._lock:
+            for h in self._path_nodes.pop(demo_id, []):
+                h.remove()
+            if not on or session is None:
+                return 0
+            arrays = self.services.demonstrations.load(session.id, demo_id)
+            ids = [d.id for d in self.services.demonstrations.list(session.id)]
+            k = ids.index(demo_id) if demo_id in ids else 0
+            color = DEMO_COLORS[k % len(DEMO_COLORS)]
+            nodes = [
+                self.server.scene.add_spline_catmull_rom(
+                    f"/demos/{demo_id}/{frame}", points, color=color, thickness=0.004
+                )
+                for frame, points in self._world_paths(arrays.poses, arrays.pairs).items()
+            ]
+            self._path_nodes[demo_id] = nodes
+            return len(nodes)
+
+    def shown_demo_paths(self) -> list[str]:
+        """Ids of the demonstrations whose paths are drawn."""
+        with self._lock:
+            return sorted(d for d, nodes in self._path_nodes.items() if nodes)
+
+    def _path_toggle(self, demo_id: str):
+        def on_update(event) -> None:
+            self.show_demo_path(demo_id, bool(event.target.value))
+
+        return on_update
+
+    def _refresh_path_boxes(self, demos, names) -> None:
+        """One checkbox per demonstration in the 3D paths folder (rebuilt when the list changes)."""
+        if not hasattr(self, "_paths_folder"):
+            return
+        ids = [d.id for d in demos]
+        with self._lock:
+            if list(self._path_boxes) == ids:
+                return
+            for did in list(self._path_nodes):
+                if did not in ids:
+                    self.show_demo_path(did, False)
+            for box in self._path_boxes.values():
+                box.remove()
+            self._path_boxes = {}
+            with self._paths_folder:
+                for k, d in enumerate(demos, 1):
+                    ctx = ", ".join(str(d.context[n]) for n in names)
+                    box = self.server.gui.add_checkbox(
+                        f"{k}. {d.label or 'unlabelled'}",
+                        initial_value=d.id in self._path_nodes,
+                        hint=f"draw the hand paths of this demonstration ({ctx}) in the scene",
+                    )
+                    box.on_update(self._path_toggle(d.id))
+                    self._path_boxes[d.id] = box
 
     def _refresh_demos(self) -> None:
         session = self.services.active_session()
@@ -759,6 +928,7 @@ class TeachingScene:
             options[f"{k}. {d.label or 'unlabelled'} ({ctx})"] = d.id
         self._demo_options = options
         self._demo_pick.options = ["-", *options]
+        self._refresh_path_boxes(demos, names)
         self._refresh_models()
 
     # -- notifications from the studio -------------------------------------------------

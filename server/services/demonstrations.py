@@ -137,6 +137,10 @@ class DemonstrationService(Service):
         """The session's demonstrations, oldest first (the trash left out)."""
         return self.studio.store.list_demonstrations(session_id)
 
+    def load(self, session_id: str, demo_id: str) -> DemoArrays:
+        """A demonstration's arrays (its file checked against its SHA-256)."""
+        return self.studio.store.load_demonstration(session_id, demo_id)
+
     def trash(self, session_id: str) -> list[sessions.TrashedDemo]:
         """The session's trash, most recently trashed first."""
         return self.studio.store.list_trash(session_id)
