@@ -48,8 +48,10 @@ def standing_spec(robot: Robot, hands: tuple[str, ...], rate_hz: float) -> Contr
         rate_hz: control rate (Hz).
     """
     joints = robot.actuated_joints
-    leg = np.array([any(k in j for k in ("hip", "knee", "ankle")) for j in joints])
-    waist = np.array([j.startswith("waist") for j in joints])
+    # legs and waist by their joint names: g1's hip/knee/ankle and waist, Talos's leg and
+    # torso; a leg left at the arms' weak posture lets the pelvis wander under the CoM
+    leg = np.array([any(k in j for k in ("hip", "knee", "ankle", "leg")) for j in joints])
+    waist = np.array([j.startswith(("waist", "torso")) for j in joints])
     posture_w = np.where(leg, 0.1, np.where(waist, 1.0, 0.02))
 
     def acc(kp: float) -> dict:

@@ -60,8 +60,21 @@ def hand_assembled_live(robot, frames, root, scene_name, solver_name, rate_hz):
     avoid = {
         f: CartesianTask(f"avoid~{f}", root, f, weights=[10.0] * 3 + [0.0] * 3) for f in frames
     }
-    posture = JointTask("posture", robot.actuated_joints, weights=1e-3)
+    # a robot's spec may stiffen the posture of a heavy humanoid's legs (Talos)
+    defaults = robot.spec.controller if robot.spec is not None else None
+    posture_w = 1e-3
+    if defaults is not None and defaults.posture_weights:
+        posture_w = [defaults.posture_weight(j, 1e-3) for j in robot.actuated_joints]
+    posture_kp = (defaults.posture_kp if defaults is not None else None) or 1.0
+    posture = JointTask("posture", robot.actuated_joints, weights=posture_w)
     all_tasks = [*tasks.values(), *avoid.values(), posture]
+    # a floating base on torque level: the support of server.live.support_tasks
+    support = robot.floating_base and scene_name == "acceleration_tsid"
+    if support:
+        com = CoMTask("com", [10.0, 10.0, 1.0])
+        pelvis = CartesianTask("world~pelvis", "world", "pelvis", weights=[0, 0, 0, 5, 5, 5])
+        limits = JointTask("limits", list(robot.actuated_joints), weights=20.0)
+        all_tasks += [com, pelvis, limits]
     cls = SCENES[scene_name]
     if scene_name == "velocity_qp":
         scene = cls(model, all_tasks, dt=1.0 / rate_hz)
@@ -75,7 +88,8 @@ def hand_assembled_live(robot, frames, root, scene_name, solver_name, rate_hz):
         if velocity:
             ctrl = CartesianPositionController(kp=4.0, max_output=[0.5, 0.5, 0.5, 1.5, 1.5, 1.5])
         else:
-            ctrl = CartesianAccelerationController(kp=16.0, max_output=[5, 5, 5, 15, 15, 15])
+            kp = 100.0 if robot.floating_base else 16.0
+            ctrl = CartesianAccelerationController(kp=kp, max_output=[5, 5, 5, 15, 15, 15])
         bindings.append(CartesianBinding(t, ctrl, model))
     centre = world_M_root.actInv(np.array([0.0, 0.0, -100.0]))
     for t in avoid.values():
@@ -85,8 +99,21 @@ def hand_assembled_live(robot, frames, root, scene_name, solver_name, rate_hz):
         else:
             bindings.append(AccelerationFieldBinding(t, field, model, center=centre, damping=8.0))
     n = len(robot.actuated_joints)
-    pc = JointPositionController(n, kp=1.0) if velocity else JointAccelerationController(n, kp=1.0)
+    if velocity:
+        pc = JointPositionController(n, kp=1.0)
+    else:
+        pc = JointAccelerationController(n, kp=posture_kp)
     bindings.append(JointBinding(posture, pc, model, target=robot.q0[robot.actuated_q]))
+    if support:
+        lo, hi = robot.position_limits
+        accel = CartesianAccelerationController(kp=100.0, max_output=[5, 5, 5, 15, 15, 15])
+        bindings += [
+            CoMBinding(com, CoMPositionController(kp=100.0), model),
+            CartesianBinding(pelvis, accel, model),
+            AccelerationLimitBinding(
+                limits, JointLimitAvoidance(lo, hi, kp=1.0, influence_distance=0.15), model
+            ),
+        ]
     return model, scene, SOLVERS[solver_name](), bindings
 
 

@@ -1,0 +1,131 @@
+# Live controller of the example session Rotate Panel on Talos (talos, root frame world).
+robot: talos
+rate_hz: 250.0
+tasks:
+- name: world~left_hand
+  type: cartesian
+  root: world
+  tip: left_hand
+  weights: 1.0
+  priority: 0
+  activation: 1.0
+  controller:
+    type: pose
+    velocity:
+      kp: 4.0
+      max_output: [0.5, 0.5, 0.5, 1.5, 1.5, 1.5]
+    acceleration:
+      kp: 100.0
+      max_output: [5.0, 5.0, 5.0, 15.0, 15.0, 15.0]
+    target: current
+- name: world~right_hand
+  type: cartesian
+  root: world
+  tip: right_hand
+  weights: 1.0
+  priority: 0
+  activation: 1.0
+  controller:
+    type: pose
+    velocity:
+      kp: 4.0
+      max_output: [0.5, 0.5, 0.5, 1.5, 1.5, 1.5]
+    acceleration:
+      kp: 100.0
+      max_output: [5.0, 5.0, 5.0, 15.0, 15.0, 15.0]
+    target: current
+- name: left_hand~right_hand
+  type: cartesian
+  root: left_hand
+  tip: right_hand
+  weights: 0.0
+  priority: 0
+  activation: 1.0
+  controller:
+    type: pose
+    velocity:
+      kp: 4.0
+      max_output: [0.5, 0.5, 0.5, 1.5, 1.5, 1.5]
+    acceleration:
+      kp: 100.0
+      max_output: [5.0, 5.0, 5.0, 15.0, 15.0, 15.0]
+    target: current
+- name: avoid~left_hand
+  type: cartesian
+  root: world
+  tip: left_hand
+  weights: [10.0, 10.0, 10.0, 0.0, 0.0, 0.0]
+  priority: 0
+  activation: 1.0
+  controller:
+    type: field
+    velocity: {kp: 1.0, influence_distance: 0.15, max_output: 0.5}
+    acceleration: {kp: 1.0, influence_distance: 0.15, max_output: 0.5, damping: 8.0}
+    target: current
+- name: avoid~right_hand
+  type: cartesian
+  root: world
+  tip: right_hand
+  weights: [10.0, 10.0, 10.0, 0.0, 0.0, 0.0]
+  priority: 0
+  activation: 1.0
+  controller:
+    type: field
+    velocity: {kp: 1.0, influence_distance: 0.15, max_output: 0.5}
+    acceleration: {kp: 1.0, influence_distance: 0.15, max_output: 0.5, damping: 8.0}
+    target: current
+- name: posture
+  type: joint
+  joints: actuated
+  weights: [1.0, 1.0, 1.0, 1.0, 1.0, 1.0, 1.0, 1.0, 1.0, 1.0, 1.0, 1.0, 1.0, 1.0,
+    0.001, 0.001, 0.001, 0.001, 0.001, 0.001, 0.001, 0.001, 0.001, 0.001, 0.001, 0.001,
+    0.001, 0.001, 0.001, 0.001, 0.001, 0.001]
+  priority: 0
+  activation: 1.0
+  controller:
+    type: joint
+    velocity: {kp: 1.0}
+    acceleration: {kp: 100.0}
+    target: default
+- name: com
+  type: com
+  weights: [10.0, 10.0, 1.0]
+  priority: 0
+  activation: 1.0
+  controller:
+    type: com
+    acceleration: {kp: 100.0}
+    target: current
+- name: world~pelvis
+  type: cartesian
+  root: world
+  tip: pelvis
+  weights: [0.0, 0.0, 0.0, 5.0, 5.0, 5.0]
+  priority: 0
+  activation: 1.0
+  controller:
+    type: pose
+    acceleration:
+      kp: 100.0
+      max_output: [5.0, 5.0, 5.0, 15.0, 15.0, 15.0]
+    target: current
+- name: limits
+  type: joint
+  joints: actuated
+  weights: 20.0
+  priority: 0
+  activation: 1.0
+  controller:
+    type: joint_limits
+    acceleration: {kp: 1.0, influence_distance: 0.15, kv: 20.0}
+    target: current
+contacts: [left_sole_link, right_sole_link]
+locked_joints: []
+limits: {}
+scene:
+  type: acceleration_tsid
+  settings: {}
+solver:
+  type: qp
+  settings: {}
+loop: {}
