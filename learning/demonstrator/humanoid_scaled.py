@@ -11,8 +11,8 @@ by the smallest rotation that takes its forearm (elbow to hand) onto the forward
 axis. A grasp in the panel's axes alone, as g1's, would twist another robot's wrists
 into their limits, since hand frames differ from robot to robot (Talos's grippers
 are not even mirror images). The turning angles are the robot's own: Talos's
-shoulders do not roll inwards past the vertical, and beyond about 35° the upper hand
-leaves its reach.
+shoulders do not roll inwards past the vertical: past 30° the upper hand is at the
+edge of its reach, and its demonstrations end centimetres apart.
 
 Family names carry the robot: ``rotate_panel@talos`` (:func:`learning.demonstrator.family`).
 """
@@ -38,7 +38,7 @@ GRIP_FRACTION = 0.5
 #: the elbow of a hand: the first joint up its chain this far from the hand (m)
 FOREARM_LENGTH = 0.15
 #: turning angles (rad) of the contexts R?1 and R?2 per robot (g1's in :mod:`.humanoid`)
-ANGLES = {"talos": (0.3491, 0.6109)}
+ANGLES = {"talos": (0.2618, 0.5236)}
 
 
 def _forward_grasp(robot, data, hand: str) -> np.ndarray:
@@ -129,7 +129,10 @@ class ScaledRotatePanel(RotatePanel):
         sign = -1.0 if context["direction"] == "cw" else 1.0
         angle = float(context["angle"])
         centre = 0.5 * (home["left_hand"].translation + home["right_hand"].translation)
-        start_c = centre + k * np.array([0.10, 0.0, 0.12]) + k * rng.uniform(-1.0, 1.0, 3) * 0.03
+        # The start varies forward and up, not sideways: the grasps already hold the
+        # elbows at the shoulders' roll limit, and a sideways shift pushes one past it.
+        spread = k * rng.uniform(-1.0, 1.0, 3) * np.array([0.03, 0.0, 0.03])
+        start_c = centre + k * np.array([0.10, 0.0, 0.12]) + spread
         goal_c = centre + k * np.array([0.15, 0.0, 0.20])
         start = pin.SE3(np.eye(3), start_c)
         goal = pin.SE3(rotx(sign * angle), goal_c)

@@ -1,0 +1,94 @@
+"""Talos's example session: teach, fit and reproduce an unseen context through the API.
+
+Talos was added by a spec file only; its *Rotate Panel* example
+(``sessions/examples/rotate_panel_talos.wbcs``) was made by the scripted demonstrator
+of :mod:`learning.demonstrator.humanoid_scaled`, standing on torque-level TSID, with
+the panel turned by the small and the large angle both ways. The reproduction of the
+angle halfway between (R13, never taught) is compared with scripted demonstrations
+of that context, and executed on the live Talos in torque mode.
+"""
+
+from __future__ import annotations
+
+from importlib import resources
+from pathlib import Path
+
+import numpy as np
+import pytest
+from fastapi.testclient import TestClient
+from studio_helpers import sse_events
+from test_arm_examples import _arrays
+
+from learning.demonstrator import generate
+from server.app import create_app
+from server.config import StudioConfig
+
+FAMILY = "rotate_panel@talos"
+ARCHIVE = Path(str(resources.files("sessions") / "examples" / "rotate_panel_talos.wbcs"))
+#: the hands relative to the pelvis and to each other
+PAIRS = ("pelvis-left_hand", "pelvis-right_hand", "left_hand-right_hand")
+UNSEEN_ERROR = 0.02  # m, at the end and along the path
+
+
+@pytest.fixture(scope="module")
+def client(tmp_path_factory):
+    config = StudioConfig(
+        data_dir=tmp_path_factory.mktemp("data"), viser=False, rerun=False, seed_examples=False
+    )
+    with TestClient(create_app(config)) as c:
+        yield c
+
+
+def test_teach_fit_reproduce_an_unseen_context_on_the_talos_example(client):
+    r = client.post(
+        "/api/sessions/import",
+        files={"file": (ARCHIVE.name, ARCHIVE.read_bytes(), "application/octet-stream")},
+    )
+    assert r.status_code == 201, r.text
+    session = r.json()
+    sid = session["id"]
+    assert session["robot"] == "talos"
+    assert session["task_frames"] == ["world", "pelvis", "left_hand", "right_hand"]
+    taught = {d["label"] for d in client.get(f"/api/sessions/{sid}/demonstrations").json()}
+    assert taught == {"R11", "R12", "R21", "R22"}
+
+    # teach: one more demonstration of R11 through the API
+    demo = generate(FAMILY, ["R11"], n=3)["R11"][2]
+    r = client.post(
+        f"/api/sessions/{sid}/demonstrations",
+        json={"context": dict(demo.context), "label": "R11", "arrays": _arrays(demo)},
+    )
+    assert r.status_code == 201, r.text
+
+    # fit
+    r = client.post(f"/api/sessions/{sid}/models/fit", json={"n_samples": 100})
+    assert r.status_code == 202, r.text
+    events = sse_events(client, f"/api/jobs/{r.json()['id']}/events", timeout=300)
+    assert events[-1]["state"] == "succeeded", events[-1]["error"]
+    model_id = events[-1]["result"]["model_id"]
+
+    # reproduce the angle halfway between the taught ones, clockwise
+    unseen = generate(FAMILY, ["R13"], n=2)["R13"]
+    context = dict(unseen[0].context)
+    r = client.post(
+        f"/api/sessions/{sid}/reproduce",
+        json={"model_id": model_id, "context": context, "from_robot": False},
+    )
+    assert r.status_code == 200, r.text
+    rep = r.json()
+    assert not rep["warnings"], rep["warnings"]  # inside the demonstrated range
+    names = rep["names"]
+    pairs = [f"{a}~{b}" for a, b in unseen[0].pairs]
+    x = np.array(rep["x"])
+    goal, path = [], []
+    for pair in PAIRS:
+        cols = [names.index(f"{pair}/{a}") for a in ("x", "y", "z")]
+        k = pairs.index(pair.replace("-", "~"))
+        ends = np.array([d.poses[-1].reshape(-1, 6)[k, :3] for d in unseen])
+        goal.append(float(np.linalg.norm(x[-1, cols] - ends.mean(axis=0))))
+        points = np.vstack([d.poses.reshape(len(d.t), -1, 6)[:, k, :3] for d in unseen])
+        nearest = np.linalg.norm(x[:, None, cols] - points[None, :, :], axis=2).min(axis=1)
+        path.append(float(nearest.mean()))
+    print(f"unseen R13: goal error {np.round(goal, 4)} m, mean path error {np.round(path, 4)} m")
+    assert max(goal) <= UNSEEN_ERROR
+    assert max(path) <= UNSEEN_ERROR
