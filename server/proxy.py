@@ -21,7 +21,10 @@ _PRIVATE = {"host", "cookie", "authorization"}
 
 
 async def forward(
-    request: Request, url: str, on_chunk: Callable[[int], None] | None = None
+    request: Request,
+    url: str,
+    on_chunk: Callable[[int], None] | None = None,
+    upstream_headers: dict[str, str] | None = None,
 ) -> StreamingResponse:
     """Send ``request`` (method, query, body, headers) to ``url`` and stream the answer back.
 
@@ -29,11 +32,15 @@ async def forward(
         request: the incoming request (its token was checked by the middleware).
         url: the loopback URL to send it to.
         on_chunk: called with the size (bytes) of every chunk passed back.
+        upstream_headers: headers added for the viewer only (its own token).
 
     Returns:
         The upstream status, headers (hop-by-hop ones dropped) and body, streamed.
     """
-    headers = {k: v for k, v in request.headers.items() if k.lower() not in _HOP | _PRIVATE}
+    extra = upstream_headers or {}
+    dropped = _HOP | _PRIVATE | {k.lower() for k in extra}  # a client's copy never passes
+    headers = {k: v for k, v in request.headers.items() if k.lower() not in dropped}
+    headers.update(extra)
     body = await request.body() if request.method in ("POST", "PUT", "PATCH") else None
     client = httpx.AsyncClient(timeout=httpx.Timeout(None, connect=10.0))
     params = [(k, v) for k, v in request.query_params.multi_items() if k != "token"]

@@ -114,6 +114,8 @@ class Studio:
         self.scene = None
         self.assistant_panel = None
         self.viser_server = None
+        #: the token viser's port asks of every connection (server.viser_access)
+        self.viser_token: str | None = None
         self.controller_client: str | None = None
         self.services = Services(self)
 
@@ -188,16 +190,14 @@ class Studio:
             else:
                 log.warning("rerun hub not started: %s", self.hub.error)
         if self.config.viser:
-            import viser
-
             from web.assistant import attach_assistant
             from web.scene import TeachingScene
 
-            # viser has no access control of its own, so it listens on loopback only;
-            # non-loopback binds reach it through server.viser_proxy.
-            self.viser_server = viser.ViserServer(
-                host="127.0.0.1", port=self.config.viser_port, verbose=False
-            )
+            from .viser_access import start_viser
+
+            # viser has no access control of its own: it listens on loopback with a
+            # per-start token that only the studio's proxy sends (server.viser_access).
+            self.viser_server, self.viser_token = start_viser(self.config.viser_port)
             self.scene = TeachingScene(self.viser_server, self.services)
             self.scene.start()
             self.assistant_panel = attach_assistant(self.scene)

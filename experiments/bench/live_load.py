@@ -31,14 +31,17 @@ REQUESTS_PER_S = 20.0
 class Viewer(threading.Thread):
     """A scene socket client that only counts what the server pushes."""
 
-    def __init__(self, port: int):
+    def __init__(self, url: str, headers: dict[str, str] | None = None):
         import msgspec
         import viser
         from websockets.sync.client import connect
 
         super().__init__(daemon=True)
         self.ws = connect(
-            f"ws://127.0.0.1:{port}", subprotocols=[f"viser-v{viser.__version__}"], max_size=None
+            url,
+            subprotocols=[f"viser-v{viser.__version__}"],
+            max_size=None,
+            additional_headers=headers,
         )
         # viser registers a client with its first camera message, as a browser sends it
         self.ws.send(
@@ -206,7 +209,8 @@ def measure(data_dir: Path, robot: str, scene: str, solver: str, impl: str, seco
         r = client.put("/api/controller/scene", json={"scene": scene, "solver": solver})
         if r.status_code != 200:
             raise RuntimeError(f"{robot}: {scene} + {solver} refused: {r.text}")
-        viewers = [Viewer(server.viser_port) for _ in range(VIEWERS)]
+        # through the studio's port, as the page: viser's own port wants its token
+        viewers = [Viewer(f"ws://127.0.0.1:{server.port}/viser") for _ in range(VIEWERS)]
         for v in viewers:
             v.start()
         frame = client.get("/api/controller").json()["driven_frames"][0]

@@ -46,12 +46,8 @@ def get_studio(request: Request, st: StudioDep) -> S.StudioOut:
     active = st.active_session()
     viser_url = None
     if st.viser_server is not None:
-        # Loopback binds embed viser directly; other binds go through the token-checked proxy.
-        viser_url = (
-            "/viser/"
-            if st.config.needs_token
-            else f"http://127.0.0.1:{st.viser_server.get_port()}/"
-        )
+        # Always through the studio's checked proxy: viser's own port wants its token.
+        viser_url = "/viser/"
     rerun_url = None
     if st.hub is not None and st.hub.running:
         # the same for the rerun viewer and its gRPC-web stream (server.rerun_proxy)

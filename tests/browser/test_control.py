@@ -6,7 +6,7 @@ import msgspec
 import numpy as np
 import pytest
 from browser_helpers import ServedStudio, wait_for, write_metrics
-from test_load import Viewer
+from test_load import Viewer, scene_viewer
 
 
 def _drag(viewer: Viewer, frame: str, position, wxyz) -> None:
@@ -27,7 +27,7 @@ def _drag(viewer: Viewer, frame: str, position, wxyz) -> None:
 def test_one_viewer_controls_the_others_watch(tmp_path):
     with ServedStudio(tmp_path) as served:
         studio = served.studio
-        a, b = Viewer(studio.viser_server.get_port()), Viewer(studio.viser_server.get_port())
+        a, b = scene_viewer(studio), scene_viewer(studio)
         a.start()
         b.start()
         wait_for(lambda: len(studio.viser_server.get_clients()) == 2, timeout=30)

@@ -9,6 +9,13 @@ from browser_helpers import ServedStudio, wait_for, write_metrics
 
 from experiments.bench.live_load import Viewer
 from server.security import CLIENT_HEADER
+from server.viser_access import TOKEN_HEADER
+
+
+def scene_viewer(studio) -> Viewer:
+    """A scene socket client on viser's own port, with the token only the studio knows."""
+    url = f"ws://127.0.0.1:{studio.viser_server.get_port()}"
+    return Viewer(url, headers={TOKEN_HEADER: studio.viser_token})
 
 
 @pytest.mark.timeout(600)
@@ -16,7 +23,7 @@ def test_four_viewers_api_and_a_fit_job(tmp_path):
     with ServedStudio(tmp_path) as served:
         studio = served.studio
         sid = studio.active_session_id
-        viewers = [Viewer(studio.viser_server.get_port()) for _ in range(4)]
+        viewers = [scene_viewer(studio) for _ in range(4)]
         for v in viewers:
             v.start()
         wait_for(lambda: len(studio.viser_server.get_clients()) == 4, timeout=30)
