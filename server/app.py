@@ -12,6 +12,7 @@ from fastapi.responses import HTMLResponse
 from . import rerun_proxy, viser_proxy
 from .config import StudioConfig
 from .errors import install_error_handlers
+from .job_schema import install_job_schema
 from .jobs import JobKind
 from .routers import (
     assistant,
@@ -39,6 +40,13 @@ def landing_page() -> str:
     return (resources.files("web") / "static" / "index.html").read_text()
 
 
+def _job_kinds(extra: dict[str, JobKind] | None) -> dict[str, JobKind]:
+    """The studio's own job kinds, with ``extra`` merged over them."""
+    from .tasks import JOB_KINDS
+
+    return {**JOB_KINDS, **(extra or {})}
+
+
 def create_app(config: StudioConfig, job_kinds: dict[str, JobKind] | None = None) -> FastAPI:
     """Build the studio application.
 
@@ -53,9 +61,7 @@ def create_app(config: StudioConfig, job_kinds: dict[str, JobKind] | None = None
 
     @asynccontextmanager
     async def lifespan(app: FastAPI):
-        from .tasks import JOB_KINDS
-
-        st = Studio(config, job_kinds={**JOB_KINDS, **(job_kinds or {})})
+        st = Studio(config, job_kinds=_job_kinds(job_kinds))
         st.start()
         app.state.studio = st
         try:
@@ -91,6 +97,7 @@ def create_app(config: StudioConfig, job_kinds: dict[str, JobKind] | None = None
     app.state.rerun_proxy = rerun_proxy.RerunProxyStats()
 
     install_error_handlers(app)
+    install_job_schema(app, lambda: _job_kinds(job_kinds))
 
     # Host, Origin, cross-site state changes, token and body size (server.security).
     app.add_middleware(

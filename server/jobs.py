@@ -212,11 +212,17 @@ class JobKind:
             returns the result to keep in the job row (files removed).
         check: ``check(store, session_id, params) -> params`` run before queueing;
             raises :class:`sessions.InvalidInput` on bad parameters.
+        params_schema: returns the JSON schema of ``params`` (what ``check`` accepts),
+            stated in the API's OpenAPI schema for ``POST /api/jobs``; an open object
+            when None.
+        needs_session: the kind runs on a session (``session_id`` is required).
     """
 
     target: str
     finish: Callable | None = None
     check: Callable | None = None
+    params_schema: Callable[[], dict] | None = None
+    needs_session: bool = False
 
 
 @dataclass

@@ -307,7 +307,20 @@ def finish_fit(store: SessionStore, job, result: dict) -> dict:
     return {**result, "model_id": info.id}
 
 
-FIT = JobKind("server.learn:run_fit", finish=finish_fit, check=check_fit)
+def fit_params_schema() -> dict:
+    """The JSON schema of a fit job's parameters (what :func:`check_fit` accepts)."""
+    from .schemas import FitIn
+
+    return FitIn.model_json_schema()
+
+
+FIT = JobKind(
+    "server.learn:run_fit",
+    finish=finish_fit,
+    check=check_fit,
+    params_schema=fit_params_schema,
+    needs_session=True,
+)
 
 
 # -- reproduction ----------------------------------------------------------------------

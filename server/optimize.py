@@ -190,4 +190,17 @@ def finish_optimize(store: SessionStore, job, result: dict) -> dict:
     return {**summary, "optimization_run_id": run.id}
 
 
-OPTIMIZE = JobKind("server.optimize:run_optimize", finish=finish_optimize, check=check_optimize)
+def optimize_params_schema() -> dict:
+    """The JSON schema of an optimize job's parameters (what :func:`check_optimize` accepts)."""
+    from .schemas import OptimizeIn
+
+    return OptimizeIn.model_json_schema()
+
+
+OPTIMIZE = JobKind(
+    "server.optimize:run_optimize",
+    finish=finish_optimize,
+    check=check_optimize,
+    params_schema=optimize_params_schema,
+    needs_session=True,
+)

@@ -374,7 +374,12 @@ class FitIn(Strict):
     model: Literal["gmr", "promp"] = "gmr"
     hyperparameters: dict[str, Any] = {}
     grid: dict[str, list[Any]] = Field({}, description="searched by leave-one-context-out CV")
-    n_samples: int = Field(100, description="samples per demonstration after resampling")
+    # bounds stated for the schema; the fit kind's check enforces them (field params.*)
+    n_samples: int = Field(
+        100,
+        description="samples per demonstration after resampling",
+        json_schema_extra={"minimum": 20, "maximum": 1000},
+    )
     demonstrations: list[str] | None = Field(None, description="ids; all by default")
 
 
@@ -445,10 +450,13 @@ class OptimizeIn(Strict):
     model_id: Id
     context: dict[str, Any] | None = Field(None, description="default: the schema defaults")
     cost: Literal["f1", "f2", "f3", "f4"] = "f1"
-    popsize: int = 12
-    generations: int = 10
-    n_basis: int = 6
-    steps: int = 100
+    # bounds stated for the schema; the optimize kind's check enforces them (params.*)
+    popsize: int = Field(12, json_schema_extra={"minimum": 4, "maximum": 200})
+    generations: int = Field(10, json_schema_extra={"minimum": 1, "maximum": 300})
+    n_basis: int = Field(
+        6, description="RBFs per task", json_schema_extra={"minimum": 2, "maximum": 30}
+    )
+    steps: int = Field(100, json_schema_extra={"minimum": 20, "maximum": 400})
 
 
 class ObstacleIn(Strict):

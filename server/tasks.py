@@ -47,8 +47,27 @@ def check_experiment(store: SessionStore, session_id: str | None, params: dict) 
     return {"name": name, "quick": quick}
 
 
+def experiment_params_schema() -> dict:
+    """The JSON schema of an experiment job's parameters (what :func:`check_experiment` accepts)."""
+    import experiments
+
+    return {
+        "type": "object",
+        "properties": {
+            "name": {"enum": sorted(experiments.EXPERIMENTS), "description": "the experiment"},
+            "quick": {"type": "boolean", "default": True, "description": "the short variant"},
+        },
+        "required": ["name"],
+        "additionalProperties": False,
+    }
+
+
 JOB_KINDS: dict[str, JobKind] = {
     "fit": FIT,
     "optimize": OPTIMIZE,
-    "experiment": JobKind("server.tasks:run_experiment", check=check_experiment),
+    "experiment": JobKind(
+        "server.tasks:run_experiment",
+        check=check_experiment,
+        params_schema=experiment_params_schema,
+    ),
 }

@@ -37,6 +37,7 @@ EXPERIMENT_ENTRY_POINTS = {
     ("server.cli", "_experiment"),
     ("server.tasks", "run_experiment"),
     ("server.tasks", "check_experiment"),
+    ("server.tasks", "experiment_params_schema"),
 }
 
 #: private-looking names that are public API (``collections.namedtuple``'s methods,

@@ -21,7 +21,13 @@ MAX_EXAMPLES = 8
 DATA_DIR = tempfile.mkdtemp(prefix="wbc-fuzz-")
 APP = create_app(
     StudioConfig(
-        data_dir=DATA_DIR, viser=False, rerun=False, seed_examples=True, max_upload_bytes=2**20
+        data_dir=DATA_DIR,
+        viser=False,
+        rerun=False,
+        seed_examples=True,
+        max_upload_bytes=2**20,
+        # the schema states every job kind: accepted jobs queue, but none runs here
+        max_jobs=0,
     )
 )
 PAGE = {"Host": "127.0.0.1", CLIENT_HEADER: "1"}  # the page on a loopback bind
@@ -29,7 +35,6 @@ PAGE = {"Host": "127.0.0.1", CLIENT_HEADER: "1"}  # the page on a loopback bind
 BEYOND_THE_SCHEMA = {
     "POST /api/sessions": "task_frames must be frames of the chosen robot",
     "POST /api/sessions/import": "the file must be a session archive",
-    "POST /api/jobs": "kind must be a registered job kind, params its parameters",
     "PUT /api/controller/scene": "the scene and solver must fit each other and the robot",
     "PUT /api/controller/targets/{frame}": "wxyz must have unit norm",
     "PUT /api/controller/spec": "the spec must be a valid controller spec for the robot",
