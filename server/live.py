@@ -277,45 +277,58 @@ def _live_contacts(robot: Robot, scene: str) -> list[str]:
 TIMING_WINDOW = 1 << 15
 
 
-class LoopBase:
-    """The settings every live loop is made with, in this thread or in a child process.
+@dataclass(frozen=True)
+class LoopSettings:
+    """How a live loop runs, in this thread or in a child process.
 
-    Args:
-        robot: the catalog robot.
-        frames: end-effector task frames the gizmos drive.
+    Attributes:
         rate_hz: control rate (Hz), in [1, 1000]; it must divide the 1 kHz physics rate.
         root: root frame of the end-effector tasks; it must not move with the joints.
         stall_s: a running loop that has not finished a cycle for this long is stalled (s).
 
     Raises:
-        ValueError: ``rate_hz`` outside [1, 1000].
+        ValueError: ``rate_hz`` outside [1, 1000], naming the field.
+    """
+
+    rate_hz: float = 250.0
+    root: str = "world"
+    stall_s: float = 1.0
+
+    def __post_init__(self):
+        if not np.isfinite(self.rate_hz) or not 1.0 <= self.rate_hz <= 1000.0:
+            raise ValueError(f"rate_hz must be in [1, 1000], got {self.rate_hz}")
+        object.__setattr__(self, "rate_hz", float(self.rate_hz))
+
+
+class LoopBase:
+    """What every live loop is made of: a robot, its driven frames and its settings.
+
+    Args:
+        robot: the catalog robot.
+        frames: end-effector task frames the gizmos drive.
+        settings: rate, root frame and stall time (default :class:`LoopSettings`).
+
+    Attributes:
+        rate_hz, root, stall_s: those of ``settings``.
     """
 
     #: where the loop runs: ``thread`` or ``process``
     impl: str
 
-    def __init__(
-        self,
-        robot: Robot,
-        frames: list[str],
-        rate_hz: float = 250.0,
-        root: str = "world",
-        stall_s: float = 1.0,
-    ):
-        if not np.isfinite(rate_hz) or not 1.0 <= rate_hz <= 1000.0:
-            raise ValueError(f"rate_hz must be in [1, 1000], got {rate_hz}")
+    def __init__(self, robot: Robot, frames: list[str], settings: LoopSettings | None = None):
+        self.settings = LoopSettings() if settings is None else settings
         self.robot = robot
         self.frames = list(frames)
-        self.rate_hz = float(rate_hz)
-        self.root = root
-        self.stall_s = stall_s
+        self.rate_hz = self.settings.rate_hz
+        self.root = self.settings.root
+        self.stall_s = self.settings.stall_s
 
 
 class LiveLoop(LoopBase):
     """The robot simulation under the WBC, stepped at ``rate_hz`` on a thread.
 
     Args:
-        robot, frames, rate_hz, root, stall_s: as :class:`LoopBase`.
+        robot, frames, settings: as :class:`LoopBase`.
         spec: the controller (default :func:`live_spec`); see :meth:`check_spec`.
     """
 
@@ -325,12 +338,11 @@ class LiveLoop(LoopBase):
         self,
         robot: Robot,
         frames: list[str],
-        rate_hz: float = 250.0,
-        root: str = "world",
-        stall_s: float = 1.0,
+        settings: LoopSettings | None = None,
         spec: ControllerSpec | None = None,
     ):
-        super().__init__(robot, frames, rate_hz, root, stall_s)
+        super().__init__(robot, frames, settings)
+        root = self.root
         self.sim = Simulation(robot)
         self.model = RobotModel(robot)
         self.model.update(self.sim.q, self.sim.v)

@@ -41,7 +41,7 @@ from robots import Robot
 from sessions import InvalidInput, NotFound
 from wbc.spec import SpecError
 
-from .live import FALL_HEIGHT_FRACTION, LoopBase, LoopStats
+from .live import FALL_HEIGHT_FRACTION, LoopBase, LoopSettings, LoopStats
 
 log = logging.getLogger("wbc_studio")
 _CTX = mp.get_context("spawn")
@@ -258,7 +258,7 @@ def _error_reply(exc: BaseException) -> tuple:
     return ("error", f"{type(exc).__name__}: {exc}")
 
 
-def _child_main(robot_name, frames, rate_hz, root, shm_name, layout, conn, init) -> None:
+def _child_main(robot_name, frames, settings, shm_name, layout, conn, init) -> None:
     import robots
     from server.live import LiveLoop
 
@@ -268,7 +268,7 @@ def _child_main(robot_name, frames, rate_hz, root, shm_name, layout, conn, init)
         pass
     shm = shared_memory.SharedMemory(name=shm_name)  # the server owns and unlinks it
     block = _Block(shm, layout)
-    loop = LiveLoop(robots.load(robot_name), frames, rate_hz=rate_hz, root=root)
+    loop = LiveLoop(robots.load(robot_name), frames, settings)
     if init["spec"] is not None:
         loop.set_spec(init["spec"])
     for name, (weights, activation) in init["tasks"].items():
@@ -336,9 +336,9 @@ class ProcessLoop(LoopBase):
     """The live loop in a child process, with the interface of :class:`server.live.LiveLoop`.
 
     Args:
-        robot, frames, rate_hz, root: as :class:`server.live.LoopBase` (the child loads
-            the same robot by name).
-        stall_s: a loop that has not published for this long is shown as stalled (s).
+        robot, frames, settings: as :class:`server.live.LoopBase` (the child loads the
+            same robot by name; a loop that has not published for ``stall_s`` is shown
+            as stalled).
         kill_after_s: a stall this long ends the child, which is then restarted (s).
         answer_s: how long a command waits for the child's answer (s).
     """
@@ -349,13 +349,11 @@ class ProcessLoop(LoopBase):
         self,
         robot: Robot,
         frames: list[str],
-        rate_hz: float = 250.0,
-        root: str = "world",
-        stall_s: float = 1.0,
+        settings: LoopSettings | None = None,
         kill_after_s: float = 10.0,
         answer_s: float = 5.0,
     ):
-        super().__init__(robot, frames, rate_hz, root, stall_s)
+        super().__init__(robot, frames, settings)
         self.kill_after_s = kill_after_s
         self.answer_s = answer_s
         self.layout = _Layout(robot.model.nq, robot.model.nv, len(self.frames))
@@ -415,8 +413,7 @@ class ProcessLoop(LoopBase):
             args=(
                 self.robot.name,
                 self.frames,
-                self.rate_hz,
-                self.root,
+                self.settings,
                 self._shm.name,
                 self.layout,
                 child,

@@ -19,7 +19,7 @@ from sessions import InvalidInput, NotFound, SessionStore
 from .config import StudioConfig
 from .jobs import JobKind, JobRunner, reap_orphaned_jobs
 from .learn import ModelCache, validate_model_file
-from .live import LiveLoop
+from .live import LiveLoop, LoopSettings
 from .recording import Recording
 from .rerun_hub import RerunHub
 from .services import JobEvents, Services
@@ -158,11 +158,12 @@ class Studio:
     def _make_loop(self, robot_name: str, root: str = "world"):
         robot = self.robot(robot_name)
         frames = robot.driven_frames or [f for f in robot.frames if f != "world"][:2]
+        settings = LoopSettings(rate_hz=self.config.loop_hz, root=root)
         if self.config.loop == "process":
             from .loop_process import ProcessLoop
 
-            return ProcessLoop(robot, frames, rate_hz=self.config.loop_hz, root=root)
-        return LiveLoop(robot, frames, rate_hz=self.config.loop_hz, root=root)
+            return ProcessLoop(robot, frames, settings)
+        return LiveLoop(robot, frames, settings)
 
     def _root_for(self, session: sessions.SessionInfo | None) -> str:
         # The session's first task frame roots the end-effector tasks when it is fixed

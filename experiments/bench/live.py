@@ -34,11 +34,11 @@ def run(quick: bool = False, load: bool = False) -> dict:
 
         return run_load(quick=quick)
     import robots
-    from server.live import LIVE_SCENES, LiveLoop, check_controller
+    from server.live import LIVE_SCENES, LiveLoop, LoopSettings, check_controller
     from wbc.solvers import SOLVERS
 
     robot = robots.load(ROBOT)
-    loop = LiveLoop(robot, FRAMES, rate_hz=250.0)
+    loop = LiveLoop(robot, FRAMES, LoopSettings(rate_hz=250.0))
     n = 250 if quick else 1500
     cases = []
     for scene in LIVE_SCENES:

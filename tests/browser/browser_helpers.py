@@ -3,10 +3,13 @@
 import json
 import threading
 import time
+from collections.abc import Iterator
+from contextlib import contextmanager
 from pathlib import Path
 
 import numpy as np
 import uvicorn
+from playwright.sync_api import Page, sync_playwright
 
 from server.app import create_app
 from server.config import StudioConfig
@@ -51,6 +54,30 @@ class ServedStudio:
     def __exit__(self, *exc):
         self.server.should_exit = True
         self.thread.join(30)
+
+
+@contextmanager
+def open_page(url: str, width: int = 1100, height: int = 900) -> Iterator[Page]:
+    """A page of Debian's headless chromium at ``url``; the browser closes on exit.
+
+    ``OUT`` (the screenshots' folder) exists once the page is open.
+    """
+    OUT.mkdir(parents=True, exist_ok=True)
+    with sync_playwright() as p:
+        browser = p.chromium.launch(executable_path=CHROMIUM, headless=True, args=ARGS)
+        try:
+            page = browser.new_page(viewport={"width": width, "height": height})
+            page.goto(url)
+            yield page
+        finally:
+            browser.close()
+
+
+def wait_for_scene(page: Page, served: ServedStudio, timeout: float = 120.0) -> None:
+    """Wait until the page's 3D scene is connected to viser and shows its Record button."""
+    wait_for(lambda: served.studio.viser_server.get_clients(), timeout=timeout)
+    record = page.frame_locator("#scene").get_by_role("button", name="Record", exact=True)
+    record.wait_for(timeout=timeout * 1000)
 
 
 def wait_for(predicate, timeout=30.0, step=0.05):

@@ -1,28 +1,14 @@
 """The assistant panel in chromium: heat map, suggestions, Record this, live identification."""
 
 import pytest
-from browser_helpers import ARGS, CHROMIUM, OUT, ServedStudio, wait_for
-from playwright.sync_api import sync_playwright
-
-
-@pytest.fixture(scope="module")
-def served(tmp_path_factory):
-    with ServedStudio(tmp_path_factory.mktemp("data")) as s:
-        yield s
+from browser_helpers import OUT, open_page, wait_for, wait_for_scene
 
 
 @pytest.fixture(scope="module")
 def page(served):
-    OUT.mkdir(parents=True, exist_ok=True)
-    with sync_playwright() as p:
-        browser = p.chromium.launch(executable_path=CHROMIUM, headless=True, args=ARGS)
-        page = browser.new_page(viewport={"width": 1100, "height": 900})
-        page.goto(served.url)
-        wait_for(lambda: served.studio.viser_server.get_clients(), timeout=60)
-        record = page.frame_locator("#scene").get_by_role("button", name="Record", exact=True)
-        record.wait_for(timeout=120000)
+    with open_page(served.url) as page:
+        wait_for_scene(page, served)
         yield page
-        browser.close()
 
 
 def test_heat_map_and_suggestions_after_a_fit(page, served):

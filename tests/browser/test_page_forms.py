@@ -3,27 +3,15 @@
 import numpy as np
 import pytest
 import yaml
-from browser_helpers import ARGS, CHROMIUM, OUT, ServedStudio, wait_for
-from playwright.sync_api import sync_playwright
-
-
-@pytest.fixture(scope="module")
-def served(tmp_path_factory):
-    with ServedStudio(tmp_path_factory.mktemp("data")) as s:
-        yield s
+from browser_helpers import OUT, open_page, wait_for
 
 
 @pytest.fixture(scope="module")
 def page(served):
-    OUT.mkdir(parents=True, exist_ok=True)
-    with sync_playwright() as p:
-        browser = p.chromium.launch(executable_path=CHROMIUM, headless=True, args=ARGS)
-        page = browser.new_page(viewport={"width": 1100, "height": 900})
-        page.goto(served.url)
+    with open_page(served.url) as page:
         wait_for(lambda: page.locator("#session-pick option").count() > 0, timeout=60)
         wait_for(lambda: page.locator("#new-frames input").count() > 0, timeout=30)
         yield page
-        browser.close()
 
 
 def _api(page, path):

@@ -4,8 +4,7 @@ import time
 
 import numpy as np
 import pytest
-from browser_helpers import ARGS, CHROMIUM, OUT, ServedStudio, project, wait_for, write_metrics
-from playwright.sync_api import sync_playwright
+from browser_helpers import OUT, open_page, project, wait_for, wait_for_scene, write_metrics
 
 
 def gui_input(frame, label):
@@ -17,22 +16,10 @@ def gui_input(frame, label):
 
 
 @pytest.fixture(scope="module")
-def served(tmp_path_factory):
-    with ServedStudio(tmp_path_factory.mktemp("data")) as s:
-        yield s
-
-
-@pytest.fixture(scope="module")
 def page(served):
-    OUT.mkdir(parents=True, exist_ok=True)
-    with sync_playwright() as p:
-        browser = p.chromium.launch(executable_path=CHROMIUM, headless=True, args=ARGS)
-        page = browser.new_page(viewport={"width": 1100, "height": 760})
-        page.goto(served.url)
-        wait_for(lambda: served.studio.viser_server.get_clients(), timeout=60)
-        page.frame_locator("#scene").get_by_role("button", name="Record", exact=True).wait_for()
+    with open_page(served.url, height=760) as page:
+        wait_for_scene(page, served)
         yield page
-        browser.close()
 
 
 def _drag(page, served, frame, pixels=40.0, moves=10):
