@@ -43,6 +43,12 @@ EXPERIMENT_ENTRY_POINTS = {
 #: ``os._exit``)
 PUBLIC_UNDERSCORE = {"_replace", "_asdict", "_fields", "_make", "_field_defaults", "_exit"}
 
+#: private modules of other distributions that the product imports on purpose. The
+#: constraint types of scikit-learn's ``_parameter_constraints`` (``Interval``,
+#: ``StrOptions``) exist only there (scikit-learn issue 28963: private, may change
+#: without deprecation); constraints.txt pins the tested release.
+THIRD_PARTY_PRIVATE = {"sklearn.utils._param_validation"}
+
 
 @dataclass(frozen=True)
 class Import:
@@ -160,7 +166,7 @@ def test_no_product_module_imports_a_private_name_of_another():
             wrong += [
                 f"{i.module}:{i.line} {i.target}"
                 for part in i.target.split(".")[1:]
-                if _private(part)
+                if _private(part) and i.target not in THIRD_PARTY_PRIVATE
             ]
     assert wrong == []
 
