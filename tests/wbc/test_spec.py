@@ -51,17 +51,30 @@ STATES = 20
 
 
 def hand_assembled_live(robot, frames, root, scene_name, solver_name, rate_hz):
-    """The live loop's controller as it was assembled by hand (before ControllerSpec)."""
+    """The live loop's controller assembled by hand from the classes (no ControllerSpec).
+
+    Per driven frame a pose task (the robot spec's axes), one relative task per pair,
+    a radial field per frame and a posture; a floating base on acceleration level also
+    gets the CoM, the pelvis orientation and the joint-limit avoidance.
+    """
     model = RobotModel(robot)
     world_M_root = model.relative_pose("world", root)
-    tasks = {pair: CartesianTask(pair, root, f) for f in frames for pair in [f"{root}~{f}"]}
+    tasks = {}
+    for f in frames:
+        weights, ref = robot.driven_task(f)
+        tasks[f"{root}~{f}"] = CartesianTask(f"{root}~{f}", root, f, ref, weights=weights)
     for a, b in itertools.combinations(frames, 2):
         tasks[f"{a}~{b}"] = CartesianTask(f"{a}~{b}", a, b, weights=0.0)
     avoid = {
         f: CartesianTask(f"avoid~{f}", root, f, weights=[10.0] * 3 + [0.0] * 3) for f in frames
     }
     posture = JointTask("posture", robot.actuated_joints, weights=1e-3)
-    all_tasks = [*tasks.values(), *avoid.values(), posture]
+    support = robot.floating_base and scene_name.startswith("acceleration")
+    com = CoMTask("com", [10.0, 10.0, 1.0])
+    pelvis = CartesianTask("world~pelvis", "world", "pelvis", weights=[0, 0, 0, 5, 5, 5])
+    limits = JointTask("limits", robot.actuated_joints, weights=20.0)
+    extra = [com, pelvis, limits] if support else []
+    all_tasks = [*tasks.values(), *avoid.values(), posture, *extra]
     cls = SCENES[scene_name]
     if scene_name == "velocity_qp":
         scene = cls(model, all_tasks, dt=1.0 / rate_hz)
@@ -70,12 +83,14 @@ def hand_assembled_live(robot, frames, root, scene_name, solver_name, rate_hz):
     else:
         scene = cls(model, all_tasks)
     velocity = scene.level == "velocity"
+    accel_kp = 100.0 if robot.floating_base else 16.0
+    max_accel = [5.0, 5.0, 5.0, 15.0, 15.0, 15.0]
     bindings = []
     for t in tasks.values():
         if velocity:
             ctrl = CartesianPositionController(kp=4.0, max_output=[0.5, 0.5, 0.5, 1.5, 1.5, 1.5])
         else:
-            ctrl = CartesianAccelerationController(kp=16.0, max_output=[5, 5, 5, 15, 15, 15])
+            ctrl = CartesianAccelerationController(kp=accel_kp, max_output=max_accel)
         bindings.append(CartesianBinding(t, ctrl, model))
     centre = world_M_root.actInv(np.array([0.0, 0.0, -100.0]))
     for t in avoid.values():
@@ -87,6 +102,17 @@ def hand_assembled_live(robot, frames, root, scene_name, solver_name, rate_hz):
     n = len(robot.actuated_joints)
     pc = JointPositionController(n, kp=1.0) if velocity else JointAccelerationController(n, kp=1.0)
     bindings.append(JointBinding(posture, pc, model, target=robot.q0[robot.actuated_q]))
+    if support:
+        lo, hi = robot.position_limits
+        bindings += [
+            CoMBinding(com, CoMPositionController(kp=100.0), model),
+            CartesianBinding(
+                pelvis, CartesianAccelerationController(kp=100.0, max_output=max_accel), model
+            ),
+            AccelerationLimitBinding(
+                limits, JointLimitAvoidance(lo, hi, kp=1.0, influence_distance=0.15), model, kv=20.0
+            ),
+        ]
     return model, scene, SOLVERS[solver_name](), bindings
 
 
@@ -204,7 +230,9 @@ def test_the_example_session_spec_builds_todays_live_controller(robot_cache, arc
     scene, solver = initial_controller(robot)
     spec = specs.load(archive.stem)
     # the shipped YAML is the controller the live loop makes for this session today
-    assert spec == live_spec(robot, list(robot.driven_frames), root, scene, solver, 250.0)
+    # (wbc/specs/<archive>.yaml is live_spec(...).to_yaml() below a comment line)
+    today = live_spec(robot, list(robot.driven_frames), root, scene, solver, 250.0)
+    assert spec == today, f"wbc/specs/{archive.stem}.yaml differs from today's live_spec"
     assert (spec.scene.type, spec.solver.type) == (scene, solver)
     built = build(spec, robot)
     hand = hand_assembled_live(robot, list(robot.driven_frames), root, scene, solver, 250.0)

@@ -15,7 +15,7 @@ tasks:
       kp: 4.0
       max_output: [0.5, 0.5, 0.5, 1.5, 1.5, 1.5]
     acceleration:
-      kp: 16.0
+      kp: 100.0
       max_output: [5.0, 5.0, 5.0, 15.0, 15.0, 15.0]
     target: current
 - name: world~right_hand
@@ -31,7 +31,7 @@ tasks:
       kp: 4.0
       max_output: [0.5, 0.5, 0.5, 1.5, 1.5, 1.5]
     acceleration:
-      kp: 16.0
+      kp: 100.0
       max_output: [5.0, 5.0, 5.0, 15.0, 15.0, 15.0]
     target: current
 - name: left_hand~right_hand
@@ -47,7 +47,7 @@ tasks:
       kp: 4.0
       max_output: [0.5, 0.5, 0.5, 1.5, 1.5, 1.5]
     acceleration:
-      kp: 16.0
+      kp: 100.0
       max_output: [5.0, 5.0, 5.0, 15.0, 15.0, 15.0]
     target: current
 - name: avoid~left_hand
@@ -85,6 +85,38 @@ tasks:
     velocity: {kp: 1.0}
     acceleration: {kp: 1.0}
     target: default
+- name: com
+  type: com
+  weights: [10.0, 10.0, 1.0]
+  priority: 0
+  activation: 1.0
+  controller:
+    type: com
+    acceleration: {kp: 100.0}
+    target: current
+- name: world~pelvis
+  type: cartesian
+  root: world
+  tip: pelvis
+  weights: [0.0, 0.0, 0.0, 5.0, 5.0, 5.0]
+  priority: 0
+  activation: 1.0
+  controller:
+    type: pose
+    acceleration:
+      kp: 100.0
+      max_output: [5.0, 5.0, 5.0, 15.0, 15.0, 15.0]
+    target: current
+- name: limits
+  type: joint
+  joints: actuated
+  weights: 20.0
+  priority: 0
+  activation: 1.0
+  controller:
+    type: joint_limits
+    acceleration: {kp: 1.0, influence_distance: 0.15, kv: 20.0}
+    target: current
 contacts: [left_sole, right_sole]
 locked_joints: []
 limits: {}
