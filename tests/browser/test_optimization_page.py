@@ -6,6 +6,12 @@ from browser_helpers import ARGS, CHROMIUM, OUT, ServedStudio, wait_for
 from playwright.sync_api import sync_playwright
 
 
+def _click(page, selector):
+    # the machine is shared: a click waits for the element to settle as long as it needs
+    page.locator(selector).scroll_into_view_if_needed(timeout=120_000)
+    page.locator(selector).click(timeout=120_000)
+
+
 @pytest.mark.timeout(900)
 def test_fit_dialog_refusal_and_optimize_view_apply(tmp_path):
     with ServedStudio(tmp_path) as served:
@@ -24,13 +30,13 @@ def test_fit_dialog_refusal_and_optimize_view_apply(tmp_path):
 
             # Fit dialog: a bad hyper-parameter is refused by name, and no job is created
             jobs_before = studio.store.list_jobs(sid)
-            page.click("#fit-open")
+            _click(page, "#fit-open")
             page.locator("#fit-dialog[open]").wait_for()
             assert page.locator("#fit-kind option").all_inner_texts() == ["GMR", "PROMP"]
             n = page.locator('#fit-dialog [data-name="n_components"]')
             assert n.input_value() == "10" and n.get_attribute("title")
             n.fill("-3")
-            page.click("#fit-submit")
+            _click(page, "#fit-submit")
             error = page.locator("#fit-error")
             wait_for(lambda: "refused" in error.inner_text(), timeout=20)
             assert "n_components" in error.inner_text() and "[1, inf)" in error.inner_text()
@@ -42,14 +48,14 @@ def test_fit_dialog_refusal_and_optimize_view_apply(tmp_path):
             basis = page.locator('#fit-dialog [data-name="n_basis"]')
             assert basis.input_value() == "15"
             basis.fill("many")
-            page.click("#fit-submit")
+            _click(page, "#fit-submit")
             wait_for(lambda: "n_basis" in error.inner_text(), timeout=20)
             assert studio.store.list_jobs(sid) == jobs_before
             # a valid choice starts the job (cancelled at once: the fit is not under test)
             page.select_option("#fit-kind", "gmr")
             page.locator('#fit-dialog [data-name="n_components"]').fill("3")
             page.fill("#fit-samples", "30")
-            page.click("#fit-submit")
+            _click(page, "#fit-submit")
             page.locator("#fit-dialog[open]").wait_for(state="detached", timeout=20_000)
             wait_for(lambda: len(studio.store.list_jobs(sid)) == len(jobs_before) + 1)
             job = studio.store.list_jobs(sid)[0]
@@ -63,7 +69,7 @@ def test_fit_dialog_refusal_and_optimize_view_apply(tmp_path):
             page.fill("#opt-generations", "3")
             page.fill("#opt-basis", "4")
             page.fill("#opt-steps", "40")
-            page.click("#opt-start")
+            _click(page, "#opt-start")
             status = page.locator("#opt-submit-result")
             wait_for(lambda: "queued" in status.inner_text(), timeout=20)
             wait_for(lambda: studio.store.list_optimization_runs(sid), timeout=600, step=1.0)
@@ -87,7 +93,7 @@ def test_fit_dialog_refusal_and_optimize_view_apply(tmp_path):
             )
 
             # Apply: the live weights, drawn as dots, lie on the optimized curves
-            page.click("#opt-apply")
+            _click(page, "#opt-apply")
             result = page.locator("#opt-apply-result")
             wait_for(lambda: "playing the optimized" in result.inner_text(), timeout=30)
             assert studio.loop.playing
