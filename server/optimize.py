@@ -237,13 +237,13 @@ def run_optimize(params: dict, ctx: JobContext) -> dict:
     from learning.optim import CMAES, make_backend
 
     from .learn import model_from_bytes
+    from .rerun_timeline import log_profiles
 
     data = Path(params["model_file"]).read_bytes()
     if hashlib.sha256(data).hexdigest() != params["model_sha256"]:
         raise Corrupt(f"model {params['model_id']}: its file fails its SHA-256 check (damaged)")
     model = model_from_bytes(data)
     problem, phase = build_problem(params, model)
-    steps = params["steps"]
     names = params["pairs"]
     z0 = np.zeros(problem.dimension)
     seed_cost = float(problem.cost(problem.trace(z0)))
@@ -284,11 +284,11 @@ def run_optimize(params: dict, ctx: JobContext) -> dict:
     comparison = side_by_side(
         problem, {"initial": seed_profiles, "optimized": profiles}, params["keep"], params["goal"]
     )
-    for k in range(0, steps, max(1, steps // 50)):
-        rec.set_time("phase", duration=float(phase[k]))
-        for j, name in enumerate(names):
-            rec.log(f"priorities/{name}/seed", rr.Scalars(seed_profiles[j, k]))
-            rec.log(f"priorities/{name}/optimized", rr.Scalars(profiles[j, k]))
+    curves = {}
+    for j, name in enumerate(names):
+        curves[f"priorities/{name}/seed"] = seed_profiles[j]
+        curves[f"priorities/{name}/optimized"] = profiles[j]
+    log_profiles(rec, phase * params["duration_s"], curves)
     return {
         "config": {
             k: params[k]
