@@ -84,11 +84,11 @@ class OptimizeService(Service):
                 f"the live robot is {st.robot_name!r}, the session's is "
                 f"{session.robot!r}; activate the session first",
             )
-        if st.loop.torque_mode:
+        if st.loop.torque_mode and not st.loop.robot.floating_base:
             raise InvalidInput(
                 "execute",
-                f"priorities run on velocity-level scenes (velocity, velocity_qp); "
-                f"the live scene is {st.loop.scene_name!r}",
+                f"priorities on a fixed base run on velocity-level scenes (velocity, "
+                f"velocity_qp); the live scene is {st.loop.scene_name!r}",
             )
         result = run.result
         model_id = run.model_id or run.config["model_id"]
