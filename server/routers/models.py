@@ -4,6 +4,9 @@ from __future__ import annotations
 
 from fastapi import APIRouter
 from fastapi.responses import Response
+from pydantic import ValidationError
+
+from sessions import Conflict
 
 from .. import schemas as S
 from ..deps import ModelDep, ServicesDep, SessionDep, StudioDep
@@ -88,29 +91,11 @@ def list_optimizations(session: SessionDep, services: ServicesDep) -> list[S.Opt
 @router.get("/optimizations/{rid}", response_model=S.OptimizationOut, responses=ERRORS)
 def get_optimization(session: SessionDep, rid: str, services: ServicesDep) -> S.OptimizationOut:
     """A run's initial and optimized priority functions, its costs and side-by-side metrics."""
-    run = services.optimize.run(session.id, rid)
-    r = run.result
-    return S.OptimizationOut(
-        id=run.id,
-        session_id=run.session_id,
-        model_id=run.model_id,
-        created=run.created,
-        config=run.config,
-        cost=run.config.get("cost", "f1"),
-        seed_cost=r["seed_cost"],
-        best_cost=r["best_cost"],
-        seed_kept=r.get("seed_kept", False),
-        rollouts=r["rollouts"],
-        history=r["history"],
-        tasks=r["tasks"],
-        keep=r.get("keep"),
-        goal=r.get("goal"),
-        duration_s=r.get("duration_s"),
-        phase=r["phase"],
-        initial=r["seed_priorities"],
-        optimized=r["priorities"],
-        comparison=r.get("comparison"),
-    )
+    view = services.optimize.view(session.id, rid)
+    try:
+        return S.OptimizationOut(**view)
+    except ValidationError:  # an imported run of another shape
+        raise Conflict(f"optimization run {rid}: not a priority optimization") from None
 
 
 @router.post("/optimizations/{rid}/apply", response_model=S.ApplyOut, responses=ERRORS)

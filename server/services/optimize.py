@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 import sessions
-from sessions import InvalidInput, NotFound
+from sessions import Conflict, InvalidInput, NotFound
 
 from .base import Service
 
@@ -44,6 +44,42 @@ class OptimizeService(Service):
             raise NotFound(f"no optimization run {run_id!r}")
         return found[0]
 
+    def view(self, session_id: str, run_id: str) -> dict:
+        """A run as the results view shows it: profiles, costs, history, side-by-side.
+
+        Returns:
+            The fields of :class:`server.schemas.OptimizationOut`.
+
+        Raises:
+            NotFound: unknown run. Conflict: a stored run without priority profiles.
+        """
+        run = self.run(session_id, run_id)
+        r = run.result
+        try:
+            return {
+                "id": run.id,
+                "session_id": run.session_id,
+                "model_id": run.model_id,
+                "created": run.created,
+                "config": run.config,
+                "cost": run.config.get("cost", "f1"),
+                "seed_cost": r["seed_cost"],
+                "best_cost": r["best_cost"],
+                "seed_kept": r.get("seed_kept", False),
+                "rollouts": r["rollouts"],
+                "history": r["history"],
+                "tasks": r["tasks"],
+                "keep": r.get("keep"),
+                "goal": r.get("goal"),
+                "duration_s": r.get("duration_s"),
+                "phase": r["phase"],
+                "initial": r["seed_priorities"],
+                "optimized": r["priorities"],
+                "comparison": r.get("comparison"),
+            }
+        except (KeyError, TypeError, AttributeError):
+            raise Conflict(f"optimization run {run_id}: not a priority optimization") from None
+
     def apply(self, session_id: str, run_id: str, profile: str = "optimized") -> dict:
         """Play a run's reproduction on the live robot, weighted by its priority profile.
 
@@ -67,7 +103,8 @@ class OptimizeService(Service):
 
         Raises:
             NotFound: unknown run. InvalidInput: field ``profile``; field ``execute``
-                when the live robot or scene cannot play it.
+                when the live robot or scene cannot play it. Conflict: a stored run
+                without priority profiles or a valid configuration.
         """
         from learning.recorder import RelativeKinematics
 
@@ -78,6 +115,7 @@ class OptimizeService(Service):
         st = self.studio
         session = st.store.get_session(session_id)
         run = self.run(session_id, run_id)
+        shown = self.view(session_id, run_id)
         if session.robot != st.robot_name:
             raise InvalidInput(
                 "execute",
@@ -90,21 +128,25 @@ class OptimizeService(Service):
                 f"priorities on a fixed base run on velocity-level scenes (velocity, "
                 f"velocity_qp); the live scene is {st.loop.scene_name!r}",
             )
-        result = run.result
-        model_id = run.model_id or run.config["model_id"]
+        model_id = run.model_id or run.config.get("model_id")
         model = st.models.get(session_id, model_id)
-        steps = int(run.config["steps"])
-        phase, x, _ = optimization_reference(model, run.config["context"], steps)
-        key = "priorities" if profile == "optimized" else "seed_priorities"
-        profiles = np.asarray(result[key], dtype=float)
-        tasks = list(result["tasks"])
+        tasks = list(shown["tasks"])
+        try:
+            profiles = np.asarray(shown[profile], dtype=float)
+            steps = int(run.config["steps"])
+            context = session.schema.validate(run.config["context"])
+        except (KeyError, TypeError, ValueError):
+            raise Conflict(f"optimization run {run_id}: no valid configuration") from None
+        phase, x, _ = optimization_reference(model, context, steps)
+        if profiles.shape != (len(tasks), steps):
+            raise Conflict(f"optimization run {run_id}: profiles of shape {profiles.shape}")
         by_pair = {name: profiles[j] for j, name in enumerate(tasks)}
         prio = np.zeros_like(x)
         for k, (a, b) in enumerate(session.pairs):
             w = by_pair.get(f"{a}~{b}")
             prio[:, 6 * k : 6 * k + 6] = 1.0 if w is None else w[:, None]
         duration = float(
-            result.get("duration_s")
+            shown["duration_s"]
             or st.store.get_model(session_id, model_id).metrics.get("mean_duration_s", 5.0)
         )
         _, q, v = st.loop.state()
@@ -116,6 +158,7 @@ class OptimizeService(Service):
             "duration_s": duration,
             "names": list(getattr(model, "names_", [])),
             "goal": x[-1].tolist(),
+            "context": context,  # the scene draws the demonstrations nearest it
             "warnings": [],
         }
         approach = st.services.reproduction.execute(session, played, x_live)

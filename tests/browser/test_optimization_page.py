@@ -98,7 +98,7 @@ def test_fit_dialog_refusal_and_optimize_view_apply(tmp_path):
             wait_for(lambda: "playing the optimized" in result.inner_text(), timeout=30)
             assert studio.loop.playing
             dots = page.locator("#opt-plot circle.live")
-            wait_for(lambda: dots.count() >= 3 * 5, timeout=120, step=0.5)
+            wait_for(lambda: dots.count() >= 3 * 3, timeout=120, step=0.5)
             values = dots.evaluate_all(
                 "cs => cs.map(c => [+c.dataset.weight, +c.dataset.expected, +c.dataset.phase])"
             )

@@ -73,6 +73,7 @@ def test_every_json_response_is_a_named_model_and_every_route_one_tag(client):
         "/api/sessions/{sid}/demonstrations/{bad}",
         "/api/sessions/{sid}/models/{bad}",
         "/api/sessions/{sid}/models/{bad}/file",
+        "/api/sessions/{sid}/optimizations/{bad}",
         "/api/jobs/{bad}",
         "/api/jobs/{bad}/events",
     ],

@@ -199,3 +199,15 @@ def test_optimize_view_side_by_side_and_apply(client, session):
             expected = np.interp(tau - shifts, times, opt[j])
             assert np.min(np.abs(expected - w[0])) < 1e-9, (name, tau, w[0])
     client.post("/api/controller/reset", headers={"X-WBC-Studio": "1"})
+
+
+def test_a_stored_run_of_another_shape_is_a_409_and_plays_nothing(client, session):
+    sid = session["id"]
+    store = client.app.state.studio.store
+    model = client.get(f"/api/sessions/{sid}/models").json()[0]
+    junk = store.add_optimization_run(sid, {"cost": "f1"}, {"best": 1}, model_id=model["id"])
+    r = client.get(f"/api/sessions/{sid}/optimizations/{junk.id}")
+    assert r.status_code == 409 and junk.id in r.json()["detail"], r.text
+    r = client.post(f"/api/sessions/{sid}/optimizations/{junk.id}/apply", json={})
+    assert r.status_code == 409 and junk.id in r.json()["detail"], r.text
+    assert client.get("/api/controller").json()["playing"] is False
