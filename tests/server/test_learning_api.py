@@ -195,7 +195,10 @@ def test_optimize_priorities_job(client, example):
     run = runs[-1]["result"]
     assert [g["generation"] for g in run["history"]] == [0, 1, 2]
     best = [g["best"] for g in run["history"]]
-    assert best == sorted(best, reverse=True) and run["best_cost"] == best[-1]
+    assert best == sorted(best, reverse=True)
+    # the answer is CMA-ES's best, or the seed when no candidate beat it
+    assert run["best_cost"] == (run["seed_cost"] if run["seed_kept"] else best[-1])
+    assert run["best_cost"] <= run["seed_cost"]
     prio = np.array(run["priorities"])
     assert prio.shape == (3, 40) and prio.min() >= 0 and prio.max() <= 1
     assert run["tasks"] == ["base~left_hand", "base~right_hand", "left_hand~right_hand"]
