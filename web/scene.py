@@ -563,6 +563,12 @@ class TeachingScene:
         job = self.services.jobs.get(jid)
         self._fit_progress.value = 100.0 * job.progress
         self._fit_status.content = f"{job.kind} {job.state}: {job.message}"
+        if job.kind == "optimize" and job.state == "succeeded" and job.result:
+            r = job.result  # the run's curves and Apply are on the page and the API
+            self._fit_status.content = (
+                f"optimize succeeded: {r['seed_cost']:.4g} → {r['best_cost']:.4g}; "
+                "see *Optimization results* on the page to view and apply"
+            )
         done = job.state in ("succeeded", "failed", "cancelled")
         self._cancel.visible = not done
         if done:
