@@ -141,11 +141,13 @@ def check_hyperparameter_values(
         limit = FIT_LIMITS.get(name)
         if limit is not None and isinstance(value, int) and value > limit:
             raise InvalidInput(field(name), f"at most {limit} in the studio, got {value}")
-    if kind == "gmr" and hyper.get("factorize") == "pair" and (only in (None, "factorize")):
+    # a per-pair mixture runs Algorithm 1 per pair: several pairs, autonomous mode
+    if kind == "gmr" and hyper.get("factorize") == "pair" and only in (None, "factorize", "mode"):
+        blamed = field("factorize" if only is None else only)
         if n_pairs < 2:
-            raise InvalidInput(field("factorize"), "'pair' needs a session of several frame pairs")
+            raise InvalidInput(blamed, "factorize='pair' needs a session of several frame pairs")
         if hyper.get("mode", "autonomous") != "autonomous":
-            raise InvalidInput(field("factorize"), "'pair' needs mode='autonomous'")
+            raise InvalidInput(blamed, "factorize='pair' needs mode='autonomous'")
 
 
 def model_kinds(n_pairs: int) -> list[dict]:

@@ -53,6 +53,7 @@ def test_fit_refuses_bad_hyperparameters_before_any_job(client, session):
         ),
         ({"grid": {"n_components": [3, -1]}}, "params.grid.n_components.1"),
         ({"grid": {"reg_covar": [0.1, "x"]}}, "params.grid.reg_covar.1"),
+        ({"grid": {"mode": ["autonomous", "time"]}}, "params.grid.mode.1"),
     ]
     for body, field in bad:
         r = client.post(f"/api/sessions/{sid}/models/fit", json=body)
