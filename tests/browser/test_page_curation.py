@@ -172,6 +172,34 @@ def test_export_then_import_round_trip_in_the_page(page, served, tmp_path):
     assert {s["id"] for s in _api(page, "/api/sessions").json()} == before | {new_id}
 
 
+def test_scene_draws_demo_paths_and_the_reproduction_against_its_nearest(page, served):
+    sid = _sid(served)
+    scene = served.studio.scene
+    demos = _demos(page, sid)
+    wait_for(lambda: list(scene._path_boxes) == [d["id"] for d in demos], timeout=20)
+    for d in demos[:2]:
+        assert scene.show_demo_path(d["id"]) == 2
+    model = _api(page, f"/api/sessions/{sid}/models").json()[-1]
+    context = {"width": 0.42, "direction": "cw", "arms": "both"}
+    r = page.request.post(
+        page.url.rstrip("/") + f"/api/sessions/{sid}/reproduce",
+        data={"model_id": model["id"], "context": context, "execute": False},
+        headers={"X-WBC-Studio": "1"},
+    )
+    assert r.ok, r.text()
+    near = page.request.post(
+        page.url.rstrip("/") + f"/api/sessions/{sid}/demonstrations/nearest",
+        data={"context": context, "k": 2},
+        headers={"X-WBC-Studio": "1"},
+    ).json()
+    assert scene.nearest_drawn == [n["demonstration"]["id"] for n in near]
+    assert sorted(scene.shown_demo_paths()) == sorted(d["id"] for d in demos[:2])
+    page.wait_for_timeout(1500)  # the browser draws the new lines
+    page.locator("#scene").screenshot(path=OUT / "scene-demo-paths-nearest.png", timeout=120_000)
+    for d in demos[:2]:
+        scene.show_demo_path(d["id"], False)
+
+
 def test_rerun_full_size_link_opens_the_proxied_viewer(browser_context, tmp_path):
     # a studio of its own with the rerun hub (the module's page runs without its viewer)
     with ServedStudio(tmp_path, rerun=True, seed_examples=False) as served:
