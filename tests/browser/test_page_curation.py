@@ -231,10 +231,13 @@ def test_every_control_has_a_tooltip(page):
     # (script clicks: this test reads attributes, it does not need pointer actionability)
     page.evaluate("document.getElementById('add-variable').click()")
     page.wait_for_timeout(300)
+    # the tooltip a browser shows on hover: the element's title, else its nearest
+    # ancestor's (a field inside a titled <label>)
     controls = page.evaluate(
         """() => [...document.querySelectorAll('button, input, select, textarea, a[href]')]
         .map(e => ({tag: e.tagName, id: e.id, cls: e.className, text: (e.textContent ||
-            e.placeholder || e.name || '').trim().slice(0, 30), title: (e.title || '').trim()}))"""
+            e.placeholder || e.name || '').trim().slice(0, 30),
+            title: ((e.closest('[title]') || {}).title || '').trim()}))"""
     )
     assert len(controls) >= 40
     missing = [c for c in controls if not c["title"]]
