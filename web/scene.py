@@ -350,7 +350,7 @@ class TeachingScene:
                         color="gray",
                         hint="move the picked demonstration to the trash (Undo brings it back)",
                     )
-                    delete.on_click(lambda _: self._delete_demo())
+                    delete.on_click(self._ask_delete)
                     self._undo = gui.add_button(
                         "Undo delete",
                         color="gray",
@@ -808,6 +808,32 @@ class TeachingScene:
             self.services.reproduction.replay(session.id, did)
         except ValueError as exc:  # e.g. a torque-level scene is live
             self._fit_status.content = f"⚠ {exc}"
+
+    def _ask_delete(self, event) -> None:
+        """Ask the browser that pressed Delete to confirm, in a modal (the API needs none)."""
+        session = self.services.active_session()
+        did = self._picked_demo()
+        client = getattr(event, "client", None)
+        if session is None or did is None:
+            return
+        if client is None:
+            self._delete_demo()
+            return
+        label = self._demo_pick.value
+        with client.gui.add_modal("Delete demonstration?") as modal:
+            client.gui.add_markdown(f"Move **{label}** to the trash? *Undo delete* restores it.")
+            yes = client.gui.add_button(
+                "Move to the trash", color="red", hint="delete it; Undo delete brings it back"
+            )
+            no = client.gui.add_button("Cancel", color="gray", hint="keep the demonstration")
+
+            def confirmed(_) -> None:
+                modal.close()
+                if self._picked_demo() == did:
+                    self._delete_demo()
+
+            yes.on_click(confirmed)
+            no.on_click(lambda _: modal.close())
 
     def _delete_demo(self) -> None:
         session = self.services.active_session()

@@ -30,10 +30,30 @@ def browser_context(served):
 
 @pytest.fixture(scope="module")
 def page(browser_context, served):
+    """The page without its 3D scene: rendering it in software would starve these tests."""
     page = browser_context.new_page()
+    page.set_default_timeout(90_000)
+
+    def scene_request(url: str) -> bool:
+        u = urlparse(url)
+        return u.path.startswith("/viser") or u.port == served.config.viser_port
+
+    page.route(scene_request, lambda route: route.abort())
     page.goto(served.url)
     wait_for(lambda: page.locator("#curate-pick option").count() > 0, timeout=90)
     return page
+
+
+@pytest.fixture(scope="module")
+def scene_page(browser_context, served):
+    """The page with its 3D scene."""
+    page = browser_context.new_page()
+    page.set_default_timeout(120_000)
+    page.goto(served.url)
+    frame = page.frame_locator("#scene")
+    frame.get_by_role("button", name="Take control").wait_for(timeout=120_000)
+    yield page
+    page.close()
 
 
 def _api(page, path):
@@ -172,7 +192,31 @@ def test_export_then_import_round_trip_in_the_page(page, served, tmp_path):
     assert {s["id"] for s in _api(page, "/api/sessions").json()} == before | {new_id}
 
 
-def test_scene_draws_demo_paths_and_the_reproduction_against_its_nearest(page, served):
+def test_scene_delete_asks_in_a_modal_and_undo_restores(scene_page, page, served):
+    sid = _sid(served)
+    scene = served.studio.scene
+    before, trash_before = _demos(page, sid), _trash(page, sid)
+    victim = before[4]
+    label = next(k for k, v in scene._demo_options.items() if v == victim["id"])
+    scene._demo_pick.value = label  # the panel's picker, set from here
+    frame = scene_page.frame_locator("#scene")
+    frame.get_by_role("button", name="Delete", exact=True).click()
+    frame.get_by_text("Delete demonstration?").wait_for()
+    frame.get_by_role("button", name="Cancel").click()
+    scene_page.wait_for_timeout(500)
+    assert [d["id"] for d in _demos(page, sid)] == [d["id"] for d in before]
+    frame.get_by_role("button", name="Delete", exact=True).click()
+    frame.get_by_role("button", name="Move to the trash").click()
+    wait_for(lambda: victim["id"] not in [d["id"] for d in _demos(page, sid)], timeout=30)
+    assert _trash(page, sid)[0]["id"] == victim["id"]  # the most recently trashed first
+    scene_page.locator("#scene").screenshot(path=OUT / "scene-deleted.png", timeout=120_000)
+    frame.get_by_role("button", name="Undo delete").click()
+    wait_for(lambda: victim["id"] in [d["id"] for d in _demos(page, sid)], timeout=30)
+    assert _sha(page, sid, victim["id"]) == victim["sha256"]
+    assert _trash(page, sid) == trash_before
+
+
+def test_scene_draws_demo_paths_and_the_reproduction_against_its_nearest(scene_page, page, served):
     sid = _sid(served)
     scene = served.studio.scene
     demos = _demos(page, sid)
@@ -194,8 +238,10 @@ def test_scene_draws_demo_paths_and_the_reproduction_against_its_nearest(page, s
     ).json()
     assert scene.nearest_drawn == [n["demonstration"]["id"] for n in near]
     assert sorted(scene.shown_demo_paths()) == sorted(d["id"] for d in demos[:2])
-    page.wait_for_timeout(1500)  # the browser draws the new lines
-    page.locator("#scene").screenshot(path=OUT / "scene-demo-paths-nearest.png", timeout=120_000)
+    scene_page.wait_for_timeout(1500)  # the browser draws the new lines
+    scene_page.locator("#scene").screenshot(
+        path=OUT / "scene-demo-paths-nearest.png", timeout=120_000
+    )
     for d in demos[:2]:
         scene.show_demo_path(d["id"], False)
 
