@@ -285,6 +285,8 @@ class CartesianBinding(Binding):
         self.feedforward = np.zeros(6)
         self.acceleration = np.zeros(6)
         self._ff = None
+        self._J = np.zeros((6, model.nv))
+        self._twist = np.zeros(6)
         self.set_target(pose=target, twist=feedforward)
         self.error = controller.error
 
@@ -317,7 +319,7 @@ class CartesianBinding(Binding):
 
     def update(self, model: RobotModel, level: str = "velocity") -> bool:
         """Run the controller and write the task's reference (see :meth:`Binding.update`)."""
-        if level != "velocity" or not self._rot.same:
+        if not self._rot.same or level not in ("velocity", "acceleration"):
             return super().update(model, level)
         c = self.controller
         if self._world_root:
@@ -325,6 +327,22 @@ class CartesianBinding(Binding):
         else:
             M = model.relative_pose_by_id(*self._pair)
             R, p = M.rotation, M.translation
+        if level == "acceleration":
+            # the twist in root axes: the relative Jacobian (ref_frame = root) times q̇
+            rid, tid = self._pair
+            J = model.relative_jacobian_by_id(rid, tid, rid, out=self._J)
+            np.matmul(J, model.qd, out=self._twist)
+            c.compute_acceleration_arrays(
+                self._R_ref,
+                self._p_ref,
+                R,
+                p,
+                self._twist,
+                self.feedforward,
+                self.acceleration,
+                out=self.task.reference,
+            )
+            return True
         # Targets are checked when set and the model only accepts finite q, so the error
         # and the output are finite: the compiled controller writes straight in place.
         ff = c.zero_feedforward if self._ff is None else self._ff

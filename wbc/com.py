@@ -52,6 +52,9 @@ class CoMTask(Task):
 
     def compute_jdot_qdot(self, model: RobotModel) -> np.ndarray:
         """``J̇_com q̇``: the CoM acceleration at ``q̈ = 0`` (m/s², world)."""
+        drift = getattr(model, "com_drift", None)
+        if drift is not None:  # computed once per cycle by the model
+            return drift()
         if self._data is None:
             self.bind(model)
         pin.centerOfMass(model.model, self._data, model.q, model.qd, self._zero)

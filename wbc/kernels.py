@@ -18,12 +18,15 @@ from numba import njit
 from .so3 import log3_into as log3
 
 __all__ = [
+    "cartesian_acceleration",
     "cartesian_velocity",
+    "contact_feedback",
     "eliminate_defined_variables",
     "finite_pose",
     "internal_force_projector",
     "joint_velocity",
     "log3",
+    "se3_log",
     "stacked_cost",
     "velocity_bounds",
 ]
@@ -63,6 +66,104 @@ def cartesian_velocity(
     if scale > 1.0:
         for i in range(6):
             out[i] /= scale
+
+
+@njit(cache=True)
+def cartesian_acceleration(
+    R_ref: np.ndarray,
+    p_ref: np.ndarray,
+    R: np.ndarray,
+    p: np.ndarray,
+    kp: np.ndarray,
+    kd: np.ndarray,
+    twist: np.ndarray,
+    reference_twist: np.ndarray,
+    reference_acceleration: np.ndarray,
+    inv_max: np.ndarray,
+    error: np.ndarray,
+    E: np.ndarray,
+    out: np.ndarray,
+) -> None:  # pragma: no cover - compiled
+    """2.21: ``out = sat(v̇_r + K_d (v_r − v) + K_p error)``.
+
+    ``error`` and the saturation are those of :func:`cartesian_velocity`.
+    """
+    for i in range(3):
+        error[i] = p_ref[i] - p[i]
+    for i in range(3):
+        for j in range(3):
+            E[i, j] = R_ref[i, 0] * R[j, 0] + R_ref[i, 1] * R[j, 1] + R_ref[i, 2] * R[j, 2]
+    log3(E, error[3:])
+    scale = 0.0
+    for i in range(6):
+        u = kp[i] * error[i] + kd[i] * (reference_twist[i] - twist[i]) + reference_acceleration[i]
+        out[i] = u
+        s = abs(u) * inv_max[i]
+        if s > scale:
+            scale = s
+    if scale > 1.0:
+        for i in range(6):
+            out[i] /= scale
+
+
+@njit(cache=True)
+def se3_log(R: np.ndarray, p: np.ndarray, out: np.ndarray) -> None:  # pragma: no cover
+    """``log6`` of the transform ``(R, p)``: the twist ``(v, ω)`` (6, linear first).
+
+    ``ω = log3(R)`` and ``v = V(ω)⁻¹ p`` with
+    ``V⁻¹ = I − ½ [ω]× + β [ω]×²``, written as ``α p − ½ ω × p + β (ω·p) ω``
+    (``α = θ sin θ / (2 (1 − cos θ))``, ``β = 1/θ² − sin θ / (2 θ (1 − cos θ))``),
+    like ``pinocchio.log6``; a series below θ = 1e-2.
+    """
+    w = out[3:]
+    log3(R, w)
+    t2 = w[0] * w[0] + w[1] * w[1] + w[2] * w[2]
+    t = math.sqrt(t2)
+    if t < 1e-2:
+        alpha = 1.0 - t2 / 12.0 - t2 * t2 / 720.0
+        beta = 1.0 / 12.0 + t2 / 720.0
+    else:
+        st = math.sin(t)
+        h = math.sin(0.5 * t)
+        omc = 2.0 * h * h  # 1 − cos θ without cancellation
+        alpha = t * st / (2.0 * omc)
+        beta = 1.0 / t2 - st / (2.0 * t * omc)
+    wp = w[0] * p[0] + w[1] * p[1] + w[2] * p[2]
+    cx = w[1] * p[2] - w[2] * p[1]
+    cy = w[2] * p[0] - w[0] * p[2]
+    cz = w[0] * p[1] - w[1] * p[0]
+    out[0] = alpha * p[0] - 0.5 * cx + beta * wp * w[0]
+    out[1] = alpha * p[1] - 0.5 * cy + beta * wp * w[1]
+    out[2] = alpha * p[2] - 0.5 * cz + beta * wp * w[2]
+
+
+@njit(cache=True)
+def contact_feedback(
+    R: np.ndarray,
+    p: np.ndarray,
+    R_anchor: np.ndarray,
+    p_anchor: np.ndarray,
+    kp: float,
+    E: np.ndarray,
+    r: np.ndarray,
+    out: np.ndarray,
+) -> None:  # pragma: no cover - compiled
+    """``out = K_p log6(M⁻¹ M_a)``: the scaled pose error of a contact (6, ``LOCAL`` axes).
+
+    ``M = (R, p)`` is the contact frame's pose, ``M_a`` its anchor; ``E`` and ``r``
+    are 3×3 and 3 work buffers.
+    """
+    for i in range(3):
+        r[i] = (
+            R[0, i] * (p_anchor[0] - p[0])
+            + R[1, i] * (p_anchor[1] - p[1])
+            + R[2, i] * (p_anchor[2] - p[2])
+        )
+        for j in range(3):
+            E[i, j] = R[0, i] * R_anchor[0, j] + R[1, i] * R_anchor[1, j] + R[2, i] * R_anchor[2, j]
+    se3_log(E, r, out)
+    for i in range(6):
+        out[i] *= kp
 
 
 @njit(cache=True)

@@ -96,7 +96,22 @@ class RobotModel:
         self._oMi = [self.data.oMi[i] for i in range(self.model.njoints)]
         self._parent = [f.parentJoint for f in self.model.frames]
         self._rel: dict[tuple[int, int], tuple[int, pin.SE3]] = {}
+        self._all_terms = False
         self.update(self.q, self.qd)
+
+    def compute_all_terms(self) -> None:
+        """From now on compute the dynamics with the kinematics, in one pass per update.
+
+        Acceleration-level scenes call this once: :meth:`update` then runs
+        ``pinocchio.computeAllTerms`` at ``(q, q̇)`` into :attr:`data`, so that the
+        mass matrix, bias forces, centre of mass, its Jacobian and drift, the joint
+        Jacobians and the frame accelerations at ``q̈ = 0`` (``J̇ q̇``) all come from
+        that one pass instead of one pinocchio pass each. The current state is
+        recomputed at once.
+        """
+        if not self._all_terms:
+            self._all_terms = True
+            self._compute()
 
     # -- names ---------------------------------------------------------------------
     def frame_index(self, frame: str) -> int:
@@ -169,9 +184,17 @@ class RobotModel:
         elif not self._qd_zero:
             self.qd[:] = 0.0
             self._qd_zero = True
-        pin.computeJointJacobians(self.model, self.data, self.q)
-        pin.updateFramePlacements(self.model, self.data)
+        self._compute()
+
+    def _compute(self) -> None:
         self._cycle += 1
+        if self._all_terms:
+            # the zero-acceleration forward pass of J̇ q̇ is part of it (data.v, data.a)
+            pin.computeAllTerms(self.model, self.data, self.q, self.qd)
+            self._acc_cycle = self._cycle
+        else:
+            pin.computeJointJacobians(self.model, self.data, self.q)
+        pin.updateFramePlacements(self.model, self.data)
 
     # -- poses -----------------------------------------------------------------------
     def frame_pose(self, frame: str) -> pin.SE3:
@@ -326,7 +349,8 @@ class RobotModel:
         """Joint-space inertia matrix H(q) (nv×nv, symmetric, includes armature) (B.1)."""
 
         def compute():
-            M = pin.crba(self.model, self._dyn_data, self.q)
+            M = self.data.M if self._all_terms else pin.crba(self.model, self._dyn_data, self.q)
+            # pinocchio fills the upper triangle only
             M = np.triu(M) + np.triu(M, 1).T
             return M
 
@@ -334,6 +358,8 @@ class RobotModel:
 
     def bias_forces(self) -> np.ndarray:
         """Coriolis, centrifugal and gravity forces h(q, q̇) (nv) (B.1)."""
+        if self._all_terms:
+            return self._cached("h", lambda: self.data.nle.copy())
         return self._cached(
             "h", lambda: pin.nonLinearEffects(self.model, self._dyn_data, self.q, self.qd).copy()
         )
@@ -346,12 +372,29 @@ class RobotModel:
 
     def com(self) -> np.ndarray:
         """Centre of mass in world coordinates (m)."""
+        if self._all_terms:
+            return self._cached("com", lambda: self.data.com[0].copy())
         return self._cached(
             "com", lambda: pin.centerOfMass(self.model, self._dyn_data, self.q).copy()
         )
 
     def com_jacobian(self) -> np.ndarray:
         """Jacobian of the centre of mass, world coordinates (3×nv)."""
+        if self._all_terms:
+            return self._cached("Jcom", lambda: self.data.Jcom.copy())
         return self._cached(
             "Jcom", lambda: pin.jacobianCenterOfMass(self.model, self._dyn_data, self.q).copy()
         )
+
+    def com_drift(self) -> np.ndarray:
+        """``J̇_com q̇``: the centre-of-mass acceleration at ``q̈ = 0`` (m/s², world)."""
+
+        def compute():
+            if self._all_terms:
+                # from the forward pass of the update (data.v, data.a at q̈ = 0)
+                pin.centerOfMass(self.model, self.data, pin.KinematicLevel.ACCELERATION, True)
+                return self.data.acom[0].copy()
+            pin.centerOfMass(self.model, self._dyn_data, self.q, self.qd, self._zero_a)
+            return self._dyn_data.acom[0].copy()
+
+        return self._cached("acom", compute)

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pinocchio as pin
+import pytest
 
 from wbc import kernels
 
@@ -70,3 +71,47 @@ def test_internal_force_projector_matches_the_projection_formula():
     G[3] = G[1]  # rank deficient: refused, out untouched
     out[:] = 7.0
     assert not internal_force_projector(G, 1.0, out) and (out == 7.0).all()
+
+
+def test_se3_log_and_contact_feedback_match_pinocchio_log6():
+    rng = np.random.default_rng(4)
+    out, E, r = np.zeros(6), np.zeros((3, 3)), np.zeros(3)
+    worst = 0.0
+    for k in range(900):
+        axis = rng.normal(size=3)
+        axis /= np.linalg.norm(axis)
+        # both sides of the series switch, small angles and large ones
+        theta = [1e-9, 1e-5, 9.9e-3, 1.01e-2, 0.3, 2.0, rng.uniform(0, 3.0)][k % 7]
+        M = pin.SE3(pin.exp3(theta * axis), rng.normal(size=3))
+        kernels.se3_log(M.rotation, M.translation, out)
+        worst = max(worst, np.abs(out - pin.log6(M).vector).max())
+    assert worst < 1e-12
+    for _ in range(50):
+        M, anchor = pin.SE3.Random(), pin.SE3.Random()
+        kernels.contact_feedback(
+            M.rotation, M.translation, anchor.rotation, anchor.translation, 400.0, E, r, out
+        )
+        expected = 400.0 * pin.log6(M.actInv(anchor)).vector
+        assert np.abs(out - expected).max() < 1e-9 * np.abs(expected).max()
+
+
+def test_cartesian_acceleration_kernel_is_the_pd_law_of_2_21():
+    from wbc.controllers.cartesian import pose_error
+
+    rng = np.random.default_rng(5)
+    error, E, out = np.zeros(6), np.zeros((3, 3)), np.zeros(6)
+    for inv_max in (np.zeros(6), np.full(6, 1.0 / 3.0)):
+        ref, pose = pin.SE3.Random(), pin.SE3.Random()
+        kp, kd = rng.uniform(1, 100, 6), rng.uniform(1, 20, 6)
+        twist, v_r, a_r = rng.normal(size=6), rng.normal(size=6), rng.normal(size=6)
+        kernels.cartesian_acceleration(
+            ref.rotation, ref.translation, pose.rotation, pose.translation,
+            kp, kd, twist, v_r, a_r, inv_max, error, E, out,
+        )  # fmt: skip
+        e = pose_error(ref, pose)
+        u = kp * e + kd * (v_r - twist) + a_r
+        scale = max(1.0, np.abs(u * inv_max).max())
+        assert np.abs(error - e).max() < 1e-12
+        assert np.abs(out - u / scale).max() < 1e-10 * np.abs(u).max()
+        if inv_max.any():
+            assert scale > 1.0 and np.abs(out).max() == pytest.approx(3.0)

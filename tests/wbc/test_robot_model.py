@@ -139,3 +139,35 @@ def test_bad_input_names_the_field(panda):
         model.update(panda.q0, np.zeros(3))
     with pytest.raises(KeyError, match="elbow"):
         model.joint_v_indices(["elbow"])
+
+
+def test_all_terms_update_equals_separate_pinocchio_passes(g1):
+    # One computeAllTerms per update must give what the separate passes give.
+    model = RobotModel(g1)
+    model.compute_all_terms()
+    rng = np.random.default_rng(3)
+    m = g1.model
+    for _ in range(3):
+        q = pin.integrate(m, g1.q0, rng.normal(size=m.nv) * 0.3)
+        qd = rng.normal(size=m.nv)
+        model.update(q, qd)
+        ref = m.createData()
+        M = pin.crba(m, ref, q)
+        assert np.abs(model.mass_matrix() - (np.triu(M) + np.triu(M, 1).T)).max() < 1e-10
+        assert np.abs(model.bias_forces() - pin.nonLinearEffects(m, ref, q, qd)).max() < 1e-10
+        assert np.abs(model.com() - pin.centerOfMass(m, ref, q)).max() < 1e-14
+        assert np.abs(model.com_jacobian() - pin.jacobianCenterOfMass(m, ref, q)).max() < 1e-12
+        pin.centerOfMass(m, ref, q, qd, np.zeros(m.nv))
+        assert np.abs(model.com_drift() - ref.acom[0]).max() < 1e-12
+        # frame Jacobians and the J̇ q̇ drift against a plain kinematic model
+        plain = RobotModel(g1)
+        plain.update(q, qd)
+        for root, tip in (("world", "left_hand"), ("world", "torso"), ("torso", "right_hand")):
+            assert (
+                np.abs(
+                    model.relative_jacobian(root, tip) - plain.relative_jacobian(root, tip)
+                ).max()
+                < 1e-12
+            )
+            assert np.abs(model.jdot_qdot(root, tip) - plain.jdot_qdot(root, tip)).max() < 1e-10
+        assert np.abs(model.com_drift() - plain.com_drift()).max() < 1e-12

@@ -115,11 +115,46 @@ class CartesianPositionController(TrackingController):
             reference_twist: reference twist ``v_r`` (default 0).
             reference_acceleration: feed-forward acceleration ``v̇_r`` (default 0).
         """
-        u = np.multiply(self.kp, pose_error(reference, pose, self.error), out=self.output)
-        if reference_twist is None:
-            u -= self.kd * twist
-        else:
-            u += self.kd * (reference_twist - twist)
-        if reference_acceleration is not None:
-            u += reference_acceleration
-        return self.saturate(u)
+        zero = self.zero_feedforward
+        return self.compute_acceleration_arrays(
+            reference.rotation,
+            reference.translation,
+            pose.rotation,
+            pose.translation,
+            np.asarray(twist, dtype=float),
+            zero if reference_twist is None else np.asarray(reference_twist, dtype=float),
+            zero if reference_acceleration is None else np.asarray(reference_acceleration, float),
+        )
+
+    def compute_acceleration_arrays(
+        self,
+        R_ref: np.ndarray,
+        p_ref: np.ndarray,
+        R: np.ndarray,
+        p: np.ndarray,
+        twist: np.ndarray,
+        reference_twist: np.ndarray,
+        reference_acceleration: np.ndarray,
+        out: np.ndarray | None = None,
+    ) -> np.ndarray:
+        """:meth:`compute_acceleration` on rotation matrices, positions and 6-vectors.
+
+        Writes into ``out`` (default :attr:`output`) and returns it.
+        """
+        out = self.output if out is None else out
+        kernels.cartesian_acceleration(
+            R_ref,
+            p_ref,
+            R,
+            p,
+            self.kp,
+            self.kd,
+            twist,
+            reference_twist,
+            reference_acceleration,
+            self.inverse_max_output,
+            self.error,
+            self.rotation_buffer,
+            out,
+        )
+        return out

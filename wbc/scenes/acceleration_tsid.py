@@ -28,9 +28,11 @@ rows of the equations of motion remain equalities, ``H_u q̈ − J_c,uᵀ f = �
 the torques ``τ = H_a q̈ + h_a − J_c,aᵀ f`` are recovered afterwards and their
 limits become inequality rows on ``(q̈, f)``. Both forms have the same solution.
 
-Everything the constraints need (H, h, joint Jacobians, the zero-acceleration
-forward pass for ``J̇_c q̇``) comes from one ``pinocchio.computeAllTerms`` per cycle
-into buffers allocated once.
+Everything the constraints and the tasks need (H, h, joint Jacobians, the centre of
+mass and its Jacobian, the zero-acceleration forward pass for ``J̇ q̇``) comes from
+the one ``pinocchio.computeAllTerms`` of the model's update
+(:meth:`~wbc.robot_model.RobotModel.compute_all_terms`), copied into buffers
+allocated once.
 """
 
 from __future__ import annotations
@@ -85,6 +87,13 @@ def internal_force_hessian(
     np.matmul(G.T, np.linalg.solve(G @ G.T, G), out=out)
     np.subtract(eye, out, out=out)
     out *= eps
+
+
+def _as_slice(index: np.ndarray) -> slice | np.ndarray:
+    """``index`` as a slice when it is a contiguous ascending run, else unchanged."""
+    if index.size and (np.diff(index) == 1).all():
+        return slice(int(index[0]), int(index[-1]) + 1)
+    return index
 
 
 # Infinite bounds as proxsuite expects them (it treats |bound| >= 1e20 as absent).
@@ -169,22 +178,37 @@ class AccelerationTSIDScene(Scene):
         self._unact = np.setdiff1d(np.arange(nv), self._act)
         self.nb = len(self._unact)
         self._torque_limits = np.zeros(self.na)
+        self._limits_version = 0
         self.torque_limits = robot.effort_limit if torque_limits is None else torque_limits
-        self._data = model.model.createData()
+        # H, h, the joint Jacobians and the J̇ q̇ forward pass come from the model's update
+        model.compute_all_terms()
+        self._data = model.data
         self.nc = self.contacts.dim
         self._H = np.zeros((nv, nv))
+        self._h = np.zeros(nv)
         self._Jc = np.zeros((self.nc, nv))
         self._drift = np.zeros(self.nc)
         self._lower = np.tril(np.ones((nv, nv), dtype=bool), -1)
+        # Index arrays as slices where they are contiguous (a floating base first, then
+        # the actuated joints): slicing writes in place, fancy indexing makes copies.
+        self._act_ix = _as_slice(self._act)
+        self._unact_ix = _as_slice(self._unact)
         self._anchors: list[pin.SE3] = []
         self._contact_ref = np.zeros(self.nc)
+        self._contact_velocity = np.zeros(self.nc)
+        self._log_buffers = (np.zeros((3, 3)), np.zeros(3))
         super().__init__(model, tasks, joint_weights)
         self.anchor_contacts()
 
     def anchor_contacts(self) -> None:
         """Hold the contacts at their current poses (in the model's last update)."""
-        oMf = self.model.data.oMf
+        oMf = self.model.frame_placements
         self._anchors = [pin.SE3(oMf[int(fid)]) for fid in self.contacts.ids]
+        # (R, p) of each contact frame and of its anchor: views, read without wrappers
+        self._contact_poses = [
+            (oMf[int(f)].rotation, oMf[int(f)].translation, a.rotation, a.translation)
+            for f, a in zip(self.contacts.ids, self._anchors, strict=True)
+        ]
 
     # -- configuration -------------------------------------------------------------------
     @property
@@ -204,6 +228,7 @@ class AccelerationTSIDScene(Scene):
         if not np.isfinite(arr).all() or (arr <= 0).any():
             raise ValueError(f"torque_limits must be finite and positive, got {arr.tolist()}")
         self._torque_limits[:] = arr
+        self._limits_version += 1
 
     # -- scene hooks ---------------------------------------------------------------------
     def _variables(self) -> tuple[tuple[str, slice], ...]:
@@ -242,45 +267,47 @@ class AccelerationTSIDScene(Scene):
             # Sᵀ: the torque of actuated joint i acts on dof act[i].
             p.A[self._act, nv + np.arange(na)] = -1.0
         self._n_w = n_w
+        self._bounds_version = -1  # torque bounds written at the first build
         return p
 
     def _task_rhs(self, task: Task, out: np.ndarray) -> None:
         np.subtract(task.reference, task.compute_jdot_qdot(self.model), out=out)
 
     def _build_constraints(self, problem: Problem) -> None:
-        model, data = self.model, self._data
+        data = self._data  # computeAllTerms of the model's update
         nv, nc = self.nv, self.nc
-        pin.computeAllTerms(model.model, data, model.q, model.qd)
         H = self._H
         np.copyto(H, data.M)
         np.copyto(H, H.T, where=self._lower)  # computeAllTerms fills the upper triangle only
-        h = data.nle
+        h = self._h
+        np.copyto(h, data.nle)
         Jc = self.contacts.jacobian(data, self._Jc)
         drift = self.contacts.drift(data, self._drift)
         fs = self._fs
         A, b = problem.A, problem.b
+        act, unact = self._act_ix, self._unact_ix
         if self.reduced:
-            u = self._unact
             nb = self.nb
-            A[:nb, :nv] = H[u]
-            A[:nb, fs] = -Jc[:, u].T
-            b[:nb] = -h[u]
+            A[:nb, :nv] = H[unact]
+            np.negative(Jc[:, unact].T, out=A[:nb, fs])
+            np.negative(h[unact], out=b[:nb])
             row = nb
-            act = self._act
             n_w = self._n_w
             C = problem.C
             C[n_w:, :nv] = H[act]
-            C[n_w:, fs] = -Jc[:, act].T
-            problem.l[n_w:] = -self._torque_limits - h[act]
-            problem.u[n_w:] = self._torque_limits - h[act]
+            np.negative(Jc[:, act].T, out=C[n_w:, fs])
+            np.subtract(-self._torque_limits, h[act], out=problem.l[n_w:])
+            np.subtract(self._torque_limits, h[act], out=problem.u[n_w:])
         else:
             A[:nv, :nv] = H
-            A[:nv, fs] = -Jc.T
-            b[:nv] = -h
+            np.negative(Jc.T, out=A[:nv, fs])
+            np.negative(h, out=b[:nv])
             row = nv
-            ts = slice(nv, nv + self.na)
-            problem.lb[ts] = -self._torque_limits
-            problem.ub[ts] = self._torque_limits
+            if self._bounds_version != self._limits_version:
+                ts = slice(nv, nv + self.na)
+                np.negative(self._torque_limits, out=problem.lb[ts])
+                problem.ub[ts] = self._torque_limits
+                self._bounds_version = self._limits_version
         self._internal_force_hessian(Jc, problem.force_hessian)
         A[row : row + nc, :nv] = Jc
         ref = self._contact_reference(Jc)
@@ -288,7 +315,7 @@ class AccelerationTSIDScene(Scene):
 
     def _internal_force_hessian(self, Jc: np.ndarray, out: np.ndarray) -> None:
         internal_force_hessian(
-            Jc[:, self._unact].T if self.nb else None, self._freg, self._eye_f, out
+            Jc[:, self._unact_ix].T if self.nb else None, self._freg, self._eye_f, out
         )
 
     def _contact_reference(self, Jc: np.ndarray) -> np.ndarray:
@@ -297,11 +324,13 @@ class AccelerationTSIDScene(Scene):
         kp, kd = self.contact_gains
         if kp == 0.0 and kd == 0.0:
             return ref
-        oMf = self.model.data.oMf
-        for j, fid in enumerate(self.contacts.ids):
-            ref[6 * j : 6 * j + 6] = kp * pin.log6(oMf[int(fid)].actInv(self._anchors[j])).vector
+        E, r = self._log_buffers
+        for j, (R, p, R_a, p_a) in enumerate(self._contact_poses):
+            kernels.contact_feedback(R, p, R_a, p_a, kp, E, r, ref[6 * j : 6 * j + 6])
         if kd:
-            ref -= kd * (Jc @ self.model.qd)
+            np.matmul(Jc, self.model.qd, out=self._contact_velocity)
+            self._contact_velocity *= kd
+            ref -= self._contact_velocity
         return ref
 
     # -- solution ------------------------------------------------------------------------
@@ -321,14 +350,14 @@ class AccelerationTSIDScene(Scene):
         """
         if not self.reduced:
             return x[self.nv : self.nv + self.na].copy()
-        act = self._act
+        act = self._act_ix
         qdd, f = x[: self.nv], x[self._fs]
-        return self._H[act] @ qdd + self._data.nle[act] - self._Jc[:, act].T @ f
+        return self._H[act] @ qdd + self._h[act] - self._Jc[:, act].T @ f
 
     def dynamics_residual(self, x: np.ndarray) -> np.ndarray:
         """``H q̈ + h − Sᵀ τ − J_cᵀ f`` (nv) for the last built problem (N·m, N)."""
         qdd, f = x[: self.nv], x[self._fs]
-        r = self._H @ qdd + self._data.nle - self._Jc.T @ f
+        r = self._H @ qdd + self._h - self._Jc.T @ f
         r[self._act] -= self.joint_torques(x)
         return r
 
