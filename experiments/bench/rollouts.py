@@ -18,7 +18,9 @@ Cases (µs):
   extrapolates linearly; the row then says ``"extrapolated": true`` with the
   generations measured. ``single_core_s`` projects the study from the batched
   rollout's cost on one core (``rollout/kinematic`` × 30,000), the time the
-  study needs per core when nothing else runs on the machine.
+  study needs per core when nothing else runs on the machine; ``single_core_cpu_s``
+  the same from the rollout's CPU time (``cpu_median_us``), which a shared machine's
+  load does not inflate, and ``load_average`` the machine's load when it ran.
 """
 
 from __future__ import annotations
@@ -83,8 +85,15 @@ def run(quick: bool = False, full: bool = False, ray_address: str | None = None)
     bk = BatchedKinematicRollout(rotate_object())
     W = np.repeat(pri[None], batch, axis=0)
     bk.run(params, W[:2])
-    per = [x / batch for x in _time(lambda: bk.run(params, W), 2 if quick else 5)]
-    cases.append(_row("rollout/kinematic", "wbc-studio", per, batch=batch))
+    per, per_cpu = [], []
+    for _ in range(2 if quick else 5):
+        t, c = time.perf_counter(), time.thread_time()
+        bk.run(params, W)
+        per.append((time.perf_counter() - t) / batch)
+        per_cpu.append((time.thread_time() - c) / batch)
+    # CPU time of this thread: what a rollout costs whatever else shares the cores
+    cpu_us = float(np.median(per_cpu)) * 1e6
+    cases.append(_row("rollout/kinematic", "wbc-studio", per, batch=batch, cpu_median_us=cpu_us))
     kin = Rollout(rotate_object())
     kin.run(params, pri)
     single = _time(lambda: kin.run(params, pri), 5 if quick else 20)
@@ -144,6 +153,8 @@ def run(quick: bool = False, full: bool = False, ray_address: str | None = None)
             workers=workers,
             best_cost=float(res.best_cost),
             single_core_s=float(np.median(per)) * 30_000,
+            single_core_cpu_s=cpu_us * 1e-6 * 30_000,
+            load_average=list(os.getloadavg()),
         )
     )
     return {

@@ -174,10 +174,10 @@ class _LevelDAQP:
             upper[nb : nb + n_eq] = b
             # + ρ‖A x − b‖²: zero on the feasible set, definite where A fixes x. ρ is
             # scaled to the cost so that neither term swamps the other.
-            AtA = A.T @ A
-            scale = np.trace(AtA)
-            rho = np.trace(H) / scale if scale > 0 else 0.0
-            np.multiply(AtA, rho, out=self.H)
+            AtA = np.matmul(A.T, A, out=self.H)
+            scale = AtA.trace()  # the ndarray method: no Python-level wrapper
+            rho = H.trace() / scale if scale > 0 else 0.0
+            AtA *= rho
             self.H += H
             np.matmul(A.T, b, out=self.g)
             self.g *= -rho
