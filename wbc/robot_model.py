@@ -309,6 +309,10 @@ class RobotModel:
         if self._acc_cycle != self._cycle:
             pin.forwardKinematics(model, data, self.q, self.qd, self._zero_a)
             self._acc_cycle = self._cycle
+        if rid == 0 and fid == 0:
+            # a world frame's drift: its classical acceleration at q̈ = 0, world axes
+            # (copied while the Motion lives: .vector does not own its memory)
+            return pin.getFrameClassicalAcceleration(model, data, tid, _LWA).vector.copy()
 
         def point(fid_: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
             v = pin.getFrameVelocity(model, data, fid_, _LWA)
