@@ -2,7 +2,8 @@
 
 Besides *Rotate Object* below, every arm added by a spec file gets examples of the
 arm families (:mod:`learning.demonstrator.arm`) in ``sessions/examples/arms/``
-(``ur5_place_object.wbcs``, …): not seeded into a fresh store, imported on demand.
+(``ur5_place_object.wbcs``, …): not seeded into a fresh store, but into a store
+without a session of that arm when the studio is opened on it (``serve --robot ur5``).
 
 *Rotate Object* (thesis 4.6.1, table 4.2) on ``dual_panda``: demonstrations by
 the scripted demonstrator of :mod:`learning.demonstrator` (both hands carry a box

@@ -35,12 +35,23 @@ log = logging.getLogger("wbc_studio")
 DEFAULT_ROBOT = "dual_panda"
 
 
-def example_archives() -> list[Path]:
-    """The example session archives shipped with the package."""
+def example_archives(arms: bool = False) -> list[Path]:
+    """The example session archives shipped with the package.
+
+    Args:
+        arms: also the arm examples of ``sessions/examples/arms/`` (one per arm family).
+    """
     folder = resources.files("sessions") / "examples"
     if not folder.is_dir():
         return []
-    return sorted(Path(str(p)) for p in folder.iterdir() if p.name.endswith(".wbcs"))
+    folders = [folder, folder / "arms"] if arms else [folder]
+    return [
+        Path(str(p))
+        for f in folders
+        if f.is_dir()
+        for p in sorted(f.iterdir(), key=lambda p: p.name)
+        if p.name.endswith(".wbcs")
+    ]
 
 
 def example_robot(archive: bytes) -> str | None:
@@ -118,17 +129,18 @@ class Studio:
         self.services = Services(self)
 
     def _seed_examples(self, robot: str | None) -> None:
-        # An empty store gets every shipped example; a store without a session of the
-        # robot asked for (``serve --robot g1``) gets that robot's examples, so the studio
-        # always opens on a working session.
+        # An empty store gets every example of the top folder; a store without a session
+        # of the robot asked for (``serve --robot ur5``) gets that robot's examples, the
+        # arm examples included, so the studio always opens on a working session.
         from .examples import ensure_example_model
 
         present = {s.robot for s in self.store.list_sessions()}
         if present and (robot is None or robot in present):
             return
-        for path in example_archives():
+        top = set(example_archives())
+        for path in example_archives(arms=robot is not None):
             data = path.read_bytes()
-            if present and example_robot(data) != robot:
+            if (present or path not in top) and example_robot(data) != robot:
                 continue
             info = sessions.import_session(
                 self.store,

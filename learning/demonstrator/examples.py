@@ -75,6 +75,7 @@ ARM_EXAMPLES = {
     "wipe@ur5": ("W11", "W13", "W15", "W21", "W31"),
     "place_object@so_arm": ("P11", "P13", "P15", "P21", "P23", "P25"),
     "place_object@dual_ur5": ("P11", "P13", "P15", "P21", "P23", "P25"),
+    "place_object@panda": ("P11", "P13", "P15", "P21", "P23", "P25"),
 }
 
 

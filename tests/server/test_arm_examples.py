@@ -1,11 +1,12 @@
 """A new arm's example session: teach, fit and reproduce an unseen context through the API.
 
 The UR5, the SO-100 (5 dof: its hand's task leaves one rotation free, by its spec)
-and the two-UR5 workcell (both hands carry the box) were added by spec files only;
-their *Place Object* examples (``sessions/examples/arms/<robot>_place_object.wbcs``)
-were made by the scripted demonstrator of :mod:`learning.demonstrator.arm` with every
-other table height. The reproduction of a height nobody demonstrated is compared with
-the scripted demonstrations of that context, hand by hand.
+and the two-UR5 workcell (both hands carry the box) were added by spec files only,
+and the Panda had no example of its own; their *Place Object* examples
+(``sessions/examples/arms/<robot>_place_object.wbcs``) were made by the scripted
+demonstrator of :mod:`learning.demonstrator.arm` with every other table height. The
+reproduction of a height nobody demonstrated is compared with the scripted
+demonstrations of that context, hand by hand.
 """
 
 from __future__ import annotations
@@ -19,14 +20,22 @@ from fastapi.testclient import TestClient
 from studio_helpers import sse_events
 
 from learning.demonstrator import generate
+from learning.demonstrator.examples import ARM_EXAMPLES
 from server.app import create_app
 from server.config import StudioConfig
-from server.examples import arm_example_name
+from server.examples import ARM_EXAMPLE_PER_CONTEXT, arm_example_name
+from server.studio import Studio
+from sessions import SessionStore
 
 ARMS = Path(str(resources.files("sessions") / "examples" / "arms"))
 TAUGHT = {"P11", "P13", "P15", "P21", "P23", "P25"}
 #: arm -> its hands (the example's task frames after ``base``)
-HANDS = {"ur5": ["hand"], "so_arm": ["hand"], "dual_ur5": ["left_hand", "right_hand"]}
+HANDS = {
+    "ur5": ["hand"],
+    "so_arm": ["hand"],
+    "dual_ur5": ["left_hand", "right_hand"],
+    "panda": ["hand"],
+}
 
 
 def _arrays(d) -> dict:
@@ -116,3 +125,26 @@ def test_teach_fit_reproduce_an_unseen_context_on_the_arm_example(client, robot)
         )
         assert goal_error <= 0.02
         assert path_error <= 0.02
+
+
+@pytest.mark.parametrize("robot", sorted(HANDS))
+def test_the_studio_opens_an_arm_on_its_example_session(tmp_path, robot):
+    """``serve --robot <arm>`` on a store without that arm seeds its shipped examples."""
+    with SessionStore(tmp_path) as store:  # a store in use, with another robot's session
+        store.create_session("other", "hybrid_elbow_arm", ["base", "hand"], [])
+    studio = Studio(StudioConfig(data_dir=tmp_path, viser=False, rerun=False, robot=robot))
+    try:
+        active = studio.active_session()
+        assert active is not None and active.robot == robot
+        assert studio.robot_name == robot
+        assert (studio.loop.scene_name, studio.loop.solver_name) == ("velocity_qp", "qp")
+        mine = [s for s in studio.store.list_sessions() if s.robot == robot]
+        expected = sorted(arm_example_name(f) for f in ARM_EXAMPLES if f.endswith(f"@{robot}"))
+        assert len(mine) == len(expected) >= 1
+        demos = studio.store.list_demonstrations(active.id)
+        assert len(demos) == 6 * ARM_EXAMPLE_PER_CONTEXT
+        assert len(studio.store.list_models(active.id)) >= 1
+        # only that arm's examples came in, not the whole shelf
+        assert {s.robot for s in studio.store.list_sessions()} == {"hybrid_elbow_arm", robot}
+    finally:
+        studio.stop()
