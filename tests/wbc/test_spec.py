@@ -54,7 +54,10 @@ def hand_assembled_live(robot, frames, root, scene_name, solver_name, rate_hz):
     """The live loop's controller as it was assembled by hand (before ControllerSpec)."""
     model = RobotModel(robot)
     world_M_root = model.relative_pose("world", root)
-    tasks = {pair: CartesianTask(pair, root, f) for f in frames for pair in [f"{root}~{f}"]}
+    tasks = {}
+    for f in frames:  # the robot spec's driven_tasks weigh a hand's axes (a 5-dof arm)
+        weights, ref = robot.driven_task(f)
+        tasks[f"{root}~{f}"] = CartesianTask(f"{root}~{f}", root, f, ref, weights=weights)
     for a, b in itertools.combinations(frames, 2):
         tasks[f"{a}~{b}"] = CartesianTask(f"{a}~{b}", a, b, weights=0.0)
     avoid = {

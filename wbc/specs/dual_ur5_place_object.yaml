@@ -1,0 +1,97 @@
+# Live controller of the example session Place Object on Dual Ur5 (dual_ur5, root frame base).
+robot: dual_ur5
+rate_hz: 250.0
+tasks:
+- name: base~left_hand
+  type: cartesian
+  root: base
+  tip: left_hand
+  weights: 1.0
+  priority: 0
+  activation: 1.0
+  controller:
+    type: pose
+    velocity:
+      kp: 4.0
+      max_output: [0.5, 0.5, 0.5, 1.5, 1.5, 1.5]
+    acceleration:
+      kp: 16.0
+      max_output: [5.0, 5.0, 5.0, 15.0, 15.0, 15.0]
+    target: current
+- name: base~right_hand
+  type: cartesian
+  root: base
+  tip: right_hand
+  weights: 1.0
+  priority: 0
+  activation: 1.0
+  controller:
+    type: pose
+    velocity:
+      kp: 4.0
+      max_output: [0.5, 0.5, 0.5, 1.5, 1.5, 1.5]
+    acceleration:
+      kp: 16.0
+      max_output: [5.0, 5.0, 5.0, 15.0, 15.0, 15.0]
+    target: current
+- name: left_hand~right_hand
+  type: cartesian
+  root: left_hand
+  tip: right_hand
+  weights: 0.0
+  priority: 0
+  activation: 1.0
+  controller:
+    type: pose
+    velocity:
+      kp: 4.0
+      max_output: [0.5, 0.5, 0.5, 1.5, 1.5, 1.5]
+    acceleration:
+      kp: 16.0
+      max_output: [5.0, 5.0, 5.0, 15.0, 15.0, 15.0]
+    target: current
+- name: avoid~left_hand
+  type: cartesian
+  root: base
+  tip: left_hand
+  weights: [10.0, 10.0, 10.0, 0.0, 0.0, 0.0]
+  priority: 0
+  activation: 1.0
+  controller:
+    type: field
+    velocity: {kp: 1.0, influence_distance: 0.15, max_output: 0.5}
+    acceleration: {kp: 1.0, influence_distance: 0.15, max_output: 0.5, damping: 8.0}
+    target: current
+- name: avoid~right_hand
+  type: cartesian
+  root: base
+  tip: right_hand
+  weights: [10.0, 10.0, 10.0, 0.0, 0.0, 0.0]
+  priority: 0
+  activation: 1.0
+  controller:
+    type: field
+    velocity: {kp: 1.0, influence_distance: 0.15, max_output: 0.5}
+    acceleration: {kp: 1.0, influence_distance: 0.15, max_output: 0.5, damping: 8.0}
+    target: current
+- name: posture
+  type: joint
+  joints: actuated
+  weights: 0.001
+  priority: 0
+  activation: 1.0
+  controller:
+    type: joint
+    velocity: {kp: 1.0}
+    acceleration: {kp: 1.0}
+    target: default
+contacts: []
+locked_joints: []
+limits: {}
+scene:
+  type: velocity_qp
+  settings: {}
+solver:
+  type: qp
+  settings: {}
+loop: {}
