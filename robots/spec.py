@@ -3,8 +3,9 @@
 A spec names the description (an example-robot-data URDF, a URDF of the spec's own
 folder, a composition of several mounted on fixed links, or a project builder for
 the closed-loop robots of :mod:`robots.hybrid`), and everything the studio needs on
-top: floating base, task frames (links or offset frames on links), contact frames
-with their sizes, default posture, servo gains, armature and damping, the links whose
+top: floating base, task frames (links or offset frames on links), the axes the task
+of a driven frame controls (a 5-dof arm cannot turn its hand about all three), contact
+frames with their sizes, default posture, servo gains, armature and damping, the links whose
 collision geometry the avoidance tasks use, and the default controller.
 
 Example (``robots/specs/panda.yaml``)::
