@@ -60,7 +60,7 @@ def hand_assembled_live(robot, frames, root, scene_name, solver_name, rate_hz):
     model = RobotModel(robot)
     world_M_root = model.relative_pose("world", root)
     tasks = {}
-    for f in frames:
+    for f in frames:  # the robot spec's driven_tasks weigh a hand's axes (a 5-dof arm)
         weights, ref = robot.driven_task(f)
         tasks[f"{root}~{f}"] = CartesianTask(f"{root}~{f}", root, f, ref, weights=weights)
     for a, b in itertools.combinations(frames, 2):
