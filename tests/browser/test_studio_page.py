@@ -64,11 +64,8 @@ def test_landing_page_shows_scene_and_demonstrations(page, served):
     rows = page.locator("#demos tr.demo")
     wait_for(lambda: rows.count() == 20, timeout=20)
     assert "Rotate Object" in page.locator("#session").inner_text()
-    assert (
-        page.locator("#scene")
-        .get_attribute("src")
-        .endswith(f":{served.studio.viser_server.get_port()}/")
-    )
+    # the scene comes through the studio's own port: viser's port wants its token
+    assert page.locator("#scene").get_attribute("src") == served.url + "viser/"
     frame = page.frame_locator("#scene")
     assert frame.get_by_text("20 demonstrations").count() == 1
     # the meshes follow the live loop: the scene has drawn the robot many times
