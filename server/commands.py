@@ -74,6 +74,12 @@ def _serve(args) -> int:
 
 def _examples_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--out", type=Path, default=Path("sessions/examples"), help="output folder")
+    p.add_argument(
+        "--specs",
+        type=Path,
+        default=Path("wbc/specs"),
+        help="folder of the example sessions' controller specs",
+    )
 
 
 @command(
@@ -81,13 +87,14 @@ def _examples_args(p: argparse.ArgumentParser) -> None:
 )
 def _make_examples(args) -> int:
     from learning.demonstrator.examples import ARM_EXAMPLES
-    from server.examples import G1_EXAMPLE, arm_example_name, write_example
+    from server.examples import G1_EXAMPLE, arm_example_name, write_example, write_example_spec
 
     args.out.mkdir(parents=True, exist_ok=True)
     paths = [write_example(args.out / "rotate_object.wbcs")]
     paths.append(write_example(args.out / "rotate_panel_g1.wbcs", G1_EXAMPLE[0]))
     for family in ARM_EXAMPLES:
         paths.append(write_example(args.out / "arms" / arm_example_name(family), family))
+    paths += [write_example_spec(path, args.specs) for path in list(paths)]
     for path in paths:
         print(f"wrote {path} ({path.stat().st_size} bytes)")
     return 0

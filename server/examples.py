@@ -184,6 +184,42 @@ def write_archive(path: str | Path, example: ExampleSession) -> Path:
         return export_to_file(store, info.id, path)
 
 
+def example_spec(archive: Path, rate_hz: float = 250.0):
+    """The live loop's controller of the example session in ``archive``.
+
+    The robot's default scene and solver, the end-effector tasks rooted as the studio
+    roots them for this session (:func:`server.live.session_root`).
+    """
+    import json
+    import zipfile
+
+    import robots
+
+    from .live import initial_controller, live_spec, session_root
+
+    with zipfile.ZipFile(archive) as zf:
+        session = json.loads(zf.read("manifest.json"))["session"]
+    robot = robots.load(session["robot"])
+    root = session_root(robot, session["task_frames"])
+    scene, solver = initial_controller(robot)
+    return live_spec(robot, list(robot.driven_frames), root, scene, solver, rate_hz)
+
+
+def write_example_spec(archive: Path, folder: Path) -> Path:
+    """Write ``<folder>/<archive stem>.yaml``, the :func:`example_spec` of ``archive``.
+
+    The studio attaches it to the example session when it seeds the store
+    (:func:`server.services.controller_spec.attach_example_spec`).
+    """
+    spec = example_spec(archive)
+    first = spec.tasks[0]
+    header = f"# Live controller of the example session {archive.stem} ({spec.robot}"
+    header += f", root frame {first.root}).\n" if first.type == "cartesian" else ").\n"
+    path = Path(folder) / f"{Path(archive).stem}.yaml"
+    path.write_text(header + spec.to_yaml())
+    return path
+
+
 def arm_example_name(family: str) -> str:
     """Archive file name of an arm family: ``place_object@ur5`` is ``ur5_place_object.wbcs``."""
     name, _, robot = family.partition("@")

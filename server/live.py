@@ -332,6 +332,16 @@ def live_spec(
     )
 
 
+def session_root(robot: Robot, task_frames: list[str]) -> str:
+    """Root frame of the live end-effector tasks for a session on ``robot``.
+
+    The session's first task frame roots them when it is fixed (``world``, ``base``)
+    and not driven, so reproductions map onto live tasks pair by pair; else ``world``.
+    """
+    first = task_frames[0] if task_frames else "world"
+    return first if first in ("world", "base") and first not in robot.driven_frames else "world"
+
+
 def initial_controller(robot: Robot) -> tuple[str, str]:
     """The robot's default controller (its spec's) where the live loop runs it, else the loop's."""
     try:

@@ -19,7 +19,7 @@ from sessions import InvalidInput, NotFound, SessionStore
 from .config import StudioConfig
 from .jobs import JobKind, JobRunner, reap_orphaned_jobs
 from .learn import ModelCache, validate_model_file
-from .live import LiveLoop, LoopSettings
+from .live import LiveLoop, LoopSettings, session_root
 from .recording import Recording
 from .rerun_hub import RerunHub
 from .services import JobEvents, Services
@@ -166,13 +166,9 @@ class Studio:
         return LiveLoop(robot, frames, settings)
 
     def _root_for(self, session: sessions.SessionInfo | None) -> str:
-        # The session's first task frame roots the end-effector tasks when it is fixed
-        # (world, base), so reproductions map onto live tasks pair by pair.
         if session is None:
             return "world"
-        first = session.task_frames[0]
-        driven = self.robot(session.robot).driven_frames
-        return first if first in ("world", "base") and first not in driven else "world"
+        return session_root(self.robot(session.robot), list(session.task_frames))
 
     @property
     def robot_name(self) -> str:

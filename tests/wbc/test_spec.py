@@ -17,7 +17,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from server.live import initial_controller, live_spec
+from server.examples import example_spec
+from server.live import initial_controller, session_root
 from wbc import specs
 from wbc.bindings import (
     AccelerationFieldBinding,
@@ -210,12 +211,6 @@ def _example_archives() -> list[Path]:
     return sorted([*folder.glob("*.wbcs"), *folder.glob("arms/*.wbcs")])
 
 
-def _live_root(robot, task_frames: list[str]) -> str:
-    # as the studio roots a session's live tasks (server.studio.Studio._root_for)
-    first = task_frames[0]
-    return first if first in ("world", "base") and first not in robot.driven_frames else "world"
-
-
 def test_every_example_session_has_a_shipped_spec():
     assert {p.stem for p in _example_archives()} <= set(specs.names())
     assert len(_example_archives()) >= 4
@@ -226,13 +221,12 @@ def test_the_example_session_spec_builds_todays_live_controller(robot_cache, arc
     with zipfile.ZipFile(archive) as zf:
         session = json.loads(zf.read("manifest.json"))["session"]
     robot = robot_cache(session["robot"])
-    root = _live_root(robot, session["task_frames"])
+    root = session_root(robot, session["task_frames"])
     scene, solver = initial_controller(robot)
     spec = specs.load(archive.stem)
     # the shipped YAML is the controller the live loop makes for this session today
-    # (wbc/specs/<archive>.yaml is live_spec(...).to_yaml() below a comment line)
-    today = live_spec(robot, list(robot.driven_frames), root, scene, solver, 250.0)
-    assert spec == today, f"wbc/specs/{archive.stem}.yaml differs from today's live_spec"
+    # (``wbc-studio make-examples`` writes it)
+    assert spec == example_spec(archive), f"wbc/specs/{archive.stem}.yaml is not today's"
     assert (spec.scene.type, spec.solver.type) == (scene, solver)
     built = build(spec, robot)
     hand = hand_assembled_live(robot, list(robot.driven_frames), root, scene, solver, 250.0)

@@ -1,4 +1,4 @@
-# Live controller of the example session Place Object on Dual Ur5 (dual_ur5, root frame base).
+# Live controller of the example session dual_ur5_place_object (dual_ur5, root frame base).
 robot: dual_ur5
 rate_hz: 250.0
 tasks:

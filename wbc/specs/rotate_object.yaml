@@ -1,4 +1,4 @@
-# Live controller of the example session Rotate Object (dual_panda, root frame base).
+# Live controller of the example session rotate_object (dual_panda, root frame base).
 robot: dual_panda
 rate_hz: 250.0
 tasks:

@@ -1,4 +1,4 @@
-# Live controller of the example session Rotate Panel on g1 (g1, root frame world).
+# Live controller of the example session rotate_panel_g1 (g1, root frame world).
 robot: g1
 rate_hz: 250.0
 tasks:

@@ -1,4 +1,4 @@
-# Live controller of the example session Place Object on So Arm (so_arm, root frame base).
+# Live controller of the example session so_arm_place_object (so_arm, root frame base).
 robot: so_arm
 rate_hz: 250.0
 tasks:

@@ -1,4 +1,4 @@
-# Live controller of the example session Place Object on Ur5 (ur5, root frame base).
+# Live controller of the example session ur5_place_object (ur5, root frame base).
 robot: ur5
 rate_hz: 250.0
 tasks:
