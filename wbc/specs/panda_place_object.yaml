@@ -1,4 +1,4 @@
-# Live controller of the example session Place Object on Panda (panda, root frame base).
+# Live controller of the example session panda_place_object (panda, root frame base).
 robot: panda
 rate_hz: 250.0
 tasks:
