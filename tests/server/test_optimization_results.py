@@ -5,6 +5,7 @@ import time
 import numpy as np
 import pytest
 from fastapi.testclient import TestClient
+from metrics_out import write_metrics
 from studio_helpers import sse_events
 
 from server.app import create_app
@@ -193,12 +194,27 @@ def test_optimize_view_side_by_side_and_apply(client, session):
     # the loop's clock, its weights and the hand-over are read at most a few cycles apart:
     # each live weight equals the profile at a time within 50 ms of the sampled one
     shifts = np.linspace(-0.05, 0.05, 201)
+    worst, offsets = 0.0, []
     for tau, weights in samples:
         for j, name in enumerate(applied["tasks"]):
             w = np.array(weights[name])
             assert np.ptp(w) < 1e-12  # one priority for all six variables
-            expected = np.interp(tau - shifts, times, opt[j])
-            assert np.min(np.abs(expected - w[0])) < 1e-9, (name, tau, w[0])
+            gap = np.abs(np.interp(tau - shifts, times, opt[j]) - w[0])
+            assert gap.min() < 1e-9, (name, tau, w[0])
+            worst = max(worst, float(gap.min()))
+            offsets.append(float(shifts[np.argmin(gap)]))
+    write_metrics(
+        "optimization_apply",
+        {
+            "samples": len(samples),
+            "max_weight_error": worst,
+            "median_time_offset_s": float(np.median(offsets)),
+            "seed_cost": run["seed_cost"],
+            "best_cost": run["best_cost"],
+            "seed_kept": run["seed_kept"],
+            "physics_cost": {k: v["costs"]["f2"] for k, v in phys.items()},
+        },
+    )
     client.post("/api/controller/reset", headers={"X-WBC-Studio": "1"})
 
 
