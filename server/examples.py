@@ -2,7 +2,8 @@
 
 Besides *Rotate Object* below, every arm added by a spec file gets examples of the
 arm families (:mod:`learning.demonstrator.arm`) in ``sessions/examples/arms/``
-(``ur5_place_object.wbcs``, …): not seeded into a fresh store, imported on demand.
+(``ur5_place_object.wbcs``, …): not seeded into a fresh store, but into a store
+without a session of that arm when the studio is opened on it (``serve --robot ur5``).
 
 *Rotate Object* (thesis 4.6.1, table 4.2) on ``dual_panda``: demonstrations by
 the scripted demonstrator of :mod:`learning.demonstrator` (both hands carry a box
@@ -193,6 +194,11 @@ def arm_example_name(family: str) -> str:
 #: the g1 example shipped as ``sessions/examples/rotate_panel_g1.wbcs`` (seeded like
 #: *Rotate Object*): family and contexts
 G1_EXAMPLE = ("rotate_panel", ("R11", "R12", "R21", "R22"))
+#: the Talos example shipped as ``sessions/examples/rotate_panel_talos.wbcs`` (seeded
+#: like g1's): family and contexts (R13 and R23, halfway, stay unseen)
+TALOS_EXAMPLE = ("rotate_panel@talos", ("R11", "R12", "R21", "R22"))
+#: the humanoid examples: family -> contexts taught
+HUMANOID_EXAMPLES = dict([G1_EXAMPLE, TALOS_EXAMPLE])
 
 
 def write_example(path: Path, family: str | None = None) -> Path:
@@ -201,8 +207,9 @@ def write_example(path: Path, family: str | None = None) -> Path:
     Args:
         path: archive to write.
         family: an arm family of :data:`learning.demonstrator.examples.ARM_EXAMPLES`
-            (``place_object@ur5``) or :data:`G1_EXAMPLE`'s family (*Rotate Panel* on
-            ``g1``, standing); *Rotate Object* on ``dual_panda`` when None.
+            (``place_object@ur5``) or a family of :data:`HUMANOID_EXAMPLES` (*Rotate
+            Panel* on ``g1`` or ``talos``, standing); *Rotate Object* on ``dual_panda``
+            when None.
     """
     import tempfile
 
@@ -212,7 +219,7 @@ def write_example(path: Path, family: str | None = None) -> Path:
     if family is None:
         example = rotate_object_example(n=EXAMPLE_PER_CONTEXT, stride=EXAMPLE_STRIDE)
     else:
-        contexts = ARM_EXAMPLES.get(family) or dict([G1_EXAMPLE])[family]
+        contexts = ARM_EXAMPLES.get(family) or HUMANOID_EXAMPLES[family]
         n = ARM_EXAMPLE_PER_CONTEXT if family in ARM_EXAMPLES else EXAMPLE_PER_CONTEXT
         example = family_example(family, contexts, n=n, stride=EXAMPLE_STRIDE)
     with tempfile.TemporaryDirectory() as tmp, SessionStore(Path(tmp) / "store") as store:

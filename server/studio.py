@@ -19,7 +19,7 @@ from sessions import InvalidInput, NotFound, SessionStore
 from .config import StudioConfig
 from .jobs import JobKind, JobRunner, reap_orphaned_jobs
 from .learn import ModelCache, validate_model_file
-from .live import LiveLoop
+from .live import LiveLoop, LoopSettings
 from .recording import Recording
 from .rerun_hub import RerunHub
 from .services import JobEvents, Services
@@ -35,12 +35,23 @@ log = logging.getLogger("wbc_studio")
 DEFAULT_ROBOT = "dual_panda"
 
 
-def example_archives() -> list[Path]:
-    """The example session archives shipped with the package."""
+def example_archives(arms: bool = False) -> list[Path]:
+    """The example session archives shipped with the package.
+
+    Args:
+        arms: also the arm examples of ``sessions/examples/arms/`` (one per arm family).
+    """
     folder = resources.files("sessions") / "examples"
     if not folder.is_dir():
         return []
-    return sorted(Path(str(p)) for p in folder.iterdir() if p.name.endswith(".wbcs"))
+    folders = [folder, folder / "arms"] if arms else [folder]
+    return [
+        Path(str(p))
+        for f in folders
+        if f.is_dir()
+        for p in sorted(f.iterdir(), key=lambda p: p.name)
+        if p.name.endswith(".wbcs")
+    ]
 
 
 def example_robot(archive: bytes) -> str | None:
@@ -114,21 +125,24 @@ class Studio:
         self.scene = None
         self.assistant_panel = None
         self.viser_server = None
+        #: the token viser's port asks of every connection (server.viser_access)
+        self.viser_token: str | None = None
         self.controller_client: str | None = None
         self.services = Services(self)
 
     def _seed_examples(self, robot: str | None) -> None:
-        # An empty store gets every shipped example; a store without a session of the
-        # robot asked for (``serve --robot g1``) gets that robot's examples, so the studio
-        # always opens on a working session.
+        # An empty store gets every example of the top folder; a store without a session
+        # of the robot asked for (``serve --robot ur5``) gets that robot's examples, the
+        # arm examples included, so the studio always opens on a working session.
         from .examples import ensure_example_model
 
         present = {s.robot for s in self.store.list_sessions()}
         if present and (robot is None or robot in present):
             return
-        for path in example_archives():
+        top = set(example_archives())
+        for path in example_archives(arms=robot is not None):
             data = path.read_bytes()
-            if present and example_robot(data) != robot:
+            if (present or path not in top) and example_robot(data) != robot:
                 continue
             info = sessions.import_session(
                 self.store,
@@ -158,11 +172,12 @@ class Studio:
     def _make_loop(self, robot_name: str, root: str = "world"):
         robot = self.robot(robot_name)
         frames = robot.driven_frames or [f for f in robot.frames if f != "world"][:2]
+        settings = LoopSettings(rate_hz=self.config.loop_hz, root=root)
         if self.config.loop == "process":
             from .loop_process import ProcessLoop
 
-            return ProcessLoop(robot, frames, rate_hz=self.config.loop_hz, root=root)
-        return LiveLoop(robot, frames, rate_hz=self.config.loop_hz, root=root)
+            return ProcessLoop(robot, frames, settings)
+        return LiveLoop(robot, frames, settings)
 
     def _root_for(self, session: sessions.SessionInfo | None) -> str:
         # The session's first task frame roots the end-effector tasks when it is fixed
@@ -188,16 +203,14 @@ class Studio:
             else:
                 log.warning("rerun hub not started: %s", self.hub.error)
         if self.config.viser:
-            import viser
-
             from web.assistant import attach_assistant
             from web.scene import TeachingScene
 
-            # viser has no access control of its own, so it listens on loopback only;
-            # non-loopback binds reach it through server.viser_proxy.
-            self.viser_server = viser.ViserServer(
-                host="127.0.0.1", port=self.config.viser_port, verbose=False
-            )
+            from .viser_access import start_viser
+
+            # viser has no access control of its own: it listens on loopback with a
+            # per-start token that only the studio's proxy sends (server.viser_access).
+            self.viser_server, self.viser_token = start_viser(self.config.viser_port)
             self.scene = TeachingScene(self.viser_server, self.services)
             self.scene.start()
             self.assistant_panel = attach_assistant(self.scene)
