@@ -215,3 +215,18 @@ def test_nearest_demonstrations_by_z_scored_context_distance(client, sid):
     assert bad.status_code == 422 and bad.json()["field"] == "context.width"
     bad = client.post(url, json={"context": {"width": 0.4, "direction": "clockwise"}, "k": 0})
     assert bad.status_code == 422 and bad.json()["field"] == "k"
+
+
+def test_restore_refused_when_the_schema_now_rejects_the_context(client):
+    body = {"name": "schema", "robot": "dual_panda", "task_frames": FRAMES}
+    sid = client.post("/api/sessions", json=body | {"context_schema": SCHEMA}).json()["id"]
+    keep, gone = _upload(client, sid, 0.35, seed=20), _upload(client, sid, 0.48, seed=21)
+    assert client.delete(f"/api/sessions/{sid}/demonstrations/{gone['id']}").status_code == 204
+    narrower = [dict(SCHEMA[0], high=0.4), SCHEMA[1]]  # the trashed 0.48 m falls outside
+    r = client.put(f"/api/sessions/{sid}/context-schema", json=narrower)
+    assert r.status_code == 200, r.text
+    before = _listing(client, sid), _disk_digest(client, sid, gone)
+    r = client.post(f"/api/sessions/{sid}/demonstrations/trash/{gone['id']}/restore")
+    assert r.status_code == 409 and gone["id"] in r.json()["detail"]
+    assert (_listing(client, sid), _disk_digest(client, sid, gone)) == before
+    assert before[0] == ([keep["id"]], [gone["id"]])
