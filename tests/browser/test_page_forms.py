@@ -94,7 +94,8 @@ def test_create_rename_and_delete_a_session(page, served):
     wait_for(lambda: "deleted" in page.locator("#session-result").inner_text(), timeout=30)
     assert len(dialogs) == 1 and "renamed in the page" in dialogs[0]
     assert {s["id"] for s in _api(page, "/api/sessions")} == before
-    assert not any("renamed in the page" in t for t in _options(page))
+    # the picker is reloaded after the message is shown
+    wait_for(lambda: not any("renamed in the page" in t for t in _options(page)), timeout=10)
     page.screenshot(path=OUT / "session-deleted.png")
 
 
