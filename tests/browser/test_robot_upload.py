@@ -1,7 +1,7 @@
 """A user's robot from the page: upload its package, make a session on it, record a take.
 
 Every step goes through the page's own forms: Add robot, New session (robot, task
-frames, context schema), then Record and Stop in the 3D panel.
+frames, context schema), Record and Stop in the 3D panel, and Delete at the end.
 """
 
 import pytest
@@ -117,4 +117,18 @@ def test_upload_a_robot_and_record_a_demonstration_on_it(served, tmp_path):
         assert arrays.pairs == (("base", "hand"),) and arrays.q.shape[1] == 6
         wait_for(lambda: page.locator("#demos tr.demo").count() == 1, timeout=10)
         page.screenshot(path=OUT / "robot_recorded.png", timeout=120_000)
+
+        # deleting the active session (confirmed) clears its name from the 3D panel too
+        assert page.locator("#session-pick").input_value() == made.id
+        page.once("dialog", lambda d: d.accept())
+        page.click("#delete-session")
+        wait_for(lambda: "deleted" in page.locator("#session-result").inner_text(), timeout=30)
+        wait_for(lambda: page.locator("#session").inner_text() == "no session", timeout=30)
+        wait_for(lambda: page.locator("#demos").inner_text() == "no session", timeout=10)
+        try:
+            frame.get_by_text("no session", exact=True).wait_for(timeout=60000)
+        finally:
+            page.screenshot(path=OUT / "robot_session_deleted.png", timeout=120_000)
+        assert frame.get_by_text("my arm session").count() == 0
+        assert studio.active_session_id is None
         browser.close()
