@@ -19,7 +19,7 @@ from sessions import InvalidInput, NotFound, SessionStore
 from .config import StudioConfig
 from .jobs import JobKind, JobRunner, reap_orphaned_jobs
 from .learn import ModelCache, validate_model_file
-from .live import LiveLoop
+from .live import LiveLoop, LoopSettings
 from .recording import Recording
 from .rerun_hub import RerunHub
 from .services import JobEvents, Services
@@ -125,6 +125,8 @@ class Studio:
         self.scene = None
         self.assistant_panel = None
         self.viser_server = None
+        #: the token viser's port asks of every connection (server.viser_access)
+        self.viser_token: str | None = None
         self.controller_client: str | None = None
         self.services = Services(self)
 
@@ -170,11 +172,12 @@ class Studio:
     def _make_loop(self, robot_name: str, root: str = "world"):
         robot = self.robot(robot_name)
         frames = robot.driven_frames or [f for f in robot.frames if f != "world"][:2]
+        settings = LoopSettings(rate_hz=self.config.loop_hz, root=root)
         if self.config.loop == "process":
             from .loop_process import ProcessLoop
 
-            return ProcessLoop(robot, frames, rate_hz=self.config.loop_hz, root=root)
-        return LiveLoop(robot, frames, rate_hz=self.config.loop_hz, root=root)
+            return ProcessLoop(robot, frames, settings)
+        return LiveLoop(robot, frames, settings)
 
     def _root_for(self, session: sessions.SessionInfo | None) -> str:
         # The session's first task frame roots the end-effector tasks when it is fixed
@@ -200,16 +203,14 @@ class Studio:
             else:
                 log.warning("rerun hub not started: %s", self.hub.error)
         if self.config.viser:
-            import viser
-
             from web.assistant import attach_assistant
             from web.scene import TeachingScene
 
-            # viser has no access control of its own, so it listens on loopback only;
-            # non-loopback binds reach it through server.viser_proxy.
-            self.viser_server = viser.ViserServer(
-                host="127.0.0.1", port=self.config.viser_port, verbose=False
-            )
+            from .viser_access import start_viser
+
+            # viser has no access control of its own: it listens on loopback with a
+            # per-start token that only the studio's proxy sends (server.viser_access).
+            self.viser_server, self.viser_token = start_viser(self.config.viser_port)
             self.scene = TeachingScene(self.viser_server, self.services)
             self.scene.start()
             self.assistant_panel = attach_assistant(self.scene)
