@@ -47,5 +47,11 @@ def test_context_identification_quick(tmp_path):
     for f in (25, 50, 100):
         assert 0.0 <= m[f"categorical_accuracy@{f}%"]["value"] <= 1.0
     # Rotate Object's width is visible from the start (the hands hold the object's ends).
-    assert m["rotate_object/width/rmse@50%"]["value"] < 0.05
-    assert m["novelty_auroc/min"]["value"] > 0.5
+    assert m["rotate_object/width/rmse@50%"]["value"] < 0.025
+    assert m["novelty_auroc/min"]["value"] >= 0.9
+    # Half-way, with the shrunk Student-t likelihood, Rotate Object's and Assembly's
+    # categories are told (the plain standardized distance missed most of Assembly's
+    # arms); HRC's tilt stays hard (a tilted demonstration may roll by almost nothing).
+    assert m["rotate_object/categorical_accuracy@50%"]["value"] == 1.0
+    assert m["assembly/categorical_accuracy@50%"]["value"] >= 0.85
+    assert m["categorical_accuracy@50%"]["value"] >= 0.86

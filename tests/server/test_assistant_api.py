@@ -7,7 +7,7 @@ import pytest
 from fastapi.testclient import TestClient
 
 from learning.active import predictive_variance
-from learning.evaluation import evaluate
+from learning.evaluation import ModelCard, evaluate
 from learning.models.gmr_policy import GMRPolicy
 from server.app import create_app
 from server.config import StudioConfig
@@ -50,6 +50,9 @@ def fitted(client):
             demonstrations=ids,
         )
         out[name], out[name + "_card"], out[name + "_model"] = m.id, card, model
+    # A model stored without a card (as one fitted before cards existed).
+    blob = model_to_bytes(out["good_model"])
+    out["uncarded"] = st.store.add_model(sid, "gmr", blob, hyperparameters=hyper).id
     out["schema"] = schema
     return out
 
@@ -60,16 +63,24 @@ def test_comparison_recommends_the_best_and_flags_the_single_component(client, f
     assert r.status_code == 200, r.text
     body = r.json()
     good, bad = fitted["good_card"], fitted["bad_card"]
-    assert body["recommended"] == fitted["good"], (good.score, bad.score, body)
-    assert body["ranking"][:2] == [fitted["good"], fitted["bad"]]
+    # The shipped example model carries its card: the best held-out score of the three.
+    example = ModelCard.from_dict(
+        client.app.state.studio.store.get_model(sid, fitted["example_model"]).metrics["card"]
+    )
+    cards = {fitted["example_model"]: example, fitted["good"]: good, fitted["bad"]: bad}
+    best = min(cards, key=lambda k: cards[k].score)
+    assert body["recommended"] == best, ({k: c.score for k, c in cards.items()}, body)
+    assert body["ranking"] == sorted(cards, key=lambda k: cards[k].score)
+    assert body["ranking"][-1] == fitted["bad"]
     assert body["flags"][fitted["bad"]] and not body["flags"][fitted["good"]]
-    assert body["without_card"] == [fitted["example_model"]]
+    assert not body["flags"][fitted["example_model"]]
+    assert body["without_card"] == [fitted["uncarded"]]
     assert body["scores"][fitted["good"]] == pytest.approx(good.score)
     card = client.get(f"/api/sessions/{sid}/models/{fitted['good']}/card").json()
     assert card["n_contexts"] == 10 and len(card["per_context"]) == 10
     assert set(card["per_pair"]) == {"base-left_hand", "base-right_hand", "left_hand-right_hand"}
     assert card["score"] == pytest.approx(np.mean([c["position_mae"] for c in card["per_context"]]))
-    r = client.get(f"/api/sessions/{sid}/models/{fitted['example_model']}/card")
+    r = client.get(f"/api/sessions/{sid}/models/{fitted['uncarded']}/card")
     assert r.status_code == 404 and "refit" in r.json()["detail"]
 
 
