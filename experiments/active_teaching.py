@@ -7,7 +7,9 @@ every context is the held-out test set. Teaching starts from two contexts and
 adds one context (its two demonstrations) at a time, chosen
 
 - by the suggestions (:mod:`learning.active`): the not yet taught context of
-  largest epistemic variance (default criterion) or predictive variance;
+  largest epistemic variance (default criterion) or predictive variance, or the
+  one whose teaching most lowers the epistemic variance summed over the family's
+  contexts (``integrated``: the look-ahead, in the schema's metric);
 - at random (10 seeds);
 - on a fixed grid: the family's table order (table 4.2), a sweep over the context
   values that does not look at the model.
@@ -31,7 +33,11 @@ from pathlib import Path
 
 import numpy as np
 
-from learning.active import epistemic_variance, predictive_variance
+from learning.active import (
+    epistemic_variance,
+    integrated_variance_reduction,
+    predictive_variance,
+)
 from learning.demonstrator import family, generate
 from learning.identification import ContextIdentifier
 from learning.preprocessing import prepare
@@ -75,6 +81,7 @@ class _Teacher:
     def __init__(self, name: str, demos: dict[str, list] | None = None):
         fam = family(name)
         self.contexts = list(fam.contexts)
+        self.schema = fam.schema
         if demos is None:
             self.data, self.index = load_set(name, self.contexts, PER_CONTEXT)
         else:  # given demonstrations per context (e.g. another cache version's)
@@ -117,7 +124,12 @@ def _suggested(teacher: _Teacher, criterion: str):
 
     def choose(model, taught, rest):
         cand = np.array([kappa[c] for c in rest])
-        if criterion == "epistemic":
+        if criterion == "integrated":
+            every = np.array([kappa[c] for c in teacher.contexts])
+            var = integrated_variance_reduction(
+                model, teacher.train_set(taught), cand, every, schema=teacher.schema
+            )
+        elif criterion == "epistemic":
             var = epistemic_variance(model, teacher.train_set(taught), cand)
         else:
             var = np.array([predictive_variance(model, k) for k in cand])
@@ -196,6 +208,9 @@ def run(out_dir: Path, quick: bool = False, demos: dict | None = None) -> dict:
             "suggested (epistemic)": teacher.run(
                 _suggested(teacher, "epistemic"), STARTS[name], n_steps
             ),
+            "suggested (integrated)": teacher.run(
+                _suggested(teacher, "integrated"), STARTS[name], n_steps
+            ),
             "suggested (predictive)": teacher.run(
                 _suggested(teacher, "predictive"), STARTS[name], n_steps
             ),
@@ -214,11 +229,15 @@ def run(out_dir: Path, quick: bool = False, demos: dict | None = None) -> dict:
         metrics[f"{name}/random/demos_to_1.5cm_median"] = _count(n_random)
         for k, e in enumerate(np.median(np.array(randoms), axis=0)):
             metrics[f"{name}/random/mae_at_{TAUGHT * (2 + k)}_median"] = metric(e, "m")
+        for crit in ("epistemic", "integrated"):
+            n_sugg = demonstrations_to_reach(curves[f"suggested ({crit})"])
+            saving = 1.0 - n_sugg / n_random if np.isfinite(n_random) and n_random > 0 else 0.0
+            if np.isfinite(n_random) and not np.isfinite(n_sugg):
+                saving = -1.0
+            suffix = "" if crit == "epistemic" else f"_{crit}"
+            metrics[f"{name}/suggested_saving_vs_random{suffix}"] = metric(saving, "fraction")
         n_sugg = demonstrations_to_reach(curves["suggested (epistemic)"])
-        saving = 1.0 - n_sugg / n_random if np.isfinite(n_random) and n_random > 0 else 0.0
-        if np.isfinite(n_random) and not np.isfinite(n_sugg):
-            saving = -1.0
-        metrics[f"{name}/suggested_saving_vs_random"] = metric(saving, "fraction")
+        saving = metrics[f"{name}/suggested_saving_vs_random"]["value"]
         checks[f"{name}: suggestions reach 1.5 cm with >= 30 % fewer demonstrations"] = bool(
             np.isfinite(n_sugg) and saving >= 0.3
         )

@@ -46,6 +46,8 @@ __all__ = [
     "UncertaintyMap",
     "context_grid",
     "epistemic_variance",
+    "integrated_variance_reduction",
+    "schema_metric",
     "predictive_variance",
     "uncertainty_map",
 ]
@@ -245,8 +247,120 @@ def _gp_variance(z_train: np.ndarray, z_query: np.ndarray, bandwidth2: float) ->
     return np.maximum(1.0 - np.einsum("qt,tq->q", k_qt, sol), 0.0)
 
 
+def _gp_covariance(
+    z_train: np.ndarray, z_a: np.ndarray, z_b: np.ndarray, bandwidth2: float
+) -> np.ndarray:
+    """Posterior covariance between query sets of a unit GP (the kernel of :func:`_gp_variance`)."""
+
+    def kernel(a, b):
+        d2 = np.sum((a[:, None, :] - b[None, :, :]) ** 2, axis=-1)
+        return np.exp(-0.5 * d2 / bandwidth2)
+
+    k_tt = kernel(z_train, z_train) + NUGGET * np.eye(len(z_train))
+    k_at, k_bt = kernel(z_a, z_train), kernel(z_b, z_train)
+    return kernel(z_a, z_b) - k_at @ np.linalg.solve(k_tt, k_bt.T)
+
+
+def schema_metric(schema: ContextSchema, data: TrajectorySet | None = None) -> np.ndarray:
+    """Return the scale of every κ entry in the schema's own metric.
+
+    A real variable is measured in units of its range (the schema's, else the
+    demonstrated one, else 1); a categorical variable's one-hot entries as they are
+    (table 4.1), so two different categories are √2 apart: further than the two
+    ends of a real variable's range, since between categories there is nothing to
+    interpolate.
+    """
+    scale = np.ones(schema.dim)
+    i = 0
+    for v in schema.variables:
+        if v.kind == "real":
+            rng = v.range
+            if rng is None and data is not None and data.contexts:
+                vals = [float(c[v.name]) for c in data.contexts]
+                rng = (min(vals), max(vals))
+            width = float(rng[1] - rng[0]) if rng is not None else 0.0
+            scale[i] = width if width > 0 else 1.0
+        i += v.width
+    return scale
+
+
+def _parts(
+    model: ConstraintModel,
+    train: np.ndarray,
+    data: TrajectorySet,
+    schema: ContextSchema | None,
+) -> list[tuple[Any, float, Any]]:
+    """The blocks of :func:`_metric_parts`, in the schema's metric when one is given."""
+    parts = _metric_parts(model, train)
+    if schema is None:
+        return parts
+    scale = schema_metric(schema, data)
+    return [(lambda k, s=scale: np.asarray(k, dtype=float) / s, h2, c) for _, h2, c in parts]
+
+
+def integrated_variance_reduction(
+    model: ConstraintModel,
+    data: TrajectorySet,
+    candidates: np.ndarray,
+    reference: np.ndarray | None = None,
+    schema: ContextSchema | None = None,
+) -> np.ndarray:
+    """Return how much teaching each candidate context lowers the summed epistemic variance (m²).
+
+    The look-ahead of :func:`epistemic_variance`: demonstrating at a candidate ``c``
+    (observed up to the nugget) lowers the posterior variance of the mean motion at
+    every reference context ``r`` by ``C(r, c)² / (C(c, c) + nugget)``, ``C`` the
+    GP's posterior covariance in the model's metric; the sum over the references,
+    scaled per block as the variance is, is the expected reduction of the
+    variance integrated over the context space. Unlike the largest variance it
+    prefers a context that informs many others over an isolated corner of the space.
+
+    Args:
+        model: a fitted GMR or ProMP model.
+        data: the demonstrations it was fitted on.
+        candidates: encoded contexts that could be taught, shape (Q, C).
+        reference: encoded contexts the variance is integrated over (default: the
+            candidates and the demonstrated contexts).
+        schema: compare contexts in this schema's metric (:func:`schema_metric`)
+            instead of the model's. The model's metric is learned from the taught
+            contexts: with a few of them it confounds the variables that varied
+            together and can call every untaught context equally unknown, which
+            leaves nothing to rank by; the look-ahead is about contexts not taught.
+    """
+    candidates = np.atleast_2d(np.asarray(candidates, dtype=float))
+    groups = data.context_groups()
+    train = np.array([data.kappa[g[0]] for g in groups])
+    reference = (
+        np.vstack([candidates, train])
+        if reference is None
+        else np.atleast_2d(np.asarray(reference, dtype=float))
+    )
+    means = np.array([data.x[g].mean(axis=0) for g in groups])
+    pos = _position_mask(means.shape[2])
+    total = np.zeros(len(candidates))
+    count = 0
+    for scaler, h2, cols in _parts(model, train, data, schema):
+        sel = np.zeros(means.shape[2], dtype=bool)
+        sel[cols] = True
+        sel &= pos
+        signal = float(means[:, :, sel].var(axis=0).mean()) if len(groups) > 1 else 0.0
+        z_train = np.array([scaler(k) for k in train])
+        z_cand = np.array([scaler(k) for k in candidates])
+        z_ref = np.array([scaler(k) for k in reference])
+        h2 = max(h2, 1e-12)
+        cross = _gp_covariance(z_train, z_ref, z_cand, h2)  # (R, Q)
+        own = np.maximum(np.diag(_gp_covariance(z_train, z_cand, z_cand, h2)), 0.0)
+        gain = np.sum(cross**2, axis=0) / (own + NUGGET)
+        total += int(sel.sum()) * signal * gain
+        count += int(sel.sum())
+    return total / max(count, 1)
+
+
 def epistemic_variance(
-    model: ConstraintModel, data: TrajectorySet, kappa: np.ndarray
+    model: ConstraintModel,
+    data: TrajectorySet,
+    kappa: np.ndarray,
+    schema: ContextSchema | None = None,
 ) -> np.ndarray:
     """Return the posterior variance of the mean motion at encoded contexts ``kappa`` (m²).
 
@@ -261,6 +375,8 @@ def epistemic_variance(
         model: a fitted GMR or ProMP model.
         data: the demonstrations it was fitted on.
         kappa: encoded query contexts, shape (Q, C).
+        schema: compare contexts in this schema's metric (:func:`schema_metric`)
+            instead of the model's (see :func:`integrated_variance_reduction`).
     """
     kappa = np.atleast_2d(np.asarray(kappa, dtype=float))
     groups = data.context_groups()
@@ -269,7 +385,7 @@ def epistemic_variance(
     pos = _position_mask(means.shape[2])
     total = np.zeros(len(kappa))
     count = 0
-    for scaler, h2, cols in _metric_parts(model, train):
+    for scaler, h2, cols in _parts(model, train, data, schema):
         sel = np.zeros(means.shape[2], dtype=bool)
         sel[cols] = True
         sel &= pos

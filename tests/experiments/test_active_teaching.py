@@ -27,7 +27,12 @@ def test_active_teaching_quick(tmp_path):
     m = rep["metrics"]
     assert (tmp_path / "active_teaching_hrc_carry.png").stat().st_size > 5000
     # HRC: 6 contexts, 2 to start, 4 added; every curve has its 5 points.
-    for key in ("suggested_epistemic", "suggested_predictive", "grid_table_order"):
+    for key in (
+        "suggested_epistemic",
+        "suggested_integrated",
+        "suggested_predictive",
+        "grid_table_order",
+    ):
         curve = [m[f"hrc_carry/{key}/mae_at_{n}"]["value"] for n in (4, 6, 8, 10, 12)]
         assert all(0.0 < e < 0.1 for e in curve), (key, curve)
     # With every context taught the strategies fit the same model.
@@ -35,6 +40,9 @@ def test_active_teaching_quick(tmp_path):
         m[f"hrc_carry/{k}/final_mae"]["value"] for k in ("suggested_epistemic", "grid_table_order")
     }
     assert len(finals) == 1
+    # The look-ahead teaches the two contexts whose fit brings the rest under 1.5 cm:
+    # from the two starts, two added contexts (the largest variance needs three).
+    assert 0 < m["hrc_carry/suggested_integrated/demos_to_1.5cm"]["value"] <= 8
     assert set(rep["checks"]) == {
         "hrc_carry: suggestions reach 1.5 cm with >= 30 % fewer demonstrations"
     }

@@ -5,7 +5,14 @@ import pytest
 from sklearn.gaussian_process import GaussianProcessRegressor
 from sklearn.gaussian_process.kernels import RBF
 
-from learning.active import NUGGET, context_grid, epistemic_variance, uncertainty_map
+from learning.active import (
+    NUGGET,
+    context_grid,
+    epistemic_variance,
+    integrated_variance_reduction,
+    schema_metric,
+    uncertainty_map,
+)
 from learning.models.gmr_policy import GMRPolicy
 from learning.models.promp import ProMPPolicy, rbf_basis
 from tests.learning.toy import SCHEMA
@@ -108,3 +115,45 @@ def test_a_category_never_demonstrated_counts_as_unknown(toy_train):
     )
     known, unknown = epistemic_variance(model, data, kappa)
     assert unknown > 5 * known, (known, unknown)
+
+
+@pytest.mark.parametrize("in_schema_metric", [False, True])
+def test_integrated_reduction_is_the_drop_of_the_summed_gp_variance(
+    promp, toy_train, in_schema_metric
+):
+    # Independent: scikit-learn's GP refitted with the candidate added (observed up to
+    # the same nugget); the drop of its variance summed over the references, times the
+    # signal, is the look-ahead.
+    groups = toy_train.context_groups()
+    train = np.array([toy_train.kappa[g[0]] for g in groups])
+    means = np.array([toy_train.x[g].mean(axis=0) for g in groups])
+    signal = means[:, :, :3].var(axis=0).mean()
+    c = promp.context_dim_
+    if in_schema_metric:
+        # width by its range (0.4 m), the one-hot direction as it is
+        assert schema_metric(SCHEMA) == pytest.approx([0.4, 1.0, 1.0])
+        scale, centre = np.array([0.4, 1.0, 1.0]), np.zeros(c)
+    else:
+        scale, centre = promp.scale_[:c], promp.mean_[:c]
+    z = (train - centre) / scale
+    h2 = promp.context_reg + promp.reg_covar
+    cand = SCHEMA.encode_many(
+        [{"width": w, "direction": d} for w in (0.2, 0.35, 0.6) for d in ("cw", "ccw")]
+    )
+    ref = SCHEMA.encode_many(
+        [{"width": w, "direction": d} for w in np.linspace(0.2, 0.6, 9) for d in ("cw", "ccw")]
+    )
+    zc, zr = (cand - centre) / scale, (ref - centre) / scale
+
+    def summed_variance(points):
+        gp = GaussianProcessRegressor(RBF(np.sqrt(h2), "fixed"), alpha=NUGGET, optimizer=None)
+        gp.fit(points, np.zeros(len(points)))
+        return np.sum(gp.predict(zr, return_std=True)[1] ** 2)
+
+    before = summed_variance(z)
+    expected = [signal * (before - summed_variance(np.vstack([z, q[None]]))) for q in zc]
+    got = integrated_variance_reduction(
+        promp, toy_train, cand, ref, schema=SCHEMA if in_schema_metric else None
+    )
+    assert got == pytest.approx(expected, rel=1e-6)
+    assert np.all(got > 0.0)
