@@ -41,7 +41,7 @@ from robots import Robot
 from sessions import InvalidInput, NotFound
 from wbc.spec import SpecError
 
-from .live import FALL_HEIGHT_FRACTION, LoopStats
+from .live import FALL_HEIGHT_FRACTION, LoopBase, LoopSettings, LoopStats
 
 log = logging.getLogger("wbc_studio")
 _CTX = mp.get_context("spawn")
@@ -258,7 +258,7 @@ def _error_reply(exc: BaseException) -> tuple:
     return ("error", f"{type(exc).__name__}: {exc}")
 
 
-def _child_main(robot_name, frames, rate_hz, root, shm_name, layout, conn, init) -> None:
+def _child_main(robot_name, frames, settings, shm_name, layout, conn, init) -> None:
     import robots
     from server.live import LiveLoop
 
@@ -268,7 +268,7 @@ def _child_main(robot_name, frames, rate_hz, root, shm_name, layout, conn, init)
         pass
     shm = shared_memory.SharedMemory(name=shm_name)  # the server owns and unlinks it
     block = _Block(shm, layout)
-    loop = LiveLoop(robots.load(robot_name), frames, rate_hz=rate_hz, root=root)
+    loop = LiveLoop(robots.load(robot_name), frames, settings)
     if init["spec"] is not None:
         loop.set_spec(init["spec"])
     for name, (weights, activation) in init["tasks"].items():
@@ -332,15 +332,13 @@ class _Settings:
     tasks: dict[str, tuple] = field(default_factory=dict)
 
 
-class ProcessLoop:
+class ProcessLoop(LoopBase):
     """The live loop in a child process, with the interface of :class:`server.live.LiveLoop`.
 
     Args:
-        robot: the catalog robot (the child loads the same one by name).
-        frames: end-effector task frames the gizmos drive.
-        rate_hz: control rate (Hz).
-        root: root frame of the end-effector tasks.
-        stall_s: a loop that has not published for this long is shown as stalled (s).
+        robot, frames, settings: as :class:`server.live.LoopBase` (the child loads the
+            same robot by name; a loop that has not published for ``stall_s`` is shown
+            as stalled).
         kill_after_s: a stall this long ends the child, which is then restarted (s).
         answer_s: how long a command waits for the child's answer (s).
     """
@@ -351,19 +349,11 @@ class ProcessLoop:
         self,
         robot: Robot,
         frames: list[str],
-        rate_hz: float = 250.0,
-        root: str = "world",
-        stall_s: float = 1.0,
+        settings: LoopSettings | None = None,
         kill_after_s: float = 10.0,
         answer_s: float = 5.0,
     ):
-        if not np.isfinite(rate_hz) or not 1.0 <= rate_hz <= 1000.0:
-            raise ValueError(f"rate_hz must be in [1, 1000], got {rate_hz}")
-        self.robot = robot
-        self.frames = list(frames)
-        self.rate_hz = float(rate_hz)
-        self.root = root
-        self.stall_s = stall_s
+        super().__init__(robot, frames, settings)
         self.kill_after_s = kill_after_s
         self.answer_s = answer_s
         self.layout = _Layout(robot.model.nq, robot.model.nv, len(self.frames))
@@ -423,8 +413,7 @@ class ProcessLoop:
             args=(
                 self.robot.name,
                 self.frames,
-                self.rate_hz,
-                self.root,
+                self.settings,
                 self._shm.name,
                 self.layout,
                 child,
