@@ -431,9 +431,26 @@ class JointBinding(Binding):
 
     def update(self, model: RobotModel, level: str = "velocity") -> bool:
         """Run the controller and write the task's reference (see :meth:`Binding.update`)."""
+        c = self.controller
+        if level == "acceleration":
+            # finite by construction (checked targets, finite q, q̇): written in place
+            kernels.joint_acceleration(
+                self.target,
+                model.q,
+                self._qi,
+                model.qd,
+                self._vi,
+                c.kp,
+                c.kd,
+                self.feedforward,
+                self.acceleration,
+                c.inverse_max_output,
+                c.error,
+                self.task.reference,
+            )
+            return True
         if level != "velocity":
             return super().update(model, level)
-        c = self.controller
         # finite by construction (checked targets, finite q): written straight in place
         ff = c.zero_feedforward if self._ff is None else self._ff
         kernels.joint_velocity(

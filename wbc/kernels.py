@@ -24,6 +24,7 @@ __all__ = [
     "eliminate_defined_variables",
     "finite_pose",
     "internal_force_projector",
+    "joint_acceleration",
     "joint_velocity",
     "log3",
     "se3_log",
@@ -183,6 +184,41 @@ def joint_velocity(
         e = q_ref[i] - q[index[i]]
         error[i] = e
         u = kp[i] * e + feedforward[i]
+        out[i] = u
+        s = abs(u) * inv_max[i]
+        if s > scale:
+            scale = s
+    if scale > 1.0:
+        for i in range(q_ref.shape[0]):
+            out[i] /= scale
+
+
+@njit(cache=True)
+def joint_acceleration(
+    q_ref: np.ndarray,
+    q: np.ndarray,
+    q_index: np.ndarray,
+    qd: np.ndarray,
+    v_index: np.ndarray,
+    kp: np.ndarray,
+    kd: np.ndarray,
+    reference_velocity: np.ndarray,
+    reference_acceleration: np.ndarray,
+    inv_max: np.ndarray,
+    error: np.ndarray,
+    out: np.ndarray,
+) -> None:  # pragma: no cover - compiled
+    """2.22: ``error = q_r − q[q_index]``, ``out = sat(q̈_r + K_d (q̇_r − q̇[v_index]) + K_p error)``.
+
+    Saturation as in :func:`joint_velocity`. Also the CoM law (the same PD on 3
+    coordinates).
+    """
+    scale = 0.0
+    for i in range(q_ref.shape[0]):
+        e = q_ref[i] - q[q_index[i]]
+        error[i] = e
+        u = kp[i] * e + kd[i] * (reference_velocity[i] - qd[v_index[i]])
+        u += reference_acceleration[i]
         out[i] = u
         s = abs(u) * inv_max[i]
         if s > scale:

@@ -115,3 +115,20 @@ def test_cartesian_acceleration_kernel_is_the_pd_law_of_2_21():
         assert np.abs(out - u / scale).max() < 1e-10 * np.abs(u).max()
         if inv_max.any():
             assert scale > 1.0 and np.abs(out).max() == pytest.approx(3.0)
+
+
+def test_joint_acceleration_kernel_is_the_pd_law_of_2_22_on_indexed_joints():
+    rng = np.random.default_rng(6)
+    q, qd = rng.normal(size=9), rng.normal(size=8)
+    qi, vi = np.array([8, 2, 5]), np.array([7, 1, 4])
+    q_r, v_r, a_r = rng.normal(size=3), rng.normal(size=3), rng.normal(size=3)
+    kp, kd = rng.uniform(1, 100, 3), rng.uniform(1, 20, 3)
+    error, out = np.zeros(3), np.zeros(3)
+    for inv_max in (np.zeros(3), np.full(3, 0.5)):
+        kernels.joint_acceleration(q_r, q, qi, qd, vi, kp, kd, v_r, a_r, inv_max, error, out)
+        u = kp * (q_r - q[qi]) + kd * (v_r - qd[vi]) + a_r
+        scale = max(1.0, np.abs(u * inv_max).max())
+        assert np.abs(error - (q_r - q[qi])).max() == 0.0
+        assert np.abs(out - u / scale).max() < 1e-12 * np.abs(u).max()
+        if inv_max.any():
+            assert scale > 1.0 and np.abs(out).max() == pytest.approx(2.0)

@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from .. import kernels
 from .base import TrackingController, check_gain
 from .cartesian import CartesianPositionController
 from .joint import JointPositionController
@@ -92,6 +93,7 @@ class CoMPositionController(TrackingController):
         self.kp = check_gain("kp", kp, 3)
         self.kd = critical_damping(self.kp) if kd is None else check_gain("kd", kd, 3)
         self.error = np.zeros(3)
+        self._index = np.arange(3)
 
     def compute_error(self, reference: np.ndarray, com: np.ndarray) -> np.ndarray:
         """``c_r − c`` (m), stored in :attr:`error`."""
@@ -115,11 +117,19 @@ class CoMPositionController(TrackingController):
         reference_acceleration: np.ndarray | None = None,
     ) -> np.ndarray:
         """Desired CoM acceleration ``a_r + K_d (v_r − v) + K_p (c_r − c)`` (m/s²), saturated."""
-        u = np.multiply(self.kp, self.compute_error(reference, com), out=self.output)
-        if reference_velocity is None:
-            u -= self.kd * velocity
-        else:
-            u += self.kd * (reference_velocity - velocity)
-        if reference_acceleration is not None:
-            u += reference_acceleration
-        return self.saturate(u)
+        zero = self.zero_feedforward
+        kernels.joint_acceleration(  # the same PD law on the 3 CoM coordinates
+            np.asarray(reference, dtype=float),
+            np.asarray(com, dtype=float),
+            self._index,
+            np.asarray(velocity, dtype=float),
+            self._index,
+            self.kp,
+            self.kd,
+            zero if reference_velocity is None else np.asarray(reference_velocity, dtype=float),
+            zero if reference_acceleration is None else np.asarray(reference_acceleration, float),
+            self.inverse_max_output,
+            self.error,
+            self.output,
+        )
+        return self.output

@@ -66,11 +66,19 @@ class JointPositionController(TrackingController):
         reference_acceleration: np.ndarray | None = None,
     ) -> np.ndarray:
         """Desired joint acceleration (2.22), saturated; returns :attr:`output`."""
-        u = np.multiply(self.kp, self.compute_error(reference, q), out=self.output)
-        if reference_velocity is None:
-            u -= self.kd * qd
-        else:
-            u += self.kd * (reference_velocity - qd)
-        if reference_acceleration is not None:
-            u += reference_acceleration
-        return self.saturate(u)
+        zero = self.zero_feedforward
+        kernels.joint_acceleration(
+            np.asarray(reference, dtype=float),
+            np.asarray(q, dtype=float),
+            self._index,
+            np.asarray(qd, dtype=float),
+            self._index,
+            self.kp,
+            self.kd,
+            zero if reference_velocity is None else np.asarray(reference_velocity, dtype=float),
+            zero if reference_acceleration is None else np.asarray(reference_acceleration, float),
+            self.inverse_max_output,
+            self.error,
+            self.output,
+        )
+        return self.output
