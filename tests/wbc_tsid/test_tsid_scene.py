@@ -314,3 +314,11 @@ def test_bad_input_is_rejected_with_the_field_named(g1):
         binding.set_target(position=[0.0, np.nan, 0.0])
     with pytest.raises(ValueError, match="velocity"):
         binding.set_target(velocity=[0.0, 0.0])
+
+
+def test_an_actuation_space_model_is_refused_by_name(g1):
+    from wbc.actuation.model import ActuationModel
+
+    model = ActuationModel(g1)
+    with pytest.raises(ValueError, match="actuation_tsid"):
+        AccelerationTSIDScene(model, [JointTask("posture", g1.actuated_joints)])

@@ -125,8 +125,8 @@ class AccelerationTSIDScene(Scene):
 
     Raises:
         KeyError: unknown contact frame or task frame/joint.
-        ValueError: a contact off the floor, torque limits of the wrong size or not
-            positive, negative regularization, bad friction.
+        ValueError: an actuation-space model, a contact off the floor, torque limits of
+            the wrong size or not positive, negative regularization, bad friction.
     """
 
     level = "acceleration"
@@ -158,6 +158,12 @@ class AccelerationTSIDScene(Scene):
         if gains.shape != (2,) or not np.isfinite(gains).all() or (gains < 0).any():
             raise ValueError(f"contact_gains must be two gains >= 0, got {contact_gains!r}")
         self.contact_gains = (float(gains[0]), float(gains[1]))
+        if isinstance(model, RobotModel) and type(model).update is not RobotModel.update:
+            # the scene reads the dynamics of RobotModel.update's computeAllTerms
+            raise ValueError(
+                f"model must be a joint-space RobotModel, got {type(model).__name__} "
+                "(actuation-space models go with the actuation_tsid scene)"
+            )
         robot = model.robot
         self.contacts = ContactSet(
             model,
