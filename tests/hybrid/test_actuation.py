@@ -413,12 +413,11 @@ def test_com_task_is_the_library_task_with_the_actuation_space_drift(legs):
     task.bind(m)
     assert isinstance(task, com.CoMTask)
     np.testing.assert_allclose(task.compute_jdot_qdot(m), m.com_drift(), atol=1e-15)
-    # The library's drift reads model.qd as tree velocities: on the actuation model
-    # (18 actuation velocities for 30 tree dofs) pinocchio rejects it.
+    # The library's task reads the model's own drift, so on the actuation model it is
+    # the actuation-space drift too (not a tree pass on the 18 actuation velocities).
     lib = com.CoMTask("com_lib")
     lib.bind(m)
-    with pytest.raises(ValueError):
-        lib.compute_jdot_qdot(m)
+    np.testing.assert_allclose(lib.compute_jdot_qdot(m), m.com_drift(), atol=1e-15)
     # With the tree velocities the library's drift still misses the loop acceleration:
     # ours differs from it by exactly J_com c.
     tree = RobotModel(robot)
