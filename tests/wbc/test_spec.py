@@ -69,7 +69,13 @@ def hand_assembled_live(robot, frames, root, scene_name, solver_name, rate_hz):
     avoid = {
         f: CartesianTask(f"avoid~{f}", root, f, weights=[10.0] * 3 + [0.0] * 3) for f in frames
     }
-    posture = JointTask("posture", robot.actuated_joints, weights=1e-3)
+    # a robot's spec may stiffen the posture of a heavy humanoid's legs (Talos)
+    defaults = robot.spec.controller if robot.spec is not None else None
+    posture_w = 1e-3
+    if defaults is not None and defaults.posture_weights:
+        posture_w = [defaults.posture_weight(j, 1e-3) for j in robot.actuated_joints]
+    posture_kp = (defaults.posture_kp if defaults is not None else None) or 1.0
+    posture = JointTask("posture", robot.actuated_joints, weights=posture_w)
     support = robot.floating_base and scene_name.startswith("acceleration")
     com = CoMTask("com", [10.0, 10.0, 1.0])
     pelvis = CartesianTask("world~pelvis", "world", "pelvis", weights=[0, 0, 0, 5, 5, 5])
@@ -101,7 +107,10 @@ def hand_assembled_live(robot, frames, root, scene_name, solver_name, rate_hz):
         else:
             bindings.append(AccelerationFieldBinding(t, field, model, center=centre, damping=8.0))
     n = len(robot.actuated_joints)
-    pc = JointPositionController(n, kp=1.0) if velocity else JointAccelerationController(n, kp=1.0)
+    if velocity:
+        pc = JointPositionController(n, kp=1.0)
+    else:
+        pc = JointAccelerationController(n, kp=posture_kp)
     bindings.append(JointBinding(posture, pc, model, target=robot.q0[robot.actuated_q]))
     if support:
         lo, hi = robot.position_limits
