@@ -185,8 +185,9 @@ class TrashedDemoOut(DemoOut):
     """A demonstration in the trash (row and file kept until it is purged)."""
 
     trashed: float = Field(description="when it was trashed (s since the epoch)")
-    reason: Literal["deleted", "trimmed"] = Field(
-        description="deleted, or replaced by a trimmed version"
+    reason: Literal["deleted", "trimmed", "untrimmed"] = Field(
+        description="deleted; replaced by a trimmed version; or a trimmed version whose "
+        "original was restored"
     )
     replaced_by: str | None = Field(description="id of the trimmed version, for trimmed")
 

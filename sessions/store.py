@@ -187,7 +187,8 @@ class TrashedDemo:
     Attributes:
         demo: the demonstration (its row and file are kept).
         trashed: when it was trashed (s since the epoch).
-        reason: ``"deleted"``, or ``"trimmed"`` when a trimmed version replaced it.
+        reason: ``"deleted"``; ``"trimmed"`` when a trimmed version replaced it;
+            ``"untrimmed"`` for a trimmed version whose original was restored.
         replaced_by: id of that trimmed version, or None.
     """
 
@@ -733,7 +734,7 @@ class SessionStore:
             if replacement is not None:
                 c.execute(
                     "INSERT INTO demonstration_trash (session_id, id, trashed, reason) "
-                    "VALUES (?,?,?,'deleted')",
+                    "VALUES (?,?,?,'untrimmed')",
                     (session_id, replacement, time.time()),
                 )
             self._touch(c, session_id)

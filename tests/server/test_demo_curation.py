@@ -147,6 +147,8 @@ def test_idle_trim_then_handles_change_the_fitted_length_exactly(client, sid):
     assert _digest(client, sid, demo["id"]) == demo["sha256"]
     live, trash = _listing(client, sid)
     assert demo["id"] in live and new["id"] not in live and new["id"] in trash
+    item = client.get(f"/api/sessions/{sid}/demonstrations/trash").json()[0]
+    assert (item["id"], item["reason"]) == (new["id"], "untrimmed")
 
 
 @pytest.mark.parametrize(
