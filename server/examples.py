@@ -2,7 +2,8 @@
 
 Besides *Rotate Object* below, every arm added by a spec file gets examples of the
 arm families (:mod:`learning.demonstrator.arm`) in ``sessions/examples/arms/``
-(``ur5_place_object.wbcs``, …): not seeded into a fresh store, imported on demand.
+(``ur5_place_object.wbcs``, …): not seeded into a fresh store, but into a store
+without a session of that arm when the studio is opened on it (``serve --robot ur5``).
 
 *Rotate Object* (thesis 4.6.1, table 4.2) on ``dual_panda``: demonstrations by
 the scripted demonstrator of :mod:`learning.demonstrator` (both hands carry a box
@@ -182,6 +183,42 @@ def write_archive(path: str | Path, example: ExampleSession) -> Path:
         path = Path(path)
         path.parent.mkdir(parents=True, exist_ok=True)
         return export_to_file(store, info.id, path)
+
+
+def example_spec(archive: Path, rate_hz: float = 250.0):
+    """The live loop's controller of the example session in ``archive``.
+
+    The robot's default scene and solver, the end-effector tasks rooted as the studio
+    roots them for this session (:func:`server.live.session_root`).
+    """
+    import json
+    import zipfile
+
+    import robots
+
+    from .live import initial_controller, live_spec, session_root
+
+    with zipfile.ZipFile(archive) as zf:
+        session = json.loads(zf.read("manifest.json"))["session"]
+    robot = robots.load(session["robot"])
+    root = session_root(robot, session["task_frames"])
+    scene, solver = initial_controller(robot)
+    return live_spec(robot, list(robot.driven_frames), root, scene, solver, rate_hz)
+
+
+def write_example_spec(archive: Path, folder: Path) -> Path:
+    """Write ``<folder>/<archive stem>.yaml``, the :func:`example_spec` of ``archive``.
+
+    The studio attaches it to the example session when it seeds the store
+    (:func:`server.services.controller_spec.attach_example_spec`).
+    """
+    spec = example_spec(archive)
+    first = spec.tasks[0]
+    header = f"# Live controller of the example session {archive.stem} ({spec.robot}"
+    header += f", root frame {first.root}).\n" if first.type == "cartesian" else ").\n"
+    path = Path(folder) / f"{Path(archive).stem}.yaml"
+    path.write_text(header + spec.to_yaml())
+    return path
 
 
 def arm_example_name(family: str) -> str:

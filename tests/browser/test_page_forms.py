@@ -3,27 +3,15 @@
 import numpy as np
 import pytest
 import yaml
-from browser_helpers import ARGS, CHROMIUM, OUT, ServedStudio, wait_for
-from playwright.sync_api import sync_playwright
-
-
-@pytest.fixture(scope="module")
-def served(tmp_path_factory):
-    with ServedStudio(tmp_path_factory.mktemp("data")) as s:
-        yield s
+from browser_helpers import OUT, open_page, wait_for
 
 
 @pytest.fixture(scope="module")
 def page(served):
-    OUT.mkdir(parents=True, exist_ok=True)
-    with sync_playwright() as p:
-        browser = p.chromium.launch(executable_path=CHROMIUM, headless=True, args=ARGS)
-        page = browser.new_page(viewport={"width": 1100, "height": 900})
-        page.goto(served.url)
+    with open_page(served.url) as page:
         wait_for(lambda: page.locator("#session-pick option").count() > 0, timeout=60)
         wait_for(lambda: page.locator("#new-frames input").count() > 0, timeout=30)
         yield page
-        browser.close()
 
 
 def _api(page, path):
@@ -106,7 +94,8 @@ def test_create_rename_and_delete_a_session(page, served):
     wait_for(lambda: "deleted" in page.locator("#session-result").inner_text(), timeout=30)
     assert len(dialogs) == 1 and "renamed in the page" in dialogs[0]
     assert {s["id"] for s in _api(page, "/api/sessions")} == before
-    assert not any("renamed in the page" in t for t in _options(page))
+    # the picker is reloaded after the message is shown
+    wait_for(lambda: not any("renamed in the page" in t for t in _options(page)), timeout=10)
     page.screenshot(path=OUT / "session-deleted.png")
 
 

@@ -27,7 +27,12 @@ def test_active_teaching_quick(tmp_path):
     m = rep["metrics"]
     assert (tmp_path / "active_teaching_hrc_carry.png").stat().st_size > 5000
     # HRC: 6 contexts, 2 to start, 4 added; every curve has its 5 points.
-    for key in ("suggested_epistemic", "suggested_predictive", "grid_table_order"):
+    for key in (
+        "suggested_epistemic",
+        "suggested_integrated",
+        "suggested_predictive",
+        "grid_table_order",
+    ):
         curve = [m[f"hrc_carry/{key}/mae_at_{n}"]["value"] for n in (4, 6, 8, 10, 12)]
         assert all(0.0 < e < 0.1 for e in curve), (key, curve)
     # With every context taught the strategies fit the same model.
@@ -35,6 +40,9 @@ def test_active_teaching_quick(tmp_path):
         m[f"hrc_carry/{k}/final_mae"]["value"] for k in ("suggested_epistemic", "grid_table_order")
     }
     assert len(finals) == 1
+    # The look-ahead teaches the two contexts whose fit brings the rest under 1.5 cm:
+    # from the two starts, two added contexts (the largest variance needs three).
+    assert 0 < m["hrc_carry/suggested_integrated/demos_to_1.5cm"]["value"] <= 8
     assert set(rep["checks"]) == {
         "hrc_carry: suggestions reach 1.5 cm with >= 30 % fewer demonstrations"
     }
@@ -47,5 +55,11 @@ def test_context_identification_quick(tmp_path):
     for f in (25, 50, 100):
         assert 0.0 <= m[f"categorical_accuracy@{f}%"]["value"] <= 1.0
     # Rotate Object's width is visible from the start (the hands hold the object's ends).
-    assert m["rotate_object/width/rmse@50%"]["value"] < 0.05
-    assert m["novelty_auroc/min"]["value"] > 0.5
+    assert m["rotate_object/width/rmse@50%"]["value"] < 0.025
+    assert m["novelty_auroc/min"]["value"] >= 0.9
+    # Half-way, with the shrunk Student-t likelihood, Rotate Object's and Assembly's
+    # categories are told (the plain standardized distance missed most of Assembly's
+    # arms); HRC's tilt stays hard (a tilted demonstration may roll by almost nothing).
+    assert m["rotate_object/categorical_accuracy@50%"]["value"] == 1.0
+    assert m["assembly/categorical_accuracy@50%"]["value"] >= 0.85
+    assert m["categorical_accuracy@50%"]["value"] >= 0.86

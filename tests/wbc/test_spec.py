@@ -17,7 +17,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from server.live import initial_controller, live_spec
+from server.examples import example_spec
+from server.live import initial_controller, session_root
 from wbc import specs
 from wbc.bindings import (
     AccelerationFieldBinding,
@@ -51,10 +52,18 @@ STATES = 20
 
 
 def hand_assembled_live(robot, frames, root, scene_name, solver_name, rate_hz):
-    """The live loop's controller as it was assembled by hand (before ControllerSpec)."""
+    """The live loop's controller assembled by hand from the classes (no ControllerSpec).
+
+    Per driven frame a pose task (the robot spec's axes), one relative task per pair,
+    a radial field per frame and a posture; a floating base on acceleration level also
+    gets the CoM, the pelvis orientation and the joint-limit avoidance.
+    """
     model = RobotModel(robot)
     world_M_root = model.relative_pose("world", root)
-    tasks = {pair: CartesianTask(pair, root, f) for f in frames for pair in [f"{root}~{f}"]}
+    tasks = {}
+    for f in frames:  # the robot spec's driven_tasks weigh a hand's axes (a 5-dof arm)
+        weights, ref = robot.driven_task(f)
+        tasks[f"{root}~{f}"] = CartesianTask(f"{root}~{f}", root, f, ref, weights=weights)
     for a, b in itertools.combinations(frames, 2):
         tasks[f"{a}~{b}"] = CartesianTask(f"{a}~{b}", a, b, weights=0.0)
     avoid = {
@@ -67,14 +76,12 @@ def hand_assembled_live(robot, frames, root, scene_name, solver_name, rate_hz):
         posture_w = [defaults.posture_weight(j, 1e-3) for j in robot.actuated_joints]
     posture_kp = (defaults.posture_kp if defaults is not None else None) or 1.0
     posture = JointTask("posture", robot.actuated_joints, weights=posture_w)
-    all_tasks = [*tasks.values(), *avoid.values(), posture]
-    # a floating base on torque level: the support of server.live.support_tasks
-    support = robot.floating_base and scene_name == "acceleration_tsid"
-    if support:
-        com = CoMTask("com", [10.0, 10.0, 1.0])
-        pelvis = CartesianTask("world~pelvis", "world", "pelvis", weights=[0, 0, 0, 5, 5, 5])
-        limits = JointTask("limits", list(robot.actuated_joints), weights=20.0)
-        all_tasks += [com, pelvis, limits]
+    support = robot.floating_base and scene_name.startswith("acceleration")
+    com = CoMTask("com", [10.0, 10.0, 1.0])
+    pelvis = CartesianTask("world~pelvis", "world", "pelvis", weights=[0, 0, 0, 5, 5, 5])
+    limits = JointTask("limits", robot.actuated_joints, weights=20.0)
+    extra = [com, pelvis, limits] if support else []
+    all_tasks = [*tasks.values(), *avoid.values(), posture, *extra]
     cls = SCENES[scene_name]
     if scene_name == "velocity_qp":
         scene = cls(model, all_tasks, dt=1.0 / rate_hz)
@@ -83,13 +90,14 @@ def hand_assembled_live(robot, frames, root, scene_name, solver_name, rate_hz):
     else:
         scene = cls(model, all_tasks)
     velocity = scene.level == "velocity"
+    accel_kp = 100.0 if robot.floating_base else 16.0
+    max_accel = [5.0, 5.0, 5.0, 15.0, 15.0, 15.0]
     bindings = []
     for t in tasks.values():
         if velocity:
             ctrl = CartesianPositionController(kp=4.0, max_output=[0.5, 0.5, 0.5, 1.5, 1.5, 1.5])
         else:
-            kp = 100.0 if robot.floating_base else 16.0
-            ctrl = CartesianAccelerationController(kp=kp, max_output=[5, 5, 5, 15, 15, 15])
+            ctrl = CartesianAccelerationController(kp=accel_kp, max_output=max_accel)
         bindings.append(CartesianBinding(t, ctrl, model))
     centre = world_M_root.actInv(np.array([0.0, 0.0, -100.0]))
     for t in avoid.values():
@@ -106,12 +114,13 @@ def hand_assembled_live(robot, frames, root, scene_name, solver_name, rate_hz):
     bindings.append(JointBinding(posture, pc, model, target=robot.q0[robot.actuated_q]))
     if support:
         lo, hi = robot.position_limits
-        accel = CartesianAccelerationController(kp=100.0, max_output=[5, 5, 5, 15, 15, 15])
         bindings += [
             CoMBinding(com, CoMPositionController(kp=100.0), model),
-            CartesianBinding(pelvis, accel, model),
+            CartesianBinding(
+                pelvis, CartesianAccelerationController(kp=100.0, max_output=max_accel), model
+            ),
             AccelerationLimitBinding(
-                limits, JointLimitAvoidance(lo, hi, kp=1.0, influence_distance=0.15), model
+                limits, JointLimitAvoidance(lo, hi, kp=1.0, influence_distance=0.15), model, kv=20.0
             ),
         ]
     return model, scene, SOLVERS[solver_name](), bindings
@@ -211,12 +220,6 @@ def _example_archives() -> list[Path]:
     return sorted([*folder.glob("*.wbcs"), *folder.glob("arms/*.wbcs")])
 
 
-def _live_root(robot, task_frames: list[str]) -> str:
-    # as the studio roots a session's live tasks (server.studio.Studio._root_for)
-    first = task_frames[0]
-    return first if first in ("world", "base") and first not in robot.driven_frames else "world"
-
-
 def test_every_example_session_has_a_shipped_spec():
     assert {p.stem for p in _example_archives()} <= set(specs.names())
     assert len(_example_archives()) >= 4
@@ -227,11 +230,12 @@ def test_the_example_session_spec_builds_todays_live_controller(robot_cache, arc
     with zipfile.ZipFile(archive) as zf:
         session = json.loads(zf.read("manifest.json"))["session"]
     robot = robot_cache(session["robot"])
-    root = _live_root(robot, session["task_frames"])
+    root = session_root(robot, session["task_frames"])
     scene, solver = initial_controller(robot)
     spec = specs.load(archive.stem)
     # the shipped YAML is the controller the live loop makes for this session today
-    assert spec == live_spec(robot, list(robot.driven_frames), root, scene, solver, 250.0)
+    # (``wbc-studio make-examples`` writes it)
+    assert spec == example_spec(archive), f"wbc/specs/{archive.stem}.yaml is not today's"
     assert (spec.scene.type, spec.solver.type) == (scene, solver)
     built = build(spec, robot)
     hand = hand_assembled_live(robot, list(robot.driven_frames), root, scene, solver, 250.0)
