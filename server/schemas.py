@@ -219,6 +219,17 @@ class TrimOut(BaseModel):
     range: TrimRangeOut
 
 
+class RecordedOut(DemoOut):
+    """A stored recording: the demonstration and its automatic idle trim."""
+
+    trim: TrimRangeOut | None = Field(
+        None, description="the range kept of the recording; null when nothing was trimmed"
+    )
+    untrimmed_id: str | None = Field(
+        None, description="the untrimmed original, in the trash (restore it to undo the trim)"
+    )
+
+
 class NearestIn(Strict):
     """``POST …/demonstrations/nearest``: the demonstrations nearest a context."""
 
@@ -251,6 +262,9 @@ class RecordingStop(Strict):
     """``POST /api/recording/stop``."""
 
     label: str | None = None
+    trim_idle: bool = Field(
+        True, description="cut the still periods at both ends (the original stays in the trash)"
+    )
 
 
 class RecordingOut(BaseModel):

@@ -38,8 +38,16 @@ def set_recording_context(body: S.RecordingContext, services: ServicesDep) -> S.
     return recording_out(services)
 
 
-@router.post("/stop", response_model=S.DemoOut, responses=ERRORS)
-def stop_recording(services: ServicesDep, body: S.RecordingStop | None = None) -> S.DemoOut:
-    """Stop recording and store the demonstration."""
-    info = services.recording.stop(None if body is None else body.label)
-    return S.DemoOut(**info.to_dict())
+@router.post("/stop", response_model=S.RecordedOut, responses=ERRORS)
+def stop_recording(services: ServicesDep, body: S.RecordingStop | None = None) -> S.RecordedOut:
+    """Stop recording and store the demonstration, its idle start and end trimmed.
+
+    The untrimmed original goes to the trash (``untrimmed_id``): restoring it undoes the
+    trim. ``trim_idle: false`` stores the recording as taken.
+    """
+    body = body or S.RecordingStop()
+    stopped = services.recording.stop(body.label, trim_idle=body.trim_idle)
+    trim = None
+    if stopped.trim is not None:
+        trim = S.TrimRangeOut(**asdict(stopped.trim), n_kept=stopped.trim.n_kept)
+    return S.RecordedOut(**stopped.demo.to_dict(), trim=trim, untrimmed_id=stopped.untrimmed_id)

@@ -17,6 +17,7 @@ from sessions import journal as rec_journal
 
 from ..recording import Recording, demo_arrays
 from .base import Service
+from .demonstrations import TrimRange, idle_trim, sliced
 
 
 @dataclass(frozen=True)
@@ -38,6 +39,22 @@ class RecordingStatus:
     label: str | None = None
     n_samples: int = 0
     duration: float = 0.0
+
+
+@dataclass(frozen=True)
+class StoppedRecording:
+    """A stored recording and its automatic idle trim.
+
+    Attributes:
+        demo: the stored demonstration (the trimmed version when it was trimmed).
+        trim: the range kept of the recording, None when nothing was idle at its ends.
+        untrimmed_id: the untrimmed original, in the trash (restoring it undoes the trim);
+            None when it was not trimmed.
+    """
+
+    demo: sessions.DemoInfo
+    trim: TrimRange | None = None
+    untrimmed_id: str | None = None
 
 
 class RecordingService(Service):
@@ -100,8 +117,13 @@ class RecordingService(Service):
             st.recording.context = st.recording.session.schema.validate(context)
             return st.recording
 
-    def stop(self, label: str | None = None) -> sessions.DemoInfo:
-        """Stop the recording and store the demonstration (``label`` replaces its label)."""
+    def stop(self, label: str | None = None, trim_idle: bool = True) -> StoppedRecording:
+        """Stop the recording and store the demonstration (``label`` replaces its label).
+
+        With ``trim_idle`` the still periods at both ends (:func:`idle_trim`) are cut off:
+        the recording is stored as taken, then its trimmed version replaces it, the
+        original going to the trash, so a restore undoes the trim.
+        """
         st = self.studio
         with st.lock:
             if st.recording is None:
@@ -124,8 +146,16 @@ class RecordingService(Service):
             rec.journal.close(remove=False)  # kept: recoverable as an interrupted recording
             raise
         rec.journal.close(remove=True)
+        stopped = StoppedRecording(info)
+        span = idle_trim(arrays) if trim_idle else None
+        # a span of every sample has nothing idle; fewer than two samples is no motion
+        if span is not None and span.n_kept >= 2 and span.n_kept < span.n_samples:
+            trimmed = st.store.replace_demonstration(
+                rec.session.id, info.id, sliced(arrays, span.first, span.last)
+            )
+            stopped = StoppedRecording(trimmed, span, info.id)
         st.notify()
-        return info
+        return stopped
 
     def cancel(self) -> None:
         """Stop the recording without storing anything."""

@@ -233,7 +233,9 @@ def test_record_a_demonstration_while_the_hand_follows(client, sid):
     time.sleep(2.0)
     demo = client.post("/api/recording/stop", json={"label": "live-1"}).json()
     assert demo["label"] == "live-1" and demo["source"] == "recorded"
-    assert demo["n_samples"] >= 50 and demo["duration"] >= 1.5
+    # stored idle-trimmed: the whole take is the trim's duration, the motion is kept
+    assert demo["trim"] is not None and demo["trim"]["duration"] >= 1.0  # loop time, loaded
+    assert demo["n_samples"] == demo["trim"]["n_kept"] >= 30
     assert demo["context"] == {"width": 0.45, "direction": "anticlockwise"}
     hand = np.array(client.get("/api/controller").json()["poses"]["left_hand"]["position"])
     assert np.linalg.norm(hand - goal) < 5e-3

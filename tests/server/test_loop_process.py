@@ -115,7 +115,9 @@ def test_a_crashed_loop_is_restarted_and_the_recording_kept(client, sid):
     ctrl = client.get("/api/controller").json()
     # the restarted loop keeps the chosen controller
     assert (ctrl["scene"], ctrl["solver"]) == ("velocity", "hls") and ctrl["stats"]["restarts"] == 1
-    demo = client.post("/api/recording/stop", json={"label": "crash"}).json()
+    # as taken: the samples on both sides of the crash, idle or not
+    body = {"label": "crash", "trim_idle": False}
+    demo = client.post("/api/recording/stop", json=body).json()
     t = _sample_times(client, sid, demo["id"])
     # samples from before and after the crash, on one clock, none lost in between
     assert t[-1] > crashed_at - t0 + 0.5 and demo["duration"] > 1.0, (t[-1], crashed_at - t0)
