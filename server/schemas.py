@@ -470,6 +470,20 @@ class ModelOut(BaseModel):
     flags: list[str] = Field([], description="why the model card says not to trust it")
 
 
+class ActiveModelIn(Strict):
+    """``PUT /api/sessions/{id}/models/active``: the model Reproduce and Optimize use."""
+
+    model_id: Id
+
+
+class ActiveModelOut(BaseModel):
+    """A session's active model (the picked one, else the newest)."""
+
+    model_id: str | None = Field(description="the active model; null when none is fitted")
+    chosen: bool = Field(description="picked by a user; false: the newest model by default")
+    model: ModelOut | None = None
+
+
 class ReproduceIn(Strict):
     """``POST /api/sessions/{id}/reproduce``."""
 

@@ -32,6 +32,7 @@ class StudioSettings:
         scene: the live scene (``wbc.scenes.SCENES`` name), None for the default.
         solver: the live solver, None for the default.
         tasks: robot name -> task name -> ``{"weights": [...], "activation": a}``.
+        active_models: session id -> the model Reproduce and Optimize use.
         path: the settings file (None: not persisted).
     """
 
@@ -39,6 +40,7 @@ class StudioSettings:
     scene: str | None = None
     solver: str | None = None
     tasks: dict[str, dict[str, dict]] = field(default_factory=dict)
+    active_models: dict[str, str] = field(default_factory=dict)
     path: Path | None = None
     _lock: threading.Lock = field(default_factory=threading.Lock, repr=False, compare=False)
 
@@ -67,7 +69,21 @@ class StudioSettings:
             for robot, named in tasks.items()
             if isinstance(named, dict)
         }
-        return cls(text("active_session_id"), text("scene"), text("solver"), tasks, path)
+        models = raw.get("active_models")
+        models = models if isinstance(models, dict) else {}
+        models = {
+            k: v
+            for k, v in models.items()
+            if isinstance(k, str) and isinstance(v, str) and len(k) <= 200 and len(v) <= 200
+        }
+        return cls(
+            text("active_session_id"),
+            text("scene"),
+            text("solver"),
+            tasks,
+            active_models=models,
+            path=path,
+        )
 
     def save(self) -> None:
         """Write the file (atomically)."""
@@ -79,6 +95,7 @@ class StudioSettings:
                 "scene": self.scene,
                 "solver": self.solver,
                 "tasks": self.tasks,
+                "active_models": self.active_models,
             }
             write_atomic(self.path, json.dumps(data, indent=1).encode())
 

@@ -379,6 +379,7 @@ class TeachingScene:
                         "model", ["-"], hint="the model Reproduce and Optimize use"
                     )
                     self._model_options: dict[str, str] = {}
+                    self._model_pick.on_update(lambda _: self._pick_model())
                     self._warnings = gui.add_markdown("")
                     self._reproduce = gui.add_button(
                         "Reproduce",
@@ -587,22 +588,38 @@ class TeachingScene:
         self._fit_status.content = f"{job.kind} {job.state}: cancel requested"
 
     def _refresh_models(self) -> None:
-        """The model picker: every model of the session, newest first (type, date, data)."""
+        """The model picker: every model of the session, newest first, at the active one."""
         session = self.services.active_session()
         if session is None or not hasattr(self, "_model_pick"):
             return
-        models = self.services.reproduction.models(session.id)
+        models = self.services.models.list(session.id)
         options = {}
         for m in reversed(models):
             when = time.strftime("%Y-%m-%d %H:%M", time.localtime(m.created))
             n = m.metrics.get("n_demonstrations", len(m.demonstrations))
             options[f"{m.kind} · {when} · {n} demos · {m.id[:6]}"] = m.id
-        if list(options) == list(self._model_options):
+        active = self.services.models.active(session.id).model
+        shown = next((k for k, v in options.items() if active and v == active.id), "-")
+        with self._lock:
+            self._syncing_model = True  # a value set here is the server's, not a pick
+            try:
+                if list(options) != list(self._model_options):
+                    self._model_options = options
+                    self._model_pick.options = list(options) or ["-"]
+                self._model_pick.value = shown
+            finally:
+                self._syncing_model = False
+
+    def _pick_model(self) -> None:
+        """A model picked in the panel becomes the session's active model (page too)."""
+        session = self.services.active_session()
+        picked = self._model_options.get(self._model_pick.value)
+        if session is None or picked is None or getattr(self, "_syncing_model", False):
             return
-        keep = self._model_pick.value if self._model_pick.value in options else None
-        self._model_options = options
-        self._model_pick.options = list(options) or ["-"]
-        self._model_pick.value = keep or (next(iter(options)) if options else "-")
+        try:
+            self.services.models.set_active(session.id, picked)
+        except (KeyError, ValueError) as exc:  # deleted meanwhile (NotFound)
+            self._fit_status.content = f"⚠ {exc}"
 
     def _add_obstacle(self) -> None:
         self.services.obstacles.place_near_hand()  # shown through obstacle_moved
@@ -672,17 +689,15 @@ class TeachingScene:
         return "\n".join(rows)
 
     def _latest_model(self):
-        """Return ``(session, model)`` of the active session's newest model, or None."""
+        """Return ``(session, model)`` of the active session's active model, or None."""
         session = self.services.active_session()
         if session is None:
             return None
-        self._refresh_models()
-        picked = self._model_options.get(self._model_pick.value)
-        models = {m.id: m for m in self.services.reproduction.models(session.id)}
-        if picked not in models:
+        model = self.services.models.active(session.id).model
+        if model is None:
             self._fit_status.content = "⚠ no model yet: press Fit"
             return None
-        return session, models[picked]
+        return session, model
 
     def _start_optimize(self) -> None:
         latest = self._latest_model()

@@ -47,6 +47,28 @@ def list_model_kinds(session: SessionDep) -> list[S.ModelKindOut]:
     return [S.ModelKindOut(**k) for k in model_kinds(n * (n - 1) // 2)]
 
 
+def active_out(active) -> S.ActiveModelOut:
+    """A session's active model."""
+    model = None if active.model is None else model_out(active.model)
+    return S.ActiveModelOut(
+        model_id=None if model is None else model.id, chosen=active.chosen, model=model
+    )
+
+
+@router.get("/models/active", response_model=S.ActiveModelOut, responses=ERRORS)
+def get_active_model(session: SessionDep, services: ServicesDep) -> S.ActiveModelOut:
+    """The model Reproduce and Optimize use (page and scene): the picked one, else the newest."""
+    return active_out(services.models.active(session.id))
+
+
+@router.put("/models/active", response_model=S.ActiveModelOut, responses=ERRORS)
+def set_active_model(
+    session: SessionDep, body: S.ActiveModelIn, services: ServicesDep
+) -> S.ActiveModelOut:
+    """Pick the model Reproduce and Optimize use; the scene's picker follows."""
+    return active_out(services.models.set_active(session.id, body.model_id))
+
+
 @router.get("/models/{mid}", response_model=S.ModelOut, responses=ERRORS)
 def get_model(model: ModelDep) -> S.ModelOut:
     """One model's metadata (hyper-parameters, scores)."""

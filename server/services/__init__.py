@@ -15,6 +15,7 @@ from .demonstrations import DemonstrationService
 from .fit import FitService
 from .jobs import JobEvents, JobService, JobSubscription
 from .live import ControllerChoice, LiveService
+from .models import ActiveModel, ModelService
 from .obstacles import ObstacleService
 from .optimize import OptimizeService
 from .recording import RecordingService, RecordingStatus
@@ -24,6 +25,7 @@ if TYPE_CHECKING:
     from ..studio import Studio
 
 __all__ = [
+    "ActiveModel",
     "ControllerChoice",
     "JobEvents",
     "JobSubscription",
@@ -46,6 +48,7 @@ class Services:
         self.recording = RecordingService(studio)
         self.demonstrations = DemonstrationService(studio)
         self.fit = FitService(studio)
+        self.models = ModelService(studio)
         self.optimize = OptimizeService(studio)
         self.reproduction = ReproductionService(studio)
         self.jobs = JobService(studio)
