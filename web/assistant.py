@@ -1,7 +1,7 @@
 """The assistant panel of the viser scene: where to teach next, which context, which model.
 
 Hooked into the teaching scene with one call, :func:`attach_assistant`. The panel
-shows, for the session's newest model,
+shows, for the session's active model (the one Reproduce uses),
 
 - a heat map of the model's uncertainty over one real context variable (columns)
   for every combination of categories (rows), or over two real variables for a
@@ -24,12 +24,18 @@ from typing import Any
 
 import numpy as np
 
+from sessions import InvalidInput, NotFound
+
 #: refresh period of the panel (s)
 PERIOD = 0.5
 #: pixels per heat-map cell
 CELL = 24
 #: suggestions listed
 N_SUGGESTIONS = 5
+#: what the panel says with no session shown, and between recordings
+NO_SESSION = "no session: pick or create one on the page"
+NOT_RECORDING = "identification: not recording"
+NO_DEMONSTRATIONS = "identification: needs a stored demonstration in this session first"
 
 
 def _colormap(values: np.ndarray) -> np.ndarray:
@@ -112,7 +118,7 @@ class AssistantPanel:
                 )
                 self._category.on_update(lambda _: self._draw_heat())
                 self._suggest_folder = gui.add_folder("Where to teach next")
-                self._ident = gui.add_markdown("identification: not recording")
+                self._ident = gui.add_markdown(NOT_RECORDING)
                 self._use = gui.add_button(
                     "Use identified context",
                     visible=False,
@@ -148,9 +154,12 @@ class AssistantPanel:
     def refresh(self) -> None:
         """Update the map and suggestions after a fit, and the identification while recording."""
         session = self.services.active_session()
-        if session is None:
+        if session is None:  # none shown (or the shown one was deleted): nothing of it stays
+            if self._state != NO_SESSION:
+                self._state = NO_SESSION
+                self._clear(NO_SESSION)
             return
-        model = self.services.reproduction.latest_model(session.id)
+        model = self.services.models.active(session.id).model
         n_models = len(self.services.studio.store.list_models(session.id))
         state = (session.id, model.id if model else None, n_models)
         if state != self._state:
@@ -158,16 +167,34 @@ class AssistantPanel:
             self._refresh_model(session, model)
         self._refresh_identification(session)
 
+    def _clear(self, status: str) -> None:
+        """Empty the panel: map, suggestions, comparison, identification; show ``status``."""
+        with self._lock:
+            for b in self._suggestion_buttons:
+                b.remove()
+            self._suggestion_buttons = []
+            self.suggestions = []
+            self._umap = None
+            self.heat = None
+            self._heat.image = np.zeros((CELL, CELL, 3), np.uint8)
+            self._heat_caption.content = ""
+            self._category.visible = False
+            self._compare.content = ""
+            self._ident.content = NOT_RECORDING
+            self._use.visible = False
+            self.identification = None
+            self._status.content = status
+
     def _refresh_model(self, session, model) -> None:
+        if model is None:  # another session's map and suggestions must not stay
+            self._clear("fit a model to see where to teach next")
+            return
         assistant = self.services.assistant
         comparison, cards = assistant.comparison(session.id)
         self._compare.content = self._comparison_markdown(comparison, cards)
         for b in self._suggestion_buttons:
             b.remove()
         self._suggestion_buttons = []
-        if model is None:
-            self._status.content = "fit a model to see where to teach next"
-            return
         umap, demonstrated = assistant.uncertainty(session.id, model.id)
         self._umap = umap
         self.suggestions = umap.suggestions(N_SUGGESTIONS, exclude=demonstrated)
@@ -241,12 +268,21 @@ class AssistantPanel:
     def _refresh_identification(self, session) -> None:
         rec = self.services.recording.status()
         if not rec.recording or rec.session_id != session.id:
-            if self.identification is not None or self._use.visible:
-                self._ident.content = "identification: not recording"
+            if self.identification is not None or self._ident.content != NOT_RECORDING:
+                self._ident.content = NOT_RECORDING
                 self._use.visible = False
                 self.identification = None
             return
-        _, ident = self.services.assistant.identify_live()
+        try:
+            _, ident = self.services.assistant.identify_live()
+        except InvalidInput as exc:
+            if exc.field != "session":
+                raise
+            # the first demonstration of a session: nothing to identify against, no error
+            self._ident.content = NO_DEMONSTRATIONS
+            return
+        except NotFound:  # the recording stopped meanwhile
+            return
         if ident is None:
             self._ident.content = "identification: waiting for motion"
             return
