@@ -4,8 +4,9 @@ from __future__ import annotations
 
 from typing import Annotated, Any, Literal
 
-from pydantic import BaseModel, ConfigDict, Field, model_serializer
+from pydantic import BaseModel, ConfigDict, Field, computed_field, model_serializer
 
+from sessions.store import demo_title
 from wbc.limits import MAX_WEIGHT, QUATERNION_TOLERANCE, WORKSPACE_RADIUS
 
 #: a stored object's id (12 lowercase hex digits), stated in the schema
@@ -153,6 +154,12 @@ class DemoOut(BaseModel):
     file: str
     sha256: str
     created: float
+
+    @computed_field(description="the label, or 'demo · MM-DD hh:mm:ss' (take time) without one")
+    @property
+    def title(self) -> str:
+        """What pickers show."""
+        return self.label or demo_title(self.created)
 
 
 class DemoArraysIn(Strict):

@@ -173,6 +173,16 @@ class DemoInfo(_Row):
     sha256: str
     created: float
 
+    @property
+    def title(self) -> str:
+        """What pickers and lists show: the label, or for an unlabelled one its take time."""
+        return self.label or demo_title(self.created)
+
+
+def demo_title(created: float) -> str:
+    """The readable name of an unlabelled demonstration (``created``: s since the epoch)."""
+    return "demo · " + time.strftime("%m-%d %H:%M:%S", time.localtime(created))
+
 
 #: SQL condition on ``demonstrations d``: the demonstration is not in the trash
 _NOT_TRASHED = (

@@ -795,7 +795,7 @@ class TeachingScene:
                         )
                     )
                 self.nearest_drawn.append(near.demo.id)
-            lines.append(f"{near.demo.label or near.demo.id} (distance {near.distance:.2f})")
+            lines.append(f"{near.demo.title} (distance {near.distance:.2f})")
         if hasattr(self, "_curation_status"):
             self._curation_status.content = (
                 "reproduction (green) against its nearest demonstrations (orange): "
@@ -862,7 +862,7 @@ class TeachingScene:
         if session is None or did is None:
             return
         info = self.services.demonstrations.delete(session.id, did)  # to the trash
-        self._curation_status.content = f"deleted {info.label or info.id}: Undo brings it back"
+        self._curation_status.content = f"deleted {info.title}: Undo brings it back"
 
     def _undo_delete(self) -> None:
         """Restore the demonstration trashed last (a delete, or the original of a trim)."""
@@ -878,7 +878,7 @@ class TeachingScene:
         except ValueError as exc:  # e.g. the schema no longer accepts its context
             self._curation_status.content = f"⚠ {exc}"
             return
-        self._curation_status.content = f"restored {info.label or info.id}"
+        self._curation_status.content = f"restored {info.title}"
 
     def _world_paths(self, poses: np.ndarray, pairs) -> dict[str, np.ndarray]:
         """World positions (n, 3) of each task frame whose pair is relative to the root."""
@@ -944,7 +944,7 @@ class TeachingScene:
                 for k, d in enumerate(demos, 1):
                     ctx = ", ".join(str(d.context[n]) for n in names)
                     box = self.server.gui.add_checkbox(
-                        f"{k}. {d.label or 'unlabelled'}",
+                        f"{k}. {d.title}",
                         initial_value=d.id in self._path_nodes,
                         hint=f"draw the hand paths of this demonstration ({ctx}) in the scene",
                     )
@@ -964,14 +964,14 @@ class TeachingScene:
                 f"{d.context[n]:.3g}" if isinstance(d.context[n], float) else d.context[n]
                 for n in names
             ]
-            rows.append(f"| {d.label or d.id} | " + " | ".join(vals) + f" | {d.duration:.1f} |")
+            rows.append(f"| {d.title} | " + " | ".join(vals) + f" | {d.duration:.1f} |")
         self._demo_list.content = (
             f"{len(demos)} demonstrations\n\n" + head + ("\n" + "\n".join(rows) if rows else "")
         )
         options = {}
         for k, d in enumerate(demos, 1):
             ctx = ", ".join(str(d.context[n]) for n in names)
-            options[f"{k}. {d.label or 'unlabelled'} ({ctx})"] = d.id
+            options[f"{k}. {d.title} ({ctx})"] = d.id
         self._demo_options = options
         self._demo_pick.options = ["-", *options]
         self._refresh_path_boxes(demos, names)

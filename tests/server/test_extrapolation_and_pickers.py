@@ -77,10 +77,7 @@ def test_page_pickers_and_warning(client, scene):
     # labels, not ids, in the demonstration picker; each maps back to its demonstration
     options = scene._demo_pick.options[1:]
     assert len(options) == len(demos)
-    assert all(
-        d.id not in o and (d.label or "unlabelled") in o
-        for o, d in zip(options, demos, strict=True)
-    )
+    assert all(d.id not in o and d.title in o for o, d in zip(options, demos, strict=True))
     scene._demo_pick.value = options[2]
     assert scene._picked_demo() == demos[2].id
     # the model picker lists the session's models; Reproduce uses the picked one

@@ -1,0 +1,56 @@
+"""An unlabelled demonstration is named by its take time, never by its id, in every picker."""
+
+import time
+
+import pytest
+import viser
+from fastapi.testclient import TestClient
+from studio_helpers import FRAMES, SCHEMA, demo_json
+
+from server.app import create_app
+from server.config import StudioConfig
+from server.rerun_hub import free_port
+from web.scene import TeachingScene
+
+
+@pytest.fixture
+def studio_and_client(tmp_path):
+    config = StudioConfig(data_dir=tmp_path, viser=False, rerun=False, seed_examples=False)
+    app = create_app(config)
+    with TestClient(app) as client:
+        studio = app.state.studio
+        server = viser.ViserServer(host="127.0.0.1", port=free_port(), verbose=False)
+        studio.scene = TeachingScene(server, studio.services)
+        studio.scene._build_robot()
+        studio.scene._build_gui()
+        try:
+            yield studio, client
+        finally:
+            studio.scene = None
+            server.stop()
+
+
+def test_unlabelled_demonstrations_are_named_by_take_time(studio_and_client):
+    studio, client = studio_and_client
+    body = {"name": "titles", "robot": "dual_panda", "task_frames": FRAMES}
+    sid = client.post("/api/sessions", json=body | {"context_schema": SCHEMA}).json()["id"]
+    assert client.put("/api/studio/session", json={"session_id": sid}).status_code == 200
+    url = f"/api/sessions/{sid}/demonstrations"
+    ctx = {"width": 0.4, "direction": "clockwise"}
+    for label, seed in (("", 0), ("named", 1)):
+        r = client.post(url, json={"context": ctx, "label": label, "arrays": demo_json(seed=seed)})
+        assert r.status_code == 201, r.text
+    unnamed, named = client.get(url).json()
+    when = time.strftime("%m-%d %H:%M:%S", time.localtime(unnamed["created"]))
+    assert unnamed["label"] == "" and unnamed["title"] == f"demo · {when}"
+    assert named["title"] == "named"
+    # the same names in the 3D panel's pickers and list, no id anywhere
+    scene = studio.scene
+    options = scene._demo_pick.options[1:]
+    assert options == (f"1. demo · {when} (0.4, clockwise)", "2. named (0.4, clockwise)")
+    assert unnamed["id"] not in scene._demo_list.content
+    assert f"| demo · {when} |" in scene._demo_list.content
+    # and in the trash listing
+    assert client.delete(f"{url}/{unnamed['id']}").status_code in (200, 204)
+    [trashed] = client.get(f"{url}/trash").json()
+    assert trashed["title"] == f"demo · {when}"
