@@ -33,7 +33,10 @@ APP = create_app(
 PAGE = {"Host": "127.0.0.1", CLIENT_HEADER: "1"}  # the page on a loopback bind
 #: operation -> why a schema-valid request may still be refused (422 naming the field)
 BEYOND_THE_SCHEMA = {
-    "POST /api/sessions": "task_frames must be frames of the chosen robot",
+    "POST /api/sessions": (
+        "task_frames must be frames of the chosen robot; a context variable's high must "
+        "exceed its low and its default lie in its range; names must be distinct"
+    ),
     "POST /api/sessions/import": "the file must be a session archive",
     "PUT /api/controller/scene": "the scene and solver must fit each other and the robot",
     "PUT /api/controller/targets/{frame}": "wxyz must have unit norm",
