@@ -106,7 +106,6 @@ def create_app(config: StudioConfig, job_kinds: dict[str, JobKind] | None = None
         token=config.token,
         max_body_bytes=config.max_upload_bytes,
         allowed_hosts=config.allowed_hosts,
-        read_only_posts=(f"/{rerun_proxy.MESSAGE_SERVICE}/",),
     )
     install_log_redaction()
 

@@ -50,6 +50,12 @@ def error_line(exc: BaseException) -> str:
     return line[:MAX_ERROR_CHARS]
 
 
+#: seconds between samples of a job's progress in its recording (``job/progress``,
+#: fraction in [0, 1] on the log-time timeline); rerun's web viewer drops an HTTP
+#: recording that sends no bytes for 30 s
+PROGRESS_SAMPLE_S = 10.0
+
+
 class JobCancelled(Exception):
     """Raised inside a job by :meth:`JobContext.check_cancel` once cancel was asked."""
 
@@ -61,25 +67,25 @@ class JobContext:
         job_id: the job's id.
         messages: queue to the server.
         cancel: event set when cancel is requested.
-        recording_path: where the job's ``.rrd`` goes.
-        rerun_url: gRPC url of the rerun hub to stream to live, or None.
+        recording_path: where the job's ``.rrd`` goes (the studio serves it to the
+            viewer while it grows: ``/api/jobs/{id}/recording.rrd``).
         work_dir: a folder the job may write into (kept after the job).
     """
 
-    def __init__(
-        self, job_id, messages, cancel, recording_path, rerun_url, work_dir, recording_name=""
-    ):
+    def __init__(self, job_id, messages, cancel, recording_path, work_dir, recording_name=""):
         self.job_id = job_id
         self.recording_name = recording_name or f"job {job_id}"
         self._messages = messages
         self._cancel = cancel
         self.recording_path = Path(recording_path)
-        self.rerun_url = rerun_url
         self.work_dir = Path(work_dir)
         self._rec = None
+        self._fraction = 0.0
+        self._closed = threading.Event()
 
     def progress(self, fraction: float, message: str = "") -> None:
         """Report progress in [0, 1] with a short message."""
+        self._fraction = float(fraction)
         self._messages.put(("progress", float(fraction), str(message)))
 
     @property
@@ -93,25 +99,37 @@ class JobContext:
             raise JobCancelled()
 
     def rerun(self):
-        """Return the job's rerun ``RecordingStream`` (``.rrd`` file, plus the hub if any)."""
+        """Return the job's rerun ``RecordingStream``, writing its ``.rrd`` file."""
         if self._rec is None:
             import rerun as rr
 
             self.recording_path.parent.mkdir(parents=True, exist_ok=True)
             rec = rr.RecordingStream("wbc-studio", recording_id=self.job_id)
-            sinks = [rr.FileSink(str(self.recording_path))]
-            if self.rerun_url:
-                sinks.append(rr.GrpcSink(self.rerun_url))
-            rec.set_sinks(*sinks)
+            rec.set_sinks(rr.FileSink(str(self.recording_path)))
             # the viewer lists recordings by this name: job kind and session
             rec.send_recording_name(self.recording_name)
             self._rec = rec
+            threading.Thread(target=self._sample_progress, name="progress", daemon=True).start()
         return self._rec
 
+    def _sample_progress(self) -> None:
+        # The viewer follows the growing file over HTTP and gives up on a stream that
+        # sends nothing for a while: a running job writes its progress regularly.
+        import rerun as rr
+
+        while not self._closed.wait(PROGRESS_SAMPLE_S):
+            self._rec.log("job/progress", rr.Scalars(self._fraction))
+
     def close(self) -> None:
-        """Flush the recording."""
+        """Stop the progress samples and write the whole recording to its file.
+
+        Disconnecting writes the file's end (its footer) now, before the server marks
+        the job done: a viewer following the file reads it to the last byte.
+        """
+        self._closed.set()
         if self._rec is not None:
             self._rec.flush()
+            self._rec.disconnect()
 
 
 def _child_main(
@@ -121,7 +139,6 @@ def _child_main(
     messages,
     cancel,
     recording_path,
-    rerun_url,
     work_dir,
     server_pid,
     recording_name="",
@@ -133,7 +150,7 @@ def _child_main(
     # Jobs yield the CPU to the server process, whose live loop has deadlines.
     if hasattr(os, "nice"):
         os.nice(10)
-    ctx = JobContext(job_id, messages, cancel, recording_path, rerun_url, work_dir, recording_name)
+    ctx = JobContext(job_id, messages, cancel, recording_path, work_dir, recording_name)
     try:
         module, func = target.split(":")
         result = getattr(importlib.import_module(module), func)(params, ctx)
@@ -245,7 +262,6 @@ class JobRunner:
         store: the session store (the runner writes job rows).
         kinds: job kind name -> :class:`JobKind`.
         max_parallel: processes at a time (1 or 2 on a 2-core machine).
-        rerun_url: gRPC url of the rerun hub, or None.
         ray_address: the Ray cluster of the jobs' rollouts (``serve --ray-address``),
             added to every job's parameters when its process starts; never taken from
             a request (:meth:`submit` refuses it).
@@ -259,7 +275,6 @@ class JobRunner:
         store: SessionStore,
         kinds: dict[str, JobKind],
         max_parallel: int = 1,
-        rerun_url: str | None = None,
         cancel_grace_s: float = 3.0,
         events: JobEvents | None = None,
         ray_address: str | None = None,
@@ -269,7 +284,6 @@ class JobRunner:
         self.events = events
         self.kinds = dict(kinds)
         self.max_parallel = max_parallel
-        self.rerun_url = rerun_url
         self.cancel_grace_s = cancel_grace_s
         self._lock = threading.Lock()
         self._queue: list[str] = []
@@ -394,7 +408,6 @@ class JobRunner:
                         messages,
                         cancel,
                         str(self.store.job_recording_path(job)),
-                        self.rerun_url,
                         str(work_dir),
                         os.getpid(),
                         self._recording_name(job),

@@ -1,8 +1,11 @@
-"""The rerun hub: the ``rerun`` binary serving its web viewer and gRPC proxy on loopback.
+"""The rerun hub: the ``rerun`` binary serving only its web viewer's files, on loopback.
 
 ``rr.serve_web_viewer`` binds every interface, so the binary is run instead with
-``--bind 127.0.0.1``. Jobs stream their recordings to the gRPC proxy; the landing
-page embeds the web viewer pointed at that proxy.
+``--bind 127.0.0.1``. The binary has no authentication, so it serves no data: given an
+HTTP ``.rrd`` URL, ``--serve-web`` hosts the viewer's static page, script and wasm and
+starts no gRPC relay. Jobs write their recordings to ``.rrd`` files; the viewer reads
+them from the studio's token-checked ``/api/jobs/{id}/recording.rrd``
+(:mod:`server.rerun_proxy`).
 """
 
 from __future__ import annotations
@@ -48,32 +51,36 @@ def _binary() -> str | None:
 
 
 class RerunHub:
-    """A ``rerun --serve-web`` process bound to 127.0.0.1.
+    """A ``rerun --serve-web`` process bound to 127.0.0.1, hosting only the web viewer.
 
     Args:
-        grpc_port: port of the gRPC proxy (jobs log here); a free one when 0.
         web_port: port of the web viewer; a free one when 0.
-        memory_limit: how much the proxy buffers for late viewers.
     """
 
     host = "127.0.0.1"
 
-    def __init__(self, grpc_port: int = 0, web_port: int = 0, memory_limit: str = "256MB"):
-        self.grpc_port = grpc_port or free_port()
+    def __init__(self, web_port: int = 0):
         self.web_port = web_port or free_port()
-        self.memory_limit = memory_limit
         self.process: subprocess.Popen | None = None
         self.error: str | None = None
 
     @property
-    def grpc_url(self) -> str:
-        """Where SDKs send recordings."""
-        return f"rerun+http://{self.host}:{self.grpc_port}/proxy"
+    def default_recording_url(self) -> str:
+        """The HTTP ``.rrd`` URL on the command line (the viewer's default source).
+
+        Only its form matters: an HTTP URL the viewer can open itself switches the
+        relay off. It names a file the web port does not have; the studio always opens
+        the viewer with its own ``?url=``.
+        """
+        return f"http://{self.host}:{self.web_port}/recording.rrd"
 
     @property
     def viewer_url(self) -> str:
-        """The web viewer, connected to the proxy."""
-        return f"http://{self.host}:{self.web_port}/?url={urllib.parse.quote(self.grpc_url)}"
+        """The web viewer on its own port, opening :attr:`default_recording_url`."""
+        return (
+            f"http://{self.host}:{self.web_port}/"
+            f"?url={urllib.parse.quote(self.default_recording_url)}"
+        )
 
     def start(self, timeout: float = 10.0) -> bool:
         """Start the binary and wait until the viewer port accepts; False if it cannot."""
@@ -86,14 +93,12 @@ class RerunHub:
             "--serve-web",
             "--bind",
             self.host,
-            "--port",
-            str(self.grpc_port),
             "--web-viewer-port",
             str(self.web_port),
-            "--server-memory-limit",
-            self.memory_limit,
             # the welcome screen fetches the examples manifest from the internet
             "--hide-welcome-screen",
+            # a URI the web viewer opens itself: no gRPC relay is started
+            self.default_recording_url,
         ]
         env = dict(os.environ, RERUN_ANALYTICS="false")
         self.process = subprocess.Popen(

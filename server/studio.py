@@ -116,7 +116,6 @@ class Studio:
             self.store,
             job_kinds,
             max_parallel=config.max_jobs,
-            rerun_url=None,
             events=self.job_events,
             ray_address=config.ray_address,
         )
@@ -193,11 +192,8 @@ class Studio:
     def start(self) -> None:
         """Start the loop, the rerun hub and the viser scene."""
         self.loop.start()
-        if self.hub is not None:
-            if self.hub.start():
-                self.jobs.rerun_url = self.hub.grpc_url
-            else:
-                log.warning("rerun hub not started: %s", self.hub.error)
+        if self.hub is not None and not self.hub.start():
+            log.warning("rerun hub not started: %s", self.hub.error)
         if self.config.viser:
             from web.assistant import attach_assistant
             from web.scene import TeachingScene

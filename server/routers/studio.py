@@ -50,9 +50,9 @@ def get_studio(request: Request, st: StudioDep) -> S.StudioOut:
         viser_url = "/viser/"
     rerun_url = None
     if st.hub is not None and st.hub.running:
-        # the same for the rerun viewer and its gRPC-web stream (server.rerun_proxy)
+        # the same for the rerun viewer and the job recordings it opens (server.rerun_proxy)
         # always through the studio: the proxy drops the viewer page's web-font links
-        rerun_url = rerun_proxy.viewer_url(request)
+        rerun_url = rerun_proxy.viewer_url(request, rerun_proxy.viewer_recordings(st))
     return S.StudioOut(
         active_session=session_out(st, active) if active else None,
         robot=st.robot_name,

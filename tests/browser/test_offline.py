@@ -1,7 +1,7 @@
 """Offline: a whole browser journey asks nothing of any host but the studio's.
 
 The journey opens the landing page (3D scene, rerun pane, job list), waits for the
-scene and the rerun viewer's stream, presses Reproduce, and opens the API docs
+scene and the rerun viewer (page, script, wasm), presses Reproduce, and opens the API docs
 (Swagger UI). Every request of every frame, and every websocket, is recorded; all
 go to the studio's host (127.0.0.1: its HTTP port and viser's).
 """
@@ -48,7 +48,7 @@ def test_a_whole_journey_requests_only_the_studio(tmp_path):
             assert studio.hub is not None and studio.hub.running, studio.hub.error
             wait_for(lambda: page.locator("#rerun").get_attribute("src"), timeout=60)
             stats = served.app.state.rerun_proxy
-            wait_for(lambda: stats.streams_opened >= 1, timeout=300, step=0.2)
+            wait_for(lambda: stats.viewer_requests >= 3, timeout=300, step=0.2)
             scene.get_by_role("button", name="Reproduce", exact=True).click()
             wait_for(lambda: studio.last_reproduction is not None, timeout=60)
             page.wait_for_timeout(1000)

@@ -36,7 +36,7 @@ def test_recording_name_has_kind_session_and_id(tmp_path):
 def test_the_name_is_written_into_the_rrd(tmp_path):
     path = tmp_path / "job.rrd"
     name = "fit · Rotate Object (example) · ab12"
-    ctx = JobContext("ab12", queue.Queue(), threading.Event(), path, None, tmp_path, name)
+    ctx = JobContext("ab12", queue.Queue(), threading.Event(), path, tmp_path, name)
     rec = ctx.rerun()
     for k in range(5):
         rec.set_time("step", sequence=k)
