@@ -7,7 +7,9 @@ import time
 import pytest
 import rerun as rr
 from fastapi.testclient import TestClient
+from studio_helpers import TEST_KINDS
 
+from server import jobs
 from server.app import create_app
 from server.config import StudioConfig
 from server.rerun_proxy import follow_file, recording_path, viewer_url
@@ -106,7 +108,7 @@ def loopback(tmp_path_factory):
     config = StudioConfig(
         data_dir=tmp_path_factory.mktemp("l"), viser=False, rerun=False, seed_examples=False
     )
-    with TestClient(create_app(config), base_url="http://127.0.0.1") as c:
+    with TestClient(create_app(config, job_kinds=TEST_KINDS), base_url="http://127.0.0.1") as c:
         yield c
 
 
@@ -168,3 +170,29 @@ def test_the_viewer_url_lists_the_newest_recordings(loopback):
 
     url = viewer_url(_Req, ids[:2])
     assert url.count("url=http%3A%2F%2F127.0.0.1%3A18123%2Fapi%2Fjobs%2F") == 2
+
+
+def test_a_job_process_recording_is_streamed_to_its_end(loopback):
+    job = loopback.post("/api/jobs", json={"kind": "logs", "params": {"n": 40}}).json()
+    with loopback.stream("GET", recording_path(job["id"]), timeout=120) as r:
+        assert r.status_code == 200
+        got = b"".join(r.iter_bytes())
+    assert loopback.get(f"/api/jobs/{job['id']}").json()["state"] == "succeeded"
+    stored = loopback.get(f"/api/jobs/{job['id']}/recording").content
+    assert got == stored and got.startswith(b"RRF") and len(got) > 100
+
+
+def test_a_job_samples_its_progress_into_its_recording(tmp_path, monkeypatch):
+    import queue
+
+    monkeypatch.setattr(jobs, "PROGRESS_SAMPLE_S", 0.05)
+    path = tmp_path / "job.rrd"
+    ctx = jobs.JobContext("ab12", queue.Queue(), threading.Event(), path, tmp_path, "fit")
+    ctx.rerun()
+    ctx.progress(0.25, "a quarter")
+    time.sleep(1.0)
+    ctx.close()
+    size = path.stat().st_size
+    time.sleep(0.3)
+    # the samples are in the file, and they stop with the job
+    assert b"job/progress" in path.read_bytes() and path.stat().st_size == size
