@@ -152,6 +152,9 @@ def _child_main(
         os.nice(10)
     ctx = JobContext(job_id, messages, cancel, recording_path, work_dir, recording_name)
     try:
+        # The recording starts with the job, before any slow preparation: a viewer
+        # following it gets bytes (name, then progress samples) from the first moment.
+        ctx.rerun()
         module, func = target.split(":")
         result = getattr(importlib.import_module(module), func)(params, ctx)
         ctx.close()
