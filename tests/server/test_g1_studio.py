@@ -81,6 +81,9 @@ def test_g1_stands_in_its_default_controller_drawn_at_its_pose(studio, scene):
     loop = studio.loop
     assert (loop.scene_name, loop.solver_name) == ("acceleration_tsid", "qp")
     loop.reset()
+    # The live QP falls back when a solve outlasts its period, which a loaded machine
+    # causes: this test is about standing, not timing (the bench measures that).
+    loop.wbc.solver.time_limit = None
     robot = loop.robot
     margins, heights = [], []
     every = int(CHECK_EVERY_S * loop.rate_hz)
