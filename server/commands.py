@@ -98,7 +98,9 @@ def _make_examples(args) -> int:
     args.out.mkdir(parents=True, exist_ok=True)
     paths = [write_example(args.out / "rotate_object.wbcs")]
     paths.append(write_example(args.out / "rotate_panel_g1.wbcs", G1_EXAMPLE[0]))
-    paths.append(write_example(args.out / "rotate_panel_talos.wbcs", TALOS_EXAMPLE[0]))
+    paths.append(
+        write_example(args.out / "humanoids" / "rotate_panel_talos.wbcs", TALOS_EXAMPLE[0])
+    )
     for family in ARM_EXAMPLES:
         paths.append(write_example(args.out / "arms" / arm_example_name(family), family))
     paths += [write_example_spec(path, args.specs) for path in list(paths)]

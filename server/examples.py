@@ -230,8 +230,8 @@ def arm_example_name(family: str) -> str:
 #: the g1 example shipped as ``sessions/examples/rotate_panel_g1.wbcs`` (seeded like
 #: *Rotate Object*): family and contexts
 G1_EXAMPLE = ("rotate_panel", ("R11", "R12", "R21", "R22"))
-#: the Talos example shipped as ``sessions/examples/rotate_panel_talos.wbcs`` (seeded
-#: like g1's): family and contexts (R13 and R23, halfway, stay unseen)
+#: the Talos example shipped as ``sessions/examples/humanoids/rotate_panel_talos.wbcs``
+#: (seeded for ``serve --robot talos``): family and contexts (R13 and R23, halfway, stay unseen)
 TALOS_EXAMPLE = ("rotate_panel@talos", ("R11", "R12", "R21", "R22"))
 #: the humanoid examples: family -> contexts taught
 HUMANOID_EXAMPLES = dict([G1_EXAMPLE, TALOS_EXAMPLE])

@@ -35,16 +35,18 @@ log = logging.getLogger("wbc_studio")
 DEFAULT_ROBOT = "dual_panda"
 
 
-def example_archives(arms: bool = False) -> list[Path]:
+def example_archives(per_robot: bool = False) -> list[Path]:
     """The example session archives shipped with the package.
 
     Args:
-        arms: also the arm examples of ``sessions/examples/arms/`` (one per arm family).
+        per_robot: also the examples seeded only for their robot (``serve --robot``):
+            ``sessions/examples/arms/`` (one per arm family) and
+            ``sessions/examples/humanoids/``.
     """
     folder = resources.files("sessions") / "examples"
     if not folder.is_dir():
         return []
-    folders = [folder, folder / "arms"] if arms else [folder]
+    folders = [folder, folder / "arms", folder / "humanoids"] if per_robot else [folder]
     return [
         Path(str(p))
         for f in folders
@@ -133,14 +135,14 @@ class Studio:
     def _seed_examples(self, robot: str | None) -> None:
         # An empty store gets every example of the top folder; a store without a session
         # of the robot asked for (``serve --robot ur5``) gets that robot's examples, the
-        # arm examples included, so the studio always opens on a working session.
+        # per-robot examples included, so the studio always opens on a working session.
         from .examples import ensure_example_model
 
         present = {s.robot for s in self.store.list_sessions()}
         if present and (robot is None or robot in present):
             return
         top = set(example_archives())
-        for path in example_archives(arms=robot is not None):
+        for path in example_archives(per_robot=robot is not None):
             data = path.read_bytes()
             if (present or path not in top) and example_robot(data) != robot:
                 continue

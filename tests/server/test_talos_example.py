@@ -1,7 +1,7 @@
 """Talos's example session: teach, fit and reproduce an unseen context through the API.
 
 Talos was added by a spec file only; its *Rotate Panel* example
-(``sessions/examples/rotate_panel_talos.wbcs``) was made by the scripted demonstrator
+(``sessions/examples/humanoids/rotate_panel_talos.wbcs``) was made by the scripted demonstrator
 of :mod:`learning.demonstrator.humanoid_scaled`, standing on torque-level TSID, with
 the panel turned by the small and the large angle both ways. The reproduction of the
 angle halfway between (R13, never taught) is compared with scripted demonstrations
@@ -24,7 +24,9 @@ from server.app import create_app
 from server.config import StudioConfig
 
 FAMILY = "rotate_panel@talos"
-ARCHIVE = Path(str(resources.files("sessions") / "examples" / "rotate_panel_talos.wbcs"))
+ARCHIVE = Path(
+    str(resources.files("sessions") / "examples" / "humanoids" / "rotate_panel_talos.wbcs")
+)
 #: the hands relative to the pelvis and to each other
 PAIRS = ("pelvis-left_hand", "pelvis-right_hand", "left_hand-right_hand")
 UNSEEN_ERROR = 0.02  # m, at the end and along the path
