@@ -60,7 +60,7 @@ def _serve(args) -> int:
         print(f"open http://{args.host}:{args.port}/?token={config.token}", flush=True)
     else:
         print(f"wbc-studio: open http://{args.host}:{args.port}/", flush=True)
-    # Viewer streams (rerun's gRPC-web, the scene socket) never end by themselves: on
+    # Viewer streams (a running job's recording, the scene socket) may outlast us: on
     # shutdown they get a few seconds, then their tasks are cancelled.
     uvicorn.run(
         create_app(config),
