@@ -1,10 +1,18 @@
 """Shared helpers of the server tests."""
 
 import json
+from contextlib import contextmanager
 
 import numpy as np
+import pytest
+import viser
+from fastapi.testclient import TestClient
 
+from server.app import create_app
+from server.config import StudioConfig
 from server.jobs import JobKind
+from server.rerun_hub import free_port
+from web.scene import TeachingScene
 
 FRAMES = ["world", "left_hand", "right_hand"]
 SCHEMA = [
@@ -46,3 +54,40 @@ def sse_events(client, path, timeout=60.0):
             elif line.startswith("data: ") and event == "job":
                 jobs.append(json.loads(line[6:]))
     return jobs
+
+
+def client_fixture(job_kinds=None, **config):
+    """A module-scoped ``client`` fixture: a TestClient of a studio in its own data folder.
+
+    Args:
+        job_kinds: the job kinds of :func:`server.app.create_app` (None: the studio's own).
+        **config: :class:`server.config.StudioConfig` fields; viser and rerun are off
+            unless given.
+    """
+
+    @pytest.fixture(scope="module")
+    def client(tmp_path_factory):
+        fields = {"viser": False, "rerun": False} | config
+        studio_config = StudioConfig(data_dir=tmp_path_factory.mktemp("data"), **fields)
+        with TestClient(create_app(studio_config, job_kinds=job_kinds)) as c:
+            yield c
+
+    return client
+
+
+@contextmanager
+def studio_with_scene(data_dir, seed_examples: bool):
+    """``(studio, client)``: a studio (no rerun) whose viser scene is built, not served."""
+    config = StudioConfig(data_dir=data_dir, viser=False, rerun=False, seed_examples=seed_examples)
+    app = create_app(config)
+    with TestClient(app) as client:
+        studio = app.state.studio
+        server = viser.ViserServer(host="127.0.0.1", port=free_port(), verbose=False)
+        studio.scene = TeachingScene(server, studio.services)
+        studio.scene._build_robot()
+        studio.scene._build_gui()
+        try:
+            yield studio, client
+        finally:
+            studio.scene = None
+            server.stop()

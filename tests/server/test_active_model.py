@@ -1,31 +1,6 @@
 """One active model per session: the page's pick (API) and the 3D panel's picker agree."""
 
-import pytest
-import viser
-from fastapi.testclient import TestClient
-
-from server.app import create_app
-from server.config import StudioConfig
-from server.rerun_hub import free_port
 from server.settings import StudioSettings
-from web.scene import TeachingScene
-
-
-@pytest.fixture
-def studio_and_client(tmp_path):
-    config = StudioConfig(data_dir=tmp_path, viser=False, rerun=False, seed_examples=True)
-    app = create_app(config)
-    with TestClient(app) as client:
-        studio = app.state.studio
-        server = viser.ViserServer(host="127.0.0.1", port=free_port(), verbose=False)
-        studio.scene = TeachingScene(server, studio.services)
-        studio.scene._build_robot()
-        studio.scene._build_gui()
-        try:
-            yield studio, client
-        finally:
-            studio.scene = None
-            server.stop()
 
 
 def _scene_pick(studio) -> str | None:
@@ -34,8 +9,10 @@ def _scene_pick(studio) -> str | None:
     return scene._model_options.get(scene._model_pick.value)
 
 
-def test_the_page_pick_and_the_scene_picker_are_one_server_side_choice(studio_and_client, tmp_path):
-    studio, client = studio_and_client
+def test_the_page_pick_and_the_scene_picker_are_one_server_side_choice(
+    seeded_studio_and_client, tmp_path
+):
+    studio, client = seeded_studio_and_client
     sid = client.get("/api/studio").json()["active_session"]["id"]
     [first] = studio.store.list_models(sid)
     # a second model of the session: the same fitted file, stored later

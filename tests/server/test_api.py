@@ -4,25 +4,13 @@ import time
 
 import numpy as np
 import pytest
-from fastapi.testclient import TestClient
-from studio_helpers import FRAMES, SCHEMA, TEST_KINDS, demo_json, sse_events
+from studio_helpers import FRAMES, SCHEMA, TEST_KINDS, client_fixture, demo_json, sse_events
 
-from server.app import create_app
-from server.config import StudioConfig
 from sessions import read_parquet
 
-
-@pytest.fixture(scope="module")
-def client(tmp_path_factory):
-    config = StudioConfig(
-        data_dir=tmp_path_factory.mktemp("data"),
-        viser_port=0,
-        rerun=False,
-        seed_examples=False,
-        max_upload_bytes=2 * 2**20,
-    )
-    with TestClient(create_app(config, job_kinds=TEST_KINDS)) as c:
-        yield c
+client = client_fixture(
+    job_kinds=TEST_KINDS, viser=True, viser_port=0, seed_examples=False, max_upload_bytes=2 * 2**20
+)
 
 
 @pytest.fixture(scope="module")

@@ -4,26 +4,13 @@ job events pushed to every subscriber."""
 import threading
 
 import pytest
-from fastapi.testclient import TestClient
-from studio_helpers import FRAMES, SCHEMA, TEST_KINDS, sse_events
-
-from server.app import create_app
-from server.config import StudioConfig
+from studio_helpers import FRAMES, SCHEMA, TEST_KINDS, client_fixture, sse_events
 
 TAGS = {"studio", "robots", "sessions", "demonstrations", "recording", "models", "jobs"}
 TAGS |= {"controller"}
 
 
-@pytest.fixture(scope="module")
-def client(tmp_path_factory):
-    config = StudioConfig(
-        data_dir=tmp_path_factory.mktemp("data"),
-        viser=False,
-        rerun=False,
-        seed_examples=False,
-    )
-    with TestClient(create_app(config, job_kinds=TEST_KINDS)) as c:
-        yield c
+client = client_fixture(job_kinds=TEST_KINDS, seed_examples=False)
 
 
 @pytest.fixture(scope="module")

@@ -16,12 +16,10 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from fastapi.testclient import TestClient
 from studio_helpers import sse_events
 
 from learning.demonstrator import generate
 from learning.demonstrator.examples import ARM_EXAMPLES
-from server.app import create_app
 from server.config import StudioConfig
 from server.examples import ARM_EXAMPLE_PER_CONTEXT, arm_example_name
 from server.studio import Studio
@@ -48,15 +46,6 @@ def _arrays(d) -> dict:
         "poses": d.poses.reshape(-1, p, 6).tolist(),
         "twists": d.twists.reshape(-1, p, 6).tolist(),
     }
-
-
-@pytest.fixture(scope="module")
-def client(tmp_path_factory):
-    config = StudioConfig(
-        data_dir=tmp_path_factory.mktemp("data"), viser=False, rerun=False, seed_examples=False
-    )
-    with TestClient(create_app(config)) as c:
-        yield c
 
 
 @pytest.mark.parametrize("robot", sorted(HANDS))

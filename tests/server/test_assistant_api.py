@@ -4,21 +4,14 @@ import time
 
 import numpy as np
 import pytest
-from fastapi.testclient import TestClient
+from studio_helpers import client_fixture
 
 from learning.active import predictive_variance
 from learning.evaluation import ModelCard, evaluate
 from learning.models.gmr_policy import GMRPolicy
-from server.app import create_app
-from server.config import StudioConfig
 from server.learn import default_hyperparameters, model_to_bytes
 
-
-@pytest.fixture(scope="module")
-def client(tmp_path_factory):
-    config = StudioConfig(data_dir=tmp_path_factory.mktemp("data"), viser_port=0, rerun=False)
-    with TestClient(create_app(config)) as c:
-        yield c
+client = client_fixture(viser=True, viser_port=0)
 
 
 @pytest.fixture(scope="module")

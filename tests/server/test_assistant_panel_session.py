@@ -2,38 +2,13 @@
 
 import time
 
-import pytest
-import viser
-from fastapi.testclient import TestClient
-
-from server.app import create_app
-from server.config import StudioConfig
-from server.rerun_hub import free_port
 from web.assistant import NO_DEMONSTRATIONS, NO_SESSION, NOT_RECORDING, AssistantPanel
-from web.scene import TeachingScene
 
 SCHEMA = [{"name": "width", "kind": "real", "unit": "m", "low": 0.3, "high": 0.5}]
 
 
-@pytest.fixture
-def studio_and_client(tmp_path):
-    config = StudioConfig(data_dir=tmp_path, viser=False, rerun=False, seed_examples=True)
-    app = create_app(config)
-    with TestClient(app) as client:
-        studio = app.state.studio
-        server = viser.ViserServer(host="127.0.0.1", port=free_port(), verbose=False)
-        studio.scene = TeachingScene(server, studio.services)
-        studio.scene._build_robot()
-        studio.scene._build_gui()
-        try:
-            yield studio, client
-        finally:
-            studio.scene = None
-            server.stop()
-
-
-def test_the_panel_clears_when_the_shown_session_is_deleted(studio_and_client):
-    studio, client = studio_and_client
+def test_the_panel_clears_when_the_shown_session_is_deleted(seeded_studio_and_client):
+    studio, client = seeded_studio_and_client
     example = studio.active_session_id
     panel = AssistantPanel(studio.scene)  # refreshed by hand here, not by its thread
     panel.refresh()

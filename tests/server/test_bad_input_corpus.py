@@ -11,11 +11,9 @@ import json
 import zipfile
 
 import pytest
-from fastapi.testclient import TestClient
+from studio_helpers import client_fixture
 
 import sessions
-from server.app import create_app
-from server.config import StudioConfig
 from server.security import CLIENT_HEADER
 from sessions import DemoArrays
 
@@ -23,17 +21,7 @@ LIMIT = 8 * 2**20
 EVIL = "http://evil.example"
 
 
-@pytest.fixture(scope="module")
-def client(tmp_path_factory):
-    config = StudioConfig(
-        data_dir=tmp_path_factory.mktemp("data"),
-        viser=False,
-        rerun=False,
-        seed_examples=True,
-        max_upload_bytes=LIMIT,
-    )
-    with TestClient(create_app(config)) as c:
-        yield c
+client = client_fixture(seed_examples=True, max_upload_bytes=LIMIT)
 
 
 @pytest.fixture(scope="module")

@@ -3,22 +3,14 @@
 from concurrent.futures import ThreadPoolExecutor
 
 import pytest
-from fastapi.testclient import TestClient
+from studio_helpers import client_fixture
 
-from server.app import create_app
-from server.config import StudioConfig
 from wbc.limits import MAX_WEIGHT
 
 CARTESIAN = ["world~left_hand", "world~right_hand", "left_hand~right_hand"]
 
 
-@pytest.fixture(scope="module")
-def client(tmp_path_factory):
-    config = StudioConfig(
-        data_dir=tmp_path_factory.mktemp("data"), viser_port=0, rerun=False, seed_examples=False
-    )
-    with TestClient(create_app(config)) as c:
-        yield c
+client = client_fixture(viser=True, viser_port=0, seed_examples=False)
 
 
 def _health_within(client, seconds: float) -> dict:

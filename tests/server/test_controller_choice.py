@@ -4,11 +4,9 @@ import time
 
 import numpy as np
 import pytest
-from fastapi.testclient import TestClient
+from studio_helpers import client_fixture
 
 import robots
-from server.app import create_app
-from server.config import StudioConfig
 from server.live import LIVE_SCENES, check_controller
 
 FITTING = {
@@ -21,17 +19,7 @@ FITTING = {
 }
 
 
-@pytest.fixture(scope="module")
-def client(tmp_path_factory):
-    config = StudioConfig(
-        data_dir=tmp_path_factory.mktemp("data"),
-        viser_port=0,
-        rerun=False,
-        seed_examples=False,
-        robot="dual_panda",
-    )
-    with TestClient(create_app(config)) as c:
-        yield c
+client = client_fixture(viser=True, viser_port=0, seed_examples=False, robot="dual_panda")
 
 
 def wait_sim(client, seconds, limit=120.0):

@@ -4,11 +4,8 @@ import hashlib
 
 import numpy as np
 import pytest
-from fastapi.testclient import TestClient
-from studio_helpers import FRAMES, SCHEMA, demo_json
+from studio_helpers import FRAMES, SCHEMA, client_fixture, demo_json
 
-from server.app import create_app
-from server.config import StudioConfig
 from server.learn import check_fit
 from sessions import read_parquet
 
@@ -16,13 +13,7 @@ N, IDLE_HEAD, IDLE_TAIL = 40, 6, 5  # samples; still samples at the start and th
 DT = 0.025  # s between samples
 
 
-@pytest.fixture(scope="module")
-def client(tmp_path_factory):
-    config = StudioConfig(
-        data_dir=tmp_path_factory.mktemp("data"), viser_port=0, rerun=False, seed_examples=False
-    )
-    with TestClient(create_app(config)) as c:
-        yield c
+client = client_fixture(viser=True, viser_port=0, seed_examples=False)
 
 
 @pytest.fixture(scope="module")

@@ -2,32 +2,7 @@
 
 import time
 
-import pytest
-import viser
-from fastapi.testclient import TestClient
 from studio_helpers import FRAMES, SCHEMA, demo_json
-
-from server.app import create_app
-from server.config import StudioConfig
-from server.rerun_hub import free_port
-from web.scene import TeachingScene
-
-
-@pytest.fixture
-def studio_and_client(tmp_path):
-    config = StudioConfig(data_dir=tmp_path, viser=False, rerun=False, seed_examples=False)
-    app = create_app(config)
-    with TestClient(app) as client:
-        studio = app.state.studio
-        server = viser.ViserServer(host="127.0.0.1", port=free_port(), verbose=False)
-        studio.scene = TeachingScene(server, studio.services)
-        studio.scene._build_robot()
-        studio.scene._build_gui()
-        try:
-            yield studio, client
-        finally:
-            studio.scene = None
-            server.stop()
 
 
 def test_unlabelled_demonstrations_are_named_by_take_time(studio_and_client):

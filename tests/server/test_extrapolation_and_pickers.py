@@ -2,20 +2,13 @@
 
 import pytest
 import viser
-from fastapi.testclient import TestClient
+from studio_helpers import client_fixture
 
-from server.app import create_app
-from server.config import StudioConfig
 from server.rerun_hub import free_port
 from server.services.reproduce import extrapolation_warnings
 from web.scene import TeachingScene
 
-
-@pytest.fixture(scope="module")
-def client(tmp_path_factory):
-    config = StudioConfig(data_dir=tmp_path_factory.mktemp("data"), viser=False, rerun=False)
-    with TestClient(create_app(config)) as c:
-        yield c
+client = client_fixture()
 
 
 @pytest.fixture(scope="module")

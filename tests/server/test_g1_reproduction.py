@@ -18,13 +18,11 @@ import time
 
 import numpy as np
 import pytest
-from fastapi.testclient import TestClient
+from studio_helpers import client_fixture
 from test_g1_studio import com_margin
 from test_reproduction_accuracy import _errors
 
 from learning.recorder import RelativeKinematics
-from server.app import create_app
-from server.config import StudioConfig
 from sessions import InvalidInput
 
 END_POSITION, END_ROTATION = 0.01, 0.05  # m, rad
@@ -36,13 +34,7 @@ COM_MARGIN = 0.01  # m inside the support polygon, throughout
 WALL_S = 300.0  # the loop thread under a loaded machine runs slower than real time
 
 
-@pytest.fixture(scope="module")
-def client(tmp_path_factory):
-    config = StudioConfig(
-        data_dir=tmp_path_factory.mktemp("store"), robot="g1", viser=False, rerun=False
-    )
-    with TestClient(create_app(config)) as c:
-        yield c
+client = client_fixture(robot="g1")
 
 
 def _execute(client, context: dict) -> tuple[dict, np.ndarray, np.ndarray, float]:

@@ -5,18 +5,11 @@ import json
 import zipfile
 
 import pytest
-from fastapi.testclient import TestClient
+from studio_helpers import client_fixture
 
-from server.app import create_app
-from server.config import StudioConfig
 from sessions import SessionStore, import_session
 
-
-@pytest.fixture(scope="module")
-def client(tmp_path_factory):
-    config = StudioConfig(data_dir=tmp_path_factory.mktemp("data"), viser=False, rerun=False)
-    with TestClient(create_app(config)) as c:
-        yield c
+client = client_fixture()
 
 
 def _damage(client, sid, demo, how):

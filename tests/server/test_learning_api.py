@@ -2,18 +2,9 @@ import time
 
 import numpy as np
 import pytest
-from fastapi.testclient import TestClient
-from studio_helpers import sse_events
+from studio_helpers import client_fixture, sse_events
 
-from server.app import create_app
-from server.config import StudioConfig
-
-
-@pytest.fixture(scope="module")
-def client(tmp_path_factory):
-    config = StudioConfig(data_dir=tmp_path_factory.mktemp("data"), viser_port=0, rerun=False)
-    with TestClient(create_app(config)) as c:
-        yield c
+client = client_fixture(viser=True, viser_port=0)
 
 
 @pytest.fixture(scope="module")

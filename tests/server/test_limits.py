@@ -13,22 +13,13 @@ import zipfile
 import numpy as np
 import pyarrow.parquet as pq
 import pytest
-from fastapi.testclient import TestClient
+from studio_helpers import client_fixture
 
 import sessions
-from server.app import create_app
-from server.config import StudioConfig
 from sessions import DemoArrays, InvalidInput, TooLarge
 from sessions.demofile import META_KEY, DemoLayout, check_layout
 
-
-@pytest.fixture(scope="module")
-def client(tmp_path_factory):
-    config = StudioConfig(
-        data_dir=tmp_path_factory.mktemp("data"), viser=False, rerun=False, seed_examples=True
-    )
-    with TestClient(create_app(config)) as c:
-        yield c
+client = client_fixture(seed_examples=True)
 
 
 @pytest.fixture(scope="module")

@@ -6,7 +6,7 @@ import time
 import numpy as np
 import pytest
 from fastapi.testclient import TestClient
-from studio_helpers import FRAMES, SCHEMA
+from studio_helpers import FRAMES, SCHEMA, client_fixture
 
 from server.app import create_app
 from server.config import StudioConfig
@@ -21,17 +21,7 @@ def wait_for(predicate, timeout=120.0, step=0.05):
         time.sleep(step)
 
 
-@pytest.fixture(scope="module")
-def client(tmp_path_factory):
-    config = StudioConfig(
-        data_dir=tmp_path_factory.mktemp("data"),
-        viser=False,
-        rerun=False,
-        seed_examples=False,
-        loop="process",
-    )
-    with TestClient(create_app(config)) as c:
-        yield c
+client = client_fixture(seed_examples=False, loop="process")
 
 
 @pytest.fixture(scope="module")

@@ -4,23 +4,10 @@ import time
 
 import numpy as np
 import pytest
-from fastapi.testclient import TestClient
 from studio_helpers import FRAMES, SCHEMA
-
-from server.app import create_app
-from server.config import StudioConfig
 
 IDLE_SPEED = 1e-2  # rad/s: the idle rule's joint speed (server.services.demonstrations)
 CONTEXT = {"width": 0.4, "direction": "clockwise"}
-
-
-@pytest.fixture(scope="module")
-def client(tmp_path_factory):
-    config = StudioConfig(
-        data_dir=tmp_path_factory.mktemp("data"), viser=False, rerun=False, seed_examples=False
-    )
-    with TestClient(create_app(config)) as c:
-        yield c
 
 
 @pytest.fixture(scope="module")

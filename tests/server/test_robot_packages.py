@@ -11,14 +11,10 @@ import re
 import zipfile
 from pathlib import Path
 
-import pytest
 import yaml
-from fastapi.testclient import TestClient
 
 import robots
 from robots.description import robot_file, share_dir
-from server.app import create_app
-from server.config import StudioConfig
 
 UR5 = "ur_description/urdf/ur5_robot.urdf"
 SPEC = {
@@ -54,17 +50,6 @@ def make_zip(files: dict[str, bytes], spec: dict | None = None) -> bytes:
             z.writestr(name, data)
     return buf.getvalue()
 
-
-@pytest.fixture(scope="module")
-def client(tmp_path_factory):
-    config = StudioConfig(
-        data_dir=tmp_path_factory.mktemp("data"),
-        viser=False,
-        rerun=False,
-        seed_examples=False,
-    )
-    with TestClient(create_app(config)) as c:
-        yield c
     robots.use_user_dir(None)
 
 

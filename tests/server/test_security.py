@@ -6,6 +6,7 @@ import logging
 import pytest
 from fastapi.testclient import TestClient
 from starlette.websockets import WebSocketDisconnect
+from studio_helpers import client_fixture
 
 from server.app import create_app
 from server.config import StudioConfig
@@ -14,17 +15,7 @@ from server.security import CLIENT_HEADER, RedactTokenFilter
 EVIL = "http://evil.example"
 
 
-@pytest.fixture(scope="module")
-def client(tmp_path_factory):
-    config = StudioConfig(
-        data_dir=tmp_path_factory.mktemp("data"),
-        viser=False,
-        rerun=False,
-        seed_examples=True,
-        max_upload_bytes=2**20,
-    )
-    with TestClient(create_app(config)) as c:
-        yield c
+client = client_fixture(seed_examples=True, max_upload_bytes=2**20)
 
 
 def _stored(client):

@@ -14,14 +14,10 @@ from importlib import resources
 from pathlib import Path
 
 import numpy as np
-import pytest
-from fastapi.testclient import TestClient
 from studio_helpers import sse_events
 from test_arm_examples import _arrays
 
 from learning.demonstrator import generate
-from server.app import create_app
-from server.config import StudioConfig
 
 FAMILY = "rotate_panel@talos"
 ARCHIVE = Path(
@@ -30,15 +26,6 @@ ARCHIVE = Path(
 #: the hands relative to the pelvis and to each other
 PAIRS = ("pelvis-left_hand", "pelvis-right_hand", "left_hand-right_hand")
 UNSEEN_ERROR = 0.02  # m, at the end and along the path
-
-
-@pytest.fixture(scope="module")
-def client(tmp_path_factory):
-    config = StudioConfig(
-        data_dir=tmp_path_factory.mktemp("data"), viser=False, rerun=False, seed_examples=False
-    )
-    with TestClient(create_app(config)) as c:
-        yield c
 
 
 def test_teach_fit_reproduce_an_unseen_context_on_the_talos_example(client):
