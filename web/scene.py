@@ -498,8 +498,15 @@ class TeachingScene:
                 recording.start(session.id, self.context(), self._label.value)
                 self._record.label = "Stop"
             else:
-                recording.stop(self._label.value)
+                stopped = recording.stop(self._label.value)
                 self._record.label = "Record"
+                if stopped.trim is not None and hasattr(self, "_curation_status"):
+                    span = stopped.trim
+                    self._curation_status.content = (
+                        f"stored {stopped.demo.title}: idle start and end trimmed, "
+                        f"{span.n_kept} of {span.n_samples} samples kept "
+                        f"({span.start:.2f}–{span.end:.2f} s); Undo brings back the whole take"
+                    )
         except ValueError as exc:
             self._status.content = f"⚠ {exc}"
             return

@@ -98,3 +98,32 @@ def test_trim_idle_false_and_a_still_recording_store_every_sample(client, sid):
     assert still["trim"] is None and still["untrimmed_id"] is None
     ids = {t["id"] for t in client.get(f"/api/sessions/{sid}/demonstrations/trash").json()}
     assert as_taken["id"] not in ids and still["id"] not in ids
+
+
+def test_the_scene_says_what_its_recording_kept_and_undo_restores_the_take(studio_and_client):
+    studio, client = studio_and_client
+    body = {"name": "scene", "robot": "dual_panda", "task_frames": FRAMES, "context_schema": SCHEMA}
+    sid = client.post("/api/sessions", json=body).json()["id"]
+    assert client.put("/api/studio/session", json={"session_id": sid}).status_code == 200
+    scene = studio.scene
+    scene._toggle_record(None)  # Record
+    assert studio.recording is not None
+    _wait_loop(client, 0.6)
+    ctrl = client.get("/api/controller").json()
+    goal = np.array(ctrl["targets"]["right_hand"]["position"]) + [0.0, -0.06, 0.04]
+    assert client.put(
+        "/api/controller/targets/right_hand", json={"position": goal.tolist()}
+    ).is_success
+    _wait_loop(client, 3.0)
+    scene._toggle_record(None)  # Stop
+    [demo] = studio.store.list_demonstrations(sid)
+    [trashed] = studio.store.list_trash(sid)
+    assert (trashed.reason, trashed.replaced_by) == ("trimmed", demo.id)
+    whole = trashed.demo.n_samples
+    assert scene._curation_status.content.startswith(
+        f"stored {demo.title}: idle start and end trimmed, {demo.n_samples} of {whole} samples"
+    )
+    assert demo.n_samples < whole
+    scene._undo_delete()  # the whole take comes back in place of the trimmed one
+    [back] = studio.store.list_demonstrations(sid)
+    assert (back.id, back.n_samples) == (trashed.demo.id, whole)
