@@ -118,6 +118,9 @@ class ContextIdentifier:
             demonstrations.
         velocity_weight: weight of the rates of change against the poses (0: poses only).
         mean_shrinkage: shrink the context means towards their common mean.
+        equal_counts: score every context (the categories, the novelty and the phase)
+            as if taught as often as the average context, rather than by its own
+            number of demonstrations.
     """
 
     def __init__(
@@ -134,6 +137,7 @@ class ContextIdentifier:
         prior_demos: float = 2.0,
         velocity_weight: float = 1.0,
         mean_shrinkage: bool = True,
+        equal_counts: bool = True,
     ):
         self.noise_position = noise_position
         self.noise_rotation = noise_rotation
@@ -147,6 +151,7 @@ class ContextIdentifier:
         self.prior_demos = prior_demos
         self.velocity_weight = velocity_weight
         self.mean_shrinkage = mean_shrinkage
+        self.equal_counts = equal_counts
 
     def fit(self, data: TrajectorySet, schema: ContextSchema) -> ContextIdentifier:
         """Store the mean and variance of every demonstrated context; return self.
@@ -192,8 +197,13 @@ class ContextIdentifier:
         # the shrinkage and the noisier rates would blur; the categories (and the
         # novelty and the phase) use the shrunk means and the rates.
         self.real_model_ = _shrink_means(self.means_, shrunk, pooled, counts, [], floor)
-        self.means_, self.vars_ = _shrink_means(self.means_, shrunk, pooled, counts, pool, floor)
-        self.dof_ = np.maximum(nu0 + dof, 1.0)
+        # The contexts are scored as if each had been taught equally often: how often
+        # the teacher showed a context is no evidence about a new motion, but through
+        # the variance of the mean and the degrees of freedom it would favour the
+        # context taught more often on every variable where the contexts do not differ.
+        scored = np.full_like(counts, counts.mean()) if self.equal_counts else counts
+        self.means_, self.vars_ = _shrink_means(self.means_, shrunk, pooled, scored, pool, floor)
+        self.dof_ = np.maximum(nu0 + scored - 1.0, 1.0)
         self.contexts_ = [
             schema.validate(data.contexts[g[0]]) if data.contexts else {} for g in groups
         ]
@@ -229,7 +239,8 @@ class ContextIdentifier:
 
         Under context ``k`` a variable of a new demonstration at a time is Student-t
         distributed with the context's mean, its shrunk predictive variance and
-        ``ν_k = prior_demos + n_k − 1`` degrees of freedom (the posterior predictive
+        ``ν_k = prior_demos + n_k − 1`` degrees of freedom (``n_k`` the mean number of
+        demonstrations per context with ``equal_counts``) (the posterior predictive
         of a normal with unknown mean and variance). Unlike ``D_k`` this counts the
         spread of a context: a context whose demonstrations vary (a tilt the teacher
         may or may not make) explains a motion without that variation worse than a

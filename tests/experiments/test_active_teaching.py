@@ -62,4 +62,7 @@ def test_context_identification_quick(tmp_path):
     # arms); HRC's tilt stays hard (a tilted demonstration may roll by almost nothing).
     assert m["rotate_object/categorical_accuracy@50%"]["value"] == 1.0
     assert m["assembly/categorical_accuracy@50%"]["value"] >= 0.85
-    assert m["categorical_accuracy@50%"]["value"] >= 0.86
+    assert m["categorical_accuracy@50%"]["value"] >= 0.88
+    # Scored by its own number of demonstrations, the held-out demonstration's context
+    # (one fewer) lost the tilt to its neighbour even on the whole motion.
+    assert m["hrc_carry/categorical_accuracy@100%"]["value"] >= 0.8
