@@ -27,7 +27,10 @@ import numpy as np
 import pinocchio as pin
 
 from robots import Robot
+from robots.hybrid import HybridRobot
 from sessions import InvalidInput, NotFound
+from wbc.actuation import ActuationModel, ClosedLoopSimulation
+from wbc.actuation.loop import ActuationLoop
 from wbc.bindings import CartesianBinding, PotentialFieldBinding
 from wbc.composition import WholeBodyController, build
 from wbc.limits import MAX_WEIGHT, check_bounded, check_position
@@ -63,11 +66,13 @@ PARKED = np.array([0.0, 0.0, -100.0])  # where the obstacle waits when removed (
 DEFAULT_CONTROLLER = ("velocity_qp", "qp")
 MAX_ACCEL = [5.0, 5.0, 5.0, 15.0, 15.0, 15.0]  # m/s², rad/s² (torque-level scenes)
 FIELD_DAMPING = 8.0  # 1/s: a torque-level field tracks its repulsive velocity with this gain
-#: scenes of the live loop; the actuation scenes need a series-parallel hybrid robot
-LIVE_SCENES = ("velocity", "velocity_qp", "acceleration", "acceleration_tsid")
+#: scenes of the live loop; ``actuation_velocity`` needs a fixed-base series-parallel
+#: hybrid robot (:class:`wbc.actuation.loop.ActuationLoop`)
+LIVE_SCENES = ("velocity", "velocity_qp", "acceleration", "acceleration_tsid", "actuation_velocity")
 #: scenes whose inequalities (limits, friction, torques) only the QP enforces
 _NEEDS_QP = {
     "velocity_qp": "joint position and velocity limits",
+    "actuation_velocity": "actuator position and velocity limits",
     "acceleration_tsid": "friction cones and torque limits",
 }
 #: a floating base has fallen when its height drops below this fraction of the start's
@@ -87,7 +92,12 @@ def check_controller(robot: Robot, scene: str, solver: str) -> None:
         InvalidInput: field ``scene`` or ``solver``, with the reason.
     """
     if scene not in LIVE_SCENES:
-        extra = " (actuation scenes need a series-parallel hybrid robot)" if scene in SCENES else ""
+        extra = (
+            " (of the actuation scenes it runs 'actuation_velocity', on a series-parallel "
+            "hybrid robot with a fixed base)"
+            if scene in SCENES
+            else ""
+        )
         raise InvalidInput(
             "scene", f"{scene!r} is not a live scene{extra}; live scenes: {', '.join(LIVE_SCENES)}"
         )
@@ -104,6 +114,27 @@ def check_controller(robot: Robot, scene: str, solver: str) -> None:
             f"'acceleration' gives no torques for the floating base of "
             f"{robot.name!r}; use 'acceleration_tsid' (contacts)",
         )
+    if scene == "actuation_velocity" and not _closed_loops(robot):
+        raise InvalidInput(
+            "scene",
+            f"'actuation_velocity' needs a series-parallel hybrid robot; {robot.name!r} "
+            f"has no closed loops",
+        )
+    if scene == "actuation_velocity" and robot.floating_base:
+        raise InvalidInput(
+            "scene",
+            f"the live loop runs 'actuation_velocity' on fixed bases only; "
+            f"{robot.name!r} has a floating base",
+        )
+
+
+def _closed_loops(robot: Robot) -> bool:
+    """Whether ``robot`` is a series-parallel hybrid robot with kinematic loops."""
+    return isinstance(robot, HybridRobot) and bool(robot.loops)
+
+
+def _is_actuation(scene: str) -> bool:
+    return scene.startswith("actuation_")
 
 
 @dataclass(frozen=True)
@@ -129,6 +160,11 @@ class LoopStats:
         restarts: loop processes restarted after a crash or stall.
         web_stalls: times the loop process saw the server stop beating for over 1 s.
         samples_lost: cycles whose samples the server could not hand to the hooks.
+        loop_residual: loop-closure violation (m) MuJoCo left within the latest physics
+            step of a hybrid robot, before the projection closed it (``None``: no loops,
+            or not measured where the loop runs).
+        mapping_residual: loop residual (m) of the configuration the actuation loop closed
+            on the measured actuators in the last cycle (``None``: not an actuation scene).
     """
 
     rate_hz: float
@@ -148,6 +184,8 @@ class LoopStats:
     restarts: int = 0
     web_stalls: int = 0
     samples_lost: int = 0
+    loop_residual: float | None = None
+    mapping_residual: float | None = None
 
 
 _NO_TWIST = np.zeros(6)
@@ -427,7 +465,9 @@ class LiveLoop(LoopBase):
     ):
         super().__init__(robot, frames, settings)
         root = self.root
-        self.sim = Simulation(robot)
+        # A hybrid robot's loops are projected closed after every physics step, whatever
+        # the scene: MuJoCo's soft loop equalities alone leave them open under load.
+        self.sim = ClosedLoopSimulation(robot) if _closed_loops(robot) else Simulation(robot)
         self.model = RobotModel(robot)
         self.model.update(self.sim.q, self.sim.v)
         if root != "world" and np.abs(self.model.frame_jacobian(root)).max() > 0.0:
@@ -442,6 +482,7 @@ class LiveLoop(LoopBase):
         self.check_spec(spec)
         self.spec = spec
         self.wbc, self.control = self._build(spec, targets=None)
+        self.model = self.wbc.model
         self._start_height = float(self.sim.q[2]) if robot.floating_base else 0.0
         self._fallen_at: float | None = None
         self.period = self.control.dt
@@ -546,7 +587,9 @@ class LiveLoop(LoopBase):
         # The controller of the spec on the loop's model, the targets (root_M_tip per
         # pose task) carried over, the fields around the obstacle, and the loop that
         # applies the level: joint references (velocity) or torques (acceleration).
-        wbc = build(spec, self.robot, self.model)
+        # Nothing of the loop changes here: the caller swaps in wbc.model with the control.
+        model = self._model_for(spec.scene.type)
+        wbc = build(spec, self.robot, model)
         if isinstance(wbc.solver, QPSolver) and "time_limit" not in spec.solver.settings:
             # No input may hold the loop (and the GIL) for long: an overrun falls back to
             # damped least squares and is counted. The budget is one period, but never
@@ -557,9 +600,32 @@ class LiveLoop(LoopBase):
             if isinstance(b, CartesianBinding) and targets and name in targets:
                 b.set_target(pose=targets[name])
             elif isinstance(b, PotentialFieldBinding):
-                root_M_world = self.model.relative_pose(b.task.root, "world")
+                root_M_world = model.relative_pose(b.task.root, "world")
                 b.set_target(center=root_M_world.act(self._obstacle))
+        if isinstance(model, ActuationModel):
+            bindings = list(wbc.bindings.values())
+            return wbc, ActuationLoop(self.sim, wbc.scene, wbc.solver, bindings, self.rate_hz)
         return wbc, wbc.make_loop(self.sim, self.rate_hz)
+
+    def _model_for(self, scene: str) -> RobotModel:
+        # Actuation scenes read the actuation-space model, the others the tree's; the model
+        # is kept while the level of description stays.
+        actuation = _is_actuation(scene)
+        if isinstance(self.model, ActuationModel) == actuation:
+            return self.model
+        model = ActuationModel(self.robot) if actuation else RobotModel(self.robot)
+        self._update_model(model, self.sim.q, self.sim.v)
+        return model
+
+    @staticmethod
+    def _update_model(model: RobotModel, q: np.ndarray, v: np.ndarray) -> None:
+        # An actuation-space model closes the loops on the measured actuators and takes
+        # the actuation velocities; a tree model takes the state as it is.
+        if isinstance(model, ActuationModel):
+            act = model.robot.actuated_q
+            model.update_actuators(q[act], v[model.u_index], q_guess=q)
+        else:
+            model.update(q, v)
 
     def set_spec(self, spec: ControllerSpec) -> None:
         """Replace the controller by ``spec`` between two cycles.
@@ -586,6 +652,7 @@ class LiveLoop(LoopBase):
             control.cycles = old.cycles
             self._fallbacks_before += old.fallback_count
             self.wbc, self.control, self.spec = wbc, control, spec
+            self.model = wbc.model
 
     def set_controller(self, scene: str | None = None, solver: str | None = None) -> None:
         """Switch the scene and/or solver between two cycles; targets and tasks carry over.
@@ -718,7 +785,7 @@ class LiveLoop(LoopBase):
             self._trajectory = None
             self._fallen_at = None
             self.sim.reset(q)
-            self.model.update(self.sim.q, self.sim.v)
+            self._update_model(self.model, self.sim.q, self.sim.v)
             self.control.reset_reference()
             for name, task in self.tasks.items():
                 task.weights = self._teach_weights(name)
@@ -829,7 +896,18 @@ class LiveLoop(LoopBase):
                 heartbeat_age_s=age,
                 fallen=self._fallen_at is not None,
                 base_height=float(self._state[1][2]) if self.robot.floating_base else 0.0,
+                **self._residuals(),
             )
+
+    def _residuals(self) -> dict:
+        # The closed-loop figures of a hybrid robot: what MuJoCo left open, what the
+        # actuation loop's mapping left open.
+        out = {}
+        if isinstance(self.sim, ClosedLoopSimulation):
+            out["loop_residual"] = self.sim.last_violation
+        if isinstance(self.control, ActuationLoop):
+            out["mapping_residual"] = self.control.mapping_residual
+        return out
 
     def timing(self) -> dict:
         """The recent cycles' start lateness and compute time, oldest first.
@@ -862,7 +940,7 @@ class LiveLoop(LoopBase):
                 self._diverged += 1
                 self.control.reset_reference()
             self._state = (self.sim.time, self.sim.q, self.sim.v)
-            self.model.update(self._state[1], self._state[2])
+            self._update_model(self.model, self._state[1], self._state[2])
             self._poses = self._frame_poses()
             if (
                 self.robot.floating_base

@@ -322,6 +322,16 @@ class LoopStatsOut(BaseModel):
 
     fallen: bool = Field(False, description="a floating base fell (cleared by a reset)")
     base_height: float = Field(0.0, description="height of a floating base (m; 0: fixed)")
+    loop_residual: float | None = Field(
+        None,
+        description="largest loop-closure violation (m) the physics left in the last cycle "
+        "of a hybrid robot, before the projection closed it (null: no loops, or not measured)",
+    )
+    mapping_residual: float | None = Field(
+        None,
+        description="loop residual (m) of the configuration closed on the measured actuators "
+        "(null: not an actuation scene)",
+    )
 
 
 class LoopTimingOut(BaseModel):

@@ -30,4 +30,6 @@ def stats_out(s: LoopStats) -> S.LoopStatsOut:
         restarts=s.restarts,
         fallen=s.fallen,
         base_height=s.base_height,
+        loop_residual=s.loop_residual,
+        mapping_residual=s.mapping_residual,
     )
