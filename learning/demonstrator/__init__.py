@@ -50,7 +50,8 @@ FAMILIES = (
 def family(name: str) -> TaskFamily:
     """Return the task family ``name``.
 
-    Arm families carry their robot: ``place_object@ur5`` (:mod:`.arm`); so do the
+    Arm families carry their robot: ``place_object@ur5`` (:mod:`.arm`; on a closed-loop
+    arm, :mod:`.hybrid_arm`); so do the
     humanoid families on another humanoid than g1: ``rotate_panel@talos``
     (:mod:`.humanoid_scaled`).
 
@@ -62,6 +63,10 @@ def family(name: str) -> TaskFamily:
 
         if name.partition("@")[0] in HUMANOID_FAMILIES:
             return humanoid_family(name)
+        from .hybrid_arm import hybrid_arm_family, is_hybrid_arm
+
+        if is_hybrid_arm(name.partition("@")[2]):
+            return hybrid_arm_family(name)
         from .arm import arm_family
 
         return arm_family(name)
@@ -72,10 +77,13 @@ def family(name: str) -> TaskFamily:
 
 
 def _perform(name: str, context: str, seed: int, start: int, n: int) -> list[Demonstration]:
+    from .hybrid_arm import HybridArmDemonstrator, HybridArmPlaceObject, HybridArmWipe
     from .runner import Demonstrator, context_seed
 
     fam = family(name)
-    dem = Demonstrator(fam)
+    # a closed-loop arm is demonstrated by the actuation-space controller the studio runs
+    hybrid = isinstance(fam, HybridArmPlaceObject | HybridArmWipe)
+    dem = HybridArmDemonstrator(fam) if hybrid else Demonstrator(fam)
     return [
         dem.perform(context, context_seed(seed, name, context, i)).demo for i in range(start, n)
     ]

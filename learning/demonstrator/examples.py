@@ -76,6 +76,8 @@ ARM_EXAMPLES = {
     "place_object@so_arm": ("P11", "P13", "P15", "P21", "P23", "P25"),
     "place_object@dual_ur5": ("P11", "P13", "P15", "P21", "P23", "P25"),
     "place_object@panda": ("P11", "P13", "P15", "P21", "P23", "P25"),
+    # a closed-loop elbow, demonstrated in actuation space (:mod:`.hybrid_arm`)
+    "place_object@hybrid_elbow_arm": ("P11", "P13", "P15", "P21", "P23", "P25"),
 }
 
 

@@ -3,4 +3,8 @@
 name: hybrid_elbow_arm
 builder: hybrid_elbow_arm
 driven_frames: [hand]
+# five joints: the hand's position and two of its rotations; it turns freely about its
+# own x axis (near vertical in the default posture) as the shoulder swings it sideways
+driven_tasks:
+  hand: {weights: [1.0, 1.0, 1.0, 0.0, 1.0, 1.0], ref_frame: tip}
 controller: {scene: actuation_velocity, solver: qp}

@@ -24,6 +24,7 @@ from learning.demonstrator.examples import ARM_EXAMPLES
 from server.app import create_app
 from server.config import StudioConfig
 from server.examples import ARM_EXAMPLE_PER_CONTEXT, arm_example_name
+from server.live import initial_controller
 from server.studio import Studio
 from sessions import SessionStore
 
@@ -35,6 +36,8 @@ HANDS = {
     "so_arm": ["hand"],
     "dual_ur5": ["left_hand", "right_hand"],
     "panda": ["hand"],
+    # closed-loop elbow: demonstrated in actuation space (learning.demonstrator.hybrid_arm)
+    "hybrid_elbow_arm": ["hand"],
 }
 
 
@@ -130,14 +133,18 @@ def test_teach_fit_reproduce_an_unseen_context_on_the_arm_example(client, robot)
 @pytest.mark.parametrize("robot", sorted(HANDS))
 def test_the_studio_opens_an_arm_on_its_example_session(tmp_path, robot):
     """``serve --robot <arm>`` on a store without that arm seeds its shipped examples."""
+    other = "ur5" if robot == "hybrid_elbow_arm" else "hybrid_elbow_arm"
     with SessionStore(tmp_path) as store:  # a store in use, with another robot's session
-        store.create_session("other", "hybrid_elbow_arm", ["base", "hand"], [])
+        store.create_session("other", other, ["base", "hand"], [])
     studio = Studio(StudioConfig(data_dir=tmp_path, viser=False, rerun=False, robot=robot))
     try:
         active = studio.active_session()
         assert active is not None and active.robot == robot
         assert studio.robot_name == robot
-        assert (studio.loop.scene_name, studio.loop.solver_name) == ("velocity_qp", "qp")
+        # the robot's default controller (a closed-loop arm's: actuation_velocity + qp)
+        assert (studio.loop.scene_name, studio.loop.solver_name) == initial_controller(
+            studio.loop.robot
+        )
         mine = [s for s in studio.store.list_sessions() if s.robot == robot]
         expected = sorted(arm_example_name(f) for f in ARM_EXAMPLES if f.endswith(f"@{robot}"))
         assert len(mine) == len(expected) >= 1
@@ -145,6 +152,6 @@ def test_the_studio_opens_an_arm_on_its_example_session(tmp_path, robot):
         assert len(demos) == 6 * ARM_EXAMPLE_PER_CONTEXT
         assert len(studio.store.list_models(active.id)) >= 1
         # only that arm's examples came in, not the whole shelf
-        assert {s.robot for s in studio.store.list_sessions()} == {"hybrid_elbow_arm", robot}
+        assert {s.robot for s in studio.store.list_sessions()} == {other, robot}
     finally:
         studio.stop()

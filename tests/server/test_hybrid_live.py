@@ -135,3 +135,20 @@ def test_actuation_scenes_that_do_not_fit_are_refused(name, scene, field, reason
     with pytest.raises(InvalidInput) as err:
         check_controller(robots.load(name), scene, "qp")
     assert err.value.field == field and reason in err.value.reason, err.value.reason
+
+
+def test_a_session_rooted_at_the_base_tracks_and_avoids_the_obstacle():
+    """Tasks rooted at ``base`` (the example session's root), the obstacle field acting."""
+    robot = robots.load("hybrid_elbow_arm")
+    loop = LiveLoop(robot, ["hand"], LoopSettings(root="base"))
+    assert isinstance(loop.control, ActuationLoop)
+    assert _drag(loop, [0.04, 0.0, -0.04], 2 * int(loop.rate_hz)) < 1e-3
+    hand = loop.poses()["hand"].translation
+    obstacle = hand + np.array([0.0, 0.0, -0.08])  # inside the field's 0.15 m
+    loop.set_obstacle(obstacle)
+    for _ in range(int(loop.rate_hz)):
+        loop.cycle()
+    moved = np.linalg.norm(loop.poses()["hand"].translation - obstacle)
+    print(f"obstacle at 8 cm: the hand moved to {moved * 100:.1f} cm")
+    assert moved > 0.08 + 5e-3
+    assert loop.stats().diverged == 0 and loop.control.unclosed_cycles == 0

@@ -20,6 +20,7 @@ import pytest
 from server.examples import example_spec
 from server.live import initial_controller, session_root
 from wbc import specs
+from wbc.actuation import ActuationModel
 from wbc.bindings import (
     AccelerationFieldBinding,
     AccelerationLimitBinding,
@@ -58,7 +59,10 @@ def hand_assembled_live(robot, frames, root, scene_name, solver_name, rate_hz):
     a radial field per frame and a posture; a floating base on acceleration level also
     gets the CoM, the pelvis orientation and the joint-limit avoidance.
     """
-    model = RobotModel(robot)
+    actuation = scene_name.startswith("actuation_")
+    model = ActuationModel(robot) if actuation else RobotModel(robot)
+    if actuation:  # a closed-loop arm's model reads its actuators (6.3.2)
+        model.update_actuators(robot.q0[robot.actuated_q], q_guess=robot.q0)
     world_M_root = model.relative_pose("world", root)
     tasks = {}
     for f in frames:  # the robot spec's driven_tasks weigh a hand's axes (a 5-dof arm)
@@ -83,7 +87,7 @@ def hand_assembled_live(robot, frames, root, scene_name, solver_name, rate_hz):
     extra = [com, pelvis, limits] if support else []
     all_tasks = [*tasks.values(), *avoid.values(), posture, *extra]
     cls = SCENES[scene_name]
-    if scene_name == "velocity_qp":
+    if scene_name in ("velocity_qp", "actuation_velocity"):
         scene = cls(model, all_tasks, dt=1.0 / rate_hz)
     elif scene_name == "acceleration_tsid":
         scene = cls(model, all_tasks, contacts=list(robot.contact_frames))
@@ -198,6 +202,9 @@ def assert_same_solutions(robot, built, hand, spread=0.3, seed=0, tol=1e-9):
     rng = np.random.default_rng(seed)
     worst = 0.0
     for q, qd in random_states(robot, rng, STATES, spread):
+        if isinstance(model, ActuationModel):  # closed loops, actuation velocities
+            model.update_actuators(q[robot.actuated_q], qd[model.u_index], q_guess=robot.q0)
+            q, qd = model.q.copy(), qd[model.u_index]
         model.update(q, qd)
         for b in bindings:
             b.update(model, scene.level)

@@ -327,6 +327,10 @@ class ActuationModel(RobotModel):
         """Pose ``root_M_tip`` of ``tip`` in the coordinates of ``root``."""
         return self.tree.relative_pose(root, tip)
 
+    def relative_pose_by_id(self, rid: int, tid: int) -> pin.SE3:
+        """``root_M_tip`` by frame ids, the tree's (shared: do not modify)."""
+        return self.tree.relative_pose_by_id(rid, tid)
+
     def rotation(self, frame: str) -> np.ndarray:
         """World rotation of ``frame`` (3×3)."""
         return self.tree.rotation(frame)
