@@ -7,9 +7,10 @@ Files live under ``$WBC_STUDIO_DEMO_CACHE`` or the user cache directory
 family's parameters (robot, frames, contexts, objects, postures, constants), the
 source of the modules that perform them (the family's module, the demonstrator and
 every ``learning``/``wbc``/``robots`` module they import, transitively; comments and
-docstrings do not count) and the versions of the simulator, the kinematics, the QP
-solver and the robot descriptions. Any change to one of those gives a new key, so a
-stale file is never read. A file holds the first ``n`` demonstrations of that
+docstrings do not count), the robot spec files (data the robots package reads, so a
+changed posture or task weighting is a change too) and the versions of the simulator,
+the kinematics, the QP solver and the robot descriptions. Any change to one of those
+gives a new key, so a stale file is never read. A file holds the first ``n`` demonstrations of that
 context; asking for more extends it, asking for fewer returns a prefix, so reduced
 and full runs share their data. Demonstration ``i`` depends only on
 ``(seed, family, context, i)``.
@@ -161,10 +162,24 @@ def _versions() -> dict[str, str]:
     return out
 
 
+def _robot_data_digests() -> dict[str, str]:
+    """SHA-256 of every data file of the ``robots`` package (its spec YAML files)."""
+    spec = importlib.util.find_spec("robots")
+    if spec is None or not spec.origin:
+        return {}
+    root = Path(spec.origin).parent
+    return {
+        f"robots/{p.relative_to(root)}": hashlib.sha256(p.read_bytes()).hexdigest()
+        for p in sorted(root.rglob("*"))
+        if p.is_file() and p.suffix in {".yaml", ".yml", ".json", ".urdf", ".xml"}
+    }
+
+
 @functools.cache
 def _code_digest(module: str) -> str:
     modules = code_modules((module, "learning.demonstrator.runner"))
     parts = {name: source_digest(path.read_text()) for name, path in modules.items()}
+    parts.update(_robot_data_digests())
     parts["versions"] = json.dumps(_versions(), sort_keys=True)
     return hashlib.sha256(json.dumps(parts, sort_keys=True).encode()).hexdigest()
 

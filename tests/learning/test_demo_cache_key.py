@@ -55,3 +55,40 @@ def test_files_live_under_the_key(tmp_path, monkeypatch):
     monkeypatch.setenv("WBC_STUDIO_DEMO_CACHE", str(tmp_path))
     key = cache.family_key("assembly")
     assert cache.cache_dir("assembly") == tmp_path / "demonstrations" / "assembly" / key
+
+
+def test_a_robot_spec_file_is_part_of_the_key(tmp_path, monkeypatch):
+    """Editing a robot's YAML (a posture, a task weighting) gives a new key."""
+    import importlib.util
+    import shutil
+    from pathlib import Path
+
+    origin = Path(importlib.util.find_spec("robots").origin).parent
+    digests = cache._robot_data_digests()
+    assert "robots/specs/dual_panda.yaml" in digests
+    assert "robots/specs/so_arm.yaml" in digests
+
+    copy = tmp_path / "robots"
+    shutil.copytree(origin, copy, ignore=shutil.ignore_patterns("__pycache__"))
+    spec_file = copy / "specs" / "dual_panda.yaml"
+    spec_file.write_text(spec_file.read_text() + "\n# a comment is a byte change too\n")
+
+    class _Spec:
+        origin = str(copy / "__init__.py")
+
+    real_find_spec = importlib.util.find_spec
+    monkeypatch.setattr(
+        cache.importlib.util,
+        "find_spec",
+        lambda name, *a: _Spec if name == "robots" else real_find_spec(name, *a),
+    )
+    changed = cache._robot_data_digests()
+    assert changed["robots/specs/dual_panda.yaml"] != digests["robots/specs/dual_panda.yaml"]
+    assert {k: v for k, v in changed.items() if "dual_panda" not in k} == {
+        k: v for k, v in digests.items() if "dual_panda" not in k
+    }
+    cache._code_digest.cache_clear()
+    edited = cache.family_key("rotate_object")
+    monkeypatch.undo()
+    cache._code_digest.cache_clear()
+    assert edited != cache.family_key("rotate_object")
