@@ -26,7 +26,9 @@ def test_guide_figures_and_cancel_a_job(tmp_path):
             # a fit job, cancelled from the page
             r = httpx.post(
                 served.url + f"api/sessions/{sid}/models/fit",
-                json={"model": "gmr", "grid": {"n_components": [3, 5, 8, 10]}},
+                # a grid long enough to be still running when the click lands, also on
+                # an idle machine (a four-value grid could end before the screenshot did)
+                json={"model": "gmr", "grid": {"n_components": [3, 5, 8, 10, 12, 15, 20, 25, 30]}},
                 headers={"x-wbc-studio": "1"},
             )
             assert r.status_code == 202, r.text
