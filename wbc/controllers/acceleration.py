@@ -17,10 +17,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from .. import kernels
 from .base import TrackingController, check_gain
 from .cartesian import CartesianPositionController
-from .joint import JointPositionController
+from .joint import JointPositionController, pd_acceleration
 
 __all__ = [
     "CartesianAccelerationController",
@@ -117,19 +116,7 @@ class CoMPositionController(TrackingController):
         reference_acceleration: np.ndarray | None = None,
     ) -> np.ndarray:
         """Desired CoM acceleration ``a_r + K_d (v_r − v) + K_p (c_r − c)`` (m/s²), saturated."""
-        zero = self.zero_feedforward
-        kernels.joint_acceleration(  # the same PD law on the 3 CoM coordinates
-            np.asarray(reference, dtype=float),
-            np.asarray(com, dtype=float),
-            self._index,
-            np.asarray(velocity, dtype=float),
-            self._index,
-            self.kp,
-            self.kd,
-            zero if reference_velocity is None else np.asarray(reference_velocity, dtype=float),
-            zero if reference_acceleration is None else np.asarray(reference_acceleration, float),
-            self.inverse_max_output,
-            self.error,
-            self.output,
+        # the same PD law on the 3 CoM coordinates as on joints
+        return pd_acceleration(
+            self, self._index, reference, com, velocity, reference_velocity, reference_acceleration
         )
-        return self.output

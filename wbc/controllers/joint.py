@@ -7,6 +7,41 @@ import numpy as np
 from .. import kernels
 from .base import TrackingController, check_gain
 
+
+def pd_acceleration(
+    controller,
+    index: np.ndarray,
+    reference: np.ndarray,
+    position: np.ndarray,
+    velocity: np.ndarray,
+    reference_velocity: np.ndarray | None,
+    reference_acceleration: np.ndarray | None,
+) -> np.ndarray:
+    """``a_r + K_d (v_r − v) + K_p (x_r − x)``, saturated, into ``controller.output`` (2.22).
+
+    The one PD law on acceleration level of the joint and CoM controllers; a missing
+    feedforward is zero. ``controller`` provides ``kp``, ``kd``, ``zero_feedforward``,
+    ``inverse_max_output``, ``error`` and ``output``; ``index`` selects the coordinates
+    of ``position`` and ``velocity`` (all of them for both controllers).
+    """
+    zero = controller.zero_feedforward
+    kernels.joint_acceleration(
+        np.asarray(reference, dtype=float),
+        np.asarray(position, dtype=float),
+        index,
+        np.asarray(velocity, dtype=float),
+        index,
+        controller.kp,
+        controller.kd,
+        zero if reference_velocity is None else np.asarray(reference_velocity, dtype=float),
+        zero if reference_acceleration is None else np.asarray(reference_acceleration, float),
+        controller.inverse_max_output,
+        controller.error,
+        controller.output,
+    )
+    return controller.output
+
+
 __all__ = ["JointPositionController"]
 
 
@@ -66,19 +101,6 @@ class JointPositionController(TrackingController):
         reference_acceleration: np.ndarray | None = None,
     ) -> np.ndarray:
         """Desired joint acceleration (2.22), saturated; returns :attr:`output`."""
-        zero = self.zero_feedforward
-        kernels.joint_acceleration(
-            np.asarray(reference, dtype=float),
-            np.asarray(q, dtype=float),
-            self._index,
-            np.asarray(qd, dtype=float),
-            self._index,
-            self.kp,
-            self.kd,
-            zero if reference_velocity is None else np.asarray(reference_velocity, dtype=float),
-            zero if reference_acceleration is None else np.asarray(reference_acceleration, float),
-            self.inverse_max_output,
-            self.error,
-            self.output,
+        return pd_acceleration(
+            self, self._index, reference, q, qd, reference_velocity, reference_acceleration
         )
-        return self.output
