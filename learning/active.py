@@ -298,6 +298,31 @@ def _parts(
     return [(lambda k, s=scale: np.asarray(k, dtype=float) / s, h2, c) for _, h2, c in parts]
 
 
+def _taught_contexts(data: TrajectorySet) -> np.ndarray:
+    """The encoded κ of each demonstrated context, shape (K, C)."""
+    return np.array([data.kappa[g[0]] for g in data.context_groups()])
+
+
+def _position_blocks(model, data: TrajectorySet, train: np.ndarray, schema):
+    """Per block of variables of :func:`_parts`: what the variance criteria weigh it by.
+
+    Yields ``(scaler, h2, n, signal, z_train)``: the block's context metric, its GP
+    length scale (floored), its number of position variables, the variance across the
+    demonstrated contexts of their mean trajectories on those variables (m²) and the
+    scaled taught contexts.
+    """
+    groups = data.context_groups()
+    means = np.array([data.x[g].mean(axis=0) for g in groups])  # (K, S, M)
+    pos = _position_mask(means.shape[2])
+    for scaler, h2, cols in _parts(model, train, data, schema):
+        sel = np.zeros(means.shape[2], dtype=bool)
+        sel[cols] = True
+        sel &= pos
+        signal = float(means[:, :, sel].var(axis=0).mean()) if len(groups) > 1 else 0.0
+        z_train = np.array([scaler(k) for k in train])
+        yield scaler, max(h2, 1e-12), int(sel.sum()), signal, z_train
+
+
 def integrated_variance_reduction(
     model: ConstraintModel,
     data: TrajectorySet,
@@ -328,31 +353,22 @@ def integrated_variance_reduction(
             leaves nothing to rank by; the look-ahead is about contexts not taught.
     """
     candidates = np.atleast_2d(np.asarray(candidates, dtype=float))
-    groups = data.context_groups()
-    train = np.array([data.kappa[g[0]] for g in groups])
+    train = _taught_contexts(data)
     reference = (
         np.vstack([candidates, train])
         if reference is None
         else np.atleast_2d(np.asarray(reference, dtype=float))
     )
-    means = np.array([data.x[g].mean(axis=0) for g in groups])
-    pos = _position_mask(means.shape[2])
     total = np.zeros(len(candidates))
     count = 0
-    for scaler, h2, cols in _parts(model, train, data, schema):
-        sel = np.zeros(means.shape[2], dtype=bool)
-        sel[cols] = True
-        sel &= pos
-        signal = float(means[:, :, sel].var(axis=0).mean()) if len(groups) > 1 else 0.0
-        z_train = np.array([scaler(k) for k in train])
+    for scaler, h2, n, signal, z_train in _position_blocks(model, data, train, schema):
         z_cand = np.array([scaler(k) for k in candidates])
         z_ref = np.array([scaler(k) for k in reference])
-        h2 = max(h2, 1e-12)
         cross = _gp_covariance(z_train, z_ref, z_cand, h2)  # (R, Q)
         own = np.maximum(np.diag(_gp_covariance(z_train, z_cand, z_cand, h2)), 0.0)
         gain = np.sum(cross**2, axis=0) / (own + NUGGET)
-        total += int(sel.sum()) * signal * gain
-        count += int(sel.sum())
+        total += n * signal * gain
+        count += n
     return total / max(count, 1)
 
 
@@ -379,21 +395,13 @@ def epistemic_variance(
             instead of the model's (see :func:`integrated_variance_reduction`).
     """
     kappa = np.atleast_2d(np.asarray(kappa, dtype=float))
-    groups = data.context_groups()
-    train = np.array([data.kappa[g[0]] for g in groups])
-    means = np.array([data.x[g].mean(axis=0) for g in groups])  # (K, S, M)
-    pos = _position_mask(means.shape[2])
+    train = _taught_contexts(data)
     total = np.zeros(len(kappa))
     count = 0
-    for scaler, h2, cols in _parts(model, train, data, schema):
-        sel = np.zeros(means.shape[2], dtype=bool)
-        sel[cols] = True
-        sel &= pos
-        signal = float(means[:, :, sel].var(axis=0).mean()) if len(groups) > 1 else 0.0
-        z_train = np.array([scaler(k) for k in train])
+    for scaler, h2, n, signal, z_train in _position_blocks(model, data, train, schema):
         z_query = np.array([scaler(k) for k in kappa])
-        total += int(sel.sum()) * signal * _gp_variance(z_train, z_query, max(h2, 1e-12))
-        count += int(sel.sum())
+        total += n * signal * _gp_variance(z_train, z_query, h2)
+        count += n
     return total / max(count, 1)
 
 
