@@ -214,8 +214,10 @@ class AskTellOptimizer(ABC):
                 if state["rollouts"] + self._next_size(state) > self.max_rollouts:
                     stopped = "rollouts"
                     break
+            # the time recorded with the last generation decides, so a run stopped on
+            # its time budget always reports at least that budget spent
             if history and self.max_seconds is not None:
-                if time.perf_counter() - start >= self.max_seconds:
+                if state["seconds"] >= self.max_seconds:
                     stopped = "seconds"
                     break
             X = self._ask(state)
