@@ -10,22 +10,26 @@ first pair between two end effectors, the goal task (*left*) the first pair
 rooted at the session's first task frame (world or base).
 The run, its history, the optimized profiles and a side-by-side comparison of the
 initial and optimized priorities in the same rollouts are stored with the session.
+The *compare* job computes that comparison afterwards for a run stored without it.
 """
 
 from __future__ import annotations
 
 import dataclasses
 import hashlib
+from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
 import pinocchio as pin
 
-from sessions import Corrupt, InvalidInput, SessionStore
+from sessions import Conflict, Corrupt, InvalidInput, NotFound, SessionStore
 
 from .jobs import JobContext, JobKind
 
 COSTS = ("f1", "f2", "f3", "f4")
+#: a run's configuration: what :func:`check_optimize` reads again for a compare job
+RUN_CONFIG = ("model_id", "context", "cost", "popsize", "generations", "n_basis", "steps")
 
 
 def check_optimize(store: SessionStore, session_id: str | None, params: dict) -> dict:
@@ -197,7 +201,13 @@ def build_problem(params: dict, model):
     return PriorityProblem(config, PriorityEncoding(seeds), cost, wbc), phase
 
 
-def side_by_side(problem, profiles: dict[str, np.ndarray], keep: str, goal: str) -> dict:
+def side_by_side(
+    problem,
+    profiles: dict[str, np.ndarray],
+    keep: str,
+    goal: str,
+    on_rollout: Callable[[int, int, str], None] | None = None,
+) -> dict:
     """Roll out priority profiles in the same conditions and report their metrics.
 
     Two conditions, each the same for every profile: the optimizer's own kinematic
@@ -209,6 +219,8 @@ def side_by_side(problem, profiles: dict[str, np.ndarray], keep: str, goal: str)
         profiles: label -> priorities (tasks, S).
         keep: the tracked task of the costs.
         goal: the goal task of the costs.
+        on_rollout: called as ``on_rollout(done, total, label)`` after each rollout
+            (``label`` is ``"<condition> <profile>"``), or None.
 
     Returns:
         ``{"kinematic": {label: metrics}, "physics": {label: metrics}}`` (see
@@ -220,14 +232,29 @@ def side_by_side(problem, profiles: dict[str, np.ndarray], keep: str, goal: str)
     # the physics rate: about 1 kHz, a whole number of steps per control period
     substeps = max(1, int(round(config.dt * 1000.0)))
     physics = dataclasses.replace(config, integrator="mujoco", physics_hz=substeps / config.dt)
-    out = {}
+    out, total = {}, 2 * len(profiles)
     for label, cfg in (("kinematic", config), ("physics", physics)):
         rollout = Rollout(cfg)
-        out[label] = {
-            name: trace_metrics(rollout.run(problem.params, w), keep, goal)
-            for name, w in profiles.items()
-        }
+        out[label] = {}
+        for name, w in profiles.items():
+            out[label][name] = trace_metrics(rollout.run(problem.params, w), keep, goal)
+            if on_rollout is not None:
+                on_rollout(sum(len(v) for v in out.values()), total, f"{label} {name}")
     return out
+
+
+def load_model(params: dict):
+    """The run's model, read from its file after the SHA-256 check.
+
+    Raises:
+        Corrupt: the file fails its check.
+    """
+    from .learn import model_from_bytes
+
+    data = Path(params["model_file"]).read_bytes()
+    if hashlib.sha256(data).hexdigest() != params["model_sha256"]:
+        raise Corrupt(f"model {params['model_id']}: its file fails its SHA-256 check (damaged)")
+    return model_from_bytes(data)
 
 
 def run_optimize(params: dict, ctx: JobContext) -> dict:
@@ -236,13 +263,9 @@ def run_optimize(params: dict, ctx: JobContext) -> dict:
 
     from learning.optim import CMAES, make_backend
 
-    from .learn import model_from_bytes
     from .rerun_timeline import log_profiles
 
-    data = Path(params["model_file"]).read_bytes()
-    if hashlib.sha256(data).hexdigest() != params["model_sha256"]:
-        raise Corrupt(f"model {params['model_id']}: its file fails its SHA-256 check (damaged)")
-    model = model_from_bytes(data)
+    model = load_model(params)
     problem, phase = build_problem(params, model)
     names = params["pairs"]
     z0 = np.zeros(problem.dimension)
@@ -290,10 +313,7 @@ def run_optimize(params: dict, ctx: JobContext) -> dict:
         curves[f"priorities/{name}/optimized"] = profiles[j]
     log_profiles(rec, phase * params["duration_s"], curves)
     return {
-        "config": {
-            k: params[k]
-            for k in ("model_id", "context", "cost", "popsize", "generations", "n_basis", "steps")
-        },
+        "config": {k: params[k] for k in RUN_CONFIG},
         "seed_cost": seed_cost,
         "best_cost": best_cost,
         "seed_kept": seed_kept,
@@ -330,6 +350,96 @@ def optimize_params_schema() -> dict:
 
     return OptimizeIn.model_json_schema()
 
+
+def check_compare(store: SessionStore, session_id: str | None, params: dict) -> dict:
+    """Validate a *compare* request: a stored priority run without side-by-side metrics.
+
+    The run's configuration goes through :func:`check_optimize` again, so the job
+    rebuilds the problem the optimize job solved (same references, gains and start).
+
+    Params: ``run_id``.
+
+    Raises:
+        InvalidInput: a missing or unknown parameter. NotFound: no such run in the
+            session. Conflict: the run is not a priority optimization, has its metrics
+            already, or its configuration no longer fits the session or model.
+    """
+    if session_id is None:
+        raise InvalidInput("session_id", "a compare job needs a session")
+    extra = set(params) - {"run_id"}
+    if extra:
+        raise InvalidInput(f"params.{sorted(extra)[0]}", "unknown parameter")
+    rid = params.get("run_id")
+    if not isinstance(rid, str):
+        raise InvalidInput("params.run_id", "missing")
+    found = store.list_optimization_runs(session_id, rid)
+    if not found:
+        raise NotFound(f"no optimization run {rid!r}")
+    run = found[0]
+    r, config = run.result, run.config
+    shape = (
+        isinstance(r, dict)
+        and isinstance(config, dict)
+        and all(k in r for k in ("seed_priorities", "priorities", "tasks"))
+    )
+    if not shape:
+        raise Conflict(f"optimization run {rid}: not a priority optimization")
+    if r.get("comparison") is not None:
+        raise Conflict(f"optimization run {rid}: its side-by-side metrics are stored already")
+    try:
+        out = check_optimize(store, session_id, {k: config[k] for k in RUN_CONFIG if k in config})
+    except InvalidInput as exc:
+        reason = f"its configuration no longer fits ({exc})"
+        raise Conflict(f"optimization run {rid}: {reason}") from None
+    profiles = {"initial": r["seed_priorities"], "optimized": r["priorities"]}
+    for name, p in profiles.items():
+        if np.shape(p) != (len(out["pairs"]), out["steps"]) or r["tasks"] != out["pairs"]:
+            raise Conflict(f"optimization run {rid}: {name} profiles of another shape")
+    return {**out, "run_id": rid, "profiles": profiles}
+
+
+def run_compare(params: dict, ctx: JobContext) -> dict:
+    """Job body: the side-by-side rollouts of a stored run's initial and optimized priorities."""
+    model = load_model(params)
+    ctx.progress(0.05, "rebuilding the run's rollouts")
+    problem, _ = build_problem(params, model)
+    profiles = {k: np.asarray(v, dtype=float) for k, v in params["profiles"].items()}
+
+    def on_rollout(done: int, total: int, label: str) -> None:
+        ctx.check_cancel()
+        ctx.progress(0.05 + 0.9 * done / total, f"side-by-side {done}/{total}: {label}")
+
+    comparison = side_by_side(problem, profiles, params["keep"], params["goal"], on_rollout)
+    return {"run_id": params["run_id"], "comparison": comparison}
+
+
+def finish_compare(store: SessionStore, job, result: dict) -> dict:
+    """Store the metrics with the run; the job keeps the run's id."""
+    rid = result["run_id"]
+    (run,) = store.list_optimization_runs(job.session_id, rid)
+    store.set_optimization_result(
+        job.session_id, rid, {**run.result, "comparison": result["comparison"]}
+    )
+    return {"optimization_run_id": rid}
+
+
+def compare_params_schema() -> dict:
+    """The JSON schema of a compare job's parameters (what :func:`check_compare` accepts)."""
+    return {
+        "type": "object",
+        "properties": {"run_id": {"type": "string", "description": "the stored run"}},
+        "required": ["run_id"],
+        "additionalProperties": False,
+    }
+
+
+COMPARE = JobKind(
+    "server.optimize:run_compare",
+    finish=finish_compare,
+    check=check_compare,
+    params_schema=compare_params_schema,
+    needs_session=True,
+)
 
 OPTIMIZE = JobKind(
     "server.optimize:run_optimize",

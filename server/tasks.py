@@ -6,7 +6,7 @@ from sessions import InvalidInput, SessionStore
 
 from .jobs import JobContext, JobKind
 from .learn import FIT
-from .optimize import OPTIMIZE
+from .optimize import COMPARE, OPTIMIZE
 
 
 def run_experiment(params: dict, ctx: JobContext) -> dict:
@@ -65,6 +65,7 @@ def experiment_params_schema() -> dict:
 JOB_KINDS: dict[str, JobKind] = {
     "fit": FIT,
     "optimize": OPTIMIZE,
+    "compare": COMPARE,
     "experiment": JobKind(
         "server.tasks:run_experiment",
         check=check_experiment,

@@ -986,6 +986,20 @@ class SessionStore:
             )
         return self.list_optimization_runs(session_id, rid)[0]
 
+    def set_optimization_result(self, session_id: str, run_id: str, result: dict) -> None:
+        """Replace a stored run's result (a computation added to it afterwards).
+
+        Raises:
+            NotFound: no such run in the session.
+        """
+        with self._tx() as c:
+            n = c.execute(
+                "UPDATE optimization_runs SET result=? WHERE session_id=? AND id=?",
+                (canonical_json(result), session_id, run_id),
+            ).rowcount
+        if n != 1:
+            raise NotFound(f"no optimization run {run_id!r}")
+
     def list_optimization_runs(
         self, session_id: str, run_id: str | None = None
     ) -> list[OptimizationRunInfo]:

@@ -120,6 +120,14 @@ def get_optimization(session: SessionDep, rid: str, services: ServicesDep) -> S.
         raise Conflict(f"optimization run {rid}: not a priority optimization") from None
 
 
+@router.post(
+    "/optimizations/{rid}/compare", response_model=S.JobOut, status_code=202, responses=ERRORS
+)
+def compare_optimization(session: SessionDep, rid: str, services: ServicesDep) -> S.JobOut:
+    """Start a job computing a stored run's side-by-side metrics (runs stored without them)."""
+    return S.JobOut(**services.optimize.compare(session.id, rid).to_dict())
+
+
 @router.post("/optimizations/{rid}/apply", response_model=S.ApplyOut, responses=ERRORS)
 def apply_optimization(
     session: SessionDep, rid: str, body: S.ApplyIn, services: ServicesDep

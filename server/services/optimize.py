@@ -29,6 +29,16 @@ class OptimizeService(Service):
         """
         return self.studio.services.jobs.submit("optimize", dict(params), session_id)
 
+    def compare(self, session_id: str, run_id: str) -> sessions.JobInfo:
+        """Queue a *compare* job: the side-by-side metrics of a run stored without them.
+
+        Raises:
+            NotFound: unknown run. Conflict: not a priority run, metrics stored already,
+                or a configuration that no longer fits (see :func:`server.optimize.check_compare`).
+        """
+        self.view(session_id, run_id)  # the same 404 and 409 as the run's view
+        return self.studio.services.jobs.submit("compare", {"run_id": run_id}, session_id)
+
     def runs(self, session_id: str) -> list[sessions.OptimizationRunInfo]:
         """A session's finished optimization runs."""
         return self.studio.store.list_optimization_runs(session_id)

@@ -110,3 +110,50 @@ def test_fit_dialog_refusal_and_optimize_view_apply(tmp_path):
             page.screenshot(path=OUT / "optimization-applied.png", timeout=120_000)
             browser.close()
         studio.loop.reset()
+
+
+@pytest.mark.timeout(900)
+def test_compute_comparison_for_a_run_stored_without_metrics(tmp_path):
+    with ServedStudio(tmp_path) as served:
+        studio = served.studio
+        sid = studio.active_session_id
+        (model,) = studio.store.list_models(sid)
+        params = {"model_id": model.id, "cost": "f2", "popsize": 4, "generations": 1}
+        job = studio.services.optimize.submit(sid, {**params, "steps": 30})
+        wait_for(lambda: studio.store.get_job(job.id).state == "succeeded", timeout=600, step=1)
+        (done,) = studio.store.list_optimization_runs(sid)
+        # the same run as a store written before side-by-side runs existed has it
+        result = {k: v for k, v in done.result.items() if k != "comparison"}
+        old = studio.store.add_optimization_run(sid, done.config, result, model_id=model.id)
+        OUT.mkdir(parents=True, exist_ok=True)
+        with sync_playwright() as p:
+            browser = p.chromium.launch(executable_path=CHROMIUM, headless=True, args=ARGS)
+            page = browser.new_page(viewport={"width": 1200, "height": 1000})
+            page.goto(served.url)
+            page.locator(f'#opt-view[data-run="{old.id}"]').wait_for(timeout=120_000)
+            button = page.locator("#opt-compare")
+            assert button.is_visible() and button.get_attribute("title")
+            assert "press Compute comparison" in page.locator("#opt-costs").inner_text()
+            _click(page, "#opt-compare")
+            status = page.locator("#opt-compare-result")
+            wait_for(lambda: status.inner_text() == "comparison stored", timeout=600, step=1)
+            (stored,) = studio.store.list_optimization_runs(sid, old.id)
+            assert stored.result["comparison"] == done.result["comparison"]
+            table = page.locator("#opt-costs")
+            assert "kinematic" in table.inner_text() and not button.is_visible()
+            # the objective row: kinematic and physics, initial and optimized, as stored
+            cells = table.locator("tr").nth(2).locator("td").all_inner_texts()
+            assert cells[0] == "f2 (objective)"
+            c = done.result["comparison"]
+            shown = [float(v) for v in cells[1:]]
+            expected = [c[k][p]["costs"]["f2"] for k in ("kinematic", "physics") for p in c[k]]
+            assert np.allclose(shown, expected, rtol=5e-3), (shown, expected)
+            # the other run had its metrics all along: no button there
+            page.select_option("#opt-runs", done.id)
+            page.locator(f'#opt-view[data-run="{done.id}"]').wait_for(timeout=30_000)
+            wait_for(lambda: not button.is_visible(), timeout=10)
+            page.select_option("#opt-runs", old.id)
+            page.locator(f'#opt-view[data-run="{old.id}"]').wait_for(timeout=30_000)
+            page.locator("#opt-view").scroll_into_view_if_needed()
+            page.screenshot(path=OUT / "optimization-compared.png", timeout=120_000)
+            browser.close()

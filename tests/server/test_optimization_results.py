@@ -219,3 +219,67 @@ def test_a_stored_run_of_another_shape_is_a_409_and_plays_nothing(client, sessio
     r = client.post(f"/api/sessions/{sid}/optimizations/{junk.id}/apply", json={})
     assert r.status_code == 409 and junk.id in r.json()["detail"], r.text
     assert client.get("/api/controller").json()["playing"] is False
+
+
+def _a_run_with_metrics(client, sid):
+    """A stored run of this module's session with its side-by-side metrics (small if new)."""
+    store = client.app.state.studio.store
+    for run in store.list_optimization_runs(sid):
+        if run.result.get("comparison"):
+            return run
+    model = client.get(f"/api/sessions/{sid}/models").json()[0]
+    body = {"model_id": model["id"], "cost": "f2", "popsize": 4, "generations": 1, "steps": 30}
+    r = client.post(f"/api/sessions/{sid}/optimize", json=body)
+    assert r.status_code == 202, r.text
+    rid = _wait_run(client, sid, r.json()["id"])["id"]
+    return store.list_optimization_runs(sid, rid)[0]
+
+
+def test_compare_computes_the_metrics_an_old_run_lacks(client, session):
+    sid = session["id"]
+    store = client.app.state.studio.store
+    done = _a_run_with_metrics(client, sid)
+    # the same run as a store written before side-by-side runs existed has it
+    old_result = {k: v for k, v in done.result.items() if k != "comparison"}
+    old = store.add_optimization_run(sid, done.config, old_result, model_id=done.model_id)
+    url = f"/api/sessions/{sid}/optimizations/{old.id}"
+    assert client.get(url).json()["comparison"] is None
+
+    r = client.post(f"{url}/compare")
+    assert r.status_code == 202, r.text
+    job = r.json()
+    assert job["kind"] == "compare" and job["session_id"] == sid
+    events = sse_events(client, f"/api/jobs/{job['id']}/events", timeout=600)
+    assert events[-1]["state"] == "succeeded", events[-1]["error"]
+    assert events[-1]["result"]["optimization_run_id"] == old.id
+    # progress after each rollout (two conditions × two profiles); the runner writes at
+    # most ten a second, so a fast rollout's event may be coalesced into the next one
+    steps = [e["message"].split(":")[0] for e in events if e["message"].startswith("side-by")]
+    done_rollouts = [int(m.split()[1].split("/")[0]) for m in steps]
+    assert done_rollouts == sorted(set(done_rollouts)) and done_rollouts[-1] == 4, steps
+    progress = [e["progress"] for e in events]
+    assert progress == sorted(progress) and progress[-1] == 1.0
+
+    # the numbers the optimize job stored for the same run, and the rest unchanged
+    view = client.get(url).json()
+    assert view["comparison"] == done.result["comparison"]
+    (stored,) = store.list_optimization_runs(sid, old.id)
+    assert {k: v for k, v in stored.result.items() if k != "comparison"} == old_result
+    assert stored.config == old.config and stored.created == old.created
+
+    # a second request finds the metrics stored (409); unknown runs are 404, junk 409
+    jobs = client.get("/api/jobs").json()
+    again = client.post(f"{url}/compare")
+    assert again.status_code == 409 and "stored already" in again.json()["detail"], again.text
+    missing = client.post(f"/api/sessions/{sid}/optimizations/0123456789ab/compare")
+    assert missing.status_code == 404, missing.text
+    assert client.post(
+        f"/api/sessions/0123456789ab/optimizations/{old.id}/compare"
+    ).status_code == (404)
+    junk = store.add_optimization_run(sid, {"cost": "f1"}, {"best": 1}, model_id=done.model_id)
+    r = client.post(f"/api/sessions/{sid}/optimizations/{junk.id}/compare")
+    assert r.status_code == 409 and junk.id in r.json()["detail"], r.text
+    # the generic jobs route applies the same rules
+    r = client.post("/api/jobs", json={"kind": "compare", "session_id": sid, "params": {}})
+    assert r.status_code == 422 and r.json()["field"] == "params.run_id", r.text
+    assert client.get("/api/jobs").json() == jobs  # nothing refused was queued
