@@ -77,6 +77,8 @@ class Health(BaseModel):
     viser: bool = Field(description="whether the viser scene runs")
     diverged: int = Field(0, description="simulation divergences caught (state restored)")
     fallbacks: int = Field(0, description="QP solves that fell back to damped least squares")
+    diverged_since_reset: int = Field(0, description="divergences since the last reset")
+    fallbacks_since_reset: int = Field(0, description="QP fallbacks since the last reset")
     fallen: bool = Field(False, description="a floating base fell (cleared by a reset)")
     loop_impl: Literal["thread", "process"] = Field(description="where the control loop runs")
     loop_alive: bool = Field(description="whether the loop's thread or process runs")

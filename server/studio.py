@@ -114,6 +114,8 @@ class Studio:
 
             job_kinds = JOB_KINDS
         self.job_events = JobEvents()
+        # a job's end changes what the scene lists (a fitted model, a run) wherever it began
+        self.job_events.on_final(lambda job: self.notify())
         self.jobs = JobRunner(
             self.store,
             job_kinds,

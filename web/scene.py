@@ -31,13 +31,43 @@ GIZMO_SCALE = 0.18
 GIZMO_TOLERANCE = (1e-4, 1e-7)
 #: seconds after the last drag event before the redraw moves gizmos again
 DRAG_QUIET_S = 0.5
-CAMERA_POSITION = (1.9, -1.1, 1.9)  # m, world: in front of the table, to the right
-CAMERA_LOOK_AT = (0.35, 0.0, 1.0)
+#: the camera looks at the robot from this side: in front, to the right, above (world)
+CAMERA_DIRECTION = np.array([1.55, -1.1, 0.9]) / np.linalg.norm([1.55, -1.1, 0.9])
+#: camera distance per metre of the robot's half extent, and its bounds (m)
+CAMERA_DISTANCE = (2.5, 0.8, 3.5)
 #: colors of demonstration paths (RGB), one per demonstration in list order
 DEMO_COLORS = ((40, 90, 200), (150, 60, 170), (0, 140, 150), (120, 120, 40), (200, 80, 120))
 #: the demonstrations drawn with a reproduction, and their color
 NEAREST_K = 2
 NEAREST_COLOR = (235, 140, 20)
+
+
+def camera_view(robot, q: np.ndarray, targets: list[np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
+    """Where the camera stands and looks so that the robot and its targets fill the view.
+
+    Robots span 0.3 m (so_arm) to 1.6 m (talos), standing on the floor or raised on
+    a stand: one fixed camera frames some of them and leaves others a speck.
+
+    Args:
+        robot: the live robot (its pinocchio model).
+        q: its configuration.
+        targets: the gizmos' positions (m, world).
+
+    Returns:
+        ``(position, look_at)`` (m, world): the look-at point lies halfway between the
+        middle of the box around every frame and the targets' mean (the work is done
+        at the hands); the distance grows with the box's half diagonal.
+    """
+    data = robot.model.createData()
+    pin.framesForwardKinematics(robot.model, data, q)
+    points = np.array([f.translation for f in data.oMf] + [np.asarray(t) for t in targets])
+    lo, hi = points.min(axis=0), points.max(axis=0)
+    look = 0.5 * (lo + hi)
+    if targets:
+        look = 0.5 * (look + np.mean(targets, axis=0))
+    scale, near, far = CAMERA_DISTANCE
+    distance = float(np.clip(scale * 0.5 * np.linalg.norm(hi - lo), near, far))
+    return look + distance * CAMERA_DIRECTION, look
 
 
 class ServicesPort(Protocol):
@@ -102,9 +132,6 @@ class TeachingScene:
     def start(self) -> None:
         """Build the scene and start redrawing."""
         self.server.scene.set_up_direction("+z")
-        cam = self.server.initial_camera
-        cam.look_at = CAMERA_LOOK_AT
-        cam.position = CAMERA_POSITION
         self.server.scene.add_grid("/ground", width=3.0, height=3.0, cell_size=0.1)
         self._build_robot()
         self._build_gui()
@@ -161,7 +188,15 @@ class TeachingScene:
             self._cfg_index = np.array([model.joints[model.getJointId(n)].idx_q for n in names])
             self._robot_name = robot.name
             self._generation = live.generation
-            for frame, pose in live.targets().items():
+            targets = live.targets()
+            _, q, _ = live.state()
+            position, look = camera_view(robot, q, [p.translation for p in targets.values()])
+            # a new viewer starts there; one watching already is moved on a robot change
+            for cam in [self.server.initial_camera] + [
+                c.camera for c in self.server.get_clients().values()
+            ]:
+                cam.look_at, cam.position = look, position
+            for frame, pose in targets.items():
                 handle = self.server.scene.add_transform_controls(
                     f"/targets/{frame}",
                     scale=GIZMO_SCALE,
@@ -295,7 +330,6 @@ class TeachingScene:
             )
             self._alert_reset.on_click(lambda _: self._reset())
             self._alert_reset.visible = False
-            self._alert_seen = (0, 0)
             self._gui += [self._title, self._status, self._take, self._alert, self._alert_reset]
             if session is not None:
                 folder = gui.add_folder("Record")
@@ -500,6 +534,7 @@ class TeachingScene:
             else:
                 stopped = recording.stop(self._label.value)
                 self._record.label = "Record"
+                self._label.value = ""  # a label names one take: the next one gets its own
                 if stopped.trim is not None and hasattr(self, "_curation_status"):
                     span = stopped.trim
                     self._curation_status.content = (
@@ -514,15 +549,12 @@ class TeachingScene:
 
     def _reset(self) -> None:
         self.services.live.reset()  # moves the gizmos back through targets_reset
-        stats = self.services.live.stats()
-        self._alert_seen = (stats.diverged, stats.fallbacks)
         self._refresh_alert()
 
     def alert_text(self) -> str:
         """What went wrong in the loop since the last reset ("" when nothing did)."""
         stats = self.services.live.stats()
-        diverged = stats.diverged - self._alert_seen[0]
-        fallbacks = stats.fallbacks - self._alert_seen[1]
+        diverged, fallbacks = self.services.live.alerts_since_reset()
         lines = []
         if stats.fallen:
             lines.append(
@@ -802,7 +834,10 @@ class TeachingScene:
                         )
                     )
                 self.nearest_drawn.append(near.demo.id)
-            lines.append(f"{near.demo.title} (distance {near.distance:.2f})")
+            # the picker's name: takes of one context often share their label
+            options = getattr(self, "_demo_options", {})
+            name = next((k for k, v in options.items() if v == near.demo.id), near.demo.title)
+            lines.append(f"{name}, distance {near.distance:.2f}")
         if hasattr(self, "_curation_status"):
             self._curation_status.content = (
                 "reproduction (green) against its nearest demonstrations (orange): "

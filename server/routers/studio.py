@@ -17,6 +17,7 @@ router = APIRouter(prefix="/api", tags=["studio"])
 def health(st: StudioDep) -> S.Health:
     """Liveness and control-loop figures."""
     s = st.loop.stats()
+    diverged_since_reset, fallbacks_since_reset = st.services.live.alerts_since_reset()
     return S.Health(
         status="ok" if s.alive and not s.stalled else "degraded",
         loop_hz=s.measured_hz,
@@ -30,6 +31,8 @@ def health(st: StudioDep) -> S.Health:
         viser=st.scene is not None,
         diverged=s.diverged,
         fallbacks=s.fallbacks,
+        diverged_since_reset=diverged_since_reset,
+        fallbacks_since_reset=fallbacks_since_reset,
         fallen=s.fallen,
         loop_impl=s.impl,
         loop_alive=s.alive,

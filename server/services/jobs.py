@@ -8,6 +8,7 @@ itself, so no client polls the store.
 from __future__ import annotations
 
 import asyncio
+import logging
 import threading
 from collections.abc import Callable
 
@@ -15,6 +16,8 @@ import sessions
 from sessions.store import JOB_FINAL
 
 from .base import Service
+
+log = logging.getLogger(__name__)
 
 #: how many finished jobs the publisher keeps the last state of
 _KEEP_FINISHED = 256
@@ -49,6 +52,11 @@ class JobEvents:
         self._lock = threading.Lock()
         self._subscribers: dict[str, list[JobSubscription]] = {}
         self._latest: dict[str, sessions.JobInfo] = {}
+        self._on_final: list[Callable[[sessions.JobInfo], None]] = []
+
+    def on_final(self, callback: Callable[[sessions.JobInfo], None]) -> None:
+        """Call ``callback(job)`` when a job ends (after its result is stored)."""
+        self._on_final.append(callback)
 
     def write(self, change: Callable[[], sessions.JobInfo]) -> sessions.JobInfo:
         """Run ``change`` (a store write returning the job) and publish its result.
@@ -70,6 +78,12 @@ class JobEvents:
                 for jid in [j for j, v in self._latest.items() if v.state in JOB_FINAL]:
                     if jid != job.id and jid not in self._subscribers:
                         del self._latest[jid]
+        if job.state in JOB_FINAL:
+            for callback in self._on_final:
+                try:
+                    callback(job)
+                except Exception:  # a listener's failure is not the job's
+                    log.exception("a listener of job %s's end failed", job.id)
         return job
 
     def subscribe(

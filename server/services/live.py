@@ -119,6 +119,16 @@ class LiveService(Service):
         """Counters of the loop (:class:`server.live.LoopStats`)."""
         return self.studio.loop.stats()
 
+    def alerts_since_reset(self) -> tuple[int, int]:
+        """Divergences and QP fallbacks since the last reset: what the page and scene warn of.
+
+        The loop's counters run from its start; a reset (from the page, the scene or
+        the API) acknowledges what happened before it.
+        """
+        s = self.studio.loop.stats()
+        diverged, fallbacks = getattr(self, "_alerts_seen", (0, 0))
+        return max(0, s.diverged - diverged), max(0, s.fallbacks - fallbacks)
+
     def targets(self) -> dict[str, pin.SE3]:
         """End-effector targets (world)."""
         return self.studio.loop.targets()
@@ -200,8 +210,13 @@ class LiveService(Service):
         return task
 
     def reset(self) -> None:
-        """Put the robot back to its default posture, targets at its hands."""
+        """Put the robot back to its default posture, targets at its hands.
+
+        The warnings of :meth:`alerts_since_reset` start again from zero.
+        """
         self.studio.loop.reset()
+        s = self.studio.loop.stats()
+        self._alerts_seen = (s.diverged, s.fallbacks)
         scene = self._scene()
         if scene is not None:
             scene.targets_reset()

@@ -44,3 +44,30 @@ def test_the_page_radio_and_the_scene_picker_follow_each_other(served):
         wait_for(lambda: radio(second).is_checked(), timeout=30)
         assert not radio(first).is_checked()
         page.locator("#models-panel").screenshot(path=OUT / "model-pick.png")
+
+
+def test_a_model_fitted_from_the_page_joins_the_scene_picker(served):
+    # the scene used to refresh its picker only after a fit it had started itself
+    studio = served.studio
+    sid = studio.active_session_id
+    scene = studio.scene
+    before = {m.id for m in studio.store.list_models(sid)}
+    with open_page(served.url) as page:
+        page.locator("#fit-open").click(timeout=120_000)
+        page.locator("#fit-dialog[open]").wait_for()
+        page.locator('#fit-dialog [data-name="n_components"]').fill("3")
+        page.fill("#fit-samples", "30")
+        page.locator("#fit-submit").click()
+        page.locator("#fit-dialog[open]").wait_for(state="detached", timeout=20_000)
+        wait_for(lambda: len(studio.store.list_models(sid)) == len(before) + 1, timeout=600, step=1)
+        (new,) = [m for m in studio.store.list_models(sid) if m.id not in before]
+        assert new.hyperparameters["n_components"] == 3
+        wait_for(lambda: new.id in scene._model_options.values(), timeout=30)
+        active = studio.services.models.active(sid).model.id
+        assert scene._model_options[scene._model_pick.value] == active
+        # the viewer's dropdown lists it
+        label = next(k for k, v in scene._model_options.items() if v == new.id)
+        frame = page.frame_locator("#scene")
+        frame.get_by_label("model", exact=True).click(timeout=60_000)
+        frame.get_by_role("option", name=label, exact=True).wait_for(timeout=30_000)
+        page.locator("#scene").screenshot(path=OUT / "scene-model-after-page-fit.png")

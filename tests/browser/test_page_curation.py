@@ -237,6 +237,11 @@ def test_scene_draws_demo_paths_and_the_reproduction_against_its_nearest(scene_p
         headers={"X-WBC-Studio": "1"},
     ).json()
     assert scene.nearest_drawn == [n["demonstration"]["id"] for n in near]
+    # named as the picker names them (two takes of a context often share a label)
+    names = {v: k for k, v in scene._demo_options.items()}
+    status = scene._curation_status.content
+    shown = [names[n["demonstration"]["id"]] for n in near]
+    assert len(set(shown)) == 2 and all(f"{s}, distance" in status for s in shown), status
     assert sorted(scene.shown_demo_paths()) == sorted(d["id"] for d in demos[:2])
     scene_page.wait_for_timeout(1500)  # the browser draws the new lines
     scene_page.locator("#scene").screenshot(

@@ -1,0 +1,73 @@
+"""What a new user sees first: the robot framed in the view, loop alerts with a Reset."""
+
+import numpy as np
+import pinocchio as pin
+import pytest
+from browser_helpers import OUT, ServedStudio, open_page, project, wait_for, wait_for_scene
+
+
+@pytest.mark.timeout(600)
+def test_the_camera_frames_a_small_robot_on_the_floor(tmp_path):
+    # panda stands on the floor, 0.7 m tall: a camera placed for dual_panda's raised
+    # hands left it a speck at the bottom of the view (about a fifth of its height)
+    with ServedStudio(tmp_path, robot="panda") as served:
+        studio = served.studio
+        robot = studio.loop.robot
+        with open_page(served.url, width=1400, height=900) as page:
+            wait_for_scene(page, served)
+            client = next(iter(studio.viser_server.get_clients().values()))
+            box = page.locator("#scene").bounding_box()
+            data = robot.model.createData()
+            pin.framesForwardKinematics(robot.model, data, studio.loop.state()[1])
+            pixels = np.array(
+                [project(client.camera, f.translation, box) for f in data.oMf]
+                + [
+                    project(client.camera, p.translation, box)
+                    for p in studio.loop.targets().values()
+                ]
+            )
+            x, y = pixels.T
+            # every frame of the robot and every gizmo inside the view
+            assert box["x"] < x.min() and x.max() < box["x"] + box["width"], (x.min(), x.max())
+            assert box["y"] < y.min() and y.max() < box["y"] + box["height"], (y.min(), y.max())
+            # and the robot fills a good part of its height, around its middle
+            span = (y.max() - y.min()) / box["height"]
+            middle = (0.5 * (y.max() + y.min()) - box["y"]) / box["height"]
+            assert span > 0.3, span
+            assert 0.25 < middle < 0.75, middle
+            page.screenshot(path=OUT / "camera-panda.png", timeout=120_000)
+
+
+@pytest.mark.timeout(600)
+def test_a_solver_fallback_is_shown_with_a_reset_that_clears_it(tmp_path):
+    with ServedStudio(tmp_path) as served:
+        studio = served.studio
+        solver = studio.loop.control.solver
+        limit = solver.time_limit
+        with open_page(served.url) as page:
+            wait_for_scene(page, served)
+            alert, reset = page.locator("#alert"), page.locator("#reset-robot")
+            # no budget outside the forced part: a busy machine's overruns stay out of it
+            solver.time_limit = None
+            studio.services.live.reset()
+            wait_for(lambda: alert.inner_text() == "" and not reset.is_visible(), timeout=30)
+            # no solve fits a nanosecond: every cycle falls back to damped least squares
+            solver.time_limit = 1e-9
+            try:
+                wait_for(lambda: studio.loop.stats().fallbacks >= 5, timeout=60)
+            finally:
+                solver.time_limit = None
+            wait_for(lambda: "QP fallbacks" in alert.inner_text(), timeout=30)
+            shown = int(alert.inner_text().split("QP fallbacks ")[1].split()[0])
+            total = studio.loop.stats().fallbacks
+            assert 5 <= shown <= total
+            assert reset.is_visible() and alert.get_attribute("title")
+            assert "QP failed" in studio.scene.alert_text()  # the scene's panel says the same
+            page.screenshot(path=OUT / "alert-fallback.png", timeout=120_000)
+            # the header's Reset acknowledges them, in the page and in the scene's panel
+            reset.click()
+            wait_for(lambda: alert.inner_text() == "" and not reset.is_visible(), timeout=30)
+            health = page.request.get(served.url + "api/health").json()
+            assert health["fallbacks"] >= total and health["fallbacks_since_reset"] == 0
+            assert studio.scene.alert_text() == ""
+            solver.time_limit = limit
