@@ -295,7 +295,9 @@ class TeachingScene:
             self._refresh_fit()
         if live.playing or self.frames_drawn % 10 == 0:
             self._refresh_priorities()
-            self.sync_gizmos()
+        # every frame: on a busy machine ten frames take seconds, and a drag right after a
+        # replay or reproduction ends would start from where the gizmo was left
+        self.sync_gizmos()
 
     def target_moved(self, frame: str) -> None:
         """A target changed outside the scene (API): move its gizmo."""

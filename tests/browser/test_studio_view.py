@@ -71,3 +71,53 @@ def test_a_solver_fallback_is_shown_with_a_reset_that_clears_it(tmp_path):
             assert health["fallbacks"] >= total and health["fallbacks_since_reset"] == 0
             assert studio.scene.alert_text() == ""
             solver.time_limit = limit
+
+
+@pytest.mark.timeout(600)
+def test_gizmos_sit_at_the_targets_on_the_first_frames_after_they_move(tmp_path):
+    # a replay's end, a torque scene's hold or a controller switch moves the targets
+    # without telling the scene; the gizmos used to follow every tenth frame only, seconds
+    # on a busy machine (11.5 cm off on g1 1.5 s after a replay ended)
+    with ServedStudio(tmp_path) as served:
+        studio = served.studio
+        scene, loop = studio.scene, studio.loop
+        sid = studio.active_session_id
+        demo = studio.store.list_demonstrations(sid)[0]
+        with open_page(served.url) as page:
+            wait_for_scene(page, served)
+
+            def check_after_two_frames():
+                drawn = scene.frames_drawn
+                wait_for(lambda: scene.frames_drawn >= drawn + 2, timeout=60, step=0.01)
+                targets = loop.targets()
+                for frame, handle in scene._gizmos.items():
+                    off = np.linalg.norm(np.asarray(handle.position) - targets[frame].translation)
+                    assert off < 1e-4, (frame, off)
+
+            assert studio.services.reproduction.replay(sid, demo.id)
+            wait_for(lambda: loop.playing, timeout=60)
+            wait_for(lambda: not loop.playing, timeout=300, step=0.01)
+            check_after_two_frames()
+            for k in range(3):  # straight on the loop, as its own holds and switches do
+                frame = loop.frames[k % len(loop.frames)]
+                pose = loop.targets()[frame].copy()
+                pose.translation = pose.translation + np.array([0.0, 0.0, 0.02 * (-1) ** k])
+                loop.set_target(frame, pose)
+                check_after_two_frames()
+            page.screenshot(path=OUT / "gizmos-follow-targets.png", timeout=120_000)
+
+            # a refused switch is shown beside the live controller, not instead of it, and
+            # the next switch replaces it (it used to stay, "refused", after any change)
+            status = page.locator("#controller")
+            page.select_option("#scene-pick", "velocity_qp")
+            page.select_option("#solver-pick", "hls")
+            page.click("#switch-controller")
+            wait_for(lambda: "refused velocity_qp + hls" in status.inner_text(), timeout=30)
+            text = status.inner_text()
+            assert text.startswith("velocity_qp + qp (joint servos) · refused"), text
+            assert "ignores the inequalities" in text and loop.solver_name == "qp"
+            page.select_option("#scene-pick", "velocity")
+            page.click("#switch-controller")
+            wait_for(lambda: status.inner_text() == "velocity + hls (joint servos)", timeout=30)
+            studio.services.live.set_controller("velocity_qp", "qp")
+            wait_for(lambda: status.inner_text() == "velocity_qp + qp (joint servos)", timeout=30)
