@@ -62,6 +62,8 @@ def test_a_solver_fallback_is_shown_with_a_reset_that_clears_it(tmp_path):
             total = studio.loop.stats().fallbacks
             assert 5 <= shown <= total
             assert reset.is_visible() and alert.get_attribute("title")
+            # the header stays one line with the alert and its button (it wrapped to two)
+            assert page.locator("header").bounding_box()["height"] < 45
             assert "QP failed" in studio.scene.alert_text()  # the scene's panel says the same
             page.screenshot(path=OUT / "alert-fallback.png", timeout=120_000)
             # the header's Reset acknowledges them, in the page and in the scene's panel
