@@ -18,7 +18,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .description import Joint, Link, Loop, Mechanism, Shape
+from .description import Joint, Link, Loop, Mechanism, Shape, limb, serial_chain
 
 THIGH = 0.50  # m
 SHANK = 0.50  # m
@@ -53,20 +53,8 @@ def _leg(side: str, s: float) -> tuple[list[Link], list[Joint], list[Loop]]:
             (Shape("sphere", (0.05,), rgba=grey),),
         ),
         Link(f"{side}_hip_roll_link", 1.0, (0, 0, 0), (0.08, 0.08, 0.08)),
-        Link(
-            f"{side}_thigh",
-            5.0,
-            (0, 0, -0.18),
-            (0.1, 0.1, THIGH),
-            (Shape("cylinder", (0.045, THIGH), (0, 0, -THIGH / 2), rgba=blue),),
-        ),
-        Link(
-            f"{side}_shank",
-            3.0,
-            (0, 0, -0.17),
-            (0.09, 0.09, SHANK),
-            (Shape("cylinder", (0.04, SHANK), (0, 0, -SHANK / 2), rgba=blue),),
-        ),
+        limb(f"{side}_thigh", 5.0, -0.18, 0.1, THIGH, 0.045, blue),
+        limb(f"{side}_shank", 3.0, -0.17, 0.09, SHANK, 0.04, blue),
         Link(f"{side}_ankle_cross", 0.1, (0, 0, 0), (0.03, 0.03, 0.03)),
         Link(
             f"{side}_foot",
@@ -76,88 +64,22 @@ def _leg(side: str, s: float) -> tuple[list[Link], list[Joint], list[Loop]]:
             (Shape("box", (0.22, 0.10, 0.03), (0.03, 0, SOLE_Z + 0.015), rgba=dark, collide=True),),
         ),
     ]
-    joints = [
-        Joint(
-            f"{side}_hip_yaw",
-            "revolute",
-            "pelvis",
-            f"{side}_hip_yaw_link",
-            (0, 0, 1),
-            xyz=(0, s * HIP_Y, -0.06),
-            lower=-0.6,
-            upper=0.6,
-            velocity=6.0,
-            effort=150.0,
-            actuated=True,
-            independent=True,
-        ),
-        Joint(
-            f"{side}_hip_roll",
-            "revolute",
-            f"{side}_hip_yaw_link",
-            f"{side}_hip_roll_link",
-            (1, 0, 0),
-            lower=-0.5,
-            upper=0.5,
-            velocity=6.0,
-            effort=200.0,
-            actuated=True,
-            independent=True,
-        ),
-        Joint(
-            f"{side}_hip_pitch",
-            "revolute",
-            f"{side}_hip_roll_link",
-            f"{side}_thigh",
-            (0, 1, 0),
-            lower=-2.0,
-            upper=0.6,
-            velocity=6.0,
-            effort=250.0,
-            actuated=True,
-            independent=True,
-        ),
-        Joint(
-            f"{side}_knee",
-            "revolute",
-            f"{side}_thigh",
-            f"{side}_shank",
-            (0, 1, 0),
-            xyz=(0, 0, -THIGH),
-            lower=0.0,
-            upper=2.4,
-            velocity=6.0,
-            effort=300.0,
-            actuated=True,
-            independent=True,
-        ),
-        # Mechanical stops of the universal joint lie beyond what the actuators reach.
-        Joint(
-            f"{side}_ankle_pitch",
-            "revolute",
-            f"{side}_shank",
-            f"{side}_ankle_cross",
-            (0, 1, 0),
-            xyz=(0, 0, -SHANK),
-            lower=-1.2,
-            upper=1.2,
-            velocity=20.0,
-            effort=400.0,
-            independent=True,
-        ),
-        Joint(
-            f"{side}_ankle_roll",
-            "revolute",
-            f"{side}_ankle_cross",
-            f"{side}_foot",
-            (1, 0, 0),
-            lower=-1.0,
-            upper=1.0,
-            velocity=20.0,
-            effort=400.0,
-            independent=True,
-        ),
-    ]
+    # Mechanical stops of the universal joint (the ankle rows) lie beyond what the
+    # actuators reach.
+    origins = {
+        "hip_yaw": (0, s * HIP_Y, -0.06),
+        "knee": (0, 0, -THIGH),
+        "ankle_pitch": (0, 0, -SHANK),
+    }
+    chain = (  # joint, child link, axis, limits (rad), velocity (rad/s), effort (N·m), actuated
+        ("hip_yaw", "hip_yaw_link", (0, 0, 1), (-0.6, 0.6), 6.0, 150.0, True),
+        ("hip_roll", "hip_roll_link", (1, 0, 0), (-0.5, 0.5), 6.0, 200.0, True),
+        ("hip_pitch", "thigh", (0, 1, 0), (-2.0, 0.6), 6.0, 250.0, True),
+        ("knee", "shank", (0, 1, 0), (0.0, 2.4), 6.0, 300.0, True),
+        ("ankle_pitch", "ankle_cross", (0, 1, 0), (-1.2, 1.2), 20.0, 400.0, False),
+        ("ankle_roll", "foot", (1, 0, 0), (-1.0, 1.0), 20.0, 400.0, False),
+    )
+    joints = serial_chain("pelvis", chain, origins, prefix=f"{side}_")
     loops = []
     for i, ey in ((1, LEVER_Y), (2, -LEVER_Y)):
         a = f"{side}_act{i}"

@@ -92,6 +92,57 @@ class Joint:
     independent: bool = False
 
 
+def limb(
+    name: str, mass: float, com_z: float, width: float, length: float, radius: float, rgba
+) -> Link:
+    """Return a link drawn as one cylinder hanging from its joint down the link's z axis.
+
+    Args:
+        name: link name.
+        mass: mass (kg).
+        com_z: height of the centre of mass in the link frame (m).
+        width: x and y extents of the inertia box (m).
+        length: cylinder length, also the z extent of the inertia box (m).
+        radius: cylinder radius (m).
+        rgba: colour.
+    """
+    shape = Shape("cylinder", (radius, length), (0, 0, -length / 2), rgba=rgba)
+    return Link(name, mass, (0, 0, com_z), (width, width, length), (shape,))
+
+
+def serial_chain(root: str, rows: tuple, origins: dict[str, Vec3], prefix: str = "") -> list[Joint]:
+    """Return the independent revolute joints of a serial chain, each the next one's parent.
+
+    Args:
+        root: the parent link of the first joint.
+        rows: per joint ``(name, child link, axis, (lower, upper), velocity, effort,
+            actuated)`` in rad, rad/s and N·m.
+        origins: joint frame origins in the parent link (m) by unprefixed joint name;
+            a joint not named sits at the parent's origin.
+        prefix: prepended to every joint and child link name.
+    """
+    joints, parent = [], root
+    for name, child, axis, (lower, upper), velocity, effort, actuated in rows:
+        joints.append(
+            Joint(
+                prefix + name,
+                "revolute",
+                parent,
+                prefix + child,
+                axis,
+                xyz=origins.get(name, (0.0, 0.0, 0.0)),
+                lower=lower,
+                upper=upper,
+                velocity=velocity,
+                effort=effort,
+                actuated=actuated,
+                independent=True,
+            )
+        )
+        parent = prefix + child
+    return joints
+
+
 @dataclass(frozen=True)
 class Loop:
     """A loop closure: point ``xyz1`` of ``link1`` coincides with point ``xyz2`` of ``link2``.

@@ -15,7 +15,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .description import Joint, Link, Loop, Mechanism, Shape
+from .description import Joint, Link, Loop, Mechanism, Shape, limb, serial_chain
 
 UPPER_ARM = 0.30  # m
 FOREARM = 0.26  # m
@@ -53,20 +53,8 @@ def mechanism() -> Mechanism:
         ),
         Link("shoulder_pitch_link", 0.5, (0, 0, 0), (0.06, 0.06, 0.06)),
         Link("shoulder_roll_link", 0.5, (0, 0, 0), (0.06, 0.06, 0.06)),
-        Link(
-            "upper_arm",
-            2.2,
-            (0, 0, -0.15),
-            (0.08, 0.08, UPPER_ARM),
-            (Shape("cylinder", (0.035, UPPER_ARM), (0, 0, -UPPER_ARM / 2), rgba=blue),),
-        ),
-        Link(
-            "forearm",
-            1.2,
-            (0, 0, -0.11),
-            (0.07, 0.07, FOREARM),
-            (Shape("cylinder", (0.03, FOREARM), (0, 0, -FOREARM / 2), rgba=blue),),
-        ),
+        limb("upper_arm", 2.2, -0.15, 0.08, UPPER_ARM, 0.035, blue),
+        limb("forearm", 1.2, -0.11, 0.07, FOREARM, 0.03, blue),
         Link(
             "hand",
             0.5,
@@ -89,73 +77,16 @@ def mechanism() -> Mechanism:
             (Shape("cylinder", (0.007, 0.12), (0, 0, rod - 0.06), rgba=dark),),
         ),
     )
+    origins = {"elbow": (0, 0, -UPPER_ARM), "wrist_pitch": (0, 0, -FOREARM)}
+    chain = (  # joint, child link, axis, limits (rad), velocity (rad/s), effort (N·m), actuated
+        ("shoulder_pitch", "shoulder_pitch_link", (0, 1, 0), (-3.0, 1.0), 4.0, 120.0, True),
+        ("shoulder_roll", "shoulder_roll_link", (1, 0, 0), (-1.5, 1.5), 4.0, 120.0, True),
+        ("shoulder_yaw", "upper_arm", (0, 0, 1), (-2.0, 2.0), 4.0, 80.0, True),
+        ("elbow", "forearm", (0, 1, 0), ELBOW_RANGE, 20.0, 200.0, False),
+        ("wrist_pitch", "hand", (0, 1, 0), (-1.5, 1.5), 4.0, 30.0, True),
+    )
     joints = (
-        Joint(
-            "shoulder_pitch",
-            "revolute",
-            "shoulder_base",
-            "shoulder_pitch_link",
-            (0, 1, 0),
-            lower=-3.0,
-            upper=1.0,
-            velocity=4.0,
-            effort=120.0,
-            actuated=True,
-            independent=True,
-        ),
-        Joint(
-            "shoulder_roll",
-            "revolute",
-            "shoulder_pitch_link",
-            "shoulder_roll_link",
-            (1, 0, 0),
-            lower=-1.5,
-            upper=1.5,
-            velocity=4.0,
-            effort=120.0,
-            actuated=True,
-            independent=True,
-        ),
-        Joint(
-            "shoulder_yaw",
-            "revolute",
-            "shoulder_roll_link",
-            "upper_arm",
-            (0, 0, 1),
-            lower=-2.0,
-            upper=2.0,
-            velocity=4.0,
-            effort=80.0,
-            actuated=True,
-            independent=True,
-        ),
-        Joint(
-            "elbow",
-            "revolute",
-            "upper_arm",
-            "forearm",
-            (0, 1, 0),
-            xyz=(0, 0, -UPPER_ARM),
-            lower=ELBOW_RANGE[0],
-            upper=ELBOW_RANGE[1],
-            velocity=20.0,
-            effort=200.0,
-            independent=True,
-        ),
-        Joint(
-            "wrist_pitch",
-            "revolute",
-            "forearm",
-            "hand",
-            (0, 1, 0),
-            xyz=(0, 0, -FOREARM),
-            lower=-1.5,
-            upper=1.5,
-            velocity=4.0,
-            effort=30.0,
-            actuated=True,
-            independent=True,
-        ),
+        *serial_chain("shoulder_base", chain, origins),
         Joint(
             "elbow_act_hinge",
             "revolute",
