@@ -34,18 +34,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .common import (
-    REPRODUCTION,
-    fit_contexts,
-    gmr_model,
-    load_set,
-    mae,
-    metric,
-    plot_contexts,
-    position_columns,
-    reproduce_contexts,
-    single_threaded,
-)
+from . import common
 
 TRAIN = ("R11", "R12", "R13", "R14", "R15", "R31", "R32", "R41", "R42")
 TEST = ("R21", "R22", "R23", "R24", "R25")
@@ -53,18 +42,18 @@ QUICK_TEST = ("R21", "R25")
 PAIRS = ("base-left_hand", "base-right_hand")
 
 
-@single_threaded
+@common.single_threaded
 def run(out_dir: Path, quick: bool = False) -> dict:
     """Fit on R1x and R3x/R4x, reproduce R2x; write ``direction.png``."""
     out_dir = Path(out_dir)
     test = QUICK_TEST if quick else TEST
-    data, index = load_set("rotate_object", TRAIN + test, 3 if quick else 10)
-    model = fit_contexts(gmr_model(**REPRODUCTION), data, index, TRAIN)
-    cols = position_columns(data.names)
-    errors, reps = reproduce_contexts(model, data, index, test, cols)
+    data, index = common.load_set("rotate_object", TRAIN + test, 3 if quick else 10)
+    model = common.fit_contexts(common.gmr_model(**common.REPRODUCTION), data, index, TRAIN)
+    cols = common.position_columns(data.names)
+    errors, reps = common.reproduce_contexts(model, data, index, test, cols)
     # The same width turned clockwise: what the model would give if it ignored direction.
-    wrong = {c: mae(reps[c], data.x[index[f"R1{c[-1]}"]].mean(axis=0), cols) for c in test}
-    plot_contexts(
+    wrong = {c: common.mae(reps[c], data.x[index[f"R1{c[-1]}"]].mean(axis=0), cols) for c in test}
+    common.plot_contexts(
         out_dir,
         "direction.png",
         "Rotate Object: anticlockwise, both arms (unseen)",
@@ -75,10 +64,12 @@ def run(out_dir: Path, quick: bool = False) -> dict:
     )
     return {
         "metrics": {
-            "mae_m": metric(float(np.mean(list(errors.values()))), "m", "figure only (fig. 4.6b)"),
-            "mae_vs_clockwise_m": metric(float(np.mean(list(wrong.values()))), "m"),
-            **{f"mae_{c}_m": metric(v, "m") for c, v in errors.items()},
-            **{f"mae_vs_clockwise_{c}_m": metric(v, "m") for c, v in wrong.items()},
+            "mae_m": common.metric(
+                float(np.mean(list(errors.values()))), "m", "figure only (fig. 4.6b)"
+            ),
+            "mae_vs_clockwise_m": common.metric(float(np.mean(list(wrong.values()))), "m"),
+            **{f"mae_{c}_m": common.metric(v, "m") for c, v in errors.items()},
+            **{f"mae_vs_clockwise_{c}_m": common.metric(v, "m") for c, v in wrong.items()},
         },
         "checks": {
             "reproduces_anticlockwise": all(errors[c] < wrong[c] for c in test),

@@ -24,18 +24,7 @@ import numpy as np
 from learning.models.promp import rbf_basis
 from learning.selection import grid_search
 
-from .common import (
-    REPRODUCTION,
-    figure,
-    gmr_model,
-    load_set,
-    metric,
-    position_columns,
-    promp_model,
-    save,
-    single_threaded,
-    thin,
-)
+from . import common
 
 CONTEXTS = ("R11", "R12", "R13", "R14", "R15", "R21", "R22", "R23", "R24", "R25")
 QUICK_CONTEXTS = ("R11", "R13", "R15", "R21", "R23")
@@ -66,19 +55,22 @@ def _step_times(gmr, promp, kappa: np.ndarray, x0: np.ndarray, repeats: int) -> 
     return float(np.median(t_gmr)), float(np.median(t_promp))
 
 
-@single_threaded
+@common.single_threaded
 def run(out_dir: Path, quick: bool = False) -> dict:
     """Write ``gmr_vs_promp.png``; metrics: MAE mean ± std per model, time per step."""
     out_dir = Path(out_dir)
     n = 3 if quick else 10
     contexts = QUICK_CONTEXTS if quick else CONTEXTS
-    data, index = load_set("rotate_object", contexts, n)
-    fit_data = thin(data)
-    cols = position_columns(data.names)
+    data, index = common.load_set("rotate_object", contexts, n)
+    fit_data = common.thin(data)
+    cols = common.position_columns(data.names)
     gmr_grid = {"n_components": [10]} if quick else GMR_GRID
     promp_grid = {"n_basis": [15]} if quick else PROMP_GRID
     scores, best, fitted = {}, {}, {}
-    models = (("gmr", gmr_model(**REPRODUCTION), gmr_grid), ("promp", promp_model(), promp_grid))
+    models = (
+        ("gmr", common.gmr_model(**common.REPRODUCTION), gmr_grid),
+        ("promp", common.promp_model(), promp_grid),
+    )
     for name, model, grid in models:
         # Leave-one-context-out over all contexts: every context is held out once;
         # the fold scores of the best parameter set are the unseen-context errors.
@@ -91,7 +83,7 @@ def run(out_dir: Path, quick: bool = False) -> dict:
     t_gmr, t_promp = _step_times(
         fitted["gmr"], fitted["promp"], data.kappa[0], data.x[0, 0], 200 if quick else 2000
     )
-    fig, axes = figure(1, 2, (10, 3.4))
+    fig, axes = common.figure(1, 2, (10, 3.4))
     ax = axes[0][0]
     xs = np.arange(len(labels))
     ax.bar(xs - 0.2, scores["gmr"], 0.4, label="GMM-GMR")
@@ -104,18 +96,18 @@ def run(out_dir: Path, quick: bool = False) -> dict:
     ax.bar(["GMR step", "ProMP step"], [t_gmr * 1e6, t_promp * 1e6], color=["C0", "C1"])
     ax.set_ylabel("µs per step")
     ax.set_title("Prediction time")
-    save(fig, out_dir, "gmr_vs_promp.png")
+    common.save(fig, out_dir, "gmr_vs_promp.png")
     g, p = np.array(scores["gmr"]), np.array(scores["promp"])
     return {
         "metrics": {
-            "mae_gmr_m": metric(float(g.mean()), "m", 0.0269),
-            "mae_gmr_std_m": metric(float(g.std()), "m", 0.0116),
-            "mae_promp_m": metric(float(p.mean()), "m", 0.0270),
-            "mae_promp_std_m": metric(float(p.std()), "m", 0.0151),
-            "mae_m": metric(float(g.mean()), "m", 0.0269),
-            "gmr_step_us": metric(t_gmr * 1e6, "us", "5000-10000 (10x ProMP)"),
-            "promp_step_us": metric(t_promp * 1e6, "us", "500-1000"),
-            "promp_over_gmr_time": metric(t_promp / t_gmr, "", 0.1),
+            "mae_gmr_m": common.metric(float(g.mean()), "m", 0.0269),
+            "mae_gmr_std_m": common.metric(float(g.std()), "m", 0.0116),
+            "mae_promp_m": common.metric(float(p.mean()), "m", 0.0270),
+            "mae_promp_std_m": common.metric(float(p.std()), "m", 0.0151),
+            "mae_m": common.metric(float(g.mean()), "m", 0.0269),
+            "gmr_step_us": common.metric(t_gmr * 1e6, "us", "5000-10000 (10x ProMP)"),
+            "promp_step_us": common.metric(t_promp * 1e6, "us", "500-1000"),
+            "promp_over_gmr_time": common.metric(t_promp / t_gmr, "", 0.1),
         },
         "checks": {
             "gmr_mae_below_2cm": float(g.mean()) <= 0.02,

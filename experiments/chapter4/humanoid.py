@@ -25,17 +25,7 @@ import pinocchio as pin
 from learning.demonstrator import family
 from learning.demonstrator.runner import CONTROL_HZ, Demonstrator, _twist
 
-from .common import (
-    figure,
-    load_set,
-    mae,
-    metric,
-    position_columns,
-    promp_model,
-    save,
-    single_threaded,
-    thin,
-)
+from . import common
 from .execution import poses_from_vector
 
 CASES = (
@@ -131,21 +121,23 @@ def execute(
     }
 
 
-@single_threaded
+@common.single_threaded
 def run(out_dir: Path, quick: bool = False) -> dict:
     """Write ``humanoid.png``; metrics: MAE per task, CoM margin in closed loop."""
     out_dir = Path(out_dir)
     n = 2 if quick else 10
     metrics, checks = {}, {}
-    fig, axes = figure(2, 3, (12, 6.0))
+    fig, axes = common.figure(2, 3, (12, 6.0))
     margins, slips, fallbacks = [], [], 0.0
     for row, (fam_name, train_c, test_c) in enumerate(QUICK_CASES if quick else CASES):
         contexts = train_c + test_c
-        data, index = load_set(fam_name, contexts, n)
+        data, index = common.load_set(fam_name, contexts, n)
         train = np.concatenate([index[c] for c in train_c])
-        model = promp_model(n_components=len(train_c), n_basis=15).fit_set(thin(data.subset(train)))
-        cols = position_columns(data.names, (PAIR,))
-        all_cols = position_columns(data.names)
+        model = common.promp_model(n_components=len(train_c), n_basis=15).fit_set(
+            common.thin(data.subset(train))
+        )
+        cols = common.position_columns(data.names, (PAIR,))
+        all_cols = common.position_columns(data.names)
         dem = Demonstrator(family(fam_name))
         for k, var in enumerate("xyz"):
             ax = axes[row][k]
@@ -160,23 +152,25 @@ def run(out_dir: Path, quick: bool = False) -> dict:
                 j = data.names.index(f"{PAIR}/{var}")
                 axes[row][k].plot(data.t, ref[:, j], color="0.6", lw=2.5, zorder=0)
                 axes[row][k].plot(np.linspace(0, 1, len(rep.x)), rep.x[:, j], "--", color="tab:red")
-            metrics[f"mae_{c}_m"] = metric(mae(rep.x, ref, cols), "m", "figure only (fig. 4.13)")
-            metrics[f"mae_{c}_all_m"] = metric(mae(rep.x, ref, all_cols), "m")
+            metrics[f"mae_{c}_m"] = common.metric(
+                common.mae(rep.x, ref, cols), "m", "figure only (fig. 4.13)"
+            )
+            metrics[f"mae_{c}_all_m"] = common.metric(common.mae(rep.x, ref, all_cols), "m")
             duration = float(np.mean(data.durations[index[c]]))
             res = execute(dem, data.names, rep.x, duration, c, np.random.default_rng(0))
-            metrics[f"com_margin_{c}_m"] = metric(res["com_margin"], "m")
-            metrics[f"tracking_error_{c}_m"] = metric(res["tracking_error"], "m")
-            metrics[f"foot_slip_{c}_m"] = metric(res["foot_slip"], "m")
-            metrics[f"com_deviation_{c}_m"] = metric(res["com_deviation"], "m")
+            metrics[f"com_margin_{c}_m"] = common.metric(res["com_margin"], "m")
+            metrics[f"tracking_error_{c}_m"] = common.metric(res["tracking_error"], "m")
+            metrics[f"foot_slip_{c}_m"] = common.metric(res["foot_slip"], "m")
+            metrics[f"com_deviation_{c}_m"] = common.metric(res["com_deviation"], "m")
             margins.append(res["com_margin"])
             slips.append(res["foot_slip"])
             fallbacks += res["fallbacks"]
-    save(fig, out_dir, "humanoid.png")
+    common.save(fig, out_dir, "humanoid.png")
     maes = [v["value"] for k, v in metrics.items() if k.startswith("mae_") and "_all" not in k]
-    metrics["mae_m"] = metric(float(np.mean(maes)), "m")
-    metrics["com_margin_min_m"] = metric(float(min(margins)), "m")
-    metrics["foot_slip_max_m"] = metric(float(max(slips)), "m")
-    metrics["solver_fallbacks"] = metric(fallbacks, "count")
+    metrics["mae_m"] = common.metric(float(np.mean(maes)), "m")
+    metrics["com_margin_min_m"] = common.metric(float(min(margins)), "m")
+    metrics["foot_slip_max_m"] = common.metric(float(max(slips)), "m")
+    metrics["solver_fallbacks"] = common.metric(fallbacks, "count")
     checks["mae_below_2cm"] = float(np.mean(maes)) <= 0.02
     checks["com_inside_support_polygon"] = min(margins) > COM_MARGIN
     checks["feet_do_not_slip"] = max(slips) < MAX_SLIP

@@ -92,18 +92,7 @@ from learning.models.baselines import REGRESSORS, RegressorPolicy
 from learning.preprocessing import TrajectorySet
 from learning.selection import grid_search, param_grid
 
-from .common import (
-    REPRODUCTION,
-    figure,
-    gmr_model,
-    load_set,
-    mae,
-    metric,
-    position_columns,
-    save,
-    single_threaded,
-    thin,
-)
+from . import common
 
 CONTEXTS = ("R11", "R12", "R13", "R14", "R15", "R21", "R22", "R23", "R24", "R25")
 #: held-out contexts (half of them: interior and edge widths, both directions)
@@ -158,7 +147,7 @@ def _cell(
     for name in ("gmr", *REGRESSORS):
         cands = candidates(name, quick)
         if name == "gmr":
-            model, grid = gmr_model(**REPRODUCTION), search_axes(name, quick)
+            model, grid = common.gmr_model(**common.REPRODUCTION), search_axes(name, quick)
         else:
             model = RegressorPolicy(name, cands[0], max_train=3000)
             grid = {"params": cands}
@@ -169,7 +158,7 @@ def _cell(
             res = grid_search(model, grid, train, columns=cols, max_folds=inner_folds)
             best, params, scores = res.best_model, res.best_params, res.candidates
         rep = best.reproduce(kappa, x0=ref[0])
-        out[name] = (mae(rep.x, ref, cols), params, scores)
+        out[name] = (common.mae(rep.x, ref, cols), params, scores)
     return out
 
 
@@ -194,7 +183,7 @@ def gamma_spread(scores: Sequence[Mapping[str, Any]]) -> float:
     return max((max(v) - min(v) for v in by_rest.values()), default=0.0)
 
 
-@single_threaded
+@common.single_threaded
 def run(out_dir: Path, quick: bool = False, n_jobs: int = 2) -> dict:
     """Write ``learning_curves.png``, ``selected_params.json`` and ``inner_scores.json``.
 
@@ -209,8 +198,8 @@ def run(out_dir: Path, quick: bool = False, n_jobs: int = 2) -> dict:
     sizes = (1, 3) if quick else (1, 2, 5, 10)
     folds = QUICK_FOLDS if quick else FOLDS
     n_samples = 25 if quick else 50
-    data, index = load_set("rotate_object", CONTEXTS, max(sizes))
-    cols = position_columns(data.names)
+    data, index = common.load_set("rotate_object", CONTEXTS, max(sizes))
+    cols = common.position_columns(data.names)
     models = ["gmr", *REGRESSORS]
     inner = INNER_FOLDS[1] if quick else INNER_FOLDS[0]
     cells, keys = [], []
@@ -219,7 +208,7 @@ def run(out_dir: Path, quick: bool = False, n_jobs: int = 2) -> dict:
             train = np.concatenate([index[c][:d] for c in CONTEXTS if c != held])
             cells.append(
                 {
-                    "train": thin(data.subset(train), n_samples),
+                    "train": common.thin(data.subset(train), n_samples),
                     "kappa": data.kappa[index[held][0]],
                     "ref": data.x[index[held]].mean(axis=0),
                     "cols": cols,
@@ -240,7 +229,7 @@ def run(out_dir: Path, quick: bool = False, n_jobs: int = 2) -> dict:
             inner_scores.setdefault(m, {})[cell] = scores
         spread = max(spread, gamma_spread(res["gmr"][2]))
     n_train = [d * n_samples * (len(CONTEXTS) - 1) for d in sizes]
-    fig, axes = figure(1, 2, (11, 3.6))
+    fig, axes = common.figure(1, 2, (11, 3.6))
     ax = axes[0][0]
     mean_g, std_g = curves["gmr"].mean(1), curves["gmr"].std(1)
     ax.errorbar(n_train, mean_g, yerr=std_g, marker="o", capsize=3, label="GMR")
@@ -255,15 +244,15 @@ def run(out_dir: Path, quick: bool = False, n_jobs: int = 2) -> dict:
     ax.set_yscale("log")
     ax.legend(fontsize=7)
     ax.set_title("(b) GMR vs other regressors")
-    save(fig, out_dir, "learning_curves.png")
+    common.save(fig, out_dir, "learning_curves.png")
     (out_dir / "selected_params.json").write_text(json.dumps(selected, indent=1))
     (out_dir / "inner_scores.json").write_text(json.dumps(inner_scores, indent=1))
     metrics = {}
     for m in models:
         for si in range(len(sizes)):
-            metrics[f"mae_{m}_{n_train[si]}_m"] = metric(float(curves[m][si].mean()), "m")
-    metrics["mae_m"] = metric(float(curves["gmr"][-1].mean()), "m", "≈0.02 (fig. 4.8a)")
-    metrics["gmr_gamma_spread_m"] = metric(spread, "m", "γ the most important (4.5.2)")
+            metrics[f"mae_{m}_{n_train[si]}_m"] = common.metric(float(curves[m][si].mean()), "m")
+    metrics["mae_m"] = common.metric(float(curves["gmr"][-1].mean()), "m", "≈0.02 (fig. 4.8a)")
+    metrics["gmr_gamma_spread_m"] = common.metric(spread, "m", "γ the most important (4.5.2)")
     small = {m: float(curves[m][0].mean()) for m in models}
     others = [small[m] for m in REGRESSORS]
     return {

@@ -41,18 +41,7 @@ from learning.demonstrator import family
 from learning.models.base import pose_quantities, priorities_from_variance
 from learning.models.baselines import StrictHierarchyFusion
 
-from .common import (
-    REPRODUCTION,
-    figure,
-    gmr_model,
-    load_set,
-    mae,
-    metric,
-    position_columns,
-    save,
-    single_threaded,
-    thin,
-)
+from . import common
 from .execution import ConstraintExecutor, poses_from_vector
 
 #: per task family: the contexts the models learn from, and the held-out contexts
@@ -88,7 +77,7 @@ QUICK_EXECUTED = 3
 #: whose reproduced relative pose is the most accurate target (0.05 cm open loop, the
 #: base-hand ones 1.6-1.7 cm), got the lowest priority (0.45 against 0.63-0.64; with
 #: the twist's weights 0.77 against 0.69-0.70).
-MODEL = {**REPRODUCTION, "priority_weights": "velocity"}
+MODEL = {**common.REPRODUCTION, "priority_weights": "velocity"}
 #: constraint labels, in the order of the frame pairs
 LABELS = ("base-left", "base-right", "left-right")
 
@@ -110,7 +99,7 @@ def inconsistency(x: np.ndarray) -> float:
     return float(np.mean(gaps))
 
 
-@single_threaded
+@common.single_threaded
 def run(out_dir: Path, quick: bool = False) -> dict:
     """Write ``prioritization.png`` and every run's MAE (``prioritization_runs.json``).
 
@@ -128,15 +117,15 @@ def run(out_dir: Path, quick: bool = False) -> dict:
     n_folds = 0
     for task, (contexts, held_out) in TASKS.items():
         held_out = QUICK_FOLDS[task] if quick else held_out
-        data, index = load_set(task, contexts, D)
+        data, index = common.load_set(task, contexts, D)
         fam = family(task)
         executor = ConstraintExecutor(fam)
-        cols = position_columns(data.names)
+        cols = common.position_columns(data.names)
         folds[task], own[task] = {}, {}
         for held in held_out:
             train = np.concatenate([index[c] for c in contexts if c != held])
-            fusion = StrictHierarchyFusion(base=gmr_model(**MODEL)).fit_set(
-                thin(data.subset(train))
+            fusion = StrictHierarchyFusion(base=common.gmr_model(**MODEL)).fit_set(
+                common.thin(data.subset(train))
             )
             ref = data.x[index[held]].mean(axis=0)
             carriers = executor.carriers(fam.context(held))
@@ -152,7 +141,7 @@ def run(out_dir: Path, quick: bool = False) -> dict:
                 prio = priorities_from_variance(rep.variance, pose_quantities(rep.x.shape[1]))
                 gaps.append(inconsistency(rep.x))
                 for c in range(3):
-                    t_err[c] += mae(rep.x, ref, cols[cols // 6 == c]) / n_exec
+                    t_err[c] += common.mae(rep.x, ref, cols[cols // 6 == c]) / n_exec
                     p_mean[c] += float(prio[:, 6 * c : 6 * c + 3].mean()) / n_exec
                 for k, scheme in enumerate(SCHEMES):
                     executed = executor.run(
@@ -163,11 +152,11 @@ def run(out_dir: Path, quick: bool = False) -> dict:
                         alpha=out.weights,
                         carriers=carriers,
                     )
-                    errs[k, j] = mae(executed, ref, cols)
-                    errs_own[k, j] = mae(executed, data.x[i], cols)
+                    errs[k, j] = common.mae(executed, ref, cols)
+                    errs_own[k, j] = common.mae(executed, data.x[i], cols)
                     for c in range(3):
                         per_constraint[scheme][c] += (
-                            mae(executed, ref, cols[cols // 6 == c]) / n_exec
+                            common.mae(executed, ref, cols[cols // 6 == c]) / n_exec
                         )
             folds[task][held], own[task][held] = errs, errs_own
             conflict.setdefault(task, []).append(float(np.mean(gaps)))
@@ -186,7 +175,7 @@ def run(out_dir: Path, quick: bool = False) -> dict:
     mean = dict(zip(SCHEMES, all_folds.mean(axis=0), strict=True))
     mean_own = dict(zip(SCHEMES, all_own.mean(axis=0), strict=True))
 
-    fig, axes = figure(1, 2, (11, 3.4))
+    fig, axes = common.figure(1, 2, (11, 3.4))
     ax = axes[0][0]
     labels_f = [c for t in by_fold.values() for c in t]
     xs = np.arange(len(labels_f))
@@ -203,7 +192,7 @@ def run(out_dir: Path, quick: bool = False) -> dict:
     ax.set_xticks(np.arange(3), labels)
     ax.set_ylabel("MAE (m)")
     ax.set_title("per constraint, all folds")
-    save(fig, out_dir, "prioritization.png")
+    common.save(fig, out_dir, "prioritization.png")
     import json
 
     runs = {
@@ -212,28 +201,32 @@ def run(out_dir: Path, quick: bool = False) -> dict:
     }
     (out_dir / "prioritization_runs.json").write_text(json.dumps(runs, indent=1))
 
-    metrics = {f"mae_{s}_m": metric(mean[s], "m", "soft lowest (fig. 4.10)") for s in SCHEMES}
-    metrics["mae_m"] = metric(mean["soft"], "m", "0.005-0.02")
+    metrics = {
+        f"mae_{s}_m": common.metric(mean[s], "m", "soft lowest (fig. 4.10)") for s in SCHEMES
+    }
+    metrics["mae_m"] = common.metric(mean["soft"], "m", "0.005-0.02")
     for s in SCHEMES:
-        metrics[f"mae_{s}_vs_own_demo_m"] = metric(mean_own[s], "m")
+        metrics[f"mae_{s}_vs_own_demo_m"] = common.metric(mean_own[s], "m")
         for c, lab in enumerate(labels):
-            metrics[f"mae_{s}_{lab}_m"] = metric(float(per_constraint[s][c]), "m")
+            metrics[f"mae_{s}_{lab}_m"] = common.metric(float(per_constraint[s][c]), "m")
     for task, ctx in by_fold.items():
-        metrics[f"target_inconsistency_{task}_m"] = metric(float(np.mean(conflict[task])), "m")
+        metrics[f"target_inconsistency_{task}_m"] = common.metric(
+            float(np.mean(conflict[task])), "m"
+        )
         errs_t, prios_t = np.mean(target_err[task], axis=0), np.mean(prio_mean[task], axis=0)
         for c, lab in enumerate(labels):
-            metrics[f"target_error_{lab}_{task}_m"] = metric(float(errs_t[c]), "m")
-            metrics[f"priority_{lab}_{task}"] = metric(float(prios_t[c]), "")
+            metrics[f"target_error_{lab}_{task}_m"] = common.metric(float(errs_t[c]), "m")
+            metrics[f"priority_{lab}_{task}"] = common.metric(float(prios_t[c]), "")
         task_mean = np.mean(list(ctx.values()), axis=0)
         for k, s in enumerate(SCHEMES):
-            metrics[f"mae_{s}_{task}_m"] = metric(float(task_mean[k]), "m")
+            metrics[f"mae_{s}_{task}_m"] = common.metric(float(task_mean[k]), "m")
         for c, m in ctx.items():
             for k, s in enumerate(SCHEMES):
-                metrics[f"mae_{s}_{c}_m"] = metric(float(m[k]), "m")
-    metrics["folds_soft_below_fixed"] = metric(
+                metrics[f"mae_{s}_{c}_m"] = common.metric(float(m[k]), "m")
+    metrics["folds_soft_below_fixed"] = common.metric(
         float(np.sum(all_folds[:, 0] < all_folds[:, 1])), "count", None
     )
-    metrics["folds"] = metric(float(len(all_folds)), "count", None)
+    metrics["folds"] = common.metric(float(len(all_folds)), "count", None)
     return {
         "metrics": metrics,
         "checks": {

@@ -33,19 +33,7 @@ import numpy as np
 
 from learning.selection import grid_search
 
-from .common import (
-    REPRODUCTION,
-    figure,
-    gmr_model,
-    load_set,
-    mae,
-    metric,
-    position_columns,
-    promp_model,
-    save,
-    single_threaded,
-    thin,
-)
+from . import common
 
 CASES = (("hrc_carry", "H11"), ("assembly", "A11"))
 PAIRS = ("base-left_hand", "base-right_hand")
@@ -67,36 +55,38 @@ def _select(model, grid, fit, columns):
 
 
 def _case(family: str, context: str, n_train: int, n_test: int, quick: bool):
-    data, index = load_set(family, (context,), n_train + n_test)
+    data, index = common.load_set(family, (context,), n_train + n_test)
     idx = index[context]
     train, test = idx[:n_train], idx[n_train:]
-    fit = thin(data.subset(train))
-    cols = position_columns(data.names)
+    fit = common.thin(data.subset(train))
+    cols = common.position_columns(data.names)
     model, gmr_params = _select(
-        gmr_model(**REPRODUCTION), QUICK_GMR_GRID if quick else GMR_GRID, fit, cols
+        common.gmr_model(**common.REPRODUCTION), QUICK_GMR_GRID if quick else GMR_GRID, fit, cols
     )
     promp, promp_params = _select(
-        promp_model(n_components=1), QUICK_PROMP_GRID if quick else PROMP_GRID, fit, cols
+        common.promp_model(n_components=1), QUICK_PROMP_GRID if quick else PROMP_GRID, fit, cols
     )
     selected = {"gmr": gmr_params, "promp": promp_params}
     reps, errors, start_err, goal_err, promp_err = [], [], [], [], []
     for i in test:
         rep = model.reproduce(data.kappa[i], x0=data.x[i, 0])
         reps.append(rep.x)
-        errors.append(mae(rep.x, data.x[i], cols))
+        errors.append(common.mae(rep.x, data.x[i], cols))
         start_err.append(float(np.abs(rep.x[0, cols] - data.x[i, 0, cols]).max()))
         goal_err.append(float(np.abs(rep.x[-1, cols] - data.x[i, -1, cols]).mean()))
-        promp_err.append(mae(promp.reproduce(data.kappa[i], x0=data.x[i, 0]).x, data.x[i], cols))
+        promp_err.append(
+            common.mae(promp.reproduce(data.kappa[i], x0=data.x[i, 0]).x, data.x[i], cols)
+        )
     return data, train, test, reps, errors, start_err, goal_err, promp_err, selected
 
 
-@single_threaded
+@common.single_threaded
 def run(out_dir: Path, quick: bool = False) -> dict:
     """Train on 6, test on 4 unseen starts for H11 and A11; write ``start_poses.png``."""
     out_dir = Path(out_dir)
     n_train, n_test = (4, 2) if quick else (6, 4)
     metrics, checks, selected = {}, {}, {}
-    fig, axes = figure(2, 3, (12, 6.0))
+    fig, axes = common.figure(2, 3, (12, 6.0))
     for row, (fam, ctx) in enumerate(CASES):
         data, train, test, reps, errors, start_err, goal_err, promp_err, selected[ctx] = _case(
             fam, ctx, n_train, n_test, quick
@@ -113,15 +103,15 @@ def run(out_dir: Path, quick: bool = False) -> dict:
                     ax.plot(np.linspace(0, 1, len(x)), x[:, j], "--", color="tab:red", lw=1)
             ax.set_title(f"{ctx} {var}")
         mean = float(np.mean(errors))
-        metrics[f"mae_{ctx}_m"] = metric(mean, "m", "figure only (fig. 4.6c/d)")
-        metrics[f"goal_error_{ctx}_m"] = metric(float(np.mean(goal_err)), "m")
-        metrics[f"mae_promp_{ctx}_m"] = metric(float(np.mean(promp_err)), "m")
+        metrics[f"mae_{ctx}_m"] = common.metric(mean, "m", "figure only (fig. 4.6c/d)")
+        metrics[f"goal_error_{ctx}_m"] = common.metric(float(np.mean(goal_err)), "m")
+        metrics[f"mae_promp_{ctx}_m"] = common.metric(float(np.mean(promp_err)), "m")
         checks[f"{ctx}_gmr_mae_below_2cm"] = mean <= 0.02
         checks[f"{ctx}_promp_mae_below_2cm"] = float(np.mean(promp_err)) <= 0.02
         checks[f"{ctx}_starts_at_unseen_start"] = max(start_err) < 1e-9
-    save(fig, out_dir, "start_poses.png")
+    common.save(fig, out_dir, "start_poses.png")
     (out_dir / "selected_params.json").write_text(json.dumps(selected, indent=1))
-    metrics["mae_m"] = metric(
+    metrics["mae_m"] = common.metric(
         float(np.mean([metrics[f"mae_{c}_m"]["value"] for _, c in CASES])), "m"
     )
     return {"metrics": metrics, "checks": checks}
