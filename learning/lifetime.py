@@ -18,9 +18,11 @@ import os
 import signal
 import sys
 import threading
+from collections.abc import Iterator
 from concurrent.futures import ProcessPoolExecutor
+from contextlib import contextmanager
 
-__all__ = ["HEARTBEAT_PERIOD_S", "die_with_parent", "worker_pool"]
+__all__ = ["HEARTBEAT_PERIOD_S", "die_with_parent", "one_thread_environment", "worker_pool"]
 
 #: how often the heartbeat thread checks that the parent lives (s)
 HEARTBEAT_PERIOD_S = 0.5
@@ -84,6 +86,27 @@ def worker_pool(max_workers: int, initializer=None, initargs: tuple = ()) -> Pro
         initializer=_init_worker,
         initargs=(os.getpid(), initializer, initargs),
     )
+
+
+@contextmanager
+def one_thread_environment() -> Iterator[None]:
+    """Ask for one BLAS/OpenMP thread in the environment while the block runs.
+
+    Spawned workers copy the environment when they start and numpy reads it when it
+    is imported, so a pool started inside the block runs one thread per worker; the
+    caller's own variables are restored (or removed) afterwards.
+    """
+    keys = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS")
+    saved = {k: os.environ.get(k) for k in keys}
+    os.environ.update({k: "1" for k in keys})
+    try:
+        yield
+    finally:
+        for k, v in saved.items():
+            if v is None:
+                os.environ.pop(k, None)
+            else:
+                os.environ[k] = v
 
 
 def _init_worker(parent_pid: int, initializer, initargs: tuple) -> None:

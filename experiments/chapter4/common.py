@@ -18,6 +18,7 @@ import numpy as np
 
 from learning.demonstration import Demonstration
 from learning.demonstrator import family, generate
+from learning.lifetime import one_thread_environment
 from learning.models.gmr_policy import GMRPolicy
 from learning.models.presets import REPRODUCTION
 from learning.models.promp import ProMPPolicy
@@ -68,23 +69,11 @@ def single_threaded(run: Callable[..., dict]) -> Callable[..., dict]:
 
     @functools.wraps(run)
     def wrapper(*args: Any, **kwargs: Any) -> dict:
-        import os
-
         from threadpoolctl import threadpool_limits
 
-        # Worker processes (grid search) read these when they import numpy.
-        keys = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS")
-        saved = {k: os.environ.get(k) for k in keys}
-        os.environ.update({k: "1" for k in keys})
-        try:
-            with threadpool_limits(limits=1):
-                return run(*args, **kwargs)
-        finally:
-            for k, v in saved.items():
-                if v is None:
-                    os.environ.pop(k, None)
-                else:
-                    os.environ[k] = v
+        # Worker processes (grid search) read the environment when they import numpy.
+        with one_thread_environment(), threadpool_limits(limits=1):
+            return run(*args, **kwargs)
 
     return wrapper
 

@@ -13,7 +13,7 @@ from concurrent.futures import ProcessPoolExecutor
 
 import numpy as np
 
-from ..lifetime import worker_pool
+from ..lifetime import one_thread_environment, worker_pool
 from .base import Backend, Problem
 
 __all__ = ["LocalBackend", "RayBackend", "SerialBackend", "make_backend"]
@@ -69,24 +69,13 @@ class LocalBackend(Backend):
 
     def _start(self, problem: Problem) -> None:
         self.close()
-        saved = {
-            k: os.environ.get(k)
-            for k in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS")
-        }
         # Spawned children copy the environment at start: set it only around the spawn.
-        os.environ.update({k: "1" for k in saved})
-        try:
+        with one_thread_environment():
             # Workers die with this process, even by kill -9 (learning.lifetime).
             self._pool = worker_pool(self.n_workers, _init_worker, (problem,))
             # Start every worker now so the environment above is what they inherit.
             for f in [self._pool.submit(os.getpid) for _ in range(self.n_workers)]:
                 f.result()
-        finally:
-            for k, v in saved.items():
-                if v is None:
-                    os.environ.pop(k, None)
-                else:
-                    os.environ[k] = v
         self._problem_id = id(problem)
 
     def evaluate(self, problem: Problem, X: np.ndarray) -> np.ndarray:
