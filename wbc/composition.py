@@ -18,6 +18,7 @@ import numpy as np
 
 from robots import Robot
 
+from . import controllers
 from .actuation.model import ActuationModel
 from .actuation.tasks import CoMTask as ActuationCoMTask
 from .bindings import (
@@ -30,15 +31,6 @@ from .bindings import (
     PotentialFieldBinding,
 )
 from .com import CoMBinding, CoMTask
-from .controllers import (
-    CartesianAccelerationController,
-    CartesianPositionController,
-    CoMPositionController,
-    JointAccelerationController,
-    JointLimitAvoidance,
-    JointPositionController,
-    RadialPotentialField,
-)
 from .loop import ControlLoop, Loop
 from .robot_model import RobotModel
 from .scenes import SCENES
@@ -291,30 +283,38 @@ def _binding(i: int, t: TaskSpec, task: Task, level: str, model: RobotModel) -> 
     try:
         if c.type == "pose":
             if velocity:
-                ctrl = CartesianPositionController(
+                ctrl = controllers.CartesianPositionController(
                     g.kp, 0.0 if g.kd is None else g.kd, g.max_output
                 )
             else:
-                ctrl = CartesianAccelerationController(g.kp, g.kd, g.max_output)
+                ctrl = controllers.CartesianAccelerationController(g.kp, g.kd, g.max_output)
             return CartesianBinding(task, ctrl, model)
         if c.type == "joint":
             n = task.dim
             if velocity:
-                ctrl = JointPositionController(n, g.kp, 0.0 if g.kd is None else g.kd, g.max_output)
+                ctrl = controllers.JointPositionController(
+                    n, g.kp, 0.0 if g.kd is None else g.kd, g.max_output
+                )
             else:
-                ctrl = JointAccelerationController(n, g.kp, g.kd, g.max_output)
+                ctrl = controllers.JointAccelerationController(n, g.kp, g.kd, g.max_output)
             target = robot.q0[task.q_indices] if c.target == "default" else None
             return JointBinding(task, ctrl, model, target=target)
         if c.type == "com":
-            return CoMBinding(task, CoMPositionController(g.kp, g.kd, g.max_output), model)
+            return CoMBinding(
+                task, controllers.CoMPositionController(g.kp, g.kd, g.max_output), model
+            )
         if c.type == "field":
-            ctrl = RadialPotentialField(g.kp, g.influence_distance, g.alpha, g.max_output)
+            ctrl = controllers.RadialPotentialField(
+                g.kp, g.influence_distance, g.alpha, g.max_output
+            )
             center = PARKED_CENTER if c.center is None else c.center
             if velocity:
                 return PotentialFieldBinding(task, ctrl, model, center=center)
             return AccelerationFieldBinding(task, ctrl, model, center=center, damping=g.damping)
         lo, hi = _joint_limits(robot, task.joints)
-        ctrl = JointLimitAvoidance(lo, hi, g.kp, g.influence_distance, g.alpha, g.max_output)
+        ctrl = controllers.JointLimitAvoidance(
+            lo, hi, g.kp, g.influence_distance, g.alpha, g.max_output
+        )
         if velocity:
             return JointLimitBinding(task, ctrl, model)
         return AccelerationLimitBinding(task, ctrl, model, kv=g.kv)

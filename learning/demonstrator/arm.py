@@ -146,12 +146,14 @@ class ArmPlaceObject(_ArmFamily):
 
     family = "place_object"
     two_handed = True
+    #: multiplies :data:`PLACE_DROPS` (a subclass for an arm of smaller vertical reach)
+    drop_scale = 1.0
 
     def __init__(self, robot_name: str):
         super().__init__(robot_name)
         ws = self.ws
         z = float(ws.home.translation[2])
-        heights = [round(z - f * ws.reach, 4) for f in PLACE_DROPS]
+        heights = [round(z - self.drop_scale * f * ws.reach, 4) for f in PLACE_DROPS]
         self.box = round(0.06 * ws.reach, 4)  # half size (m)
         half = (self.box,) * 3
         if len(ws.hands) > 1:  # a box held between the hands, across the forward direction

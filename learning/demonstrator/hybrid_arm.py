@@ -22,8 +22,7 @@ from wbc.actuation import ActuationModel, ClosedLoopSimulation
 from wbc.actuation.loop import ActuationLoop
 from wbc.composition import build
 
-from ..context import ContextSchema, ContextVariable
-from .arm import PLACE_DROPS, SIDE, ArmPlaceObject, ArmWipe
+from .arm import ArmPlaceObject, ArmWipe
 from .runner import CONTROL_HZ, Demonstrator, demonstrator_spec
 
 __all__ = [
@@ -61,23 +60,7 @@ class HybridArmPlaceObject(ArmPlaceObject):
     the lowest tables of :data:`~.arm.PLACE_DROPS` are out of the mechanism's reach.
     """
 
-    def __init__(self, robot_name: str):
-        super().__init__(robot_name)
-        ws = self.ws
-        z = float(ws.home.translation[2])
-        heights = [round(z - DROP_SCALE * f * ws.reach, 4) for f in PLACE_DROPS]
-        self.schema = ContextSchema(
-            (ContextVariable("table_height", "real", "m", (heights[-1], heights[0])), SIDE)
-        )
-        self.contexts = {
-            f"P{k}{i + 1}": {"table_height": h, "side": side}
-            for k, side in ((1, "left"), (2, "right"))
-            for i, h in enumerate(heights)
-        }
-        self.descriptions = {
-            cid: f"Place Object {100 * c['table_height']:.0f}cm {c['side']}"
-            for cid, c in self.contexts.items()
-        }
+    drop_scale = DROP_SCALE
 
 
 class HybridArmWipe(ArmWipe):

@@ -37,17 +37,13 @@ def _check_report(report: dict, out_dir, plot: str) -> dict:
 
 
 def test_registered():
-    for name, target in {
-        "size": "experiments.chapter4.size:run",
-        "direction": "experiments.chapter4.direction:run",
-        "start-poses": "experiments.chapter4.start_poses:run",
-        "learning-curves": "experiments.chapter4.learning_curves:run",
-        "priorities": "experiments.chapter4.priorities:run",
-        "prioritization": "experiments.chapter4.prioritization:run",
-        "gmr-vs-promp": "experiments.chapter4.gmr_vs_promp:run",
-        "humanoid": "experiments.chapter4.humanoid:run",
-    }.items():
-        assert experiments.EXPERIMENTS[name] == target
+    # Each chapter-4 experiment is registered as its module's run function.
+    names = (
+        "size direction start-poses learning-curves priorities prioritization gmr-vs-promp humanoid"
+    )
+    for name in names.split():
+        module = name.replace("-", "_")
+        assert experiments.EXPERIMENTS[name] == f"experiments.chapter4.{module}:run"
 
 
 @pytest.mark.slow
