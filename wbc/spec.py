@@ -109,6 +109,14 @@ def format_validation_error(err: ValidationError) -> SpecError:
     return SpecError(_path(loc), msg)
 
 
+def _parse(load, error: type[Exception], language: str, text: str):
+    """Return ``load(text)``; a syntax error becomes a :class:`SpecError` on field ``""``."""
+    try:
+        return load(text)
+    except error as err:
+        raise SpecError("", f"not valid {language}: {err}") from None
+
+
 class _Spec(BaseModel):
     model_config = ConfigDict(extra="forbid", frozen=True)
 
@@ -118,16 +126,20 @@ def _count(value, n: int, what: str = "values") -> None:
         raise ValueError(f"expected {n} {what}, got {len(value)}")
 
 
-def _nonnegative(value) -> None:
-    vals = value if isinstance(value, list) else [value]
+def _nonnegative(value):
+    """Return ``value`` (a number, a list of numbers or ``None``), refused if negative."""
+    vals = [] if value is None else value if isinstance(value, list) else [value]
     if any(v < 0 for v in vals):
         raise ValueError(f"must be non-negative, got {value}")
+    return value
 
 
-def _positive(value) -> None:
-    vals = value if isinstance(value, list) else [value]
+def _positive(value):
+    """Return ``value`` (a number, a list of numbers or ``None``), refused unless positive."""
+    vals = [] if value is None else value if isinstance(value, list) else [value]
     if any(v <= 0 for v in vals):
         raise ValueError(f"must be positive, got {value}")
+    return value
 
 
 class CartesianGains(_Spec):
@@ -146,16 +158,12 @@ class CartesianGains(_Spec):
     @field_validator("kp", "kd")
     @classmethod
     def _gains(cls, v):
-        if v is not None:
-            _nonnegative(v)
-        return v
+        return _nonnegative(v)
 
     @field_validator("max_output")
     @classmethod
     def _sat(cls, v):
-        if v is not None:
-            _positive(v)
-        return v
+        return _positive(v)
 
 
 class JointGains(CartesianGains):
@@ -187,8 +195,7 @@ class FieldGains(_Spec):
     @field_validator("influence_distance", "alpha")
     @classmethod
     def _pos(cls, v):
-        _positive(v)
-        return v
+        return _positive(v)
 
 
 class LimitGains(_Spec):
@@ -316,8 +323,7 @@ class TaskSpec(_Spec):
     @field_validator("weights")
     @classmethod
     def _weights(cls, v):
-        _nonnegative(v)
-        return v
+        return _nonnegative(v)
 
     @model_validator(mode="after")
     def _check(self):
@@ -379,9 +385,7 @@ class LimitsSpec(_Spec):
     @field_validator("torque")
     @classmethod
     def _torque(cls, v):
-        if v is not None:
-            _positive(v)
-        return v
+        return _positive(v)
 
 
 class SceneSpec(_Spec):
@@ -480,20 +484,12 @@ class ControllerSpec(_Spec):
         Raises:
             SpecError: not YAML (field ``""``), or a bad field.
         """
-        try:
-            data = yaml.safe_load(text)
-        except yaml.YAMLError as err:
-            raise SpecError("", f"not valid YAML: {err}") from None
-        return cls.from_dict(data)
+        return cls.from_dict(_parse(yaml.safe_load, yaml.YAMLError, "YAML", text))
 
     @classmethod
     def from_json(cls, text: str) -> ControllerSpec:
         """Parse and validate JSON."""
-        try:
-            data = json.loads(text)
-        except json.JSONDecodeError as err:
-            raise SpecError("", f"not valid JSON: {err}") from None
-        return cls.from_dict(data)
+        return cls.from_dict(_parse(json.loads, json.JSONDecodeError, "JSON", text))
 
     @classmethod
     def from_file(cls, path: str | Path) -> ControllerSpec:

@@ -49,6 +49,13 @@ def _save_json(out_dir: Path, name: str, data: dict) -> None:
     (out_dir / name).write_text(json.dumps(data, indent=1))
 
 
+def _save_series(out_dir: Path, name: str, runs: dict, fields: tuple[str, ...]) -> None:
+    """Write the array ``fields`` of each run (``{key: {field: list}}``) to ``name``."""
+    _save_json(
+        out_dir, name, {k: {f: getattr(r, f).tolist() for f in fields} for k, r in runs.items()}
+    )
+
+
 def _plot(
     out_dir: Path, name: str, panels: list[tuple[str, list[tuple[np.ndarray, np.ndarray, str]]]]
 ) -> None:
@@ -509,19 +516,7 @@ def run_squat(out_dir: Path, quick: bool = False) -> dict:
             ),
         ],
     )
-    _save_json(
-        out_dir,
-        "squat.json",
-        {
-            k: {
-                "t": r.t.tolist(),
-                "com": r.com.tolist(),
-                "actuators": r.actuators.tolist(),
-                "pitch": r.pitch.tolist(),
-            }
-            for k, r in runs.items()
-        },
-    )
+    _save_series(out_dir, "squat.json", runs, ("t", "com", "actuators", "pitch"))
     metrics = {
         "serial_com_min": {"value": float(s.com.min()), "unit": "m", "thesis": 0.957},
         "serial_com_max": {"value": float(s.com.max()), "unit": "m", "thesis": 1.100},
@@ -857,19 +852,8 @@ def run_elbow(out_dir: Path, quick: bool = False) -> dict:
             ),
         ],
     )
-    _save_json(
-        out_dir,
-        "elbow.json",
-        {
-            k: {
-                "t": r.t.tolist(),
-                "elbow_velocity": r.elbow_velocity.tolist(),
-                "actuator_velocity": r.actuator_velocity.tolist(),
-                "ee_speed": r.ee_speed.tolist(),
-            }
-            for k, r in runs.items()
-        },
-    )
+    series = ("t", "elbow_velocity", "actuator_velocity", "ee_speed")
+    _save_series(out_dir, "elbow.json", runs, series)
     metrics = {
         "serial_peak_elbow_velocity": {"value": s_peak, "unit": "rad/s", "thesis": 3.09},
         "hybrid_peak_elbow_velocity": {"value": h_peak, "unit": "rad/s", "thesis": None},
@@ -976,33 +960,49 @@ def _cost_spec(robot, scene_type: str) -> ControllerSpec:
     )
 
 
+def _timed_cycles(wbc, cycles: int, velocities: np.ndarray, update) -> tuple[list, np.ndarray]:
+    """Time ``cycles`` calls of ``update()`` plus the solve; return the times (s), last ``x``.
+
+    Before each timed part every task's reference moves and ``velocities`` (a view into
+    the velocity vector that ``update`` reads) is redrawn (standard deviation 0.01,
+    seed 0), outside the timer.
+    """
+    tasks = list(wbc.tasks.values())
+    rng = np.random.default_rng(0)
+    times, x = [], None
+    for k in range(cycles):
+        for task in tasks:
+            task.set_reference(0.05 * np.sin(0.01 * k + np.arange(task.dim)))
+        velocities[:] = 0.01 * rng.standard_normal(len(velocities))
+        t0 = time.perf_counter()
+        update()
+        x = wbc.solver.solve(wbc.scene.build_problem())
+        times.append(time.perf_counter() - t0)
+    return times, x
+
+
 def _cost_case(robot_name: str, kind: str, scene_type: str, cycles: int) -> dict:
     robot = hybrid.load(robot_name)
     target = robot if kind == "hybrid" else robot.serial
     kin = hybrid.ClosedLoopKinematics(robot) if kind == "hybrid" else None
     scene_name = "actuation_velocity" if scene_type == "velocity" else "actuation_tsid"
     wbc = build(_cost_spec(target, scene_name), target)
-    model, scene, solver = wbc.model, wbc.scene, wbc.solver
-    tasks = list(wbc.tasks.values())
-    rng = np.random.default_rng(0)
+    model, solver = wbc.model, wbc.solver
     q = target.q0.copy()
     u = q[target.actuated_q].copy()
     ud = np.zeros(model.nv)
-    times = []
-    for k in range(cycles):
-        for task in tasks:
-            task.set_reference(0.05 * np.sin(0.01 * k + np.arange(task.dim)))
-        ud[model.n_base :] = 0.01 * rng.standard_normal(len(u))
-        t0 = time.perf_counter()
+    state = {"q": q}
+
+    def update() -> None:
         if kin is not None:
             # The robot reports actuator positions: closing the loops (u ↦ q) is part of
             # the update.
-            q = model.update_actuators(u, ud, q).q
+            state["q"] = model.update_actuators(u, ud, state["q"]).q
         else:
             model.update(q, ud)
-        x = solver.solve(scene.build_problem())
-        times.append(time.perf_counter() - t0)
-    p = scene.problem
+
+    times, x = _timed_cycles(wbc, cycles, ud[model.n_base :], update)
+    p = wbc.scene.problem
     r = robot
     n_tree = target.nv
     n_ind = r.n_independent
@@ -1028,26 +1028,14 @@ def _library_case(robot_name: str, scene_type: str, cycles: int) -> dict:
     serial = hybrid.load(robot_name).serial
     scene_name = "velocity_qp" if scene_type == "velocity" else "acceleration_tsid"
     wbc = build(_cost_spec(serial, scene_name), serial)
-    model, scene, solver = wbc.model, wbc.scene, wbc.solver
-    tasks = list(wbc.tasks.values())
-    rng = np.random.default_rng(0)
     q = serial.q0.copy()
     qd = np.zeros(serial.nv)
-    times = []
-    for k in range(cycles):
-        for task in tasks:
-            task.set_reference(0.05 * np.sin(0.01 * k + np.arange(task.dim)))
-        qd[len(qd) - len(serial.actuated_joints) :] = 0.01 * rng.standard_normal(
-            len(serial.actuated_joints)
-        )
-        t0 = time.perf_counter()
-        model.update(q, qd)
-        solver.solve(scene.build_problem())
-        times.append(time.perf_counter() - t0)
+    actuated = qd[len(qd) - len(serial.actuated_joints) :]
+    times, _ = _timed_cycles(wbc, cycles, actuated, lambda: wbc.model.update(q, qd))
     return {
         "median_us": float(np.median(times) * 1e6),
-        "N_q": int(scene.problem.n),
-        "fallbacks": solver.fallback_count,
+        "N_q": int(wbc.scene.problem.n),
+        "fallbacks": wbc.solver.fallback_count,
     }
 
 
