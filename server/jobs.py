@@ -222,6 +222,20 @@ def reap_orphaned_jobs(data_dir: Path, timeout: float = 10.0) -> list[int]:
     return killed
 
 
+def model_schema(target: str) -> Callable[[], dict]:
+    """A :attr:`JobKind.params_schema` that states the pydantic model ``"module:Name"``.
+
+    The model is imported when the schema is asked for, not when the job kind is
+    defined (job modules are imported in job processes too, where it is not needed).
+    """
+
+    def schema() -> dict:
+        module, _, name = target.partition(":")
+        return getattr(importlib.import_module(module), name).model_json_schema()
+
+    return schema
+
+
 @dataclass(frozen=True)
 class JobKind:
     """A job kind: the function the process runs and the hook that stores its result.

@@ -24,7 +24,7 @@ from learning.context import ContextSchema
 from learning.demonstration import Demonstration
 from sessions import Corrupt, DemoArrays, InvalidInput, SessionStore, read_parquet
 
-from .jobs import JobContext, JobKind
+from .jobs import JobContext, JobKind, model_schema
 
 MODEL_KINDS = ("gmr", "promp")
 MAX_GRID = 64
@@ -389,18 +389,11 @@ def finish_fit(store: SessionStore, job, result: dict) -> dict:
     return {**result, "model_id": info.id}
 
 
-def fit_params_schema() -> dict:
-    """The JSON schema of a fit job's parameters (what :func:`check_fit` accepts)."""
-    from .schemas import FitIn
-
-    return FitIn.model_json_schema()
-
-
 FIT = JobKind(
     "server.learn:run_fit",
     finish=finish_fit,
     check=check_fit,
-    params_schema=fit_params_schema,
+    params_schema=model_schema("server.schemas:FitIn"),
     needs_session=True,
 )
 

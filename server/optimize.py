@@ -23,7 +23,7 @@ import pinocchio as pin
 
 from sessions import Corrupt, InvalidInput, SessionStore
 
-from .jobs import JobContext, JobKind
+from .jobs import JobContext, JobKind, model_schema
 
 COSTS = ("f1", "f2", "f3", "f4")
 
@@ -324,17 +324,10 @@ def finish_optimize(store: SessionStore, job, result: dict) -> dict:
     return {**summary, "optimization_run_id": run.id}
 
 
-def optimize_params_schema() -> dict:
-    """The JSON schema of an optimize job's parameters (what :func:`check_optimize` accepts)."""
-    from .schemas import OptimizeIn
-
-    return OptimizeIn.model_json_schema()
-
-
 OPTIMIZE = JobKind(
     "server.optimize:run_optimize",
     finish=finish_optimize,
     check=check_optimize,
-    params_schema=optimize_params_schema,
+    params_schema=model_schema("server.schemas:OptimizeIn"),
     needs_session=True,
 )
