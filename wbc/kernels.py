@@ -33,6 +33,37 @@ __all__ = [
 ]
 
 
+@njit(cache=True, inline="always")
+def _pose_error(
+    R_ref: np.ndarray,
+    p_ref: np.ndarray,
+    R: np.ndarray,
+    p: np.ndarray,
+    error: np.ndarray,
+    E: np.ndarray,
+) -> None:  # pragma: no cover - compiled
+    """``error = (p_r − p, log3(R_r Rᵀ))`` (6), with ``E`` the 3×3 buffer for ``R_r Rᵀ``."""
+    for i in range(3):
+        error[i] = p_ref[i] - p[i]
+    for i in range(3):
+        for j in range(3):
+            E[i, j] = R_ref[i, 0] * R[j, 0] + R_ref[i, 1] * R[j, 1] + R_ref[i, 2] * R[j, 2]
+    log3(E, error[3:])
+
+
+@njit(cache=True, inline="always")
+def _saturate(out: np.ndarray, inv_max: np.ndarray, n: int) -> None:  # pragma: no cover
+    """Scale ``out[:n]`` as a whole so that every ``|out_i| · inv_max_i ≤ 1`` (0: unbounded)."""
+    scale = 0.0
+    for i in range(n):
+        s = abs(out[i]) * inv_max[i]
+        if s > scale:
+            scale = s
+    if scale > 1.0:
+        for i in range(n):
+            out[i] /= scale
+
+
 @njit(cache=True)
 def cartesian_velocity(
     R_ref: np.ndarray,
@@ -51,22 +82,10 @@ def cartesian_velocity(
     ``inv_max`` holds 1/v̄ per element (0: unbounded); saturation scales the whole
     vector so that every ``|out_i| ≤ v̄_i``.
     """
-    for i in range(3):
-        error[i] = p_ref[i] - p[i]
-    for i in range(3):
-        for j in range(3):
-            E[i, j] = R_ref[i, 0] * R[j, 0] + R_ref[i, 1] * R[j, 1] + R_ref[i, 2] * R[j, 2]
-    log3(E, error[3:])
-    scale = 0.0
+    _pose_error(R_ref, p_ref, R, p, error, E)
     for i in range(6):
-        u = kp[i] * error[i] + feedforward[i]
-        out[i] = u
-        s = abs(u) * inv_max[i]
-        if s > scale:
-            scale = s
-    if scale > 1.0:
-        for i in range(6):
-            out[i] /= scale
+        out[i] = kp[i] * error[i] + feedforward[i]
+    _saturate(out, inv_max, 6)
 
 
 @njit(cache=True)
@@ -89,22 +108,12 @@ def cartesian_acceleration(
 
     ``error`` and the saturation are those of :func:`cartesian_velocity`.
     """
-    for i in range(3):
-        error[i] = p_ref[i] - p[i]
-    for i in range(3):
-        for j in range(3):
-            E[i, j] = R_ref[i, 0] * R[j, 0] + R_ref[i, 1] * R[j, 1] + R_ref[i, 2] * R[j, 2]
-    log3(E, error[3:])
-    scale = 0.0
+    _pose_error(R_ref, p_ref, R, p, error, E)
     for i in range(6):
-        u = kp[i] * error[i] + kd[i] * (reference_twist[i] - twist[i]) + reference_acceleration[i]
-        out[i] = u
-        s = abs(u) * inv_max[i]
-        if s > scale:
-            scale = s
-    if scale > 1.0:
-        for i in range(6):
-            out[i] /= scale
+        out[i] = (
+            kp[i] * error[i] + kd[i] * (reference_twist[i] - twist[i]) + reference_acceleration[i]
+        )
+    _saturate(out, inv_max, 6)
 
 
 @njit(cache=True)
@@ -179,18 +188,11 @@ def joint_velocity(
     out: np.ndarray,
 ) -> None:  # pragma: no cover - compiled
     """2.18: ``error = q_r − q[index]``, ``out = sat(q̇_r + K_p error)``."""
-    scale = 0.0
     for i in range(q_ref.shape[0]):
         e = q_ref[i] - q[index[i]]
         error[i] = e
-        u = kp[i] * e + feedforward[i]
-        out[i] = u
-        s = abs(u) * inv_max[i]
-        if s > scale:
-            scale = s
-    if scale > 1.0:
-        for i in range(q_ref.shape[0]):
-            out[i] /= scale
+        out[i] = kp[i] * e + feedforward[i]
+    _saturate(out, inv_max, q_ref.shape[0])
 
 
 @njit(cache=True)
@@ -213,19 +215,12 @@ def joint_acceleration(
     Saturation as in :func:`joint_velocity`. Also the CoM law (the same PD on 3
     coordinates).
     """
-    scale = 0.0
     for i in range(q_ref.shape[0]):
         e = q_ref[i] - q[q_index[i]]
         error[i] = e
         u = kp[i] * e + kd[i] * (reference_velocity[i] - qd[v_index[i]])
-        u += reference_acceleration[i]
-        out[i] = u
-        s = abs(u) * inv_max[i]
-        if s > scale:
-            scale = s
-    if scale > 1.0:
-        for i in range(q_ref.shape[0]):
-            out[i] /= scale
+        out[i] = u + reference_acceleration[i]
+    _saturate(out, inv_max, q_ref.shape[0])
 
 
 @njit(cache=True)
