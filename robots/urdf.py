@@ -94,23 +94,35 @@ def fixed_joint(name: str, parent: str, child: str, xyz=(0, 0, 0), rpy=(0, 0, 0)
     return j
 
 
-def box_link(name: str, size, xyz, mass: float, rgba=(0.6, 0.5, 0.4, 1.0)) -> ET.Element:
-    """Return a ``<link>`` with one box as visual and collision and its box inertia."""
-    link = ET.Element("link", name=name)
+def box_inertia(inertial: ET.Element, mass: float, size, fmt=str) -> ET.Element:
+    """Add the ``<inertia>`` of a uniform box to ``inertial``: full extents ``size`` (m).
+
+    Args:
+        inertial: the ``<inertial>`` element.
+        mass: mass (kg).
+        size: the box's full extents (m).
+        fmt: how a number is written.
+    """
     sx, sy, sz = size
-    inertial = ET.SubElement(link, "inertial")
-    ET.SubElement(inertial, "origin", xyz=" ".join(map(str, xyz)), rpy="0 0 0")
-    ET.SubElement(inertial, "mass", value=str(mass))
-    ET.SubElement(
+    return ET.SubElement(
         inertial,
         "inertia",
-        ixx=str(mass * (sy**2 + sz**2) / 12),
-        iyy=str(mass * (sx**2 + sz**2) / 12),
-        izz=str(mass * (sx**2 + sy**2) / 12),
+        ixx=fmt(mass * (sy**2 + sz**2) / 12),
+        iyy=fmt(mass * (sx**2 + sz**2) / 12),
+        izz=fmt(mass * (sx**2 + sy**2) / 12),
         ixy="0",
         ixz="0",
         iyz="0",
     )
+
+
+def box_link(name: str, size, xyz, mass: float, rgba=(0.6, 0.5, 0.4, 1.0)) -> ET.Element:
+    """Return a ``<link>`` with one box as visual and collision and its box inertia."""
+    link = ET.Element("link", name=name)
+    inertial = ET.SubElement(link, "inertial")
+    ET.SubElement(inertial, "origin", xyz=" ".join(map(str, xyz)), rpy="0 0 0")
+    ET.SubElement(inertial, "mass", value=str(mass))
+    box_inertia(inertial, mass, size)
     for tag in ("visual", "collision"):
         el = ET.SubElement(link, tag)
         ET.SubElement(el, "origin", xyz=" ".join(map(str, xyz)), rpy="0 0 0")

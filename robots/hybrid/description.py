@@ -13,6 +13,8 @@ import xml.etree.ElementTree as ET
 from dataclasses import dataclass, field
 from typing import Literal
 
+from ..urdf import box_inertia
+
 Vec3 = tuple[float, float, float]
 
 
@@ -266,17 +268,7 @@ def _link_element(link: Link) -> ET.Element:
     inertial = ET.SubElement(el, "inertial")
     ET.SubElement(inertial, "origin", xyz=_fmt(link.com), rpy="0 0 0")
     ET.SubElement(inertial, "mass", value=repr(link.mass))
-    m, (sx, sy, sz) = link.mass, link.inertia_box
-    ET.SubElement(
-        inertial,
-        "inertia",
-        ixx=repr(m * (sy**2 + sz**2) / 12),
-        iyy=repr(m * (sx**2 + sz**2) / 12),
-        izz=repr(m * (sx**2 + sy**2) / 12),
-        ixy="0",
-        ixz="0",
-        iyz="0",
-    )
+    box_inertia(inertial, link.mass, link.inertia_box, fmt=repr)
     for i, shape in enumerate(link.shapes):
         tags = ("visual", "collision") if shape.collide else ("visual",)
         for tag in tags:
