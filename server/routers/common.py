@@ -16,20 +16,4 @@ ERRORS = {
 
 def stats_out(s: LoopStats) -> S.LoopStatsOut:
     """The loop's counters and health as the API shows them."""
-    return S.LoopStatsOut(
-        rate_hz=s.rate_hz,
-        measured_hz=s.measured_hz,
-        cycles=s.cycles,
-        missed_deadlines=s.missed_deadlines,
-        last_cycle_us=s.last_cycle_us,
-        diverged=s.diverged,
-        fallbacks=s.fallbacks,
-        impl=s.impl,
-        alive=s.alive,
-        stalled=s.stalled,
-        restarts=s.restarts,
-        fallen=s.fallen,
-        base_height=s.base_height,
-        loop_residual=s.loop_residual,
-        mapping_residual=s.mapping_residual,
-    )
+    return S.LoopStatsOut.model_validate(s, from_attributes=True)

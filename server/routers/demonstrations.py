@@ -35,15 +35,7 @@ def list_demonstrations(session: SessionDep, services: ServicesDep) -> list[S.De
 
 
 def _range_out(span) -> S.TrimRangeOut:
-    return S.TrimRangeOut(
-        start=span.start,
-        end=span.end,
-        first=span.first,
-        last=span.last,
-        n_kept=span.n_kept,
-        n_samples=span.n_samples,
-        duration=span.duration,
-    )
+    return S.TrimRangeOut.model_validate(span, from_attributes=True)
 
 
 @router.post("/nearest", response_model=list[S.NearDemoOut], responses=ERRORS)

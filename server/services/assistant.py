@@ -10,7 +10,8 @@ deleted or relabelled demonstration rebuilds it).
 from __future__ import annotations
 
 import threading
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
+from typing import Any
 
 import numpy as np
 
@@ -27,14 +28,35 @@ from .base import Service
 SAMPLES = 50
 
 
+class _LatestPerSession:
+    """One value per session, kept while the session's demonstrations stay the same.
+
+    Keys are ``(session id, ...)``; storing a new key of a session drops its old one.
+    """
+
+    def __init__(self):
+        self._lock = threading.Lock()
+        self._values: dict[tuple, Any] = {}
+
+    def get(self, key: tuple, compute: Callable[[], Any]) -> Any:
+        """Return the value of ``key``, computing (outside the lock) and keeping it if new."""
+        with self._lock:
+            if key in self._values:
+                return self._values[key]
+        value = compute()
+        with self._lock:
+            self._values = {k: v for k, v in self._values.items() if k[0] != key[0]}
+            self._values[key] = value
+        return value
+
+
 class AssistantService(Service):
     """Model cards and comparison, suggestions, and context identification of a session."""
 
     def __init__(self, studio):
         super().__init__(studio)
-        self._lock = threading.Lock()
-        self._data: dict[tuple, TrajectorySet] = {}
-        self._identifiers: dict[tuple, ContextIdentifier] = {}
+        self._data = _LatestPerSession()  # TrajectorySet per demonstration set
+        self._identifiers = _LatestPerSession()  # ContextIdentifier per demonstration set
 
     # -- data ----------------------------------------------------------------------
     def _demos(self, session_id: str, ids: Sequence[str] | None = None):
@@ -58,22 +80,21 @@ class AssistantService(Service):
         session, infos = self._demos(session_id, ids)
         if not infos:
             raise InvalidInput("demonstrations", "none of the demonstrations exists any more")
-        key = self._key(session_id, infos)
-        with self._lock:
-            if key in self._data:
-                return self._data[key]
         store = self.studio.store
-        demos = [
-            to_demonstration(
-                store.load_demonstration(session_id, d.id), session.task_frames, d.context, d.label
-            )
-            for d in infos
-        ]
-        data = prepare(demos, session.schema, SAMPLES)
-        with self._lock:
-            self._data = {k: v for k, v in self._data.items() if k[0] != session_id}
-            self._data[key] = data
-        return data
+
+        def compute() -> TrajectorySet:
+            demos = [
+                to_demonstration(
+                    store.load_demonstration(session_id, d.id),
+                    session.task_frames,
+                    d.context,
+                    d.label,
+                )
+                for d in infos
+            ]
+            return prepare(demos, session.schema, SAMPLES)
+
+        return self._data.get(self._key(session_id, infos), compute)
 
     # -- which model to trust -------------------------------------------------------
     def card(self, session_id: str, model_id: str) -> ModelCard | None:
@@ -124,16 +145,10 @@ class AssistantService(Service):
         session, infos = self._demos(session_id)
         if not infos:
             raise InvalidInput("session", "identification needs demonstrations in the session")
-        key = self._key(session_id, infos)
-        with self._lock:
-            if key in self._identifiers:
-                return self._identifiers[key]
-        data = self.training_set(session_id)
-        ident = ContextIdentifier().fit(data, session.schema)
-        with self._lock:
-            self._identifiers = {k: v for k, v in self._identifiers.items() if k[0] != session_id}
-            self._identifiers[key] = ident
-        return ident
+        return self._identifiers.get(
+            self._key(session_id, infos),
+            lambda: ContextIdentifier().fit(self.training_set(session_id), session.schema),
+        )
 
     def identify_arrays(
         self, session_id: str, arrays: DemoArrays, fraction: float = 1.0

@@ -159,22 +159,20 @@ class RecordingService(Service):
 
     def cancel(self) -> None:
         """Stop the recording without storing anything."""
-        st = self.studio
-        with st.lock:
-            rec, st.recording = st.recording, None
-        if rec is not None:
-            rec.cancel()
-            rec.journal.close(remove=True)
-        st.notify()
+        self._drop(remove_journal=True)
+        self.studio.notify()
 
     def interrupt(self) -> None:
         """Stop sampling at shutdown; the journal stays, recoverable at the next start."""
+        self._drop(remove_journal=False)
+
+    def _drop(self, remove_journal: bool) -> None:
         st = self.studio
         with st.lock:
             rec, st.recording = st.recording, None
         if rec is not None:
             rec.cancel()
-            rec.journal.close(remove=False)
+            rec.journal.close(remove=remove_journal)
 
     # -- interrupted recordings (crash recovery) ---------------------------------------
     def interrupted(self) -> list[rec_journal.InterruptedRecording]:
