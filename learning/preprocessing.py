@@ -14,7 +14,7 @@ resampled too and kept for the controller's feed-forward.
 from __future__ import annotations
 
 from collections.abc import Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Any
 
 import numpy as np
@@ -57,16 +57,8 @@ def trim_still(demo: Demonstration, speed_threshold: float = 1e-2) -> Demonstrat
     if b - a < 1:
         return demo
     sl = slice(a, b + 1)
-    return Demonstration(
-        t=demo.t[sl],
-        q=demo.q[sl],
-        v=demo.v[sl],
-        frames=demo.frames,
-        poses=demo.poses[sl],
-        twists=demo.twists[sl],
-        context=demo.context,
-        label=demo.label,
-    )
+    per_sample = ("t", "q", "v", "poses", "twists")
+    return replace(demo, **{k: getattr(demo, k)[sl] for k in per_sample})
 
 
 def resample(t: np.ndarray, values: np.ndarray, n_samples: int) -> np.ndarray:

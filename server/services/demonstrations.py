@@ -7,7 +7,7 @@ to the trash. Only a purge of a trashed demonstration removes its file.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -95,14 +95,8 @@ def idle_trim(arrays: DemoArrays, speed_threshold: float = IDLE_SPEED) -> TrimRa
 def sliced(arrays: DemoArrays, first: int, last: int) -> DemoArrays:
     """Samples ``first``…``last`` of ``arrays`` (times kept as recorded)."""
     sl = slice(first, last + 1)
-    return DemoArrays(
-        t=arrays.t[sl],
-        q=arrays.q[sl],
-        qd=arrays.qd[sl],
-        pairs=arrays.pairs,
-        poses=arrays.poses[sl],
-        twists=arrays.twists[sl],
-    )
+    per_sample = ("t", "q", "qd", "poses", "twists")
+    return replace(arrays, **{k: getattr(arrays, k)[sl] for k in per_sample})
 
 
 @dataclass(frozen=True)
