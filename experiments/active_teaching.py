@@ -95,7 +95,11 @@ class _Teacher:
         self._cache: dict[frozenset, tuple[object, float]] = {}
 
     def train_set(self, taught: Sequence[str]):
-        idx = np.concatenate([self.index[c][:TAUGHT] for c in taught])
+        # In the family's order, not the teaching order: the mixture's initialization
+        # depends on the order of the samples, and a taught set must score the same
+        # whichever strategy reached it (the fits are cached by the set).
+        order = [c for c in self.contexts if c in set(taught)]
+        idx = np.concatenate([self.index[c][:TAUGHT] for c in order])
         return thin(self.data.subset(idx))
 
     def fit(self, taught: Sequence[str]):

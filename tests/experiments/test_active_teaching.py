@@ -21,6 +21,17 @@ def test_demonstrations_to_reach():
     assert active_teaching.demonstrations_to_reach([0.03, 0.02]) == float("inf")
 
 
+def test_taught_set_scores_the_same_in_any_order():
+    # The fits are cached by the set of taught contexts, so the order in which a
+    # strategy taught them must not change the model (the mixture's initialization
+    # depends on the order of the samples).
+    teacher = active_teaching._Teacher("hrc_carry")
+    _, forward = teacher.fit(["H11", "H22", "H32"])
+    teacher._cache.clear()
+    _, backward = teacher.fit(["H32", "H22", "H11"])
+    assert forward == backward
+
+
 def test_active_teaching_quick(tmp_path):
     rep = active_teaching.run(tmp_path, quick=True)
     json.dumps(rep, allow_nan=False)
