@@ -24,6 +24,16 @@ suggested contexts to demonstrate next. Two criteria:
   evidence of none). Picking its maximum is the greedy rule of uncertainty
   sampling for a Gaussian process, which for a stationary kernel approximates
   the reduction of the variance integrated over the context space.
+- ``"coverage"`` (default): the predictive variance where the demonstrated
+  combinations of categories reach, and the predictive variance plus a prior
+  variance (at least the largest predictive variance of the map) at a combination
+  of categories never demonstrated, so that those rank first (m²). Between two
+  categories there is nothing to interpolate: a model can only answer an untaught
+  combination with the components of other combinations, and its own variance
+  there measures how much those disagree, not how wrong they are. Once every
+  combination is taught, the largest predictive variance marks where the
+  components of different contexts mix, which is where a reproduction blends
+  distinct motions.
 """
 
 from __future__ import annotations
@@ -45,6 +55,7 @@ __all__ = [
     "Suggestion",
     "UncertaintyMap",
     "context_grid",
+    "coverage_variance",
     "epistemic_variance",
     "integrated_variance_reduction",
     "schema_metric",
@@ -52,7 +63,7 @@ __all__ = [
     "uncertainty_map",
 ]
 
-CRITERIA = ("epistemic", "predictive")
+CRITERIA = ("coverage", "epistemic", "predictive")
 #: nugget of the Gaussian process over κ, relative to its signal variance: a
 #: demonstrated context's mean motion is known up to the teacher's spread
 NUGGET = 0.05
@@ -68,11 +79,14 @@ class Suggestion:
         rank: 1 for the most uncertain context.
         context: the context values.
         variance: the criterion's variance there (m²).
+        predictive_variance: the model's predicted position variance there (m²,
+            :func:`predictive_variance`); ``None`` where the map did not compute it.
     """
 
     rank: int
     context: dict[str, Any]
     variance: float
+    predictive_variance: float | None = None
 
 
 @dataclass
@@ -80,16 +94,19 @@ class UncertaintyMap:
     """The variance of one criterion on a grid over the context space.
 
     Attributes:
-        criterion: ``"epistemic"`` or ``"predictive"``.
+        criterion: one of :data:`CRITERIA`.
         real_axes: grid values per real variable, in schema order.
         categories: the enumerated category combinations (one dict per combination).
         variance: shape ``(len(categories), *[len(v) for v in real_axes.values()])`` (m²).
+        predictive: the model's predictive variance on the same grid (m²), where the
+            criterion computed it (``"coverage"``, ``"predictive"``).
     """
 
     criterion: str
     real_axes: dict[str, list[float]]
     categories: list[dict[str, str]]
     variance: np.ndarray
+    predictive: np.ndarray | None = None
 
     def context(self, index: tuple[int, ...]) -> dict[str, Any]:
         """Return the context values of cell ``index`` = (category combination, real indices…)."""
@@ -117,7 +134,8 @@ class UncertaintyMap:
             ctx = self.context(tuple(int(i) for i in idx))
             if any(_same(ctx, e) for e in exclude):
                 continue
-            out.append(Suggestion(len(out) + 1, ctx, float(self.variance[idx])))
+            pred = None if self.predictive is None else float(self.predictive[idx])
+            out.append(Suggestion(len(out) + 1, ctx, float(self.variance[idx]), pred))
             if len(out) == n:
                 break
         return out
@@ -405,10 +423,53 @@ def epistemic_variance(
     return total / max(count, 1)
 
 
+def _category_key(schema: ContextSchema, kappa: np.ndarray) -> tuple[str, ...]:
+    """The combination of categories of an encoded context."""
+    ctx = schema.decode(kappa)
+    return tuple(str(ctx[v.name]) for v in schema.variables if v.kind == "categorical")
+
+
+def coverage_variance(
+    model: ConstraintModel,
+    data: TrajectorySet,
+    kappa: np.ndarray,
+    schema: ContextSchema,
+    predictive: np.ndarray | None = None,
+) -> np.ndarray:
+    """Return the predictive variance, raised where a category combination was never taught (m²).
+
+    At a context whose combination of categories some demonstration has, the value
+    is :func:`predictive_variance`; at any other it is that plus a prior variance:
+    the variance across the demonstrated contexts of their mean trajectories
+    (position variables, averaged over the motion; what :func:`epistemic_variance`
+    tends to far from every demonstrated context), and at least the largest
+    predictive variance among the queries, so that untaught combinations rank first.
+
+    Args:
+        model: a fitted model.
+        data: the demonstrations it was fitted on.
+        kappa: encoded query contexts, shape (Q, C).
+        schema: the context schema (which entries of κ are categories).
+        predictive: the predictive variance at ``kappa`` if already computed (m²).
+    """
+    kappa = np.atleast_2d(np.asarray(kappa, dtype=float))
+    if predictive is None:
+        predictive = np.array([predictive_variance(model, k) for k in kappa])
+    predictive = np.asarray(predictive, dtype=float)
+    groups = data.context_groups()
+    taught = {_category_key(schema, data.kappa[g[0]]) for g in groups}
+    untaught = np.array([_category_key(schema, k) not in taught for k in kappa])
+    means = np.array([data.x[g].mean(axis=0) for g in groups])  # (K, S, M)
+    pos = _position_mask(means.shape[2])
+    signal = float(means[:, :, pos].var(axis=0).mean()) if len(groups) > 1 else 0.0
+    prior = max(signal, float(predictive.max(initial=0.0)))
+    return predictive + prior * untaught
+
+
 def uncertainty_map(
     model: ConstraintModel,
     schema: ContextSchema,
-    criterion: str = "epistemic",
+    criterion: str = "coverage",
     data: TrajectorySet | None = None,
     n_grid: int = 11,
 ) -> UncertaintyMap:
@@ -418,12 +479,12 @@ def uncertainty_map(
         model: fitted model (GMR or ProMP; ``predictive`` works with any model).
         schema: the context schema (ranges of the real variables).
         criterion: one of :data:`CRITERIA`.
-        data: the training demonstrations (needed by ``"epistemic"``; also the ranges
-            of real variables the schema gives none for).
+        data: the training demonstrations (needed by ``"epistemic"`` and
+            ``"coverage"``; also the ranges of real variables the schema gives none for).
         n_grid: grid values per real variable.
 
     Raises:
-        ValueError: unknown criterion; ``"epistemic"`` without data.
+        ValueError: unknown criterion; ``"epistemic"`` or ``"coverage"`` without data.
     """
     if criterion not in CRITERIA:
         raise ValueError(f"criterion: must be one of {CRITERIA}, got {criterion!r}")
@@ -439,10 +500,17 @@ def uncertainty_map(
         {**combos[idx[0]], **{n: axes[n][i] for n, i in zip(axes, idx[1:], strict=True)}}
         for idx in np.ndindex(*shape)
     ]
+    if criterion != "predictive" and data is None:
+        raise ValueError(f"data: the {criterion} criterion needs the training demonstrations")
+    kappa = schema.encode_many(cells)
+    pred = None
+    if criterion != "epistemic":
+        pred = np.array([predictive_variance(model, k) for k in kappa])
     if criterion == "epistemic":
-        if data is None:
-            raise ValueError("data: the epistemic criterion needs the training demonstrations")
-        var = epistemic_variance(model, data, schema.encode_many(cells))
+        var = epistemic_variance(model, data, kappa)
+    elif criterion == "coverage":
+        var = coverage_variance(model, data, kappa, schema, predictive=pred)
     else:
-        var = np.array([predictive_variance(model, schema.encode(c)) for c in cells])
-    return UncertaintyMap(criterion, axes, combos, var.reshape(shape))
+        var = pred
+    pred = None if pred is None else pred.reshape(shape)
+    return UncertaintyMap(criterion, axes, combos, var.reshape(shape), pred)

@@ -34,6 +34,9 @@ class SuggestionOut(BaseModel):
     context: dict[str, Any]
     variance: float = Field(description="the criterion's variance there (m²)")
     std_cm: float = Field(description="its square root (cm)")
+    predictive_variance: float | None = Field(
+        description="the model's predicted position variance there (m²); null for 'epistemic'"
+    )
 
 
 class UncertaintyMapOut(BaseModel):
@@ -162,7 +165,7 @@ async def suggestions(
     model: ModelDep,
     services: ServicesDep,
     n: Annotated[int, Query(ge=1, le=50)] = 5,
-    criterion: Annotated[str, Query(pattern="^(epistemic|predictive)$")] = "epistemic",
+    criterion: Annotated[str, Query(pattern="^(coverage|epistemic|predictive)$")] = "coverage",
     n_grid: Annotated[int, Query(ge=2, le=51)] = 11,
 ) -> SuggestionsOut:
     """Where to teach next: the model's uncertainty map and the contexts to demonstrate."""
@@ -178,6 +181,7 @@ async def suggestions(
                 context=s.context,
                 variance=s.variance,
                 std_cm=100 * s.variance**0.5,
+                predictive_variance=s.predictive_variance,
             )
             for s in umap.suggestions(n, exclude=demonstrated)
         ],

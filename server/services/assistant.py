@@ -91,7 +91,7 @@ class AssistantService(Service):
 
     # -- where to teach next ----------------------------------------------------------
     def uncertainty(
-        self, session_id: str, model_id: str, criterion: str = "epistemic", n_grid: int = 11
+        self, session_id: str, model_id: str, criterion: str = "coverage", n_grid: int = 11
     ) -> tuple[UncertaintyMap, list[dict]]:
         """Return the model's uncertainty map and the demonstrated contexts.
 

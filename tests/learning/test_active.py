@@ -8,8 +8,10 @@ from sklearn.gaussian_process.kernels import RBF
 from learning.active import (
     NUGGET,
     context_grid,
+    coverage_variance,
     epistemic_variance,
     integrated_variance_reduction,
+    predictive_variance,
     schema_metric,
     uncertainty_map,
 )
@@ -91,8 +93,9 @@ def test_epistemic_variance_is_a_gaussian_process_posterior_in_the_model_metric(
 def test_bad_requests_name_the_field(promp):
     with pytest.raises(ValueError, match="criterion"):
         uncertainty_map(promp, SCHEMA, criterion="entropy")
-    with pytest.raises(ValueError, match="data"):
-        uncertainty_map(promp, SCHEMA, criterion="epistemic")
+    for criterion in ("epistemic", "coverage"):
+        with pytest.raises(ValueError, match="data"):
+            uncertainty_map(promp, SCHEMA, criterion=criterion)
     umap = uncertainty_map(promp, SCHEMA, criterion="predictive", n_grid=3)
     with pytest.raises(ValueError, match="n:"):
         umap.suggestions(0)
@@ -115,6 +118,47 @@ def test_a_category_never_demonstrated_counts_as_unknown(toy_train):
     )
     known, unknown = epistemic_variance(model, data, kappa)
     assert unknown > 5 * known, (known, unknown)
+
+
+def test_coverage_is_the_predictive_variance_where_the_categories_were_taught(gmr, toy_train):
+    umap = uncertainty_map(gmr, SCHEMA, data=toy_train, n_grid=5)
+    assert umap.criterion == "coverage"
+    # Both directions are demonstrated: the map is the predictive variance (4.9).
+    assert umap.variance == pytest.approx(umap.predictive, rel=0, abs=0)
+    for s in umap.suggestions(3):
+        rep = gmr.rollout(gmr.predict_start(s.context), s.context)
+        assert s.variance == s.predictive_variance
+        assert s.variance == pytest.approx(rep.variance[:, :3].mean(), rel=1e-9)
+
+
+def test_coverage_ranks_an_untaught_combination_first(toy_train):
+    cw = [i for i, c in enumerate(toy_train.contexts) if c["direction"] == "cw"]
+    data = toy_train.subset(cw)
+    model = GMRPolicy(n_components=3, reg_covar=0.2, context_reg=0.3, max_iter=50)
+    model.schema_ = SCHEMA
+    model.fit_set(data)
+    umap = uncertainty_map(model, SCHEMA, data=data, n_grid=5)
+    ccw = [i for i, c in enumerate(umap.categories) if c["direction"] == "ccw"]
+    assert [s.context["direction"] for s in umap.suggestions(5)] == ["ccw"] * 5
+    # Independent: on the ccw row, the predictive variance plus the larger of the
+    # largest predictive variance and the spread of the taught contexts' mean motions.
+    groups = data.context_groups()
+    means = np.array([data.x[g].mean(axis=0) for g in groups])
+    signal = means[:, :, :3].var(axis=0).mean()
+    pred = np.array(
+        [
+            [predictive_variance(model, SCHEMA.encode(umap.context((k, i)))) for i in range(5)]
+            for k in range(2)
+        ]
+    )
+    assert umap.predictive == pytest.approx(pred, rel=1e-12)
+    prior = max(signal, pred.max())
+    assert umap.variance[ccw[0]] == pytest.approx(pred[ccw[0]] + prior, rel=1e-12)
+    assert umap.variance[1 - ccw[0]] == pytest.approx(pred[1 - ccw[0]], rel=1e-12)
+    kappa = SCHEMA.encode_many([{"width": 0.3, "direction": "ccw"}])
+    assert coverage_variance(model, data, kappa, SCHEMA) == pytest.approx(
+        predictive_variance(model, kappa[0]) + max(signal, predictive_variance(model, kappa[0]))
+    )
 
 
 @pytest.mark.parametrize("in_schema_metric", [False, True])

@@ -91,13 +91,20 @@ def test_suggestions_rank_the_uncertain_contexts(client, fitted):
     assert variances == sorted(variances, reverse=True)
     # The never demonstrated arms (left, right) are where the model knows least.
     assert sugg[0]["context"]["arms"] != "both"
+    assert body["criterion"] == "coverage"
+    model, schema = fitted["good_model"], fitted["schema"]
+    for s in sugg:  # the default criterion keeps the model's predictive variance next to it
+        assert s["predictive_variance"] == pytest.approx(
+            predictive_variance(model, schema.encode(s["context"]))
+        )
+        assert s["variance"] >= s["predictive_variance"]
     r = client.get(
         f"/api/sessions/{sid}/models/{mid}/suggestions",
         params={"n": 2, "n_grid": 5, "criterion": "predictive"},
     )
     assert r.status_code == 200, r.text
-    model, schema = fitted["good_model"], fitted["schema"]
     for s in r.json()["suggestions"]:
+        assert s["variance"] == s["predictive_variance"]
         assert s["variance"] == pytest.approx(
             predictive_variance(model, schema.encode(s["context"]))
         )
