@@ -7,12 +7,15 @@ every context is the held-out test set. Teaching starts from two contexts and
 adds one context (its two demonstrations) at a time, chosen
 
 - by the suggestions (:mod:`learning.active`): the not yet taught context of
-  largest epistemic variance (default criterion) or predictive variance, or the
-  one whose teaching most lowers the epistemic variance summed over the family's
-  contexts (``integrated``: the look-ahead, in the schema's metric);
+  largest coverage variance (default criterion), epistemic variance or predictive
+  variance, or the one whose teaching most lowers the epistemic variance summed
+  over the family's contexts (``integrated``: the look-ahead, in the schema's metric);
 - at random (10 seeds);
 - on a fixed grid: the family's table order (table 4.2), a sweep over the context
   values that does not look at the model.
+
+A fourth curve is a bound, not a strategy: the greedy oracle adds the context whose
+fit has the lowest held-out error, which no teacher can know in advance.
 
 After every step a GMR model (the chapter-4 settings) is fitted and reproduces
 every context from its held-out demonstration's start; the error is the MAE of the
@@ -34,6 +37,7 @@ from pathlib import Path
 import numpy as np
 
 from learning.active import (
+    coverage_variance,
     epistemic_variance,
     integrated_variance_reduction,
     predictive_variance,
@@ -60,6 +64,13 @@ PER_CONTEXT, TAUGHT = 3, 2
 #: the error to reach (m)
 TARGET = 0.015
 RANDOM_SEEDS = 10
+#: the criteria whose suggestions teach (the first is the default, the checked one)
+SUGGESTED = ("coverage", "epistemic", "integrated", "predictive")
+#: curve labels of the plot
+LABELS = {f"suggested_{c}": f"suggested ({c})" for c in SUGGESTED} | {
+    "grid_table_order": "grid (table order)",
+    "oracle_greedy": "oracle: greedy on held-out errors (a bound)",
+}
 
 
 def _errors_at(model, data, index, contexts, cols) -> float:
@@ -133,6 +144,8 @@ def _suggested(teacher: _Teacher, criterion: str):
             var = integrated_variance_reduction(
                 model, teacher.train_set(taught), cand, every, schema=teacher.schema
             )
+        elif criterion == "coverage":
+            var = coverage_variance(model, teacher.train_set(taught), cand, teacher.schema)
         elif criterion == "epistemic":
             var = epistemic_variance(model, teacher.train_set(taught), cand)
         else:
@@ -149,6 +162,18 @@ def _random(seed: int):
 
 def _grid(model, taught, rest):
     return rest[0]
+
+
+def _oracle(teacher: _Teacher):
+    """The bound: the context whose fit scores best on the held-out demonstrations."""
+    return lambda model, taught, rest: min(rest, key=lambda c: teacher.fit([*taught, c])[1])
+
+
+def _saving(n: float, n_random: float) -> float:
+    """Fewer demonstrations than random's median, as a fraction (-1: never reached)."""
+    if not np.isfinite(n_random) or n_random <= 0:
+        return 0.0
+    return 1.0 - n / n_random if np.isfinite(n) else -1.0
 
 
 def demonstrations_to_reach(curve: Sequence[float], target: float = TARGET) -> float:
@@ -208,40 +233,25 @@ def run(out_dir: Path, quick: bool = False, demos: dict | None = None) -> dict:
     for name in families:
         teacher = _Teacher(name, None if demos is None else demos[name])
         n_steps = len(teacher.contexts) - 1
-        curves = {
-            "suggested (epistemic)": teacher.run(
-                _suggested(teacher, "epistemic"), STARTS[name], n_steps
-            ),
-            "suggested (integrated)": teacher.run(
-                _suggested(teacher, "integrated"), STARTS[name], n_steps
-            ),
-            "suggested (predictive)": teacher.run(
-                _suggested(teacher, "predictive"), STARTS[name], n_steps
-            ),
-            "grid (table order)": teacher.run(_grid, STARTS[name], n_steps),
-        }
+        strategies = {f"suggested_{c}": _suggested(teacher, c) for c in SUGGESTED}
+        strategies |= {"grid_table_order": _grid, "oracle_greedy": _oracle(teacher)}
+        curves = {k: teacher.run(f, STARTS[name], n_steps) for k, f in strategies.items()}
         randoms = [teacher.run(_random(s), STARTS[name], n_steps) for s in range(seeds)]
-        _plot(out_dir, name, curves, randoms)
+        _plot(out_dir, name, {LABELS.get(k, k): c for k, c in curves.items()}, randoms)
         n_random = float(np.median([demonstrations_to_reach(c) for c in randoms]))
-        for label, c in curves.items():
-            key = label.split(" ")[0] + ("" if "(" not in label else "_" + label.split("(")[1][:-1])
-            key = key.replace(" ", "_")
+        for key, c in curves.items():
             metrics[f"{name}/{key}/demos_to_1.5cm"] = _count(demonstrations_to_reach(c))
             metrics[f"{name}/{key}/final_mae"] = metric(c[-1], "m")
             for k, e in enumerate(c):
                 metrics[f"{name}/{key}/mae_at_{TAUGHT * (2 + k)}"] = metric(e, "m")
+            if key != "grid_table_order":
+                saving = _saving(demonstrations_to_reach(c), n_random)
+                metrics[f"{name}/{key}/saving_vs_random"] = metric(saving, "fraction")
         metrics[f"{name}/random/demos_to_1.5cm_median"] = _count(n_random)
         for k, e in enumerate(np.median(np.array(randoms), axis=0)):
             metrics[f"{name}/random/mae_at_{TAUGHT * (2 + k)}_median"] = metric(e, "m")
-        for crit in ("epistemic", "integrated"):
-            n_sugg = demonstrations_to_reach(curves[f"suggested ({crit})"])
-            saving = 1.0 - n_sugg / n_random if np.isfinite(n_random) and n_random > 0 else 0.0
-            if np.isfinite(n_random) and not np.isfinite(n_sugg):
-                saving = -1.0
-            suffix = "" if crit == "epistemic" else f"_{crit}"
-            metrics[f"{name}/suggested_saving_vs_random{suffix}"] = metric(saving, "fraction")
-        n_sugg = demonstrations_to_reach(curves["suggested (epistemic)"])
-        saving = metrics[f"{name}/suggested_saving_vs_random"]["value"]
+        n_sugg = demonstrations_to_reach(curves["suggested_coverage"])
+        saving = metrics[f"{name}/suggested_coverage/saving_vs_random"]["value"]
         checks[f"{name}: suggestions reach 1.5 cm with >= 30 % fewer demonstrations"] = bool(
             np.isfinite(n_sugg) and saving >= 0.3
         )

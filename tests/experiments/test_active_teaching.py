@@ -38,14 +38,20 @@ def test_active_teaching_quick(tmp_path):
     m = rep["metrics"]
     assert (tmp_path / "active_teaching_hrc_carry.png").stat().st_size > 5000
     # HRC: 6 contexts, 2 to start, 4 added; every curve has its 5 points.
-    for key in (
+    keys = (
+        "suggested_coverage",
         "suggested_epistemic",
         "suggested_integrated",
         "suggested_predictive",
         "grid_table_order",
-    ):
+        "oracle_greedy",
+    )
+    for key in keys:
         curve = [m[f"hrc_carry/{key}/mae_at_{n}"]["value"] for n in (4, 6, 8, 10, 12)]
         assert all(0.0 < e < 0.1 for e in curve), (key, curve)
+    # From the same starts, the oracle's first pick is the best one any strategy made.
+    first = {k: m[f"hrc_carry/{k}/mae_at_6"]["value"] for k in keys}
+    assert first["oracle_greedy"] == min(first.values()), first
     # With every context taught the strategies fit the same model.
     finals = {
         m[f"hrc_carry/{k}/final_mae"]["value"] for k in ("suggested_epistemic", "grid_table_order")
