@@ -45,6 +45,7 @@ from learning.active import (
 from learning.demonstrator import family, generate
 from learning.identification import ContextIdentifier
 from learning.preprocessing import prepare
+from learning.selection import reproduction_mae
 
 from .chapter4.common import (
     REPRODUCTION,
@@ -74,16 +75,9 @@ LABELS = {f"suggested_{c}": f"suggested ({c})" for c in SUGGESTED} | {
 
 
 def _errors_at(model, data, index, contexts, cols) -> float:
-    errs = []
-    for c in contexts:
-        i = index[c][TAUGHT]  # the held-out demonstration of every context
-        rep = model.reproduce(data.kappa[i], x0=data.x[i, 0])
-        x = rep.x
-        if len(x) != data.x.shape[1]:
-            grid = np.linspace(0.0, 1.0, len(x))
-            x = np.stack([np.interp(data.t, grid, x[:, j]) for j in range(x.shape[1])], 1)
-        errs.append(float(np.mean(np.abs(x[:, cols] - data.x[i][:, cols]))))
-    return float(np.mean(errs))
+    """The mean over ``contexts`` of the position MAE on each one's held-out demonstration."""
+    held = [data.subset(index[c][TAUGHT : TAUGHT + 1]) for c in contexts]
+    return float(np.mean([reproduction_mae(model, h, cols) for h in held]))
 
 
 class _Teacher:

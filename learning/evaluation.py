@@ -30,8 +30,9 @@ from typing import Any
 
 import numpy as np
 
-from .models.base import ConstraintModel, Reproduction, pose_quantities, priorities_from_variance
+from .models.base import ConstraintModel, Reproduction, path_reproduction, pose_quantities
 from .preprocessing import TrajectorySet
+from .selection import reproduction_abs_error
 
 __all__ = [
     "BASELINES",
@@ -84,16 +85,7 @@ class _TemplateModel(ConstraintModel):
             if x0.shape != (self.n_dims_,) or not np.all(np.isfinite(x0)):
                 raise ValueError(f"x0: expected {self.n_dims_} finite values, got {x0.shape}")
             x += (1.0 - self.t_)[:, None] * (x0 - x[0])
-        v = np.gradient(x, self.t_, axis=0)
-        return Reproduction(
-            t=self.t_.copy(),
-            x=x,
-            v=v,
-            priorities=priorities_from_variance(var, pose_quantities(var.shape[-1])),
-            variance=var,
-            goal=x[-1].copy(),
-            reached=len(x) - 1,
-        )
+        return path_reproduction(self.t_.copy(), x, var)
 
 
 class NearestDemonstration(_TemplateModel):
@@ -160,16 +152,6 @@ class ContextScore:
     pairs: dict[str, float]
 
 
-def _abs_error(model: ConstraintModel, held: TrajectorySet) -> np.ndarray:
-    ref = held.x.mean(axis=0)
-    rep = model.reproduce(held.kappa[0], x0=ref[0])
-    x = rep.x
-    if len(x) != len(ref):
-        grid = np.linspace(0.0, 1.0, len(x))
-        x = np.stack([np.interp(held.t, grid, x[:, j]) for j in range(x.shape[1])], axis=1)
-    return np.abs(x - ref)
-
-
 def loco_errors(
     model: ConstraintModel, data: TrajectorySet, groups: Sequence[np.ndarray] | None = None
 ) -> list[ContextScore]:
@@ -195,7 +177,7 @@ def loco_errors(
         fold = model.clone()
         fold.schema_, fold.names_ = getattr(model, "schema_", None), list(data.names)
         fold.fit_set(data.subset(train))
-        err = _abs_error(fold, data.subset(g))
+        err = reproduction_abs_error(fold, data.subset(g))
         per_pair = {}
         for b, pair in enumerate(pairs):
             cols = np.zeros(m, dtype=bool)

@@ -25,6 +25,24 @@ from .preprocessing import TrajectorySet
 Progress = Callable[[int, int, str], None]
 
 
+def reproduction_abs_error(model: ConstraintModel, held_out: TrajectorySet) -> np.ndarray:
+    """Return the absolute error of the reproduction against the mean of ``held_out``.
+
+    The reproduction starts at the mean start pose of the demonstrations of the
+    single context ``held_out`` and is resampled to their time grid.
+
+    Returns:
+        The error per sample and constraint variable, shape (S, M) (m, rad).
+    """
+    ref = held_out.x.mean(axis=0)
+    rep = model.reproduce(held_out.kappa[0], x0=ref[0])
+    x = rep.x
+    if len(x) != len(ref):
+        grid = np.linspace(0.0, 1.0, len(x))
+        x = np.stack([np.interp(held_out.t, grid, x[:, j]) for j in range(x.shape[1])], axis=1)
+    return np.abs(x - ref)
+
+
 def reproduction_mae(
     model: ConstraintModel, held_out: TrajectorySet, columns: Sequence[int] | None = None
 ) -> float:
@@ -35,14 +53,8 @@ def reproduction_mae(
         held_out: demonstrations of a single context.
         columns: constraint variables to score (default: all).
     """
-    ref = held_out.x.mean(axis=0)
-    rep = model.reproduce(held_out.kappa[0], x0=ref[0])
-    x = rep.x
-    if len(x) != len(ref):
-        grid = np.linspace(0.0, 1.0, len(x))
-        x = np.stack([np.interp(held_out.t, grid, x[:, j]) for j in range(x.shape[1])], axis=1)
     cols = slice(None) if columns is None else np.asarray(columns, dtype=int)
-    return float(np.mean(np.abs(x[:, cols] - ref[:, cols])))
+    return float(np.mean(reproduction_abs_error(model, held_out)[:, cols]))
 
 
 def _fold(

@@ -139,6 +139,30 @@ def priorities_from_variance(
     return np.where(top > 0, np.clip(1.0 - variance / safe, 0.0, 1.0), 1.0)
 
 
+def path_reproduction(t: np.ndarray, x: np.ndarray, variance: np.ndarray) -> Reproduction:
+    """Return the reproduction that follows the path ``x(t)`` to its last sample.
+
+    For models that give a whole path at once rather than by integrating a
+    velocity: the velocities are its finite differences, the priorities come from
+    ``variance`` (4.10, positions and rotations weighed apart) and the goal is the
+    last pose, reached at the last sample.
+
+    Args:
+        t: sample times, shape (n+1,).
+        x: poses, shape (n+1, M) (m, rad).
+        variance: their variances σ_j², shape (n+1, M).
+    """
+    return Reproduction(
+        t=t,
+        x=x,
+        v=np.gradient(x, t, axis=0),
+        priorities=priorities_from_variance(variance, pose_quantities(variance.shape[-1])),
+        variance=variance,
+        goal=x[-1].copy(),
+        reached=len(t) - 1,
+    )
+
+
 class ConstraintModel(BaseEstimator, abc.ABC):
     """A model of task constraints and priorities learned from demonstrations.
 

@@ -22,7 +22,7 @@ import numpy as np
 from sklearn.base import clone
 
 from ..preprocessing import TrajectorySet
-from .base import ConstraintModel, Reproduction, pose_quantities, priorities_from_variance
+from .base import ConstraintModel, Reproduction, path_reproduction
 from .promp import ProMPPolicy
 
 
@@ -258,13 +258,4 @@ class RegressorPolicy(ConstraintModel):
             zx = self.model_.predict(zin)
             var = np.zeros((len(t), self.n_dims_))
         x = np.asarray(zx).reshape(len(t), -1) * self.out_scale_ + self.out_mean_
-        v = np.gradient(x, t, axis=0)
-        return Reproduction(
-            t=t,
-            x=x,
-            v=v,
-            priorities=priorities_from_variance(var, pose_quantities(var.shape[-1])),
-            variance=var,
-            goal=x[-1].copy(),
-            reached=len(t) - 1,
-        )
+        return path_reproduction(t, x, var)
