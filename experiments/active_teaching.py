@@ -195,7 +195,10 @@ def _plot(out_dir: Path, name: str, curves: dict[str, list[float]], randoms: lis
     ax.fill_between(n, np.percentile(r, 10, axis=0), np.percentile(r, 90, axis=0), alpha=0.2)
     ax.plot(n, np.median(r, axis=0), label=f"random (median, 10-90 %, {len(randoms)} seeds)")
     for label, c in curves.items():
-        ax.plot(TAUGHT * (2 + np.arange(len(c))), np.array(c) * 100, marker="o", label=label)
+        # the oracle is a bound, not a strategy: drawn apart from the strategies
+        style = {"color": "0.3", "ls": ":"} if label.startswith("oracle") else {}
+        n_c = TAUGHT * (2 + np.arange(len(c)))
+        ax.plot(n_c, np.array(c) * 100, marker="o", ms=4, label=label, **style)
     ax.axhline(TARGET * 100, color="k", lw=0.8, ls="--", label=f"{TARGET * 100:.1f} cm")
     ax.set_xlabel("demonstrations")
     ax.set_ylabel("held-out position MAE (cm)")
