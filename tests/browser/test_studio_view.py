@@ -64,6 +64,8 @@ def test_a_solver_fallback_is_shown_with_a_reset_that_clears_it(tmp_path):
             assert reset.is_visible() and alert.get_attribute("title")
             # the header stays one line with the alert and its button (it wrapped to two)
             assert page.locator("header").bounding_box()["height"] < 45
+            docs = page.get_by_role("link", name="API docs").bounding_box()
+            assert docs["x"] + docs["width"] <= page.viewport_size["width"], docs
             assert "QP failed" in studio.scene.alert_text()  # the scene's panel says the same
             page.screenshot(path=OUT / "alert-fallback.png", timeout=120_000)
             # the header's Reset acknowledges them, in the page and in the scene's panel
