@@ -1,27 +1,17 @@
 """Extrapolation warnings (API and page), the model picker and labelled demo pickers."""
 
 import pytest
-import viser
-from studio_helpers import client_fixture
+from studio_helpers import built_scene, client_fixture
 
-from server.rerun_hub import free_port
 from server.services.reproduce import extrapolation_warnings
-from web.scene import TeachingScene
 
 client = client_fixture()
 
 
 @pytest.fixture(scope="module")
 def scene(client):
-    studio = client.app.state.studio
-    server = viser.ViserServer(host="127.0.0.1", port=free_port(), verbose=False)
-    sc = TeachingScene(server, studio.services)
-    studio.scene = sc
-    sc._build_robot()
-    sc._build_gui()
-    yield sc
-    studio.scene = None
-    server.stop()
+    with built_scene(client.app.state.studio) as sc:
+        yield sc
 
 
 def _reproduce(client, context):

@@ -10,13 +10,8 @@ simulation has it. In a velocity scene g1 falls, and the scene says so.
 import numpy as np
 import pinocchio as pin
 import pytest
-import viser
 from scipy.spatial import ConvexHull
-
-from server.config import StudioConfig
-from server.rerun_hub import free_port
-from server.studio import Studio
-from web.scene import TeachingScene
+from studio_helpers import built_scene, studio_fixture
 
 STAND_S = 30.0  # s of loop time
 CHECK_EVERY_S = 0.5
@@ -42,25 +37,13 @@ def com_margin(robot, q: np.ndarray) -> float:
     return float(-(hull.equations[:, :2] @ c + hull.equations[:, 2]).max())
 
 
-@pytest.fixture(scope="module")
-def studio(tmp_path_factory):
-    st = Studio(
-        StudioConfig(
-            data_dir=tmp_path_factory.mktemp("store"), robot="g1", viser=False, rerun=False
-        )
-    )
-    yield st
-    st.stop()
+studio = studio_fixture(robot="g1")
 
 
 @pytest.fixture(scope="module")
 def scene(studio):
-    server = viser.ViserServer(host="127.0.0.1", port=free_port(), verbose=False)
-    sc = TeachingScene(server, studio.services)
-    sc._build_robot()
-    sc._build_gui()
-    yield sc
-    server.stop()
+    with built_scene(studio, attach=False) as sc:
+        yield sc
 
 
 def test_g1_opens_on_its_example_session(studio):

@@ -6,12 +6,9 @@ import time
 
 import pytest
 import rerun as rr
-from fastapi.testclient import TestClient
-from studio_helpers import TEST_KINDS
+from studio_helpers import TEST_KINDS, guarded_fixture, studio_client
 
 from server import jobs
-from server.app import create_app
-from server.config import StudioConfig
 from server.rerun_proxy import follow_file, recording_path, viewer_url
 
 
@@ -75,17 +72,7 @@ def test_follow_file_ends_at_once_for_a_finished_writer_without_a_file(tmp_path)
     assert asyncio.run(read()) == []
 
 
-@pytest.fixture(scope="module")
-def guarded(tmp_path_factory):
-    config = StudioConfig(
-        host="0.0.0.0",
-        data_dir=tmp_path_factory.mktemp("g"),
-        viser=False,
-        rerun=False,
-        seed_examples=False,
-    )
-    with TestClient(create_app(config), base_url="http://127.0.0.1") as c:
-        yield c, config.token
+guarded = guarded_fixture()
 
 
 def test_a_recording_needs_the_token_on_a_non_loopback_bind(guarded):
@@ -105,10 +92,8 @@ def test_a_recording_needs_the_token_on_a_non_loopback_bind(guarded):
 
 @pytest.fixture(scope="module")
 def loopback(tmp_path_factory):
-    config = StudioConfig(
-        data_dir=tmp_path_factory.mktemp("l"), viser=False, rerun=False, seed_examples=False
-    )
-    with TestClient(create_app(config, job_kinds=TEST_KINDS), base_url="http://127.0.0.1") as c:
+    data_dir = tmp_path_factory.mktemp("l")
+    with studio_client(data_dir, TEST_KINDS, seed_examples=False) as c:
         yield c
 
 

@@ -2,31 +2,15 @@
 
 import numpy as np
 import pytest
-import viser
+from studio_helpers import built_scene, studio_fixture
 
-from server.config import StudioConfig
-from server.rerun_hub import free_port
-from server.studio import Studio
-from web.scene import TeachingScene
-
-
-@pytest.fixture(scope="module")
-def studio(tmp_path_factory):
-    st = Studio(StudioConfig(data_dir=tmp_path_factory.mktemp("store"), viser=False, rerun=False))
-    yield st
-    st.stop()
+studio = studio_fixture()
 
 
 @pytest.fixture(scope="module")
 def scene(studio):
-    server = viser.ViserServer(host="127.0.0.1", port=free_port(), verbose=False)
-    sc = TeachingScene(server, studio.services)
-    studio.scene = sc
-    sc._build_robot()
-    sc._build_gui()
-    yield sc
-    studio.scene = None
-    server.stop()
+    with built_scene(studio) as sc:
+        yield sc
 
 
 def _offsets(studio, scene) -> float:

@@ -6,9 +6,8 @@ import logging
 import pytest
 from fastapi.testclient import TestClient
 from starlette.websockets import WebSocketDisconnect
-from studio_helpers import client_fixture
+from studio_helpers import client_fixture, guarded_fixture
 
-from server.app import create_app
 from server.config import StudioConfig
 from server.security import CLIENT_HEADER, RedactTokenFilter
 
@@ -116,18 +115,7 @@ def test_query_tokens_are_redacted_in_access_logs():
     assert "s3cr3t" not in line and "token=***&a=1" in line
 
 
-@pytest.fixture(scope="module")
-def guarded(tmp_path_factory):
-    config = StudioConfig(
-        host="0.0.0.0",
-        data_dir=tmp_path_factory.mktemp("g"),
-        viser=True,
-        viser_port=0,
-        rerun=False,
-        seed_examples=False,
-    )
-    with TestClient(create_app(config)) as c:
-        yield c, config.token
+guarded = guarded_fixture(viser=True, viser_port=0)
 
 
 def test_bearer_token_opens_the_scene_websocket(guarded):

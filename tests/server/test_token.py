@@ -1,7 +1,5 @@
-import pytest
-from fastapi.testclient import TestClient
+from studio_helpers import guarded_fixture
 
-from server.app import create_app
 from server.config import StudioConfig, is_loopback
 
 
@@ -15,17 +13,7 @@ def test_loopback_detection():
     assert generated and len(generated) >= 24 and generated != StudioConfig(host="0.0.0.0").token
 
 
-@pytest.fixture(scope="module")
-def guarded(tmp_path_factory):
-    config = StudioConfig(
-        host="0.0.0.0",
-        data_dir=tmp_path_factory.mktemp("d"),
-        viser=False,
-        rerun=False,
-        seed_examples=False,
-    )
-    with TestClient(create_app(config)) as c:
-        yield c, config.token
+guarded = guarded_fixture()
 
 
 def test_every_request_needs_the_token(guarded):
