@@ -1,5 +1,7 @@
 """One active model per session: the page's pick (API) and the 3D panel's picker agree."""
 
+from studio_helpers import store_later_copy
+
 from server.settings import StudioSettings
 
 
@@ -16,16 +18,7 @@ def test_the_page_pick_and_the_scene_picker_are_one_server_side_choice(
     sid = client.get("/api/studio").json()["active_session"]["id"]
     [first] = studio.store.list_models(sid)
     # a second model of the session: the same fitted file, stored later
-    second = studio.store.add_model(
-        sid,
-        first.kind,
-        studio.store.model_bytes(sid, first.id),
-        hyperparameters=first.hyperparameters,
-        metrics=first.metrics,
-        demonstrations=first.demonstrations,
-        created=first.created + 60.0,
-    )
-    studio.notify()
+    second = store_later_copy(studio, sid, first)
     url = f"/api/sessions/{sid}/models/active"
     # no pick yet: the newest, in the API and in the panel
     assert client.get(url).json() | {"model": None} == {

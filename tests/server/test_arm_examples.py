@@ -16,7 +16,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from studio_helpers import sse_events
+from studio_helpers import fit_model, import_archive, reproduce_from_prediction
 
 from learning.demonstrator import generate
 from learning.demonstrator.examples import ARM_EXAMPLES
@@ -55,12 +55,7 @@ def _arrays(d) -> dict:
 def test_teach_fit_reproduce_an_unseen_context_on_the_arm_example(client, robot):
     family = f"place_object@{robot}"
     archive = ARMS / arm_example_name(family)
-    r = client.post(
-        "/api/sessions/import",
-        files={"file": (archive.name, archive.read_bytes(), "application/octet-stream")},
-    )
-    assert r.status_code == 201, r.text
-    session = r.json()
+    session = import_archive(client, archive)
     sid = session["id"]
     hands = HANDS[robot]
     assert session["robot"] == robot and session["task_frames"] == ["base", *hands]
@@ -80,11 +75,7 @@ def test_teach_fit_reproduce_an_unseen_context_on_the_arm_example(client, robot)
 
     # fit: leave-one-context-out CV picks how contexts are compared
     body = {"n_samples": 100, "grid": {"context_metric": ["relevance", "zscore"]}}
-    r = client.post(f"/api/sessions/{sid}/models/fit", json=body)
-    assert r.status_code == 202, r.text
-    events = sse_events(client, f"/api/jobs/{r.json()['id']}/events", timeout=300)
-    assert events[-1]["state"] == "succeeded", events[-1]["error"]
-    model_id = events[-1]["result"]["model_id"]
+    model_id = fit_model(client, sid, body)
 
     # the studio shows the arm with its default controller
     r = client.put("/api/studio/session", json={"session_id": sid})
@@ -94,12 +85,7 @@ def test_teach_fit_reproduce_an_unseen_context_on_the_arm_example(client, robot)
     # reproduce a table height between the taught ones (P12: left, 0.12 reach below)
     unseen = generate(family, ["P12"], n=2)["P12"]
     context = dict(unseen[0].context)
-    r = client.post(
-        f"/api/sessions/{sid}/reproduce",
-        json={"model_id": model_id, "context": context, "from_robot": False},
-    )
-    assert r.status_code == 200, r.text
-    rep = r.json()
+    rep = reproduce_from_prediction(client, sid, model_id, context)
     names = rep["names"]
     for hand in hands:
         i = unseen[0].pairs.index(("base", hand))

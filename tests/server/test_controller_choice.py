@@ -1,10 +1,8 @@
 """Scene and solver of the live loop, chosen from the API: every fitting pair tracks."""
 
-import time
-
 import numpy as np
 import pytest
-from studio_helpers import client_fixture
+from studio_helpers import client_fixture, wait_sim
 
 import robots
 from server.live import LIVE_SCENES, check_controller
@@ -20,18 +18,6 @@ FITTING = {
 
 
 client = client_fixture(viser=True, viser_port=0, seed_examples=False, robot="dual_panda")
-
-
-def wait_sim(client, seconds, limit=120.0):
-    """Wait until the live loop has simulated ``seconds`` more (wall time only bounds it)."""
-    t0 = client.get("/api/controller").json()["time"]
-    deadline = time.monotonic() + limit
-    while time.monotonic() < deadline:
-        ctrl = client.get("/api/controller").json()
-        if ctrl["time"] >= t0 + seconds:
-            return ctrl
-        time.sleep(0.05)
-    raise AssertionError(f"the loop did not simulate {seconds} s within {limit} s")
 
 
 def test_choices_list_every_pair_with_the_reason_when_it_does_not_fit(client):

@@ -5,41 +5,16 @@ import time
 import numpy as np
 import pinocchio as pin
 import pytest
-from fastapi.testclient import TestClient
+from studio_helpers import client_fixture, wait_sim
 
 import robots
-from server.app import create_app
-from server.config import StudioConfig
 from server.live import LiveLoop, LoopSettings, check_controller
 from sessions import InvalidInput
 from wbc.actuation import ActuationModel, ClosedLoopSimulation
 from wbc.actuation.loop import ActuationLoop
 from wbc.robot_model import RobotModel
 
-
-@pytest.fixture(scope="module")
-def client(tmp_path_factory):
-    config = StudioConfig(
-        data_dir=tmp_path_factory.mktemp("data"),
-        viser=False,
-        rerun=False,
-        seed_examples=False,
-        robot="hybrid_elbow_arm",
-    )
-    with TestClient(create_app(config)) as c:
-        yield c
-
-
-def wait_sim(client, seconds, limit=120.0):
-    """Wait until the live loop has simulated ``seconds`` more (wall time only bounds it)."""
-    t0 = client.get("/api/controller").json()["time"]
-    deadline = time.monotonic() + limit
-    while time.monotonic() < deadline:
-        ctrl = client.get("/api/controller").json()
-        if ctrl["time"] >= t0 + seconds:
-            return ctrl
-        time.sleep(0.05)
-    raise AssertionError(f"the loop did not simulate {seconds} s within {limit} s")
+client = client_fixture(seed_examples=False, robot="hybrid_elbow_arm")
 
 
 def test_the_studio_runs_the_elbow_arm_on_actuation_velocity(client):

@@ -2,7 +2,7 @@ import time
 
 import numpy as np
 import pytest
-from studio_helpers import client_fixture, sse_events
+from studio_helpers import client_fixture, demo_ids, small_optimize_body, sse_events
 
 client = client_fixture(viser=True, viser_port=0)
 
@@ -94,12 +94,7 @@ def test_reproduce_an_unseen_context_on_the_live_robot(client, example):
 
 def test_fit_job_over_sse_stores_a_model(client, example):
     sid = example["id"]
-    demos = client.get(f"/api/sessions/{sid}/demonstrations").json()
-    two_contexts = [
-        d["id"]
-        for d in demos
-        if d["context"]["direction"] == "cw" and d["context"]["width"] in (0.3, 0.5)
-    ]
+    two_contexts = demo_ids(client, sid, "cw", widths=(0.3, 0.5))
     assert len(two_contexts) == 4
     before_models = client.get(f"/api/sessions/{sid}/models").json()
     before_jobs = client.get("/api/jobs").json()
@@ -166,15 +161,7 @@ def test_optimize_priorities_job(client, example):
         assert r.status_code in (404, 422) and r.json()["field"] == field, r.json()
     r = client.post(
         f"/api/sessions/{sid}/optimize",
-        json={
-            "model_id": model["id"],
-            "context": {"width": 0.375, "direction": "cw", "arms": "both"},
-            "cost": "f2",
-            "popsize": 6,
-            "generations": 3,
-            "steps": 40,
-            "n_basis": 4,
-        },
+        json=small_optimize_body(model["id"]),
     )
     assert r.status_code == 202, r.text
     events = sse_events(client, f"/api/jobs/{r.json()['id']}/events", timeout=300)

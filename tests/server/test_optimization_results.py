@@ -5,7 +5,7 @@ import time
 import numpy as np
 import pytest
 from metrics_out import write_metrics
-from studio_helpers import client_fixture, sse_events
+from studio_helpers import client_fixture, demo_ids, small_optimize_body, sse_events
 
 client = client_fixture(viser=True, viser_port=0)
 
@@ -84,12 +84,7 @@ def test_model_kinds_describe_the_fit_dialog(client, session):
 
 def test_model_list_carries_the_loco_score(client, session):
     sid = session["id"]
-    demos = client.get(f"/api/sessions/{sid}/demonstrations").json()
-    picked = [
-        d["id"]
-        for d in demos
-        if d["context"]["direction"] == "cw" and d["context"]["width"] in (0.3, 0.5)
-    ]
+    picked = demo_ids(client, sid, "cw", widths=(0.3, 0.5))
     body = {"hyperparameters": {"n_components": 3}, "n_samples": 30, "demonstrations": picked}
     r = client.post(f"/api/sessions/{sid}/models/fit", json=body)
     assert r.status_code == 202, r.text
@@ -125,15 +120,7 @@ def test_optimize_view_side_by_side_and_apply(client, session):
     model = client.get(f"/api/sessions/{sid}/models").json()[0]
     r = client.post(
         f"/api/sessions/{sid}/optimize",
-        json={
-            "model_id": model["id"],
-            "context": {"width": 0.375, "direction": "cw", "arms": "both"},
-            "cost": "f2",
-            "popsize": 6,
-            "generations": 3,
-            "steps": 40,
-            "n_basis": 4,
-        },
+        json=small_optimize_body(model["id"]),
     )
     assert r.status_code == 202, r.text
     run = _wait_run(client, sid, r.json()["id"])

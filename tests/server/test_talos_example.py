@@ -14,7 +14,7 @@ from importlib import resources
 from pathlib import Path
 
 import numpy as np
-from studio_helpers import sse_events
+from studio_helpers import fit_model, import_archive, reproduce_from_prediction
 from test_arm_examples import _arrays
 
 from learning.demonstrator import generate
@@ -29,12 +29,7 @@ UNSEEN_ERROR = 0.02  # m, at the end and along the path
 
 
 def test_teach_fit_reproduce_an_unseen_context_on_the_talos_example(client):
-    r = client.post(
-        "/api/sessions/import",
-        files={"file": (ARCHIVE.name, ARCHIVE.read_bytes(), "application/octet-stream")},
-    )
-    assert r.status_code == 201, r.text
-    session = r.json()
+    session = import_archive(client, ARCHIVE)
     sid = session["id"]
     assert session["robot"] == "talos"
     assert session["task_frames"] == ["world", "pelvis", "left_hand", "right_hand"]
@@ -50,21 +45,12 @@ def test_teach_fit_reproduce_an_unseen_context_on_the_talos_example(client):
     assert r.status_code == 201, r.text
 
     # fit
-    r = client.post(f"/api/sessions/{sid}/models/fit", json={"n_samples": 100})
-    assert r.status_code == 202, r.text
-    events = sse_events(client, f"/api/jobs/{r.json()['id']}/events", timeout=300)
-    assert events[-1]["state"] == "succeeded", events[-1]["error"]
-    model_id = events[-1]["result"]["model_id"]
+    model_id = fit_model(client, sid, {"n_samples": 100})
 
     # reproduce the angle halfway between the taught ones, clockwise
     unseen = generate(FAMILY, ["R13"], n=2)["R13"]
     context = dict(unseen[0].context)
-    r = client.post(
-        f"/api/sessions/{sid}/reproduce",
-        json={"model_id": model_id, "context": context, "from_robot": False},
-    )
-    assert r.status_code == 200, r.text
-    rep = r.json()
+    rep = reproduce_from_prediction(client, sid, model_id, context)
     assert not rep["warnings"], rep["warnings"]  # inside the demonstrated range
     names = rep["names"]
     pairs = [f"{a}~{b}" for a, b in unseen[0].pairs]
