@@ -4,7 +4,15 @@ import time
 
 import numpy as np
 import pytest
-from studio_helpers import FRAMES, SCHEMA, TEST_KINDS, client_fixture, demo_json, sse_events
+from studio_helpers import (
+    FRAMES,
+    SCHEMA,
+    TEST_KINDS,
+    client_fixture,
+    create_session,
+    demo_json,
+    sse_events,
+)
 
 from sessions import read_parquet
 
@@ -263,16 +271,7 @@ def test_controller_rejections(client, sid):
 
 
 def test_export_delete_import_identical(client, sid):
-    r = client.post(
-        "/api/sessions",
-        json={
-            "name": "copy-me",
-            "robot": "dual_panda",
-            "task_frames": FRAMES,
-            "context_schema": SCHEMA,
-        },
-    )
-    other = r.json()["id"]
+    other = create_session(client, "copy-me")
     for i in range(2):
         client.post(
             f"/api/sessions/{other}/demonstrations",

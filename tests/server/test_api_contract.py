@@ -4,7 +4,7 @@ job events pushed to every subscriber."""
 import threading
 
 import pytest
-from studio_helpers import FRAMES, SCHEMA, TEST_KINDS, client_fixture, sse_events
+from studio_helpers import TEST_KINDS, client_fixture, create_session, sse_events
 
 TAGS = {"studio", "robots", "sessions", "demonstrations", "recording", "models", "jobs"}
 TAGS |= {"controller"}
@@ -15,10 +15,7 @@ client = client_fixture(job_kinds=TEST_KINDS, seed_examples=False)
 
 @pytest.fixture(scope="module")
 def sid(client):
-    body = {"name": "s", "robot": "dual_panda", "task_frames": FRAMES, "context_schema": SCHEMA}
-    r = client.post("/api/sessions", json=body)
-    assert r.status_code == 201, r.text
-    return r.json()["id"]
+    return create_session(client, "s")
 
 
 def _schema_is_typed(schema: dict) -> bool:

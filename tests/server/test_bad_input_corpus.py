@@ -11,7 +11,7 @@ import json
 import zipfile
 
 import pytest
-from studio_helpers import client_fixture
+from studio_helpers import client_fixture, stored_files
 
 import sessions
 from server.security import CLIENT_HEADER
@@ -34,13 +34,20 @@ def archive(client, sid):
     return client.get(f"/api/sessions/{sid}/export").content
 
 
-def _stored(client) -> dict:
-    data_dir = client.app.state.studio.store.data_dir
-    files = {
-        str(p.relative_to(data_dir)): hashlib.sha256(p.read_bytes()).hexdigest()
-        for p in sorted(data_dir.rglob("*"))
-        if p.is_file() and ".sqlite" not in p.name
+def _panda_session(context_schema: list) -> dict:
+    """Request arguments of ``POST /api/sessions``: a panda session with this context schema."""
+    return {
+        "json": {
+            "name": "x",
+            "robot": "panda",
+            "task_frames": ["world", "hand"],
+            "context_schema": context_schema,
+        }
     }
+
+
+def _stored(client) -> dict:
+    files = stored_files(client)
     sessions = client.get("/api/sessions").json()
     per_session = {
         s["id"]: (
@@ -333,36 +340,18 @@ CASES = {
     "huge unit": (
         "POST",
         "/api/sessions",
-        lambda a: {
-            "json": {
-                "name": "x",
-                "robot": "panda",
-                "task_frames": ["world", "hand"],
-                "context_schema": [
-                    {"name": "w", "kind": "real", "low": 0, "high": 1, "unit": "m" * 100000}
-                ],
-            }
-        },
+        lambda a: _panda_session(
+            [{"name": "w", "kind": "real", "low": 0, "high": 1, "unit": "m" * 100000}]
+        ),
         422,
         "context_schema.w.unit",
     ),
     "20000 categories": (
         "POST",
         "/api/sessions",
-        lambda a: {
-            "json": {
-                "name": "x",
-                "robot": "panda",
-                "task_frames": ["world", "hand"],
-                "context_schema": [
-                    {
-                        "name": "c",
-                        "kind": "categorical",
-                        "categories": [f"c{i}" for i in range(20000)],
-                    }
-                ],
-            }
-        },
+        lambda a: _panda_session(
+            [{"name": "c", "kind": "categorical", "categories": [f"c{i}" for i in range(20000)]}]
+        ),
         422,
         "context_schema.c.categories",
     ),

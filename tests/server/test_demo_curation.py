@@ -4,7 +4,7 @@ import hashlib
 
 import numpy as np
 import pytest
-from studio_helpers import FRAMES, SCHEMA, client_fixture, demo_json
+from studio_helpers import FRAMES, SCHEMA, client_fixture, create_session, demo_json
 
 from server.learn import check_fit
 from sessions import read_parquet
@@ -181,16 +181,7 @@ def test_bad_speed_threshold_and_unknown_ids(client, sid):
 
 
 def test_nearest_demonstrations_by_z_scored_context_distance(client, sid):
-    r = client.post(
-        "/api/sessions",
-        json={
-            "name": "near",
-            "robot": "dual_panda",
-            "task_frames": FRAMES,
-            "context_schema": SCHEMA,
-        },
-    )
-    other = r.json()["id"]
+    other = create_session(client, "near")
     widths = [0.35, 0.40, 0.45, 0.41]
     demos = [_upload(client, other, w, seed=10 + i) for i, w in enumerate(widths)]
     client.delete(f"/api/sessions/{other}/demonstrations/{demos[3]['id']}")  # trashed: left out

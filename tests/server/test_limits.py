@@ -13,7 +13,7 @@ import zipfile
 import numpy as np
 import pyarrow.parquet as pq
 import pytest
-from studio_helpers import client_fixture
+from studio_helpers import client_fixture, stored_files
 
 import sessions
 from sessions import DemoArrays, InvalidInput, TooLarge
@@ -36,12 +36,7 @@ def demo(client, sid):
 
 
 def _stored(client) -> dict:
-    data_dir = client.app.state.studio.store.data_dir
-    files = {
-        str(p.relative_to(data_dir)): hashlib.sha256(p.read_bytes()).hexdigest()
-        for p in sorted(data_dir.rglob("*"))
-        if p.is_file() and ".sqlite" not in p.name
-    }
+    files = stored_files(client)
     listings = {
         s["id"]: client.get(f"/api/sessions/{s['id']}/demonstrations").json()
         for s in client.get("/api/sessions").json()

@@ -4,7 +4,7 @@ import time
 
 import numpy as np
 import pytest
-from studio_helpers import FRAMES, SCHEMA
+from studio_helpers import FRAMES, SCHEMA, create_session
 
 IDLE_SPEED = 1e-2  # rad/s: the idle rule's joint speed (server.services.demonstrations)
 CONTEXT = {"width": 0.4, "direction": "clockwise"}
@@ -12,10 +12,7 @@ CONTEXT = {"width": 0.4, "direction": "clockwise"}
 
 @pytest.fixture(scope="module")
 def sid(client):
-    body = {"name": "trim", "robot": "dual_panda", "task_frames": FRAMES, "context_schema": SCHEMA}
-    r = client.post("/api/sessions", json=body)
-    assert r.status_code == 201, r.text
-    return r.json()["id"]
+    return create_session(client, "trim")
 
 
 def _loop_time(client) -> float:

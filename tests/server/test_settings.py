@@ -3,7 +3,7 @@
 import json
 
 from fastapi.testclient import TestClient
-from studio_helpers import FRAMES, SCHEMA
+from studio_helpers import create_session
 
 from server.app import create_app
 from server.config import StudioConfig
@@ -13,16 +13,9 @@ def _config(data_dir):
     return StudioConfig(data_dir=data_dir, viser=False, rerun=False, seed_examples=False)
 
 
-def _session(client, name):
-    body = {"name": name, "robot": "dual_panda", "task_frames": FRAMES, "context_schema": SCHEMA}
-    r = client.post("/api/sessions", json=body)
-    assert r.status_code == 201, r.text
-    return r.json()["id"]
-
-
 def test_a_restart_restores_the_settings(tmp_path):
     with TestClient(create_app(_config(tmp_path))) as c:
-        first, second = _session(c, "first"), _session(c, "second")
+        first, second = create_session(c, "first"), create_session(c, "second")
         assert c.put("/api/studio/session", json={"session_id": second}).status_code == 200
         default = c.get("/api/controller").json()
         other = next(
