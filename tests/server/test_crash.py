@@ -6,6 +6,7 @@ import signal
 import sqlite3
 import threading
 import time
+from contextlib import contextmanager
 
 import httpx
 import pytest
@@ -20,12 +21,25 @@ def _stop(proc) -> None:
         proc.wait(30)
 
 
+@contextmanager
+def _killed_on_exit(data_dir, port: int):
+    """A client of the studio served from ``data_dir`` in its own process.
+
+    On exit the server process alone (not its group) gets SIGKILL: its jobs must
+    follow by themselves.
+    """
+    proc = start_server(data_dir, port)
+    try:
+        yield client(port)
+    finally:
+        proc.kill()
+        proc.wait(30)
+
+
 @pytest.mark.timeout(900)
 def test_kill_9_during_a_recording_recovers_the_partial_demonstration(tmp_path):
     port = free_port()
-    proc = start_server(tmp_path, port)
-    try:
-        api = client(port)
+    with _killed_on_exit(tmp_path, port) as api:
         sid = api.get("/api/studio").json()["active_session"]["id"]
         n_demos = len(api.get(f"/api/sessions/{sid}/demonstrations").json())
         context = {"width": 0.4, "direction": "cw", "arms": "both"}
@@ -37,9 +51,6 @@ def test_kill_9_during_a_recording_recovers_the_partial_demonstration(tmp_path):
         sampled = api.get("/api/recording").json()["n_samples"]
         assert sampled > 20
         time.sleep(0.6)  # more than two flush periods: those samples are on disk now
-    finally:
-        proc.kill()  # kill -9 of the server alone
-        proc.wait(30)
     proc = start_server(tmp_path, port)
     try:
         api = client(port)
@@ -127,6 +138,21 @@ def _job_processes(data_dir, jid: str) -> list[tuple[int, int]]:
     return [(p, t) for p, t in procs if t is not None]
 
 
+def _survivors(procs: list[tuple[int, int]], timeout: float = 10.0) -> list[tuple[int, int]]:
+    """The processes of ``procs`` still alive after waiting up to ``timeout`` s for them."""
+    deadline = time.monotonic() + timeout
+    while any(_alive(*p) for p in procs) and time.monotonic() < deadline:
+        time.sleep(0.1)
+    return [p for p in procs if _alive(*p)]
+
+
+def _interrupted_job(api, jid: str) -> dict:
+    """Job ``jid`` after a restart, asserted failed with the message ``interrupted``."""
+    job = api.get(f"/api/jobs/{jid}").json()
+    assert job["state"] == "failed" and job["message"] == "interrupted", job
+    return job
+
+
 def _integrity(data_dir) -> str:
     with sqlite3.connect(data_dir / "studio.sqlite") as db:
         return db.execute("PRAGMA integrity_check").fetchone()[0]
@@ -138,9 +164,7 @@ def test_kill_9_during_a_fit_an_optimize_and_an_import_leaves_no_process_and_a_s
 ):
     port = free_port()
     results = {}
-    proc = start_server(tmp_path, port)
-    try:
-        api = client(port)
+    with _killed_on_exit(tmp_path, port) as api:
         sid = api.get("/api/studio").json()["active_session"]["id"]
         model_id = api.get(f"/api/sessions/{sid}/models").json()[0]["id"]
         fit = api.post(
@@ -148,20 +172,10 @@ def test_kill_9_during_a_fit_an_optimize_and_an_import_leaves_no_process_and_a_s
         ).json()
         _wait_running(api, fit["id"])
         fit_procs = _job_processes(tmp_path, fit["id"])
-    finally:
-        proc.kill()  # kill -9 of the server alone: the job must follow by itself
-        proc.wait(30)
-    deadline = time.monotonic() + 10
-    while any(_alive(*p) for p in fit_procs) and time.monotonic() < deadline:
-        time.sleep(0.1)
-    results["fit"] = [p for p in fit_procs if _alive(*p)]
+    results["fit"] = _survivors(fit_procs)
 
-    proc = start_server(tmp_path, port)
-    try:
-        api = client(port)
-        job = api.get(f"/api/jobs/{fit['id']}").json()
-        assert job["state"] == "failed" and job["message"] == "interrupted", job
-        assert "interrupted" in job["error"]
+    with _killed_on_exit(tmp_path, port) as api:
+        assert "interrupted" in _interrupted_job(api, fit["id"])["error"]
         opt = api.post(
             f"/api/sessions/{sid}/optimize",
             json={"model_id": model_id, "popsize": 8, "generations": 300, "steps": 400},
@@ -172,19 +186,10 @@ def test_kill_9_during_a_fit_an_optimize_and_an_import_leaves_no_process_and_a_s
         _wait_generations(api, opt["id"])
         opt_procs = _job_processes(tmp_path, opt["id"])
         assert len(opt_procs) >= 1, opt_procs
-    finally:
-        proc.kill()
-        proc.wait(30)
-    deadline = time.monotonic() + 10
-    while any(_alive(*p) for p in opt_procs) and time.monotonic() < deadline:
-        time.sleep(0.1)
-    results["optimize"] = [p for p in opt_procs if _alive(*p)]
+    results["optimize"] = _survivors(opt_procs)
 
-    proc = start_server(tmp_path, port)
-    try:
-        api = client(port)
-        job = api.get(f"/api/jobs/{opt['id']}").json()
-        assert job["state"] == "failed" and job["message"] == "interrupted", job
+    with _killed_on_exit(tmp_path, port) as api:
+        _interrupted_job(api, opt["id"])
         sessions_before = api.get("/api/sessions").json()
         archive = api.get(f"/api/sessions/{sid}/export").content
         sent = threading.Event()
@@ -207,9 +212,6 @@ def test_kill_9_during_a_fit_an_optimize_and_an_import_leaves_no_process_and_a_s
         )
         upload.start()
         assert sent.wait(60)
-    finally:
-        proc.kill()
-        proc.wait(30)
     upload.join(30)
     assert _integrity(tmp_path) == "ok"
     proc = start_server(tmp_path, port)
