@@ -20,7 +20,7 @@ import numpy as np
 import pytest
 from studio_helpers import client_fixture
 from test_g1_studio import com_margin
-from test_reproduction_accuracy import _errors
+from test_reproduction_accuracy import _errors, assert_end_and_rms
 
 from learning.recorder import RelativeKinematics
 from sessions import InvalidInput
@@ -104,11 +104,7 @@ def test_g1_executes_a_reproduction_in_torque_mode(client, context):
     # the default posture is away from the demonstrated starts: the robot walked its
     # hands there through the TSID tasks first
     assert rep["start"] == "predicted" and rep["approach_s"] > 1.0
-    assert np.all(end[:, 0] < END_POSITION), end
-    assert np.all(end[:, 1] < END_ROTATION), end
-    rms = np.sqrt((along**2).mean(axis=0))
-    assert np.all(rms[:, 0] < RMS_POSITION), rms
-    assert np.all(rms[:, 1] < RMS_ROTATION), rms
+    rms = assert_end_and_rms(end, along, (END_POSITION, END_ROTATION), (RMS_POSITION, RMS_ROTATION))
     assert margin > COM_MARGIN, margin
     print(f"end {end.max(axis=0)} rms {rms.max(axis=0)} com margin {margin:.3f} m")
 

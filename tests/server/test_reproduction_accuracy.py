@@ -70,6 +70,26 @@ def _execute(st: Studio, context: dict) -> tuple[dict, np.ndarray, np.ndarray]:
     return rep, np.array(along), _errors(kin.compute(q, v).poses, x[-1])
 
 
+def assert_end_and_rms(end, along, end_bound, rms_bound) -> np.ndarray:
+    """Assert every pair's end error and RMS error along the motion under their bounds.
+
+    Args:
+        end: (pairs, 2) position (m) and rotation (rad) errors at the end.
+        along: (samples, pairs, 2) the same errors along the motion.
+        end_bound: (m, rad) bounds of ``end``.
+        rms_bound: (m, rad) bounds of the RMS of ``along``.
+
+    Returns:
+        The (pairs, 2) RMS errors.
+    """
+    assert np.all(end[:, 0] < end_bound[0]), end
+    assert np.all(end[:, 1] < end_bound[1]), end
+    rms = np.sqrt((along**2).mean(axis=0))
+    assert np.all(rms[:, 0] < rms_bound[0]), rms
+    assert np.all(rms[:, 1] < rms_bound[1]), rms
+    return rms
+
+
 @pytest.mark.parametrize("width", [0.30, 0.33], ids=["demonstrated", "unseen"])
 def test_executed_reproduction_ends_at_its_prediction(studio, width):
     demonstrated = {
@@ -79,11 +99,7 @@ def test_executed_reproduction_ends_at_its_prediction(studio, width):
     rep, along, end = _execute(studio, {"width": width, "direction": "cw", "arms": "both"})
     # the default posture is far from the demonstrated starts: the robot moved there first
     assert rep["start"] == "predicted" and rep["approach_s"] > 1.0
-    assert np.all(end[:, 0] < END_POSITION), end
-    assert np.all(end[:, 1] < END_ROTATION), end
-    rms = np.sqrt((along**2).mean(axis=0))
-    assert np.all(rms[:, 0] < RMS_POSITION), rms
-    assert np.all(rms[:, 1] < RMS_ROTATION), rms
+    assert_end_and_rms(end, along, (END_POSITION, END_ROTATION), (RMS_POSITION, RMS_ROTATION))
 
 
 def test_near_start_tolerance():
