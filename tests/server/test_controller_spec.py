@@ -16,6 +16,7 @@ from fastapi.testclient import TestClient
 
 from server.app import create_app
 from server.config import StudioConfig
+from tests.wbc.test_spec import edited
 
 PAIR = "left_hand~right_hand"
 
@@ -111,14 +112,6 @@ def test_an_edited_spec_changes_the_live_weights_on_the_next_cycles(client):
     assert client.get("/api/controller/spec").json()["spec"]["tasks"][2]["weights"] == [0.0] * 6
 
 
-def _edited(spec: dict, path: list, value) -> dict:
-    node = spec
-    for key in path[:-1]:
-        node = node[key]
-    node[path[-1]] = value
-    return spec
-
-
 @pytest.mark.parametrize(
     "path,value,field,reason",
     [
@@ -139,7 +132,7 @@ def test_an_invalid_spec_is_refused_with_the_field_and_changes_nothing(
     before = client.get("/api/controller/spec").json()
     saved = studio.store.controller_spec(studio.active_session_id)
     control = studio.loop.control
-    spec = _edited(copy.deepcopy(before["spec"]), path, value)
+    spec = edited(copy.deepcopy(before["spec"]), path, value)
     r = client.put("/api/controller/spec", json={"spec": spec})
     assert r.status_code == 422, r.text
     assert r.json()["field"] == field and reason in r.json()["detail"], r.json()

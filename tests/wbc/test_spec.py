@@ -279,13 +279,17 @@ def test_yaml_and_json_round_trip(tmp_path):
     assert ControllerSpec.from_file(path) == spec
 
 
-def _edit(spec: ControllerSpec, path: list, value) -> dict:
-    data = spec.to_dict()
+def edited(data: dict, path: list, value) -> dict:
+    """``data`` with its item at ``path`` (keys and list indices) set to ``value``, in place."""
     node = data
     for key in path[:-1]:
         node = node[key]
     node[path[-1]] = value
     return data
+
+
+def _edit(spec: ControllerSpec, path: list, value) -> dict:
+    return edited(spec.to_dict(), path, value)
 
 
 @pytest.mark.parametrize(
