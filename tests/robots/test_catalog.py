@@ -9,22 +9,11 @@ import pytest
 
 import robots
 from robots import meshes
+from robots.agreement import pin_mujoco_agreement, random_configuration
 
 NAMES = ["panda", "dual_panda", "g1"]
 #: robots added by spec files only (robots/specs)
 NEW = ["ur5", "so_arm", "talos", "dual_ur5"]
-
-
-def random_state(robot, rng):
-    lo, hi = robot.position_limits
-    q = robot.q0.copy()
-    margin = 0.02 * (hi - lo)
-    q[robot.actuated_q] = rng.uniform(lo + margin, hi - margin)
-    if robot.floating_base:
-        q[:3] = rng.normal(size=3)
-        quat = rng.normal(size=4)
-        q[3:7] = quat / np.linalg.norm(quat)
-    return q
 
 
 def test_names_and_summary():
@@ -64,34 +53,8 @@ def test_dual_panda_arm_dof(dual_panda):
 @pytest.mark.parametrize("name", NAMES + NEW)
 def test_frame_poses_and_jacobians_agree(robot_cache, name):
     """Site poses and 6×nv Jacobians (world-aligned) agree to 1e-6 in 20 random states."""
-    robot = robot_cache(name)
-    model, data = robot.model, robot.model.createData()
-    mj_model = robot.mj_model
-    mj_data = mujoco.MjData(mj_model)
-    rng = np.random.default_rng(7)
-    jacp, jacr = np.zeros((3, mj_model.nv)), np.zeros((3, mj_model.nv))
-    worst_pose = worst_jac = 0.0
-    for _ in range(20):
-        q = random_state(robot, rng)
-        mj_data.qpos[:] = robot.q_to_mj(q)
-        mujoco.mj_kinematics(mj_model, mj_data)
-        mujoco.mj_comPos(mj_model, mj_data)
-        pin.computeJointJacobians(model, data, q)
-        pin.updateFramePlacements(model, data)
-        T = robot.v_mj_map(q)
-        for task_frame, pin_frame in robot.frames.items():
-            if pin_frame == "universe":
-                continue
-            sid, fid = robot.mj_site_id(task_frame), robot.frame_id(task_frame)
-            oMf = data.oMf[fid]
-            worst_pose = max(
-                worst_pose,
-                np.abs(mj_data.site_xpos[sid] - oMf.translation).max(),
-                np.abs(mj_data.site_xmat[sid].reshape(3, 3) - oMf.rotation).max(),
-            )
-            mujoco.mj_jacSite(mj_model, mj_data, jacp, jacr, sid)
-            J = pin.getFrameJacobian(model, data, fid, pin.LOCAL_WORLD_ALIGNED)
-            worst_jac = max(worst_jac, np.abs(J @ T - np.vstack([jacp, jacr])).max())
+    # the check a robot package passes before it is kept (robots.package), on the catalog
+    worst_pose, worst_jac = pin_mujoco_agreement(robot_cache(name), n=20, seed=7)
     assert worst_pose < 1e-6
     assert worst_jac < 1e-6
 
@@ -108,7 +71,7 @@ def test_inverse_dynamics_agree(robot_cache, name):
     rng = np.random.default_rng(3)
     worst = 0.0
     for _ in range(20):
-        q = random_state(robot, rng)
+        q = random_configuration(robot, rng)
         v, a = rng.normal(size=robot.nv), rng.normal(size=robot.nv)
         mj_data.qpos[:], mj_data.qvel[:], mj_data.qacc[:] = q, v, a
         mujoco.mj_inverse(mj_model, mj_data)
@@ -119,7 +82,7 @@ def test_inverse_dynamics_agree(robot_cache, name):
 
 def test_floating_base_conversions_round_trip(g1):
     rng = np.random.default_rng(1)
-    q = random_state(g1, rng)
+    q = random_configuration(g1, rng)
     v = rng.normal(size=g1.nv)
     np.testing.assert_allclose(g1.q_from_mj(g1.q_to_mj(q)), q, atol=1e-12)
     np.testing.assert_allclose(g1.v_from_mj(q, g1.v_to_mj(q, v)), v, atol=1e-12)
@@ -168,7 +131,7 @@ def test_viewer_urdf_matches_pinocchio(panda):
     urdf = panda.urdf
     assert set(urdf.actuated_joint_names) == set(panda.actuated_joints) - {"panda_finger_joint2"}
     rng = np.random.default_rng(5)
-    q = random_state(panda, rng)
+    q = random_configuration(panda, rng)
     cfg = {
         j: q[panda.model.joints[panda.model.getJointId(j)].idx_q] for j in urdf.actuated_joint_names
     }
