@@ -37,17 +37,13 @@ def _check_report(report: dict, out_dir, plot: str) -> dict:
 
 
 def test_registered():
-    for name, target in {
-        "size": "experiments.chapter4.size:run",
-        "direction": "experiments.chapter4.direction:run",
-        "start-poses": "experiments.chapter4.start_poses:run",
-        "learning-curves": "experiments.chapter4.learning_curves:run",
-        "priorities": "experiments.chapter4.priorities:run",
-        "prioritization": "experiments.chapter4.prioritization:run",
-        "gmr-vs-promp": "experiments.chapter4.gmr_vs_promp:run",
-        "humanoid": "experiments.chapter4.humanoid:run",
-    }.items():
-        assert experiments.EXPERIMENTS[name] == target
+    chapter4 = [size, direction, start_poses, learning_curves, priorities, prioritization]
+    chapter4 += [gmr_vs_promp, humanoid]
+    for module in chapter4:
+        # the CLI's name of each module's experiment: its file name with dashes
+        name = module.__name__.rsplit(".", 1)[1].replace("_", "-")
+        assert experiments.EXPERIMENTS[name] == f"{module.__name__}:run"
+        assert experiments.get(name) is module.run
 
 
 @pytest.mark.slow
