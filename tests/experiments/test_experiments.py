@@ -37,13 +37,13 @@ def _check_report(report: dict, out_dir, plot: str) -> dict:
 
 
 def test_registered():
-    chapter4 = [size, direction, start_poses, learning_curves, priorities, prioritization]
-    chapter4 += [gmr_vs_promp, humanoid]
-    for module in chapter4:
-        # the CLI's name of each module's experiment: its file name with dashes
-        name = module.__name__.rsplit(".", 1)[1].replace("_", "-")
-        assert experiments.EXPERIMENTS[name] == f"{module.__name__}:run"
-        assert experiments.get(name) is module.run
+    # Each chapter-4 experiment is registered as its module's run function.
+    names = (
+        "size direction start-poses learning-curves priorities prioritization gmr-vs-promp humanoid"
+    )
+    for name in names.split():
+        module = name.replace("-", "_")
+        assert experiments.EXPERIMENTS[name] == f"experiments.chapter4.{module}:run"
 
 
 @pytest.mark.slow

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import mujoco
 import numpy as np
 import pinocchio as pin
@@ -53,10 +55,19 @@ def test_dual_panda_arm_dof(dual_panda):
 @pytest.mark.parametrize("name", NAMES + NEW)
 def test_frame_poses_and_jacobians_agree(robot_cache, name):
     """Site poses and 6×nv Jacobians (world-aligned) agree to 1e-6 in 20 random states."""
-    # the check a robot package passes before it is kept (robots.package), on the catalog
-    worst_pose, worst_jac = pin_mujoco_agreement(robot_cache(name), n=20, seed=7)
+    robot = robot_cache(name)
+    worst_pose, worst_jac = pin_mujoco_agreement(robot, n=20, seed=7)
     assert worst_pose < 1e-6
     assert worst_jac < 1e-6
+
+
+def test_agreement_sees_a_displaced_site(robot_cache):
+    """A (1, 1, 1) mm offset of MuJoCo's hand site shows as a 1-1.73 mm pose difference."""
+    robot = robot_cache("panda")
+    mj_model = robot.mj_model.__copy__()
+    mj_model.site_pos[robot.mj_site_id("hand")] += [1e-3, 1e-3, 1e-3]
+    worst_pose, _ = pin_mujoco_agreement(replace(robot, mj_model=mj_model), n=3)
+    assert 1e-3 <= worst_pose < 1e-3 * 3**0.5 + 1e-6
 
 
 @pytest.mark.parametrize("name", ["panda", "dual_panda", "ur5", "so_arm", "dual_ur5"])
