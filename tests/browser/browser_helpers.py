@@ -80,6 +80,17 @@ def wait_for_scene(page: Page, served: ServedStudio, timeout: float = 120.0) -> 
     record.wait_for(timeout=timeout * 1000)
 
 
+def add_real_variable(page: Page, name: str, unit: str, low: str, high: str):
+    """Add a real context variable to the page's new-session form; returns its row."""
+    page.click("#add-variable")
+    row = page.locator("#schema-rows .var-row").last
+    row.locator(".var-name").fill(name)
+    row.locator(".var-unit").fill(unit)
+    row.locator(".var-low").fill(low)
+    row.locator(".var-high").fill(high)
+    return row
+
+
 def wait_for(predicate, timeout=30.0, step=0.05):
     deadline = time.monotonic() + timeout
     while True:

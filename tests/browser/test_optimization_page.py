@@ -2,8 +2,7 @@
 
 import numpy as np
 import pytest
-from browser_helpers import ARGS, CHROMIUM, OUT, ServedStudio, wait_for
-from playwright.sync_api import sync_playwright
+from browser_helpers import OUT, ServedStudio, open_page, wait_for
 
 
 def _click(page, selector):
@@ -17,11 +16,7 @@ def test_fit_dialog_refusal_and_optimize_view_apply(tmp_path):
     with ServedStudio(tmp_path) as served:
         studio = served.studio
         sid = studio.active_session_id
-        OUT.mkdir(parents=True, exist_ok=True)
-        with sync_playwright() as p:
-            browser = p.chromium.launch(executable_path=CHROMIUM, headless=True, args=ARGS)
-            page = browser.new_page(viewport={"width": 1200, "height": 1000})
-            page.goto(served.url)
+        with open_page(served.url, width=1200, height=1000) as page:
             page.locator("#model-list tr.model").first.wait_for(timeout=60_000)
             (model,) = studio.store.list_models(sid)
             row = page.locator(f'#model-list tr.model[data-id="{model.id}"]')
@@ -108,5 +103,4 @@ def test_fit_dialog_refusal_and_optimize_view_apply(tmp_path):
             assert 0 <= phase.min() and phase.max() <= 1.05
             page.locator("#opt-plot").scroll_into_view_if_needed()
             page.screenshot(path=OUT / "optimization-applied.png", timeout=120_000)
-            browser.close()
         studio.loop.reset()

@@ -5,7 +5,7 @@ frames, context schema), Record and Stop in the 3D panel, and Delete at the end.
 """
 
 import pytest
-from browser_helpers import ARGS, CHROMIUM, OUT, ServedStudio, wait_for
+from browser_helpers import ARGS, CHROMIUM, OUT, ServedStudio, add_real_variable, wait_for
 from playwright.sync_api import sync_playwright
 
 from tests.server.test_robot_packages import SPEC, make_zip, ur5_files
@@ -60,12 +60,7 @@ def test_upload_a_robot_and_record_a_demonstration_on_it(served, tmp_path):
         page.fill("#new-name", "my arm session")
         page.check("#new-frames input[value='base']")
         page.check("#new-frames input[value='hand']")
-        page.click("#add-variable")
-        row = page.locator("#schema-rows .var-row").last
-        row.locator(".var-name").fill("height")
-        row.locator(".var-unit").fill("m")
-        row.locator(".var-low").fill("0.1")
-        row.locator(".var-high").fill("0.5")
+        add_real_variable(page, "height", "m", low="0.1", high="0.5")
         page.click("#add-variable")
         row = page.locator("#schema-rows .var-row").last
         row.locator(".var-name").fill("side")
