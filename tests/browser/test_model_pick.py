@@ -2,22 +2,15 @@
 
 from browser_helpers import OUT, open_page, wait_for
 
+from tests.server.studio_helpers import store_later_copy
+
 
 def test_the_page_radio_and_the_scene_picker_follow_each_other(served):
     studio = served.studio
     sid = studio.active_session_id
     [first] = studio.store.list_models(sid)
     # a second model of the session: the same fitted file, stored later
-    second = studio.store.add_model(
-        sid,
-        first.kind,
-        studio.store.model_bytes(sid, first.id),
-        hyperparameters=first.hyperparameters,
-        metrics=first.metrics,
-        demonstrations=first.demonstrations,
-        created=first.created + 60.0,
-    )
-    studio.notify()
+    second = store_later_copy(studio, sid, first)
     scene = studio.scene
 
     def scene_pick():

@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 import yaml
-from browser_helpers import OUT, open_page, wait_for
+from browser_helpers import OUT, add_real_variable, open_page, wait_for
 
 
 @pytest.fixture(scope="module")
@@ -33,12 +33,7 @@ def test_create_rename_and_delete_a_session(page, served):
     wait_for(lambda: page.locator("#new-frames input[value='hand']").count() == 1)
     page.check("#new-frames input[value='world']")
     page.check("#new-frames input[value='hand']")
-    page.click("#add-variable")
-    row = page.locator("#schema-rows .var-row").last
-    row.locator(".var-name").fill("height")
-    row.locator(".var-unit").fill("m")
-    row.locator(".var-low").fill("0.5")
-    row.locator(".var-high").fill("0.1")
+    row = add_real_variable(page, "height", "m", low="0.5", high="0.1")
     page.click("#create-session")
     error = page.locator("#session-form-error")
     wait_for(lambda: "refused" in error.inner_text(), timeout=10)
