@@ -119,11 +119,7 @@ def test_compute_comparison_for_a_run_stored_without_metrics(tmp_path):
         # the same run as a store written before side-by-side runs existed has it
         result = {k: v for k, v in done.result.items() if k != "comparison"}
         old = studio.store.add_optimization_run(sid, done.config, result, model_id=model.id)
-        OUT.mkdir(parents=True, exist_ok=True)
-        with sync_playwright() as p:
-            browser = p.chromium.launch(executable_path=CHROMIUM, headless=True, args=ARGS)
-            page = browser.new_page(viewport={"width": 1200, "height": 1000})
-            page.goto(served.url)
+        with open_page(served.url, width=1200, height=1000) as page:
             page.locator(f'#opt-view[data-run="{old.id}"]').wait_for(timeout=120_000)
             button = page.locator("#opt-compare")
             assert button.is_visible() and button.get_attribute("title")
@@ -150,4 +146,3 @@ def test_compute_comparison_for_a_run_stored_without_metrics(tmp_path):
             page.locator(f'#opt-view[data-run="{old.id}"]').wait_for(timeout=30_000)
             page.locator("#opt-view").scroll_into_view_if_needed()
             page.screenshot(path=OUT / "optimization-compared.png", timeout=120_000)
-            browser.close()
