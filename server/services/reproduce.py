@@ -37,6 +37,11 @@ def near_start(x_live: np.ndarray, x_start: np.ndarray) -> bool:
     return dp <= START_TOLERANCE[0] and dr <= START_TOLERANCE[1]
 
 
+#: the part of a variable's range within which a value beyond the demonstrated ones is
+#: taken for the forms' rounding (half their step of about 1/100 of the range)
+ROUNDING_SLACK = 0.005
+
+
 def extrapolation_warnings(schema, context: dict, demonstrated: list[dict]) -> list[str]:
     """Warnings for a context outside what the demonstrations covered.
 
@@ -57,7 +62,10 @@ def extrapolation_warnings(schema, context: dict, demonstrated: list[dict]) -> l
             out.append(f"{var.name}: never demonstrated")
         elif var.kind == "real":
             lo, hi = min(seen), max(seen)
-            if not lo <= float(value) <= hi:
+            # the scene's and page's forms round to about 1/100 of the range: a
+            # demonstrated 0.5236 rad comes back as 0.524, which is rounding, not extrapolation
+            slack = ROUNDING_SLACK * (var.high - var.low)
+            if not lo - slack <= float(value) <= hi + slack:
                 unit = f" {var.unit}" if var.unit else ""
                 out.append(
                     f"{var.name}: {value:g}{unit} is outside the demonstrated range "

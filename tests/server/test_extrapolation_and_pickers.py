@@ -38,8 +38,9 @@ def test_api_warns_outside_the_demonstrations(client):
 
 def test_extrapolation_warnings_per_variable():
     class Var:
-        def __init__(self, name, kind, unit=""):
+        def __init__(self, name, kind, unit="", low=0.2, high=0.6):
             self.name, self.kind, self.unit = name, kind, unit
+            self.low, self.high = low, high
 
     class Schema:
         variables = [Var("w", "real", "m"), Var("c", "categorical")]
@@ -47,6 +48,11 @@ def test_extrapolation_warnings_per_variable():
     demos = [{"w": 0.3, "c": "a"}, {"w": 0.5, "c": "b"}]
     assert extrapolation_warnings(Schema, {"w": 0.3, "c": "b"}, demos) == []
     assert len(extrapolation_warnings(Schema, {"w": 0.29, "c": "z"}, demos)) == 2
+    # the forms round this range to 0.001: a value within half a step past them is
+    # rounding (talos: a demonstrated 0.5236 rad came back from the form as 0.524)
+    assert extrapolation_warnings(Schema, {"w": 0.5019, "c": "a"}, demos) == []
+    assert extrapolation_warnings(Schema, {"w": 0.2981, "c": "a"}, demos) == []
+    assert len(extrapolation_warnings(Schema, {"w": 0.503, "c": "a"}, demos)) == 1
     assert extrapolation_warnings(Schema, {"w": 0.4, "c": "a"}, []) == [
         "w: never demonstrated",
         "c: never demonstrated",
