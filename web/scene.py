@@ -31,43 +31,13 @@ GIZMO_SCALE = 0.18
 GIZMO_TOLERANCE = (1e-4, 1e-7)
 #: seconds after the last drag event before the redraw moves gizmos again
 DRAG_QUIET_S = 0.5
-#: the camera looks at the robot from this side: in front, to the right, above (world)
-CAMERA_DIRECTION = np.array([1.55, -1.1, 0.9]) / np.linalg.norm([1.55, -1.1, 0.9])
-#: camera distance per metre of the robot's half extent, and its bounds (m)
-CAMERA_DISTANCE = (2.5, 0.8, 3.5)
+CAMERA_POSITION = (1.9, -1.1, 1.9)  # m, world: in front of the table, to the right
+CAMERA_LOOK_AT = (0.35, 0.0, 1.0)
 #: colors of demonstration paths (RGB), one per demonstration in list order
 DEMO_COLORS = ((40, 90, 200), (150, 60, 170), (0, 140, 150), (120, 120, 40), (200, 80, 120))
 #: the demonstrations drawn with a reproduction, and their color
 NEAREST_K = 2
 NEAREST_COLOR = (235, 140, 20)
-
-
-def camera_view(robot, q: np.ndarray, targets: list[np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
-    """Where the camera stands and looks so that the robot and its targets fill the view.
-
-    Robots span 0.3 m (so_arm) to 1.6 m (talos), standing on the floor or raised on
-    a stand: one fixed camera frames some of them and leaves others a speck.
-
-    Args:
-        robot: the live robot (its pinocchio model).
-        q: its configuration.
-        targets: the gizmos' positions (m, world).
-
-    Returns:
-        ``(position, look_at)`` (m, world): the look-at point lies halfway between the
-        middle of the box around every frame and the targets' mean (the work is done
-        at the hands); the distance grows with the box's half diagonal.
-    """
-    data = robot.model.createData()
-    pin.framesForwardKinematics(robot.model, data, q)
-    points = np.array([f.translation for f in data.oMf] + [np.asarray(t) for t in targets])
-    lo, hi = points.min(axis=0), points.max(axis=0)
-    look = 0.5 * (lo + hi)
-    if targets:
-        look = 0.5 * (look + np.mean(targets, axis=0))
-    scale, near, far = CAMERA_DISTANCE
-    distance = float(np.clip(scale * 0.5 * np.linalg.norm(hi - lo), near, far))
-    return look + distance * CAMERA_DIRECTION, look
 
 
 class ServicesPort(Protocol):
@@ -132,6 +102,9 @@ class TeachingScene:
     def start(self) -> None:
         """Build the scene and start redrawing."""
         self.server.scene.set_up_direction("+z")
+        cam = self.server.initial_camera
+        cam.look_at = CAMERA_LOOK_AT
+        cam.position = CAMERA_POSITION
         self.server.scene.add_grid("/ground", width=3.0, height=3.0, cell_size=0.1)
         self._build_robot()
         self._build_gui()
@@ -189,13 +162,6 @@ class TeachingScene:
             self._robot_name = robot.name
             self._generation = live.generation
             targets = live.targets()
-            _, q, _ = live.state()
-            position, look = camera_view(robot, q, [p.translation for p in targets.values()])
-            # a new viewer starts there; one watching already is moved on a robot change
-            for cam in [self.server.initial_camera] + [
-                c.camera for c in self.server.get_clients().values()
-            ]:
-                cam.look_at, cam.position = look, position
             for frame, pose in targets.items():
                 handle = self.server.scene.add_transform_controls(
                     f"/targets/{frame}",

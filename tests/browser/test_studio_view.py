@@ -1,41 +1,8 @@
-"""What a new user sees first: the robot framed in the view, loop alerts with a Reset."""
+"""What a new user sees first: loop alerts with a Reset, gizmos at the live targets."""
 
 import numpy as np
-import pinocchio as pin
 import pytest
-from browser_helpers import OUT, ServedStudio, open_page, project, wait_for, wait_for_scene
-
-
-@pytest.mark.timeout(600)
-def test_the_camera_frames_a_small_robot_on_the_floor(tmp_path):
-    # panda stands on the floor, 0.7 m tall: a camera placed for dual_panda's raised
-    # hands left it a speck at the bottom of the view (about a fifth of its height)
-    with ServedStudio(tmp_path, robot="panda") as served:
-        studio = served.studio
-        robot = studio.loop.robot
-        with open_page(served.url, width=1400, height=900) as page:
-            wait_for_scene(page, served)
-            client = next(iter(studio.viser_server.get_clients().values()))
-            box = page.locator("#scene").bounding_box()
-            data = robot.model.createData()
-            pin.framesForwardKinematics(robot.model, data, studio.loop.state()[1])
-            pixels = np.array(
-                [project(client.camera, f.translation, box) for f in data.oMf]
-                + [
-                    project(client.camera, p.translation, box)
-                    for p in studio.loop.targets().values()
-                ]
-            )
-            x, y = pixels.T
-            # every frame of the robot and every gizmo inside the view
-            assert box["x"] < x.min() and x.max() < box["x"] + box["width"], (x.min(), x.max())
-            assert box["y"] < y.min() and y.max() < box["y"] + box["height"], (y.min(), y.max())
-            # and the robot fills a good part of its height, around its middle
-            span = (y.max() - y.min()) / box["height"]
-            middle = (0.5 * (y.max() + y.min()) - box["y"]) / box["height"]
-            assert span > 0.3, span
-            assert 0.25 < middle < 0.75, middle
-            page.screenshot(path=OUT / "camera-panda.png", timeout=120_000)
+from browser_helpers import OUT, ServedStudio, open_page, wait_for, wait_for_scene
 
 
 @pytest.mark.timeout(600)
