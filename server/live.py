@@ -455,6 +455,8 @@ class LiveLoop(LoopBase):
     """
 
     impl = "thread"
+    #: the scheduling its thread got (:func:`server.loop_process.raise_priority`)
+    scheduling = "default"
 
     def __init__(
         self,
@@ -913,9 +915,10 @@ class LiveLoop(LoopBase):
         """The recent cycles' start lateness and compute time, oldest first.
 
         Returns:
-            ``{"cycles": n, "lateness_s": (m,), "compute_s": (m,)}``: ``n`` cycles timed
-            since start, the last ``m = min(n, TIMING_WINDOW)`` of them; lateness is how
-            long after its deadline a cycle started (a missed deadline: over a period).
+            ``{"cycles": n, "lateness_s": (m,), "compute_s": (m,), "scheduling": s}``:
+            ``n`` cycles timed since start, the last ``m = min(n, TIMING_WINDOW)`` of
+            them; lateness is how long after its deadline a cycle started (a missed
+            deadline: over a period); ``s`` the loop thread's scheduling.
         """
         with self._lock:
             n = self._timed
@@ -925,6 +928,7 @@ class LiveLoop(LoopBase):
                 "cycles": n,
                 "lateness_s": self._lateness[idx].copy(),
                 "compute_s": self._compute[idx].copy(),
+                "scheduling": self.scheduling,
             }
 
     # -- the loop ----------------------------------------------------------------------

@@ -27,6 +27,7 @@ import itertools
 import logging
 import multiprocessing as mp
 import os
+import select
 import signal
 import threading
 import time
@@ -135,6 +136,35 @@ def _to_h(m: pin.SE3) -> np.ndarray:
 def _from_h(h: np.ndarray) -> pin.SE3:
     h = np.asarray(h, dtype=float)
     return pin.SE3(h[:3, :3].copy(), h[:3, 3].copy())
+
+
+#: real-time priority of the loop's thread (``SCHED_FIFO``, 1–99): above every ordinary
+#: task (web side, jobs, the rest of the machine), below the kernel's own real-time threads
+RT_PRIORITY = 10
+#: the last part of the wait for a deadline, spun instead of slept (s)
+SPIN_S = 150e-6
+
+
+def raise_priority() -> str:
+    """Put the calling thread before the web side and the jobs, as far as it is allowed.
+
+    First ``SCHED_FIFO`` at :data:`RT_PRIORITY` (it preempts every ordinary task as its
+    deadline comes and is not preempted by them while it computes), else a nice value
+    of -5 (a larger share of the CPU), else nothing (the jobs still run at nice 10).
+
+    Returns:
+        ``"fifo"``, ``"nice"`` or ``"default"``: what the thread got.
+    """
+    try:
+        os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(RT_PRIORITY))
+        return "fifo"
+    except (AttributeError, OSError):  # not Linux, or no CAP_SYS_NICE / RT budget
+        pass
+    try:
+        os.nice(-5)
+        return "nice"
+    except OSError:
+        return "default"
 
 
 # -- the child ---------------------------------------------------------------------------
@@ -262,10 +292,6 @@ def _child_main(robot_name, frames, settings, shm_name, layout, conn, init) -> N
     import robots
     from server.live import LiveLoop
 
-    try:  # the loop before anything else on the machine, where the system allows it
-        os.nice(-5)
-    except OSError:
-        pass
     shm = shared_memory.SharedMemory(name=shm_name)  # the server owns and unlinks it
     block = _Block(shm, layout)
     loop = LiveLoop(robots.load(robot_name), frames, settings)
@@ -296,16 +322,24 @@ def _child_main(robot_name, frames, settings, shm_name, layout, conn, init) -> N
         )
     )
 
+    fd = conn.fileno()
+
     def serve(seconds: float) -> None:
-        # Between two cycles: answer commands until the next deadline.
+        # Between two cycles: answer commands until the next deadline. select() waits to
+        # the microsecond (Connection.poll rounds its timeout up to whole milliseconds);
+        # the last SPIN_S are spun, as a sleeping thread wakes up late by about that much.
         end = time.monotonic() + seconds
         while True:
             left = end - time.monotonic()
             try:
-                if not conn.poll(max(0.0, left)):
+                if not select.select([fd], [], [], max(0.0, left - SPIN_S))[0]:
+                    if left > SPIN_S:
+                        continue
+                    while time.monotonic() < end:
+                        pass
                     return
                 rid, name, args = conn.recv()
-            except (EOFError, OSError):  # the server is gone: so is its loop
+            except (EOFError, OSError, ValueError):  # the server is gone: so is its loop
                 loop.stop()
                 return
             try:
@@ -315,6 +349,7 @@ def _child_main(robot_name, frames, settings, shm_name, layout, conn, init) -> N
                 out = _error_reply(exc)
             conn.send((rid, *out))  # late: still every pending command, then the cycle
 
+    loop.scheduling = raise_priority()
     try:
         loop.run(wait=serve)
     finally:

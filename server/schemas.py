@@ -366,6 +366,9 @@ class LoopTimingOut(BaseModel):
     lateness_p99_us: float
     compute_median_us: float = Field(description="median cycle compute time (µs)")
     compute_p99_us: float
+    scheduling: Literal["fifo", "nice", "default"] = Field(
+        description="the loop thread's scheduling: real-time FIFO, a lower nice, or neither"
+    )
 
 
 class ControllerOut(BaseModel):

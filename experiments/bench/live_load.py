@@ -197,6 +197,8 @@ def measure(data_dir: Path, robot: str, scene: str, solver: str, impl: str, seco
 
     from server.security import CLIENT_HEADER
 
+    # the machine's load (1, 5, 15 min) before this case adds its own: quiet is below 1
+    load_average = [round(x, 2) for x in os.getloadavg()]
     server = _Server(data_dir, robot, impl)
     viewers: list[Viewer] = []
     stop = threading.Event()
@@ -242,6 +244,8 @@ def measure(data_dir: Path, robot: str, scene: str, solver: str, impl: str, seco
         "deadlines_kept": timing["deadlines_kept"],
         "jitter_p50_us": timing["lateness_p50_us"],
         "jitter_p99_us": timing["lateness_p99_us"],
+        "scheduling": timing["scheduling"],
+        "load_average": load_average,
         "scene": scene,
         "solver": solver,
         "rate_hz": health["loop_rate_hz"],

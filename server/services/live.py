@@ -45,6 +45,8 @@ class LoopTiming:
         lateness_p99_us: its 99th percentile (µs).
         compute_median_us: median compute time of a cycle, physics included (µs).
         compute_p99_us: its 99th percentile (µs).
+        scheduling: the loop thread's scheduling (``fifo``, ``nice`` or ``default``; see
+            :func:`server.loop_process.raise_priority`).
     """
 
     cycles: int
@@ -55,6 +57,7 @@ class LoopTiming:
     lateness_p99_us: float
     compute_median_us: float
     compute_p99_us: float
+    scheduling: str = "default"
 
 
 class LiveService(Service):
@@ -135,7 +138,7 @@ class LiveService(Service):
         late, compute = late[max(since - first, 0) :], compute[max(since - first, 0) :]
         period = 1.0 / loop.rate_hz
         if late.size == 0:
-            return LoopTiming(raw["cycles"], 0, period, 1.0, 0.0, 0.0, 0.0, 0.0)
+            return LoopTiming(raw["cycles"], 0, period, 1.0, 0.0, 0.0, 0.0, 0.0, raw["scheduling"])
         return LoopTiming(
             cycles=raw["cycles"],
             n=int(late.size),
@@ -145,6 +148,7 @@ class LiveService(Service):
             lateness_p99_us=float(np.percentile(late, 99) * 1e6),
             compute_median_us=float(np.median(compute) * 1e6),
             compute_p99_us=float(np.percentile(compute, 99) * 1e6),
+            scheduling=raw["scheduling"],
         )
 
     def describe_tasks(self) -> list[dict]:
