@@ -25,8 +25,8 @@ def _serve_args(p: argparse.ArgumentParser) -> None:
     p.add_argument(
         "--loop",
         choices=("thread", "process"),
-        default="thread",
-        help="run the live control loop on a thread of the server or in its own process",
+        default="process",
+        help="run the live control loop in its own process (default) or on a server thread",
     )
     p.add_argument("--max-jobs", type=int, default=1, help="job processes at a time")
     p.add_argument("--no-rerun", action="store_true", help="do not start the rerun hub")

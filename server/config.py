@@ -47,8 +47,9 @@ class StudioConfig:
         max_jobs: job processes at a time.
         max_upload_bytes: limit of any request body (bytes).
         seed_examples: import the shipped example sessions into an empty store.
-        loop: where the live loop runs: ``thread`` (in the server process) or
-            ``process`` (its own process, state shared through shared memory).
+        loop: where the live loop runs: ``process`` (its own process, state shared
+            through shared memory; no web traffic or job can stall it) or ``thread`` (a
+            thread of the server process).
     """
 
     host: str = "127.0.0.1"
@@ -65,7 +66,7 @@ class StudioConfig:
     max_jobs: int = 1
     max_upload_bytes: int = 256 * 2**20
     seed_examples: bool = True
-    loop: str = "thread"
+    loop: str = "process"
 
     def __post_init__(self) -> None:
         self.data_dir = Path(self.data_dir)

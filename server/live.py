@@ -41,6 +41,7 @@ from wbc.sim import Simulation, SimulationDiverged
 from wbc.solvers import SOLVERS
 from wbc.solvers.qp import QPSolver
 from wbc.spec import SCENE_LEVELS, ControllerSpec, SpecError
+from wbc.standing import joint_limits_task
 from wbc.tasks import CartesianTask, Task
 from wbc.torque_loop import TorqueLoop
 
@@ -133,6 +134,11 @@ def _closed_loops(robot: Robot) -> bool:
     return isinstance(robot, HybridRobot) and bool(robot.loops)
 
 
+def _overruns(control) -> int:
+    """QP solves of ``control``'s solver stopped at its wall-clock budget."""
+    return getattr(control.solver, "overrun_count", 0)
+
+
 def _is_actuation(scene: str) -> bool:
     return scene.startswith("actuation_")
 
@@ -150,6 +156,8 @@ class LoopStats:
         sim_time: simulated time (s).
         diverged: simulation divergences caught (state restored each time).
         fallbacks: QP solves that fell back to damped least squares.
+        overruns: those of them stopped at the solve's wall-clock budget (the machine's
+            load, not an infeasible problem).
         fallen: a floating base dropped below :data:`FALL_HEIGHT_FRACTION` of its start
             height (cleared by :meth:`LiveLoop.reset`).
         base_height: height of a floating base (m; 0 for fixed bases).
@@ -161,8 +169,7 @@ class LoopStats:
         web_stalls: times the loop process saw the server stop beating for over 1 s.
         samples_lost: cycles whose samples the server could not hand to the hooks.
         loop_residual: loop-closure violation (m) MuJoCo left within the latest physics
-            step of a hybrid robot, before the projection closed it (``None``: no loops,
-            or not measured where the loop runs).
+            step of a hybrid robot, before the projection closed it (``None``: no loops).
         mapping_residual: loop residual (m) of the configuration the actuation loop closed
             on the measured actuators in the last cycle (``None``: not an actuation scene).
     """
@@ -175,6 +182,7 @@ class LoopStats:
     sim_time: float
     diverged: int
     fallbacks: int
+    overruns: int = 0
     fallen: bool = False
     base_height: float = 0.0
     impl: str = "thread"
@@ -251,16 +259,7 @@ def support_tasks(robot: Robot, scene: str) -> list[dict]:
             "weights": [10.0, 10.0, 1.0],
             "controller": {"type": "com", "acceleration": {"kp": FLOATING_TASK_KP}},
         },
-        {
-            "name": "limits",
-            "type": "joint",
-            "joints": "actuated",
-            "weights": 20.0,
-            "controller": {
-                "type": "joint_limits",
-                "acceleration": {"kp": 1.0, "influence_distance": 0.15, "kv": 20.0},
-            },
-        },
+        joint_limits_task(),
     ]
     if SUPPORT_FRAME in robot.frames:
         tasks.insert(
@@ -407,6 +406,8 @@ class LoopSettings:
         rate_hz: control rate (Hz), in [1, 1000]; it must divide the 1 kHz physics rate.
         root: root frame of the end-effector tasks; it must not move with the joints.
         stall_s: a running loop that has not finished a cycle for this long is stalled (s).
+        kill_after_s: a loop process stalled this long is ended and restarted (s).
+        answer_s: how long a command waits for the loop process's answer (s).
 
     Raises:
         ValueError: ``rate_hz`` outside [1, 1000], naming the field.
@@ -415,6 +416,8 @@ class LoopSettings:
     rate_hz: float = 250.0
     root: str = "world"
     stall_s: float = 1.0
+    kill_after_s: float = 10.0
+    answer_s: float = 5.0
 
     def __post_init__(self):
         if not np.isfinite(self.rate_hz) or not 1.0 <= self.rate_hz <= 1000.0:
@@ -478,6 +481,7 @@ class LiveLoop(LoopBase):
         self.world_tasks = {f: pair_name(root, f) for f in self.frames}
         self._obstacle = PARKED.copy()
         self._fallbacks_before = 0
+        self._overruns_before = 0
         if spec is None:
             scene, solver = initial_controller(robot)
             spec = live_spec(robot, self.frames, root, scene, solver, rate_hz=self.rate_hz)
@@ -653,6 +657,7 @@ class LiveLoop(LoopBase):
             old = self.control
             control.cycles = old.cycles
             self._fallbacks_before += old.fallback_count
+            self._overruns_before += _overruns(old)
             self.wbc, self.control, self.spec = wbc, control, spec
             self.model = wbc.model
 
@@ -892,6 +897,7 @@ class LiveLoop(LoopBase):
                 self._state[0],
                 self._diverged,
                 self._fallbacks_before + self.control.fallback_count,
+                overruns=self._overruns_before + _overruns(self.control),
                 impl=self.impl,
                 alive=alive,
                 stalled=alive and age > self.stall_s,

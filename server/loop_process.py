@@ -50,14 +50,18 @@ _CTX = mp.get_context("spawn")
 #: cycles the sample ring holds (seconds of loop time at 250 Hz: RING / 250)
 RING = 4096
 #: header counters (uint64): sequence, version, cycles, missed, diverged, fallbacks,
-#: samples written to the ring, web stalls seen by the child
-_SEQ, _VERSION, _CYCLES, _MISSED, _DIVERGED, _FALLBACKS, _HEAD, _WEB_STALLS = range(8)
-_N_COUNTERS = 8
+#: samples written to the ring, web stalls seen by the child, solves over budget
+_SEQ, _VERSION, _CYCLES, _MISSED, _DIVERGED, _FALLBACKS, _HEAD, _WEB_STALLS, _OVERRUNS = range(9)
+_N_COUNTERS = 9
+#: counters a restarted child starts again from 0 (the server adds up the earlier ones)
+_PER_CHILD = [_CYCLES, _MISSED, _DIVERGED, _FALLBACKS, _OVERRUNS]
 #: header scalars (float64): sim time, last cycle (µs), measured rate (Hz), loop heartbeat,
-#: server heartbeat, playing, torque mode, obstacle present, obstacle xyz
+#: server heartbeat, playing, torque mode, obstacle present, obstacle xyz, the loop
+#: residual and the mapping residual of a hybrid robot (m; NaN: none)
 _T, _LAST_US, _HZ, _BEAT, _WEB_BEAT, _PLAYING, _TORQUE, _HAS_OBST = range(8)
 _OBST = slice(8, 11)
-_N_SCALARS = 11
+_LOOP_RES, _MAP_RES = 11, 12
+_N_SCALARS = 13
 
 
 class LoopUnavailable(RuntimeError):
@@ -127,6 +131,10 @@ def _put_se3(out: np.ndarray, m: pin.SE3) -> None:
 
 def _get_se3(row: np.ndarray) -> pin.SE3:
     return pin.SE3(row[:9].reshape(3, 3).copy(), row[9:12].copy())
+
+
+def _residual(x: float) -> float | None:
+    return None if np.isnan(x) else float(x)
 
 
 def _to_h(m: pin.SE3) -> np.ndarray:
@@ -206,6 +214,9 @@ class _Publisher:
             c[_MISSED] = stats.missed_deadlines
             c[_DIVERGED] = stats.diverged
             c[_FALLBACKS] = stats.fallbacks
+            c[_OVERRUNS] = stats.overruns
+            f[_LOOP_RES] = np.nan if stats.loop_residual is None else stats.loop_residual
+            f[_MAP_RES] = np.nan if stats.mapping_residual is None else stats.mapping_residual
             f[_T] = t + self.time_offset
             f[_LAST_US] = stats.last_cycle_us
             f[_HZ] = stats.measured_hz
@@ -373,29 +384,22 @@ class ProcessLoop(LoopBase):
     Args:
         robot, frames, settings: as :class:`server.live.LoopBase` (the child loads the
             same robot by name; a loop that has not published for ``stall_s`` is shown
-            as stalled).
-        kill_after_s: a stall this long ends the child, which is then restarted (s).
-        answer_s: how long a command waits for the child's answer (s).
+            as stalled, one stalled for ``kill_after_s`` is restarted, a command waits
+            ``answer_s`` for the child's answer).
     """
 
     impl = "process"
 
-    def __init__(
-        self,
-        robot: Robot,
-        frames: list[str],
-        settings: LoopSettings | None = None,
-        kill_after_s: float = 10.0,
-        answer_s: float = 5.0,
-    ):
+    def __init__(self, robot: Robot, frames: list[str], settings: LoopSettings | None = None):
         super().__init__(robot, frames, settings)
-        self.kill_after_s = kill_after_s
-        self.answer_s = answer_s
+        self.kill_after_s = self.settings.kill_after_s
+        self.answer_s = self.settings.answer_s
         self.layout = _Layout(robot.model.nq, robot.model.nv, len(self.frames))
         self._shm = shared_memory.SharedMemory(create=True, size=self.layout.nbytes)
         self._block = _Block(self._shm, self.layout)
         self._block.counters[:] = 0
         self._block.floats[:] = 0.0
+        self._block.floats[[_LOOP_RES, _MAP_RES]] = np.nan
         self._settings = _Settings()
         self._rpc_lock = threading.Lock()
         self._ids = itertools.count()
@@ -406,7 +410,7 @@ class ProcessLoop(LoopBase):
         self.samples_lost = 0
         self.restarts = 0
         self.stall_kills = 0
-        self._before = np.zeros(4)  # cycles, missed, diverged, fallbacks of earlier children
+        self._before = np.zeros(len(_PER_CHILD))  # the counters of earlier children
         self._stop = threading.Event()
         self._process = None
         self._conn = None
@@ -490,9 +494,9 @@ class ProcessLoop(LoopBase):
             c = self._block.counters
             if int(c[_SEQ]) % 2:  # it died inside a write: take what is there
                 c[_SEQ] += 1
-            counts = np.array([c[_CYCLES], c[_MISSED], c[_DIVERGED], c[_FALLBACKS]], float)
+            counts = c[_PER_CHILD].astype(float)
             init = self._restart_init()
-            c[[_CYCLES, _MISSED, _DIVERGED, _FALLBACKS]] = 0
+            c[_PER_CHILD] = 0
             self._before += counts
             self._spawn(init)
             self.restarts += 1
@@ -741,6 +745,7 @@ class ProcessLoop(LoopBase):
             float(s[_T]),
             int(b[2] + c[_DIVERGED]),
             int(b[3] + c[_FALLBACKS]),
+            overruns=int(b[4] + c[_OVERRUNS]),
             impl=self.impl,
             alive=self.alive,
             stalled=age > self.stall_s,
@@ -748,6 +753,8 @@ class ProcessLoop(LoopBase):
             restarts=self.restarts,
             web_stalls=int(c[_WEB_STALLS]),
             samples_lost=self.samples_lost,
+            loop_residual=_residual(s[_LOOP_RES]),
+            mapping_residual=_residual(s[_MAP_RES]),
             **self._fall_state(),
         )
 

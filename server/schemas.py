@@ -336,6 +336,7 @@ class LoopStatsOut(BaseModel):
     last_cycle_us: float = Field(description="compute time of the last cycle (µs)")
     diverged: int = Field(description="simulation divergences caught (state restored)")
     fallbacks: int = Field(description="QP solves that fell back to damped least squares")
+    overruns: int = Field(0, description="fallbacks from solves over the wall-clock budget")
     impl: Literal["thread", "process"] = Field("thread", description="where the loop runs")
     alive: bool = True
     stalled: bool = False

@@ -185,6 +185,24 @@ class Loop(ABC):
                     )
                 )
 
+    def _solve_or_hold(self) -> np.ndarray:
+        """Run the bindings and solve the scene's problem (timed in ``solve_time``).
+
+        A non-finite solution is an event and holds the robot (zeros). The solution is
+        kept in :attr:`solution` and returned.
+        """
+        self._update_bindings(self.scene.level)
+        t1 = time.perf_counter()
+        x = self.solver.solve(self.scene.build_problem())
+        self.solve_time = time.perf_counter() - t1
+        if not np.isfinite(x).all():
+            self.events.append(
+                LoopEvent(self.sim.time, "", "nonfinite_solution", "solution not finite; holding")
+            )
+            x = np.zeros_like(x)
+        self.solution[:] = x
+        return x
+
     def run(self, duration: float, callback: Callable[[Loop], None] | None = None) -> None:
         """Run for ``duration`` seconds of simulated time.
 
@@ -240,18 +258,7 @@ class ControlLoop(Loop):
         sim, model = self.sim, self.model
         q = sim.q
         model.update(q, sim.v)
-        self._update_bindings(self.scene.level)
-        t1 = time.perf_counter()
-        problem = self.scene.build_problem()
-        x = self.solver.solve(problem)
-        self.solve_time = time.perf_counter() - t1
-        if not np.isfinite(x).all():
-            self.events.append(
-                LoopEvent(sim.time, "", "nonfinite_solution", "solution not finite; holding")
-            )
-            x = np.zeros_like(x)
-        self.solution[:] = x
-        qd = x[: model.nv]
+        qd = self._solve_or_hold()[: model.nv]
         self.q_ref = pin.integrate(model.model, self.q_ref, qd * self.dt)
         q_act = np.clip(self.q_ref[self._act_q], self._qmin, self._qmax)
         self.q_ref[self._act_q] = q_act

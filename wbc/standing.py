@@ -30,13 +30,31 @@ from .sim import Simulation
 from .spec import ControllerSpec
 from .torque_loop import TorqueLoop
 
-__all__ = ["FEET", "HAND_KP", "StandingController", "standing_spec"]
+__all__ = ["FEET", "HAND_KP", "StandingController", "joint_limits_task", "standing_spec"]
 
 #: task frames of the soles, the only contacts of the standing robot
 FEET = ("left_foot", "right_foot")
 #: P gain of the hand tasks (1/s²): carried objects are not in the model, and their
 #: weight costs a hand about g·m/(m_arm K_p) of position error
 HAND_KP = 400.0
+
+
+def joint_limits_task() -> dict:
+    """The joint-limit avoidance task ``limits`` of a standing robot, as a spec entry.
+
+    Every actuated joint, weight 20, on acceleration level: a repulsive PD within
+    0.15 rad of a limit (``joint_limits`` controller), damped with K_v = 20 1/s.
+    """
+    return {
+        "name": "limits",
+        "type": "joint",
+        "joints": "actuated",
+        "weights": 20.0,
+        "controller": {
+            "type": "joint_limits",
+            "acceleration": {"kp": 1.0, "influence_distance": 0.15, "kv": 20.0},
+        },
+    }
 
 
 def standing_spec(robot: Robot, hands: tuple[str, ...], rate_hz: float) -> ControllerSpec:
@@ -90,16 +108,7 @@ def standing_spec(robot: Robot, hands: tuple[str, ...], rate_hz: float) -> Contr
             "weights": posture_w.tolist(),
             "controller": {"type": "joint", "target": "default", **acc(50.0)},
         },
-        {
-            "name": "limits",
-            "type": "joint",
-            "joints": "actuated",
-            "weights": 20.0,
-            "controller": {
-                "type": "joint_limits",
-                "acceleration": {"kp": 1.0, "influence_distance": 0.15, "kv": 20.0},
-            },
-        },
+        joint_limits_task(),
     ]
     return ControllerSpec.from_dict(
         {

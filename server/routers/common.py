@@ -24,6 +24,7 @@ def stats_out(s: LoopStats) -> S.LoopStatsOut:
         last_cycle_us=s.last_cycle_us,
         diverged=s.diverged,
         fallbacks=s.fallbacks,
+        overruns=s.overruns,
         impl=s.impl,
         alive=s.alive,
         stalled=s.stalled,

@@ -60,6 +60,14 @@ class LoopTiming:
     scheduling: str = "default"
 
 
+def _of_loop(name: str, doc: str) -> property:
+    """A read-only property: the live loop's ``name``, read from whichever loop runs now.
+
+    The studio replaces its loop with the robot, so the service never keeps one.
+    """
+    return property(lambda self: getattr(self.studio.loop, name), doc=doc)
+
+
 class LiveService(Service):
     """Read the live loop's latest state and change what it does."""
 
@@ -69,50 +77,19 @@ class LiveService(Service):
         """Changes whenever the live loop is replaced (another robot or root frame)."""
         return self.studio.loop_generation
 
-    @property
-    def robot(self):
-        """The live robot (:class:`robots.Robot`)."""
-        return self.studio.loop.robot
+    robot = _of_loop("robot", "The live robot (:class:`robots.Robot`).")
+    root = _of_loop("root", "Root frame of the end-effector tasks (str).")
+    root_pose = _of_loop("root_pose", "World pose of the root frame (``pin.SE3``).")
+    playing = _of_loop("playing", "Whether a trajectory (reproduction, replay) is executed.")
+    scene_name = _of_loop("scene_name", "The live scene (str).")
+    solver_name = _of_loop("solver_name", "The live solver (str).")
+    torque_mode = _of_loop("torque_mode", "Whether the simulation takes torques (bool).")
+    version = _of_loop("version", "Cycle counter of the loop; viewers redraw when it changes.")
 
     @property
     def frames(self) -> list[str]:
         """The driven end-effector frames."""
         return list(self.studio.loop.frames)
-
-    @property
-    def root(self) -> str:
-        """Root frame of the end-effector tasks."""
-        return self.studio.loop.root
-
-    @property
-    def root_pose(self) -> pin.SE3:
-        """World pose of the root frame."""
-        return self.studio.loop.root_pose
-
-    @property
-    def playing(self) -> bool:
-        """Whether a trajectory (reproduction, replay) is being executed."""
-        return self.studio.loop.playing
-
-    @property
-    def scene_name(self) -> str:
-        """The live scene."""
-        return self.studio.loop.scene_name
-
-    @property
-    def solver_name(self) -> str:
-        """The live solver."""
-        return self.studio.loop.solver_name
-
-    @property
-    def torque_mode(self) -> bool:
-        """Whether the simulation takes torques (acceleration-level scene)."""
-        return self.studio.loop.torque_mode
-
-    @property
-    def version(self) -> int:
-        """Cycle counter of the loop; viewers redraw when it changes."""
-        return self.studio.loop.version
 
     def state(self) -> tuple[float, np.ndarray, np.ndarray]:
         """Latest ``(t, q, v)`` of the live robot (s, configuration, velocity)."""

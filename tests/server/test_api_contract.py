@@ -146,5 +146,5 @@ def test_loop_timing_counts_the_cycles_asked_for(client):
     r = client.get("/api/controller/timing", params={"since": -1})
     assert r.status_code == 422 and r.json()["field"] == "since"
     h = client.get("/api/health").json()
-    assert h["loop_impl"] == "thread" and h["loop_alive"] and not h["loop_stalled"], h
+    assert h["loop_impl"] == "process" and h["loop_alive"] and not h["loop_stalled"], h
     assert h["status"] == "ok" and h["loop_restarts"] == 0

@@ -28,6 +28,7 @@ def client(tmp_path_factory):
         rerun=False,
         seed_examples=False,
         robot="dual_panda",
+        loop="thread",  # the in-process loop: the tests read the controller it built
     )
     with TestClient(create_app(config)) as c:
         body = {

@@ -45,8 +45,12 @@ def com_margin(robot, q: np.ndarray) -> float:
 @pytest.fixture(scope="module")
 def studio(tmp_path_factory):
     st = Studio(
-        StudioConfig(
-            data_dir=tmp_path_factory.mktemp("store"), robot="g1", viser=False, rerun=False
+        StudioConfig(  # the in-process loop: the tests step its cycles and read its solver
+            data_dir=tmp_path_factory.mktemp("store"),
+            robot="g1",
+            viser=False,
+            rerun=False,
+            loop="thread",
         )
     )
     yield st

@@ -46,7 +46,9 @@ def test_the_studio_runs_the_elbow_arm_on_actuation_velocity(client):
     ctrl = client.get("/api/controller").json()
     assert (ctrl["scene"], ctrl["solver"]) == ("actuation_velocity", "qp")
     assert not ctrl["torque_mode"]
-    loop = client.app.state.studio.loop
+    assert ctrl["stats"]["impl"] == "process"  # the studio's default loop
+    # what runs in the loop process: the actuation loop on the closed-loop simulation
+    loop = LiveLoop(robots.load("hybrid_elbow_arm"), ["hand"])
     assert isinstance(loop.control, ActuationLoop)
     assert isinstance(loop.sim, ClosedLoopSimulation)
     assert isinstance(loop.model, ActuationModel)
@@ -71,9 +73,8 @@ def test_the_hand_follows_a_dragged_target_through_the_api(client):
     assert stats["diverged"] == 0
     # every fallback reported is a solve over the loop's wall-clock budget (the machine's
     # load), none an infeasible problem
-    solver = client.app.state.studio.loop.wbc.solver
-    print(f"fallbacks {stats['fallbacks']}, over budget {solver.overrun_count}")
-    assert stats["fallbacks"] == solver.fallback_count == solver.overrun_count
+    print(f"fallbacks {stats['fallbacks']}, over budget {stats['overruns']}")
+    assert stats["fallbacks"] == stats["overruns"]
     # the configuration the controller read is closed; MuJoCo's step leaves little open
     assert stats["mapping_residual"] is not None and stats["mapping_residual"] < 1e-9
     assert stats["loop_residual"] is not None and stats["loop_residual"] < 1e-5

@@ -39,7 +39,11 @@ def _errors(executed: np.ndarray, predicted: np.ndarray) -> np.ndarray:
 
 @pytest.fixture(scope="module")
 def studio(tmp_path_factory):
-    st = Studio(StudioConfig(data_dir=tmp_path_factory.mktemp("store"), viser=False, rerun=False))
+    # the in-process loop: the test steps its cycles by hand
+    config = StudioConfig(
+        data_dir=tmp_path_factory.mktemp("store"), viser=False, rerun=False, loop="thread"
+    )
+    st = Studio(config)
     yield st
     st.stop()
 

@@ -18,7 +18,7 @@ import time
 
 import numpy as np
 
-from ..loop import Loop, LoopEvent
+from ..loop import Loop
 from ..scenes.actuation_velocity import ActuationVelocityScene
 from ..scenes.base import Scene
 from ..sim import Simulation
@@ -81,16 +81,7 @@ class ActuationLoop(Loop):
         self.max_mapping_residual = max(self.max_mapping_residual, self.mapping_residual)
         if not sol.converged:
             self.unclosed_cycles += 1
-        self._update_bindings(self.scene.level)
-        t1 = time.perf_counter()
-        x = self.solver.solve(self.scene.build_problem())
-        self.solve_time = time.perf_counter() - t1
-        if not np.isfinite(x).all():
-            self.events.append(
-                LoopEvent(sim.time, "", "nonfinite_solution", "solution not finite; holding")
-            )
-            x = np.zeros_like(x)
-        self.solution[:] = x
+        x = self._solve_or_hold()
         ud = x[model.n_base :]
         self.u_ref = np.clip(self.u_ref + ud * self.dt, self._qmin, self._qmax)
         self.scene.set_command_positions(self.u_ref)
