@@ -88,6 +88,26 @@ def test_a_recording_spans_loop_messages_without_a_gap(client, sid):
     _assert_gap_free(demo, _sample_times(client, sid, demo["id"]))
 
 
+def test_a_demonstration_replays_on_the_loop_process(client, sid):
+    """Replay: the loop process plays a stored demonstration; the hands end on its last poses."""
+    st = client.app.state.studio
+    demo = client.get(f"/api/sessions/{sid}/demonstrations").json()[0]
+    arrays = st.store.load_demonstration(sid, demo["id"])
+    k = st.store.get_session(sid).pairs.index(("world", "right_hand"))
+    end = arrays.poses[-1, k, :3]
+    # the hand away from where the demonstration ends
+    away = (end + np.array([0.0, 0.05, 0.0])).tolist()
+    assert client.put("/api/controller/targets/right_hand", json={"position": away}).is_success
+    t0 = st.loop.state()[0]
+    wait_for(lambda: st.loop.state()[0] > t0 + 1.5)
+    start = np.linalg.norm(st.loop.poses()["right_hand"].translation - end)
+    assert st.services.reproduction.replay(sid, demo["id"])
+    assert st.loop.playing
+    wait_for(lambda: not st.loop.playing)
+    error = np.linalg.norm(st.loop.poses()["right_hand"].translation - end)
+    assert start > 0.04 and error < 5e-3, (start, error)
+
+
 def test_a_crashed_loop_is_restarted_and_the_recording_kept(client, sid):
     studio = client.app.state.studio
     loop = studio.loop
