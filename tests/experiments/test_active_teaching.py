@@ -21,20 +21,37 @@ def test_demonstrations_to_reach():
     assert active_teaching.demonstrations_to_reach([0.03, 0.02]) == float("inf")
 
 
+def test_taught_set_scores_the_same_in_any_order():
+    # The fits are cached by the set of taught contexts, so the order in which a
+    # strategy taught them must not change the model (the mixture's initialization
+    # depends on the order of the samples).
+    teacher = active_teaching._Teacher("hrc_carry")
+    _, forward = teacher.fit(["H11", "H22", "H32"])
+    teacher._cache.clear()
+    _, backward = teacher.fit(["H32", "H22", "H11"])
+    assert forward == backward
+
+
 def test_active_teaching_quick(tmp_path):
     rep = active_teaching.run(tmp_path, quick=True)
     json.dumps(rep, allow_nan=False)
     m = rep["metrics"]
     assert (tmp_path / "active_teaching_hrc_carry.png").stat().st_size > 5000
     # HRC: 6 contexts, 2 to start, 4 added; every curve has its 5 points.
-    for key in (
+    keys = (
+        "suggested_coverage",
         "suggested_epistemic",
         "suggested_integrated",
         "suggested_predictive",
         "grid_table_order",
-    ):
+        "oracle_greedy",
+    )
+    for key in keys:
         curve = [m[f"hrc_carry/{key}/mae_at_{n}"]["value"] for n in (4, 6, 8, 10, 12)]
         assert all(0.0 < e < 0.1 for e in curve), (key, curve)
+    # From the same starts, the oracle's first pick is the best one any strategy made.
+    first = {k: m[f"hrc_carry/{k}/mae_at_6"]["value"] for k in keys}
+    assert first["oracle_greedy"] == min(first.values()), first
     # With every context taught the strategies fit the same model.
     finals = {
         m[f"hrc_carry/{k}/final_mae"]["value"] for k in ("suggested_epistemic", "grid_table_order")
