@@ -28,6 +28,16 @@ def free_port(host: str = "127.0.0.1") -> int:
         return s.getsockname()[1]
 
 
+def terminate(process: subprocess.Popen, grace_s: float) -> None:
+    """End ``process``: SIGTERM, then SIGKILL if it has not exited within ``grace_s`` (s)."""
+    process.terminate()
+    try:
+        process.wait(grace_s)
+    except subprocess.TimeoutExpired:
+        process.kill()
+        process.wait(5.0)
+
+
 def _die_with_parent() -> None:
     # Linux: the hub gets SIGTERM when the server dies, even by kill -9.
     try:
@@ -130,10 +140,5 @@ class RerunHub:
     def stop(self) -> None:
         """Terminate the process."""
         if self.process is not None and self.process.poll() is None:
-            self.process.terminate()
-            try:
-                self.process.wait(3.0)
-            except subprocess.TimeoutExpired:
-                self.process.kill()
-                self.process.wait(2.0)
+            terminate(self.process, 3.0)
         self.process = None

@@ -137,12 +137,9 @@ class _Server:
         return self.log.read().decode(errors="replace")[-chars:]
 
     def stop(self) -> None:
-        self.process.terminate()
-        try:
-            self.process.wait(30)
-        except subprocess.TimeoutExpired:
-            self.process.kill()
-            self.process.wait(5)
+        from server.rerun_hub import terminate
+
+        terminate(self.process, 30.0)
         self.log.close()
 
 
