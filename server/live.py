@@ -31,6 +31,7 @@ from robots.hybrid import HybridRobot
 from sessions import InvalidInput, NotFound
 from wbc.actuation import ActuationModel, ClosedLoopSimulation
 from wbc.actuation.loop import ActuationLoop
+from wbc.actuation.torque_loop import ActuationTorqueLoop, limit_influence
 from wbc.bindings import CartesianBinding, PotentialFieldBinding
 from wbc.composition import WholeBodyController, build
 from wbc.limits import MAX_WEIGHT, check_bounded, check_position
@@ -66,14 +67,17 @@ PARKED = np.array([0.0, 0.0, -100.0])  # where the obstacle waits when removed (
 DEFAULT_CONTROLLER = ("velocity_qp", "qp")
 MAX_ACCEL = [5.0, 5.0, 5.0, 15.0, 15.0, 15.0]  # m/s², rad/s² (torque-level scenes)
 FIELD_DAMPING = 8.0  # 1/s: a torque-level field tracks its repulsive velocity with this gain
-#: scenes of the live loop; ``actuation_velocity`` needs a fixed-base series-parallel
-#: hybrid robot (:class:`wbc.actuation.loop.ActuationLoop`)
-LIVE_SCENES = ("velocity", "velocity_qp", "acceleration", "acceleration_tsid", "actuation_velocity")
+#: scenes of the live loop: every scene; ``actuation_velocity`` needs a fixed-base
+#: series-parallel hybrid robot (:class:`wbc.actuation.loop.ActuationLoop`),
+#: ``actuation_tsid`` one on a floating base
+#: (:class:`wbc.actuation.torque_loop.ActuationTorqueLoop`)
+LIVE_SCENES = tuple(SCENES)
 #: scenes whose inequalities (limits, friction, torques) only the QP enforces
 _NEEDS_QP = {
     "velocity_qp": "joint position and velocity limits",
     "actuation_velocity": "actuator position and velocity limits",
     "acceleration_tsid": "friction cones and torque limits",
+    "actuation_tsid": "friction cones and actuator force limits",
 }
 #: a floating base has fallen when its height drops below this fraction of the start's
 FALL_HEIGHT_FRACTION = 0.6
@@ -92,14 +96,8 @@ def check_controller(robot: Robot, scene: str, solver: str) -> None:
         InvalidInput: field ``scene`` or ``solver``, with the reason.
     """
     if scene not in LIVE_SCENES:
-        extra = (
-            " (of the actuation scenes it runs 'actuation_velocity', on a series-parallel "
-            "hybrid robot with a fixed base)"
-            if scene in SCENES
-            else ""
-        )
         raise InvalidInput(
-            "scene", f"{scene!r} is not a live scene{extra}; live scenes: {', '.join(LIVE_SCENES)}"
+            "scene", f"{scene!r} is not a live scene; live scenes: {', '.join(LIVE_SCENES)}"
         )
     if solver not in SOLVERS:
         raise InvalidInput("solver", f"unknown solver {solver!r}; solvers: {', '.join(SOLVERS)}")
@@ -114,17 +112,20 @@ def check_controller(robot: Robot, scene: str, solver: str) -> None:
             f"'acceleration' gives no torques for the floating base of "
             f"{robot.name!r}; use 'acceleration_tsid' (contacts)",
         )
-    if scene == "actuation_velocity" and not _closed_loops(robot):
+    if _is_actuation(scene) and not _closed_loops(robot):
         raise InvalidInput(
             "scene",
-            f"'actuation_velocity' needs a series-parallel hybrid robot; {robot.name!r} "
-            f"has no closed loops",
+            f"{scene!r} needs a series-parallel hybrid robot; {robot.name!r} has no closed loops",
         )
-    if scene == "actuation_velocity" and robot.floating_base:
+    # the velocity scene commands a fixed base's actuators; a floating base stands on
+    # its feet with the torque-level scene
+    base = {"actuation_velocity": False, "actuation_tsid": True}.get(scene)
+    if base is not None and bool(robot.floating_base) != base:
+        has = "a floating base" if robot.floating_base else "a fixed base"
         raise InvalidInput(
             "scene",
-            f"the live loop runs 'actuation_velocity' on fixed bases only; "
-            f"{robot.name!r} has a floating base",
+            f"the live loop runs {scene!r} on {'floating' if base else 'fixed'} bases only; "
+            f"{robot.name!r} has {has}",
         )
 
 
@@ -236,7 +237,10 @@ def support_tasks(robot: Robot, scene: str) -> list[dict]:
     teaching, so a reproduction of that pair drives it) and joint-limit avoidance on
     acceleration level. Without the limits, the wrists of g1 run into their stops
     along a reproduction and the impact tips it over; without the pelvis, it leans
-    and every pair rooted at the pelvis misses its prediction.
+    and every pair rooted at the pelvis misses its prediction. On the legs of a
+    series-parallel hybrid robot (``actuation_tsid``) the pelvis holds its height too
+    (weight 5) and the CoM only its ground projection: a squat is taught on the pelvis,
+    whose height would otherwise fight the CoM's.
 
     Args:
         robot: the catalog robot.
@@ -244,11 +248,14 @@ def support_tasks(robot: Robot, scene: str) -> list[dict]:
     """
     if not robot.floating_base or SCENE_LEVELS[scene] != "acceleration":
         return []
+    # 0.15 rad on a revolute joint; on a linear actuator a share of its stroke
+    influence = limit_influence(robot)
+    legs = scene == "actuation_tsid"
     tasks: list[dict] = [
         {
             "name": "com",
             "type": "com",
-            "weights": [10.0, 10.0, 1.0],
+            "weights": [10.0, 10.0, 0.0 if legs else 1.0],
             "controller": {"type": "com", "acceleration": {"kp": FLOATING_TASK_KP}},
         },
         {
@@ -258,7 +265,7 @@ def support_tasks(robot: Robot, scene: str) -> list[dict]:
             "weights": 20.0,
             "controller": {
                 "type": "joint_limits",
-                "acceleration": {"kp": 1.0, "influence_distance": 0.15, "kv": 20.0},
+                "acceleration": {"kp": 1.0, "influence_distance": influence, "kv": 20.0},
             },
         },
     ]
@@ -270,7 +277,7 @@ def support_tasks(robot: Robot, scene: str) -> list[dict]:
                 "type": "cartesian",
                 "root": "world",
                 "tip": SUPPORT_FRAME,
-                "weights": [0.0, 0.0, 0.0, 5.0, 5.0, 5.0],
+                "weights": [0.0, 0.0, 5.0 if legs else 0.0, 5.0, 5.0, 5.0],
                 "controller": {
                     "type": "pose",
                     "acceleration": {"kp": FLOATING_TASK_KP, "max_output": MAX_ACCEL},
@@ -392,7 +399,7 @@ def initial_controller(robot: Robot) -> tuple[str, str]:
 def _live_contacts(robot: Robot, scene: str) -> list[str]:
     # Torque-level TSID stands on the robot's contact frames; the velocity scenes of the
     # live loop hold nothing fixed.
-    return list(robot.contact_frames) if scene == "acceleration_tsid" else []
+    return list(robot.contact_frames) if scene.endswith("_tsid") else []
 
 
 #: cycles whose start lateness and compute time :meth:`LiveLoop.timing` keeps
@@ -604,6 +611,11 @@ class LiveLoop(LoopBase):
                 b.set_target(center=root_M_world.act(self._obstacle))
         if isinstance(model, ActuationModel):
             bindings = list(wbc.bindings.values())
+            if wbc.scene.level == "acceleration":
+                lp = spec.loop
+                return wbc, ActuationTorqueLoop(
+                    self.sim, wbc.scene, wbc.solver, bindings, self.rate_hz, kp=lp.kp, kd=lp.kd
+                )
             return wbc, ActuationLoop(self.sim, wbc.scene, wbc.solver, bindings, self.rate_hz)
         return wbc, wbc.make_loop(self.sim, self.rate_hz)
 
@@ -905,7 +917,7 @@ class LiveLoop(LoopBase):
         out = {}
         if isinstance(self.sim, ClosedLoopSimulation):
             out["loop_residual"] = self.sim.last_violation
-        if isinstance(self.control, ActuationLoop):
+        if isinstance(self.control, (ActuationLoop, ActuationTorqueLoop)):
             out["mapping_residual"] = self.control.mapping_residual
         return out
 

@@ -53,7 +53,8 @@ def family(name: str) -> TaskFamily:
     Arm families carry their robot: ``place_object@ur5`` (:mod:`.arm`; on a closed-loop
     arm, :mod:`.hybrid_arm`); so do the
     humanoid families on another humanoid than g1: ``rotate_panel@talos``
-    (:mod:`.humanoid_scaled`).
+    (:mod:`.humanoid_scaled`); the squat its legs: ``squat@hybrid_ankle_legs``
+    (:mod:`.hybrid_legs`).
 
     Raises:
         KeyError: unknown family; the message lists the known ones.
@@ -63,6 +64,10 @@ def family(name: str) -> TaskFamily:
 
         if name.partition("@")[0] in HUMANOID_FAMILIES:
             return humanoid_family(name)
+        if name.partition("@")[0] == "squat":  # legs on closed-loop ankles (:mod:`.hybrid_legs`)
+            from .hybrid_legs import HybridLegsSquat
+
+            return HybridLegsSquat(name.partition("@")[2])
         from .hybrid_arm import hybrid_arm_family, is_hybrid_arm
 
         if is_hybrid_arm(name.partition("@")[2]):
@@ -78,12 +83,16 @@ def family(name: str) -> TaskFamily:
 
 def _perform(name: str, context: str, seed: int, start: int, n: int) -> list[Demonstration]:
     from .hybrid_arm import HybridArmDemonstrator, HybridArmPlaceObject, HybridArmWipe
+    from .hybrid_legs import HybridLegsDemonstrator, HybridLegsSquat
     from .runner import Demonstrator, context_seed
 
     fam = family(name)
-    # a closed-loop arm is demonstrated by the actuation-space controller the studio runs
+    # a closed-loop robot is demonstrated by the actuation-space controller the studio runs
     hybrid = isinstance(fam, HybridArmPlaceObject | HybridArmWipe)
-    dem = HybridArmDemonstrator(fam) if hybrid else Demonstrator(fam)
+    if isinstance(fam, HybridLegsSquat):
+        dem = HybridLegsDemonstrator(fam)
+    else:
+        dem = HybridArmDemonstrator(fam) if hybrid else Demonstrator(fam)
     return [
         dem.perform(context, context_seed(seed, name, context, i)).demo for i in range(start, n)
     ]

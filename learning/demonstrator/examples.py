@@ -78,6 +78,9 @@ ARM_EXAMPLES = {
     "place_object@panda": ("P11", "P13", "P15", "P21", "P23", "P25"),
     # a closed-loop elbow, demonstrated in actuation space (:mod:`.hybrid_arm`)
     "place_object@hybrid_elbow_arm": ("P11", "P13", "P15", "P21", "P23", "P25"),
+    # legs on closed-loop ankles, standing on actuation-space TSID (:mod:`.hybrid_legs`);
+    # shipped with the arms' examples, seeded for their robot alike
+    "squat@hybrid_ankle_legs": ("S1", "S3", "S5"),
 }
 
 

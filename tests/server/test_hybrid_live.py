@@ -127,8 +127,8 @@ def test_switches_follow_the_refusal_rules_and_the_hand_keeps_tracking():
     [
         ("dual_panda", "actuation_velocity", "scene", "has no closed loops"),
         ("hybrid_ankle_legs", "actuation_velocity", "scene", "fixed bases only"),
-        ("hybrid_ankle_legs", "actuation_tsid", "scene", "series-parallel hybrid"),
-        ("hybrid_elbow_arm", "actuation_tsid", "scene", "not a live scene"),
+        ("dual_panda", "actuation_tsid", "scene", "has no closed loops"),
+        ("hybrid_elbow_arm", "actuation_tsid", "scene", "floating bases only"),
     ],
 )
 def test_actuation_scenes_that_do_not_fit_are_refused(name, scene, field, reason):

@@ -80,16 +80,19 @@ def hand_assembled_live(robot, frames, root, scene_name, solver_name, rate_hz):
         posture_w = [defaults.posture_weight(j, 1e-3) for j in robot.actuated_joints]
     posture_kp = (defaults.posture_kp if defaults is not None else None) or 1.0
     posture = JointTask("posture", robot.actuated_joints, weights=posture_w)
-    support = robot.floating_base and scene_name.startswith("acceleration")
-    com = CoMTask("com", [10.0, 10.0, 1.0])
-    pelvis = CartesianTask("world~pelvis", "world", "pelvis", weights=[0, 0, 0, 5, 5, 5])
+    # closed-loop legs (actuation_tsid) hold the pelvis height, the CoM only across
+    legs = scene_name == "actuation_tsid"
+    support = robot.floating_base and (scene_name.startswith("acceleration") or legs)
+    com = CoMTask("com", [10.0, 10.0, 0.0 if legs else 1.0])
+    pelvis_z = 5.0 if legs else 0.0
+    pelvis = CartesianTask("world~pelvis", "world", "pelvis", weights=[0, 0, pelvis_z, 5, 5, 5])
     limits = JointTask("limits", robot.actuated_joints, weights=20.0)
     extra = [com, pelvis, limits] if support else []
     all_tasks = [*tasks.values(), *avoid.values(), posture, *extra]
     cls = SCENES[scene_name]
     if scene_name in ("velocity_qp", "actuation_velocity"):
         scene = cls(model, all_tasks, dt=1.0 / rate_hz)
-    elif scene_name == "acceleration_tsid":
+    elif scene_name in ("acceleration_tsid", "actuation_tsid"):
         scene = cls(model, all_tasks, contacts=list(robot.contact_frames))
     else:
         scene = cls(model, all_tasks)
@@ -118,13 +121,21 @@ def hand_assembled_live(robot, frames, root, scene_name, solver_name, rate_hz):
     bindings.append(JointBinding(posture, pc, model, target=robot.q0[robot.actuated_q]))
     if support:
         lo, hi = robot.position_limits
+        # 0.15 rad; a tenth of the stroke on the legs' linear ankle actuators
+        kinds = [
+            robot.model.joints[robot.model.getJointId(j)].shortname() for j in robot.actuated_joints
+        ]
+        influence = np.where([k.startswith("JointModelP") for k in kinds], 0.1 * (hi - lo), 0.15)
         bindings += [
             CoMBinding(com, CoMPositionController(kp=100.0), model),
             CartesianBinding(
                 pelvis, CartesianAccelerationController(kp=100.0, max_output=max_accel), model
             ),
             AccelerationLimitBinding(
-                limits, JointLimitAvoidance(lo, hi, kp=1.0, influence_distance=0.15), model, kv=20.0
+                limits,
+                JointLimitAvoidance(lo, hi, kp=1.0, influence_distance=influence),
+                model,
+                kv=20.0,
             ),
         ]
     return model, scene, SOLVERS[solver_name](), bindings

@@ -19,9 +19,9 @@ from __future__ import annotations
 import mujoco
 import numpy as np
 
-from robots.hybrid import ClosedLoopKinematics, HybridRobot
+from robots.hybrid import ClosedLoopKinematics, HybridRobot, UnreachableError
 
-from ..sim import Simulation
+from ..sim import Simulation, SimulationDiverged
 from .model import ActuationModel
 
 __all__ = ["ClosedLoopSimulation"]
@@ -75,11 +75,23 @@ class ClosedLoopSimulation(Simulation):
         """Advance ``n`` physics steps, projecting the loops closed after each one.
 
         Raises:
-            SimulationDiverged: as :meth:`Simulation.step` (state restored).
+            SimulationDiverged: as :meth:`Simulation.step`, or a step that left the
+                actuators where no closed configuration exists (a mechanism torn apart,
+                e.g. by a fall); the state from before this call is restored.
         """
+        d = self.data
+        snapshot = (d.qpos.copy(), d.qvel.copy(), d.act.copy(), d.time)
         for _ in range(n):
             super().step(1)
-            self.last_violation = self._project()
+            try:
+                self.last_violation = self._project()
+            except UnreachableError as err:
+                d.qpos[:], d.qvel[:], d.act[:], d.time = snapshot
+                mujoco.mj_forward(self.model, d)
+                raise SimulationDiverged(
+                    f"the loops of {self.robot.name!r} do not close after t = {d.time:.4f} s "
+                    f"({err}); state restored to before the call"
+                ) from None
             self.step_violation = max(self.step_violation, self.last_violation)
             self.projections += 1
 
@@ -116,7 +128,10 @@ class ClosedLoopSimulation(Simulation):
         u = q[self.robot.actuated_q]
         # max_iter and a residual check instead of the kinematics' fallback: the
         # caller's fallback also projects the velocity.
-        sol = model.update_actuators(u, q_guess=q, tol=self.tol, max_iter=8)
+        try:
+            sol = model.update_actuators(u, q_guess=q, tol=self.tol, max_iter=8)
+        except UnreachableError:  # the damped projection decides
+            return None
         if not sol.converged or not model.compiled_map:
             return None
         return sol.q, model.G_hat @ v[model.u_index], before
