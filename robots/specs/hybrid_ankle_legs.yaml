@@ -3,5 +3,9 @@
 name: hybrid_ankle_legs
 builder: hybrid_ankle_legs
 floating_base: true
-driven_frames: [left_foot, right_foot]
+# The feet stand on the floor (contacts): the gizmo drives the pelvis, which squats. Its
+# height and orientation: across, the CoM over the feet places it.
+driven_frames: [pelvis]
+driven_tasks:
+  pelvis: {weights: [0.0, 0.0, 1.0, 1.0, 1.0, 1.0]}
 controller: {scene: actuation_tsid, solver: qp}

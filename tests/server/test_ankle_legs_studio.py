@@ -11,6 +11,7 @@ stands it up again.
 """
 
 import numpy as np
+import pinocchio as pin
 import pytest
 from test_g1_studio import com_margin, scene  # noqa: F401 (scene: the g1 test's fixture)
 
@@ -128,3 +129,21 @@ def test_a_push_that_tips_the_legs_over_is_shown_with_a_reset(studio, scene):  #
     assert not loop.stats().fallen and not scene._alert_reset.visible
     height = _stand(loop, 2.0)[:, 1]
     assert np.abs(height - loop.robot.q0[2]).max() < HEIGHT_BAND and not loop.stats().fallen
+
+
+def test_the_pelvis_gizmo_squats_the_legs(studio):
+    """The driven frame is the pelvis: a target 4 cm lower squats the legs, feet planted.
+
+    The height is the pelvis's to reach; across, the CoM over the feet places it (the
+    robot spec leaves the pelvis task's horizontal axes free).
+    """
+    loop = studio.loop
+    loop.reset()
+    start = loop.poses()["pelvis"]
+    target = pin.SE3(start.rotation, start.translation - [0.0, 0.0, 0.04])
+    loop.set_target("pelvis", target)
+    margin = _stand(loop, 3.0)[:, 0]
+    error = loop.poses()["pelvis"].translation - target.translation
+    print(f"pelvis gizmo 4 cm down: off by {np.round(error * 1e3, 2)} mm")
+    assert abs(error[2]) < 2e-3 and np.linalg.norm(error[:2]) < 0.02
+    assert margin.min() > COM_MARGIN and not loop.stats().fallen

@@ -87,7 +87,8 @@ def hand_assembled_live(robot, frames, root, scene_name, solver_name, rate_hz):
     pelvis_z = 5.0 if legs else 0.0
     pelvis = CartesianTask("world~pelvis", "world", "pelvis", weights=[0, 0, pelvis_z, 5, 5, 5])
     limits = JointTask("limits", robot.actuated_joints, weights=20.0)
-    extra = [com, pelvis, limits] if support else []
+    # a driven pelvis (the legs') is the frame's own task
+    extra = [t for t in (com, pelvis, limits) if t.name not in tasks] if support else []
     all_tasks = [*tasks.values(), *avoid.values(), posture, *extra]
     cls = SCENES[scene_name]
     if scene_name in ("velocity_qp", "actuation_velocity"):
@@ -126,11 +127,12 @@ def hand_assembled_live(robot, frames, root, scene_name, solver_name, rate_hz):
             robot.model.joints[robot.model.getJointId(j)].shortname() for j in robot.actuated_joints
         ]
         influence = np.where([k.startswith("JointModelP") for k in kinds], 0.1 * (hi - lo), 0.15)
+        pelvis_binding = CartesianBinding(
+            pelvis, CartesianAccelerationController(kp=100.0, max_output=max_accel), model
+        )
         bindings += [
             CoMBinding(com, CoMPositionController(kp=100.0), model),
-            CartesianBinding(
-                pelvis, CartesianAccelerationController(kp=100.0, max_output=max_accel), model
-            ),
+            *([pelvis_binding] if pelvis in extra else []),
             AccelerationLimitBinding(
                 limits,
                 JointLimitAvoidance(lo, hi, kp=1.0, influence_distance=influence),

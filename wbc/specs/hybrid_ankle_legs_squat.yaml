@@ -2,11 +2,11 @@
 robot: hybrid_ankle_legs
 rate_hz: 250.0
 tasks:
-- name: world~left_foot
+- name: world~pelvis
   type: cartesian
   root: world
-  tip: left_foot
-  weights: 1.0
+  tip: pelvis
+  weights: [0.0, 0.0, 1.0, 1.0, 1.0, 1.0]
   priority: 0
   activation: 1.0
   controller:
@@ -18,54 +18,10 @@ tasks:
       kp: 100.0
       max_output: [5.0, 5.0, 5.0, 15.0, 15.0, 15.0]
     target: current
-- name: world~right_foot
+- name: avoid~pelvis
   type: cartesian
   root: world
-  tip: right_foot
-  weights: 1.0
-  priority: 0
-  activation: 1.0
-  controller:
-    type: pose
-    velocity:
-      kp: 4.0
-      max_output: [0.5, 0.5, 0.5, 1.5, 1.5, 1.5]
-    acceleration:
-      kp: 100.0
-      max_output: [5.0, 5.0, 5.0, 15.0, 15.0, 15.0]
-    target: current
-- name: left_foot~right_foot
-  type: cartesian
-  root: left_foot
-  tip: right_foot
-  weights: 0.0
-  priority: 0
-  activation: 1.0
-  controller:
-    type: pose
-    velocity:
-      kp: 4.0
-      max_output: [0.5, 0.5, 0.5, 1.5, 1.5, 1.5]
-    acceleration:
-      kp: 100.0
-      max_output: [5.0, 5.0, 5.0, 15.0, 15.0, 15.0]
-    target: current
-- name: avoid~left_foot
-  type: cartesian
-  root: world
-  tip: left_foot
-  weights: [10.0, 10.0, 10.0, 0.0, 0.0, 0.0]
-  priority: 0
-  activation: 1.0
-  controller:
-    type: field
-    velocity: {kp: 1.0, influence_distance: 0.15, max_output: 0.5}
-    acceleration: {kp: 1.0, influence_distance: 0.15, max_output: 0.5, damping: 8.0}
-    target: current
-- name: avoid~right_foot
-  type: cartesian
-  root: world
-  tip: right_foot
+  tip: pelvis
   weights: [10.0, 10.0, 10.0, 0.0, 0.0, 0.0]
   priority: 0
   activation: 1.0
@@ -93,19 +49,6 @@ tasks:
   controller:
     type: com
     acceleration: {kp: 100.0}
-    target: current
-- name: world~pelvis
-  type: cartesian
-  root: world
-  tip: pelvis
-  weights: [0.0, 0.0, 5.0, 5.0, 5.0, 5.0]
-  priority: 0
-  activation: 1.0
-  controller:
-    type: pose
-    acceleration:
-      kp: 100.0
-      max_output: [5.0, 5.0, 5.0, 15.0, 15.0, 15.0]
     target: current
 - name: limits
   type: joint
