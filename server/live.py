@@ -112,6 +112,14 @@ def check_controller(robot: Robot, scene: str, solver: str) -> None:
             f"'acceleration' gives no torques for the floating base of "
             f"{robot.name!r}; use 'acceleration_tsid' (contacts)",
         )
+    if scene == "acceleration_tsid" and _closed_loops(robot):
+        # its equations of motion are the spanning tree's, whose passive joints have no
+        # motors and whose loops it does not know
+        raise InvalidInput(
+            "scene",
+            f"{robot.name!r} has closed kinematic loops: its torque-level scene is "
+            f"'actuation_tsid' (actuator forces through the loops)",
+        )
     if _is_actuation(scene) and not _closed_loops(robot):
         raise InvalidInput(
             "scene",

@@ -129,6 +129,7 @@ def test_switches_follow_the_refusal_rules_and_the_hand_keeps_tracking():
         ("hybrid_ankle_legs", "actuation_velocity", "scene", "fixed bases only"),
         ("dual_panda", "actuation_tsid", "scene", "has no closed loops"),
         ("hybrid_elbow_arm", "actuation_tsid", "scene", "floating bases only"),
+        ("hybrid_ankle_legs", "acceleration_tsid", "scene", "'actuation_tsid'"),
     ],
 )
 def test_actuation_scenes_that_do_not_fit_are_refused(name, scene, field, reason):
