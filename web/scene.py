@@ -525,9 +525,12 @@ class TeachingScene:
         fallbacks = stats.fallbacks - self._alert_seen[1]
         lines = []
         if stats.fallen:
+            # closed-loop legs stand on the actuation-space scene, other bases on the tree's
+            torque = self.services.live.robot.default_controller[0]
+            torque = torque if torque == "actuation_tsid" else "acceleration_tsid"
             lines.append(
                 f"⚠ **the robot fell** (base at {stats.base_height:.2f} m): "
-                f"press Reset, or pick a torque-level controller (acceleration_tsid)"
+                f"press Reset, or pick a torque-level controller ({torque})"
             )
         if diverged > 0:
             lines.append(f"⚠ the simulation diverged {diverged}× (state restored)")
