@@ -11,7 +11,7 @@ ankles) the pelvis follows the prediction while the CoM stays over the feet.
 from __future__ import annotations
 
 import numpy as np
-from studio_helpers import client_fixture, sse_events
+from studio_helpers import client_fixture, fit_model
 from test_arm_examples import _arrays
 from test_g1_reproduction import _execute
 
@@ -24,15 +24,6 @@ RMS_POSITION, RMS_ROTATION = 0.02, 0.05  # m, rad: executed against predicted, a
 COM_MARGIN = 0.05  # m inside the support polygon, throughout
 
 client = client_fixture(robot="hybrid_ankle_legs")
-
-
-def _fitted_model(client, sid: str) -> str:
-    """Fit a model on the session's demonstrations through the API; return its id."""
-    job = client.post(f"/api/sessions/{sid}/models/fit", json={"n_samples": 100})
-    assert job.status_code == 202, job.text
-    last = sse_events(client, f"/api/jobs/{job.json()['id']}/events", timeout=300)[-1]
-    assert last["state"] == "succeeded", last["error"]
-    return last["result"]["model_id"]
 
 
 def test_teach_fit_reproduce_and_execute_an_unseen_depth(client):
@@ -48,7 +39,7 @@ def test_teach_fit_reproduce_and_execute_an_unseen_depth(client):
     (demo,) = generate(FAMILY, ["S4"], n=1)["S4"]
     body = {"context": dict(demo.context), "label": "S4", "arrays": _arrays(demo)}
     assert client.post(f"/api/sessions/{sid}/demonstrations", json=body).status_code == 201
-    model_id = _fitted_model(client, sid)
+    model_id = fit_model(client, sid, {"n_samples": 100})
     for m in shipped:  # the studio has no route for it: the store's own delete
         st.store.delete_model(sid, m)
     assert [m.id for m in st.store.list_models(sid)] == [model_id]

@@ -12,11 +12,9 @@ stands it up again.
 
 import numpy as np
 import pinocchio as pin
-import pytest
+from studio_helpers import studio_fixture
 from test_g1_studio import com_margin, scene  # noqa: F401 (scene: the g1 test's fixture)
 
-from server.config import StudioConfig
-from server.studio import Studio
 from wbc.actuation import ActuationModel
 from wbc.actuation.torque_loop import ActuationTorqueLoop
 
@@ -26,13 +24,7 @@ COM_MARGIN = 0.05  # m inside the support polygon, throughout
 HEIGHT_BAND = 0.005  # m around the standing pelvis height
 
 
-@pytest.fixture(scope="module")
-def studio(tmp_path_factory):
-    folder = tmp_path_factory.mktemp("store")
-    config = StudioConfig(data_dir=folder, robot="hybrid_ankle_legs", viser=False, rerun=False)
-    st = Studio(config)
-    yield st
-    st.stop()
+studio = studio_fixture(robot="hybrid_ankle_legs")
 
 
 def test_the_legs_open_on_their_example_session(studio):
