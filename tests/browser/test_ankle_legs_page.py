@@ -84,6 +84,7 @@ def test_a_push_shows_the_alert_and_reset_stands_the_legs_up(page, served):
     # the alert's own Reset robot, above the controls' one
     reset = frame.get_by_role("button", name="Reset robot", exact=True).first
     assert reset.is_visible()
+    reset.scroll_into_view_if_needed()  # the panel was scrolled down to Reproduce
     page.screenshot(path=OUT / "ankle-legs-pushed.png")
     reset.click()
     wait_for(lambda: not loop.stats().fallen, timeout=30)
