@@ -39,11 +39,12 @@ FEET = ("left_foot", "right_foot")
 HAND_KP = 400.0
 
 
-def joint_limits_task() -> dict:
+def joint_limits_task(influence_distance: float | list[float] = 0.15) -> dict:
     """The joint-limit avoidance task ``limits`` of a standing robot, as a spec entry.
 
     Every actuated joint, weight 20, on acceleration level: a repulsive PD within
-    0.15 rad of a limit (``joint_limits`` controller), damped with K_v = 20 1/s.
+    ``influence_distance`` (rad, or m on a prismatic actuator; one or one per joint) of a limit
+    (``joint_limits`` controller), damped with K_v = 20 1/s.
     """
     return {
         "name": "limits",
@@ -52,7 +53,7 @@ def joint_limits_task() -> dict:
         "weights": 20.0,
         "controller": {
             "type": "joint_limits",
-            "acceleration": {"kp": 1.0, "influence_distance": 0.15, "kv": 20.0},
+            "acceleration": {"kp": 1.0, "influence_distance": influence_distance, "kv": 20.0},
         },
     }
 
