@@ -24,7 +24,8 @@ COM_MARGIN = 0.05  # m inside the support polygon, throughout
 HEIGHT_BAND = 0.005  # m around the standing pelvis height
 
 
-studio = studio_fixture(robot="hybrid_ankle_legs")
+# the in-process loop: the tests step its cycles and push its simulation
+studio = studio_fixture(robot="hybrid_ankle_legs", loop="thread")
 
 
 def test_the_legs_open_on_their_example_session(studio):
