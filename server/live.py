@@ -31,6 +31,7 @@ from robots.hybrid import HybridRobot
 from sessions import InvalidInput, NotFound
 from wbc.actuation import ActuationModel, ClosedLoopSimulation
 from wbc.actuation.loop import ActuationLoop
+from wbc.actuation.torque_loop import ActuationTorqueLoop, limit_influence
 from wbc.bindings import CartesianBinding, PotentialFieldBinding
 from wbc.composition import WholeBodyController, build
 from wbc.limits import MAX_WEIGHT, check_bounded, check_position
@@ -41,6 +42,7 @@ from wbc.sim import Simulation, SimulationDiverged
 from wbc.solvers import SOLVERS
 from wbc.solvers.qp import QPSolver
 from wbc.spec import SCENE_LEVELS, ControllerSpec, SpecError
+from wbc.standing import joint_limits_task
 from wbc.tasks import CartesianTask, Task
 from wbc.torque_loop import TorqueLoop
 
@@ -66,14 +68,17 @@ PARKED = np.array([0.0, 0.0, -100.0])  # where the obstacle waits when removed (
 DEFAULT_CONTROLLER = ("velocity_qp", "qp")
 MAX_ACCEL = [5.0, 5.0, 5.0, 15.0, 15.0, 15.0]  # m/s², rad/s² (torque-level scenes)
 FIELD_DAMPING = 8.0  # 1/s: a torque-level field tracks its repulsive velocity with this gain
-#: scenes of the live loop; ``actuation_velocity`` needs a fixed-base series-parallel
-#: hybrid robot (:class:`wbc.actuation.loop.ActuationLoop`)
-LIVE_SCENES = ("velocity", "velocity_qp", "acceleration", "acceleration_tsid", "actuation_velocity")
+#: scenes of the live loop: every scene; ``actuation_velocity`` needs a fixed-base
+#: series-parallel hybrid robot (:class:`wbc.actuation.loop.ActuationLoop`),
+#: ``actuation_tsid`` one on a floating base
+#: (:class:`wbc.actuation.torque_loop.ActuationTorqueLoop`)
+LIVE_SCENES = tuple(SCENES)
 #: scenes whose inequalities (limits, friction, torques) only the QP enforces
 _NEEDS_QP = {
     "velocity_qp": "joint position and velocity limits",
     "actuation_velocity": "actuator position and velocity limits",
     "acceleration_tsid": "friction cones and torque limits",
+    "actuation_tsid": "friction cones and actuator force limits",
 }
 #: a floating base has fallen when its height drops below this fraction of the start's
 FALL_HEIGHT_FRACTION = 0.6
@@ -92,14 +97,8 @@ def check_controller(robot: Robot, scene: str, solver: str) -> None:
         InvalidInput: field ``scene`` or ``solver``, with the reason.
     """
     if scene not in LIVE_SCENES:
-        extra = (
-            " (of the actuation scenes it runs 'actuation_velocity', on a series-parallel "
-            "hybrid robot with a fixed base)"
-            if scene in SCENES
-            else ""
-        )
         raise InvalidInput(
-            "scene", f"{scene!r} is not a live scene{extra}; live scenes: {', '.join(LIVE_SCENES)}"
+            "scene", f"{scene!r} is not a live scene; live scenes: {', '.join(LIVE_SCENES)}"
         )
     if solver not in SOLVERS:
         raise InvalidInput("solver", f"unknown solver {solver!r}; solvers: {', '.join(SOLVERS)}")
@@ -114,23 +113,39 @@ def check_controller(robot: Robot, scene: str, solver: str) -> None:
             f"'acceleration' gives no torques for the floating base of "
             f"{robot.name!r}; use 'acceleration_tsid' (contacts)",
         )
-    if scene == "actuation_velocity" and not _closed_loops(robot):
+    if scene == "acceleration_tsid" and _closed_loops(robot):
+        # its equations of motion are the spanning tree's, whose passive joints have no
+        # motors and whose loops it does not know
         raise InvalidInput(
             "scene",
-            f"'actuation_velocity' needs a series-parallel hybrid robot; {robot.name!r} "
-            f"has no closed loops",
+            f"{robot.name!r} has closed kinematic loops: its torque-level scene is "
+            f"'actuation_tsid' (actuator forces through the loops)",
         )
-    if scene == "actuation_velocity" and robot.floating_base:
+    if _is_actuation(scene) and not _closed_loops(robot):
         raise InvalidInput(
             "scene",
-            f"the live loop runs 'actuation_velocity' on fixed bases only; "
-            f"{robot.name!r} has a floating base",
+            f"{scene!r} needs a series-parallel hybrid robot; {robot.name!r} has no closed loops",
+        )
+    # the velocity scene commands a fixed base's actuators; a floating base stands on
+    # its feet with the torque-level scene
+    base = {"actuation_velocity": False, "actuation_tsid": True}.get(scene)
+    if base is not None and bool(robot.floating_base) != base:
+        has = "a floating base" if robot.floating_base else "a fixed base"
+        raise InvalidInput(
+            "scene",
+            f"the live loop runs {scene!r} on {'floating' if base else 'fixed'} bases only; "
+            f"{robot.name!r} has {has}",
         )
 
 
 def _closed_loops(robot: Robot) -> bool:
     """Whether ``robot`` is a series-parallel hybrid robot with kinematic loops."""
     return isinstance(robot, HybridRobot) and bool(robot.loops)
+
+
+def _overruns(control) -> int:
+    """QP solves of ``control``'s solver stopped at its wall-clock budget."""
+    return getattr(control.solver, "overrun_count", 0)
 
 
 def _is_actuation(scene: str) -> bool:
@@ -150,6 +165,8 @@ class LoopStats:
         sim_time: simulated time (s).
         diverged: simulation divergences caught (state restored each time).
         fallbacks: QP solves that fell back to damped least squares.
+        overruns: those of them stopped at the solve's wall-clock budget (the machine's
+            load, not an infeasible problem).
         fallen: a floating base dropped below :data:`FALL_HEIGHT_FRACTION` of its start
             height (cleared by :meth:`LiveLoop.reset`).
         base_height: height of a floating base (m; 0 for fixed bases).
@@ -161,8 +178,7 @@ class LoopStats:
         web_stalls: times the loop process saw the server stop beating for over 1 s.
         samples_lost: cycles whose samples the server could not hand to the hooks.
         loop_residual: loop-closure violation (m) MuJoCo left within the latest physics
-            step of a hybrid robot, before the projection closed it (``None``: no loops,
-            or not measured where the loop runs).
+            step of a hybrid robot, before the projection closed it (``None``: no loops).
         mapping_residual: loop residual (m) of the configuration the actuation loop closed
             on the measured actuators in the last cycle (``None``: not an actuation scene).
     """
@@ -175,6 +191,7 @@ class LoopStats:
     sim_time: float
     diverged: int
     fallbacks: int
+    overruns: int = 0
     fallen: bool = False
     base_height: float = 0.0
     impl: str = "thread"
@@ -236,7 +253,10 @@ def support_tasks(robot: Robot, scene: str) -> list[dict]:
     teaching, so a reproduction of that pair drives it) and joint-limit avoidance on
     acceleration level. Without the limits, the wrists of g1 run into their stops
     along a reproduction and the impact tips it over; without the pelvis, it leans
-    and every pair rooted at the pelvis misses its prediction.
+    and every pair rooted at the pelvis misses its prediction. On the legs of a
+    series-parallel hybrid robot (``actuation_tsid``) the pelvis holds its height too
+    (weight 5) and the CoM only its ground projection: a squat is taught on the pelvis,
+    whose height would otherwise fight the CoM's.
 
     Args:
         robot: the catalog robot.
@@ -244,23 +264,17 @@ def support_tasks(robot: Robot, scene: str) -> list[dict]:
     """
     if not robot.floating_base or SCENE_LEVELS[scene] != "acceleration":
         return []
+    # 0.15 rad on a revolute joint; on a linear actuator a share of its stroke
+    influence = limit_influence(robot)
+    legs = scene == "actuation_tsid"
     tasks: list[dict] = [
         {
             "name": "com",
             "type": "com",
-            "weights": [10.0, 10.0, 1.0],
+            "weights": [10.0, 10.0, 0.0 if legs else 1.0],
             "controller": {"type": "com", "acceleration": {"kp": FLOATING_TASK_KP}},
         },
-        {
-            "name": "limits",
-            "type": "joint",
-            "joints": "actuated",
-            "weights": 20.0,
-            "controller": {
-                "type": "joint_limits",
-                "acceleration": {"kp": 1.0, "influence_distance": 0.15, "kv": 20.0},
-            },
-        },
+        joint_limits_task(influence),
     ]
     if SUPPORT_FRAME in robot.frames:
         tasks.insert(
@@ -270,7 +284,7 @@ def support_tasks(robot: Robot, scene: str) -> list[dict]:
                 "type": "cartesian",
                 "root": "world",
                 "tip": SUPPORT_FRAME,
-                "weights": [0.0, 0.0, 0.0, 5.0, 5.0, 5.0],
+                "weights": [0.0, 0.0, 5.0 if legs else 0.0, 5.0, 5.0, 5.0],
                 "controller": {
                     "type": "pose",
                     "acceleration": {"kp": FLOATING_TASK_KP, "max_output": MAX_ACCEL},
@@ -392,7 +406,7 @@ def initial_controller(robot: Robot) -> tuple[str, str]:
 def _live_contacts(robot: Robot, scene: str) -> list[str]:
     # Torque-level TSID stands on the robot's contact frames; the velocity scenes of the
     # live loop hold nothing fixed.
-    return list(robot.contact_frames) if scene == "acceleration_tsid" else []
+    return list(robot.contact_frames) if scene.endswith("_tsid") else []
 
 
 #: cycles whose start lateness and compute time :meth:`LiveLoop.timing` keeps
@@ -407,6 +421,8 @@ class LoopSettings:
         rate_hz: control rate (Hz), in [1, 1000]; it must divide the 1 kHz physics rate.
         root: root frame of the end-effector tasks; it must not move with the joints.
         stall_s: a running loop that has not finished a cycle for this long is stalled (s).
+        kill_after_s: a loop process stalled this long is ended and restarted (s).
+        answer_s: how long a command waits for the loop process's answer (s).
 
     Raises:
         ValueError: ``rate_hz`` outside [1, 1000], naming the field.
@@ -415,6 +431,8 @@ class LoopSettings:
     rate_hz: float = 250.0
     root: str = "world"
     stall_s: float = 1.0
+    kill_after_s: float = 10.0
+    answer_s: float = 5.0
 
     def __post_init__(self):
         if not np.isfinite(self.rate_hz) or not 1.0 <= self.rate_hz <= 1000.0:
@@ -455,6 +473,8 @@ class LiveLoop(LoopBase):
     """
 
     impl = "thread"
+    #: the scheduling its thread got (:func:`server.loop_process.raise_priority`)
+    scheduling = "default"
 
     def __init__(
         self,
@@ -476,6 +496,7 @@ class LiveLoop(LoopBase):
         self.world_tasks = {f: pair_name(root, f) for f in self.frames}
         self._obstacle = PARKED.copy()
         self._fallbacks_before = 0
+        self._overruns_before = 0
         if spec is None:
             scene, solver = initial_controller(robot)
             spec = live_spec(robot, self.frames, root, scene, solver, rate_hz=self.rate_hz)
@@ -604,6 +625,11 @@ class LiveLoop(LoopBase):
                 b.set_target(center=root_M_world.act(self._obstacle))
         if isinstance(model, ActuationModel):
             bindings = list(wbc.bindings.values())
+            if wbc.scene.level == "acceleration":
+                lp = spec.loop
+                return wbc, ActuationTorqueLoop(
+                    self.sim, wbc.scene, wbc.solver, bindings, self.rate_hz, kp=lp.kp, kd=lp.kd
+                )
             return wbc, ActuationLoop(self.sim, wbc.scene, wbc.solver, bindings, self.rate_hz)
         return wbc, wbc.make_loop(self.sim, self.rate_hz)
 
@@ -651,6 +677,7 @@ class LiveLoop(LoopBase):
             old = self.control
             control.cycles = old.cycles
             self._fallbacks_before += old.fallback_count
+            self._overruns_before += _overruns(old)
             self.wbc, self.control, self.spec = wbc, control, spec
             self.model = wbc.model
 
@@ -890,6 +917,7 @@ class LiveLoop(LoopBase):
                 self._state[0],
                 self._diverged,
                 self._fallbacks_before + self.control.fallback_count,
+                overruns=self._overruns_before + _overruns(self.control),
                 impl=self.impl,
                 alive=alive,
                 stalled=alive and age > self.stall_s,
@@ -905,7 +933,7 @@ class LiveLoop(LoopBase):
         out = {}
         if isinstance(self.sim, ClosedLoopSimulation):
             out["loop_residual"] = self.sim.last_violation
-        if isinstance(self.control, ActuationLoop):
+        if isinstance(self.control, (ActuationLoop, ActuationTorqueLoop)):
             out["mapping_residual"] = self.control.mapping_residual
         return out
 
@@ -913,9 +941,10 @@ class LiveLoop(LoopBase):
         """The recent cycles' start lateness and compute time, oldest first.
 
         Returns:
-            ``{"cycles": n, "lateness_s": (m,), "compute_s": (m,)}``: ``n`` cycles timed
-            since start, the last ``m = min(n, TIMING_WINDOW)`` of them; lateness is how
-            long after its deadline a cycle started (a missed deadline: over a period).
+            ``{"cycles": n, "lateness_s": (m,), "compute_s": (m,), "scheduling": s}``:
+            ``n`` cycles timed since start, the last ``m = min(n, TIMING_WINDOW)`` of
+            them; lateness is how long after its deadline a cycle started (a missed
+            deadline: over a period); ``s`` the loop thread's scheduling.
         """
         with self._lock:
             n = self._timed
@@ -925,6 +954,7 @@ class LiveLoop(LoopBase):
                 "cycles": n,
                 "lateness_s": self._lateness[idx].copy(),
                 "compute_s": self._compute[idx].copy(),
+                "scheduling": self.scheduling,
             }
 
     # -- the loop ----------------------------------------------------------------------

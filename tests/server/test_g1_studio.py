@@ -37,7 +37,8 @@ def com_margin(robot, q: np.ndarray) -> float:
     return float(-(hull.equations[:, :2] @ c + hull.equations[:, 2]).max())
 
 
-studio = studio_fixture(robot="g1")
+# the in-process loop: the tests step its cycles and read its solver
+studio = studio_fixture(robot="g1", loop="thread")
 
 
 @pytest.fixture(scope="module")

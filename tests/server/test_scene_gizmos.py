@@ -4,7 +4,8 @@ import numpy as np
 import pytest
 from studio_helpers import built_scene, studio_fixture
 
-studio = studio_fixture()
+# the in-process loop: the test steps its cycles by hand
+studio = studio_fixture(loop="thread")
 
 
 @pytest.fixture(scope="module")
