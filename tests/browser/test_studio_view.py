@@ -7,7 +7,8 @@ from browser_helpers import OUT, ServedStudio, open_page, wait_for, wait_for_sce
 
 @pytest.mark.timeout(600)
 def test_a_solver_fallback_is_shown_with_a_reset_that_clears_it(tmp_path):
-    with ServedStudio(tmp_path) as served:
+    # the thread loop: the test reaches into its solver and targets in this process
+    with ServedStudio(tmp_path, loop="thread") as served:
         studio = served.studio
         solver = studio.loop.control.solver
         limit = solver.time_limit
@@ -49,7 +50,8 @@ def test_gizmos_sit_at_the_targets_on_the_first_frames_after_they_move(tmp_path)
     # a replay's end, a torque scene's hold or a controller switch moves the targets
     # without telling the scene; the gizmos used to follow every tenth frame only, seconds
     # on a busy machine (11.5 cm off on g1 1.5 s after a replay ended)
-    with ServedStudio(tmp_path) as served:
+    # the thread loop: the test reaches into its solver and targets in this process
+    with ServedStudio(tmp_path, loop="thread") as served:
         studio = served.studio
         scene, loop = studio.scene, studio.loop
         sid = studio.active_session_id
