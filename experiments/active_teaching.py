@@ -1,26 +1,44 @@
 """Beyond the thesis (7.2): does teaching where the model suggests pay, and can contexts be told?
 
 ``active-teaching`` (:func:`run`): Rotate Object and HRC Carry with the scripted
-teacher as the user. Each context of the family has three demonstrations: the
-first two are what the teacher shows when the context is taught, the third of
-every context is the held-out test set. Teaching starts from two contexts and
-adds one context (its two demonstrations) at a time, chosen
+teacher as the user, in two designs. Both start from the same two contexts and hold
+out the same demonstration of every table context (the third one, never taught).
+
+The **table design** (``{family}/table/…``): the candidates are the family's table
+contexts, each taught once with two demonstrations, so a step adds two. Contexts are
+chosen
 
 - by the suggestions (:mod:`learning.active`): the not yet taught context of
   largest coverage variance (default criterion), epistemic variance or predictive
   variance, or the one whose teaching most lowers the epistemic variance summed
   over the family's contexts (``integrated``: the look-ahead, in the schema's metric);
-- at random (10 seeds);
+- at random (a random order of the table, 10 seeds);
 - on a fixed grid: the family's table order (table 4.2), a sweep over the context
   values that does not look at the model.
 
-A fourth curve is a bound, not a strategy: the greedy oracle adds the context whose
-fit has the lowest held-out error, which no teacher can know in advance.
+The **pool design** (``{family}/pool/…``), the issue's "one context at a time": the
+candidates are the grid over the context space (:func:`pool_contexts`: real
+variables on the grid of the table's values, categories enumerated; Rotate Object
+has 30, HRC Carry's 6 are its table), one demonstration per step, and a context may
+be chosen again (a second demonstration of a context is a teaching act too). Every
+pool context has :data:`POOL_PER_CELL` teaching demonstrations, taken in order, so
+all strategies get the same ``k``-th demonstration of a context; a context whose
+demonstrations are used up is no longer a candidate. Chosen by the suggestions
+(the argmax of the criterion over the pool, the first of equal values), at random
+(independent uniform draws from the pool, 10 seeds: the passive learner shown
+random situations) or by a fixed sweep over the pool (every category combination at
+each real value in turn, then again).
+
+A last curve is a bound, not a strategy: the greedy oracle adds the context whose
+fit has the lowest held-out error, which no teacher can know in advance (in the
+pool design only for HRC Carry: it refits every candidate at every step).
 
 After every step a GMR model (the chapter-4 settings) is fitted and reproduces
 every context from its held-out demonstration's start; the error is the MAE of the
-position variables against that demonstration, averaged over all contexts. The
-figure of merit is the number of demonstrations needed to reach 1.5 cm.
+position variables against that demonstration, averaged over the table contexts
+(the pool design also reports it averaged over every pool context, ``mae_pool``).
+The criteria see only the model and the taught demonstrations. The figure of merit
+is the number of demonstrations needed to reach 1.5 cm.
 
 ``context-identification`` (:func:`run_identification`): the six task families;
 every demonstration in turn is held out, the identifier is fitted on the others and
@@ -31,12 +49,14 @@ another family with the same task frames (AUROC).
 
 from __future__ import annotations
 
+import itertools
 from collections.abc import Sequence
 from pathlib import Path
 
 import numpy as np
 
 from learning.active import (
+    context_grid,
     coverage_variance,
     epistemic_variance,
     integrated_variance_reduction,
@@ -67,9 +87,12 @@ TARGET = 0.015
 RANDOM_SEEDS = 10
 #: the criteria whose suggestions teach (the first is the default, the checked one)
 SUGGESTED = ("coverage", "epistemic", "integrated", "predictive")
+#: the criteria the pool design teaches with (the first is the checked one)
+POOL_SUGGESTED = ("coverage", "epistemic")
 #: curve labels of the plot
 LABELS = {f"suggested_{c}": f"suggested ({c})" for c in SUGGESTED} | {
     "grid_table_order": "grid (table order)",
+    "grid_sweep": "grid (sweep over the pool)",
     "oracle_greedy": "oracle: greedy on held-out errors (a bound)",
 }
 
@@ -170,11 +193,20 @@ def _saving(n: float, n_random: float) -> float:
     return 1.0 - n / n_random if np.isfinite(n) else -1.0
 
 
-def demonstrations_to_reach(curve: Sequence[float], target: float = TARGET) -> float:
-    """Return the demonstrations taught when ``curve`` first reaches ``target`` (inf: never)."""
+def demonstrations_to_reach(
+    curve: Sequence[float], target: float = TARGET, start: int = 2 * TAUGHT, step: int = TAUGHT
+) -> float:
+    """Return the demonstrations taught when ``curve`` first reaches ``target`` (inf: never).
+
+    Args:
+        curve: the error after each step (m), the first one at the start.
+        target: the error to reach (m).
+        start: demonstrations at the first point (the table design: two contexts of two).
+        step: demonstrations each step adds (the table design: two; the pool design: one).
+    """
     for k, e in enumerate(curve):
         if e <= target:
-            return float(TAUGHT * (2 + k))
+            return float(start + step * k)
     return float("inf")
 
 
@@ -183,7 +215,14 @@ def _count(n: float) -> dict:
     return metric(n if np.isfinite(n) else -1.0, "demonstrations (-1: never)")
 
 
-def _plot(out_dir: Path, name: str, curves: dict[str, list[float]], randoms: list[list[float]]):
+def _plot(
+    out_dir: Path,
+    name: str,
+    curves: dict[str, list[float]],
+    randoms: list[list[float]],
+    start: int = 2 * TAUGHT,
+    step: int = TAUGHT,
+) -> Path:
     import matplotlib
 
     matplotlib.use("Agg")
@@ -191,13 +230,13 @@ def _plot(out_dir: Path, name: str, curves: dict[str, list[float]], randoms: lis
 
     fig, ax = plt.subplots(figsize=(6, 4))
     r = np.array(randoms) * 100
-    n = TAUGHT * (2 + np.arange(r.shape[1]))
+    n = start + step * np.arange(r.shape[1])
     ax.fill_between(n, np.percentile(r, 10, axis=0), np.percentile(r, 90, axis=0), alpha=0.2)
     ax.plot(n, np.median(r, axis=0), label=f"random (median, 10-90 %, {len(randoms)} seeds)")
     for label, c in curves.items():
         # the oracle is a bound, not a strategy: drawn apart from the strategies
         style = {"color": "0.3", "ls": ":"} if label.startswith("oracle") else {}
-        n_c = TAUGHT * (2 + np.arange(len(c)))
+        n_c = start + step * np.arange(len(c))
         ax.plot(n_c, np.array(c) * 100, marker="o", ms=4, label=label, **style)
     ax.axhline(TARGET * 100, color="k", lw=0.8, ls="--", label=f"{TARGET * 100:.1f} cm")
     ax.set_xlabel("demonstrations")
@@ -215,11 +254,15 @@ def _plot(out_dir: Path, name: str, curves: dict[str, list[float]], randoms: lis
 def run(out_dir: Path, quick: bool = False, demos: dict | None = None) -> dict:
     """Learning curves of suggested, random and grid teaching (``active-teaching``).
 
+    Both designs for every family: ``{family}/table/…`` (two demonstrations of a
+    table context per step) and ``{family}/pool/…`` (one demonstration of a grid
+    context per step). ``plots`` names the figures.
+
     Args:
         out_dir: where the plots go.
-        quick: HRC Carry only, 2 random seeds.
+        quick: HRC Carry only, 2 random seeds, no oracle in the pool design.
         demos: ``{family: {context: [Demonstration]}}`` instead of the scripted
-            demonstrator's cache.
+            demonstrator's cache (the pool design needs every pool context).
     """
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
@@ -227,32 +270,274 @@ def run(out_dir: Path, quick: bool = False, demos: dict | None = None) -> dict:
     seeds = 2 if quick else RANDOM_SEEDS
     metrics: dict = {}
     checks: dict = {}
+    plots: dict = {}
     for name in families:
-        teacher = _Teacher(name, None if demos is None else demos[name])
-        n_steps = len(teacher.contexts) - 1
-        strategies = {f"suggested_{c}": _suggested(teacher, c) for c in SUGGESTED}
-        strategies |= {"grid_table_order": _grid, "oracle_greedy": _oracle(teacher)}
-        curves = {k: teacher.run(f, STARTS[name], n_steps) for k, f in strategies.items()}
-        randoms = [teacher.run(_random(s), STARTS[name], n_steps) for s in range(seeds)]
-        _plot(out_dir, name, {LABELS.get(k, k): c for k, c in curves.items()}, randoms)
-        n_random = float(np.median([demonstrations_to_reach(c) for c in randoms]))
-        for key, c in curves.items():
-            metrics[f"{name}/{key}/demos_to_1.5cm"] = _count(demonstrations_to_reach(c))
-            metrics[f"{name}/{key}/final_mae"] = metric(c[-1], "m")
-            for k, e in enumerate(c):
-                metrics[f"{name}/{key}/mae_at_{TAUGHT * (2 + k)}"] = metric(e, "m")
-            if key != "grid_table_order":
-                saving = _saving(demonstrations_to_reach(c), n_random)
-                metrics[f"{name}/{key}/saving_vs_random"] = metric(saving, "fraction")
-        metrics[f"{name}/random/demos_to_1.5cm_median"] = _count(n_random)
-        for k, e in enumerate(np.median(np.array(randoms), axis=0)):
-            metrics[f"{name}/random/mae_at_{TAUGHT * (2 + k)}_median"] = metric(e, "m")
-        n_sugg = demonstrations_to_reach(curves["suggested_coverage"])
-        saving = metrics[f"{name}/suggested_coverage/saving_vs_random"]["value"]
-        checks[f"{name}: suggestions reach 1.5 cm with >= 30 % fewer demonstrations"] = bool(
-            np.isfinite(n_sugg) and saving >= 0.3
+        given = None if demos is None else demos[name]
+        table, plots[f"{name}/table"] = _run_table(name, out_dir, seeds, given)
+        # the greedy oracle refits every candidate at every step: HRC's 6 only
+        pool, plots[f"{name}/pool"] = _run_pool(
+            name, out_dir, seeds, given, oracle=not quick and name == "hrc_carry"
         )
-    return {"metrics": metrics, "checks": checks}
+        metrics |= table | pool
+        for design in ("table", "pool"):
+            saving = metrics[f"{name}/{design}/suggested_coverage/saving_vs_random"]["value"]
+            n = metrics[f"{name}/{design}/suggested_coverage/demos_to_1.5cm"]["value"]
+            check = f"{name} ({design} design): suggestions reach 1.5 cm with >= 30 % fewer"
+            checks[check + " demonstrations than random"] = bool(n > 0 and saving >= 0.3)
+    return {"metrics": metrics, "checks": checks, "plots": plots}
+
+
+def _run_table(name: str, out_dir: Path, seeds: int, demos: dict | None) -> tuple[dict, str]:
+    """The table design of one family: metrics under ``{name}/table/…`` and the plot's path."""
+    teacher = _Teacher(name, demos)
+    n_steps = len(teacher.contexts) - 1
+    strategies = {f"suggested_{c}": _suggested(teacher, c) for c in SUGGESTED}
+    strategies |= {"grid_table_order": _grid, "oracle_greedy": _oracle(teacher)}
+    curves = {k: teacher.run(f, STARTS[name], n_steps) for k, f in strategies.items()}
+    randoms = [teacher.run(_random(s), STARTS[name], n_steps) for s in range(seeds)]
+    labels = {LABELS.get(k, k): c for k, c in curves.items()}
+    path = _plot(out_dir, f"{name}_table", labels, randoms)
+    n_random = float(np.median([demonstrations_to_reach(c) for c in randoms]))
+    pre = f"{name}/table"
+    metrics: dict = {}
+    for key, c in curves.items():
+        metrics[f"{pre}/{key}/demos_to_1.5cm"] = _count(demonstrations_to_reach(c))
+        metrics[f"{pre}/{key}/final_mae"] = metric(c[-1], "m")
+        for k, e in enumerate(c):
+            metrics[f"{pre}/{key}/mae_at_{TAUGHT * (2 + k)}"] = metric(e, "m")
+        if key != "grid_table_order":
+            saving = _saving(demonstrations_to_reach(c), n_random)
+            metrics[f"{pre}/{key}/saving_vs_random"] = metric(saving, "fraction")
+    metrics[f"{pre}/random/demos_to_1.5cm_median"] = _count(n_random)
+    for k, e in enumerate(np.median(np.array(randoms), axis=0)):
+        metrics[f"{pre}/random/mae_at_{TAUGHT * (2 + k)}_median"] = metric(e, "m")
+    return metrics, str(path)
+
+
+# -- the pool design: one demonstration per step, from the grid over the context space -----
+#: teaching demonstrations drawn per candidate context (all strategies take the k-th in turn)
+POOL_PER_CELL = 4
+#: the index of every context's held-out demonstration (the table design's held-out one)
+HELD = TAUGHT
+#: demonstrations each pool-design curve runs to
+POOL_BUDGET = {"rotate_object": 30, "hrc_carry": 14}
+
+
+def _teaching_indices(n: int = POOL_PER_CELL) -> list[int]:
+    """The demonstration indices a context teaches with, in order (the held-out one skipped)."""
+    return [i for i in range(n + 1) if i != HELD][:n]
+
+
+def pool_contexts(name: str) -> dict[str, dict]:
+    """Return the grid over the family's context space, as ``{id: values}``.
+
+    Real variables take the table's values between its smallest and largest (the
+    schema's range is wider than the simulated objects: the demonstrator picks the
+    nearest object body, so a width beyond them would be demonstrated with the wrong
+    one); categories are enumerated. A cell that is a table context keeps its id.
+    """
+    fam = family(name)
+    table = {cid: fam.schema.validate(v) for cid, v in fam.contexts.items()}
+    axes: dict[str, list[float]] = {}
+    for v in fam.schema.variables:
+        if v.kind == "real":
+            axes[v.name] = sorted({float(c[v.name]) for c in table.values()})
+    _, combos = context_grid(fam.schema, 2)
+    cells: dict[str, dict] = {}
+    for reals in itertools.product(*axes.values()):
+        for combo in combos:
+            values = fam.schema.validate({**dict(zip(axes, reals, strict=True)), **combo})
+            same = [cid for cid, c in table.items() if c == values]
+            cid = (
+                same[0]
+                if same
+                else "-".join(
+                    f"{values[v.name]:.2f}" if v.kind == "real" else str(values[v.name])
+                    for v in fam.schema.variables
+                )
+            )
+            cells[cid] = values
+    return cells
+
+
+def pool_demonstrations(name: str, n: int = POOL_PER_CELL + 1) -> dict[str, list]:
+    """Return ``n`` demonstrations of every pool context (scripted teacher, cached).
+
+    Table contexts come from :func:`learning.demonstrator.generate`; the others are
+    performed by the same demonstrator on the family extended by those contexts and
+    stored in the family's cache folder under their ids (demonstration ``i`` still
+    depends only on the seed, the family, the context and ``i``).
+    """
+    from learning.demonstrator.cache import load_cached, store
+    from learning.demonstrator.runner import Demonstrator, context_seed
+
+    cells = pool_contexts(name)
+    fam = family(name)
+    out = generate(name, [c for c in cells if c in fam.contexts], n=n, seed=SEED)
+    extra = {c: v for c, v in cells.items() if c not in fam.contexts}
+    dem = None
+    for cid in extra:
+        have = load_cached(name, cid, SEED)
+        if len(have) < n:
+            if dem is None:
+                fam.contexts = {**fam.contexts, **extra}  # this instance only
+                dem = Demonstrator(fam)
+            for i in range(len(have), n):
+                have.append(dem.perform(cid, context_seed(SEED, name, cid, i)).demo)
+            store(name, cid, SEED, have)
+        out[cid] = have[:n]
+    return {c: out[c] for c in cells}
+
+
+class _PoolTeacher:
+    """The pool design: one demonstration per step, any context of the grid, again allowed.
+
+    A taught set is a count per pool context: ``n`` taught demonstrations of a context
+    are its first ``n`` teaching demonstrations, so every strategy that chooses a
+    context for the ``k``-th time gets the same ``k``-th demonstration. The held-out
+    set is the table design's: one demonstration per table context, never taught.
+    """
+
+    def __init__(self, name: str, demos: dict[str, list] | None = None):
+        fam = family(name)
+        self.schema = fam.schema
+        self.cells = pool_contexts(name)
+        self.ids = list(self.cells)
+        self.table = [c for c in self.ids if c in fam.contexts]
+        by_ctx = pool_demonstrations(name) if demos is None else demos
+        n = POOL_PER_CELL + 1
+        flat = [d for c in self.ids for d in by_ctx[c][:n]]
+        self.data = prepare(flat, fam.schema, 200)
+        self.index = {c: np.arange(n * i, n * (i + 1)) for i, c in enumerate(self.ids)}
+        self.kappa = self.schema.encode_many([self.cells[c] for c in self.ids])
+        self.cols = position_columns(self.data.names)
+        self._cache: dict[tuple[int, ...], tuple[object, float, float]] = {}
+
+    def _held(self, c: str):
+        return self.data.subset(self.index[c][HELD : HELD + 1])
+
+    def train_set(self, counts: Sequence[int]):
+        # in pool order, whatever the teaching order (the fits are cached by the counts)
+        teach = _teaching_indices()
+        pairs = zip(self.ids, counts, strict=True)
+        idx = [self.index[c][teach[k]] for c, n in pairs for k in range(n)]
+        return thin(self.data.subset(np.array(idx)))
+
+    def fit(self, counts: Sequence[int]):
+        """Return the model, its held-out error (table contexts) and its pool error."""
+        key = tuple(int(n) for n in counts)
+        if key not in self._cache:
+            model = gmr_model(**REPRODUCTION).fit_set(self.train_set(key))
+            errs = {c: reproduction_mae(model, self._held(c), self.cols) for c in self.ids}
+            table = float(np.mean([errs[c] for c in self.table]))
+            self._cache[key] = (model, table, float(np.mean(list(errs.values()))))
+        return self._cache[key]
+
+    def run(self, choose, starts: Sequence[str], budget: int) -> tuple[list[float], list[float]]:
+        """Teach from ``starts`` to ``budget`` demonstrations; the two error curves (m)."""
+        counts = np.zeros(len(self.ids), dtype=int)
+        for c in starts:
+            counts[self.ids.index(c)] += 1
+        curve, pool = [], []
+        while True:
+            model, err, err_pool = self.fit(counts)
+            curve.append(err)
+            pool.append(err_pool)
+            free = np.flatnonzero(counts < POOL_PER_CELL)
+            if counts.sum() >= budget or not len(free):
+                return curve, pool
+            counts[choose(model, counts, free)] += 1
+
+
+def _pool_suggested(teacher: _PoolTeacher, criterion: str):
+    """The pool context of largest criterion value (the first of equal ones)."""
+
+    def choose(model, counts, free):
+        data = teacher.train_set(counts)
+        cand = teacher.kappa[free]
+        if criterion == "coverage":
+            var = coverage_variance(model, data, cand, teacher.schema)
+        elif criterion == "epistemic":
+            var = epistemic_variance(model, data, cand)
+        else:
+            var = np.array([predictive_variance(model, k) for k in cand])
+        return int(free[int(np.argmax(var))])
+
+    return choose
+
+
+def _pool_random(seed: int):
+    """Uniform draws from the pool (independent, with replacement)."""
+    rng = np.random.default_rng(seed)
+    return lambda model, counts, free: int(free[int(rng.integers(len(free)))])
+
+
+def _pool_sweep(model, counts, free):
+    """The fixed sweep: the pool in its order (each real value, every category), then again."""
+    least = counts[free].min()
+    return int(free[np.flatnonzero(counts[free] == least)[0]])
+
+
+def _pool_oracle(teacher: _PoolTeacher):
+    """The bound: the pool context whose next demonstration lowers the held-out error most."""
+
+    def choose(model, counts, free):
+        def err(i):
+            c = counts.copy()
+            c[i] += 1
+            return teacher.fit(c)[1]
+
+        return int(min(free, key=err))
+
+    return choose
+
+
+def _run_pool(
+    name: str, out_dir: Path, seeds: int, demos: dict | None, oracle: bool
+) -> tuple[dict, str]:
+    """The pool design of one family: metrics under ``{name}/pool/…`` and the plot's path."""
+    teacher = _PoolTeacher(name, None if demos is None else demos[name])
+    budget = POOL_BUDGET[name]
+    starts = STARTS[name]
+    strategies = {f"suggested_{c}": _pool_suggested(teacher, c) for c in POOL_SUGGESTED}
+    strategies["grid_sweep"] = _pool_sweep
+    if oracle:
+        strategies["oracle_greedy"] = _pool_oracle(teacher)
+    runs = {k: teacher.run(f, starts, budget) for k, f in strategies.items()}
+    randoms = [teacher.run(_pool_random(s), starts, budget) for s in range(seeds)]
+    curves = {k: r[0] for k, r in runs.items()}
+    labels = {k: LABELS.get(k, k.replace("_", " ")) for k in curves}
+    path = _plot(
+        out_dir,
+        f"{name}_pool",
+        {labels[k]: c for k, c in curves.items()},
+        [r[0] for r in randoms],
+        start=len(starts),
+        step=1,
+    )
+    pre = f"{name}/pool"
+    rand_n = [demonstrations_to_reach(r[0], start=len(starts), step=1) for r in randoms]
+    n_random = float(np.median(rand_n))
+    metrics: dict = {f"{pre}/candidates": metric(len(teacher.ids), "contexts")}
+    for key, (c, pool) in runs.items():
+        n = demonstrations_to_reach(c, start=len(starts), step=1)
+        metrics[f"{pre}/{key}/demos_to_1.5cm"] = _count(n)
+        metrics[f"{pre}/{key}/final_mae"] = metric(c[-1], "m")
+        metrics[f"{pre}/{key}/final_mae_pool"] = metric(pool[-1], "m")
+        for k, (e, ep) in enumerate(zip(c, pool, strict=True)):
+            metrics[f"{pre}/{key}/mae_at_{len(starts) + k}"] = metric(e, "m")
+            metrics[f"{pre}/{key}/mae_pool_at_{len(starts) + k}"] = metric(ep, "m")
+        metrics[f"{pre}/{key}/saving_vs_random"] = metric(_saving(n, n_random), "fraction")
+    metrics[f"{pre}/random/demos_to_1.5cm_median"] = _count(n_random)
+    metrics[f"{pre}/random/demos_to_1.5cm_per_seed"] = {
+        "value": [x if np.isfinite(x) else -1.0 for x in rand_n],
+        "unit": "demonstrations (-1: never)",
+    }
+    for k, e in enumerate(np.median(np.array([r[0] for r in randoms]), axis=0)):
+        metrics[f"{pre}/random/mae_at_{len(starts) + k}_median"] = metric(e, "m")
+    for k, e in enumerate(np.median(np.array([r[1] for r in randoms]), axis=0)):
+        metrics[f"{pre}/random/mae_pool_at_{len(starts) + k}_median"] = metric(e, "m")
+    return metrics, str(path)
 
 
 # -- context identification ----------------------------------------------------------------

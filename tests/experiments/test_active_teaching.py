@@ -3,9 +3,14 @@
 from __future__ import annotations
 
 import json
+from pathlib import Path
+
+import numpy as np
 
 import experiments
 from experiments import active_teaching
+from learning.active import coverage_variance
+from learning.demonstrator import family
 
 
 def test_registered():
@@ -32,12 +37,27 @@ def test_taught_set_scores_the_same_in_any_order():
     assert forward == backward
 
 
+def test_pool_contexts_are_the_grid_within_the_bodies():
+    cells = active_teaching.pool_contexts("rotate_object")
+    # widths 0.30-0.50 in steps of 0.05 (the object bodies), x direction x arms
+    assert len(cells) == 5 * 2 * 3
+    assert {round(c["width"], 2) for c in cells.values()} == {0.30, 0.35, 0.40, 0.45, 0.50}
+    fam = family("rotate_object")
+    for cid, values in fam.contexts.items():
+        assert cells[cid] == fam.schema.validate(values)
+    # HRC Carry is purely categorical: its pool is its table
+    assert set(active_teaching.pool_contexts("hrc_carry")) == set(family("hrc_carry").contexts)
+    # the held-out demonstration is never among the teaching ones
+    assert active_teaching._teaching_indices() == [0, 1, 3, 4]
+
+
 def test_active_teaching_quick(tmp_path):
     rep = active_teaching.run(tmp_path, quick=True)
     json.dumps(rep, allow_nan=False)
     m = rep["metrics"]
-    assert (tmp_path / "active_teaching_hrc_carry.png").stat().st_size > 5000
-    # HRC: 6 contexts, 2 to start, 4 added; every curve has its 5 points.
+    for design in ("table", "pool"):
+        assert Path(rep["plots"][f"hrc_carry/{design}"]).stat().st_size > 5000
+    # Table design: 6 contexts, 2 to start, 4 added; every curve has its 5 points.
     keys = (
         "suggested_coverage",
         "suggested_epistemic",
@@ -47,22 +67,52 @@ def test_active_teaching_quick(tmp_path):
         "oracle_greedy",
     )
     for key in keys:
-        curve = [m[f"hrc_carry/{key}/mae_at_{n}"]["value"] for n in (4, 6, 8, 10, 12)]
+        curve = [m[f"hrc_carry/table/{key}/mae_at_{n}"]["value"] for n in (4, 6, 8, 10, 12)]
         assert all(0.0 < e < 0.1 for e in curve), (key, curve)
     # From the same starts, the oracle's first pick is the best one any strategy made.
-    first = {k: m[f"hrc_carry/{k}/mae_at_6"]["value"] for k in keys}
+    first = {k: m[f"hrc_carry/table/{k}/mae_at_6"]["value"] for k in keys}
     assert first["oracle_greedy"] == min(first.values()), first
     # With every context taught the strategies fit the same model.
     finals = {
-        m[f"hrc_carry/{k}/final_mae"]["value"] for k in ("suggested_epistemic", "grid_table_order")
+        m[f"hrc_carry/table/{k}/final_mae"]["value"]
+        for k in ("suggested_epistemic", "grid_table_order")
     }
     assert len(finals) == 1
     # The look-ahead teaches the two contexts whose fit brings the rest under 1.5 cm:
     # from the two starts, two added contexts (the largest variance needs three).
-    assert 0 < m["hrc_carry/suggested_integrated/demos_to_1.5cm"]["value"] <= 8
-    assert set(rep["checks"]) == {
-        "hrc_carry: suggestions reach 1.5 cm with >= 30 % fewer demonstrations"
+    assert 0 < m["hrc_carry/table/suggested_integrated/demos_to_1.5cm"]["value"] <= 8
+    # Pool design: one demonstration per step, from 2 to the budget.
+    budget = active_teaching.POOL_BUDGET["hrc_carry"]
+    for key in ("suggested_coverage", "suggested_epistemic", "grid_sweep"):
+        curve = [m[f"hrc_carry/pool/{key}/mae_at_{n}"]["value"] for n in range(2, budget + 1)]
+        assert all(0.0 < e < 0.1 for e in curve), (key, curve)
+        # HRC's pool is its table: the error over the pool is the held-out error
+        assert m[f"hrc_carry/pool/{key}/final_mae_pool"] == m[f"hrc_carry/pool/{key}/final_mae"]
+    # every strategy starts from the same two demonstrations
+    starts = {
+        m[f"hrc_carry/pool/{k}/mae_at_2"]["value"] for k in ("suggested_coverage", "grid_sweep")
     }
+    assert starts == {m["hrc_carry/pool/random/mae_at_2_median"]["value"]}
+    assert set(rep["checks"]) == {
+        f"hrc_carry ({d} design): suggestions reach 1.5 cm with >= 30 % fewer demonstrations"
+        " than random"
+        for d in ("table", "pool")
+    }
+
+
+def test_pool_suggestion_is_the_criterion_maximum():
+    # The suggested context is where the shipped criterion, computed independently
+    # from the model and the taught demonstrations, is largest among the free ones.
+    teacher = active_teaching._PoolTeacher("hrc_carry")
+    counts = np.zeros(len(teacher.ids), dtype=int)
+    counts[[teacher.ids.index(c) for c in active_teaching.STARTS["hrc_carry"]]] = 1
+    model = teacher.fit(counts)[0]
+    free = np.arange(len(teacher.ids))
+    pick = active_teaching._pool_suggested(teacher, "coverage")(model, counts, free)
+    var = coverage_variance(model, teacher.train_set(counts), teacher.kappa, teacher.schema)
+    assert var[pick] == var.max()
+    # a context never taught is first (its combination of categories was never shown)
+    assert counts[pick] == 0
 
 
 def test_context_identification_quick(tmp_path):
