@@ -18,9 +18,10 @@ chosen
 
 The **pool design** (``{family}/pool/…``), the issue's "one context at a time": the
 candidates are the grid over the context space (:func:`pool_contexts`: real
-variables on the grid of the table's values, categories enumerated; Rotate Object
-has 30, HRC Carry's 6 are its table), one demonstration per step, and a context may
-be chosen again (a second demonstration of a context is a teaching act too). Every
+variables on a grid within the table's range, categories enumerated; Rotate Object
+has 18: widths 0.30, 0.40 and 0.50 m x direction x arms; HRC Carry's 6 are its
+table), one demonstration per step, and a context may be chosen again (a second
+demonstration of a context is a teaching act too). Every
 pool context has :data:`POOL_PER_CELL` teaching demonstrations, taken in order, so
 all strategies get the same ``k``-th demonstration of a context; a context whose
 demonstrations are used up is no longer a candidate. Chosen by the suggestions
@@ -320,7 +321,9 @@ POOL_PER_CELL = 4
 #: the index of every context's held-out demonstration (the table design's held-out one)
 HELD = TAUGHT
 #: demonstrations each pool-design curve runs to
-POOL_BUDGET = {"rotate_object": 30, "hrc_carry": 14}
+POOL_BUDGET = {"rotate_object": 24, "hrc_carry": 14}
+#: values per real variable on the pool's grid (three: what the demonstrations cost allows)
+POOL_GRID = 3
 
 
 def _teaching_indices(n: int = POOL_PER_CELL) -> list[int]:
@@ -331,17 +334,20 @@ def _teaching_indices(n: int = POOL_PER_CELL) -> list[int]:
 def pool_contexts(name: str) -> dict[str, dict]:
     """Return the grid over the family's context space, as ``{id: values}``.
 
-    Real variables take the table's values between its smallest and largest (the
-    schema's range is wider than the simulated objects: the demonstrator picks the
-    nearest object body, so a width beyond them would be demonstrated with the wrong
-    one); categories are enumerated. A cell that is a table context keeps its id.
+    Real variables take :data:`POOL_GRID` equally spaced values between the table's
+    smallest and largest (the schema's range is wider than the simulated objects: the
+    demonstrator picks the nearest object body, so a width beyond them would be
+    demonstrated with the wrong one); categories are enumerated. A cell that is a
+    table context keeps its id.
     """
     fam = family(name)
     table = {cid: fam.schema.validate(v) for cid, v in fam.contexts.items()}
     axes: dict[str, list[float]] = {}
     for v in fam.schema.variables:
         if v.kind == "real":
-            axes[v.name] = sorted({float(c[v.name]) for c in table.values()})
+            values = [float(c[v.name]) for c in table.values()]
+            grid = np.linspace(min(values), max(values), POOL_GRID)
+            axes[v.name] = [round(float(x), 9) for x in grid]
     _, combos = context_grid(fam.schema, 2)
     cells: dict[str, dict] = {}
     for reals in itertools.product(*axes.values()):

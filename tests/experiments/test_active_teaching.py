@@ -39,12 +39,14 @@ def test_taught_set_scores_the_same_in_any_order():
 
 def test_pool_contexts_are_the_grid_within_the_bodies():
     cells = active_teaching.pool_contexts("rotate_object")
-    # widths 0.30-0.50 in steps of 0.05 (the object bodies), x direction x arms
-    assert len(cells) == 5 * 2 * 3
-    assert {round(c["width"], 2) for c in cells.values()} == {0.30, 0.35, 0.40, 0.45, 0.50}
+    # widths 0.30, 0.40, 0.50 (within the object bodies) x direction x arms
+    assert len(cells) == 3 * 2 * 3
+    assert {c["width"] for c in cells.values()} == {0.30, 0.40, 0.50}
     fam = family("rotate_object")
-    for cid, values in fam.contexts.items():
-        assert cells[cid] == fam.schema.validate(values)
+    on_grid = {c for c, v in fam.contexts.items() if v["width"] in (0.30, 0.40, 0.50)}
+    assert on_grid == {"R11", "R13", "R15", "R21", "R23", "R25", "R31", "R32", "R41", "R42"}
+    for cid in on_grid:
+        assert cells[cid] == fam.schema.validate(fam.contexts[cid])
     # HRC Carry is purely categorical: its pool is its table
     assert set(active_teaching.pool_contexts("hrc_carry")) == set(family("hrc_carry").contexts)
     # the held-out demonstration is never among the teaching ones
