@@ -418,6 +418,8 @@ class _PoolTeacher:
         self.kappa = self.schema.encode_many([self.cells[c] for c in self.ids])
         self.cols = position_columns(self.data.names)
         self._cache: dict[tuple[int, ...], tuple[object, float, float]] = {}
+        #: the taught sets whose fit failed
+        self.failed: set[tuple[int, ...]] = set()
 
     def _held(self, c: str):
         return self.data.subset(self.index[c][HELD : HELD + 1])
@@ -446,7 +448,12 @@ class _PoolTeacher:
             counts[self.ids.index(c)] += 1
         curve, pool = [], []
         while True:
-            model, err, err_pool = self.fit(counts)
+            try:
+                model, err, err_pool = self.fit(counts)
+            except np.linalg.LinAlgError:
+                # The mixture's fit failed on this taught set (its goal regression is
+                # singular); a teacher keeps the model of the last fit that succeeded.
+                self.failed.add(tuple(int(n) for n in counts))
             curve.append(err)
             pool.append(err_pool)
             free = np.flatnonzero(counts < POOL_PER_CELL)
@@ -525,6 +532,7 @@ def _run_pool(
     rand_n = [demonstrations_to_reach(r[0], start=len(starts), step=1) for r in randoms]
     n_random = float(np.median(rand_n))
     metrics: dict = {f"{pre}/candidates": metric(len(teacher.ids), "contexts")}
+    metrics[f"{pre}/failed_fits"] = metric(len(teacher.failed), "taught sets")
     for key, (c, pool) in runs.items():
         n = demonstrations_to_reach(c, start=len(starts), step=1)
         metrics[f"{pre}/{key}/demos_to_1.5cm"] = _count(n)
