@@ -37,7 +37,9 @@ pool design only for HRC Carry: it refits every candidate at every step).
 After every step a GMR model (the chapter-4 settings) is fitted and reproduces
 every context from its held-out demonstration's start; the error is the MAE of the
 position variables against that demonstration, averaged over the table contexts
-(the pool design also reports it averaged over every pool context, ``mae_pool``).
+(the pool design also reports it averaged over every pool context, ``mae_pool``;
+a taught set on which the mixture cannot be fitted keeps the last model that was
+fitted, and ``failed_fits`` counts such sets).
 The criteria see only the model and the taught demonstrations. The figure of merit
 is the number of demonstrations needed to reach 1.5 cm.
 
@@ -321,7 +323,7 @@ POOL_PER_CELL = 4
 #: the index of every context's held-out demonstration (the table design's held-out one)
 HELD = TAUGHT
 #: demonstrations each pool-design curve runs to
-POOL_BUDGET = {"rotate_object": 24, "hrc_carry": 14}
+POOL_BUDGET = {"rotate_object": 36, "hrc_carry": 14}
 #: values per real variable on the pool's grid (three: what the demonstrations cost allows)
 POOL_GRID = 3
 
