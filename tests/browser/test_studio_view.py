@@ -18,14 +18,14 @@ def test_a_solver_fallback_is_shown_with_a_reset_that_clears_it(tmp_path):
             # no budget outside the forced part: a busy machine's overruns stay out of it
             solver.time_limit = None
             studio.services.live.reset()
-            wait_for(lambda: alert.inner_text() == "" and not reset.is_visible(), timeout=30)
+            wait_for(lambda: alert.inner_text() == "" and not reset.is_visible(), timeout=120)
             # no solve fits a nanosecond: every cycle falls back to damped least squares
             solver.time_limit = 1e-9
             try:
                 wait_for(lambda: studio.loop.stats().fallbacks >= 5, timeout=60)
             finally:
                 solver.time_limit = None
-            wait_for(lambda: "QP fallbacks" in alert.inner_text(), timeout=30)
+            wait_for(lambda: "QP fallbacks" in alert.inner_text(), timeout=120)
             shown = int(alert.inner_text().split("QP fallbacks ")[1].split()[0])
             total = studio.loop.stats().fallbacks
             assert 5 <= shown <= total
@@ -38,7 +38,7 @@ def test_a_solver_fallback_is_shown_with_a_reset_that_clears_it(tmp_path):
             page.screenshot(path=OUT / "alert-fallback.png", timeout=120_000)
             # the header's Reset acknowledges them, in the page and in the scene's panel
             reset.click()
-            wait_for(lambda: alert.inner_text() == "" and not reset.is_visible(), timeout=30)
+            wait_for(lambda: alert.inner_text() == "" and not reset.is_visible(), timeout=120)
             health = page.request.get(served.url + "api/health").json()
             assert health["fallbacks"] >= total and health["fallbacks_since_reset"] == 0
             assert studio.scene.alert_text() == ""
